@@ -1,0 +1,359 @@
+"""Reader for the COLD database layout (Ullah et al. 2007, "The COLD Database").
+
+A sequence folder holds::
+
+    std_cam/t<sec>.<usec>_x<x>_y<y>_a<yaw>.jpeg   the camera images
+    localization/places.lst                      "<image name> <room label>" per line
+    odom_scans/odom.tdf                          wheel odometry (CURE text), optional
+
+in the official layout ``cold-<lab>/part_<a|b>/seq<N>_<cond><K>/`` or flattened as
+``<lab>/seq<N>_<cond><K>/``. The pose in an image name is the localization pose (metres,
+radians, map frame). COLD has no fixed frame rate: frames come about 0.2 s apart, with
+gaps of minutes, so every frame carries its own capture time.
+
+The reader yields :class:`ColdFrame` records lazily; it reads no image bytes itself.
+The twin (:mod:`streamplace.twin`) writes the same layout with :func:`format_image_name`,
+:func:`format_places_line` and :func:`format_odom_line`.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+from streamplace.errors import DatasetError, where
+
+#: Room category codes of COLD, with their names.
+CATEGORIES: dict[str, str] = {
+    "CR": "corridor",
+    "PA": "printer area",
+    "1PO": "one-person office",
+    "2PO": "two-person office",
+    "LO": "large office",
+    "ST": "stairs area",
+    "TL": "toilet",
+    "KT": "kitchen",
+    "LAB": "lab",
+    "TR": "terminal room",
+    "RL": "robotics lab",
+    "CNR": "conference room",
+    "BO": "book room",
+    "MR": "meeting room",
+}
+
+CONDITIONS: tuple[str, ...] = ("cloudy", "night", "sunny")
+LABS: tuple[str, ...] = ("saarbruecken", "freiburg", "ljubljana")
+
+_NUM = r"-?\d+(?:\.\d*)?"
+_IMAGE_RE = re.compile(
+    rf"^t(?P<sec>\d+)\.(?P<usec>\d{{1,6}})_x(?P<x>{_NUM})_y(?P<y>{_NUM})_a(?P<a>{_NUM})\.jpe?g$"
+)
+# Longest codes first so that "1PO" wins over a shorter prefix.
+_LABEL_RE = re.compile(
+    r"^(?P<cat>"
+    + "|".join(sorted((re.escape(c) for c in CATEGORIES), key=len, reverse=True))
+    + r")(?P<inst>\d*)(?:-(?P<part>[A-Z]))?$"
+)
+_SEQ_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
+_PART_RE = re.compile(r"^part_(?P<part>[a-z])$")
+
+
+class Pose(NamedTuple):
+    """A planar pose: position in metres, heading in radians."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+class PlaceLabel(NamedTuple):
+    """A COLD room label such as ``2PO1-A``: category ``2PO``, instance ``1``, part ``A``.
+
+    Ljubljana labels have no part; ``part`` is then ``""``.
+    """
+
+    text: str
+    category: str
+    instance: str
+    part: str
+
+    @property
+    def room(self) -> str:
+        """The room without the part suffix, e.g. ``2PO1``."""
+        return self.category + self.instance
+
+    @classmethod
+    def parse(cls, text: str) -> PlaceLabel:
+        """Parse a label; raise :class:`ValueError` on anything that is not a COLD label."""
+        m = _LABEL_RE.match(text)
+        if m is None:
+            raise ValueError(f"{text!r} is not a COLD room label (<category><instance>-<part>)")
+        return cls(text, m["cat"], m["inst"], m["part"] or "")
+
+
+class ImageName(NamedTuple):
+    """What an image name ``t<sec>.<usec>_x<x>_y<y>_a<yaw>.jpeg`` holds."""
+
+    stamp_ns: int
+    pose: Pose
+
+
+def parse_image_name(name: str) -> ImageName:
+    """Parse an image name; raise :class:`ValueError` when it does not match the COLD form.
+
+    The timestamp is kept exact, as integer nanoseconds (``sec * 1e9 + usec * 1e3``).
+    """
+    m = _IMAGE_RE.match(name)
+    if m is None:
+        raise ValueError(f"{name!r} is not a COLD image name (t<sec>.<usec>_x<x>_y<y>_a<yaw>.jpeg)")
+    usec = int(m["usec"].ljust(6, "0"))
+    stamp_ns = int(m["sec"]) * 1_000_000_000 + usec * 1_000
+    return ImageName(stamp_ns, Pose(float(m["x"]), float(m["y"]), float(m["a"])))
+
+
+def format_image_name(stamp_ns: int, pose: Pose, decimals: int = 6) -> str:
+    """The COLD image name for a capture time and pose; the inverse of :func:`parse_image_name`.
+
+    ``stamp_ns`` must be a whole number of microseconds, as in COLD.
+    """
+    if stamp_ns < 0 or stamp_ns % 1_000:
+        raise ValueError(f"stamp {stamp_ns} ns is not a non-negative whole number of microseconds")
+    sec, rest = divmod(stamp_ns, 1_000_000_000)
+    x, y, a = (f"{v:.{decimals}f}" for v in pose)
+    return f"t{sec}.{rest // 1_000:06d}_x{x}_y{y}_a{a}.jpeg"
+
+
+def format_places_line(image_name: str, label: str) -> str:
+    """One line of ``places.lst`` (without the newline)."""
+    return f"{image_name} {label}"
+
+
+# odom.tdf (CURE TimestampedData text): whitespace-separated fields; counting from 0,
+# seconds are field 3, microseconds field 4, and x, y, theta are fields 8, 9 and 11.
+_ODOM_MIN_FIELDS = 12
+
+
+def format_odom_line(stamp_ns: int, pose: Pose) -> str:
+    """One line of ``odom.tdf`` in the CURE field order that :func:`read_odometry` reads."""
+    sec, rest = divmod(stamp_ns, 1_000_000_000)
+    fields = ["ODOMETRY", "0", "0", str(sec), str(rest // 1_000), "3", "0", "0"]
+    fields += [f"{pose.x:.6f}", f"{pose.y:.6f}", "0", f"{pose.yaw:.6f}"]
+    return " ".join(fields)
+
+
+@dataclass(frozen=True)
+class OdomSample:
+    """One wheel-odometry reading from ``odom.tdf``, in the odometry frame."""
+
+    stamp_ns: int
+    pose: Pose
+
+
+@dataclass(frozen=True)
+class ColdFrame:
+    """One labelled camera frame of a COLD sequence. The JPEG is read only on demand."""
+
+    index: int  #: position in places.lst, from 0
+    stamp_ns: int  #: capture time, ns since the Unix epoch
+    pose: Pose  #: localization pose from the image name, map frame
+    label: PlaceLabel  #: ground-truth room
+    image_path: Path  #: std_cam/<name>; may be absent when images are missing
+
+    @property
+    def image_name(self) -> str:
+        return self.image_path.name
+
+    def read_jpeg(self) -> bytes:
+        """The original JPEG bytes; :class:`DatasetError` when the file is missing or empty."""
+        try:
+            data = self.image_path.read_bytes()
+        except FileNotFoundError:
+            raise DatasetError(
+                f"{self.image_path}: image listed in places.lst is missing"
+            ) from None
+        except OSError as exc:
+            raise DatasetError(f"{self.image_path}: cannot read image: {exc.strerror}") from None
+        if not data.startswith(b"\xff\xd8"):
+            raise DatasetError(f"{self.image_path}: not a JPEG file (no SOI marker)")
+        return data
+
+
+@dataclass(frozen=True)
+class SequenceInfo:
+    """Where a sequence comes from, as its folder names tell."""
+
+    path: Path  #: the sequence folder
+    lab: str  #: e.g. "freiburg"
+    name: str  #: e.g. "seq2_cloudy1"
+    number: int  #: N of seqN
+    condition: str  #: cloudy, night or sunny
+    condition_index: int  #: K of <cond>K
+    part: str  #: "A"/"B" from part_<a|b> or the labels; "" for Ljubljana
+
+    @property
+    def path_kind(self) -> str:
+        """COLD's odd sequences follow the standard path, even ones the extended path."""
+        return "standard" if self.number % 2 == 1 else "extended"
+
+
+@dataclass(frozen=True)
+class ColdSequence:
+    """A COLD sequence folder: its identity, its frames (lazily) and its odometry."""
+
+    info: SequenceInfo
+
+    @property
+    def places_path(self) -> Path:
+        return self.info.path / "localization" / "places.lst"
+
+    @property
+    def odom_path(self) -> Path:
+        return self.info.path / "odom_scans" / "odom.tdf"
+
+    @property
+    def image_dir(self) -> Path:
+        return self.info.path / "std_cam"
+
+    def frames(self) -> Iterator[ColdFrame]:
+        """Yield the frames of places.lst in file order (which is time order)."""
+        return iter_places(self.places_path, self.image_dir)
+
+    def has_odometry(self) -> bool:
+        return self.odom_path.is_file()
+
+    def odometry(self) -> Iterator[OdomSample]:
+        return read_odometry(self.odom_path)
+
+    def labels(self) -> list[str]:
+        """The distinct labels of the sequence, in order of first appearance."""
+        seen: dict[str, None] = {}
+        for frame in self.frames():
+            seen.setdefault(frame.label.text, None)
+        return list(seen)
+
+
+def open_sequence(path: Path | str) -> ColdSequence:
+    """Open a sequence folder in the official or the flattened layout.
+
+    Raises :class:`DatasetError` naming the folder when it is missing, when its name is not
+    ``seq<N>_<cond><K>``, or when it has no ``localization/places.lst``.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise DatasetError(f"{path}: no such sequence folder")
+    if not path.is_dir():
+        raise DatasetError(f"{path}: not a folder (expected a COLD sequence folder)")
+    resolved = path.resolve()
+    m = _SEQ_RE.match(resolved.name)
+    if m is None:
+        raise DatasetError(
+            f"{path}: folder name {resolved.name!r} is not a COLD sequence (seq<N>_<cond><K>)"
+        )
+    places = resolved / "localization" / "places.lst"
+    if not places.is_file():
+        raise DatasetError(f"{path}: no localization/places.lst in this sequence folder")
+    parent = resolved.parent
+    part = ""
+    pm = _PART_RE.match(parent.name)
+    if pm is not None:  # official: cold-<lab>/part_<x>/seqN
+        part = pm["part"].upper()
+        lab = parent.parent.name
+    else:  # flattened: <lab>/seqN
+        lab = parent.name
+    lab = lab.removeprefix("cold-").lower()
+    if not part:
+        part = _part_from_labels(places)
+    info = SequenceInfo(
+        path=path,
+        lab=lab,
+        name=resolved.name,
+        number=int(m["num"]),
+        condition=m["cond"],
+        condition_index=int(m["k"]),
+        part=part,
+    )
+    return ColdSequence(info)
+
+
+def _part_from_labels(places: Path) -> str:
+    """The part letter of the first label (``CR-A`` → ``A``); ``""`` when labels have none."""
+    for frame in iter_places(places, places.parent):
+        return frame.label.part
+    return ""
+
+
+def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
+    """Parse ``places.lst`` lazily into :class:`ColdFrame` records.
+
+    Every malformed line is a :class:`DatasetError` naming ``file:line``; so are times that
+    go backwards (COLD lists frames in time order).
+    """
+    try:
+        handle = places.open("r", encoding="utf-8", newline="")
+    except OSError as exc:
+        raise DatasetError(f"{places}: cannot open label file: {exc.strerror}") from None
+    with handle:
+        last_ns = -1
+        index = 0
+        lineno = 0
+        while True:
+            try:
+                raw = handle.readline()
+            except UnicodeDecodeError:
+                raise DatasetError(f"{where(places, lineno + 1)}: not UTF-8 text") from None
+            if not raw:
+                break
+            lineno += 1
+            line = raw.rstrip("\r\n")
+            if not line.strip():
+                continue
+            parts = line.split()
+            if len(parts) != 2:
+                raise DatasetError(
+                    f"{where(places, lineno)}: expected '<image name> <room label>', got {line!r}"
+                )
+            name, text = parts
+            try:
+                image = parse_image_name(name)
+                label = PlaceLabel.parse(text)
+            except ValueError as exc:
+                raise DatasetError(f"{where(places, lineno)}: {exc}") from None
+            if image.stamp_ns < last_ns:
+                raise DatasetError(
+                    f"{where(places, lineno)}: time goes backwards "
+                    f"({name} comes after a later frame)"
+                )
+            last_ns = image.stamp_ns
+            yield ColdFrame(index, image.stamp_ns, image.pose, label, image_dir / name)
+            index += 1
+
+
+def read_odometry(path: Path) -> Iterator[OdomSample]:
+    """Parse ``odom_scans/odom.tdf`` lazily; malformed lines raise :class:`DatasetError`."""
+    try:
+        handle = path.open("r", encoding="utf-8", errors="strict")
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot open odometry file: {exc.strerror}") from None
+    with handle:
+        for lineno, raw in enumerate(handle, start=1):
+            fields = raw.split()
+            if not fields or fields[0].startswith("#"):
+                continue
+            if len(fields) < _ODOM_MIN_FIELDS:
+                raise DatasetError(
+                    f"{where(path, lineno)}: odometry record has {len(fields)} fields, "
+                    f"expected at least {_ODOM_MIN_FIELDS}"
+                )
+            try:
+                sec, usec = int(fields[3]), int(fields[4])
+                pose = Pose(float(fields[8]), float(fields[9]), float(fields[11]))
+            except ValueError:
+                raise DatasetError(
+                    f"{where(path, lineno)}: odometry time or pose is not a number"
+                ) from None
+            if not 0 <= usec < 1_000_000:
+                raise DatasetError(f"{where(path, lineno)}: microseconds {usec} out of range")
+            yield OdomSample(sec * 1_000_000_000 + usec * 1_000, pose)

@@ -1,0 +1,39 @@
+"""The exception family of streamplace.
+
+Every error a user can cause (bad input, an existing output, a model file from elsewhere)
+is a :class:`StreamplaceError`. The CLI prints ``str(error)`` as one line and exits non-zero;
+the message is a sentence that names the file and what is wrong with it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class StreamplaceError(Exception):
+    """Root of all errors streamplace raises on purpose."""
+
+    exit_code: int = 1
+
+
+class UsageError(StreamplaceError):
+    """The command line asks for something that cannot be done (e.g. an output that exists)."""
+
+    exit_code = 2
+
+
+class DatasetError(StreamplaceError):
+    """A COLD sequence folder, label file, image or odometry file is missing or malformed."""
+
+
+class RecordingError(StreamplaceError):
+    """An MCAP log is missing, truncated, corrupt or lacks what streamplace needs."""
+
+
+class ModelError(StreamplaceError):
+    """A model file is missing, from elsewhere, of a newer format, or does not fit the data."""
+
+
+def where(path: Path | str, line: int | None = None) -> str:
+    """Format a location for an error message: ``path`` or ``path:line``."""
+    return f"{path}:{line}" if line is not None else f"{path}"

@@ -1,0 +1,147 @@
+"""Summaries of MCAP logs: topics, counts, timing, gaps, labels and metadata."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from streamplace.errors import RecordingError
+from streamplace.recording import (
+    IMAGE_TOPIC,
+    LABEL_TOPIC,
+    RawMessage,
+    Recovery,
+    decode_label,
+    iter_raw,
+    read_metadata,
+)
+
+#: An interval counts as a gap when it exceeds both this many seconds and
+#: ``GAP_FACTOR`` times the median frame interval.
+GAP_SECONDS = 1.0
+GAP_FACTOR = 5.0
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    topic: str
+    schema: str
+    messages: int
+
+
+@dataclass(frozen=True)
+class Gap:
+    after_frame: int  #: index of the frame before the gap
+    start_ns: int  #: log time of that frame
+    seconds: float  #: length of the gap
+
+
+@dataclass(frozen=True)
+class LogSummary:
+    path: str
+    bytes: int
+    complete: bool  #: False when read with --recover from a damaged file
+    stopped: str | None  #: why a recovery stopped reading, None otherwise
+    topics: list[TopicSummary]
+    frames: int
+    start_ns: int | None
+    end_ns: int | None
+    duration_s: float
+    frame_rate_hz: float | None  #: 1 / median frame interval
+    gaps: list[Gap]
+    labels: dict[str, int]
+    metadata: list[dict[str, object]] = field(default_factory=list)
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2)
+
+
+def summarize(path: Path, *, recover: bool = False) -> LogSummary:
+    """Summarize a complete log, or with ``recover`` whatever a damaged log still holds."""
+    path = Path(path)
+    if recover:
+        recovery = Recovery(path)
+        summary = _summarize(path, recovery.messages(), complete=False)
+        return replace(summary, stopped=recovery.stopped)
+    summary = _summarize(path, iter_raw(path), complete=True)
+    metadata: list[dict[str, object]] = [
+        {"name": name, "data": data} for name, data in read_metadata(path)
+    ]
+    return replace(summary, metadata=metadata)
+
+
+def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) -> LogSummary:
+    counts: Counter[tuple[str, str]] = Counter()
+    labels: Counter[str] = Counter()
+    times: list[int] = []
+    for msg in messages:
+        counts[(msg.topic, msg.schema)] += 1
+        if msg.topic == IMAGE_TOPIC:
+            times.append(msg.log_time_ns)
+        elif msg.topic == LABEL_TOPIC:
+            try:
+                labels[decode_label(msg.data)[0].text] += 1
+            except (ValueError, KeyError, TypeError):
+                raise RecordingError(
+                    f"{path}: label message {msg.sequence} on {LABEL_TOPIC} does not decode"
+                ) from None
+    stamps = np.sort(np.asarray(times, dtype=np.int64))
+    gaps: list[Gap] = []
+    rate: float | None = None
+    if stamps.size >= 2:
+        dt = np.diff(stamps) / 1e9
+        median = float(np.median(dt))
+        rate = 1.0 / median if median > 0 else None
+        threshold = max(GAP_SECONDS, GAP_FACTOR * median)
+        gaps = [Gap(int(i), int(stamps[i]), float(dt[i])) for i in np.flatnonzero(dt > threshold)]
+    return LogSummary(
+        path=str(path),
+        bytes=path.stat().st_size,
+        complete=complete,
+        stopped=None,
+        topics=[TopicSummary(t, s, n) for (t, s), n in sorted(counts.items())],
+        frames=int(stamps.size),
+        start_ns=int(stamps[0]) if stamps.size else None,
+        end_ns=int(stamps[-1]) if stamps.size else None,
+        duration_s=float(stamps[-1] - stamps[0]) / 1e9 if stamps.size else 0.0,
+        frame_rate_hz=rate,
+        gaps=gaps,
+        labels=dict(sorted(labels.items())),
+    )
+
+
+def format_summary(s: LogSummary) -> str:
+    """The human-readable form of ``streamplace info``."""
+    lines = [f"log:       {s.path} ({s.bytes / 1e6:.1f} MB)"]
+    if not s.complete:
+        lines.append(
+            f"recovered: {s.frames} frames from complete chunks; "
+            f"reading stopped: {s.stopped or 'at the end of the file'}"
+        )
+    lines.append(f"frames:    {s.frames}")
+    lines.append(f"duration:  {s.duration_s:.1f} s")
+    if s.frame_rate_hz is not None:
+        lines.append(f"rate:      {s.frame_rate_hz:.2f} frames/s (median interval)")
+    lines.append("topics:")
+    for t in s.topics:
+        lines.append(f"  {t.topic:<16} {t.schema:<28} {t.messages:>7} msgs")
+    lines.append(
+        f"gaps:      {len(s.gaps)}" + (" (> max(1 s, 5x median interval))" if s.gaps else "")
+    )
+    for g in s.gaps:
+        lines.append(f"  after frame {g.after_frame}: {g.seconds:.1f} s")
+    lines.append("labels:")
+    for label, n in s.labels.items():
+        lines.append(f"  {label:<10} {n:>7}")
+    for m in s.metadata:
+        lines.append(f"metadata {m['name']}:")
+        data = m["data"]
+        assert isinstance(data, dict)
+        for k, v in data.items():
+            lines.append(f"  {k}: {v}")
+    return "\n".join(lines)

@@ -1,0 +1,56 @@
+"""Builders of small COLD sequence folders for tests (made at run time, not real data)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from streamplace.cold import Pose, format_image_name, format_odom_line
+
+
+def make_jpeg(seed: int, shape: tuple[int, int] = (48, 64)) -> bytes:
+    """A small, distinct, valid JPEG (smooth random colour field)."""
+    rng = np.random.default_rng(seed)
+    small = rng.integers(0, 256, size=(6, 8, 3), dtype=np.uint8)
+    img = cv2.resize(small, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+    assert ok
+    return bytes(buf.tobytes())
+
+
+def write_sequence(
+    seq_dir: Path,
+    rows: list[tuple[str, str]],
+    *,
+    images: bool = True,
+    odom: list[tuple[int, Pose]] | None = None,
+) -> Path:
+    """Lay out a COLD sequence folder: places.lst rows (name, label), JPEGs, odom.tdf."""
+    (seq_dir / "localization").mkdir(parents=True, exist_ok=True)
+    (seq_dir / "localization" / "places.lst").write_text(
+        "".join(f"{name} {label}\n" for name, label in rows)
+    )
+    if images:
+        (seq_dir / "std_cam").mkdir(exist_ok=True)
+        for i, (name, _) in enumerate(rows):
+            (seq_dir / "std_cam" / name).write_bytes(make_jpeg(i))
+    if odom is not None:
+        (seq_dir / "odom_scans").mkdir(exist_ok=True)
+        (seq_dir / "odom_scans" / "odom.tdf").write_text(
+            "".join(format_odom_line(t, p) + "\n" for t, p in odom)
+        )
+    return seq_dir
+
+
+def synthetic_rows(
+    n: int, *, t0_ns: int = 1_152_886_489_631_946_000, labels: tuple[str, ...] = ("CR-A", "PA-A")
+) -> list[tuple[str, str]]:
+    """n frames 0.204 s apart along a line, with a 60 s gap in the middle."""
+    rows = []
+    for i in range(n):
+        t = t0_ns + i * 204_013_000 + (60_000_000_000 if i >= n // 2 else 0)
+        pose = Pose(0.25 * i, -0.01 * i, 0.05 * i - 1.0)
+        rows.append((format_image_name(t, pose), labels[(i * len(labels)) // n]))
+    return rows

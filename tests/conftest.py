@@ -1,0 +1,54 @@
+"""Shared fixtures.
+
+Tests that need the real COLD label files reach them through one setting: the environment
+variable ``STREAMPLACE_SHARED`` (default: ``../shared`` beside the repository). When it is
+missing, those tests skip on a developer machine and fail loudly under ``CI=true``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from builders import synthetic_rows, write_sequence
+
+from streamplace.cold import Pose
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def shared_root() -> Path:
+    return Path(os.environ.get("STREAMPLACE_SHARED", REPO.parent / "shared"))
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """The shared folder holding ``data/cold-samples`` (real COLD label files)."""
+    root = shared_root()
+    if not (root / "data" / "cold-samples").is_dir():
+        message = (
+            f"STREAMPLACE_SHARED={root} has no data/cold-samples; "
+            "set STREAMPLACE_SHARED to the folder holding the real COLD label files"
+        )
+        if os.environ.get("CI"):
+            pytest.fail(message)
+        pytest.skip(message)
+    return root
+
+
+@pytest.fixture(scope="session")
+def cold_samples(shared_dir: Path) -> Path:
+    return shared_dir / "data" / "cold-samples"
+
+
+@pytest.fixture
+def small_sequence(tmp_path: Path) -> Path:
+    """A flattened-layout sequence of 12 frames with odometry and a timing gap."""
+    rows = synthetic_rows(12)
+    odom = [
+        (t0 + 100_000_000 * k, Pose(0.1 * k, 0.0, 0.01 * k))
+        for k in range(40)
+        for t0 in [1_152_886_489_631_946_000]
+    ]
+    return write_sequence(tmp_path / "freiburg" / "seq1_cloudy1", rows, odom=odom)
