@@ -149,3 +149,12 @@ def demo_command(workdir: Path) -> None:
 
     workdir.mkdir(parents=True, exist_ok=True)
     sys.exit(guarded(lambda: run_demo(workdir)))
+
+
+def _register() -> None:
+    from streamplace.twin.command import render_command
+
+    main.add_command(render_command)
+
+
+_register()

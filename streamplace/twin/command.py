@@ -1,0 +1,329 @@
+"""``streamplace render``: render a twin sequence in the COLD layout (issue 3, item 7).
+
+Two sources:
+
+- ``--places <lab>/seq<N>_<cond><K>/localization/places.lst``: the floor plan is grown
+  around that real trajectory (:mod:`streamplace.twin.floorplan`) and every recorded frame
+  is rendered with its exact name, time and label. The output sequence is
+  ``<out>/<lab>/seq<N>_<condition><K>``: number and index from the source, condition from
+  ``--condition``.
+- ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.procedural`), with the
+  tour of sequence ``--sequence N`` (odd: standard path, even: extended path), written as
+  ``<out>/twin<SEED>/seq<N>_<condition>1``.
+
+The floor plan, the path and the odometry depend only on the source (and ``N``); the
+condition changes only the light, and the run seed (by default derived from lab and
+sequence name) the run-to-run changes. ``--start/--end/--every/--max-frames`` render a
+clip; the scene is still built for the whole path, so a clip's frames equal the full
+render's.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import zlib
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from typing import NamedTuple
+
+import click
+import numpy as np
+import numpy.typing as npt
+from tqdm import tqdm
+
+from streamplace.cold import CONDITIONS, Pose, open_sequence
+from streamplace.errors import DatasetError, StreamplaceError, UsageError
+from streamplace.twin.floorplan import densify_path, plan_from_frames
+from streamplace.twin.odometry import drifting_odometry
+from streamplace.twin.plan import FloorPlan
+from streamplace.twin.procedural import lab_name, procedural_plan
+from streamplace.twin.sequence import (
+    FrameRenderer,
+    TwinFrame,
+    frames_from_cold,
+    frames_from_tour,
+    subset,
+    write_sequence,
+)
+from streamplace.twin.tour import TourConfig, cold_route, keep_free_mask, plan_tour
+
+#: Builds the frame renderer for a plan, the cells its path needs, a condition, a run seed.
+RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRenderer]
+
+#: Cells within this distance of the path are kept clear of furniture (the scene builder
+#: adds the robot's half width on top), metres.
+_PATH_RADIUS = 0.1
+_DAY_NS = 86_400 * 1_000_000_000
+
+
+class RenderJob(NamedTuple):
+    """Everything a render needs except the renderer: where, what, and how it was made."""
+
+    plan: FloorPlan
+    lab: str
+    name: str  #: seq<N>_<cond><K>
+    frames: list[TwinFrame]
+    keep_free: npt.NDArray[np.bool_]
+    run_seed: int
+    meta: dict[str, object]  #: recorded in twin.json
+    source: Path | None  #: the real sequence folder, if any
+
+
+def _seed(text: str) -> int:
+    return zlib.crc32(text.encode("utf-8"))
+
+
+def job_from_places(places: Path, condition: str, run_seed: int | None) -> RenderJob:
+    """The render job for a real label file (see the module docstring for names)."""
+    if places.name != "places.lst" or places.parent.name != "localization":
+        raise UsageError(
+            f"{places}: --places must be <lab>/seq<N>_<cond><K>/localization/places.lst"
+        )
+    if not places.is_file():
+        raise DatasetError(f"{places}: no such label file")
+    sequence = open_sequence(places.parent.parent)
+    info = sequence.info
+    cold_frames = list(sequence.frames())
+    if not cold_frames:
+        raise DatasetError(f"{places}: label file has no frames")
+    plan = plan_from_frames(info.lab, cold_frames)
+    poses = np.array([list(f.pose) for f in cold_frames], dtype=np.float64)
+    odometry = drifting_odometry(poses, [_seed(info.lab), info.number])
+    name = f"seq{info.number}_{condition}{info.condition_index}"
+    seed = run_seed if run_seed is not None else _seed(f"{info.lab}/{name}")
+    path, _ = densify_path(
+        poses[:, :2], np.zeros(len(poses), np.int64), step=plan.resolution / 2, max_link=0.6
+    )
+    return RenderJob(
+        plan=plan,
+        lab=info.lab,
+        name=name,
+        frames=frames_from_cold(cold_frames, odometry),
+        keep_free=keep_free_mask(plan, path, _PATH_RADIUS),
+        run_seed=seed,
+        meta={"source": str(places), "condition": condition, "run_seed": seed},
+        source=info.path,
+    )
+
+
+def job_from_procedural(seed: int, number: int, condition: str, run_seed: int | None) -> RenderJob:
+    """The render job for sequence ``number`` of procedural lab ``seed``."""
+    if seed < 0:
+        raise UsageError(f"--procedural seed must be non-negative, got {seed}")
+    if number < 1:
+        raise UsageError(f"--sequence must be at least 1, got {number}")
+    plan = procedural_plan(seed)
+    config = TourConfig()
+    config = replace(config, start_ns=config.start_ns + (number - 1) * _DAY_NS)
+    tour = plan_tour(plan, cold_route(plan, number), [seed, number], config)
+    odometry = drifting_odometry(tour.poses, [seed, number, 1])
+    lab = lab_name(seed)
+    name = f"seq{number}_{condition}1"
+    rseed = run_seed if run_seed is not None else _seed(f"{lab}/{name}")
+    path, _ = densify_path(
+        tour.path,
+        np.zeros(len(tour.path), np.int64),
+        step=plan.resolution / 2,
+        max_link=math.inf,
+    )
+    return RenderJob(
+        plan=plan,
+        lab=lab,
+        name=name,
+        frames=frames_from_tour(tour, odometry),
+        keep_free=keep_free_mask(plan, path, _PATH_RADIUS),
+        run_seed=rseed,
+        meta={
+            "source": f"procedural:{seed}",
+            "condition": condition,
+            "run_seed": rseed,
+            "path": "standard" if number % 2 else "extended",
+            "visits": list(tour.visits),
+        },
+        source=None,
+    )
+
+
+def twin_renderer(
+    plan: FloorPlan, keep_free: npt.NDArray[np.bool_], condition: str, run_seed: int
+) -> FrameRenderer:
+    """The twin's renderer (:mod:`streamplace.twin.scene`, :mod:`streamplace.twin.render`)
+    as a pose -> JPEG function."""
+    from streamplace.twin.render import Renderer, encode_jpeg
+    from streamplace.twin.scene import build_scene
+
+    renderer = Renderer(build_scene(plan, keep_free=keep_free), condition, run_seed)
+
+    def render(pose: Pose, yaw_rate: float) -> bytes:
+        return encode_jpeg(renderer.render(pose, yaw_rate))
+
+    return render
+
+
+def render_sequence(
+    out: Path,
+    *,
+    places: Path | None = None,
+    procedural: int | None = None,
+    condition: str,
+    sequence: int | None = None,
+    run_seed: int | None = None,
+    start: int = 0,
+    end: int | None = None,
+    every: int = 1,
+    max_frames: int | None = None,
+    force: bool = False,
+    progress: bool | None = None,
+    renderer: RendererFactory = twin_renderer,
+) -> tuple[Path, int]:
+    """Render one twin sequence into ``out``; return its folder and frame count.
+
+    ``progress=None`` shows a bar on stderr only when stderr is a terminal."""
+    if (places is None) == (procedural is None):
+        raise UsageError("give exactly one of --places PLACES.lst and --procedural SEED")
+    if condition not in CONDITIONS:
+        raise UsageError(f"--condition must be one of {', '.join(CONDITIONS)}, got {condition!r}")
+    if places is not None:
+        if sequence is not None:
+            raise UsageError("--sequence is for --procedural; --places takes it from the path")
+        job = job_from_places(places, condition, run_seed)
+    else:
+        assert procedural is not None
+        job = job_from_procedural(
+            procedural, 1 if sequence is None else sequence, condition, run_seed
+        )
+    target = out / job.lab / job.name
+    if job.source is not None and target.resolve() == job.source.resolve():
+        raise UsageError(f"{target}: would overwrite the source sequence; choose another -o")
+    chosen = subset(job.frames, start=start, end=end, every=every, max_frames=max_frames)
+    meta = dict(job.meta)
+    if len(chosen) != len(job.frames):
+        meta["clip"] = {"start": start, "end": end, "every": every, "max_frames": max_frames}
+    render = renderer(job.plan, job.keep_free, condition, job.run_seed)
+    show = sys.stderr.isatty() if progress is None else progress
+    with tqdm(
+        total=len(chosen),
+        unit="frame",
+        desc=f"{job.lab}/{job.name}",
+        disable=not show,
+        file=sys.stderr,
+    ) as bar:
+        folder = write_sequence(
+            out,
+            job.lab,
+            job.name,
+            chosen,
+            render,
+            force=force,
+            on_frame=lambda _: bar.update(1),
+            meta=meta,
+        )
+    return folder, len(chosen)
+
+
+def run_render(
+    out: Path,
+    *,
+    places: Path | None = None,
+    procedural: int | None = None,
+    condition: str = "cloudy",
+    sequence: int | None = None,
+    run_seed: int | None = None,
+    start: int = 0,
+    end: int | None = None,
+    every: int = 1,
+    max_frames: int | None = None,
+    force: bool = False,
+    progress: bool | None = None,
+    renderer: RendererFactory = twin_renderer,
+) -> int:
+    """The ``render`` command as a function: 0 on success, else the error's exit code
+    (with ``streamplace: <message>`` on stderr)."""
+    try:
+        folder, count = render_sequence(
+            out,
+            places=places,
+            procedural=procedural,
+            condition=condition,
+            sequence=sequence,
+            run_seed=run_seed,
+            start=start,
+            end=end,
+            every=every,
+            max_frames=max_frames,
+            force=force,
+            progress=progress,
+            renderer=renderer,
+        )
+    except StreamplaceError as exc:
+        click.echo(f"streamplace: {exc}", err=True)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        click.echo("streamplace: interrupted; nothing was written at the target", err=True)
+        return 130
+    click.echo(f"rendered {count} frames into {folder}")
+    return 0
+
+
+@click.command("render")
+@click.option(
+    "--places",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help="A real label file <lab>/seq<N>_<cond><K>/localization/places.lst to re-render.",
+)
+@click.option("--procedural", type=int, metavar="SEED", help="Render procedural lab twin<SEED>.")
+@click.option("--condition", type=click.Choice(CONDITIONS), required=True, help="Illumination.")
+@click.option(
+    "-o",
+    "--out",
+    required=True,
+    type=click.Path(path_type=Path, file_okay=False),
+    help="Root folder; the sequence goes to <out>/<lab>/seq<N>_<condition><K>.",
+)
+@click.option(
+    "--sequence",
+    type=int,
+    metavar="N",
+    help="Procedural sequence number (odd: standard path, even: extended). Default 1.",
+)
+@click.option("--run-seed", type=int, help="Seed of the run-to-run changes (default: from names).")
+@click.option("--start", type=int, default=0, show_default=True, help="First frame index.")
+@click.option("--end", type=int, help="Stop before this frame index.")
+@click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")
+@click.option("--max-frames", type=int, help="At most this many frames.")
+@click.option("--force", is_flag=True, help="Replace an existing sequence folder.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
+def render_command(
+    places: Path | None,
+    procedural: int | None,
+    condition: str,
+    out: Path,
+    sequence: int | None,
+    run_seed: int | None,
+    start: int,
+    end: int | None,
+    every: int,
+    max_frames: int | None,
+    force: bool,
+    progress: bool | None,
+) -> None:
+    """Render a COLD twin sequence (from a real places.lst or a procedural lab) in the COLD
+    layout."""
+    sys.exit(
+        run_render(
+            out,
+            places=places,
+            procedural=procedural,
+            condition=condition,
+            sequence=sequence,
+            run_seed=run_seed,
+            start=start,
+            end=end,
+            every=every,
+            max_frames=max_frames,
+            force=force,
+            progress=progress,
+        )
+    )

@@ -1,0 +1,72 @@
+"""The twin's task is learnable but hard, like COLD (issue 3, "done when").
+
+Baseline: 1-nearest-neighbour on 32x24 grey tiny images with per-image mean/std
+normalization (thesis section 3.3's preprocessing), trained on one cloudy run of procedural
+lab 3's extended path (sequence 2), tested per frame on other runs:
+
+* another drive of the extended path (sequence 4: new waypoints, new run changes) in cloudy
+  and in sunny light;
+* another run of the same path (sequence 2) at night and in sunny light: the same poses, new
+  run changes (moved chairs, doors, people) and new light.
+
+The bands hold the figures measured when this test was written, with about +-0.1
+tolerance; each must beat the majority-class rate (about 0.50 here: the corridor) and stay
+well below 100%. Measured on lab 3 (and, for reference, lab 1): another drive 0.62 (0.70)
+cloudy and 0.65 (0.68) sunny; the same path at night 0.67 (0.67) and sunny 0.92 (0.91).
+Another drive at night is harder still, about 0.55, and is not asserted.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from sklearn.neighbors import KNeighborsClassifier
+
+from streamplace.twin.command import job_from_procedural
+from streamplace.twin.render import Renderer
+from streamplace.twin.scene import build_scene
+
+LAB_SEED = 3
+TRAIN_EVERY = 4  # every 4th frame of the training run (about 0.8 s apart)
+TEST_EVERY = 6  # every 6th frame of a test run
+
+
+def tiny(rgb: np.ndarray) -> np.ndarray:
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    t = cv2.resize(grey, (32, 24), interpolation=cv2.INTER_AREA).astype(np.float32).ravel()
+    return (t - t.mean()) / (t.std() + 1e-6)
+
+
+def run(number: int, condition: str, every: int) -> tuple[np.ndarray, np.ndarray]:
+    job = job_from_procedural(LAB_SEED, number, condition, None)
+    renderer = Renderer(build_scene(job.plan, keep_free=job.keep_free), condition, job.run_seed)
+    frames = job.frames[::every]
+    x = np.stack([tiny(renderer.render(f.pose, f.yaw_rate)) for f in frames])
+    return x, np.array([f.label for f in frames])
+
+
+@pytest.fixture(scope="module")
+def baseline() -> KNeighborsClassifier:
+    x, y = run(2, "cloudy", TRAIN_EVERY)
+    assert len(set(y)) >= 6  # the extended path visits every room
+    return KNeighborsClassifier(n_neighbors=1).fit(x, y)
+
+
+@pytest.mark.parametrize(
+    ("number", "condition", "low", "high"),
+    [
+        (4, "cloudy", 0.52, 0.80),  # measured 0.62
+        (4, "sunny", 0.55, 0.80),  # measured 0.66
+        (2, "night", 0.57, 0.82),  # measured 0.67
+        (2, "sunny", 0.80, 0.97),  # measured 0.92
+    ],
+)
+def test_nearest_neighbour_is_above_chance_and_below_perfect(
+    baseline: KNeighborsClassifier, number: int, condition: str, low: float, high: float
+) -> None:
+    x, y = run(number, condition, TEST_EVERY)
+    accuracy = float((baseline.predict(x) == y).mean())
+    majority = max(float((y == c).mean()) for c in set(y))
+    assert accuracy > majority + 0.05, (accuracy, majority)
+    assert low <= accuracy <= high, accuracy
