@@ -152,9 +152,12 @@ def demo_command(workdir: Path) -> None:
 
 
 def _register() -> None:
+    from streamplace.train import filters_command, train_command
     from streamplace.twin.command import render_command
 
     main.add_command(render_command)
+    main.add_command(train_command)
+    main.add_command(filters_command)
 
 
 _register()

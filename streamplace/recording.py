@@ -434,6 +434,13 @@ def decode_frames(path: Path, messages: Iterable[RawMessage]) -> Iterator[LogFra
             raise RecordingError(
                 f"{path}: topic {msg.topic} has schema {msg.schema!r}, expected {expected!r}"
             )
+        # A frame's messages share one log time: once time has moved on, a frame still
+        # pending has all it will get (e.g. no label), so memory stays flat.
+        for key in [k for k, p in pending.items() if _time(p) < msg.log_time_ns]:
+            parts = pending.pop(key)
+            if IMAGE_TOPIC in parts and POSE_TOPIC in parts:
+                yield _frame(path, index, parts, odom)
+                index += 1
         if msg.topic == ODOM_TOPIC:
             odom = _decode(path, msg, decode_pose)
             continue
@@ -441,16 +448,18 @@ def decode_frames(path: Path, messages: Iterable[RawMessage]) -> Iterator[LogFra
             continue
         parts = pending.setdefault(msg.sequence, {})
         parts[msg.topic] = msg
-        if len(parts) < len(FRAME_TOPICS):
-            continue
-        del pending[msg.sequence]
-        yield _frame(path, index, parts, odom)
-        index += 1
-    # Frames without a label (or logs from elsewhere without /place/label).
-    for parts in sorted(pending.values(), key=lambda p: min(m.log_time_ns for m in p.values())):
+        if len(parts) == len(FRAME_TOPICS):
+            del pending[msg.sequence]
+            yield _frame(path, index, parts, odom)
+            index += 1
+    for parts in sorted(pending.values(), key=_time):
         if IMAGE_TOPIC in parts and POSE_TOPIC in parts:
             yield _frame(path, index, parts, odom)
             index += 1
+
+
+def _time(parts: dict[str, RawMessage]) -> int:
+    return min(m.log_time_ns for m in parts.values())
 
 
 def _decode(path: Path, msg: RawMessage, fn: Any) -> Any:

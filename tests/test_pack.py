@@ -181,3 +181,28 @@ def test_pose_quaternion_round_trip() -> None:
     for yaw in (-3.14159, -1.0, 0.0, 0.5, 3.1):
         got = decode_pose(encode_pose(5, Pose(1.5, -2.0, yaw), "map"))
         assert got.yaw == pytest.approx(yaw, abs=1e-12)
+
+
+def test_frames_without_labels_stream(small_sequence: Path, tmp_path: Path) -> None:
+    """A log without /place/label still replays, frame by frame, without buffering the log."""
+    from streamplace.recording import decode_frames, iter_raw
+
+    log = tmp_path / "out.mcap"
+    pack([small_sequence], log, progress=False)
+    consumed: list[int] = []
+
+    def unlabelled():
+        for msg in iter_raw(log):
+            if msg.topic != LABEL_TOPIC:
+                consumed.append(msg.sequence)
+                yield msg
+
+    frames = decode_frames(log, unlabelled())
+    first = next(frames)
+    assert first.label is None
+    assert first.jpeg == sorted((small_sequence / "std_cam").iterdir())[0].read_bytes()
+    # Only the next frame's first message was read to know that frame 0 was complete.
+    assert max(consumed) == 1
+    rest = list(frames)
+    assert [f.index for f in rest] == list(range(1, 12))
+    assert all(f.label is None for f in rest)

@@ -1,0 +1,145 @@
+"""Baseline classifiers on the same DBN codes, for the comparisons of the thesis and review.
+
+- **SVM, degree-2 polynomial kernel**: the thesis's nonlinear check (Hasasneh 2012,
+  §5.2.2.2 and Table 5.1, which used LIBSVM; scikit-learn's SVC wraps LIBSVM).
+- **kNN with the L1 distance**: the review (Shkurti 2013, §5.1) argues, after Aggarwal et
+  al., that L_p with p > 1 loses contrast between near and far points in high dimension,
+  and recommends L1.
+- **Bagging** (review §5.2, Breiman's bootstrap aggregation of decision trees) and
+  **AdaBoost** (review §5.3, with decision stumps as weak learners; scikit-learn's
+  multi-class SAMME).
+
+Each baseline gives a posterior-like score (``predict_proba``) so that the thesis's 0.55
+rejection applies to it too. Every random choice is seeded from :class:`BaselineConfig`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from sklearn.calibration import CalibratedClassifierCV
+from sklearn.ensemble import AdaBoostClassifier, BaggingClassifier
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.svm import SVC
+from sklearn.tree import DecisionTreeClassifier
+
+
+@dataclass(frozen=True)
+class BaselineConfig:
+    """Settings of the four baselines."""
+
+    #: SVM soft-margin C (LIBSVM's default, as the thesis used LIBSVM's defaults).
+    svm_c: float = 1.0
+    #: iteration cap of LIBSVM's solver (-1 = none): it bounds the time on degenerate codes.
+    svm_max_iter: int = 1_000_000
+    #: polynomial kernel (gamma x.y + coef0)^2; coef0 = 1 keeps the linear terms.
+    svm_coef0: float = 1.0
+    #: neighbours voting in kNN; 10 makes its vote a usable posterior for the rejection.
+    knn_neighbors: int = 10
+    #: bootstrap replicas of a full decision tree in bagging.
+    bagging_estimators: int = 25
+    #: boosting rounds of AdaBoost.
+    adaboost_estimators: int = 100
+    #: depth of AdaBoost's weak learners (1 = decision stumps, the classic weak learner).
+    adaboost_depth: int = 1
+    #: seed of every random choice (bootstraps, tree splits).
+    seed: int = 0
+
+
+class Classifier(Protocol):
+    """What the evaluation needs of a classifier: fit, then class probabilities."""
+
+    def fit(self, x: Any, y: Any) -> Any: ...
+
+    def predict_proba(self, x: Any) -> Any: ...
+
+
+def _svm(config: BaselineConfig) -> Classifier:
+    # Platt scaling (LIBSVM's -b 1) through CalibratedClassifierCV, as scikit-learn 1.9
+    # deprecates SVC(probability=True): sigmoid fits on 5 unshuffled stratified folds, then
+    # one SVC on all the data (ensemble=False), so the result is deterministic.
+    svc = SVC(
+        kernel="poly",
+        degree=2,
+        gamma="scale",
+        coef0=config.svm_coef0,
+        C=config.svm_c,
+        max_iter=config.svm_max_iter,
+        random_state=config.seed,
+    )
+    model: Classifier = CalibratedClassifierCV(svc, method="sigmoid", cv=5, ensemble=False)
+    return model
+
+
+def _knn(config: BaselineConfig) -> Classifier:
+    model: Classifier = KNeighborsClassifier(
+        n_neighbors=config.knn_neighbors, metric="manhattan", weights="uniform"
+    )
+    return model
+
+
+def _bagging(config: BaselineConfig) -> Classifier:
+    model: Classifier = BaggingClassifier(
+        estimator=DecisionTreeClassifier(random_state=config.seed),
+        n_estimators=config.bagging_estimators,
+        random_state=config.seed,
+    )
+    return model
+
+
+def _adaboost(config: BaselineConfig) -> Classifier:
+    model: Classifier = AdaBoostClassifier(
+        estimator=DecisionTreeClassifier(max_depth=config.adaboost_depth, random_state=config.seed),
+        n_estimators=config.adaboost_estimators,
+        random_state=config.seed,
+    )
+    return model
+
+
+#: The baselines by the name the tables use.
+BASELINES: dict[str, Callable[[BaselineConfig], Classifier]] = {
+    "svm-poly2": _svm,
+    "knn-l1": _knn,
+    "bagging": _bagging,
+    "adaboost": _adaboost,
+}
+
+
+@dataclass(frozen=True, eq=False)
+class FittedBaseline:
+    """A fitted baseline whose probabilities cover every class of the label set."""
+
+    name: str
+    classifier: Classifier
+    classes: NDArray[np.int64]  #: the label indices the classifier saw
+    n_classes: int
+
+    def posterior(self, codes: NDArray[np.floating]) -> NDArray[np.float64]:
+        """(N, n_classes) class probabilities; classes unseen in training get 0."""
+        proba = np.asarray(self.classifier.predict_proba(np.asarray(codes)), dtype=np.float64)
+        out = np.zeros((proba.shape[0], self.n_classes), dtype=np.float64)
+        out[:, self.classes] = proba
+        return out
+
+
+def fit_baseline(
+    name: str,
+    codes: NDArray[np.floating],
+    labels: NDArray[np.integer],
+    n_classes: int,
+    config: BaselineConfig | None = None,
+) -> FittedBaseline:
+    """Fit the baseline ``name`` (a key of :data:`BASELINES`) on codes (N, D), labels (N,)."""
+    if name not in BASELINES:
+        raise ValueError(f"unknown baseline {name!r}; choose from {sorted(BASELINES)}")
+    config = config or BaselineConfig()
+    x = np.asarray(codes, dtype=np.float64)
+    y = np.asarray(labels, dtype=np.int64)
+    classifier = BASELINES[name](config)
+    classifier.fit(x, y)
+    classes = np.asarray(classifier.classes_, dtype=np.int64)  # type: ignore[attr-defined]
+    return FittedBaseline(name, classifier, classes, n_classes)
