@@ -9,25 +9,13 @@ traceback.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import click
 
 from streamplace import __version__
-from streamplace.errors import StreamplaceError
-
-
-def guarded(fn: Callable[[], int]) -> int:
-    """Run ``fn``; turn a StreamplaceError into one line on stderr and its exit code."""
-    try:
-        return fn()
-    except StreamplaceError as exc:
-        click.echo(f"streamplace: {exc}", err=True)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        click.echo("streamplace: interrupted; nothing was written at the target", err=True)
-        return 130
+from streamplace.console import guarded
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})

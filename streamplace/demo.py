@@ -1,45 +1,178 @@
-"""``streamplace demo``: the main job end to end on data the demo makes itself."""
+"""``streamplace demo``: the main job end to end on the embedded default, a procedural twin.
+
+1. render a training drive and test drives of one procedural lab in the COLD layout;
+2. pack each into an MCAP log and summarize the training log;
+3. train the place model (tiny images, DBN 768-256-128, softmax) on the training log;
+4. classify every frame of the test logs, with and without the 0.55 rejection;
+5. draw the first layer's filters, and write ``report.json``.
+
+Everything is seeded, so two runs print the same figures. Re-running reuses the rendered
+sequences already in the work folder; the logs, model and report are rewritten.
+"""
 
 from __future__ import annotations
 
+import json
+import sys
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import click
-import cv2
 import numpy as np
+from numpy.typing import NDArray
 
-from streamplace.cold import Pose, format_image_name, format_places_line
+from streamplace.features import Normalization
 from streamplace.info import format_summary, summarize
+from streamplace.model import UNKNOWN, PlaceModel, decide
 from streamplace.pack import pack
 
 
-def _write_sequence(seq_dir: Path, frames: int, seed: int) -> None:
-    """A COLD-layout sequence of simple frames: a stand-in until the twin renders scenes."""
-    rng = np.random.default_rng(seed)
-    (seq_dir / "std_cam").mkdir(parents=True, exist_ok=True)
-    (seq_dir / "localization").mkdir(exist_ok=True)
-    t0 = 1_700_000_000_000_000_000
-    lines = []
-    for i in range(frames):
-        stamp = t0 + i * 204_000_000
-        pose = Pose(0.08 * i, 0.0, 0.0)
-        label = "CR-A" if i < frames // 2 else "PA-A"
-        base = rng.integers(0, 256, size=(3, 4, 3), dtype=np.uint8)
-        img = cv2.resize(base, (640, 480), interpolation=cv2.INTER_CUBIC)
-        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
-        assert ok
-        name = format_image_name(stamp, pose)
-        (seq_dir / "std_cam" / name).write_bytes(buf.tobytes())
-        lines.append(format_places_line(name, label) + "\n")
-    (seq_dir / "localization" / "places.lst").write_text("".join(lines))
+@dataclass(frozen=True)
+class DemoConfig:
+    """What the demo renders and trains; defaults are the embedded default."""
+
+    lab_seed: int = 3  # procedural lab twin3
+    train_run: tuple[int, str] = (1, "cloudy")  # (sequence number, condition) to train on
+    test_runs: tuple[tuple[int, str], ...] = (  # another drive (seq3) in each condition
+        (3, "cloudy"),
+        (3, "night"),
+        (3, "sunny"),
+    )
+    every: int = 2  # render every 2nd frame (~2.5 frames/s) to keep the demo short
+    epochs: tuple[int, int] = (300, 100)  # the thesis protocol for the two RBMs
+    normalization: Normalization = "local"  # local normalization, the thesis's better choice
+    seed: int = 0  # seeds the DBN and the softmax
 
 
-def run_demo(workdir: Path, *, frames: int = 50, seed: int = 0) -> int:
-    seq_dir = workdir / "demo" / "seq1_cloudy1"
-    if not (seq_dir / "localization" / "places.lst").exists():
-        _write_sequence(seq_dir, frames, seed)
-    log = workdir / "demo.mcap"
-    report = pack([seq_dir], log, force=True)
-    click.echo(f"packed {report.frames} frames into {log}")
-    click.echo(format_summary(summarize(log)))
+@dataclass(frozen=True)
+class RunScore:
+    log: str
+    frames: int
+    accuracy: float  #: fraction of frames whose most probable room is right
+    accepted: float  #: fraction of frames whose max posterior reaches the threshold
+    accuracy_accepted: float  #: accuracy over the accepted frames
+    majority: float  #: accuracy of always answering the commonest training room
+
+
+def score(
+    model: PlaceModel, pixels: NDArray[np.float32], rooms: tuple[str, ...]
+) -> tuple[float, float, float]:
+    """(accuracy, acceptance rate, accuracy over accepted frames) of ``model`` on frames."""
+    posterior = model.posterior(pixels)
+    truth = np.array(rooms)
+    best = np.array(model.labels)[posterior.argmax(axis=1)]
+    decision = decide(posterior)
+    accepted = decision != UNKNOWN
+    correct = best == truth
+    accuracy_accepted = float(correct[accepted].mean()) if accepted.any() else float("nan")
+    return float(correct.mean()), float(accepted.mean()), accuracy_accepted
+
+
+def run_demo(
+    workdir: Path,
+    config: DemoConfig = DemoConfig(),  # frozen, so one shared default is safe
+    *,
+    progress: bool | None = None,
+) -> int:
+    import torch
+
+    from streamplace.dbn import DBNConfig
+    from streamplace.model import fit_place_model
+    from streamplace.softmax import SoftmaxConfig
+    from streamplace.train import read_training_set, run_filters
+    from streamplace.twin.command import render_sequence
+    from streamplace.twin.procedural import lab_name
+
+    torch.set_flush_denormal(True)  # subnormal sigmoids slow CD several-fold (streamplace.train)
+    show = sys.stderr.isatty() if progress is None else progress
+    twin = workdir / "twin"
+    logs: dict[tuple[int, str], Path] = {}
+    lab = lab_name(config.lab_seed)
+    click.echo(f"1/5 rendering procedural lab {lab} (every {config.every}th frame)")
+    for number, condition in (config.train_run, *config.test_runs):
+        folder = twin / lab / f"seq{number}_{condition}1"
+        if not (folder / "localization" / "places.lst").is_file():
+            folder, count = render_sequence(
+                twin,
+                procedural=config.lab_seed,
+                sequence=number,
+                condition=condition,
+                every=config.every,
+                progress=progress,
+            )
+            click.echo(f"    rendered {count} frames into {folder}")
+        else:
+            click.echo(f"    reusing {folder}")
+        log = workdir / f"{lab}-seq{number}_{condition}1.mcap"
+        report = pack([folder], log, force=True, progress=progress)
+        click.echo(f"    packed {report.frames} frames into {log}")
+        logs[(number, condition)] = log
+
+    train_log = logs[config.train_run]
+    click.echo(f"2/5 the training log\n{_indent(format_summary(summarize(train_log)))}")
+
+    click.echo(
+        f"3/5 training the place model on {train_log.name} "
+        f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax)"
+    )
+    data = read_training_set([train_log], progress=show)
+    dbn_config = DBNConfig(
+        epochs=config.epochs, normalization=config.normalization, seed=config.seed
+    )
+    model, errors = fit_place_model(
+        data.pixels, data.rooms, dbn_config, SoftmaxConfig(), progress=show
+    )
+    model_path = workdir / "model.safetensors"
+    model.save(model_path)
+    click.echo(
+        f"    wrote {model_path}; rooms {', '.join(model.labels)}; final reconstruction "
+        f"error {errors[0][-1]:.4f} (layer 1), {errors[1][-1]:.4f} (layer 2)"
+    )
+
+    click.echo("4/5 classifying the test drives frame by frame")
+    scores = []
+    train_acc = score(model, data.pixels, data.rooms)[0]
+    click.echo(f"    {'log':<32} {'frames':>6} {'accuracy':>9} {'accepted':>9} {'acc@0.55':>9}")
+    click.echo(f"    {train_log.name:<32} {len(data.rooms):>6} {train_acc:>9.1%}   (training data)")
+    for key in config.test_runs:
+        test = read_training_set([logs[key]], progress=show)
+        acc, accepted, acc_accepted = score(model, test.pixels, test.rooms)
+        majority = test.rooms.count(max(set(data.rooms), key=data.rooms.count)) / len(test.rooms)
+        scores.append(
+            RunScore(logs[key].name, len(test.rooms), acc, accepted, acc_accepted, majority)
+        )
+        click.echo(
+            f"    {logs[key].name:<32} {len(test.rooms):>6} {acc:>9.1%} "
+            f"{accepted:>9.1%} {acc_accepted:>9.1%}"
+        )
+    commonest = max(set(data.rooms), key=data.rooms.count)
+    click.echo(
+        f"    (always answering the commonest training room, {commonest}, would score "
+        + ", ".join(f"{s.majority:.1%}" for s in scores)
+        + " on the test drives)"
+    )
+
+    click.echo("5/5 drawing the first layer's filters")
+    code = run_filters(model_path, workdir / "filters.png", force=True)
+    if code:
+        return code
+    report_path = workdir / "report.json"
+    report_path.write_text(
+        json.dumps(
+            {
+                "config": asdict(config),
+                "model": str(model_path),
+                "rooms": list(model.labels),
+                "training_accuracy": train_acc,
+                "tests": [asdict(s) for s in scores],
+            },
+            indent=2,
+        )
+        + "\n"
+    )
+    click.echo(f"wrote {report_path}")
     return 0
+
+
+def _indent(text: str) -> str:
+    return "\n".join("    " + line for line in text.splitlines())

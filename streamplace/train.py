@@ -12,7 +12,7 @@ softmax on the codes (thesis §5.4) and writes one model file (:mod:`streamplace
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,8 +22,9 @@ import torch
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from streamplace.console import guarded
 from streamplace.dbn import DBNConfig, parse_sizes
-from streamplace.errors import RecordingError, StreamplaceError, UsageError
+from streamplace.errors import RecordingError, UsageError
 from streamplace.features import (
     NORMALIZATIONS,
     TINY_HEIGHT,
@@ -126,17 +127,6 @@ def _sizes(text: str | Sequence[int], what: str) -> tuple[int, ...]:
     return tuple(int(v) for v in text)
 
 
-def _guard(body: Callable[[], int]) -> int:
-    try:
-        return body()
-    except StreamplaceError as exc:
-        click.echo(f"streamplace: {exc}", err=True)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        click.echo("streamplace: interrupted; nothing was written at the target", err=True)
-        return 130
-
-
 def run_train(
     logs: Sequence[Path],
     output: Path,
@@ -201,7 +191,7 @@ def run_train(
         click.echo(f"wrote {out} (final reconstruction error {final})")
         return 0
 
-    return _guard(body)
+    return guarded(body)
 
 
 def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: int = 2) -> int:
@@ -221,7 +211,7 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
         click.echo(f"wrote {out} ({weights.shape[1]} filters of {TINY_HEIGHT}x{TINY_WIDTH})")
         return 0
 
-    return _guard(body)
+    return guarded(body)
 
 
 def _set_threads(threads: int | None) -> None:

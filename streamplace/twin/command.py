@@ -34,7 +34,8 @@ import numpy.typing as npt
 from tqdm import tqdm
 
 from streamplace.cold import CONDITIONS, Pose, open_sequence
-from streamplace.errors import DatasetError, StreamplaceError, UsageError
+from streamplace.console import guarded
+from streamplace.errors import DatasetError, UsageError
 from streamplace.twin.floorplan import densify_path, plan_from_frames
 from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.plan import FloorPlan
@@ -241,7 +242,8 @@ def run_render(
 ) -> int:
     """The ``render`` command as a function: 0 on success, else the error's exit code
     (with ``streamplace: <message>`` on stderr)."""
-    try:
+
+    def body() -> int:
         folder, count = render_sequence(
             out,
             places=places,
@@ -257,14 +259,10 @@ def run_render(
             progress=progress,
             renderer=renderer,
         )
-    except StreamplaceError as exc:
-        click.echo(f"streamplace: {exc}", err=True)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        click.echo("streamplace: interrupted; nothing was written at the target", err=True)
-        return 130
-    click.echo(f"rendered {count} frames into {folder}")
-    return 0
+        click.echo(f"rendered {count} frames into {folder}")
+        return 0
+
+    return guarded(body)
 
 
 @click.command("render")

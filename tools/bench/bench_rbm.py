@@ -132,6 +132,7 @@ def worker(threads: int, epochs: int, rounds: int) -> dict[str, float]:
     import torch
 
     torch.set_num_threads(threads)
+    torch.set_flush_denormal(True)  # as the train CLI does; applies to both implementations
     data = _data(seed=0)
     theirs = _Learnergy(data)
     ours: list[float] = []
