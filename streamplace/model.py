@@ -15,9 +15,7 @@ keys and tensors are sorted, so the same model always gives the same bytes.
 from __future__ import annotations
 
 import json
-import os
 import struct
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,6 +26,7 @@ import torch
 from numpy.typing import NDArray
 from safetensors import SafetensorError, safe_open
 
+from streamplace.atomic import atomic_file
 from streamplace.dbn import DBN, DBNConfig, Normalizer, as_pixels, train_dbn
 from streamplace.errors import ModelError, StreamplaceError
 from streamplace.features import ZCA
@@ -234,17 +233,8 @@ def write_atomically(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
     if not path.parent.is_dir():
         raise ModelError(f"{path}: output folder {path.parent} does not exist")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            stream.write(data)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as stream:
+        stream.write(data)
 
 
 def _read_safetensors(path: Path) -> tuple[dict[str, str], dict[str, NDArray[np.float32]]]:

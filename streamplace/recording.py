@@ -26,7 +26,6 @@ import json
 import math
 import os
 import struct
-import tempfile
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -42,6 +41,7 @@ from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 from streamplace import __version__
+from streamplace.atomic import atomic_file
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.errors import RecordingError, UsageError
 
@@ -334,19 +334,10 @@ def create_log(path: Path, *, force: bool = False) -> Iterator[LogWriter]:
         raise UsageError(f"{path}: output exists; pass --force to overwrite it")
     if not path.parent.is_dir():
         raise UsageError(f"{path}: output folder {path.parent} does not exist")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            writer = LogWriter(stream)
-            yield writer
-            writer.finish()
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as stream:
+        writer = LogWriter(stream)
+        yield writer
+        writer.finish()
 
 
 # --------------------------------------------------------------------------- reading

@@ -1,0 +1,31 @@
+"""Outputs that appear only when complete: write a temporary file beside the target, then
+rename it into place. An interrupted or failed write leaves the target as it was."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import BinaryIO
+
+
+@contextmanager
+def atomic_file(path: Path) -> Iterator[BinaryIO]:
+    """A binary stream whose content replaces ``path`` when the block exits normally.
+
+    On any exception (KeyboardInterrupt included) the temporary file is removed and the
+    exception propagates. The folder of ``path`` must exist.
+    """
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    tmp = Path(tmp_name)
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            yield stream
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
