@@ -88,7 +88,7 @@ def run_demo(
     twin = workdir / "twin"
     logs: dict[tuple[int, str], Path] = {}
     lab = lab_name(config.lab_seed)
-    click.echo(f"1/5 rendering procedural lab {lab} (every {config.every}th frame)")
+    click.echo(f"1/5 rendering procedural lab {lab} (1 frame in {config.every})")
     for number, condition in (config.train_run, *config.test_runs):
         folder = twin / lab / f"seq{number}_{condition}1"
         if not (folder / "localization" / "places.lst").is_file():

@@ -206,3 +206,13 @@ def test_frames_without_labels_stream(small_sequence: Path, tmp_path: Path) -> N
     rest = list(frames)
     assert [f.index for f in rest] == list(range(1, 12))
     assert all(f.label is None for f in rest)
+
+
+def test_output_has_the_usual_permissions(small_sequence: Path, tmp_path: Path) -> None:
+    import os
+
+    log = tmp_path / "perm.mcap"
+    pack([small_sequence], log, progress=False)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert log.stat().st_mode & 0o777 == 0o666 & ~mask
