@@ -133,8 +133,11 @@ def info_command(log: Path, as_json: bool, recover: bool) -> None:
 )
 def demo_command(workdir: Path) -> None:
     """Run the main job end to end on the embedded default."""
+    import torch
+
     from streamplace.demo import run_demo
 
+    torch.set_flush_denormal(True)  # process-wide, once: subnormals slow CD (streamplace.train)
     workdir.mkdir(parents=True, exist_ok=True)
     sys.exit(guarded(lambda: run_demo(workdir)))
 

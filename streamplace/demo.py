@@ -1,6 +1,7 @@
 """``streamplace demo``: the main job end to end on the embedded default, a procedural twin.
 
-1. render a training drive and test drives of one procedural lab in the COLD layout;
+1. render a training drive and other drives (COLD's runs K) of one procedural lab, in the
+   COLD layout, under cloudy, night and sunny light;
 2. pack each into an MCAP log and summarize the training log;
 3. train the place model (tiny images, DBN 768-256-128, softmax) on the training log;
 4. classify every frame of the test logs, with and without the 0.55 rejection;
@@ -32,11 +33,11 @@ class DemoConfig:
     """What the demo renders and trains; defaults are the embedded default."""
 
     lab_seed: int = 3  # procedural lab twin3
-    train_run: tuple[int, str] = (1, "cloudy")  # (sequence number, condition) to train on
-    test_runs: tuple[tuple[int, str], ...] = (  # another drive (seq3) in each condition
-        (3, "cloudy"),
-        (3, "night"),
-        (3, "sunny"),
+    train_run: tuple[int, str, int] = (1, "cloudy", 1)  # (sequence, condition, run K)
+    test_runs: tuple[tuple[int, str, int], ...] = (  # other drives (K=2), every condition
+        (1, "cloudy", 2),
+        (1, "night", 2),
+        (1, "sunny", 2),
     )
     every: int = 2  # render every 2nd frame (~2.5 frames/s) to keep the demo short
     epochs: tuple[int, int] = (300, 100)  # the thesis protocol for the two RBMs
@@ -74,8 +75,6 @@ def run_demo(
     *,
     progress: bool | None = None,
 ) -> int:
-    import torch
-
     from streamplace.dbn import DBNConfig
     from streamplace.model import fit_place_model
     from streamplace.softmax import SoftmaxConfig
@@ -83,19 +82,19 @@ def run_demo(
     from streamplace.twin.command import render_sequence
     from streamplace.twin.procedural import lab_name
 
-    torch.set_flush_denormal(True)  # subnormal sigmoids slow CD several-fold (streamplace.train)
     show = sys.stderr.isatty() if progress is None else progress
     twin = workdir / "twin"
-    logs: dict[tuple[int, str], Path] = {}
+    logs: dict[tuple[int, str, int], Path] = {}
     lab = lab_name(config.lab_seed)
     click.echo(f"1/5 rendering procedural lab {lab} (1 frame in {config.every})")
-    for number, condition in (config.train_run, *config.test_runs):
-        folder = twin / lab / f"seq{number}_{condition}1"
+    for number, condition, run in (config.train_run, *config.test_runs):
+        folder = twin / lab / f"seq{number}_{condition}{run}"
         if not (folder / "localization" / "places.lst").is_file():
             folder, count = render_sequence(
                 twin,
                 procedural=config.lab_seed,
                 sequence=number,
+                run=run,
                 condition=condition,
                 every=config.every,
                 progress=progress,
@@ -103,10 +102,10 @@ def run_demo(
             click.echo(f"    rendered {count} frames into {folder}")
         else:
             click.echo(f"    reusing {folder}")
-        log = workdir / f"{lab}-seq{number}_{condition}1.mcap"
+        log = workdir / f"{lab}-{folder.name}.mcap"
         report = pack([folder], log, force=True, progress=progress)
         click.echo(f"    packed {report.frames} frames into {log}")
-        logs[(number, condition)] = log
+        logs[(number, condition, run)] = log
 
     train_log = logs[config.train_run]
     click.echo(f"2/5 the training log\n{_indent(format_summary(summarize(train_log)))}")

@@ -45,7 +45,7 @@ def write_sequence(
 
 
 def synthetic_rows(
-    n: int, *, t0_ns: int = 1_152_886_489_631_946_000, labels: tuple[str, ...] = ("CR-A", "PA-A")
+    n: int, *, t0_ns: int = 1_150_000_123_456_789_000, labels: tuple[str, ...] = ("CR-A", "PA-A")
 ) -> list[tuple[str, str]]:
     """n frames 0.204 s apart along a line, with a 60 s gap in the middle."""
     rows = []

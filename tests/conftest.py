@@ -8,6 +8,7 @@ missing, those tests skip on a developer machine and fail loudly under ``CI=true
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -49,6 +50,16 @@ def small_sequence(tmp_path: Path) -> Path:
     odom = [
         (t0 + 100_000_000 * k, Pose(0.1 * k, 0.0, 0.01 * k))
         for k in range(40)
-        for t0 in [1_152_886_489_631_946_000]
+        for t0 in [1_150_000_123_456_789_000]
     ]
     return write_sequence(tmp_path / "freiburg" / "seq1_cloudy1", rows, odom=odom)
+
+
+@pytest.fixture(autouse=True)
+def _restore_float_state() -> Iterator[None]:
+    """Commands set torch's process-wide flush-to-zero at their entry; undo it after each test
+    (hypothesis, rightly, refuses to run with subnormals flushed)."""
+    yield
+    import torch
+
+    torch.set_flush_denormal(False)

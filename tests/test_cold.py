@@ -97,10 +97,10 @@ def test_real_timing_gap_is_kept(cold_samples: Path) -> None:
 
 
 def test_integer_coordinates_parse() -> None:
-    name = "t1152886489.631946_x22_y-3_a0.5.jpeg"
+    name = "t1150000123.456789_x22_y-3_a0.5.jpeg"
     parsed = parse_image_name(name)
     assert parsed.pose == Pose(22.0, -3.0, 0.5)
-    assert parsed.stamp_ns == 1_152_886_489_631_946_000
+    assert parsed.stamp_ns == 1_150_000_123_456_789_000
 
 
 @given(

@@ -13,14 +13,14 @@ from streamplace.recording import iter_frames
 
 
 def test_demo_end_to_end(tmp_path: Path) -> None:
-    config = DemoConfig(every=25, epochs=(3, 2), test_runs=((3, "night"),))
+    config = DemoConfig(every=25, epochs=(3, 2), test_runs=((1, "night", 2),))
     assert run_demo(tmp_path, config, progress=False) == 0
     report = json.loads((tmp_path / "report.json").read_text())
     model = PlaceModel.load(tmp_path / "model.safetensors")
     assert report["rooms"] == list(model.labels)
     assert "CR" in model.labels
     (test,) = report["tests"]
-    assert test["log"] == "twin3-seq3_night1.mcap"
+    assert test["log"] == "twin3-seq1_night2.mcap"
     frames = list(iter_frames(tmp_path / test["log"]))
     assert test["frames"] == len(frames) > 10
     assert 0.0 <= test["accuracy"] <= 1.0

@@ -28,7 +28,7 @@ from streamplace.train import (
 )
 
 ROOMS = ("CR-A", "1PO1-A", "KT-A")
-T0 = 1_152_886_489_631_946_000
+T0 = 1_150_000_123_456_789_000
 FAST = {"layers": "16,8", "epochs": "2,2"}
 
 

@@ -8,8 +8,9 @@ Two sources:
   ``<out>/<lab>/seq<N>_<condition><K>``: number and index from the source, condition from
   ``--condition``.
 - ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.procedural`), with the
-  tour of sequence ``--sequence N`` (odd: standard path, even: extended path), written as
-  ``<out>/twin<SEED>/seq<N>_<condition>1``.
+  tour of sequence ``--sequence N`` (odd: standard path, even: extended path) and run
+  ``--run K`` (another drive of that kind; conditions of one run share the drive), written
+  as ``<out>/twin<SEED>/seq<N>_<condition><K>``.
 
 The floor plan, the path and the odometry depend only on the source (and ``N``); the
 condition changes only the light, and the run seed (by default derived from lab and
@@ -57,6 +58,7 @@ RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRe
 #: adds the robot's half width on top), metres.
 _PATH_RADIUS = 0.1
 _DAY_NS = 86_400 * 1_000_000_000
+_RUN_GAP_NS = 2 * 3_600 * 1_000_000_000  # runs of one sequence start two hours apart
 
 
 class RenderJob(NamedTuple):
@@ -109,19 +111,31 @@ def job_from_places(places: Path, condition: str, run_seed: int | None) -> Rende
     )
 
 
-def job_from_procedural(seed: int, number: int, condition: str, run_seed: int | None) -> RenderJob:
-    """The render job for sequence ``number`` of procedural lab ``seed``."""
+def job_from_procedural(
+    seed: int, number: int, condition: str, run_seed: int | None, run: int = 1
+) -> RenderJob:
+    """The render job for run ``run`` (COLD's K) of sequence ``number`` of lab ``seed``.
+
+    As in COLD, each run is a drive of its own along the sequence's kind of path: runs
+    differ in the tour (run 1 is the sequence's reference drive) and in time (runs are
+    _RUN_GAP_NS apart, so several runs pack into one log). Conditions of one run share the
+    drive, so that they differ in appearance only.
+    """
     if seed < 0:
         raise UsageError(f"--procedural seed must be non-negative, got {seed}")
     if number < 1:
         raise UsageError(f"--sequence must be at least 1, got {number}")
+    if run < 1:
+        raise UsageError(f"--run must be at least 1, got {run}")
     plan = procedural_plan(seed)
     config = TourConfig()
-    config = replace(config, start_ns=config.start_ns + (number - 1) * _DAY_NS)
-    tour = plan_tour(plan, cold_route(plan, number), [seed, number], config)
-    odometry = drifting_odometry(tour.poses, [seed, number, 1])
+    start_ns = config.start_ns + (number - 1) * _DAY_NS + (run - 1) * _RUN_GAP_NS
+    config = replace(config, start_ns=start_ns)
+    drive = [seed, number] if run == 1 else [seed, number, run]
+    tour = plan_tour(plan, cold_route(plan, number), drive, config)
+    odometry = drifting_odometry(tour.poses, [*drive, 1])
     lab = lab_name(seed)
-    name = f"seq{number}_{condition}1"
+    name = f"seq{number}_{condition}{run}"
     rseed = run_seed if run_seed is not None else _seed(f"{lab}/{name}")
     path, _ = densify_path(
         tour.path,
@@ -141,6 +155,7 @@ def job_from_procedural(seed: int, number: int, condition: str, run_seed: int | 
             "condition": condition,
             "run_seed": rseed,
             "path": "standard" if number % 2 else "extended",
+            "run": run,
             "visits": list(tour.visits),
         },
         source=None,
@@ -170,6 +185,7 @@ def render_sequence(
     procedural: int | None = None,
     condition: str,
     sequence: int | None = None,
+    run: int | None = None,
     run_seed: int | None = None,
     start: int = 0,
     end: int | None = None,
@@ -187,13 +203,19 @@ def render_sequence(
     if condition not in CONDITIONS:
         raise UsageError(f"--condition must be one of {', '.join(CONDITIONS)}, got {condition!r}")
     if places is not None:
-        if sequence is not None:
-            raise UsageError("--sequence is for --procedural; --places takes it from the path")
+        if sequence is not None or run is not None:
+            raise UsageError(
+                "--sequence and --run are for --procedural; --places takes them from the path"
+            )
         job = job_from_places(places, condition, run_seed)
     else:
         assert procedural is not None
         job = job_from_procedural(
-            procedural, 1 if sequence is None else sequence, condition, run_seed
+            procedural,
+            1 if sequence is None else sequence,
+            condition,
+            run_seed,
+            1 if run is None else run,
         )
     target = out / job.lab / job.name
     if job.source is not None and target.resolve() == job.source.resolve():
@@ -231,6 +253,7 @@ def run_render(
     procedural: int | None = None,
     condition: str = "cloudy",
     sequence: int | None = None,
+    run: int | None = None,
     run_seed: int | None = None,
     start: int = 0,
     end: int | None = None,
@@ -250,6 +273,7 @@ def run_render(
             procedural=procedural,
             condition=condition,
             sequence=sequence,
+            run=run,
             run_seed=run_seed,
             start=start,
             end=end,
@@ -286,6 +310,12 @@ def run_render(
     metavar="N",
     help="Procedural sequence number (odd: standard path, even: extended). Default 1.",
 )
+@click.option(
+    "--run",
+    type=int,
+    metavar="K",
+    help="Procedural run K of the sequence (COLD's <cond>K): another drive. Default 1.",
+)
 @click.option("--run-seed", type=int, help="Seed of the run-to-run changes (default: from names).")
 @click.option("--start", type=int, default=0, show_default=True, help="First frame index.")
 @click.option("--end", type=int, help="Stop before this frame index.")
@@ -299,6 +329,7 @@ def render_command(
     condition: str,
     out: Path,
     sequence: int | None,
+    run: int | None,
     run_seed: int | None,
     start: int,
     end: int | None,
@@ -316,6 +347,7 @@ def render_command(
             procedural=procedural,
             condition=condition,
             sequence=sequence,
+            run=run,
             run_seed=run_seed,
             start=start,
             end=end,

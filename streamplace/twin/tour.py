@@ -62,7 +62,7 @@ class TourConfig:
     turn_accel: float = 1.2  # angular acceleration, rad/s^2
     frame_period: float = 0.204  # mean time between frames, s (COLD's median)
     frame_jitter: float = 0.003  # standard deviation of the frame period, s
-    start_ns: int = 1_152_886_489_000_000_000  # first frame time, ns (COLD Freiburg, 2006)
+    start_ns: int = 1_150_000_000_000_000_000  # first frame time, ns (June 2006, as COLD)
 
 
 class Door(NamedTuple):

@@ -198,3 +198,17 @@ def test_pack_and_info_read_a_rendered_sequence(cloudy: Path, tmp_path: Path, ca
     assert [f.label.text if f.label else None for f in back] == [f.label.text for f in seq]
     assert [f.image_name for f in back] == [f.image_name for f in seq]
     assert all(f.odom is not None for f in back)
+
+
+def test_runs_are_separate_drives() -> None:
+    """COLD's <cond>K: run 2 is another drive (and later in time); conditions share a drive."""
+    from streamplace.twin.command import job_from_procedural
+
+    first = job_from_procedural(3, 1, "cloudy", None)
+    night = job_from_procedural(3, 1, "night", None)
+    second = job_from_procedural(3, 1, "cloudy", None, run=2)
+    assert (first.name, second.name) == ("seq1_cloudy1", "seq1_cloudy2")
+    assert [f.pose for f in night.frames] == [f.pose for f in first.frames]
+    assert [f.pose for f in second.frames] != [f.pose for f in first.frames]
+    assert second.frames[0].stamp_ns > first.frames[-1].stamp_ns  # they pack into one log
+    assert second.meta["visits"] == first.meta["visits"]  # the same kind of path

@@ -54,7 +54,7 @@ def assert_closed(plan: FloorPlan) -> None:
 
 
 def frame(k: int, x: float, y: float, label: str) -> ColdFrame:
-    stamp = 1_152_886_489_000_000_000 + k * 204_000_000
+    stamp = 1_150_000_000_000_000_000 + k * 204_000_000
     pose = Pose(x, y, 0.0)
     return ColdFrame(k, stamp, pose, PlaceLabel.parse(label), Path(format_image_name(stamp, pose)))
 

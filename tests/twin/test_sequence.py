@@ -121,9 +121,9 @@ def test_bad_names_and_frames_are_refused(tmp_path, tour_frames) -> None:
 
 def test_real_frames_keep_their_names_exactly() -> None:
     names = [
-        "t1152886489.631946_x22_y-3.5_a0.jpeg",
-        "t1152886489.835959_x22.1_y-3.5_a0.1.jpeg",
-        "t1152886490.040076_x22.2_y-3.50000_a0.2.jpeg",
+        "t1150000123.456789_x22_y-3.5_a0.jpeg",
+        "t1150000123.660802_x22.1_y-3.5_a0.1.jpeg",
+        "t1150000123.864815_x22.2_y-3.50000_a0.2.jpeg",
     ]
     from streamplace.cold import parse_image_name
 
