@@ -12,8 +12,8 @@ topic              schema                          content
 =================  ==============================  ==========================================
 
 The three per-frame messages share the MCAP message ``sequence`` field: the frame's index in
-the log, which is how :func:`iter_frames` joins them (COLD has repeated timestamps, so time
-alone is not a key). Metadata records: ``streamplace.log`` once, ``streamplace.sequence`` per
+the log, which is how :func:`iter_frames` joins them (nothing makes capture times unique,
+so time alone is not a key). Metadata records: ``streamplace.log`` once, ``streamplace.sequence`` per
 packed sequence.
 
 Reading follows the mcap library's split: :func:`iter_raw` yields raw messages lazily,
