@@ -10,15 +10,23 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
+from streamplace.errors import UsageError
+
 
 @contextmanager
 def atomic_file(path: Path) -> Iterator[BinaryIO]:
     """A binary stream whose content replaces ``path`` when the block exits normally.
 
     On any exception (KeyboardInterrupt included) the temporary file is removed and the
-    exception propagates. The folder of ``path`` must exist.
+    exception propagates. The folder of ``path`` must exist; one that cannot be written to
+    is a :class:`UsageError` naming ``path``.
     """
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(
+            prefix=f".{path.name}.", suffix=".partial", dir=path.parent
+        )
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write here: {exc.strerror}") from None
     tmp = Path(tmp_name)
     try:
         os.chmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions

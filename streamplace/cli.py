@@ -16,6 +16,7 @@ import click
 
 from streamplace import __version__
 from streamplace.console import guarded
+from streamplace.errors import UsageError
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -138,8 +139,15 @@ def demo_command(workdir: Path) -> None:
     from streamplace.demo import run_demo
 
     torch.set_flush_denormal(True)  # process-wide, once: subnormals slow CD (streamplace.train)
-    workdir.mkdir(parents=True, exist_ok=True)
-    sys.exit(guarded(lambda: run_demo(workdir)))
+
+    def body() -> int:
+        try:
+            workdir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UsageError(f"{workdir}: cannot make the work folder: {exc.strerror}") from None
+        return run_demo(workdir)
+
+    sys.exit(guarded(body))
 
 
 def _register() -> None:

@@ -289,7 +289,7 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
     """Parse ``places.lst`` lazily into :class:`ColdFrame` records.
 
     Every malformed line is a :class:`DatasetError` naming ``file:line``; so are times that
-    go backwards (COLD lists frames in time order).
+    go backwards (COLD lists frames in time order) and an image listed twice.
     """
     try:
         handle = places.open("r", encoding="utf-8", newline="")
@@ -299,6 +299,7 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
         last_ns = -1
         index = 0
         lineno = 0
+        first_line: dict[str, int] = {}  # image name -> line it was first listed on
         while True:
             try:
                 raw = handle.readline()
@@ -321,6 +322,12 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
                 label = PlaceLabel.parse(text)
             except ValueError as exc:
                 raise DatasetError(f"{where(places, lineno)}: {exc}") from None
+            if name in first_line:
+                raise DatasetError(
+                    f"{where(places, lineno)}: image {name} is listed twice "
+                    f"(first on line {first_line[name]})"
+                )
+            first_line[name] = lineno
             if image.stamp_ns < last_ns:
                 raise DatasetError(
                     f"{where(places, lineno)}: time goes backwards "

@@ -62,17 +62,21 @@ class LogSummary:
 
 
 def summarize(path: Path, *, recover: bool = False) -> LogSummary:
-    """Summarize a complete log, or with ``recover`` whatever a damaged log still holds."""
+    """Summarize a complete log; with ``recover``, when the log is truncated or damaged,
+    summarize whatever its complete, intact chunks still hold instead of failing."""
     path = Path(path)
-    if recover:
-        recovery = Recovery(path)
-        summary = _summarize(path, recovery.messages(), complete=False)
-        return replace(summary, stopped=recovery.stopped)
-    summary = _summarize(path, iter_raw(path), complete=True)
-    metadata: list[dict[str, object]] = [
-        {"name": name, "data": data} for name, data in read_metadata(path)
-    ]
-    return replace(summary, metadata=metadata)
+    try:
+        summary = _summarize(path, iter_raw(path), complete=True)
+        metadata: list[dict[str, object]] = [
+            {"name": name, "data": data} for name, data in read_metadata(path)
+        ]
+        return replace(summary, metadata=metadata)
+    except RecordingError:
+        if not recover:
+            raise
+    recovery = Recovery(path)
+    summary = _summarize(path, recovery.messages(), complete=False)
+    return replace(summary, stopped=recovery.stopped)
 
 
 def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) -> LogSummary:

@@ -13,8 +13,8 @@ topic              schema                          content
 
 The three per-frame messages share the MCAP message ``sequence`` field: the frame's index in
 the log, which is how :func:`iter_frames` joins them (nothing makes capture times unique,
-so time alone is not a key). Metadata records: ``streamplace.log`` once, ``streamplace.sequence`` per
-packed sequence.
+so time alone is not a key). Metadata records: ``streamplace.log`` once,
+``streamplace.sequence`` per packed sequence.
 
 Reading follows the mcap library's split: :func:`iter_raw` yields raw messages lazily,
 :func:`decode_frames` turns them into :class:`LogFrame` records.
@@ -26,7 +26,7 @@ import json
 import math
 import os
 import struct
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +39,7 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
+from zstandard import ZstdError
 
 from streamplace import __version__
 from streamplace.atomic import atomic_file
@@ -100,7 +101,8 @@ class LogFrame:
     label: PlaceLabel | None  #: ground truth, None when the log has none for this frame
     sequence: str  #: "<lab>/<sequence name>"
     image_name: str  #: the original COLD image name ("" when unknown)
-    odom: Pose | None  #: latest wheel odometry at or before this frame, if any
+    odom: Pose | None  #: latest wheel odometry of this sequence at or before this frame
+    odom_time_ns: int | None  #: when that odometry reading was taken
 
 
 class RawMessage(NamedTuple):
@@ -330,6 +332,8 @@ def create_log(path: Path, *, force: bool = False) -> Iterator[LogWriter]:
     KeyboardInterrupt) the temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{path}: is a folder; give a file name for the log")
     if path.exists() and not force:
         raise UsageError(f"{path}: output exists; pass --force to overwrite it")
     if not path.parent.is_dir():
@@ -393,8 +397,20 @@ def iter_raw(path: Path, topics: Iterable[str] | None = None) -> Iterator[RawMes
                     message.sequence,
                     message.data,
                 )
-        except (McapError, struct.error, ValueError, EOFError) as exc:
+        except _CORRUPT as exc:
             raise RecordingError(f"{path}: corrupt MCAP log ({_describe(exc)})") from None
+
+
+#: What the mcap library and its decompressors raise on damaged bytes: its own errors, short
+#: reads, CRC mismatches (a ValueError), zstd's ZstdError and lz4's RuntimeError.
+_CORRUPT: tuple[type[BaseException], ...] = (
+    McapError,
+    struct.error,
+    ValueError,
+    EOFError,
+    ZstdError,
+    RuntimeError,
+)
 
 
 def _describe(exc: BaseException) -> str:
@@ -410,14 +426,21 @@ _EXPECTED_SCHEMAS = {
 }
 
 
-def decode_frames(path: Path, messages: Iterable[RawMessage]) -> Iterator[LogFrame]:
+def decode_frames(
+    path: Path,
+    messages: Iterable[RawMessage],
+    spans: Mapping[str, tuple[int, int]] | None = None,
+) -> Iterator[LogFrame]:
     """Join the per-frame messages (by their shared ``sequence`` index) into frames.
 
     Frames are yielded in log-time order. A frame needs an image and a pose; the label is
-    optional (a log without ground truth still replays). ``path`` only names the log in errors.
+    optional (a log without ground truth still replays). ``spans`` (sequence -> first and
+    last frame time, from :func:`sequence_spans`) keeps one sequence's odometry off the
+    frames of the next. ``path`` only names the log in errors.
     """
     pending: dict[int, dict[str, RawMessage]] = {}
-    odom: Pose | None = None
+    odom: _Odom | None = None
+    spans = spans or {}
     index = 0
     for msg in messages:
         expected = _EXPECTED_SCHEMAS.get(msg.topic)
@@ -430,10 +453,10 @@ def decode_frames(path: Path, messages: Iterable[RawMessage]) -> Iterator[LogFra
         for key in [k for k, p in pending.items() if _time(p) < msg.log_time_ns]:
             parts = pending.pop(key)
             if IMAGE_TOPIC in parts and POSE_TOPIC in parts:
-                yield _frame(path, index, parts, odom)
+                yield _frame(path, index, parts, odom, spans)
                 index += 1
         if msg.topic == ODOM_TOPIC:
-            odom = _decode(path, msg, decode_pose)
+            odom = _Odom(msg.log_time_ns, _decode(path, msg, decode_pose))
             continue
         if msg.topic not in FRAME_TOPICS:
             continue
@@ -441,12 +464,17 @@ def decode_frames(path: Path, messages: Iterable[RawMessage]) -> Iterator[LogFra
         parts[msg.topic] = msg
         if len(parts) == len(FRAME_TOPICS):
             del pending[msg.sequence]
-            yield _frame(path, index, parts, odom)
+            yield _frame(path, index, parts, odom, spans)
             index += 1
     for parts in sorted(pending.values(), key=_time):
         if IMAGE_TOPIC in parts and POSE_TOPIC in parts:
-            yield _frame(path, index, parts, odom)
+            yield _frame(path, index, parts, odom, spans)
             index += 1
+
+
+class _Odom(NamedTuple):
+    stamp_ns: int
+    pose: Pose
 
 
 def _time(parts: dict[str, RawMessage]) -> int:
@@ -462,13 +490,21 @@ def _decode(path: Path, msg: RawMessage, fn: Any) -> Any:
         ) from None
 
 
-def _frame(path: Path, index: int, parts: dict[str, RawMessage], odom: Pose | None) -> LogFrame:
+def _frame(
+    path: Path,
+    index: int,
+    parts: dict[str, RawMessage],
+    odom: _Odom | None,
+    spans: Mapping[str, tuple[int, int]],
+) -> LogFrame:
     image = parts[IMAGE_TOPIC]
     pose = _decode(path, parts[POSE_TOPIC], decode_pose)
     label: PlaceLabel | None = None
     sequence = image_name = ""
     if LABEL_TOPIC in parts:
         label, sequence, image_name = _decode(path, parts[LABEL_TOPIC], decode_label)
+    if odom is not None and sequence in spans and odom.stamp_ns < spans[sequence][0]:
+        odom = None  # a reading of an earlier sequence
     return LogFrame(
         index=index,
         log_time_ns=image.log_time_ns,
@@ -477,14 +513,28 @@ def _frame(path: Path, index: int, parts: dict[str, RawMessage], odom: Pose | No
         label=label,
         sequence=sequence,
         image_name=image_name,
-        odom=odom,
+        odom=odom.pose if odom is not None else None,
+        odom_time_ns=odom.stamp_ns if odom is not None else None,
     )
 
 
 def iter_frames(path: Path | str) -> Iterator[LogFrame]:
     """Yield the frames of a log lazily, in log-time order, with memory flat in log size."""
     path = Path(path)
-    return decode_frames(path, iter_raw(path, [*FRAME_TOPICS, ODOM_TOPIC]))
+    return decode_frames(path, iter_raw(path, [*FRAME_TOPICS, ODOM_TOPIC]), sequence_spans(path))
+
+
+def sequence_spans(path: Path) -> dict[str, tuple[int, int]]:
+    """ "<lab>/<sequence>" -> (first, last frame time) from the log's sequence metadata."""
+    spans: dict[str, tuple[int, int]] = {}
+    for name, doc in read_metadata(path):
+        if name == SEQUENCE_METADATA:
+            try:
+                key = f"{doc['lab']}/{doc['sequence']}"
+                spans[key] = (int(doc["start_ns"]), int(doc["end_ns"]))
+            except (KeyError, ValueError):
+                raise RecordingError(f"{path}: malformed {SEQUENCE_METADATA} metadata") from None
+    return spans
 
 
 def read_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
@@ -493,7 +543,7 @@ def read_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
     with Path(path).open("rb") as f:
         try:
             return [(m.name, dict(m.metadata)) for m in make_reader(f).iter_metadata()]
-        except (McapError, struct.error, ValueError, EOFError) as exc:
+        except _CORRUPT as exc:
             raise RecordingError(f"{path}: corrupt MCAP log ({_describe(exc)})") from None
 
 
@@ -510,8 +560,13 @@ class Recovery:
 
     def messages(self) -> Iterator[RawMessage]:
         try:
+            check_log(self.path)
+        except RecordingError as exc:
+            if "truncated" not in str(exc):
+                raise  # missing, a folder, empty, or not MCAP at all: nothing to recover
+        try:
             with self.path.open("rb") as f:
-                reader = NonSeekingReader(f)
+                reader = NonSeekingReader(f, validate_crcs=True)
                 for schema, channel, message in reader.iter_messages(log_time_order=False):
                     yield RawMessage(
                         channel.topic,
@@ -520,7 +575,5 @@ class Recovery:
                         message.sequence,
                         message.data,
                     )
-        except FileNotFoundError:
-            raise RecordingError(f"{self.path}: no such log file") from None
-        except (McapError, struct.error, ValueError, EOFError) as exc:
+        except _CORRUPT as exc:
             self.stopped = _describe(exc)

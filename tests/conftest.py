@@ -32,7 +32,7 @@ def shared_dir() -> Path:
             f"STREAMPLACE_SHARED={root} has no data/cold-samples; "
             "set STREAMPLACE_SHARED to the folder holding the real COLD label files"
         )
-        if os.environ.get("CI"):
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
             pytest.fail(message)
         pytest.skip(message)
     return root

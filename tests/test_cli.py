@@ -98,12 +98,19 @@ def test_missing_image_and_skip(
     assert "skipped 1 missing image(s)" in captured.err
 
 
+def _zero_width(jpeg: bytes) -> bytes:
+    at = jpeg.index(b"\xff\xc0")  # SOF0: FF C0, length, precision, height, width
+    return jpeg[: at + 7] + b"\x00\x00" + jpeg[at + 9 :]
+
+
 @pytest.mark.parametrize(
     ("damage", "message"),
     [
         (lambda b: b[: len(b) // 2], "truncated JPEG (no EOI marker)"),
         (lambda b: b"GIF89a" + b[6:], "not a JPEG file"),
-        (lambda b: b[:2] + b"\x00" * (len(b) - 4) + b[-2:], "unreadable JPEG"),
+        (lambda b: b[:2] + b"\x00" * (len(b) - 4) + b[-2:], "corrupt JPEG (no marker at byte 2)"),
+        (lambda b: b[:200] + b"\x00" * 200 + b[400:], "corrupt JPEG"),  # a damaged header
+        (_zero_width, "unreadable JPEG"),  # well-formed segments, but a 0-pixel-wide frame
     ],
 )
 def test_unreadable_jpeg(
@@ -192,3 +199,68 @@ def test_info_corrupt_chunk(
     bad.write_bytes(bytes(data))
     assert run_info(bad) == 1
     one_line_error(capsys.readouterr().err, str(bad), "corrupt MCAP log")
+
+
+def _corrupt_zstd_frame(log: Path, out: Path) -> Path:
+    data = bytearray(log.read_bytes())
+    at = data.index(b"\x28\xb5\x2f\xfd")  # the zstd frame magic of the first chunk
+    data[at + 4 : at + 18] = b"\xff" * 14
+    out.write_bytes(bytes(data))
+    return out
+
+
+def test_corrupt_compressed_chunk(packed: Path, tmp_path: Path, capsys) -> None:
+    bad = _corrupt_zstd_frame(packed, tmp_path / "zstd.mcap")
+    assert run_info(bad) == 1
+    one_line_error(capsys.readouterr().err, str(bad), "corrupt MCAP log")
+    assert run_info(bad, recover=True, as_json=True) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["frames"] == 0
+    assert "ZstdError" in doc["stopped"]
+
+
+def test_recover_on_a_complete_log_is_a_full_summary(packed: Path, capsys) -> None:
+    assert run_info(packed, recover=True, as_json=True) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["complete"] is True
+    assert doc["frames"] == 12
+    assert doc["metadata"]
+
+
+def test_recover_refuses_what_is_not_a_log(tmp_path: Path, capsys) -> None:
+    assert run_info(tmp_path, recover=True) == 1
+    one_line_error(capsys.readouterr().err, str(tmp_path), "is a folder")
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    assert run_info(junk, recover=True) == 1
+    one_line_error(capsys.readouterr().err, str(junk), "not an MCAP log")
+
+
+def test_unwritable_or_folder_output(small_sequence: Path, tmp_path: Path, capsys) -> None:
+    target = tmp_path / "ro" / "out.mcap"
+    target.parent.mkdir()
+    target.parent.chmod(0o500)
+    try:
+        code = run_pack([small_sequence], target, progress=False)
+        if code == 0:  # root ignores permission bits; use a path that cannot hold files
+            target.unlink()
+            code = run_pack([small_sequence], Path("/proc/streamplace.mcap"), progress=False)
+            one_line_error(capsys.readouterr().err, "/proc/streamplace.mcap", "cannot write")
+        else:
+            one_line_error(capsys.readouterr().err, str(target), "cannot write")
+        assert code == 2
+    finally:
+        target.parent.chmod(0o700)
+    folder = tmp_path / "adir"
+    folder.mkdir()
+    assert run_pack([small_sequence], folder, force=True, progress=False) == 2
+    one_line_error(capsys.readouterr().err, str(folder), "is a folder")
+
+
+def test_demo_workdir_that_is_a_file(tmp_path: Path) -> None:
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    result = CliRunner().invoke(main, ["demo", "--workdir", str(afile)])
+    assert result.exit_code == 2
+    assert "cannot make the work folder" in result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit)

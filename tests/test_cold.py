@@ -219,3 +219,14 @@ def test_malformed_odometry(tmp_path: Path) -> None:
     tdf.write_text("ODOMETRY 0 0 1 2 3 0 0 0.1 0.2 0 0.3\nODOMETRY 0 0 1 x\n")
     with pytest.raises(DatasetError, match=r"odom.tdf:2: odometry record has 5 fields"):
         list(read_odometry(tdf))
+
+
+def test_image_listed_twice(tmp_path: Path) -> None:
+    places = tmp_path / "places.lst"
+    line = "t5.000000_x0_y0_a0.jpeg CR-A\n"
+    places.write_text(line + "t6.000000_x0_y0_a0.jpeg CR-A\n" + line)
+    with pytest.raises(
+        DatasetError,
+        match=r"places.lst:3: image t5.000000_x0_y0_a0.jpeg is listed twice \(first on line 1\)",
+    ):
+        list(iter_places(places, tmp_path))

@@ -210,3 +210,147 @@ def test_save_into_missing_folder_is_a_model_error(tmp_path, trained):
     with pytest.raises(ModelError, match="does not exist"):
         model.save(tmp_path / "no" / "m.safetensors")
     assert not os.listdir(tmp_path)
+
+
+# ------------------------------------------------------------------ crafted files
+# Each is our own file with one thing changed; each must be a ModelError naming the file
+# and what is wrong, never another exception and never a model that loads.
+
+
+@pytest.fixture(scope="module")
+def trained_zca():
+    x, y = dataset(150, seed=2)
+    model, _ = fit_place_model(x, y, small("zca"))
+    return model
+
+
+def with_config(model: PlaceModel, path, section: str, key: str, value):
+    """``model``'s file with ``config[section][key] = value`` (a missing key if ``...``)."""
+    config = json.loads(model.metadata()["config"])
+    if value is ...:
+        del config[section][key]
+    else:
+        config[section][key] = value
+    meta = {**model.metadata(), "config": json.dumps(config)}
+    path.write_bytes(serialize(model.tensors(), meta))
+    return path
+
+
+def with_nan(model: PlaceModel, path, name: str):
+    tensors = model.tensors()
+    tensors[name] = tensors[name].copy()
+    tensors[name].flat[-1] = np.nan
+    path.write_bytes(serialize(tensors, model.metadata()))
+    return path
+
+
+def with_bf16(model: PlaceModel, path, name: str):
+    import torch
+    from safetensors.torch import save_file as save_torch
+
+    tensors = {k: torch.from_numpy(v.copy()) for k, v in model.tensors().items()}
+    tensors[name] = tensors[name].to(torch.bfloat16)
+    save_torch(tensors, str(path), metadata=model.metadata())
+    return path
+
+
+CONFIG_CASES = {
+    # (section, key, value): what the message must say
+    "seed-string": ("dbn", "seed", "x", ["dbn.seed", '"x"', "expected an integer"]),
+    "rate-string": ("dbn", "learning_rate", "fast", ["dbn.learning_rate", "a finite number"]),
+    "switch-null": ("dbn", "momentum_switch_epoch", None, ["momentum_switch_epoch", "null"]),
+    "layers-float": ("dbn", "layers", [256, 128.7], ["dbn.layers", "[256, 128.7]", "integer"]),
+    "cd_k-float": ("dbn", "cd_k", 1.5, ["dbn.cd_k", "1.5", "expected an integer"]),
+    "cd_k-bool": ("dbn", "cd_k", True, ["dbn.cd_k", "true", "expected an integer"]),
+    "epsilon-nan": ("dbn", "zca_epsilon", float("nan"), ["dbn.zca_epsilon", "finite number"]),
+    "normalization": ("dbn", "normalization", "pca", ["dbn.normalization", "'local', 'zca'"]),
+    "layers-not-list": ("dbn", "layers", 20, ["dbn.layers", "expected a list"]),
+    "softmax-iterations": ("softmax", "max_iterations", "9", ["softmax.max_iterations"]),
+    "missing-setting": ("dbn", "seed", ..., ["missing settings ['seed']"]),
+    "unknown-setting": ("softmax", "colour", "red", ["unknown settings ['colour']"]),
+    "out-of-range": ("dbn", "learning_rate", -1.0, ["config is invalid", "learning rate"]),
+    "layer-mismatch": ("dbn", "epochs", [3], ["config is invalid", "one epoch count per layer"]),
+}
+
+
+@pytest.mark.parametrize("case", list(CONFIG_CASES))
+def test_config_of_wrong_type_or_range_is_refused(tmp_path, trained, case):
+    model, _, _ = trained
+    section, key, value, fragments = CONFIG_CASES[case]
+    path = with_config(model, tmp_path / f"{case}.safetensors", section, key, value)
+    with pytest.raises(ModelError) as info:
+        PlaceModel.load(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: "), message
+    for fragment in fragments:
+        assert fragment in message, message
+
+
+@pytest.mark.parametrize(
+    ("zca", "name"),
+    [
+        (False, "softmax.bias"),
+        (False, "softmax.weights"),
+        (False, "rbm.1.hidden_bias"),
+        (True, "normalization.mean"),
+        (True, "normalization.matrix"),
+    ],
+)
+def test_non_finite_tensors_are_refused_wherever_they_are(
+    tmp_path, trained, trained_zca, zca, name
+):
+    model = trained_zca if zca else trained[0]
+    path = with_nan(model, tmp_path / "nan.safetensors", name)
+    with pytest.raises(ModelError) as info:
+        PlaceModel.load(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: "), message
+    assert name in message and "NaN or infinite" in message, message
+
+
+@pytest.mark.parametrize("name", ["softmax.bias", "rbm.0.weights"])
+def test_tensor_of_another_dtype_is_refused(tmp_path, trained, name):
+    model, _, _ = trained
+    path = with_bf16(model, tmp_path / "bf16.safetensors", name)
+    with pytest.raises(ModelError) as info:
+        PlaceModel.load(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: "), message
+    assert f"tensor {name!r} has dtype BF16, expected F32" in message, message
+
+
+@pytest.mark.parametrize(
+    ("meta", "fragment"),
+    [
+        ({"config": "[" * 100_000}, "config is not JSON"),
+        ({"config": "[]"}, "config is a list, expected a JSON object"),
+        ({"config": '{"dbn": {}}'}, "missing settings ['softmax']"),
+        ({"labels": '["CR", "CR", "KT"]'}, "duplicates"),
+        ({"labels": '{"CR": 1}'}, "label set is not a non-empty list"),
+        ({"format_version": " 1"}, "format_version"),
+        ({"format_version": "\u0661"}, "format_version"),  # an Arabic-Indic 1
+    ],
+)
+def test_malformed_metadata_is_refused(tmp_path, trained, meta, fragment):
+    model, _, _ = trained
+    path = rewrite(model, tmp_path / "meta.safetensors", meta=meta)
+    with pytest.raises(ModelError) as info:
+        PlaceModel.load(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: "), message
+    assert fragment in message, message
+
+
+def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(tmp_path, trained, capsys):
+    from streamplace.train import run_filters
+
+    model, _, _ = trained
+    path = with_config(model, tmp_path / "seed.safetensors", "dbn", "seed", "x")
+    out = tmp_path / "filters.png"
+    assert run_filters(path, out) == 1
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith(f"streamplace: {path}: model config dbn.seed"), lines
+    assert "Traceback" not in captured.err + captured.out
+    assert not out.exists()

@@ -216,3 +216,16 @@ def test_output_has_the_usual_permissions(small_sequence: Path, tmp_path: Path) 
     mask = os.umask(0)
     os.umask(mask)
     assert log.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_odometry_stays_with_its_sequence(small_sequence: Path, tmp_path: Path) -> None:
+    b = write_sequence(
+        tmp_path / "freiburg" / "seq2_night1",
+        synthetic_rows(4, t0_ns=1_152_999_000_000_000_000),
+    )  # no odom.tdf
+    log = tmp_path / "two.mcap"
+    pack([small_sequence, b], log, progress=False)
+    frames = list(iter_frames(log))
+    assert all(f.odom is not None for f in frames[:12])
+    assert all(f.odom is None and f.odom_time_ns is None for f in frames[12:])
+    assert all(f.odom_time_ns <= f.log_time_ns for f in frames[:12] if f.odom_time_ns)

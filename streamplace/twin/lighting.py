@@ -3,8 +3,11 @@
 COLD records every path under cloudy, sunny and night conditions (Ullah et al. 2007; thesis
 figure 2.1a shows how much the same room changes): cloudy light is diffuse and even; sunny
 light comes through the windows as bright patches with hard shadows and clips the sensor;
-at night the rooms are lit by ceiling lamps only, dimly, and the camera's gain shows as
-strong noise. The camera also blurs horizontally while the robot turns in place.
+at night the rooms are lit by the ceiling lamps only, dimmer than daylight but evenly enough
+that walls, furniture and doors stay clearly visible; the windows are dark but mirror the lit
+room; the camera's auto-exposure moves its gain (within a limit) toward a target brightness
+below the day's, and the gain shows as strong noise. The camera also blurs horizontally
+while the robot turns in place.
 
 All maps are on the floor plan's grid and computed once per renderer; per frame the
 renderer looks them up by the cell each pixel sees.
@@ -38,6 +41,9 @@ class Illumination:
     exposure: float  # camera gain applied before clipping
     noise_sigma: float  # sensor noise std in 8-bit units
     falloff: float  # 1 / (1 + falloff * depth) darkening with distance
+    window_reflect: float = 0.0  # fraction of the room's light a dark pane mirrors back
+    target_mean: float = 0.0  # auto-exposure: 8-bit mean the gain aims for (0: fixed gain)
+    max_gain: float = 1.0  # auto-exposure: largest gain the camera may apply
 
 
 ILLUMINATIONS: dict[str, Illumination] = {
@@ -47,9 +53,11 @@ ILLUMINATIONS: dict[str, Illumination] = {
     # Sun: brighter overall, windows and sun patches clip, warm light, hard-edged patches.
     "sunny": Illumination(0.85, 0.55, 3.0, 2.6, 0.0, 0.9, 1.6, (1.06, 1.0, 0.90), 1.2, 2.0,
                           0.02),
-    # Night: dark windows, dim warm lamp light, high gain noise, fast fall-off.
-    "night": Illumination(0.30, 0.0, 1.0, 0.12, 0.4, 1.1, 0.0, (1.10, 0.97, 0.78), 0.6, 4.5,
-                          0.06),
+    # Night: the building's lamps on, fairly even light in rooms and corridors; windows show
+    # a dark sky with the lit room mirrored in the glass; warm light; the camera's
+    # auto-exposure raises the gain toward a (lower than daylight) target, amplifying noise.
+    "night": Illumination(0.40, 0.0, 1.0, 0.06, 0.35, 1.1, 0.0, (1.10, 0.97, 0.78), 0.6, 4.5,
+                          0.04, window_reflect=0.40, target_mean=52.0, max_gain=2.0),
 }
 
 

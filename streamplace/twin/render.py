@@ -556,7 +556,8 @@ class Renderer:
 
     def shade(self, geo: Geometry, pose: Pose, yaw_rate: float = 0.0) -> npt.NDArray[np.uint8]:
         """Light and expose a :class:`Geometry`: albedo x light x orientation, window and lamp
-        emission, distance fall-off and vignetting, white balance, sensor noise, blur."""
+        emission (night windows: dark sky plus the mirrored room), distance fall-off and
+        vignetting, white balance, sensor noise, auto-exposure gain (night), blur."""
         light = self.light
         albedo = np.take(self.atlas, geo.texel, axis=0)
         lum = np.take(self.base, geo.cell)
@@ -566,7 +567,11 @@ class Renderer:
         if light.lamp_emission > 0 and self.lamp_emit:
             lamp_px = (geo.surface == CEILING) & (albedo[:, :, 0] > 0.99 * self.gain[0])
             lum = np.where(lamp_px, np.float32(light.lamp_emission), lum)
-        lum = np.where(geo.surface == WINDOW, np.float32(light.window_radiance), lum)
+        if light.window_reflect > 0:  # a dark pane mirrors the lit room back
+            lum = np.where(geo.surface == WINDOW, np.float32(light.window_radiance)
+                           + np.float32(light.window_reflect) * lum, lum)
+        else:
+            lum = np.where(geo.surface == WINDOW, np.float32(light.window_radiance), lum)
         lum *= self.vignette
         lum /= np.float32(1.0) + np.float32(light.falloff) * geo.depth
         rnd = np.random.default_rng(_pose_seed(self.run_seed, pose))
@@ -576,9 +581,20 @@ class Renderer:
         lum *= np.float32(1.0 + 0.03 * rnd.standard_normal())
         albedo *= lum[:, :, None]
         albedo += frame
+        if light.target_mean > 0:
+            albedo *= np.float32(self._auto_gain(albedo))
         np.clip(albedo, 0, 255, out=albedo)
         out = albedo.astype(np.uint8)
         return lt.motion_blur(out, yaw_rate, float(self.fx), self.config.exposure_s)
+
+    def _auto_gain(self, raw: F32) -> float:
+        """Auto-exposure: the gain that brings the frame's mean (metered on a sparse grid of
+        pixels) to the condition's target, within [1 / max_gain, max_gain]. It multiplies the
+        sensor noise with the signal, so dark views come out noisier."""
+        light = self.light
+        metered = float(raw[::8, ::8].mean())
+        gain = light.target_mean / max(metered, 1.0)
+        return float(np.clip(gain, 1.0 / light.max_gain, light.max_gain))
 
 
 def _window_open(u: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.bool_]:

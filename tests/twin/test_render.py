@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import cv2
 import numpy as np
 import pytest
@@ -74,7 +76,9 @@ def test_conditions_change_appearance_not_geometry(scene: Scene) -> None:
         assert not np.array_equal(imgs["night"], imgs["cloudy"])
         for c in views:
             means[c] += float(imgs[c].mean()) / len(POSES)
-    assert means["night"] < 0.6 * means["cloudy"] < 0.6 * means["sunny"] * 1.05
+    # Night stays clearly darker than cloudy even after the camera's auto-exposure gain.
+    assert means["night"] < 0.7 * means["cloudy"]
+    assert 0.6 * means["cloudy"] < 0.6 * means["sunny"] * 1.05
     # Sunny clips: facing the office's windows, far more saturated pixels than cloudy.
     window = Pose(2.5, 4.5, np.pi / 2)
     assert (views["sunny"].geometry(window).surface == WINDOW).mean() > 0.05
@@ -98,6 +102,26 @@ def test_night_is_noisy(scene: Scene) -> None:
     night, cloudy = relative_noise("night"), relative_noise("cloudy")
     assert night > 3 * cloudy
     assert 0.05 < night < 0.3
+
+
+def test_night_auto_exposure_pulls_frames_toward_its_target(scene: Scene) -> None:
+    """At night the gain follows the view (dark views are amplified, and their noise with
+    them): frame means lie closer to the target than with the fixed gain, never above it by
+    much, and the windows are far darker than by day but not black (they mirror the room)."""
+    auto = Renderer(scene, "night", 3)
+    fixed = Renderer(scene, "night", 3)
+    fixed.light = dataclasses.replace(fixed.light, target_mean=0.0)
+    target = auto.light.target_mean
+    a = np.array([auto.render(p).mean() for p in POSES])
+    f = np.array([fixed.render(p).mean() for p in POSES])
+    assert np.abs(a - target).mean() < 0.6 * np.abs(f - target).mean()
+    assert (a < 1.15 * target).all()
+    window = Pose(2.5, 4.5, np.pi / 2)
+    geo = auto.geometry(window)
+    grey = auto.shade(geo, window).mean(axis=2)
+    glass, wall = grey[geo.surface == WINDOW].mean(), grey[geo.surface == WALL].mean()
+    day = Renderer(scene, "cloudy", 3).shade(geo, window).mean(axis=2)[geo.surface == WINDOW]
+    assert 0.15 * wall < glass < 0.5 * day.mean()
 
 
 def test_wall_distance_and_projection_are_exact() -> None:

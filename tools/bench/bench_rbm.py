@@ -225,7 +225,24 @@ def main() -> int:
             f"streamplace is {r['speedup_vs_learnergy']:.1f}x faster best to best, "
             f"{r['speedup_vs_learnergy_median']:.1f}x median to median  (target >= 3x)"
         )
+        for warning in _unreliable(r):
+            print(f"    WARNING: {warning}; the machine was busy, rerun when it is idle")
     return 0
+
+
+def _unreliable(r: dict[str, float]) -> list[str]:
+    """Signs that other load disturbed the run, so that its best-of figures mislead."""
+    out = []
+    for key in ("fraction_of_shaped_gemm", "fraction_of_cd1_gemms", "fraction_of_square_gemm"):
+        if r[key] > 1.0:
+            out.append(f"{key} is {r[key]:.0%}, above 100% (a GEMM peak was measured while busy)")
+    for best, median in (
+        ("s_per_epoch", "s_per_epoch_median"),
+        ("learnergy_s_per_epoch", "learnergy_s_per_epoch_median"),
+    ):
+        if r[median] > 2 * r[best]:
+            out.append(f"{median} {r[median]:.3f} s is over twice the best {r[best]:.3f} s")
+    return out
 
 
 if __name__ == "__main__":
