@@ -4,13 +4,20 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import torch
+from numpy.typing import NDArray
 from safetensors.numpy import load_file, save_file
+from safetensors.torch import save_file as save_torch
 
 from streamplace.dbn import DBNConfig
 from streamplace.errors import ModelError
+from streamplace.features import Normalization
 from streamplace.model import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -21,11 +28,14 @@ from streamplace.model import (
     fit_place_model,
     serialize,
 )
+from streamplace.train import run_filters
 
 ROOMS = ("CR", "1PO1", "KT")
 
+Trained = tuple[PlaceModel, NDArray[np.float32], list[str]]
 
-def dataset(n: int = 210, seed: int = 0):
+
+def dataset(n: int = 210, seed: int = 0) -> tuple[NDArray[np.float32], list[str]]:
     rng = np.random.default_rng(seed)
     patterns = rng.random((3, 24, 32)) * 255
     which = np.arange(n) % 3
@@ -33,24 +43,24 @@ def dataset(n: int = 210, seed: int = 0):
     return x.astype(np.float32), [ROOMS[i] for i in which]
 
 
-def small(normalization: str = "local", seed: int = 1) -> DBNConfig:
+def small(normalization: Normalization = "local", seed: int = 1) -> DBNConfig:
     return DBNConfig(
         layers=(20, 10),
         epochs=(3, 3),
         learning_rate=0.01,
         normalization=normalization,
-        seed=seed,  # type: ignore[arg-type]
+        seed=seed,
     )
 
 
 @pytest.fixture(scope="module")
-def trained():
+def trained() -> Trained:
     x, y = dataset()
     model, _ = fit_place_model(x, y, small())
     return model, x, y
 
 
-def test_posterior_is_over_the_sorted_label_set(trained):
+def test_posterior_is_over_the_sorted_label_set(trained: Trained) -> None:
     model, x, y = trained
     assert model.labels == tuple(sorted(ROOMS))
     p = model.posterior(x)
@@ -60,7 +70,7 @@ def test_posterior_is_over_the_sorted_label_set(trained):
     assert (p.argmax(axis=1) == truth).mean() > 0.8
 
 
-def test_frame_alone_gives_the_same_posterior_as_in_a_batch(trained):
+def test_frame_alone_gives_the_same_posterior_as_in_a_batch(trained: Trained) -> None:
     model, x, _ = trained
     batch = model.posterior(x)
     for i in (0, 1, 100, len(x) - 1):
@@ -70,7 +80,7 @@ def test_frame_alone_gives_the_same_posterior_as_in_a_batch(trained):
         )
 
 
-def test_decide_rejects_below_threshold():
+def test_decide_rejects_below_threshold() -> None:
     p = np.array([[0.6, 0.3, 0.1], [0.5, 0.4, 0.1], [0.2, 0.25, 0.55], [0.1, 0.9, 0.0]])
     np.testing.assert_array_equal(decide(p), [0, UNKNOWN, 2, 1])
     np.testing.assert_array_equal(decide(p, threshold=0.0), [0, 0, 2, 1])
@@ -81,7 +91,9 @@ def test_decide_rejects_below_threshold():
 
 
 @pytest.mark.parametrize("normalization", ["local", "zca"])
-def test_round_trip_gives_identical_posteriors(tmp_path, normalization):
+def test_round_trip_gives_identical_posteriors(
+    tmp_path: Path, normalization: Normalization
+) -> None:
     x, y = dataset(150, seed=2)
     model, _ = fit_place_model(x, y, small(normalization))
     path = tmp_path / "m.safetensors"
@@ -95,7 +107,7 @@ def test_round_trip_gives_identical_posteriors(tmp_path, normalization):
     assert not [p for p in tmp_path.iterdir() if p.name != "m.safetensors"]  # no temp left
 
 
-def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
+def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path: Path) -> None:
     x, y = dataset(120, seed=3)
     a, _ = fit_place_model(x, y, small(seed=4))
     b, _ = fit_place_model(x, y, small(seed=4))
@@ -106,7 +118,7 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
     assert a.to_bytes() != c.to_bytes()
 
 
-def test_file_is_plain_safetensors_with_our_metadata(tmp_path, trained):
+def test_file_is_plain_safetensors_with_our_metadata(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     path = tmp_path / "m.safetensors"
     model.save(path)
@@ -124,7 +136,14 @@ def test_file_is_plain_safetensors_with_our_metadata(tmp_path, trained):
 # ------------------------------------------------------------------ bad files
 
 
-def rewrite(model: PlaceModel, path, *, drop=(), meta=None, reshape=None):
+def rewrite(
+    model: PlaceModel,
+    path: Path,
+    *,
+    drop: Iterable[str] = (),
+    meta: Mapping[str, str] | None = None,
+    reshape: str | None = None,
+) -> Path:
     tensors = {k: v for k, v in model.tensors().items() if k not in drop}
     if reshape:
         tensors[reshape] = tensors[reshape][:-1]
@@ -133,7 +152,7 @@ def rewrite(model: PlaceModel, path, *, drop=(), meta=None, reshape=None):
     return path
 
 
-def bad_files(tmp_path, model):
+def bad_files(tmp_path: Path, model: PlaceModel) -> dict[str, tuple[Path, str]]:
     good = tmp_path / "good.safetensors"
     model.save(good)
     random_bytes = tmp_path / "random.bin"
@@ -171,7 +190,7 @@ def bad_files(tmp_path, model):
     }
 
 
-def test_bad_files_give_a_model_error_naming_the_file(tmp_path, trained):
+def test_bad_files_give_a_model_error_naming_the_file(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     for name, (path, fragment) in bad_files(tmp_path, model).items():
         with pytest.raises(ModelError) as info:
@@ -181,7 +200,7 @@ def test_bad_files_give_a_model_error_naming_the_file(tmp_path, trained):
         assert fragment in message, (name, message)
 
 
-def test_mismatched_label_set_is_refused(tmp_path, trained):
+def test_mismatched_label_set_is_refused(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     path = tmp_path / "m.safetensors"
     model.save(path)
@@ -193,7 +212,7 @@ def test_mismatched_label_set_is_refused(tmp_path, trained):
         PlaceModel.load(path, expected_labels=list(reversed(model.labels)))
 
 
-def test_non_finite_weights_are_refused(tmp_path, trained):
+def test_non_finite_weights_are_refused(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     tensors = model.tensors()
     tensors["rbm.0.weights"] = tensors["rbm.0.weights"].copy()
@@ -205,7 +224,7 @@ def test_non_finite_weights_are_refused(tmp_path, trained):
     assert str(path) in str(info.value)
 
 
-def test_save_into_missing_folder_is_a_model_error(tmp_path, trained):
+def test_save_into_missing_folder_is_a_model_error(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     with pytest.raises(ModelError, match="does not exist"):
         model.save(tmp_path / "no" / "m.safetensors")
@@ -218,13 +237,13 @@ def test_save_into_missing_folder_is_a_model_error(tmp_path, trained):
 
 
 @pytest.fixture(scope="module")
-def trained_zca():
+def trained_zca() -> PlaceModel:
     x, y = dataset(150, seed=2)
     model, _ = fit_place_model(x, y, small("zca"))
     return model
 
 
-def with_config(model: PlaceModel, path, section: str, key: str, value):
+def with_config(model: PlaceModel, path: Path, section: str, key: str, value: Any) -> Path:
     """``model``'s file with ``config[section][key] = value`` (a missing key if ``...``)."""
     config = json.loads(model.metadata()["config"])
     if value is ...:
@@ -236,7 +255,7 @@ def with_config(model: PlaceModel, path, section: str, key: str, value):
     return path
 
 
-def with_nan(model: PlaceModel, path, name: str):
+def with_nan(model: PlaceModel, path: Path, name: str) -> Path:
     tensors = model.tensors()
     tensors[name] = tensors[name].copy()
     tensors[name].flat[-1] = np.nan
@@ -244,17 +263,14 @@ def with_nan(model: PlaceModel, path, name: str):
     return path
 
 
-def with_bf16(model: PlaceModel, path, name: str):
-    import torch
-    from safetensors.torch import save_file as save_torch
-
+def with_bf16(model: PlaceModel, path: Path, name: str) -> Path:
     tensors = {k: torch.from_numpy(v.copy()) for k, v in model.tensors().items()}
     tensors[name] = tensors[name].to(torch.bfloat16)
     save_torch(tensors, str(path), metadata=model.metadata())
     return path
 
 
-CONFIG_CASES = {
+CONFIG_CASES: dict[str, tuple[str, str, Any, list[str]]] = {
     # (section, key, value): what the message must say
     "seed-string": ("dbn", "seed", "x", ["dbn.seed", '"x"', "expected an integer"]),
     "rate-string": ("dbn", "learning_rate", "fast", ["dbn.learning_rate", "a finite number"]),
@@ -274,7 +290,9 @@ CONFIG_CASES = {
 
 
 @pytest.mark.parametrize("case", list(CONFIG_CASES))
-def test_config_of_wrong_type_or_range_is_refused(tmp_path, trained, case):
+def test_config_of_wrong_type_or_range_is_refused(
+    tmp_path: Path, trained: Trained, case: str
+) -> None:
     model, _, _ = trained
     section, key, value, fragments = CONFIG_CASES[case]
     path = with_config(model, tmp_path / f"{case}.safetensors", section, key, value)
@@ -297,8 +315,8 @@ def test_config_of_wrong_type_or_range_is_refused(tmp_path, trained, case):
     ],
 )
 def test_non_finite_tensors_are_refused_wherever_they_are(
-    tmp_path, trained, trained_zca, zca, name
-):
+    tmp_path: Path, trained: Trained, trained_zca: PlaceModel, zca: bool, name: str
+) -> None:
     model = trained_zca if zca else trained[0]
     path = with_nan(model, tmp_path / "nan.safetensors", name)
     with pytest.raises(ModelError) as info:
@@ -309,7 +327,7 @@ def test_non_finite_tensors_are_refused_wherever_they_are(
 
 
 @pytest.mark.parametrize("name", ["softmax.bias", "rbm.0.weights"])
-def test_tensor_of_another_dtype_is_refused(tmp_path, trained, name):
+def test_tensor_of_another_dtype_is_refused(tmp_path: Path, trained: Trained, name: str) -> None:
     model, _, _ = trained
     path = with_bf16(model, tmp_path / "bf16.safetensors", name)
     with pytest.raises(ModelError) as info:
@@ -331,7 +349,9 @@ def test_tensor_of_another_dtype_is_refused(tmp_path, trained, name):
         ({"format_version": "\u0661"}, "format_version"),  # an Arabic-Indic 1
     ],
 )
-def test_malformed_metadata_is_refused(tmp_path, trained, meta, fragment):
+def test_malformed_metadata_is_refused(
+    tmp_path: Path, trained: Trained, meta: dict[str, str], fragment: str
+) -> None:
     model, _, _ = trained
     path = rewrite(model, tmp_path / "meta.safetensors", meta=meta)
     with pytest.raises(ModelError) as info:
@@ -341,9 +361,9 @@ def test_malformed_metadata_is_refused(tmp_path, trained, meta, fragment):
     assert fragment in message, message
 
 
-def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(tmp_path, trained, capsys):
-    from streamplace.train import run_filters
-
+def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(
+    tmp_path: Path, trained: Trained, capsys: pytest.CaptureFixture[str]
+) -> None:
     model, _, _ = trained
     path = with_config(model, tmp_path / "seed.safetensors", "dbn", "seed", "x")
     out = tmp_path / "filters.png"

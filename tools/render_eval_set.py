@@ -1,10 +1,12 @@
 """Render and pack an evaluation set of twin logs: sequences x conditions of one lab.
 
-    python tools/render_eval_set.py --procedural 7 --sequences 1,2 -o /tmp/evalset
+    python tools/render_eval_set.py --procedural 7 -o /tmp/evalset
     python tools/eval_tables.py /tmp/evalset/logs/*.mcap
 
-Sequences of one lab are separate drives (odd: standard path, even: extended path), each
-rendered under every condition. Logs go to ``<out>/logs/<lab>_seq<N>_<cond>1.mcap``.
+Every run K of every sequence N is a drive of its own (odd N: standard path, even N:
+extended path; runs of one N follow the same kind of path), rendered under every
+condition. The default, sequence 1 with runs 1 and 2, is COLD's protocol: train on one
+run, test on other runs of the same path. Logs go to ``<out>/logs/<lab>_seq<N>_<cond><K>.mcap``.
 """
 
 from __future__ import annotations
@@ -21,19 +23,22 @@ from streamplace.twin.command import render_sequence
 
 @click.command()
 @click.option("--procedural", "seed", type=int, default=7, show_default=True)
-@click.option("--sequences", default="1,2", show_default=True, help="Sequence numbers.")
+@click.option("--sequences", default="1", show_default=True, help="Sequence numbers N.")
+@click.option("--runs", default="1,2", show_default=True, help="Run numbers K of each.")
 @click.option("--conditions", default=",".join(CONDITIONS), show_default=True)
 @click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")
 @click.option("-o", "--out", type=click.Path(path_type=Path), required=True)
-def main(seed: int, sequences: str, conditions: str, every: int, out: Path) -> None:
+def main(seed: int, sequences: str, runs: str, conditions: str, every: int, out: Path) -> None:
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    for number in (int(s) for s in sequences.split(",")):
+    drives = [(int(n), int(k)) for n in sequences.split(",") for k in runs.split(",")]
+    for number, run in drives:
         for condition in conditions.split(","):
             folder, _ = render_sequence(
                 out / "twin",
                 procedural=seed,
                 sequence=number,
+                run=run,
                 condition=condition,
                 every=every,
                 force=True,

@@ -78,6 +78,12 @@ def _seed(text: str) -> int:
     return zlib.crc32(text.encode("utf-8"))
 
 
+def _run_seed(lab: str, number: int, run: int) -> int:
+    """The default seed of the run-to-run changes: one per drive (lab, N, K), shared by its
+    conditions, so that the conditions of one drive differ in light only."""
+    return _seed(f"{lab}/seq{number}/run{run}")
+
+
 def job_from_places(places: Path, condition: str, run_seed: int | None) -> RenderJob:
     """The render job for a real label file (see the module docstring for names)."""
     if places.name != "places.lst" or places.parent.name != "localization":
@@ -95,7 +101,9 @@ def job_from_places(places: Path, condition: str, run_seed: int | None) -> Rende
     poses = np.array([list(f.pose) for f in cold_frames], dtype=np.float64)
     odometry = drifting_odometry(poses, [_seed(info.lab), info.number])
     name = f"seq{info.number}_{condition}{info.condition_index}"
-    seed = run_seed if run_seed is not None else _seed(f"{info.lab}/{name}")
+    seed = (
+        run_seed if run_seed is not None else _run_seed(info.lab, info.number, info.condition_index)
+    )
     path, _ = densify_path(
         poses[:, :2], np.zeros(len(poses), np.int64), step=plan.resolution / 2, max_link=0.6
     )
@@ -136,7 +144,7 @@ def job_from_procedural(
     odometry = drifting_odometry(tour.poses, [*drive, 1])
     lab = lab_name(seed)
     name = f"seq{number}_{condition}{run}"
-    rseed = run_seed if run_seed is not None else _seed(f"{lab}/{name}")
+    rseed = run_seed if run_seed is not None else _run_seed(lab, number, run)
     path, _ = densify_path(
         tour.path,
         np.zeros(len(tour.path), np.int64),
@@ -316,7 +324,7 @@ def run_render(
     metavar="K",
     help="Procedural run K of the sequence (COLD's <cond>K): another drive. Default 1.",
 )
-@click.option("--run-seed", type=int, help="Seed of the run-to-run changes (default: from names).")
+@click.option("--run-seed", type=int, help="Seed of the run-to-run changes (default: from lab, N and K).")
 @click.option("--start", type=int, default=0, show_default=True, help="First frame index.")
 @click.option("--end", type=int, help="Stop before this frame index.")
 @click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")

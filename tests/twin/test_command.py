@@ -12,7 +12,7 @@ import pytest
 from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner
 
-from streamplace.cold import Pose, open_sequence
+from streamplace.cold import CONDITIONS, Pose, open_sequence
 from streamplace.twin.command import job_from_procedural, render_command, run_render
 
 
@@ -212,3 +212,11 @@ def test_runs_are_separate_drives() -> None:
     assert [f.pose for f in second.frames] != [f.pose for f in first.frames]
     assert second.frames[0].stamp_ns > first.frames[-1].stamp_ns  # they pack into one log
     assert second.meta["visits"] == first.meta["visits"]  # the same kind of path
+
+
+def test_conditions_of_one_drive_share_its_run_to_run_changes() -> None:
+    from streamplace.twin.command import job_from_procedural
+
+    seeds = {c: job_from_procedural(3, 1, c, None, run=2).run_seed for c in CONDITIONS}
+    assert len(set(seeds.values())) == 1
+    assert job_from_procedural(3, 1, "cloudy", None, run=1).run_seed != seeds["cloudy"]
