@@ -379,10 +379,9 @@ def _json_metadata(path: Path, metadata: Mapping[str, str], key: str) -> object:
 
 def _parse_config(path: Path, doc: object) -> tuple[DBNConfig, SoftmaxConfig, list[RBMConfig]]:
     """The configs in the ``config`` metadata, or :class:`ModelError` saying what is wrong."""
-    sections = {"dbn": DBNConfig, "softmax": SoftmaxConfig}
     if not isinstance(doc, dict):
         raise ModelError(f"{path}: model config is {_kind(doc)}, expected a JSON object")
-    _check_keys(path, "config", doc, list(sections))
+    _check_keys(path, "config", doc, ["dbn", "softmax"])
     dbn_values = _settings(path, "dbn", doc["dbn"], DBNConfig)
     softmax_values = _settings(path, "softmax", doc["softmax"], SoftmaxConfig)
     try:
@@ -401,11 +400,10 @@ def _construct(cls: Callable[..., _T], values: Mapping[str, object]) -> _T:
 def _check_keys(path: Path, section: str, doc: Mapping[str, object], names: list[str]) -> None:
     missing = [name for name in names if name not in doc]
     unknown = sorted(set(doc) - set(names))
-    if missing or unknown:
-        raise ModelError(
-            f"{path}: model config {section} has missing settings {missing} "
-            f"and unknown settings {unknown}"
-        )
+    problems = [f"missing settings {missing}"] if missing else []
+    problems += [f"unknown settings {unknown}"] if unknown else []
+    if problems:
+        raise ModelError(f"{path}: model config {section} has {' and '.join(problems)}")
 
 
 def _settings(path: Path, section: str, doc: object, cls: type[Any]) -> dict[str, object]:

@@ -324,7 +324,9 @@ def run_render(
     metavar="K",
     help="Procedural run K of the sequence (COLD's <cond>K): another drive. Default 1.",
 )
-@click.option("--run-seed", type=int, help="Seed of the run-to-run changes (default: from lab, N and K).")
+@click.option(
+    "--run-seed", type=int, help="Seed of the run-to-run changes (default: from lab, N and K)."
+)
 @click.option("--start", type=int, default=0, show_default=True, help="First frame index.")
 @click.option("--end", type=int, help="Stop before this frame index.")
 @click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")
