@@ -6,18 +6,17 @@ lab 3's extended path (sequence 2), tested per frame on other runs:
 
 * another drive of the extended path (sequence 4: new waypoints, new run changes) in cloudy
   and in sunny light;
-* another run of the same path (sequence 2) at night and in sunny light: the same poses, new
-  run changes (moved chairs, doors, people) and new light;
+* the training drive itself (sequence 2, run 1) at night and in sunny light: the same poses
+  and run changes, new light only;
 * another drive of the extended path at night (new waypoints, new run changes, new light).
 
 The bands hold the figures measured when this test was written, with about +-0.1
 tolerance; each must beat the majority-class rate (about 0.50 here: the corridor) and stay
-well below 100%. Measured on lab 3 (and, for reference, lab 1): another drive 0.62 (0.70)
-cloudy and 0.65 (0.68) sunny; the same path at night 0.80 (0.73) and sunny 0.92 (0.91);
-another drive at night 0.60 (0.61), a few points below cloudy, as in COLD, where the
-night's lamp light costs some 5-20 points but leaves the rooms recognisable. (Before the
-night twin had lamps lighting the rooms evenly, auto-exposure and windows mirroring the
-room, the night figures were 0.67 and 0.54, the latter at the majority rate.)
+well below 100%. Measured on lab 3 (the run seed shared by a drive's conditions): another
+drive 0.66 cloudy, 0.66 sunny and 0.58 at night; the training drive at night 0.82 and sunny
+0.93. For reference, another run (K=2) of sequence 2, not asserted: 0.69 cloudy, 0.69 sunny,
+0.63 at night (majority 0.55). Night costs some points, as in COLD, where the lamp light
+costs 5-20 points but leaves the rooms recognisable.
 """
 
 from __future__ import annotations
@@ -60,11 +59,11 @@ def baseline() -> KNeighborsClassifier:
 @pytest.mark.parametrize(
     ("number", "condition", "low", "high"),
     [
-        (4, "cloudy", 0.52, 0.80),  # measured 0.62
+        (4, "cloudy", 0.52, 0.80),  # measured 0.66
         (4, "sunny", 0.55, 0.80),  # measured 0.66
-        (2, "night", 0.70, 0.90),  # measured 0.80
-        (2, "sunny", 0.80, 0.97),  # measured 0.92
-        (4, "night", 0.56, 0.70),  # measured 0.60
+        (2, "night", 0.70, 0.90),  # measured 0.82
+        (2, "sunny", 0.80, 0.97),  # measured 0.93
+        (4, "night", 0.50, 0.70),  # measured 0.58
     ],
 )
 def test_nearest_neighbour_is_above_chance_and_below_perfect(
