@@ -10,6 +10,7 @@ change to the renderer, the packer or the reader shows up as a failing test.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import tempfile
@@ -52,9 +53,11 @@ def golden(log: Path, render: dict[str, Any]) -> dict[str, Any]:
 
 
 def make(name: str, render: dict[str, Any], out: Path) -> dict[str, Any]:
-    with tempfile.TemporaryDirectory() as tmp:
-        folder, _ = render_sequence(Path(tmp), progress=False, **render)
-        log = out / f"{name}.mcap"
+    log = (out / f"{name}.mcap").resolve()
+    with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
+        # Relative paths, so the log's "source" metadata (and so its bytes) do not depend on
+        # where the temporary folder happens to be.
+        folder, _ = render_sequence(Path("."), progress=False, **render)
         pack([folder], log, force=True, progress=False)
     return golden(log, render)
 
