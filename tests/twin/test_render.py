@@ -7,7 +7,7 @@ import dataclasses
 import cv2
 import numpy as np
 import pytest
-from test_scene import corridor_path, small_lab  # the sibling module's hand-built lab
+from twinlab import corridor_path, small_lab
 
 from streamplace.cold import Pose
 from streamplace.errors import UsageError
