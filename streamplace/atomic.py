@@ -13,6 +13,17 @@ from typing import BinaryIO
 from streamplace.errors import UsageError
 
 
+def check_output(path: Path, *, force: bool = False) -> None:
+    """Refuse an output a command must not write: a folder, an existing file (unless
+    ``force``), or one whose folder does not exist. Each is a one-line UsageError."""
+    if path.is_dir():
+        raise UsageError(f"{path}: is a folder; give a file name for the output")
+    if path.exists() and not force:
+        raise UsageError(f"{path}: output exists; pass --force to overwrite it")
+    if not path.parent.is_dir():
+        raise UsageError(f"{path}: output folder {path.parent} does not exist")
+
+
 @contextmanager
 def atomic_file(path: Path) -> Iterator[BinaryIO]:
     """A binary stream whose content replaces ``path`` when the block exits normally.
@@ -22,9 +33,7 @@ def atomic_file(path: Path) -> Iterator[BinaryIO]:
     is a :class:`UsageError` naming ``path``.
     """
     try:
-        fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{path.name}.", suffix=".partial", dir=path.parent
-        )
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
     except OSError as exc:
         raise UsageError(f"{path}: cannot write here: {exc.strerror}") from None
     tmp = Path(tmp_name)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from streamplace.features import Normalization
 from streamplace.info import format_summary, summarize
-from streamplace.model import UNKNOWN, PlaceModel, decide
+from streamplace.model import FrameScores, PlaceModel, score_frames
 from streamplace.pack import pack
 
 
@@ -55,18 +55,11 @@ class RunScore:
     majority: float  #: accuracy of always answering the commonest training room
 
 
-def score(
-    model: PlaceModel, pixels: NDArray[np.float32], rooms: tuple[str, ...]
-) -> tuple[float, float, float]:
-    """(accuracy, acceptance rate, accuracy over accepted frames) of ``model`` on frames."""
-    posterior = model.posterior(pixels)
-    truth = np.array(rooms)
-    best = np.array(model.labels)[posterior.argmax(axis=1)]
-    decision = decide(posterior)
-    accepted = decision != UNKNOWN
-    correct = best == truth
-    accuracy_accepted = float(correct[accepted].mean()) if accepted.any() else float("nan")
-    return float(correct.mean()), float(accepted.mean()), accuracy_accepted
+def score(model: PlaceModel, pixels: NDArray[np.float32], rooms: tuple[str, ...]) -> FrameScores:
+    """:func:`score_frames` of ``model`` on tiny images with their true rooms."""
+    index = {label: i for i, label in enumerate(model.labels)}
+    truth = np.array([index.get(room, -1) for room in rooms], dtype=np.int64)
+    return score_frames(model.posterior(pixels), truth)
 
 
 def run_demo(
@@ -130,7 +123,7 @@ def run_demo(
 
     click.echo("4/5 classifying the test drives frame by frame")
     scores = []
-    train_acc = score(model, data.pixels, data.rooms)[0]
+    train_acc = score(model, data.pixels, data.rooms).accuracy
     click.echo(f"    {'log':<32} {'frames':>6} {'accuracy':>9} {'accepted':>9} {'acc@0.55':>9}")
     click.echo(f"    {train_log.name:<32} {len(data.rooms):>6} {train_acc:>9.1%}   (training data)")
     for key in config.test_runs:

@@ -22,7 +22,7 @@ import typing
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Literal, TypeVar
+from typing import Any, Literal, NamedTuple, TypeVar
 
 import numpy as np
 import torch
@@ -86,8 +86,12 @@ class PlaceModel:
         a batch (up to float64 rounding).
         """
         with torch.no_grad():
-            codes = self.dbn.code(as_pixels(tiny_images))
-            return self.softmax.posterior(codes).numpy()
+            return self.posterior_of_codes(self.dbn.code(as_pixels(tiny_images)))
+
+    def posterior_of_codes(self, codes: NDArray[np.floating] | torch.Tensor) -> NDArray[np.float64]:
+        """The posterior (N, R) for DBN codes (N, code size), as from :meth:`codes`."""
+        with torch.no_grad():
+            return self.softmax.posterior(torch.as_tensor(codes)).numpy()
 
     def check_labels(self, expected: Sequence[str], path: Path | str) -> None:
         """Raise :class:`ModelError` naming ``path`` unless the label set is ``expected``."""
@@ -170,6 +174,28 @@ def decide(
 def decide_frame(posterior: NDArray[np.floating], threshold: float = REJECT_THRESHOLD) -> int:
     """:func:`decide` for one frame's posterior (R,)."""
     return int(decide(np.asarray(posterior).reshape(1, -1), threshold)[0])
+
+
+class FrameScores(NamedTuple):
+    """Per-frame figures of a classifier on labelled frames (thesis Tables 5.1-5.2)."""
+
+    accuracy: float  #: fraction of frames whose most probable room is right
+    accepted: float  #: fraction of frames not rejected by the threshold
+    accuracy_accepted: float  #: accuracy over the accepted frames (NaN when none is)
+
+
+def score_frames(
+    posterior: NDArray[np.floating],
+    truth: NDArray[np.integer],
+    threshold: float = REJECT_THRESHOLD,
+) -> FrameScores:
+    """Score a posterior (N, R) against true label indices (N,); -1 marks a room the
+    classifier does not know (always wrong). Rejection is :func:`decide`'s."""
+    p = np.asarray(posterior)
+    correct = p.argmax(axis=1) == np.asarray(truth)
+    kept = decide(p, threshold) != UNKNOWN
+    accuracy_accepted = float(correct[kept].mean()) if kept.any() else float("nan")
+    return FrameScores(float(correct.mean()), float(kept.mean()), accuracy_accepted)
 
 
 def fit_place_model(

@@ -42,7 +42,7 @@ from mcap_protobuf.schema import register_schema
 from zstandard import ZstdError
 
 from streamplace import __version__
-from streamplace.atomic import atomic_file
+from streamplace.atomic import atomic_file, check_output
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.errors import RecordingError, UsageError
 
@@ -332,12 +332,7 @@ def create_log(path: Path, *, force: bool = False) -> Iterator[LogWriter]:
     KeyboardInterrupt) the temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
-    if path.is_dir():
-        raise UsageError(f"{path}: is a folder; give a file name for the log")
-    if path.exists() and not force:
-        raise UsageError(f"{path}: output exists; pass --force to overwrite it")
-    if not path.parent.is_dir():
-        raise UsageError(f"{path}: output folder {path.parent} does not exist")
+    check_output(path, force=force)
     with atomic_file(path) as stream:
         writer = LogWriter(stream)
         yield writer

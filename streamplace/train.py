@@ -22,6 +22,7 @@ import torch
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from streamplace.atomic import check_output
 from streamplace.console import guarded
 from streamplace.dbn import DBNConfig, parse_sizes
 from streamplace.errors import RecordingError, UsageError
@@ -145,10 +146,7 @@ def run_train(
 
     def body() -> int:
         out = Path(output)
-        if out.exists() and not force:
-            raise UsageError(f"{out}: output exists; pass --force to overwrite it")
-        if not out.parent.is_dir():
-            raise UsageError(f"{out}: output folder {out.parent} does not exist")
+        check_output(out, force=force)
         if normalization not in NORMALIZATIONS:
             raise UsageError(f"--normalization must be one of {', '.join(NORMALIZATIONS)}")
         sizes = _sizes(layers, "layers")
@@ -199,10 +197,7 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
 
     def body() -> int:
         out = Path(output)
-        if out.exists() and not force:
-            raise UsageError(f"{out}: output exists; pass --force to overwrite it")
-        if not out.parent.is_dir():
-            raise UsageError(f"{out}: output folder {out.parent} does not exist")
+        check_output(out, force=force)
         model = PlaceModel.load(model_path)
         weights = model.dbn.rbms[0].weights.detach().to(torch.float32).numpy()
         if scale < 1:

@@ -374,3 +374,14 @@ def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(
     assert lines[0].startswith(f"streamplace: {path}: model config dbn.seed"), lines
     assert "Traceback" not in captured.err + captured.out
     assert not out.exists()
+
+
+def test_score_frames_counts_unknown_rooms_wrong_and_rejects_below_threshold() -> None:
+    from streamplace.model import score_frames
+
+    posterior = np.array([[0.9, 0.1], [0.5, 0.5], [0.2, 0.8], [0.6, 0.4]])
+    truth = np.array([0, 1, -1, 0])  # frame 2's room is not in the label set
+    scores = score_frames(posterior, truth)
+    assert scores.accuracy == 0.5  # frames 0 and 3; frame 1's argmax is room 0
+    assert scores.accepted == 0.75  # frame 1 (max 0.5) is rejected
+    assert scores.accuracy_accepted == 2 / 3

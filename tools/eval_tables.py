@@ -39,7 +39,7 @@ from streamplace.baselines import BASELINES, BaselineConfig, fit_baseline
 from streamplace.dbn import DBNConfig, parse_sizes, train_dbn
 from streamplace.errors import StreamplaceError
 from streamplace.features import NORMALIZATIONS
-from streamplace.model import REJECT_THRESHOLD, fit_head, fit_place_model
+from streamplace.model import REJECT_THRESHOLD, fit_head, fit_place_model, score_frames
 from streamplace.recording import read_metadata
 from streamplace.train import expand_logs, read_training_set
 
@@ -127,16 +127,6 @@ def load_runs(paths: list[Path], every: int) -> list[Run]:
     return sorted(runs, key=lambda r: (r.environment, r.order, r.condition))
 
 
-def _score(
-    posterior: np.ndarray, truth: np.ndarray, threshold: float
-) -> tuple[float, float, float]:
-    decision = posterior.argmax(axis=1)
-    correct = decision == truth
-    kept = posterior.max(axis=1) >= threshold
-    accuracy_kept = float(correct[kept].mean()) if kept.any() else float("nan")
-    return float(correct.mean()), accuracy_kept, float(kept.mean())
-
-
 def evaluate(
     runs: list[Run],
     base: DBNConfig,
@@ -190,10 +180,10 @@ def evaluate(
                     codes = model.codes(test.pixels)
                     for name in classifiers:
                         if name == "softmax":
-                            posterior = model.posterior(test.pixels)
+                            posterior = model.posterior_of_codes(codes)
                         else:
                             posterior = fitted[name].posterior(codes)
-                        acc, acc_kept, kept = _score(posterior, truth, threshold)
+                        acc, kept, acc_kept = score_frames(posterior, truth, threshold)
                         scores.append(
                             Score(
                                 normalization,
