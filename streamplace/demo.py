@@ -22,10 +22,10 @@ import click
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.features import Normalization
-from streamplace.info import format_summary, summarize
-from streamplace.model import FrameScores, PlaceModel, score_frames
-from streamplace.pack import pack
+from streamplace.classifier.features import Normalization
+from streamplace.logs.info import format_summary, summarize
+from streamplace.classifier.model import FrameScores, PlaceModel, score_frames
+from streamplace.logs.pack import pack
 
 
 @dataclass(frozen=True)
@@ -68,11 +68,11 @@ def run_demo(
     *,
     progress: bool | None = None,
 ) -> int:
-    from streamplace.dbn import DBNConfig
-    from streamplace.model import fit_place_model
-    from streamplace.softmax import SoftmaxConfig
-    from streamplace.train import read_training_set, run_filters
-    from streamplace.twin.command import render_sequence
+    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.model import fit_place_model
+    from streamplace.classifier.softmax import SoftmaxConfig
+    from streamplace.classifier.train import read_training_set, run_filters
+    from streamplace.twin.job import render_sequence
     from streamplace.twin.procedural import lab_name
 
     show = sys.stderr.isatty() if progress is None else progress

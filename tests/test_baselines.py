@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from streamplace.baselines import BASELINES, BaselineConfig, fit_baseline
+from streamplace.classifier.baselines import BASELINES, BaselineConfig, fit_baseline
 
 FAST = BaselineConfig(bagging_estimators=8, adaboost_estimators=30, adaboost_depth=2)
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from streamplace.dbn import DBNConfig, Normalizer, as_pixels, parse_sizes, train_dbn
-from streamplace.features import ZCA, local_normalize
-from streamplace.rbm import train_rbm
+from streamplace.classifier.dbn import DBNConfig, Normalizer, as_pixels, parse_sizes, train_dbn
+from streamplace.classifier.features import ZCA, local_normalize
+from streamplace.classifier.rbm import train_rbm
 
 SMALL = DBNConfig(layers=(24, 12), epochs=(2, 3), seed=7)
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import cv2
 
 from streamplace.demo import DemoConfig, run_demo
-from streamplace.model import PlaceModel
-from streamplace.recording import iter_frames
+from streamplace.classifier.model import PlaceModel
+from streamplace.logs.recording import iter_frames
 
 
 def test_demo_end_to_end(tmp_path: Path) -> None:

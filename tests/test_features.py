@@ -1,4 +1,4 @@
-"""Tests of streamplace.features: grayscale, tiny images, reduced decoding, normalization, ZCA."""
+"""Tests of streamplace.classifier.features: grayscale, tiny images, reduced decoding, normalization, ZCA."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from streamplace.errors import DatasetError, ModelError, UsageError
-from streamplace.features import (
+from streamplace.classifier.features import (
     TINY_HEIGHT,
     TINY_WIDTH,
     ZCA,

@@ -1,4 +1,4 @@
-"""Tests of streamplace.filtergrid: the filter-grid PNG of thesis figures 3.6-3.23 / 4.13-4.14."""
+"""Tests of streamplace.classifier.filtergrid: the filter-grid PNG of thesis figures 3.6-3.23 / 4.13-4.14."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from streamplace.errors import UsageError
-from streamplace.filtergrid import draw_filter_grid, filter_grid, grid_shape, grid_size
+from streamplace.classifier.filtergrid import draw_filter_grid, filter_grid, grid_shape, grid_size
 
 
 def test_grid_shape_and_size():

@@ -15,10 +15,10 @@ from numpy.typing import NDArray
 from safetensors.numpy import load_file, save_file
 from safetensors.torch import save_file as save_torch
 
-from streamplace.dbn import DBNConfig
+from streamplace.classifier.dbn import DBNConfig
 from streamplace.errors import ModelError
-from streamplace.features import Normalization
-from streamplace.model import (
+from streamplace.classifier.features import Normalization
+from streamplace.classifier.model import (
     FORMAT_NAME,
     FORMAT_VERSION,
     UNKNOWN,
@@ -28,7 +28,7 @@ from streamplace.model import (
     fit_place_model,
     serialize,
 )
-from streamplace.train import run_filters
+from streamplace.classifier.train import run_filters
 
 ROOMS = ("CR", "1PO1", "KT")
 
@@ -377,7 +377,7 @@ def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(
 
 
 def test_score_frames_counts_unknown_rooms_wrong_and_rejects_below_threshold() -> None:
-    from streamplace.model import score_frames
+    from streamplace.classifier.model import score_frames
 
     posterior = np.array([[0.9, 0.1], [0.5, 0.5], [0.2, 0.8], [0.6, 0.4]])
     truth = np.array([0, 1, -1, 0])  # frame 2's room is not in the label set

@@ -10,8 +10,8 @@ from builders import synthetic_rows, write_sequence
 
 from streamplace.cold import Pose, open_sequence
 from streamplace.errors import DatasetError, UsageError
-from streamplace.pack import Clip, pack
-from streamplace.recording import (
+from streamplace.logs.pack import Clip, pack
+from streamplace.logs.recording import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
     ODOM_TOPIC,
@@ -72,7 +72,7 @@ def test_metadata_and_topics(small_sequence: Path, tmp_path: Path) -> None:
         "A",
         "12",
     )
-    from streamplace.info import summarize
+    from streamplace.logs.info import summarize
 
     topics = {t.topic: (t.schema, t.messages) for t in summarize(log).topics}
     assert topics[IMAGE_TOPIC] == ("foxglove.CompressedImage", 12)
@@ -156,7 +156,7 @@ def test_existing_output_kept_on_failure(small_sequence: Path, tmp_path: Path) -
 def test_interrupted_pack_leaves_no_complete_file(
     small_sequence: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import streamplace.pack as pack_module
+    import streamplace.logs.pack as pack_module
 
     calls = {"n": 0}
     real = pack_module.check_jpeg
@@ -176,7 +176,7 @@ def test_interrupted_pack_leaves_no_complete_file(
 
 
 def test_pose_quaternion_round_trip() -> None:
-    from streamplace.recording import decode_pose, encode_pose
+    from streamplace.logs.recording import decode_pose, encode_pose
 
     for yaw in (-3.14159, -1.0, 0.0, 0.5, 3.1):
         got = decode_pose(encode_pose(5, Pose(1.5, -2.0, yaw), "map"))
@@ -185,7 +185,7 @@ def test_pose_quaternion_round_trip() -> None:
 
 def test_frames_without_labels_stream(small_sequence: Path, tmp_path: Path) -> None:
     """A log without /place/label still replays, frame by frame, without buffering the log."""
-    from streamplace.recording import decode_frames, iter_raw
+    from streamplace.logs.recording import decode_frames, iter_raw
 
     log = tmp_path / "out.mcap"
     pack([small_sequence], log, progress=False)

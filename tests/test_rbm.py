@@ -1,4 +1,4 @@
-"""Tests of streamplace.rbm: CD-k updates, schedule, penalties, determinism, the chapter-3 check."""
+"""Tests of streamplace.classifier.rbm: CD-k updates, schedule, penalties, determinism, the chapter-3 check."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import skimage.data
 import torch
 
 from streamplace.errors import ModelError, UsageError
-from streamplace.features import ZCA
-from streamplace.rbm import RBM, RBMConfig, momentum_at, train_rbm
+from streamplace.classifier.features import ZCA
+from streamplace.classifier.rbm import RBM, RBMConfig, momentum_at, train_rbm
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from streamplace.softmax import SoftmaxConfig, fit_softmax
+from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
 
 
 def clusters(n: int, d: int, r: int, seed: int, spread: float = 0.35):

@@ -10,15 +10,15 @@ import pytest
 from click.testing import CliRunner
 
 from streamplace.cold import PlaceLabel, Pose
-from streamplace.model import PlaceModel
-from streamplace.recording import (
+from streamplace.classifier.model import PlaceModel
+from streamplace.logs.recording import (
     FrameRecord,
     SequenceMeta,
     create_log,
     encode_image,
     encode_pose,
 )
-from streamplace.train import (
+from streamplace.classifier.train import (
     expand_logs,
     filters_command,
     read_training_set,

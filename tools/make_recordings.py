@@ -17,10 +17,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from streamplace.info import summarize
-from streamplace.pack import pack
-from streamplace.recording import iter_frames
-from streamplace.twin.command import render_sequence
+from streamplace.logs.info import summarize
+from streamplace.logs.pack import pack
+from streamplace.logs.recording import iter_frames
+from streamplace.twin.job import render_sequence
 
 RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
 

@@ -18,7 +18,7 @@ import click
 
 from streamplace.cli import run_pack
 from streamplace.cold import CONDITIONS
-from streamplace.twin.command import render_sequence
+from streamplace.twin.job import render_sequence
 
 
 @click.command()

@@ -40,7 +40,7 @@ from streamplace.twin.tour import Tour
 FrameRenderer = Callable[[Pose, float], bytes]
 
 _SEQ_NAME = re.compile(r"^seq\d+_(cloudy|night|sunny)\d+$")
-#: The marker file of a rendered sequence (``streamplace.pack`` reads its presence).
+#: The marker file of a rendered sequence (``streamplace.logs.pack`` reads its presence).
 MARKER = "twin.json"
 #: Frames further apart than this are a pause in the recording: no turning across it.
 _GAP_S = 1.0

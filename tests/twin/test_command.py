@@ -1,4 +1,4 @@
-"""The ``render`` command (streamplace.twin.command), end to end with the real renderer on
+"""The ``render`` command (streamplace.twin.job), end to end with the real renderer on
 short clips, and through ``pack`` and ``info``."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner
 
 from streamplace.cold import CONDITIONS, Pose, open_sequence
-from streamplace.twin.command import job_from_procedural, render_command, run_render
+from streamplace.twin.job import job_from_procedural, render_command, run_render
 
 
 def fake_renderer(plan, keep_free, condition, run_seed):
@@ -185,7 +185,7 @@ def test_click_command(tmp_path: Path) -> None:
 
 def test_pack_and_info_read_a_rendered_sequence(cloudy: Path, tmp_path: Path, capsys) -> None:
     from streamplace.cli import run_info, run_pack
-    from streamplace.recording import iter_frames
+    from streamplace.logs.recording import iter_frames
 
     log = tmp_path / "twin.mcap"
     assert run_pack([cloudy], log, progress=False) == 0
@@ -202,7 +202,7 @@ def test_pack_and_info_read_a_rendered_sequence(cloudy: Path, tmp_path: Path, ca
 
 def test_runs_are_separate_drives() -> None:
     """COLD's <cond>K: run 2 is another drive (and later in time); conditions share a drive."""
-    from streamplace.twin.command import job_from_procedural
+    from streamplace.twin.job import job_from_procedural
 
     first = job_from_procedural(3, 1, "cloudy", None)
     night = job_from_procedural(3, 1, "night", None)
@@ -215,7 +215,7 @@ def test_runs_are_separate_drives() -> None:
 
 
 def test_conditions_of_one_drive_share_its_run_to_run_changes() -> None:
-    from streamplace.twin.command import job_from_procedural
+    from streamplace.twin.job import job_from_procedural
 
     seeds = {c: job_from_procedural(3, 1, c, None, run=2).run_seed for c in CONDITIONS}
     assert len(set(seeds.values())) == 1

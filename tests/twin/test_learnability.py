@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from sklearn.neighbors import KNeighborsClassifier
 
-from streamplace.twin.command import job_from_procedural
+from streamplace.twin.job import job_from_procedural
 from streamplace.twin.render import Renderer
 from streamplace.twin.scene import build_scene
 

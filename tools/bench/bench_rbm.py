@@ -1,4 +1,4 @@
-"""Benchmark: CD-1 epochs of streamplace.rbm against this machine's GEMM peak and learnergy.
+"""Benchmark: CD-1 epochs of streamplace.classifier.rbm against this machine's GEMM peak and learnergy.
 
 Issue 4 targets, on 10000 x 768 -> 256, minibatch 100:
   (a) seconds per CD-1 epoch;
@@ -35,7 +35,7 @@ def _data(seed: int):
     import numpy as np
     import torch
 
-    from streamplace.features import local_normalize
+    from streamplace.classifier.features import local_normalize
 
     # Tiny-image-like rows: smooth low-rank structure plus noise, locally normalized (sigma = 1).
     rng = np.random.default_rng(seed)
@@ -91,7 +91,7 @@ def _gemm_rates(repeats: int) -> dict[str, float]:
 
 
 def _ours(data, epochs: int, **overrides) -> list[float]:
-    from streamplace.rbm import RBMConfig, train_rbm
+    from streamplace.classifier.rbm import RBMConfig, train_rbm
 
     stamps: list[float] = []
     cfg = RBMConfig(epochs=epochs + 1, **overrides)

@@ -32,7 +32,7 @@ def main() -> None:
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
 
-    from streamplace.twin.command import job_from_procedural
+    from streamplace.twin.job import job_from_procedural
     from streamplace.twin.render import Renderer, encode_jpeg
     from streamplace.twin.scene import build_scene
 

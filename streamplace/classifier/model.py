@@ -30,11 +30,11 @@ from numpy.typing import NDArray
 from safetensors import SafetensorError, safe_open
 
 from streamplace.atomic import atomic_file
-from streamplace.dbn import DBN, DBNConfig, Normalizer, as_pixels, train_dbn
+from streamplace.classifier.dbn import DBN, DBNConfig, Normalizer, as_pixels, train_dbn
 from streamplace.errors import ModelError, StreamplaceError
-from streamplace.features import ZCA
-from streamplace.rbm import RBM, RBMConfig
-from streamplace.softmax import Softmax, SoftmaxConfig, fit_softmax
+from streamplace.classifier.features import ZCA
+from streamplace.classifier.rbm import RBM, RBMConfig
+from streamplace.classifier.softmax import Softmax, SoftmaxConfig, fit_softmax
 
 FORMAT_NAME = "streamplace-model"
 FORMAT_VERSION = 1

@@ -39,7 +39,7 @@ def run_pack(
     force: bool = False,
     progress: bool | None = None,
 ) -> int:
-    from streamplace.pack import Clip, pack
+    from streamplace.logs.pack import Clip, pack
 
     def body() -> int:
         report = pack(
@@ -102,7 +102,7 @@ def pack_command(
 
 
 def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
-    from streamplace.info import format_summary, summarize
+    from streamplace.logs.info import format_summary, summarize
 
     def body() -> int:
         summary = summarize(log, recover=recover)
@@ -138,7 +138,7 @@ def demo_command(workdir: Path) -> None:
 
     from streamplace.demo import run_demo
 
-    torch.set_flush_denormal(True)  # process-wide, once: subnormals slow CD (streamplace.train)
+    torch.set_flush_denormal(True)  # process-wide, once: subnormals slow CD (streamplace.classifier.train)
 
     def body() -> int:
         try:
@@ -151,8 +151,8 @@ def demo_command(workdir: Path) -> None:
 
 
 def _register() -> None:
-    from streamplace.train import filters_command, train_command
-    from streamplace.twin.command import render_command
+    from streamplace.classifier.train import filters_command, train_command
+    from streamplace.twin.job import render_command
 
     main.add_command(render_command)
     main.add_command(train_command)

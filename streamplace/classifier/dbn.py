@@ -7,8 +7,8 @@ Bernoulli-Bernoulli RBM is then trained on the first layer's hidden *probabiliti
 them to 128 units, and the code of an image is the top layer's real-valued probabilities
 (not samples). The network is 768-256-128 in the thesis (§5.2.2) with 300 and 100 epochs.
 
-The RBMs themselves live in :mod:`streamplace.rbm`; the tiny images and normalizations in
-:mod:`streamplace.features`.
+The RBMs themselves live in :mod:`streamplace.classifier.rbm`; the tiny images and normalizations in
+:mod:`streamplace.classifier.features`.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from streamplace.features import (
+from streamplace.classifier.features import (
     NORMALIZATIONS,
     TINY_HEIGHT,
     TINY_PIXELS,
@@ -31,7 +31,7 @@ from streamplace.features import (
     Normalization,
     local_normalize,
 )
-from streamplace.rbm import RBM, RBMConfig, train_rbm
+from streamplace.classifier.rbm import RBM, RBMConfig, train_rbm
 
 N_PIXELS = TINY_PIXELS
 

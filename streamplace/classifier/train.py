@@ -1,9 +1,9 @@
 """``streamplace train`` and ``streamplace filters``: fit a place model on logs, draw its filters.
 
-``train`` streams the frames of MCAP logs (:func:`streamplace.recording.iter_frames`),
+``train`` streams the frames of MCAP logs (:func:`streamplace.logs.recording.iter_frames`),
 decodes each JPEG straight into its tiny image and keeps only those: memory grows with the
 768 floats per frame, never with the JPEGs. It then trains the DBN layer by layer and the
-softmax on the codes (thesis §5.4) and writes one model file (:mod:`streamplace.model`).
+softmax on the codes (thesis §5.4) and writes one model file (:mod:`streamplace.classifier.model`).
 
 ``filters`` draws the first RBM layer's weights as 24x32 tiles, as thesis figures
 4.13-4.14 show them.
@@ -24,19 +24,19 @@ from tqdm import tqdm
 
 from streamplace.atomic import check_output
 from streamplace.console import guarded
-from streamplace.dbn import DBNConfig, parse_sizes
+from streamplace.classifier.dbn import DBNConfig, parse_sizes
 from streamplace.errors import RecordingError, UsageError
-from streamplace.features import (
+from streamplace.classifier.features import (
     NORMALIZATIONS,
     TINY_HEIGHT,
     TINY_PIXELS,
     TINY_WIDTH,
     tiny_image,
 )
-from streamplace.filtergrid import draw_filter_grid
-from streamplace.model import PlaceModel, fit_place_model
-from streamplace.recording import iter_frames, read_metadata
-from streamplace.softmax import SoftmaxConfig
+from streamplace.classifier.filtergrid import draw_filter_grid
+from streamplace.classifier.model import PlaceModel, fit_place_model
+from streamplace.logs.recording import iter_frames, read_metadata
+from streamplace.classifier.softmax import SoftmaxConfig
 
 
 @dataclass(frozen=True, eq=False)
