@@ -23,8 +23,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from streamplace.classifier.features import Normalization
+from streamplace.classifier.model import PlaceModel
+from streamplace.classifier.scoring import FrameScores, score_frames
 from streamplace.logs.info import format_summary, summarize
-from streamplace.classifier.model import FrameScores, PlaceModel, score_frames
 from streamplace.logs.pack import pack
 
 
@@ -70,8 +71,10 @@ def run_demo(
 ) -> int:
     from streamplace.classifier.dbn import DBNConfig
     from streamplace.classifier.model import fit_place_model
+    from streamplace.classifier.modelfile import save_model
     from streamplace.classifier.softmax import SoftmaxConfig
-    from streamplace.classifier.train import read_training_set, run_filters
+    from streamplace.classifier.training import draw_filters
+    from streamplace.classifier.trainingset import read_training_set
     from streamplace.twin.job import render_sequence
     from streamplace.twin.procedural import lab_name
 
@@ -115,7 +118,7 @@ def run_demo(
         data.pixels, data.rooms, dbn_config, SoftmaxConfig(), progress=show
     )
     model_path = workdir / "model.safetensors"
-    model.save(model_path)
+    save_model(model, model_path, force=True)
     click.echo(
         f"    wrote {model_path}; rooms {', '.join(model.labels)}; final reconstruction "
         f"error {errors[0][-1]:.4f} (layer 1), {errors[1][-1]:.4f} (layer 2)"
@@ -145,9 +148,7 @@ def run_demo(
     )
 
     click.echo("5/5 drawing the first layer's filters")
-    code = run_filters(model_path, workdir / "filters.png", force=True)
-    if code:
-        return code
+    draw_filters(model_path, workdir / "filters.png", force=True)
     report_path = workdir / "report.json"
     report_path.write_text(
         json.dumps(

@@ -22,6 +22,12 @@ class UsageError(StreamplaceError):
     exit_code = 2
 
 
+class ConfigError(UsageError):
+    """A setting is out of range or inconsistent (an RBM's size, a ZCA epsilon, a filter's
+    stay probability). Library code raises it; a model file holding such a setting is a
+    :class:`ModelError` instead."""
+
+
 class DatasetError(StreamplaceError):
     """A COLD sequence folder, label file, image or odometry file is missing or malformed."""
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import cv2
 
+from streamplace.classifier.modelfile import load_model
 from streamplace.demo import DemoConfig, run_demo
-from streamplace.classifier.model import PlaceModel
 from streamplace.logs.recording import iter_frames
 
 
@@ -16,7 +16,7 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     config = DemoConfig(every=25, epochs=(3, 2), test_runs=((1, "night", 2),))
     assert run_demo(tmp_path, config, progress=False) == 0
     report = json.loads((tmp_path / "report.json").read_text())
-    model = PlaceModel.load(tmp_path / "model.safetensors")
+    model = load_model(tmp_path / "model.safetensors")
     assert report["rooms"] == list(model.labels)
     assert "CR" in model.labels
     (test,) = report["tests"]

@@ -1,4 +1,5 @@
-"""Tests of streamplace.classifier.features: grayscale, tiny images, reduced decoding, normalization, ZCA."""
+"""Tests of streamplace.classifier.features: grayscale, tiny images, reduced decoding,
+normalization, ZCA."""
 
 from __future__ import annotations
 
@@ -9,7 +10,6 @@ import skimage.data
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from streamplace.errors import DatasetError, ModelError, UsageError
 from streamplace.classifier.features import (
     TINY_HEIGHT,
     TINY_WIDTH,
@@ -22,6 +22,7 @@ from streamplace.classifier.features import (
     tiny_from_rgb,
     tiny_image,
 )
+from streamplace.errors import DatasetError, ModelError, UsageError
 
 
 def _encode(rgb: np.ndarray, quality: int = 90) -> bytes:

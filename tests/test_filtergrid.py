@@ -1,4 +1,5 @@
-"""Tests of streamplace.classifier.filtergrid: the filter-grid PNG of thesis figures 3.6-3.23 / 4.13-4.14."""
+"""Tests of streamplace.classifier.filtergrid: the filter-grid PNG of thesis figures
+3.6-3.23 / 4.13-4.14."""
 
 from __future__ import annotations
 
@@ -6,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from streamplace.errors import UsageError
 from streamplace.classifier.filtergrid import draw_filter_grid, filter_grid, grid_shape, grid_size
+from streamplace.errors import UsageError
 
 
 def test_grid_shape_and_size():

@@ -16,19 +16,21 @@ from safetensors.numpy import load_file, save_file
 from safetensors.torch import save_file as save_torch
 
 from streamplace.classifier.dbn import DBNConfig
-from streamplace.errors import ModelError
 from streamplace.classifier.features import Normalization
-from streamplace.classifier.model import (
+from streamplace.classifier.model import PlaceModel, fit_place_model
+from streamplace.classifier.modelfile import (
     FORMAT_NAME,
     FORMAT_VERSION,
-    UNKNOWN,
-    PlaceModel,
-    decide,
-    decide_frame,
-    fit_place_model,
+    load_model,
+    model_bytes,
+    model_metadata,
+    model_tensors,
+    save_model,
     serialize,
 )
-from streamplace.classifier.train import run_filters
+from streamplace.classifier.scoring import UNKNOWN, decide, decide_frame
+from streamplace.cli import run_filters
+from streamplace.errors import ModelError, UsageError
 
 ROOMS = ("CR", "1PO1", "KT")
 
@@ -97,13 +99,13 @@ def test_round_trip_gives_identical_posteriors(
     x, y = dataset(150, seed=2)
     model, _ = fit_place_model(x, y, small(normalization))
     path = tmp_path / "m.safetensors"
-    model.save(path)
-    loaded = PlaceModel.load(path, expected_labels=model.labels)
+    save_model(model, path)
+    loaded = load_model(path, expected_labels=model.labels)
     assert loaded.labels == model.labels
     assert loaded.dbn.config == model.dbn.config
     assert loaded.softmax_config == model.softmax_config
     np.testing.assert_array_equal(loaded.posterior(x), model.posterior(x))
-    assert loaded.to_bytes() == path.read_bytes()
+    assert model_bytes(loaded) == path.read_bytes()
     assert not [p for p in tmp_path.iterdir() if p.name != "m.safetensors"]  # no temp left
 
 
@@ -112,18 +114,18 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path: Path) -> None:
     a, _ = fit_place_model(x, y, small(seed=4))
     b, _ = fit_place_model(x, y, small(seed=4))
     c, _ = fit_place_model(x, y, small(seed=5))
-    a.save(tmp_path / "a")
-    b.save(tmp_path / "b")
+    save_model(a, tmp_path / "a")
+    save_model(b, tmp_path / "b")
     assert (tmp_path / "a").read_bytes() == (tmp_path / "b").read_bytes()
-    assert a.to_bytes() != c.to_bytes()
+    assert model_bytes(a) != model_bytes(c)
 
 
 def test_file_is_plain_safetensors_with_our_metadata(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     path = tmp_path / "m.safetensors"
-    model.save(path)
+    save_model(model, path)
     tensors = load_file(str(path))  # the reference reader accepts it
-    assert set(tensors) == set(model.tensors())
+    assert set(tensors) == set(model_tensors(model))
     header_len = int.from_bytes(path.read_bytes()[:8], "little")
     header = json.loads(path.read_bytes()[8 : 8 + header_len])
     meta = header["__metadata__"]
@@ -144,17 +146,17 @@ def rewrite(
     meta: Mapping[str, str] | None = None,
     reshape: str | None = None,
 ) -> Path:
-    tensors = {k: v for k, v in model.tensors().items() if k not in drop}
+    tensors = {k: v for k, v in model_tensors(model).items() if k not in drop}
     if reshape:
         tensors[reshape] = tensors[reshape][:-1]
-    metadata = {**model.metadata(), **(meta or {})}
+    metadata = {**model_metadata(model), **(meta or {})}
     path.write_bytes(serialize(tensors, metadata))
     return path
 
 
 def bad_files(tmp_path: Path, model: PlaceModel) -> dict[str, tuple[Path, str]]:
     good = tmp_path / "good.safetensors"
-    model.save(good)
+    save_model(model, good)
     random_bytes = tmp_path / "random.bin"
     random_bytes.write_bytes(np.random.default_rng(0).bytes(4096))
     truncated = tmp_path / "truncated.safetensors"
@@ -194,7 +196,7 @@ def test_bad_files_give_a_model_error_naming_the_file(tmp_path: Path, trained: T
     model, _, _ = trained
     for name, (path, fragment) in bad_files(tmp_path, model).items():
         with pytest.raises(ModelError) as info:
-            PlaceModel.load(path)
+            load_model(path)
         message = str(info.value)
         assert str(path) in message, name
         assert fragment in message, (name, message)
@@ -203,31 +205,32 @@ def test_bad_files_give_a_model_error_naming_the_file(tmp_path: Path, trained: T
 def test_mismatched_label_set_is_refused(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
     path = tmp_path / "m.safetensors"
-    model.save(path)
+    save_model(model, path)
     with pytest.raises(ModelError, match="does not match") as info:
-        PlaceModel.load(path, expected_labels=["CR", "KT", "TL"])
+        load_model(path, expected_labels=["CR", "KT", "TL"])
     assert str(path) in str(info.value)
     assert "missing ['TL']" in str(info.value)
     with pytest.raises(ModelError, match="order differs"):
-        PlaceModel.load(path, expected_labels=list(reversed(model.labels)))
+        load_model(path, expected_labels=list(reversed(model.labels)))
 
 
 def test_non_finite_weights_are_refused(tmp_path: Path, trained: Trained) -> None:
     model, _, _ = trained
-    tensors = model.tensors()
+    tensors = model_tensors(model)
     tensors["rbm.0.weights"] = tensors["rbm.0.weights"].copy()
     tensors["rbm.0.weights"][0, 0] = np.nan
     path = tmp_path / "nan.safetensors"
-    path.write_bytes(serialize(tensors, model.metadata()))
+    path.write_bytes(serialize(tensors, model_metadata(model)))
     with pytest.raises(ModelError, match="NaN") as info:
-        PlaceModel.load(path)
+        load_model(path)
     assert str(path) in str(info.value)
 
 
-def test_save_into_missing_folder_is_a_model_error(tmp_path: Path, trained: Trained) -> None:
+def test_save_into_missing_folder_is_a_usage_error(tmp_path: Path, trained: Trained) -> None:
+    """The same error as for every other output (streamplace.atomic.check_output)."""
     model, _, _ = trained
-    with pytest.raises(ModelError, match="does not exist"):
-        model.save(tmp_path / "no" / "m.safetensors")
+    with pytest.raises(UsageError, match="does not exist"):
+        save_model(model, tmp_path / "no" / "m.safetensors")
     assert not os.listdir(tmp_path)
 
 
@@ -245,28 +248,28 @@ def trained_zca() -> PlaceModel:
 
 def with_config(model: PlaceModel, path: Path, section: str, key: str, value: Any) -> Path:
     """``model``'s file with ``config[section][key] = value`` (a missing key if ``...``)."""
-    config = json.loads(model.metadata()["config"])
+    config = json.loads(model_metadata(model)["config"])
     if value is ...:
         del config[section][key]
     else:
         config[section][key] = value
-    meta = {**model.metadata(), "config": json.dumps(config)}
-    path.write_bytes(serialize(model.tensors(), meta))
+    meta = {**model_metadata(model), "config": json.dumps(config)}
+    path.write_bytes(serialize(model_tensors(model), meta))
     return path
 
 
 def with_nan(model: PlaceModel, path: Path, name: str) -> Path:
-    tensors = model.tensors()
+    tensors = model_tensors(model)
     tensors[name] = tensors[name].copy()
     tensors[name].flat[-1] = np.nan
-    path.write_bytes(serialize(tensors, model.metadata()))
+    path.write_bytes(serialize(tensors, model_metadata(model)))
     return path
 
 
 def with_bf16(model: PlaceModel, path: Path, name: str) -> Path:
-    tensors = {k: torch.from_numpy(v.copy()) for k, v in model.tensors().items()}
+    tensors = {k: torch.from_numpy(v.copy()) for k, v in model_tensors(model).items()}
     tensors[name] = tensors[name].to(torch.bfloat16)
-    save_torch(tensors, str(path), metadata=model.metadata())
+    save_torch(tensors, str(path), metadata=model_metadata(model))
     return path
 
 
@@ -297,7 +300,7 @@ def test_config_of_wrong_type_or_range_is_refused(
     section, key, value, fragments = CONFIG_CASES[case]
     path = with_config(model, tmp_path / f"{case}.safetensors", section, key, value)
     with pytest.raises(ModelError) as info:
-        PlaceModel.load(path)
+        load_model(path)
     message = str(info.value)
     assert message.startswith(f"{path}: "), message
     for fragment in fragments:
@@ -320,7 +323,7 @@ def test_non_finite_tensors_are_refused_wherever_they_are(
     model = trained_zca if zca else trained[0]
     path = with_nan(model, tmp_path / "nan.safetensors", name)
     with pytest.raises(ModelError) as info:
-        PlaceModel.load(path)
+        load_model(path)
     message = str(info.value)
     assert message.startswith(f"{path}: "), message
     assert name in message and "NaN or infinite" in message, message
@@ -331,7 +334,7 @@ def test_tensor_of_another_dtype_is_refused(tmp_path: Path, trained: Trained, na
     model, _, _ = trained
     path = with_bf16(model, tmp_path / "bf16.safetensors", name)
     with pytest.raises(ModelError) as info:
-        PlaceModel.load(path)
+        load_model(path)
     message = str(info.value)
     assert message.startswith(f"{path}: "), message
     assert f"tensor {name!r} has dtype BF16, expected F32" in message, message
@@ -355,7 +358,7 @@ def test_malformed_metadata_is_refused(
     model, _, _ = trained
     path = rewrite(model, tmp_path / "meta.safetensors", meta=meta)
     with pytest.raises(ModelError) as info:
-        PlaceModel.load(path)
+        load_model(path)
     message = str(info.value)
     assert message.startswith(f"{path}: "), message
     assert fragment in message, message
@@ -377,7 +380,7 @@ def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(
 
 
 def test_score_frames_counts_unknown_rooms_wrong_and_rejects_below_threshold() -> None:
-    from streamplace.classifier.model import score_frames
+    from streamplace.classifier.scoring import score_frames
 
     posterior = np.array([[0.9, 0.1], [0.5, 0.5], [0.2, 0.8], [0.6, 0.4]])
     truth = np.array([0, 1, -1, 0])  # frame 2's room is not in the label set

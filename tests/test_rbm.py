@@ -1,4 +1,5 @@
-"""Tests of streamplace.classifier.rbm: CD-k updates, schedule, penalties, determinism, the chapter-3 check."""
+"""Tests of streamplace.classifier.rbm: CD-k updates, schedule, penalties, determinism,
+the chapter-3 check."""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ import skimage.color
 import skimage.data
 import torch
 
-from streamplace.errors import ModelError, UsageError
 from streamplace.classifier.features import ZCA
 from streamplace.classifier.rbm import RBM, RBMConfig, momentum_at, train_rbm
+from streamplace.errors import ModelError, UsageError
 
 REPO = Path(__file__).resolve().parent.parent
 

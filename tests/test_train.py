@@ -9,22 +9,17 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from streamplace.classifier.modelfile import load_model
+from streamplace.classifier.trainingset import expand_logs, read_training_set
+from streamplace.cli import run_filters, run_train
+from streamplace.cli.classifier import filters_command, train_command
 from streamplace.cold import PlaceLabel, Pose
-from streamplace.classifier.model import PlaceModel
 from streamplace.logs.recording import (
     FrameRecord,
     SequenceMeta,
     create_log,
     encode_image,
     encode_pose,
-)
-from streamplace.classifier.train import (
-    expand_logs,
-    filters_command,
-    read_training_set,
-    run_filters,
-    run_train,
-    train_command,
 )
 
 ROOMS = ("CR-A", "1PO1-A", "KT-A")
@@ -94,7 +89,7 @@ def test_train_writes_a_model_that_loads_and_classifies(tmp_path, log, capsys):
     assert run_train([log], out, seed=3, progress=False, **FAST) == 0
     err = capsys.readouterr().err
     assert "60 labelled frames of 3 rooms" in err and "skipped 3" in err
-    model = PlaceModel.load(out, expected_labels=["1PO1", "CR", "KT"])
+    model = load_model(out, expected_labels=["1PO1", "CR", "KT"])
     assert model.dbn.config.layers == (16, 8)
     assert model.dbn.config.epochs == (2, 2)
     assert model.dbn.config.seed == 3
@@ -109,7 +104,7 @@ def test_same_seed_same_model_bytes(tmp_path, log):
     assert run_train([log], a, normalization="zca", progress=False, **FAST) == 0
     assert run_train([log], b, normalization="zca", progress=False, **FAST) == 0
     assert a.read_bytes() == b.read_bytes()
-    assert PlaceModel.load(a).dbn.config.normalization == "zca"
+    assert load_model(a).dbn.config.normalization == "zca"
 
 
 def test_refuses_existing_output_unless_forced(tmp_path, log, capsys):
@@ -119,7 +114,7 @@ def test_refuses_existing_output_unless_forced(tmp_path, log, capsys):
     assert f"streamplace: {out}: output exists" in capsys.readouterr().err
     assert out.read_bytes() == b"keep me"
     assert run_train([log], out, force=True, progress=False, **FAST) == 0
-    PlaceModel.load(out)
+    load_model(out)
 
 
 def test_cli_trains_and_draws_filters(tmp_path, log):

@@ -33,15 +33,16 @@ from pathlib import Path
 
 import click
 import numpy as np
-import torch
 
 from streamplace.classifier.baselines import BASELINES, BaselineConfig, fit_baseline
 from streamplace.classifier.dbn import DBNConfig, parse_sizes, train_dbn
-from streamplace.errors import StreamplaceError
 from streamplace.classifier.features import NORMALIZATIONS
-from streamplace.classifier.model import REJECT_THRESHOLD, fit_head, fit_place_model, score_frames
+from streamplace.classifier.model import fit_head, fit_place_model
+from streamplace.classifier.scoring import REJECT_THRESHOLD, score_frames
+from streamplace.classifier.trainingset import expand_logs, read_training_set
+from streamplace.cli.process import setup_torch
+from streamplace.errors import StreamplaceError
 from streamplace.logs.recording import read_metadata
-from streamplace.classifier.train import expand_logs, read_training_set
 
 _SEQ_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
 
@@ -318,8 +319,7 @@ def main(
     json_path: Path | None,
 ) -> None:
     """Train on one run per lab and condition, test on the others; print the tables."""
-    torch.set_num_threads(threads)
-    torch.set_flush_denormal(True)  # subnormal sigmoids slow CD up to 8x (see streamplace.classifier.train)
+    setup_torch(threads)
     names = [c.strip() for c in classifiers.split(",") if c.strip()]
     unknown = [c for c in names if c != "softmax" and c not in BASELINES]
     if unknown:

@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.errors import DatasetError, ModelError, UsageError
+from streamplace.errors import ConfigError, DatasetError, ModelError
 
 TINY_WIDTH, TINY_HEIGHT = 32, 24  # 768 pixels, thesis §5.2
 TINY_PIXELS = TINY_WIDTH * TINY_HEIGHT
@@ -194,9 +194,9 @@ class ZCA:
         """Fit on the rows of ``x`` (N, D) from the eigendecomposition of their covariance."""
         m = _as_matrix(x, "ZCA.fit").astype(np.float64)
         if m.shape[0] < 2:
-            raise UsageError(f"ZCA needs at least 2 training rows, got {m.shape[0]}.")
+            raise ConfigError(f"ZCA needs at least 2 training rows, got {m.shape[0]}.")
         if not epsilon > 0.0:
-            raise UsageError(f"ZCA epsilon must be positive, got {epsilon}.")
+            raise ConfigError(f"ZCA epsilon must be positive, got {epsilon}.")
         mean = m.mean(axis=0)
         centred = m - mean
         cov = centred.T @ centred / m.shape[0]
@@ -214,7 +214,7 @@ class ZCA:
         """Whiten the rows of ``x`` (N, D); a row gives the same alone as inside a batch."""
         m = _as_matrix(x, "ZCA.transform")
         if m.shape[1] != self.mean.shape[0]:
-            raise UsageError(
+            raise ConfigError(
                 f"ZCA was fitted on {self.mean.shape[0]} columns, got data with {m.shape[1]}."
             )
         centred = m.astype(np.float64) - self.mean
@@ -234,8 +234,8 @@ def normalize(
         return local_normalize(x)
     if method == "zca":
         if zca is None:
-            raise UsageError("normalization 'zca' needs fitted ZCA parameters.")
+            raise ConfigError("normalization 'zca' needs fitted ZCA parameters.")
         return zca.transform(x)
-    raise UsageError(
+    raise ConfigError(
         f"unknown normalization {method!r}; choose one of {', '.join(NORMALIZATIONS)}."
     )

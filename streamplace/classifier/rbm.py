@@ -48,7 +48,7 @@ from typing import Literal
 import torch
 from tqdm import tqdm
 
-from streamplace.errors import ModelError, UsageError
+from streamplace.errors import ConfigError, ModelError
 
 VisibleKind = Literal["gaussian", "bernoulli"]
 NegativeVisible = Literal["auto", "sample", "mean"]
@@ -91,32 +91,32 @@ class RBMConfig:
         }
         for name, value in positive_ints.items():
             if value < 1:
-                raise UsageError(f"RBM setting {name} must be at least 1, got {value}.")
+                raise ConfigError(f"RBM setting {name} must be at least 1, got {value}.")
         if self.visible not in ("gaussian", "bernoulli"):
-            raise UsageError(
+            raise ConfigError(
                 f"RBM visible units must be 'gaussian' or 'bernoulli', got {self.visible!r}."
             )
         if self.negative_visible not in ("auto", "sample", "mean"):
-            raise UsageError(
+            raise ConfigError(
                 "RBM negative_visible must be 'auto', 'sample' or 'mean', "
                 f"got {self.negative_visible!r}."
             )
         if not self.learning_rate > 0.0:
-            raise UsageError(f"RBM learning rate must be positive, got {self.learning_rate}.")
+            raise ConfigError(f"RBM learning rate must be positive, got {self.learning_rate}.")
         for name, momentum in (
             ("initial_momentum", self.initial_momentum),
             ("final_momentum", self.final_momentum),
         ):
             if not 0.0 <= momentum < 1.0:
-                raise UsageError(f"RBM {name} must be in [0, 1), got {momentum}.")
+                raise ConfigError(f"RBM {name} must be in [0, 1), got {momentum}.")
         if self.momentum_switch_epoch < 0:
-            raise UsageError(
+            raise ConfigError(
                 f"RBM momentum_switch_epoch must be >= 0, got {self.momentum_switch_epoch}."
             )
         if self.weight_decay < 0.0 or self.sparsity_cost < 0.0 or self.weight_init_std < 0.0:
-            raise UsageError("RBM weight_decay, sparsity_cost and weight_init_std must be >= 0.")
+            raise ConfigError("RBM weight_decay, sparsity_cost and weight_init_std must be >= 0.")
         if not 0.0 < self.sparsity_target < 1.0:
-            raise UsageError(f"RBM sparsity target must be in (0, 1), got {self.sparsity_target}.")
+            raise ConfigError(f"RBM sparsity target must be in (0, 1), got {self.sparsity_target}.")
 
     @property
     def samples_visible(self) -> bool:
@@ -167,7 +167,7 @@ class RBM:
 
     def _check_visible(self, v: torch.Tensor) -> torch.Tensor:
         if v.ndim != 2 or v.shape[1] != self.config.n_visible:
-            raise UsageError(
+            raise ConfigError(
                 f"RBM expects (N, {self.config.n_visible}) visible data, "
                 f"got shape {tuple(v.shape)}."
             )
@@ -183,7 +183,7 @@ class RBM:
     def visible_mean(self, h: torch.Tensor) -> torch.Tensor:
         """E[v | h]: b + h Wᵀ if Gaussian (eq. 2.44), sigmoid(b + h Wᵀ) if Bernoulli (eq. 2.43)."""
         if h.ndim != 2 or h.shape[1] != self.config.n_hidden:
-            raise UsageError(
+            raise ConfigError(
                 f"RBM expects (N, {self.config.n_hidden}) hidden data, got {tuple(h.shape)}."
             )
         with torch.no_grad():
@@ -339,15 +339,15 @@ class _Trainer:
 
 def _check_data(data: torch.Tensor, config: RBMConfig) -> torch.Tensor:
     if data.ndim != 2 or data.shape[1] != config.n_visible or data.shape[0] < 1:
-        raise UsageError(
+        raise ConfigError(
             f"RBM training data must be (N >= 1, {config.n_visible}), "
             f"got shape {tuple(data.shape)}."
         )
     data32 = data.detach().to(device="cpu", dtype=torch.float32).contiguous()
     if not bool(torch.isfinite(data32).all()):
-        raise UsageError("RBM training data contains NaN or infinite values.")
+        raise ConfigError("RBM training data contains NaN or infinite values.")
     if config.visible == "bernoulli" and (bool((data32 < 0).any()) or bool((data32 > 1).any())):
-        raise UsageError("Bernoulli RBM training data must lie in [0, 1].")
+        raise ConfigError("Bernoulli RBM training data must lie in [0, 1].")
     return data32
 
 
@@ -378,7 +378,7 @@ def train_rbm(
         for epoch in bar:
             error = trainer.epoch(epoch)
             if not (math.isfinite(error) and bool(torch.isfinite(trainer.weights).all())):
-                raise UsageError(
+                raise ConfigError(
                     f"RBM training diverged at epoch {epoch + 1} (non-finite error or weights); "
                     f"lower the learning rate {config.learning_rate}."
                 )

@@ -12,8 +12,9 @@ import pytest
 from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner
 
+from streamplace.cli.twin import render_command, run_render
 from streamplace.cold import CONDITIONS, Pose, open_sequence
-from streamplace.twin.job import job_from_procedural, render_command, run_render
+from streamplace.twin.job import job_from_procedural
 
 
 def fake_renderer(plan, keep_free, condition, run_seed):

@@ -1,4 +1,5 @@
-"""Benchmark: CD-1 epochs of streamplace.classifier.rbm against this machine's GEMM peak and learnergy.
+"""Benchmark: CD-1 epochs of streamplace.classifier.rbm against this machine's GEMM peak and
+learnergy.
 
 Issue 4 targets, on 10000 x 768 -> 256, minibatch 100:
   (a) seconds per CD-1 epoch;

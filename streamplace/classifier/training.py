@@ -1,0 +1,106 @@
+"""Fitting a place model on logs, and drawing its filters: the library behind ``streamplace
+train`` and ``streamplace filters``.
+
+:func:`train_model` reads the labelled frames of MCAP logs (:mod:`streamplace.classifier.
+trainingset`), trains the DBN layer by layer and the softmax on its codes (thesis §5.4) and
+writes one model file (:mod:`streamplace.classifier.modelfile`). :func:`draw_filters` draws
+the first RBM layer's weights as 24x32 tiles, as thesis figures 4.13-4.14 show them.
+
+Both raise :class:`~streamplace.errors.StreamplaceError` on bad input and return a report;
+the command line turns those into lines and exit codes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from streamplace.atomic import check_output
+from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
+from streamplace.classifier.filtergrid import draw_filter_grid
+from streamplace.classifier.model import fit_place_model
+from streamplace.classifier.modelfile import load_model, save_model
+from streamplace.classifier.softmax import SoftmaxConfig
+from streamplace.classifier.trainingset import TrainingSet, expand_logs, read_training_set
+from streamplace.errors import ConfigError, RecordingError, UsageError
+
+
+@dataclass(frozen=True)
+class TrainReport:
+    """What :func:`train_model` did."""
+
+    output: Path
+    logs: tuple[Path, ...]
+    frames: int  #: labelled frames trained on
+    skipped: int  #: frames without a label
+    rooms: tuple[str, ...]  #: the label set, in softmax order
+    final_errors: tuple[float, ...]  #: each RBM's reconstruction error at its last epoch
+
+
+@dataclass(frozen=True)
+class FiltersReport:
+    output: Path
+    filters: int  #: tiles drawn (first-layer hidden units)
+
+
+def train_model(
+    logs: Sequence[Path],
+    output: Path,
+    dbn_config: DBNConfig | None = None,
+    softmax_config: SoftmaxConfig | None = None,
+    *,
+    force: bool = False,
+    progress: bool = False,
+    on_read: Callable[[TrainingSet, Sequence[Path]], None] | None = None,
+) -> TrainReport:
+    """Train a place model on the labelled frames of ``logs`` (files or folders of them) and
+    write it to ``output``. The output is checked before any frame is read; ``on_read`` is
+    told what was read before training starts."""
+    out = Path(output)
+    check_output(out, force=force)
+    paths = expand_logs([Path(p) for p in logs])
+    if not paths:
+        raise UsageError("give at least one log to train on")
+    data = read_training_set(paths, progress=progress)
+    where = paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
+    if not data.rooms:
+        raise RecordingError(f"{where}: no labelled frames to train on")
+    label_set = sorted(set(data.rooms))
+    if len(label_set) < 2:
+        raise RecordingError(
+            f"{where}: all labelled frames are in room {label_set[0]}; need at least two rooms"
+        )
+    if data.pixels.shape[0] < 2:
+        raise RecordingError(f"{where}: only one labelled frame; need at least two")
+    if on_read is not None:
+        on_read(data, paths)
+    model, errors = fit_place_model(
+        data.pixels, data.rooms, dbn_config or DBNConfig(), softmax_config, progress=progress
+    )
+    save_model(model, out, force=force)
+    return TrainReport(
+        output=out,
+        logs=tuple(paths),
+        frames=int(data.pixels.shape[0]),
+        skipped=data.skipped,
+        rooms=model.labels,
+        final_errors=tuple(float(curve[-1]) for curve in errors),
+    )
+
+
+def draw_filters(
+    model_path: Path, output: Path, *, scale: int = 2, force: bool = False
+) -> FiltersReport:
+    """Draw the first layer's filters of the model at ``model_path`` into ``output`` (PNG)."""
+    out = Path(output)
+    if scale < 1:
+        raise ConfigError(f"--scale must be at least 1, got {scale}")
+    check_output(out, force=force)
+    model = load_model(model_path)
+    weights = model.dbn.rbms[0].weights.detach().to(torch.float32).numpy()
+    draw_filter_grid(weights, out, (TINY_HEIGHT, TINY_WIDTH), scale=scale)
+    return FiltersReport(out, int(weights.shape[1]))

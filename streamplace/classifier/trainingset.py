@@ -1,0 +1,100 @@
+"""The training set: the tiny images of the labelled frames of MCAP logs, with their rooms.
+
+Frames are streamed (:func:`streamplace.logs.recording.iter_frames`) and each JPEG is
+decoded straight into its tiny image (thesis §3.2): memory grows with the 768 floats per
+frame, never with the JPEGs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from streamplace.classifier.features import TINY_PIXELS, tiny_image
+from streamplace.errors import RecordingError
+from streamplace.logs.recording import LOG_METADATA, iter_frames, read_metadata
+
+
+@dataclass(frozen=True, eq=False)
+class TrainingSet:
+    """The tiny images of the labelled frames of some logs, with their rooms."""
+
+    pixels: NDArray[np.float32]  #: (N, 768) float32, 0..255
+    rooms: tuple[str, ...]  #: the room of each row (PlaceLabel.room, e.g. "2PO1")
+    sequences: tuple[str, ...]  #: the "<lab>/<sequence>" of each row
+    skipped: int  #: frames without a label
+
+
+def expand_logs(paths: Sequence[Path]) -> list[Path]:
+    """Log files, with each folder replaced by its ``*.mcap`` files in name order."""
+    out: list[Path] = []
+    for path in paths:
+        if path.is_dir():
+            found = sorted(path.glob("*.mcap"))
+            if not found:
+                raise RecordingError(f"{path}: folder holds no .mcap logs")
+            out.extend(found)
+        else:
+            out.append(path)
+    return out
+
+
+class _Rows:
+    """A float32 (N, D) array that grows by doubling, so appends are amortized O(D)."""
+
+    def __init__(self, width: int) -> None:
+        self._data = np.empty((1024, width), dtype=np.float32)
+        self._n = 0
+
+    def append(self, row: NDArray[np.float32]) -> None:
+        if self._n == self._data.shape[0]:
+            grown = np.empty((2 * self._n, self._data.shape[1]), dtype=np.float32)
+            grown[: self._n] = self._data
+            self._data = grown
+        self._data[self._n] = row
+        self._n += 1
+
+    def array(self) -> NDArray[np.float32]:
+        return np.ascontiguousarray(self._data[: self._n])
+
+
+def _frame_total(path: Path) -> int | None:
+    """The frame count the log's metadata states, for the progress bar (None if absent)."""
+    try:
+        for name, doc in read_metadata(path):
+            if name == LOG_METADATA and doc.get("frames", "").isdigit():
+                return int(doc["frames"])
+    except RecordingError:
+        return None
+    return None
+
+
+def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> TrainingSet:
+    """Stream the frames of ``logs`` into tiny images; frames without a label are skipped."""
+    rows = _Rows(TINY_PIXELS)
+    rooms: list[str] = []
+    sequences: list[str] = []
+    skipped = 0
+    for path in logs:
+        bar = tqdm(
+            iter_frames(path),
+            total=_frame_total(path),
+            desc=f"reading {path.name}",
+            unit="frame",
+            disable=not progress,
+            leave=False,
+        )
+        for frame in bar:
+            if frame.label is None:
+                skipped += 1
+                continue
+            source = f"{path} frame {frame.index}"
+            rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
+            rooms.append(frame.label.room)
+            sequences.append(frame.sequence)
+    return TrainingSet(rows.array(), tuple(rooms), tuple(sequences), skipped)

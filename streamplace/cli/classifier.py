@@ -1,0 +1,172 @@
+"""``streamplace train`` and ``streamplace filters``: fit a place model, draw its filters."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import click
+
+from streamplace.classifier.features import NORMALIZATIONS
+from streamplace.cli.process import setup_torch
+from streamplace.console import guarded
+from streamplace.errors import UsageError
+
+if TYPE_CHECKING:
+    from streamplace.classifier.trainingset import TrainingSet
+
+#: The command-line defaults, spelled from DBNConfig's own (thesis §5.2.2: 768-256-128,
+#: 300 and 100 epochs).
+_DEFAULT_LAYERS = "256,128"
+_DEFAULT_EPOCHS = "300,100"
+
+
+def _sizes(text: str | Sequence[int], what: str) -> tuple[int, ...]:
+    from streamplace.classifier.dbn import parse_sizes
+
+    if isinstance(text, str):
+        try:
+            return parse_sizes(text, what)
+        except ValueError as exc:
+            raise UsageError(f"--{what}: {exc}") from None
+    return tuple(int(v) for v in text)
+
+
+def run_train(
+    logs: Sequence[Path],
+    output: Path,
+    *,
+    normalization: str = "local",
+    layers: str | Sequence[int] = _DEFAULT_LAYERS,
+    epochs: str | Sequence[int] = _DEFAULT_EPOCHS,
+    seed: int = 0,
+    force: bool = False,
+    progress: bool = True,
+) -> int:
+    """Train a place model on the labelled frames of ``logs`` and write it to ``output``.
+
+    Returns the exit code: 0, or the code of the :class:`StreamplaceError` it reports.
+    """
+    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.training import train_model
+
+    def body() -> int:
+        if normalization not in NORMALIZATIONS:
+            raise UsageError(f"--normalization must be one of {', '.join(NORMALIZATIONS)}")
+        sizes = _sizes(layers, "layers")
+        counts = _sizes(epochs, "epochs")
+        if len(counts) != len(sizes):
+            raise UsageError(
+                f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
+            )
+        config = DBNConfig(
+            layers=sizes, epochs=counts, normalization=normalization, seed=seed
+        )
+
+        def said(data: TrainingSet, paths: Sequence[Path]) -> None:
+            rooms = sorted(set(data.rooms))
+            click.echo(
+                f"read {len(data.rooms)} labelled frames of {len(rooms)} rooms "
+                f"({', '.join(rooms)}) from {len(paths)} log(s); "
+                f"skipped {data.skipped} without a label",
+                err=True,
+            )
+
+        report = train_model(
+            logs, Path(output), config, force=force, progress=progress, on_read=said
+        )
+        final = ", ".join(f"layer {i + 1}: {e:.4g}" for i, e in enumerate(report.final_errors))
+        click.echo(f"wrote {report.output} (final reconstruction error {final})")
+        return 0
+
+    return guarded(body)
+
+
+def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: int = 2) -> int:
+    """Draw the first layer's filters of the model at ``model_path`` into ``output`` (PNG)."""
+    from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
+    from streamplace.classifier.training import draw_filters
+
+    def body() -> int:
+        report = draw_filters(model_path, output, scale=scale, force=force)
+        click.echo(
+            f"wrote {report.output} ({report.filters} filters of {TINY_HEIGHT}x{TINY_WIDTH})"
+        )
+        return 0
+
+    return guarded(body)
+
+
+@click.command("train")
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="The model file to write (safetensors).",
+)
+@click.option(
+    "--normalization",
+    type=click.Choice(NORMALIZATIONS),
+    default="local",
+    show_default=True,
+    help="Local normalization, or local then ZCA whitening.",
+)
+@click.option(
+    "--layers", default=_DEFAULT_LAYERS, show_default=True, help="Hidden layer sizes, bottom up."
+)
+@click.option(
+    "--epochs",
+    default=_DEFAULT_EPOCHS,
+    show_default=True,
+    help="CD epochs per layer (the thesis used 300,100).",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of all training.")
+@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--threads",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Torch CPU threads (default: torch's).",
+)
+@click.option("--quiet", is_flag=True, help="No progress bars.")
+def train_command(
+    logs: tuple[Path, ...],
+    output: Path,
+    normalization: str,
+    layers: str,
+    epochs: str,
+    seed: int,
+    force: bool,
+    threads: int | None,
+    quiet: bool,
+) -> None:
+    """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
+    setup_torch(threads)
+    sys.exit(
+        run_train(
+            logs,
+            output,
+            normalization=normalization,
+            layers=layers,
+            epochs=epochs,
+            seed=seed,
+            force=force,
+            progress=not quiet,
+        )
+    )
+
+
+@click.command("filters")
+@click.argument("model", type=click.Path(path_type=Path))
+@click.option(
+    "-o", "--output", required=True, type=click.Path(path_type=Path), help="The PNG to write."
+)
+@click.option("--scale", type=int, default=2, show_default=True, help="Pixels per filter weight.")
+@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+def filters_command(model: Path, output: Path, scale: int, force: bool) -> None:
+    """Draw the first RBM layer's filters of MODEL as a grid of 24x32 tiles."""
+    sys.exit(run_filters(model, output, force=force, scale=scale))
