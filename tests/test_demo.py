@@ -9,7 +9,7 @@ import cv2
 
 from streamplace.classifier.modelfile import load_model
 from streamplace.demo import DemoConfig, run_demo
-from streamplace.logs.recording import iter_frames
+from streamplace.logs import iter_frames
 
 
 def test_demo_end_to_end(tmp_path: Path) -> None:

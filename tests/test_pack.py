@@ -10,8 +10,7 @@ from builders import synthetic_rows, write_sequence
 
 from streamplace.cold import Pose, open_sequence
 from streamplace.errors import DatasetError, UsageError
-from streamplace.logs.pack import Clip, pack
-from streamplace.logs.recording import (
+from streamplace.logs import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
     ODOM_TOPIC,
@@ -19,6 +18,7 @@ from streamplace.logs.recording import (
     iter_frames,
     read_metadata,
 )
+from streamplace.logs.pack import Clip, pack
 
 
 def test_round_trip_is_exact(small_sequence: Path, tmp_path: Path) -> None:
@@ -176,7 +176,7 @@ def test_interrupted_pack_leaves_no_complete_file(
 
 
 def test_pose_quaternion_round_trip() -> None:
-    from streamplace.logs.recording import decode_pose, encode_pose
+    from streamplace.logs import decode_pose, encode_pose
 
     for yaw in (-3.14159, -1.0, 0.0, 0.5, 3.1):
         got = decode_pose(encode_pose(5, Pose(1.5, -2.0, yaw), "map"))
@@ -185,7 +185,7 @@ def test_pose_quaternion_round_trip() -> None:
 
 def test_frames_without_labels_stream(small_sequence: Path, tmp_path: Path) -> None:
     """A log without /place/label still replays, frame by frame, without buffering the log."""
-    from streamplace.logs.recording import decode_frames, iter_raw
+    from streamplace.logs import decode_frames, iter_raw
 
     log = tmp_path / "out.mcap"
     pack([small_sequence], log, progress=False)

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from rerun.chunk import RrdReader
 
+from streamplace.logs import iter_frames
 from streamplace.logs.pack import pack
-from streamplace.logs.recording import iter_frames
 
 
 def rerun(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:

@@ -14,12 +14,10 @@ from streamplace.classifier.trainingset import expand_logs, read_training_set
 from streamplace.cli import run_filters, run_train
 from streamplace.cli.classifier import filters_command, train_command
 from streamplace.cold import PlaceLabel, Pose
-from streamplace.logs.recording import (
+from streamplace.logs import (
     FrameRecord,
     SequenceMeta,
     create_log,
-    encode_image,
-    encode_pose,
 )
 
 ROOMS = ("CR-A", "1PO1-A", "KT-A")
@@ -55,17 +53,23 @@ def make_log(path: Path, n: int = 60, seed: int = 0, unlabelled: int = 0) -> Pat
     meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy1", "cloudy", "A", "test")
     with create_log(path) as writer:
         writer.add_sequence(meta, records(n, seed, T0), [])
-        # Frames with an image and a pose but no /place/label (e.g. a log from elsewhere);
-        # the public writer always labels, so these go through its mcap writer directly.
-        for k in range(unlabelled):
-            t = T0 + (n + k) * 204_000_000
-            seq = writer.frame_count + k
-            writer._writer.add_message(
-                writer._image, t, encode_image(t, room_jpeg(0, k, np.random.default_rng(k))), t, seq
-            )
-            writer._writer.add_message(
-                writer._pose, t, encode_pose(t, Pose(0, 0, 0), "map"), t, seq
-            )
+        # Frames with an image and a pose but no /place/label (e.g. a log from elsewhere).
+        start = T0 + (n + 10) * 204_000_000
+        bare = SequenceMeta("COLD twin", "saarbruecken", "seq2_cloudy1", "cloudy", "A", "test")
+        writer.add_sequence(
+            bare,
+            [
+                FrameRecord(
+                    start + k * 204_000_000,
+                    room_jpeg(0, k, np.random.default_rng(k)),
+                    Pose(0, 0, 0),
+                    None,
+                    f"u{k}.jpeg",
+                )
+                for k in range(unlabelled)
+            ],
+            [],
+        )
     return path
 
 

@@ -42,7 +42,7 @@ from streamplace.classifier.scoring import REJECT_THRESHOLD, score_frames
 from streamplace.classifier.trainingset import expand_logs, read_training_set
 from streamplace.cli.process import setup_torch
 from streamplace.errors import StreamplaceError
-from streamplace.logs.recording import read_metadata
+from streamplace.logs import read_metadata
 
 _SEQ_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
 

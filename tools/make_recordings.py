@@ -17,9 +17,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from streamplace.logs import iter_frames
 from streamplace.logs.info import summarize
 from streamplace.logs.pack import pack
-from streamplace.logs.recording import iter_frames
 from streamplace.twin.job import render_sequence
 
 RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"

@@ -1,6 +1,6 @@
 """The training set: the tiny images of the labelled frames of MCAP logs, with their rooms.
 
-Frames are streamed (:func:`streamplace.logs.recording.iter_frames`) and each JPEG is
+Frames are streamed (:func:`streamplace.logs.iter_frames`) and each JPEG is
 decoded straight into its tiny image (thesis §3.2): memory grows with the 768 floats per
 frame, never with the JPEGs.
 """
@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import RecordingError
-from streamplace.logs.recording import LOG_METADATA, iter_frames, read_metadata
+from streamplace.logs import LOG_METADATA, iter_frames, read_metadata
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,86 @@
+"""MCAP logs of COLD sequences (:mod:`.topics` holds the topic contract).
+
+- :mod:`.topics`: topics, schemas, metadata names and each message's encoding;
+- :mod:`.writer`: :func:`create_log`, atomic on disk;
+- :mod:`.reader`: lazy raw messages (:func:`iter_raw`), decoding as a separate step
+  (:func:`decode_frames`, :func:`iter_frames`), :class:`Recovery` for damaged files;
+- :mod:`.pack`: COLD folders into logs; :mod:`.info`: a log's summary.
+"""
+
+from __future__ import annotations
+
+from streamplace.logs.reader import (
+    Recovery,
+    check_log,
+    decode_frames,
+    iter_frames,
+    iter_raw,
+    read_metadata,
+    sequence_spans,
+)
+from streamplace.logs.topics import (
+    CAMERA_FRAME,
+    FORMAT_VERSION,
+    FRAME_TOPICS,
+    IMAGE_TOPIC,
+    LABEL_SCHEMA,
+    LABEL_SCHEMA_NAME,
+    LABEL_TOPIC,
+    LOG_METADATA,
+    MAP_FRAME,
+    MCAP_MAGIC,
+    ODOM_FRAME,
+    ODOM_TOPIC,
+    POSE_TOPIC,
+    SEQUENCE_METADATA,
+    FrameRecord,
+    LogFrame,
+    RawMessage,
+    decode_image,
+    decode_label,
+    decode_pose,
+    encode_image,
+    encode_label,
+    encode_pose,
+    quaternion_to_yaw,
+    yaw_to_quaternion,
+)
+from streamplace.logs.writer import LogWriter, SequenceMeta, create_log
+
+__all__ = [
+    "CAMERA_FRAME",
+    "FORMAT_VERSION",
+    "FRAME_TOPICS",
+    "IMAGE_TOPIC",
+    "LABEL_SCHEMA",
+    "LABEL_SCHEMA_NAME",
+    "LABEL_TOPIC",
+    "LOG_METADATA",
+    "MAP_FRAME",
+    "MCAP_MAGIC",
+    "ODOM_FRAME",
+    "ODOM_TOPIC",
+    "POSE_TOPIC",
+    "SEQUENCE_METADATA",
+    "FrameRecord",
+    "LogFrame",
+    "LogWriter",
+    "RawMessage",
+    "Recovery",
+    "SequenceMeta",
+    "check_log",
+    "create_log",
+    "decode_frames",
+    "decode_image",
+    "decode_label",
+    "decode_pose",
+    "encode_image",
+    "encode_label",
+    "encode_pose",
+    "iter_frames",
+    "iter_raw",
+    "quaternion_to_yaw",
+    "read_metadata",
+    "sequence_spans",
+    "yaw_to_quaternion",
+]

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from streamplace.errors import RecordingError
-from streamplace.logs.recording import (
+from streamplace.logs import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
     RawMessage,

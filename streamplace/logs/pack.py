@@ -12,7 +12,7 @@ from tqdm import tqdm
 
 from streamplace.cold import ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError
-from streamplace.logs.recording import FrameRecord, SequenceMeta, create_log
+from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 #: A sequence folder rendered by the twin carries this file (see streamplace.twin.sequence).
 TWIN_MARKER = "twin.json"

@@ -186,7 +186,7 @@ def test_click_command(tmp_path: Path) -> None:
 
 def test_pack_and_info_read_a_rendered_sequence(cloudy: Path, tmp_path: Path, capsys) -> None:
     from streamplace.cli import run_info, run_pack
-    from streamplace.logs.recording import iter_frames
+    from streamplace.logs import iter_frames
 
     log = tmp_path / "twin.mcap"
     assert run_pack([cloudy], log, progress=False) == 0
