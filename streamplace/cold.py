@@ -57,8 +57,22 @@ _LABEL_RE = re.compile(
     + "|".join(sorted((re.escape(c) for c in CATEGORIES), key=len, reverse=True))
     + r")(?P<inst>\d*)(?:-(?P<part>[A-Z]))?$"
 )
-_SEQ_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
+#: A sequence folder's name, ``seq<N>_<cond><K>`` (e.g. ``seq2_night1``).
+SEQUENCE_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
+#: The file that marks a sequence folder as rendered by the COLD twin.
+TWIN_MARKER = "twin.json"
 _PART_RE = re.compile(r"^part_(?P<part>[a-z])$")
+
+
+def sequence_name(number: int, condition: str, run: int) -> str:
+    """The folder name of sequence ``number`` under ``condition``, run ``run``: the inverse
+    of :data:`SEQUENCE_RE` (COLD: ``seq<N>_<cond><K>``)."""
+    return f"seq{number}_{condition}{run}"
+
+
+def path_kind(number: int) -> str:
+    """COLD's odd sequences follow the standard path, even ones the extended path."""
+    return "standard" if number % 2 == 1 else "extended"
 
 
 class Pose(NamedTuple):
@@ -196,7 +210,7 @@ class SequenceInfo:
     @property
     def path_kind(self) -> str:
         """COLD's odd sequences follow the standard path, even ones the extended path."""
-        return "standard" if self.number % 2 == 1 else "extended"
+        return path_kind(self.number)
 
 
 @dataclass(frozen=True)
@@ -247,7 +261,7 @@ def open_sequence(path: Path | str) -> ColdSequence:
     if not path.is_dir():
         raise DatasetError(f"{path}: not a folder (expected a COLD sequence folder)")
     resolved = path.resolve()
-    m = _SEQ_RE.match(resolved.name)
+    m = SEQUENCE_RE.match(resolved.name)
     if m is None:
         raise DatasetError(
             f"{path}: folder name {resolved.name!r} is not a COLD sequence (seq<N>_<cond><K>)"

@@ -24,7 +24,6 @@ trains the DBN on the training run alone, so nothing of the test runs is seen at
 from __future__ import annotations
 
 import json
-import re
 import sys
 import time
 from collections import defaultdict
@@ -41,10 +40,9 @@ from streamplace.classifier.model import fit_head, fit_place_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, score_frames
 from streamplace.classifier.trainingset import expand_logs, read_training_set
 from streamplace.cli.process import setup_torch
+from streamplace.cold import SEQUENCE_RE
 from streamplace.errors import StreamplaceError
-from streamplace.logs import read_metadata
-
-_SEQ_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
+from streamplace.logs import SEQUENCE_METADATA, read_metadata
 
 
 @dataclass
@@ -91,7 +89,7 @@ def _parts(paths: list[Path]) -> dict[str, str]:
     parts: dict[str, str] = {}
     for path in paths:
         for name, doc in read_metadata(path):
-            if name == "streamplace.sequence":
+            if name == SEQUENCE_METADATA:
                 parts[f"{doc.get('lab', '')}/{doc.get('sequence', '')}"] = doc.get("part", "")
     return parts
 
@@ -109,7 +107,7 @@ def load_runs(paths: list[Path], every: int) -> list[Run]:
     runs = []
     for key, (rows, rooms) in grouped.items():
         lab, _, name = key.partition("/")
-        m = _SEQ_RE.match(name)
+        m = SEQUENCE_RE.match(name)
         if m is None:
             click.echo(f"skipping {key}: not a COLD sequence name seq<N>_<cond><K>", err=True)
             continue

@@ -10,12 +10,11 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from streamplace.cold import ColdFrame, ColdSequence, open_sequence
+from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 #: A sequence folder rendered by the twin carries this file (see streamplace.twin.sequence).
-TWIN_MARKER = "twin.json"
 
 
 @dataclass(frozen=True)
