@@ -1,0 +1,50 @@
+"""Temporal integration of per-frame room posteriors: an HMM over rooms.
+
+Contract, in order of use:
+
+1. :func:`fit_temperature` on held-out frames, then :func:`likelihood` turns each frame's
+   classifier posterior into ``p(I_t | r) ∝ temper(p(r | I_t))(r) / pi(r)``.
+2. A :class:`Transitions` (:func:`uniform_stay` or :func:`learned_transitions`) gives the
+   per-interval matrix ``Transitions.at(dt, moved)`` (motion- and time-aware).
+3. Inference, Hasasneh (2012) eq. 2.7: :class:`BayesFilter` (streaming, causal),
+   :class:`FixedLagSmoother` (streaming, a lag in seconds of message time), or in batch
+   :func:`forward_filter`, :func:`forward_backward`, :func:`viterbi`.
+
+Beliefs are always finite (R,) distributions. Everything is pure numpy, deterministic, and
+never reads the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`.
+"""
+
+from streamplace.temporal.bayes import BayesFilter, predict, update
+from streamplace.temporal.calibration import fit_temperature, likelihood, temper
+from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
+from streamplace.temporal.smoothing import forward_backward, forward_filter, viterbi
+from streamplace.temporal.transitions import (
+    COLD_STEP_SECONDS,
+    DEFAULT_RELAX_SECONDS,
+    UNKNOWN_LABEL,
+    Transitions,
+    intervals_seconds,
+    learned_transitions,
+    uniform_stay,
+)
+
+__all__ = [
+    "COLD_STEP_SECONDS",
+    "DEFAULT_RELAX_SECONDS",
+    "UNKNOWN_LABEL",
+    "BayesFilter",
+    "FixedLagSmoother",
+    "Smoothed",
+    "Transitions",
+    "fit_temperature",
+    "forward_backward",
+    "forward_filter",
+    "intervals_seconds",
+    "learned_transitions",
+    "likelihood",
+    "predict",
+    "temper",
+    "uniform_stay",
+    "update",
+    "viterbi",
+]
