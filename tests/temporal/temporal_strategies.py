@@ -52,9 +52,9 @@ def hmm_case(draw, max_rooms=4, max_frames=6):
     n_rooms = draw(st.integers(1, max_rooms))
     n_frames = draw(st.integers(1, max_frames))
     liks = np.stack([draw(vector(n_rooms)) for _ in range(n_frames)])
-    matrices = np.stack([draw(stochastic(n_rooms)) for _ in range(n_frames - 1)]).reshape(
-        n_frames - 1, n_rooms, n_rooms
-    )
+    matrices = np.array(
+        [draw(stochastic(n_rooms)) for _ in range(n_frames - 1)], dtype=np.float64
+    ).reshape(n_frames - 1, n_rooms, n_rooms)
     prior = draw(dist(n_rooms))
     observed = np.array([draw(st.booleans()) or draw(st.booleans()) for _ in range(n_frames)])
     return liks, matrices, prior, observed
@@ -78,8 +78,12 @@ def path_probabilities(liks, matrices, prior, observed=None):
 def prefixes_possible(liks, matrices, prior, observed=None):
     """True when every prefix 0..t of the sequence has positive total probability."""
     return all(
-        sum(path_probabilities(liks[: t + 1], matrices[:t], prior,
-                               None if observed is None else observed[: t + 1]).values()) > 0
+        sum(
+            path_probabilities(
+                liks[: t + 1], matrices[:t], prior, None if observed is None else observed[: t + 1]
+            ).values()
+        )
+        > 0
         for t in range(liks.shape[0])
     )
 

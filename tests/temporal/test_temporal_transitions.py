@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -133,7 +135,7 @@ def test_learned_rows_stochastic_and_non_adjacent_small(sequences, pseudo):
     assert np.all(t.matrix >= 1e-4 - 1e-15)
     adjacent = np.eye(5, dtype=bool)
     for s in arrays:
-        for i, j in zip(s[:-1], s[1:], strict=True):
+        for i, j in itertools.pairwise(s):
             if i >= 0 and j >= 0:
                 adjacent[i, j] = True
     assert np.all(t.matrix[~adjacent] <= 1e-4 + 1e-15)
