@@ -38,7 +38,10 @@ def _inputs(
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
     pi = distribution(prior, "prior")
     n_rooms = pi.size
-    raw = np.array(likelihoods, dtype=np.float64)
+    try:
+        raw = np.array(likelihoods, dtype=np.float64)
+    except (TypeError, ValueError) as error:
+        raise UsageError(f"likelihoods must be an (N, R) array of numbers ({error}).") from None
     if raw.ndim != 2 or raw.shape[1] != n_rooms:
         raise UsageError(f"likelihoods must have shape (N, {n_rooms}), got {raw.shape}.")
     n_frames = raw.shape[0]

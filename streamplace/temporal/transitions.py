@@ -106,6 +106,7 @@ class Transitions:
         ``T_m = I + min(1, moved / step_metres) (T - I)`` when ``moved_metres`` is given and
         ``step_metres`` is set (otherwise ``T_m = T``), then
         ``T_dt = w T_m + (1 - w) 1 pi^T`` with ``w`` from :meth:`relax_weight`.
+        ``dt_seconds`` must be >= 0 (``inf`` gives the prior); ``moved_metres`` >= 0 or None.
         A new array every call; rows sum to 1.
         """
         w = self.relax_weight(dt_seconds)
