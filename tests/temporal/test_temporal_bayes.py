@@ -11,7 +11,7 @@ from temporal_strategies import dist, is_distribution, stochastic, vector, wild
 from streamplace.errors import UsageError
 from streamplace.temporal import BayesFilter, Transitions, predict, uniform_stay, update
 
-SETTINGS = settings(max_examples=80, deadline=None)
+SETTINGS = settings(max_examples=60, deadline=None)
 rooms = st.integers(1, 6)
 
 

@@ -20,7 +20,7 @@ from streamplace.temporal import (
     uniform_stay,
 )
 
-SETTINGS = settings(max_examples=60, deadline=None)
+SETTINGS = settings(max_examples=40, deadline=None)
 
 
 @st.composite

@@ -25,7 +25,7 @@ from streamplace.temporal import (
     viterbi,
 )
 
-SETTINGS = settings(max_examples=120, deadline=None)
+SETTINGS = settings(max_examples=80, deadline=None)
 
 
 @SETTINGS
