@@ -1,6 +1,6 @@
 """The package layout follows the data flow, and no import runs back up it.
 
-COLD or twin -> logs -> classifier -> temporal -> replay -> viewer -> evaluate -> demo -> cli,
+COLD or twin -> logs -> (temporal) classifier -> replay -> viewer -> evaluate -> demo -> cli,
 on a ground floor of small helpers (errors, atomic, console) that import nothing above them.
 Every import of every module, at its top or inside a function, is read with :mod:`ast`.
 """
@@ -22,8 +22,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("streamplace.cold",),
     ("streamplace.twin",),
     ("streamplace.logs",),
-    ("streamplace.classifier",),
+    # temporal is numpy only and needs nothing of the classifier, whose training fits the
+    # filter's temperature and transitions (streamplace.classifier.calibrate)
     ("streamplace.temporal",),
+    ("streamplace.classifier",),
     ("streamplace.replay",),
     ("streamplace.viewer",),
     ("streamplace.evaluate",),

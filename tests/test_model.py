@@ -173,7 +173,10 @@ def bad_files(tmp_path: Path, model: PlaceModel) -> dict[str, tuple[Path, str]]:
         "foreign": (foreign, "not a streamplace model"),
         "bare": (bare, "not a streamplace model"),
         "empty": (empty, "not safetensors"),
-        "newer": (rewrite(model, tmp_path / "newer", meta={"format_version": "2"}), "newer"),
+        "newer": (
+            rewrite(model, tmp_path / "newer", meta={"format_version": str(FORMAT_VERSION + 1)}),
+            "newer",
+        ),
         "noversion": (
             rewrite(model, tmp_path / "nov", meta={"format_version": "x"}),
             "format_version",

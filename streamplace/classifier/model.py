@@ -21,15 +21,57 @@ from streamplace.errors import ModelError
 
 
 @dataclass(frozen=True, eq=False)
+class Calibration:
+    """What ``train`` measures for the Bayes filter (thesis eq. 2.7), on the training logs.
+
+    The softmax is overconfident on new drives, so the filter's likelihood is the posterior
+    tempered by ``temperature`` (Guo et al. 2017), fitted on training frames held out from
+    the fit, divided by the class ``prior``. The ``transitions`` are counted on the
+    training logs' label sequences, frame to frame (``step_seconds`` and ``step_metres``
+    apart, in the median).
+    """
+
+    temperature: float  #: the likelihood is p(r | I) ** (1 / temperature), renormalized
+    prior: NDArray[np.float64]  #: (R,) the class prior of the training frames
+    transitions: NDArray[np.float64]  #: (R, R) P(room j at t | room i at t-1), rows sum to 1
+    step_seconds: float  #: the median interval between training frames
+    step_metres: float | None  #: the median odometry distance between them (None: no odometry)
+    held_out: int  #: training frames the temperature was fitted on
+
+    def __post_init__(self) -> None:
+        r = self.prior.shape[0]
+        if self.prior.shape != (r,) or self.transitions.shape != (r, r):
+            raise ValueError(
+                f"calibration prior {self.prior.shape} and transitions "
+                f"{self.transitions.shape} do not fit"
+            )
+        ok = np.isfinite(self.prior).all() and np.isfinite(self.transitions).all()
+        if not ok or (self.prior <= 0).any() or (self.transitions < 0).any():
+            raise ValueError("calibration prior must be positive, transitions non-negative")
+        if not np.allclose(self.transitions.sum(axis=1), 1.0, atol=1e-5):
+            raise ValueError("calibration transitions: rows must sum to 1")
+        if not np.isclose(self.prior.sum(), 1.0, atol=1e-5):
+            raise ValueError("calibration prior must sum to 1")
+        if not (0 < self.temperature < float("inf")) or not (0 < self.step_seconds < 1e9):
+            raise ValueError("calibration temperature and step_seconds must be positive")
+        if self.step_metres is not None and not (0 < self.step_metres < 1e9):
+            raise ValueError("calibration step_metres must be positive")
+
+
+@dataclass(frozen=True, eq=False)
 class PlaceModel:
-    """Normalization + DBN + softmax, with the rooms the softmax's outputs stand for."""
+    """Normalization + DBN + softmax, with the rooms the softmax's outputs stand for, and
+    (from format version 2) the calibration of the Bayes filter."""
 
     labels: tuple[str, ...]  #: the label set, in softmax output order
     dbn: DBN
     softmax: Softmax
     softmax_config: SoftmaxConfig
+    calibration: Calibration | None = None  #: None for a model without it (version 1)
 
     def __post_init__(self) -> None:
+        if self.calibration is not None and self.calibration.prior.shape != (len(self.labels),):
+            raise ValueError(f"calibration is for {self.calibration.prior.shape[0]} rooms")
         if len(set(self.labels)) != len(self.labels):
             raise ValueError(f"label set has duplicates: {self.labels}")
         if self.softmax.n_classes != len(self.labels):

@@ -28,13 +28,18 @@ from safetensors import SafetensorError, safe_open
 from streamplace.atomic import atomic_file, check_output
 from streamplace.classifier.dbn import DBN, DBNConfig, Normalizer
 from streamplace.classifier.features import ZCA
-from streamplace.classifier.model import PlaceModel
+from streamplace.classifier.model import Calibration, PlaceModel
 from streamplace.classifier.rbm import RBM, RBMConfig
 from streamplace.classifier.softmax import Softmax, SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError
 
 FORMAT_NAME = "streamplace-model"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Version 2 adds the Bayes filter's calibration: tensors ``calibration.prior`` (R,) and
+#: ``calibration.transitions`` (R, R), and a ``calibration`` metadata entry (JSON:
+#: temperature, step_seconds, step_metres, held_out), present when ``train`` calibrated. A
+#: version-1 file, like a model trained without calibration, loads with ``calibration``
+#: None; the replay then needs ``--transitions stay`` and uses temperature 1.
 
 _RBM_SHAPES = {"weights": ("V", "H"), "visible_bias": ("V",), "hidden_bias": ("H",)}
 #: The dtype of every tensor, as the safetensors header spells it.
@@ -58,6 +63,9 @@ def model_tensors(model: PlaceModel) -> dict[str, NDArray[np.float32]]:
             out[f"rbm.{i}.{name}"] = tensor.detach().to(torch.float32).numpy()
     for name, tensor in model.softmax.tensors().items():
         out[f"softmax.{name}"] = tensor.detach().to(torch.float32).numpy()
+    if model.calibration is not None:
+        out["calibration.prior"] = model.calibration.prior.astype(np.float32)
+        out["calibration.transitions"] = model.calibration.transitions.astype(np.float32)
     return out
 
 
@@ -69,7 +77,20 @@ def model_metadata(model: PlaceModel) -> dict[str, str]:
         "format_version": str(FORMAT_VERSION),
         "config": json.dumps(config, sort_keys=True),
         "labels": json.dumps(list(model.labels)),
+        **_calibration_metadata(model.calibration),
     }
+
+
+def _calibration_metadata(cal: Calibration | None) -> dict[str, str]:
+    if cal is None:
+        return {}
+    doc = {
+        "temperature": cal.temperature,
+        "step_seconds": cal.step_seconds,
+        "step_metres": cal.step_metres,
+        "held_out": cal.held_out,
+    }
+    return {"calibration": json.dumps(doc, sort_keys=True)}
 
 
 def model_bytes(model: PlaceModel) -> bytes:
@@ -175,6 +196,40 @@ def _check_version(path: Path, text: str | None) -> None:
         )
 
 
+def _calibration(
+    path: Path,
+    metadata: Mapping[str, str],
+    take: Callable[[str, tuple[int, ...]], NDArray[np.float32]],
+    rooms: int,
+) -> Calibration:
+    doc = _json_metadata(path, metadata, "calibration")
+    if not isinstance(doc, dict):
+        raise ModelError(f"{path}: model calibration is {_kind(doc)}, expected a JSON object")
+    _check_keys(
+        path, "calibration", doc, ["held_out", "step_metres", "step_seconds", "temperature"]
+    )
+    values = {k: _as_float(doc[k]) for k in ("temperature", "step_seconds")}
+    metres = doc["step_metres"]
+    held = doc["held_out"]
+    if None in values.values() or (metres is not None and _as_float(metres) is None):
+        raise ModelError(f"{path}: model calibration values must be finite numbers")
+    if not isinstance(held, int) or isinstance(held, bool) or held < 0:
+        raise ModelError(f"{path}: model calibration held_out must be a count")
+    prior = take("calibration.prior", (rooms,)).astype(np.float64)
+    trans = take("calibration.transitions", (rooms, rooms)).astype(np.float64)
+    try:
+        return Calibration(
+            temperature=float(doc["temperature"]),
+            prior=prior / prior.sum(),
+            transitions=trans / trans.sum(axis=1, keepdims=True),
+            step_seconds=float(doc["step_seconds"]),
+            step_metres=None if metres is None else float(metres),
+            held_out=held,
+        )
+    except (ValueError, ZeroDivisionError, FloatingPointError) as exc:
+        raise ModelError(f"{path}: model calibration is invalid ({exc})") from None
+
+
 def _build(
     path: Path, metadata: dict[str, str], tensors: dict[str, NDArray[np.float32]]
 ) -> PlaceModel:
@@ -224,6 +279,10 @@ def _build(
     )
     known = {f"rbm.{i}.{n}" for i in range(len(rbms)) for n in _RBM_SHAPES}
     known |= {"softmax.weights", "softmax.bias"}
+    calibration = None
+    if "calibration" in metadata:
+        calibration = _calibration(path, metadata, take, len(labels))
+        known |= {"calibration.prior", "calibration.transitions"}
     if zca is not None:
         known |= {"normalization.mean", "normalization.matrix"}
     extra = sorted(set(tensors) - known)
@@ -231,7 +290,7 @@ def _build(
         raise ModelError(f"{path}: model file has unexpected tensors {extra}")
     dbn = DBN(dbn_config, Normalizer(dbn_config.normalization, zca), tuple(rbms))
     try:
-        return PlaceModel(tuple(labels), dbn, softmax, softmax_config)
+        return PlaceModel(tuple(labels), dbn, softmax, softmax_config, calibration)
     except ValueError as exc:
         raise ModelError(f"{path}: model file is inconsistent ({exc})") from None
 

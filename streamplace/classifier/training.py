@@ -13,16 +13,18 @@ the command line turns those into lines and exit codes.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from streamplace.atomic import check_output
+from streamplace.classifier.calibrate import calibrate, held_out
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 from streamplace.classifier.filtergrid import draw_filter_grid
-from streamplace.classifier.model import fit_place_model
+from streamplace.classifier.model import Calibration, fit_place_model
 from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.trainingset import TrainingSet, expand_logs, read_training_set
@@ -39,6 +41,7 @@ class TrainReport:
     skipped: int  #: frames without a label
     rooms: tuple[str, ...]  #: the label set, in softmax order
     final_errors: tuple[float, ...]  #: each RBM's reconstruction error at its last epoch
+    calibration: Calibration | None  #: what the Bayes filter will use
 
 
 @dataclass(frozen=True)
@@ -56,10 +59,15 @@ def train_model(
     force: bool = False,
     progress: bool = False,
     on_read: Callable[[TrainingSet, Sequence[Path]], None] | None = None,
+    calibrated: bool = True,
 ) -> TrainReport:
     """Train a place model on the labelled frames of ``logs`` (files or folders of them) and
     write it to ``output``. The output is checked before any frame is read; ``on_read`` is
-    told what was read before training starts."""
+    told what was read before training starts.
+
+    With ``calibrated``, a fifth of the frames (:func:`~streamplace.classifier.calibrate.
+    held_out`) are held out of the fit, the Bayes filter's temperature is fitted on them and
+    its transitions on all labels (:mod:`streamplace.classifier.calibrate`)."""
     out = Path(output)
     check_output(out, force=force)
     paths = expand_logs([Path(p) for p in logs])
@@ -78,9 +86,19 @@ def train_model(
         raise RecordingError(f"{where}: only one labelled frame; need at least two")
     if on_read is not None:
         on_read(data, paths)
+    held = held_out(data) if calibrated else np.zeros(len(data.rooms), dtype=bool)
+    if len(set(data.rooms[i] for i in np.flatnonzero(~held))) < len(label_set):
+        held[:] = False  # a room seen only in held-out blocks: train on everything
+    fit_rows = np.flatnonzero(~held)
     model, errors = fit_place_model(
-        data.pixels, data.rooms, dbn_config or DBNConfig(), softmax_config, progress=progress
+        data.pixels[fit_rows],
+        [data.rooms[i] for i in fit_rows],
+        dbn_config or DBNConfig(),
+        softmax_config,
+        progress=progress,
     )
+    if calibrated:
+        model = replace(model, calibration=calibrate(model, data, held))
     save_model(model, out, force=force)
     return TrainReport(
         output=out,
@@ -89,6 +107,7 @@ def train_model(
         skipped=data.skipped,
         rooms=model.labels,
         final_errors=tuple(float(curve[-1]) for curve in errors),
+        calibration=model.calibration,
     )
 
 

@@ -7,8 +7,9 @@ frame, never with the JPEGs.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,10 @@ class TrainingSet:
     rooms: tuple[str, ...]  #: the room of each row (PlaceLabel.room, e.g. "2PO1")
     sequences: tuple[str, ...]  #: the "<lab>/<sequence>" of each row
     skipped: int  #: frames without a label
+    #: capture time of each row, ns (rows of one sequence are in time order)
+    times_ns: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    #: the wheel odometry (x, y) at each row, NaN where the log has none
+    odometry: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def expand_logs(paths: Sequence[Path]) -> list[Path]:
@@ -79,6 +84,8 @@ def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> Traini
     rows = _Rows(TINY_PIXELS)
     rooms: list[str] = []
     sequences: list[str] = []
+    times: list[int] = []
+    odometry: list[tuple[float, float]] = []
     skipped = 0
     for path in logs:
         bar = tqdm(
@@ -97,4 +104,15 @@ def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> Traini
             rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
             rooms.append(frame.label.room)
             sequences.append(frame.sequence)
-    return TrainingSet(rows.array(), tuple(rooms), tuple(sequences), skipped)
+            times.append(frame.log_time_ns)
+            odometry.append(
+                (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
+            )
+    return TrainingSet(
+        rows.array(),
+        tuple(rooms),
+        tuple(sequences),
+        skipped,
+        np.array(times, dtype=np.int64),
+        np.array(odometry, dtype=np.float64).reshape(-1, 2),
+    )

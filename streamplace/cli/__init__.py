@@ -20,6 +20,7 @@ from streamplace import __version__
 from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
 from streamplace.cli.demo import demo_command
 from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
+from streamplace.cli.replay import replay_command
 from streamplace.cli.twin import render_command, run_render
 
 __all__ = ["main", "run_filters", "run_info", "run_pack", "run_render", "run_train"]
@@ -37,6 +38,7 @@ for _command in (
     render_command,
     train_command,
     filters_command,
+    replay_command,
     demo_command,
 ):
     main.add_command(_command)

@@ -61,9 +61,7 @@ def run_train(
             raise UsageError(
                 f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
             )
-        config = DBNConfig(
-            layers=sizes, epochs=counts, normalization=normalization, seed=seed
-        )
+        config = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
 
         def said(data: TrainingSet, paths: Sequence[Path]) -> None:
             rooms = sorted(set(data.rooms))
@@ -79,6 +77,12 @@ def run_train(
         )
         final = ", ".join(f"layer {i + 1}: {e:.4g}" for i, e in enumerate(report.final_errors))
         click.echo(f"wrote {report.output} (final reconstruction error {final})")
+        if report.calibration is not None:
+            cal = report.calibration
+            click.echo(
+                f"calibrated the filter on {cal.held_out} held-out frames: temperature "
+                f"{cal.temperature:.3g}, frame interval {cal.step_seconds:.3g} s"
+            )
         return 0
 
     return guarded(body)

@@ -63,11 +63,17 @@ def temper(posterior: ArrayLike, temperature: float) -> FloatArray:
 
 
 def likelihood(posterior: ArrayLike, prior: ArrayLike, temperature: float) -> FloatArray:
-    """Observation likelihood ``p(I | r) ∝ temper(p(r | I), T)(r) / pi(r)``, max 1 per row.
+    """Tempered observation likelihood ``p(I | r)^(1/T) ∝ (p(r | I) / pi(r))^(1/T)``, max 1
+    per row.
 
-    ``prior`` is the (R,) class prior of the classifier's training data, strictly positive.
-    The result is finite and >= 0; a row of all-zero posteriors gives ``1 / pi`` scaled (the
-    likelihood of a uniform posterior). Shape as ``posterior``: (R,) or (N, R).
+    Bayes' rule gives the likelihood up to a constant as the posterior divided by the class
+    prior ``pi`` the classifier was trained under; the temperature then tempers that
+    likelihood, not the posterior: tempering the posterior first and dividing by the full
+    prior after would, at a high temperature, let the prior alone decide (a frame the
+    classifier calls a corridor at 0.6 would count as evidence against the corridor).
+    ``prior`` is (R,), strictly positive. The result is finite and >= 0; a row of all-zero
+    posteriors gives ``pi^(-1/T)`` scaled (the likelihood of a uniform posterior). Shape as
+    ``posterior``: (R,) or (N, R).
     """
     t = positive_number(temperature, "temperature")
     p = float_array(posterior, "posterior", (1, 2))
@@ -75,7 +81,7 @@ def likelihood(posterior: ArrayLike, prior: ArrayLike, temperature: float) -> Fl
     pi = distribution(prior, "prior", n_rooms)
     if np.any(pi <= 0.0):
         raise UsageError("prior must be > 0 for every room to divide the posterior by it.")
-    logs = _log(_normalize_logs(_log(p) / t)) - np.log(pi)
+    logs = (_log(_normalize_logs(_log(p))) - np.log(pi)) / t
     top = np.max(logs, axis=-1, keepdims=True)
     out: FloatArray = np.exp(logs - top)
     return out

@@ -1,0 +1,136 @@
+"""Calibrating the Bayes filter on the training logs (the extension the thesis proposes in
+its conclusion, built on eq. 2.7).
+
+Two things are measured, and stored in the model file (:class:`~streamplace.classifier.
+model.Calibration`):
+
+- **the likelihood temperature.** The DBN softmax is overconfident on a new drive (the
+  training frames are fitted to ~100%). Frames are held out of the fit in blocks of
+  ``block`` consecutive frames (every ``every``-th block), the model is trained on the rest,
+  and the temperature T is chosen on the held-out blocks (Guo et al. 2017's temperature
+  scaling, applied to the posterior: p^(1/T), renormalized) so as to minimize the negative
+  log-likelihood of the true room under the *filtered* belief, each held-out block filtered
+  as a short drive of its own (:func:`filter_nll`). Held-out blocks are runs of frames the
+  model has not seen, between frames it has: as close as the training logs come to another
+  drive through the same rooms. Fitted per frame instead (plain temperature scaling), T came
+  out near 3 on the demo's training drive and the filter gained 1 point on the test drives;
+  fitted through the filter, T came out at 2 and the filter gained 4-5 points;
+- **the transitions**, counted frame to frame on all training label sequences (never across
+  sequences), with the room prior, the median frame interval and odometry step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from streamplace.classifier.model import Calibration, PlaceModel
+from streamplace.classifier.trainingset import TrainingSet
+from streamplace.temporal import Transitions, forward_filter, learned_transitions, likelihood
+
+#: Frames per held-out block (about 2 s of COLD at 5 fps) ...
+BLOCK = 10
+#: ... and one block in this many is held out (20% of the frames).
+EVERY = 5
+#: Fewer labelled frames than this are all used for training, with temperature 1.
+MIN_FRAMES = 100
+
+
+def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
+    """Which rows of ``data`` are held out: block ``every // 2`` of every ``every`` blocks of
+    ``block`` consecutive frames, counted within each sequence."""
+    mask = np.zeros(len(data.rooms), dtype=bool)
+    if len(data.rooms) < MIN_FRAMES:
+        return mask
+    position = 0
+    last = None
+    for i, seq in enumerate(data.sequences):
+        position = position + 1 if seq == last else 0
+        last = seq
+        mask[i] = (position // block) % every == every // 2
+    return mask
+
+
+def label_indices(rooms: tuple[str, ...], labels: tuple[str, ...]) -> NDArray[np.int64]:
+    index = {label: i for i, label in enumerate(labels)}
+    return np.array([index.get(r, -1) for r in rooms], dtype=np.int64)
+
+
+def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> Calibration:
+    """The calibration of ``model``, fitted on the rows ``held`` of ``data`` (held out of its
+    training) and the label sequences of all of ``data``."""
+    y = label_indices(data.rooms, model.labels)
+    sequences: list[NDArray[np.int64]] = []
+    steps: list[float] = []
+    metres: list[float] = []
+    start = 0
+    for end in [*_boundaries(data.sequences), len(y)]:
+        sequences.append(y[start:end])
+        if data.times_ns.size == len(y):
+            steps.extend(np.diff(data.times_ns[start:end]).astype(np.float64) / 1e9)
+        if data.odometry.shape[0] == len(y):
+            d = np.hypot(*np.diff(data.odometry[start:end], axis=0).T)
+            metres.extend(d[np.isfinite(d)])
+        start = end
+    step_seconds = float(np.median(steps)) if steps and np.median(steps) > 0 else 0.204
+    moving = [m for m in metres if m > 1e-4]
+    step_metres = float(np.median(moving)) if moving else None
+    trans = learned_transitions(sequences, len(model.labels), step_seconds=step_seconds)
+    temperature = 1.0
+    if held.any():
+        posterior = model.posterior(data.pixels[held])
+        runs = _runs(np.flatnonzero(held), data.sequences)
+        grid = np.exp(np.linspace(math.log(0.5), math.log(8.0), 25))
+        losses = [filter_nll(posterior, y[held], runs, trans, float(t)) for t in grid]
+        temperature = float(grid[int(np.argmin(losses))])
+    return Calibration(
+        temperature=float(temperature),
+        prior=trans.prior,
+        transitions=trans.matrix,
+        step_seconds=step_seconds,
+        step_metres=step_metres,
+        held_out=int(held.sum()),
+    )
+
+
+def filter_nll(
+    posterior: NDArray[np.float64],
+    truth: NDArray[np.int64],
+    runs: list[slice],
+    transitions: Transitions,
+    temperature: float,
+) -> float:
+    """Mean negative log-likelihood of the true rooms under the filtered belief, each run of
+    rows filtered from the room prior on its own (thesis eq. 2.7 with the likelihood
+    p_T(r | I) / p(r))."""
+    total = 0.0
+    count = 0
+    for run in runs:
+        lik = likelihood(posterior[run], transitions.prior, temperature)
+        belief = forward_filter(lik, transitions.matrix, transitions.prior)
+        known = truth[run] >= 0
+        picked = belief[np.flatnonzero(known), truth[run][known]]
+        total -= float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
+        count += int(known.sum())
+    return total / max(count, 1)
+
+
+def _runs(rows: NDArray[np.int64], sequences: tuple[str, ...]) -> list[slice]:
+    """Runs of consecutive held-out rows of one sequence, as slices into the held-out rows."""
+    runs: list[slice] = []
+    start = 0
+    for k in range(1, len(rows) + 1):
+        if (
+            k == len(rows)
+            or rows[k] != rows[k - 1] + 1
+            or sequences[rows[k]] != sequences[rows[k - 1]]
+        ):
+            runs.append(slice(start, k))
+            start = k
+    return runs
+
+
+def _boundaries(sequences: tuple[str, ...]) -> list[int]:
+    return [i for i in range(1, len(sequences)) if sequences[i] != sequences[i - 1]]

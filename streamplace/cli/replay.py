@@ -1,0 +1,167 @@
+"""``streamplace replay``: logs through the classifier and the Bayes filter, frame by frame."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import click
+
+from streamplace.cli.process import setup_torch
+from streamplace.console import guarded
+from streamplace.logs import IMAGE_TOPIC
+
+_STREAMS = (
+    ("per_frame", "per frame"),
+    ("accepted", "with rejection"),
+    ("filtered", "filtered"),
+    ("lagged", "fixed lag"),
+    ("smoothed", "smoothed"),
+    ("viterbi", "viterbi"),
+)
+
+
+def format_figures(figures: dict[str, Any]) -> str:
+    """The summary as a small table: accuracy and room changes per decision stream."""
+    acc = figures.get("accuracy", {})
+    changes = figures.get("room_changes_per_100_frames", {})
+    lines = [f"{figures['frames']} frames, {figures['skipped']} skipped"]
+    if "acceptance" in figures:
+        lines[0] += f", {figures['acceptance']:.1%} accepted at the threshold"
+    lines.append(f"  {'decisions':<16} {'accuracy':>9} {'changes/100':>12}")
+    for key, name in (*_STREAMS, ("truth", "truth")):
+        if key not in changes:
+            continue
+        a = acc.get(key)
+        shown = f"{a:.1%}" if isinstance(a, float) else "-"
+        c = changes[key]
+        lines.append(f"  {name:<16} {shown:>9} {c if c is None else f'{c:.1f}':>12}")
+    return "\n".join(lines)
+
+
+def run_replay_command(
+    logs: Sequence[Path],
+    model: Path,
+    *,
+    out: Path | None = None,
+    as_json: bool = False,
+    force: bool = False,
+    progress: bool | None = None,
+    **settings: Any,
+) -> int:
+    """The ``replay`` command as a function: 0 on success, else the error's exit code."""
+    from tqdm import tqdm
+
+    from streamplace.replay import Clip, ReplayConfig, run_replay
+
+    def body() -> int:
+        clip = Clip(
+            settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
+        )
+        config = ReplayConfig(**settings)
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
+
+        def warn(text: str) -> None:
+            bar.clear()
+            click.echo(f"streamplace: warning: {text}", err=True)
+
+        with bar:
+            _, figures = run_replay(
+                logs,
+                model,
+                config,
+                clip,
+                out=out,
+                force=force,
+                on_frame=lambda _: bar.update(1),
+                on_warning=warn,
+            )
+        click.echo(
+            json.dumps(figures, indent=2, sort_keys=True) if as_json else format_figures(figures)
+        )
+        if out is not None:
+            click.echo(f"wrote {out}", err=True)
+        return 0
+
+    return guarded(body)
+
+
+@click.command("replay")
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--model", required=True, type=click.Path(path_type=Path), help="The model file.")
+@click.option(
+    "--threshold",
+    type=float,
+    default=0.55,
+    show_default=True,
+    help="Accept a frame when its largest posterior reaches this (thesis: 0.55).",
+)
+@click.option(
+    "--transitions",
+    type=click.Choice(["learned", "stay"]),
+    default="learned",
+    show_default=True,
+    help="Room transitions learned by train, or a uniform stay.",
+)
+@click.option(
+    "--stay",
+    type=float,
+    default=0.95,
+    show_default=True,
+    help="Probability of staying in the room per frame, for --transitions stay.",
+)
+@click.option(
+    "--temperature",
+    type=float,
+    default=None,
+    help="Likelihood temperature (default: the model's calibrated one).",
+)
+@click.option(
+    "--lag",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Fixed-lag smoother: seconds of later frames each decision waits for.",
+)
+@click.option("--smooth", is_flag=True, help="Also forward-backward smoothing and Viterbi.")
+@click.option(
+    "--odometry/--no-odometry",
+    default=True,
+    show_default=True,
+    help="A robot that has not moved (by /robot/odom) does not change room.",
+)
+@click.option(
+    "--rate",
+    type=float,
+    default=None,
+    help="Replay speed: 1.0 is recorded speed (default: as fast as possible).",
+)
+@click.option("--start", type=float, help="Seconds from each log's first frame to start at.")
+@click.option("--end", type=float, help="Seconds from each log's first frame to stop at.")
+@click.option("--max-frames", type=int, help="At most this many frames in all.")
+@click.option("--image-topic", default=IMAGE_TOPIC, show_default=True, help="Camera topic.")
+@click.option("--batch", type=int, default=32, show_default=True, help="Frames per DBN batch.")
+@click.option("-o", "--out", type=click.Path(path_type=Path), help="Write a results MCAP log.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
+def replay_command(
+    logs: tuple[Path, ...],
+    model: Path,
+    out: Path | None,
+    as_json: bool,
+    force: bool,
+    progress: bool | None,
+    **settings: Any,
+) -> None:
+    """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter."""
+    setup_torch()
+    sys.exit(
+        run_replay_command(
+            logs, model, out=out, as_json=as_json, force=force, progress=progress, **settings
+        )
+    )

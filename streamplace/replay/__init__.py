@@ -1,0 +1,82 @@
+"""The streaming replay: logs through the classifier, the rejection and the Bayes filter,
+into sinks (:mod:`.frames` holds the contract between them).
+
+- :mod:`.source`: the frames of logs, lazily, clipped, truncated files included;
+- :mod:`.pipeline`: :func:`replay` and its :class:`ReplayConfig`;
+- :mod:`.summary`: the figures (accuracy per stream, acceptance, recall, confusion, changes);
+- :mod:`.results`: the results MCAP log.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
+from streamplace.replay.pipeline import ReplayConfig, ReplayReport, replay
+from streamplace.replay.results import ResultsWriter
+from streamplace.replay.source import Clip
+from streamplace.replay.summary import Summary
+
+__all__ = [
+    "Clip",
+    "FrameResult",
+    "LaggedResult",
+    "ReplayConfig",
+    "ReplayInfo",
+    "ReplayReport",
+    "ResultsWriter",
+    "Sink",
+    "SmoothedResult",
+    "Summary",
+    "replay",
+    "run_replay",
+]
+
+
+def run_replay(
+    logs: Sequence[Path],
+    model: Path,
+    config: ReplayConfig | None = None,
+    clip: Clip | None = None,
+    *,
+    out: Path | None = None,
+    force: bool = False,
+    sinks: Sequence[Sink] = (),
+    on_frame: Callable[[FrameResult], None] | None = None,
+    on_warning: Callable[[str], None] | None = None,
+) -> tuple[ReplayReport, dict[str, object]]:
+    """Replay ``logs`` through ``model`` into a :class:`Summary`, the results log ``out``
+    (if given) and ``sinks``; return the report and the summary's figures. Every output is
+    checked before the first frame is read."""
+    config = config or ReplayConfig()
+    summary = Summary()
+    writer = ResultsWriter(out, force=force) if out is not None else None
+    all_sinks: list[Sink] = [summary, *sinks]
+    if writer is None:
+        report = replay(
+            logs, model, all_sinks, config, clip, on_frame=on_frame, on_warning=on_warning
+        )
+    else:
+        with writer:
+            report = replay(
+                logs,
+                model,
+                [*all_sinks, writer],
+                config,
+                clip,
+                on_frame=on_frame,
+                on_warning=on_warning,
+            )
+            figures = _figures(summary, report)
+            writer.finish(figures)
+    figures = _figures(summary, report)
+    for sink in sinks:
+        sink.finish(figures)
+    return report, figures
+
+
+def _figures(summary: Summary, report: ReplayReport) -> dict[str, object]:
+    figures = summary.figures()
+    figures["truncated"] = [str(s.path) for s in report.logs if s.truncated is not None]
+    return figures

@@ -1,0 +1,473 @@
+"""The replay: every frame of some logs through the classifier, the rejection and the Bayes
+filter, in log order, into sinks.
+
+Per frame (thesis §5.4-5.5, and eq. 2.7 for the filter):
+
+1. the JPEG is decoded straight into its 32x24 tiny image (a corrupt JPEG is *skipped*: a
+   warning line, counted, and the filter only predicts);
+2. the DBN and softmax give the posterior p(r | I_t); the frame is *accepted* when its
+   largest posterior reaches the threshold (0.55);
+3. the filter predicts with the transition model for the interval since the previous frame
+   (its time gap and, where the log has odometry, the distance driven) and, for an accepted
+   frame, updates with the likelihood p_T(r | I_t) / p(r): the posterior tempered by the
+   model's calibrated temperature, divided by the class prior;
+4. the fixed-lag smoother answers for the frames ``lag`` seconds back; at the end of each
+   drive, with ``smooth``, forward-backward and Viterbi answer for the whole drive.
+
+The belief resets at each drive (sequence) boundary. Frames are batched through the DBN
+(each frame's posterior is the same alone or in a batch: the DBN and softmax act row by
+row); everything after the posterior runs frame by frame. Message time drives every
+computation; with ``rate`` the wall clock only paces the output.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from streamplace.classifier.features import local_normalize, tiny_image
+from streamplace.classifier.model import PlaceModel
+from streamplace.classifier.modelfile import load_model
+from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
+from streamplace.cold import PlaceLabel
+from streamplace.errors import DatasetError, RecordingError, StreamplaceError, UsageError
+from streamplace.logs import IMAGE_TOPIC, LOG_METADATA, LogFrame, read_metadata
+from streamplace.replay.frames import (
+    FrameResult,
+    LaggedResult,
+    ReplayInfo,
+    Sink,
+    SmoothedResult,
+)
+from streamplace.replay.source import Clip, LogStatus, clipped, frame_count, open_frames
+from streamplace.temporal import (
+    BayesFilter,
+    FixedLagSmoother,
+    Smoothed,
+    Transitions,
+    forward_backward,
+    likelihood,
+    uniform_stay,
+    viterbi,
+)
+
+TransitionKind = Literal["learned", "stay"]
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """How a replay classifies and filters; every default is the documented one."""
+
+    threshold: float = REJECT_THRESHOLD  # reject below this max posterior (thesis §5.5)
+    transitions: TransitionKind = "learned"  # from the model file's training labels, or "stay"
+    stay: float = 0.95  # P(same room next frame) for "stay" (Wu et al. 2009: 0.9-0.99)
+    temperature: float | None = None  # None: the model's calibrated temperature
+    relax_seconds: float = 30.0  # after a gap, the belief relaxes to the room prior this fast
+    odometry: bool = True  # a robot that has not moved does not change room
+    lag: float = 1.0  # fixed-lag smoother: the answer at t uses frames up to t + lag seconds
+    smooth: bool = False  # offline forward-backward and Viterbi at the end of each drive
+    batch: int = 32  # frames per DBN batch (results are the same for any batch)
+    rate: float | None = None  # 1.0 = recorded speed; None = as fast as possible
+    image_topic: str = IMAGE_TOPIC  # the camera topic to classify
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.threshold <= 1.0:
+            raise UsageError(f"--threshold must be in [0, 1], got {self.threshold}")
+        if not 0.0 < self.stay <= 1.0:
+            raise UsageError(f"--stay must be in (0, 1], got {self.stay}")
+        if self.temperature is not None and not (0.0 < self.temperature < math.inf):
+            raise UsageError(f"--temperature must be positive, got {self.temperature}")
+        if not (0.0 < self.relax_seconds < math.inf):
+            raise UsageError(f"relax_seconds must be positive, got {self.relax_seconds}")
+        if not (0.0 <= self.lag < math.inf):
+            raise UsageError(f"--lag must be a finite number of seconds >= 0, got {self.lag}")
+        if self.batch < 1:
+            raise UsageError(f"--batch must be at least 1, got {self.batch}")
+        if self.rate is not None and not (0.0 < self.rate < math.inf):
+            raise UsageError(f"--rate must be positive, got {self.rate}")
+
+    def settings(self) -> dict[str, object]:
+        """The settings that change results (JSON values), for the results' metadata."""
+        out = asdict(self)
+        for key in ("batch", "rate"):  # speed only
+            out.pop(key)
+        return out
+
+
+@dataclass(frozen=True)
+class ReplayReport:
+    """What a replay did, beyond what its sinks received."""
+
+    frames: int
+    skipped: int  #: frames whose JPEG could not be decoded
+    logs: tuple[LogStatus, ...]
+    warnings: tuple[str, ...]
+
+
+def model_digest(path: Path) -> str:
+    """The SHA-256 of the model file's bytes."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, float]:
+    """The transition model and the likelihood temperature a replay uses.
+
+    ``learned`` takes the transitions, room prior and temperature stored by ``train``;
+    ``stay`` a uniform stay probability with the stored prior (uniform for a model file
+    without calibration, of format version 1). An explicit temperature wins.
+    """
+    n = len(model.labels)
+    cal = model.calibration
+    if config.transitions == "learned" and cal is None:
+        raise UsageError(
+            "the model file has no learned transitions (format version 1); "
+            "retrain it, or pass --transitions stay"
+        )
+    prior = cal.prior if cal is not None else np.full(n, 1.0 / n)
+    if config.transitions == "learned":
+        assert cal is not None
+        trans = Transitions(
+            matrix=cal.transitions,
+            prior=cal.prior,
+            step_seconds=cal.step_seconds,
+            relax_seconds=config.relax_seconds,
+            step_metres=cal.step_metres if config.odometry else None,
+        )
+    else:
+        base = uniform_stay(n, config.stay, prior=prior)
+        trans = Transitions(
+            matrix=base.matrix,
+            prior=base.prior,
+            step_seconds=cal.step_seconds if cal is not None else base.step_seconds,
+            relax_seconds=config.relax_seconds,
+            step_metres=(cal.step_metres if cal is not None and config.odometry else None),
+        )
+    temperature = config.temperature
+    if temperature is None:
+        temperature = cal.temperature if cal is not None else 1.0
+    return trans, temperature
+
+
+class _Drive:
+    """The filter state of one drive: the belief, the lag window, and (for smoothing) the
+    drive's likelihoods and transition matrices."""
+
+    def __init__(self, trans: Transitions, lag: float, keep: bool) -> None:
+        self.filter = BayesFilter(trans)
+        self.lagger = FixedLagSmoother(trans, lag)
+        self.keep = keep
+        self.frames: list[tuple[int, int]] = []  #: (replay index, log time) of each frame
+        self.likelihoods: list[NDArray[np.float64]] = []
+        self.observed: list[bool] = []
+        self.matrices: list[NDArray[np.float64]] = []
+        self.last_ns: int | None = None
+        self.last_s = -math.inf
+        self.last_odom: tuple[float, float] | None = None
+        self.count = 0  #: frames pushed so far: the next frame's index in the drive
+        self.pending: dict[int, tuple[int, int]] = {}  #: the lag window's frames, if not kept
+
+
+def replay(
+    logs: Sequence[Path],
+    model_path: Path,
+    sinks: Sequence[Sink],
+    config: ReplayConfig = ReplayConfig(),  # frozen, so one shared default is safe
+    clip: Clip | None = None,
+    *,
+    on_frame: Callable[[FrameResult], None] | None = None,
+    on_warning: Callable[[str], None] | None = None,
+    sleep: Callable[[float], None] = time.sleep,
+    clock: Callable[[], float] = time.monotonic,
+) -> ReplayReport:
+    """Replay ``logs`` (in order) through the model at ``model_path`` into ``sinks``.
+
+    Raises a :class:`~streamplace.errors.StreamplaceError` for a missing or unreadable log
+    or model, a model whose rooms the log does not share, or a log with no frames.
+    ``on_frame`` sees every result (a progress bar); ``on_warning`` every warning line.
+    """
+    if not logs:
+        raise UsageError("give at least one log to replay")
+    clip = clip or Clip()
+    model = load_model(model_path)
+    trans, temperature = transitions_for(model, config)
+    rooms = model.labels
+    index_of = {room: i for i, room in enumerate(rooms)}
+    counts = [frame_count(Path(p)) for p in logs]
+    info = ReplayInfo(
+        logs=tuple(str(p) for p in logs),
+        rooms=rooms,
+        model_sha256=model_digest(model_path),
+        settings={**config.settings(), "temperature_used": temperature},
+        frames=sum(c for c in counts if c is not None) if None not in counts else None,
+    )
+    warnings: list[str] = []
+
+    def warn(text: str) -> None:
+        warnings.append(text)
+        if on_warning is not None:
+            on_warning(text)
+
+    _check_rooms(logs, rooms, warn)
+    for sink in sinks:
+        sink.start(info)
+
+    statuses: list[LogStatus] = []
+    total = 0
+    skipped = 0
+    seen_labels: set[str] = set()
+    pace = _Pacer(config.rate, sleep, clock)
+    drive: _Drive | None = None
+    drive_key: tuple[int, str] | None = None
+
+    def end_drive() -> None:
+        if drive is None:
+            return
+        for done in drive.lagger.flush():
+            emit_lagged(drive, done)
+        if drive.keep and drive.frames:
+            lik = np.array(drive.likelihoods)
+            mats = np.array(drive.matrices).reshape(-1, len(rooms), len(rooms))
+            seen = np.array(drive.observed)
+            marginals = forward_backward(lik, mats, trans.prior, seen)
+            path = viterbi(lik, mats, trans.prior, seen)
+            result = SmoothedResult(
+                sequence=drive_key[1] if drive_key is not None else "",
+                indices=np.array([i for i, _ in drive.frames], dtype=np.int64),
+                log_times_ns=np.array([t for _, t in drive.frames], dtype=np.int64),
+                beliefs=marginals,
+                decisions=marginals.argmax(axis=1).astype(np.int64),
+                viterbi=path,
+            )
+            for sink in sinks:
+                sink.smoothed(result)
+
+    def emit_lagged(of: _Drive, done: Smoothed) -> None:
+        index, time_ns = of.frames[done.frame] if of.keep else of.pending.pop(done.frame)
+        result = LaggedResult(index, time_ns, done.belief, int(np.argmax(done.belief)))
+        for sink in sinks:
+            sink.lagged(result)
+
+    for log_number, path in enumerate(logs):
+        path = Path(path)
+        status = LogStatus(path)
+        statuses.append(status)
+        budget = None if clip.max_frames is None else clip.max_frames - total
+        if budget is not None and budget <= 0:
+            break
+        frames = clipped(open_frames(path, config.image_topic, status), clip, budget)
+        for batch in _batches(frames, config.batch):
+            posteriors, tinies, problems = _classify(model, path, batch)
+            for frame, posterior, tiny, problem in zip(
+                batch, posteriors, tinies, problems, strict=True
+            ):
+                key = (log_number, frame.sequence)
+                new_drive = key != drive_key
+                if new_drive:
+                    end_drive()
+                    drive = _Drive(trans, config.lag, config.smooth)
+                    drive_key = key
+                assert drive is not None
+                if problem is not None:
+                    skipped += 1
+                    warn(f"{path}: frame {frame.index}: skipped: {problem}")
+                gap = 0.0 if drive.last_ns is None else (frame.log_time_ns - drive.last_ns) / 1e9
+                moved = _moved(drive, frame) if config.odometry else None
+                accepted = posterior is not None and float(posterior.max()) >= config.threshold
+                lik = (
+                    likelihood(posterior, trans.prior, temperature)
+                    if accepted and posterior is not None
+                    else None
+                )
+                belief = drive.filter.step(lik, gap, moved)
+                local = drive.count
+                drive.count += 1
+                if drive.keep:
+                    drive.frames.append((total, frame.log_time_ns))
+                    drive.likelihoods.append(
+                        lik if lik is not None else np.ones(len(rooms), dtype=np.float64)
+                    )
+                    drive.observed.append(lik is not None)
+                    if not new_drive:
+                        drive.matrices.append(trans.at(gap, moved))
+                else:
+                    drive.pending[local] = (total, frame.log_time_ns)
+                # message times must increase strictly; COLD does not promise unique ones
+                drive.last_s = max(frame.log_time_ns / 1e9, drive.last_s + 1e-9)
+                for done in drive.lagger.push(drive.last_s, lik, moved):
+                    emit_lagged(drive, done)
+                drive.last_ns = frame.log_time_ns
+                decision = int(np.argmax(posterior)) if posterior is not None else UNKNOWN
+                label = frame.label.room if frame.label is not None else None
+                if label is not None:
+                    seen_labels.add(label)
+                result = FrameResult(
+                    frame=total,
+                    log=log_number,
+                    log_index=frame.index,
+                    log_time_ns=frame.log_time_ns,
+                    sequence=frame.sequence,
+                    new_drive=new_drive,
+                    gap_s=gap,
+                    jpeg=frame.jpeg,
+                    tiny=tiny,
+                    pose=frame.pose,
+                    moved_m=moved,
+                    posterior=posterior,
+                    accepted=accepted,
+                    decision=decision,
+                    accepted_decision=decision if accepted else UNKNOWN,
+                    belief=belief,
+                    filtered=int(np.argmax(belief)),
+                    truth=None if label is None else index_of.get(label, UNKNOWN),
+                    truth_label=label,
+                    skipped=problem,
+                )
+                pace.wait(frame.log_time_ns)
+                for sink in sinks:
+                    sink.frame(result)
+                if on_frame is not None:
+                    on_frame(result)
+                total += 1
+                status.frames += 1
+        if status.truncated is not None:
+            warn(
+                f"{path}: truncated log ({status.truncated}); "
+                f"replayed its {status.frames} complete frames"
+            )
+    end_drive()
+    if total == 0:
+        raise RecordingError(
+            f"{logs[0]}: no frames to replay"
+            + (" in the --start/--end window" if clip.start or clip.end else "")
+        )
+    if seen_labels and not seen_labels & set(rooms):
+        raise UsageError(
+            f"{logs[0]}: the log's rooms {sorted(seen_labels)} are none of the model's "
+            f"rooms {list(rooms)}; was the model trained on another lab?"
+        )
+    return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
+
+
+def _check_rooms(logs: Sequence[Path], rooms: tuple[str, ...], warn: Callable[[str], None]) -> None:
+    """Refuse, before any frame, a log whose label set (its metadata) shares no room with
+    the model; say which of its rooms the model does not know."""
+    for path in logs:
+        try:
+            meta = dict(read_metadata(Path(path))).get(LOG_METADATA, {})
+            labels = json.loads(meta.get("label_set", "[]"))
+            log_rooms = {PlaceLabel.parse(str(label)).room for label in labels}
+        except (StreamplaceError, ValueError, TypeError):
+            continue  # a damaged log: reading its frames will say what is wrong
+        if log_rooms and not log_rooms & set(rooms):
+            raise UsageError(
+                f"{path}: the log's rooms {sorted(log_rooms)} are none of the model's rooms "
+                f"{list(rooms)}; was the model trained on another lab?"
+            )
+        unknown = sorted(log_rooms - set(rooms))
+        if unknown:
+            warn(f"{path}: rooms {unknown} are not among the model's; their frames count as wrong")
+
+
+def _batches(frames: Iterator[LogFrame], size: int) -> Iterator[list[LogFrame]]:
+    batch: list[LogFrame] = []
+    for frame in frames:
+        batch.append(frame)
+        if len(batch) == size:
+            yield batch
+            batch = []
+    if batch:
+        yield batch
+
+
+def _classify(
+    model: PlaceModel, path: Path, batch: list[LogFrame]
+) -> tuple[list[NDArray[np.float64] | None], list[NDArray[np.float32] | None], list[str | None]]:
+    """Posteriors of a batch of frames; a frame whose JPEG cannot be decoded gets None."""
+    tinies: list[NDArray[np.float32] | None] = []
+    problems: list[str | None] = []
+    for frame in batch:
+        try:
+            tinies.append(tiny_image(frame.jpeg, source=f"{path} frame {frame.index}"))
+            problems.append(None)
+        except DatasetError as exc:
+            tinies.append(None)
+            problems.append(str(exc).split(": ", 2)[-1])
+    good = [t for t in tinies if t is not None]
+    posteriors: list[NDArray[np.float64] | None] = [None] * len(batch)
+    normalized: list[NDArray[np.float32] | None] = [None] * len(batch)
+    if good:
+        stacked = np.stack(good).reshape(len(good), -1)
+        post = _posterior_in_blocks(model, stacked)
+        shown = local_normalize(stacked).reshape(len(good), *good[0].shape)
+        k = 0
+        for i, t in enumerate(tinies):
+            if t is not None:
+                posteriors[i] = post[k]
+                normalized[i] = shown[k]
+                k += 1
+    return posteriors, normalized, problems
+
+
+#: Rows per DBN call. Every call has exactly this many rows (zero-padded), so a frame's
+#: posterior is bit for bit the same whatever the batch it is replayed in: BLAS kernels sum
+#: in an order that depends on the matrix shape, and rounding would differ otherwise.
+_BLOCK = 32
+
+
+def _posterior_in_blocks(model: PlaceModel, pixels: NDArray[np.float32]) -> NDArray[np.float64]:
+    out = np.empty((pixels.shape[0], len(model.labels)), dtype=np.float64)
+    block = np.zeros((_BLOCK, pixels.shape[1]), dtype=np.float32)
+    for start in range(0, pixels.shape[0], _BLOCK):
+        rows = pixels[start : start + _BLOCK]
+        block[: len(rows)] = rows
+        block[len(rows) :] = 0.0
+        out[start : start + len(rows)] = model.posterior(block)[: len(rows)]
+    return out
+
+
+def _moved(drive: _Drive, frame: LogFrame) -> float | None:
+    """Odometry distance since the drive's previous frame (None without odometry)."""
+    if frame.odom is None:
+        return None
+    here = (frame.odom.x, frame.odom.y)
+    last, drive.last_odom = drive.last_odom, here
+    if last is None:
+        return None
+    return math.hypot(here[0] - last[0], here[1] - last[1])
+
+
+class _Pacer:
+    """Holds frames back to ``rate`` times recorded speed: the wall clock paces the
+    output only; no result depends on it."""
+
+    def __init__(
+        self, rate: float | None, sleep: Callable[[float], None], clock: Callable[[], float]
+    ) -> None:
+        self.rate = rate
+        self.sleep = sleep
+        self.clock = clock
+        self.origin: tuple[int, float] | None = None
+
+    def wait(self, log_time_ns: int) -> None:
+        if self.rate is None:
+            return
+        now = self.clock()
+        if self.origin is None or log_time_ns < self.origin[0]:
+            self.origin = (log_time_ns, now)
+            return
+        due = self.origin[1] + (log_time_ns - self.origin[0]) / 1e9 / self.rate
+        if due > now:
+            self.sleep(due - now)

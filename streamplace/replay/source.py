@@ -1,0 +1,123 @@
+"""Reading the frames of logs for a replay: lazily, in log order, clipped, and tolerant of a
+truncated file (every complete frame is replayed, then the truncation is reported).
+
+Times are message times. ``start``/``end`` are seconds from the first frame of each log,
+as ``pack --start/--end`` are seconds from the first frame of each sequence.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from streamplace.errors import RecordingError, UsageError
+from streamplace.logs import (
+    IMAGE_TOPIC,
+    LABEL_TOPIC,
+    LOG_METADATA,
+    ODOM_TOPIC,
+    POSE_TOPIC,
+    LogFrame,
+    RawMessage,
+    Recovery,
+    check_log,
+    decode_frames,
+    iter_raw,
+    read_metadata,
+    sequence_spans,
+)
+
+
+@dataclass(frozen=True)
+class Clip:
+    """Which frames of each log to replay."""
+
+    start: float | None = None  #: seconds from the log's first frame; None: from the start
+    end: float | None = None  #: seconds from the log's first frame; None: to the end
+    max_frames: int | None = None  #: at most this many frames in all; None: no limit
+
+    def __post_init__(self) -> None:
+        for name in ("start", "end"):
+            value = getattr(self, name)
+            if value is not None and not (value >= 0 and value < float("inf")):
+                raise UsageError(f"--{name} must be a finite number of seconds >= 0, got {value}")
+        if self.start is not None and self.end is not None and self.end <= self.start:
+            raise UsageError(f"--end ({self.end}) must be after --start ({self.start})")
+        if self.max_frames is not None and self.max_frames < 1:
+            raise UsageError(f"--max-frames must be at least 1, got {self.max_frames}")
+
+
+@dataclass
+class LogStatus:
+    """What reading one log met: filled in as its frames are read."""
+
+    path: Path
+    truncated: str | None = None  #: why reading stopped early, when the file is damaged
+    frames: int = 0  #: frames read (after clipping)
+    notes: list[str] = field(default_factory=list)
+
+
+def frame_count(path: Path) -> int | None:
+    """The frame count a log's metadata states (None when absent or unreadable)."""
+    try:
+        for name, doc in read_metadata(path):
+            if name == LOG_METADATA and doc.get("frames", "").isdigit():
+                return int(doc["frames"])
+    except RecordingError:
+        return None
+    return None
+
+
+def open_frames(path: Path, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
+    """The frames of one log, lazily, in log order. A truncated log yields every complete
+    frame; ``status.truncated`` then says where it stopped."""
+    topics = [image_topic, POSE_TOPIC, LABEL_TOPIC, ODOM_TOPIC]
+    try:
+        check_log(path)
+    except RecordingError as exc:
+        if "truncated" not in str(exc):
+            raise
+        yield from _recover(path, image_topic, topics, status)
+        return
+    raw = _renamed(iter_raw(path, topics), image_topic)
+    yield from decode_frames(path, raw, sequence_spans(path))
+
+
+def _renamed(messages: Iterator[RawMessage], image_topic: str) -> Iterator[RawMessage]:
+    """The messages with ``image_topic`` presented as the standard image topic."""
+    if image_topic == IMAGE_TOPIC:
+        yield from messages
+        return
+    for msg in messages:
+        if msg.topic == IMAGE_TOPIC:
+            continue  # the standard topic is not the one asked for
+        yield msg._replace(topic=IMAGE_TOPIC) if msg.topic == image_topic else msg
+
+
+def _recover(
+    path: Path, image_topic: str, topics: list[str], status: LogStatus
+) -> Iterator[LogFrame]:
+    recovery = Recovery(path)
+    wanted = set(topics)
+    raw = (m for m in recovery.messages() if m.topic in wanted)
+    yield from decode_frames(path, _renamed(raw, image_topic))
+    status.truncated = recovery.stopped or "no footer"
+
+
+def clipped(frames: Iterator[LogFrame], clip: Clip, budget: int | None) -> Iterator[LogFrame]:
+    """The frames of one log inside ``clip``'s time window, at most ``budget`` of them."""
+    first: int | None = None
+    taken = 0
+    for frame in frames:
+        if budget is not None and taken >= budget:
+            return
+        if first is None:
+            first = frame.log_time_ns
+        offset = (frame.log_time_ns - first) / 1e9
+        if clip.start is not None and offset < clip.start:
+            continue
+        if clip.end is not None and offset >= clip.end:
+            return
+        taken += 1
+        yield frame

@@ -1,0 +1,159 @@
+"""The figures of a replay: accuracy of each decision stream, acceptance, per-room recall,
+the confusion matrix, and room changes per 100 frames (how much each stream flickers).
+
+Streams: ``per_frame`` (argmax of the posterior, thesis Table 5.1 without threshold),
+``accepted`` (only frames whose max posterior reaches the threshold, §5.5), ``filtered``
+(the Bayes filter, eq. 2.7), ``lagged`` (fixed-lag smoothing), ``smoothed``
+(forward-backward) and ``viterbi``, each against the truth. Accuracy counts every labelled
+frame (a room the model does not know is always wrong) except for ``accepted``, which counts
+the accepted ones; a skipped frame is wrong per frame.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from streamplace.replay.frames import (
+    UNKNOWN,
+    FrameResult,
+    LaggedResult,
+    ReplayInfo,
+    SmoothedResult,
+)
+
+STREAMS = ("per_frame", "accepted", "filtered", "lagged", "smoothed", "viterbi")
+
+
+class Summary:
+    """A sink that keeps one small int per frame and stream, and computes the figures."""
+
+    def __init__(self) -> None:
+        self.rooms: tuple[str, ...] = ()
+        self.truth: list[int | None] = []
+        self.drive: list[str] = []
+        self.skipped = 0
+        self.streams: dict[str, dict[int, int]] = {s: {} for s in STREAMS}
+        self.extra: dict[str, object] = {}
+
+    # ---------------------------------------------------------------- the Sink protocol
+
+    def start(self, info: ReplayInfo) -> None:
+        self.rooms = info.rooms
+
+    def frame(self, result: FrameResult) -> None:
+        self.truth.append(result.truth)
+        self.drive.append(f"{result.log}/{result.sequence}")
+        self.skipped += result.skipped is not None
+        self.streams["per_frame"][result.frame] = result.decision
+        self.streams["accepted"][result.frame] = result.accepted_decision
+        self.streams["filtered"][result.frame] = result.filtered
+
+    def lagged(self, result: LaggedResult) -> None:
+        self.streams["lagged"][result.frame] = result.decision
+
+    def smoothed(self, result: SmoothedResult) -> None:
+        for i, d, v in zip(result.indices, result.decisions, result.viterbi, strict=True):
+            self.streams["smoothed"][int(i)] = int(d)
+            self.streams["viterbi"][int(i)] = int(v)
+
+    def finish(self, summary: dict[str, object]) -> None:
+        self.extra.update(summary)
+
+    # ---------------------------------------------------------------- the figures
+
+    def decisions(self, stream: str) -> NDArray[np.int64]:
+        got = self.streams[stream]
+        return np.array([got.get(i, UNKNOWN) for i in range(len(self.truth))], dtype=np.int64)
+
+    def figures(self) -> dict[str, object]:
+        """The summary as JSON values (see the module docstring)."""
+        n = len(self.truth)
+        labelled = np.array([t is not None for t in self.truth], dtype=bool)
+        truth = np.array([UNKNOWN if t is None else t for t in self.truth], dtype=np.int64)
+        out: dict[str, object] = {
+            "frames": n,
+            "labelled": int(labelled.sum()),
+            "skipped": self.skipped,
+            "rooms": list(self.rooms),
+        }
+        changes: dict[str, float | None] = {"truth": _changes(truth, self.drive, labelled)}
+        accuracy: dict[str, float | None] = {}
+        for stream in STREAMS:
+            if not self.streams[stream]:
+                continue
+            d = self.decisions(stream)
+            changes[stream] = _changes(d, self.drive, np.ones(n, dtype=bool))
+            if not labelled.any():
+                continue
+            if stream == "accepted":
+                kept = labelled & (d != UNKNOWN)
+                out["acceptance"] = float(kept.sum() / labelled.sum())
+                accuracy[stream] = float((d[kept] == truth[kept]).mean()) if kept.any() else None
+            else:
+                accuracy[stream] = float((d[labelled] == truth[labelled]).mean())
+        if labelled.any():
+            out["accuracy"] = accuracy
+            out["recall"] = {
+                stream: _recall(self.decisions(stream), truth, labelled, self.rooms)
+                for stream in ("per_frame", "filtered")
+            }
+            out["confusion"] = {
+                stream: _confusion(self.decisions(stream), truth, labelled, len(self.rooms))
+                for stream in ("per_frame", "filtered")
+            }
+        out["room_changes_per_100_frames"] = changes
+        out.update(self.extra)
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps(self.figures(), indent=2, sort_keys=True)
+
+
+def _changes(d: NDArray[np.int64], drive: list[str], keep: NDArray[np.bool_]) -> float | None:
+    """Decision changes per 100 frames, within drives, over the frames in ``keep``."""
+    n = int(keep.sum())
+    if n == 0:
+        return None
+    count = 0
+    last: tuple[str, int] | None = None
+    for i in np.flatnonzero(keep):
+        here = (drive[i], int(d[i]))
+        if last is not None and last[0] == here[0] and last[1] != here[1]:
+            count += 1
+        last = here
+    return 100.0 * count / n
+
+
+def _recall(
+    d: NDArray[np.int64],
+    truth: NDArray[np.int64],
+    labelled: NDArray[np.bool_],
+    rooms: tuple[str, ...],
+) -> dict[str, float | None]:
+    out: dict[str, float | None] = {}
+    for r, room in enumerate(rooms):
+        mine = labelled & (truth == r)
+        out[room] = float((d[mine] == r).mean()) if mine.any() else None
+    return out
+
+
+def _confusion(
+    d: NDArray[np.int64],
+    truth: NDArray[np.int64],
+    labelled: NDArray[np.bool_],
+    n_rooms: int,
+) -> list[list[int]]:
+    """Rows: true room (a last row for rooms the model does not know); columns: decided
+    room (a last column for no decision)."""
+    m = np.zeros((n_rooms + 1, n_rooms + 1), dtype=np.int64)
+    for t, x in zip(truth[labelled], d[labelled], strict=True):
+        m[t if t != UNKNOWN else n_rooms, x if x != UNKNOWN else n_rooms] += 1
+    return [[int(v) for v in row] for row in m]
+
+
+def percent(x: object) -> str:
+    return f"{x:.1%}" if isinstance(x, float) and math.isfinite(x) else "-"

@@ -1,0 +1,311 @@
+"""``streamplace replay``: streaming, rejection, filtering, outputs and bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import ROOMS, ROUTE, T0, drive, odometry
+from mcap.reader import make_reader
+
+from streamplace.classifier.modelfile import (
+    load_model,
+    model_metadata,
+    model_tensors,
+    save_model,
+    serialize,
+)
+from streamplace.cli.replay import run_replay_command
+from streamplace.logs import SequenceMeta, create_log
+from streamplace.replay import Clip, ReplayConfig, Summary, replay, run_replay
+from streamplace.replay.pipeline import transitions_for
+from streamplace.temporal import predict
+
+
+def figures_of(capsys: pytest.CaptureFixture[str], *args: object, **kw: object) -> dict:
+    code = run_replay_command(*args, as_json=True, progress=False, **kw)  # type: ignore[arg-type]
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    return json.loads(out.out)
+
+
+def test_every_frame_is_answered_and_scored(lab, capsys) -> None:
+    log, model = lab
+    figures = figures_of(capsys, [log], model, smooth=True)
+    assert figures["frames"] == 2 * len(ROUTE)
+    assert figures["labelled"] == 2 * len(ROUTE)
+    acc = figures["accuracy"]
+    assert set(acc) == {"per_frame", "accepted", "filtered", "lagged", "smoothed", "viterbi"}
+    assert 0.0 < figures["acceptance"] <= 1.0
+    assert all(0.0 <= v <= 1.0 for v in acc.values())
+    # the rooms are learnable: far above the 3-room chance level
+    assert acc["per_frame"] > 0.6
+    changes = figures["room_changes_per_100_frames"]
+    assert changes["truth"] == pytest.approx(100 * 2 * 4 / (2 * len(ROUTE)))
+    # the filter flickers less than the per-frame decisions
+    assert changes["filtered"] <= changes["per_frame"]
+    confusion = np.array(figures["confusion"]["per_frame"])
+    assert confusion.sum() == 2 * len(ROUTE)
+    assert confusion.shape == (len(ROOMS) + 1, len(ROOMS) + 1)
+
+
+def test_batched_and_frame_by_frame_replays_are_identical(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    a = figures_of(capsys, [log], model, smooth=True, batch=1, out=tmp_path / "a.mcap")
+    b = figures_of(capsys, [log], model, smooth=True, batch=32, out=tmp_path / "b.mcap")
+    c = figures_of(capsys, [log], model, smooth=True, batch=7, out=tmp_path / "c.mcap")
+    assert a == b == c
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "c.mcap").read_bytes()
+
+
+def test_two_replays_give_identical_json_and_bytes(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    a = figures_of(capsys, [log], model, smooth=True, out=tmp_path / "a.mcap")
+    b = figures_of(capsys, [log], model, smooth=True, out=tmp_path / "b.mcap")
+    assert a == b
+    assert (tmp_path / "a.mcap").read_bytes() == (tmp_path / "b.mcap").read_bytes()
+
+
+def test_results_log_aligns_with_the_input_and_names_model_and_settings(lab, tmp_path) -> None:
+    log, model = lab
+    out = tmp_path / "results.mcap"
+    _, figures = run_replay([log], model, ReplayConfig(smooth=True), out=out)
+    with out.open("rb") as f:
+        reader = make_reader(f)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        f.seek(0)
+        messages = list(make_reader(f).iter_messages(log_time_order=False))
+    results = meta["streamplace.results"]
+    assert json.loads(results["rooms"]) == list(load_model(model).labels)
+    assert len(results["model_sha256"]) == 64
+    assert json.loads(results["settings"])["threshold"] == 0.55
+    by_topic: dict[str, list] = {}
+    for _, channel, message in messages:
+        by_topic.setdefault(channel.topic, []).append(message)
+    n = 2 * len(ROUTE)
+    for topic in ("/place/posterior", "/place/decision", "/place/belief", "/place/lagged"):
+        assert len(by_topic[topic]) == n, topic
+    assert len(by_topic["/place/smoothed"]) == n
+    times = sorted(m.log_time for m in by_topic["/place/belief"])
+    from streamplace.logs import iter_frames
+
+    assert times == sorted(f.log_time_ns for f in iter_frames(log))
+    decisions = [json.loads(m.data) for m in by_topic["/place/decision"]]
+    accuracy = np.mean([d["decision"] == d["truth"] for d in decisions])
+    assert accuracy == pytest.approx(figures["accuracy"]["per_frame"])
+
+
+def test_results_log_passes_rerun_mcap_check(lab, tmp_path) -> None:
+    log, model = lab
+    out = tmp_path / "results.mcap"
+    run_replay([log], model, ReplayConfig(smooth=True), out=out)
+    exe = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
+    check = subprocess.run(
+        [exe, "mcap", "check", str(out)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "RERUN_ANALYTICS": "0"},
+        timeout=120,
+        check=False,
+    )
+    assert check.returncode == 0, check.stderr
+    assert "/place/belief" in check.stdout
+
+
+def test_belief_resets_at_each_drive(lab) -> None:
+    log, model = lab
+    seen: list = []
+
+    class Keep(Summary):
+        def frame(self, result) -> None:  # type: ignore[no-untyped-def]
+            super().frame(result)
+            seen.append(result)
+
+    replay([log], model, [Keep()])
+    starts = [r.frame for r in seen if r.new_drive]
+    assert starts == [0, len(ROUTE)]
+    assert seen[len(ROUTE)].gap_s == 0.0
+    assert all(r.gap_s == pytest.approx(0.204) for r in seen[1 : len(ROUTE)])
+
+
+def test_clip_in_seconds_and_max_frames(lab, capsys) -> None:
+    log, model = lab
+    # 2 s to 4 s of the log: frames 10..19 of the first drive (0.204 s apart)
+    figures = figures_of(capsys, [log], model, start=2.0, end=4.0)
+    assert figures["frames"] == 10
+    assert figures_of(capsys, [log], model, max_frames=7)["frames"] == 7
+
+
+def test_rate_paces_by_message_time_without_changing_results(lab) -> None:
+    log, model = lab
+    now = [100.0]
+    waits: list[float] = []
+
+    def sleep(seconds: float) -> None:
+        waits.append(seconds)
+        now[0] += seconds
+
+    summary = Summary()
+    config = ReplayConfig(rate=4.0)
+    replay([log], model, [summary], config, Clip(max_frames=12), sleep=sleep, clock=lambda: now[0])
+    # 11 intervals of 0.204 s at 4x: each frame waits 0.051 s of a clock that nothing else moves
+    assert waits == pytest.approx([0.204 / 4] * 11)
+    fast = Summary()
+    replay([log], model, [fast], ReplayConfig(), Clip(max_frames=12))
+    assert summary.figures() == fast.figures()
+
+
+def test_rejected_frames_are_predicted_not_updated(lab) -> None:
+    log, model = lab
+    results: list = []
+
+    class Keep(Summary):
+        def frame(self, result) -> None:  # type: ignore[no-untyped-def]
+            results.append(result)
+
+    # a threshold of 1.0 rejects every frame: the belief then only relaxes/predicts
+    replay([log], model, [Keep()], ReplayConfig(threshold=1.0), Clip(max_frames=20))
+    assert not any(r.accepted for r in results)
+    beliefs = np.array([r.belief for r in results])
+    assert np.allclose(beliefs.sum(axis=1), 1.0)
+    # with no evidence, each belief is the prediction of the one before (thesis eq. 2.7
+    # without its likelihood factor), from the room prior at the drive's start
+    trans, _ = transitions_for(load_model(model), ReplayConfig())
+    assert np.allclose(beliefs[0], trans.prior)
+    for before, after, r in zip(beliefs, beliefs[1:], results[1:], strict=False):
+        assert np.allclose(after, predict(before, trans.at(r.gap_s, r.moved_m)))
+
+
+def test_log_without_labels_replays_without_scores(tmp_path, lab, capsys) -> None:
+    _, model = lab
+    log = tmp_path / "bare.mcap"
+    with create_log(log) as writer:
+        meta = SequenceMeta("COLD twin", "saarbruecken", "seq2_cloudy1", "cloudy", "A", "t")
+        frames = [f._replace(label=None) for f in drive(5, T0)]
+        writer.add_sequence(meta, frames, odometry(T0, len(frames)))
+    figures = figures_of(capsys, [log], model)
+    assert figures["frames"] == len(ROUTE)
+    assert figures["labelled"] == 0
+    assert "accuracy" not in figures
+
+
+# ---------------------------------------------------------------------- bad input
+
+
+def run_bad(args: list, capsys, **kw) -> tuple[int, str]:
+    code = run_replay_command(*args, progress=False, **kw)
+    return code, capsys.readouterr().err
+
+
+def test_truncated_log_replays_complete_frames_then_says_so(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    cut = tmp_path / "cut.mcap"
+    data = log.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    code = run_replay_command([cut], model, as_json=True, progress=False)
+    out = capsys.readouterr()
+    assert code == 0
+    figures = json.loads(out.out)
+    assert 0 < figures["frames"] < 2 * len(ROUTE)
+    assert figures["truncated"] == [str(cut)]
+    assert f"{cut}: truncated log" in out.err
+    assert f"replayed its {figures['frames']} complete frames" in out.err
+
+
+def test_corrupt_jpeg_is_skipped_counted_and_predicted(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    log = tmp_path / "corrupt.mcap"
+    frames = list(drive(6, T0))
+    frames[10] = frames[10]._replace(jpeg=b"\xff\xd8\xff\xe0garbage\xff\xd9")
+    with create_log(log) as writer:
+        meta = SequenceMeta("COLD twin", "saarbruecken", "seq2_cloudy1", "cloudy", "A", "t")
+        writer.add_sequence(meta, frames, odometry(T0, len(frames)))
+    code = run_replay_command([log], model, as_json=True, progress=False)
+    out = capsys.readouterr()
+    assert code == 0
+    assert json.loads(out.out)["skipped"] == 1
+    assert json.loads(out.out)["frames"] == len(frames)
+    warnings = [line for line in out.err.splitlines() if "skipped" in line]
+    assert len(warnings) == 1 and f"{log}: frame 10: skipped" in warnings[0]
+
+
+def test_log_with_no_frames(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    log = tmp_path / "empty.mcap"
+    with create_log(log):
+        pass
+    code, err = run_bad([[log], model], capsys)
+    assert code == 1
+    assert err.strip() == f"streamplace: {log}: no frames to replay"
+
+
+def test_model_of_other_rooms(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    other = load_model(model)
+    from dataclasses import replace
+
+    renamed = replace(other, labels=("LAB", "RL", "TR"), calibration=None)
+    path = tmp_path / "other.safetensors"
+    save_model(renamed, path)
+    code, err = run_bad([[log], path], capsys, transitions="stay")
+    assert code == 2
+    assert err.count("\n") == 1 and "none of the model's rooms" in err and str(log) in err
+
+
+def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    from dataclasses import replace
+
+    old = replace(load_model(model), calibration=None)
+    path = tmp_path / "old.safetensors"
+    path.write_bytes(serialize(model_tensors(old), {**model_metadata(old), "format_version": "1"}))
+    assert load_model(path).calibration is None
+    code, err = run_bad([[log], path], capsys)
+    assert code == 2 and "--transitions stay" in err
+    code, err = run_bad([[log], path], capsys, transitions="stay", max_frames=5)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"threshold": 1.5}, "--threshold must be in [0, 1]"),
+        ({"stay": 0.0}, "--stay must be in (0, 1]"),
+        ({"lag": -1.0}, "--lag must be"),
+        ({"rate": 0.0}, "--rate must be positive"),
+        ({"temperature": float("nan")}, "--temperature must be positive"),
+        ({"start": float("nan")}, "--start must be a finite number"),
+        ({"start": 5.0, "end": 2.0}, "--end (2.0) must be after --start (5.0)"),
+        ({"max_frames": 0}, "--max-frames must be at least 1"),
+        ({"batch": 0}, "--batch must be at least 1"),
+    ],
+)
+def test_bad_option_values(lab, capsys, settings, message) -> None:
+    log, model = lab
+    code, err = run_bad([[log], model], capsys, **settings)
+    assert code == 2
+    assert err.count("\n") == 1 and message in err
+
+
+def test_missing_log_and_model(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    code, err = run_bad([[tmp_path / "nope.mcap"], model], capsys)
+    assert code == 1 and f"{tmp_path / 'nope.mcap'}: no such log file" in err
+    code, err = run_bad([[log], tmp_path / "nope.safetensors"], capsys)
+    assert code == 1 and "no such model file" in err
+
+
+def test_existing_output_is_refused_before_any_frame(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    out = tmp_path / "r.mcap"
+    out.write_bytes(b"keep me")
+    code, err = run_bad([[log], model], capsys, out=out)
+    assert code == 2 and "output exists" in err
+    assert out.read_bytes() == b"keep me"
