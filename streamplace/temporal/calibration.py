@@ -63,17 +63,16 @@ def temper(posterior: ArrayLike, temperature: float) -> FloatArray:
 
 
 def likelihood(posterior: ArrayLike, prior: ArrayLike, temperature: float) -> FloatArray:
-    """Tempered observation likelihood ``p(I | r)^(1/T) ∝ (p(r | I) / pi(r))^(1/T)``, max 1
-    per row.
+    """Observation likelihood ``p(I | r) ∝ temper(p(r | I), T)(r) / pi(r)``, max 1 per row.
 
-    Bayes' rule gives the likelihood up to a constant as the posterior divided by the class
-    prior ``pi`` the classifier was trained under; the temperature then tempers that
-    likelihood, not the posterior: tempering the posterior first and dividing by the full
-    prior after would, at a high temperature, let the prior alone decide (a frame the
-    classifier calls a corridor at 0.6 would count as evidence against the corridor).
-    ``prior`` is (R,), strictly positive. The result is finite and >= 0; a row of all-zero
-    posteriors gives ``pi^(-1/T)`` scaled (the likelihood of a uniform posterior). Shape as
-    ``posterior``: (R,) or (N, R).
+    Bayes' rule gives the likelihood, up to a constant, as the *calibrated* posterior
+    divided by the class prior ``pi`` the classifier was trained under (thesis eq. 2.7 with
+    Bayes' rule on the softmax output). Calibration here is temperature scaling of the
+    posterior (:func:`temper`). A calibrated posterior that says little (near uniform) is
+    thus evidence against the commonest rooms, as Bayes' rule says it is for a classifier
+    trained under that prior. ``prior`` is (R,), strictly positive. The result is finite and
+    >= 0; a row of all-zero posteriors gives ``1 / pi`` scaled (the likelihood of a uniform
+    posterior). Shape as ``posterior``: (R,) or (N, R).
     """
     t = positive_number(temperature, "temperature")
     p = float_array(posterior, "posterior", (1, 2))
@@ -81,7 +80,7 @@ def likelihood(posterior: ArrayLike, prior: ArrayLike, temperature: float) -> Fl
     pi = distribution(prior, "prior", n_rooms)
     if np.any(pi <= 0.0):
         raise UsageError("prior must be > 0 for every room to divide the posterior by it.")
-    logs = (_log(_normalize_logs(_log(p))) - np.log(pi)) / t
+    logs = _log(_normalize_logs(_log(p) / t)) - np.log(pi)
     top = np.max(logs, axis=-1, keepdims=True)
     out: FloatArray = np.exp(logs - top)
     return out

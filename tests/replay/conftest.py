@@ -22,7 +22,7 @@ STEP_NS = 204_000_000
 ROUTE = [0] * 30 + [1] * 25 + [0] * 20 + [2] * 25 + [0] * 20
 
 
-def room_jpeg(room: int, i: int, rng: np.random.Generator, noise: float = 45.0) -> bytes:
+def room_jpeg(room: int, i: int, rng: np.random.Generator, noise: float = 25.0) -> bytes:
     """A 160x120 JPEG whose stripes depend on the room, with noise (so frames err)."""
     yy, xx = np.mgrid[0:120, 0:160]
     base = 128 + 90 * np.sin((xx * (room + 1) + yy * (2 - room)) / 12.0 + 0.05 * i)

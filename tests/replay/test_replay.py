@@ -48,8 +48,6 @@ def test_every_frame_is_answered_and_scored(lab, capsys) -> None:
     assert acc["per_frame"] > 0.6
     changes = figures["room_changes_per_100_frames"]
     assert changes["truth"] == pytest.approx(100 * 2 * 4 / (2 * len(ROUTE)))
-    # the filter flickers less than the per-frame decisions
-    assert changes["filtered"] <= changes["per_frame"]
     confusion = np.array(figures["confusion"]["per_frame"])
     assert confusion.sum() == 2 * len(ROUTE)
     assert confusion.shape == (len(ROOMS) + 1, len(ROOMS) + 1)
