@@ -13,7 +13,10 @@ from pathlib import Path
 
 import pytest
 from builders import synthetic_rows, write_sequence
+from replaylab import T0, write_log
 
+from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.training import train_model
 from streamplace.cold import Pose
 
 REPO = Path(__file__).resolve().parent.parent
@@ -63,3 +66,18 @@ def _restore_float_state() -> Iterator[None]:
     import torch
 
     torch.set_flush_denormal(False)
+
+
+@pytest.fixture(scope="session")
+def lab(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """(a test log of two drives, a model trained on a third drive): small, but a real DBN,
+    softmax and calibration (:mod:`replaylab`)."""
+    root = tmp_path_factory.mktemp("replay")
+    train = write_log(root / "train.mcap", [("seq1_cloudy1", 1, T0)])
+    test = write_log(
+        root / "test.mcap",
+        [("seq1_cloudy2", 2, T0 + 3_600 * 10**9), ("seq1_cloudy3", 3, T0 + 7_200 * 10**9)],
+    )
+    model = root / "model.safetensors"
+    train_model([train], model, DBNConfig(layers=(32, 16), epochs=(5, 5), seed=0))
+    return test, model

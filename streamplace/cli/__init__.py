@@ -17,13 +17,22 @@ from __future__ import annotations
 import click
 
 from streamplace import __version__
+from streamplace.cli.check import check_command, run_check
 from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
 from streamplace.cli.demo import demo_command
 from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
 from streamplace.cli.replay import replay_command
 from streamplace.cli.twin import render_command, run_render
 
-__all__ = ["main", "run_filters", "run_info", "run_pack", "run_render", "run_train"]
+__all__ = [
+    "main",
+    "run_check",
+    "run_filters",
+    "run_info",
+    "run_pack",
+    "run_render",
+    "run_train",
+]
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -39,6 +48,7 @@ for _command in (
     train_command,
     filters_command,
     replay_command,
+    check_command,
     demo_command,
 ):
     main.add_command(_command)

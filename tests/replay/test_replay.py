@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOMS, ROUTE, T0, drive, odometry
 from mcap.reader import make_reader
+from replaylab import ROOMS, ROUTE, T0, drive, odometry
 
 from streamplace.classifier.modelfile import (
     load_model,

@@ -1,4 +1,4 @@
-"""A small labelled log of two drives through three rooms, and a small model trained on
+"""Builders of a small labelled log of two drives through three rooms, and a small model trained on
 another drive of the same rooms: fast, but a real DBN, softmax and calibration."""
 
 from __future__ import annotations
@@ -8,10 +8,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-import pytest
 
-from streamplace.classifier.dbn import DBNConfig
-from streamplace.classifier.training import train_model
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
@@ -56,17 +53,3 @@ def write_log(path: Path, drives: list[tuple[str, int, int]]) -> Path:
             meta = SequenceMeta("COLD twin", "saarbruecken", name, "cloudy", "A", "test")
             writer.add_sequence(meta, list(drive(seed, start)), odometry(start, len(ROUTE)))
     return path
-
-
-@pytest.fixture(scope="session")
-def lab(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    """(a test log of two drives, a model trained on a third drive)."""
-    root = tmp_path_factory.mktemp("replay")
-    train = write_log(root / "train.mcap", [("seq1_cloudy1", 1, T0)])
-    test = write_log(
-        root / "test.mcap",
-        [("seq1_cloudy2", 2, T0 + 3_600 * 10**9), ("seq1_cloudy3", 3, T0 + 7_200 * 10**9)],
-    )
-    model = root / "model.safetensors"
-    train_model([train], model, DBNConfig(layers=(32, 16), epochs=(5, 5), seed=0))
-    return test, model
