@@ -1,32 +1,32 @@
-"""``streamplace demo``: the main job end to end on the embedded default, a procedural twin.
+"""``streamplace demo``: the whole pipeline on the embedded default, a procedural twin lab.
 
 1. render a training drive and other drives (COLD's runs K) of one procedural lab, in the
-   COLD layout, under cloudy, night and sunny light;
-2. pack each into an MCAP log and summarize the training log;
-3. train the place model (tiny images, DBN 768-256-128, softmax) on the training log;
-4. classify every frame of the test logs, with and without the 0.55 rejection;
-5. draw the first layer's filters, and write ``report.json``.
+   COLD layout, under cloudy, night and sunny light, and pack each into an MCAP log;
+2. train the place model (tiny images, DBN 768-256-128, softmax; thesis §5.4) on the
+   training drive, calibrating the Bayes filter on frames held out of it;
+3. replay every test drive frame by frame: rejection (§5.5), the Bayes filter (eq. 2.7), a
+   1 s fixed lag and offline smoothing, into one results log per drive;
+4. print the table of per-frame, rejection, filtered, lagged and smoothed accuracy, draw
+   the first layer's filters, and write ``report.json``.
 
-Everything is seeded, so two runs print the same figures. Re-running reuses the rendered
-sequences already in the work folder; the logs, model and report are rewritten.
+Everything is seeded, so two runs print the same figures. A second run reuses the renders,
+logs and model it finds (each is keyed by what made it) and says so.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import click
-import numpy as np
-from numpy.typing import NDArray
 
+from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
-from streamplace.classifier.model import PlaceModel
-from streamplace.classifier.scoring import FrameScores, score_frames
-from streamplace.logs.info import format_summary, summarize
-from streamplace.logs.pack import pack
+from streamplace.replay import ReplayConfig
+from streamplace.replay.summary import percent
 
 
 @dataclass(frozen=True)
@@ -44,23 +44,16 @@ class DemoConfig:
     epochs: tuple[int, int] = (300, 100)  # the thesis protocol for the two RBMs
     normalization: Normalization = "local"  # local normalization, the thesis's better choice
     seed: int = 0  # seeds the DBN and the softmax
+    lag: float = 1.0  # the fixed-lag smoother's lag, seconds
 
 
-@dataclass(frozen=True)
-class RunScore:
-    log: str
-    frames: int
-    accuracy: float  #: fraction of frames whose most probable room is right
-    accepted: float  #: fraction of frames whose max posterior reaches the threshold
-    accuracy_accepted: float  #: accuracy over the accepted frames
-    majority: float  #: accuracy of always answering the commonest training room
-
-
-def score(model: PlaceModel, pixels: NDArray[np.float32], rooms: tuple[str, ...]) -> FrameScores:
-    """:func:`score_frames` of ``model`` on tiny images with their true rooms."""
-    index = {label: i for i, label in enumerate(model.labels)}
-    truth = np.array([index.get(room, -1) for room in rooms], dtype=np.int64)
-    return score_frames(model.posterior(pixels), truth)
+_ROWS = (
+    ("per_frame", "per frame (no threshold)"),
+    ("accepted", "with 0.55 rejection"),
+    ("filtered", "Bayes filter"),
+    ("lagged", "1 s fixed lag"),
+    ("smoothed", "smoothed (offline)"),
+)
 
 
 def run_demo(
@@ -69,85 +62,54 @@ def run_demo(
     *,
     progress: bool | None = None,
 ) -> int:
-    from streamplace.classifier.dbn import DBNConfig
-    from streamplace.classifier.model import fit_place_model
-    from streamplace.classifier.modelfile import save_model
-    from streamplace.classifier.softmax import SoftmaxConfig
-    from streamplace.classifier.training import draw_filters
-    from streamplace.classifier.trainingset import read_training_set
-    from streamplace.twin.job import render_sequence
+    """Run the demo in ``workdir``: 0 on success (errors raise)."""
+    from streamplace.classifier.modelfile import load_model
+    from streamplace.classifier.training import draw_filters, train_model
+    from streamplace.replay import run_replay
     from streamplace.twin.procedural import lab_name
 
     show = sys.stderr.isatty() if progress is None else progress
-    twin = workdir / "twin"
-    logs: dict[tuple[int, str, int], Path] = {}
     lab = lab_name(config.lab_seed)
-    click.echo(f"1/5 rendering procedural lab {lab} (1 frame in {config.every})")
-    for number, condition, run in (config.train_run, *config.test_runs):
-        folder = twin / lab / f"seq{number}_{condition}{run}"
-        if not (folder / "localization" / "places.lst").is_file():
-            folder, count = render_sequence(
-                twin,
-                procedural=config.lab_seed,
-                sequence=number,
-                run=run,
-                condition=condition,
-                every=config.every,
-                progress=progress,
-            )
-            click.echo(f"    rendered {count} frames into {folder}")
-        else:
-            click.echo(f"    reusing {folder}")
-        log = workdir / f"{lab}-{folder.name}.mcap"
-        report = pack([folder], log, force=True, progress=progress)
-        click.echo(f"    packed {report.frames} frames into {log}")
-        logs[(number, condition, run)] = log
-
+    steps = 4
+    click.echo(f"1/{steps} rendering and packing procedural lab {lab} (1 frame in {config.every})")
+    logs = {key: _log(workdir, config, key, show) for key in (config.train_run, *config.test_runs)}
     train_log = logs[config.train_run]
-    click.echo(f"2/5 the training log\n{_indent(format_summary(summarize(train_log)))}")
 
-    click.echo(
-        f"3/5 training the place model on {train_log.name} "
-        f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax)"
-    )
-    data = read_training_set([train_log], progress=show)
     dbn_config = DBNConfig(
         epochs=config.epochs, normalization=config.normalization, seed=config.seed
     )
-    model, errors = fit_place_model(
-        data.pixels, data.rooms, dbn_config, SoftmaxConfig(), progress=show
-    )
     model_path = workdir / "model.safetensors"
-    save_model(model, model_path, force=True)
+    stamp = workdir / ".model.key"
+    key = _digest(train_log.read_bytes(), json.dumps(asdict(dbn_config), sort_keys=True).encode())
     click.echo(
-        f"    wrote {model_path}; rooms {', '.join(model.labels)}; final reconstruction "
-        f"error {errors[0][-1]:.4f} (layer 1), {errors[1][-1]:.4f} (layer 2)"
+        f"2/{steps} training the place model on {train_log.name} "
+        f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax, calibration)"
     )
-
-    click.echo("4/5 classifying the test drives frame by frame")
-    scores = []
-    train_acc = score(model, data.pixels, data.rooms).accuracy
-    click.echo(f"    {'log':<32} {'frames':>6} {'accuracy':>9} {'accepted':>9} {'acc@0.55':>9}")
-    click.echo(f"    {train_log.name:<32} {len(data.rooms):>6} {train_acc:>9.1%}   (training data)")
-    for key in config.test_runs:
-        test = read_training_set([logs[key]], progress=show)
-        acc, accepted, acc_accepted = score(model, test.pixels, test.rooms)
-        majority = test.rooms.count(max(set(data.rooms), key=data.rooms.count)) / len(test.rooms)
-        scores.append(
-            RunScore(logs[key].name, len(test.rooms), acc, accepted, acc_accepted, majority)
-        )
+    if model_path.is_file() and stamp.is_file() and stamp.read_text() == key:
+        click.echo(f"    reusing {model_path} (same training log and settings)")
+    else:
+        report = train_model([train_log], model_path, dbn_config, force=True, progress=show)
+        stamp.write_text(key)
+        assert report.calibration is not None
         click.echo(
-            f"    {logs[key].name:<32} {len(test.rooms):>6} {acc:>9.1%} "
-            f"{accepted:>9.1%} {acc_accepted:>9.1%}"
+            f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "
+            f"{report.calibration.temperature:.3g} from {report.calibration.held_out} "
+            "held-out frames"
         )
-    commonest = max(set(data.rooms), key=data.rooms.count)
-    click.echo(
-        f"    (always answering the commonest training room, {commonest}, would score "
-        + ", ".join(f"{s.majority:.1%}" for s in scores)
-        + " on the test drives)"
-    )
+    model = load_model(model_path)
 
-    click.echo("5/5 drawing the first layer's filters")
+    click.echo(f"3/{steps} replaying the test drives: rejection, Bayes filter, lag, smoothing")
+    replay_config = ReplayConfig(lag=config.lag, smooth=True)
+    results: dict[str, dict[str, object]] = {}
+    tests = [logs[k] for k in config.test_runs]
+    for log in tests:
+        out = workdir / f"{log.stem}.results.mcap"
+        _, figures = run_replay([log], model_path, replay_config, out=out, force=True)
+        results[log.name] = figures
+    click.echo(_table(results))
+    click.echo(f"    (results logs: {workdir}/<log>.results.mcap)")
+
+    click.echo(f"4/{steps} drawing the first layer's filters")
     draw_filters(model_path, workdir / "filters.png", force=True)
     report_path = workdir / "report.json"
     report_path.write_text(
@@ -156,10 +118,10 @@ def run_demo(
                 "config": asdict(config),
                 "model": str(model_path),
                 "rooms": list(model.labels),
-                "training_accuracy": train_acc,
-                "tests": [asdict(s) for s in scores],
+                "tests": results,
             },
             indent=2,
+            sort_keys=True,
         )
         + "\n"
     )
@@ -167,5 +129,71 @@ def run_demo(
     return 0
 
 
-def _indent(text: str) -> str:
-    return "\n".join("    " + line for line in text.splitlines())
+def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: bool) -> Path:
+    """The packed log of one drive, rendered and packed unless already there."""
+    from streamplace.cold import sequence_name
+    from streamplace.logs.pack import pack
+    from streamplace.twin.job import render_sequence
+    from streamplace.twin.procedural import lab_name
+
+    number, condition, run = key
+    lab = lab_name(config.lab_seed)
+    twin = workdir / "twin"
+    folder = twin / lab / sequence_name(number, condition, run)
+    log = workdir / f"{lab}-{folder.name}.mcap"
+    if (folder / "localization" / "places.lst").is_file():
+        click.echo(f"    reusing {folder}")
+    else:
+        folder, count = render_sequence(
+            twin,
+            procedural=config.lab_seed,
+            sequence=number,
+            run=run,
+            condition=condition,
+            every=config.every,
+            progress=show,
+        )
+        click.echo(f"    rendered {count} frames into {folder}")
+        log.unlink(missing_ok=True)
+    if log.is_file():
+        click.echo(f"    reusing {log}")
+    else:
+        report = pack([folder], log, progress=show)
+        click.echo(f"    packed {report.frames} frames into {log}")
+    return log
+
+
+def _digest(*parts: bytes) -> str:
+    h = hashlib.sha256()
+    for part in parts:
+        h.update(hashlib.sha256(part).digest())
+    return h.hexdigest()
+
+
+def _table(results: dict[str, dict[str, object]]) -> str:
+    names = list(results)
+    width = max(len(n) for n in names)
+    head = f"    {'accuracy':<26}" + "".join(
+        f" {n.removesuffix('.mcap'):>{width - 5}}" for n in names
+    )
+    lines = [head]
+    for key, label in _ROWS:
+        cells = []
+        for n in names:
+            acc = results[n].get("accuracy", {})
+            assert isinstance(acc, dict)
+            cells.append(f" {percent(acc.get(key)):>{width - 5}}")
+        lines.append(f"    {label:<26}" + "".join(cells))
+    accepted = "".join(f" {percent(results[n].get('acceptance')):>{width - 5}}" for n in names)
+    lines.append(f"    {'acceptance at 0.55':<26}" + accepted)
+    changes = []
+    for n in names:
+        ch = results[n].get("room_changes_per_100_frames", {})
+        assert isinstance(ch, dict)
+        changes.append(
+            f" {ch.get('per_frame', 0):.1f}/{ch.get('filtered', 0):.1f}/{ch.get('truth', 0):.1f}"
+        )
+    lines.append(
+        f"    {'changes/100 (frame/filt/true)':<26}" + "".join(f"{c:>{width - 4}}" for c in changes)
+    )
+    return "\n".join(lines)

@@ -1,0 +1,157 @@
+"""Benchmark: replay speed against a decode-only loop, and replay memory against log length.
+
+Measured side by side in one run, on one twin log of ``--frames`` frames (procedural lab
+``--seed``, its standard and extended paths, rendered once into ``--workdir``):
+
+- **decode-only**: read the log (``iter_frames``), decode each JPEG into its tiny image
+  (``tiny_image``): the least any replay must do;
+- **replay**: ``streamplace.replay.run_replay`` with the default settings and ``--smooth``
+  (DBN + softmax, rejection, Bayes filter, fixed lag, forward-backward, Viterbi), no Rerun;
+- the ratio of the two (target: at least 0.85), each the median of ``--passes`` passes,
+  alternated so that both see the same machine;
+- **peak RSS** of a replay in a fresh process, on the log and on a log ``--long`` times
+  longer (the same frames repeated as further drives, later in time): the long one should be
+  within 10% of the short one (memory flat in the length of the log).
+
+    PYTHONPATH=. python tools/bench/bench_replay.py --workdir /tmp/bench-replay
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+_CHILD = """
+import json, resource, sys
+from pathlib import Path
+import torch
+torch.set_flush_denormal(True)
+torch.set_num_threads(1)
+from streamplace.replay import ReplayConfig, run_replay
+report, figures = run_replay([Path(sys.argv[1])], Path(sys.argv[2]), ReplayConfig(smooth=True))
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"frames": report.frames, "peak_kib": peak}))
+"""
+
+
+def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path, Path]:
+    """The short log, the long log and a model, made once into ``workdir``."""
+    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.training import train_model
+    from streamplace.logs import FrameRecord, SequenceMeta, create_log, iter_frames
+    from streamplace.logs.pack import Clip, pack
+    from streamplace.twin.job import render_sequence
+
+    workdir.mkdir(parents=True, exist_ok=True)
+    short = workdir / f"twin{seed}-{frames}.mcap"
+    if not short.exists():
+        folders = []
+        for number in (1, 2):
+            folder = workdir / "twin" / f"twin{seed}" / f"seq{number}_cloudy1"
+            if not (folder / "localization" / "places.lst").is_file():
+                folder, _ = render_sequence(
+                    workdir / "twin", procedural=seed, sequence=number, condition="cloudy"
+                )
+            folders.append(folder)
+        pack(folders, short, clip=Clip(max_frames=frames // 2 + frames % 2), force=True)
+    long_log = workdir / f"twin{seed}-{frames}x{long}.mcap"
+    if not long_log.exists():
+        span = 0
+        with create_log(long_log, force=True) as writer:
+            for k in range(long):
+                by_seq: dict[str, list[FrameRecord]] = {}
+                for f in iter_frames(short):
+                    assert f.label is not None
+                    rec = FrameRecord(
+                        f.log_time_ns + k * (span + 10**12), f.jpeg, f.pose, f.label, f.image_name
+                    )
+                    by_seq.setdefault(f.sequence, []).append(rec)
+                for name, recs in by_seq.items():
+                    lab, seq = name.split("/")
+                    meta = SequenceMeta("COLD twin", lab, f"{seq[:-1]}{k + 1}", "cloudy", "A", "")
+                    writer.add_sequence(meta, recs, [])
+                if k == 0:
+                    times = [r.stamp_ns for recs in by_seq.values() for r in recs]
+                    span = max(times) - min(times)
+    model = workdir / "model.safetensors"
+    if not model.exists():
+        # the replay's cost does not depend on how long the DBN was trained
+        train_model([short], model, DBNConfig(epochs=(5, 5), seed=0), force=True)
+    return short, long_log, model
+
+
+def decode_only(log: Path) -> int:
+    from streamplace.classifier.features import tiny_image
+    from streamplace.logs import iter_frames
+
+    n = 0
+    for frame in iter_frames(log):
+        tiny_image(frame.jpeg)
+        n += 1
+    return n
+
+
+def replay_once(log: Path, model: Path) -> int:
+    from streamplace.replay import ReplayConfig, run_replay
+
+    report, _ = run_replay([log], model, ReplayConfig(smooth=True))
+    return report.frames
+
+
+def peak_rss(log: Path, model: Path) -> dict[str, int]:
+    out = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(log), str(model)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--workdir", type=Path, default=Path("/tmp/bench-replay"))
+    parser.add_argument("--seed", type=int, default=3, help="procedural lab seed")
+    parser.add_argument("--frames", type=int, default=2000, help="frames of the short log")
+    parser.add_argument("--long", type=int, default=10, help="long log length, in short logs")
+    parser.add_argument("--passes", type=int, default=3)
+    args = parser.parse_args()
+
+    import torch
+
+    torch.set_flush_denormal(True)
+    torch.set_num_threads(1)
+
+    short, long_log, model = build(args.workdir, args.seed, args.frames, args.long)
+    decode_times: list[float] = []
+    replay_times: list[float] = []
+    frames = 0
+    for _ in range(args.passes):
+        t = time.perf_counter()
+        frames = decode_only(short)
+        decode_times.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        assert replay_once(short, model) == frames
+        replay_times.append(time.perf_counter() - t)
+    decode_fps = frames / statistics.median(decode_times)
+    replay_fps = frames / statistics.median(replay_times)
+    print(f"log: {short} ({frames} frames), 1 torch thread, median of {args.passes} passes")
+    print(f"decode only (read + JPEG + tiny image): {decode_fps:8.1f} frames/s")
+    print(f"replay (--smooth, no Rerun):            {replay_fps:8.1f} frames/s")
+    print(f"ratio replay / decode-only: {replay_fps / decode_fps:.3f} (target >= 0.85)")
+    small = peak_rss(short, model)
+    big = peak_rss(long_log, model)
+    print(
+        f"peak RSS: {small['peak_kib'] / 1024:.1f} MiB for {small['frames']} frames, "
+        f"{big['peak_kib'] / 1024:.1f} MiB for {big['frames']} frames: "
+        f"ratio {big['peak_kib'] / small['peak_kib']:.3f} (target <= 1.10)"
+    )
+
+
+if __name__ == "__main__":
+    main()
