@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import RecordingError
-from streamplace.logs import LOG_METADATA, iter_frames, read_metadata
+from streamplace.logs import frame_count, iter_frames
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,17 +68,6 @@ class _Rows:
         return np.ascontiguousarray(self._data[: self._n])
 
 
-def _frame_total(path: Path) -> int | None:
-    """The frame count the log's metadata states, for the progress bar (None if absent)."""
-    try:
-        for name, doc in read_metadata(path):
-            if name == LOG_METADATA and doc.get("frames", "").isdigit():
-                return int(doc["frames"])
-    except RecordingError:
-        return None
-    return None
-
-
 def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> TrainingSet:
     """Stream the frames of ``logs`` into tiny images; frames without a label are skipped."""
     rows = _Rows(TINY_PIXELS)
@@ -90,7 +79,7 @@ def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> Traini
     for path in logs:
         bar = tqdm(
             iter_frames(path),
-            total=_frame_total(path),
+            total=frame_count(path),
             desc=f"reading {path.name}",
             unit="frame",
             disable=not progress,

@@ -21,6 +21,7 @@ from streamplace.logs.topics import (
     IMAGE_TOPIC,
     LABEL_SCHEMA_NAME,
     LABEL_TOPIC,
+    LOG_METADATA,
     MCAP_MAGIC,
     ODOM_TOPIC,
     POSE_TOPIC,
@@ -265,3 +266,15 @@ class Recovery:
                     )
         except _CORRUPT as exc:
             self.stopped = _describe(exc)
+
+
+def frame_count(path: Path) -> int | None:
+    """The frame count a log's metadata states (None when absent or unreadable): for
+    progress bars, before any frame is read."""
+    try:
+        for name, doc in read_metadata(path):
+            if name == LOG_METADATA and doc.get("frames", "").isdigit():
+                return int(doc["frames"])
+    except RecordingError:
+        return None
+    return None

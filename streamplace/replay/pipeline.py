@@ -40,7 +40,7 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
 from streamplace.cold import PlaceLabel
 from streamplace.errors import DatasetError, RecordingError, StreamplaceError, UsageError
-from streamplace.logs import IMAGE_TOPIC, LOG_METADATA, LogFrame, read_metadata
+from streamplace.logs import IMAGE_TOPIC, LOG_METADATA, LogFrame, frame_count, read_metadata
 from streamplace.replay.frames import (
     FrameResult,
     LaggedResult,
@@ -48,7 +48,7 @@ from streamplace.replay.frames import (
     Sink,
     SmoothedResult,
 )
-from streamplace.replay.source import Clip, LogStatus, clipped, frame_count, open_frames
+from streamplace.replay.source import Clip, LogStatus, clipped, open_frames
 from streamplace.temporal import (
     BayesFilter,
     FixedLagSmoother,

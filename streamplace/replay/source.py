@@ -15,7 +15,6 @@ from streamplace.errors import RecordingError, UsageError
 from streamplace.logs import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
-    LOG_METADATA,
     ODOM_TOPIC,
     POSE_TOPIC,
     LogFrame,
@@ -24,7 +23,6 @@ from streamplace.logs import (
     check_log,
     decode_frames,
     iter_raw,
-    read_metadata,
     sequence_spans,
 )
 
@@ -56,17 +54,6 @@ class LogStatus:
     truncated: str | None = None  #: why reading stopped early, when the file is damaged
     frames: int = 0  #: frames read (after clipping)
     notes: list[str] = field(default_factory=list)
-
-
-def frame_count(path: Path) -> int | None:
-    """The frame count a log's metadata states (None when absent or unreadable)."""
-    try:
-        for name, doc in read_metadata(path):
-            if name == LOG_METADATA and doc.get("frames", "").isdigit():
-                return int(doc["frames"])
-    except RecordingError:
-        return None
-    return None
 
 
 def open_frames(path: Path, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
