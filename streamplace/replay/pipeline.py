@@ -50,7 +50,6 @@ from streamplace.replay.frames import (
 )
 from streamplace.replay.source import Clip, LogStatus, clipped, open_frames
 from streamplace.temporal import (
-    BayesFilter,
     FixedLagSmoother,
     Smoothed,
     Transitions,
@@ -166,12 +165,10 @@ class _Drive:
     drive's likelihoods and transition matrices."""
 
     def __init__(self, trans: Transitions, lag: float, keep: bool) -> None:
-        self.filter = BayesFilter(trans)
         self.lagger = FixedLagSmoother(trans, lag)
         self.keep = keep
         self.frames: list[tuple[int, int]] = []  #: (replay index, log time) of each frame
         self.likelihoods: list[NDArray[np.float64]] = []
-        self.observed: list[bool] = []
         self.matrices: list[NDArray[np.float64]] = []
         self.last_ns: int | None = None
         self.last_s = -math.inf
@@ -238,11 +235,12 @@ def replay(
         for done in drive.lagger.flush():
             emit_lagged(drive, done)
         if drive.keep and drive.frames:
+            # the filter's own effective likelihoods and matrices: the smoother then agrees
+            # with the filter exactly (its last row is the filtered belief)
             lik = np.array(drive.likelihoods)
             mats = np.array(drive.matrices).reshape(-1, len(rooms), len(rooms))
-            seen = np.array(drive.observed)
-            marginals = forward_backward(lik, mats, trans.prior, seen)
-            path = viterbi(lik, mats, trans.prior, seen)
+            marginals = forward_backward(lik, mats, trans.prior)
+            path = viterbi(lik, mats, trans.prior)
             result = SmoothedResult(
                 sequence=drive_key[1] if drive_key is not None else "",
                 indices=np.array([i for i, _ in drive.frames], dtype=np.int64),
@@ -291,22 +289,21 @@ def replay(
                     if accepted and posterior is not None
                     else None
                 )
-                belief = drive.filter.step(lik, gap, moved)
                 local = drive.count
                 drive.count += 1
-                if drive.keep:
-                    drive.frames.append((total, frame.log_time_ns))
-                    drive.likelihoods.append(
-                        lik if lik is not None else np.ones(len(rooms), dtype=np.float64)
-                    )
-                    drive.observed.append(lik is not None)
-                    if not new_drive:
-                        drive.matrices.append(trans.at(gap, moved))
-                else:
+                if not drive.keep:
                     drive.pending[local] = (total, frame.log_time_ns)
                 # message times must increase strictly; COLD does not promise unique ones
                 drive.last_s = max(frame.log_time_ns / 1e9, drive.last_s + 1e-9)
-                for done in drive.lagger.push(drive.last_s, lik, moved):
+                done_now = drive.lagger.push(drive.last_s, lik, moved)
+                belief = drive.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
+                if drive.keep:
+                    matrix, effective = drive.lagger.last_step
+                    drive.frames.append((total, frame.log_time_ns))
+                    drive.likelihoods.append(effective)
+                    if matrix is not None:
+                        drive.matrices.append(matrix)
+                for done in done_now:
                     emit_lagged(drive, done)
                 drive.last_ns = frame.log_time_ns
                 decision = int(np.argmax(posterior)) if posterior is not None else UNKNOWN

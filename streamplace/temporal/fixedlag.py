@@ -80,6 +80,15 @@ class FixedLagSmoother:
         return self._belief.copy()
 
     @property
+    def last_step(self) -> tuple[FloatArray | None, FloatArray]:
+        """The newest frame's transition matrix (None for a sequence's first frame) and
+        effective likelihood (see :func:`~streamplace.temporal.bayes.forward_step`): what
+        an offline smoother needs to reproduce this filter exactly. Not copies."""
+        if self._last_step is None:
+            raise UsageError("no frame pushed since the last flush or reset.")
+        return self._last_step
+
+    @property
     def pending(self) -> int:
         """Number of frames pushed whose decision has not been emitted yet."""
         return len(self._pending)
@@ -90,6 +99,7 @@ class FixedLagSmoother:
         self._belief = self._transitions.prior.copy()
         self._last_time = None
         self._count = 0
+        self._last_step: tuple[FloatArray | None, FloatArray] | None = None
 
     def push(
         self, time_s: float, likelihood: ArrayLike | None, moved: float | None = None
@@ -119,6 +129,7 @@ class FixedLagSmoother:
             matrix = self._transitions.at(now - self._last_time, moved)
         self._belief, effective = forward_step(self._belief, matrix, self._transitions.prior, lik)
         self._pending.append(_Pending(self._count, now, self._belief, effective, matrix))
+        self._last_step = (matrix, effective)
         self._count += 1
         self._last_time = now
         out.extend(self._emit(lambda t: t + self._lag <= now))

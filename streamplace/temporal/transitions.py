@@ -114,7 +114,7 @@ class Transitions:
             moved = nonnegative_number(moved_metres, "moved_metres", allow_inf=True)
             a = min(1.0, moved / self.step_metres)
             base = a * self.matrix
-            base[np.diag_indices_from(base)] += 1.0 - a
+            base.flat[:: self.matrix.shape[0] + 1] += 1.0 - a  # the diagonal
         else:
             base = self.matrix.copy()
         if w < 1.0:
