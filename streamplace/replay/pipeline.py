@@ -53,11 +53,11 @@ from streamplace.temporal import (
     FixedLagSmoother,
     Smoothed,
     Transitions,
-    forward_backward,
     likelihood,
     uniform_stay,
     viterbi,
 )
+from streamplace.temporal.smoothing import smooth_window
 
 TransitionKind = Literal["learned", "stay"]
 
@@ -169,6 +169,7 @@ class _Drive:
         self.keep = keep
         self.frames: list[tuple[int, int]] = []  #: (replay index, log time) of each frame
         self.likelihoods: list[NDArray[np.float64]] = []
+        self.alphas: list[NDArray[np.float64]] = []  #: the filtered beliefs
         self.matrices: list[NDArray[np.float64]] = []
         self.last_ns: int | None = None
         self.last_s = -math.inf
@@ -239,7 +240,7 @@ def replay(
             # with the filter exactly (its last row is the filtered belief)
             lik = np.array(drive.likelihoods)
             mats = np.array(drive.matrices).reshape(-1, len(rooms), len(rooms))
-            marginals = forward_backward(lik, mats, trans.prior)
+            marginals = smooth_window(np.array(drive.alphas), lik, mats)  # the backward pass
             path = viterbi(lik, mats, trans.prior)
             result = SmoothedResult(
                 sequence=drive_key[1] if drive_key is not None else "",
@@ -268,8 +269,9 @@ def replay(
         frames = clipped(open_frames(path, config.image_topic, status), clip, budget)
         for batch in _batches(frames, config.batch):
             posteriors, tinies, problems = _classify(model, path, batch)
-            for frame, posterior, tiny, problem in zip(
-                batch, posteriors, tinies, problems, strict=True
+            likelihoods = _likelihoods(posteriors, trans.prior, temperature, config.threshold)
+            for frame, posterior, lik, tiny, problem in zip(
+                batch, posteriors, likelihoods, tinies, problems, strict=True
             ):
                 key = (log_number, frame.sequence)
                 new_drive = key != drive_key
@@ -283,12 +285,7 @@ def replay(
                     warn(f"{path}: frame {frame.index}: skipped: {problem}")
                 gap = 0.0 if drive.last_ns is None else (frame.log_time_ns - drive.last_ns) / 1e9
                 moved = _moved(drive, frame) if config.odometry else None
-                accepted = posterior is not None and float(posterior.max()) >= config.threshold
-                lik = (
-                    likelihood(posterior, trans.prior, temperature)
-                    if accepted and posterior is not None
-                    else None
-                )
+                accepted = lik is not None
                 local = drive.count
                 drive.count += 1
                 if not drive.keep:
@@ -301,6 +298,7 @@ def replay(
                     matrix, effective = drive.lagger.last_step
                     drive.frames.append((total, frame.log_time_ns))
                     drive.likelihoods.append(effective)
+                    drive.alphas.append(belief)
                     if matrix is not None:
                         drive.matrices.append(matrix)
                 for done in done_now:
@@ -376,6 +374,28 @@ def _check_rooms(logs: Sequence[Path], rooms: tuple[str, ...], warn: Callable[[s
         unknown = sorted(log_rooms - set(rooms))
         if unknown:
             warn(f"{path}: rooms {unknown} are not among the model's; their frames count as wrong")
+
+
+def _likelihoods(
+    posteriors: list[NDArray[np.float64] | None],
+    prior: NDArray[np.float64],
+    temperature: float,
+    threshold: float,
+) -> list[NDArray[np.float64] | None]:
+    """The filter's likelihood of each accepted frame of a batch (None: rejected or
+    skipped), computed in blocks of :data:`_BLOCK` rows (padded), so that every frame gets
+    the same numbers whatever its batch (numpy's vector loops split arrays by length)."""
+    out: list[NDArray[np.float64] | None] = [None] * len(posteriors)
+    kept = [i for i, p in enumerate(posteriors) if p is not None and float(p.max()) >= threshold]
+    block = np.full((_BLOCK, prior.shape[0]), 1.0 / prior.shape[0])
+    for start in range(0, len(kept), _BLOCK):
+        chunk = kept[start : start + _BLOCK]
+        block[: len(chunk)] = [posteriors[i] for i in chunk]
+        block[len(chunk) :] = 1.0 / prior.shape[0]
+        rows = likelihood(block, prior, temperature)
+        for k, i in enumerate(chunk):
+            out[i] = rows[k]
+    return out
 
 
 def _batches(frames: Iterator[LogFrame], size: int) -> Iterator[list[LogFrame]]:

@@ -150,8 +150,8 @@ class FixedLagSmoother:
         if ready == 0:
             return []
         frames = list(self._pending)
-        alphas = np.stack([f.alpha for f in frames])
-        effective = np.stack([f.effective for f in frames])
+        alphas = np.array([f.alpha for f in frames])
+        effective = np.array([f.effective for f in frames])
         n_rooms = self._transitions.n_rooms
         stack = np.empty((len(frames) - 1, n_rooms, n_rooms), dtype=np.float64)
         for k, f in enumerate(frames[1:]):

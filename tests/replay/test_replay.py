@@ -25,7 +25,7 @@ from streamplace.cli.replay import run_replay_command
 from streamplace.logs import SequenceMeta, create_log
 from streamplace.replay import Clip, ReplayConfig, Summary, replay, run_replay
 from streamplace.replay.pipeline import transitions_for
-from streamplace.temporal import predict
+from streamplace.temporal import forward_backward, forward_filter, likelihood, predict
 
 
 def figures_of(capsys: pytest.CaptureFixture[str], *args: object, **kw: object) -> dict:
@@ -307,3 +307,38 @@ def test_existing_output_is_refused_before_any_frame(lab, tmp_path, capsys) -> N
     code, err = run_bad([[log], model], capsys, out=out)
     assert code == 2 and "output exists" in err
     assert out.read_bytes() == b"keep me"
+
+
+def test_filtered_lagged_and_smoothed_answers_follow_the_equations(lab) -> None:
+    """Rebuilt from the per-frame posteriors with the temporal package's batch functions:
+    the filter is eq. 2.7, the smoother forward-backward, the lag its windowed version."""
+    log, model = lab
+    frames: list = []
+    lagged: dict[int, np.ndarray] = {}
+    smoothed: dict[int, np.ndarray] = {}
+
+    class Keep(Summary):
+        def frame(self, result) -> None:  # type: ignore[no-untyped-def]
+            frames.append(result)
+
+        def lagged(self, result) -> None:  # type: ignore[no-untyped-def]
+            lagged[result.frame] = result.belief
+
+        def smoothed(self, result) -> None:  # type: ignore[no-untyped-def]
+            for i, b in zip(result.indices, result.beliefs, strict=True):
+                smoothed[int(i)] = b
+
+    config = ReplayConfig(smooth=True, lag=0.0)
+    replay([log], model, [Keep()], config)
+    trans, temperature = transitions_for(load_model(model), config)
+    for start in (0, len(ROUTE)):
+        drive_frames = frames[start : start + len(ROUTE)]
+        lik = np.array([likelihood(r.posterior, trans.prior, temperature) for r in drive_frames])
+        seen = np.array([r.accepted for r in drive_frames])
+        mats = np.array([trans.at(r.gap_s, r.moved_m) for r in drive_frames[1:]])
+        filtered = forward_filter(lik, mats, trans.prior, seen)
+        marginals = forward_backward(lik, mats, trans.prior, seen)
+        for k, r in enumerate(drive_frames):
+            assert np.allclose(r.belief, filtered[k], atol=1e-9)
+            assert np.allclose(lagged[r.frame], filtered[k], atol=1e-9)  # lag 0: the filter
+            assert np.allclose(smoothed[r.frame], marginals[k], atol=1e-9)

@@ -96,10 +96,10 @@ def decode_only(log: Path) -> int:
     return n
 
 
-def replay_once(log: Path, model: Path) -> int:
+def replay_once(log: Path, model: Path, smooth: bool) -> int:
     from streamplace.replay import ReplayConfig, run_replay
 
-    report, _ = run_replay([log], model, ReplayConfig(smooth=True))
+    report, _ = run_replay([log], model, ReplayConfig(smooth=smooth))
     return report.frames
 
 
@@ -130,20 +130,27 @@ def main() -> None:
     short, long_log, model = build(args.workdir, args.seed, args.frames, args.long)
     decode_times: list[float] = []
     replay_times: list[float] = []
+    smooth_times: list[float] = []
     frames = 0
     for _ in range(args.passes):
         t = time.perf_counter()
         frames = decode_only(short)
         decode_times.append(time.perf_counter() - t)
         t = time.perf_counter()
-        assert replay_once(short, model) == frames
+        assert replay_once(short, model, smooth=False) == frames
         replay_times.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        assert replay_once(short, model, smooth=True) == frames
+        smooth_times.append(time.perf_counter() - t)
     decode_fps = frames / statistics.median(decode_times)
     replay_fps = frames / statistics.median(replay_times)
+    smooth_fps = frames / statistics.median(smooth_times)
     print(f"log: {short} ({frames} frames), 1 torch thread, median of {args.passes} passes")
     print(f"decode only (read + JPEG + tiny image): {decode_fps:8.1f} frames/s")
-    print(f"replay (--smooth, no Rerun):            {replay_fps:8.1f} frames/s")
+    print(f"replay (filter + 1 s lag, no Rerun):    {replay_fps:8.1f} frames/s")
+    print(f"replay --smooth (+ forward-backward):   {smooth_fps:8.1f} frames/s")
     print(f"ratio replay / decode-only: {replay_fps / decode_fps:.3f} (target >= 0.85)")
+    print(f"ratio replay --smooth / decode-only: {smooth_fps / decode_fps:.3f}")
     small = peak_rss(short, model)
     big = peak_rss(long_log, model)
     print(
