@@ -161,21 +161,80 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
 
 
 class _Drive:
-    """The filter state of one drive: the belief, the lag window, and (for smoothing) the
-    drive's likelihoods and transition matrices."""
+    """The filter state of one drive (one sequence of one log): the lag smoother, whose
+    forward pass is the Bayes filter, and, for offline smoothing, the drive's steps."""
 
-    def __init__(self, trans: Transitions, lag: float, keep: bool) -> None:
+    def __init__(self, key: tuple[int, str], trans: Transitions, lag: float, keep: bool) -> None:
+        self.key = key
+        self.trans = trans
         self.lagger = FixedLagSmoother(trans, lag)
         self.keep = keep
         self.frames: list[tuple[int, int]] = []  #: (replay index, log time) of each frame
-        self.likelihoods: list[NDArray[np.float64]] = []
+        self.likelihoods: list[NDArray[np.float64]] = []  #: effective, as the filter applied
         self.alphas: list[NDArray[np.float64]] = []  #: the filtered beliefs
         self.matrices: list[NDArray[np.float64]] = []
         self.last_ns: int | None = None
         self.last_s = -math.inf
         self.last_odom: tuple[float, float] | None = None
-        self.count = 0  #: frames pushed so far: the next frame's index in the drive
-        self.pending: dict[int, tuple[int, int]] = {}  #: the lag window's frames, if not kept
+
+    def gap(self, frame: LogFrame) -> float:
+        """Seconds since the drive's previous frame (0 for its first)."""
+        return 0.0 if self.last_ns is None else (frame.log_time_ns - self.last_ns) / 1e9
+
+    def moved(self, frame: LogFrame) -> float | None:
+        """Odometry distance since the drive's previous frame (None without odometry)."""
+        if frame.odom is None or self.last_odom is None:
+            return None
+        return math.hypot(frame.odom.x - self.last_odom[0], frame.odom.y - self.last_odom[1])
+
+    def step(
+        self,
+        index: int,
+        frame: LogFrame,
+        likelihood: NDArray[np.float64] | None,
+        moved: float | None,
+    ) -> tuple[NDArray[np.float64], list[LaggedResult]]:
+        """Filter one frame: its belief, and the lagged answers that became due."""
+        self.frames.append((index, frame.log_time_ns))
+        # message times must increase strictly; COLD does not promise unique ones
+        self.last_s = max(frame.log_time_ns / 1e9, self.last_s + 1e-9)
+        done = self.lagger.push(self.last_s, likelihood, moved)
+        belief = self.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
+        if self.keep:
+            matrix, effective = self.lagger.last_step
+            self.likelihoods.append(effective)
+            self.alphas.append(belief)
+            if matrix is not None:
+                self.matrices.append(matrix)
+        self.last_ns = frame.log_time_ns
+        if frame.odom is not None:
+            self.last_odom = (frame.odom.x, frame.odom.y)
+        return belief, [self._lagged(d) for d in done]
+
+    def finish(self) -> tuple[list[LaggedResult], SmoothedResult | None]:
+        """The drive's last lagged answers and, if kept, its offline smoothing."""
+        lagged = [self._lagged(d) for d in self.lagger.flush()]
+        if not self.keep or not self.frames:
+            return lagged, None
+        # the filter's own effective likelihoods and matrices: the smoother then agrees
+        # with the filter exactly (its last row is the filtered belief)
+        n = self.trans.n_rooms
+        lik = np.array(self.likelihoods)
+        mats = np.array(self.matrices).reshape(-1, n, n)
+        marginals = smooth_window(np.array(self.alphas), lik, mats)  # the backward pass
+        smoothed = SmoothedResult(
+            sequence=self.key[1],
+            indices=np.array([i for i, _ in self.frames], dtype=np.int64),
+            log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
+            beliefs=marginals,
+            decisions=marginals.argmax(axis=1).astype(np.int64),
+            viterbi=viterbi(lik, mats, self.trans.prior),
+        )
+        return lagged, smoothed
+
+    def _lagged(self, done: Smoothed) -> LaggedResult:
+        index, time_ns = self.frames[done.frame]
+        return LaggedResult(index, time_ns, done.belief, int(np.argmax(done.belief)))
 
 
 def replay(
@@ -228,36 +287,16 @@ def replay(
     seen_labels: set[str] = set()
     pace = _Pacer(config.rate, sleep, clock)
     drive: _Drive | None = None
-    drive_key: tuple[int, str] | None = None
 
     def end_drive() -> None:
         if drive is None:
             return
-        for done in drive.lagger.flush():
-            emit_lagged(drive, done)
-        if drive.keep and drive.frames:
-            # the filter's own effective likelihoods and matrices: the smoother then agrees
-            # with the filter exactly (its last row is the filtered belief)
-            lik = np.array(drive.likelihoods)
-            mats = np.array(drive.matrices).reshape(-1, len(rooms), len(rooms))
-            marginals = smooth_window(np.array(drive.alphas), lik, mats)  # the backward pass
-            path = viterbi(lik, mats, trans.prior)
-            result = SmoothedResult(
-                sequence=drive_key[1] if drive_key is not None else "",
-                indices=np.array([i for i, _ in drive.frames], dtype=np.int64),
-                log_times_ns=np.array([t for _, t in drive.frames], dtype=np.int64),
-                beliefs=marginals,
-                decisions=marginals.argmax(axis=1).astype(np.int64),
-                viterbi=path,
-            )
-            for sink in sinks:
-                sink.smoothed(result)
-
-    def emit_lagged(of: _Drive, done: Smoothed) -> None:
-        index, time_ns = of.frames[done.frame] if of.keep else of.pending.pop(done.frame)
-        result = LaggedResult(index, time_ns, done.belief, int(np.argmax(done.belief)))
+        lagged, smoothed = drive.finish()
         for sink in sinks:
-            sink.lagged(result)
+            for result in lagged:
+                sink.lagged(result)
+            if smoothed is not None:
+                sink.smoothed(smoothed)
 
     for log_number, path in enumerate(logs):
         path = Path(path)
@@ -273,37 +312,17 @@ def replay(
             for frame, posterior, lik, tiny, problem in zip(
                 batch, posteriors, likelihoods, tinies, problems, strict=True
             ):
-                key = (log_number, frame.sequence)
-                new_drive = key != drive_key
+                new_drive = drive is None or drive.key != (log_number, frame.sequence)
                 if new_drive:
                     end_drive()
-                    drive = _Drive(trans, config.lag, config.smooth)
-                    drive_key = key
+                    drive = _Drive((log_number, frame.sequence), trans, config.lag, config.smooth)
                 assert drive is not None
                 if problem is not None:
                     skipped += 1
                     warn(f"{path}: frame {frame.index}: skipped: {problem}")
-                gap = 0.0 if drive.last_ns is None else (frame.log_time_ns - drive.last_ns) / 1e9
-                moved = _moved(drive, frame) if config.odometry else None
-                accepted = lik is not None
-                local = drive.count
-                drive.count += 1
-                if not drive.keep:
-                    drive.pending[local] = (total, frame.log_time_ns)
-                # message times must increase strictly; COLD does not promise unique ones
-                drive.last_s = max(frame.log_time_ns / 1e9, drive.last_s + 1e-9)
-                done_now = drive.lagger.push(drive.last_s, lik, moved)
-                belief = drive.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
-                if drive.keep:
-                    matrix, effective = drive.lagger.last_step
-                    drive.frames.append((total, frame.log_time_ns))
-                    drive.likelihoods.append(effective)
-                    drive.alphas.append(belief)
-                    if matrix is not None:
-                        drive.matrices.append(matrix)
-                for done in done_now:
-                    emit_lagged(drive, done)
-                drive.last_ns = frame.log_time_ns
+                gap = drive.gap(frame)
+                moved = drive.moved(frame) if config.odometry else None
+                belief, lagged = drive.step(total, frame, lik, moved)
                 decision = int(np.argmax(posterior)) if posterior is not None else UNKNOWN
                 label = frame.label.room if frame.label is not None else None
                 if label is not None:
@@ -321,9 +340,9 @@ def replay(
                     pose=frame.pose,
                     moved_m=moved,
                     posterior=posterior,
-                    accepted=accepted,
+                    accepted=lik is not None,
                     decision=decision,
-                    accepted_decision=decision if accepted else UNKNOWN,
+                    accepted_decision=decision if lik is not None else UNKNOWN,
                     belief=belief,
                     filtered=int(np.argmax(belief)),
                     truth=None if label is None else index_of.get(label, UNKNOWN),
@@ -333,6 +352,8 @@ def replay(
                 pace.wait(frame.log_time_ns)
                 for sink in sinks:
                     sink.frame(result)
+                    for done in lagged:
+                        sink.lagged(done)
                 if on_frame is not None:
                     on_frame(result)
                 total += 1
@@ -453,17 +474,6 @@ def _posterior_in_blocks(model: PlaceModel, pixels: NDArray[np.float32]) -> NDAr
         block[len(rows) :] = 0.0
         out[start : start + len(rows)] = model.posterior(block)[: len(rows)]
     return out
-
-
-def _moved(drive: _Drive, frame: LogFrame) -> float | None:
-    """Odometry distance since the drive's previous frame (None without odometry)."""
-    if frame.odom is None:
-        return None
-    here = (frame.odom.x, frame.odom.y)
-    last, drive.last_odom = drive.last_odom, here
-    if last is None:
-        return None
-    return math.hypot(here[0] - last[0], here[1] - last[1])
 
 
 class _Pacer:
