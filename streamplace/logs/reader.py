@@ -192,6 +192,9 @@ def _frame(
     sequence = image_name = ""
     if LABEL_TOPIC in parts:
         label, sequence, image_name = _decode(path, parts[LABEL_TOPIC], decode_label)
+    else:  # no label: the sequence whose time span holds the frame
+        t = image.log_time_ns
+        sequence = next((k for k, (a, b) in spans.items() if a <= t <= b), "")
     if odom is not None and sequence in spans and odom.stamp_ns < spans[sequence][0]:
         odom = None  # a reading of an earlier sequence
     return LogFrame(

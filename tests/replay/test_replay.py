@@ -185,13 +185,25 @@ def test_log_without_labels_replays_without_scores(tmp_path, lab, capsys) -> Non
     _, model = lab
     log = tmp_path / "bare.mcap"
     with create_log(log) as writer:
-        meta = SequenceMeta("COLD twin", "saarbruecken", "seq2_cloudy1", "cloudy", "A", "t")
-        frames = [f._replace(label=None) for f in drive(5, T0)]
-        writer.add_sequence(meta, frames, odometry(T0, len(frames)))
+        for k, start in enumerate((T0, T0 + 10**12)):
+            name = f"seq2_cloudy{k + 1}"
+            meta = SequenceMeta("COLD twin", "saarbruecken", name, "cloudy", "A", "t")
+            frames = [f._replace(label=None) for f in drive(5 + k, start)]
+            writer.add_sequence(meta, frames, odometry(start, len(frames)))
     figures = figures_of(capsys, [log], model)
-    assert figures["frames"] == len(ROUTE)
+    assert figures["frames"] == 2 * len(ROUTE)
     assert figures["labelled"] == 0
     assert "accuracy" not in figures
+    # the drives are told apart by the log's sequence metadata: the belief resets between
+    starts: list[int] = []
+
+    class Keep(Summary):
+        def frame(self, result) -> None:  # type: ignore[no-untyped-def]
+            if result.new_drive:
+                starts.append(result.frame)
+
+    replay([log], model, [Keep()])
+    assert starts == [0, len(ROUTE)]
 
 
 # ---------------------------------------------------------------------- bad input
