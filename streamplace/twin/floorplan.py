@@ -28,6 +28,7 @@ import numpy.typing as npt
 from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError
 from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.rectilinear import rectilinear_rooms
 
 
 def _default_growth() -> dict[str, float]:
@@ -75,17 +76,32 @@ def plan_from_frames(
     """Grow a :class:`FloorPlan` around the labelled poses of ``frames`` (in time order).
 
     Room indices follow the labels' order of first appearance. Every frame's own cell is
-    free floor; a frame whose cell is shared with a frame of another room (a doorway
-    crossing inside one cell) may carry the other room's index.
+    free floor in the frame's room, unless a frame of another room shares the cell (a
+    doorway crossing inside one cell): then the cell holds one of the two rooms.
     """
-    cfg = config if config is not None else FloorplanConfig()
     if not frames:
         raise ValueError("plan_from_frames needs at least one frame")
+    return plan_from_paths(lab, [frames], config)
+
+
+def plan_from_paths(
+    lab: str, paths: Sequence[Sequence[ColdFrame]], config: FloorplanConfig | None = None
+) -> FloorPlan:
+    """One :class:`FloorPlan` around several recorded paths of one building (each in time
+    order, all in one pose frame), as :func:`plan_from_frames` builds it around one. A path
+    is never joined to the next: the robot did not drive from the end of one sequence to
+    the start of another. Room indices follow the labels' first appearance, path by path.
+    """
+    cfg = config if config is not None else FloorplanConfig()
+    frames = [f for path in paths for f in path]
+    if not frames:
+        raise ValueError("plan_from_paths needs at least one frame")
     labels: dict[str, int] = {}
     for frame in frames:
         labels.setdefault(frame.label.text, len(labels))
     label_ids = np.array([labels[f.label.text] for f in frames], dtype=np.int64)
     xy = np.array([[f.pose.x, f.pose.y] for f in frames], dtype=np.float64)
+    path_ids = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
     categories = [text.split("-")[0].rstrip("0123456789") for text in labels]
     growth = np.array([cfg.growth.get(c, cfg.default_growth) for c in categories])
 
@@ -96,31 +112,26 @@ def plan_from_frames(
     width = math.ceil((xy[:, 0].max() + margin - origin_x) / res) + 1
     height = math.ceil((xy[:, 1].max() + margin - origin_y) / res) + 1
 
-    pts, pt_rooms = densify_path(xy, label_ids, step=res / 2, max_link=cfg.max_link)
+    pts, pt_rooms = densify_path(
+        xy, label_ids, step=res / 2, max_link=cfg.max_link, path_ids=path_ids
+    )
     cols = np.floor((pts[:, 0] - origin_x) / res).astype(np.int64)
     rows = np.floor((pts[:, 1] - origin_y) / res).astype(np.int64)
 
-    # Discrete Voronoi partition of the labelled points: each cell takes the room of its
-    # nearest trajectory cell (OpenCV's distance transform with per-pixel labels).
-    seeds = np.ones((height, width), dtype=np.uint8)
-    seeds[rows, cols] = 0
-    dist, nearest = cv2.distanceTransformWithLabels(
-        seeds, cv2.DIST_C, 3, labelType=cv2.DIST_LABEL_PIXEL
-    )
-    seed_room = np.full(int(nearest.max()) + 1, OUTSIDE, dtype=np.int16)
-    seed_room[nearest[rows, cols]] = pt_rooms.astype(np.int16)
-    cell_room = seed_room[nearest]
-    inside = dist * res <= growth[np.maximum(cell_room, 0)] + 1e-9
-    rooms = np.where(inside & (cell_room != OUTSIDE), cell_room, OUTSIDE).astype(np.int16)
+    # Each room a union of axis-aligned boxes around its points; where boxes overlap, the
+    # room of the nearest point (a Voronoi partition restricted to the covering rooms).
+    growth_cells = np.round(growth / res).astype(np.int64)
+    cells = np.stack([rows, cols], axis=1)
+    rooms = rectilinear_rooms(cells, pt_rooms, (height, width), growth_cells)
     merge_fragments(rooms, cfg.fragment_cells)
     grid = _Grid(origin_x, origin_y, res)
-    for door in door_sites(xy, label_ids):
+    for door in door_sites(xy, label_ids, path_ids=path_ids):
         straighten(rooms, grid, door, pts, pt_rooms, float(growth.max()), cfg.straight_width)
     merge_fragments(rooms, cfg.fragment_cells)
 
     walls = room_walls(rooms, cfg.wall_cells)
     doors = np.zeros_like(walls)
-    for (cx, cy), a, b in path_crossings(xy, label_ids):
+    for (cx, cy), a, b in path_crossings(xy, label_ids, path_ids=path_ids):
         open_door(rooms, walls, doors, origin_x, origin_y, res, (cx, cy), (a, b), cfg)
     # The recorded path must stay on free floor: where it still touches a wall (two rooms'
     # paths pass within a wall's width of each other), that wall cell becomes a doorway.
@@ -147,23 +158,34 @@ def densify_path(
     *,
     step: float,
     max_link: float,
+    path_ids: npt.NDArray[np.int64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """Points every ``step`` metres along the path, each with a room id.
 
     Consecutive poses closer than ``max_link`` are joined by a straight line; a segment
     between two rooms gives its first half to the earlier room and its second half to the
-    later one, so the boundary between them falls midway, where the robot crossed.
+    later one, so the boundary between them falls midway, where the robot crossed. Poses
+    of different ``path_ids`` (recorded paths) are never joined.
     """
     out_xy: list[npt.NDArray[np.float64]] = [xy]
     out_id: list[npt.NDArray[np.int64]] = [label_ids]
     seg = np.diff(xy, axis=0)
     length = np.hypot(seg[:, 0], seg[:, 1])
-    for k in np.flatnonzero((length > step) & (length <= max_link)):
+    linked = (length > step) & (length <= max_link) & _same_path(path_ids, len(xy))
+    for k in np.flatnonzero(linked):
         n = math.ceil(length[k] / step)
         t = np.arange(1, n) / n
         out_xy.append(xy[k] + t[:, None] * seg[k])
         out_id.append(np.where(t < 0.5, label_ids[k], label_ids[k + 1]))
     return np.concatenate(out_xy), np.concatenate(out_id)
+
+
+def _same_path(path_ids: npt.NDArray[np.int64] | None, n: int) -> npt.NDArray[np.bool_]:
+    """(n - 1,) True where pose k and pose k + 1 belong to one recorded path."""
+    if path_ids is None:
+        return np.ones(max(n - 1, 0), dtype=np.bool_)
+    same: npt.NDArray[np.bool_] = path_ids[1:] == path_ids[:-1]
+    return same
 
 
 class _Grid(NamedTuple):
@@ -183,12 +205,17 @@ class DoorSite(NamedTuple):
 
 
 def door_sites(
-    xy: npt.NDArray[np.float64], label_ids: npt.NDArray[np.int64], merge: float = 1.0
+    xy: npt.NDArray[np.float64],
+    label_ids: npt.NDArray[np.int64],
+    merge: float = 1.0,
+    path_ids: npt.NDArray[np.int64] | None = None,
 ) -> list[DoorSite]:
-    """Crossings between the same two rooms within ``merge`` metres are one doorway."""
+    """Crossings between the same two rooms within ``merge`` metres are one doorway (also
+    across recorded paths; a pose and the next pose of another path are no crossing)."""
     groups: list[tuple[list[npt.NDArray[np.float64]], tuple[float, float], tuple[int, int]]] = []
     n = len(xy)
-    for k in np.flatnonzero(label_ids[1:] != label_ids[:-1]).tolist():
+    switch = (label_ids[1:] != label_ids[:-1]) & _same_path(path_ids, n)
+    for k in np.flatnonzero(switch).tolist():
         a, b = int(label_ids[k]), int(label_ids[k + 1])
         mid = (xy[k] + xy[k + 1]) / 2
         step = xy[k + 1] - xy[k]
@@ -286,12 +313,15 @@ def merge_fragments(rooms: npt.NDArray[np.int16], max_cells: int) -> None:
 
 
 def path_crossings(
-    xy: npt.NDArray[np.float64], label_ids: npt.NDArray[np.int64]
+    xy: npt.NDArray[np.float64],
+    label_ids: npt.NDArray[np.int64],
+    path_ids: npt.NDArray[np.int64] | None = None,
 ) -> list[tuple[tuple[float, float], int, int]]:
     """Where the path goes from one room to another: (midpoint, from room, to room), deduplicated
     to one entry per 0.1 m cell and room pair."""
     seen: dict[tuple[int, int, int, int], tuple[tuple[float, float], int, int]] = {}
-    for k in np.flatnonzero(label_ids[1:] != label_ids[:-1]):
+    switch = (label_ids[1:] != label_ids[:-1]) & _same_path(path_ids, len(xy))
+    for k in np.flatnonzero(switch):
         mid = (xy[k] + xy[k + 1]) / 2
         a, b = int(label_ids[k]), int(label_ids[k + 1])
         key = (round(mid[0] * 10), round(mid[1] * 10), min(a, b), max(a, b))
