@@ -3,24 +3,26 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import click
 
 from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
-from streamplace.twin.job import RendererFactory, render_sequence, twin_renderer
+from streamplace.twin.job import RendererFactory, render_sequences, twin_renderer
 
 
 def run_render(
     out: Path,
     *,
-    places: Path | None = None,
+    places: Path | Sequence[Path] | None = None,
     procedural: int | None = None,
     condition: str = "cloudy",
     sequence: int | None = None,
     run: int | None = None,
     run_seed: int | None = None,
+    force_merge: bool = False,
     start: int = 0,
     end: int | None = None,
     every: int = 1,
@@ -32,15 +34,23 @@ def run_render(
     """The ``render`` command as a function: 0 on success, else the error's exit code
     (with ``streamplace: <message>`` on stderr)."""
 
+    if places is None:
+        sources: tuple[Path, ...] = ()
+    elif isinstance(places, Path):
+        sources = (places,)
+    else:
+        sources = tuple(places)
+
     def body() -> int:
-        folder, count = render_sequence(
+        done = render_sequences(
             out,
-            places=places,
+            places=sources,
             procedural=procedural,
             condition=condition,
             sequence=sequence,
             run=run,
             run_seed=run_seed,
+            force_merge=force_merge,
             start=start,
             end=end,
             every=every,
@@ -49,7 +59,8 @@ def run_render(
             progress=progress,
             renderer=renderer,
         )
-        click.echo(f"rendered {count} frames into {folder}")
+        for folder, count in done:
+            click.echo(f"rendered {count} frames into {folder}")
         return 0
 
     return guarded(body)
@@ -58,8 +69,15 @@ def run_render(
 @click.command("render")
 @click.option(
     "--places",
-    type=click.Path(path_type=Path, dir_okay=False),
-    help="A real label file <lab>/seq<N>_<cond><K>/localization/places.lst to re-render.",
+    multiple=True,
+    type=click.Path(path_type=Path),
+    help="A real label file <lab>/seq<N>_<cond><K>/localization/places.lst, or a lab folder; "
+    "repeat it for all files of one lab part: they make one building.",
+)
+@click.option(
+    "--force-merge",
+    is_flag=True,
+    help="Build one building from label files whose poses of one room disagree by > 0.5 m.",
 )
 @click.option("--procedural", type=int, metavar="SEED", help="Render procedural lab twin<SEED>.")
 @click.option("--condition", type=click.Choice(CONDITIONS), required=True, help="Illumination.")
@@ -80,7 +98,8 @@ def run_render(
     "--run",
     type=int,
     metavar="K",
-    help="Procedural run K of the sequence (COLD's <cond>K): another drive. Default 1.",
+    help="Run K (COLD's <cond>K): another drive; for --places, K >= 2 drives along the real "
+    "path. Default 1 (for --places: the K of the source).",
 )
 @click.option(
     "--run-seed", type=int, help="Seed of the run-to-run changes (default: from lab, N and K)."
@@ -99,7 +118,8 @@ def run_render(
 @click.option("--force", is_flag=True, help="Replace an existing sequence folder.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
 def render_command(
-    places: Path | None,
+    places: tuple[Path, ...],
+    force_merge: bool,
     procedural: int | None,
     condition: str,
     out: Path,
@@ -113,8 +133,8 @@ def render_command(
     force: bool,
     progress: bool | None,
 ) -> None:
-    """Render a COLD twin sequence (from a real places.lst or a procedural lab) in the COLD
-    layout."""
+    """Render COLD twin sequences (from real places.lst files, one building per lab part, or
+    a procedural lab) in the COLD layout."""
     sys.exit(
         run_render(
             out,
@@ -124,6 +144,7 @@ def render_command(
             sequence=sequence,
             run=run,
             run_seed=run_seed,
+            force_merge=force_merge,
             start=start,
             end=end,
             every=every,

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +77,15 @@ class Building:
         p = self.to_plan(pose)
         i, j = self.plan.cell_of(p.x, p.y)
         h, w = self.plan.shape
-        return 0 <= i < h and 0 <= j < w and bool(self.plan.free()[i, j])
+        return 0 <= i < h and 0 <= j < w and bool(self._free[i, j])
+
+    @cached_property
+    def _free(self) -> npt.NDArray[np.bool_]:
+        return self.plan.free()
+
+    def fits(self, pose: Pose, label: str) -> bool:
+        """Whether a map-frame pose lies on free floor inside the room ``label``."""
+        return self.on_free_floor(pose) and self.label_at(pose) == label
 
     def path_cells(self, poses: Sequence[Pose], max_link: float = 0.6) -> npt.NDArray[np.float64]:
         """Points every half cell along map-frame ``poses``, in the building frame (consecutive
@@ -143,13 +152,12 @@ def check_one_part(files: Sequence[LabelFile]) -> str:
     for f in files:
         parts = {fr.label.part for fr in f.frames}
         if len(parts) > 1:
-            raise DatasetError(f"{f.places}: labels of several lab parts ({', '.join(sorted(parts))})")
+            found = ", ".join(sorted(parts))
+            raise DatasetError(f"{f.places}: labels of several lab parts ({found})")
     parts_of = {f.info.part for f in files}
     if len(parts_of) > 1:
         names = ", ".join(f"{f.places} (part {f.info.part or 'none'})" for f in files)
-        raise UsageError(
-            f"label files of different lab parts cannot make one building: {names}"
-        )
+        raise UsageError(f"label files of different lab parts cannot make one building: {names}")
     return files[0].info.part
 
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import sys
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
@@ -33,16 +33,27 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from streamplace.cold import CONDITIONS, Pose, open_sequence
-from streamplace.errors import DatasetError, UsageError
-from streamplace.twin.floorplan import densify_path, plan_from_frames
+from streamplace.cold import CONDITIONS, Pose
+from streamplace.errors import UsageError
+from streamplace.twin.building import (
+    Building,
+    LabelFile,
+    build,
+    find_label_files,
+    group_by_part,
+    read_label_file,
+    turn,
+)
+from streamplace.twin.floorplan import densify_path
 from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.plan import FloorPlan
 from streamplace.twin.procedural import lab_name, procedural_plan
+from streamplace.twin.redrive import redrive
 from streamplace.twin.sequence import (
     FrameRenderer,
     TwinFrame,
     frames_from_cold,
+    frames_from_drive,
     frames_from_tour,
     subset,
     write_sequence,
@@ -70,6 +81,7 @@ class RenderJob(NamedTuple):
     run_seed: int
     meta: dict[str, object]  #: recorded in twin.json
     source: Path | None  #: the real sequence folder, if any
+    rotation: float = 0.0  #: the plan's frame is the poses' frame turned by -rotation
 
 
 def _seed(text: str) -> int:
@@ -82,38 +94,104 @@ def _run_seed(lab: str, number: int, run: int) -> int:
     return _seed(f"{lab}/seq{number}/run{run}")
 
 
-def job_from_places(places: Path, condition: str, run_seed: int | None) -> RenderJob:
-    """The render job for a real label file (see the module docstring for names)."""
-    if places.name != "places.lst" or places.parent.name != "localization":
-        raise UsageError(
-            f"{places}: --places must be <lab>/seq<N>_<cond><K>/localization/places.lst"
-        )
-    if not places.is_file():
-        raise DatasetError(f"{places}: no such label file")
-    sequence = open_sequence(places.parent.parent)
-    info = sequence.info
-    cold_frames = list(sequence.frames())
-    if not cold_frames:
-        raise DatasetError(f"{places}: label file has no frames")
-    plan = plan_from_frames(info.lab, cold_frames)
-    poses = np.array([list(f.pose) for f in cold_frames], dtype=np.float64)
-    odometry = drifting_odometry(poses, [_seed(info.lab), info.number])
-    name = f"seq{info.number}_{condition}{info.condition_index}"
-    seed = (
-        run_seed if run_seed is not None else _run_seed(info.lab, info.number, info.condition_index)
-    )
-    path, _ = densify_path(
-        poses[:, :2], np.zeros(len(poses), np.int64), step=plan.resolution / 2, max_link=0.6
-    )
+def job_from_places(
+    places: Path, condition: str, run_seed: int | None, run: int | None = None
+) -> RenderJob:
+    """The render job for one real label file, its building grown from that file alone."""
+    label_file = read_label_file(places)
+    return job_from_building(build([label_file]), label_file, condition, run_seed, run)
+
+
+def jobs_from_places(
+    places: Sequence[Path],
+    condition: str,
+    run_seed: int | None,
+    run: int | None = None,
+    *,
+    force_merge: bool = False,
+) -> list[RenderJob]:
+    """Render jobs for every label file in ``places`` (label files, or lab folders whose
+    label files are all taken), one building per lab part.
+
+    Label files named one by one must all be of one lab part (:func:`building.build`
+    refuses others); a lab folder brings each of its parts as a building of its own."""
+    if not places:
+        raise UsageError("--places needs at least one label file or lab folder")
+    paths: list[Path] = []
+    folders = False
+    for p in places:
+        if p.is_dir():
+            folders = True
+            paths.extend(find_label_files(p))
+        else:
+            paths.append(p)
+    unique = sorted(set(paths), key=paths.index)
+    files = [read_label_file(p) for p in unique]
+    groups = group_by_part(files) if folders else [files]
+    jobs = []
+    for group in groups:
+        building = build(group, force_merge=force_merge)
+        keep = _keep_free(building)
+        for label_file in building.sources:
+            jobs.append(job_from_building(building, label_file, condition, run_seed, run, keep))
+    names = [f"{j.lab}/{j.name}" for j in jobs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise UsageError(f"two label files would render into one sequence: {', '.join(twice)}")
+    return jobs
+
+
+def _keep_free(building: Building) -> npt.NDArray[np.bool_]:
+    """The cells every recorded path of the building needs (furniture stays off them), so
+    that one scene serves all its sequences."""
+    pts = [building.path_cells([f.pose for f in s.frames]) for s in building.sources]
+    return keep_free_mask(building.plan, np.concatenate(pts), _PATH_RADIUS)
+
+
+def job_from_building(
+    building: Building,
+    label_file: LabelFile,
+    condition: str,
+    run_seed: int | None,
+    run: int | None = None,
+    keep_free: npt.NDArray[np.bool_] | None = None,
+) -> RenderJob:
+    """The render job for one label file of ``building``: run 1 (the default) is the
+    recorded drive, every name, time and label exactly; run K >= 2 another drive along it
+    (:mod:`streamplace.twin.redrive`). The sequence is ``seq<N>_<condition><K>``, K from
+    ``run`` or else from the source's name."""
+    if run is not None and run < 1:
+        raise UsageError(f"--run must be at least 1, got {run}")
+    info = label_file.info
+    cold_frames = list(label_file.frames)
+    k = info.condition_index if run is None else run
+    if run is None or run == 1:
+        poses = np.array([list(f.pose) for f in cold_frames], dtype=np.float64)
+        odometry = drifting_odometry(poses, [_seed(info.lab), info.number])
+        frames = frames_from_cold(cold_frames, odometry)
+    else:
+        drive = redrive(cold_frames, run, [_seed(info.lab), info.number], building.fits)
+        odometry = drifting_odometry(drive.poses, [_seed(info.lab), info.number, run])
+        frames = frames_from_drive(cold_frames, drive, odometry)
+    name = f"seq{info.number}_{condition}{k}"
+    seed = run_seed if run_seed is not None else _run_seed(info.lab, info.number, k)
+    if keep_free is None:
+        keep_free = _keep_free(building)
+    meta: dict[str, object] = {"source": str(label_file.places), "condition": condition,
+                               "run_seed": seed}
+    if len(building.sources) > 1 or run is not None:
+        meta["building"] = [str(f.places) for f in building.sources]
+        meta["run"] = k
     return RenderJob(
-        plan=plan,
+        plan=building.plan,
         lab=info.lab,
         name=name,
-        frames=frames_from_cold(cold_frames, odometry),
-        keep_free=keep_free_mask(plan, path, _PATH_RADIUS),
+        frames=frames,
+        keep_free=keep_free,
         run_seed=seed,
-        meta={"source": str(places), "condition": condition, "run_seed": seed},
+        meta=meta,
         source=info.path,
+        rotation=building.rotation,
     )
 
 
@@ -204,49 +282,111 @@ def render_sequence(
     """Render one twin sequence into ``out``; return its folder and frame count.
 
     ``progress=None`` shows a bar on stderr only when stderr is a terminal."""
-    if (places is None) == (procedural is None):
+    done = render_sequences(
+        out,
+        places=() if places is None else (places,),
+        procedural=procedural,
+        condition=condition,
+        sequence=sequence,
+        run=run,
+        run_seed=run_seed,
+        start=start,
+        end=end,
+        every=every,
+        max_frames=max_frames,
+        force=force,
+        progress=progress,
+        renderer=renderer,
+    )
+    if len(done) != 1:
+        raise UsageError(f"{places}: holds {len(done)} sequences; render them with --places")
+    return done[0]
+
+
+def render_sequences(
+    out: Path,
+    *,
+    places: Sequence[Path] = (),
+    procedural: int | None = None,
+    condition: str,
+    sequence: int | None = None,
+    run: int | None = None,
+    run_seed: int | None = None,
+    force_merge: bool = False,
+    start: int = 0,
+    end: int | None = None,
+    every: int = 1,
+    max_frames: int | None = None,
+    force: bool = False,
+    progress: bool | None = None,
+    renderer: RendererFactory = twin_renderer,
+) -> list[tuple[Path, int]]:
+    """Render twin sequences into ``out``: every label file of ``places`` through the
+    building of its lab part, or one procedural sequence. Returns (folder, frame count) per
+    sequence. Every job and frame range is checked before the first frame is rendered."""
+    if bool(places) == (procedural is not None):
         raise UsageError("give exactly one of --places PLACES.lst and --procedural SEED")
     if condition not in CONDITIONS:
         raise UsageError(f"--condition must be one of {', '.join(CONDITIONS)}, got {condition!r}")
-    if places is not None:
-        if sequence is not None or run is not None:
-            raise UsageError(
-                "--sequence and --run are for --procedural; --places takes them from the path"
-            )
-        job = job_from_places(places, condition, run_seed)
+    if places:
+        if sequence is not None:
+            raise UsageError("--sequence is for --procedural; --places takes N from the path")
+        jobs = jobs_from_places(places, condition, run_seed, run, force_merge=force_merge)
     else:
         assert procedural is not None
-        job = job_from_procedural(
-            procedural,
-            1 if sequence is None else sequence,
-            condition,
-            run_seed,
-            1 if run is None else run,
-        )
-    target = out / job.lab / job.name
-    if job.source is not None and target.resolve() == job.source.resolve():
-        raise UsageError(f"{target}: would overwrite the source sequence; choose another -o")
-    chosen = subset(job.frames, start=start, end=end, every=every, max_frames=max_frames)
-    meta = dict(job.meta)
-    if len(chosen) != len(job.frames):
-        meta["clip"] = {"start": start, "end": end, "every": every, "max_frames": max_frames}
-    render = renderer(job.plan, job.keep_free, condition, job.run_seed)
-    show = sys.stderr.isatty() if progress is None else progress
-    with tqdm(
-        total=len(chosen),
-        unit="frame",
-        desc=f"{job.lab}/{job.name}",
-        disable=not show,
-        file=sys.stderr,
-    ) as bar:
-        folder = write_sequence(
-            out,
-            job.lab,
-            job.name,
-            chosen,
-            render,
-            force=force,
-            on_frame=lambda _: bar.update(1),
-            meta=meta,
-        )
-    return folder, len(chosen)
+        jobs = [
+            job_from_procedural(
+                procedural,
+                1 if sequence is None else sequence,
+                condition,
+                run_seed,
+                1 if run is None else run,
+            )
+        ]
+    todo = []
+    for job in jobs:
+        target = out / job.lab / job.name
+        if job.source is not None and target.resolve() == job.source.resolve():
+            raise UsageError(f"{target}: would overwrite the source sequence; choose another -o")
+        if target.exists() and not force:
+            raise UsageError(f"{target}: sequence folder exists (use --force to replace it)")
+        chosen = subset(job.frames, start=start, end=end, every=every, max_frames=max_frames)
+        meta = dict(job.meta)
+        if len(chosen) != len(job.frames):
+            meta["clip"] = {"start": start, "end": end, "every": every, "max_frames": max_frames}
+        todo.append((job, chosen, meta))
+    done = []
+    for job, chosen, meta in todo:
+        render = renderer(job.plan, job.keep_free, condition, job.run_seed)
+        if job.rotation != 0.0:
+            render = _in_plan_frame(render, job.rotation)
+        show = sys.stderr.isatty() if progress is None else progress
+        with tqdm(
+            total=len(chosen),
+            unit="frame",
+            desc=f"{job.lab}/{job.name}",
+            disable=not show,
+            file=sys.stderr,
+        ) as bar:
+            folder = write_sequence(
+                out,
+                job.lab,
+                job.name,
+                chosen,
+                render,
+                force=force,
+                on_frame=lambda _: bar.update(1),
+                meta=meta,
+            )
+        done.append((folder, len(chosen)))
+    return done
+
+
+def _in_plan_frame(render: FrameRenderer, rotation: float) -> FrameRenderer:
+    """``render`` for map-frame poses, when the plan's frame is the map turned by
+    -``rotation``."""
+
+    def turned(pose: Pose, yaw_rate: float) -> bytes:
+        return render(turn(pose, -rotation), yaw_rate)
+
+    return turned

@@ -44,8 +44,10 @@ class Box(NamedTuple):
     def window(self, shape: tuple[int, int]) -> tuple[slice, slice]:
         """The block as array slices, clipped to a grid of ``shape``."""
         h, w = shape
-        return (slice(max(self.i0, 0), min(self.i1 + 1, h)),
-                slice(max(self.j0, 0), min(self.j1 + 1, w)))
+        return (
+            slice(max(self.i0, 0), min(self.i1 + 1, h)),
+            slice(max(self.j0, 0), min(self.j1 + 1, w)),
+        )
 
 
 def dominant_orientation(paths: Sequence[F64], max_step: float = 0.6) -> float:

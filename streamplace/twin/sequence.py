@@ -34,6 +34,7 @@ from streamplace.cold import (
     format_places_line,
 )
 from streamplace.errors import UsageError
+from streamplace.twin.redrive import Drive
 from streamplace.twin.tour import Tour
 
 #: Renders the camera image at a pose, turning at ``yaw_rate`` rad/s, as JPEG bytes.
@@ -99,6 +100,31 @@ def frames_from_cold(
         )
         for k, f in enumerate(frames)
     ]
+
+
+def frames_from_drive(
+    frames: Sequence[ColdFrame], drive: Drive, odometry: npt.NDArray[np.float64]
+) -> list[TwinFrame]:
+    """Frames of another run along a real label file: each recorded frame's label, at the
+    run's own time and pose (so a name of its own)."""
+    if not len(frames) == len(drive.stamps_ns) == len(odometry):
+        raise ValueError("the drive and the odometry must have one pose per frame")
+    rates = yaw_rates(drive.stamps_ns, drive.poses[:, 2])
+    out = []
+    for k, f in enumerate(frames):
+        pose = Pose(*(float(v) for v in drive.poses[k]))
+        stamp = int(drive.stamps_ns[k])
+        out.append(
+            TwinFrame(
+                name=format_image_name(stamp, pose),
+                stamp_ns=stamp,
+                pose=pose,
+                yaw_rate=float(rates[k]),
+                label=f.label.text,
+                odom=Pose(*(float(v) for v in odometry[k])),
+            )
+        )
+    return out
 
 
 def yaw_rates(
