@@ -50,6 +50,7 @@ class FloorplanConfig:
     max_link: float = 0.6  # consecutive poses closer than this are joined by a line, m
     fragment_cells: int = 25  # detached bits of a room up to this size join their surroundings
     straight_width: float = 2.5  # the wall through a doorway is straight this far either side, m
+    lamp_spacing: tuple[float, float] = (3.0, 2.0)  # ceiling lamps along, across a room, m
 
 
 def plan_from_places(places: Path | str, config: FloorplanConfig | None = None) -> FloorPlan:
@@ -125,7 +126,8 @@ def plan_from_paths(
     rooms = rectilinear_rooms(cells, pt_rooms, (height, width), growth_cells)
     merge_fragments(rooms, cfg.fragment_cells)
     grid = _Grid(origin_x, origin_y, res)
-    for door in door_sites(xy, label_ids, path_ids=path_ids):
+    sites = door_sites(xy, label_ids, path_ids=path_ids)
+    for door in sites:
         straighten(rooms, grid, door, pts, pt_rooms, float(growth.max()), cfg.straight_width)
     merge_fragments(rooms, cfg.fragment_cells)
 
@@ -149,6 +151,8 @@ def plan_from_paths(
         walls=walls,
         doors=doors,
         labels=tuple(labels),
+        lamps=room_lamps(rooms, walls, _Grid(origin_x, origin_y, res), cfg),
+        windows=facades(rooms, walls, grid, list(labels), sites),
     )
 
 
@@ -373,6 +377,87 @@ def open_door(
     hit = disc & near_a & near_b & walls[i0:i1, j0:j1] & ((win == pair[0]) | (win == pair[1]))
     walls[i0:i1, j0:j1] &= ~hit
     doors[i0:i1, j0:j1] |= hit
+
+
+def facades(
+    rooms: npt.NDArray[np.int16],
+    walls: npt.NDArray[np.bool_],
+    grid: _Grid,
+    labels: Sequence[str],
+    doors: Sequence[DoorSite],
+) -> npt.NDArray[np.bool_]:
+    """Wall cells with windows: in each room that is not a corridor, the outer wall (facing
+    the outside) on the side opposite its doors, as in an office floor whose rooms open onto
+    an inner corridor and look out on the other side. A room without a door gets none."""
+    h, w = rooms.shape
+    out = np.zeros((h, w), np.bool_)
+    outside = np.pad(rooms == OUTSIDE, 1, constant_values=True)
+    for room, label in enumerate(labels):
+        if label.startswith("CR"):
+            continue
+        centres = np.array([d.centre for d in doors if room in d.rooms])
+        ii, jj = np.nonzero(rooms == room)
+        if len(centres) == 0 or ii.size == 0:
+            continue
+        # from the room's middle toward its doors, in metres
+        dx = float(centres[:, 0].mean()) - (grid.origin_x + (float(jj.mean()) + 0.5) * grid.res)
+        dy = float(centres[:, 1].mean()) - (grid.origin_y + (float(ii.mean()) + 0.5) * grid.res)
+        if abs(dx) >= abs(dy):
+            di, dj = 0, -1 if dx > 0 else 1
+        else:
+            di, dj = -1 if dy > 0 else 1, 0
+        beyond = outside[1 + di : 1 + di + h, 1 + dj : 1 + dj + w]
+        out |= walls & (rooms == room) & beyond
+    return out
+
+
+def room_lamps(
+    rooms: npt.NDArray[np.int16],
+    walls: npt.NDArray[np.bool_],
+    grid: _Grid,
+    cfg: FloorplanConfig,
+) -> npt.NDArray[np.bool_]:
+    """Ceiling lamp panels, room by room: 1 m squares (on whole metres, as the ceiling
+    texture tiles) in a grid of ``lamp_spacing`` centred on each room's extent, its first
+    spacing along the room's long side; a room too small for the grid gets one panel at its
+    most open spot. Office buildings light every room from its own ceiling, which is what
+    keeps COLD's rooms recognisable at night."""
+    h, w = rooms.shape
+    free = (rooms != OUTSIDE) & ~walls
+    lamps = np.zeros((h, w), np.bool_)
+    res = grid.res
+    x_of = grid.origin_x + (np.arange(w) + 0.5) * res
+    y_of = grid.origin_y + (np.arange(h) + 0.5) * res
+    metre_x = np.floor(x_of).astype(np.int64)
+    metre_y = np.floor(y_of).astype(np.int64)
+    for room in range(int(rooms.max()) + 1):
+        mine = free & (rooms == room)
+        if not mine.any():
+            continue
+        ii, jj = np.nonzero(mine)
+        x0, x1 = float(x_of[jj.min()]), float(x_of[jj.max()])
+        y0, y1 = float(y_of[ii.min()]), float(y_of[ii.max()])
+        along, across = cfg.lamp_spacing
+        sx, sy = (along, across) if x1 - x0 >= y1 - y0 else (across, along)
+        panels = np.zeros((h, w), np.bool_)
+        for cx in _lamp_rows((x0 + x1) / 2, (x1 - x0) / 2, sx):
+            for cy in _lamp_rows((y0 + y1) / 2, (y1 - y0) / 2, sy):
+                on_x = metre_x == math.floor(cx)
+                panels |= on_x[None, :] & (metre_y == math.floor(cy))[:, None]
+        panels &= mine
+        if not panels.any():
+            dist = cv2.distanceTransform(mine.astype(np.uint8), cv2.DIST_L2, 3)
+            i, j = np.unravel_index(int(np.argmax(dist)), dist.shape)
+            panels = (metre_x == metre_x[j])[None, :] & (metre_y == metre_y[i])[:, None] & mine
+        lamps |= panels
+    return lamps
+
+
+def _lamp_rows(centre: float, half: float, spacing: float) -> list[float]:
+    """Lamp positions symmetric about ``centre``, ``spacing`` apart, at least 0.5 m inside
+    ``centre +- half``."""
+    n = max(int((2 * half - 1.0) // spacing) + 1, 1)
+    return [centre + (k - (n - 1) / 2) * spacing for k in range(n)]
 
 
 def frames_on_free(plan: FloorPlan, frames: Iterable[ColdFrame]) -> npt.NDArray[np.bool_]:

@@ -33,11 +33,20 @@ class FloorPlan:
     walls: npt.NDArray[np.bool_]  #: (H, W) True where a wall stands
     doors: npt.NDArray[np.bool_]  #: (H, W) True on doorway cells (free, in a wall line)
     labels: tuple[str, ...]  #: room index -> COLD label, e.g. "2PO1-A"
+    #: (H, W) True under a ceiling lamp panel; None: the renderer's regular lamp pattern
+    lamps: npt.NDArray[np.bool_] | None = None
+    #: (H, W) True on wall cells of an outer wall with windows; None: the renderer's rule
+    #: (every wall between a room, not a corridor, and the outside)
+    windows: npt.NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         shape = self.rooms.shape
         if self.walls.shape != shape or self.doors.shape != shape:
             raise ValueError("rooms, walls and doors must have one shape")
+        for name in ("lamps", "windows"):
+            grid = getattr(self, name)
+            if grid is not None and grid.shape != shape:
+                raise ValueError(f"{name} must have the shape of rooms")
         if self.resolution <= 0:
             raise ValueError("resolution must be positive")
 

@@ -120,7 +120,12 @@ class Renderer:
         roomy = np.zeros((h + 2, w + 2), np.uint8)
         roomy[1:-1, 1:-1] = np.isin(plan.rooms, lit_rooms) & ~plan.walls
         near_room = cv2.dilate(roomy, np.ones((3, 3), np.uint8)).astype(bool)
-        mat[solid & near_out & near_room] = _EXTERIOR
+        if plan.windows is None:
+            mat[solid & near_out & near_room] = _EXTERIOR
+        else:  # the plan says which walls are facades
+            facade = np.zeros((h + 2, w + 2), bool)
+            facade[1:-1, 1:-1] = plan.windows
+            mat[solid & facade] = _EXTERIOR
         doors = np.zeros((h + 2, w + 2), bool)
         doors[1:-1, 1:-1] = plan.doors
         near_door = cv2.dilate(doors.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
@@ -175,7 +180,7 @@ class Renderer:
         ii = np.arange(h + 2)
         xc = plan.origin_x + (jj - 0.5) * plan.resolution
         yc = plan.origin_y + (ii - 0.5) * plan.resolution
-        lamp_cell = _lamp_pattern(xc[None, :], yc[:, None]).ravel()
+        lamp_cell = self._lamp_cells(xc, yc).ravel()
         self.floor_cell_off = np.take(self.floor_off, self.rooms)
         self.ceil_cell_off = np.where(lamp_cell, np.take(self.lamp_off, self.rooms),
                                       np.take(self.ceil_off, self.rooms)).astype(np.int32)
@@ -264,7 +269,7 @@ class Renderer:
         open_y = _window_open(yw)[:, None]
         glass = (mat == _EXTERIOR) & solid & (open_x | open_y)
         # Lamps: ceiling panels in the lamp pattern, inside rooms.
-        lamps = free & _lamp_pattern(xw[None, :], yw[:, None])
+        lamps = free & self._lamp_cells(xw, yw)
         self.base = lt.base_light(free, glass, lamps, plan.resolution, light).ravel()
         if light.sun_gain > 0:
             blockers = solid.copy()
@@ -279,6 +284,16 @@ class Renderer:
         else:
             rng.uniform(0, 2 * np.pi)  # keep the run's random stream condition-independent
             self.sun = np.zeros((h + 2) * (w + 2), np.float32)
+
+    def _lamp_cells(self, xc: F64, yc: F64) -> npt.NDArray[np.bool_]:
+        """(H + 2, W + 2) lamp panels on the padded grid whose cell centres are ``xc``
+        (columns) and ``yc`` (rows): the plan's own lamps, or else the regular pattern."""
+        plan = self.scene.plan
+        if plan.lamps is None:
+            return _lamp_pattern(xc[None, :], yc[:, None])
+        out = np.zeros((len(yc), len(xc)), np.bool_)
+        out[1:-1, 1:-1] = plan.lamps
+        return out
 
     # --- geometry --------------------------------------------------------------------------
 
