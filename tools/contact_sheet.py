@@ -8,6 +8,10 @@ with the same frame indices, so conditions can be compared side by side.
     PYTHONPATH=. /work/venv/bin/python tools/contact_sheet.py OUT/twin3/seq2_cloudy1 -o sheet.png
     PYTHONPATH=. /work/venv/bin/python tools/contact_sheet.py A/seq1_cloudy1 A/seq1_night1 \\
         --count 12 --columns 6 --width 240 -o compare.png
+
+With ``--match-poses``, the folders after the first show, for each frame picked from the
+first, their own frame nearest to it in pose (position, and heading within 45 degrees):
+one building seen from two sequences of a lab part then shows the same places side by side.
 """
 
 from __future__ import annotations
@@ -19,17 +23,37 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from streamplace.cold import open_sequence
+from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError, StreamplaceError
 
 
-def thumbnails(folder: Path, count: int, width: int) -> tuple[str, list[np.ndarray]]:
-    """``count`` evenly spaced frames of the sequence in ``folder``, as labelled BGR tiles."""
+def nearest_poses(frames: list[ColdFrame], targets: list[ColdFrame]) -> list[int]:
+    """For each target, the index of the frame nearest to it in position among those whose
+    heading differs by less than 45 degrees (any heading when none does)."""
+    xy = np.array([[f.pose.x, f.pose.y] for f in frames])
+    yaw = np.array([f.pose.yaw for f in frames])
+    out = []
+    for t in targets:
+        d = np.hypot(xy[:, 0] - t.pose.x, xy[:, 1] - t.pose.y)
+        turn = np.abs(np.angle(np.exp(1j * (yaw - t.pose.yaw))))
+        d = np.where(turn < np.pi / 4, d, d + 1e6)
+        out.append(int(np.argmin(d)))
+    return out
+
+
+def thumbnails(
+    folder: Path, count: int, width: int, match: list[ColdFrame] | None = None
+) -> tuple[str, list[np.ndarray], list[ColdFrame]]:
+    """``count`` evenly spaced frames of the sequence in ``folder`` (or the frames nearest
+    in pose to ``match``), as labelled BGR tiles, and the frames picked."""
     seq = open_sequence(folder)
     frames = list(seq.frames())
     if not frames:
         raise DatasetError(f"{seq.places_path}: places.lst lists no frames")
-    picks = np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int)
+    if match is None:
+        picks = np.linspace(0, len(frames) - 1, min(count, len(frames))).round().astype(int)
+    else:
+        picks = np.array(nearest_poses(frames, match))
     height = width * 3 // 4
     tiles = []
     for k in picks:
@@ -46,7 +70,8 @@ def thumbnails(folder: Path, count: int, width: int) -> tuple[str, list[np.ndarr
             cv2.putText(tile, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 255, 255), 1,
                         cv2.LINE_AA)
         tiles.append(tile)
-    return f"{seq.info.lab}/{seq.info.name} ({len(frames)} frames)", tiles
+    title = f"{seq.info.lab}/{seq.info.name} ({len(frames)} frames)"
+    return title, tiles, [frames[int(k)] for k in picks]
 
 
 def sheet(blocks: list[tuple[str, list[np.ndarray]]], columns: int) -> np.ndarray:
@@ -71,9 +96,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--count", type=int, default=24, help="frames per folder")
     parser.add_argument("--columns", type=int, default=6, help="thumbnails per row")
     parser.add_argument("--width", type=int, default=256, help="thumbnail width, pixels")
+    parser.add_argument(
+        "--match-poses", action="store_true", help="later folders: frames nearest in pose"
+    )
     args = parser.parse_args(argv)
     try:
-        blocks = [thumbnails(f, args.count, args.width) for f in args.folders]
+        blocks: list[tuple[str, list[np.ndarray]]] = []
+        first: list[ColdFrame] | None = None
+        for folder in args.folders:
+            title, tiles, picked = thumbnails(folder, args.count, args.width, first)
+            blocks.append((title, tiles))
+            if args.match_poses and first is None:
+                first = picked
         image = sheet(blocks, args.columns)
         if not cv2.imwrite(str(args.output), image):
             raise DatasetError(f"{args.output}: could not write the PNG")

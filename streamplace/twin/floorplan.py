@@ -50,7 +50,7 @@ class FloorplanConfig:
     max_link: float = 0.6  # consecutive poses closer than this are joined by a line, m
     fragment_cells: int = 25  # detached bits of a room up to this size join their surroundings
     straight_width: float = 2.5  # the wall through a doorway is straight this far either side, m
-    lamp_spacing: tuple[float, float] = (3.0, 2.0)  # ceiling lamps along, across a room, m
+    lamp_spacing: tuple[float, float] = (2.0, 2.0)  # ceiling lamps along, across a room, m
 
 
 def plan_from_places(places: Path | str, config: FloorplanConfig | None = None) -> FloorPlan:
