@@ -1,22 +1,24 @@
-"""``streamplace render``: render a twin sequence in the COLD layout (issue 3, item 7).
+"""``streamplace render``: render twin sequences in the COLD layout.
 
 Two sources:
 
-- ``--places <lab>/seq<N>_<cond><K>/localization/places.lst``: the floor plan is grown
-  around that real trajectory (:mod:`streamplace.twin.floorplan`) and every recorded frame
-  is rendered with its exact name, time and label. The output sequence is
-  ``<out>/<lab>/seq<N>_<condition><K>``: number and index from the source, condition from
-  ``--condition``.
+- ``--places``, real label files ``<lab>/seq<N>_<cond><K>/localization/places.lst`` (or
+  lab folders holding them): one building per lab part is grown around the union of its
+  files' trajectories (:mod:`streamplace.twin.building`), and each sequence is rendered
+  through it. Run 1 is the recorded drive, every frame with its exact name, time and label;
+  ``--run K`` (K >= 2) is another drive along it (:mod:`streamplace.twin.redrive`). The
+  output is ``<out>/<lab>/seq<N>_<condition><K>``: N from the source, K from ``--run`` or
+  the source, the condition from ``--condition``.
 - ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.procedural`), with the
   tour of sequence ``--sequence N`` (odd: standard path, even: extended path) and run
   ``--run K`` (another drive of that kind; conditions of one run share the drive), written
   as ``<out>/twin<SEED>/seq<N>_<condition><K>``.
 
-The floor plan, the path and the odometry depend only on the source (and ``N``); the
-condition changes only the light, and the run seed (by default derived from lab and
-sequence name) the run-to-run changes. ``--start/--end/--every/--max-frames`` render a
-clip; the scene is still built for the whole path, so a clip's frames equal the full
-render's.
+The floor plan, the path and the odometry depend only on the source (and ``N``, ``K``);
+the condition changes only the light, and the run seed (by default derived from lab,
+sequence number and run) the run-to-run changes. ``--first-frame/--stop-frame/--every/
+--max-frames`` render a clip; the scene is still built for the whole building, so a
+clip's frames equal the full render's.
 """
 
 from __future__ import annotations
@@ -45,8 +47,9 @@ from streamplace.twin.building import (
     turn,
 )
 from streamplace.twin.floorplan import densify_path
+from streamplace.twin.names import path_kind, sequence_name
 from streamplace.twin.odometry import drifting_odometry
-from streamplace.twin.plan import FloorPlan
+from streamplace.twin.plan import FloorPlan, keep_free_mask
 from streamplace.twin.procedural import lab_name, procedural_plan
 from streamplace.twin.redrive import redrive
 from streamplace.twin.sequence import (
@@ -58,7 +61,7 @@ from streamplace.twin.sequence import (
     subset,
     write_sequence,
 )
-from streamplace.twin.tour import TourConfig, cold_route, keep_free_mask, plan_tour
+from streamplace.twin.tour import TourConfig, cold_route, plan_tour
 
 #: Builds the frame renderer for a plan, the cells its path needs, a condition, a run seed.
 RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRenderer]
@@ -173,7 +176,7 @@ def job_from_building(
         drive = redrive(cold_frames, run, [_seed(info.lab), info.number], building.fits)
         odometry = drifting_odometry(drive.poses, [_seed(info.lab), info.number, run])
         frames = frames_from_drive(cold_frames, drive, odometry)
-    name = f"seq{info.number}_{condition}{k}"
+    name = sequence_name(info.number, condition, k)
     seed = run_seed if run_seed is not None else _run_seed(info.lab, info.number, k)
     if keep_free is None:
         keep_free = _keep_free(building)
@@ -213,13 +216,13 @@ def job_from_procedural(
         raise UsageError(f"--run must be at least 1, got {run}")
     plan = procedural_plan(seed)
     config = TourConfig()
-    start_ns = config.start_ns + (number - 1) * _DAY_NS + (run - 1) * _RUN_GAP_NS
-    config = replace(config, start_ns=start_ns)
+    start_ns = config.motion.start_ns + (number - 1) * _DAY_NS + (run - 1) * _RUN_GAP_NS
+    config = replace(config, motion=replace(config.motion, start_ns=start_ns))
     drive = [seed, number] if run == 1 else [seed, number, run]
     tour = plan_tour(plan, cold_route(plan, number), drive, config)
     odometry = drifting_odometry(tour.poses, [*drive, 1])
     lab = lab_name(seed)
-    name = f"seq{number}_{condition}{run}"
+    name = sequence_name(number, condition, run)
     rseed = run_seed if run_seed is not None else _run_seed(lab, number, run)
     path, _ = densify_path(
         tour.path,
@@ -238,7 +241,7 @@ def job_from_procedural(
             "source": f"procedural:{seed}",
             "condition": condition,
             "run_seed": rseed,
-            "path": "standard" if number % 2 else "extended",
+            "path": path_kind(number),
             "run": run,
             "visits": list(tour.visits),
         },

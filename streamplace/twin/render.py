@@ -176,10 +176,9 @@ class Renderer:
         self.row_shade = np.where(np.arange(cfg.height) < self.half, 0.8,
                                   0.92).astype(np.float32)[:, None]
         # Floor and ceiling texture offset per padded cell (lamp panels in the pattern).
-        jj = np.arange(w + 2)
-        ii = np.arange(h + 2)
-        xc = plan.origin_x + (jj - 0.5) * plan.resolution
-        yc = plan.origin_y + (ii - 0.5) * plan.resolution
+        # centres of the padded grid's cells (padded cell k is plan cell k - 1)
+        xc, _ = plan.points_of(0, np.arange(w + 2) - 1)
+        _, yc = plan.points_of(np.arange(h + 2) - 1, 0)
         lamp_cell = self._lamp_cells(xc, yc).ravel()
         self.floor_cell_off = np.take(self.floor_off, self.rooms)
         self.ceil_cell_off = np.where(lamp_cell, np.take(self.lamp_off, self.rooms),
@@ -220,8 +219,7 @@ class Renderer:
                                                np.ones((7, 7), np.uint8)).astype(bool))
         for k in range(n_people if len(ii) else 0):
             pick = int(rng.integers(len(ii)))
-            x = plan.origin_x + (jj[pick] + 0.5) * plan.resolution
-            y = plan.origin_y + (ii[pick] + 0.5) * plan.resolution
+            x, y = plan.centre_of(int(ii[pick]), int(jj[pick]))
             person = Box(x - 0.22, y - 0.15, x + 0.22, y + 0.15, 0.0, 1.6 + 0.2 * rng.random(),
                          self.scene.person[k % len(self.scene.person)],
                          int(plan.rooms[ii[pick], jj[pick]]), "person", True)
@@ -261,10 +259,8 @@ class Renderer:
         solid = self.solid.reshape(h + 2, w + 2)
         mat = self.mat.reshape(h + 2, w + 2)
         # Window glass: exterior wall cells where the window pattern is open.
-        jj = np.arange(w + 2)
-        ii = np.arange(h + 2)
-        xw = plan.origin_x + (jj - 0.5) * plan.resolution
-        yw = plan.origin_y + (ii - 0.5) * plan.resolution
+        xw, _ = plan.points_of(0, np.arange(w + 2) - 1)
+        _, yw = plan.points_of(np.arange(h + 2) - 1, 0)
         open_x = _window_open(xw)[None, :]
         open_y = _window_open(yw)[:, None]
         glass = (mat == _EXTERIOR) & solid & (open_x | open_y)

@@ -348,7 +348,7 @@ class _Placer:
     def wall_slot(self, room: int, width: float, depth: float,
                   rng: np.random.Generator) -> tuple[float, float, float, float] | None:
         """A footprint with its back against a wall of ``room``; None if none fits."""
-        p, res = self.plan, self.res
+        p = self.plan
         free = (p.rooms == room) & ~self.solid
         cand: list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], int]] = []
         for d, (di, dj) in enumerate(((0, 1), (0, -1), (1, 0), (-1, 0))):
@@ -362,19 +362,20 @@ class _Placer:
         for k in order:
             ia, ja, d = cand[int(k)]
             i, j = int(ia[0]), int(ja[0])
-            cx = p.origin_x + (j + 0.5) * res
-            cy = p.origin_y + (i + 0.5) * res
+            cx, cy = p.centre_of(i, j)
+            x_lo, y_lo = (float(v) for v in p.points_of(i, j, (0, 0)))
+            x_hi, y_hi = (float(v) for v in p.points_of(i, j, (1, 1)))
             if d == 0:
-                xf = p.origin_x + (j + 1) * res - gap
+                xf = x_hi - gap
                 rect = (xf - depth, cy - width / 2, xf, cy + width / 2)
             elif d == 1:
-                xf = p.origin_x + j * res + gap
+                xf = x_lo + gap
                 rect = (xf, cy - width / 2, xf + depth, cy + width / 2)
             elif d == 2:
-                yf = p.origin_y + (i + 1) * res - gap
+                yf = y_hi - gap
                 rect = (cx - width / 2, yf - depth, cx + width / 2, yf)
             else:
-                yf = p.origin_y + i * res + gap
+                yf = y_lo + gap
                 rect = (cx - width / 2, yf, cx + width / 2, yf + depth)
             if self.fits(room, rect):
                 return rect
@@ -383,7 +384,7 @@ class _Placer:
     def center_slot(self, room: int, width: float,
                     depth: float) -> tuple[float, float, float, float] | None:
         """A footprint at the most open spot of ``room``, its long side along the room's."""
-        p, res = self.plan, self.res
+        p = self.plan
         mask = ((p.rooms == room) & ~self.occ).astype(np.uint8)
         if not mask.any():
             return None
@@ -391,7 +392,7 @@ class _Placer:
         i, j = np.unravel_index(int(np.argmax(dist)), dist.shape)
         ii, jj = np.nonzero(p.rooms == room)
         along_x = (jj.max() - jj.min()) >= (ii.max() - ii.min())
-        cx, cy = p.origin_x + (j + 0.5) * res, p.origin_y + (i + 0.5) * res
+        cx, cy = p.centre_of(int(i), int(j))
         hw, hd = (width / 2, depth / 2) if along_x else (depth / 2, width / 2)
         rect = (cx - hw, cy - hd, cx + hw, cy + hd)
         return rect if self.fits(room, rect) else None
@@ -501,10 +502,9 @@ def _lintels(plan: FloorPlan, doorways: tuple[Doorway, ...], frame: int,
     w = plan.shape[1]
     for door in doorways:
         ii, jj = door.cells // w, door.cells % w
-        out.append(Box(plan.origin_x + jj.min() * plan.resolution,
-                       plan.origin_y + ii.min() * plan.resolution,
-                       plan.origin_x + (jj.max() + 1) * plan.resolution,
-                       plan.origin_y + (ii.max() + 1) * plan.resolution,
+        x0, y0 = plan.points_of(ii.min(), jj.min(), (0, 0))
+        x1, y1 = plan.points_of(ii.max(), jj.max(), (1, 1))
+        out.append(Box(float(x0), float(y0), float(x1), float(y1),
                        2.05, wall_height, frame, OUTSIDE, "lintel", False))
     return out
 

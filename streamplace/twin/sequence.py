@@ -1,4 +1,4 @@
-"""Write a rendered sequence in the COLD layout (issue 3, item 6).
+"""Write a rendered sequence in the COLD layout (Ullah et al. 2007).
 
 The output is what :func:`streamplace.cold.open_sequence` reads, with no special case::
 
@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -34,15 +33,13 @@ from streamplace.cold import (
     format_places_line,
 )
 from streamplace.errors import UsageError
+from streamplace.twin.motion import Tour
+from streamplace.twin.names import MARKER, SEQUENCE_NAME
 from streamplace.twin.redrive import Drive
-from streamplace.twin.tour import Tour
 
 #: Renders the camera image at a pose, turning at ``yaw_rate`` rad/s, as JPEG bytes.
 FrameRenderer = Callable[[Pose, float], bytes]
 
-_SEQ_NAME = re.compile(r"^seq\d+_(cloudy|night|sunny)\d+$")
-#: The marker file of a rendered sequence (``streamplace.logs.pack`` reads its presence).
-MARKER = "twin.json"
 #: Frames further apart than this are a pause in the recording: no turning across it.
 _GAP_S = 1.0
 
@@ -194,7 +191,7 @@ def write_sequence(
     each image (for a progress bar). ``meta`` (JSON values) goes into ``twin.json`` with the
     frame count. Returns the sequence folder.
     """
-    if not _SEQ_NAME.match(name):
+    if not SEQUENCE_NAME.match(name):
         raise UsageError(f"{name}: sequence name must be seq<N>_<cloudy|night|sunny><K>")
     if not lab or "/" in lab or lab.startswith("."):
         raise UsageError(f"{lab!r}: lab name must be a plain folder name")

@@ -200,7 +200,6 @@ def test_other_runs_follow_the_real_path(cold_samples: Path) -> None:
     first = jobs_from_places(sources, "cloudy", None, 1)
     second = jobs_from_places(sources, "cloudy", None, 2)
     b = build([read_label_file(p) for p in sources])
-    cells = cell_labels(b)
     for one, two in zip(first, second, strict=True):
         assert two.name.endswith("_cloudy2") and two.run_seed != one.run_seed
         assert [f.label for f in one.frames] == [f.label for f in two.frames]

@@ -8,7 +8,7 @@ import pytest
 from streamplace.cold import CATEGORIES, PlaceLabel
 from streamplace.twin.plan import OUTSIDE, FloorPlan
 from streamplace.twin.procedural import ProceduralConfig, lab_name, procedural_plan
-from streamplace.twin.tour import find_doors
+from streamplace.twin.roadmap import find_doors
 
 SEEDS = range(24)
 

@@ -1,5 +1,5 @@
 """Tours (PRM + RRT*, smoothing, timing) and drifting odometry (streamplace.twin.tour,
-streamplace.twin.odometry)."""
+streamplace.twin.roadmap, streamplace.twin.motion, streamplace.twin.odometry)."""
 
 from __future__ import annotations
 
@@ -11,19 +11,17 @@ import pytest
 
 from streamplace.cold import Pose, format_odom_line, read_odometry
 from streamplace.twin.odometry import OdometryConfig, drifting_odometry
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.plan import OUTSIDE, FloorPlan, keep_free_mask
 from streamplace.twin.procedural import procedural_plan
-from streamplace.twin.tour import (
-    Tour,
-    TourConfig,
-    _Space,
+from streamplace.twin.roadmap import (
+    FreeSpace,
+    RoadmapConfig,
     chaikin,
-    cold_route,
-    keep_free_mask,
-    plan_tour,
+    clearance,
     rrt_star,
     shortcut,
 )
+from streamplace.twin.tour import Tour, TourConfig, cold_route, plan_tour
 
 CASES = [(seed, number) for seed in (0, 1, 2, 3) for number in (1, 2)]
 
@@ -39,7 +37,7 @@ def tours() -> dict[tuple[int, int], tuple[FloorPlan, Tour]]:
 
 
 def segment_free(plan: FloorPlan, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return _Space(plan, plan.free()).segments_ok(a, b)
+    return FreeSpace(plan, plan.free()).segments_ok(a, b)
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -68,7 +66,7 @@ def test_tour_timing_and_speeds(tours, case) -> None:
     _, tour = tours[case]
     cfg = TourConfig()
     stamps = tour.stamps_ns
-    assert stamps[0] == cfg.start_ns
+    assert stamps[0] == cfg.motion.start_ns
     assert (stamps % 1000 == 0).all()  # COLD times are whole microseconds
     dt = np.diff(stamps) / 1e9
     assert (dt > 0).all()
@@ -155,14 +153,13 @@ def wall_room() -> FloorPlan:
 
 def test_rrt_star_goes_round_the_wall_near_optimally() -> None:
     plan = wall_room()
-    cfg = TourConfig(rrt_iterations=1500)
-    free = plan.free()
-    clear = __import__("streamplace.twin.tour", fromlist=["_clearance"])._clearance(plan, free)
-    space = _Space(plan, clear > cfg.robot_radius)
+    cfg = TourConfig()
+    search = RoadmapConfig(rrt_iterations=1500)
+    space = FreeSpace(plan, clearance(plan, plan.free()) > cfg.robot_radius)
     ri, rj = np.nonzero(space.ok)
     region = (ri.astype(np.int64), rj.astype(np.int64))
     start, goal = (2.0, 1.0), (8.0, 1.0)
-    path = rrt_star(space, start, goal, region, np.random.default_rng(3), cfg)
+    path = rrt_star(space, start, goal, region, np.random.default_rng(3), search)
     assert tuple(path[0]) == start and tuple(path[-1]) == goal
     assert space.segments_ok(path[:-1], path[1:]).all()
     length = float(np.hypot(*np.diff(path, axis=0).T).sum())
@@ -175,12 +172,12 @@ def test_rrt_star_goes_round_the_wall_near_optimally() -> None:
     assert space.segments_ok(smooth[:-1], smooth[1:]).all()
     assert float(np.hypot(*np.diff(smooth, axis=0).T).sum()) <= length + 1e-9
     # a free straight line is returned as it is: it is the optimum
-    direct = rrt_star(space, (1.0, 5.0), (9.0, 5.0), region, np.random.default_rng(0), cfg)
+    direct = rrt_star(space, (1.0, 5.0), (9.0, 5.0), region, np.random.default_rng(0), search)
     assert direct.shape == (2, 2)
     # no way through: an error, not a path through the wall
     sealed = wall_room()
     sealed.walls[2:62, 52:54] = True
-    sealed_space = _Space(sealed, _clearance_of(sealed) > cfg.robot_radius)
+    sealed_space = FreeSpace(sealed, clearance(sealed, sealed.free()) > cfg.robot_radius)
     with pytest.raises(ValueError, match="no path"):
         rrt_star(
             sealed_space,
@@ -188,14 +185,8 @@ def test_rrt_star_goes_round_the_wall_near_optimally() -> None:
             goal,
             region,
             np.random.default_rng(0),
-            TourConfig(rrt_iterations=200),
+            RoadmapConfig(rrt_iterations=200),
         )
-
-
-def _clearance_of(plan: FloorPlan) -> np.ndarray:
-    from streamplace.twin.tour import _clearance
-
-    return _clearance(plan, plan.free())
 
 
 def test_keep_free_mask_covers_the_path() -> None:
