@@ -1,14 +1,15 @@
-"""Floor plans grown from a real COLD ``places.lst`` (issue 3, item 1).
+"""Floor plans grown from real COLD ``places.lst`` files.
 
 The COLD label files hold the robot's localization pose in every image name, so the rooms
 can be rebuilt around the path the robot really drove (Ullah et al. 2007, "The COLD
-Database"): every cell within a room's growth radius of the trajectory belongs to the room
-of its nearest labelled point (a discrete Voronoi partition of the labelled positions),
-walls stand where two rooms meet and around the outside, and a doorway opens wherever the
-path crosses from one room into another. Growth uses the Chebyshev distance, so rooms come
-out as unions of axis-aligned squares, and near each doorway the boundary between its two
-rooms is made one straight wall line across the direction the robot crossed in (COLD's
-labels switch at the door), instead of the Voronoi partition's 45-degree steps. The path,
+Database"): each room is a union of axis-aligned boxes around its labelled points, grown
+by the room's radius (:mod:`streamplace.twin.rectilinear`); where boxes of two rooms
+overlap, a cell belongs to the room of its nearest labelled point (a discrete Voronoi
+partition); walls stand where two rooms meet and around the outside, and a doorway opens
+wherever the path crosses from one room into another. Near each doorway the boundary
+between its two rooms is made one straight wall line across the direction the robot
+crossed in (COLD's labels switch at the door), instead of the Voronoi partition's
+45-degree steps. Lamps and windows come from :mod:`streamplace.twin.fittings`. The path,
 timestamps and labels themselves are not touched: the renderer draws them exactly as
 recorded.
 """
@@ -27,7 +28,8 @@ import numpy.typing as npt
 
 from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.fittings import facades, room_lamps
+from streamplace.twin.plan import OUTSIDE, FloorPlan, Grid
 from streamplace.twin.rectilinear import rectilinear_rooms
 
 
@@ -116,8 +118,8 @@ def plan_from_paths(
     pts, pt_rooms = densify_path(
         xy, label_ids, step=res / 2, max_link=cfg.max_link, path_ids=path_ids
     )
-    cols = np.floor((pts[:, 0] - origin_x) / res).astype(np.int64)
-    rows = np.floor((pts[:, 1] - origin_y) / res).astype(np.int64)
+    grid = Grid(origin_x, origin_y, res)
+    rows, cols = grid.cells_of(pts)
 
     # Each room a union of axis-aligned boxes around its points; where boxes overlap, the
     # room of the nearest point (a Voronoi partition restricted to the covering rooms).
@@ -125,7 +127,6 @@ def plan_from_paths(
     cells = np.stack([rows, cols], axis=1)
     rooms = rectilinear_rooms(cells, pt_rooms, (height, width), growth_cells)
     merge_fragments(rooms, cfg.fragment_cells)
-    grid = _Grid(origin_x, origin_y, res)
     sites = door_sites(xy, label_ids, path_ids=path_ids)
     for door in sites:
         straighten(rooms, grid, door, pts, pt_rooms, float(growth.max()), cfg.straight_width)
@@ -134,7 +135,7 @@ def plan_from_paths(
     walls = room_walls(rooms, cfg.wall_cells)
     doors = np.zeros_like(walls)
     for (cx, cy), a, b in path_crossings(xy, label_ids, path_ids=path_ids):
-        open_door(rooms, walls, doors, origin_x, origin_y, res, (cx, cy), (a, b), cfg)
+        open_door(rooms, walls, doors, grid, (cx, cy), (a, b), cfg)
     # The recorded path must stay on free floor: where it still touches a wall (two rooms'
     # paths pass within a wall's width of each other), that wall cell becomes a doorway.
     on_path = np.zeros_like(walls)
@@ -151,7 +152,7 @@ def plan_from_paths(
         walls=walls,
         doors=doors,
         labels=tuple(labels),
-        lamps=room_lamps(rooms, walls, _Grid(origin_x, origin_y, res), cfg),
+        lamps=room_lamps(rooms, walls, grid, cfg.lamp_spacing),
         windows=facades(rooms, walls, grid, list(labels), sites),
     )
 
@@ -190,12 +191,6 @@ def _same_path(path_ids: npt.NDArray[np.int64] | None, n: int) -> npt.NDArray[np
         return np.ones(max(n - 1, 0), dtype=np.bool_)
     same: npt.NDArray[np.bool_] = path_ids[1:] == path_ids[:-1]
     return same
-
-
-class _Grid(NamedTuple):
-    origin_x: float
-    origin_y: float
-    res: float
 
 
 class DoorSite(NamedTuple):
@@ -246,7 +241,7 @@ def door_sites(
 
 def straighten(
     rooms: npt.NDArray[np.int16],
-    grid: _Grid,
+    grid: Grid,
     door: DoorSite,
     pts: npt.NDArray[np.float64],
     pt_rooms: npt.NDArray[np.int64],
@@ -262,10 +257,11 @@ def straighten(
     h, w = rooms.shape
     reach_x = depth if ax else width
     reach_y = depth if ay else width
-    j0 = max(math.floor((cx - reach_x - grid.origin_x) / grid.res), 0)
-    j1 = min(math.ceil((cx + reach_x - grid.origin_x) / grid.res) + 1, w)
-    i0 = max(math.floor((cy - reach_y - grid.origin_y) / grid.res), 0)
-    i1 = min(math.ceil((cy + reach_y - grid.origin_y) / grid.res) + 1, h)
+    res = grid.resolution
+    j0 = max(math.floor((cx - reach_x - grid.origin_x) / res), 0)
+    j1 = min(math.ceil((cx + reach_x - grid.origin_x) / res) + 1, w)
+    i0 = max(math.floor((cy - reach_y - grid.origin_y) / res), 0)
+    i1 = min(math.ceil((cy + reach_y - grid.origin_y) / res) + 1, h)
     if i0 >= i1 or j0 >= j1:
         return
     near = (
@@ -274,15 +270,14 @@ def straighten(
         & ((pt_rooms == a) | (pt_rooms == b))
     )
     side = (pts[near, 0] - cx) * ax + (pts[near, 1] - cy) * ay
-    wrong = (side > grid.res) & (pt_rooms[near] == a) | (side < -grid.res) & (pt_rooms[near] == b)
+    wrong = (side > res) & (pt_rooms[near] == a) | (side < -res) & (pt_rooms[near] == b)
     if wrong.any():
         return
     win = rooms[i0:i1, j0:j1]
     jj, ii = np.meshgrid(np.arange(j0, j1), np.arange(i0, i1))
-    s = (grid.origin_x + (jj + 0.5) * grid.res - cx) * ax
-    s = s + (grid.origin_y + (ii + 0.5) * grid.res - cy) * ay
-    t = (grid.origin_x + (jj + 0.5) * grid.res - cx) * -ay
-    t = t + (grid.origin_y + (ii + 0.5) * grid.res - cy) * ax
+    px, py = grid.points_of(ii, jj)
+    s = (px - cx) * ax + (py - cy) * ay
+    t = (px - cx) * -ay + (py - cy) * ax
     # A cell changes room only within the other room's extent along the wall, so that no
     # sliver of one room runs along the other's wall beyond its end.
     new = win.copy()
@@ -349,9 +344,7 @@ def open_door(
     rooms: npt.NDArray[np.int16],
     walls: npt.NDArray[np.bool_],
     doors: npt.NDArray[np.bool_],
-    origin_x: float,
-    origin_y: float,
-    res: float,
+    grid: Grid,
     centre: tuple[float, float],
     pair: tuple[int, int],
     cfg: FloorplanConfig,
@@ -359,9 +352,8 @@ def open_door(
     """Turn the wall cells between rooms ``pair`` within ``door_radius`` of ``centre`` into
     doorway cells (in place). Walls to the outside or to third rooms stay closed."""
     h, w = rooms.shape
-    r_cells = math.ceil(cfg.door_radius / res) + cfg.wall_cells + 1
-    ci = math.floor((centre[1] - origin_y) / res)
-    cj = math.floor((centre[0] - origin_x) / res)
+    r_cells = math.ceil(cfg.door_radius / grid.resolution) + cfg.wall_cells + 1
+    ci, cj = grid.cell_of(*centre)
     i0, i1 = max(ci - r_cells, 0), min(ci + r_cells + 1, h)
     j0, j1 = max(cj - r_cells, 0), min(cj + r_cells + 1, w)
     if i0 >= i1 or j0 >= j1:
@@ -371,93 +363,11 @@ def open_door(
     near_a = cv2.dilate((win == pair[0]).astype(np.uint8), kernel) > 0
     near_b = cv2.dilate((win == pair[1]).astype(np.uint8), kernel) > 0
     ii, jj = np.mgrid[i0:i1, j0:j1]
-    px = origin_x + (jj + 0.5) * res
-    py = origin_y + (ii + 0.5) * res
+    px, py = grid.points_of(ii, jj)
     disc = np.hypot(px - centre[0], py - centre[1]) <= cfg.door_radius
     hit = disc & near_a & near_b & walls[i0:i1, j0:j1] & ((win == pair[0]) | (win == pair[1]))
     walls[i0:i1, j0:j1] &= ~hit
     doors[i0:i1, j0:j1] |= hit
-
-
-def facades(
-    rooms: npt.NDArray[np.int16],
-    walls: npt.NDArray[np.bool_],
-    grid: _Grid,
-    labels: Sequence[str],
-    doors: Sequence[DoorSite],
-) -> npt.NDArray[np.bool_]:
-    """Wall cells with windows: in each room that is not a corridor, the outer wall (facing
-    the outside) on the side opposite its doors, as in an office floor whose rooms open onto
-    an inner corridor and look out on the other side. A room without a door gets none."""
-    h, w = rooms.shape
-    out = np.zeros((h, w), np.bool_)
-    outside = np.pad(rooms == OUTSIDE, 1, constant_values=True)
-    for room, label in enumerate(labels):
-        if label.startswith("CR"):
-            continue
-        centres = np.array([d.centre for d in doors if room in d.rooms])
-        ii, jj = np.nonzero(rooms == room)
-        if len(centres) == 0 or ii.size == 0:
-            continue
-        # from the room's middle toward its doors, in metres
-        dx = float(centres[:, 0].mean()) - (grid.origin_x + (float(jj.mean()) + 0.5) * grid.res)
-        dy = float(centres[:, 1].mean()) - (grid.origin_y + (float(ii.mean()) + 0.5) * grid.res)
-        if abs(dx) >= abs(dy):
-            di, dj = 0, -1 if dx > 0 else 1
-        else:
-            di, dj = -1 if dy > 0 else 1, 0
-        beyond = outside[1 + di : 1 + di + h, 1 + dj : 1 + dj + w]
-        out |= walls & (rooms == room) & beyond
-    return out
-
-
-def room_lamps(
-    rooms: npt.NDArray[np.int16],
-    walls: npt.NDArray[np.bool_],
-    grid: _Grid,
-    cfg: FloorplanConfig,
-) -> npt.NDArray[np.bool_]:
-    """Ceiling lamp panels, room by room: 1 m squares (on whole metres, as the ceiling
-    texture tiles) in a grid of ``lamp_spacing`` centred on each room's extent, its first
-    spacing along the room's long side; a room too small for the grid gets one panel at its
-    most open spot. Office buildings light every room from its own ceiling, which is what
-    keeps COLD's rooms recognisable at night."""
-    h, w = rooms.shape
-    free = (rooms != OUTSIDE) & ~walls
-    lamps = np.zeros((h, w), np.bool_)
-    res = grid.res
-    x_of = grid.origin_x + (np.arange(w) + 0.5) * res
-    y_of = grid.origin_y + (np.arange(h) + 0.5) * res
-    metre_x = np.floor(x_of).astype(np.int64)
-    metre_y = np.floor(y_of).astype(np.int64)
-    for room in range(int(rooms.max()) + 1):
-        mine = free & (rooms == room)
-        if not mine.any():
-            continue
-        ii, jj = np.nonzero(mine)
-        x0, x1 = float(x_of[jj.min()]), float(x_of[jj.max()])
-        y0, y1 = float(y_of[ii.min()]), float(y_of[ii.max()])
-        along, across = cfg.lamp_spacing
-        sx, sy = (along, across) if x1 - x0 >= y1 - y0 else (across, along)
-        panels = np.zeros((h, w), np.bool_)
-        for cx in _lamp_rows((x0 + x1) / 2, (x1 - x0) / 2, sx):
-            for cy in _lamp_rows((y0 + y1) / 2, (y1 - y0) / 2, sy):
-                on_x = metre_x == math.floor(cx)
-                panels |= on_x[None, :] & (metre_y == math.floor(cy))[:, None]
-        panels &= mine
-        if not panels.any():
-            dist = cv2.distanceTransform(mine.astype(np.uint8), cv2.DIST_L2, 3)
-            i, j = np.unravel_index(int(np.argmax(dist)), dist.shape)
-            panels = (metre_x == metre_x[j])[None, :] & (metre_y == metre_y[i])[:, None] & mine
-        lamps |= panels
-    return lamps
-
-
-def _lamp_rows(centre: float, half: float, spacing: float) -> list[float]:
-    """Lamp positions symmetric about ``centre``, ``spacing`` apart, at least 0.5 m inside
-    ``centre +- half``."""
-    n = max(int((2 * half - 1.0) // spacing) + 1, 1)
-    return [centre + (k - (n - 1) / 2) * spacing for k in range(n)]
 
 
 def frames_on_free(plan: FloorPlan, frames: Iterable[ColdFrame]) -> npt.NDArray[np.bool_]:

@@ -1,4 +1,4 @@
-"""Drifting wheel odometry alongside a true path (issue 3, item 3).
+"""Drifting wheel odometry alongside a true path.
 
 Each step between two true poses is split into a rotation, a translation and a second
 rotation, and each part is perturbed as in the odometry motion model of Thrun, Burgard and

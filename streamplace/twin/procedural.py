@@ -1,4 +1,4 @@
-"""Procedural COLD-like labs from a seed (issue 3, item 2).
+"""Procedural COLD-like labs from a seed.
 
 A lab is a corridor, straight or L-shaped, about 2 m wide, with rooms of COLD's categories
 on both sides (Ullah et al. 2007, "The COLD Database", sec. 3: corridors, printer areas,

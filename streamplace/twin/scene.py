@@ -1,6 +1,6 @@
 """The twin's scene: per-room appearance and the furniture placed in each room.
 
-"One lab, one look" (issue 3, item 4): COLD trains on one sequence and tests on another of
+"One lab, one look": COLD trains on one sequence and tests on another of
 the same lab, so a room's textures, colours and furniture style are fixed by the lab and the
 room label, through :func:`~streamplace.twin.textures.stable_seed`, never by the sequence or
 the geometry. Rooms of one category in a lab (``2PO1``, ``2PO2``) share the category's style

@@ -1,4 +1,4 @@
-"""The twin's task is learnable but hard, like COLD (issue 3, "done when").
+"""The twin's task is learnable but hard, like COLD (thesis table 5.2: 70-90% per frame).
 
 Baseline: 1-nearest-neighbour on 32x24 grey tiny images with per-image mean/std
 normalization (thesis section 3.3's preprocessing), trained on one cloudy run of procedural
