@@ -109,8 +109,7 @@ def test_night_auto_exposure_pulls_frames_toward_its_target(scene: Scene) -> Non
     them): frame means lie closer to the target than with the fixed gain, never above it by
     much, and the windows are far darker than by day but not black (they mirror the room)."""
     auto = Renderer(scene, "night", 3)
-    fixed = Renderer(scene, "night", 3)
-    fixed.light = dataclasses.replace(fixed.light, target_mean=0.0)
+    fixed = Renderer(scene, "night", 3, light=dataclasses.replace(auto.light, target_mean=0.0))
     target = auto.light.target_mean
     a = np.array([auto.render(p).mean() for p in POSES])
     f = np.array([fixed.render(p).mean() for p in POSES])
@@ -133,7 +132,7 @@ def test_wall_distance_and_projection_are_exact() -> None:
     # The east wall's face is at x = 9.9 (the wall is the last cell column).
     geo = r.geometry(Pose(7.9, 2.0, 0.0))
     assert geo.depth[200, CX] == pytest.approx(2.0, abs=1e-4)
-    foot = r.cy + r.fy * CFG.camera_height / 2.0
+    foot = r.camera.cy + r.camera.fy * CFG.camera_height / 2.0
     assert geo.surface[int(foot) - 2, CX] in (WALL, WINDOW)
     assert geo.surface[int(foot) + 2, CX] == FLOOR
     # Perpendicular depth is the same across a wall facing the camera (no fish-eye).
@@ -142,8 +141,8 @@ def test_wall_distance_and_projection_are_exact() -> None:
     geo = r.geometry(Pose(5.0, 2.0, np.pi / 2))
     assert geo.depth[200, CX] == pytest.approx(1.9, abs=1e-4)
     # The field of view: a point 34.45 degrees right of the axis is the image's edge.
-    assert np.degrees(2 * np.arctan(CFG.width / 2 / r.fx)) == pytest.approx(68.9)
-    assert np.degrees(2 * np.arctan(CFG.height / 2 / r.fy)) == pytest.approx(54.4)
+    assert np.degrees(2 * np.arctan(CFG.width / 2 / r.camera.fx)) == pytest.approx(68.9)
+    assert np.degrees(2 * np.arctan(CFG.height / 2 / r.camera.fy)) == pytest.approx(54.4)
 
 
 def test_furniture_occludes_the_wall_at_its_distance() -> None:
@@ -204,13 +203,13 @@ def test_view_through_a_doorway_shows_the_next_room(scene: Scene, cloudy: Render
 
 def test_closed_doors_and_moved_objects_vary_by_run(scene: Scene) -> None:
     runs = [Renderer(scene, "cloudy", s) for s in range(6)]
-    closed = [int(r.solid.sum()) for r in runs]
+    closed = [len(r.changes.closed) for r in runs]
     assert len(set(closed)) > 1  # some runs close doors others leave open
-    moved = [tuple(b for b in r.boxes if b.movable) for r in runs]
+    moved = [tuple(b for b in r.changes.boxes if b.movable) for r in runs]
     assert len(set(moved)) == len(moved)
-    people = [sum(b.kind == "person" for b in r.boxes) for r in runs]
+    people = [sum(b.kind == "person" for b in r.changes.boxes) for r in runs]
     assert max(people) >= 1
-    fixed = [tuple(b for b in r.boxes if not b.movable) for r in runs]
+    fixed = [tuple(b for b in r.changes.boxes if not b.movable) for r in runs]
     assert len(set(fixed)) == 1  # desks, shelves and stairs stay where they are
     # The door on the path is never closed.
     for r in runs:
@@ -222,7 +221,7 @@ def test_closed_doors_and_moved_objects_vary_by_run(scene: Scene) -> None:
 def test_people_and_moved_objects_stay_off_the_path(scene: Scene) -> None:
     plan = scene.plan
     for seed in range(5):
-        for box in Renderer(scene, "cloudy", seed).boxes:
+        for box in Renderer(scene, "cloudy", seed).changes.boxes:
             if box.movable:
                 i0, j0 = plan.cell_of(box.x0, box.y0)
                 i1, j1 = plan.cell_of(box.x1, box.y1)
@@ -234,7 +233,8 @@ def test_motion_blur_smears_horizontally(cloudy: Renderer) -> None:
     pose = POSES[2]
     still = cloudy.render(pose)
     turning = cloudy.render(pose, yaw_rate=-0.6)
-    length = round(0.6 * CFG.exposure_s * cloudy.fx)  # pixels swept while the shutter is open
+    # pixels swept while the shutter is open
+    length = round(0.6 * CFG.exposure_s * cloudy.camera.fx)
     assert length >= 8
     np.testing.assert_array_equal(turning, cv2.blur(still, (length, 1)))
 
