@@ -9,6 +9,10 @@ slab-tested per column (Kay and Kajiya 1986) and the nearest few are drawn far t
 row spans. Every pixel ends as an index into one texture atlas and a cell of the plan grid
 (:class:`Geometry`), from which :mod:`streamplace.twin.shading` lights it.
 
+This module is over 400 lines on purpose: it is one ray caster, whose wall traversal, floor
+and ceiling projection and box slab test share the padded grids and the intrinsics built
+in :class:`Camera`; split apart they would pass a dozen arrays back and forth per frame.
+
 The ray caster works on the *padded* grid: the plan's grid with a solid border of one cell,
 so that every ray stops; padded cell (i, j) is plan cell (i - 1, j - 1), and positions on it
 are in cells (metres / resolution, plus one).
@@ -25,8 +29,9 @@ import numpy.typing as npt
 
 from streamplace.cold import Pose
 from streamplace.twin import textures as tx
+from streamplace.twin.furniture import Box
 from streamplace.twin.plan import OUTSIDE
-from streamplace.twin.scene import Box, Scene
+from streamplace.twin.scene import Scene
 from streamplace.twin.variation import RunChanges
 
 F32 = npt.NDArray[np.float32]

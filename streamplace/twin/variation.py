@@ -17,7 +17,8 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.twin import textures as tx
-from streamplace.twin.scene import Box, Doorway, Scene
+from streamplace.twin.furniture import Box
+from streamplace.twin.scene import Doorway, Scene
 
 
 @dataclass(frozen=True)
