@@ -145,9 +145,7 @@ def test_a_lab_folder_gives_one_building_per_part(cold_samples: Path) -> None:
 
 
 def test_files_that_disagree_are_refused_with_the_offset(tmp_path: Path) -> None:
-    files = synthetic_lab(
-        tmp_path, seq1_cloudy1={}, seq2_cloudy1={"shift": (0.0, 1.0)}
-    )
+    files = synthetic_lab(tmp_path, seq1_cloudy1={}, seq2_cloudy1={"shift": (0.0, 1.0)})
     with pytest.raises(UsageError, match=r"1\.00 m apart.*--force-merge"):
         jobs_from_places(files, "cloudy", None)
     jobs = jobs_from_places(files, "cloudy", None, force_merge=True)
@@ -248,3 +246,35 @@ def _as_cold(frame):  # type: ignore[no-untyped-def]
     from streamplace.cold import ColdFrame, PlaceLabel
 
     return ColdFrame(0, frame.stamp_ns, frame.pose, PlaceLabel.parse(frame.label), Path(frame.name))
+
+
+def test_the_command_renders_a_lab_part_through_one_building(
+    cold_samples: Path, tmp_path: Path
+) -> None:
+    import json
+
+    from click.testing import CliRunner
+
+    from streamplace.cli.twin import render_command
+    from streamplace.cold import open_sequence
+
+    lab = cold_samples / "saarbruecken"
+    args = [
+        "--places",
+        str(places(lab, "seq3_cloudy1")),
+        "--places",
+        str(places(lab, "seq4_cloudy1")),
+    ]
+    args += ["--condition", "night", "--run", "2", "-o", str(tmp_path), "--max-frames", "2"]
+    result = CliRunner().invoke(render_command, [*args, "--every", "200", "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert result.output.count("rendered 2 frames") == 2
+    for name in ("seq3_night2", "seq4_night2"):
+        seq = open_sequence(tmp_path / "saarbruecken" / name)
+        frames = list(seq.frames())
+        assert len(frames) == 2 and all(f.read_jpeg() for f in frames)
+        doc = json.loads((tmp_path / "saarbruecken" / name / "twin.json").read_text())
+        assert doc["run"] == 2 and len(doc["building"]) == 2
+    # again without --force: refused before anything is rendered
+    again = CliRunner().invoke(render_command, [*args, "--no-progress"])
+    assert again.exit_code == 2 and "exists" in again.output

@@ -1,4 +1,4 @@
-"""Benchmark: the twin's rendering rate at 640x480 on one core (issue 3 target: >= 30 frames/s).
+"""Benchmark: the twin's rendering rate at 640x480 on one core (target: >= 30 frames/s).
 
 Renders the frames of a real planned tour (procedural lab ``--seed``, extended path,
 sequence 2) with the real code path (``build_scene`` + ``Renderer.render``), under each
