@@ -148,13 +148,15 @@ def rectilinear_rooms(
 ) -> npt.NDArray[np.int16]:
     """(H, W) room index per cell of a grid of ``shape``, from the grid ``cells`` ((N, 2)
     rows and columns) of the path's points, of rooms ``pt_rooms``, and each room's growth
-    in cells: each room the union of its :func:`cover` blocks;
-    where boxes of several rooms overlap, the room with the nearest point (Chebyshev
-    distance, ties to the lower index); OUTSIDE where no box reaches."""
+    in cells: each room the union of its :func:`cover` blocks; where blocks of two rooms
+    overlap, a straight cut between their points (:func:`split_overlap`), or else the room
+    with the nearest point (Chebyshev distance, ties to the lower index); OUTSIDE where no
+    block reaches."""
     h, w = shape
     n_rooms = len(growth)
     best = np.full((h, w), np.inf, np.float32)
     rooms = np.full((h, w), OUTSIDE, np.int16)
+    blocks: list[tuple[int, Box]] = []
     for room in range(n_rooms):
         mine = pt_rooms == room
         if not mine.any():
@@ -166,7 +168,56 @@ def rectilinear_rooms(
         covered = np.zeros((h, w), np.bool_)
         for block in cover(cells[mine], reach, int(growth[room])):
             covered[block.window(shape)] = True
+            blocks.append((room, block))
         nearer = covered & (dist < best)
         best[nearer] = dist[nearer]
         rooms[nearer] = room
+    for k, (room_a, a) in enumerate(blocks):
+        for room_b, b in blocks[k + 1 :]:
+            if room_a != room_b:
+                split_overlap(rooms, cells, pt_rooms, (room_a, a), (room_b, b))
     return rooms
+
+
+def split_overlap(
+    rooms: npt.NDArray[np.int16],
+    cells: npt.NDArray[np.int64],
+    pt_rooms: npt.NDArray[np.int64],
+    first: tuple[int, Box],
+    second: tuple[int, Box],
+) -> None:
+    """Where the blocks of two rooms overlap, put the boundary between the rooms on one
+    straight grid line across the overlap's thinner side, midway between the two rooms'
+    points in their blocks (in place). Left to the Voronoi partition where the points of
+    the two rooms interleave along that side, or where a third room holds the cells."""
+    (ra, a), (rb, b) = first, second
+    i0, i1 = max(a.i0, b.i0), min(a.i1, b.i1)
+    j0, j1 = max(a.j0, b.j0), min(a.j1, b.j1)
+    if i0 > i1 or j0 > j1:
+        return
+    axis = 0 if (i1 - i0) <= (j1 - j0) else 1  # cut across rows (a horizontal line) or columns
+    inside_a = _inside(cells, a) & (pt_rooms == ra)
+    inside_b = _inside(cells, b) & (pt_rooms == rb)
+    if not inside_a.any() or not inside_b.any():
+        return
+    ca, cb = cells[inside_a, axis], cells[inside_b, axis]
+    if ca.max() < cb.min():
+        low, high, low_room, high_room = int(ca.max()), int(cb.min()), ra, rb
+    elif cb.max() < ca.min():
+        low, high, low_room, high_room = int(cb.max()), int(ca.min()), rb, ra
+    else:
+        return
+    cut = (low + high) // 2  # the last row (or column) of the lower room
+    window = rooms[i0 : i1 + 1, j0 : j1 + 1]
+    index = np.arange(i0, i1 + 1)[:, None] if axis == 0 else np.arange(j0, j1 + 1)[None, :]
+    pair = (window == ra) | (window == rb)
+    window[pair & (index <= cut)] = low_room
+    window[pair & (index > cut)] = high_room
+
+
+def _inside(cells: npt.NDArray[np.int64], box: Box) -> npt.NDArray[np.bool_]:
+    inside: npt.NDArray[np.bool_] = (
+        (cells[:, 0] >= box.i0) & (cells[:, 0] <= box.i1)
+        & (cells[:, 1] >= box.j0) & (cells[:, 1] <= box.j1)
+    )
+    return inside
