@@ -51,7 +51,7 @@ from streamplace.twin.names import path_kind, sequence_name
 from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.plan import FloorPlan, keep_free_mask
 from streamplace.twin.procedural import lab_name, procedural_plan
-from streamplace.twin.redrive import redrive
+from streamplace.twin.redrive import RUN_GAP_NS, redrive
 from streamplace.twin.sequence import (
     FrameRenderer,
     TwinFrame,
@@ -70,7 +70,6 @@ RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRe
 #: adds the robot's half width on top), metres.
 _PATH_RADIUS = 0.1
 _DAY_NS = 86_400 * 1_000_000_000
-_RUN_GAP_NS = 2 * 3_600 * 1_000_000_000  # runs of one sequence start two hours apart
 
 
 class RenderJob(NamedTuple):
@@ -205,7 +204,7 @@ def job_from_procedural(
 
     As in COLD, each run is a drive of its own along the sequence's kind of path: runs
     differ in the tour (run 1 is the sequence's reference drive) and in time (runs are
-    _RUN_GAP_NS apart, so several runs pack into one log). Conditions of one run share the
+    RUN_GAP_NS apart, so several runs pack into one log). Conditions of one run share the
     drive, so that they differ in appearance only.
     """
     if seed < 0:
@@ -216,7 +215,7 @@ def job_from_procedural(
         raise UsageError(f"--run must be at least 1, got {run}")
     plan = procedural_plan(seed)
     config = TourConfig()
-    start_ns = config.motion.start_ns + (number - 1) * _DAY_NS + (run - 1) * _RUN_GAP_NS
+    start_ns = config.motion.start_ns + (number - 1) * _DAY_NS + (run - 1) * RUN_GAP_NS
     config = replace(config, motion=replace(config.motion, start_ns=start_ns))
     drive = [seed, number] if run == 1 else [seed, number, run]
     tour = plan_tour(plan, cold_route(plan, number), drive, config)

@@ -27,6 +27,9 @@ from streamplace.cold import ColdFrame, Pose
 
 F64 = npt.NDArray[np.float64]
 
+#: Runs of one sequence start this far apart (so that several runs pack into one log), ns.
+RUN_GAP_NS = 2 * 3_600 * 1_000_000_000
+
 #: Whether a map-frame pose with a label is acceptable (inside that room, on free floor).
 PoseCheck = Callable[[Pose, str], bool]
 
@@ -41,7 +44,7 @@ class DriveConfig:
     heading_period_s: tuple[float, float] = (6.0, 20.0)  # periods of the heading change, s
     pace: tuple[float, float] = (0.8, 1.25)  # range of the stretch of each interval
     pace_period_s: tuple[float, float] = (20.0, 60.0)  # periods of the pace change, s
-    run_gap_ns: int = 2 * 3_600 * 1_000_000_000  # run K starts (K - 1) times this later
+    run_gap_ns: int = RUN_GAP_NS  # run K starts (K - 1) times this later
     tangent_reach: float = 0.5  # metres either side over which the path direction is taken
     shrink_steps: tuple[float, ...] = (1.0, 0.75, 0.5, 0.25, 0.0)  # offset scales tried
     smooth_frames: int = 5  # the scale is the minimum over this many frames either side

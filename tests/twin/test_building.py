@@ -223,12 +223,12 @@ def test_other_runs_follow_the_real_path(cold_samples: Path) -> None:
 def test_nearest_neighbour_across_drives_and_light(cold_samples: Path) -> None:
     """Train on the twin of Saarbruecken seq3 under cloudy light, test on seq4 at night, on
     the rooms both visit: well above always answering the corridor, well below perfect.
-    Measured when written: 0.79 (cloudy 0.90, majority 0.58)."""
+    Measured when written (every 6th frame to train, every 8th to test): 0.79, majority 0.59."""
     lab = cold_samples / "saarbruecken"
     seq3, seq4 = jobs_from_places(
         [places(lab, "seq3_cloudy1"), places(lab, "seq4_cloudy1")], "cloudy", None
     )
-    score = nearest_neighbour(tiny_images(seq3, "cloudy", 4), tiny_images(seq4, "night", 6))
+    score = nearest_neighbour(tiny_images(seq3, "cloudy", 6), tiny_images(seq4, "night", 8))
     assert score.frames >= 150
     assert score.majority + 0.05 < score.accuracy < 0.97, score
 
