@@ -1,14 +1,15 @@
-"""Floor plans grown from a real COLD ``places.lst`` (issue 3, item 1).
+"""Floor plans grown from real COLD ``places.lst`` files.
 
 The COLD label files hold the robot's localization pose in every image name, so the rooms
 can be rebuilt around the path the robot really drove (Ullah et al. 2007, "The COLD
-Database"): every cell within a room's growth radius of the trajectory belongs to the room
-of its nearest labelled point (a discrete Voronoi partition of the labelled positions),
-walls stand where two rooms meet and around the outside, and a doorway opens wherever the
-path crosses from one room into another. Growth uses the Chebyshev distance, so rooms come
-out as unions of axis-aligned squares, and near each doorway the boundary between its two
-rooms is made one straight wall line across the direction the robot crossed in (COLD's
-labels switch at the door), instead of the Voronoi partition's 45-degree steps. The path,
+Database"): each room is a union of axis-aligned boxes around its labelled points, grown
+by the room's radius (:mod:`streamplace.twin.rectilinear`); where boxes of two rooms
+overlap, a cell belongs to the room of its nearest labelled point (a discrete Voronoi
+partition); walls stand where two rooms meet and around the outside, and a doorway opens
+wherever the path crosses from one room into another. Near each doorway the boundary
+between its two rooms is made one straight wall line across the direction the robot
+crossed in (COLD's labels switch at the door), instead of the Voronoi partition's
+45-degree steps. Lamps and windows come from :mod:`streamplace.twin.fittings`. The path,
 timestamps and labels themselves are not touched: the renderer draws them exactly as
 recorded.
 """
@@ -27,7 +28,9 @@ import numpy.typing as npt
 
 from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.fittings import facades, room_lamps
+from streamplace.twin.plan import OUTSIDE, FloorPlan, Grid
+from streamplace.twin.rectilinear import rectilinear_rooms
 
 
 def _default_growth() -> dict[str, float]:
@@ -49,6 +52,7 @@ class FloorplanConfig:
     max_link: float = 0.6  # consecutive poses closer than this are joined by a line, m
     fragment_cells: int = 25  # detached bits of a room up to this size join their surroundings
     straight_width: float = 2.5  # the wall through a doorway is straight this far either side, m
+    lamp_spacing: tuple[float, float] = (2.0, 2.0)  # ceiling lamps along, across a room, m
 
 
 def plan_from_places(places: Path | str, config: FloorplanConfig | None = None) -> FloorPlan:
@@ -75,17 +79,32 @@ def plan_from_frames(
     """Grow a :class:`FloorPlan` around the labelled poses of ``frames`` (in time order).
 
     Room indices follow the labels' order of first appearance. Every frame's own cell is
-    free floor; a frame whose cell is shared with a frame of another room (a doorway
-    crossing inside one cell) may carry the other room's index.
+    free floor in the frame's room, unless a frame of another room shares the cell (a
+    doorway crossing inside one cell): then the cell holds one of the two rooms.
     """
-    cfg = config if config is not None else FloorplanConfig()
     if not frames:
         raise ValueError("plan_from_frames needs at least one frame")
+    return plan_from_paths(lab, [frames], config)
+
+
+def plan_from_paths(
+    lab: str, paths: Sequence[Sequence[ColdFrame]], config: FloorplanConfig | None = None
+) -> FloorPlan:
+    """One :class:`FloorPlan` around several recorded paths of one building (each in time
+    order, all in one pose frame), as :func:`plan_from_frames` builds it around one. A path
+    is never joined to the next: the robot did not drive from the end of one sequence to
+    the start of another. Room indices follow the labels' first appearance, path by path.
+    """
+    cfg = config if config is not None else FloorplanConfig()
+    frames = [f for path in paths for f in path]
+    if not frames:
+        raise ValueError("plan_from_paths needs at least one frame")
     labels: dict[str, int] = {}
     for frame in frames:
         labels.setdefault(frame.label.text, len(labels))
     label_ids = np.array([labels[f.label.text] for f in frames], dtype=np.int64)
     xy = np.array([[f.pose.x, f.pose.y] for f in frames], dtype=np.float64)
+    path_ids = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
     categories = [text.split("-")[0].rstrip("0123456789") for text in labels]
     growth = np.array([cfg.growth.get(c, cfg.default_growth) for c in categories])
 
@@ -96,32 +115,27 @@ def plan_from_frames(
     width = math.ceil((xy[:, 0].max() + margin - origin_x) / res) + 1
     height = math.ceil((xy[:, 1].max() + margin - origin_y) / res) + 1
 
-    pts, pt_rooms = densify_path(xy, label_ids, step=res / 2, max_link=cfg.max_link)
-    cols = np.floor((pts[:, 0] - origin_x) / res).astype(np.int64)
-    rows = np.floor((pts[:, 1] - origin_y) / res).astype(np.int64)
-
-    # Discrete Voronoi partition of the labelled points: each cell takes the room of its
-    # nearest trajectory cell (OpenCV's distance transform with per-pixel labels).
-    seeds = np.ones((height, width), dtype=np.uint8)
-    seeds[rows, cols] = 0
-    dist, nearest = cv2.distanceTransformWithLabels(
-        seeds, cv2.DIST_C, 3, labelType=cv2.DIST_LABEL_PIXEL
+    pts, pt_rooms = densify_path(
+        xy, label_ids, step=res / 2, max_link=cfg.max_link, path_ids=path_ids
     )
-    seed_room = np.full(int(nearest.max()) + 1, OUTSIDE, dtype=np.int16)
-    seed_room[nearest[rows, cols]] = pt_rooms.astype(np.int16)
-    cell_room = seed_room[nearest]
-    inside = dist * res <= growth[np.maximum(cell_room, 0)] + 1e-9
-    rooms = np.where(inside & (cell_room != OUTSIDE), cell_room, OUTSIDE).astype(np.int16)
+    grid = Grid(origin_x, origin_y, res)
+    rows, cols = grid.cells_of(pts)
+
+    # Each room a union of axis-aligned boxes around its points; where boxes overlap, the
+    # room of the nearest point (a Voronoi partition restricted to the covering rooms).
+    growth_cells = np.round(growth / res).astype(np.int64)
+    cells = np.stack([rows, cols], axis=1)
+    rooms = rectilinear_rooms(cells, pt_rooms, (height, width), growth_cells)
     merge_fragments(rooms, cfg.fragment_cells)
-    grid = _Grid(origin_x, origin_y, res)
-    for door in door_sites(xy, label_ids):
+    sites = door_sites(xy, label_ids, path_ids=path_ids)
+    for door in sites:
         straighten(rooms, grid, door, pts, pt_rooms, float(growth.max()), cfg.straight_width)
     merge_fragments(rooms, cfg.fragment_cells)
 
     walls = room_walls(rooms, cfg.wall_cells)
     doors = np.zeros_like(walls)
-    for (cx, cy), a, b in path_crossings(xy, label_ids):
-        open_door(rooms, walls, doors, origin_x, origin_y, res, (cx, cy), (a, b), cfg)
+    for (cx, cy), a, b in path_crossings(xy, label_ids, path_ids=path_ids):
+        open_door(rooms, walls, doors, grid, (cx, cy), (a, b), cfg)
     # The recorded path must stay on free floor: where it still touches a wall (two rooms'
     # paths pass within a wall's width of each other), that wall cell becomes a doorway.
     on_path = np.zeros_like(walls)
@@ -138,6 +152,8 @@ def plan_from_frames(
         walls=walls,
         doors=doors,
         labels=tuple(labels),
+        lamps=room_lamps(rooms, walls, grid, cfg.lamp_spacing),
+        windows=facades(rooms, walls, grid, list(labels), sites),
     )
 
 
@@ -147,18 +163,21 @@ def densify_path(
     *,
     step: float,
     max_link: float,
+    path_ids: npt.NDArray[np.int64] | None = None,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """Points every ``step`` metres along the path, each with a room id.
 
     Consecutive poses closer than ``max_link`` are joined by a straight line; a segment
     between two rooms gives its first half to the earlier room and its second half to the
-    later one, so the boundary between them falls midway, where the robot crossed.
+    later one, so the boundary between them falls midway, where the robot crossed. Poses
+    of different ``path_ids`` (recorded paths) are never joined.
     """
     out_xy: list[npt.NDArray[np.float64]] = [xy]
     out_id: list[npt.NDArray[np.int64]] = [label_ids]
     seg = np.diff(xy, axis=0)
     length = np.hypot(seg[:, 0], seg[:, 1])
-    for k in np.flatnonzero((length > step) & (length <= max_link)):
+    linked = (length > step) & (length <= max_link) & _same_path(path_ids, len(xy))
+    for k in np.flatnonzero(linked):
         n = math.ceil(length[k] / step)
         t = np.arange(1, n) / n
         out_xy.append(xy[k] + t[:, None] * seg[k])
@@ -166,10 +185,12 @@ def densify_path(
     return np.concatenate(out_xy), np.concatenate(out_id)
 
 
-class _Grid(NamedTuple):
-    origin_x: float
-    origin_y: float
-    res: float
+def _same_path(path_ids: npt.NDArray[np.int64] | None, n: int) -> npt.NDArray[np.bool_]:
+    """(n - 1,) True where pose k and pose k + 1 belong to one recorded path."""
+    if path_ids is None:
+        return np.ones(max(n - 1, 0), dtype=np.bool_)
+    same: npt.NDArray[np.bool_] = path_ids[1:] == path_ids[:-1]
+    return same
 
 
 class DoorSite(NamedTuple):
@@ -183,12 +204,17 @@ class DoorSite(NamedTuple):
 
 
 def door_sites(
-    xy: npt.NDArray[np.float64], label_ids: npt.NDArray[np.int64], merge: float = 1.0
+    xy: npt.NDArray[np.float64],
+    label_ids: npt.NDArray[np.int64],
+    merge: float = 1.0,
+    path_ids: npt.NDArray[np.int64] | None = None,
 ) -> list[DoorSite]:
-    """Crossings between the same two rooms within ``merge`` metres are one doorway."""
+    """Crossings between the same two rooms within ``merge`` metres are one doorway (also
+    across recorded paths; a pose and the next pose of another path are no crossing)."""
     groups: list[tuple[list[npt.NDArray[np.float64]], tuple[float, float], tuple[int, int]]] = []
     n = len(xy)
-    for k in np.flatnonzero(label_ids[1:] != label_ids[:-1]).tolist():
+    switch = (label_ids[1:] != label_ids[:-1]) & _same_path(path_ids, n)
+    for k in np.flatnonzero(switch).tolist():
         a, b = int(label_ids[k]), int(label_ids[k + 1])
         mid = (xy[k] + xy[k + 1]) / 2
         step = xy[k + 1] - xy[k]
@@ -215,7 +241,7 @@ def door_sites(
 
 def straighten(
     rooms: npt.NDArray[np.int16],
-    grid: _Grid,
+    grid: Grid,
     door: DoorSite,
     pts: npt.NDArray[np.float64],
     pt_rooms: npt.NDArray[np.int64],
@@ -231,10 +257,11 @@ def straighten(
     h, w = rooms.shape
     reach_x = depth if ax else width
     reach_y = depth if ay else width
-    j0 = max(math.floor((cx - reach_x - grid.origin_x) / grid.res), 0)
-    j1 = min(math.ceil((cx + reach_x - grid.origin_x) / grid.res) + 1, w)
-    i0 = max(math.floor((cy - reach_y - grid.origin_y) / grid.res), 0)
-    i1 = min(math.ceil((cy + reach_y - grid.origin_y) / grid.res) + 1, h)
+    res = grid.resolution
+    j0 = max(math.floor((cx - reach_x - grid.origin_x) / res), 0)
+    j1 = min(math.ceil((cx + reach_x - grid.origin_x) / res) + 1, w)
+    i0 = max(math.floor((cy - reach_y - grid.origin_y) / res), 0)
+    i1 = min(math.ceil((cy + reach_y - grid.origin_y) / res) + 1, h)
     if i0 >= i1 or j0 >= j1:
         return
     near = (
@@ -243,15 +270,14 @@ def straighten(
         & ((pt_rooms == a) | (pt_rooms == b))
     )
     side = (pts[near, 0] - cx) * ax + (pts[near, 1] - cy) * ay
-    wrong = (side > grid.res) & (pt_rooms[near] == a) | (side < -grid.res) & (pt_rooms[near] == b)
+    wrong = (side > res) & (pt_rooms[near] == a) | (side < -res) & (pt_rooms[near] == b)
     if wrong.any():
         return
     win = rooms[i0:i1, j0:j1]
     jj, ii = np.meshgrid(np.arange(j0, j1), np.arange(i0, i1))
-    s = (grid.origin_x + (jj + 0.5) * grid.res - cx) * ax
-    s = s + (grid.origin_y + (ii + 0.5) * grid.res - cy) * ay
-    t = (grid.origin_x + (jj + 0.5) * grid.res - cx) * -ay
-    t = t + (grid.origin_y + (ii + 0.5) * grid.res - cy) * ax
+    px, py = grid.points_of(ii, jj)
+    s = (px - cx) * ax + (py - cy) * ay
+    t = (px - cx) * -ay + (py - cy) * ax
     # A cell changes room only within the other room's extent along the wall, so that no
     # sliver of one room runs along the other's wall beyond its end.
     new = win.copy()
@@ -286,12 +312,15 @@ def merge_fragments(rooms: npt.NDArray[np.int16], max_cells: int) -> None:
 
 
 def path_crossings(
-    xy: npt.NDArray[np.float64], label_ids: npt.NDArray[np.int64]
+    xy: npt.NDArray[np.float64],
+    label_ids: npt.NDArray[np.int64],
+    path_ids: npt.NDArray[np.int64] | None = None,
 ) -> list[tuple[tuple[float, float], int, int]]:
     """Where the path goes from one room to another: (midpoint, from room, to room), deduplicated
     to one entry per 0.1 m cell and room pair."""
     seen: dict[tuple[int, int, int, int], tuple[tuple[float, float], int, int]] = {}
-    for k in np.flatnonzero(label_ids[1:] != label_ids[:-1]):
+    switch = (label_ids[1:] != label_ids[:-1]) & _same_path(path_ids, len(xy))
+    for k in np.flatnonzero(switch):
         mid = (xy[k] + xy[k + 1]) / 2
         a, b = int(label_ids[k]), int(label_ids[k + 1])
         key = (round(mid[0] * 10), round(mid[1] * 10), min(a, b), max(a, b))
@@ -315,9 +344,7 @@ def open_door(
     rooms: npt.NDArray[np.int16],
     walls: npt.NDArray[np.bool_],
     doors: npt.NDArray[np.bool_],
-    origin_x: float,
-    origin_y: float,
-    res: float,
+    grid: Grid,
     centre: tuple[float, float],
     pair: tuple[int, int],
     cfg: FloorplanConfig,
@@ -325,9 +352,8 @@ def open_door(
     """Turn the wall cells between rooms ``pair`` within ``door_radius`` of ``centre`` into
     doorway cells (in place). Walls to the outside or to third rooms stay closed."""
     h, w = rooms.shape
-    r_cells = math.ceil(cfg.door_radius / res) + cfg.wall_cells + 1
-    ci = math.floor((centre[1] - origin_y) / res)
-    cj = math.floor((centre[0] - origin_x) / res)
+    r_cells = math.ceil(cfg.door_radius / grid.resolution) + cfg.wall_cells + 1
+    ci, cj = grid.cell_of(*centre)
     i0, i1 = max(ci - r_cells, 0), min(ci + r_cells + 1, h)
     j0, j1 = max(cj - r_cells, 0), min(cj + r_cells + 1, w)
     if i0 >= i1 or j0 >= j1:
@@ -337,8 +363,7 @@ def open_door(
     near_a = cv2.dilate((win == pair[0]).astype(np.uint8), kernel) > 0
     near_b = cv2.dilate((win == pair[1]).astype(np.uint8), kernel) > 0
     ii, jj = np.mgrid[i0:i1, j0:j1]
-    px = origin_x + (jj + 0.5) * res
-    py = origin_y + (ii + 0.5) * res
+    px, py = grid.points_of(ii, jj)
     disc = np.hypot(px - centre[0], py - centre[1]) <= cfg.door_radius
     hit = disc & near_a & near_b & walls[i0:i1, j0:j1] & ((win == pair[0]) | (win == pair[1]))
     walls[i0:i1, j0:j1] &= ~hit
