@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from streamplace.cold import CONDITIONS, Pose
+from streamplace.cold import CONDITIONS, Pose, path_kind, sequence_name
 from streamplace.errors import UsageError
 from streamplace.twin.building import (
     Building,
@@ -47,7 +47,6 @@ from streamplace.twin.building import (
     turn,
 )
 from streamplace.twin.floorplan import densify_path
-from streamplace.twin.names import path_kind, sequence_name
 from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.plan import FloorPlan, keep_free_mask
 from streamplace.twin.procedural import lab_name, procedural_plan

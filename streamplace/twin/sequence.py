@@ -26,6 +26,8 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import (
+    SEQUENCE_RE,
+    TWIN_MARKER,
     ColdFrame,
     Pose,
     format_image_name,
@@ -34,7 +36,6 @@ from streamplace.cold import (
 )
 from streamplace.errors import UsageError
 from streamplace.twin.motion import Tour
-from streamplace.twin.names import MARKER, SEQUENCE_NAME
 from streamplace.twin.redrive import Drive
 
 #: Renders the camera image at a pose, turning at ``yaw_rate`` rad/s, as JPEG bytes.
@@ -191,7 +192,7 @@ def write_sequence(
     each image (for a progress bar). ``meta`` (JSON values) goes into ``twin.json`` with the
     frame count. Returns the sequence folder.
     """
-    if not SEQUENCE_NAME.match(name):
+    if not SEQUENCE_RE.match(name):
         raise UsageError(f"{name}: sequence name must be seq<N>_<cloudy|night|sunny><K>")
     if not lab or "/" in lab or lab.startswith("."):
         raise UsageError(f"{lab!r}: lab name must be a plain folder name")
@@ -204,7 +205,7 @@ def write_sequence(
         count = _write_into(work, frames, render, on_frame)
         doc = {"generator": "streamplace.twin", "lab": lab, "sequence": name, "frames": count}
         doc.update(meta or {})
-        (work / MARKER).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", "utf-8")
+        (work / TWIN_MARKER).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", "utf-8")
         if target.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{name}.old-", dir=target.parent))
             os.replace(target, old / name)

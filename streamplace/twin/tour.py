@@ -19,8 +19,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import numpy.typing as npt
 
+from streamplace.cold import path_kind
 from streamplace.twin.motion import Leg, MotionConfig, Tour, drive_legs
-from streamplace.twin.names import path_kind
 from streamplace.twin.plan import FloorPlan
 from streamplace.twin.roadmap import (
     FreeSpace,

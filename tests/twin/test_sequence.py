@@ -9,12 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
-from streamplace.cold import ColdFrame, PlaceLabel, Pose, open_sequence
+from streamplace.cold import TWIN_MARKER, ColdFrame, PlaceLabel, Pose, open_sequence
 from streamplace.errors import UsageError
 from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.procedural import procedural_plan
 from streamplace.twin.sequence import (
-    MARKER,
     TwinFrame,
     frames_from_cold,
     frames_from_tour,
@@ -60,7 +59,7 @@ def test_written_sequence_reads_back_with_the_cold_reader(tmp_path, tour_frames)
     odom = list(seq.odometry())
     assert [o.stamp_ns for o in odom] == [f.stamp_ns for f in frames]
     assert np.allclose([list(o.pose) for o in odom], [list(f.odom) for f in frames], atol=1e-6)
-    doc = json.loads((folder / MARKER).read_text())
+    doc = json.loads((folder / TWIN_MARKER).read_text())
     assert doc["frames"] == 40 and doc["x"] == 1 and doc["lab"] == "twin1"
     assert sorted(p.name for p in (folder / "std_cam").iterdir()) == sorted(f.name for f in frames)
     assert leftovers(tmp_path / "twin1") == []
