@@ -18,7 +18,13 @@ PACKAGE = Path(streamplace.__file__).parent
 
 #: Each stage of the flow, lowest first; a module may import its own stage and those below.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("streamplace", "streamplace.errors", "streamplace.atomic", "streamplace.console"),
+    (
+        "streamplace",
+        "streamplace.errors",
+        "streamplace.atomic",
+        "streamplace.console",
+        "streamplace.jpeg",
+    ),
     ("streamplace.cold",),
     ("streamplace.twin",),
     ("streamplace.logs",),

@@ -10,12 +10,12 @@ Implements the preprocessing of Hasasneh (2012), chapter 3 (§3.3) and §5.2:
 * ZCA whitening fitted on the training set, x̃ = E (D + εI)^(-1/2) Eᵀ (x - μ) (§3.3.1,
   eq. 3.3-3.4, with the ε regularizer of Bell & Sejnowski 1997 / Coates et al. 2011).
 
-Decoding can go straight to a reduced-scale luma image with OpenCV's
-``IMREAD_REDUCED_GRAYSCALE_{2,4,8}`` (libjpeg's DCT-domain scaling), which skips colour
-conversion and most of the inverse DCT. On 640x480 natural and rendered images the
-resulting tiny image differs from the full-decode path by less than 0.5 grey level on
-average and less than 2 at any pixel (on 0..255; tested in ``tests/test_features.py``),
-at about a quarter of the decoding time.
+Decoding can go straight to a reduced-scale luma image (libjpeg's DCT-domain scaling,
+through :func:`streamplace.jpeg.decode_gray`, strict: a decoder warning is an error naming
+the frame), which skips colour conversion and most of the inverse DCT. On 640x480 natural
+and rendered images the resulting tiny image differs from the full-decode path by less
+than 0.5 grey level on average and less than 2 at any pixel (on 0..255; tested in
+``tests/test_features.py``), at about a quarter of the decoding time.
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.errors import ConfigError, DatasetError, ModelError
+from streamplace.errors import ConfigError, ModelError
+from streamplace.jpeg import decode_gray, decode_rgb, jpeg_size
 
 TINY_WIDTH, TINY_HEIGHT = 32, 24  # 768 pixels, thesis §5.2
 TINY_PIXELS = TINY_WIDTH * TINY_HEIGHT
@@ -36,15 +37,8 @@ Normalization = Literal["local", "zca"]
 NORMALIZATIONS: tuple[Normalization, ...] = ("local", "zca")
 
 _LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
-_REDUCED_FLAGS: tuple[tuple[int, int], ...] = (
-    (8, cv2.IMREAD_REDUCED_GRAYSCALE_8),
-    (4, cv2.IMREAD_REDUCED_GRAYSCALE_4),
-    (2, cv2.IMREAD_REDUCED_GRAYSCALE_2),
-)
-# SOF markers that carry the frame size (all SOFn except DHT C4, JPG C8 and DAC CC).
-_SOF_MARKERS = frozenset(
-    {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
-)
+#: libjpeg's DCT-domain scale-downs, largest first.
+_REDUCTIONS: tuple[int, ...] = (8, 4, 2)
 
 
 def grayscale(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
@@ -69,38 +63,6 @@ def tiny_from_rgb(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
     return tiny_from_gray(grayscale(rgb))
 
 
-def jpeg_size(jpeg: bytes) -> tuple[int, int] | None:
-    """Width and height from a JPEG's SOF header, or None when no SOF segment is found.
-
-    Reads only the marker segments before the first scan, so it costs microseconds.
-    """
-    n = len(jpeg)
-    if n < 4 or jpeg[0] != 0xFF or jpeg[1] != 0xD8:
-        return None
-    i = 2
-    while i + 4 <= n:
-        if jpeg[i] != 0xFF:
-            return None
-        marker = jpeg[i + 1]
-        if marker == 0xFF:  # fill byte
-            i += 1
-            continue
-        if marker == 0xD8 or 0xD0 <= marker <= 0xD7 or marker == 0x01:
-            i += 2
-            continue
-        if marker in (0xD9, 0xDA):  # end of image / start of scan before any SOF
-            return None
-        length = (jpeg[i + 2] << 8) | jpeg[i + 3]
-        if marker in _SOF_MARKERS:
-            if i + 9 > n:
-                return None
-            height = (jpeg[i + 5] << 8) | jpeg[i + 6]
-            width = (jpeg[i + 7] << 8) | jpeg[i + 8]
-            return (width, height) if width > 0 and height > 0 else None
-        i += 2 + length
-    return None
-
-
 def reduction_factor(width: int, height: int) -> int:
     """The largest libjpeg scale-down (8, 4, 2 or 1) that keeps at least 4x the tiny size.
 
@@ -110,7 +72,7 @@ def reduction_factor(width: int, height: int) -> int:
     images, where 1/8 (80x60, then 2.5x2.5 areas over whole 8x8 blocks) gave a mean of
     1-2.2 and a max of 20 grey levels, for only 25% less decoding time.
     """
-    for factor, _flag in _REDUCED_FLAGS:
+    for factor in _REDUCTIONS:
         if width // factor >= 4 * TINY_WIDTH and height // factor >= 4 * TINY_HEIGHT:
             return factor
     return 1
@@ -124,27 +86,11 @@ def tiny_image(jpeg: bytes, *, source: str = "<jpeg>", reduced: bool = True) -> 
     :func:`grayscale`. Raises :class:`DatasetError` naming ``source`` when the bytes are empty,
     corrupt or truncated.
     """
-    if len(jpeg) == 0:
-        raise DatasetError(f"{source}: the JPEG image is empty (0 bytes).")
-    buffer = np.frombuffer(jpeg, dtype=np.uint8)
     if reduced:
         size = jpeg_size(jpeg)
         factor = reduction_factor(*size) if size is not None else 1
-        flag = dict(_REDUCED_FLAGS).get(factor, cv2.IMREAD_GRAYSCALE)
-        try:
-            gray = cv2.imdecode(buffer, flag)
-        except cv2.error as exc:
-            raise DatasetError(f"{source}: the JPEG image cannot be decoded ({exc}).") from exc
-        if gray is None or gray.ndim != 2:
-            raise DatasetError(f"{source}: the JPEG image is corrupt or truncated.")
-        return tiny_from_gray(np.asarray(gray, dtype=np.uint8))
-    try:
-        bgr = cv2.imdecode(buffer, cv2.IMREAD_COLOR)
-    except cv2.error as exc:
-        raise DatasetError(f"{source}: the JPEG image cannot be decoded ({exc}).") from exc
-    if bgr is None or bgr.ndim != 3:
-        raise DatasetError(f"{source}: the JPEG image is corrupt or truncated.")
-    return tiny_from_rgb(np.ascontiguousarray(bgr[:, :, ::-1]))
+        return tiny_from_gray(decode_gray(jpeg, source, scale=factor))
+    return tiny_from_rgb(decode_rgb(jpeg, source))
 
 
 def _as_matrix(x: NDArray[np.float32], what: str) -> NDArray[np.float32]:

@@ -6,12 +6,11 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
-import numpy as np
 from tqdm import tqdm
 
 from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError
+from streamplace.jpeg import check_jpeg
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 #: A sequence folder rendered by the twin carries this file (see streamplace.twin.sequence).
@@ -57,54 +56,6 @@ class PackReport:
     sequences: int
     skipped_missing: int
     bytes: int
-
-
-def check_jpeg(data: bytes, source: Path) -> None:
-    """Raise :class:`DatasetError` unless ``data`` is a complete, decodable JPEG.
-
-    Three checks, cheapest first: the EOI marker ends the file, the marker segments up to the
-    scan are well formed (a frame header and a scan header, each segment's length inside the
-    file), and the entropy-coded data decodes at 1/8 scale (a fraction of a full decode's cost).
-    libjpeg decodes a damaged header with only a warning, hence the marker walk.
-    """
-    if not data.startswith(b"\xff\xd8"):
-        raise DatasetError(f"{source}: not a JPEG file (no SOI marker)")
-    if not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
-        raise DatasetError(f"{source}: truncated JPEG (no EOI marker)")
-    problem = _marker_problem(data)
-    if problem is not None:
-        raise DatasetError(f"{source}: corrupt JPEG ({problem})")
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
-    if image is None:
-        raise DatasetError(f"{source}: unreadable JPEG (the decoder rejects it)")
-
-
-#: Start-of-frame markers (SOF0-SOF15 but DHT, JPG and DAC, which share the range).
-_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
-
-
-def _marker_problem(data: bytes) -> str | None:
-    """What is wrong with the segments between SOI and the first scan, or None."""
-    at, seen_frame = 2, False
-    while True:
-        if at + 4 > len(data):
-            return "the file ends inside its headers"
-        if data[at] != 0xFF:
-            return f"no marker at byte {at}"
-        marker = data[at + 1]
-        if marker == 0xFF:  # fill byte
-            at += 1
-            continue
-        if 0xD0 <= marker <= 0xD7 or marker in (0x01, 0xD8, 0xD9):
-            return f"marker 0x{marker:02X} before the scan at byte {at}"
-        length = int.from_bytes(data[at + 2 : at + 4], "big")
-        if length < 2 or at + 2 + length > len(data):
-            return f"segment 0x{marker:02X} at byte {at} has a bad length {length}"
-        if marker in _SOF:
-            seen_frame = True
-        if marker == 0xDA:  # start of scan: the headers are complete
-            return None if seen_frame else "a scan with no frame header"
-        at += 2 + length
 
 
 def sequence_meta(seq: ColdSequence) -> SequenceMeta:
