@@ -1,55 +1,297 @@
-"""Outputs that appear only when complete: write a temporary file beside the target, then
-rename it into place. An interrupted or failed write leaves the target as it was."""
+"""Outputs that appear only when complete, and never over work that appeared meanwhile.
+
+A command writes a temporary file (or folder) beside its target and renames it into place
+at the end; an interrupted or failed write leaves the target as it was. Besides that:
+
+- the final rename does not replace a target that appeared while the command ran (another
+  run writing the same output), unless ``force``: on Linux ``os.link`` then ``unlink`` is
+  an atomic rename that refuses to replace;
+- temporary names carry the process id (``.<name>.<pid>.<random>.partial``); a command
+  removes, at its start, the stale ones beside its target whose process is gone, and says
+  so (a :class:`~streamplace.errors.StreamplaceWarning`);
+- :func:`check_output` refuses, before any long work, an output that is a folder, exists
+  (unless ``force``), has no folder, cannot be written (a probe file is written and
+  removed), or resolves to one of the command's inputs. An output so checked is *claimed*
+  until it is written: :func:`claim_input` refuses to read it as an input meanwhile, so a
+  command cannot read the file it is about to replace.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
-import tempfile
-from collections.abc import Iterator
+import re
+import secrets
+import shutil
+import warnings
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
-from streamplace.errors import UsageError
+from streamplace.errors import OutputError, StreamplaceWarning, UsageError
+
+#: Errors of writing, each told in one line by :func:`write_error`.
+_WRITE_ERRNOS = {
+    errno.ENOSPC: "no space left on the device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EROFS: "the file system is read-only",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EFBIG: "the file is too large for the file system",
+    errno.EIO: "input/output error",
+}
+#: Bytes the writability probe writes (and syncs): a full disk fails here, not at the end.
+_PROBE_BYTES = 64 * 1024
+
+#: Outputs this process has checked and not yet written, with their ``force``.
+_claimed: dict[Path, bool] = {}
 
 
-def check_output(path: Path, *, force: bool = False) -> None:
-    """Refuse an output a command must not write: a folder, an existing file (unless
-    ``force``), or one whose folder does not exist. Each is a one-line UsageError."""
+def temp_name(path: Path, pid: int | None = None) -> str:
+    """A fresh temporary name beside ``path``: ``.<name>.<pid>.<random>.partial``."""
+    return f".{path.name}.{os.getpid() if pid is None else pid}.{secrets.token_hex(4)}.partial"
+
+
+def write_error(path: Path, exc: OSError) -> OutputError:
+    """One line for an OSError met while writing ``path`` (ENOSPC, EACCES, EROFS, ...)."""
+    reason = _WRITE_ERRNOS.get(exc.errno or 0) or exc.strerror or type(exc).__name__
+    return OutputError(f"{path}: cannot write the output: {reason}; the target was left as it was")
+
+
+def check_output(
+    path: Path, *, force: bool = False, inputs: Iterable[Path] = (), probe: bool = True
+) -> None:
+    """Refuse an output a command must not write, each with a one-line UsageError: a
+    folder, an existing file (unless ``force``), one whose folder does not exist, one that
+    resolves to one of ``inputs`` (or to an output this process is writing), one in a folder
+    that cannot be written to (a probe file is written, synced and removed unless
+    ``probe`` is False). Stale temporaries of earlier, stopped runs beside it are removed
+    with a warning. The output is claimed (see :func:`claim_input`) until written."""
+    path = Path(path)
     if path.is_dir():
         raise UsageError(f"{path}: is a folder; give a file name for the output")
+    for source in inputs:
+        if same_file(path, Path(source)):
+            raise UsageError(f"{path}: the output is also an input ({source}); choose another")
     if path.exists() and not force:
         raise UsageError(f"{path}: output exists; pass --force to overwrite it")
     if not path.parent.is_dir():
         raise UsageError(f"{path}: output folder {path.parent} does not exist")
+    remove_stale(path)
+    if probe:
+        _probe(path)
+    _claimed[_key(path)] = force
+
+
+def claim_input(path: Path) -> None:
+    """Refuse to read ``path`` as an input while this process means to replace it."""
+    if _key(path) in _claimed:
+        raise UsageError(f"{path}: the input is also the output; choose another output")
+
+
+def release(path: Path | None = None) -> None:
+    """Drop the claim on ``path`` (on every output when None: a command has ended)."""
+    if path is None:
+        _claimed.clear()
+    else:
+        _claimed.pop(_key(path), None)
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name the same file (by resolved path, or by inode)."""
+    if _key(a) == _key(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def _key(path: Path) -> Path:
+    try:
+        return Path(path).resolve()
+    except (OSError, RuntimeError):
+        return Path(os.path.abspath(path))
+
+
+def _probe(path: Path) -> None:
+    probe = path.parent / temp_name(path)
+    try:
+        fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
+    try:
+        try:
+            os.write(fd, b"\0" * _PROBE_BYTES)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
+    finally:
+        probe.unlink(missing_ok=True)
+
+
+def _reason(exc: OSError) -> str:
+    return _WRITE_ERRNOS.get(exc.errno or 0) or exc.strerror or type(exc).__name__
+
+
+_TEMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[0-9a-f]+\.partial$")
+
+
+def remove_stale(path: Path) -> list[Path]:
+    """Remove the temporaries beside ``path`` (files or folders named by :func:`temp_name`)
+    whose process is gone; warn once naming how many. Returns what was removed."""
+    removed: list[Path] = []
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TEMP_RE.match(entry.name)
+        if m is None or m["name"] != path.name or _alive(int(m["pid"])):
+            continue
+        with contextlib.suppress(OSError):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry)
+            else:
+                entry.unlink()
+            removed.append(entry)
+    if removed:
+        warnings.warn(
+            StreamplaceWarning(
+                f"{path}: removed {len(removed)} temporary file(s) left by an earlier run "
+                f"that was stopped ({removed[0].name}" + (", ..." if len(removed) > 1 else "") + ")"
+            ),
+            stacklevel=2,
+        )
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True  # another user's process, or not a pid we can ask about: keep it
+    return True
+
+
+def commit(tmp: Path, path: Path, *, force: bool) -> None:
+    """Rename ``tmp`` to ``path``; without ``force``, refuse (UsageError) when ``path``
+    appeared meanwhile. A file is linked then unlinked (atomic, no replace); a folder is
+    renamed only if ``path`` is absent (os.rename replaces only an empty folder)."""
+    if force:
+        os.replace(tmp, path)
+        return
+    if tmp.is_dir():
+        if path.exists() or path.is_symlink():
+            raise _appeared(path)
+        try:
+            os.rename(tmp, path)
+        except OSError as exc:
+            if exc.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR, errno.EISDIR):
+                raise _appeared(path) from None
+            raise
+        return
+    try:
+        os.link(tmp, path)
+    except FileExistsError:
+        raise _appeared(path) from None
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK):
+            raise
+        # no hard links here (FAT, some network file systems): check, then rename
+        if path.exists() or path.is_symlink():
+            raise _appeared(path) from None
+        os.replace(tmp, path)
+        return
+    tmp.unlink()
+
+
+def _appeared(path: Path) -> UsageError:
+    return UsageError(
+        f"{path}: the output appeared while this command ran (another run writing it?); "
+        "it was left as it is: pass --force to overwrite it"
+    )
 
 
 @contextmanager
-def atomic_file(path: Path) -> Iterator[BinaryIO]:
-    """A binary stream whose content replaces ``path`` when the block exits normally.
+def atomic_file(path: Path, *, force: bool | None = None) -> Iterator[BinaryIO]:
+    """A binary stream whose content becomes ``path`` when the block exits normally.
 
-    On any exception (KeyboardInterrupt included) the temporary file is removed and the
-    exception propagates. The folder of ``path`` must exist; one that cannot be written to
-    is a :class:`UsageError` naming ``path``.
+    Without ``force`` a ``path`` that appeared meanwhile is not replaced (a UsageError);
+    ``None`` takes the ``force`` that :func:`check_output` was given for ``path`` (replace
+    when it was not checked).
+    On any exception (KeyboardInterrupt and a terminating signal included) the temporary
+    file is removed and the exception propagates; an OSError of writing (a full disk, ...)
+    becomes one :class:`OutputError` line. The folder of ``path`` must exist; one that
+    cannot be written to is a :class:`UsageError` naming ``path``.
     """
+    path = Path(path)
+    if force is None:
+        force = _claimed.get(_key(path), True)
+    remove_stale(path)
+    tmp = path.parent / temp_name(path)
     try:
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # umask applies
     except OSError as exc:
-        raise UsageError(f"{path}: cannot write here: {exc.strerror}") from None
-    tmp = Path(tmp_name)
+        release(path)
+        raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
     try:
-        os.chmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions
         with os.fdopen(fd, "wb") as stream:
             yield stream
             stream.flush()
             os.fsync(stream.fileno())
-        os.replace(tmp, path)
+        commit(tmp, path, force=force)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if exc.errno in _WRITE_ERRNOS and exc.filename is None:
+            raise write_error(path, exc) from None
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    finally:
+        release(path)
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+@contextmanager
+def atomic_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
+    """A temporary folder (the usual permissions, not mkdtemp's 0700) that becomes the
+    folder ``path`` when the block exits normally; on any exception it is removed and
+    ``path`` is left as it was. An existing ``path`` is replaced only with ``force`` (the
+    old folder is moved aside first and put back if the rename fails)."""
+    path = Path(path)
+    remove_stale(path)
+    work = path.parent / temp_name(path)
+    try:
+        work.mkdir(mode=0o777)  # umask applies
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
+    try:
+        yield work
+        if force and path.exists():
+            old = path.parent / temp_name(path)
+            os.rename(path, old)
+            try:
+                os.rename(work, path)
+            except BaseException:
+                os.rename(old, path)  # put the previous folder back
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            commit(work, path, force=False)
+    except OSError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        if exc.errno in _WRITE_ERRNOS:
+            raise write_error(path, exc) from None
+        raise
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise

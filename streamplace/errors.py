@@ -43,3 +43,14 @@ class ModelError(StreamplaceError):
 def where(path: Path | str, line: int | None = None) -> str:
     """Format a location for an error message: ``path`` or ``path:line``."""
     return f"{path}:{line}" if line is not None else f"{path}"
+
+
+class StreamplaceWarning(UserWarning):
+    """Something a user should hear about that does not stop the command (a damaged index
+    read around, stale temporary files removed, a log given twice). Library code warns; the
+    CLI (:func:`streamplace.console.guarded`) prints each as one ``streamplace:`` line."""
+
+
+class OutputError(StreamplaceError):
+    """An output could not be written (a full disk, a read-only file system, no permission);
+    the target was left as it was."""

@@ -215,8 +215,9 @@ def test_corrupt_compressed_chunk(packed: Path, tmp_path: Path, capsys) -> None:
     one_line_error(capsys.readouterr().err, str(bad), "corrupt MCAP log")
     assert run_info(bad, recover=True, as_json=True) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["frames"] == 0
-    assert "ZstdError" in doc["stopped"]
+    assert doc["frames"] == 0  # the only chunk is lost ...
+    assert "ZstdError" in " ".join(doc["skipped"])  # ... and passed over, not the end
+    assert doc["stopped"] is None
 
 
 def test_recover_on_a_complete_log_is_a_full_summary(packed: Path, capsys) -> None:

@@ -14,18 +14,35 @@ One module per stage of the data flow: :mod:`.logs` (pack, info), :mod:`.twin` (
 
 from __future__ import annotations
 
-import click
+import sys
+from typing import Any
 
-from streamplace import __version__
-from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
-from streamplace.cli.demo import demo_command
-from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
-from streamplace.cli.twin import render_command, run_render
+try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no traceback
+    import click
+
+    from streamplace import __version__
+    from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
+    from streamplace.cli.demo import demo_command
+    from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
+    from streamplace.cli.twin import render_command, run_render
+except KeyboardInterrupt:
+    sys.exit(130)
 
 __all__ = ["main", "run_filters", "run_info", "run_pack", "run_render", "run_train"]
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+class _Group(click.Group):
+    """The command group; Ctrl-C outside a command's guarded body (while a command imports
+    its libraries, say) exits 130 quietly, as inside it, not click's "Aborted!" and 1."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            ctx.exit(130)
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="streamplace")
 def main() -> None:
     """Robot semantic place recognition on logged image streams (COLD, MCAP, Rerun)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -9,6 +10,28 @@ from pathlib import Path
 import click
 
 from streamplace.console import guarded
+
+
+class _Seconds(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
+    """Seconds of a clip: a finite number, not negative (nan and inf are option errors)."""
+
+    name = "seconds"
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> float:
+        try:
+            seconds = float(value)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number of seconds", param, ctx)
+        if not math.isfinite(seconds) or seconds < 0:
+            self.fail(f"{value} is not a finite, non-negative number of seconds", param, ctx)
+        return seconds
+
+
+_SECONDS = _Seconds()
+#: The largest count an option takes: beyond it, a number is a typo, not a request.
+_MAX_COUNT = 2**31 - 1
 
 
 def run_pack(
@@ -22,9 +45,9 @@ def run_pack(
     force: bool = False,
     progress: bool | None = None,
 ) -> int:
-    from streamplace.logs.pack import Clip, pack
-
     def body() -> int:
+        from streamplace.logs.pack import Clip, pack
+
         report = pack(
             seq_dirs,
             output,
@@ -49,9 +72,17 @@ def run_pack(
 @click.option(
     "-o", "--output", required=True, type=click.Path(path_type=Path), help="The MCAP log to write."
 )
-@click.option("--start", type=float, help="Seconds from each sequence's first frame to start at.")
-@click.option("--end", type=float, help="Seconds from each sequence's first frame to stop at.")
-@click.option("--max-frames", type=int, help="At most this many frames per sequence.")
+@click.option(
+    "--start",
+    type=_SECONDS,
+    help="Seconds from each sequence's first frame to start at.",
+)
+@click.option("--end", type=_SECONDS, help="Seconds from each sequence's first frame to stop at.")
+@click.option(
+    "--max-frames",
+    type=click.IntRange(min=1, max=_MAX_COUNT),
+    help="At most this many frames per sequence.",
+)
 @click.option(
     "--skip-missing",
     is_flag=True,
@@ -82,9 +113,9 @@ def pack_command(
 
 
 def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
-    from streamplace.logs.info import format_summary, summarize
-
     def body() -> int:
+        from streamplace.logs.info import format_summary, summarize
+
         summary = summarize(log, recover=recover)
         click.echo(summary.to_json() if as_json else format_summary(summary))
         return 0

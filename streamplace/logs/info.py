@@ -12,8 +12,10 @@ import numpy as np
 
 from streamplace.errors import RecordingError
 from streamplace.logs import (
+    FRAME_TOPICS,
     IMAGE_TOPIC,
     LABEL_TOPIC,
+    POSE_TOPIC,
     RawMessage,
     Recovery,
     decode_label,
@@ -56,6 +58,8 @@ class LogSummary:
     gaps: list[Gap]
     labels: dict[str, int]
     metadata: list[dict[str, object]] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)  #: damaged chunks a recovery passed over
+    partial_frames: int = 0  #: frames a recovery found only some of the messages of
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2)
@@ -76,21 +80,33 @@ def summarize(path: Path, *, recover: bool = False) -> LogSummary:
             raise
     recovery = Recovery(path)
     summary = _summarize(path, recovery.messages(), complete=False)
-    return replace(summary, stopped=recovery.stopped)
+    return replace(summary, stopped=recovery.stopped, skipped=recovery.skipped)
 
 
 def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) -> LogSummary:
+    """Counts, times and labels. A frame counts when its image and pose were read, and its
+    label too where the log has labels: a recovery may find only part of a frame."""
     counts: Counter[tuple[str, str]] = Counter()
-    labels: Counter[str] = Counter()
-    times: list[int] = []
+    parts: dict[int, dict[str, RawMessage]] = {}
     for msg in messages:
         counts[(msg.topic, msg.schema)] += 1
-        if msg.topic == IMAGE_TOPIC:
-            times.append(msg.log_time_ns)
-        elif msg.topic == LABEL_TOPIC:
+        if msg.topic in FRAME_TOPICS:
+            parts.setdefault(msg.sequence, {})[msg.topic] = msg
+    labelled = any(topic == LABEL_TOPIC for topic, _ in counts)
+    needed = {IMAGE_TOPIC, POSE_TOPIC} | ({LABEL_TOPIC} if labelled else set())
+    labels: Counter[str] = Counter()
+    times: list[int] = []
+    partial = 0
+    for frame in parts.values():
+        if not needed <= frame.keys():
+            partial += 1
+            continue
+        times.append(frame[IMAGE_TOPIC].log_time_ns)
+        if LABEL_TOPIC in frame:
+            msg = frame[LABEL_TOPIC]
             try:
                 labels[decode_label(msg.data)[0].text] += 1
-            except (ValueError, KeyError, TypeError):
+            except (ValueError, KeyError, TypeError, RecursionError):
                 raise RecordingError(
                     f"{path}: label message {msg.sequence} on {LABEL_TOPIC} does not decode"
                 ) from None
@@ -116,6 +132,7 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
         frame_rate_hz=rate,
         gaps=gaps,
         labels=dict(sorted(labels.items())),
+        partial_frames=partial,
     )
 
 
@@ -127,6 +144,10 @@ def format_summary(s: LogSummary) -> str:
             f"recovered: {s.frames} frames from complete chunks; "
             f"reading stopped: {s.stopped or 'at the end of the file'}"
         )
+        if s.skipped:
+            lines.append(f"skipped:   {len(s.skipped)} damaged part(s): {'; '.join(s.skipped)}")
+        if s.partial_frames:
+            lines.append(f"partial:   {s.partial_frames} frame(s) with messages lost, not counted")
     lines.append(f"frames:    {s.frames}")
     lines.append(f"duration:  {s.duration_s:.1f} s")
     if s.frame_rate_hz is not None:

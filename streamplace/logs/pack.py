@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
+from streamplace.atomic import same_file
 from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError
 from streamplace.jpeg import check_jpeg
@@ -25,6 +27,9 @@ class Clip:
     max_frames: int | None = None  #: at most this many frames per sequence; None = all
 
     def __post_init__(self) -> None:
+        for name, value in (("--start", self.start), ("--end", self.end)):
+            if value is not None and not math.isfinite(value):
+                raise UsageError(f"{name} {value} is not a finite number of seconds")
         if self.start is not None and self.start < 0:
             raise UsageError(f"--start {self.start} is negative")
         if self.start is not None and self.end is not None and self.end <= self.start:
@@ -88,10 +93,12 @@ def pack(
     if not seq_dirs:
         raise UsageError("no sequence folders given")
     sequences = [open_sequence(p) for p in seq_dirs]  # fail early, before any output
+    _check_not_inside(Path(output), sequences)
+    inputs = [p for s in sequences for p in (s.places_path, s.odom_path)]
     totals = [sum(1 for _ in clip.select(s.frames())) for s in sequences]
     skipped = 0
     with (
-        create_log(output, force=force) as writer,
+        create_log(output, force=force, inputs=inputs) as writer,
         tqdm(total=sum(totals), unit="frame", desc="pack", disable=_disable(progress)) as bar,
     ):
         for seq in sequences:
@@ -118,6 +125,16 @@ def pack(
                 + (f" ({skipped} images missing)" if skipped else " in the selected range")
             )
     return PackReport(output, frames, len(sequences), skipped, output.stat().st_size)
+
+
+def _check_not_inside(output: Path, sequences: Sequence[ColdSequence]) -> None:
+    """Refuse an output among a sequence's images (which are inputs)."""
+    for seq in sequences:
+        if same_file(output.parent, seq.image_dir):
+            raise UsageError(
+                f"{output}: the output would be among the input images of {seq.info.path}; "
+                "choose another"
+            )
 
 
 def _disable(progress: bool | None) -> bool | None:

@@ -178,15 +178,19 @@ class LogWriter:
 
 
 @contextmanager
-def create_log(path: Path, *, force: bool = False) -> Iterator[LogWriter]:
+def create_log(
+    path: Path, *, force: bool = False, inputs: Iterable[Path] = ()
+) -> Iterator[LogWriter]:
     """Open a :class:`LogWriter` whose file appears at ``path`` only once it is complete.
 
-    An existing ``path`` is refused unless ``force``. On any exception (including
-    KeyboardInterrupt) the temporary file is removed and ``path`` is left as it was.
+    An existing ``path`` is refused unless ``force``, and so is one that resolves to one of
+    ``inputs``; without ``force``, a file that appears at ``path`` while the log is written
+    (another run) is not replaced. On any exception (including KeyboardInterrupt and a
+    terminating signal) the temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
-    check_output(path, force=force)
-    with atomic_file(path) as stream:
+    check_output(path, force=force, inputs=inputs)
+    with atomic_file(path, force=force) as stream:
         writer = LogWriter(stream)
         yield writer
         writer.finish()
