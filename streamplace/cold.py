@@ -18,6 +18,7 @@ The twin (:mod:`streamplace.twin`) writes the same layout with :func:`format_ima
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -45,6 +46,11 @@ CATEGORIES: dict[str, str] = {
 }
 
 CONDITIONS: tuple[str, ...] = ("cloudy", "night", "sunny")
+#: The parts of a COLD lab (``part_a``, ``part_b``); Ljubljana has none.
+PARTS: tuple[str, ...] = ("A", "B")
+#: The latest capture time a log can hold (MCAP times are unsigned 64-bit nanoseconds;
+#: this keeps them inside a signed one too).
+MAX_STAMP_NS = 2**63 - 1
 LABS: tuple[str, ...] = ("saarbruecken", "freiburg", "ljubljana")
 
 _NUM = r"-?\d+(?:\.\d*)?"
@@ -125,7 +131,12 @@ def parse_image_name(name: str) -> ImageName:
         raise ValueError(f"{name!r} is not a COLD image name (t<sec>.<usec>_x<x>_y<y>_a<yaw>.jpeg)")
     usec = int(m["usec"].ljust(6, "0"))
     stamp_ns = int(m["sec"]) * 1_000_000_000 + usec * 1_000
-    return ImageName(stamp_ns, Pose(float(m["x"]), float(m["y"]), float(m["a"])))
+    if stamp_ns > MAX_STAMP_NS:
+        raise ValueError(f"{name!r}: time t{m['sec']} is out of range")
+    pose = Pose(float(m["x"]), float(m["y"]), float(m["a"]))
+    if not all(math.isfinite(v) for v in pose):
+        raise ValueError(f"{name!r}: the pose in the image name is not finite")
+    return ImageName(stamp_ns, pose)
 
 
 def format_image_name(stamp_ns: int, pose: Pose, decimals: int = 6) -> str:
@@ -232,8 +243,18 @@ class ColdSequence:
         return self.info.path / "std_cam"
 
     def frames(self) -> Iterator[ColdFrame]:
-        """Yield the frames of places.lst in file order (which is time order)."""
-        return iter_places(self.places_path, self.image_dir)
+        """Yield the frames of places.lst in file order (which is time order). A label of
+        another part than the sequence's (``CR-A`` in a part B sequence) is a
+        :class:`DatasetError`."""
+        part = self.info.part
+        for frame in iter_places(self.places_path, self.image_dir):
+            if frame.label.part != part:
+                raise DatasetError(
+                    f"{self.places_path}: frame {frame.index} ({frame.image_name}) is labelled "
+                    f"{frame.label.text}, but the sequence is "
+                    + (f"part {part}" if part else "without parts")
+                )
+            yield frame
 
     def has_odometry(self) -> bool:
         return self.odom_path.is_file()
@@ -274,12 +295,25 @@ def open_sequence(path: Path | str) -> ColdSequence:
     pm = _PART_RE.match(parent.name)
     if pm is not None:  # official: cold-<lab>/part_<x>/seqN
         part = pm["part"].upper()
+        if part not in PARTS:
+            raise DatasetError(
+                f"{path}: folder {parent.name!r} names part {part}; COLD labs have parts "
+                f"{' and '.join(PARTS)} (part_a, part_b)"
+            )
         lab = parent.parent.name
     else:  # flattened: <lab>/seqN
         lab = parent.name
     lab = lab.removeprefix("cold-").lower()
-    if not part:
-        part = _part_from_labels(places)
+    if not _is_utf8(lab):
+        raise DatasetError(f"{path}: lab folder name {lab!r} is not valid UTF-8; rename the folder")
+    labelled = _part_from_labels(places)
+    if part and labelled != part:
+        raise DatasetError(
+            f"{path}: the folder is {parent.name} but places.lst labels say "
+            + (f"part {labelled}" if labelled else "no part")
+            + f" (first label of {places})"
+        )
+    part = part or labelled
     info = SequenceInfo(
         path=path,
         lab=lab,
@@ -290,6 +324,14 @@ def open_sequence(path: Path | str) -> ColdSequence:
         part=part,
     )
     return ColdSequence(info)
+
+
+def _is_utf8(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:  # a name's bytes that are not UTF-8, as surrogate escapes
+        return False
+    return True
 
 
 def _part_from_labels(places: Path) -> str:
@@ -306,7 +348,7 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
     go backwards (COLD lists frames in time order) and an image listed twice.
     """
     try:
-        handle = places.open("r", encoding="utf-8", newline="")
+        handle = places.open("rb")
     except OSError as exc:
         raise DatasetError(f"{places}: cannot open label file: {exc.strerror}") from None
     with handle:
@@ -316,12 +358,16 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
         first_line: dict[str, int] = {}  # image name -> line it was first listed on
         while True:
             try:
-                raw = handle.readline()
-            except UnicodeDecodeError:
-                raise DatasetError(f"{where(places, lineno + 1)}: not UTF-8 text") from None
-            if not raw:
+                data = handle.readline()
+            except OSError as exc:
+                raise DatasetError(f"{places}: cannot read label file: {exc.strerror}") from None
+            if not data:
                 break
             lineno += 1
+            try:  # line by line, so that the error names the line the bad byte is on
+                raw = data.decode("utf-8")
+            except UnicodeDecodeError:
+                raise DatasetError(f"{where(places, lineno)}: not UTF-8 text") from None
             line = raw.rstrip("\r\n")
             if not line.strip():
                 continue
@@ -355,11 +401,15 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
 def read_odometry(path: Path) -> Iterator[OdomSample]:
     """Parse ``odom_scans/odom.tdf`` lazily; malformed lines raise :class:`DatasetError`."""
     try:
-        handle = path.open("r", encoding="utf-8", errors="strict")
+        handle = path.open("rb")
     except OSError as exc:
         raise DatasetError(f"{path}: cannot open odometry file: {exc.strerror}") from None
     with handle:
-        for lineno, raw in enumerate(handle, start=1):
+        for lineno, raw_bytes in enumerate(handle, start=1):
+            try:
+                raw = raw_bytes.decode("utf-8")
+            except UnicodeDecodeError:
+                raise DatasetError(f"{where(path, lineno)}: not UTF-8 text") from None
             fields = raw.split()
             if not fields or fields[0].startswith("#"):
                 continue
@@ -369,12 +419,26 @@ def read_odometry(path: Path) -> Iterator[OdomSample]:
                     f"expected at least {_ODOM_MIN_FIELDS}"
                 )
             try:
-                sec, usec = int(fields[3]), int(fields[4])
+                sec, usec = _integer(fields[3]), _integer(fields[4])
                 pose = Pose(float(fields[8]), float(fields[9]), float(fields[11]))
             except ValueError:
                 raise DatasetError(
                     f"{where(path, lineno)}: odometry time or pose is not a number"
                 ) from None
+            if not all(math.isfinite(v) for v in pose):
+                raise DatasetError(f"{where(path, lineno)}: odometry pose is not finite")
             if not 0 <= usec < 1_000_000:
                 raise DatasetError(f"{where(path, lineno)}: microseconds {usec} out of range")
-            yield OdomSample(sec * 1_000_000_000 + usec * 1_000, pose)
+            stamp_ns = sec * 1_000_000_000 + usec * 1_000
+            if not 0 <= stamp_ns <= MAX_STAMP_NS:
+                raise DatasetError(f"{where(path, lineno)}: odometry time {sec} s is out of range")
+            yield OdomSample(stamp_ns, pose)
+
+
+def _integer(text: str) -> int:
+    """An integer written in ASCII digits, with an optional sign (not "1_0" or other
+    scripts' digits, which int() takes); ValueError otherwise."""
+    digits = text[1:] if text[:1] in "+-" else text
+    if not (digits.isascii() and digits.isdigit()) or len(digits) > 30:
+        raise ValueError(text)
+    return int(text)
