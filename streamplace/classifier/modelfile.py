@@ -11,6 +11,7 @@ keys and tensors are sorted, so the same model always gives the same bytes.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import struct
@@ -69,7 +70,24 @@ def model_metadata(model: PlaceModel) -> dict[str, str]:
         "format_version": str(FORMAT_VERSION),
         "config": json.dumps(config, sort_keys=True),
         "labels": json.dumps(list(model.labels)),
+        DIGEST_KEY: tensor_digest(model_tensors(model)),
     }
+
+
+#: The metadata entry holding :func:`tensor_digest` (safetensors has no checksum of its own).
+DIGEST_KEY = "digest"
+
+
+def tensor_digest(tensors: Mapping[str, NDArray[np.float32]]) -> str:
+    """``sha256:<hex>`` of every tensor's name, shape and little-endian float32 bytes, in
+    name order. Checked at load: a flipped byte in the tensor data is a damaged file.
+    A file of format version 1 without it loads unchecked."""
+    h = hashlib.sha256()
+    for name in sorted(tensors):
+        array = np.ascontiguousarray(tensors[name], dtype="<f4")
+        h.update(json.dumps([name, list(array.shape)]).encode())
+        h.update(array.tobytes())
+    return f"sha256:{h.hexdigest()}"
 
 
 def model_bytes(model: PlaceModel) -> bytes:
@@ -95,6 +113,7 @@ def load_model(path: Path | str, expected_labels: Sequence[str] | None = None) -
     try:
         metadata, tensors = _read_safetensors(path)
         model = _build(path, metadata, tensors)
+        _check_digest(path, metadata, tensors)
     except ConfigError as exc:  # a setting the RBM or ZCA refuses
         raise ModelError(f"{path}: model file does not hold a valid model ({exc})") from None
     except _BUILD_ERRORS as exc:  # a check this module lacks: still the file's fault
@@ -160,6 +179,16 @@ def _read_safetensors(path: Path) -> tuple[dict[str, str], dict[str, NDArray[np.
         if tensor.dtype != np.float32:
             raise ModelError(f"{path}: tensor {name!r} is {tensor.dtype}, expected float32")
     return dict(metadata), tensors
+
+
+def _check_digest(
+    path: Path, metadata: Mapping[str, str], tensors: Mapping[str, NDArray[np.float32]]
+) -> None:
+    digest = metadata.get(DIGEST_KEY)
+    if digest is not None and digest != tensor_digest(tensors):
+        raise ModelError(
+            f"{path}: model file is damaged (its tensors do not match the digest it records)"
+        )
 
 
 def _check_version(path: Path, text: str | None) -> None:
