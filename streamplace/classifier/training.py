@@ -56,6 +56,7 @@ def train_model(
     force: bool = False,
     progress: bool = False,
     on_read: Callable[[TrainingSet, Sequence[Path]], None] | None = None,
+    merge_labs: bool = False,
 ) -> TrainReport:
     """Train a place model on the labelled frames of ``logs`` (files or folders of them) and
     write it to ``output``. The output is checked before any frame is read; ``on_read`` is
@@ -65,7 +66,7 @@ def train_model(
     paths = expand_logs([Path(p) for p in logs])
     if not paths:
         raise UsageError("give at least one log to train on")
-    data = read_training_set(paths, progress=progress)
+    data = read_training_set(paths, progress=progress, merge_labs=merge_labs)
     where = paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
     if not data.rooms:
         raise RecordingError(f"{where}: no labelled frames to train on")

@@ -7,6 +7,7 @@ frame, never with the JPEGs.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,8 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
+from streamplace.atomic import same_file
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
-from streamplace.errors import RecordingError
+from streamplace.errors import RecordingError, StreamplaceWarning
 from streamplace.logs import LOG_METADATA, iter_frames, read_metadata
 
 
@@ -74,13 +76,38 @@ def _frame_total(path: Path) -> int | None:
     return None
 
 
-def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> TrainingSet:
-    """Stream the frames of ``logs`` into tiny images; frames without a label are skipped."""
+def unique_logs(logs: Sequence[Path]) -> list[Path]:
+    """``logs`` without repeats (the same file given twice, by any path), first one kept;
+    a repeat is said with a :class:`~streamplace.errors.StreamplaceWarning`."""
+    out: list[Path] = []
+    for path in logs:
+        first = next((p for p in out if same_file(p, path)), None)
+        if first is not None:
+            warnings.warn(
+                StreamplaceWarning(
+                    f"{path}: the same log as {first}, given twice; reading it once"
+                ),
+                stacklevel=2,
+            )
+            continue
+        out.append(path)
+    return out
+
+
+def read_training_set(
+    logs: Sequence[Path], *, progress: bool = False, merge_labs: bool = False
+) -> TrainingSet:
+    """Stream the frames of ``logs`` into tiny images; frames without a label are skipped.
+
+    A room is known by its lab and its name: frames of more than one lab are refused (the
+    CR of one lab is not the CR of another) unless ``merge_labs``, which merges rooms of
+    the same name. A log given twice is read once, with a warning."""
     rows = _Rows(TINY_PIXELS)
     rooms: list[str] = []
     sequences: list[str] = []
     skipped = 0
-    for path in logs:
+    labs: dict[str, Path] = {}  # lab -> the first log holding it
+    for path in unique_logs(logs):
         bar = tqdm(
             iter_frames(path),
             total=_frame_total(path),
@@ -93,6 +120,16 @@ def read_training_set(logs: Sequence[Path], *, progress: bool = False) -> Traini
             if frame.label is None:
                 skipped += 1
                 continue
+            lab = frame.sequence.split("/", 1)[0]
+            if lab not in labs:
+                labs[lab] = path
+                if len(labs) > 1 and not merge_labs:
+                    first, other = next(iter(labs.items()))
+                    raise RecordingError(
+                        f"{path}: frames of lab {lab!r}, but {other} holds lab {first!r}; "
+                        "rooms of different labs are different classes: train one lab at a "
+                        "time, or pass --merge-labs to merge rooms of the same name"
+                    )
             source = f"{path} frame {frame.index}"
             rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
             rooms.append(frame.label.room)

@@ -17,6 +17,33 @@ from streamplace.errors import UsageError
 if TYPE_CHECKING:
     from streamplace.classifier.trainingset import TrainingSet
 
+#: The largest seed (torch and numpy take 64 bits; layer i trains with seed + i).
+_MAX_SEED = 2**32 - 1
+
+
+class _Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
+    """Comma-separated whole numbers, each from 1 to ``most`` (e.g. ``256,128``)."""
+
+    name = "N[,N...]"
+
+    def __init__(self, most: int) -> None:
+        self.most = most
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[int, ...]:
+        if isinstance(value, tuple):
+            return value
+        text = str(value)
+        parts = text.split(",")
+        if not all(p.strip().isascii() and p.strip().isdigit() for p in parts):
+            self.fail(f"{text!r} is not comma-separated whole numbers", param, ctx)
+        numbers = tuple(int(p) for p in parts)
+        if any(not 1 <= n <= self.most for n in numbers):
+            self.fail(f"{text!r}: each number must be from 1 to {self.most}", param, ctx)
+        return numbers
+
+
 #: The command-line defaults, spelled from DBNConfig's own (thesis §5.2.2: 768-256-128,
 #: 300 and 100 epochs).
 _DEFAULT_LAYERS = "256,128"
@@ -44,6 +71,7 @@ def run_train(
     seed: int = 0,
     force: bool = False,
     progress: bool = True,
+    merge_labs: bool = False,
 ) -> int:
     """Train a place model on the labelled frames of ``logs`` and write it to ``output``.
 
@@ -61,9 +89,7 @@ def run_train(
             raise UsageError(
                 f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
             )
-        config = DBNConfig(
-            layers=sizes, epochs=counts, normalization=normalization, seed=seed
-        )
+        config = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
 
         def said(data: TrainingSet, paths: Sequence[Path]) -> None:
             rooms = sorted(set(data.rooms))
@@ -75,7 +101,13 @@ def run_train(
             )
 
         report = train_model(
-            logs, Path(output), config, force=force, progress=progress, on_read=said
+            logs,
+            Path(output),
+            config,
+            force=force,
+            progress=progress,
+            on_read=said,
+            merge_labs=merge_labs,
         )
         final = ", ".join(f"layer {i + 1}: {e:.4g}" for i, e in enumerate(report.final_errors))
         click.echo(f"wrote {report.output} (final reconstruction error {final})")
@@ -116,19 +148,35 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     help="Local normalization, or local then ZCA whitening.",
 )
 @click.option(
-    "--layers", default=_DEFAULT_LAYERS, show_default=True, help="Hidden layer sizes, bottom up."
+    "--layers",
+    type=_Counts(16384),
+    default=_DEFAULT_LAYERS,
+    show_default=True,
+    help="Hidden layer sizes, bottom up.",
 )
 @click.option(
     "--epochs",
+    type=_Counts(100_000),
     default=_DEFAULT_EPOCHS,
     show_default=True,
     help="CD epochs per layer (the thesis used 300,100).",
 )
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of all training.")
+@click.option(
+    "--seed",
+    type=click.IntRange(0, _MAX_SEED),
+    default=0,
+    show_default=True,
+    help="Seed of all training.",
+)
+@click.option(
+    "--merge-labs",
+    is_flag=True,
+    help="Train on logs of several labs, merging rooms of the same name (CR of each lab).",
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option(
     "--threads",
-    type=click.IntRange(min=1),
+    type=click.IntRange(min=1, max=1024),
     default=None,
     help="Torch CPU threads (default: torch's).",
 )
@@ -137,12 +185,13 @@ def train_command(
     logs: tuple[Path, ...],
     output: Path,
     normalization: str,
-    layers: str,
-    epochs: str,
+    layers: str | tuple[int, ...],
+    epochs: str | tuple[int, ...],
     seed: int,
     force: bool,
     threads: int | None,
     quiet: bool,
+    merge_labs: bool,
 ) -> None:
     """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
     setup_torch(threads)
@@ -156,6 +205,7 @@ def train_command(
             seed=seed,
             force=force,
             progress=not quiet,
+            merge_labs=merge_labs,
         )
     )
 
@@ -165,7 +215,13 @@ def train_command(
 @click.option(
     "-o", "--output", required=True, type=click.Path(path_type=Path), help="The PNG to write."
 )
-@click.option("--scale", type=int, default=2, show_default=True, help="Pixels per filter weight.")
+@click.option(
+    "--scale",
+    type=click.IntRange(1, 64),
+    default=2,
+    show_default=True,
+    help="Pixels per filter weight.",
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 def filters_command(model: Path, output: Path, scale: int, force: bool) -> None:
     """Draw the first RBM layer's filters of MODEL as a grid of 24x32 tiles."""
