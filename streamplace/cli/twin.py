@@ -11,6 +11,10 @@ from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
 from streamplace.twin.job import RendererFactory, render_sequence, twin_renderer
 
+#: Option ranges: seeds in 32 bits, frame indices and counts below 2**31.
+_MAX_SEED = 2**32 - 1
+_MAX_FRAME = 2**31 - 1
+
 
 def run_render(
     out: Path,
@@ -61,7 +65,12 @@ def run_render(
     type=click.Path(path_type=Path, dir_okay=False),
     help="A real label file <lab>/seq<N>_<cond><K>/localization/places.lst to re-render.",
 )
-@click.option("--procedural", type=int, metavar="SEED", help="Render procedural lab twin<SEED>.")
+@click.option(
+    "--procedural",
+    type=click.IntRange(0, _MAX_SEED),
+    metavar="SEED",
+    help="Render procedural lab twin<SEED>.",
+)
 @click.option("--condition", type=click.Choice(CONDITIONS), required=True, help="Illumination.")
 @click.option(
     "-o",
@@ -72,30 +81,40 @@ def run_render(
 )
 @click.option(
     "--sequence",
-    type=int,
+    type=click.IntRange(1, 999),
     metavar="N",
     help="Procedural sequence number (odd: standard path, even: extended). Default 1.",
 )
 @click.option(
     "--run",
-    type=int,
+    type=click.IntRange(1, 999),
     metavar="K",
     help="Procedural run K of the sequence (COLD's <cond>K): another drive. Default 1.",
 )
 @click.option(
-    "--run-seed", type=int, help="Seed of the run-to-run changes (default: from lab, N and K)."
+    "--run-seed",
+    type=click.IntRange(0, _MAX_SEED),
+    help="Seed of the run-to-run changes (default: from lab, N and K).",
 )
 @click.option(
     "--first-frame",
     "start",
-    type=int,
+    type=click.IntRange(0, _MAX_FRAME),
     default=0,
     show_default=True,
     help="Index of the first frame to render (--start/--end are seconds elsewhere).",
 )
-@click.option("--stop-frame", "end", type=int, help="Stop before this frame index.")
-@click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")
-@click.option("--max-frames", type=int, help="At most this many frames.")
+@click.option(
+    "--stop-frame", "end", type=click.IntRange(0, _MAX_FRAME), help="Stop before this frame index."
+)
+@click.option(
+    "--every",
+    type=click.IntRange(1, _MAX_FRAME),
+    default=1,
+    show_default=True,
+    help="Keep every K-th frame.",
+)
+@click.option("--max-frames", type=click.IntRange(1, _MAX_FRAME), help="At most this many frames.")
 @click.option("--force", is_flag=True, help="Replace an existing sequence folder.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
 def render_command(

@@ -15,10 +15,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import shutil
-import tempfile
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
@@ -26,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from streamplace.atomic import atomic_folder
 from streamplace.cold import (
     ColdFrame,
     Pose,
@@ -175,28 +173,19 @@ def write_sequence(
     target = Path(root) / lab / name
     if target.exists() and not force:
         raise UsageError(f"{target}: sequence folder exists (use --force to replace it)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    work = Path(tempfile.mkdtemp(prefix=f".{name}.partial-", dir=target.parent))
     try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(
+            f"{target.parent}: cannot make the output folder: {exc.strerror}"
+        ) from None
+    # streamplace.atomic: a pid-named temporary folder (stale ones removed), the usual
+    # permissions, no replacing a folder that appeared meanwhile unless force
+    with atomic_folder(target, force=force) as work:
         count = _write_into(work, frames, render, on_frame)
         doc = {"generator": "streamplace.twin", "lab": lab, "sequence": name, "frames": count}
         doc.update(meta or {})
         (work / MARKER).write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", "utf-8")
-        if target.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{name}.old-", dir=target.parent))
-            os.replace(target, old / name)
-            try:
-                os.replace(work, target)
-            except BaseException:
-                os.replace(old / name, target)  # put the previous sequence back
-                shutil.rmtree(old, ignore_errors=True)
-                raise
-            shutil.rmtree(old)
-        else:
-            os.replace(work, target)
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        raise
     return target
 
 
