@@ -13,10 +13,24 @@ from pathlib import Path
 
 import pytest
 from builders import synthetic_rows, write_sequence
+from hypothesis import HealthCheck, settings
 
 from streamplace.cold import Pose
 
 REPO = Path(__file__).resolve().parent.parent
+
+# Hypothesis profiles. "fast" (the default): hypothesis's usual 100 examples a test, no
+# deadline (a loaded CI machine must not fail a test by slowness). "long", on demand with
+# ``pytest --hypothesis-profile=long tests/fuzz``: 10,000 examples a test. The example
+# database lives in .hypothesis/, which git ignores.
+settings.register_profile("fast", deadline=None)
+settings.register_profile(
+    "long",
+    max_examples=10_000,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+settings.load_profile("fast")
 
 
 def shared_root() -> Path:

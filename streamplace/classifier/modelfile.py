@@ -3,7 +3,8 @@
 The model file is one `safetensors <https://github.com/huggingface/safetensors>`_ file: the
 tensors (all float32, little-endian) and, in the header's ``__metadata__``, the strings
 ``format`` = ``"streamplace-model"``, ``format_version``, ``config`` (JSON) and ``labels``
-(JSON list). Loading it executes no code. The file is written by this module rather than by
+(JSON list), and ``digest`` (:func:`tensor_digest`, checked at load). Loading it executes
+no code. The file is written by this module rather than by
 ``safetensors.save``, whose metadata order changes from one process to the next: here the
 keys and tensors are sorted, so the same model always gives the same bytes.
 """
@@ -65,24 +66,30 @@ def model_tensors(model: PlaceModel) -> dict[str, NDArray[np.float32]]:
 def model_metadata(model: PlaceModel) -> dict[str, str]:
     """The header metadata of ``model``'s file: format, version, config and label set."""
     config = {"dbn": model.dbn.config.to_json(), "softmax": asdict(model.softmax_config)}
-    return {
+    metadata = {
         "format": FORMAT_NAME,
         "format_version": str(FORMAT_VERSION),
         "config": json.dumps(config, sort_keys=True),
         "labels": json.dumps(list(model.labels)),
-        DIGEST_KEY: tensor_digest(model_tensors(model)),
     }
+    metadata[DIGEST_KEY] = tensor_digest(model_tensors(model), metadata)
+    return metadata
 
 
 #: The metadata entry holding :func:`tensor_digest` (safetensors has no checksum of its own).
 DIGEST_KEY = "digest"
 
 
-def tensor_digest(tensors: Mapping[str, NDArray[np.float32]]) -> str:
+def tensor_digest(
+    tensors: Mapping[str, NDArray[np.float32]], metadata: Mapping[str, str] | None = None
+) -> str:
     """``sha256:<hex>`` of every tensor's name, shape and little-endian float32 bytes, in
-    name order. Checked at load: a flipped byte in the tensor data is a damaged file.
-    A file of format version 1 without it loads unchecked."""
+    name order, then of the other metadata entries (label names, config), in key order.
+    Checked at load: a flipped byte in the tensor data (or in a label's name) is a damaged
+    file. A file of format version 1 without it loads unchecked."""
     h = hashlib.sha256()
+    others = {k: v for k, v in (metadata or {}).items() if k != DIGEST_KEY}
+    h.update(json.dumps(others, sort_keys=True).encode())
     for name in sorted(tensors):
         array = np.ascontiguousarray(tensors[name], dtype="<f4")
         h.update(json.dumps([name, list(array.shape)]).encode())
@@ -185,7 +192,7 @@ def _check_digest(
     path: Path, metadata: Mapping[str, str], tensors: Mapping[str, NDArray[np.float32]]
 ) -> None:
     digest = metadata.get(DIGEST_KEY)
-    if digest is not None and digest != tensor_digest(tensors):
+    if digest is not None and digest != tensor_digest(tensors, metadata):
         raise ModelError(
             f"{path}: model file is damaged (its tensors do not match the digest it records)"
         )
