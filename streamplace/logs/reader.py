@@ -273,20 +273,17 @@ def sequence_spans(path: Path) -> dict[str, tuple[int, int]]:
 
 
 def read_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
-    """All metadata records of a complete log, in file order (from the data section when
-    the summary section is damaged, see :func:`iter_raw`)."""
+    """All metadata records of a complete log, in file order.
+
+    They are read by a scan of the data section (chunks are not decompressed), whose CRC
+    is checked: metadata records are not inside chunks, so only that CRC covers them."""
     check_log(path)
     with _open(path) as f:
+        scan = _Scan(f, resync=False, messages=False)
         try:
-            if _summary_intact(path, f):
-                return [(m.name, dict(m.metadata)) for m in make_reader(f).iter_metadata()]
-            scan = _Scan(f, resync=False)
-            found = [(r.name, dict(r.metadata)) for r in scan.records() if isinstance(r, Metadata)]
+            return [(r.name, dict(r.metadata)) for r in scan.records() if isinstance(r, Metadata)]
         except _CORRUPT as exc:
             raise RecordingError(f"{path}: corrupt MCAP log ({_describe(exc)})") from None
-        if scan.damage:
-            raise RecordingError(f"{path}: corrupt MCAP log ({scan.damage[0]})")
-        return found
 
 
 # --------------------------------------------------------------------------- integrity
@@ -296,9 +293,8 @@ _MAGIC_SIZE = len(MCAP_MAGIC)
 
 
 def _summary_intact(path: Path, f: IO[bytes]) -> bool:
-    """Whether the summary section matches the footer's summary CRC (True when the log has
-    no summary or no CRC to check). When it does not, warn once that the data section will
-    be scanned instead."""
+    """Whether the summary section matches the footer's summary CRC. When it does not (or
+    there is no summary, or no CRC), warn that the data section will be scanned instead."""
     size = f.seek(0, os.SEEK_END)
     footer_at = size - _MAGIC_SIZE - _FOOTER_SIZE
     problem: str | None = None
@@ -311,8 +307,10 @@ def _summary_intact(path: Path, f: IO[bytes]) -> bool:
         summary_start, _offsets, crc = struct.unpack("<QQI", footer[9:])
         if opcode != Opcode.FOOTER or length != 20:
             problem = "its footer record is damaged"
-        elif summary_start == 0 or crc == 0:
-            problem = None  # no summary section, or no CRC written for it
+        elif summary_start == 0:
+            problem = "it has no summary section (no index)"
+        elif crc == 0:  # allowed by MCAP, but the mcap writer always writes one
+            problem = "its summary section has no CRC to check it by"
         elif not _MAGIC_SIZE <= summary_start <= footer_at:
             problem = "the footer points outside the file"
         else:
@@ -349,12 +347,14 @@ class _Scan:
     record cannot make the scan lose its place. A chunk whose CRC does not match, or that
     does not decompress or parse, is skipped and noted in :attr:`damage` when ``resync``,
     else the first such chunk ends the scan with an exception. The data section's CRC is
-    checked at DataEnd. Raises what :data:`_CORRUPT` lists on damage it cannot pass.
+    checked at DataEnd. Raises what :data:`_CORRUPT` lists on damage it cannot pass. With
+    ``messages`` False, chunks are only checksummed, not opened (for the metadata).
     """
 
-    def __init__(self, f: IO[bytes], *, resync: bool) -> None:
+    def __init__(self, f: IO[bytes], *, resync: bool, messages: bool = True) -> None:
         self._f = f
         self._resync = resync
+        self._messages = messages
         self.damage: list[str] = []  #: what was skipped, in file order
         self.chunks = 0  #: intact chunks read
         self.ended: str | None = None  #: why the scan stopped before DataEnd (resync only)
@@ -399,6 +399,8 @@ class _Scan:
         self, opcode: int, content: bytes, at: int
     ) -> Iterator[_Message | Metadata | Schema | Channel]:
         if opcode == Opcode.CHUNK:
+            if not self._messages:
+                return
             try:
                 inner = self._chunk_records(content)
             except _CORRUPT as exc:

@@ -67,7 +67,14 @@ class LogWriter:
     """
 
     def __init__(self, stream: IO[bytes]) -> None:
-        self._writer = Writer(stream, chunk_size=_CHUNK_SIZE, compression=CompressionType.ZSTD)
+        # enable_data_crcs: the DataEnd record's CRC covers the data section, the only check
+        # on the metadata records (they are not in chunks); the mcap writer leaves it 0.
+        self._writer = Writer(
+            stream,
+            chunk_size=_CHUNK_SIZE,
+            compression=CompressionType.ZSTD,
+            enable_data_crcs=True,
+        )
         self._writer.start(profile="", library=f"streamplace {__version__}")
         self._image = self._protobuf_channel(IMAGE_TOPIC, CompressedImage)
         self._pose = self._protobuf_channel(POSE_TOPIC, PoseInFrame)
