@@ -1,0 +1,270 @@
+"""Issue 12: no lost work. Signals, two runs at once, stale temporaries, Ctrl-C while the
+imports run. The commands run in child processes, slowed down where a test must catch them
+mid-way (each frame waits), so the timing does not depend on the machine."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from builders import synthetic_rows, write_sequence
+
+import streamplace
+from streamplace.cli import run_info, run_pack, run_render
+
+SRC = str(Path(streamplace.__file__).resolve().parent.parent)
+
+#: A child that runs ``streamplace`` with every frame slowed down by DELAY seconds.
+SLOW_CLI = textwrap.dedent(
+    """
+    import sys, time
+    import streamplace.jpeg as jpeg
+    import streamplace.logs.pack as pack
+    real = jpeg.check_jpeg
+    def slow(data, source):
+        time.sleep({delay})
+        real(data, source)
+    pack.check_jpeg = slow
+    from streamplace.cli import main
+    main(sys.argv[1:])
+    """
+)
+
+#: A child that renders SEQ's places.lst into OUT with a slow fake renderer.
+SLOW_RENDER = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    import cv2, numpy as np
+    from streamplace.cli import run_render
+    def renderer(plan, keep_free, condition, run_seed):
+        def render(pose, yaw_rate):
+            time.sleep({delay})
+            ok, buf = cv2.imencode(".jpeg", np.full((8, 8, 3), 128, np.uint8))
+            return bytes(buf.tobytes())
+        return render
+    sys.exit(run_render(Path(sys.argv[2]), places=Path(sys.argv[1]), condition="cloudy",
+                        force="--force" in sys.argv, progress=False, renderer=renderer))
+    """
+)
+
+
+def child(code: str, *args: str | Path) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.Popen(
+        [sys.executable, "-c", code, *map(str, args)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def wait_for(predicate, timeout: float = 60.0) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            pytest.fail("timed out waiting for the child")
+        time.sleep(0.02)
+
+
+def temporaries(folder: Path) -> list[Path]:
+    return [p for p in folder.iterdir() if p.name.endswith(".partial")]
+
+
+@pytest.mark.parametrize(
+    ("signum", "code", "word"),
+    [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGHUP, 129, "SIGHUP"), (signal.SIGINT, 130, "")],
+)
+def test_signal_mid_pack_leaves_target_and_no_temporary(
+    small_sequence: Path, tmp_path: Path, signum: int, code: int, word: str
+) -> None:
+    """Defect: SIGTERM and SIGHUP left hidden .partial files behind (SIGINT did not)."""
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    target = out_dir / "log.mcap"
+    target.write_bytes(b"precious")
+    proc = child(SLOW_CLI.format(delay=0.2), "pack", small_sequence, "-o", target, "--force")
+    wait_for(lambda: bool(temporaries(out_dir)))
+    time.sleep(0.3)  # a frame or two into the temporary
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert target.read_bytes() == b"precious"
+    assert temporaries(out_dir) == []
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("streamplace: ") and word in lines[0], err
+
+
+def test_sigterm_mid_render_leaves_target_and_no_temporary(tmp_path: Path) -> None:
+    """Defect: SIGTERM left render's partial folders behind."""
+    seq = write_sequence(
+        tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(30), images=False
+    )
+    places = seq / "localization" / "places.lst"
+    out = tmp_path / "out"
+    first = child(SLOW_RENDER.format(delay=0.0), places, out)
+    assert first.wait(timeout=120) == 0, first.communicate()[1]
+    target = out / "lab" / "seq1_cloudy1"
+    before = sorted(p.relative_to(target) for p in target.rglob("*"))
+    proc = child(SLOW_RENDER.format(delay=0.1), places, out, "--force")
+    wait_for(lambda: bool(temporaries(target.parent)))
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert sorted(p.relative_to(target) for p in target.rglob("*")) == before
+    assert temporaries(target.parent) == []
+    assert "SIGTERM" in err and "Traceback" not in err
+
+
+def test_two_packs_to_one_output(small_sequence: Path, tmp_path: Path) -> None:
+    """Defect: two pack runs to the same output both exited 0, the later replacing the
+    other. Now exactly one succeeds and the other says why."""
+    target = tmp_path / "same.mcap"
+    runs = [
+        child(SLOW_CLI.format(delay=0.05), "pack", small_sequence, "-o", target) for _ in range(2)
+    ]
+    results = [(p.wait(timeout=120), p.communicate()[1]) for p in runs]
+    codes = sorted(code for code, _ in results)
+    assert codes == [0, 2], results
+    loser = next(err for code, err in results if code == 2)
+    assert "appeared while this command ran" in loser or "output exists" in loser
+    assert run_info(target) == 0  # the winner's log is whole
+    assert temporaries(tmp_path) == []
+
+
+def test_output_appearing_during_pack_is_not_replaced(
+    small_sequence: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    """The same race, made certain: another run's file appears while pack works."""
+    import streamplace.logs.pack as pack_module
+
+    target = tmp_path / "out.mcap"
+    real = pack_module.check_jpeg
+    seen = {"n": 0}
+
+    def meanwhile(data: bytes, source: Path) -> None:
+        seen["n"] += 1
+        if seen["n"] == 5:
+            target.write_bytes(b"the other run's log")
+        real(data, source)
+
+    monkeypatch.setattr(pack_module, "check_jpeg", meanwhile)
+    assert run_pack([small_sequence], target, progress=False) == 2
+    err = capsys.readouterr().err
+    assert "appeared while this command ran" in err and "--force" in err
+    assert target.read_bytes() == b"the other run's log"
+    assert temporaries(tmp_path) == []
+
+
+def test_two_renders_to_one_output(tmp_path: Path) -> None:
+    """Defect: two render runs to one output both succeeded, one replacing the other."""
+    seq = write_sequence(
+        tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(20), images=False
+    )
+    places = seq / "localization" / "places.lst"
+    out = tmp_path / "out"
+    runs = [child(SLOW_RENDER.format(delay=0.05), places, out) for _ in range(2)]
+    results = [(p.wait(timeout=120), p.communicate()[1]) for p in runs]
+    assert sorted(code for code, _ in results) == [0, 2], results
+    loser = next(err for code, err in results if code == 2)
+    assert "appeared while this command ran" in loser or "exists" in loser
+    assert temporaries(out / "lab") == []
+
+
+def fake_renderer(plan, keep_free, condition, run_seed):  # a grey 8x8 JPEG for every frame
+    import cv2
+    import numpy as np
+
+    ok, buf = cv2.imencode(".jpeg", np.full((8, 8, 3), 128, np.uint8))
+    assert ok
+    return lambda pose, yaw_rate: bytes(buf.tobytes())
+
+
+def dead_pid() -> int:
+    proc = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return int(proc.stdout)
+
+
+def test_stale_temporaries_are_removed_with_a_word(
+    small_sequence: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Defect: nothing ever cleaned up the .partial files of a killed run."""
+    target = tmp_path / "out.mcap"
+    stale = tmp_path / f".out.mcap.{dead_pid()}.0badc0de.partial"
+    stale.write_bytes(b"\0" * 4096)
+    running = tmp_path / ".out.mcap.1.00000001.partial"  # pid 1 is alive: not ours to remove
+    running.write_bytes(b"\0")
+    other = tmp_path / f".other.mcap.{dead_pid()}.00000002.partial"  # another target's
+    other.write_bytes(b"\0")
+    assert run_pack([small_sequence], target, progress=False) == 0
+    err = capsys.readouterr().err
+    assert "note:" in err and "removed 1 temporary file(s)" in err and stale.name in err
+    assert not stale.exists() and running.exists() and other.exists()
+
+
+def test_stale_render_folder_is_removed(tmp_path: Path, capsys) -> None:
+    seq = write_sequence(tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(5), images=False)
+    out = tmp_path / "out"
+    stale = out / "lab" / f".seq1_cloudy1.{dead_pid()}.0badc0de.partial"
+    (stale / "std_cam").mkdir(parents=True)
+    places = seq / "localization" / "places.lst"
+    assert run_render(out, places=places, condition="cloudy", renderer=fake_renderer) == 0
+    assert "removed 1 temporary file(s)" in capsys.readouterr().err
+    assert not stale.exists()
+
+
+def test_render_folders_have_the_usual_permissions(tmp_path: Path) -> None:
+    """Defect: render made sequence folders mode 0700."""
+    seq = write_sequence(tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(5), images=False)
+    places = seq / "localization" / "places.lst"
+    assert (
+        run_render(tmp_path / "out", places=places, condition="cloudy", renderer=fake_renderer) == 0
+    )
+    mask = os.umask(0)
+    os.umask(mask)
+    folder = tmp_path / "out" / "lab" / "seq1_cloudy1"
+    assert folder.stat().st_mode & 0o777 == 0o777 & ~mask
+
+
+#: A child whose import of MODULE is interrupted, as Ctrl-C in the first second would.
+INTERRUPTED_IMPORT = textwrap.dedent(
+    """
+    import sys
+    class Interrupt:
+        def find_spec(self, name, path=None, target=None):
+            if name == {module!r}:
+                raise KeyboardInterrupt
+            return None
+    sys.meta_path.insert(0, Interrupt())
+    from streamplace.cli import main
+    main(sys.argv[1:])
+    """
+)
+
+
+@pytest.mark.parametrize(
+    ("module", "args"),
+    [("cv2", ["info", "x.mcap"]), ("torch", ["train", "x.mcap", "-o", "m.safetensors"])],
+)
+def test_ctrl_c_during_imports_exits_130_quietly(
+    tmp_path: Path, module: str, args: list[str]
+) -> None:
+    """Defect: Ctrl-C during the first second, while imports run, gave a traceback."""
+    proc = child(INTERRUPTED_IMPORT.format(module=module), *args)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "Aborted" not in err
+    assert err.strip() == ""
