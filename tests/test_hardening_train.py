@@ -1,0 +1,234 @@
+"""Issue 12: training and model files. Lab in the room's identity, a log given twice, an
+output checked before the long work, an output that is an input, the model digest, and
+out-of-range numbers as option errors."""
+
+from __future__ import annotations
+
+import json
+import struct
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from builders import synthetic_rows, write_sequence
+from click.testing import CliRunner
+
+from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.model import fit_place_model
+from streamplace.classifier.modelfile import load_model, save_model
+from streamplace.classifier.trainingset import read_training_set
+from streamplace.cli import main, run_train
+from streamplace.errors import ModelError, RecordingError, StreamplaceWarning
+from streamplace.logs.pack import pack
+
+TINY = {"layers": "8", "epochs": "1", "progress": False}
+
+
+def log_of(tmp_path: Path, lab: str, labels: tuple[str, ...] = ("CR-A", "PA-A")) -> Path:
+    seq = write_sequence(tmp_path / lab / "seq1_cloudy1", synthetic_rows(12, labels=labels))
+    out = tmp_path / f"{lab}.mcap"
+    pack([seq], out, progress=False)
+    return out
+
+
+def one_line(err: str, *fragments: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("streamplace: ")
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+# ------------------------------------------------------------------ lab in identity
+
+
+def test_rooms_of_different_labs_are_not_merged(tmp_path: Path, capsys) -> None:
+    """Defect: train merged twin3's CR and twin5's CR into one class."""
+    a = log_of(tmp_path, "twin3")
+    b = log_of(tmp_path, "twin5", ("CR-A", "KT-A"))
+    with pytest.raises(RecordingError, match="--merge-labs"):
+        read_training_set([a, b])
+    assert run_train([a, b], tmp_path / "m.safetensors", **TINY) == 1
+    one_line(capsys.readouterr().err, "twin5", "twin3", "--merge-labs")
+    assert not (tmp_path / "m.safetensors").exists()
+    merged = read_training_set([a, b], merge_labs=True)
+    assert sorted(set(merged.rooms)) == ["CR", "KT", "PA"]
+    assert {s.split("/")[0] for s in merged.sequences} == {"twin3", "twin5"}
+
+
+def test_merge_labs_flag(tmp_path: Path) -> None:
+    a = log_of(tmp_path, "twin3")
+    b = log_of(tmp_path, "twin5", ("CR-A", "KT-A"))
+    out = tmp_path / "m.safetensors"
+    args = ["train", str(a), str(b), "-o", str(out), "--layers", "8", "--epochs", "1", "--quiet"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 1 and "--merge-labs" in result.output
+    result = CliRunner().invoke(main, [*args, "--merge-labs"])
+    assert result.exit_code == 0, result.output
+    assert load_model(out).labels == ("CR", "KT", "PA")
+
+
+def test_the_same_log_twice_is_read_once_with_a_word(tmp_path: Path) -> None:
+    """Defect: the same log given twice was trained on twice, without a word."""
+    a = log_of(tmp_path, "twin3")
+    alias = tmp_path / "alias.mcap"
+    alias.symlink_to(a)
+    with pytest.warns(StreamplaceWarning, match="given twice; reading it once"):
+        data = read_training_set([a, alias, a])
+    assert data.pixels.shape[0] == 12
+
+
+def test_the_same_log_twice_on_the_command_line(tmp_path: Path, capsys) -> None:
+    a = log_of(tmp_path, "twin3")
+    assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
+    err = capsys.readouterr().err
+    assert "streamplace: note:" in err and "given twice" in err
+    assert "read 12 labelled frames" in err
+
+
+# --------------------------------------------------------------- before the long work
+
+
+def test_unwritable_output_is_found_before_reading(
+    tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Defect: train found out it could not write its output only after training."""
+    import streamplace.classifier.training as training
+
+    def must_not_read(*args: object, **kwargs: object) -> None:
+        raise AssertionError("read the logs before checking the output")
+
+    monkeypatch.setattr(training, "read_training_set", must_not_read)
+    a = tmp_path / "never-read.mcap"
+    a.write_bytes(b"")
+    assert run_train([a], Path("/proc/version"), force=True, **TINY) == 2
+    one_line(capsys.readouterr().err, "/proc/version", "cannot write here")
+
+
+def test_train_output_that_is_an_input_is_refused(tmp_path: Path, capsys) -> None:
+    """Defect: train a.mcap -o a.mcap --force destroyed its input."""
+    a = log_of(tmp_path, "twin3")
+    before = a.read_bytes()
+    assert run_train([a], a, force=True, **TINY) == 2
+    one_line(capsys.readouterr().err, "also the output")
+    assert a.read_bytes() == before
+
+
+# ----------------------------------------------------------------------- model digest
+
+
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    rng = np.random.default_rng(0)
+    pixels = rng.uniform(0, 255, (40, 768)).astype(np.float32)
+    model, _ = fit_place_model(
+        pixels, tuple(["CR", "KT"] * 20), DBNConfig(layers=(6,), epochs=(1,))
+    )
+    path = tmp_path_factory.mktemp("model") / "m.safetensors"
+    save_model(model, path)
+    return path
+
+
+def test_flipped_tensor_byte_is_refused(model_file: Path, tmp_path: Path) -> None:
+    """Defect: a flipped byte in a model's tensor data loaded without complaint."""
+    data = bytearray(model_file.read_bytes())
+    (header_len,) = struct.unpack("<Q", data[:8])
+    data[8 + header_len + 100] ^= 0x01  # the lowest mantissa bit of one weight: still finite
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ModelError, match="damaged") as info:
+        load_model(bad)
+    assert str(bad) in str(info.value)
+    load_model(model_file)  # the original loads
+
+
+def test_renamed_label_is_refused(model_file: Path, tmp_path: Path) -> None:
+    data = model_file.read_bytes()
+    bad = tmp_path / "renamed.safetensors"
+    bad.write_bytes(data.replace(b'[\\"CR\\",', b'[\\"CX\\",', 1))
+    assert bad.read_bytes() != data
+    with pytest.raises(ModelError, match="damaged"):
+        load_model(bad)
+
+
+def test_a_file_without_digest_loads_as_before(model_file: Path, tmp_path: Path) -> None:
+    from safetensors import safe_open
+
+    from streamplace.classifier.modelfile import serialize
+
+    with safe_open(str(model_file), framework="numpy") as f:
+        meta = dict(f.metadata())
+        tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    del meta["digest"]
+    old = tmp_path / "v1.safetensors"
+    old.write_bytes(serialize(tensors, meta))
+    assert load_model(old).labels == ("CR", "KT")
+    assert json.loads(meta["labels"]) == ["CR", "KT"]
+
+
+# -------------------------------------------------------------- numbers out of range
+
+
+@pytest.mark.parametrize(
+    "option",
+    [
+        ["--seed", str(10**30)],
+        ["--seed", "-1"],
+        ["--epochs", "9" * 30],
+        ["--epochs", "0"],
+        ["--layers", "9" * 30],
+        ["--threads", str(10**20)],
+    ],
+)
+def test_train_numbers_out_of_range_are_option_errors(tmp_path: Path, option: list[str]) -> None:
+    """Defect: huge integers for --seed or --epochs gave a traceback."""
+    a = log_of(tmp_path, "twin3")
+    out = tmp_path / "m.safetensors"
+    result = CliRunner().invoke(main, ["train", str(a), "-o", str(out), "--quiet", *option])
+    assert result.exit_code == 2, result.output
+    assert "Invalid value" in result.output and result.exception is not None
+    assert isinstance(result.exception, SystemExit)
+
+
+@pytest.mark.parametrize(
+    "option",
+    [
+        ["--run-seed", str(10**30)],
+        ["--sequence", str(10**30)],
+        ["--run", str(10**30)],
+        ["--procedural", str(10**30)],
+        ["--first-frame", "-5"],
+        ["--stop-frame", "-1"],
+        ["--every", "0"],
+    ],
+)
+def test_render_numbers_out_of_range_are_option_errors(tmp_path: Path, option: list[str]) -> None:
+    """Defects: huge integers for --run-seed, --sequence or --run gave a traceback; render
+    accepted negative frame indices and counted from the end."""
+    args = ["render", "--condition", "cloudy", "-o", str(tmp_path / "out"), *option]
+    if "--procedural" not in option:
+        args += ["--procedural", "3"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 2, result.output
+    assert "Invalid value" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_filters_huge_scale_is_an_option_error(model_file: Path, tmp_path: Path) -> None:
+    """Defect: filters --scale 100000 failed inside OpenCV (2 PB)."""
+    out = tmp_path / "f.png"
+    result = CliRunner().invoke(
+        main, ["filters", str(model_file), "-o", str(out), "--scale", "100000"]
+    )
+    assert result.exit_code == 2 and "Invalid value" in result.output
+    assert not out.exists()
+
+
+def test_warnings_do_not_leak_out_of_a_command(tmp_path: Path) -> None:
+    a = log_of(tmp_path, "twin3")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
+    assert not [w for w in caught if issubclass(w.category, StreamplaceWarning)]
