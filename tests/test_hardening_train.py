@@ -232,3 +232,18 @@ def test_warnings_do_not_leak_out_of_a_command(tmp_path: Path) -> None:
         warnings.simplefilter("always")
         assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
     assert not [w for w in caught if issubclass(w.category, StreamplaceWarning)]
+
+
+def test_renamed_digest_entry_does_not_switch_the_check_off(
+    model_file: Path, tmp_path: Path
+) -> None:
+    """Found by the fuzzer: 'digest' renamed by damage (and a tensor bit flipped) loaded
+    unchecked, as a file from before the digest."""
+    data = bytearray(model_file.read_bytes())
+    data[data.index(b'"digest"') + 6] = ord("u")
+    (header_len,) = struct.unpack("<Q", data[:8])
+    data[8 + header_len + 100] ^= 0x01
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ModelError, match="damaged"):
+        load_model(bad)

@@ -192,7 +192,14 @@ def _check_digest(
     path: Path, metadata: Mapping[str, str], tensors: Mapping[str, NDArray[np.float32]]
 ) -> None:
     digest = metadata.get(DIGEST_KEY)
-    if digest is not None and digest != tensor_digest(tensors, metadata):
+    if digest is None:  # a file from before the digest holds exactly these entries
+        extra = sorted(set(metadata) - {"format", "format_version", "config", "labels"})
+        if extra:
+            raise ModelError(
+                f"{path}: model file is damaged (no digest, but unknown metadata {extra})"
+            )
+        return
+    if digest != tensor_digest(tensors, metadata):
         raise ModelError(
             f"{path}: model file is damaged (its tensors do not match the digest it records)"
         )
