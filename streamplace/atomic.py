@@ -42,7 +42,7 @@ _WRITE_ERRNOS = {
     errno.EFBIG: "the file is too large for the file system",
     errno.EIO: "input/output error",
 }
-#: Bytes the writability probe writes (and syncs): a full disk fails here, not at the end.
+#: Bytes the writability probe writes: a full disk fails here, not at the end.
 _PROBE_BYTES = 64 * 1024
 
 #: Outputs this process has checked and not yet written, with their ``force``.
@@ -66,7 +66,7 @@ def check_output(
     """Refuse an output a command must not write, each with a one-line UsageError: a
     folder, an existing file (unless ``force``), one whose folder does not exist, one that
     resolves to one of ``inputs`` (or to an output this process is writing), one in a folder
-    that cannot be written to (a probe file is written, synced and removed unless
+    that cannot be written to (a probe file is written and removed unless
     ``probe`` is False). Stale temporaries of earlier, stopped runs beside it are removed
     with a warning. The output is claimed (see :func:`claim_input`) until written."""
     path = Path(path)
@@ -77,6 +77,8 @@ def check_output(
             raise UsageError(f"{path}: the output is also an input ({source}); choose another")
     if path.exists() and not force:
         raise UsageError(f"{path}: output exists; pass --force to overwrite it")
+    if path.exists() and not path.is_file():  # /dev/null, a FIFO: never replaced by a file
+        raise UsageError(f"{path}: is not a regular file; give a file name for the output")
     if not path.parent.is_dir():
         raise UsageError(f"{path}: output folder {path.parent} does not exist")
     remove_stale(path)
@@ -125,7 +127,6 @@ def _probe(path: Path) -> None:
     try:
         try:
             os.write(fd, b"\0" * _PROBE_BYTES)
-            os.fsync(fd)
         finally:
             os.close(fd)
     except OSError as exc:

@@ -190,3 +190,10 @@ def test_paths_not_utf8_are_shown_with_escapes(tmp_path: Path, capsys) -> None:
     assert run_pack([missing], tmp_path / "o.mcap", progress=False) == 1
     one_line(capsys.readouterr().err, "caf\\xe9", "no such sequence folder")
     assert printable("a\udcffb\nc") == "a\\xffb c"
+
+
+def test_a_device_is_never_replaced(small_sequence: Path, capsys) -> None:
+    """-o /dev/null --force would have replaced the device node with a log (as root)."""
+    assert run_pack([small_sequence], Path("/dev/null"), force=True, progress=False) == 2
+    one_line(capsys.readouterr().err, "/dev/null", "not a regular file")
+    assert Path("/dev/null").is_char_device()
