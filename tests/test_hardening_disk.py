@@ -197,3 +197,15 @@ def test_a_device_is_never_replaced(small_sequence: Path, capsys) -> None:
     assert run_pack([small_sequence], Path("/dev/null"), force=True, progress=False) == 2
     one_line(capsys.readouterr().err, "/dev/null", "not a regular file")
     assert Path("/dev/null").is_char_device()
+
+
+def test_train_into_a_read_only_folder_is_refused_before_reading(
+    small_sequence: Path, tmp_path: Path, read_only: Path, capsys
+) -> None:
+    """Defect: train found a read-only folder only after training."""
+    log = tmp_path / "a.mcap"
+    pack([small_sequence], log, progress=False)
+    out = read_only / "m.safetensors"
+    assert run_train([log], out, layers="8", epochs="1", progress=False) == 2
+    line = one_line(capsys.readouterr().err, str(out), "read-only")
+    assert "read " not in line.split("streamplace: ", 1)[1][:4]
