@@ -207,5 +207,4 @@ def test_train_into_a_read_only_folder_is_refused_before_reading(
     pack([small_sequence], log, progress=False)
     out = read_only / "m.safetensors"
     assert run_train([log], out, layers="8", epochs="1", progress=False) == 2
-    line = one_line(capsys.readouterr().err, str(out), "read-only")
-    assert "read " not in line.split("streamplace: ", 1)[1][:4]
+    one_line(capsys.readouterr().err, str(out), "read-only")  # and no "read N frames" line
