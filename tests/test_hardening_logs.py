@@ -284,3 +284,28 @@ def test_pack_output_that_is_an_input_is_refused(
     assert run_pack([small_sequence], alias, force=True, progress=False) == 2
     one_line(capsys.readouterr().err, "the output is also an input")
     assert places.read_bytes() == before
+
+
+def test_unlabelled_frames_of_a_complete_log_are_counted(tmp_path: Path) -> None:
+    from builders import make_jpeg
+
+    from streamplace.cold import PlaceLabel, Pose
+    from streamplace.logs import FrameRecord, SequenceMeta, create_log
+    from streamplace.logs.info import summarize
+
+    log = tmp_path / "mixed.mcap"
+    meta = SequenceMeta("COLD", "freiburg", "seq1_cloudy1", "cloudy", "A", "here")
+    records = [
+        FrameRecord(
+            1_000_000_000 * (k + 1),
+            make_jpeg(k),
+            Pose(0.0, 0.0, 0.0),
+            PlaceLabel.parse("CR-A") if k % 2 else None,
+            f"f{k}.jpeg",
+        )
+        for k in range(6)
+    ]
+    with create_log(log) as writer:
+        writer.add_sequence(meta, records, ())
+    summary = summarize(log)
+    assert (summary.frames, summary.labels, summary.partial_frames) == (6, {"CR-A": 3}, 0)

@@ -84,15 +84,17 @@ def summarize(path: Path, *, recover: bool = False) -> LogSummary:
 
 
 def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) -> LogSummary:
-    """Counts, times and labels. A frame counts when its image and pose were read, and its
-    label too where the log has labels: a recovery may find only part of a frame."""
+    """Counts, times and labels. A frame counts when its image and pose were read, and, in a
+    recovery from a labelled log, its label too: a recovery may find only part of a frame."""
     counts: Counter[tuple[str, str]] = Counter()
     parts: dict[int, dict[str, RawMessage]] = {}
     for msg in messages:
         counts[(msg.topic, msg.schema)] += 1
         if msg.topic in FRAME_TOPICS:
             parts.setdefault(msg.sequence, {})[msg.topic] = msg
-    labelled = any(topic == LABEL_TOPIC for topic, _ in counts)
+    # A complete log may hold unlabelled frames; in a recovered one, a labelled log's frame
+    # without its label most likely lost it with a damaged chunk.
+    labelled = not complete and any(topic == LABEL_TOPIC for topic, _ in counts)
     needed = {IMAGE_TOPIC, POSE_TOPIC} | ({LABEL_TOPIC} if labelled else set())
     labels: Counter[str] = Counter()
     times: list[int] = []
