@@ -184,7 +184,7 @@ def test_a_file_without_digest_loads_as_before(model_file: Path, tmp_path: Path)
 )
 def test_train_numbers_out_of_range_are_option_errors(tmp_path: Path, option: list[str]) -> None:
     """Defect: huge integers for --seed or --epochs gave a traceback."""
-    a = log_of(tmp_path, "twin3")
+    a = tmp_path / "a.mcap"  # never read: the options are refused first
     out = tmp_path / "m.safetensors"
     result = CliRunner().invoke(main, ["train", str(a), "-o", str(out), "--quiet", *option])
     assert result.exit_code == 2, result.output
