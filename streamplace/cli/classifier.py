@@ -89,7 +89,9 @@ def run_train(
             raise UsageError(
                 f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
             )
-        config = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
+        config = DBNConfig(
+            layers=sizes, epochs=counts, normalization=normalization, seed=seed
+        )
 
         def said(data: TrainingSet, paths: Sequence[Path]) -> None:
             rooms = sorted(set(data.rooms))
