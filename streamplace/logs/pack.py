@@ -2,16 +2,17 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
-import numpy as np
 from tqdm import tqdm
 
+from streamplace.atomic import same_file
 from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError
+from streamplace.jpeg import check_jpeg
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 #: A sequence folder rendered by the twin carries this file (see streamplace.twin.sequence).
@@ -26,6 +27,9 @@ class Clip:
     max_frames: int | None = None  #: at most this many frames per sequence; None = all
 
     def __post_init__(self) -> None:
+        for name, value in (("--start", self.start), ("--end", self.end)):
+            if value is not None and not math.isfinite(value):
+                raise UsageError(f"{name} {value} is not a finite number of seconds")
         if self.start is not None and self.start < 0:
             raise UsageError(f"--start {self.start} is negative")
         if self.start is not None and self.end is not None and self.end <= self.start:
@@ -59,54 +63,6 @@ class PackReport:
     bytes: int
 
 
-def check_jpeg(data: bytes, source: Path) -> None:
-    """Raise :class:`DatasetError` unless ``data`` is a complete, decodable JPEG.
-
-    Three checks, cheapest first: the EOI marker ends the file, the marker segments up to the
-    scan are well formed (a frame header and a scan header, each segment's length inside the
-    file), and the entropy-coded data decodes at 1/8 scale (a fraction of a full decode's cost).
-    libjpeg decodes a damaged header with only a warning, hence the marker walk.
-    """
-    if not data.startswith(b"\xff\xd8"):
-        raise DatasetError(f"{source}: not a JPEG file (no SOI marker)")
-    if not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
-        raise DatasetError(f"{source}: truncated JPEG (no EOI marker)")
-    problem = _marker_problem(data)
-    if problem is not None:
-        raise DatasetError(f"{source}: corrupt JPEG ({problem})")
-    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_8)
-    if image is None:
-        raise DatasetError(f"{source}: unreadable JPEG (the decoder rejects it)")
-
-
-#: Start-of-frame markers (SOF0-SOF15 but DHT, JPG and DAC, which share the range).
-_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
-
-
-def _marker_problem(data: bytes) -> str | None:
-    """What is wrong with the segments between SOI and the first scan, or None."""
-    at, seen_frame = 2, False
-    while True:
-        if at + 4 > len(data):
-            return "the file ends inside its headers"
-        if data[at] != 0xFF:
-            return f"no marker at byte {at}"
-        marker = data[at + 1]
-        if marker == 0xFF:  # fill byte
-            at += 1
-            continue
-        if 0xD0 <= marker <= 0xD7 or marker in (0x01, 0xD8, 0xD9):
-            return f"marker 0x{marker:02X} before the scan at byte {at}"
-        length = int.from_bytes(data[at + 2 : at + 4], "big")
-        if length < 2 or at + 2 + length > len(data):
-            return f"segment 0x{marker:02X} at byte {at} has a bad length {length}"
-        if marker in _SOF:
-            seen_frame = True
-        if marker == 0xDA:  # start of scan: the headers are complete
-            return None if seen_frame else "a scan with no frame header"
-        at += 2 + length
-
-
 def sequence_meta(seq: ColdSequence) -> SequenceMeta:
     info = seq.info
     twin = (info.path / TWIN_MARKER).is_file()
@@ -137,10 +93,12 @@ def pack(
     if not seq_dirs:
         raise UsageError("no sequence folders given")
     sequences = [open_sequence(p) for p in seq_dirs]  # fail early, before any output
+    _check_not_inside(Path(output), sequences)
+    inputs = [p for s in sequences for p in (s.places_path, s.odom_path)]
     totals = [sum(1 for _ in clip.select(s.frames())) for s in sequences]
     skipped = 0
     with (
-        create_log(output, force=force) as writer,
+        create_log(output, force=force, inputs=inputs) as writer,
         tqdm(total=sum(totals), unit="frame", desc="pack", disable=_disable(progress)) as bar,
     ):
         for seq in sequences:
@@ -167,6 +125,16 @@ def pack(
                 + (f" ({skipped} images missing)" if skipped else " in the selected range")
             )
     return PackReport(output, frames, len(sequences), skipped, output.stat().st_size)
+
+
+def _check_not_inside(output: Path, sequences: Sequence[ColdSequence]) -> None:
+    """Refuse an output among a sequence's images (which are inputs)."""
+    for seq in sequences:
+        if same_file(output.parent, seq.image_dir):
+            raise UsageError(
+                f"{output}: the output would be among the input images of {seq.info.path}; "
+                "choose another"
+            )
 
 
 def _disable(progress: bool | None) -> bool | None:

@@ -275,7 +275,8 @@ def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None
 
     old = replace(load_model(model), calibration=None)
     path = tmp_path / "old.safetensors"
-    path.write_bytes(serialize(model_tensors(old), {**model_metadata(old), "format_version": "1"}))
+    v1 = {k: model_metadata(old)[k] for k in ("format", "config", "labels")}
+    path.write_bytes(serialize(model_tensors(old), {**v1, "format_version": "1"}))
     assert load_model(path).calibration is None
     code, err = run_bad([[log], path], capsys)
     assert code == 2 and "--transitions stay" in err
