@@ -50,18 +50,33 @@ def run_replay_command(
     as_json: bool = False,
     force: bool = False,
     progress: bool | None = None,
+    rrd: Path | None = None,
+    spawn: bool = False,
+    connect: str | None = None,
     **settings: Any,
 ) -> int:
-    """The ``replay`` command as a function: 0 on success, else the error's exit code."""
+    """The ``replay`` command as a function: 0 on success, else the error's exit code.
+
+    ``rrd``, ``spawn`` and ``connect`` send the replay to Rerun (a file, a viewer it opens,
+    a running viewer); each is checked before the first frame."""
+    from contextlib import nullcontext
+
     from tqdm import tqdm
 
-    from streamplace.replay import Clip, ReplayConfig, run_replay
+    from streamplace.replay import Clip, ReplayConfig, Sink, run_replay
 
     def body() -> int:
         clip = Clip(
             settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
         )
         config = ReplayConfig(**settings)
+        sinks: list[Sink] = []
+        viewer: Any = nullcontext()
+        if rrd is not None or spawn or connect is not None:
+            from streamplace.viewer import RerunOutputs, RerunSink
+
+            viewer = RerunSink(RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force))
+            sinks.append(viewer)
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
 
@@ -69,7 +84,7 @@ def run_replay_command(
             bar.clear()
             click.echo(f"streamplace: warning: {text}", err=True)
 
-        with bar:
+        with viewer, bar:
             _, figures = run_replay(
                 logs,
                 model,
@@ -77,6 +92,7 @@ def run_replay_command(
                 clip,
                 out=out,
                 force=force,
+                sinks=sinks,
                 on_frame=lambda _: bar.update(1),
                 on_warning=warn,
             )
@@ -85,6 +101,8 @@ def run_replay_command(
         )
         if out is not None:
             click.echo(f"wrote {out}", err=True)
+        if rrd is not None:
+            click.echo(f"wrote {rrd}", err=True)
         return 0
 
     return guarded(body)
@@ -146,6 +164,15 @@ def run_replay_command(
 @click.option("--image-topic", default=IMAGE_TOPIC, show_default=True, help="Camera topic.")
 @click.option("--batch", type=int, default=32, show_default=True, help="Frames per DBN batch.")
 @click.option("-o", "--out", type=click.Path(path_type=Path), help="Write a results MCAP log.")
+@click.option(
+    "--rrd", type=click.Path(path_type=Path), help="Write the Rerun timeline to this .rrd file."
+)
+@click.option("--spawn", is_flag=True, help="Open a Rerun viewer and stream the replay to it.")
+@click.option(
+    "--connect",
+    metavar="URL",
+    help="Stream the replay to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--force", is_flag=True, help="Overwrite existing outputs.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
@@ -156,12 +183,24 @@ def replay_command(
     as_json: bool,
     force: bool,
     progress: bool | None,
+    rrd: Path | None,
+    spawn: bool,
+    connect: str | None,
     **settings: Any,
 ) -> None:
     """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter."""
     setup_torch()
     sys.exit(
         run_replay_command(
-            logs, model, out=out, as_json=as_json, force=force, progress=progress, **settings
+            logs,
+            model,
+            out=out,
+            as_json=as_json,
+            force=force,
+            progress=progress,
+            rrd=rrd,
+            spawn=spawn,
+            connect=connect,
+            **settings,
         )
     )

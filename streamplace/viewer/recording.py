@@ -1,0 +1,488 @@
+"""The Rerun recording of a replay: the one module of streamplace that imports ``rerun``.
+
+:class:`RerunSink` is a replay sink (:class:`streamplace.replay.Sink`) that logs every
+frame to a :class:`rerun.RecordingStream` (never the global one): to an ``.rrd`` file
+(atomic: a temporary file renamed into place after ``disconnect`` wrote its footer), to a
+viewer it spawns, or to a running viewer by URL. :func:`blueprint` is the default layout
+sent with the recording. Everything the viewer shows is keyed by message time on two
+timelines, ``frame`` and ``capture_time``; Rerun's own ``log_time``/``log_tick`` are off,
+and the recording id is derived from the inputs, so the same replay gives the same data.
+
+``StateChange`` and ``StateConfiguration`` are marked unstable in Rerun 0.41; they are used
+here only (:meth:`RerunSink._tracks_static`, :meth:`RerunSink._state`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import socket
+import sys
+from collections.abc import Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+from urllib.parse import urlparse
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+from numpy.typing import NDArray
+
+from streamplace.atomic import atomic_file, check_output
+from streamplace.errors import UsageError
+from streamplace.replay.frames import UNKNOWN, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+from streamplace.viewer import paths as P
+from streamplace.viewer.colours import (
+    NO_LABEL,
+    NON_ROOM_COLOURS,
+    NOT_A_ROOM,
+    REJECTED,
+    SKIPPED,
+    rgba,
+    room_colour,
+    state_colours,
+)
+from streamplace.viewer.events import Event, EventTracker
+
+APPLICATION_ID = "streamplace"
+DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+DEFAULT_PORT = 9876
+_LEVELS = {"INFO": rr.TextLogLevel.INFO, "WARN": rr.TextLogLevel.WARN, "ERROR": rr.TextLogLevel.ERROR}
+_CONNECT_TIMEOUT_S = 2.0
+
+
+# ------------------------------------------------------------------------ the outputs
+
+
+@dataclass(frozen=True)
+class RerunOutputs:
+    """Where a recording goes: a file, a spawned viewer, a running viewer (any of them)."""
+
+    rrd: Path | None = None
+    spawn: bool = False
+    connect: str | None = None
+    force: bool = False
+
+    @property
+    def any(self) -> bool:
+        return self.rrd is not None or self.spawn or self.connect is not None
+
+    def check(self) -> None:
+        """Refuse, before any frame is replayed, an output that cannot work: an ``.rrd``
+        that cannot be written, ``--spawn`` without a display or without the viewer, an
+        address no viewer listens on. Each is a one-line :class:`UsageError`."""
+        if self.rrd is not None:
+            check_output(self.rrd, force=self.force)
+            if not os.access(self.rrd.parent, os.W_OK | os.X_OK):
+                raise UsageError(f"{self.rrd}: cannot write here: permission denied")
+        if self.spawn:
+            if sys.platform.startswith("linux") and not (
+                os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+            ):
+                raise UsageError(
+                    "--spawn needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                    "write a file with --rrd and open it with `rerun FILE.rrd`"
+                )
+            if viewer_executable() is None:
+                raise UsageError("--spawn needs the rerun viewer; install rerun-sdk")
+        if self.connect is not None:
+            check_reachable(self.connect)
+
+
+def viewer_executable() -> str | None:
+    """The ``rerun`` viewer: on PATH, or beside this Python (a venv not activated)."""
+    found = shutil.which("rerun")
+    if found is not None:
+        return found
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.exists() else None
+
+
+def check_reachable(url: str) -> None:
+    """A one-line :class:`UsageError` unless a server accepts TCP connections at ``url``."""
+    parsed = urlparse(url)
+    if not parsed.scheme.startswith("rerun") or parsed.hostname is None:
+        raise UsageError(
+            f"--connect {url}: not a Rerun address; give one like {DEFAULT_URL}"
+        )
+    port = parsed.port or DEFAULT_PORT
+    try:
+        with socket.create_connection((parsed.hostname, port), timeout=_CONNECT_TIMEOUT_S):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise UsageError(
+            f"--connect {url}: no Rerun viewer at {parsed.hostname}:{port} ({reason}); "
+            "start one with `rerun` first"
+        ) from None
+
+
+def recording_id(info: ReplayInfo) -> str:
+    """A recording id derived from the inputs (log names, model digest, settings): the
+    same replay, or its ``view``, gives the same id."""
+    doc = {
+        "logs": [Path(p).name for p in info.logs],
+        "model": info.model_sha256,
+        "rooms": list(info.rooms),
+        "settings": info.settings,
+    }
+    digest = hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
+    return f"streamplace-{digest[:32]}"
+
+
+# ------------------------------------------------------------------------ the blueprint
+
+
+def blueprint() -> rrb.Blueprint:
+    """The default layout, for a person looking for a doorway mistake: the camera, what
+    the model saw and the map on the left; the decision tracks (truth on top), the belief
+    over time and the confidence on the right; the bar charts and the events below."""
+    left = rrb.Vertical(
+        rrb.Spatial2DView(name="camera", origin="camera"),
+        rrb.Horizontal(
+            rrb.Spatial2DView(name="model input (32x24, normalized)", origin="model"),
+            rrb.Spatial2DView(name="map: path coloured by filtered room", origin=P.MAP),
+        ),
+        row_shares=[3, 2],
+    )
+    right = rrb.Vertical(
+        rrb.StateTimelineView(name="decisions: truth on top, a mistake differs from it", origin=P.TRACKS),
+        rrb.Tabs(
+            rrb.TimeSeriesView(name="filtered belief per room", origin=P.BELIEF_SERIES),
+            rrb.TimeSeriesView(name="posterior per room", origin=P.POSTERIOR_SERIES),
+        ),
+        rrb.TimeSeriesView(name="confidence and entropy", origin="confidence"),
+        row_shares=[3, 3, 2],
+    )
+    below = rrb.Horizontal(
+        rrb.BarChartView(name="posterior p(room | image), model order", origin=P.POSTERIOR_BARS),
+        rrb.BarChartView(name="filtered belief, model order", origin=P.BELIEF_BARS),
+        rrb.Tabs(
+            rrb.TextLogView(name="events", origin=P.EVENTS),
+            rrb.TextDocumentView(name="summary", origin=P.SUMMARY),
+        ),
+        column_shares=[1, 1, 2],
+    )
+    return rrb.Blueprint(
+        rrb.Vertical(rrb.Horizontal(left, right, column_shares=[2, 3]), below, row_shares=[3, 1]),
+        rrb.TimePanel(timeline=P.FRAME_TIMELINE),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        auto_views=False,
+    )
+
+
+# ------------------------------------------------------------------------ the sink
+
+
+def _state(rooms: tuple[str, ...], index: int | None, *, none: str) -> str:
+    """The state name of a decision: a room, or ``none`` for UNKNOWN."""
+    if index is None:
+        return NO_LABEL
+    if index == UNKNOWN or not 0 <= index < len(rooms):
+        return none
+    return rooms[index]
+
+
+def _tiny_pixels(tiny: NDArray[np.float32]) -> NDArray[np.uint8]:
+    """The normalized tiny image (mean 0, std 1) as grey levels: +-3 std spans 0..255."""
+    return np.clip(128.0 + 42.0 * tiny, 0, 255).astype(np.uint8)
+
+
+class RerunSink:
+    """A replay sink that logs to Rerun. Use as a context manager around the replay; the
+    outputs are checked when it is made, before any frame."""
+
+    def __init__(self, outputs: RerunOutputs, *, recording_name: str | None = None) -> None:
+        if not outputs.any:
+            raise UsageError("give a Rerun output: --rrd FILE, --spawn or --connect URL")
+        outputs.check()
+        self.outputs = outputs
+        self.recording_name = recording_name
+        self._stack = ExitStack()
+        self._stream: IO[bytes] | None = None
+        self._buffer: Any = None
+        self._rec: rr.RecordingStream | None = None
+        self._rooms: tuple[str, ...] = ()
+        self._threshold = 0.55
+        self._events: EventTracker | None = None
+        self._last_point: tuple[float, float] | None = None
+        self._piece: list[tuple[tuple[float, float], tuple[float, float], int]] = []
+        self._piece_path = ""
+        self._started_time = False
+        self._closed = False
+        self._info: ReplayInfo | None = None
+
+    # context manager: the .rrd appears only when the replay finished
+    def __enter__(self) -> RerunSink:
+        if self.outputs.rrd is not None:
+            self._stream = self._stack.enter_context(atomic_file(self.outputs.rrd))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        try:
+            self.close()
+        finally:
+            self._stack.__exit__(*exc)  # type: ignore[arg-type]
+
+    def close(self) -> None:
+        """Disconnect: writes the file's footer and flushes a viewer connection."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._rec is not None:
+            self._rec.flush()
+            self._rec.disconnect()
+            if self._buffer is not None and self._stream is not None:
+                data = self._buffer.read(flush=True)
+                if data:
+                    self._stream.write(data)
+
+    @property
+    def rec(self) -> rr.RecordingStream:
+        assert self._rec is not None, "the replay has not started"
+        return self._rec
+
+    def _open(self, info: ReplayInfo) -> rr.RecordingStream:
+        rec = rr.RecordingStream(
+            APPLICATION_ID, recording_id=recording_id(info), send_properties=False
+        )
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        sinks: list[Any] = []
+        if self._stream is not None:
+            fd_path = Path(f"/proc/self/fd/{self._stream.fileno()}")
+            if fd_path.exists():  # stream straight into the atomic temporary file
+                sinks.append(rr.FileSink(str(fd_path)))
+            else:  # elsewhere: buffer in memory, written at the end
+                self._buffer = rec.binary_stream()
+        if self.outputs.spawn:
+            exe = viewer_executable()
+            rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=rec)
+            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"))
+        if self.outputs.connect is not None:
+            sinks.append(rr.GrpcSink(self.outputs.connect))
+        if self._buffer is None:
+            rec.set_sinks(*sinks, default_blueprint=blueprint())
+        else:
+            if sinks:
+                raise UsageError("--rrd with a viewer needs /proc on this system; use one output")
+            rec.send_blueprint(blueprint())
+        return rec
+
+    # ---------------------------------------------------------------- the Sink protocol
+
+    def start(self, info: ReplayInfo) -> None:
+        self._rooms = info.rooms
+        self._info = info
+        threshold = info.settings.get("threshold", 0.55)
+        self._threshold = float(threshold) if isinstance(threshold, (int, float)) else 0.55
+        self._events = EventTracker(info.rooms, self._threshold)
+        self._rec = self._open(info)
+        name = self.recording_name or " + ".join(Path(p).name for p in info.logs)
+        self.rec.send_recording_name(name)
+        self._log_static(info)
+
+    def _log_static(self, info: ReplayInfo) -> None:
+        rec = self.rec
+        rooms = info.rooms
+        n = len(rooms)
+        extra = [REJECTED, SKIPPED, NOT_A_ROOM, NO_LABEL]
+        rec.log(
+            "/",
+            rr.AnnotationContext(
+                [(i, room, room_colour(i)) for i, room in enumerate(rooms)]
+                + [(n + k, name, NON_ROOM_COLOURS[name]) for k, name in enumerate(extra)]
+            ),
+            static=True,
+        )
+        self._tracks_static(rooms)
+        colours = np.array([rgba(room_colour(i)) for i in range(n)], dtype=np.uint32)
+        for path in (P.POSTERIOR_SERIES, P.BELIEF_SERIES):
+            rec.log(path, rr.SeriesLines(names=list(rooms), colors=colours, widths=2.0), static=True)
+        rec.log(
+            P.CONFIDENCE,
+            rr.SeriesLines(names="max posterior", colors=rgba((0, 0, 0)), widths=1.5),
+            static=True,
+        )
+        rec.log(
+            P.ENTROPY,
+            rr.SeriesLines(names="entropy / log(rooms)", colors=rgba((120, 120, 220)), widths=1.0),
+            static=True,
+        )
+        rec.log(
+            P.THRESHOLD,
+            rr.SeriesLines(
+                names=f"rejection threshold {self._threshold:.2f}",
+                colors=rgba((220, 30, 30)),
+                widths=1.5,
+            ),
+            static=True,
+        )
+        rec.log(P.THRESHOLD, rr.Scalars(self._threshold), static=True)
+
+    def _tracks_static(self, rooms: tuple[str, ...]) -> None:
+        """Each track's StateConfiguration (unstable in Rerun 0.41): a room's colour is
+        the same on every track, and in every other view."""
+        states = state_colours(rooms)
+        config = rr.StateConfiguration(
+            values=list(states),
+            labels=list(states),
+            colors=np.array([rgba(c) for c in states.values()], dtype=np.uint32),
+        )
+        for name in P.TRACK_NAMES:
+            self.rec.log(P.track(name), config, static=True)
+
+    def _time(self, frame: int, log_time_ns: int) -> None:
+        self.rec.set_time(P.FRAME_TIMELINE, sequence=frame)
+        self.rec.set_time(P.TIME_TIMELINE, timestamp=np.datetime64(log_time_ns, "ns"))
+
+    def frame(self, r: FrameResult) -> None:
+        rec = self.rec
+        rooms = self._rooms
+        if not self._started_time:
+            rec.send_recording_start_time_nanos(r.log_time_ns)
+            self._started_time = True
+        self._time(r.frame, r.log_time_ns)
+        rec.log(P.CAMERA, rr.EncodedImage(contents=r.jpeg, media_type="image/jpeg"))
+        if r.tiny is not None:
+            rec.log(P.TINY, rr.Image(_tiny_pixels(r.tiny), color_model="L"))
+        else:
+            rec.log(P.TINY, rr.Clear(recursive=False))
+        rec.log(P.BELIEF_BARS, rr.BarChart(r.belief))
+        rec.log(P.BELIEF_SERIES, rr.Scalars(r.belief))
+        if r.posterior is not None:
+            post = r.posterior
+            rec.log(P.POSTERIOR_BARS, rr.BarChart(post))
+            rec.log(P.POSTERIOR_SERIES, rr.Scalars(post))
+            rec.log(P.CONFIDENCE, rr.Scalars(float(post.max())))
+            rec.log(P.ENTROPY, rr.Scalars(_entropy(post)))
+        else:
+            nan = np.full(len(rooms), math.nan)
+            rec.log(P.POSTERIOR_BARS, rr.Clear(recursive=False))
+            rec.log(P.POSTERIOR_SERIES, rr.Scalars(nan))
+            rec.log(P.CONFIDENCE, rr.Scalars(math.nan))
+            rec.log(P.ENTROPY, rr.Scalars(math.nan))
+        skipped = SKIPPED if r.skipped is not None else None
+        truth = NOT_A_ROOM if r.truth == UNKNOWN else _state(rooms, r.truth, none=NOT_A_ROOM)
+        tracks = {
+            "truth": truth,
+            "per_frame": _state(rooms, r.decision, none=skipped or REJECTED),
+            "accepted": _state(rooms, r.accepted_decision, none=skipped or REJECTED),
+            "filtered": _state(rooms, r.filtered, none=REJECTED),
+        }
+        for name, state in tracks.items():
+            rec.log(P.track(name), rr.StateChange(state=state))
+        self._map(r)
+        assert self._events is not None
+        self._log_events(self._events.frame(r))
+
+    def _map(self, r: FrameResult) -> None:
+        rec = self.rec
+        point = (float(r.pose.x), -float(r.pose.y))  # the map's y points up, the view's down
+        cls = int(r.filtered)
+        path = P.piece(r.frame)
+        if path != self._piece_path:
+            self._piece = []
+            self._piece_path = path
+        if r.new_drive:
+            self._last_point = None
+        if self._last_point is not None:
+            self._piece.append((self._last_point, point, cls))
+        self._last_point = point
+        if self._piece:
+            rec.log(
+                path,
+                rr.LineStrips2D(
+                    [[a, b] for a, b, _ in self._piece],
+                    class_ids=[c for _, _, c in self._piece],
+                    radii=0.06,
+                ),
+            )
+        rec.log(P.POSE, rr.Points2D([point], class_ids=[cls], radii=0.18))
+        yaw = float(r.pose.yaw)
+        rec.log(
+            P.HEADING,
+            rr.Arrows2D(origins=[point], vectors=[(0.9 * math.cos(yaw), -0.9 * math.sin(yaw))], class_ids=[cls], radii=0.05),
+        )
+
+    def _log_events(self, events: Sequence[Event]) -> None:
+        rec = self.rec
+        for event in events:
+            self._time(event.frame, event.log_time_ns)
+            rec.log(P.EVENTS, rr.TextLog(event.text, level=_LEVELS[event.level]))
+
+    def lagged(self, r: LaggedResult) -> None:
+        self._time(r.frame, r.log_time_ns)
+        self.rec.log(P.track("lagged"), rr.StateChange(state=_state(self._rooms, r.decision, none=REJECTED)))
+
+    def smoothed(self, r: SmoothedResult) -> None:
+        indexes = [
+            rr.TimeColumn(P.FRAME_TIMELINE, sequence=r.indices),
+            rr.TimeColumn(P.TIME_TIMELINE, timestamp=r.log_times_ns.astype("datetime64[ns]")),
+        ]
+        for name, values in (("smoothed", r.decisions), ("viterbi", r.viterbi)):
+            states = [_state(self._rooms, int(v), none=REJECTED) for v in values]
+            self.rec.send_columns(P.track(name), indexes=indexes, columns=rr.StateChange.columns(state=states))
+
+    def finish(self, summary: dict[str, object]) -> None:
+        assert self._events is not None
+        self._log_events(self._events.flush())
+        self.rec.log(P.SUMMARY, rr.TextDocument(_summary_markdown(self._info, summary), media_type="text/markdown"), static=True)
+        self.close()
+
+
+def _entropy(p: NDArray[np.float64]) -> float:
+    """The posterior's entropy over log(rooms): 0 certain, 1 uniform."""
+    q = p[p > 0]
+    if len(p) < 2:
+        return 0.0
+    return float(-(q * np.log(q)).sum() / math.log(len(p)))
+
+
+def _summary_markdown(info: ReplayInfo | None, figures: dict[str, object]) -> str:
+    acc = figures.get("accuracy")
+    changes = figures.get("room_changes_per_100_frames")
+    lines = [
+        "# streamplace replay",
+        "",
+        f"{figures.get('frames')} frames, {figures.get('skipped')} skipped, "
+        f"acceptance {figures.get('acceptance', '-')}",
+        "",
+        "| decisions | accuracy | changes / 100 frames |",
+        "|---|---|---|",
+    ]
+    accuracy = acc if isinstance(acc, dict) else {}
+    flicker = changes if isinstance(changes, dict) else {}
+    for key in P.TRACK_NAMES:
+        if key not in flicker and key not in accuracy:
+            continue
+        a = accuracy.get(key)
+        c = flicker.get(key)
+        lines.append(
+            f"| {key} | {f'{a:.1%}' if isinstance(a, float) else '-'} "
+            f"| {f'{c:.1f}' if isinstance(c, float) else '-'} |"
+        )
+    if info is not None:
+        lines += ["", "rooms, in bar order (model order):", ""]
+        lines += [
+            f"- **{room}**: class {i}, colour #{rgba(room_colour(i)) >> 8:06x}"
+            for i, room in enumerate(info.rooms)
+        ]
+        lines += [
+            "",
+            f"logs: {', '.join(info.logs)}",
+            "",
+            f"model sha256: `{info.model_sha256[:16]}`",
+            "",
+            "settings:",
+            "```",
+            json.dumps(info.settings, sort_keys=True, indent=1),
+            "```",
+        ]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,244 @@
+"""``view``: the Rerun recording of a replay rebuilt from its results log and its input
+logs, without running the model again.
+
+The results log (:mod:`streamplace.replay.results`) holds every frame's posterior,
+decisions and beliefs, and names its input logs; the input logs hold the JPEGs, poses and
+labels. :func:`view` joins them on (log, frame index in the log) and feeds a
+:class:`~streamplace.viewer.recording.RerunSink` the same results a replay would, so the
+recording holds the same data as ``replay --rrd`` (the tiny image is recomputed from the
+JPEG exactly as the replay computes it).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
+from streamplace.classifier.features import local_normalize, tiny_image
+from streamplace.errors import DatasetError, RecordingError, UsageError
+from streamplace.logs import IMAGE_TOPIC, LogFrame, read_metadata
+from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+from streamplace.replay.results import RESULTS_METADATA, TOPICS
+from streamplace.replay.source import LogStatus, open_frames
+from streamplace.viewer.recording import RerunOutputs, RerunSink
+
+
+@dataclass(frozen=True)
+class ResultsLog:
+    """What a results log says about its replay."""
+
+    path: Path
+    info: ReplayInfo
+    summary: dict[str, object]
+
+
+@dataclass(frozen=True)
+class ViewReport:
+    frames: int
+    logs: tuple[Path, ...]
+
+
+def is_results(path: Path) -> bool:
+    """Whether ``path`` is a results log (it has the ``streamplace.results`` record)."""
+    return any(name == RESULTS_METADATA for name, _ in read_metadata(path))
+
+
+def read_results_info(path: Path) -> ResultsLog:
+    meta = dict(read_metadata(path))
+    doc = meta.get(RESULTS_METADATA)
+    if doc is None:
+        raise RecordingError(f"{path}: not a results log (no {RESULTS_METADATA} metadata)")
+    try:
+        logs = tuple(str(p) for p in json.loads(doc["logs"]))
+        rooms = tuple(str(r) for r in json.loads(doc["rooms"]))
+        settings = json.loads(doc["settings"])
+        summary = json.loads(meta.get("streamplace.summary", {}).get("json", "{}"))
+    except (KeyError, ValueError, TypeError) as exc:
+        raise RecordingError(f"{path}: damaged {RESULTS_METADATA} metadata ({exc})") from None
+    info = ReplayInfo(
+        logs=logs,
+        rooms=rooms,
+        model_sha256=str(doc.get("model_sha256", "")),
+        settings=dict(settings),
+        frames=None,
+    )
+    return ResultsLog(Path(path), info, dict(summary))
+
+
+def _messages(path: Path) -> Iterator[tuple[str, dict[str, Any]]]:
+    with path.open("rb") as f:
+        try:
+            reader = make_reader(f)
+            for _, channel, message in reader.iter_messages(topics=list(TOPICS)):
+                yield channel.topic, json.loads(message.data)
+        except (McapError, ValueError, OSError) as exc:
+            raise RecordingError(f"{path}: cannot read the results ({exc})") from None
+
+
+def _find_log(results: Path, named: str) -> Path:
+    """An input log named by the results: as written, else beside the results log."""
+    candidates = [Path(named), results.parent / named, results.parent / Path(named).name]
+    for candidate in candidates:
+        if candidate.is_file():
+            return candidate
+    raise UsageError(
+        f"{results}: its input log {named} is not found (also not beside it); "
+        "give the log before the results: streamplace view LOG.mcap RESULTS.mcap"
+    )
+
+
+def split_inputs(inputs: Sequence[Path]) -> tuple[Path, list[Path]]:
+    """The results log among ``inputs`` and the logs given with it."""
+    results = [p for p in inputs if is_results(Path(p))]
+    if len(results) != 1:
+        raise UsageError(
+            "give one results log (from replay --out), optionally after its input logs; "
+            f"found {len(results)} results logs among {[str(p) for p in inputs]}"
+        )
+    logs = [Path(p) for p in inputs if Path(p) != results[0]]
+    return Path(results[0]), logs
+
+
+def view(
+    inputs: Sequence[Path],
+    outputs: RerunOutputs,
+    *,
+    on_frame: Callable[[FrameResult], None] | None = None,
+) -> ViewReport:
+    """Build the Rerun recording of the replay in the results log among ``inputs``."""
+    results_path, given = split_inputs(inputs)
+    results = read_results_info(results_path)
+    named = results.info.logs
+    if given and len(given) != len(named):
+        raise UsageError(
+            f"{results_path}: the replay read {len(named)} logs ({', '.join(named)}); "
+            f"got {len(given)}"
+        )
+    logs = given or [_find_log(results_path, n) for n in named]
+    per_frame: dict[int, dict[str, dict[str, Any]]] = {}
+    lagged: list[dict[str, Any]] = []
+    smoothed: list[dict[str, Any]] = []
+    for topic, doc in _messages(results_path):
+        if topic == "/place/lagged":
+            lagged.append(doc)
+        elif topic == "/place/smoothed":
+            smoothed.append(doc)
+        else:
+            per_frame.setdefault(int(doc["frame"]), {})[topic] = doc
+    if not per_frame:
+        raise RecordingError(f"{results_path}: the results log has no frames")
+    wanted = {
+        (int(d["/place/posterior"]["log"]), int(d["/place/posterior"]["log_index"])): i
+        for i, d in per_frame.items()
+        if "/place/posterior" in d
+    }
+    image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
+    sink = RerunSink(outputs)
+    times: dict[int, int] = {}
+    drives: dict[int, tuple[int, str]] = {}
+    count = 0
+    with sink:
+        sink.start(results.info)
+        last: dict[tuple[int, str], int] = {}
+        key: tuple[int, str] | None = None
+        for log_number, log in enumerate(logs):
+            for frame in open_frames(Path(log), image_topic, LogStatus(Path(log))):
+                index = wanted.get((log_number, frame.index))
+                if index is None:
+                    continue
+                here = (log_number, frame.sequence)
+                new_drive = here != key
+                key = here
+                gap = 0.0 if new_drive else (frame.log_time_ns - last[here]) / 1e9
+                last[here] = frame.log_time_ns
+                result = _frame_result(index, log_number, frame, per_frame[index], new_drive, gap)
+                times[index] = frame.log_time_ns
+                drives[index] = here
+                sink.frame(result)
+                count += 1
+                if on_frame is not None:
+                    on_frame(result)
+        if count != len(per_frame):
+            raise RecordingError(
+                f"{results_path}: {len(per_frame) - count} of its frames are not in the logs "
+                f"{[str(p) for p in logs]}; are these the logs it was replayed from?"
+            )
+        for doc in sorted(lagged, key=lambda d: int(d["frame"])):
+            i = int(doc["frame"])
+            sink.lagged(LaggedResult(i, times[i], np.array(doc["belief"]), int(doc["decision"])))
+        for result in _smoothed(smoothed, times, drives):
+            sink.smoothed(result)
+        sink.finish(results.summary)
+    return ViewReport(count, tuple(Path(p) for p in logs))
+
+
+def _frame_result(
+    index: int,
+    log_number: int,
+    frame: LogFrame,
+    docs: dict[str, dict[str, Any]],
+    new_drive: bool,
+    gap: float,
+) -> FrameResult:
+    post_doc, decision, belief = (
+        docs["/place/posterior"],
+        docs["/place/decision"],
+        docs["/place/belief"],
+    )
+    posterior = None if post_doc["posterior"] is None else np.array(post_doc["posterior"])
+    tiny = None
+    if decision["skipped"] is None:
+        try:
+            raw = tiny_image(frame.jpeg)
+            tiny = local_normalize(raw.reshape(1, -1)).reshape(raw.shape)
+        except DatasetError:
+            tiny = None
+    truth = decision["truth"]
+    return FrameResult(
+        frame=index,
+        log=log_number,
+        log_index=frame.index,
+        log_time_ns=frame.log_time_ns,
+        sequence=frame.sequence,
+        new_drive=new_drive,
+        gap_s=gap,
+        jpeg=frame.jpeg,
+        tiny=tiny,
+        pose=frame.pose,
+        moved_m=None,
+        posterior=posterior,
+        accepted=bool(decision["accepted"]),
+        decision=int(decision["decision"]),
+        accepted_decision=int(decision["accepted_decision"]),
+        belief=np.array(belief["belief"]),
+        filtered=int(belief["decision"]),
+        truth=None if truth is None else int(truth),
+        truth_label=frame.label.room if frame.label is not None else None,
+        skipped=decision["skipped"],
+    )
+
+
+def _smoothed(
+    docs: list[dict[str, Any]], times: dict[int, int], drives: dict[int, tuple[int, str]]
+) -> Iterator[SmoothedResult]:
+    """The smoothed answers, one :class:`SmoothedResult` per drive, in frame order."""
+    groups: dict[tuple[int, str], list[dict[str, Any]]] = {}
+    for doc in sorted(docs, key=lambda d: int(d["frame"])):
+        groups.setdefault(drives[int(doc["frame"])], []).append(doc)
+    for (_, sequence), rows in groups.items():
+        idx = np.array([int(d["frame"]) for d in rows], dtype=np.int64)
+        yield SmoothedResult(
+            sequence=sequence,
+            indices=idx,
+            log_times_ns=np.array([times[int(i)] for i in idx], dtype=np.int64),
+            beliefs=np.array([d["belief"] for d in rows], dtype=np.float64),
+            decisions=np.array([int(d["decision"]) for d in rows], dtype=np.int64),
+            viterbi=np.array([int(d["viterbi"]) for d in rows], dtype=np.int64),
+        )
