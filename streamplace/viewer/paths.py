@@ -25,13 +25,15 @@ CONFIDENCE = "confidence/max_posterior"
 ENTROPY = "confidence/entropy"
 THRESHOLD = "confidence/threshold"
 TRACKS = "rooms"
-#: The decision tracks, top to bottom: the truth first, so that a mistake is a band that
-#: differs from the one above it.
-TRACK_NAMES = ("truth", "per_frame", "accepted", "filtered", "lagged", "smoothed", "viterbi")
+#: The decision tracks, top to bottom: the truth first and the filter just below it, so
+#: that a mistake is a band that differs from the one above it. The viewer sorts a
+#: view's entities by path, hence the number before each name.
+TRACK_NAMES = ("truth", "filtered", "per_frame", "accepted", "lagged", "smoothed", "viterbi")
 MAP = "map"
 POSE = "map/pose"
 HEADING = "map/heading"
 TRAJECTORY = "map/trajectory"
+ROUTE = "map/route"  #: static, at the end: the whole route driven, in grey
 FLOOR_PLAN = "map/floor_plan"
 EVENTS = "events"
 SUMMARY = "summary"
@@ -43,7 +45,7 @@ def track(name: str) -> str:
     """The entity path of a decision track (``truth``, ``filtered``, ...)."""
     if name not in TRACK_NAMES:
         raise ValueError(f"no decision track {name!r}; tracks are {TRACK_NAMES}")
-    return f"{TRACKS}/{name}"
+    return f"{TRACKS}/{TRACK_NAMES.index(name) + 1}_{name}"
 
 
 def piece(frame: int) -> str:

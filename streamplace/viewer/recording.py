@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from streamplace.atomic import atomic_file, check_output
 from streamplace.errors import UsageError
 from streamplace.replay.frames import UNKNOWN, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
-from streamplace.viewer import paths as P
+from streamplace.viewer import paths as P  # noqa: N812
 from streamplace.viewer.colours import (
     NO_LABEL,
     NON_ROOM_COLOURS,
@@ -52,7 +52,11 @@ from streamplace.viewer.events import Event, EventTracker
 APPLICATION_ID = "streamplace"
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 DEFAULT_PORT = 9876
-_LEVELS = {"INFO": rr.TextLogLevel.INFO, "WARN": rr.TextLogLevel.WARN, "ERROR": rr.TextLogLevel.ERROR}
+_LEVELS = {
+    "INFO": rr.TextLogLevel.INFO,
+    "WARN": rr.TextLogLevel.WARN,
+    "ERROR": rr.TextLogLevel.ERROR,
+}
 _CONNECT_TIMEOUT_S = 2.0
 
 
@@ -107,9 +111,7 @@ def check_reachable(url: str) -> None:
     """A one-line :class:`UsageError` unless a server accepts TCP connections at ``url``."""
     parsed = urlparse(url)
     if not parsed.scheme.startswith("rerun") or parsed.hostname is None:
-        raise UsageError(
-            f"--connect {url}: not a Rerun address; give one like {DEFAULT_URL}"
-        )
+        raise UsageError(f"--connect {url}: not a Rerun address; give one like {DEFAULT_URL}")
     port = parsed.port or DEFAULT_PORT
     try:
         with socket.create_connection((parsed.hostname, port), timeout=_CONNECT_TIMEOUT_S):
@@ -138,43 +140,86 @@ def recording_id(info: ReplayInfo) -> str:
 # ------------------------------------------------------------------------ the blueprint
 
 
-def blueprint() -> rrb.Blueprint:
+def blueprint(
+    rooms: Sequence[str] = (),
+    *,
+    focus: tuple[int, int] | None = None,
+    bounds: tuple[float, float, float, float] | None = None,
+) -> rrb.Blueprint:
     """The default layout, for a person looking for a doorway mistake: the camera, what
-    the model saw and the map on the left; the decision tracks (truth on top), the belief
-    over time and the confidence on the right; the bar charts and the events below."""
-    left = rrb.Vertical(
+    the model saw and the map on the left; the decision tracks (truth on top, the filter
+    below it), the belief over time and the confidence on the right; the bar charts and
+    the events below. The time panel is collapsed to its controls.
+
+    ``focus`` (first, last frame) loops the playback over those frames, so a screenshot
+    (:file:`tools/screenshot.py`) shows the camera and the bars at that moment.
+    ``bounds`` (x0, x1, y0, y1, view coordinates) frames the map on the whole route.
+    """
+    map_bounds = (
+        None if bounds is None else rrb.VisualBounds2D(x_range=bounds[:2], y_range=bounds[2:])
+    )
+    order = " ".join(f"{i} {room}" for i, room in enumerate(rooms))
+    # the camera beside the map (on top) and the model input; the screenshot harness
+    # hovers at a quarter of the window, which falls on the map: no tooltip hides a view
+    left = rrb.Horizontal(
         rrb.Spatial2DView(name="camera", origin="camera"),
-        rrb.Horizontal(
-            rrb.Spatial2DView(name="model input (32x24, normalized)", origin="model"),
-            rrb.Spatial2DView(name="map: path coloured by filtered room", origin=P.MAP),
+        rrb.Vertical(
+            rrb.Spatial2DView(
+                name="map: path by filtered room", origin=P.MAP, visual_bounds=map_bounds
+            ),
+            rrb.Spatial2DView(name="model input (32x24)", origin="model"),
+            row_shares=[3, 2],
         ),
-        row_shares=[3, 2],
+        column_shares=[3, 2],
     )
     right = rrb.Vertical(
-        rrb.StateTimelineView(name="decisions: truth on top, a mistake differs from it", origin=P.TRACKS),
+        rrb.StateTimelineView(name="decisions (truth on top; filter below it)", origin=P.TRACKS),
         rrb.Tabs(
             rrb.TimeSeriesView(name="filtered belief per room", origin=P.BELIEF_SERIES),
             rrb.TimeSeriesView(name="posterior per room", origin=P.POSTERIOR_SERIES),
         ),
-        rrb.TimeSeriesView(name="confidence and entropy", origin="confidence"),
-        row_shares=[3, 3, 2],
+        rrb.TimeSeriesView(
+            name="confidence (max posterior), threshold, entropy",
+            origin="confidence",
+            axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+        ),
+        row_shares=[6, 3, 2],
     )
     below = rrb.Horizontal(
-        rrb.BarChartView(name="posterior p(room | image), model order", origin=P.POSTERIOR_BARS),
-        rrb.BarChartView(name="filtered belief, model order", origin=P.BELIEF_BARS),
+        rrb.BarChartView(name=f"posterior: {order}", origin=P.POSTERIOR_BARS),
+        rrb.BarChartView(name=f"filtered belief: {order}", origin=P.BELIEF_BARS),
         rrb.Tabs(
             rrb.TextLogView(name="events", origin=P.EVENTS),
             rrb.TextDocumentView(name="summary", origin=P.SUMMARY),
         ),
         column_shares=[1, 1, 2],
     )
+    if focus is None:
+        panel = rrb.TimePanel(timeline=P.FRAME_TIMELINE, state="collapsed")
+    else:
+        panel = rrb.TimePanel(
+            timeline=P.FRAME_TIMELINE,
+            state="collapsed",
+            time_selection=rrb.components.AbsoluteTimeRange(min=focus[0], max=focus[1]),
+            loop_mode="selection",
+            play_state="playing",
+            fps=5000.0,  # runs to the selection at once, then loops over it
+        )
     return rrb.Blueprint(
-        rrb.Vertical(rrb.Horizontal(left, right, column_shares=[2, 3]), below, row_shares=[3, 1]),
-        rrb.TimePanel(timeline=P.FRAME_TIMELINE),
+        rrb.Vertical(rrb.Horizontal(left, right, column_shares=[2, 3]), below, row_shares=[5, 2]),
+        panel,
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         auto_views=False,
     )
+
+
+def route_bounds(points: Sequence[tuple[float, float]]) -> tuple[float, float, float, float]:
+    """The map's view bounds (x0, x1, y0, y1) around a route, with a margin."""
+    xs = [p[0] for p in points]
+    ys = [p[1] for p in points]
+    pad = 0.1 * max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
+    return (min(xs) - pad, max(xs) + pad, min(ys) - pad, max(ys) + pad)
 
 
 # ------------------------------------------------------------------------ the sink
@@ -191,7 +236,8 @@ def _state(rooms: tuple[str, ...], index: int | None, *, none: str) -> str:
 
 def _tiny_pixels(tiny: NDArray[np.float32]) -> NDArray[np.uint8]:
     """The normalized tiny image (mean 0, std 1) as grey levels: +-3 std spans 0..255."""
-    return np.clip(128.0 + 42.0 * tiny, 0, 255).astype(np.uint8)
+    out: NDArray[np.uint8] = np.clip(128.0 + 42.0 * tiny, 0, 255).astype(np.uint8)
+    return out
 
 
 class RerunSink:
@@ -216,6 +262,9 @@ class RerunSink:
         self._piece_path = ""
         self._started_time = False
         self._closed = False
+        self._route: list[tuple[float, float]] = []
+        self._drive_starts: list[int] = []
+        self._last: tuple[int, int] | None = None
         self._info: ReplayInfo | None = None
 
     # context manager: the .rrd appears only when the replay finished
@@ -260,7 +309,7 @@ class RerunSink:
             if fd_path.exists():  # stream straight into the atomic temporary file
                 sinks.append(rr.FileSink(str(fd_path)))
             else:  # elsewhere: buffer in memory, written at the end
-                self._buffer = rec.binary_stream()
+                self._buffer = rr.binary_stream(recording=rec)
         if self.outputs.spawn:
             exe = viewer_executable()
             rr.spawn(port=DEFAULT_PORT, connect=False, executable_path=exe, recording=rec)
@@ -268,11 +317,11 @@ class RerunSink:
         if self.outputs.connect is not None:
             sinks.append(rr.GrpcSink(self.outputs.connect))
         if self._buffer is None:
-            rec.set_sinks(*sinks, default_blueprint=blueprint())
+            rec.set_sinks(*sinks, default_blueprint=blueprint(info.rooms))
         else:
             if sinks:
                 raise UsageError("--rrd with a viewer needs /proc on this system; use one output")
-            rec.send_blueprint(blueprint())
+            rec.send_blueprint(blueprint(info.rooms))
         return rec
 
     # ---------------------------------------------------------------- the Sink protocol
@@ -304,7 +353,9 @@ class RerunSink:
         self._tracks_static(rooms)
         colours = np.array([rgba(room_colour(i)) for i in range(n)], dtype=np.uint32)
         for path in (P.POSTERIOR_SERIES, P.BELIEF_SERIES):
-            rec.log(path, rr.SeriesLines(names=list(rooms), colors=colours, widths=2.0), static=True)
+            rec.log(
+                path, rr.SeriesLines(names=list(rooms), colors=colours, widths=2.0), static=True
+            )
         rec.log(
             P.CONFIDENCE,
             rr.SeriesLines(names="max posterior", colors=rgba((0, 0, 0)), widths=1.5),
@@ -324,7 +375,6 @@ class RerunSink:
             ),
             static=True,
         )
-        rec.log(P.THRESHOLD, rr.Scalars(self._threshold), static=True)
 
     def _tracks_static(self, rooms: tuple[str, ...]) -> None:
         """Each track's StateConfiguration (unstable in Rerun 0.41): a room's colour is
@@ -345,10 +395,12 @@ class RerunSink:
     def frame(self, r: FrameResult) -> None:
         rec = self.rec
         rooms = self._rooms
+        self._time(r.frame, r.log_time_ns)
         if not self._started_time:
             rec.send_recording_start_time_nanos(r.log_time_ns)
+            rec.log(P.THRESHOLD, rr.Scalars(self._threshold))
             self._started_time = True
-        self._time(r.frame, r.log_time_ns)
+        self._last = (r.frame, r.log_time_ns)
         rec.log(P.CAMERA, rr.EncodedImage(contents=r.jpeg, media_type="image/jpeg"))
         if r.tiny is not None:
             rec.log(P.TINY, rr.Image(_tiny_pixels(r.tiny), color_model="L"))
@@ -392,6 +444,7 @@ class RerunSink:
             self._piece_path = path
         if r.new_drive:
             self._last_point = None
+            self._drive_starts.append(len(self._route))
         if self._last_point is not None:
             self._piece.append((self._last_point, point, cls))
         self._last_point = point
@@ -401,14 +454,22 @@ class RerunSink:
                 rr.LineStrips2D(
                     [[a, b] for a, b, _ in self._piece],
                     class_ids=[c for _, _, c in self._piece],
-                    radii=0.06,
+                    radii=0.08,
+                    show_labels=False,
                 ),
             )
-        rec.log(P.POSE, rr.Points2D([point], class_ids=[cls], radii=0.18))
+        rec.log(P.POSE, rr.Points2D([point], class_ids=[cls], radii=0.3, show_labels=False))
+        self._route.append(point)
         yaw = float(r.pose.yaw)
         rec.log(
             P.HEADING,
-            rr.Arrows2D(origins=[point], vectors=[(0.9 * math.cos(yaw), -0.9 * math.sin(yaw))], class_ids=[cls], radii=0.05),
+            rr.Arrows2D(
+                origins=[point],
+                vectors=[(0.9 * math.cos(yaw), -0.9 * math.sin(yaw))],
+                class_ids=[cls],
+                radii=0.08,
+                show_labels=False,
+            ),
         )
 
     def _log_events(self, events: Sequence[Event]) -> None:
@@ -419,7 +480,9 @@ class RerunSink:
 
     def lagged(self, r: LaggedResult) -> None:
         self._time(r.frame, r.log_time_ns)
-        self.rec.log(P.track("lagged"), rr.StateChange(state=_state(self._rooms, r.decision, none=REJECTED)))
+        self.rec.log(
+            P.track("lagged"), rr.StateChange(state=_state(self._rooms, r.decision, none=REJECTED))
+        )
 
     def smoothed(self, r: SmoothedResult) -> None:
         indexes = [
@@ -428,12 +491,32 @@ class RerunSink:
         ]
         for name, values in (("smoothed", r.decisions), ("viterbi", r.viterbi)):
             states = [_state(self._rooms, int(v), none=REJECTED) for v in values]
-            self.rec.send_columns(P.track(name), indexes=indexes, columns=rr.StateChange.columns(state=states))
+            self.rec.send_columns(
+                P.track(name), indexes=indexes, columns=rr.StateChange.columns(state=states)
+            )
 
     def finish(self, summary: dict[str, object]) -> None:
         assert self._events is not None
         self._log_events(self._events.flush())
-        self.rec.log(P.SUMMARY, rr.TextDocument(_summary_markdown(self._info, summary), media_type="text/markdown"), static=True)
+        if self._last is not None:
+            # a static scalar is not drawn in a time series view: the threshold line runs
+            # from the first frame to the last
+            self._time(*self._last)
+            self.rec.log(P.THRESHOLD, rr.Scalars(self._threshold))
+        if self._route:
+            bounds = [*self._drive_starts[1:], len(self._route)]
+            starts = self._drive_starts or [0]
+            strips = [self._route[a:b] for a, b in zip(starts, bounds, strict=True)]
+            self.rec.log(
+                P.ROUTE,
+                rr.LineStrips2D(strips, colors=rgba((90, 90, 90)), radii=0.03, draw_order=-1.0),
+                static=True,
+            )
+        self.rec.log(
+            P.SUMMARY,
+            rr.TextDocument(_summary_markdown(self._info, summary), media_type="text/markdown"),
+            static=True,
+        )
         self.close()
 
 

@@ -173,8 +173,8 @@ def view(
         for doc in sorted(lagged, key=lambda d: int(d["frame"])):
             i = int(doc["frame"])
             sink.lagged(LaggedResult(i, times[i], np.array(doc["belief"]), int(doc["decision"])))
-        for result in _smoothed(smoothed, times, drives):
-            sink.smoothed(result)
+        for drive in _smoothed(smoothed, times, drives):
+            sink.smoothed(drive)
         sink.finish(results.summary)
     return ViewReport(count, tuple(Path(p) for p in logs))
 
