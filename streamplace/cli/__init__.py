@@ -22,6 +22,7 @@ from streamplace.cli.demo import demo_command
 from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
 from streamplace.cli.replay import replay_command
 from streamplace.cli.twin import render_command, run_render
+from streamplace.cli.view import view_command
 
 __all__ = ["main", "run_filters", "run_info", "run_pack", "run_render", "run_train"]
 
@@ -39,6 +40,7 @@ for _command in (
     train_command,
     filters_command,
     replay_command,
+    view_command,
     demo_command,
 ):
     main.add_command(_command)

@@ -406,10 +406,11 @@ class RerunSink:
             rec.log(P.TINY, rr.Image(_tiny_pixels(r.tiny), color_model="L"))
         else:
             rec.log(P.TINY, rr.Clear(recursive=False))
-        rec.log(P.BELIEF_BARS, rr.BarChart(r.belief))
-        rec.log(P.BELIEF_SERIES, rr.Scalars(r.belief))
+        belief = _rounded(r.belief)
+        rec.log(P.BELIEF_BARS, rr.BarChart(belief))
+        rec.log(P.BELIEF_SERIES, rr.Scalars(belief))
         if r.posterior is not None:
-            post = r.posterior
+            post = _rounded(r.posterior)
             rec.log(P.POSTERIOR_BARS, rr.BarChart(post))
             rec.log(P.POSTERIOR_SERIES, rr.Scalars(post))
             rec.log(P.CONFIDENCE, rr.Scalars(float(post.max())))
@@ -518,6 +519,11 @@ class RerunSink:
             static=True,
         )
         self.close()
+
+
+def _rounded(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """To 9 decimals, as the results log stores them: ``view`` then logs the same values."""
+    return np.array([round(float(v), 9) for v in values], dtype=np.float64)
 
 
 def _entropy(p: NDArray[np.float64]) -> float:
