@@ -29,6 +29,7 @@ from typing import IO, Any
 from urllib.parse import urlparse
 
 import numpy as np
+import pyarrow as pa  # type: ignore[import-untyped]  # comes with rerun-sdk
 import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
@@ -266,6 +267,7 @@ class RerunSink:
         self._drive_starts: list[int] = []
         self._last: tuple[int, int] | None = None
         self._info: ReplayInfo | None = None
+        self._columns: _Columns | None = None
 
     # context manager: the .rrd appears only when the replay finished
     def __enter__(self) -> RerunSink:
@@ -333,6 +335,11 @@ class RerunSink:
         self._threshold = float(threshold) if isinstance(threshold, (int, float)) else 0.55
         self._events = EventTracker(info.rooms, self._threshold)
         self._rec = self._open(info)
+        # a file takes the per-frame values in columns of many frames (fast); a viewer
+        # watching the replay gets every frame as it is replayed
+        live = self.outputs.spawn or self.outputs.connect is not None
+        self._columns = _Columns(self._rec, 1 if live else _COLUMN_FRAMES)
+        self._static_styles()
         name = self.recording_name or " + ".join(Path(p).name for p in info.logs)
         self.rec.send_recording_name(name)
         self._log_static(info)
@@ -376,6 +383,11 @@ class RerunSink:
             static=True,
         )
 
+    def _static_styles(self) -> None:
+        """The pose's and heading's sizes, once: the per-frame rows hold positions only."""
+        self.rec.log(P.POSE, rr.Points2D.from_fields(radii=0.3, show_labels=False), static=True)
+        self.rec.log(P.HEADING, rr.Arrows2D.from_fields(radii=0.08, show_labels=False), static=True)
+
     def _tracks_static(self, rooms: tuple[str, ...]) -> None:
         """Each track's StateConfiguration (unstable in Rerun 0.41): a room's colour is
         the same on every track, and in every other view."""
@@ -395,48 +407,50 @@ class RerunSink:
     def frame(self, r: FrameResult) -> None:
         rec = self.rec
         rooms = self._rooms
-        self._time(r.frame, r.log_time_ns)
+        cols = self._columns
+        assert cols is not None
+        at = (r.frame, r.log_time_ns)
         if not self._started_time:
             rec.send_recording_start_time_nanos(r.log_time_ns)
+            self._time(*at)
             rec.log(P.THRESHOLD, rr.Scalars(self._threshold))
             self._started_time = True
-        self._last = (r.frame, r.log_time_ns)
-        rec.log(P.CAMERA, rr.EncodedImage(contents=r.jpeg, media_type="image/jpeg"))
+        self._last = at
+        cols.add(P.CAMERA, at, r.jpeg)
+        belief = _rounded(r.belief)
+        cols.add(P.BELIEF_BARS, at, belief)
+        cols.add(P.BELIEF_SERIES, at, belief)
+        if r.posterior is not None:
+            post = _rounded(r.posterior)
+            cols.add(P.POSTERIOR_BARS, at, post)
+            cols.add(P.POSTERIOR_SERIES, at, post)
+            cols.add(P.CONFIDENCE, at, float(post.max()))
+            cols.add(P.ENTROPY, at, _entropy(post))
+        else:  # a skipped frame: no posterior (a gap in the series, no bars)
+            cols.add(P.POSTERIOR_SERIES, at, np.full(len(rooms), math.nan))
+            cols.add(P.CONFIDENCE, at, math.nan)
+            cols.add(P.ENTROPY, at, math.nan)
+            self._time(*at)
+            rec.log(P.POSTERIOR_BARS, rr.Clear(recursive=False))
+        skipped = SKIPPED if r.skipped is not None else None
+        truth = NOT_A_ROOM if r.truth == UNKNOWN else _state(rooms, r.truth, none=NOT_A_ROOM)
+        cols.add(P.track("truth"), at, truth)
+        cols.add(P.track("per_frame"), at, _state(rooms, r.decision, none=skipped or REJECTED))
+        cols.add(
+            P.track("accepted"), at, _state(rooms, r.accepted_decision, none=skipped or REJECTED)
+        )
+        cols.add(P.track("filtered"), at, _state(rooms, r.filtered, none=REJECTED))
+        self._time(*at)
         if r.tiny is not None:
             rec.log(P.TINY, rr.Image(_tiny_pixels(r.tiny), color_model="L"))
         else:
             rec.log(P.TINY, rr.Clear(recursive=False))
-        belief = _rounded(r.belief)
-        rec.log(P.BELIEF_BARS, rr.BarChart(belief))
-        rec.log(P.BELIEF_SERIES, rr.Scalars(belief))
-        if r.posterior is not None:
-            post = _rounded(r.posterior)
-            rec.log(P.POSTERIOR_BARS, rr.BarChart(post))
-            rec.log(P.POSTERIOR_SERIES, rr.Scalars(post))
-            rec.log(P.CONFIDENCE, rr.Scalars(float(post.max())))
-            rec.log(P.ENTROPY, rr.Scalars(_entropy(post)))
-        else:
-            nan = np.full(len(rooms), math.nan)
-            rec.log(P.POSTERIOR_BARS, rr.Clear(recursive=False))
-            rec.log(P.POSTERIOR_SERIES, rr.Scalars(nan))
-            rec.log(P.CONFIDENCE, rr.Scalars(math.nan))
-            rec.log(P.ENTROPY, rr.Scalars(math.nan))
-        skipped = SKIPPED if r.skipped is not None else None
-        truth = NOT_A_ROOM if r.truth == UNKNOWN else _state(rooms, r.truth, none=NOT_A_ROOM)
-        tracks = {
-            "truth": truth,
-            "per_frame": _state(rooms, r.decision, none=skipped or REJECTED),
-            "accepted": _state(rooms, r.accepted_decision, none=skipped or REJECTED),
-            "filtered": _state(rooms, r.filtered, none=REJECTED),
-        }
-        for name, state in tracks.items():
-            rec.log(P.track(name), rr.StateChange(state=state))
-        self._map(r)
+        self._map(r, at)
         assert self._events is not None
         self._log_events(self._events.frame(r))
+        cols.flush_if_full()
 
-    def _map(self, r: FrameResult) -> None:
-        rec = self.rec
+    def _map(self, r: FrameResult, at: tuple[int, int]) -> None:
         point = (float(r.pose.x), -float(r.pose.y))  # the map's y points up, the view's down
         cls = int(r.filtered)
         path = P.piece(r.frame)
@@ -450,28 +464,15 @@ class RerunSink:
             self._piece.append((self._last_point, point, cls))
         self._last_point = point
         if self._piece:
-            rec.log(
-                path,
-                rr.LineStrips2D(
-                    [[a, b] for a, b, _ in self._piece],
-                    class_ids=[c for _, _, c in self._piece],
-                    radii=0.08,
-                    show_labels=False,
-                ),
+            strips, classes = _runs(self._piece)
+            self.rec.log(
+                path, rr.LineStrips2D(strips, class_ids=classes, radii=0.08, show_labels=False)
             )
-        rec.log(P.POSE, rr.Points2D([point], class_ids=[cls], radii=0.3, show_labels=False))
         self._route.append(point)
         yaw = float(r.pose.yaw)
-        rec.log(
-            P.HEADING,
-            rr.Arrows2D(
-                origins=[point],
-                vectors=[(0.9 * math.cos(yaw), -0.9 * math.sin(yaw))],
-                class_ids=[cls],
-                radii=0.08,
-                show_labels=False,
-            ),
-        )
+        assert self._columns is not None
+        self._columns.add(P.POSE, at, (point, cls))
+        self._columns.add(P.HEADING, at, (point, (0.9 * math.cos(yaw), -0.9 * math.sin(yaw)), cls))
 
     def _log_events(self, events: Sequence[Event]) -> None:
         rec = self.rec
@@ -480,10 +481,9 @@ class RerunSink:
             rec.log(P.EVENTS, rr.TextLog(event.text, level=_LEVELS[event.level]))
 
     def lagged(self, r: LaggedResult) -> None:
-        self._time(r.frame, r.log_time_ns)
-        self.rec.log(
-            P.track("lagged"), rr.StateChange(state=_state(self._rooms, r.decision, none=REJECTED))
-        )
+        assert self._columns is not None
+        state = _state(self._rooms, r.decision, none=REJECTED)
+        self._columns.add(P.track("lagged"), (r.frame, r.log_time_ns), state)
 
     def smoothed(self, r: SmoothedResult) -> None:
         indexes = [
@@ -498,6 +498,8 @@ class RerunSink:
 
     def finish(self, summary: dict[str, object]) -> None:
         assert self._events is not None
+        assert self._columns is not None
+        self._columns.flush()
         self._log_events(self._events.flush())
         if self._last is not None:
             # a static scalar is not drawn in a time series view: the threshold line runs
@@ -519,6 +521,132 @@ class RerunSink:
             static=True,
         )
         self.close()
+
+
+def _runs(
+    segments: Sequence[tuple[tuple[float, float], tuple[float, float], int]],
+) -> tuple[list[list[tuple[float, float]]], list[int]]:
+    """Consecutive segments of one class joined into one strip (few strips: cheap to log)."""
+    strips: list[list[tuple[float, float]]] = []
+    classes: list[int] = []
+    for a, b, cls in segments:
+        if strips and classes[-1] == cls and strips[-1][-1] == a:
+            strips[-1].append(b)
+        else:
+            strips.append([a, b])
+            classes.append(cls)
+    return strips, classes
+
+
+#: Frames per column batch when writing a file (the sink's speed; the data are the same).
+_COLUMN_FRAMES = 64
+
+
+class _ArrowBatch:
+    """A component batch of ready Arrow data, for :class:`rerun.ComponentColumn`."""
+
+    def __init__(self, array: pa.Array) -> None:
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+_TENSOR_TYPE: pa.DataType | None = None
+
+
+def _bar_rows(values: NDArray[np.float64]) -> _ArrowBatch:
+    """Rows of 1-D float64 bar chart values as one Arrow TensorData array.
+
+    ``rr.BarChart`` converts one tensor at a time (about 0.3 ms each) and its ``columns``
+    takes no batch of tensors; this builds the same Arrow data for many rows at once.
+    """
+    global _TENSOR_TYPE
+    if _TENSOR_TYPE is None:
+        template = rr.components.TensorDataBatch(rr.encodings.TensorData(array=np.zeros(2)))
+        _TENSOR_TYPE = template.as_arrow_array().type
+    typ = _TENSOR_TYPE
+    n, k = values.shape
+    union = typ.field("buffer").type
+    members = [union.field(i).name for i in range(union.num_fields)]
+    f64 = members.index("F64")
+    children = [
+        pa.ListArray.from_arrays(
+            pa.array(np.arange(0, n * k + 1, k, dtype=np.int32)),
+            pa.array(values.ravel()),
+            type=union.field(i).type,
+        )
+        if i == f64
+        else pa.array([], type=union.field(i).type)
+        for i in range(union.num_fields)
+    ]
+    codes = pa.py_buffer(np.full(n, union.type_codes[f64], dtype=np.int8).tobytes())
+    offsets = pa.py_buffer(np.arange(n, dtype=np.int32).tobytes())
+    buffer = pa.Array.from_buffers(union, n, [None, codes, offsets], children=children)
+    shape = pa.ListArray.from_arrays(
+        pa.array(np.arange(n + 1, dtype=np.int32)),
+        pa.array(np.full(n, k, dtype=np.uint64)),
+        type=typ.field("shape").type,
+    )
+    names = pa.nulls(n, typ.field("names").type)
+    return _ArrowBatch(pa.StructArray.from_arrays([shape, names, buffer], fields=list(typ)))
+
+
+class _Columns:
+    """The per-frame values of each entity, sent with ``send_columns`` every ``size``
+    frames (and at the end): one call per entity instead of one per frame."""
+
+    def __init__(self, rec: rr.RecordingStream, size: int) -> None:
+        self.rec = rec
+        self.size = size
+        self.rows: dict[str, tuple[list[int], list[int], list[Any]]] = {}
+        self.pending = 0
+
+    def add(self, entity: str, at: tuple[int, int], value: Any) -> None:
+        frames, times, values = self.rows.setdefault(entity, ([], [], []))
+        frames.append(at[0])
+        times.append(at[1])
+        values.append(value)
+        if entity == P.CAMERA:
+            self.pending += 1
+
+    def flush_if_full(self) -> None:
+        if self.pending >= self.size:
+            self.flush()
+
+    def flush(self) -> None:
+        for entity, (frames, times, values) in self.rows.items():
+            if not frames:
+                continue
+            indexes = [
+                rr.TimeColumn(P.FRAME_TIMELINE, sequence=frames),
+                rr.TimeColumn(P.TIME_TIMELINE, timestamp=np.array(times, dtype="datetime64[ns]")),
+            ]
+            self.rec.send_columns(entity, indexes=indexes, columns=_columns_of(entity, values))
+        self.rows = {}
+        self.pending = 0
+
+
+def _columns_of(entity: str, values: list[Any]) -> Any:
+    if entity == P.CAMERA:
+        return rr.EncodedImage.columns(blob=values, media_type=["image/jpeg"] * len(values))
+    if entity in (P.POSTERIOR_BARS, P.BELIEF_BARS):
+        return [rr.ComponentColumn(rr.BarChart.descriptor_values(), _bar_rows(np.array(values)))]
+    if entity in (P.POSTERIOR_SERIES, P.BELIEF_SERIES, P.CONFIDENCE, P.ENTROPY):
+        return rr.Scalars.columns(scalars=np.array(values, dtype=np.float64))
+    if entity == P.POSE:
+        return rr.Points2D.columns(
+            positions=np.array([p for p, _ in values]), class_ids=[c for _, c in values]
+        )
+    if entity == P.HEADING:
+        return rr.Arrows2D.columns(
+            origins=np.array([o for o, _, _ in values]),
+            vectors=np.array([v for _, v, _ in values]),
+            class_ids=[c for _, _, c in values],
+        )
+    if entity.startswith(P.TRACKS + "/"):
+        return rr.StateChange.columns(state=values)
+    raise AssertionError(f"no columns for {entity}")
 
 
 def _rounded(values: NDArray[np.float64]) -> NDArray[np.float64]:

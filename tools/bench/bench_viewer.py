@@ -1,0 +1,65 @@
+"""Benchmark: replay frames/s with the Rerun timeline (``--rrd``) against without Rerun,
+side by side in one run, on the same log (issue 9 target: at least half the speed).
+
+Each pass replays the log twice through the real code path (``run_replay``): once with no
+sink, once with a :class:`~streamplace.viewer.RerunSink` writing an ``.rrd`` (the time
+includes closing the file: the footer and the rename). The two are interleaved, pass by
+pass, and each figure is the median over ``--passes`` passes (the machine may be shared).
+A results log (``--out``) is written in neither, so the ratio is Rerun's cost alone.
+
+    PYTHONPATH=. /work/venv/bin/python tools/bench/bench_viewer.py
+    PYTHONPATH=. /work/venv/bin/python tools/bench/bench_viewer.py LOG.mcap --model M --passes 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+DEMO_LOG = Path("/work/scratch/demo/twin3-seq1_cloudy2.mcap")
+DEMO_MODEL = Path("/work/scratch/cal-model.safetensors")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("log", type=Path, nargs="?", default=DEMO_LOG)
+    parser.add_argument("--model", type=Path, default=DEMO_MODEL)
+    parser.add_argument("--passes", type=int, default=3)
+    parser.add_argument("--smooth", action="store_true", help="replay with --smooth")
+    args = parser.parse_args()
+
+    from streamplace.cli.process import setup_torch
+
+    setup_torch()
+    from streamplace.replay import ReplayConfig, run_replay
+    from streamplace.viewer import RerunOutputs, RerunSink
+
+    config = ReplayConfig(smooth=args.smooth)
+    run_replay([args.log], args.model, config)  # warm up (file cache, torch)
+    plain: list[float] = []
+    rerun: list[float] = []
+    frames = 0
+    size = 0
+    with tempfile.TemporaryDirectory(prefix="bench-viewer-") as tmp:
+        for k in range(args.passes):
+            t = time.perf_counter()
+            report, _ = run_replay([args.log], args.model, config)
+            plain.append(report.frames / (time.perf_counter() - t))
+            out = Path(tmp) / f"run{k}.rrd"
+            t = time.perf_counter()
+            with RerunSink(RerunOutputs(rrd=out)) as sink:
+                report, _ = run_replay([args.log], args.model, config, sinks=[sink])
+            rerun.append(report.frames / (time.perf_counter() - t))
+            frames, size = report.frames, out.stat().st_size
+    a, b = statistics.median(plain), statistics.median(rerun)
+    print(f"replay of {args.log.name}: {frames} frames, {args.passes} passes, median frames/s")
+    print(f"  {'without Rerun':<16} {a:8.1f} frames/s")
+    print(f"  {'with --rrd':<16} {b:8.1f} frames/s   ({size / 1e6:.1f} MB .rrd)")
+    print(f"  ratio            {b / a:8.2f}   (target >= 0.50)")
+
+
+if __name__ == "__main__":
+    main()
