@@ -46,7 +46,11 @@ def one_line(capsys: pytest.CaptureFixture[str]) -> str:
 def replay_with(vlab: tuple[Path, Path], tmp_path: Path, **kw: object) -> int:
     log, model = vlab
     return run_replay_command(
-        [log], model, out=tmp_path / "results.mcap", progress=False, **kw  # type: ignore[arg-type]
+        [log],
+        model,
+        out=tmp_path / "results.mcap",
+        progress=False,
+        **kw,  # type: ignore[arg-type]
     )
 
 
