@@ -318,12 +318,12 @@ class RerunSink:
             sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{DEFAULT_PORT}/proxy"))
         if self.outputs.connect is not None:
             sinks.append(rr.GrpcSink(self.outputs.connect))
+        # a viewer watching gets the layout now; a file only at the end, with the map framed
+        live = blueprint(info.rooms) if self.outputs.spawn or self.outputs.connect else None
         if self._buffer is None:
-            rec.set_sinks(*sinks, default_blueprint=blueprint(info.rooms))
-        else:
-            if sinks:
-                raise UsageError("--rrd with a viewer needs /proc on this system; use one output")
-            rec.send_blueprint(blueprint(info.rooms))
+            rec.set_sinks(*sinks, default_blueprint=live)
+        elif sinks:
+            raise UsageError("--rrd with a viewer needs /proc on this system; use one output")
         return rec
 
     # ---------------------------------------------------------------- the Sink protocol
@@ -520,6 +520,10 @@ class RerunSink:
             rr.TextDocument(_summary_markdown(self._info, summary), media_type="text/markdown"),
             static=True,
         )
+        # the layout, its map framed on the whole route (the viewer would frame the first
+        # frames only); a live viewer got it at the start already, without the framing
+        box = route_bounds(self._route) if self._route else None
+        self.rec.send_blueprint(blueprint(self._rooms, bounds=box))
         self.close()
 
 
