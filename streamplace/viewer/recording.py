@@ -365,7 +365,7 @@ class RerunSink:
             )
         rec.log(
             P.CONFIDENCE,
-            rr.SeriesLines(names="max posterior", colors=rgba((0, 0, 0)), widths=1.5),
+            rr.SeriesLines(names="max posterior", colors=rgba((235, 235, 235)), widths=1.5),
             static=True,
         )
         rec.log(
