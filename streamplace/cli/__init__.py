@@ -27,6 +27,7 @@ try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no trac
     from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
     from streamplace.cli.replay import replay_command
     from streamplace.cli.twin import render_command, run_render
+    from streamplace.cli.view import view_command
 except KeyboardInterrupt:
     sys.exit(130)
 
@@ -66,6 +67,7 @@ for _command in (
     filters_command,
     replay_command,
     check_command,
+    view_command,
     demo_command,
 ):
     main.add_command(_command)
