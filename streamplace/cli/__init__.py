@@ -19,6 +19,7 @@ import click
 from streamplace import __version__
 from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
 from streamplace.cli.demo import demo_command
+from streamplace.cli.evaluate import evaluate_command
 from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
 from streamplace.cli.replay import replay_command
 from streamplace.cli.twin import render_command, run_render
@@ -39,6 +40,7 @@ for _command in (
     train_command,
     filters_command,
     replay_command,
+    evaluate_command,
     demo_command,
 ):
     main.add_command(_command)

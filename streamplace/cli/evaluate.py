@@ -1,0 +1,207 @@
+"""``streamplace evaluate``: the thesis's protocol over logs, into a report folder."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import click
+
+from streamplace.cli.process import setup_torch
+from streamplace.console import guarded
+from streamplace.errors import UsageError
+
+if TYPE_CHECKING:
+    from streamplace.evaluate import EvaluateReport, Event
+
+
+def _names(text: str, what: str) -> tuple[str, ...]:
+    names = tuple(part.strip() for part in text.split(",") if part.strip())
+    if not names:
+        raise UsageError(f"--{what}: give at least one, comma-separated")
+    return names
+
+
+def _sizes(text: str, what: str) -> tuple[int, ...]:
+    from streamplace.classifier.dbn import parse_sizes
+
+    try:
+        return parse_sizes(text, what)
+    except ValueError as exc:
+        raise UsageError(f"--{what}: {exc}") from None
+
+
+def format_summary(report: EvaluateReport) -> str:
+    """The tables as Markdown, then what was reused and where the report is."""
+    from streamplace.evaluate.report import block_title, markdown_table
+
+    lines: list[str] = []
+    for features, normalization in report.table.blocks():
+        lines += [f"### {block_title(features, normalization)}", ""]
+        lines += markdown_table(report.table, features, normalization)
+        lines.append("")
+    lines.append(f"{report.work.describe()}; {report.seconds:.0f} s")
+    lines.append(f"wrote {report.report_dir / 'report.md'} ({len(report.files)} files)")
+    return "\n".join(lines)
+
+
+def run_evaluate(
+    logs: Sequence[Path],
+    report_dir: Path,
+    *,
+    epochs: str = "300,100",
+    layers: str = "256,128",
+    normalizations: str = "local,zca",
+    features: str = "train",
+    baselines: str = "svm-poly2,knn-l1,bagging,adaboost",
+    threshold: float = 0.55,
+    lag: float = 1.0,
+    seed: int = 0,
+    jobs: int = 1,
+    timeline: str | None = None,
+    plots: bool = True,
+    models: Sequence[str] = (),
+    progress: bool | None = None,
+) -> int:
+    """The ``evaluate`` command as a function: 0 on success, else the error's exit code."""
+    from tqdm import tqdm
+
+    from streamplace.evaluate import EvaluateConfig, TrainedModel, evaluate
+
+    def body() -> int:
+        if not logs:
+            raise UsageError("give at least one log to evaluate")
+        chosen = () if baselines.strip() in ("", "none") else _names(baselines, "baselines")
+        given = []
+        for item in models:
+            log, sep, model = item.partition("=")
+            if not sep or not log or not model:
+                raise UsageError(f"--model {item}: give TRAIN_LOG=MODEL_FILE")
+            given.append(TrainedModel(Path(log), Path(model)))
+        config = EvaluateConfig(
+            epochs=_sizes(epochs, "epochs"),
+            layers=_sizes(layers, "layers"),
+            normalizations=_names(normalizations, "normalizations"),  # type: ignore[arg-type]
+            features=_names(features, "features"),  # type: ignore[arg-type]
+            baselines=chosen,
+            threshold=threshold,
+            lag=lag,
+            seed=seed,
+            jobs=jobs,
+            timeline=timeline,
+            plots=plots,
+        )
+        show = sys.stderr.isatty() if progress is None else progress
+
+        def said(event: Event) -> None:
+            line = f"warning: {event.text}" if event.kind == "warning" else event.text
+            if show:
+                tqdm.write(line, file=sys.stderr)
+            else:
+                click.echo(line, err=True)
+
+        report = evaluate(
+            logs, Path(report_dir), config, trained=given, progress=show, on_event=said
+        )
+        click.echo(format_summary(report))
+        return 0
+
+    return guarded(body)
+
+
+@click.command("evaluate")
+@click.argument("logs", nargs=-1, type=click.Path(path_type=Path))
+@click.option(
+    "-o",
+    "--output",
+    "report_dir",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="The report folder (made if missing; its cache/ makes a rerun resume).",
+)
+@click.option(
+    "--epochs", default="300,100", show_default=True, help="CD epochs per layer (thesis)."
+)
+@click.option("--layers", default="256,128", show_default=True, help="Hidden layer sizes.")
+@click.option(
+    "--normalizations",
+    default="local,zca",
+    show_default=True,
+    help="local (Table 5.2), zca (Table 5.1), or both.",
+)
+@click.option(
+    "--features",
+    default="train",
+    show_default=True,
+    help="train: DBN features from the training run only; all: from every run of the lab "
+    "(transductive); train,all: both, and the report says what it changes.",
+)
+@click.option(
+    "--baselines",
+    default="svm-poly2,knn-l1,bagging,adaboost",
+    show_default=True,
+    help="Baselines on the same codes, or none.",
+)
+@click.option(
+    "--threshold", type=float, default=0.55, show_default=True, help="Rejection threshold."
+)
+@click.option("--lag", type=float, default=1.0, show_default=True, help="Fixed lag, seconds.")
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of all training.")
+@click.option(
+    "--jobs",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Worker processes (one torch thread each); the figures do not depend on it.",
+)
+@click.option("--timeline", help="The test run drawn as Fig. 5.8, e.g. twin3/seq1_night2.")
+@click.option("--no-plots", is_flag=True, help="Tables only, no PNG figures.")
+@click.option(
+    "--model",
+    "models",
+    multiple=True,
+    metavar="TRAIN_LOG=MODEL",
+    help="Use this model (from `streamplace train`) for the column trained on TRAIN_LOG.",
+)
+@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
+def evaluate_command(
+    logs: tuple[Path, ...],
+    report_dir: Path,
+    epochs: str,
+    layers: str,
+    normalizations: str,
+    features: str,
+    baselines: str,
+    threshold: float,
+    lag: float,
+    seed: int,
+    jobs: int,
+    timeline: str | None,
+    no_plots: bool,
+    models: tuple[str, ...],
+    progress: bool | None,
+) -> None:
+    """Train on the first run of each lab and condition, test on the others (thesis
+    §5.2); write report.md, results.csv, results.json and figures into REPORT_DIR."""
+    setup_torch()
+    sys.exit(
+        run_evaluate(
+            logs,
+            report_dir,
+            epochs=epochs,
+            layers=layers,
+            normalizations=normalizations,
+            features=features,
+            baselines=baselines,
+            threshold=threshold,
+            lag=lag,
+            seed=seed,
+            jobs=jobs,
+            timeline=timeline,
+            plots=not no_plots,
+            models=models,
+            progress=progress,
+        )
+    )

@@ -1,0 +1,37 @@
+"""The thesis's experiments as one library call (``streamplace evaluate``).
+
+- :mod:`.runs`: the runs of some logs and the protocol's columns (thesis §5.2.2);
+- :mod:`.work`: the units of work (train a column's model, test it), alike in any process;
+- :mod:`.protocol`: :func:`evaluate`, its :class:`EvaluateConfig` and scheduling;
+- :mod:`.cache`: content-hashed intermediate results under ``REPORT_DIR/cache``;
+- :mod:`.tables`, :mod:`.report`, :mod:`.plots`: thesis Tables 5.1-5.2, the report files
+  and the figures.
+"""
+
+from __future__ import annotations
+
+from streamplace.evaluate.protocol import (
+    EvaluateConfig,
+    EvaluateReport,
+    Event,
+    TrainedModel,
+    WorkCounts,
+    evaluate,
+)
+from streamplace.evaluate.runs import Column, Run, find_runs, plan_columns
+from streamplace.evaluate.tables import Table, TableRow
+
+__all__ = [
+    "Column",
+    "EvaluateConfig",
+    "EvaluateReport",
+    "Event",
+    "Run",
+    "Table",
+    "TableRow",
+    "TrainedModel",
+    "WorkCounts",
+    "evaluate",
+    "find_runs",
+    "plan_columns",
+]

@@ -1,0 +1,466 @@
+"""The report of an evaluation: ``report.md`` (tables in the layout of thesis Tables
+5.1-5.2, the thesis's effects checked one by one, the figures), ``results.csv`` (the table
+in long form) and ``results.json`` (everything, per test run too), each written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from streamplace.atomic import atomic_file
+from streamplace.evaluate.cache import code_versions
+from streamplace.evaluate.runs import Column, Run
+from streamplace.evaluate.tables import (
+    CLASSIFIER_NAMES,
+    THESIS,
+    Table,
+    csv_rows,
+    mean,
+    pct,
+    sweep,
+)
+
+if TYPE_CHECKING:
+    from streamplace.evaluate.protocol import EvaluateConfig, WorkCounts
+
+NORMALIZATION_TITLES = {
+    "local": "local normalization (cf. thesis Table 5.2)",
+    "zca": "ZCA whitening (cf. thesis Table 5.1)",
+}
+FEATURE_TITLES = {
+    "train": "DBN features learned from the training run only",
+    "all": "TRANSDUCTIVE: DBN features learned from every run of the lab, the test images "
+    "unlabelled among them",
+}
+
+
+def block_title(features: str, normalization: str) -> str:
+    title = NORMALIZATION_TITLES.get(normalization, normalization)
+    return title + (", transductive features" if features == "all" else "")
+
+
+def _write_text(path: Path, text: str) -> None:
+    with atomic_file(path) as stream:
+        stream.write(text.encode("utf-8"))
+
+
+def _value(table: Table, features: str, normalization: str, key: str) -> float | None:
+    row = table.row(features, normalization, key)
+    return row.mean if row is not None else None
+
+
+def _diff(a: float | None, b: float | None) -> float | None:
+    return a - b if a is not None and b is not None else None
+
+
+def comparisons(
+    table: Table, records: Sequence[Mapping[str, Any]], baselines: Sequence[str]
+) -> dict[str, Any]:
+    """The thesis's effects (§5.4-5.5, Tables 5.1-5.2), measured on the table's means:
+    per block, the rejection's gain and cost, softmax against SVM, the filter against the
+    best per-frame classifier, same against other test conditions; across blocks, local
+    normalization against whitening and transductive against inductive features."""
+    out: dict[str, Any] = {"blocks": {}}
+    blocks = table.blocks()
+    for features, norm in blocks:
+        v = {key: _value(table, features, norm, key) for key in ("softmax", "softmax@thr")}
+        per_frame = {name: _value(table, features, norm, name) for name in ("softmax", *baselines)}
+        known = {k: x for k, x in per_frame.items() if x is not None}
+        best = max(known, key=lambda k: known[k]) if known else None
+        mine = [r for r in records if r["features"] == features and r["normalization"] == norm]
+        same = mean(
+            [
+                r["classifiers"]["softmax"]["accuracy"]
+                for r in mine
+                if r["test_condition"] == r["train_condition"]
+            ]
+        )
+        other = mean(
+            [
+                r["classifiers"]["softmax"]["accuracy"]
+                for r in mine
+                if r["test_condition"] != r["train_condition"]
+            ]
+        )
+        out["blocks"][f"{features}/{norm}"] = {
+            "features": features,
+            "normalization": norm,
+            "softmax": v["softmax"],
+            "softmax_thr": v["softmax@thr"],
+            "accepted": _value(table, features, norm, "softmax/accepted"),
+            "rejection_gain": _diff(v["softmax@thr"], v["softmax"]),
+            "svm": _value(table, features, norm, "svm-poly2"),
+            "softmax_minus_svm": _diff(v["softmax"], _value(table, features, norm, "svm-poly2")),
+            "best_per_frame": best,
+            "best_per_frame_accuracy": known.get(best) if best else None,
+            "filtered": _value(table, features, norm, "filtered"),
+            "lagged": _value(table, features, norm, "lagged"),
+            "smoothed": _value(table, features, norm, "smoothed"),
+            "same_condition": same,
+            "other_conditions": other,
+        }
+    local_vs_zca = {}
+    for features in dict.fromkeys(f for f, _ in blocks):
+        if (features, "local") in blocks and (features, "zca") in blocks:
+            local_vs_zca[features] = {
+                key: _diff(
+                    _value(table, features, "local", key), _value(table, features, "zca", key)
+                )
+                for key in ("softmax", "softmax@thr", "filtered", "smoothed")
+            }
+    out["local_minus_zca"] = local_vs_zca
+    transductive = {}
+    for norm in dict.fromkeys(n for _, n in blocks):
+        if ("train", norm) in blocks and ("all", norm) in blocks:
+            deltas = {}
+            worst = 0.0
+            for row in table.rows:
+                if row.features != "train" or row.normalization != norm:
+                    continue
+                other_row = table.row("all", norm, row.key)
+                assert other_row is not None
+                deltas[row.key] = _diff(other_row.mean, row.mean)
+                for a, b in zip(other_row.cells, row.cells, strict=True):
+                    if a is not None and b is not None:
+                        worst = max(worst, abs(a - b))
+            transductive[norm] = {"mean_delta": deltas, "largest_cell_delta": worst}
+    out["transductive_minus_inductive"] = transductive
+    return out
+
+
+def _points(value: float | None) -> str:
+    return f"{100 * value:+.1f} points" if value is not None else "-"
+
+
+def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
+    """The thesis's effects, one bullet each, with a verdict."""
+    lines: list[str] = []
+    for block in comp["blocks"].values():
+        title = block_title(block["features"], block["normalization"])
+        lines.append(f"**{title[0].upper() + title[1:]}**")
+        lines.append("")
+        gain = block["rejection_gain"]
+        verdict = "holds" if gain is not None and gain > 0 else "does not hold"
+        lines.append(
+            f"- Rejection raises accuracy at a small cost in acceptance ({verdict}): softmax "
+            f"{pct(block['softmax'])} without threshold, {pct(block['softmax_thr'])} at "
+            f"{threshold:g} with {pct(block['accepted'])} of the frames kept "
+            "(thesis Table 5.2: 81.4% -> 87.4% at 86-90% acceptance)."
+        )
+        if block["svm"] is not None:
+            d = block["softmax_minus_svm"]
+            verdict = "holds" if d is not None and abs(d) <= 0.05 else "does not hold"
+            lines.append(
+                f"- The softmax is within a few points of the SVM ({verdict}): "
+                f"{pct(block['softmax'])} vs {pct(block['svm'])} ({_points(d)}; thesis "
+                "Table 5.1: 71.4% vs 71.1%)."
+            )
+        best = block["best_per_frame"]
+        if best is not None:
+            top = block["best_per_frame_accuracy"]
+            beaten = [
+                block[k] is not None and top is not None and block[k] > top
+                for k in ("filtered", "smoothed")
+            ]
+            verdict = "holds" if all(beaten) else "does not hold"
+            lines.append(
+                f"- The filter and the smoother beat every per-frame classifier without "
+                f"dropping a frame ({verdict}): filtered {pct(block['filtered'])}, 1 s lag "
+                f"{pct(block['lagged'])}, smoothed {pct(block['smoothed'])}, against the best "
+                f"per-frame classifier, {CLASSIFIER_NAMES.get(best, best)}, at {pct(top)}."
+            )
+        lines.append(
+            f"- Softmax by test run: {pct(block['same_condition'])} under the training "
+            f"condition, {pct(block['other_conditions'])} under the others."
+        )
+        lines.append("")
+    for features, deltas in comp["local_minus_zca"].items():
+        d = deltas["softmax"]
+        verdict = "holds" if d is not None and d > 0 else "does not hold"
+        mode = " (transductive features)" if features == "all" else ""
+        lines.append(
+            f"- Local normalization beats whitening{mode} ({verdict}): softmax "
+            f"{_points(d)} without threshold, {_points(deltas['softmax@thr'])} at "
+            f"{threshold:g}, {_points(deltas['filtered'])} filtered (thesis: 81.4% vs 71.3%, "
+            "+10.1 points)."
+        )
+    for norm, got in comp["transductive_minus_inductive"].items():
+        d = got["mean_delta"]
+        lines.append(
+            f"- Transductive features ({norm}) change the means by {_points(d.get('softmax'))} "
+            f"(softmax), {_points(d.get('softmax@thr'))} (at {threshold:g}), "
+            f"{_points(d.get('filtered'))} (filtered), {_points(d.get('smoothed'))} "
+            f"(smoothed); the largest change of one cell is "
+            f"{100 * got['largest_cell_delta']:.1f} points."
+        )
+    return lines
+
+
+def markdown_table(table: Table, features: str, normalization: str) -> list[str]:
+    """One block of the table in Markdown, with the thesis's means for reference."""
+    lines = [
+        "| | " + " | ".join(table.columns) + " | mean |",
+        "|---|" + "---:|" * (len(table.columns) + 1),
+    ]
+    for row in table.rows:
+        if (row.features, row.normalization) != (features, normalization):
+            continue
+        label = f"*{row.label}*" if row.kind == "acceptance" else row.label
+        cells = [pct(c) for c in row.cells]
+        lines.append(f"| {label} | " + " | ".join(cells) + f" | {pct(row.mean)} |")
+    reference = THESIS.get(normalization, {})
+    if reference:
+        shown = ", ".join(
+            f"{CLASSIFIER_NAMES.get(k.split('@')[0], k)}{' 0.55 thr.' if '@' in k else ''} "
+            f"{float(np.mean(v)):.1f}%"
+            for k, v in reference.items()
+        )
+        lines.append("")
+        lines.append(f"Thesis means over its 3 labs x 3 conditions: {shown}.")
+    return lines
+
+
+def _timeline_record(
+    records: Sequence[Mapping[str, Any]], blocks: Sequence[tuple[str, str]], chosen: str | None
+) -> Mapping[str, Any] | None:
+    """The test run drawn as Fig. 5.8: ``chosen`` in the first block and column that tests
+    it, else the first column's first test run under another condition."""
+    first = [r for r in records if (r["features"], r["normalization"]) == tuple(blocks[0])]
+    if chosen is not None:
+        for r in first:
+            if r["test_run"] == chosen:
+                return r
+        return None
+    if not first:
+        return None
+    column = first[0]["column"]
+    mine = [r for r in first if r["column"] == column]
+    other = [r for r in mine if r["test_condition"] != r["train_condition"]]
+    return (other or mine)[0]
+
+
+def _slug(*parts: str) -> str:
+    text = "-".join(parts)
+    return "".join(c if c.isalnum() or c in "-_." else "-" for c in text)
+
+
+def draw_figures(
+    report_dir: Path,
+    config: EvaluateConfig,
+    table: Table,
+    columns: Sequence[Column],
+    records: Sequence[Mapping[str, Any]],
+) -> tuple[list[tuple[str, Path]], dict[str, Any]]:
+    """Draw the PNGs; returns (caption, path) per figure and the sweep's points."""
+    from streamplace.evaluate import plots
+
+    folder = report_dir / "figures"
+    folder.mkdir(exist_ok=True)
+    figures: list[tuple[str, Path]] = []
+    blocks = table.blocks()
+    labels = [c.label for c in columns]
+    grid = sorted({round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | {config.threshold})
+    names = {"softmax": "softmax", **{b: CLASSIFIER_NAMES.get(b, b) for b in config.baselines}}
+    panels = []
+    streams = []
+    sweeps: dict[str, Any] = {}
+    for features, norm in blocks:
+        mine = [r for r in records if (r["features"], r["normalization"]) == (features, norm)]
+        curves = {name: sweep(mine, labels, name, grid) for name in names}
+        sweeps[f"{features}/{norm}"] = {k: [list(p) for p in v] for k, v in curves.items()}
+        panels.append((block_title(features, norm), curves))
+        streams.append(
+            {
+                "filtered": _value(table, features, norm, "filtered"),
+                f"{config.lag:g} s lag": _value(table, features, norm, "lagged"),
+                "smoothed": _value(table, features, norm, "smoothed"),
+            }
+        )
+    path = folder / "accuracy-vs-acceptance.png"
+    plots.plot_sweep(path, panels, names, config.threshold, streams)
+    figures.append(("Accuracy against acceptance as the threshold sweeps", path))
+    for features, norm in blocks:
+        for column in columns:
+            mine = [
+                r
+                for r in records
+                if (r["features"], r["normalization"], r["column"])
+                == (features, norm, column.label)
+            ]
+            if not mine:
+                continue
+            rooms = mine[0]["rooms"]
+            matrices = [
+                (
+                    title,
+                    np.sum(
+                        [np.array(r["confusion"][stream], dtype=np.int64) for r in mine], axis=0
+                    ),
+                )
+                for title, stream in (("softmax, no thr.", "per_frame"), ("filtered", "filtered"))
+            ]
+            path = (
+                folder
+                / f"confusion-{_slug(features, norm, column.environment, column.condition)}.png"
+            )
+            title = (
+                f"Trained on {column.train.key} ({block_title(features, norm)}); "
+                f"tested on {len(mine)} run(s)"
+            )
+            plots.plot_confusion(path, title, rooms, matrices)
+            figures.append((f"Confusion, {column.label}, {block_title(features, norm)}", path))
+    chosen = _timeline_record(records, blocks, config.timeline)
+    if chosen is not None:
+        path = folder / "timeline.png"
+        title = (
+            f"{chosen['test_run']} ({chosen['test_condition']}), model trained on "
+            f"{chosen['train_run']} ({block_title(chosen['features'], chosen['normalization'])})"
+        )
+        plots.plot_timeline(
+            path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
+        )
+        figures.append((f"Timeline (cf. thesis Fig. 5.8) of {chosen['test_run']}", path))
+    return figures, sweeps
+
+
+def write_report(
+    report_dir: Path,
+    *,
+    config: EvaluateConfig,
+    runs: Sequence[Run],
+    columns: Sequence[Column],
+    table: Table,
+    records: Sequence[Mapping[str, Any]],
+    work: WorkCounts,
+    seconds: float,
+    warnings: Sequence[str],
+    on_warning: Callable[[str], None],
+) -> tuple[list[Path], dict[str, Any]]:
+    """Write report.md, results.csv, results.json and the figures; returns the files
+    written and the comparisons."""
+    comp = comparisons(table, records, config.baselines)
+    figures: list[tuple[str, Path]] = []
+    sweeps: dict[str, Any] = {}
+    if config.plots:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            on_warning("matplotlib is not installed: the report has no figures")
+        else:
+            figures, sweeps = draw_figures(report_dir, config, table, columns, records)
+    lines = [
+        "# Semantic place recognition: the thesis's protocol",
+        "",
+        f"Hasasneh (2012) §5.2, after Ullah et al. (2008): per lab and per training "
+        f"condition, a model is trained on that condition's first run and tested on every "
+        f"other run of the lab, under every condition. {len(runs)} runs, "
+        f"{len({r.environment for r in runs})} lab(s), {len(columns)} column(s).",
+        "",
+        f"- DBN 768-{'-'.join(map(str, config.layers))}, "
+        f"{'+'.join(map(str, config.epochs))} epochs, seed {config.seed}; softmax on the "
+        "codes; baselines on the same codes: "
+        + (", ".join(CLASSIFIER_NAMES.get(b, b) for b in config.baselines) or "none")
+        + ".",
+        f"- Rejection below a largest posterior of {config.threshold:g} (§5.5). Bayes filter "
+        f"(eq. 2.7) with the transitions and temperature calibrated by `train`; fixed lag "
+        f"{config.lag:g} s; forward-backward smoothing per drive.",
+        "- Features: " + "; ".join(FEATURE_TITLES[f] for f in config.features) + ".",
+        "- A cell is the mean over the column's test runs; *accepted* rows are the share of "
+        "frames kept at the threshold; filter rows keep every frame.",
+        "",
+        "## Runs",
+        "",
+        "| lab | run | condition | frames | log |",
+        "|---|---|---|---:|---|",
+    ]
+    for run in runs:
+        lines.append(
+            f"| {run.environment} | {run.key} | {run.condition} | {run.frames} | `{run.log.name}` |"
+        )
+    lines.append("")
+    for features, norm in table.blocks():
+        lines += [
+            f"## {block_title(features, norm)[0].upper()}{block_title(features, norm)[1:]}",
+            "",
+        ]
+        if features == "all":
+            lines += [f"*{FEATURE_TITLES['all']}.*", ""]
+        lines += markdown_table(table, features, norm)
+        lines.append("")
+    lines += ["## The thesis's effects", "", *_effects(comp, config.threshold), ""]
+    if figures:
+        lines += ["## Figures", ""]
+        for caption, path in figures:
+            rel = path.relative_to(report_dir).as_posix()
+            lines += [f"**{caption}**", "", f"![{caption}]({rel})", ""]
+    lines += [
+        "## Per test run",
+        "",
+        "| features | norm. | column | test run | frames | softmax | "
+        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed |",
+        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in records:
+        soft = r["classifiers"]["softmax"]
+        mode = "transductive" if r["features"] == "all" else "train"
+        lines.append(
+            f"| {mode} | {r['normalization']} | {r['column']} | {r['test_run']} | "
+            f"{r['labelled']} | {pct(soft['accuracy'])} | {pct(soft['accuracy_accepted'])} | "
+            f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
+            f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} |"
+        )
+    lines += [
+        "",
+        "## How this report was made",
+        "",
+        f"- {work.describe()}; training took {work.training_seconds:.0f} s and testing "
+        f"{work.testing_seconds:.0f} s of worker time; {seconds:.0f} s wall time for this "
+        f"call, with {config.jobs} job(s).",
+        "- Intermediate results are cached by content hash in `cache/` (models, shared DBNs, "
+        "per-test-run figures): a rerun reuses them.",
+        f"- Code: {', '.join(f'{k} {v}' for k, v in code_versions().items())}.",
+    ]
+    if warnings:
+        lines += ["", "## Warnings", ""] + [f"- {w}" for w in warnings]
+    report_md = report_dir / "report.md"
+    _write_text(report_md, "\n".join(lines) + "\n")
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerows(csv_rows(table))
+    results_csv = report_dir / "results.csv"
+    _write_text(results_csv, buffer.getvalue())
+    doc = {
+        "config": asdict(config),
+        "runs": [{**asdict(r), "log": str(r.log), "environment": r.environment} for r in runs],
+        "columns": [
+            {
+                "label": c.label,
+                "environment": c.environment,
+                "condition": c.condition,
+                "train_run": c.train.key,
+                "test_runs": [t.key for t in c.tests],
+            }
+            for c in columns
+        ],
+        "table": table.to_json(),
+        "comparisons": comp,
+        "records": [
+            {k: v for k, v in r.items() if k not in ("sweep", "timeline")} for r in records
+        ],
+        "sweep": sweeps,
+        "figures": [path.relative_to(report_dir).as_posix() for _, path in figures],
+        "work": asdict(work),
+        "seconds": seconds,
+        "versions": code_versions(),
+        "warnings": list(warnings),
+    }
+    results_json = report_dir / "results.json"
+    _write_text(results_json, json.dumps(doc, indent=1, default=str) + "\n")
+    return [report_md, results_csv, results_json, *(p for _, p in figures)], comp

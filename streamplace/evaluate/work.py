@@ -1,0 +1,443 @@
+"""The evaluation's units of work, each a pure function of its inputs that runs alike in
+this process or in a worker process (``--jobs N``), with one torch thread, so that results
+never depend on the number of jobs.
+
+- :func:`train_shared_dbn`: transductive features only: one DBN per lab and normalization,
+  trained without labels on the images of every run of the lab (thesis §4.4 trained its DBN
+  on the whole database; ``--features all``);
+- :func:`train_column_model`: the place model of one column (thesis §5.2.2: the training
+  condition's first run), calibrated for the Bayes filter exactly as ``streamplace train``
+  calibrates (a fifth of the frames held out, :mod:`streamplace.classifier.calibrate`);
+- :func:`test_column`: the model on the column's test runs, each replayed through the
+  rejection and the Bayes filter by :func:`streamplace.replay.run_replay` (so ``evaluate``
+  and ``replay`` cannot disagree), plus the baselines fitted on the same training codes.
+
+Every result is written to the cache before the function returns (atomic writes), so an
+interrupted evaluation loses at most the units in flight.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from streamplace.classifier.baselines import BaselineConfig, fit_baseline
+from streamplace.classifier.calibrate import calibrate, held_out
+from streamplace.classifier.dbn import DBN, DBNConfig
+from streamplace.classifier.features import TINY_PIXELS, tiny_image
+from streamplace.classifier.model import PlaceModel, fit_head, fit_place_model
+from streamplace.classifier.modelfile import load_model, save_model
+from streamplace.classifier.scoring import UNKNOWN, score_frames
+from streamplace.classifier.softmax import SoftmaxConfig
+from streamplace.classifier.training import train_model
+from streamplace.classifier.trainingset import TrainingSet, read_training_set
+from streamplace.errors import ModelError, RecordingError
+from streamplace.evaluate.cache import file_digest, write_json
+from streamplace.evaluate.runs import Run
+from streamplace.replay import (
+    FrameResult,
+    LaggedResult,
+    ReplayConfig,
+    ReplayInfo,
+    SmoothedResult,
+    Summary,
+    run_replay,
+)
+
+Features = Literal["train", "all"]
+
+#: Torch threads per unit of work: BLAS sums in an order that depends on the thread count,
+#: so one fixed count makes the model bytes the same whatever ``--jobs`` is.
+THREADS = 1
+
+
+@contextmanager
+def one_thread() -> Iterator[None]:
+    """Run with :data:`THREADS` torch threads and subnormals flushed (as every command
+    runs, :func:`streamplace.cli.process.setup_torch`); the thread count is restored."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(THREADS)
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+# ---------------------------------------------------------------------- training
+
+
+def run_rows(data: TrainingSet, key: str) -> TrainingSet:
+    """The rows of ``data`` that belong to the run ``key`` ("<lab>/<sequence>")."""
+    rows = np.flatnonzero(np.array([s == key for s in data.sequences], dtype=bool))
+    return TrainingSet(
+        pixels=np.ascontiguousarray(data.pixels[rows]),
+        rooms=tuple(data.rooms[i] for i in rows),
+        sequences=tuple(data.sequences[i] for i in rows),
+        skipped=0,
+        times_ns=data.times_ns[rows] if data.times_ns.size == len(data.rooms) else data.times_ns,
+        odometry=(
+            data.odometry[rows] if data.odometry.shape[0] == len(data.rooms) else data.odometry
+        ),
+    )
+
+
+def read_run(run: Run) -> TrainingSet:
+    """The labelled frames of one run, as tiny images."""
+    data = run_rows(read_training_set([run.log]), run.key)
+    if not data.rooms:
+        raise RecordingError(f"{run.log}: run {run.key} has no labelled frames")
+    return data
+
+
+def held_rows(data: TrainingSet) -> NDArray[np.bool_]:
+    """The frames ``train`` holds out of the fit to calibrate the filter
+    (:func:`streamplace.classifier.training.train_model`'s rule): every fifth block of 10,
+    unless a room would then be missing from the fit."""
+    held = held_out(data)
+    if len({data.rooms[i] for i in np.flatnonzero(~held)}) < len(set(data.rooms)):
+        held[:] = False
+    return held
+
+
+def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.int64]:
+    """The rows of the training run that ``model``'s softmax was fitted on: the baselines
+    are fitted on the same ones. :class:`ModelError` when the model's calibration does not
+    say the same number of held-out frames (a model trained on other frames)."""
+    held = held_rows(data)
+    cal = model.calibration
+    if cal is None:
+        raise ModelError(
+            f"{where}: model has no calibration for the Bayes filter; train it with "
+            "`streamplace train` (model format 2)"
+        )
+    if cal.held_out == 0:
+        held[:] = False
+    elif int(held.sum()) != cal.held_out:
+        raise ModelError(
+            f"{where}: model held out {cal.held_out} frames, but the training run's "
+            f"{len(data.rooms)} frames give {int(held.sum())}; was it trained on this run?"
+        )
+    return np.flatnonzero(~held).astype(np.int64)
+
+
+def fit_run_model(
+    data: TrainingSet,
+    dbn_config: DBNConfig,
+    softmax_config: SoftmaxConfig,
+    dbn: DBN | None = None,
+    *,
+    progress: bool = False,
+) -> PlaceModel:
+    """The calibrated place model of one run's frames, as ``train_model`` fits it: the DBN
+    (unless a shared ``dbn`` is given) and the softmax on the frames not held out, then the
+    filter's calibration on the held-out ones (thesis eq. 2.7)."""
+    label_set = sorted(set(data.rooms))
+    if len(label_set) < 2 or len(data.rooms) < 2:
+        raise RecordingError(
+            f"{data.sequences[0] if data.sequences else '?'}: need labelled frames of at "
+            f"least two rooms to train on, got {len(data.rooms)} frame(s) of {label_set}"
+        )
+    held = held_rows(data)
+    rows = np.flatnonzero(~held)
+    pixels = data.pixels[rows]
+    rooms = [data.rooms[i] for i in rows]
+    if dbn is None:
+        model, _ = fit_place_model(pixels, rooms, dbn_config, softmax_config, progress=progress)
+    else:
+        model = fit_head(dbn, pixels, rooms, softmax_config)
+    return replace(model, calibration=calibrate(model, data, held))
+
+
+@dataclass(frozen=True)
+class SharedDBNTask:
+    """Train one DBN on the images of all runs of a lab (transductive features)."""
+
+    environment: str
+    normalization: str
+    runs: tuple[Run, ...]
+    dbn_config: DBNConfig
+    softmax_config: SoftmaxConfig
+    out: Path  #: cache/dbn/<key>.safetensors
+    progress: bool
+
+
+@dataclass(frozen=True)
+class TrainTask:
+    """Train the model of one column (a training run, a normalization, a feature mode)."""
+
+    label: str  #: the column and settings, for messages
+    features: Features
+    run: Run
+    dbn_config: DBNConfig
+    softmax_config: SoftmaxConfig
+    dbn: Path | None  #: the shared DBN (features "all"), else None
+    out: Path  #: cache/models/<key>.safetensors
+    progress: bool
+
+
+@dataclass(frozen=True)
+class Done:
+    """What a unit of work did (returned to the scheduler)."""
+
+    path: Path  #: what it wrote
+    seconds: float
+
+
+def train_shared_dbn(task: SharedDBNTask) -> Done:
+    """The DBN of a lab, trained without labels on every run's images, saved as a place
+    model (its softmax fitted on all those frames, and unused) so that the safe model file
+    format holds it."""
+    started = time.perf_counter()
+    with one_thread():
+        parts = [read_run(run) for run in task.runs]
+        pixels = np.concatenate([p.pixels for p in parts])
+        rooms = [room for p in parts for room in p.rooms]
+        model, _ = fit_place_model(
+            pixels, rooms, task.dbn_config, task.softmax_config, progress=task.progress
+        )
+        save_model(model, task.out, force=True)
+    return Done(task.out, time.perf_counter() - started)
+
+
+def train_column_model(task: TrainTask) -> Done:
+    """The column's place model. A run that is all of its log (the usual case) is trained
+    by :func:`~streamplace.classifier.training.train_model` itself, the library call of
+    ``streamplace train``: the model is the one that command writes."""
+    started = time.perf_counter()
+    with one_thread():
+        if task.dbn is None and task.run.alone:
+            train_model(
+                [task.run.log],
+                task.out,
+                task.dbn_config,
+                task.softmax_config,
+                force=True,
+                progress=task.progress,
+            )
+        else:
+            dbn = load_model(task.dbn).dbn if task.dbn is not None else None
+            model = fit_run_model(
+                read_run(task.run),
+                task.dbn_config,
+                task.softmax_config,
+                dbn,
+                progress=task.progress,
+            )
+            save_model(model, task.out, force=True)
+    return Done(task.out, time.perf_counter() - started)
+
+
+# ---------------------------------------------------------------------- testing
+
+
+class RunSink:
+    """A replay sink that keeps one run of the replayed log: its own
+    :class:`~streamplace.replay.Summary` (the replay's figures, for this run only: frame
+    indices are renumbered from 0) and, per frame, what the plots and the baselines need.
+    Frames of other runs in the same log are ignored."""
+
+    def __init__(self, run: str) -> None:
+        self.run = run
+        self.summary = Summary()
+        self.rooms: tuple[str, ...] = ()
+        self.local: dict[int, int] = {}  #: replay frame index -> index in the run
+        self.lagged_at: dict[int, int] = {}  #: replay frame index -> lagged decision
+        self.times_ns: list[int] = []
+        self.posteriors: list[list[float] | None] = []
+        self.decisions: list[int] = []
+        self.accepted: list[int] = []
+        self.filtered: list[int] = []
+        self.truth: list[int | None] = []
+        self.smoothed_at: dict[int, int] = {}  #: index in the run -> smoothed decision
+        self.pixels: list[NDArray[np.float32] | None] = []  #: tiny images (labelled frames)
+
+    def start(self, info: ReplayInfo) -> None:
+        self.rooms = info.rooms
+        self.summary.start(info)
+
+    def frame(self, result: FrameResult) -> None:
+        if result.sequence != self.run:
+            return
+        i = len(self.local)
+        self.local[result.frame] = i
+        self.summary.frame(result._replace(frame=i))
+        self.times_ns.append(result.log_time_ns)
+        post = result.posterior
+        self.posteriors.append(None if post is None else [float(p) for p in post])
+        self.decisions.append(result.decision)
+        self.accepted.append(result.accepted_decision)
+        self.filtered.append(result.filtered)
+        self.truth.append(result.truth)
+        if result.truth is not None:
+            ok = result.skipped is None
+            tiny = tiny_image(result.jpeg).reshape(TINY_PIXELS) if ok else None
+            self.pixels.append(tiny)
+
+    def lagged(self, result: LaggedResult) -> None:
+        # a lagged answer may come before its frame (lag 0): resolved in finish()
+        self.lagged_at[result.frame] = result.decision
+
+    def smoothed(self, result: SmoothedResult) -> None:
+        if result.sequence != self.run:
+            return
+        local = np.array([self.local[int(i)] for i in result.indices], dtype=np.int64)
+        self.summary.smoothed(result._replace(indices=local))
+        for i, d in zip(local, result.decisions, strict=True):
+            self.smoothed_at[int(i)] = int(d)
+
+    def finish(self, summary: dict[str, object]) -> None:
+        for frame, decision in sorted(self.lagged_at.items()):
+            if frame in self.local:
+                self.summary.lagged(LaggedResult(self.local[frame], 0, np.zeros(0), decision))
+
+    def lagged_decisions(self) -> list[int]:
+        out = [UNKNOWN] * len(self.local)
+        for frame, decision in self.lagged_at.items():
+            if frame in self.local:
+                out[self.local[frame]] = decision
+        return out
+
+
+@dataclass(frozen=True)
+class TestTask:
+    """Score one column's model on the column's test runs that the cache lacks."""
+
+    label: str
+    model: Path
+    model_sha256: str
+    train: Run
+    tests: tuple[tuple[Run, Path], ...]  #: (test run, cache/tests/<key>.json to write)
+    baselines: tuple[str, ...]
+    baseline_config: BaselineConfig
+    replay: ReplayConfig
+    meta: dict[str, Any]  #: written into every record (column, settings, keys)
+
+
+def confidence_and_correct(
+    posterior: NDArray[np.float64], truth: NDArray[np.int64]
+) -> tuple[list[float], list[int]]:
+    """Per frame, the largest posterior and whether the most probable room is right: what
+    the accuracy-against-acceptance sweep needs (thesis §5.5)."""
+    return (
+        [float(v) for v in posterior.max(axis=1)],
+        [int(v) for v in posterior.argmax(axis=1) == truth],
+    )
+
+
+def test_column(task: TestTask) -> Done:
+    """Replay each missing test run through the model (rejection, filter, 1 s lag,
+    smoothing) and score the baselines, fitted once on the training run's codes; one cache
+    record per test run."""
+    started = time.perf_counter()
+    with one_thread():
+        model = load_model(task.model)
+        train = read_run(task.train)
+        rows = fit_rows(train, model, task.model)
+        index = {room: i for i, room in enumerate(model.labels)}
+        codes = model.codes(train.pixels[rows])
+        y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
+        fitted = [
+            fit_baseline(name, codes, y, len(model.labels), task.baseline_config)
+            for name in task.baselines
+        ]
+        for test, out in task.tests:
+            began = time.perf_counter()
+            sink = RunSink(test.key)
+            report, _ = run_replay([test.log], task.model, task.replay, sinks=[sink])
+            figures = sink.summary.figures()
+            if not figures.get("labelled"):
+                raise RecordingError(f"{test.log}: run {test.key} has no labelled frames")
+            labelled = [i for i, t in enumerate(sink.truth) if t is not None]
+            truth = np.array([sink.truth[i] for i in labelled], dtype=np.int64)
+            ok = np.array([p is not None for p in sink.pixels], dtype=bool)
+            sweep: dict[str, dict[str, list[Any]]] = {}
+            classifiers: dict[str, dict[str, float | None]] = {}
+            soft = np.array(
+                [sink.posteriors[i] or [0.0] * len(model.labels) for i in labelled],
+                dtype=np.float64,
+            )
+            conf, correct = confidence_and_correct(soft, truth)
+            conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
+            correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
+            sweep["softmax"] = {"confidence": conf, "correct": correct}
+            acc = figures["accuracy"]
+            assert isinstance(acc, dict)
+            classifiers["softmax"] = {
+                "accuracy": acc["per_frame"],
+                "accuracy_accepted": acc["accepted"],
+                "accepted": _float(figures.get("acceptance")),
+            }
+            if fitted:
+                good = np.stack([p for p in sink.pixels if p is not None]) if ok.any() else None
+                test_codes = model.codes(good) if good is not None else None
+                for baseline in fitted:
+                    post = np.zeros((len(truth), len(model.labels)), dtype=np.float64)
+                    if test_codes is not None:
+                        post[ok] = baseline.posterior(test_codes)
+                    scores = score_frames(post, truth, task.replay.threshold)
+                    conf, correct = confidence_and_correct(post, truth)
+                    conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
+                    correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
+                    sweep[baseline.name] = {"confidence": conf, "correct": correct}
+                    classifiers[baseline.name] = {
+                        "accuracy": scores.accuracy,
+                        "accuracy_accepted": _float(scores.accuracy_accepted),
+                        "accepted": scores.accepted,
+                    }
+            start_ns = sink.times_ns[0] if sink.times_ns else 0
+            record = {
+                **task.meta,
+                "key": out.stem,
+                "test_run": test.key,
+                "test_condition": test.condition,
+                "test_log": str(test.log),
+                "test_log_sha256": file_digest(test.log),
+                "frames": int(figures["frames"]),  # type: ignore[call-overload]
+                "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
+                "rooms": list(model.labels),
+                "streams": acc,
+                "acceptance": figures.get("acceptance"),
+                "classifiers": classifiers,
+                "room_changes_per_100_frames": figures["room_changes_per_100_frames"],
+                "confusion": figures["confusion"],
+                "recall": figures["recall"],
+                "warnings": list(report.warnings),
+                "seconds": time.perf_counter() - began,
+                "sweep": sweep,
+                "timeline": {
+                    "t": [(t - start_ns) / 1e9 for t in sink.times_ns],
+                    "truth": [UNKNOWN if t is None else t for t in sink.truth],
+                    "labelled": [int(t is not None) for t in sink.truth],
+                    "posterior": sink.posteriors,
+                    "per_frame": sink.decisions,
+                    "accepted": sink.accepted,
+                    "filtered": sink.filtered,
+                    "lagged": sink.lagged_decisions(),
+                    "smoothed": [sink.smoothed_at.get(i, UNKNOWN) for i in range(len(sink.local))],
+                },
+            }
+            write_json(out, record)
+    return Done(task.model, time.perf_counter() - started)
+
+
+def _float(value: object) -> float | None:
+    return float(value) if isinstance(value, float) and math.isfinite(value) else None
+
+
+def task_settings(dbn_config: DBNConfig, softmax_config: SoftmaxConfig) -> dict[str, object]:
+    """The training settings as JSON values, for cache keys and the report."""
+    return {"dbn": dbn_config.to_json(), "softmax": asdict(softmax_config), "threads": THREADS}
+
+
+def baseline_settings(names: Sequence[str], config: BaselineConfig) -> dict[str, object]:
+    return {"names": list(names), "config": asdict(config)}
