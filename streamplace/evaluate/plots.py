@@ -88,18 +88,31 @@ def plot_sweep(
             )
             if name == "softmax":
                 ax.annotate(
-                    f"{threshold:g}: {100 * at[2]:.1f}% at {100 * at[1]:.0f}%",
+                    f"softmax at {threshold:g}:\n{100 * at[2]:.1f}% right, {100 * at[1]:.0f}% kept",
                     (100 * at[1], 100 * at[2]),
                     textcoords="offset points",
-                    xytext=(-10, 12),
-                    ha="right",
+                    xytext=(-60, -48),
+                    ha="center",
                     fontsize=8,
+                    bbox={"boxstyle": "round", "fc": "white", "ec": "#999999", "alpha": 0.9},
+                    arrowprops={"arrowstyle": "->", "color": "#555555"},
                 )
-        for (label, value), marker in zip(streams.items(), ("s", "^", "D"), strict=False):
+        markers = (("s", "#e6550d"), ("^", "#31a354"), ("D", "#756bb1"))
+        for (label, value), (marker, colour) in zip(streams.items(), markers, strict=False):
             if value is None:
                 continue
             low = min(low, value)
-            ax.plot([100.0], [100 * value], marker, color="#444444", markersize=6, label=label)
+            ax.plot(
+                [100.0],
+                [100 * value],
+                marker,
+                color=colour,
+                markersize=7,
+                markeredgecolor="black",
+                markeredgewidth=0.5,
+                label=f"{label} (all frames): {100 * value:.1f}%",
+                zorder=6,
+            )
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("acceptance (% of frames kept)")
         ax.set_ylabel("accuracy on kept frames (%)")

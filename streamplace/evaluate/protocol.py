@@ -12,6 +12,7 @@ thread, so the figures are the same for any ``jobs``.
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -190,12 +191,22 @@ class EvaluateReport:
 
 
 class _Inline(Executor):
-    """Runs each unit at once, in this process (``jobs`` = 1)."""
+    """Runs the units in this process (``jobs`` = 1), one at a time, in submission order,
+    when :meth:`run_next` is called: each unit's follow-up is handled before the next unit
+    starts, as with worker processes."""
+
+    def __init__(self) -> None:
+        self.queue: list[tuple[Future[Any], Callable[[], Any]]] = []
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future[Any]:
         future: Future[Any] = Future()
+        self.queue.append((future, lambda: fn(*args, **kwargs)))
+        return future
+
+    def run_next(self) -> Future[Any]:
+        future, call = self.queue.pop(0)
         try:
-            future.set_result(fn(*args, **kwargs))
+            future.set_result(call())
         except Exception as exc:  # a KeyboardInterrupt propagates at once
             future.set_exception(exc)
         return future
@@ -350,7 +361,8 @@ def evaluate(
 
     inner_progress = progress and config.jobs == 1
     with bar, _executor(config.jobs) as pool:
-        pending: dict[Future[Done], Callable[[Done], None]] = {}
+        pending: dict[Future[Done], tuple[int, Callable[[Done], None]]] = {}
+        order = itertools.count()  #: finished units are handled in submission order
         dbn_paths: dict[tuple[str, str], Path] = {}
 
         def submit_tests(cell: _Cell) -> None:
@@ -417,7 +429,7 @@ def evaluate(
                     len(missing),
                 )
 
-            pending[pool.submit(test_column, task)] = tested
+            pending[pool.submit(test_column, task)] = (next(order), tested)
 
         def submit_model(cell: _Cell) -> None:
             train = cell.column.train
@@ -484,7 +496,7 @@ def evaluate(
                 tell("model", "trained", f"trained {cell.label} in {done.seconds:.0f} s")
                 submit_tests(cell)
 
-            pending[pool.submit(train_column_model, task)] = done_training
+            pending[pool.submit(train_column_model, task)] = (next(order), done_training)
 
         def submit_dbn(env: str, norm: Normalization) -> None:
             env_runs = tuple(r for r in runs if r.environment == env)
@@ -528,7 +540,7 @@ def evaluate(
                 path,
                 inner_progress,
             )
-            pending[pool.submit(train_shared_dbn, task)] = ready
+            pending[pool.submit(train_shared_dbn, task)] = (next(order), ready)
 
         for env, norm in shared:
             submit_dbn(env, norm)
@@ -536,10 +548,13 @@ def evaluate(
             if cell.features == "train":
                 submit_model(cell)
         while pending:
-            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
-            for future in finished:
-                then = pending.pop(future)
-                then(future.result())
+            if isinstance(pool, _Inline):
+                finished = {pool.run_next()}
+            else:
+                finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for future in sorted(finished, key=lambda f: pending[f][0]):
+                _, then = pending.pop(future)
+                then(future.result())  # a unit's error is raised here, in this process
 
     records = []
     for cell in cells:

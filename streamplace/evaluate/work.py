@@ -405,6 +405,7 @@ def test_column(task: TestTask) -> Done:
                 "frames": int(figures["frames"]),  # type: ignore[call-overload]
                 "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
                 "rooms": list(model.labels),
+                "temperature": model.calibration.temperature if model.calibration else None,
                 "streams": acc,
                 "acceptance": figures.get("acceptance"),
                 "classifiers": classifiers,

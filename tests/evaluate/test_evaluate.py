@@ -1,0 +1,252 @@
+"""``streamplace evaluate``: the protocol, the report files, the cache, jobs and bad input."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from evallab import FAST, RUNS, write_log
+
+from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.modelfile import model_bytes
+from streamplace.classifier.softmax import SoftmaxConfig
+from streamplace.classifier.training import train_model
+from streamplace.cli.evaluate import run_evaluate
+from streamplace.errors import ConfigError, UsageError
+from streamplace.evaluate import (
+    EvaluateConfig,
+    Event,
+    TrainedModel,
+    evaluate,
+    find_runs,
+    plan_columns,
+)
+from streamplace.evaluate.cache import file_digest
+from streamplace.evaluate.work import fit_run_model, read_run
+from streamplace.replay import run_replay
+
+
+def _pct(value: float | None) -> str:
+    return f"{100 * value:.1f}%" if value is not None else "-"
+
+
+def _markdown_rows(text: str, heading: str) -> dict[str, list[str]]:
+    """The rows of the Markdown table under ``heading``: label -> cells."""
+    block = text.split(heading, 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in block.splitlines():
+        if line.startswith("| ") and not line.startswith("| |"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            rows[cells[0].strip("*")] = cells[1:]
+    return rows
+
+
+def test_protocol_trains_on_each_conditions_first_run(lab_logs) -> None:
+    runs, warnings = find_runs(lab_logs)
+    assert not warnings
+    columns = plan_columns(runs)
+    assert [(c.condition, c.train.key) for c in columns] == [
+        ("cloudy", "evallab/seq1_cloudy1"),
+        ("night", "evallab/seq1_night1"),
+    ]
+    for column in columns:
+        assert {t.key for t in column.tests} == {r.key for r in runs} - {column.train.key}
+
+
+def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
+    out = tmp_path / "report"
+    report = evaluate(lab_logs, out, replace(FAST, plots=True))
+    for name in ("report.md", "results.csv", "results.json"):
+        assert (out / name).is_file()
+    pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert pngs == [
+        "accuracy-vs-acceptance.png",
+        "confusion-train-local-evallab-A-cloudy.png",
+        "confusion-train-local-evallab-A-night.png",
+        "timeline.png",
+    ]
+    text = (out / "report.md").read_text()
+    for png in pngs:
+        assert f"](figures/{png})" in text
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["table"]["columns"] == ["evallab-A cloudy", "evallab-A night"]
+    # the Markdown table is the JSON's, cell by cell
+    md = _markdown_rows(text, "## Local normalization")
+    rows = [r for r in doc["table"]["rows"] if r["normalization"] == "local"]
+    assert len(rows) == 9  # softmax x3, filter x3, kNN x3
+    for row in rows:
+        assert md[row["label"]] == [_pct(c) for c in row["cells"]] + [_pct(row["mean"])]
+    # the CSV too, in long form
+    with (out / "results.csv").open() as f:
+        lines = list(csv.DictReader(f))
+    got = {(r["row"], r["column"]): r["value"] for r in lines}
+    for row in rows:
+        columns = [*doc["table"]["columns"], "mean"]
+        for column, cell in zip(columns, [*row["cells"], row["mean"]], strict=True):
+            assert got[(row["key"], column)] == ("" if cell is None else f"{cell:.6f}")
+    # a cell is the mean of its test runs, whose figures are the replay's own
+    assert len(doc["records"]) == 4
+    record = doc["records"][0]
+    model = next(
+        p
+        for p in (out / "cache" / "models").glob("*.safetensors")
+        if file_digest(p) == record["model_sha256"]
+    )
+    _, figures = run_replay([Path(record["test_log"])], model, FAST.replay_config())
+    assert record["streams"] == figures["accuracy"]
+    assert record["acceptance"] == figures["acceptance"]
+    assert report.table.rows[0].cells[0] == pytest.approx(
+        sum(
+            r["classifiers"]["softmax"]["accuracy"]
+            for r in doc["records"]
+            if r["column"] == "evallab-A cloudy"
+        )
+        / 2
+    )
+
+
+def test_interrupted_evaluate_resumes_without_retraining(lab_logs, tmp_path) -> None:
+    out = tmp_path / "report"
+    trained: list[str] = []
+
+    def crash_after_first_training(event: Event) -> None:
+        if event.kind == "model" and event.source == "trained":
+            trained.append(event.text)
+            raise KeyboardInterrupt  # as Ctrl-C would, between two units
+
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(lab_logs, out, FAST, on_event=crash_after_first_training)
+    assert len(trained) == 1
+    assert not (out / "report.md").exists()
+    events: list[Event] = []
+    resumed = evaluate(lab_logs, out, FAST, on_event=events.append)
+    assert (resumed.work.models_reused, resumed.work.models_trained) == (1, 1)
+    assert resumed.work.tests_run == 4
+    assert any(e.source == "cache" and e.kind == "model" for e in events)
+    again = evaluate(lab_logs, out, FAST)
+    assert (again.work.models_trained, again.work.tests_run) == (0, 0)
+    assert (again.work.models_reused, again.work.tests_reused) == (2, 4)
+    assert again.table == resumed.table
+
+
+def test_a_changed_setting_is_not_served_from_the_cache(lab_logs, tmp_path) -> None:
+    out = tmp_path / "report"
+    evaluate(lab_logs, out, FAST)
+    other = evaluate(lab_logs, out, replace(FAST, seed=1))
+    assert (other.work.models_trained, other.work.models_reused) == (2, 0)
+    tests_only = evaluate(lab_logs, out, replace(FAST, threshold=0.6))
+    assert (tests_only.work.models_reused, tests_only.work.tests_run) == (2, 4)
+
+
+def _figures(report) -> tuple[object, list[dict]]:
+    drop = ("seconds", "model_seconds", "test_log", "train_log")
+    return report.table, [{k: v for k, v in r.items() if k not in drop} for r in report.records]
+
+
+def test_two_jobs_give_the_same_results_as_one(lab_logs, tmp_path) -> None:
+    one = evaluate(lab_logs, tmp_path / "one", FAST)
+    two = evaluate(lab_logs, tmp_path / "two", replace(FAST, jobs=2))
+    assert two.work.models_trained == 2
+    assert _figures(one) == _figures(two)
+
+
+def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
+    model = tmp_path / "model.safetensors"
+    train_model([lab_logs[0]], model, FAST.dbn_config("local"))
+    report = evaluate(
+        lab_logs, tmp_path / "report", FAST, trained=[TrainedModel(lab_logs[0], model)]
+    )
+    assert (report.work.models_given, report.work.models_trained) == (1, 1)
+    mine = [r for r in report.records if r["train_run"] == "evallab/seq1_cloudy1"]
+    assert {r["model_sha256"] for r in mine} == {file_digest(model)}
+    assert {r["model_source"] for r in mine} == {"given"}
+    other = tmp_path / "other.safetensors"
+    train_model([lab_logs[0]], other, replace(FAST.dbn_config("local"), epochs=(4, 2)))
+    with pytest.raises(ConfigError, match="epochs"):
+        evaluate(lab_logs, tmp_path / "r2", FAST, trained=[TrainedModel(lab_logs[0], other)])
+    with pytest.raises(UsageError, match="no column trains on it"):
+        evaluate(lab_logs, tmp_path / "r3", FAST, trained=[TrainedModel(lab_logs[1], model)])
+
+
+def test_a_run_inside_a_shared_log_trains_as_train_does(lab_logs, tmp_path) -> None:
+    """A run that shares its log with others is trained by the protocol's own path; on a
+    run alone in its log, that path gives the bytes `streamplace train` gives."""
+    config = DBNConfig(layers=(32, 16), epochs=(3, 2), seed=0)
+    runs, _ = find_runs([lab_logs[0]])
+    mine = fit_run_model(read_run(runs[0]), config, SoftmaxConfig())
+    theirs = tmp_path / "m.safetensors"
+    train_model([lab_logs[0]], theirs, config)
+    assert model_bytes(mine) == theirs.read_bytes()
+    both = write_log(tmp_path / "both.mcap", [RUNS[0], RUNS[1]])
+    night = write_log(tmp_path / "night.mcap", [RUNS[2]])
+    split = evaluate([both, night], tmp_path / "r", FAST)
+    whole = evaluate(lab_logs, tmp_path / "w", FAST)
+    assert split.table == whole.table
+
+
+def test_transductive_features_are_labelled_and_compared(lab_logs, tmp_path) -> None:
+    out = tmp_path / "report"
+    report = evaluate(lab_logs, out, replace(FAST, features=("train", "all")))
+    assert (report.work.dbn_trained, report.work.models_trained) == (1, 4)
+    text = (out / "report.md").read_text()
+    assert "transductive features" in text.lower()
+    assert re.search(r"Transductive features \(local\) change the means by", text)
+    delta = report.comparisons["transductive_minus_inductive"]["local"]
+    assert set(delta["mean_delta"]) >= {"softmax", "filtered", "smoothed"}
+
+
+def test_command_prints_the_table_and_what_it_reused(lab_logs, tmp_path, capsys) -> None:
+    args = dict(epochs="3,2", layers="32,16", normalizations="local", baselines="none")
+    assert run_evaluate(lab_logs, tmp_path / "r", plots=False, progress=False, **args) == 0
+    out = capsys.readouterr()
+    assert "| softmax, no thr. |" in out.out
+    assert "trained 2 model(s)" in out.out
+    assert run_evaluate(lab_logs, tmp_path / "r", plots=False, progress=False, **args) == 0
+    assert "trained 0 model(s); reused 2 from the cache" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("no logs", "give at least one log"),
+        ("one run", "has one run only"),
+        ("missing log", "no such log"),
+        ("unwritable", "cannot write the report here"),
+        ("bad normalization", "normalizations must be some of"),
+    ],
+)
+def test_bad_input_is_one_line_and_a_non_zero_exit(
+    case, message, lab_logs, tmp_path, capsys
+) -> None:
+    logs: list[Path] = list(lab_logs)
+    report = tmp_path / "report"
+    options: dict[str, str] = {"epochs": "3,2", "layers": "32,16", "baselines": "none"}
+    if case == "no logs":
+        logs = []
+    elif case == "one run":
+        logs = [lab_logs[0]]
+    elif case == "missing log":
+        logs = [*lab_logs, tmp_path / "nope.mcap"]
+    elif case == "unwritable":
+        (tmp_path / "file").write_text("")
+        report = tmp_path / "file" / "report"
+    else:
+        options["normalizations"] = "local,whitened"
+    code = run_evaluate(logs, report, progress=False, **options)
+    err = capsys.readouterr().err
+    assert code != 0
+    assert message in err
+    assert err.count("\n") == 1 and err.startswith("streamplace: ")
+
+
+def test_config_refuses_nonsense() -> None:
+    with pytest.raises(ConfigError):
+        EvaluateConfig(jobs=0)
+    with pytest.raises(ConfigError):
+        EvaluateConfig(baselines=("svm",))
+    with pytest.raises(ConfigError):
+        EvaluateConfig(epochs=(3,))
