@@ -157,7 +157,11 @@ def plot_confusion(
         share = np.divide(m, totals, out=np.zeros(m.shape), where=totals > 0)
         image = ax.imshow(share, cmap="Blues", vmin=0, vmax=1)
         correct = int(np.trace(m[:r, :r]))
-        ax.set_title(f"{label}: {100 * correct / max(int(m.sum()), 1):.1f}% right", fontsize=10)
+        frames = int(m.sum())
+        ax.set_title(
+            f"{label}: {100 * correct / max(frames, 1):.1f}% of {frames} frames right",
+            fontsize=10,
+        )
         ax.set_xticks(range(len(col_names)), col_names, rotation=45, ha="right", fontsize=8)
         ax.set_yticks(range(len(row_names)), row_names, fontsize=8)
         ax.set_xlabel("decided room")
@@ -236,7 +240,6 @@ def plot_timeline(
     )
     top.set_ylim(-0.02, 1.02)
     top.set_ylabel("p(room | image)")
-    top.legend(fontsize=8, ncol=min(r, 6), loc="upper left", bbox_to_anchor=(0, 1.18))
     top.grid(True, alpha=0.3)
     for row, (_label, key) in enumerate(streams):
         y = len(streams) - 1 - row

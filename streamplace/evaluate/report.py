@@ -47,6 +47,15 @@ def block_title(features: str, normalization: str) -> str:
     return title + (", transductive features" if features == "all" else "")
 
 
+def short_title(features: str, normalization: str) -> str:
+    """The block's name in figure titles: "local normalization", "ZCA whitening", and
+    ", transductive" for features learned on every run."""
+    title = {"local": "local normalization", "zca": "ZCA whitening"}.get(
+        normalization, normalization
+    )
+    return title + (", transductive" if features == "all" else "")
+
+
 def _write_text(path: Path, text: str) -> None:
     with atomic_file(path) as stream:
         stream.write(text.encode("utf-8"))
@@ -216,6 +225,20 @@ def markdown_table(table: Table, features: str, normalization: str) -> list[str]
         label = f"*{row.label}*" if row.kind == "acceptance" else row.label
         cells = [pct(c) for c in row.cells]
         lines.append(f"| {label} | " + " | ".join(cells) + f" | {pct(row.mean)} |")
+    for row in table.rows:
+        if (row.features, row.normalization) == (features, normalization) and (
+            row.kind == "acceptance" and row.mean is not None and row.mean == 0.0
+        ):
+            name = row.label.split(",")[0]
+            lines.append("")
+            lines.append(
+                f"{name}: no frame's largest probability reaches the threshold (its "
+                "probabilities are flat: AdaBoost's SAMME scores over several rooms), so the "
+                "threshold keeps none and its accuracy there is undefined (-)."
+                if row.key.startswith("adaboost")
+                else f"{name}: no frame's largest probability reaches the threshold, so the "
+                "threshold keeps none and its accuracy there is undefined (-)."
+            )
     reference = THESIS.get(normalization, {})
     if reference:
         shown = ", ".join(
@@ -267,7 +290,12 @@ def draw_figures(
     figures: list[tuple[str, Path]] = []
     blocks = table.blocks()
     labels = [c.label for c in columns]
-    grid = sorted({round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | {config.threshold})
+    # steps of 0.01, then ever closer to 1: the softmax is confident, and its curve only
+    # reaches low acceptance at thresholds like 0.9999
+    close = {1.0 - 10.0 ** (-k / 4) for k in range(9, 49)}
+    grid = sorted(
+        {round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | close | {config.threshold}
+    )
     names = {"softmax": "softmax", **{b: CLASSIFIER_NAMES.get(b, b) for b in config.baselines}}
     panels = []
     streams = []
@@ -312,8 +340,8 @@ def draw_figures(
                 / f"confusion-{_slug(features, norm, column.environment, column.condition)}.png"
             )
             title = (
-                f"Trained on {column.train.key} ({block_title(features, norm)}); "
-                f"tested on {len(mine)} run(s)"
+                f"Trained on {column.train.key} ({short_title(features, norm)}), "
+                f"tested on the {len(mine)} other run(s)"
             )
             plots.plot_confusion(path, title, rooms, matrices)
             figures.append((f"Confusion, {column.label}, {block_title(features, norm)}", path))
@@ -322,7 +350,7 @@ def draw_figures(
         path = folder / "timeline.png"
         title = (
             f"{chosen['test_run']} ({chosen['test_condition']}), model trained on "
-            f"{chosen['train_run']} ({block_title(chosen['features'], chosen['normalization'])})"
+            f"{chosen['train_run']} ({short_title(chosen['features'], chosen['normalization'])})"
         )
         plots.plot_timeline(
             path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
