@@ -162,7 +162,11 @@ def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
             f"- Rejection raises accuracy at a small cost in acceptance ({verdict}): softmax "
             f"{pct(block['softmax'])} without threshold, {pct(block['softmax_thr'])} at "
             f"{threshold:g} with {pct(block['accepted'])} of the frames kept "
-            "(thesis Table 5.2: 81.4% -> 87.4% at 86-90% acceptance)."
+            + (
+                "(thesis Table 5.1, whitened: 71.4% -> 86.2% at 75-85% acceptance)."
+                if block["normalization"] == "zca"
+                else "(thesis Table 5.2: 81.8% -> 87.4% at 86-90% acceptance)."
+            )
         )
         if block["svm"] is not None:
             d = block["softmax_minus_svm"]
@@ -170,7 +174,7 @@ def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
             lines.append(
                 f"- The softmax is within a few points of the SVM ({verdict}): "
                 f"{pct(block['softmax'])} vs {pct(block['svm'])} ({_points(d)}; thesis "
-                "Table 5.1: 71.4% vs 71.1%)."
+                "Table 5.1, whitened: 71.1% vs 71.1%)."
             )
         best = block["best_per_frame"]
         if best is not None:
@@ -198,8 +202,8 @@ def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
         lines.append(
             f"- Local normalization beats whitening{mode} ({verdict}): softmax "
             f"{_points(d)} without threshold, {_points(deltas['softmax@thr'])} at "
-            f"{threshold:g}, {_points(deltas['filtered'])} filtered (thesis: 81.4% vs 71.3%, "
-            "+10.1 points)."
+            f"{threshold:g}, {_points(deltas['filtered'])} filtered (thesis Tables 5.2 and 5.1: "
+            "81.8% vs 71.1%, +10.7 points)."
         )
     for norm, got in comp["transductive_minus_inductive"].items():
         d = got["mean_delta"]
@@ -445,13 +449,24 @@ def write_report(
             f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
             f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} |"
         )
+    made: dict[str, float] = {
+        r["model_sha256"]: float(r["model_seconds"])
+        for r in records
+        if r.get("model_source") == "cache" and r.get("model_seconds") is not None
+    }
+    earlier = (
+        f" (the {len(made)} reused model(s) had taken {sum(made.values()):.0f} s to train)"
+        if made
+        else ""
+    )
     lines += [
         "",
         "## How this report was made",
         "",
-        f"- {work.describe()}; training took {work.training_seconds:.0f} s and testing "
-        f"{work.testing_seconds:.0f} s of worker time; {seconds:.0f} s wall time for this "
-        f"call, with {config.jobs} job(s).",
+        f"- {work.describe()}{earlier}.",
+        f"- This call: training took {work.training_seconds:.0f} s and testing "
+        f"{work.testing_seconds:.0f} s of worker time, {seconds:.0f} s of wall time until "
+        f"the report, with {config.jobs} job(s) of one torch thread each.",
         "- Intermediate results are cached by content hash in `cache/` (models, shared DBNs, "
         "per-test-run figures): a rerun reuses them.",
         f"- Code: {', '.join(f'{k} {v}' for k, v in code_versions().items())}.",
