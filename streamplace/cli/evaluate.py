@@ -63,6 +63,7 @@ def run_evaluate(
     timeline: str | None = None,
     plots: bool = True,
     models: Sequence[str] = (),
+    conditions: str | None = None,
     progress: bool | None = None,
 ) -> int:
     """The ``evaluate`` command as a function: 0 on success, else the error's exit code."""
@@ -92,6 +93,7 @@ def run_evaluate(
             jobs=jobs,
             timeline=timeline,
             plots=plots,
+            conditions=_names(conditions, "conditions") if conditions else None,
         )
         show = sys.stderr.isatty() if progress is None else progress
 
@@ -102,9 +104,17 @@ def run_evaluate(
             else:
                 click.echo(line, err=True)
 
-        report = evaluate(
-            logs, Path(report_dir), config, trained=given, progress=show, on_event=said
-        )
+        try:
+            report = evaluate(
+                logs, Path(report_dir), config, trained=given, progress=show, on_event=said
+            )
+        except KeyboardInterrupt:
+            click.echo(
+                f"streamplace: interrupted; what was finished is kept in "
+                f"{Path(report_dir) / 'cache'}: run the same command again to resume",
+                err=True,
+            )
+            return 130
         click.echo(format_summary(report))
         return 0
 
@@ -165,6 +175,7 @@ def run_evaluate(
     metavar="TRAIN_LOG=MODEL",
     help="Use this model (from `streamplace train`) for the column trained on TRAIN_LOG.",
 )
+@click.option("--conditions", help="Only the columns of these training conditions, e.g. cloudy.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
 def evaluate_command(
     logs: tuple[Path, ...],
@@ -181,6 +192,7 @@ def evaluate_command(
     timeline: str | None,
     no_plots: bool,
     models: tuple[str, ...],
+    conditions: str | None,
     progress: bool | None,
 ) -> None:
     """Train on the first run of each lab and condition, test on the others (thesis
@@ -202,6 +214,7 @@ def evaluate_command(
             timeline=timeline,
             plots=not no_plots,
             models=models,
+            conditions=conditions,
             progress=progress,
         )
     )

@@ -80,6 +80,9 @@ class EvaluateConfig:
     timeline: str | None = None
     # draw the PNG figures (matplotlib); False writes the tables only
     plots: bool = True
+    # the training conditions whose columns are evaluated; None: every one (a caller with
+    # one trained model, the demo, can ask for its condition alone and train nothing)
+    conditions: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if not self.normalizations or any(n not in NORMALIZATIONS for n in self.normalizations):
@@ -325,6 +328,13 @@ def evaluate(
     started = time.perf_counter()
     runs, warnings = find_runs(logs)
     columns = plan_columns(runs)
+    if config.conditions is not None:
+        columns = [c for c in columns if c.condition in config.conditions]
+        if not columns:
+            raise UsageError(
+                f"no training run under {', '.join(config.conditions) or 'no condition'} "
+                "among the logs"
+            )
     if config.timeline is not None and config.timeline not in {r.key for r in runs}:
         raise UsageError(f"--timeline {config.timeline}: no such run among the logs")
     report_dir = Path(report_dir)

@@ -130,17 +130,23 @@ def comparisons(
     for norm in dict.fromkeys(n for _, n in blocks):
         if ("train", norm) in blocks and ("all", norm) in blocks:
             deltas = {}
-            worst = 0.0
+            worst: tuple[float, str, str] = (0.0, "", "")
             for row in table.rows:
                 if row.features != "train" or row.normalization != norm:
                     continue
                 other_row = table.row("all", norm, row.key)
                 assert other_row is not None
                 deltas[row.key] = _diff(other_row.mean, row.mean)
-                for a, b in zip(other_row.cells, row.cells, strict=True):
-                    if a is not None and b is not None:
-                        worst = max(worst, abs(a - b))
-            transductive[norm] = {"mean_delta": deltas, "largest_cell_delta": worst}
+                if row.kind != "accuracy":
+                    continue
+                for a, b, column in zip(other_row.cells, row.cells, table.columns, strict=True):
+                    if a is not None and b is not None and abs(a - b) > abs(worst[0]):
+                        worst = (a - b, row.label, column)
+            transductive[norm] = {
+                "mean_delta": deltas,
+                "largest_cell_delta": worst[0],
+                "largest_cell": {"row": worst[1], "column": worst[2]},
+            }
     out["transductive_minus_inductive"] = transductive
     return out
 
@@ -170,7 +176,11 @@ def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
         )
         if block["svm"] is not None:
             d = block["softmax_minus_svm"]
-            verdict = "holds" if d is not None and abs(d) <= 0.05 else "does not hold"
+            verdict = (
+                "holds"
+                if d is not None and abs(d) <= 0.05
+                else f"does not hold: the {'softmax' if d and d > 0 else 'SVM'} is better"
+            )
             lines.append(
                 f"- The softmax is within a few points of the SVM ({verdict}): "
                 f"{pct(block['softmax'])} vs {pct(block['svm'])} ({_points(d)}; thesis "
@@ -211,8 +221,9 @@ def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
             f"- Transductive features ({norm}) change the means by {_points(d.get('softmax'))} "
             f"(softmax), {_points(d.get('softmax@thr'))} (at {threshold:g}), "
             f"{_points(d.get('filtered'))} (filtered), {_points(d.get('smoothed'))} "
-            f"(smoothed); the largest change of one cell is "
-            f"{100 * got['largest_cell_delta']:.1f} points."
+            f"(smoothed); the largest change of one accuracy cell is "
+            f"{_points(got['largest_cell_delta'])} ({got['largest_cell']['row']}, "
+            f"{got['largest_cell']['column']})."
         )
     return lines
 

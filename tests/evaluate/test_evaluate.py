@@ -5,6 +5,10 @@ from __future__ import annotations
 import csv
 import json
 import re
+import signal
+import subprocess
+import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -250,3 +254,44 @@ def test_config_refuses_nonsense() -> None:
         EvaluateConfig(baselines=("svm",))
     with pytest.raises(ConfigError):
         EvaluateConfig(epochs=(3,))
+
+
+def test_the_demos_call_trains_nothing(lab_logs, tmp_path) -> None:
+    """The demo trains its model first, then evaluates its condition with it."""
+    model = tmp_path / "model.safetensors"
+    train_model([lab_logs[0]], model, FAST.dbn_config("local"))
+    config = replace(FAST, conditions=("cloudy",))
+    report = evaluate(lab_logs, tmp_path / "r", config, trained=[TrainedModel(lab_logs[0], model)])
+    assert (report.work.models_given, report.work.models_trained) == (1, 0)
+    assert report.table.columns == ("evallab-A cloudy",)
+    row = report.table.row("train", "local", "smoothed")
+    assert row is not None and row.mean is not None
+    with pytest.raises(UsageError, match="no training run under sunny"):
+        evaluate(lab_logs, tmp_path / "r", replace(FAST, conditions=("sunny",)))
+
+
+def test_ctrl_c_in_the_command_keeps_finished_trainings(lab_logs, tmp_path) -> None:
+    out = tmp_path / "report"
+    args = ["--epochs", "150,50", "--layers", "32,16", "--normalizations", "local"]
+    args += ["--baselines", "none", "--no-plots", "--no-progress"]
+    command = [sys.executable, "-c", "from streamplace.cli import main; main()", "evaluate"]
+    proc = subprocess.Popen(
+        [*command, *map(str, lab_logs), "-o", str(out), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not list((out / "cache" / "models").glob("*.json")):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "run the same command again to resume" in err
+    assert not list(out.rglob("*.partial"))
+    config = replace(FAST, epochs=(150, 50), baselines=())
+    resumed = evaluate(lab_logs, out, config)
+    assert resumed.work.models_reused >= 1
+    assert resumed.work.models_reused + resumed.work.models_trained == 2
