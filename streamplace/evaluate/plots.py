@@ -64,8 +64,13 @@ def plot_sweep(
     from matplotlib.figure import Figure
 
     n = len(panels)
-    fig = Figure(figsize=(5.2 * n, 4.6), layout="constrained")
-    axes = fig.subplots(1, n, squeeze=False)[0]
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(5.6 * cols, 4.6 * rows), layout="constrained")
+    grid = fig.subplots(rows, cols, squeeze=False)
+    axes = [grid[i // cols][i % cols] for i in range(n)]
+    for ax in [a for row in grid for a in row][n:]:
+        ax.set_visible(False)
     for ax, (title, curves), streams in zip(axes, panels, filtered, strict=True):
         low = 1.0
         for name, points in curves.items():

@@ -355,7 +355,7 @@ def draw_figures(
                 / f"confusion-{_slug(features, norm, column.environment, column.condition)}.png"
             )
             title = (
-                f"Trained on {column.train.key} ({short_title(features, norm)}), "
+                f"Trained on {column.train.key} ({short_title(features, norm)}),\n"
                 f"tested on the {len(mine)} other run(s)"
             )
             plots.plot_confusion(path, title, rooms, matrices)
