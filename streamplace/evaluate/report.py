@@ -371,6 +371,10 @@ def draw_figures(
             path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
         )
         figures.append((f"Timeline (cf. thesis Fig. 5.8) of {chosen['test_run']}", path))
+    drawn = {p for _, p in figures}
+    for stale in folder.glob("*.png"):  # from an earlier call with other settings
+        if stale not in drawn:
+            stale.unlink()
     return figures, sweeps
 
 
