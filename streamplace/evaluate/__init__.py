@@ -6,6 +6,23 @@
 - :mod:`.cache`: content-hashed intermediate results under ``REPORT_DIR/cache``;
 - :mod:`.tables`, :mod:`.report`, :mod:`.plots`: thesis Tables 5.1-5.2, the report files
   and the figures.
+
+The demo's call: its model (trained by ``streamplace train`` on the training log, with the
+same epochs and seed) is used instead of training it again, and only its condition's
+column is evaluated, on the local normalization, without baselines::
+
+    report = evaluate(
+        logs,
+        workdir / "report",
+        EvaluateConfig(
+            epochs=(300, 100), normalizations=("local",), baselines=(), conditions=("cloudy",)
+        ),
+        trained=[TrainedModel(train_log, model_path)],
+        progress=True,
+        on_event=lambda event: print(event.text),
+    )
+    report.table.row("train", "local", "smoothed")  # .cells, .mean; report.work says
+                                                    # what was trained and what reused
 """
 
 from __future__ import annotations
