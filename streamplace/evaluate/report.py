@@ -151,6 +151,10 @@ def comparisons(
     return out
 
 
+def _temperature(value: object) -> str:
+    return f"{value:.2f}" if isinstance(value, float) else "-"
+
+
 def _points(value: float | None) -> str:
     return f"{100 * value:+.1f} points" if value is not None else "-"
 
@@ -452,8 +456,8 @@ def write_report(
         "## Per test run",
         "",
         "| features | norm. | column | test run | frames | softmax | "
-        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed |",
-        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T |",
+        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in records:
         soft = r["classifiers"]["softmax"]
@@ -462,8 +466,14 @@ def write_report(
             f"| {mode} | {r['normalization']} | {r['column']} | {r['test_run']} | "
             f"{r['labelled']} | {pct(soft['accuracy'])} | {pct(soft['accuracy_accepted'])} | "
             f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
-            f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} |"
+            f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} | "
+            f"{_temperature(r.get('temperature'))} |"
         )
+    lines += [
+        "",
+        "*T* is the likelihood temperature that `train` calibrated for the model's filter "
+        "(`streamplace/classifier/calibrate.py`).",
+    ]
     made: dict[str, float] = {
         r["model_sha256"]: float(r["model_seconds"])
         for r in records
