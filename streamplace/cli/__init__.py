@@ -24,6 +24,7 @@ try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no trac
     from streamplace.cli.check import check_command, run_check
     from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
     from streamplace.cli.demo import demo_command
+    from streamplace.cli.evaluate import evaluate_command
     from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
     from streamplace.cli.replay import replay_command
     from streamplace.cli.twin import render_command, run_render
@@ -68,6 +69,7 @@ for _command in (
     replay_command,
     check_command,
     view_command,
+    evaluate_command,
     demo_command,
 ):
     main.add_command(_command)
