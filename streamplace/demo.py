@@ -4,10 +4,13 @@
    COLD layout, under cloudy, night and sunny light, and pack each into an MCAP log;
 2. train the place model (tiny images, DBN 768-256-128, softmax; thesis §5.4) on the
    training drive, calibrating the Bayes filter on frames held out of it;
-3. replay every test drive frame by frame: rejection (§5.5), the Bayes filter (eq. 2.7), a
-   1 s fixed lag and offline smoothing, into one results log per drive;
-4. print the table of per-frame, rejection, filtered, lagged and smoothed accuracy, draw
-   the first layer's filters, and write ``report.json``.
+3. replay the test drives frame by frame: rejection (§5.5), the Bayes filter (eq. 2.7), a
+   1 s fixed lag and offline smoothing, into a results log and the Rerun timeline
+   ``demo.rrd`` (the default blueprint of :mod:`streamplace.viewer`), and print the table of
+   per-frame, rejection, filtered, lagged and smoothed accuracy per drive;
+4. run the thesis protocol (:mod:`streamplace.evaluate`) on the demo's logs, reusing the
+   model, into ``report/``;
+5. draw the first layer's filters, write ``report.json`` and say how to open the timeline.
 
 Everything is seeded, so two runs print the same figures. A second run reuses the renders,
 logs and model it finds (each is keyed by what made it) and says so.
@@ -25,7 +28,8 @@ import click
 
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
-from streamplace.replay import ReplayConfig
+from streamplace.replay import ReplayConfig, Summary
+from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.replay.summary import percent
 
 
@@ -65,12 +69,11 @@ def run_demo(
     """Run the demo in ``workdir``: 0 on success (errors raise)."""
     from streamplace.classifier.modelfile import load_model
     from streamplace.classifier.training import draw_filters, train_model
-    from streamplace.replay import run_replay
     from streamplace.twin.procedural import lab_name
 
     show = sys.stderr.isatty() if progress is None else progress
     lab = lab_name(config.lab_seed)
-    steps = 4
+    steps = 5
     click.echo(f"1/{steps} rendering and packing procedural lab {lab} (1 frame in {config.every})")
     logs = {key: _log(workdir, config, key, show) for key in (config.train_run, *config.test_runs)}
     train_log = logs[config.train_run]
@@ -99,17 +102,15 @@ def run_demo(
     model = load_model(model_path)
 
     click.echo(f"3/{steps} replaying the test drives: rejection, Bayes filter, lag, smoothing")
-    replay_config = ReplayConfig(lag=config.lag, smooth=True)
-    results: dict[str, dict[str, object]] = {}
     tests = [logs[k] for k in config.test_runs]
-    for log in tests:
-        out = workdir / f"{log.stem}.results.mcap"
-        _, figures = run_replay([log], model_path, replay_config, out=out, force=True)
-        results[log.name] = figures
+    results = _replay(workdir, tests, model_path, ReplayConfig(lag=config.lag, smooth=True))
     click.echo(_table(results))
-    click.echo(f"    (results logs: {workdir}/<log>.results.mcap)")
+    click.echo(f"    wrote {workdir / 'demo.results.mcap'} and {workdir / 'demo.rrd'}")
 
-    click.echo(f"4/{steps} drawing the first layer's filters")
+    click.echo(f"4/{steps} the thesis protocol on the demo's logs (streamplace evaluate)")
+    report_dir = _evaluate(workdir, train_log, tests, model_path, config, show)
+
+    click.echo(f"5/{steps} drawing the first layer's filters")
     draw_filters(model_path, workdir / "filters.png", force=True)
     report_path = workdir / "report.json"
     report_path.write_text(
@@ -126,7 +127,92 @@ def run_demo(
         + "\n"
     )
     click.echo(f"wrote {report_path}")
+    click.echo(
+        f"\nOpen the timeline:  rerun {workdir / 'demo.rrd'}\n"
+        f"Read the report:    {report_dir / 'report.md'}"
+    )
     return 0
+
+
+class _PerLog:
+    """A sink that keeps one :class:`Summary` per input log of a replay."""
+
+    def __init__(self, count: int) -> None:
+        self.summaries = [Summary() for _ in range(count)]
+        self._log_of: dict[int, int] = {}
+
+    def start(self, info: ReplayInfo) -> None:
+        for s in self.summaries:
+            s.start(info)
+
+    def frame(self, result: FrameResult) -> None:
+        self._log_of[result.frame] = result.log
+        self.summaries[result.log].frame(result)
+
+    def lagged(self, result: LaggedResult) -> None:
+        self.summaries[self._log_of[result.frame]].lagged(result)
+
+    def smoothed(self, result: SmoothedResult) -> None:
+        log = self._log_of[int(result.indices[0])]
+        self.summaries[log].smoothed(result)
+
+    def finish(self, summary: dict[str, object]) -> None:
+        pass
+
+
+def _replay(
+    workdir: Path, tests: list[Path], model: Path, config: ReplayConfig
+) -> dict[str, dict[str, object]]:
+    """One replay of every test drive into the results log and ``demo.rrd``; the figures of
+    each drive (frame indices run on over the drives, and each drive resets the belief)."""
+    from streamplace.replay import run_replay
+    from streamplace.viewer import RerunOutputs, RerunSink
+
+    per_log = _PerLog(len(tests))
+    with RerunSink(RerunOutputs(rrd=workdir / "demo.rrd", force=True)) as viewer:
+        run_replay(
+            tests,
+            model,
+            config,
+            out=workdir / "demo.results.mcap",
+            force=True,
+            sinks=[per_log, viewer],
+        )
+    out: dict[str, dict[str, object]] = {}
+    for log, summary in zip(tests, per_log.summaries, strict=True):
+        out[log.name] = summary.figures()
+    return out
+
+
+def _evaluate(
+    workdir: Path,
+    train_log: Path,
+    tests: list[Path],
+    model: Path,
+    config: DemoConfig,
+    show: bool,
+) -> Path:
+    """The evaluation report of the demo's logs: the training condition's column, the
+    demo's model reused, with the scikit-learn baselines on its codes."""
+    from streamplace.evaluate import EvaluateConfig, TrainedModel, evaluate
+
+    report_dir = workdir / "report"
+    train_condition = config.train_run[1]
+    report = evaluate(
+        [train_log, *tests],
+        report_dir,
+        EvaluateConfig(
+            epochs=config.epochs,
+            normalizations=(config.normalization,),
+            conditions=(train_condition,),
+            lag=config.lag,
+            seed=config.seed,
+        ),
+        trained=[TrainedModel(train_log, model)],
+        progress=show,
+    )
+    click.echo(f"    wrote {report_dir / 'report.md'} ({report.work.describe()})")
+    return report_dir
 
 
 def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: bool) -> Path:

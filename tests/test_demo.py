@@ -28,7 +28,17 @@ def test_demo_end_to_end(tmp_path: Path, capsys) -> None:
     assert all(0.0 <= a <= 1.0 for a in test["accuracy"].values() if a is not None)
     assert 0.0 <= test["acceptance"] <= 1.0
     assert all(f.label is not None for f in frames)
-    assert (tmp_path / "twin3-seq1_night2.results.mcap").is_file()
+    assert (tmp_path / "demo.results.mcap").is_file()
+    assert (tmp_path / "report" / "report.md").is_file()
+    # the timeline: a complete .rrd, one row per replayed frame on the camera
+    from rerun.chunk import RrdReader
+
+    rows = sum(
+        chunk.to_record_batch().num_rows
+        for chunk in RrdReader(tmp_path / "demo.rrd").stream().collect().stream()
+        if chunk.entity_path == "/camera/image" and not chunk.is_static
+    )
+    assert rows == len(frames)
     filters = cv2.imread(str(tmp_path / "filters.png"))
     assert filters is not None
     assert filters.shape[0] > 24
@@ -37,3 +47,4 @@ def test_demo_end_to_end(tmp_path: Path, capsys) -> None:
     assert json.loads((tmp_path / "report.json").read_text()) == report
     out = capsys.readouterr().out
     assert "reusing" in out and f"reusing {tmp_path / 'model.safetensors'}" in out
+    assert f"rerun {tmp_path / 'demo.rrd'}" in out
