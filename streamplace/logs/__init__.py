@@ -14,10 +14,12 @@ from streamplace.logs.reader import (
     check_log,
     decode_frames,
     frame_count,
+    frames_stated,
     iter_frames,
     iter_raw,
     read_metadata,
     sequence_spans,
+    spans_of,
 )
 from streamplace.logs.topics import (
     CAMERA_FRAME,
@@ -79,10 +81,12 @@ __all__ = [
     "encode_label",
     "encode_pose",
     "frame_count",
+    "frames_stated",
     "iter_frames",
     "iter_raw",
     "quaternion_to_yaw",
     "read_metadata",
     "sequence_spans",
+    "spans_of",
     "yaw_to_quaternion",
 ]

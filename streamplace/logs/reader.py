@@ -9,7 +9,7 @@ import stat
 import struct
 import warnings
 import zlib
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, NamedTuple
@@ -265,8 +265,16 @@ def iter_frames(path: Path | str) -> Iterator[LogFrame]:
 
 def sequence_spans(path: Path) -> dict[str, tuple[int, int]]:
     """ "<lab>/<sequence>" -> (first, last frame time) from the log's sequence metadata."""
+    return spans_of(path, read_metadata(path))
+
+
+def spans_of(
+    path: Path, metadata: Sequence[tuple[str, Mapping[str, str]]]
+) -> dict[str, tuple[int, int]]:
+    """:func:`sequence_spans` from metadata records already read (``path`` names the log
+    in errors): a replay reads a log's metadata once."""
     spans: dict[str, tuple[int, int]] = {}
-    for name, doc in read_metadata(path):
+    for name, doc in metadata:
         if name == SEQUENCE_METADATA:
             try:
                 key = f"{doc['lab']}/{doc['sequence']}"
@@ -513,9 +521,14 @@ def frame_count(path: Path) -> int | None:
     """The frame count a log's metadata states (None when absent or unreadable): for
     progress bars, before any frame is read."""
     try:
-        for name, doc in read_metadata(path):
-            if name == LOG_METADATA and doc.get("frames", "").isdigit():
-                return int(doc["frames"])
+        return frames_stated(read_metadata(path))
     except RecordingError:
         return None
+
+
+def frames_stated(metadata: Sequence[tuple[str, Mapping[str, str]]]) -> int | None:
+    """The frame count in metadata records already read (None when they state none)."""
+    for name, doc in metadata:
+        if name == LOG_METADATA and doc.get("frames", "").isdigit():
+            return int(doc["frames"])
     return None

@@ -40,7 +40,7 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
 from streamplace.cold import PlaceLabel
 from streamplace.errors import DatasetError, RecordingError, StreamplaceError, UsageError
-from streamplace.logs import IMAGE_TOPIC, LOG_METADATA, LogFrame, frame_count, read_metadata
+from streamplace.logs import IMAGE_TOPIC, LOG_METADATA, LogFrame, frames_stated
 from streamplace.replay.frames import (
     FrameResult,
     LaggedResult,
@@ -48,7 +48,7 @@ from streamplace.replay.frames import (
     Sink,
     SmoothedResult,
 )
-from streamplace.replay.source import Clip, LogStatus, clipped, open_frames
+from streamplace.replay.source import Clip, LogStatus, clipped, log_metadata, open_frames
 from streamplace.temporal import (
     FixedLagSmoother,
     Smoothed,
@@ -262,7 +262,8 @@ def replay(
     trans, temperature = transitions_for(model, config)
     rooms = model.labels
     index_of = {room: i for i, room in enumerate(rooms)}
-    counts = [frame_count(Path(p)) for p in logs]
+    metadata = [log_metadata(Path(p)) for p in logs]
+    counts = [frames_stated(m) for m in metadata]
     info = ReplayInfo(
         logs=tuple(str(p) for p in logs),
         rooms=rooms,
@@ -277,7 +278,7 @@ def replay(
         if on_warning is not None:
             on_warning(text)
 
-    _check_rooms(logs, rooms, warn)
+    _check_rooms(logs, metadata, rooms, warn)
     for sink in sinks:
         sink.start(info)
 
@@ -305,7 +306,8 @@ def replay(
         budget = None if clip.max_frames is None else clip.max_frames - total
         if budget is not None and budget <= 0:
             break
-        frames = clipped(open_frames(path, config.image_topic, status), clip, budget)
+        source = open_frames(path, config.image_topic, status, metadata[log_number])
+        frames = clipped(source, clip, budget)
         for batch in _batches(frames, config.batch):
             posteriors, tinies, problems = _classify(model, path, batch)
             likelihoods = _likelihoods(posteriors, trans.prior, temperature, config.threshold)
@@ -377,12 +379,17 @@ def replay(
     return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
 
 
-def _check_rooms(logs: Sequence[Path], rooms: tuple[str, ...], warn: Callable[[str], None]) -> None:
+def _check_rooms(
+    logs: Sequence[Path],
+    metadata: list[list[tuple[str, dict[str, str]]]],
+    rooms: tuple[str, ...],
+    warn: Callable[[str], None],
+) -> None:
     """Refuse, before any frame, a log whose label set (its metadata) shares no room with
     the model; say which of its rooms the model does not know."""
-    for path in logs:
+    for path, records in zip(logs, metadata, strict=True):
         try:
-            meta = dict(read_metadata(Path(path))).get(LOG_METADATA, {})
+            meta = dict(records).get(LOG_METADATA, {})
             labels = json.loads(meta.get("label_set", "[]"))
             log_rooms = {PlaceLabel.parse(str(label)).room for label in labels}
         except (StreamplaceError, ValueError, TypeError):

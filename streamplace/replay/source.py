@@ -23,7 +23,8 @@ from streamplace.logs import (
     check_log,
     decode_frames,
     iter_raw,
-    sequence_spans,
+    read_metadata,
+    spans_of,
 )
 
 
@@ -56,9 +57,24 @@ class LogStatus:
     notes: list[str] = field(default_factory=list)
 
 
-def open_frames(path: Path, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
+def log_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
+    """A log's metadata records, read once per replay; none for a damaged or truncated log
+    (reading its frames says what is wrong)."""
+    try:
+        return read_metadata(path)
+    except RecordingError:
+        return []
+
+
+def open_frames(
+    path: Path,
+    image_topic: str,
+    status: LogStatus,
+    metadata: list[tuple[str, dict[str, str]]],
+) -> Iterator[LogFrame]:
     """The frames of one log, lazily, in log order. A truncated log yields every complete
-    frame; ``status.truncated`` then says where it stopped."""
+    frame; ``status.truncated`` then says where it stopped. ``metadata``: the log's records,
+    as :func:`log_metadata` read them."""
     topics = [image_topic, POSE_TOPIC, LABEL_TOPIC, ODOM_TOPIC]
     try:
         check_log(path)
@@ -68,7 +84,7 @@ def open_frames(path: Path, image_topic: str, status: LogStatus) -> Iterator[Log
         yield from _recover(path, image_topic, topics, status)
         return
     raw = _renamed(iter_raw(path, topics), image_topic)
-    yield from decode_frames(path, raw, sequence_spans(path))
+    yield from decode_frames(path, raw, spans_of(path, metadata))
 
 
 def _renamed(messages: Iterator[RawMessage], image_topic: str) -> Iterator[RawMessage]:

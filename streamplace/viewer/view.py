@@ -26,7 +26,7 @@ from streamplace.errors import DatasetError, RecordingError, UsageError
 from streamplace.logs import IMAGE_TOPIC, LogFrame, read_metadata
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.replay.results import RESULTS_METADATA, TOPICS
-from streamplace.replay.source import LogStatus, open_frames
+from streamplace.replay.source import LogStatus, log_metadata, open_frames
 from streamplace.viewer.recording import RerunOutputs, RerunSink
 
 
@@ -149,7 +149,8 @@ def view(
         last: dict[tuple[int, str], int] = {}
         key: tuple[int, str] | None = None
         for log_number, log in enumerate(logs):
-            for frame in open_frames(Path(log), image_topic, LogStatus(Path(log))):
+            records = log_metadata(Path(log))
+            for frame in open_frames(Path(log), image_topic, LogStatus(Path(log)), records):
                 index = wanted.get((log_number, frame.index))
                 if index is None:
                     continue
