@@ -13,14 +13,17 @@ from streamplace.logs import iter_frames
 
 
 def test_demo_end_to_end(tmp_path: Path, capsys) -> None:
-    config = DemoConfig(every=25, epochs=(3, 2), test_runs=((1, "night", 2),))
+    config = DemoConfig(every=25, epochs=(3, 2), test_runs=((1, "night", 2), (1, "sunny", 2)))
     assert run_demo(tmp_path, config, progress=False) == 0
     report = json.loads((tmp_path / "report.json").read_text())
     model = load_model(tmp_path / "model.safetensors")
     assert report["rooms"] == list(model.labels)
     assert "CR" in model.labels
-    (name,) = report["tests"]
-    assert name == "twin3-seq1_night2.mcap"
+    assert sorted(report["tests"]) == ["twin3-seq1_night2.mcap", "twin3-seq1_sunny2.mcap"]
+    for other in report["tests"].values():  # each drive's figures are its own
+        assert other["frames"] == other["labelled"] > 10
+        assert 0.0 < other["accuracy"]["per_frame"] <= 1.0
+    name = "twin3-seq1_night2.mcap"
     test = report["tests"][name]
     frames = list(iter_frames(tmp_path / name))
     assert test["frames"] == len(frames) > 10
@@ -38,7 +41,7 @@ def test_demo_end_to_end(tmp_path: Path, capsys) -> None:
         for chunk in RrdReader(tmp_path / "demo.rrd").stream().collect().stream()
         if chunk.entity_path == "/camera/image" and not chunk.is_static
     )
-    assert rows == len(frames)
+    assert rows == sum(t["frames"] for t in report["tests"].values())
     filters = cv2.imread(str(tmp_path / "filters.png"))
     assert filters is not None
     assert filters.shape[0] > 24

@@ -34,6 +34,7 @@ class Summary:
     def __init__(self) -> None:
         self.rooms: tuple[str, ...] = ()
         self.truth: list[int | None] = []
+        self.indices: list[int] = []  #: the replay frame index of each frame kept
         self.drive: list[str] = []
         self.skipped = 0
         self.streams: dict[str, dict[int, int]] = {s: {} for s in STREAMS}
@@ -46,6 +47,7 @@ class Summary:
 
     def frame(self, result: FrameResult) -> None:
         self.truth.append(result.truth)
+        self.indices.append(result.frame)
         self.drive.append(f"{result.log}/{result.sequence}")
         self.skipped += result.skipped is not None
         self.streams["per_frame"][result.frame] = result.decision
@@ -67,7 +69,7 @@ class Summary:
 
     def decisions(self, stream: str) -> NDArray[np.int64]:
         got = self.streams[stream]
-        return np.array([got.get(i, UNKNOWN) for i in range(len(self.truth))], dtype=np.int64)
+        return np.array([got.get(i, UNKNOWN) for i in self.indices], dtype=np.int64)
 
     def figures(self) -> dict[str, object]:
         """The summary as JSON values (see the module docstring)."""
