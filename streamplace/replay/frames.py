@@ -53,7 +53,7 @@ class FrameResult(NamedTuple):
     new_drive: bool  #: the first frame of a drive (belief reset)
     gap_s: float  #: seconds since the previous frame of the drive (0 at a reset)
     jpeg: bytes  #: the original JPEG bytes
-    tiny: NDArray[np.float32] | None  #: the normalized (24, 32) tiny image the model saw
+    tiny: NDArray[np.float32] | None  #: the (24, 32) tiny image the model saw, 0..255
     pose: Pose  #: localization pose (map frame)
     moved_m: float | None  #: odometry distance since the previous frame, when known
     posterior: NDArray[np.float64] | None  #: p(room | image), None for a skipped frame

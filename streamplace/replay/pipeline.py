@@ -34,7 +34,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.classifier.features import local_normalize, tiny_image
+from streamplace.classifier.features import tiny_image
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
@@ -452,18 +452,15 @@ def _classify(
             problems.append(str(exc).split(": ", 2)[-1])
     good = [t for t in tinies if t is not None]
     posteriors: list[NDArray[np.float64] | None] = [None] * len(batch)
-    normalized: list[NDArray[np.float32] | None] = [None] * len(batch)
     if good:
         stacked = np.stack(good).reshape(len(good), -1)
         post = _posterior_in_blocks(model, stacked)
-        shown = local_normalize(stacked).reshape(len(good), *good[0].shape)
         k = 0
         for i, t in enumerate(tinies):
             if t is not None:
                 posteriors[i] = post[k]
-                normalized[i] = shown[k]
                 k += 1
-    return posteriors, normalized, problems
+    return posteriors, tinies, problems
 
 
 #: Rows per DBN call. Every call has exactly this many rows (zero-padded), so a frame's

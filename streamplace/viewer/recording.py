@@ -35,6 +35,7 @@ import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
 from streamplace.atomic import atomic_file, check_output
+from streamplace.classifier.features import local_normalize
 from streamplace.errors import UsageError
 from streamplace.replay.frames import UNKNOWN, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.viewer import paths as P  # noqa: N812
@@ -236,8 +237,10 @@ def _state(rooms: tuple[str, ...], index: int | None, *, none: str) -> str:
 
 
 def _tiny_pixels(tiny: NDArray[np.float32]) -> NDArray[np.uint8]:
-    """The normalized tiny image (mean 0, std 1) as grey levels: +-3 std spans 0..255."""
-    out: NDArray[np.uint8] = np.clip(128.0 + 42.0 * tiny, 0, 255).astype(np.uint8)
+    """The tiny image locally normalized, as the model saw it (thesis §3.3.2: mean 0, std
+    1), in grey levels: +-3 std spans 0..255."""
+    normalized = local_normalize(tiny.reshape(1, -1)).reshape(tiny.shape)
+    out: NDArray[np.uint8] = np.clip(128.0 + 42.0 * normalized, 0, 255).astype(np.uint8)
     return out
 
 
