@@ -126,8 +126,7 @@ def plot_sweep(
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="lower left")
     fig.suptitle(
-        f"Accuracy against acceptance as the rejection threshold sweeps "
-        f"(dots: threshold {threshold:g})",
+        f"Accuracy against acceptance as the threshold sweeps\n(dots: threshold {threshold:g})",
         fontsize=11,
     )
     _save(fig, path)
