@@ -14,6 +14,9 @@ gaps of minutes, so every frame carries its own capture time.
 The reader yields :class:`ColdFrame` records lazily; it reads no image bytes itself.
 The twin (:mod:`streamplace.twin`) writes the same layout with :func:`format_image_name`,
 :func:`format_places_line` and :func:`format_odom_line`.
+
+Size: over 400 lines because it is the whole COLD layout contract (folders, places.lst,
+image names, labels, odom.tdf), read and written in one place.
 """
 
 from __future__ import annotations

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import cast
 
 import numpy as np
 import torch
@@ -133,19 +132,6 @@ class DBNConfig:
             "momentum_switch_epoch": self.momentum_switch_epoch,
             "seed": self.seed,
         }
-
-    @classmethod
-    def from_json(cls, doc: dict[str, object]) -> DBNConfig:
-        """The inverse of :meth:`to_json`; raises KeyError/TypeError/ValueError on bad input."""
-        known = set(cls.__dataclass_fields__)
-        unknown = set(doc) - known
-        if unknown:
-            raise ValueError(f"unknown DBN settings {sorted(unknown)}")
-        values = dict(doc)
-        for key in ("layers", "epochs"):
-            if key in values:
-                values[key] = tuple(int(v) for v in cast("list[int]", values[key]))
-        return cls(**values)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True, eq=False)

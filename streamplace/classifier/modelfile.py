@@ -7,6 +7,9 @@ tensors (all float32, little-endian) and, in the header's ``__metadata__``, the 
 no code. The file is written by this module rather than by
 ``safetensors.save``, whose metadata order changes from one process to the next: here the
 keys and tensors are sorted, so the same model always gives the same bytes.
+
+Size: over 400 lines because writing, the digest and the typed check of every setting and
+tensor on load are one file format, checked in one place.
 """
 
 from __future__ import annotations

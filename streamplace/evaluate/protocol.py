@@ -8,6 +8,10 @@ then one model per column, then the column's test runs; each unit is cached by c
 hash (:mod:`.cache`), so an interrupted evaluation resumes and a second one only rewrites
 the report. ``jobs`` runs independent units in worker processes, each with one torch
 thread, so the figures are the same for any ``jobs``.
+
+Size: over 400 lines because the protocol, its configuration and the scheduling of its units
+(in this process or in workers, resumable) are one contract; the units themselves are in
+:mod:`.work`, the report in :mod:`.report`.
 """
 
 from __future__ import annotations

@@ -1,6 +1,9 @@
 """The report of an evaluation: ``report.md`` (tables in the layout of thesis Tables
 5.1-5.2, the thesis's effects checked one by one, the figures), ``results.csv`` (the table
 in long form) and ``results.json`` (everything, per test run too), each written atomically.
+
+Size: over 400 lines because the three report files must agree cell for cell; they are
+written from one table by one module.
 """
 
 from __future__ import annotations

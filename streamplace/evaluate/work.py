@@ -14,6 +14,9 @@ never depend on the number of jobs.
 
 Every result is written to the cache before the function returns (atomic writes), so an
 interrupted evaluation loses at most the units in flight.
+
+Size: over 400 lines because each unit must run alike in any process, so everything a unit
+needs is here, in one importable place for the workers.
 """
 
 from __future__ import annotations

@@ -1,5 +1,9 @@
 """Reading MCAP logs lazily: raw messages first (:func:`iter_raw`), decoding as a separate
-step (:func:`decode_frames`), CRCs validated; :class:`Recovery` for damaged files."""
+step (:func:`decode_frames`), CRCs validated; :class:`Recovery` for damaged files.
+
+Size: over 400 lines because lazy reading, recovery and the integrity checks (summary CRC,
+data-section scan) share one record scan and one set of errors.
+"""
 
 from __future__ import annotations
 

@@ -34,6 +34,8 @@ from streamplace.atomic import atomic_file, check_output
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
 RESULTS_METADATA = "streamplace.results"
+#: The replay's summary figures (JSON, in ``json``), written when the replay finished.
+SUMMARY_METADATA = "streamplace.summary"
 TOPICS = {
     "/place/posterior": "Posterior",
     "/place/decision": "Decision",
@@ -170,5 +172,5 @@ class ResultsWriter:
     def finish(self, summary: dict[str, object]) -> None:
         assert self._writer is not None
         self._writer.add_metadata(
-            "streamplace.summary", {"json": json.dumps(summary, sort_keys=True)}
+            SUMMARY_METADATA, {"json": json.dumps(summary, sort_keys=True)}
         )

@@ -10,6 +10,10 @@ and the recording id is derived from the inputs, so the same replay gives the sa
 
 ``StateChange`` and ``StateConfiguration`` are marked unstable in Rerun 0.41; they are used
 here only (:meth:`RerunSink._tracks_static`, :meth:`RerunSink._state`).
+
+Size: over 400 lines because every call into ``rerun`` (an unstable API in 0.41:
+``StateChange``, ``StateConfiguration``, column sends) is kept in this one module, so that
+an upgrade of rerun touches one file.
 """
 
 from __future__ import annotations

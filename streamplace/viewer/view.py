@@ -25,7 +25,7 @@ from streamplace.classifier.features import local_normalize, tiny_image
 from streamplace.errors import DatasetError, RecordingError, UsageError
 from streamplace.logs import IMAGE_TOPIC, LogFrame, read_metadata
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
-from streamplace.replay.results import RESULTS_METADATA, TOPICS
+from streamplace.replay.results import RESULTS_METADATA, SUMMARY_METADATA, TOPICS
 from streamplace.replay.source import LogStatus, log_metadata, open_frames
 from streamplace.viewer.recording import RerunOutputs, RerunSink
 
@@ -59,7 +59,7 @@ def read_results_info(path: Path) -> ResultsLog:
         logs = tuple(str(p) for p in json.loads(doc["logs"]))
         rooms = tuple(str(r) for r in json.loads(doc["rooms"]))
         settings = json.loads(doc["settings"])
-        summary = json.loads(meta.get("streamplace.summary", {}).get("json", "{}"))
+        summary = json.loads(meta.get(SUMMARY_METADATA, {}).get("json", "{}"))
     except (KeyError, ValueError, TypeError) as exc:
         raise RecordingError(f"{path}: damaged {RESULTS_METADATA} metadata ({exc})") from None
     info = ReplayInfo(
