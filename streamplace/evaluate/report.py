@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -19,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from streamplace.atomic import atomic_file
+from streamplace.errors import StreamplaceError
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.runs import Column, Run
 from streamplace.evaluate.tables import (
@@ -30,6 +32,7 @@ from streamplace.evaluate.tables import (
     pct,
     sweep,
 )
+from streamplace.logs import LOG_METADATA, read_metadata
 
 if TYPE_CHECKING:
     from streamplace.evaluate.protocol import EvaluateConfig, WorkCounts
@@ -385,6 +388,37 @@ def draw_figures(
     return figures, sweeps
 
 
+def provenance(runs: Sequence[Run]) -> list[str]:
+    """What the images and the paths are: rendered by the COLD twin along real COLD label
+    files (real paths, timing and labels), procedural twin labs (all synthetic), or real
+    COLD images; one paragraph, from the logs' metadata."""
+    kinds: dict[str, set[str]] = {"real-path twin": set(), "procedural twin": set(), "COLD": set()}
+    for log in sorted({r.log for r in runs}):
+        try:
+            meta = dict(read_metadata(log)).get(LOG_METADATA, {})
+        except StreamplaceError:
+            meta = {}
+        twin = "twin" in meta.get("dataset", "").lower()
+        for run in (r for r in runs if r.log == log):
+            procedural = re.fullmatch(r"twin\d+", run.lab) is not None
+            kind = "procedural twin" if procedural else "real-path twin" if twin else "COLD"
+            kinds[kind].add(run.environment)
+    said = []
+    if kinds["real-path twin"]:
+        said.append(
+            f"The images of {', '.join(sorted(kinds['real-path twin']))} are rendered by the "
+            "COLD twin; their paths, timing and labels are those of the real COLD label files."
+        )
+    if kinds["procedural twin"]:
+        said.append(
+            f"{', '.join(sorted(kinds['procedural twin']))}: procedural twin lab(s); the "
+            "building, the paths and the images are all synthetic."
+        )
+    if kinds["COLD"]:
+        said.append(f"{', '.join(sorted(kinds['COLD']))}: real COLD images.")
+    return [" ".join(said), ""] if said else []
+
+
 def write_report(
     report_dir: Path,
     *,
@@ -418,6 +452,7 @@ def write_report(
         f"other run of the lab, under every condition. {len(runs)} runs, "
         f"{len({r.environment for r in runs})} lab(s), {len(columns)} column(s).",
         "",
+        *provenance(runs),
         f"- DBN 768-{'-'.join(map(str, config.layers))}, "
         f"{'+'.join(map(str, config.epochs))} epochs, seed {config.seed}; softmax on the "
         "codes; baselines on the same codes: "

@@ -76,6 +76,8 @@ def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
     text = (out / "report.md").read_text()
     for png in pngs:
         assert f"](figures/{png})" in text
+    # the logs are twins of a lab with a COLD name: the report says what is rendered
+    assert "The images of evallab-A are rendered by the COLD twin" in text
     doc = json.loads((out / "results.json").read_text())
     assert doc["table"]["columns"] == ["evallab-A cloudy", "evallab-A night"]
     # the Markdown table is the JSON's, cell by cell
