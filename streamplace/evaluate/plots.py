@@ -231,8 +231,12 @@ def plot_timeline(
     ]
     fig = Figure(figsize=(11, 5.2), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [1.25, 1.0]})
+    # no line across a gap in the log (more than 5 frame intervals without frames)
+    gaps = np.flatnonzero(np.diff(t) > 5 * step) + 1
+    t_drawn = np.insert(t, gaps, np.nan)
     for k, room in enumerate(rooms):
-        top.plot(t, posterior[:, k], color=room_colour(k), linewidth=1.0, label=room)
+        y_drawn = np.insert(posterior[:, k], gaps, np.nan)
+        top.plot(t_drawn, y_drawn, color=room_colour(k), linewidth=1.0, label=room)
     top.axhline(threshold, color="#555555", linestyle="--", linewidth=0.8)
     top.text(
         t[-1] if len(t) else 0,
