@@ -44,11 +44,15 @@ def _update(prior: FloatArray, likelihood: FloatArray) -> tuple[FloatArray, bool
     on an all-zero product, in which case the prior is returned and ``False``.
     """
     top = float(likelihood.max())
-    if top <= 0.0:
+    if not top > 0.0:  # all zero (or NaN): no evidence
         return prior.copy(), False
-    with np.errstate(invalid="ignore", divide="ignore"):
-        posterior = np.asarray(discrete_bayes.update(likelihood / top, prior), dtype=np.float64)
-    if not np.all(np.isfinite(posterior)) or abs(float(posterior.sum()) - 1.0) > 1e-9:
+    scaled = likelihood / top
+    # filterpy divides by the product's sum: NaN when it is zero, so that case is caught
+    # first (for non-negative inputs, a zero sum is an all-zero product)
+    if not float(scaled @ prior) > 0.0:
+        return prior.copy(), False
+    posterior = np.asarray(discrete_bayes.update(scaled, prior), dtype=np.float64)
+    if abs(float(posterior.sum()) - 1.0) > 1e-9:  # an underflow no rescaling can save
         return prior.copy(), False
     return posterior, True
 
@@ -68,12 +72,11 @@ def forward_step(
     smoothers rely on.
     """
     predicted = prior.copy() if matrix is None else _predict(belief, matrix)
-    ones = np.ones(prior.shape[0], dtype=np.float64)
     if likelihood is None:
-        return predicted, ones
+        return predicted, np.ones(prior.shape[0], dtype=np.float64)
     posterior, applied = _update(predicted, likelihood)
     if not applied:
-        return posterior, ones
+        return posterior, np.ones(prior.shape[0], dtype=np.float64)
     return posterior, likelihood / float(likelihood.max())
 
 
