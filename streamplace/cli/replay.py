@@ -162,7 +162,7 @@ def run_replay_command(
 @click.option("--end", type=float, help="Seconds from each log's first frame to stop at.")
 @click.option("--max-frames", type=int, help="At most this many frames in all.")
 @click.option("--image-topic", default=IMAGE_TOPIC, show_default=True, help="Camera topic.")
-@click.option("--batch", type=int, default=32, show_default=True, help="Frames per DBN batch.")
+@click.option("--batch", type=int, default=64, show_default=True, help="Frames per DBN batch.")
 @click.option("-o", "--out", type=click.Path(path_type=Path), help="Write a results MCAP log.")
 @click.option(
     "--rrd", type=click.Path(path_type=Path), help="Write the Rerun timeline to this .rrd file."

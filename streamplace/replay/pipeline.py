@@ -69,7 +69,7 @@ class ReplayConfig:
     odometry: bool = True  # a robot that has not moved does not change room
     lag: float = 1.0  # fixed-lag smoother: the answer at t uses frames up to t + lag seconds
     smooth: bool = False  # offline forward-backward and Viterbi at the end of each drive
-    batch: int = 32  # frames per DBN batch (results are the same for any batch)
+    batch: int = 64  # frames per DBN batch (results are the same for any batch)
     rate: float | None = None  # 1.0 = recorded speed; None = as fast as possible
     image_topic: str = IMAGE_TOPIC  # the camera topic to classify
 
@@ -384,7 +384,7 @@ def _classify(
 #: Rows per DBN call. Every call has exactly this many rows (zero-padded), so a frame's
 #: posterior is bit for bit the same whatever the batch it is replayed in: BLAS kernels sum
 #: in an order that depends on the matrix shape, and rounding would differ otherwise.
-_BLOCK = 32
+_BLOCK = 64
 
 
 def _posterior_in_blocks(model: PlaceModel, pixels: NDArray[np.float32]) -> NDArray[np.float64]:
