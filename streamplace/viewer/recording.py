@@ -248,6 +248,10 @@ def _tiny_pixels(tiny: NDArray[np.float32]) -> NDArray[np.uint8]:
     return out
 
 
+#: Frames between two logs of the growing trajectory piece (each log sends the piece).
+_PIECE_EVERY = 5
+
+
 class RerunSink:
     """A replay sink that logs to Rerun. Use as a context manager around the replay; the
     outputs are checked when it is made, before any frame."""
@@ -268,6 +272,8 @@ class RerunSink:
         self._last_point: tuple[float, float] | None = None
         self._piece: list[tuple[tuple[float, float], tuple[float, float], int]] = []
         self._piece_path = ""
+        self._piece_at: tuple[int, int] = (0, 0)  #: frame and time of its last segment
+        self._piece_logged: tuple[str, int] = ("", 0)  #: the piece and length last logged
         self._started_time = False
         self._closed = False
         self._route: list[tuple[float, float]] = []
@@ -462,6 +468,7 @@ class RerunSink:
         cls = int(r.filtered)
         path = P.piece(r.frame)
         if path != self._piece_path:
+            self._log_piece()  # the previous piece, whole, at its last frame
             self._piece = []
             self._piece_path = path
         if r.new_drive:
@@ -469,17 +476,28 @@ class RerunSink:
             self._drive_starts.append(len(self._route))
         if self._last_point is not None:
             self._piece.append((self._last_point, point, cls))
+            self._piece_at = at
         self._last_point = point
-        if self._piece:
-            strips, classes = _runs(self._piece)
-            self.rec.log(
-                path, rr.LineStrips2D(strips, class_ids=classes, radii=0.08, show_labels=False)
-            )
+        # the piece grows on the map every few frames (each log sends the whole piece)
+        if len(self._piece) % _PIECE_EVERY == 0:
+            self._log_piece()
         self._route.append(point)
         yaw = float(r.pose.yaw)
         assert self._columns is not None
         self._columns.add(P.POSE, at, (point, cls))
         self._columns.add(P.HEADING, at, (point, (0.9 * math.cos(yaw), -0.9 * math.sin(yaw)), cls))
+
+    def _log_piece(self) -> None:
+        """Log the current trajectory piece as it stands, at the frame of its last segment."""
+        if not self._piece or self._piece_logged == (self._piece_path, len(self._piece)):
+            return
+        strips, classes = _runs(self._piece)
+        self._time(*self._piece_at)
+        self.rec.log(
+            self._piece_path,
+            rr.LineStrips2D(strips, class_ids=classes, radii=0.08, show_labels=False),
+        )
+        self._piece_logged = (self._piece_path, len(self._piece))
 
     def _log_events(self, events: Sequence[Event]) -> None:
         rec = self.rec
@@ -507,6 +525,7 @@ class RerunSink:
         assert self._events is not None
         assert self._columns is not None
         self._columns.flush()
+        self._log_piece()
         self._log_events(self._events.flush())
         if self._last is not None:
             # a static scalar is not drawn in a time series view: the threshold line runs

@@ -19,8 +19,9 @@ import tempfile
 import time
 from pathlib import Path
 
-DEMO_LOG = Path("/work/scratch/demo/twin3-seq1_cloudy2.mcap")
-DEMO_MODEL = Path("/work/scratch/cal-model.safetensors")
+#: What ``streamplace demo`` (the README's first command) leaves in the current folder.
+DEMO_LOG = Path("streamplace-demo/twin3-seq1_cloudy2.mcap")
+DEMO_MODEL = Path("streamplace-demo/model.safetensors")
 
 
 def main() -> None:
@@ -30,6 +31,9 @@ def main() -> None:
     parser.add_argument("--passes", type=int, default=3)
     parser.add_argument("--smooth", action="store_true", help="replay with --smooth")
     args = parser.parse_args()
+    for path in (args.log, args.model):
+        if not path.is_file():
+            parser.error(f"{path}: not found; run `streamplace demo` first, or give LOG, --model")
 
     from streamplace.cli.process import setup_torch
 
