@@ -46,15 +46,6 @@ _RESULT_CODE = (
 )
 
 
-def file_digest(path: Path) -> str:
-    """The SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with Path(path).open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 @functools.cache
 def code_versions() -> dict[str, str]:
     """What the cached results depend on besides their inputs and settings: the versions of

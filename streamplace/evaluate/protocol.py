@@ -35,7 +35,7 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError, StreamplaceError, UsageError
-from streamplace.evaluate.cache import cache_key, file_digest, prepare, read_json, write_json
+from streamplace.evaluate.cache import cache_key, prepare, read_json, write_json
 from streamplace.evaluate.runs import Column, Run, find_runs, plan_columns
 from streamplace.evaluate.tables import Table, build_table, row_specs
 from streamplace.evaluate.work import (
@@ -51,6 +51,7 @@ from streamplace.evaluate.work import (
     train_shared_dbn,
 )
 from streamplace.replay import ReplayConfig
+from streamplace.replay.pipeline import file_sha256 as file_digest
 
 FEATURES: tuple[Features, ...] = ("train", "all")
 

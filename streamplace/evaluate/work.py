@@ -44,7 +44,7 @@ from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.training import train_model
 from streamplace.classifier.trainingset import TrainingSet, read_training_set
 from streamplace.errors import ModelError, RecordingError
-from streamplace.evaluate.cache import file_digest, write_json
+from streamplace.evaluate.cache import write_json
 from streamplace.evaluate.runs import Run
 from streamplace.replay import (
     FrameResult,
@@ -55,6 +55,7 @@ from streamplace.replay import (
     Summary,
     run_replay,
 )
+from streamplace.replay.pipeline import file_sha256 as file_digest
 
 Features = Literal["train", "all"]
 

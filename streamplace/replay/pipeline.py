@@ -107,8 +107,8 @@ class ReplayReport:
     warnings: tuple[str, ...]
 
 
-def model_digest(path: Path) -> str:
-    """The SHA-256 of the model file's bytes."""
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes (a model file's, in the results' metadata)."""
     h = hashlib.sha256()
     with Path(path).open("rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -185,7 +185,7 @@ def replay(
     info = ReplayInfo(
         logs=tuple(str(p) for p in logs),
         rooms=rooms,
-        model_sha256=model_digest(model_path),
+        model_sha256=file_sha256(model_path),
         settings={**config.settings(), "temperature_used": temperature},
         frames=sum(c for c in counts if c is not None) if None not in counts else None,
     )

@@ -21,7 +21,7 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from streamplace.classifier.features import local_normalize, tiny_image
+from streamplace.classifier.features import tiny_image
 from streamplace.errors import DatasetError, RecordingError, UsageError
 from streamplace.logs import IMAGE_TOPIC, LogFrame, read_metadata
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
@@ -197,8 +197,7 @@ def _frame_result(
     tiny = None
     if decision["skipped"] is None:
         try:
-            raw = tiny_image(frame.jpeg)
-            tiny = local_normalize(raw.reshape(1, -1)).reshape(raw.shape)
+            tiny = tiny_image(frame.jpeg)
         except DatasetError:
             tiny = None
     truth = decision["truth"]

@@ -29,9 +29,9 @@ from streamplace.evaluate import (
     find_runs,
     plan_columns,
 )
-from streamplace.evaluate.cache import file_digest
 from streamplace.evaluate.work import fit_run_model, read_run
 from streamplace.replay import run_replay
+from streamplace.replay.pipeline import file_sha256 as file_digest
 
 
 def _pct(value: float | None) -> str:
