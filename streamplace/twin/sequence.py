@@ -155,8 +155,12 @@ def subset(
     every: int = 1,
     max_frames: int | None = None,
 ) -> list[TwinFrame]:
-    """Frames ``start:end:every`` (Python slice rules), at most ``max_frames`` of them: a
-    short clip of a sequence."""
+    """Frames ``start:end:every`` (frame indices from 0, ``end`` excluded), at most
+    ``max_frames`` of them: a short clip of a sequence. Indices count from the start only;
+    a negative one is refused (a slice would count it from the end)."""
+    for name, value in (("--first-frame", start), ("--stop-frame", end)):
+        if value is not None and value < 0:
+            raise UsageError(f"{name} must be a frame index >= 0, got {value}")
     if every < 1:
         raise UsageError(f"--every must be at least 1, got {every}")
     if max_frames is not None and max_frames < 1:

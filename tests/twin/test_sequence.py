@@ -160,3 +160,11 @@ def test_subset_selects_clips(tour_frames) -> None:
         subset(tour_frames, every=0)
     with pytest.raises(UsageError, match="--max-frames"):
         subset(tour_frames, max_frames=0)
+
+
+def test_a_clip_counts_frames_from_the_start_only(tour_frames) -> None:
+    assert subset(tour_frames, start=2, end=5) == list(tour_frames[2:5])
+    with pytest.raises(UsageError, match="--first-frame must be a frame index >= 0"):
+        subset(tour_frames, start=-3)
+    with pytest.raises(UsageError, match="--stop-frame must be a frame index >= 0"):
+        subset(tour_frames, end=-1)
