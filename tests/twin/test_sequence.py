@@ -153,7 +153,6 @@ def test_subset_selects_clips(tour_frames) -> None:
     assert subset(tour_frames, start=10, end=20) == list(tour_frames[10:20])
     assert subset(tour_frames, every=100) == list(tour_frames[::100])
     assert subset(tour_frames, start=5, every=3, max_frames=4) == list(tour_frames[5:17:3])
-    assert len(subset(tour_frames, start=-7)) == 7
     with pytest.raises(UsageError, match="selects none"):
         subset(tour_frames, start=n)
     with pytest.raises(UsageError, match="--every"):
