@@ -23,6 +23,7 @@ from streamplace.logs.reader import (
 )
 from streamplace.logs.topics import (
     CAMERA_FRAME,
+    FLOORPLAN_METADATA,
     FORMAT_VERSION,
     FRAME_TOPICS,
     IMAGE_TOPIC,
@@ -52,6 +53,7 @@ from streamplace.logs.writer import LogWriter, SequenceMeta, create_log
 
 __all__ = [
     "CAMERA_FRAME",
+    "FLOORPLAN_METADATA",
     "FORMAT_VERSION",
     "FRAME_TOPICS",
     "IMAGE_TOPIC",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -117,7 +118,11 @@ def pack(
                     )
 
             odometry = ((o.stamp_ns, o.pose) for o in seq.odometry()) if seq.has_odometry() else ()
-            writer.add_sequence(sequence_meta(seq), records(), odometry)
+            meta = sequence_meta(seq)
+            writer.add_sequence(meta, records(), odometry)
+            outline = _floorplan(seq)
+            if outline is not None:
+                writer.add_floorplan(meta.key, outline)
         frames = writer.frame_count
         if frames == 0:  # raised inside the block, so no file appears and none is replaced
             raise DatasetError(
@@ -125,6 +130,19 @@ def pack(
                 + (f" ({skipped} images missing)" if skipped else " in the selected range")
             )
     return PackReport(output, frames, len(sequences), skipped, output.stat().st_size)
+
+
+def _floorplan(seq: ColdSequence) -> str | None:
+    """The floor-plan outline a twin sequence's ``twin.json`` holds (JSON text), if any."""
+    marker = seq.info.path / TWIN_MARKER
+    if not marker.is_file():
+        return None
+    try:
+        doc = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise DatasetError(f"{marker}: not a twin marker file ({type(exc).__name__})") from None
+    plan = doc.get("floorplan") if isinstance(doc, dict) else None
+    return json.dumps(plan, separators=(",", ":"), sort_keys=True) if plan is not None else None
 
 
 def _check_not_inside(output: Path, sequences: Sequence[ColdSequence]) -> None:

@@ -44,6 +44,9 @@ ODOM_FRAME = "odom"
 
 LOG_METADATA = "streamplace.log"
 SEQUENCE_METADATA = "streamplace.sequence"
+#: A twin sequence's floor-plan outline (walls and room names, map frame; keys ``sequence``
+#: and ``json``), copied by ``pack`` from the sequence's ``twin.json``.
+FLOORPLAN_METADATA = "streamplace.floorplan"
 FORMAT_VERSION = 1
 
 LABEL_SCHEMA_NAME = "streamplace.PlaceLabel"

@@ -19,6 +19,7 @@ from streamplace.atomic import atomic_file, check_output
 from streamplace.cold import Pose
 from streamplace.errors import UsageError
 from streamplace.logs.topics import (
+    FLOORPLAN_METADATA,
     FORMAT_VERSION,
     IMAGE_TOPIC,
     LABEL_SCHEMA,
@@ -87,6 +88,7 @@ class LogWriter:
         self._last_ns = -1
         self._labels: dict[str, int] = {}
         self._sequences: list[tuple[SequenceMeta, int, int, int]] = []
+        self._floorplans: list[tuple[str, str]] = []
 
     def _protobuf_channel(self, topic: str, cls: Any) -> int:
         schema_id = register_schema(self._writer, cls)
@@ -152,6 +154,10 @@ class LogWriter:
         self._frames += 1
         self._last_ns = t
 
+    def add_floorplan(self, sequence: str, outline: str) -> None:
+        """Record a sequence's floor-plan outline (JSON text), written with the metadata."""
+        self._floorplans.append((sequence, outline))
+
     def finish(self) -> None:
         """Write the metadata, the index and the footer."""
         datasets = sorted({m.dataset for m, *_ in self._sequences})
@@ -181,6 +187,8 @@ class LogWriter:
                     "end_ns": str(end_ns),
                 },
             )
+        for sequence, outline in self._floorplans:
+            self._writer.add_metadata(FLOORPLAN_METADATA, {"sequence": sequence, "json": outline})
         self._writer.finish()  # type: ignore[no-untyped-call]
 
 

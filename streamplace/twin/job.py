@@ -48,6 +48,7 @@ from streamplace.twin.building import (
 )
 from streamplace.twin.floorplan import densify_path
 from streamplace.twin.odometry import drifting_odometry
+from streamplace.twin.outline import outline
 from streamplace.twin.plan import FloorPlan, keep_free_mask
 from streamplace.twin.procedural import lab_name, procedural_plan
 from streamplace.twin.redrive import RUN_GAP_NS, redrive
@@ -352,7 +353,7 @@ def render_sequences(
         if target.exists() and not force:
             raise UsageError(f"{target}: sequence folder exists (use --force to replace it)")
         chosen = subset(job.frames, start=start, end=end, every=every, max_frames=max_frames)
-        meta = dict(job.meta)
+        meta = {**job.meta, "floorplan": outline(job.plan, job.rotation)}
         if len(chosen) != len(job.frames):
             meta["clip"] = {"start": start, "end": end, "every": every, "max_frames": max_frames}
         todo.append((job, chosen, meta))

@@ -40,7 +40,9 @@ from numpy.typing import NDArray
 
 from streamplace.atomic import atomic_file, check_output
 from streamplace.classifier.features import local_normalize
-from streamplace.errors import UsageError
+from streamplace.cold import PlaceLabel
+from streamplace.errors import StreamplaceError, UsageError
+from streamplace.logs import FLOORPLAN_METADATA, read_metadata
 from streamplace.replay.frames import UNKNOWN, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.viewer import paths as P  # noqa: N812
 from streamplace.viewer.colours import (
@@ -395,6 +397,49 @@ class RerunSink:
             ),
             static=True,
         )
+        self._floor_plans(info)
+
+    def _floor_plans(self, info: ReplayInfo) -> None:
+        """The twin's floor plans the input logs hold (walls and room names), static, under
+        the trajectory; each distinct plan once."""
+        index = {room: i for i, room in enumerate(info.rooms)}
+        seen: set[str] = set()
+        for log in info.logs:
+            try:
+                records = read_metadata(Path(log))
+            except StreamplaceError:
+                continue  # the replay reads its frames and says what is wrong with it
+            for name, doc in records:
+                text = doc.get("json", "")
+                if name != FLOORPLAN_METADATA or text in seen:
+                    continue
+                seen.add(text)
+                try:
+                    plan = json.loads(text)
+                    walls = [((x0, -y0), (x1, -y1)) for x0, y0, x1, y1 in plan["walls"]]
+                    names = [(str(label), (x, -y)) for label, x, y in plan["rooms"]]
+                    rooms = [index.get(PlaceLabel.parse(label).room, 0) for label, _ in names]
+                except (ValueError, KeyError, TypeError, StreamplaceError):
+                    continue  # a damaged outline: the map does without it
+                path = f"{P.FLOOR_PLAN}/{len(seen) - 1}"
+                self.rec.log(
+                    f"{path}/walls",
+                    rr.LineStrips2D(
+                        walls, colors=rgba((170, 170, 170)), radii=0.05, draw_order=-2.0
+                    ),
+                    static=True,
+                )
+                self.rec.log(
+                    f"{path}/rooms",
+                    rr.Points2D(
+                        [xy for _, xy in names],
+                        labels=[label for label, _ in names],
+                        class_ids=rooms,
+                        radii=0.01,
+                        show_labels=True,
+                    ),
+                    static=True,
+                )
 
     def _static_styles(self) -> None:
         """The pose's and heading's sizes, once: the per-frame rows hold positions only."""
