@@ -1,4 +1,4 @@
-"""Issue 12: a full disk, a read-only folder, and names that are not UTF-8: one line each.
+"""A full disk, a read-only folder, and names that are not UTF-8: one line each.
 
 The full and read-only disks are small tmpfs mounts; where this process may not mount
 (not root, or no CAP_SYS_ADMIN), those tests skip.

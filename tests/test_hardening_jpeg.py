@@ -1,4 +1,4 @@
-"""Strict JPEG decoding (issue 12, item 1): a decoder warning is an error naming the source,
+"""Strict JPEG decoding: a decoder warning is an error naming the source,
 in pack's validation and in training; the tiny image stays what it was."""
 
 from __future__ import annotations

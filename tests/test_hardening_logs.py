@@ -1,4 +1,4 @@
-"""Issue 12: the MCAP log's integrity (summary CRC, recovery), and the small defects of
+"""The MCAP log's integrity (summary CRC, recovery), and the small defects of
 ``info`` and ``pack`` input. Each test names the defect it covers."""
 
 from __future__ import annotations

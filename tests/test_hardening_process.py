@@ -1,4 +1,4 @@
-"""Issue 12: no lost work. Signals, two runs at once, stale temporaries, Ctrl-C while the
+"""No lost work. Signals, two runs at once, stale temporaries, Ctrl-C while the
 imports run. The commands run in child processes, slowed down where a test must catch them
 mid-way (each frame waits), so the timing does not depend on the machine."""
 

@@ -1,4 +1,4 @@
-"""Issue 12: training and model files. Lab in the room's identity, a log given twice, an
+"""Training and model files. Lab in the room's identity, a log given twice, an
 output checked before the long work, an output that is an input, the model digest, and
 out-of-range numbers as option errors."""
 

@@ -1,7 +1,7 @@
 """Benchmark: CD-1 epochs of streamplace.classifier.rbm against this machine's GEMM peak and
 learnergy.
 
-Issue 4 targets, on 10000 x 768 -> 256, minibatch 100:
+Targets, on 10000 x 768 -> 256, minibatch 100:
   (a) seconds per CD-1 epoch;
   (b) the fraction of float32 GEMM throughput, measured in the same run: a CD-1 minibatch is
       5 GEMMs of 2*B*V*H FLOPs, so an epoch is 5 * 2 * N * V * H = 19.66 GFLOP; target >= 50%;

@@ -1,5 +1,5 @@
 """Benchmark: replay frames/s with the Rerun timeline (``--rrd``) against without Rerun,
-side by side in one run, on the same log (issue 9 target: at least half the speed).
+side by side in one run, on the same log (target: at least half the speed).
 
 Each pass replays the log twice through the real code path (``run_replay``): once with no
 sink, once with a :class:`~streamplace.viewer.RerunSink` writing an ``.rrd`` (the time
