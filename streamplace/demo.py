@@ -26,6 +26,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.atomic import atomic_file
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
 from streamplace.replay import ReplayConfig, Summary
@@ -113,19 +114,14 @@ def run_demo(
     click.echo(f"5/{steps} drawing the first layer's filters")
     draw_filters(model_path, workdir / "filters.png", force=True)
     report_path = workdir / "report.json"
-    report_path.write_text(
-        json.dumps(
-            {
-                "config": asdict(config),
-                "model": str(model_path),
-                "rooms": list(model.labels),
-                "tests": results,
-            },
-            indent=2,
-            sort_keys=True,
-        )
-        + "\n"
-    )
+    doc = {
+        "config": asdict(config),
+        "model": str(model_path),
+        "rooms": list(model.labels),
+        "tests": results,
+    }
+    with atomic_file(report_path) as stream:
+        stream.write((json.dumps(doc, indent=2, sort_keys=True) + "\n").encode())
     click.echo(f"wrote {report_path}")
     click.echo(
         f"\nOpen the timeline:  rerun {workdir / 'demo.rrd'}\n"

@@ -28,7 +28,13 @@ from numpy.typing import NDArray
 
 from streamplace.classifier.model import Calibration, PlaceModel
 from streamplace.classifier.trainingset import TrainingSet
-from streamplace.temporal import Transitions, forward_filter, learned_transitions, likelihood
+from streamplace.temporal import (
+    COLD_STEP_SECONDS,
+    Transitions,
+    forward_filter,
+    learned_transitions,
+    likelihood,
+)
 
 #: Frames per held-out block (about 2 s of COLD at 5 fps) ...
 BLOCK = 10
@@ -36,6 +42,8 @@ BLOCK = 10
 EVERY = 5
 #: Fewer labelled frames than this are all used for training, with temperature 1.
 MIN_FRAMES = 100
+#: The temperatures tried, log-spaced (T = 1 is the softmax as it is).
+TEMPERATURES = np.exp(np.linspace(math.log(0.5), math.log(8.0), 25))
 
 
 def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
@@ -74,7 +82,8 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
             d = np.hypot(*np.diff(data.odometry[start:end], axis=0).T)
             metres.extend(d[np.isfinite(d)])
         start = end
-    step_seconds = float(np.median(steps)) if steps and np.median(steps) > 0 else 0.204
+    median_step = float(np.median(steps)) if steps else 0.0
+    step_seconds = median_step if median_step > 0 else COLD_STEP_SECONDS
     moving = [m for m in metres if m > 1e-4]
     step_metres = float(np.median(moving)) if moving else None
     trans = learned_transitions(sequences, len(model.labels), step_seconds=step_seconds)
@@ -82,9 +91,8 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
     if held.any():
         posterior = model.posterior(data.pixels[held])
         runs = _runs(np.flatnonzero(held), data.sequences)
-        grid = np.exp(np.linspace(math.log(0.5), math.log(8.0), 25))
-        losses = [filter_nll(posterior, y[held], runs, trans, float(t)) for t in grid]
-        temperature = float(grid[int(np.argmin(losses))])
+        losses = [filter_nll(posterior, y[held], runs, trans, float(t)) for t in TEMPERATURES]
+        temperature = float(TEMPERATURES[int(np.argmin(losses))])
     return Calibration(
         temperature=float(temperature),
         prior=trans.prior,

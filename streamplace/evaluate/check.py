@@ -214,14 +214,7 @@ def write_golden(
     golden that was there (nothing, for a new one)."""
     golden = Path(golden)
     old: dict[str, Any] | None = read_golden(golden) if golden.exists() else None
-    base = (
-        config_from(old, overrides or {})
-        if old is not None
-        else ReplayConfig(
-            smooth=True,
-            **(overrides or {}),  # type: ignore[arg-type]
-        )
-    )
+    base = config_from(old or {}, overrides or {})
     new = _run(Path(clip), Path(model), base)
     changes = compare(old, new) if old is not None else []
     with atomic_file(golden) as stream:

@@ -10,6 +10,7 @@ into sinks (:mod:`.frames` holds the contract between them).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from pathlib import Path
 
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
@@ -52,27 +53,20 @@ def run_replay(
     config = config or ReplayConfig()
     summary = Summary()
     writer = ResultsWriter(out, force=force) if out is not None else None
-    all_sinks: list[Sink] = [summary, *sinks]
-    if writer is None:
+    finishing: list[Sink] = [*sinks, *([writer] if writer is not None else [])]
+    with writer if writer is not None else nullcontext():
         report = replay(
-            logs, model, all_sinks, config, clip, on_frame=on_frame, on_warning=on_warning
+            logs,
+            model,
+            [summary, *finishing],
+            config,
+            clip,
+            on_frame=on_frame,
+            on_warning=on_warning,
         )
-    else:
-        with writer:
-            report = replay(
-                logs,
-                model,
-                [*all_sinks, writer],
-                config,
-                clip,
-                on_frame=on_frame,
-                on_warning=on_warning,
-            )
-            figures = _figures(summary, report)
-            writer.finish(figures)
-    figures = _figures(summary, report)
-    for sink in sinks:
-        sink.finish(figures)
+        figures = _figures(summary, report)
+        for sink in finishing:  # the results log's summary is written before it closes
+            sink.finish(figures)
     return report, figures
 
 

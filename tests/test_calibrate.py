@@ -1,0 +1,55 @@
+"""The filter's calibration on the training logs (streamplace.classifier.calibrate)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from streamplace.classifier.calibrate import BLOCK, EVERY, MIN_FRAMES, filter_nll, held_out
+from streamplace.classifier.trainingset import TrainingSet
+from streamplace.temporal import uniform_stay
+
+
+def data_of(sequences: list[tuple[str, int]]) -> TrainingSet:
+    names = tuple(name for name, n in sequences for _ in range(n))
+    return TrainingSet(np.zeros((len(names), 768), np.float32), ("CR",) * len(names), names, 0)
+
+
+def test_held_out_blocks_are_counted_within_each_sequence() -> None:
+    data = data_of([("lab/seq1_cloudy1", 120), ("lab/seq2_cloudy1", 55)])
+    mask = held_out(data)
+    first, second = mask[:120], mask[120:]
+    # block EVERY // 2 of each EVERY blocks of BLOCK frames, from each sequence's start
+    expected = (np.arange(120) // BLOCK) % EVERY == EVERY // 2
+    assert np.array_equal(first, expected)
+    assert np.array_equal(second, ((np.arange(55) // BLOCK) % EVERY == EVERY // 2))
+    assert 0.15 < mask.mean() < 0.25
+
+
+def test_too_few_frames_hold_nothing_out() -> None:
+    assert not held_out(data_of([("lab/seq1_cloudy1", MIN_FRAMES - 1)])).any()
+
+
+def test_filter_nll_trusts_good_evidence_and_doubts_bad() -> None:
+    rng = np.random.default_rng(0)
+    trans = uniform_stay(3, 0.95)
+    truth = np.repeat([0, 1, 2, 1], 10)
+    runs = [slice(0, 20), slice(20, 40)]
+    # a classifier that is right and fairly sure: a sharper likelihood (low T) is better
+    good = np.full((40, 3), 0.15)
+    good[np.arange(40), truth] = 0.7
+    assert filter_nll(good, truth, runs, trans, 0.5) < filter_nll(good, truth, runs, trans, 8.0)
+    # one that is as sure but wrong half the time: a flatter likelihood (high T) is better
+    bad = good.copy()
+    wrong = rng.random(40) < 0.5
+    bad[wrong] = np.roll(good[wrong], 1, axis=1)
+    bad = np.clip(bad, 1e-3, None) ** 4
+    bad /= bad.sum(axis=1, keepdims=True)
+    assert filter_nll(bad, truth, runs, trans, 8.0) < filter_nll(bad, truth, runs, trans, 0.5)
+
+
+def test_unknown_rooms_are_not_scored() -> None:
+    trans = uniform_stay(2, 0.9)
+    post = np.array([[0.9, 0.1], [0.9, 0.1]])
+    one = filter_nll(post, np.array([0, -1]), [slice(0, 2)], trans, 1.0)
+    alone = filter_nll(post[:1], np.array([0]), [slice(0, 1)], trans, 1.0)
+    assert one == alone
