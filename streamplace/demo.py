@@ -84,7 +84,13 @@ def run_demo(
     )
     model_path = workdir / "model.safetensors"
     stamp = workdir / ".model.key"
-    key = _digest(train_log.read_bytes(), json.dumps(asdict(dbn_config), sort_keys=True).encode())
+    from streamplace.evaluate.cache import code_versions
+
+    key = _digest(  # a new streamplace (calibration, model format) trains again
+        train_log.read_bytes(),
+        json.dumps(asdict(dbn_config), sort_keys=True).encode(),
+        json.dumps(code_versions(), sort_keys=True).encode(),
+    )
     click.echo(
         f"2/{steps} training the place model on {train_log.name} "
         f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax, calibration)"
@@ -97,7 +103,8 @@ def run_demo(
         assert report.calibration is not None
         click.echo(
             f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "
-            f"{report.calibration.temperature:.3g} from {report.calibration.held_out} "
+            f"{report.calibration.temperature:.3g}, prior exponent "
+            f"{report.calibration.prior_exponent:.3g}, from {report.calibration.held_out} "
             "held-out frames"
         )
     model = load_model(model_path)

@@ -53,3 +53,16 @@ def test_unknown_rooms_are_not_scored() -> None:
     one = filter_nll(post, np.array([0, -1]), [slice(0, 2)], trans, 1.0)
     alone = filter_nll(post[:1], np.array([0]), [slice(0, 1)], trans, 1.0)
     assert one == alone
+
+
+def test_dividing_a_flat_posterior_by_the_whole_prior_drifts_to_rare_rooms() -> None:
+    # the robot stays in the common room 0; the classifier leans to it only a little. Tempered
+    # hard (T = 8) and divided by the whole prior, every frame is evidence for rooms 1 and 2
+    trans = uniform_stay(3, 0.95, prior=np.array([0.8, 0.1, 0.1]))
+    truth = np.zeros(30, dtype=np.int64)
+    post = np.tile([0.5, 0.25, 0.25], (30, 1))
+    runs = [slice(0, 30)]
+    whole = filter_nll(post, truth, runs, trans, 8.0, 1.0)
+    none = filter_nll(post, truth, runs, trans, 8.0, 0.0)
+    assert none < whole
+    assert filter_nll(post, truth, runs, trans, 8.0) == whole  # b = 1 is the default

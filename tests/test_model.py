@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -17,8 +19,9 @@ from safetensors.torch import save_file as save_torch
 
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
-from streamplace.classifier.model import PlaceModel, fit_place_model
+from streamplace.classifier.model import Calibration, PlaceModel, fit_place_model
 from streamplace.classifier.modelfile import (
+    DIGEST_KEY,
     FORMAT_NAME,
     FORMAT_VERSION,
     load_model,
@@ -27,6 +30,7 @@ from streamplace.classifier.modelfile import (
     model_tensors,
     save_model,
     serialize,
+    tensor_digest,
 )
 from streamplace.classifier.scoring import UNKNOWN, decide, decide_frame
 from streamplace.cli import run_filters
@@ -391,3 +395,66 @@ def test_score_frames_counts_unknown_rooms_wrong_and_rejects_below_threshold() -
     assert scores.accuracy == 0.5  # frames 0 and 3; frame 1's argmax is room 0
     assert scores.accepted == 0.75  # frame 1 (max 0.5) is rejected
     assert scores.accuracy_accepted == 2 / 3
+
+
+def calibrated(model: PlaceModel, exponent: float) -> PlaceModel:
+    r = len(model.labels)
+    cal = Calibration(
+        temperature=4.0,
+        prior=np.full(r, 1.0 / r),
+        transitions=np.full((r, r), 1.0 / r),
+        step_seconds=0.2,
+        step_metres=None,
+        held_out=30,
+        prior_exponent=exponent,
+    )
+    return dataclasses.replace(model, calibration=cal)
+
+
+def test_calibration_round_trips_with_its_prior_exponent(tmp_path: Path, trained: Trained) -> None:
+    model = calibrated(trained[0], 0.375)
+    save_model(model, tmp_path / "m.safetensors")
+    cal = load_model(tmp_path / "m.safetensors").calibration
+    assert cal is not None
+    assert (cal.temperature, cal.prior_exponent, cal.held_out) == (4.0, 0.375, 30)
+
+
+def test_version_2_file_loads_with_the_whole_prior_divided_out(
+    tmp_path: Path, trained: Trained
+) -> None:
+    # a version-2 file's calibration has no prior exponent: it was fitted for b = 1
+    model = calibrated(trained[0], 1.0)
+    meta = model_metadata(model)
+    doc = json.loads(meta["calibration"])
+    del doc["prior_exponent"]
+    meta = {**meta, "format_version": "2", "calibration": json.dumps(doc, sort_keys=True)}
+    tensors = model_tensors(model)
+    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
+    path = tmp_path / "v2.safetensors"
+    path.write_bytes(serialize(tensors, meta))
+    cal = load_model(path).calibration
+    assert cal is not None
+    assert cal.prior_exponent == 1.0
+    assert cal.temperature == 4.0
+
+
+@pytest.mark.parametrize(("value", "message"), [(1.5, "prior_exponent must be in"), (None, "")])
+def test_bad_prior_exponent_is_refused(
+    tmp_path: Path, trained: Trained, value: float | None, message: str
+) -> None:
+    model = calibrated(trained[0], 1.0)
+    meta = model_metadata(model)
+    doc = json.loads(meta["calibration"])
+    if value is None:
+        del doc["prior_exponent"]  # a version-3 file must have it
+        message = "missing settings ['prior_exponent']"
+    else:
+        doc["prior_exponent"] = value
+    meta = {**meta, "calibration": json.dumps(doc, sort_keys=True)}
+    tensors = model_tensors(model)
+    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
+    path = tmp_path / "bad.safetensors"
+    path.write_bytes(serialize(tensors, meta))
+    with pytest.raises(ModelError, match=re.escape(message)) as info:
+        load_model(path)
+    assert str(path) in str(info.value)

@@ -4,17 +4,27 @@ its conclusion, built on eq. 2.7).
 Two things are measured, and stored in the model file (:class:`~streamplace.classifier.
 model.Calibration`):
 
-- **the likelihood temperature.** The DBN softmax is overconfident on a new drive (the
-  training frames are fitted to ~100%). Frames are held out of the fit in blocks of
-  ``block`` consecutive frames (every ``every``-th block), the model is trained on the rest,
-  and the temperature T is chosen on the held-out blocks (Guo et al. 2017's temperature
-  scaling, applied to the posterior: p^(1/T), renormalized) so as to minimize the negative
-  log-likelihood of the true room under the *filtered* belief, each held-out block filtered
-  as a short drive of its own (:func:`filter_nll`). Held-out blocks are runs of frames the
-  model has not seen, between frames it has: as close as the training logs come to another
-  drive through the same rooms. Fitted per frame instead (plain temperature scaling), T came
-  out near 3 on the demo's training drive and the filter gained 1 point on the test drives;
-  fitted through the filter, T came out at 2 and the filter gained 4-5 points;
+- **the likelihood's temperature and prior exponent.** The DBN softmax is overconfident on
+  a new drive (the training frames are fitted to ~100%). Frames are held out of the fit in
+  blocks of ``block`` consecutive frames (every ``every``-th block), the model is trained on
+  the rest, and the likelihood ``p_T(r | I) / pi(r)^b`` (temperature scaling, Guo et al.
+  2017, applied to the posterior: p^(1/T), renormalized; then divided by the class prior to
+  the power ``b``) is fitted on the held-out blocks: T on a log grid and b in [0, 1], jointly,
+  so as to minimize the negative log-likelihood of the true room under the *filtered* belief,
+  each held-out block filtered as a short drive of its own (:func:`filter_nll`). Held-out
+  blocks are runs of frames the model has not seen, between frames it has: as close as the
+  training logs come to another drive through the same rooms.
+
+  Why both. Tempering flattens the posterior toward uniform; divided by the whole prior
+  (``b = 1``, Bayes' rule for a calibrated posterior) a flat posterior is evidence for the
+  rarest rooms, and wherever the fit wants a high T the filter then drifts into them. On the
+  procedural labs twin3, twin5, twin7 and twin11 (trained on seq1_cloudy1, replayed on the
+  cloudy and sunny drives of K=2 with the default settings), the fit with ``b = 1`` chose
+  T = 2 to 4.5 and the filter gained 1.6 points over per-frame accuracy in the mean (lost 8
+  at worst), the smoother 8.4; fitted jointly it chose T = 7 to 11 with b = 1/8 to 3/8, and
+  the filter gained 10.5 in the mean (lost 1.7 at worst), the smoother 18.0, with filtered
+  room changes falling from 4.1 to 1.9 times the truth's. The filter so fitted is slow to
+  follow the classifier: it rides out runs of wrong frames, and trails true room changes;
 - **the transitions**, counted frame to frame on all training label sequences (never across
   sequences), with the room prior, the median frame interval and odometry step.
 """
@@ -42,8 +52,10 @@ BLOCK = 10
 EVERY = 5
 #: Fewer labelled frames than this are all used for training, with temperature 1.
 MIN_FRAMES = 100
-#: The temperatures tried, log-spaced (T = 1 is the softmax as it is).
-TEMPERATURES = np.exp(np.linspace(math.log(0.5), math.log(8.0), 25))
+#: The temperatures tried, log-spaced by 2^(1/6) (T = 1 is the softmax as it is) ...
+TEMPERATURES = np.exp(np.linspace(math.log(0.5), math.log(32.0), 37))
+#: ... and the prior exponents, with every temperature (b = 1: divide by the whole prior).
+PRIOR_EXPONENTS = np.linspace(0.0, 1.0, 9)
 
 
 def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
@@ -87,14 +99,16 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
     moving = [m for m in metres if m > 1e-4]
     step_metres = float(np.median(moving)) if moving else None
     trans = learned_transitions(sequences, len(model.labels), step_seconds=step_seconds)
-    temperature = 1.0
+    temperature, exponent = 1.0, 1.0
     if held.any():
         posterior = model.posterior(data.pixels[held])
         runs = _runs(np.flatnonzero(held), data.sequences)
-        losses = [filter_nll(posterior, y[held], runs, trans, float(t)) for t in TEMPERATURES]
-        temperature = float(TEMPERATURES[int(np.argmin(losses))])
+        grid = [(float(t), float(b)) for t in TEMPERATURES for b in PRIOR_EXPONENTS]
+        losses = [filter_nll(posterior, y[held], runs, trans, t, b) for t, b in grid]
+        temperature, exponent = grid[int(np.argmin(losses))]  # the first of equal losses
     return Calibration(
-        temperature=float(temperature),
+        temperature=temperature,
+        prior_exponent=exponent,
         prior=trans.prior,
         transitions=trans.matrix,
         step_seconds=step_seconds,
@@ -109,14 +123,15 @@ def filter_nll(
     runs: list[slice],
     transitions: Transitions,
     temperature: float,
+    prior_exponent: float = 1.0,
 ) -> float:
     """Mean negative log-likelihood of the true rooms under the filtered belief, each run of
     rows filtered from the room prior on its own (thesis eq. 2.7 with the likelihood
-    p_T(r | I) / p(r))."""
+    p_T(r | I) / p(r)^b)."""
     total = 0.0
     count = 0
     for run in runs:
-        lik = likelihood(posterior[run], transitions.prior, temperature)
+        lik = likelihood(posterior[run], transitions.prior, temperature, prior_exponent)
         belief = forward_filter(lik, transitions.matrix, transitions.prior)
         known = truth[run] >= 0
         picked = belief[np.flatnonzero(known), truth[run][known]]

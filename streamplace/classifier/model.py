@@ -25,8 +25,9 @@ class Calibration:
     """What ``train`` measures for the Bayes filter (thesis eq. 2.7), on the training logs.
 
     The softmax is overconfident on new drives, so the filter's likelihood is the posterior
-    tempered by ``temperature`` (Guo et al. 2017), fitted on training frames held out from
-    the fit, divided by the class ``prior``. The ``transitions`` are counted on the
+    tempered by ``temperature`` (Guo et al. 2017) divided by the class ``prior`` raised to
+    ``prior_exponent``, both fitted on training frames held out from the fit
+    (:mod:`streamplace.classifier.calibrate`). The ``transitions`` are counted on the
     training logs' label sequences, frame to frame (``step_seconds`` and ``step_metres``
     apart, in the median).
     """
@@ -37,6 +38,7 @@ class Calibration:
     step_seconds: float  #: the median interval between training frames
     step_metres: float | None  #: the median odometry distance between them (None: no odometry)
     held_out: int  #: training frames the temperature was fitted on
+    prior_exponent: float = 1.0  #: the likelihood divides by prior ** prior_exponent
 
     def __post_init__(self) -> None:
         r = self.prior.shape[0]
@@ -54,6 +56,8 @@ class Calibration:
             raise ValueError("calibration prior must sum to 1")
         if not (0 < self.temperature < float("inf")) or not (0 < self.step_seconds < 1e9):
             raise ValueError("calibration temperature and step_seconds must be positive")
+        if not (0.0 <= self.prior_exponent <= 1.0):
+            raise ValueError("calibration prior_exponent must be in [0, 1]")
         if self.step_metres is not None and not (0 < self.step_metres < 1e9):
             raise ValueError("calibration step_metres must be positive")
 

@@ -39,12 +39,15 @@ from streamplace.classifier.softmax import Softmax, SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError
 
 FORMAT_NAME = "streamplace-model"
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 #: Version 2 adds the Bayes filter's calibration: tensors ``calibration.prior`` (R,) and
 #: ``calibration.transitions`` (R, R), and a ``calibration`` metadata entry (JSON:
 #: temperature, step_seconds, step_metres, held_out), present when ``train`` calibrated. A
 #: version-1 file, like a model trained without calibration, loads with ``calibration``
 #: None; the replay then needs ``--transitions stay`` and uses temperature 1.
+#: Version 3 adds ``prior_exponent`` to the calibration entry (the likelihood divides the
+#: tempered posterior by ``prior ** prior_exponent``). A version-2 file loads with
+#: ``prior_exponent`` 1, the likelihood it was calibrated for.
 
 _RBM_SHAPES = {"weights": ("V", "H"), "visible_bias": ("V",), "hidden_bias": ("H",)}
 #: The dtype of every tensor, as the safetensors header spells it.
@@ -117,6 +120,7 @@ def _calibration_metadata(cal: Calibration | None) -> dict[str, str]:
         "step_seconds": cal.step_seconds,
         "step_metres": cal.step_metres,
         "held_out": cal.held_out,
+        "prior_exponent": cal.prior_exponent,
     }
     return {"calibration": json.dumps(doc, sort_keys=True)}
 
@@ -251,10 +255,15 @@ def _calibration(
     doc = _json_metadata(path, metadata, "calibration")
     if not isinstance(doc, dict):
         raise ModelError(f"{path}: model calibration is {_kind(doc)}, expected a JSON object")
+    version = int(metadata.get("format_version", FORMAT_VERSION))
+    exponent = ["prior_exponent"] if version >= 3 else []  # version 2: 1, as calibrated
     _check_keys(
-        path, "calibration", doc, ["held_out", "step_metres", "step_seconds", "temperature"]
+        path,
+        "calibration",
+        doc,
+        ["held_out", "step_metres", "step_seconds", "temperature", *exponent],
     )
-    values = {k: _as_float(doc[k]) for k in ("temperature", "step_seconds")}
+    values = {k: _as_float(doc[k]) for k in ("temperature", "step_seconds", *exponent)}
     metres = doc["step_metres"]
     held = doc["held_out"]
     if None in values.values() or (metres is not None and _as_float(metres) is None):
@@ -271,6 +280,7 @@ def _calibration(
             step_seconds=float(doc["step_seconds"]),
             step_metres=None if metres is None else float(metres),
             held_out=held,
+            prior_exponent=float(doc["prior_exponent"]) if exponent else 1.0,
         )
     except (ValueError, ZeroDivisionError, FloatingPointError) as exc:
         raise ModelError(f"{path}: model calibration is invalid ({exc})") from None

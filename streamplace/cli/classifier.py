@@ -115,7 +115,8 @@ def run_train(
             cal = report.calibration
             click.echo(
                 f"calibrated the filter on {cal.held_out} held-out frames: temperature "
-                f"{cal.temperature:.3g}, frame interval {cal.step_seconds:.3g} s"
+                f"{cal.temperature:.3g}, prior exponent {cal.prior_exponent:.3g}, "
+                f"frame interval {cal.step_seconds:.3g} s"
             )
         return 0
 

@@ -139,6 +139,13 @@ def run_replay_command(
     help="Likelihood temperature (default: the model's calibrated one).",
 )
 @click.option(
+    "--prior-exponent",
+    type=float,
+    default=None,
+    help="Divide the tempered posterior by the class prior to this power, 0 to 1 "
+    "(default: the model's calibrated one).",
+)
+@click.option(
     "--lag",
     type=float,
     default=1.0,

@@ -459,7 +459,8 @@ def write_report(
         + (", ".join(CLASSIFIER_NAMES.get(b, b) for b in config.baselines) or "none")
         + ".",
         f"- Rejection below a largest posterior of {config.threshold:g} (§5.5). Bayes filter "
-        f"(eq. 2.7) with the transitions and temperature calibrated by `train`; fixed lag "
+        f"(eq. 2.7) with the transitions, temperature and prior exponent calibrated by "
+        f"`train`; fixed lag "
         f"{config.lag:g} s; forward-backward smoothing per drive.",
         "- Features: " + "; ".join(FEATURE_TITLES[f] for f in config.features) + ".",
         "- A cell is the mean over the column's test runs; *accepted* rows are the share of "
@@ -494,8 +495,8 @@ def write_report(
         "## Per test run",
         "",
         "| features | norm. | column | test run | frames | softmax | "
-        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T |",
-        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T | b |",
+        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in records:
         soft = r["classifiers"]["softmax"]
@@ -505,12 +506,13 @@ def write_report(
             f"{r['labelled']} | {pct(soft['accuracy'])} | {pct(soft['accuracy_accepted'])} | "
             f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
             f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} | "
-            f"{_temperature(r.get('temperature'))} |"
+            f"{_temperature(r.get('temperature'))} | {_temperature(r.get('prior_exponent'))} |"
         )
     lines += [
         "",
-        "*T* is the likelihood temperature that `train` calibrated for the model's filter "
-        "(`streamplace/classifier/calibrate.py`).",
+        "*T* and *b* are the likelihood temperature and prior exponent (the filter's "
+        "likelihood is p(r | I)^(1/T) / p(r)^b) that `train` calibrated for the model's "
+        "filter (`streamplace/classifier/calibrate.py`).",
     ]
     made: dict[str, float] = {
         r["model_sha256"]: float(r["model_seconds"])

@@ -410,6 +410,7 @@ def test_column(task: TestTask) -> Done:
                 "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
                 "rooms": list(model.labels),
                 "temperature": model.calibration.temperature if model.calibration else None,
+                "prior_exponent": (model.calibration.prior_exponent if model.calibration else None),
                 "streams": acc,
                 "acceptance": figures.get("acceptance"),
                 "classifiers": classifiers,

@@ -9,8 +9,8 @@ Per frame (thesis §5.4-5.5, and eq. 2.7 for the filter):
    largest posterior reaches the threshold (0.55);
 3. the filter predicts with the transition model for the interval since the previous frame
    (its time gap and, where the log has odometry, the distance driven) and, for an accepted
-   frame, updates with the likelihood p_T(r | I_t) / p(r): the posterior tempered by the
-   model's calibrated temperature, divided by the class prior;
+   frame, updates with the likelihood p_T(r | I_t) / p(r)^b: the posterior tempered by the
+   model's calibrated temperature T, divided by the class prior to its calibrated power b;
 4. the fixed-lag smoother answers for the frames ``lag`` seconds back; at the end of each
    drive, with ``smooth``, forward-backward and Viterbi answer for the whole drive.
 
@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,6 +65,7 @@ class ReplayConfig:
     transitions: TransitionKind = "learned"  # from the model file's training labels, or "stay"
     stay: float = 0.95  # P(same room next frame) for "stay" (Wu et al. 2009: 0.9-0.99)
     temperature: float | None = None  # None: the model's calibrated temperature
+    prior_exponent: float | None = None  # None: the model's calibrated one (b in p_T / pi^b)
     relax_seconds: float = 30.0  # after a gap, the belief relaxes to the room prior this fast
     odometry: bool = True  # a robot that has not moved does not change room
     lag: float = 1.0  # fixed-lag smoother: the answer at t uses frames up to t + lag seconds
@@ -80,6 +81,8 @@ class ReplayConfig:
             raise UsageError(f"--stay must be in (0, 1], got {self.stay}")
         if self.temperature is not None and not (0.0 < self.temperature < math.inf):
             raise UsageError(f"--temperature must be positive, got {self.temperature}")
+        if self.prior_exponent is not None and not (0.0 <= self.prior_exponent <= 1.0):
+            raise UsageError(f"--prior-exponent must be in [0, 1], got {self.prior_exponent}")
         if not (0.0 < self.relax_seconds < math.inf):
             raise UsageError(f"relax_seconds must be positive, got {self.relax_seconds}")
         if not (0.0 <= self.lag < math.inf):
@@ -116,12 +119,20 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, float]:
-    """The transition model and the likelihood temperature a replay uses.
+class Likelihood(NamedTuple):
+    """How a replay turns a posterior into the filter's likelihood, p_T(r | I) / pi(r)^b."""
 
-    ``learned`` takes the transitions, room prior and temperature stored by ``train``;
-    ``stay`` a uniform stay probability with the stored prior (uniform for a model file
-    without calibration, of format version 1). An explicit temperature wins.
+    temperature: float  #: T
+    prior_exponent: float  #: b
+
+
+def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, Likelihood]:
+    """The transition model and the likelihood settings a replay uses.
+
+    ``learned`` takes the transitions, room prior, temperature and prior exponent stored by
+    ``train``; ``stay`` a uniform stay probability with the stored prior (uniform for a
+    model file without calibration, of format version 1: then T = 1 and b = 1). An explicit
+    temperature or prior exponent wins.
     """
     n = len(model.labels)
     cal = model.calibration
@@ -152,7 +163,10 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
     temperature = config.temperature
     if temperature is None:
         temperature = cal.temperature if cal is not None else 1.0
-    return trans, temperature
+    exponent = config.prior_exponent
+    if exponent is None:
+        exponent = cal.prior_exponent if cal is not None else 1.0
+    return trans, Likelihood(temperature, exponent)
 
 
 def replay(
@@ -177,7 +191,7 @@ def replay(
         raise UsageError("give at least one log to replay")
     clip = clip or Clip()
     model = load_model(model_path)
-    trans, temperature = transitions_for(model, config)
+    trans, lik_settings = transitions_for(model, config)
     rooms = model.labels
     index_of = {room: i for i, room in enumerate(rooms)}
     metadata = [log_metadata(Path(p)) for p in logs]
@@ -186,7 +200,11 @@ def replay(
         logs=tuple(str(p) for p in logs),
         rooms=rooms,
         model_sha256=file_sha256(model_path),
-        settings={**config.settings(), "temperature_used": temperature},
+        settings={
+            **config.settings(),
+            "temperature_used": lik_settings.temperature,
+            "prior_exponent_used": lik_settings.prior_exponent,
+        },
         frames=sum(c for c in counts if c is not None) if None not in counts else None,
     )
     warnings: list[str] = []
@@ -228,7 +246,7 @@ def replay(
         frames = clipped(source, clip, budget)
         for batch in _batches(frames, config.batch):
             posteriors, tinies, problems = _classify(model, path, batch)
-            likelihoods = _likelihoods(posteriors, trans.prior, temperature, config.threshold)
+            likelihoods = _likelihoods(posteriors, trans.prior, lik_settings, config.threshold)
             for frame, posterior, lik, tiny, problem in zip(
                 batch, posteriors, likelihoods, tinies, problems, strict=True
             ):
@@ -325,7 +343,7 @@ def _check_rooms(
 def _likelihoods(
     posteriors: list[NDArray[np.float64] | None],
     prior: NDArray[np.float64],
-    temperature: float,
+    settings: Likelihood,
     threshold: float,
 ) -> list[NDArray[np.float64] | None]:
     """The filter's likelihood of each accepted frame of a batch (None: rejected or
@@ -338,7 +356,7 @@ def _likelihoods(
         chunk = kept[start : start + _BLOCK]
         block[: len(chunk)] = [posteriors[i] for i in chunk]
         block[len(chunk) :] = 1.0 / prior.shape[0]
-        rows = likelihood(block, prior, temperature)
+        rows = likelihood(block, prior, settings.temperature, settings.prior_exponent)
         for k, i in enumerate(chunk):
             out[i] = rows[k]
     return out

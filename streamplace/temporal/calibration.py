@@ -7,9 +7,10 @@ is overconfident. Three pure functions:
   posterior this is exactly temperature scaling of the logits, ``softmax(z / T)``
   (Guo et al. 2017, "On calibration of modern neural networks"). A zero stays zero; a row of
   all zeros becomes uniform.
-* :func:`likelihood`: Bayes' rule turned round, ``p(I_t | r) ∝ q(r | I_t) / pi(r)``, the
-  tempered posterior divided by the class prior the classifier was trained under, scaled so
-  each row's maximum is 1 (the scale cancels in the filter update, Hasasneh 2012 eq. 2.7).
+* :func:`likelihood`: Bayes' rule turned round, ``p(I_t | r) ∝ q(r | I_t) / pi(r)^b``, the
+  tempered posterior divided by the class prior the classifier was trained under, raised to
+  the prior exponent ``b`` (1: Bayes' rule for a calibrated posterior), scaled so each row's
+  maximum is 1 (the scale cancels in the filter update, Hasasneh 2012 eq. 2.7).
 * :func:`fit_temperature`: ``T* = argmin_T -mean_t log q_T(y_t | I_t)`` on held-out frames,
   a 1-D search in ``log T`` (log grid, then golden-section refinement). The objective is
   convex in ``1/T`` (a log-sum-exp of a linear function of ``1/T`` minus a linear term), so
@@ -62,25 +63,32 @@ def temper(posterior: ArrayLike, temperature: float) -> FloatArray:
     return _normalize_logs(_log(p) / t)
 
 
-def likelihood(posterior: ArrayLike, prior: ArrayLike, temperature: float) -> FloatArray:
-    """Observation likelihood ``p(I | r) ∝ temper(p(r | I), T)(r) / pi(r)``, max 1 per row.
+def likelihood(
+    posterior: ArrayLike, prior: ArrayLike, temperature: float, prior_exponent: float = 1.0
+) -> FloatArray:
+    """Observation likelihood ``p(I | r) ∝ temper(p(r | I), T)(r) / pi(r)^b``, max 1 per row.
 
     Bayes' rule gives the likelihood, up to a constant, as the *calibrated* posterior
     divided by the class prior ``pi`` the classifier was trained under (thesis eq. 2.7 with
-    Bayes' rule on the softmax output). Calibration here is temperature scaling of the
-    posterior (:func:`temper`). A calibrated posterior that says little (near uniform) is
-    thus evidence against the commonest rooms, as Bayes' rule says it is for a classifier
-    trained under that prior. ``prior`` is (R,), strictly positive. The result is finite and
-    >= 0; a row of all-zero posteriors gives ``1 / pi`` scaled (the likelihood of a uniform
-    posterior). Shape as ``posterior``: (R,) or (N, R).
+    Bayes' rule on the softmax output): ``b = 1``. Calibration here is temperature scaling of
+    the posterior (:func:`temper`), which flattens it toward *uniform*, not toward the prior:
+    divided by the whole prior, a flattened posterior becomes evidence for the rarest rooms.
+    The prior exponent ``b`` in [0, 1] says how much of the prior to divide out; ``train``
+    fits it with T on held-out frames (``b = 0``: the tempered posterior itself). ``prior``
+    is (R,), strictly positive. The result is finite and >= 0; a row of all-zero posteriors
+    gives ``1 / pi^b`` scaled (the likelihood of a uniform posterior). Shape as
+    ``posterior``: (R,) or (N, R).
     """
     t = positive_number(temperature, "temperature")
+    b = float(prior_exponent)
+    if not 0.0 <= b <= 1.0:
+        raise UsageError(f"prior_exponent must be in [0, 1], got {prior_exponent!r}.")
     p = float_array(posterior, "posterior", (1, 2))
     n_rooms = p.shape[-1]
     pi = distribution(prior, "prior", n_rooms)
     if np.any(pi <= 0.0):
         raise UsageError("prior must be > 0 for every room to divide the posterior by it.")
-    logs = _log(_normalize_logs(_log(p) / t)) - np.log(pi)
+    logs = _log(_normalize_logs(_log(p) / t)) - b * np.log(pi)
     top = np.max(logs, axis=-1, keepdims=True)
     out: FloatArray = np.exp(logs - top)
     return out

@@ -343,10 +343,10 @@ def test_filtered_lagged_and_smoothed_answers_follow_the_equations(lab) -> None:
 
     config = ReplayConfig(smooth=True, lag=0.0)
     replay([log], model, [Keep()], config)
-    trans, temperature = transitions_for(load_model(model), config)
+    trans, settings = transitions_for(load_model(model), config)
     for start in (0, len(ROUTE)):
         drive_frames = frames[start : start + len(ROUTE)]
-        lik = np.array([likelihood(r.posterior, trans.prior, temperature) for r in drive_frames])
+        lik = np.array([likelihood(r.posterior, trans.prior, *settings) for r in drive_frames])
         seen = np.array([r.accepted for r in drive_frames])
         mats = np.array([trans.at(r.gap_s, r.moved_m) for r in drive_frames[1:]])
         filtered = forward_filter(lik, mats, trans.prior, seen)

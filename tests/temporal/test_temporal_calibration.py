@@ -60,6 +60,20 @@ def test_likelihood_divides_by_the_prior():
     assert np.allclose(likelihood(post[1], prior, 2.0), expected / expected.max())
 
 
+def test_the_prior_exponent_says_how_much_prior_is_divided_out():
+    prior = np.array([0.5, 0.25, 0.25])
+    post = np.array([0.2, 0.4, 0.4])
+    assert np.array_equal(likelihood(post, prior, 2.0, 1.0), likelihood(post, prior, 2.0))
+    for b in (0.0, 0.25, 0.5):
+        expected = np.sqrt(post) / prior**b
+        assert np.allclose(likelihood(post, prior, 2.0, b), expected / expected.max())
+    # b = 0: the tempered posterior itself; a uniform posterior is then no evidence at all
+    assert np.allclose(likelihood(np.full(3, 1 / 3), prior, 8.0, 0.0), 1.0)
+    for bad in (-0.1, 1.5, float("nan")):
+        with pytest.raises(UsageError, match="prior_exponent must be in"):
+            likelihood(post, prior, 1.0, bad)
+
+
 @pytest.mark.parametrize("t_true", [0.5, 2.0, 4.0])
 def test_fit_temperature_recovers_a_known_temperature(t_true):
     rng = np.random.default_rng(12)
