@@ -285,4 +285,13 @@ def _table(results: dict[str, dict[str, object]]) -> str:
     lines.append(
         f"    {'changes/100 (frame/filt/true)':<26}" + "".join(f"{c:>{width - 4}}" for c in changes)
     )
+    delays = []
+    for n in names:
+        d = results[n].get("delay_at_room_changes", {})
+        assert isinstance(d, dict)
+        cells = [d.get(s, {}).get("median_s") for s in ("filtered", "lagged", "smoothed")]
+        delays.append(" " + "/".join("-" if c is None else f"{c:.1f}" for c in cells))
+    lines.append(
+        f"    {'delay s (filt/lag/smooth)':<26}" + "".join(f"{c:>{width - 4}}" for c in delays)
+    )
     return "\n".join(lines)

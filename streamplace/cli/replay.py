@@ -25,20 +25,28 @@ _STREAMS = (
 
 
 def format_figures(figures: dict[str, Any]) -> str:
-    """The summary as a small table: accuracy and room changes per decision stream."""
+    """The summary as a small table: accuracy, room changes and the delay at true room
+    changes (median seconds, and the changes never followed) per decision stream."""
     acc = figures.get("accuracy", {})
     changes = figures.get("room_changes_per_100_frames", {})
+    delays = figures.get("delay_at_room_changes", {})
     lines = [f"{figures['frames']} frames, {figures['skipped']} skipped"]
     if "acceptance" in figures:
         lines[0] += f", {figures['acceptance']:.1%} accepted at the threshold"
-    lines.append(f"  {'decisions':<16} {'accuracy':>9} {'changes/100':>12}")
+    lines.append(f"  {'decisions':<16} {'accuracy':>9} {'changes/100':>12} {'delay (missed)':>15}")
     for key, name in (*_STREAMS, ("truth", "truth")):
         if key not in changes:
             continue
         a = acc.get(key)
         shown = f"{a:.1%}" if isinstance(a, float) else "-"
         c = changes[key]
-        lines.append(f"  {name:<16} {shown:>9} {c if c is None else f'{c:.1f}':>12}")
+        row = f"  {name:<16} {shown:>9} {c if c is None else f'{c:.1f}':>12}"
+        delay = delays.get(key)
+        if delay is not None and delay["changes"]:
+            median = delay["median_s"]
+            text = "-" if median is None else f"{median:.1f} s"
+            row += f" {text + ' (' + str(delay['missed']) + ')':>15}"
+        lines.append(row)
     return "\n".join(lines)
 
 

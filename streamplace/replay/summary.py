@@ -1,5 +1,6 @@
 """The figures of a replay: accuracy of each decision stream, acceptance, per-room recall,
-the confusion matrix, and room changes per 100 frames (how much each stream flickers).
+the confusion matrix, room changes per 100 frames (how much each stream flickers) and the
+delay at true room changes (how far each stream trails the truth).
 
 Streams: ``per_frame`` (argmax of the posterior, thesis Table 5.1 without threshold),
 ``accepted`` (only frames whose max posterior reaches the threshold, §5.5), ``filtered``
@@ -7,6 +8,14 @@ Streams: ``per_frame`` (argmax of the posterior, thesis Table 5.1 without thresh
 (forward-backward) and ``viterbi``, each against the truth. Accuracy counts every labelled
 frame (a room the model does not know is always wrong) except for ``accepted``, which counts
 the accepted ones; a skipped frame is wrong per frame.
+
+Delay at room changes: for each change of the true room within a drive, at frame t into
+room r, the message time from t to the first frame at which the stream decides r while
+the truth still says r. A change the stream never follows before the truth moves on is
+*missed*. ``delay_at_room_changes`` gives, per stream, the number of true changes, the
+missed ones and the median delay in seconds of the others (None without any). A filter that
+rides out runs of wrong frames trails true changes: the two are one trade (Shkurti 2013
+sec. 2.2: a causal filter cannot tell them apart before the run ends).
 """
 
 from __future__ import annotations
@@ -36,6 +45,7 @@ class Summary:
         self.truth: list[int | None] = []
         self.indices: list[int] = []  #: the replay frame index of each frame kept
         self.drive: list[str] = []
+        self.times_ns: list[int] = []
         self.skipped = 0
         self.streams: dict[str, dict[int, int]] = {s: {} for s in STREAMS}
         self.extra: dict[str, object] = {}
@@ -49,6 +59,7 @@ class Summary:
         self.truth.append(result.truth)
         self.indices.append(result.frame)
         self.drive.append(f"{result.log}/{result.sequence}")
+        self.times_ns.append(result.log_time_ns)
         self.skipped += result.skipped is not None
         self.streams["per_frame"][result.frame] = result.decision
         self.streams["accepted"][result.frame] = result.accepted_decision
@@ -108,6 +119,12 @@ class Summary:
                 for stream in ("per_frame", "filtered")
             }
         out["room_changes_per_100_frames"] = changes
+        if labelled.any():
+            out["delay_at_room_changes"] = {
+                stream: _delays(self.decisions(stream), truth, labelled, self.drive, self.times_ns)
+                for stream in STREAMS
+                if self.streams[stream] and stream != "accepted"
+            }
         out.update(self.extra)
         return out
 
@@ -128,6 +145,39 @@ def _changes(d: NDArray[np.int64], drive: list[str], keep: NDArray[np.bool_]) ->
             count += 1
         last = here
     return 100.0 * count / n
+
+
+def _delays(
+    d: NDArray[np.int64],
+    truth: NDArray[np.int64],
+    labelled: NDArray[np.bool_],
+    drive: list[str],
+    times_ns: list[int],
+) -> dict[str, float | int | None]:
+    """How far the decisions ``d`` trail each true room change (see the module docstring)."""
+    delays: list[float] = []
+    missed = 0
+    n = len(truth)
+    for t in range(1, n):
+        same_drive = drive[t] == drive[t - 1]
+        if not (same_drive and labelled[t] and labelled[t - 1] and truth[t] != truth[t - 1]):
+            continue
+        room = int(truth[t])
+        if room == UNKNOWN:
+            continue
+        k = t
+        while k < n and drive[k] == drive[t] and labelled[k] and truth[k] == room:
+            if d[k] == room:
+                delays.append((times_ns[k] - times_ns[t]) * 1e-9)
+                break
+            k += 1
+        else:  # the dwell ended (another room, drive or an unlabelled frame) first
+            missed += 1
+    return {
+        "changes": len(delays) + missed,
+        "missed": missed,
+        "median_s": float(np.median(delays)) if delays else None,
+    }
 
 
 def _recall(
