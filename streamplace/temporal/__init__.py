@@ -2,8 +2,10 @@
 
 Contract, in order of use:
 
-1. :func:`fit_temperature` on held-out frames, then :func:`likelihood` turns each frame's
-   classifier posterior into ``p(I_t | r) ∝ temper(p(r | I_t))(r) / pi(r)``.
+1. :func:`likelihood` turns each frame's classifier posterior into
+   ``p(I_t | r) ∝ temper(p(r | I_t), T)(r) / pi(r)^b``, with the temperature T and prior
+   exponent b that ``train`` fits through the filter on held-out frames
+   (:mod:`streamplace.classifier.calibrate`; :func:`fit_temperature` is the per-frame fit).
 2. A :class:`Transitions` (:func:`uniform_stay` or :func:`learned_transitions`) gives the
    per-interval matrix ``Transitions.at(dt, moved)`` (motion- and time-aware).
 3. Inference, Hasasneh (2012) eq. 2.7: :class:`BayesFilter` (streaming, causal),
