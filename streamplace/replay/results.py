@@ -171,4 +171,6 @@ class ResultsWriter:
 
     def finish(self, summary: dict[str, object]) -> None:
         assert self._writer is not None
-        self._writer.add_metadata(SUMMARY_METADATA, {"json": json.dumps(summary, sort_keys=True)})
+        self._writer.add_metadata(
+            SUMMARY_METADATA, {"json": json.dumps(summary, sort_keys=True)}
+        )

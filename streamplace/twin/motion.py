@@ -180,3 +180,5 @@ def drive_legs(
         path=path,
         visits=visits,
     )
+
+

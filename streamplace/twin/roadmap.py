@@ -329,3 +329,5 @@ def chaikin(space: FreeSpace, pts: F64, passes: int) -> F64:
             return pts
         pts = cand
     return pts
+
+
