@@ -53,11 +53,15 @@ class Drive:
         likelihood: NDArray[np.float64] | None,
         moved: float | None,
     ) -> tuple[NDArray[np.float64], list[LaggedResult]]:
-        """Filter one frame: its belief, and the lagged answers that became due."""
+        """Filter one frame: its belief, and the lagged answers that became due.
+
+        ``likelihood`` is a row of :func:`~streamplace.temporal.likelihood` (or None for a
+        rejected frame): valid by construction, so the smoother does not check it again.
+        """
         self.frames.append((index, frame.log_time_ns))
         # message times must increase strictly; COLD does not promise unique ones
         self.last_s = max(frame.log_time_ns / 1e9, self.last_s + 1e-9)
-        done = self.lagger.push(self.last_s, likelihood, moved)
+        done = self.lagger.push_unchecked(self.last_s, likelihood, moved)
         belief = self.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
         if self.keep:
             matrix, effective = self.lagger.last_step
@@ -93,7 +97,7 @@ class Drive:
 
     def _lagged(self, done: Smoothed) -> LaggedResult:
         index, time_ns = self.frames[done.frame]
-        return LaggedResult(index, time_ns, done.belief, int(np.argmax(done.belief)))
+        return LaggedResult(index, time_ns, done.belief, int(done.belief.argmax()))
 
 
 class Pacer:

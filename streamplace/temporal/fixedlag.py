@@ -15,7 +15,8 @@ frames without using the frame after the gap.
 
 The forward pass is the one of :class:`BayesFilter` (the first frame is predicted from the
 prior; ``dt`` is the difference of message times; ``transitions.at(dt, moved)`` between
-frames). Memory holds only the frames whose window is open: lag / frame interval of them.
+frames). Memory holds only the frames whose window is open: lag / frame interval of them
+(in buffers a few times that size, reused from frame to frame).
 Frame indices count from 0 in each sequence (after construction, :meth:`reset` or
 :meth:`flush`).
 """
@@ -24,7 +25,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -36,7 +36,8 @@ from streamplace.temporal.bayes import forward_step
 from streamplace.temporal.smoothing import smooth_window
 from streamplace.temporal.transitions import Transitions
 
-_Due = Callable[[float], bool]
+#: Initial room, in frames, of the window buffers (they double when a window needs more).
+_CAPACITY = 16
 
 
 class Smoothed(NamedTuple):
@@ -46,16 +47,13 @@ class Smoothed(NamedTuple):
     belief: FloatArray
 
 
-class _Pending(NamedTuple):
-    frame: int
-    time_s: float
-    alpha: FloatArray
-    effective: FloatArray
-    matrix_in: FloatArray | None
-
-
 class FixedLagSmoother:
-    """Fixed-lag smoother: decisions ``lag_seconds`` of message time behind the newest frame."""
+    """Fixed-lag smoother: decisions ``lag_seconds`` of message time behind the newest frame.
+
+    The open window is kept in buffers reused from frame to frame (the filtered beliefs,
+    effective likelihoods and matrix into each frame), which the backward pass reads in
+    place: a push copies no window.
+    """
 
     def __init__(self, transitions: Transitions, lag_seconds: float) -> None:
         if not isinstance(transitions, Transitions):
@@ -64,10 +62,12 @@ class FixedLagSmoother:
             )
         self._transitions = transitions
         self._lag = nonnegative_number(lag_seconds, "lag_seconds", allow_inf=True)
-        self._pending: deque[_Pending] = deque()
-        self._belief = transitions.prior.copy()
-        self._last_time: float | None = None
-        self._count = 0
+        n_rooms = transitions.n_rooms
+        self._alphas = np.empty((_CAPACITY, n_rooms), dtype=np.float64)
+        self._effective = np.empty((_CAPACITY, n_rooms), dtype=np.float64)
+        self._matrices = np.empty((_CAPACITY, n_rooms, n_rooms), dtype=np.float64)
+        self._deadlines: deque[float] = deque()  #: ``time + lag`` of each pending frame
+        self.reset()
 
     @property
     def lag_seconds(self) -> float:
@@ -91,13 +91,14 @@ class FixedLagSmoother:
     @property
     def pending(self) -> int:
         """Number of frames pushed whose decision has not been emitted yet."""
-        return len(self._pending)
+        return self._end - self._start
 
     def reset(self) -> None:
         """Drop pending frames without emitting them; the next push starts a sequence."""
-        self._pending.clear()
+        self._start = self._end = 0
+        self._deadlines.clear()
         self._belief = self._transitions.prior.copy()
-        self._last_time = None
+        self._last_time: float | None = None
         self._count = 0
         self._last_step: tuple[FloatArray | None, FloatArray] | None = None
 
@@ -110,6 +111,30 @@ class FixedLagSmoother:
         travelled since the previous frame, ``None`` if unknown. Returns the decisions whose
         lag window is now complete, oldest first (possibly none).
         """
+        now = self._checked_time(time_s)
+        lik = None
+        if likelihood is not None:
+            n_rooms = self._transitions.n_rooms
+            lik = float_array(likelihood, "likelihood", 1)
+            if lik.shape != (n_rooms,):
+                raise UsageError(f"likelihood must have shape ({n_rooms},), got {lik.shape}.")
+        return self._advance(now, lik, moved)
+
+    def push_unchecked(
+        self, time_s: float, likelihood: FloatArray | None, moved: float | None = None
+    ) -> list[Smoothed]:
+        """As :meth:`push`, for a caller that vouches for ``likelihood``: an (R,) float64
+        array, finite and >= 0 (as :func:`~streamplace.temporal.calibration.likelihood`
+        gives), which is then not checked. The time and ``moved`` still are."""
+        return self._advance(self._checked_time(time_s), likelihood, moved)
+
+    def flush(self) -> list[Smoothed]:
+        """Emit every pending frame, smoothed on the frames seen; then :meth:`reset`."""
+        out = self._emit(self.pending)
+        self.reset()
+        return out
+
+    def _checked_time(self, time_s: float) -> float:
         now = float(time_s)
         if not math.isfinite(now):
             raise UsageError(f"time_s must be finite, got {time_s!r}.")
@@ -117,49 +142,81 @@ class FixedLagSmoother:
             raise UsageError(
                 f"time_s must increase: {now!r} after {self._last_time!r} (message time)."
             )
-        n_rooms = self._transitions.n_rooms
-        lik = None
-        if likelihood is not None:
-            lik = float_array(likelihood, "likelihood", 1)
-            if lik.shape != (n_rooms,):
-                raise UsageError(f"likelihood must have shape ({n_rooms},), got {lik.shape}.")
-        out = self._emit(lambda t: t + self._lag < now)
+        return now
+
+    def _advance(self, now: float, lik: FloatArray | None, moved: float | None) -> list[Smoothed]:
+        """The filter step and the emissions of one push, on checked arguments."""
+        deadlines = self._deadlines
+        # the windows that close before this frame: they end at the previous one
+        ready = 0
+        for deadline in deadlines:
+            if not deadline < now:
+                break
+            ready += 1
+        out = self._emit(ready)
         matrix = None
         if self._last_time is not None:
             matrix = self._transitions.at(now - self._last_time, moved)
         self._belief, effective = forward_step(self._belief, matrix, self._transitions.prior, lik)
-        self._pending.append(_Pending(self._count, now, self._belief, effective, matrix))
+        row = self._row()
+        self._alphas[row] = self._belief
+        self._effective[row] = effective
+        if matrix is not None:
+            self._matrices[row] = matrix
+        deadlines.append(now + self._lag)
         self._last_step = (matrix, effective)
         self._count += 1
         self._last_time = now
-        out.extend(self._emit(lambda t: t + self._lag <= now))
-        return out
-
-    def flush(self) -> list[Smoothed]:
-        """Emit every pending frame, smoothed on the frames seen; then :meth:`reset`."""
-        out = self._emit(lambda _t: True)
-        self.reset()
-        return out
-
-    def _emit(self, due: _Due) -> list[Smoothed]:
+        # the windows that end exactly at this frame
         ready = 0
-        for frame in self._pending:
-            if not due(frame.time_s):
+        for deadline in deadlines:
+            if not deadline <= now:
                 break
             ready += 1
+        if ready:
+            out.extend(self._emit(ready))
+        return out
+
+    def _row(self) -> int:
+        """The buffer row for a new frame: the window moved to the front, or the buffers
+        doubled, when it has reached their end."""
+        if self._end == self._alphas.shape[0]:
+            start, end = self._start, self._end
+            size = end - start
+            if size * 2 > self._alphas.shape[0]:
+                self._alphas = _grown(self._alphas, start, end)
+                self._effective = _grown(self._effective, start, end)
+                self._matrices = _grown(self._matrices, start, end)
+            else:
+                self._alphas[:size] = self._alphas[start:end]
+                self._effective[:size] = self._effective[start:end]
+                self._matrices[:size] = self._matrices[start:end]
+            self._start, self._end = 0, size
+        row = self._end
+        self._end += 1
+        return row
+
+    def _emit(self, ready: int) -> list[Smoothed]:
+        """Emit the ``ready`` oldest pending frames, smoothed on the whole window."""
         if ready == 0:
             return []
-        frames = list(self._pending)
-        alphas = np.array([f.alpha for f in frames])
-        effective = np.array([f.effective for f in frames])
-        n_rooms = self._transitions.n_rooms
-        stack = np.empty((len(frames) - 1, n_rooms, n_rooms), dtype=np.float64)
-        for k, f in enumerate(frames[1:]):
-            assert f.matrix_in is not None  # only a sequence's first frame has none
-            stack[k] = f.matrix_in
-        beliefs = smooth_window(alphas, effective, stack, ready)
-        out = []
-        for k in range(ready):
-            frame = self._pending.popleft()
-            out.append(Smoothed(frame.frame, beliefs[k]))
-        return out
+        start, end = self._start, self._end
+        # the matrices into the window's frames after its first
+        beliefs = smooth_window(
+            self._alphas[start:end],
+            self._effective[start:end],
+            self._matrices[start + 1 : end],
+            ready,
+        )
+        first = self._count - (end - start)
+        self._start += ready
+        for _ in range(ready):
+            self._deadlines.popleft()
+        return [Smoothed(first + k, beliefs[k]) for k in range(ready)]
+
+
+def _grown(buffer: FloatArray, start: int, end: int) -> FloatArray:
+    """Rows ``start:end`` of ``buffer`` at the front of a new buffer twice its size."""
+    out = np.empty((2 * buffer.shape[0], *buffer.shape[1:]), dtype=np.float64)
+    out[: end - start] = buffer[start:end]
+    return out
