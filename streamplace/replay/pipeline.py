@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,6 +55,8 @@ from streamplace.temporal import (
 )
 
 TransitionKind = Literal["learned", "stay"]
+_T = TypeVar("_T")
+_F = TypeVar("_F")
 
 
 @dataclass(frozen=True)
@@ -227,10 +229,13 @@ def replay(
         source = open_frames(path, config.image_topic, status, metadata[log_number])
         frames = clipped(source, clip, budget)
         for batch in _batches(frames, config.batch):
-            posteriors, tinies, problems = _classify(model, path, batch)
-            likelihoods = _likelihoods(posteriors, trans.prior, temperature, config.threshold)
-            for frame, posterior, lik, tiny, problem in zip(
-                batch, posteriors, likelihoods, tinies, problems, strict=True
+            post, good, tinies, problems = _classify(model, path, batch)
+            liks = _likelihoods(post, trans.prior, temperature, config.threshold)
+            posteriors = _spread(list(post), good, len(batch), None)
+            likelihoods = _spread(liks, good, len(batch), None)
+            decisions = _spread(post.argmax(axis=1).tolist(), good, len(batch), UNKNOWN)
+            for frame, posterior, lik, decision, tiny, problem in zip(
+                batch, posteriors, likelihoods, decisions, tinies, problems, strict=True
             ):
                 new_drive = drive is None or drive.key != (log_number, frame.sequence)
                 if new_drive:
@@ -243,7 +248,6 @@ def replay(
                 gap = drive.gap(frame)
                 moved = drive.moved(frame) if config.odometry else None
                 belief, lagged = drive.step(total, frame, lik, moved)
-                decision = int(np.argmax(posterior)) if posterior is not None else UNKNOWN
                 label = frame.label.room if frame.label is not None else None
                 if label is not None:
                     seen_labels.add(label)
@@ -264,7 +268,7 @@ def replay(
                     decision=decision,
                     accepted_decision=decision if lik is not None else UNKNOWN,
                     belief=belief,
-                    filtered=int(np.argmax(belief)),
+                    filtered=int(belief.argmax()),
                     truth=None if label is None else index_of.get(label, UNKNOWN),
                     truth_label=label,
                     skipped=problem,
@@ -323,24 +327,32 @@ def _check_rooms(
 
 
 def _likelihoods(
-    posteriors: list[NDArray[np.float64] | None],
+    posteriors: NDArray[np.float64],
     prior: NDArray[np.float64],
     temperature: float,
     threshold: float,
 ) -> list[NDArray[np.float64] | None]:
-    """The filter's likelihood of each accepted frame of a batch (None: rejected or
-    skipped), computed in blocks of :data:`_BLOCK` rows (padded), so that every frame gets
-    the same numbers whatever its batch (numpy's vector loops split arrays by length)."""
-    out: list[NDArray[np.float64] | None] = [None] * len(posteriors)
-    kept = [i for i, p in enumerate(posteriors) if p is not None and float(p.max()) >= threshold]
+    """The filter's likelihood of each accepted row of ``posteriors`` (None: rejected),
+    computed in blocks of :data:`_BLOCK` rows (padded), so that every frame gets the same
+    numbers whatever its batch (numpy's vector loops split arrays by length)."""
+    out: list[NDArray[np.float64] | None] = [None] * posteriors.shape[0]
+    kept = np.flatnonzero(posteriors.max(axis=1) >= threshold).tolist()
     block = np.full((_BLOCK, prior.shape[0]), 1.0 / prior.shape[0])
     for start in range(0, len(kept), _BLOCK):
         chunk = kept[start : start + _BLOCK]
-        block[: len(chunk)] = [posteriors[i] for i in chunk]
+        block[: len(chunk)] = posteriors[chunk]
         block[len(chunk) :] = 1.0 / prior.shape[0]
         rows = likelihood(block, prior, temperature)
         for k, i in enumerate(chunk):
             out[i] = rows[k]
+    return out
+
+
+def _spread(values: Sequence[_T], rows: list[int], size: int, fill: _F) -> list[_T | _F]:
+    """``values`` at the positions ``rows`` of a list of ``size``, ``fill`` elsewhere."""
+    out: list[_T | _F] = [fill] * size
+    for i, value in zip(rows, values, strict=True):
+        out[i] = value
     return out
 
 
@@ -357,8 +369,10 @@ def _batches(frames: Iterator[LogFrame], size: int) -> Iterator[list[LogFrame]]:
 
 def _classify(
     model: PlaceModel, path: Path, batch: list[LogFrame]
-) -> tuple[list[NDArray[np.float64] | None], list[NDArray[np.float32] | None], list[str | None]]:
-    """Posteriors of a batch of frames; a frame whose JPEG cannot be decoded gets None."""
+) -> tuple[NDArray[np.float64], list[int], list[NDArray[np.float32] | None], list[str | None]]:
+    """The posteriors (G, R) of the G frames of a batch whose JPEG decodes and their
+    positions in the batch; each frame's tiny image (None: not decodable) and why its JPEG
+    does not decode (None: it does)."""
     tinies: list[NDArray[np.float32] | None] = []
     problems: list[str | None] = []
     for frame in batch:
@@ -368,17 +382,11 @@ def _classify(
         except DatasetError as exc:
             tinies.append(None)
             problems.append(str(exc).split(": ", 2)[-1])
-    good = [t for t in tinies if t is not None]
-    posteriors: list[NDArray[np.float64] | None] = [None] * len(batch)
-    if good:
-        stacked = np.stack(good).reshape(len(good), -1)
-        post = _posterior_in_blocks(model, stacked)
-        k = 0
-        for i, t in enumerate(tinies):
-            if t is not None:
-                posteriors[i] = post[k]
-                k += 1
-    return posteriors, tinies, problems
+    good = [i for i, t in enumerate(tinies) if t is not None]
+    if not good:
+        return np.empty((0, len(model.labels)), dtype=np.float64), good, tinies, problems
+    stacked = np.stack([t for t in tinies if t is not None]).reshape(len(good), -1)
+    return _posterior_in_blocks(model, stacked), good, tinies, problems
 
 
 #: Rows per DBN call. Every call has exactly this many rows (zero-padded), so a frame's
