@@ -19,6 +19,8 @@ whatever ``dt`` says. A rejected frame (likelihood ``None``) is predicted but no
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from filterpy import discrete_bayes
 from numpy.typing import ArrayLike
@@ -32,29 +34,30 @@ def _predict(belief: FloatArray, matrix: FloatArray) -> FloatArray:
     """Unchecked ``T^T b`` renormalized (the sum is 1 up to rounding for valid inputs)."""
     predicted: FloatArray = matrix.T @ belief
     total = float(predicted.sum())
-    if not np.isfinite(total) or total <= 0.0:
+    if not math.isfinite(total) or total <= 0.0:
         return belief.copy()
     return predicted / total
 
 
-def _update(prior: FloatArray, likelihood: FloatArray) -> tuple[FloatArray, bool]:
-    """Unchecked measurement update; also says whether the likelihood was applied.
+def _update(prior: FloatArray, likelihood: FloatArray) -> tuple[FloatArray, FloatArray | None]:
+    """Unchecked measurement update; also the likelihood it applied (None: not applied).
 
-    The likelihood is first scaled to max 1 (no overflow); filterpy's ``update`` returns NaN
-    on an all-zero product, in which case the prior is returned and ``False``.
+    The likelihood is first scaled to max 1 (no overflow); that scaled likelihood is the one
+    returned. filterpy's ``update`` returns NaN on an all-zero product, in which case the
+    prior is returned and ``None``.
     """
     top = float(likelihood.max())
     if not top > 0.0:  # all zero (or NaN): no evidence
-        return prior.copy(), False
+        return prior.copy(), None
     scaled = likelihood / top
     # filterpy divides by the product's sum: NaN when it is zero, so that case is caught
     # first (for non-negative inputs, a zero sum is an all-zero product)
     if not float(scaled @ prior) > 0.0:
-        return prior.copy(), False
+        return prior.copy(), None
     posterior = np.asarray(discrete_bayes.update(scaled, prior), dtype=np.float64)
     if abs(float(posterior.sum()) - 1.0) > 1e-9:  # an underflow no rescaling can save
-        return prior.copy(), False
-    return posterior, True
+        return prior.copy(), None
+    return posterior, scaled
 
 
 def forward_step(
@@ -75,9 +78,9 @@ def forward_step(
     if likelihood is None:
         return predicted, np.ones(prior.shape[0], dtype=np.float64)
     posterior, applied = _update(predicted, likelihood)
-    if not applied:
+    if applied is None:
         return posterior, np.ones(prior.shape[0], dtype=np.float64)
-    return posterior, likelihood / float(likelihood.max())
+    return posterior, applied
 
 
 def predict(belief: ArrayLike, matrix: ArrayLike) -> FloatArray:
