@@ -35,7 +35,7 @@ class Summary:
         self.rooms: tuple[str, ...] = ()
         self.truth: list[int | None] = []
         self.indices: list[int] = []  #: the replay frame index of each frame kept
-        self.drive: list[str] = []
+        self.drive: list[tuple[int, str]] = []  #: (log, sequence) of each frame kept
         self.skipped = 0
         self.streams: dict[str, dict[int, int]] = {s: {} for s in STREAMS}
         self.extra: dict[str, object] = {}
@@ -48,7 +48,7 @@ class Summary:
     def frame(self, result: FrameResult) -> None:
         self.truth.append(result.truth)
         self.indices.append(result.frame)
-        self.drive.append(f"{result.log}/{result.sequence}")
+        self.drive.append((result.log, result.sequence))
         self.skipped += result.skipped is not None
         self.streams["per_frame"][result.frame] = result.decision
         self.streams["accepted"][result.frame] = result.accepted_decision
@@ -58,9 +58,9 @@ class Summary:
         self.streams["lagged"][result.frame] = result.decision
 
     def smoothed(self, result: SmoothedResult) -> None:
-        for i, d, v in zip(result.indices, result.decisions, result.viterbi, strict=True):
-            self.streams["smoothed"][int(i)] = int(d)
-            self.streams["viterbi"][int(i)] = int(v)
+        indices = result.indices.tolist()
+        self.streams["smoothed"].update(zip(indices, result.decisions.tolist(), strict=True))
+        self.streams["viterbi"].update(zip(indices, result.viterbi.tolist(), strict=True))
 
     def finish(self, summary: dict[str, object]) -> None:
         self.extra.update(summary)
@@ -76,19 +76,19 @@ class Summary:
         n = len(self.truth)
         labelled = np.array([t is not None for t in self.truth], dtype=bool)
         truth = np.array([UNKNOWN if t is None else t for t in self.truth], dtype=np.int64)
+        ids: dict[tuple[int, str], int] = {}
+        drive = np.array([ids.setdefault(key, len(ids)) for key in self.drive], dtype=np.int64)
+        decided = {s: self.decisions(s) for s in STREAMS if self.streams[s]}
         out: dict[str, object] = {
             "frames": n,
             "labelled": int(labelled.sum()),
             "skipped": self.skipped,
             "rooms": list(self.rooms),
         }
-        changes: dict[str, float | None] = {"truth": _changes(truth, self.drive, labelled)}
+        changes: dict[str, float | None] = {"truth": _changes(truth, drive, labelled)}
         accuracy: dict[str, float | None] = {}
-        for stream in STREAMS:
-            if not self.streams[stream]:
-                continue
-            d = self.decisions(stream)
-            changes[stream] = _changes(d, self.drive, np.ones(n, dtype=bool))
+        for stream, d in decided.items():
+            changes[stream] = _changes(d, drive, np.ones(n, dtype=bool))
             if not labelled.any():
                 continue
             if stream == "accepted":
@@ -100,11 +100,11 @@ class Summary:
         if labelled.any():
             out["accuracy"] = accuracy
             out["recall"] = {
-                stream: _recall(self.decisions(stream), truth, labelled, self.rooms)
+                stream: _recall(decided[stream], truth, labelled, self.rooms)
                 for stream in ("per_frame", "filtered")
             }
             out["confusion"] = {
-                stream: _confusion(self.decisions(stream), truth, labelled, len(self.rooms))
+                stream: _confusion(decided[stream], truth, labelled, len(self.rooms))
                 for stream in ("per_frame", "filtered")
             }
         out["room_changes_per_100_frames"] = changes
@@ -115,19 +115,17 @@ class Summary:
         return json.dumps(self.figures(), indent=2, sort_keys=True)
 
 
-def _changes(d: NDArray[np.int64], drive: list[str], keep: NDArray[np.bool_]) -> float | None:
-    """Decision changes per 100 frames, within drives, over the frames in ``keep``."""
-    n = int(keep.sum())
-    if n == 0:
+def _changes(
+    d: NDArray[np.int64], drive: NDArray[np.int64], keep: NDArray[np.bool_]
+) -> float | None:
+    """Decision changes per 100 frames, within drives (``drive``: one id per drive), between
+    consecutive frames of those in ``keep``."""
+    kept = np.flatnonzero(keep)
+    if kept.size == 0:
         return None
-    count = 0
-    last: tuple[str, int] | None = None
-    for i in np.flatnonzero(keep):
-        here = (drive[i], int(d[i]))
-        if last is not None and last[0] == here[0] and last[1] != here[1]:
-            count += 1
-        last = here
-    return 100.0 * count / n
+    earlier, later = kept[:-1], kept[1:]
+    count = int(np.count_nonzero((drive[later] == drive[earlier]) & (d[later] != d[earlier])))
+    return 100.0 * count / kept.size
 
 
 def _recall(
@@ -151,9 +149,9 @@ def _confusion(
 ) -> list[list[int]]:
     """Rows: true room (a last row for rooms the model does not know); columns: decided
     room (a last column for no decision)."""
-    m = np.zeros((n_rooms + 1, n_rooms + 1), dtype=np.int64)
-    for t, x in zip(truth[labelled], d[labelled], strict=True):
-        m[t if t != UNKNOWN else n_rooms, x if x != UNKNOWN else n_rooms] += 1
+    t, x = truth[labelled], d[labelled]
+    cells = np.where(t != UNKNOWN, t, n_rooms) * (n_rooms + 1) + np.where(x != UNKNOWN, x, n_rooms)
+    m = np.bincount(cells, minlength=(n_rooms + 1) ** 2).reshape(n_rooms + 1, n_rooms + 1)
     return [[int(v) for v in row] for row in m]
 
 
