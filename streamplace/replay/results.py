@@ -27,7 +27,9 @@ from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 from mcap.writer import CompressionType, Writer
+from numpy.typing import NDArray
 
 from streamplace import __version__
 from streamplace.atomic import atomic_file, check_output
@@ -44,6 +46,9 @@ TOPICS = {
     "/place/smoothed": "Smoothed",
 }
 _CHUNK_SIZE = 256 * 1024
+#: Every message's JSON: compact, keys sorted. Built once (``json.dumps`` with these
+#: options builds a new encoder for every call).
+_ENCODER = json.JSONEncoder(separators=(",", ":"), sort_keys=True)
 
 
 def _schema(name: str) -> bytes:
@@ -56,8 +61,8 @@ def _schema(name: str) -> bytes:
     ).encode()
 
 
-def _floats(values: Any) -> list[float]:
-    return [round(float(v), 9) for v in values]
+def _floats(values: NDArray[np.float64]) -> list[float]:
+    return [round(v, 9) for v in values.tolist()]
 
 
 class ResultsWriter:
@@ -91,7 +96,7 @@ class ResultsWriter:
 
     def _add(self, topic: str, time_ns: int, frame: int, doc: dict[str, object]) -> None:
         assert self._writer is not None, "use ResultsWriter as a context manager"
-        data = json.dumps(doc, separators=(",", ":"), sort_keys=True).encode()
+        data = _ENCODER.encode(doc).encode()
         self._writer.add_message(self._channels[topic], time_ns, data, time_ns, frame)
 
     # ---------------------------------------------------------------- the Sink protocol
@@ -154,23 +159,21 @@ class ResultsWriter:
 
     def smoothed(self, r: SmoothedResult) -> None:
         rows: Iterator[tuple[Any, ...]] = zip(
-            r.indices, r.log_times_ns, r.beliefs, r.decisions, r.viterbi, strict=True
+            r.indices.tolist(),
+            r.log_times_ns.tolist(),
+            r.beliefs,
+            r.decisions.tolist(),
+            r.viterbi.tolist(),
+            strict=True,
         )
         for frame, time_ns, belief, decision, path in rows:
             self._add(
                 "/place/smoothed",
-                int(time_ns),
-                int(frame),
-                {
-                    "frame": int(frame),
-                    "belief": _floats(belief),
-                    "decision": int(decision),
-                    "viterbi": int(path),
-                },
+                time_ns,
+                frame,
+                {"frame": frame, "belief": _floats(belief), "decision": decision, "viterbi": path},
             )
 
     def finish(self, summary: dict[str, object]) -> None:
         assert self._writer is not None
-        self._writer.add_metadata(
-            SUMMARY_METADATA, {"json": json.dumps(summary, sort_keys=True)}
-        )
+        self._writer.add_metadata(SUMMARY_METADATA, {"json": json.dumps(summary, sort_keys=True)})
