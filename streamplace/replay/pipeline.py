@@ -16,8 +16,9 @@ Per frame (thesis §5.4-5.5, and eq. 2.7 for the filter):
 
 The belief resets at each drive (sequence) boundary. Frames are batched through the DBN
 (each frame's posterior is the same alone or in a batch: the DBN and softmax act row by
-row); everything after the posterior runs frame by frame. Message time drives every
-computation; with ``rate`` the wall clock only paces the output.
+row); so are the decisions, the rejection and the likelihoods (in fixed blocks, the same
+for any batch). The filter runs frame by frame. Message time drives every computation;
+with ``rate`` the wall clock only paces the output.
 """
 
 from __future__ import annotations
