@@ -19,11 +19,11 @@ model.Calibration`):
   (``b = 1``, Bayes' rule for a calibrated posterior) a flat posterior is evidence for the
   rarest rooms, and wherever the fit wants a high T the filter then drifts into them. On the
   procedural labs twin3, twin5, twin7 and twin11 (trained on seq1_cloudy1, replayed on the
-  cloudy and sunny drives of K=2 with the default settings), the fit with ``b = 1`` chose
-  T = 2 to 4.5 and the filter gained 1.6 points over per-frame accuracy in the mean (lost 8
-  at worst), the smoother 8.4; fitted jointly it chose T = 7 to 11 with b = 1/8 to 3/8, and
-  the filter gained 10.5 in the mean (lost 1.7 at worst), the smoother 18.0, with filtered
-  room changes falling from 4.1 to 1.9 times the truth's. The filter so fitted is slow to
+  cloudy and sunny drives of K=2, ``run_demo(DemoConfig(lab_seed=N))``), the fit with
+  ``b = 1`` chose T = 2 to 4.5 and the filter gained 1.6 points over per-frame accuracy in
+  the mean (lost 8 at worst), the smoother 8.4; fitted jointly it chose T = 7 to 11 with
+  b = 1/8 to 1/2, and the filter gained 10.6 in the mean (lost 1.6 at worst), the smoother
+  18.0, with filtered room changes falling from 4.1 to 2.0 times the truth's. The filter so fitted is slow to
   follow the classifier: it rides out runs of wrong frames, and trails true room changes;
 - **the transitions**, counted frame to frame on all training label sequences (never across
   sequences), with the room prior, the median frame interval and odometry step.
