@@ -122,7 +122,7 @@ def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.in
     if cal is None:
         raise ModelError(
             f"{where}: model has no calibration for the Bayes filter; train it with "
-            "`streamplace train` (model format 2)"
+            "`streamplace train` (model format 2 or later)"
         )
     if cal.held_out == 0:
         held[:] = False
