@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from streamplace.classifier.calibrate import BLOCK, EVERY, MIN_FRAMES, filter_nll, held_out
+from streamplace.classifier.calibrate import (
+    BLOCK,
+    EVERY,
+    MIN_FRAMES,
+    PRIOR_EXPONENTS,
+    TEMPERATURES,
+    calibrate,
+    filter_nll,
+    held_out,
+)
 from streamplace.classifier.trainingset import TrainingSet
-from streamplace.temporal import uniform_stay
+from streamplace.temporal import Transitions, uniform_stay
 
 
 def data_of(sequences: list[tuple[str, int]]) -> TrainingSet:
@@ -66,3 +75,55 @@ def test_dividing_a_flat_posterior_by_the_whole_prior_drifts_to_rare_rooms() -> 
     none = filter_nll(post, truth, runs, trans, 8.0, 0.0)
     assert none < whole
     assert filter_nll(post, truth, runs, trans, 8.0) == whole  # b = 1 is the default
+
+
+class Leaning:
+    """A stand-in classifier: a posterior that leans a little to the true room."""
+
+    def __init__(self, labels: tuple[str, ...], truth: np.ndarray) -> None:
+        self.labels = labels
+        self.truth = truth
+
+    def posterior(self, pixels: np.ndarray) -> np.ndarray:
+        rows = pixels[:, 0].astype(np.int64)  # each row's pixel 0 holds its frame index
+        r = len(self.labels)
+        post = np.full((rows.size, r), 1.0 / r)
+        if r > 1:
+            post[np.arange(rows.size), self.truth[rows]] += 0.3
+            post /= post.sum(axis=1, keepdims=True)
+        return post
+
+
+def leaning_data(rooms: tuple[str, ...]) -> TrainingSet:
+    pixels = np.zeros((len(rooms), 768), np.float32)
+    pixels[:, 0] = np.arange(len(rooms))
+    return TrainingSet(pixels, rooms, ("lab/seq1_cloudy1",) * len(rooms), 0)
+
+
+def test_calibrate_stores_the_best_temperature_and_prior_exponent_of_the_grid() -> None:
+    # a common room and two rare ones, and a classifier that says little
+    rooms = tuple(["CR"] * 40 + ["PA"] * 10 + ["CR"] * 40 + ["TL"] * 10 + ["CR"] * 50)
+    data = leaning_data(rooms)
+    labels = ("CR", "PA", "TL")
+    truth = np.array([labels.index(r) for r in rooms])
+    model = Leaning(labels, truth)
+    held = held_out(data)
+    cal = calibrate(model, data, held)  # type: ignore[arg-type]
+    assert cal.held_out == int(held.sum())
+    trans = Transitions(cal.transitions, cal.prior, cal.step_seconds)
+    post = model.posterior(data.pixels[held])
+    runs = [slice(k, k + BLOCK) for k in range(0, int(held.sum()), BLOCK)]
+    losses = {
+        (float(t), float(b)): filter_nll(post, truth[held], runs, trans, float(t), float(b))
+        for t in TEMPERATURES
+        for b in PRIOR_EXPONENTS
+    }
+    best = min(losses.values())
+    assert losses[(cal.temperature, cal.prior_exponent)] == best
+    assert cal.prior_exponent < 1.0  # dividing by the whole prior would favour PA and TL
+
+
+def test_calibrate_keeps_t_and_b_at_1_when_nothing_tells_them_apart() -> None:
+    data = leaning_data(("CR",) * 150)  # one room: every likelihood is the same
+    cal = calibrate(Leaning(("CR",), np.zeros(150, np.int64)), data, held_out(data))  # type: ignore[arg-type]
+    assert (cal.temperature, cal.prior_exponent) == (1.0, 1.0)

@@ -6,6 +6,7 @@ import dataclasses
 import json
 import os
 import re
+import warnings
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -438,6 +439,17 @@ def test_version_2_file_loads_with_the_whole_prior_divided_out(
     assert cal.temperature == 4.0
 
 
+def test_version_2_file_with_a_prior_exponent_is_refused(tmp_path: Path, trained: Trained) -> None:
+    model = calibrated(trained[0], 0.5)
+    meta = {**model_metadata(model), "format_version": "2"}
+    tensors = model_tensors(model)
+    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
+    path = tmp_path / "v2b.safetensors"
+    path.write_bytes(serialize(tensors, meta))
+    with pytest.raises(ModelError, match=re.escape("unknown settings ['prior_exponent']")):
+        load_model(path)
+
+
 @pytest.mark.parametrize(("value", "message"), [(1.5, "prior_exponent must be in"), (None, "")])
 def test_bad_prior_exponent_is_refused(
     tmp_path: Path, trained: Trained, value: float | None, message: str
@@ -457,4 +469,22 @@ def test_bad_prior_exponent_is_refused(
     path.write_bytes(serialize(tensors, meta))
     with pytest.raises(ModelError, match=re.escape(message)) as info:
         load_model(path)
+    assert str(path) in str(info.value)
+
+
+@pytest.mark.parametrize("zeroed", ["calibration.prior", "calibration.transitions"])
+def test_all_zero_calibration_tensors_are_refused_without_warnings(
+    tmp_path: Path, trained: Trained, zeroed: str
+) -> None:
+    model = calibrated(trained[0], 1.0)
+    tensors = model_tensors(model)
+    tensors[zeroed] = np.zeros_like(tensors[zeroed])
+    meta = dict(model_metadata(model))
+    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
+    path = tmp_path / "zero.safetensors"
+    path.write_bytes(serialize(tensors, meta))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's divide warnings would print before the line
+        with pytest.raises(ModelError, match="model calibration is invalid") as info:
+            load_model(path)
     assert str(path) in str(info.value)

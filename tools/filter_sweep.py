@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,12 +38,25 @@ from streamplace.replay import FrameResult, LaggedResult, ReplayInfo, SmoothedRe
 TARGETS = {"filtered": 5.0, "smoothed": 8.0, "lag_gap": 1.5, "changes": 3.0}
 
 
-def error_runs(per_frame: NDArray[np.int64], truth: NDArray[np.int64]) -> NDArray[np.int64]:
-    """Lengths of the runs of consecutive frames whose per-frame decision is wrong."""
-    wrong = np.concatenate([[False], per_frame != truth, [False]]).astype(np.int8)
-    edges = np.flatnonzero(np.diff(wrong))
-    runs: NDArray[np.int64] = (edges[1::2] - edges[0::2]).astype(np.int64)
-    return runs
+def error_runs(
+    per_frame: NDArray[np.int64], truth: NDArray[np.int64], drive: NDArray[np.int64]
+) -> NDArray[np.int64]:
+    """Lengths of the runs of consecutive labelled frames of one drive whose per-frame
+    decision is wrong (truth -1: no label, which ends a run)."""
+    out: list[int] = []
+    length = 0
+    for k in range(len(truth)):
+        if k and drive[k] != drive[k - 1] and length:
+            out.append(length)
+            length = 0
+        if truth[k] >= 0 and per_frame[k] != truth[k]:
+            length += 1
+        elif length:
+            out.append(length)
+            length = 0
+    if length:
+        out.append(length)
+    return np.array(out, dtype=np.int64)
 
 
 class _Decisions:
@@ -51,6 +65,7 @@ class _Decisions:
     def __init__(self) -> None:
         self.per_frame: list[int] = []
         self.truth: list[int] = []
+        self.drive: list[str] = []
 
     def start(self, info: ReplayInfo) -> None:
         pass
@@ -58,6 +73,7 @@ class _Decisions:
     def frame(self, result: FrameResult) -> None:
         self.per_frame.append(result.decision)
         self.truth.append(-1 if result.truth is None else result.truth)
+        self.drive.append(result.sequence)
 
     def lagged(self, result: LaggedResult) -> None:
         pass
@@ -69,7 +85,7 @@ class _Decisions:
         pass
 
 
-def main() -> None:
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("model", type=Path)
     parser.add_argument("logs", type=Path, nargs="+")
@@ -83,16 +99,34 @@ def main() -> None:
 
     torch.set_flush_denormal(True)
     torch.set_num_threads(1)
+    from streamplace.console import guarded
+
+    return guarded(lambda: sweep(args))
+
+
+def sweep(args: argparse.Namespace) -> int:
+    from streamplace.errors import UsageError
     from streamplace.replay import ReplayConfig, run_replay
 
-    temperatures = [float(t) for t in args.temperatures.split(",")]
-    exponents = [float(b) for b in args.prior_exponents.split(",")]
-    kinds = args.transitions.split(",")
+    try:
+        temperatures = [float(t) for t in args.temperatures.split(",")]
+        exponents = [float(b) for b in args.prior_exponents.split(",")]
+        kinds = args.transitions.split(",")
+        for kind in kinds:
+            if kind != "learned":
+                float(kind)  # a stay probability
+    except ValueError as exc:
+        raise UsageError(f"a sweep list holds something other than numbers ({exc})") from None
     for log in args.logs:
         decisions = _Decisions()
         run_replay([log], args.model, ReplayConfig(lag=args.lag), sinks=[decisions])
         per_frame, truth = np.array(decisions.per_frame), np.array(decisions.truth)
-        runs = error_runs(per_frame[truth >= 0], truth[truth >= 0])
+        if not (truth >= 0).any():
+            print(f"\n{log.name}: no labelled frames; nothing to score")
+            continue
+        ids: dict[str, int] = {}
+        drive = np.array([ids.setdefault(d, len(ids)) for d in decisions.drive])
+        runs = error_runs(per_frame, truth, drive)
         total = max(int(runs.sum()), 1)
         print(
             f"\n{log.name}: {int(runs.sum())} per-frame errors in {runs.size} runs; "
@@ -140,13 +174,14 @@ def main() -> None:
             print(
                 f"{t:>5g} {b:>5g} {kind:>11} {'on' if odometry else 'off':>4}  "
                 f"{gain['filtered']:+7.1f} {gain['lagged']:+5.1f} {gain['smoothed']:+8.1f}"
-                f"  {ratio:6.1f}x  {''.join(met) or '-'}"
+                f"  {'-' if ratio != ratio else f'{ratio:.1f}x':>7}  {''.join(met) or '-'}"
             )
         print(
             f"per frame {base:.1f}%; best filtered gain {best['filtered']:+.1f}, "
             f"best smoothed gain {best['smoothed']:+.1f} over the sweep"
         )
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -23,15 +23,14 @@ model.Calibration`):
   ``b = 1`` chose T = 2 to 4.5 and the filter gained 1.6 points over per-frame accuracy in
   the mean (lost 8 at worst), the smoother 8.4; fitted jointly it chose T = 7 to 11 with
   b = 1/8 to 1/2, and the filter gained 10.6 in the mean (lost 1.6 at worst), the smoother
-  18.0, with filtered room changes falling from 4.1 to 2.0 times the truth's. The filter so fitted is slow to
-  follow the classifier: it rides out runs of wrong frames, and trails true room changes;
+  18.0, with filtered room changes falling from 4.1 to 2.0 times the truth's. The filter so
+  fitted is slow to follow the classifier: it rides out runs of wrong frames, and trails
+  true room changes;
 - **the transitions**, counted frame to frame on all training label sequences (never across
   sequences), with the room prior, the median frame interval and odometry step.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -50,10 +49,10 @@ from streamplace.temporal import (
 BLOCK = 10
 #: ... and one block in this many is held out (20% of the frames).
 EVERY = 5
-#: Fewer labelled frames than this are all used for training, with temperature 1.
+#: Fewer labelled frames than this are all used for training, with T = 1 and b = 1.
 MIN_FRAMES = 100
-#: The temperatures tried, log-spaced by 2^(1/6) (T = 1 is the softmax as it is) ...
-TEMPERATURES = np.exp(np.linspace(math.log(0.5), math.log(32.0), 37))
+#: The temperatures tried, 0.5 to 32 in steps of 2^(1/6) (T = 1 is the softmax as it is) ...
+TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
 #: ... and the prior exponents, with every temperature (b = 1: divide by the whole prior).
 PRIOR_EXPONENTS = np.linspace(0.0, 1.0, 9)
 
@@ -105,7 +104,8 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
         runs = _runs(np.flatnonzero(held), data.sequences)
         grid = [(float(t), float(b)) for t in TEMPERATURES for b in PRIOR_EXPONENTS]
         losses = [filter_nll(posterior, y[held], runs, trans, t, b) for t, b in grid]
-        temperature, exponent = grid[int(np.argmin(losses))]  # the first of equal losses
+        if np.ptp(losses) > 0:  # else nothing to tell the settings apart: keep T = b = 1
+            temperature, exponent = grid[int(np.argmin(losses))]  # the first of equal ones
     return Calibration(
         temperature=temperature,
         prior_exponent=exponent,

@@ -37,7 +37,7 @@ class Calibration:
     transitions: NDArray[np.float64]  #: (R, R) P(room j at t | room i at t-1), rows sum to 1
     step_seconds: float  #: the median interval between training frames
     step_metres: float | None  #: the median odometry distance between them (None: no odometry)
-    held_out: int  #: training frames the temperature was fitted on
+    held_out: int  #: training frames the temperature and prior exponent were fitted on
     prior_exponent: float = 1.0  #: the likelihood divides by prior ** prior_exponent
 
     def __post_init__(self) -> None:

@@ -273,10 +273,13 @@ def _calibration(
     prior = take("calibration.prior", (rooms,)).astype(np.float64)
     trans = take("calibration.transitions", (rooms, rooms)).astype(np.float64)
     try:
+        with np.errstate(divide="raise", invalid="raise"):  # an all-zero prior or row
+            prior = prior / prior.sum()
+            trans = trans / trans.sum(axis=1, keepdims=True)
         return Calibration(
             temperature=float(doc["temperature"]),
-            prior=prior / prior.sum(),
-            transitions=trans / trans.sum(axis=1, keepdims=True),
+            prior=prior,
+            transitions=trans,
             step_seconds=float(doc["step_seconds"]),
             step_metres=None if metres is None else float(metres),
             held_out=held,

@@ -67,7 +67,8 @@ def train_model(
     told what was read before training starts.
 
     With ``calibrated``, a fifth of the frames (:func:`~streamplace.classifier.calibrate.
-    held_out`) are held out of the fit, the Bayes filter's temperature is fitted on them and
+    held_out`) are held out of the fit, the Bayes filter's temperature and prior exponent are
+    fitted on them and
     its transitions on all labels (:mod:`streamplace.classifier.calibrate`)."""
     out = Path(output)
     check_output(out, force=force)

@@ -122,7 +122,7 @@ class EvaluateConfig:
 
     def replay_config(self) -> ReplayConfig:
         """The replay of every test run: rejection, learned transitions, the model's
-        calibrated temperature, fixed lag and offline smoothing."""
+        calibrated temperature and prior exponent, fixed lag and offline smoothing."""
         return ReplayConfig(threshold=self.threshold, lag=self.lag, smooth=True)
 
     def baseline_config(self) -> BaselineConfig:

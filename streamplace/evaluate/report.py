@@ -161,6 +161,10 @@ def _temperature(value: object) -> str:
     return f"{value:.2f}" if isinstance(value, float) else "-"
 
 
+def _exponent(value: object) -> str:
+    return f"{value:.3g}" if isinstance(value, float) else "-"
+
+
 def _points(value: float | None) -> str:
     return f"{100 * value:+.1f} points" if value is not None else "-"
 
@@ -506,7 +510,7 @@ def write_report(
             f"{r['labelled']} | {pct(soft['accuracy'])} | {pct(soft['accuracy_accepted'])} | "
             f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
             f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} | "
-            f"{_temperature(r.get('temperature'))} | {_temperature(r.get('prior_exponent'))} |"
+            f"{_temperature(r.get('temperature'))} | {_exponent(r.get('prior_exponent'))} |"
         )
     lines += [
         "",

@@ -3,7 +3,8 @@ into sinks (:mod:`.frames` holds the contract between them).
 
 - :mod:`.source`: the frames of logs, lazily, clipped, truncated files included;
 - :mod:`.pipeline`: :func:`replay` and its :class:`ReplayConfig`;
-- :mod:`.summary`: the figures (accuracy per stream, acceptance, recall, confusion, changes);
+- :mod:`.summary`: the figures (accuracy per stream, acceptance, recall, confusion, changes,
+  the delay at true room changes);
 - :mod:`.results`: the results MCAP log.
 """
 

@@ -9,11 +9,16 @@ Streams: ``per_frame`` (argmax of the posterior, thesis Table 5.1 without thresh
 frame (a room the model does not know is always wrong) except for ``accepted``, which counts
 the accepted ones; a skipped frame is wrong per frame.
 
-Delay at room changes: for each change of the true room within a drive, at frame t into
-room r, the message time from t to the first frame at which the stream decides r while
-the truth still says r. A change the stream never follows before the truth moves on is
-*missed*. ``delay_at_room_changes`` gives, per stream, the number of true changes, the
-missed ones and the median delay in seconds of the others (None without any). A filter that
+Delay at room changes: for each change of the true room between two consecutive labelled
+frames of a drive, at frame t into a room r the model knows, the message time from t to
+the first frame at which the stream decides r while the truth still says r. A change the
+stream never follows before the truth moves on (or a frame goes unlabelled) is *missed*.
+Changes into rooms the model does not know, and across unlabelled frames, are not counted
+(so ``changes`` may be fewer than the truth's room changes). ``delay_at_room_changes``
+gives, for every stream but ``accepted``, the number of changes, the missed ones and the
+median delay in seconds of the others (None without any). The delay is on the timeline of
+the frames answered: a fixed-lag answer is only known ``lag`` seconds after its frame, and
+a smoothed one at the end of the drive. A filter that
 rides out runs of wrong frames trails true changes: the two are one trade (Shkurti 2013
 sec. 2.2: a causal filter cannot tell them apart before the run ends).
 """
@@ -166,7 +171,7 @@ def _delays(
         k = t
         while k < n and drive[k] == drive[t] and labelled[k] and truth[k] == room:
             if d[k] == room:
-                delays.append((times_ns[k] - times_ns[t]) * 1e-9)
+                delays.append((times_ns[k] - times_ns[t]) / 1e9)
                 break
             k += 1
         else:  # the dwell ended (another room, drive or an unlabelled frame) first

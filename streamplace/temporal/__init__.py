@@ -13,7 +13,9 @@ Contract, in order of use:
    :func:`forward_filter`, :func:`forward_backward`, :func:`viterbi`.
 
 Beliefs are always finite (R,) distributions. Everything is pure numpy, deterministic, and
-never reads the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`.
+never reads the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`
+(except the likelihood given to ``FixedLagSmoother.push_unchecked``, which its caller
+vouches for).
 """
 
 from streamplace.temporal.bayes import BayesFilter, predict, update

@@ -19,6 +19,12 @@ frames). Memory holds only the frames whose window is open: lag / frame interval
 (in buffers a few times that size, reused from frame to frame).
 Frame indices count from 0 in each sequence (after construction, :meth:`reset` or
 :meth:`flush`).
+
+Checks: :meth:`FixedLagSmoother.push` checks every argument (a bad one raises
+:class:`~streamplace.errors.UsageError`). :meth:`FixedLagSmoother.push_unchecked` does not
+check the likelihood: for a caller that makes it with
+:func:`~streamplace.temporal.calibration.likelihood` (the replay), a negative or non-finite
+one breaks the belief's guarantee.
 """
 
 from __future__ import annotations

@@ -83,7 +83,12 @@ def test_results_log_aligns_with_the_input_and_names_model_and_settings(lab, tmp
     results = meta["streamplace.results"]
     assert json.loads(results["rooms"]) == list(load_model(model).labels)
     assert len(results["model_sha256"]) == 64
-    assert json.loads(results["settings"])["threshold"] == 0.55
+    settings = json.loads(results["settings"])
+    assert settings["threshold"] == 0.55
+    cal = load_model(model).calibration
+    assert cal is not None
+    assert settings["temperature_used"] == cal.temperature
+    assert settings["prior_exponent_used"] == cal.prior_exponent
     by_topic: dict[str, list] = {}
     for _, channel, message in messages:
         by_topic.setdefault(channel.topic, []).append(message)
@@ -292,6 +297,8 @@ def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None
         ({"lag": -1.0}, "--lag must be"),
         ({"rate": 0.0}, "--rate must be positive"),
         ({"temperature": float("nan")}, "--temperature must be positive"),
+        ({"prior_exponent": 1.5}, "--prior-exponent must be in [0, 1]"),
+        ({"prior_exponent": float("nan")}, "--prior-exponent must be in [0, 1]"),
         ({"start": float("nan")}, "--start must be a finite number"),
         ({"start": 5.0, "end": 2.0}, "--end (2.0) must be after --start (5.0)"),
         ({"max_frames": 0}, "--max-frames must be at least 1"),
@@ -355,3 +362,18 @@ def test_filtered_lagged_and_smoothed_answers_follow_the_equations(lab) -> None:
             assert np.allclose(r.belief, filtered[k], atol=1e-9)
             assert np.allclose(lagged[r.frame], filtered[k], atol=1e-9)  # lag 0: the filter
             assert np.allclose(smoothed[r.frame], marginals[k], atol=1e-9)
+
+
+def test_explicit_temperature_and_prior_exponent_override_the_models(lab) -> None:
+    _, model = lab
+    loaded = load_model(model)
+    assert loaded.calibration is not None
+    _, stored = transitions_for(loaded, ReplayConfig())
+    assert stored == (loaded.calibration.temperature, loaded.calibration.prior_exponent)
+    _, given = transitions_for(loaded, ReplayConfig(temperature=3.0, prior_exponent=0.0))
+    assert given == (3.0, 0.0)
+    # the override changes the filter's answers, not the classifier's
+    _, a = run_replay([lab[0]], model, ReplayConfig(prior_exponent=0.0, temperature=16.0))
+    _, b = run_replay([lab[0]], model, ReplayConfig(prior_exponent=1.0, temperature=16.0))
+    assert a["accuracy"]["per_frame"] == b["accuracy"]["per_frame"]
+    assert a["accuracy"]["filtered"] != b["accuracy"]["filtered"]

@@ -105,7 +105,7 @@ def test_zero_lag_equals_the_forward_filter(case):
 
 
 @SETTINGS
-@given(stream(), st.sampled_from([0.3, 0.61, 1.0, 5.0, 45.0]))
+@given(stream(max_frames=40), st.sampled_from([0.3, 0.61, 1.0, 5.0, 45.0]))
 def test_each_decision_uses_exactly_its_lag_window(case, lag):
     model, frames = case
     out, _, _ = run(model, frames, lag)
@@ -176,3 +176,22 @@ def test_time_must_increase():
     smoother.push(1.0, None)
     with pytest.raises(UsageError, match="increase"):
         smoother.push(1.0, None)
+
+
+@SETTINGS
+@given(stream(max_frames=60), st.sampled_from([0.61, 5.0, 45.0, math.inf]))
+def test_long_windows_equal_forward_backward_and_unchecked_pushes_equal_checked(case, lag):
+    # windows longer than the smoother's first buffers: they grow and are compacted
+    model, frames = case
+    out, _, _ = run(model, frames, lag)
+    trusted = FixedLagSmoother(model, lag)
+    got = {}
+    for t, lik, moved in frames:
+        vouched = None if lik is None else np.asarray(lik, dtype=np.float64)
+        got.update(trusted.push_unchecked(t, vouched, moved))
+    got.update(trusted.flush())
+    for i in range(len(frames)):
+        assert np.array_equal(got[i], out[i])
+    if lag == math.inf:
+        expected = batch(model, frames)
+        assert np.allclose(np.array([out[i] for i in range(len(frames))]), expected, atol=1e-12)
