@@ -33,56 +33,21 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.replay import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
-
 TARGETS = {"filtered": 5.0, "smoothed": 8.0, "lag_gap": 1.5, "changes": 3.0}
 
 
-def error_runs(
-    per_frame: NDArray[np.int64], truth: NDArray[np.int64], drive: NDArray[np.int64]
-) -> NDArray[np.int64]:
-    """Lengths of the runs of consecutive labelled frames of one drive whose per-frame
-    decision is wrong (truth -1: no label, which ends a run)."""
+def error_runs(wrong: NDArray[np.bool_], drive: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Lengths of the runs of consecutive ``wrong`` frames within one drive."""
     out: list[int] = []
     length = 0
-    for k in range(len(truth)):
-        if k and drive[k] != drive[k - 1] and length:
+    for k in range(len(wrong)):
+        if length and (not wrong[k] or drive[k] != drive[k - 1]):
             out.append(length)
             length = 0
-        if truth[k] >= 0 and per_frame[k] != truth[k]:
-            length += 1
-        elif length:
-            out.append(length)
-            length = 0
+        length += bool(wrong[k])
     if length:
         out.append(length)
     return np.array(out, dtype=np.int64)
-
-
-class _Decisions:
-    """A sink that keeps the per-frame decisions and the truth, in frame order."""
-
-    def __init__(self) -> None:
-        self.per_frame: list[int] = []
-        self.truth: list[int] = []
-        self.drive: list[str] = []
-
-    def start(self, info: ReplayInfo) -> None:
-        pass
-
-    def frame(self, result: FrameResult) -> None:
-        self.per_frame.append(result.decision)
-        self.truth.append(-1 if result.truth is None else result.truth)
-        self.drive.append(result.sequence)
-
-    def lagged(self, result: LaggedResult) -> None:
-        pass
-
-    def smoothed(self, result: SmoothedResult) -> None:
-        pass
-
-    def finish(self, summary: dict[str, object]) -> None:
-        pass
 
 
 def main() -> int:
@@ -106,7 +71,7 @@ def main() -> int:
 
 def sweep(args: argparse.Namespace) -> int:
     from streamplace.errors import UsageError
-    from streamplace.replay import ReplayConfig, run_replay
+    from streamplace.replay import ReplayConfig, Summary, run_replay
 
     try:
         temperatures = [float(t) for t in args.temperatures.split(",")]
@@ -118,15 +83,16 @@ def sweep(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UsageError(f"a sweep list holds something other than numbers ({exc})") from None
     for log in args.logs:
-        decisions = _Decisions()
-        run_replay([log], args.model, ReplayConfig(lag=args.lag), sinks=[decisions])
-        per_frame, truth = np.array(decisions.per_frame), np.array(decisions.truth)
-        if not (truth >= 0).any():
+        summary = Summary()
+        run_replay([log], args.model, ReplayConfig(lag=args.lag), sinks=[summary])
+        labelled = np.array([t is not None for t in summary.truth], dtype=bool)
+        if not labelled.any():
             print(f"\n{log.name}: no labelled frames; nothing to score")
             continue
-        ids: dict[str, int] = {}
-        drive = np.array([ids.setdefault(d, len(ids)) for d in decisions.drive])
-        runs = error_runs(per_frame, truth, drive)
+        truth = np.array([-1 if t is None else t for t in summary.truth], dtype=np.int64)
+        ids: dict[tuple[int, str], int] = {}
+        drive = np.array([ids.setdefault(d, len(ids)) for d in summary.drive], dtype=np.int64)
+        runs = error_runs(labelled & (summary.decisions("per_frame") != truth), drive)
         total = max(int(runs.sum()), 1)
         print(
             f"\n{log.name}: {int(runs.sum())} per-frame errors in {runs.size} runs; "
