@@ -397,7 +397,7 @@ def evaluate(
                 "model_source": cell.source,
                 "model_seconds": cell.train_seconds,
             }
-            missing: list[tuple[Run, Path]] = []
+            missing: list[tuple[Run, str, Path]] = []
             for test in cell.column.tests:
                 key = cache_key(
                     {
@@ -419,13 +419,11 @@ def evaluate(
                     work.tests_reused += 1
                     tell("test", "cache", f"reused the results of {cell.label} on {test.key}")
                 else:
-                    missing.append((test, path))
+                    missing.append((test, digest(test.log), path))
             if not missing:
                 return
             task = TestTask(
-                label=cell.label,
                 model=cell.model,
-                model_sha256=cell.model_sha256,
                 train=train,
                 tests=tuple(missing),
                 baselines=config.baselines,
@@ -480,7 +478,6 @@ def evaluate(
                 submit_tests(cell)
                 return
             task = TrainTask(
-                label=cell.label,
                 features=cell.features,
                 run=train,
                 dbn_config=config.dbn_config(norm),

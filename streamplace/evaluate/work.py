@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from streamplace.classifier.baselines import BaselineConfig, fit_baseline
 from streamplace.classifier.calibrate import calibrate, held_out
 from streamplace.classifier.dbn import DBN, DBNConfig
-from streamplace.classifier.features import TINY_PIXELS, tiny_image
+from streamplace.classifier.features import TINY_PIXELS
 from streamplace.classifier.model import PlaceModel, fit_head, fit_place_model
 from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.scoring import UNKNOWN, score_frames
@@ -55,7 +55,6 @@ from streamplace.replay import (
     Summary,
     run_replay,
 )
-from streamplace.replay.pipeline import file_sha256 as file_digest
 
 Features = Literal["train", "all"]
 
@@ -179,7 +178,6 @@ class SharedDBNTask:
 class TrainTask:
     """Train the model of one column (a training run, a normalization, a feature mode)."""
 
-    label: str  #: the column and settings, for messages
     features: Features
     run: Run
     dbn_config: DBNConfig
@@ -282,10 +280,8 @@ class RunSink:
         self.accepted.append(result.accepted_decision)
         self.filtered.append(result.filtered)
         self.truth.append(result.truth)
-        if result.truth is not None:
-            ok = result.skipped is None
-            tiny = tiny_image(result.jpeg).reshape(TINY_PIXELS) if ok else None
-            self.pixels.append(tiny)
+        if result.truth is not None:  # the tiny image the replay decoded, None if skipped
+            self.pixels.append(None if result.tiny is None else result.tiny.reshape(TINY_PIXELS))
 
     def lagged(self, result: LaggedResult) -> None:
         # a lagged answer may come before its frame (lag 0): resolved in finish()
@@ -316,11 +312,10 @@ class RunSink:
 class TestTask:
     """Score one column's model on the column's test runs that the cache lacks."""
 
-    label: str
     model: Path
-    model_sha256: str
     train: Run
-    tests: tuple[tuple[Run, Path], ...]  #: (test run, cache/tests/<key>.json to write)
+    #: (test run, the SHA-256 of its log, cache/tests/<key>.json to write)
+    tests: tuple[tuple[Run, str, Path], ...]
     baselines: tuple[str, ...]
     baseline_config: BaselineConfig
     replay: ReplayConfig
@@ -354,7 +349,7 @@ def test_column(task: TestTask) -> Done:
             fit_baseline(name, codes, y, len(model.labels), task.baseline_config)
             for name in task.baselines
         ]
-        for test, out in task.tests:
+        for test, test_sha256, out in task.tests:
             began = time.perf_counter()
             sink = RunSink(test.key)
             report, _ = run_replay([test.log], task.model, task.replay, sinks=[sink])
@@ -405,7 +400,7 @@ def test_column(task: TestTask) -> Done:
                 "test_run": test.key,
                 "test_condition": test.condition,
                 "test_log": str(test.log),
-                "test_log_sha256": file_digest(test.log),
+                "test_log_sha256": test_sha256,
                 "frames": int(figures["frames"]),  # type: ignore[call-overload]
                 "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
                 "rooms": list(model.labels),
