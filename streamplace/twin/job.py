@@ -96,14 +96,6 @@ def _run_seed(lab: str, number: int, run: int) -> int:
     return _seed(f"{lab}/seq{number}/run{run}")
 
 
-def job_from_places(
-    places: Path, condition: str, run_seed: int | None, run: int | None = None
-) -> RenderJob:
-    """The render job for one real label file, its building grown from that file alone."""
-    label_file = read_label_file(places)
-    return job_from_building(build([label_file]), label_file, condition, run_seed, run)
-
-
 def jobs_from_places(
     places: Sequence[Path],
     condition: str,

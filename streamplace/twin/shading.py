@@ -77,7 +77,6 @@ class Shader:
         self.gain = gain
         self.atlas *= gain[None, :]  # white balance and exposure folded into the albedo
         self.has_sun = bool(self.sun.any())
-        self.lamp_emit = True
         self.noise = lt.noise_pool((cfg.height, cfg.width, 3), light.noise_sigma,
                                    tx.stable_seed(self.run_seed, condition, "noise"))
 
@@ -91,7 +90,7 @@ class Shader:
         if self.has_sun:
             lum = np.where(geo.surface == CEILING, lum, lum + np.take(self.sun, geo.cell))
         lum *= geo.shade
-        if light.lamp_emission > 0 and self.lamp_emit:
+        if light.lamp_emission > 0:
             lamp_px = (geo.surface == CEILING) & (albedo[:, :, 0] > 0.99 * self.gain[0])
             lum = np.where(lamp_px, np.float32(light.lamp_emission), lum)
         if light.window_reflect > 0:  # a dark pane mirrors the lit room back
