@@ -137,3 +137,10 @@ def test_as_pixels_and_parse_sizes():
         parse_sizes("256,x", "layers")
     with pytest.raises(ValueError, match="positive"):
         parse_sizes("0", "epochs")
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32, True])
+def test_seed_outside_the_range_is_refused(seed: int) -> None:
+    with pytest.raises(ValueError, match=r"seed must be an integer in 0\.\.4294967295"):
+        DBNConfig(seed=seed)
+    assert DBNConfig(seed=2**32 - 1).seed == 2**32 - 1

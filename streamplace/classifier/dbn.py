@@ -21,6 +21,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
+from streamplace.classifier import MAX_SEED
 from streamplace.classifier.features import (
     NORMALIZATIONS,
     TINY_HEIGHT,
@@ -73,7 +74,7 @@ class DBNConfig:
     final_momentum: float = 0.9
     #: the first epoch (from 0) that uses the final momentum (Hinton 2010 guide: 5).
     momentum_switch_epoch: int = 5
-    #: seed of the whole stack; layer i is trained with seed ``seed + i``.
+    #: seed of the whole stack (0..MAX_SEED); layer i is trained with seed ``seed + i``.
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -89,6 +90,8 @@ class DBNConfig:
             raise ValueError(f"normalization must be one of {NORMALIZATIONS}")
         if self.zca_epsilon <= 0:
             raise ValueError(f"zca_epsilon must be > 0, got {self.zca_epsilon}")
+        if isinstance(self.seed, bool) or not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, got {self.seed}")
 
     def rbm_configs(self) -> list[RBMConfig]:
         """One RBM configuration per layer: Gaussian at the bottom, Bernoulli above."""

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from streamplace.classifier import MAX_SEED
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
@@ -18,7 +19,6 @@ if TYPE_CHECKING:
     from streamplace.classifier.trainingset import TrainingSet
 
 #: The largest seed (torch and numpy take 64 bits; layer i trains with seed + i).
-_MAX_SEED = 2**32 - 1
 
 
 class _Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
@@ -170,7 +170,7 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
 )
 @click.option(
     "--seed",
-    type=click.IntRange(0, _MAX_SEED),
+    type=click.IntRange(0, MAX_SEED),
     default=0,
     show_default=True,
     help="Seed of all training.",

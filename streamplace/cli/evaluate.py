@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from streamplace.classifier import MAX_SEED
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -158,7 +159,13 @@ def run_evaluate(
     "--threshold", type=float, default=0.55, show_default=True, help="Rejection threshold."
 )
 @click.option("--lag", type=float, default=1.0, show_default=True, help="Fixed lag, seconds.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of all training.")
+@click.option(
+    "--seed",
+    type=click.IntRange(0, MAX_SEED),
+    default=0,
+    show_default=True,
+    help="Seed of all training.",
+)
 @click.option(
     "--jobs",
     type=int,

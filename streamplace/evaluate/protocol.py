@@ -114,6 +114,10 @@ class EvaluateConfig:
         if any(h < 1 for h in self.layers):
             raise ConfigError(f"layers must be positive sizes, got {self.layers}")
         ReplayConfig(threshold=self.threshold, lag=self.lag)  # the same checks as replay
+        try:  # and as train: the seed's range, ...
+            self.dbn_config(self.normalizations[0])
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
 
     def dbn_config(self, normalization: Normalization) -> DBNConfig:
         return DBNConfig(

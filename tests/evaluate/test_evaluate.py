@@ -297,3 +297,8 @@ def test_ctrl_c_in_the_command_keeps_finished_trainings(lab_logs, tmp_path) -> N
     resumed = evaluate(lab_logs, out, config)
     assert resumed.work.models_reused >= 1
     assert resumed.work.models_reused + resumed.work.models_trained == 2
+
+
+def test_seed_outside_the_range_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="seed must be an integer in"):
+        EvaluateConfig(seed=2**40)
