@@ -20,7 +20,7 @@ from tqdm import tqdm
 from streamplace.atomic import same_file
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import RecordingError, StreamplaceWarning
-from streamplace.logs import frame_count, iter_frames
+from streamplace.logs import frames_stated, iter_frames, read_metadata
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,9 +104,10 @@ def read_training_set(
     skipped = 0
     labs: dict[str, Path] = {}  # lab -> the first log holding it
     for path in unique_logs(logs):
+        metadata = read_metadata(path)  # one scan of the file, for the frames and the count
         bar = tqdm(
-            iter_frames(path),
-            total=frame_count(path),
+            iter_frames(path, metadata),
+            total=frames_stated(metadata),
             desc=f"reading {path.name}",
             unit="frame",
             disable=not progress,

@@ -6,13 +6,18 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.logs import IMAGE_TOPIC
+
+if TYPE_CHECKING:
+    from tqdm import tqdm
+
+    from streamplace.replay import Clip, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
 _STREAMS = (
     ("per_frame", "per frame"),
@@ -48,6 +53,36 @@ def format_figures(figures: dict[str, Any]) -> str:
             row += f" {text + ' (' + str(delay['missed']) + ')':>15}"
         lines.append(row)
     return "\n".join(lines)
+
+
+class _BarTotal:
+    """A sink that gives the progress bar its total: the frames the logs state, unless a
+    time clip makes that unknown (the bar then counts without one)."""
+
+    def __init__(self, bar: tqdm[Any], clip: Clip) -> None:
+        self.bar = bar
+        self.clip = clip
+
+    def start(self, info: ReplayInfo) -> None:
+        if info.frames is None or self.clip.start is not None or self.clip.end is not None:
+            return
+        total = info.frames
+        if self.clip.max_frames is not None:
+            total = min(total, self.clip.max_frames)
+        self.bar.total = total
+        self.bar.refresh()
+
+    def frame(self, result: FrameResult) -> None:
+        pass
+
+    def lagged(self, result: LaggedResult) -> None:
+        pass
+
+    def smoothed(self, result: SmoothedResult) -> None:
+        pass
+
+    def finish(self, summary: dict[str, object]) -> None:
+        pass
 
 
 def run_replay_command(
@@ -87,6 +122,7 @@ def run_replay_command(
             sinks.append(viewer)
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
+        sinks.append(_BarTotal(bar, clip))
 
         def warn(text: str) -> None:
             bar.clear()

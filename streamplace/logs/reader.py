@@ -261,10 +261,15 @@ def _frame(
     )
 
 
-def iter_frames(path: Path | str) -> Iterator[LogFrame]:
-    """Yield the frames of a log lazily, in log-time order, with memory flat in log size."""
+def iter_frames(
+    path: Path | str, metadata: Sequence[tuple[str, Mapping[str, str]]] | None = None
+) -> Iterator[LogFrame]:
+    """Yield the frames of a log lazily, in log-time order, with memory flat in log size.
+    ``metadata``: the log's records when the caller has read them (:func:`read_metadata`
+    scans the whole file), else they are read here."""
     path = Path(path)
-    return decode_frames(path, iter_raw(path, [*FRAME_TOPICS, ODOM_TOPIC]), sequence_spans(path))
+    spans = sequence_spans(path) if metadata is None else spans_of(path, metadata)
+    return decode_frames(path, iter_raw(path, [*FRAME_TOPICS, ODOM_TOPIC]), spans)
 
 
 def sequence_spans(path: Path) -> dict[str, tuple[int, int]]:

@@ -377,3 +377,15 @@ def test_explicit_temperature_and_prior_exponent_override_the_models(lab) -> Non
     _, b = run_replay([lab[0]], model, ReplayConfig(prior_exponent=1.0, temperature=16.0))
     assert a["accuracy"]["per_frame"] == b["accuracy"]["per_frame"]
     assert a["accuracy"]["filtered"] != b["accuracy"]["filtered"]
+
+
+def test_progress_bar_has_the_position_the_total_and_the_rate(lab, capsys) -> None:
+    log, model = lab
+    assert run_replay_command([log], model, progress=True) == 0
+    err = capsys.readouterr().err
+    n = 2 * len(ROUTE)
+    assert f"{n}/{n}" in err
+    assert "frame/s" in err
+    # --max-frames caps the total
+    assert run_replay_command([log], model, progress=True, max_frames=7) == 0
+    assert "7/7" in capsys.readouterr().err
