@@ -33,7 +33,8 @@ class Drive:
         self.alphas: list[NDArray[np.float64]] = []  #: the filtered beliefs
         self.matrices: list[NDArray[np.float64]] = []
         self.last_ns: int | None = None
-        self.last_s = -math.inf
+        self.first_ns: int | None = None
+        self.clock_ns = 0  #: the smoother's clock: message time, made strictly increasing
         self.last_odom: tuple[float, float] | None = None
 
     def gap(self, frame: LogFrame) -> float:
@@ -59,9 +60,14 @@ class Drive:
         rejected frame): valid by construction, so the smoother does not check it again.
         """
         self.frames.append((index, frame.log_time_ns))
-        # message times must increase strictly; COLD does not promise unique ones
-        self.last_s = max(frame.log_time_ns / 1e9, self.last_s + 1e-9)
-        done = self.lagger.push_unchecked(self.last_s, likelihood, moved)
+        # the smoother's times must increase strictly, and COLD does not promise unique
+        # ones: a repeated time moves on by 1 ns. Seconds from the drive's first frame keep
+        # that nanosecond (seconds since 1970 as floats do not).
+        if self.first_ns is None:
+            self.first_ns = self.clock_ns = frame.log_time_ns
+        else:
+            self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
+        done = self.lagger.push_unchecked((self.clock_ns - self.first_ns) / 1e9, likelihood, moved)
         belief = self.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
         if self.keep:
             matrix, effective = self.lagger.last_step

@@ -389,3 +389,22 @@ def test_progress_bar_has_the_position_the_total_and_the_rate(lab, capsys) -> No
     # --max-frames caps the total
     assert run_replay_command([log], model, progress=True, max_frames=7) == 0
     assert "7/7" in capsys.readouterr().err
+
+
+def test_repeated_message_times_replay(lab, tmp_path) -> None:
+    # COLD does not promise unique capture times: two frames at one time, and two 100 ns
+    # apart (closer than a float of seconds since 1970 can tell), replay frame by frame
+    from replaylab import T0, drive, odometry
+
+    from streamplace.logs import SequenceMeta, create_log
+
+    _, model = lab
+    frames = list(drive(2, T0))
+    frames[5] = frames[5]._replace(stamp_ns=frames[4].stamp_ns)
+    frames[9] = frames[9]._replace(stamp_ns=frames[8].stamp_ns + 100)
+    log = tmp_path / "repeated.mcap"
+    with create_log(log) as writer:
+        meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy2", "cloudy", "A", "test")
+        writer.add_sequence(meta, frames, odometry(T0, len(frames)))
+    _, figures = run_replay([log], model, ReplayConfig(smooth=True))
+    assert figures["frames"] == len(frames)
