@@ -60,11 +60,10 @@ def main() -> int:
     parser.add_argument("--lag", type=float, default=1.0)
     args = parser.parse_args()
 
-    import torch
-
-    torch.set_flush_denormal(True)
-    torch.set_num_threads(1)
+    from streamplace.cli.process import setup_torch
     from streamplace.console import guarded
+
+    setup_torch(1)
 
     return guarded(lambda: sweep(args))
 

@@ -102,8 +102,9 @@ def cut(log: Path, ranges: list[tuple[int, int]], out: Path) -> None:
         read_metadata,
     )
 
-    meta = dict(read_metadata(log))[SEQUENCE_METADATA]
-    keep = [f for f in iter_frames(log) if any(a <= f.index < b for a, b in ranges)]
+    metadata = read_metadata(log)
+    meta = dict(metadata)[SEQUENCE_METADATA]
+    keep = [f for f in iter_frames(log, metadata) if any(a <= f.index < b for a, b in ranges)]
     odometry = sorted(
         {(f.odom_time_ns, f.odom) for f in keep if f.odom is not None and f.odom_time_ns}
     )
@@ -116,14 +117,12 @@ def cut(log: Path, ranges: list[tuple[int, int]], out: Path) -> None:
 
 
 def make_regression(out: Path) -> None:
-    import torch
-
     from streamplace.classifier.dbn import DBNConfig
     from streamplace.classifier.training import train_model
+    from streamplace.cli.process import setup_torch
     from streamplace.evaluate.check import write_golden
 
-    torch.set_flush_denormal(True)
-    torch.set_num_threads(1)  # the same model bytes on any machine of this kind
+    setup_torch(1)  # the same model bytes on any machine of this kind
     with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
         logs = {}
         for name, render in {"train": TRAIN_DRIVE, **TEST_DRIVES}.items():

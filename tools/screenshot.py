@@ -64,8 +64,10 @@ def main() -> int:
     if not args.rrd.is_file():
         print(f"screenshot: {args.rrd}: no such recording", file=sys.stderr)
         return 2
-    rerun = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
-    if not Path(rerun).exists():
+    from streamplace.viewer.recording import viewer_executable
+
+    rerun = viewer_executable()
+    if rerun is None:
         print(
             "screenshot: the rerun viewer is not installed (pip install rerun-sdk)", file=sys.stderr
         )

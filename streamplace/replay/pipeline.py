@@ -50,6 +50,7 @@ from streamplace.replay.frames import (
 )
 from streamplace.replay.source import Clip, LogStatus, clipped, log_metadata, open_frames
 from streamplace.temporal import (
+    COLD_STEP_SECONDS,
     Transitions,
     likelihood,
     uniform_stay,
@@ -144,7 +145,7 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
             "the model file has no learned transitions (format version 1); "
             "retrain it, or pass --transitions stay"
         )
-    prior = cal.prior if cal is not None else np.full(n, 1.0 / n)
+    step_metres = cal.step_metres if cal is not None and config.odometry else None
     if config.transitions == "learned":
         assert cal is not None
         trans = Transitions(
@@ -152,16 +153,16 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
             prior=cal.prior,
             step_seconds=cal.step_seconds,
             relax_seconds=config.relax_seconds,
-            step_metres=cal.step_metres if config.odometry else None,
+            step_metres=step_metres,
         )
     else:
-        base = uniform_stay(n, config.stay, prior=prior)
-        trans = Transitions(
-            matrix=base.matrix,
-            prior=base.prior,
-            step_seconds=cal.step_seconds if cal is not None else base.step_seconds,
+        trans = uniform_stay(
+            n,
+            config.stay,
+            prior=cal.prior if cal is not None else None,  # None: uniform
+            step_seconds=cal.step_seconds if cal is not None else COLD_STEP_SECONDS,
             relax_seconds=config.relax_seconds,
-            step_metres=(cal.step_metres if cal is not None and config.odometry else None),
+            step_metres=step_metres,
         )
     temperature = config.temperature
     if temperature is None:
