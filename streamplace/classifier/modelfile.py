@@ -77,8 +77,11 @@ def model_tensors(model: PlaceModel) -> dict[str, NDArray[np.float32]]:
     return out
 
 
-def model_metadata(model: PlaceModel) -> dict[str, str]:
-    """The header metadata of ``model``'s file: format, version, config and label set."""
+def model_metadata(
+    model: PlaceModel, tensors: Mapping[str, NDArray[np.float32]] | None = None
+) -> dict[str, str]:
+    """The header metadata of ``model``'s file: format, version, config and label set, and
+    the digest of ``tensors`` (:func:`model_tensors`, made here when not given)."""
     config = {"dbn": model.dbn.config.to_json(), "softmax": asdict(model.softmax_config)}
     metadata = {
         "format": FORMAT_NAME,
@@ -87,7 +90,9 @@ def model_metadata(model: PlaceModel) -> dict[str, str]:
         "labels": json.dumps(list(model.labels)),
         **_calibration_metadata(model.calibration),
     }
-    metadata[DIGEST_KEY] = tensor_digest(model_tensors(model), metadata)
+    metadata[DIGEST_KEY] = tensor_digest(
+        model_tensors(model) if tensors is None else tensors, metadata
+    )
     return metadata
 
 
@@ -127,7 +132,8 @@ def _calibration_metadata(cal: Calibration | None) -> dict[str, str]:
 
 def model_bytes(model: PlaceModel) -> bytes:
     """The model file's bytes: the same model always gives the same bytes."""
-    return serialize(model_tensors(model), model_metadata(model))
+    tensors = model_tensors(model)
+    return serialize(tensors, model_metadata(model, tensors))
 
 
 def save_model(model: PlaceModel, path: Path | str, *, force: bool = False) -> None:
