@@ -18,7 +18,6 @@ logs and model it finds (each is keyed by what made it) and says so.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 from dataclasses import asdict, dataclass
@@ -68,7 +67,6 @@ def run_demo(
     progress: bool | None = None,
 ) -> int:
     """Run the demo in ``workdir``: 0 on success (errors raise)."""
-    from streamplace.classifier.modelfile import load_model
     from streamplace.classifier.training import draw_filters, train_model
     from streamplace.twin.procedural import lab_name
 
@@ -84,13 +82,11 @@ def run_demo(
     )
     model_path = workdir / "model.safetensors"
     stamp = workdir / ".model.key"
-    from streamplace.evaluate.cache import code_versions
+    from streamplace.evaluate.cache import cache_key
+    from streamplace.replay.pipeline import file_sha256
 
-    key = _digest(  # a new streamplace (calibration, model format) trains again
-        train_log.read_bytes(),
-        json.dumps(asdict(dbn_config), sort_keys=True).encode(),
-        json.dumps(code_versions(), sort_keys=True).encode(),
-    )
+    # the evaluation cache's key: a new streamplace (calibration, model format) trains again
+    key = cache_key({"train_log": file_sha256(train_log), "dbn": asdict(dbn_config)})
     click.echo(
         f"2/{steps} training the place model on {train_log.name} "
         f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax, calibration)"
@@ -107,8 +103,6 @@ def run_demo(
             f"{report.calibration.prior_exponent:.3g}, from {report.calibration.held_out} "
             "held-out frames"
         )
-    model = load_model(model_path)
-
     click.echo(f"3/{steps} replaying the test drives: rejection, Bayes filter, lag, smoothing")
     tests = [logs[k] for k in config.test_runs]
     results = _replay(workdir, tests, model_path, ReplayConfig(lag=config.lag, smooth=True))
@@ -124,7 +118,7 @@ def run_demo(
     doc = {
         "config": asdict(config),
         "model": str(model_path),
-        "rooms": list(model.labels),
+        "rooms": next(iter(results.values()))["rooms"],
         "tests": results,
     }
     with atomic_file(report_path) as stream:
@@ -250,13 +244,6 @@ def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: boo
         report = pack([folder], log, progress=show)
         click.echo(f"    packed {report.frames} frames into {log}")
     return log
-
-
-def _digest(*parts: bytes) -> str:
-    h = hashlib.sha256()
-    for part in parts:
-        h.update(hashlib.sha256(part).digest())
-    return h.hexdigest()
 
 
 def _table(results: dict[str, dict[str, object]]) -> str:
