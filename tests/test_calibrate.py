@@ -127,3 +127,16 @@ def test_calibrate_keeps_t_and_b_at_1_when_nothing_tells_them_apart() -> None:
     data = leaning_data(("CR",) * 150)  # one room: every likelihood is the same
     cal = calibrate(Leaning(("CR",), np.zeros(150, np.int64)), data, held_out(data))  # type: ignore[arg-type]
     assert (cal.temperature, cal.prior_exponent) == (1.0, 1.0)
+
+
+def test_a_room_seen_only_in_held_out_blocks_holds_nothing_out() -> None:
+    first = EVERY // 2 * BLOCK  # the first held-out block
+    rooms = ["CR"] * 150
+    rooms[first : first + BLOCK] = ["PA"] * BLOCK
+    data = TrainingSet(
+        np.zeros((150, 768), np.float32), tuple(rooms), ("lab/seq1_cloudy1",) * 150, 0
+    )
+    assert not held_out(data).any()
+    rooms[first - 1] = "PA"  # one PA frame in the fit: the blocks are held out again
+    data = TrainingSet(data.pixels, tuple(rooms), data.sequences, 0)
+    assert held_out(data).sum() == 30

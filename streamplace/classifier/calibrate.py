@@ -59,7 +59,8 @@ PRIOR_EXPONENTS = np.linspace(0.0, 1.0, 9)
 
 def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
     """Which rows of ``data`` are held out: block ``every // 2`` of every ``every`` blocks of
-    ``block`` consecutive frames, counted within each sequence."""
+    ``block`` consecutive frames, counted within each sequence; none when a room would then
+    be missing from the fit (seen only in held-out blocks) or there are too few frames."""
     mask = np.zeros(len(data.rooms), dtype=bool)
     if len(data.rooms) < MIN_FRAMES:
         return mask
@@ -69,6 +70,8 @@ def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArr
         position = position + 1 if seq == last else 0
         last = seq
         mask[i] = (position // block) % every == every // 2
+    if len({data.rooms[i] for i in np.flatnonzero(~mask)}) < len(set(data.rooms)):
+        mask[:] = False
     return mask
 
 

@@ -89,8 +89,6 @@ def train_model(
     if on_read is not None:
         on_read(data, paths)
     held = held_out(data) if calibrated else np.zeros(len(data.rooms), dtype=bool)
-    if len(set(data.rooms[i] for i in np.flatnonzero(~held))) < len(label_set):
-        held[:] = False  # a room seen only in held-out blocks: train on everything
     fit_rows = np.flatnonzero(~held)
     model, errors = fit_place_model(
         data.pixels[fit_rows],

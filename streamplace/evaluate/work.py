@@ -102,21 +102,11 @@ def read_run(run: Run) -> TrainingSet:
     return data
 
 
-def held_rows(data: TrainingSet) -> NDArray[np.bool_]:
-    """The frames ``train`` holds out of the fit to calibrate the filter
-    (:func:`streamplace.classifier.training.train_model`'s rule): every fifth block of 10,
-    unless a room would then be missing from the fit."""
-    held = held_out(data)
-    if len({data.rooms[i] for i in np.flatnonzero(~held)}) < len(set(data.rooms)):
-        held[:] = False
-    return held
-
-
 def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.int64]:
     """The rows of the training run that ``model``'s softmax was fitted on: the baselines
     are fitted on the same ones. :class:`ModelError` when the model's calibration does not
     say the same number of held-out frames (a model trained on other frames)."""
-    held = held_rows(data)
+    held = held_out(data)
     cal = model.calibration
     if cal is None:
         raise ModelError(
@@ -150,7 +140,7 @@ def fit_run_model(
             f"{data.sequences[0] if data.sequences else '?'}: need labelled frames of at "
             f"least two rooms to train on, got {len(data.rooms)} frame(s) of {label_set}"
         )
-    held = held_rows(data)
+    held = held_out(data)
     rows = np.flatnonzero(~held)
     pixels = data.pixels[rows]
     rooms = [data.rooms[i] for i in rows]
