@@ -87,11 +87,17 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
     """Counts, times and labels. A frame counts when its image and pose were read, and, in a
     recovery from a labelled log, its label too: a recovery may find only part of a frame."""
     counts: Counter[tuple[str, str]] = Counter()
-    parts: dict[int, dict[str, RawMessage]] = {}
+    parts: dict[int, set[str]] = {}  # the frame topics read of each frame: no image bytes kept
+    image_ns: dict[int, int] = {}
+    label_data: dict[int, bytes] = {}
     for msg in messages:
         counts[(msg.topic, msg.schema)] += 1
         if msg.topic in FRAME_TOPICS:
-            parts.setdefault(msg.sequence, {})[msg.topic] = msg
+            parts.setdefault(msg.sequence, set()).add(msg.topic)
+            if msg.topic == IMAGE_TOPIC:
+                image_ns[msg.sequence] = msg.log_time_ns
+            elif msg.topic == LABEL_TOPIC:
+                label_data[msg.sequence] = msg.data
     # A complete log may hold unlabelled frames; in a recovered one, a labelled log's frame
     # without its label most likely lost it with a damaged chunk.
     labelled = not complete and any(topic == LABEL_TOPIC for topic, _ in counts)
@@ -99,18 +105,17 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
     labels: Counter[str] = Counter()
     times: list[int] = []
     partial = 0
-    for frame in parts.values():
-        if not needed <= frame.keys():
+    for sequence, topics in parts.items():
+        if not needed <= topics:
             partial += 1
             continue
-        times.append(frame[IMAGE_TOPIC].log_time_ns)
-        if LABEL_TOPIC in frame:
-            msg = frame[LABEL_TOPIC]
+        times.append(image_ns[sequence])
+        if LABEL_TOPIC in topics:
             try:
-                labels[decode_label(msg.data)[0].text] += 1
+                labels[decode_label(label_data[sequence])[0].text] += 1
             except (ValueError, KeyError, TypeError, RecursionError):
                 raise RecordingError(
-                    f"{path}: label message {msg.sequence} on {LABEL_TOPIC} does not decode"
+                    f"{path}: label message {sequence} on {LABEL_TOPIC} does not decode"
                 ) from None
     stamps = np.sort(np.asarray(times, dtype=np.int64))
     gaps: list[Gap] = []
