@@ -15,8 +15,8 @@ from numpy.typing import NDArray
 
 from streamplace.logs import LogFrame
 from streamplace.replay.frames import LaggedResult, SmoothedResult
-from streamplace.temporal import FixedLagSmoother, Smoothed, Transitions, viterbi
-from streamplace.temporal.smoothing import smooth_window
+from streamplace.temporal import FixedLagSmoother, Smoothed, Transitions
+from streamplace.temporal.smoothing import smooth_window, viterbi_path
 
 
 class Drive:
@@ -97,7 +97,7 @@ class Drive:
             log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
             beliefs=marginals,
             decisions=marginals.argmax(axis=1).astype(np.int64),
-            viterbi=viterbi(lik, mats, self.trans.prior),
+            viterbi=viterbi_path(lik, mats, self.trans.prior),
         )
         return lagged, smoothed
 

@@ -136,11 +136,18 @@ def viterbi(
     path always exists.
     """
     liks, stack, pi, mask = _inputs(likelihoods, matrices, prior, observed)
-    n_frames, n_rooms = liks.shape
-    path = np.zeros(n_frames, dtype=np.int64)
-    if n_frames == 0:
-        return path
+    if liks.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
     _, effective = _forward(liks, stack, pi, mask)
+    return viterbi_path(effective, stack, pi)
+
+
+def viterbi_path(effective: FloatArray, stack: FloatArray, pi: FloatArray) -> NDArray[np.int64]:
+    """Unchecked max-product pass of :func:`viterbi` over the forward filter's effective
+    likelihoods (N >= 1, R), the (N-1, R, R) matrices and the prior: for a caller that holds
+    the filter's own steps (the replay), as :func:`smooth_window` is for smoothing."""
+    n_frames, n_rooms = effective.shape
+    path = np.zeros(n_frames, dtype=np.int64)
     with np.errstate(divide="ignore"):
         log_e = np.log(effective)
         log_a = np.log(stack)
