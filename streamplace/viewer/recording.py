@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from streamplace.atomic import atomic_file, check_output
 from streamplace.classifier.features import local_normalize
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cold import PlaceLabel
 from streamplace.errors import StreamplaceError, UsageError
 from streamplace.logs import FLOORPLAN_METADATA, read_metadata
@@ -269,7 +270,7 @@ class RerunSink:
         self._buffer: Any = None
         self._rec: rr.RecordingStream | None = None
         self._rooms: tuple[str, ...] = ()
-        self._threshold = 0.55
+        self._threshold = REJECT_THRESHOLD
         self._events: EventTracker | None = None
         self._last_point: tuple[float, float] | None = None
         self._piece: list[tuple[tuple[float, float], tuple[float, float], int]] = []
@@ -346,8 +347,10 @@ class RerunSink:
     def start(self, info: ReplayInfo) -> None:
         self._rooms = info.rooms
         self._info = info
-        threshold = info.settings.get("threshold", 0.55)
-        self._threshold = float(threshold) if isinstance(threshold, (int, float)) else 0.55
+        threshold = info.settings.get("threshold", REJECT_THRESHOLD)
+        self._threshold = (
+            float(threshold) if isinstance(threshold, (int, float)) else REJECT_THRESHOLD
+        )
         self._events = EventTracker(info.rooms, self._threshold)
         self._rec = self._open(info)
         # a file takes the per-frame values in columns of many frames (fast); a viewer
