@@ -8,6 +8,7 @@ the drive keeps its steps for the backward pass and Viterbi at its end.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -28,7 +29,9 @@ class Drive:
         self.trans = trans
         self.lagger = FixedLagSmoother(trans, lag)
         self.keep = keep
-        self.frames: list[tuple[int, int]] = []  #: (replay index, log time) of each frame
+        #: (replay index, log time) of the frames whose lagged answer is still to come
+        self.waiting: deque[tuple[int, int]] = deque()
+        self.frames: list[tuple[int, int]] = []  #: the same of every frame, kept to smooth
         self.likelihoods: list[NDArray[np.float64]] = []  #: effective, as the filter applied
         self.alphas: list[NDArray[np.float64]] = []  #: the filtered beliefs
         self.matrices: list[NDArray[np.float64]] = []
@@ -59,7 +62,9 @@ class Drive:
         ``likelihood`` is a row of :func:`~streamplace.temporal.likelihood` (or None for a
         rejected frame): valid by construction, so the smoother does not check it again.
         """
-        self.frames.append((index, frame.log_time_ns))
+        self.waiting.append((index, frame.log_time_ns))
+        if self.keep:
+            self.frames.append((index, frame.log_time_ns))
         # the smoother's times must increase strictly, and COLD does not promise unique
         # ones: a repeated time moves on by 1 ns. Seconds from the drive's first frame keep
         # that nanosecond (seconds since 1970 as floats do not).
@@ -102,7 +107,8 @@ class Drive:
         return lagged, smoothed
 
     def _lagged(self, done: Smoothed) -> LaggedResult:
-        index, time_ns = self.frames[done.frame]
+        # the smoother answers every frame once, oldest first
+        index, time_ns = self.waiting.popleft()
         return LaggedResult(index, time_ns, done.belief, int(done.belief.argmax()))
 
 
