@@ -54,25 +54,36 @@ class TwinFrame(NamedTuple):
     odom: Pose  #: wheel odometry at capture, odometry frame
 
 
-def frames_from_tour(tour: Tour, odometry: npt.NDArray[np.float64]) -> list[TwinFrame]:
-    """Frames of a planned tour, named with :func:`streamplace.cold.format_image_name`."""
-    if len(odometry) != len(tour.stamps_ns):
-        raise ValueError("odometry must have one pose per tour frame")
+def _frames_along(
+    stamps_ns: npt.NDArray[np.int64],
+    poses: npt.NDArray[np.float64],
+    rates: npt.NDArray[np.float64],
+    labels: Sequence[str],
+    odometry: npt.NDArray[np.float64],
+) -> list[TwinFrame]:
+    """Frames at new times and poses, named with :func:`streamplace.cold.format_image_name`."""
     out = []
-    for k in range(len(tour.stamps_ns)):
-        pose = Pose(*(float(v) for v in tour.poses[k]))
-        stamp = int(tour.stamps_ns[k])
+    for k in range(len(stamps_ns)):
+        pose = Pose(*(float(v) for v in poses[k]))
+        stamp = int(stamps_ns[k])
         out.append(
             TwinFrame(
                 name=format_image_name(stamp, pose),
                 stamp_ns=stamp,
                 pose=pose,
-                yaw_rate=float(tour.yaw_rates[k]),
-                label=tour.labels[k],
+                yaw_rate=float(rates[k]),
+                label=labels[k],
                 odom=Pose(*(float(v) for v in odometry[k])),
             )
         )
     return out
+
+
+def frames_from_tour(tour: Tour, odometry: npt.NDArray[np.float64]) -> list[TwinFrame]:
+    """Frames of a planned tour, named with :func:`streamplace.cold.format_image_name`."""
+    if len(odometry) != len(tour.stamps_ns):
+        raise ValueError("odometry must have one pose per tour frame")
+    return _frames_along(tour.stamps_ns, tour.poses, tour.yaw_rates, tour.labels, odometry)
 
 
 def frames_from_cold(
@@ -106,21 +117,8 @@ def frames_from_drive(
     if not len(frames) == len(drive.stamps_ns) == len(odometry):
         raise ValueError("the drive and the odometry must have one pose per frame")
     rates = yaw_rates(drive.stamps_ns, drive.poses[:, 2])
-    out = []
-    for k, f in enumerate(frames):
-        pose = Pose(*(float(v) for v in drive.poses[k]))
-        stamp = int(drive.stamps_ns[k])
-        out.append(
-            TwinFrame(
-                name=format_image_name(stamp, pose),
-                stamp_ns=stamp,
-                pose=pose,
-                yaw_rate=float(rates[k]),
-                label=f.label.text,
-                odom=Pose(*(float(v) for v in odometry[k])),
-            )
-        )
-    return out
+    labels = [f.label.text for f in frames]
+    return _frames_along(drive.stamps_ns, drive.poses, rates, labels, odometry)
 
 
 def yaw_rates(
