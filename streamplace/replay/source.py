@@ -8,7 +8,7 @@ as ``pack --start/--end`` are seconds from the first frame of each sequence.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from streamplace.errors import RecordingError, UsageError
@@ -54,7 +54,6 @@ class LogStatus:
     path: Path
     truncated: str | None = None  #: why reading stopped early, when the file is damaged
     frames: int = 0  #: frames read (after clipping)
-    notes: list[str] = field(default_factory=list)
 
 
 def log_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:

@@ -25,7 +25,6 @@ sec. 2.2: a causal filter cannot tell them apart before the run ends).
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -53,7 +52,6 @@ class Summary:
         self.times_ns: list[int] = []
         self.skipped = 0
         self.streams: dict[str, dict[int, int]] = {s: {} for s in STREAMS}
-        self.extra: dict[str, object] = {}
 
     # ---------------------------------------------------------------- the Sink protocol
 
@@ -79,7 +77,7 @@ class Summary:
         self.streams["viterbi"].update(zip(indices, result.viterbi.tolist(), strict=True))
 
     def finish(self, summary: dict[str, object]) -> None:
-        self.extra.update(summary)
+        pass  # the figures are this sink's own
 
     # ---------------------------------------------------------------- the figures
 
@@ -130,11 +128,7 @@ class Summary:
                 for stream, d in decided.items()
                 if stream != "accepted"
             }
-        out.update(self.extra)
         return out
-
-    def to_json(self) -> str:
-        return json.dumps(self.figures(), indent=2, sort_keys=True)
 
 
 def _changes(
