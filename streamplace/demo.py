@@ -67,6 +67,7 @@ def run_demo(
     progress: bool | None = None,
 ) -> int:
     """Run the demo in ``workdir``: 0 on success (errors raise)."""
+    from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import draw_filters, train_model
     from streamplace.twin.procedural import lab_name
 
@@ -94,7 +95,9 @@ def run_demo(
     if model_path.is_file() and stamp.is_file() and stamp.read_text() == key:
         click.echo(f"    reusing {model_path} (same training log and settings)")
     else:
-        report = train_model([train_log], model_path, dbn_config, force=True, progress=show)
+        report = train_model(
+            [train_log], model_path, TrainConfig(dbn=dbn_config), force=True, progress=show
+        )
         stamp.write_text(key)
         assert report.calibration is not None
         click.echo(

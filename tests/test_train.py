@@ -22,7 +22,7 @@ from streamplace.logs import (
 
 ROOMS = ("CR-A", "1PO1-A", "KT-A")
 T0 = 1_150_000_123_456_789_000
-FAST = {"layers": "16,8", "epochs": "2,2"}
+FAST = {"layers": "16,8", "epochs": "2,2", "fine_tune_epochs": 5}
 
 
 def room_jpeg(room: int, i: int, rng: np.random.Generator) -> bytes:

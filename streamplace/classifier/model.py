@@ -15,7 +15,9 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.dbn import DBN, DBNConfig, as_pixels, train_dbn
+from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.softmax import Softmax, SoftmaxConfig, fit_softmax
 from streamplace.errors import ModelError
 
@@ -62,16 +64,36 @@ class Calibration:
             raise ValueError("calibration step_metres must be positive")
 
 
+@dataclass(frozen=True)
+class TrainingInfo:
+    """How the model's weights were fitted (:mod:`streamplace.classifier.fitting`)."""
+
+    #: the fine-tuning that produced the weights, with the λ and the epoch count the
+    #: held-out frames chose; None: the thesis's frozen DBN codes + softmax (§5.4).
+    fine_tune: FineTuneConfig | None
+    augment: AugmentConfig  #: the variation of the frames fine-tuning saw
+    refit: bool  #: fitted again on every training frame after selection and calibration
+    softmax_decay: float  #: the frozen-code softmax's λ (eq. 2.27), chosen on held-out frames
+
+    @property
+    def head(self) -> str:
+        """"fine-tuned" or "frozen"."""
+        return "frozen" if self.fine_tune is None else "fine-tuned"
+
+
 @dataclass(frozen=True, eq=False)
 class PlaceModel:
     """Normalization + DBN + softmax, with the rooms the softmax's outputs stand for, and
-    (from format version 2) the calibration of the Bayes filter."""
+    (from format version 2) the calibration of the Bayes filter. A fine-tuned model has the
+    same parts, their weights trained end to end (thesis §2.4.6)."""
 
     labels: tuple[str, ...]  #: the label set, in softmax output order
     dbn: DBN
     softmax: Softmax
     softmax_config: SoftmaxConfig
     calibration: Calibration | None = None  #: None for a model without it (version 1)
+    #: how it was trained (from format version 4); None: a frozen-code model of before
+    training: TrainingInfo | None = None
 
     def __post_init__(self) -> None:
         if self.calibration is not None and self.calibration.prior.shape != (len(self.labels),):
@@ -86,6 +108,11 @@ class PlaceModel:
             raise ValueError(
                 f"softmax takes {self.softmax.n_inputs} inputs, DBN codes have {self.dbn.code_size}"
             )
+
+    @property
+    def head(self) -> str:
+        """"fine-tuned" or "frozen" (the thesis's codes + softmax)."""
+        return "frozen" if self.training is None else self.training.head
 
     def codes(self, tiny_images: NDArray[np.floating]) -> NDArray[np.float64]:
         """DBN codes (N, code size) of tiny images (N, 24, 32) or (N, 768), 0..255."""

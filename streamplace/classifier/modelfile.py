@@ -31,15 +31,17 @@ from numpy.typing import NDArray
 from safetensors import SafetensorError, safe_open
 
 from streamplace.atomic import atomic_file, check_output
+from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.dbn import DBN, DBNConfig, Normalizer
 from streamplace.classifier.features import ZCA
-from streamplace.classifier.model import Calibration, PlaceModel
+from streamplace.classifier.finetune import FineTuneConfig
+from streamplace.classifier.model import Calibration, PlaceModel, TrainingInfo
 from streamplace.classifier.rbm import RBM, RBMConfig
 from streamplace.classifier.softmax import Softmax, SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError
 
 FORMAT_NAME = "streamplace-model"
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 #: Version 2 adds the Bayes filter's calibration: tensors ``calibration.prior`` (R,) and
 #: ``calibration.transitions`` (R, R), and a ``calibration`` metadata entry (JSON:
 #: temperature, step_seconds, step_metres, held_out), present when ``train`` calibrated. A
@@ -48,6 +50,10 @@ FORMAT_VERSION = 3
 #: Version 3 adds ``prior_exponent`` to the calibration entry (the likelihood divides the
 #: tempered posterior by ``prior ** prior_exponent``). A version-2 file loads with
 #: ``prior_exponent`` 1, the likelihood it was calibrated for.
+#: Version 4 adds a ``training`` metadata entry (JSON: ``fine_tune``, the
+#: :class:`~streamplace.classifier.finetune.FineTuneConfig` that produced the weights or null
+#: for the thesis's frozen codes; ``augment``; ``refit``; ``softmax_decay``). A file without it
+#: (every earlier version) holds a frozen-code model.
 
 _RBM_SHAPES = {"weights": ("V", "H"), "visible_bias": ("V",), "hidden_bias": ("H",)}
 #: The dtype of every tensor, as the safetensors header spells it.
@@ -89,6 +95,7 @@ def model_metadata(
         "config": json.dumps(config, sort_keys=True),
         "labels": json.dumps(list(model.labels)),
         **_calibration_metadata(model.calibration),
+        **_training_metadata(model.training),
     }
     metadata[DIGEST_KEY] = tensor_digest(
         model_tensors(model) if tensors is None else tensors, metadata
@@ -128,6 +135,18 @@ def _calibration_metadata(cal: Calibration | None) -> dict[str, str]:
         "prior_exponent": cal.prior_exponent,
     }
     return {"calibration": json.dumps(doc, sort_keys=True)}
+
+
+def _training_metadata(info: TrainingInfo | None) -> dict[str, str]:
+    if info is None:
+        return {}
+    doc = {
+        "fine_tune": None if info.fine_tune is None else asdict(info.fine_tune),
+        "augment": {**asdict(info.augment), "parts": list(info.augment.parts)},
+        "refit": info.refit,
+        "softmax_decay": info.softmax_decay,
+    }
+    return {"training": json.dumps(doc, sort_keys=True)}
 
 
 def model_bytes(model: PlaceModel) -> bytes:
@@ -295,6 +314,32 @@ def _calibration(
         raise ModelError(f"{path}: model calibration is invalid ({exc})") from None
 
 
+def _training(path: Path, metadata: Mapping[str, str]) -> TrainingInfo:
+    version = int(metadata.get("format_version", FORMAT_VERSION))
+    if version < 4:
+        raise ModelError(f"{path}: model format version {version} has no training entry")
+    doc = _json_metadata(path, metadata, "training")
+    if not isinstance(doc, dict):
+        raise ModelError(f"{path}: model training is {_kind(doc)}, expected a JSON object")
+    _check_keys(path, "training", doc, ["augment", "fine_tune", "refit", "softmax_decay"])
+    refit, decay = doc["refit"], _as_float(doc["softmax_decay"])
+    if not isinstance(refit, bool) or decay is None or decay < 0:
+        raise ModelError(
+            f"{path}: model training refit must be true or false, softmax_decay a number >= 0"
+        )
+    try:
+        augment = _construct(
+            AugmentConfig, _settings(path, "augment", doc["augment"], AugmentConfig)
+        )
+        tune = None
+        if doc["fine_tune"] is not None:
+            values = _settings(path, "fine_tune", doc["fine_tune"], FineTuneConfig)
+            tune = _construct(FineTuneConfig, values)
+    except ValueError as exc:
+        raise ModelError(f"{path}: model training settings are invalid ({exc})") from None
+    return TrainingInfo(fine_tune=tune, augment=augment, refit=refit, softmax_decay=decay)
+
+
 def _build(
     path: Path, metadata: dict[str, str], tensors: dict[str, NDArray[np.float32]]
 ) -> PlaceModel:
@@ -353,9 +398,10 @@ def _build(
     extra = sorted(set(tensors) - known)
     if extra:
         raise ModelError(f"{path}: model file has unexpected tensors {extra}")
+    training = _training(path, metadata) if "training" in metadata else None
     dbn = DBN(dbn_config, Normalizer(dbn_config.normalization, zca), tuple(rbms))
     try:
-        return PlaceModel(tuple(labels), dbn, softmax, softmax_config, calibration)
+        return PlaceModel(tuple(labels), dbn, softmax, softmax_config, calibration, training)
     except ValueError as exc:
         raise ModelError(f"{path}: model file is inconsistent ({exc})") from None
 

@@ -2,7 +2,8 @@
 train`` and ``streamplace filters``.
 
 :func:`train_model` reads the labelled frames of MCAP logs (:mod:`streamplace.classifier.
-trainingset`), trains the DBN layer by layer and the softmax on its codes (thesis §5.4) and
+trainingset`), fits the model by the protocol of :mod:`streamplace.classifier.fitting` (the
+DBN layer by layer, the softmax on its codes, thesis §5.4, then fine-tuning, §2.4.6) and
 writes one model file (:mod:`streamplace.classifier.modelfile`). :func:`draw_filters` draws
 the first RBM layer's weights as 24x32 tiles, as thesis figures 4.13-4.14 show them.
 
@@ -13,20 +14,17 @@ the command line turns those into lines and exit codes.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from streamplace.atomic import check_output
-from streamplace.classifier.calibrate import calibrate, held_out
-from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 from streamplace.classifier.filtergrid import draw_filter_grid
-from streamplace.classifier.model import Calibration, fit_place_model
+from streamplace.classifier.fitting import TrainConfig, fit_calibrated
+from streamplace.classifier.model import Calibration, TrainingInfo
 from streamplace.classifier.modelfile import load_model, save_model
-from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.trainingset import TrainingSet, expand_logs, read_training_set
 from streamplace.errors import ConfigError, RecordingError, UsageError
 
@@ -42,6 +40,7 @@ class TrainReport:
     rooms: tuple[str, ...]  #: the label set, in softmax order
     final_errors: tuple[float, ...]  #: each RBM's reconstruction error at its last epoch
     calibration: Calibration | None  #: what the Bayes filter will use
+    training: TrainingInfo | None  #: the head, and what the held-out frames chose
 
 
 @dataclass(frozen=True)
@@ -53,25 +52,25 @@ class FiltersReport:
 def train_model(
     logs: Sequence[Path],
     output: Path,
-    dbn_config: DBNConfig | None = None,
-    softmax_config: SoftmaxConfig | None = None,
+    config: TrainConfig | None = None,
     *,
     force: bool = False,
     progress: bool = False,
     on_read: Callable[[TrainingSet, Sequence[Path]], None] | None = None,
-    calibrated: bool = True,
     merge_labs: bool = False,
+    frozen_output: Path | None = None,
 ) -> TrainReport:
     """Train a place model on the labelled frames of ``logs`` (files or folders of them) and
     write it to ``output``. The output is checked before any frame is read; ``on_read`` is
-    told what was read before training starts.
-
-    With ``calibrated``, a fifth of the frames (:func:`~streamplace.classifier.calibrate.
-    held_out`) are held out of the fit, the Bayes filter's temperature and prior exponent are
-    fitted on them and
-    its transitions on all labels (:mod:`streamplace.classifier.calibrate`)."""
+    told what was read before training starts. The protocol (held-out frames, selection,
+    calibration, refit) is :func:`~streamplace.classifier.fitting.fit_calibrated`. With
+    ``frozen_output``, the thesis's frozen-code model of the same pretraining is written
+    there too (for ``evaluate``'s thesis row)."""
+    config = config or TrainConfig()
     out = Path(output)
     check_output(out, force=force)
+    if frozen_output is not None:
+        check_output(Path(frozen_output), force=force)
     paths = expand_logs([Path(p) for p in logs])
     if not paths:
         raise UsageError("give at least one log to train on")
@@ -88,26 +87,20 @@ def train_model(
         raise RecordingError(f"{where}: only one labelled frame; need at least two")
     if on_read is not None:
         on_read(data, paths)
-    held = held_out(data) if calibrated else np.zeros(len(data.rooms), dtype=bool)
-    fit_rows = np.flatnonzero(~held)
-    model, errors = fit_place_model(
-        data.pixels[fit_rows],
-        [data.rooms[i] for i in fit_rows],
-        dbn_config or DBNConfig(),
-        softmax_config,
-        progress=progress,
-    )
-    if calibrated:
-        model = replace(model, calibration=calibrate(model, data, held))
+    fitted = fit_calibrated(data, config, progress=progress)
+    model = fitted.model
     save_model(model, out, force=force)
+    if frozen_output is not None:
+        save_model(fitted.frozen, Path(frozen_output), force=force)
     return TrainReport(
         output=out,
         logs=tuple(paths),
         frames=int(data.pixels.shape[0]),
         skipped=data.skipped,
         rooms=model.labels,
-        final_errors=tuple(float(curve[-1]) for curve in errors),
+        final_errors=tuple(float(curve[-1]) for curve in fitted.errors),
         calibration=model.calibration,
+        training=model.training,
     )
 
 

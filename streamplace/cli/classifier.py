@@ -72,12 +72,19 @@ def run_train(
     force: bool = False,
     progress: bool = True,
     merge_labs: bool = False,
+    fine_tune: bool = True,
+    augment: str | None = None,
+    fine_tune_epochs: int | None = None,
+    refit: bool = True,
 ) -> int:
     """Train a place model on the labelled frames of ``logs`` and write it to ``output``.
 
     Returns the exit code: 0, or the code of the :class:`StreamplaceError` it reports.
     """
+    from streamplace.classifier.augment import AugmentConfig, parse_parts
     from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.finetune import FineTuneConfig
+    from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import train_model
 
     def body() -> int:
@@ -89,7 +96,24 @@ def run_train(
             raise UsageError(
                 f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
             )
-        config = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
+        dbn = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
+        try:
+            parts = AugmentConfig().parts if augment is None else parse_parts(augment)
+            tune = FineTuneConfig(seed=seed)
+            if fine_tune_epochs is not None:
+                tune = FineTuneConfig(max_epochs=fine_tune_epochs, seed=seed)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        if not fine_tune and (augment is not None or fine_tune_epochs is not None):
+            raise UsageError(
+                "--augment and --fine-tune-epochs need fine-tuning (not --no-fine-tune)"
+            )
+        config = TrainConfig(
+            dbn=dbn,
+            fine_tune=tune if fine_tune else None,
+            augment=AugmentConfig(parts=parts),
+            refit=refit,
+        )
 
         def said(data: TrainingSet, paths: Sequence[Path]) -> None:
             rooms = sorted(set(data.rooms))
@@ -111,6 +135,17 @@ def run_train(
         )
         final = ", ".join(f"layer {i + 1}: {e:.4g}" for i, e in enumerate(report.final_errors))
         click.echo(f"wrote {report.output} (final reconstruction error {final})")
+        if report.training is not None:
+            info = report.training
+            tuned = info.fine_tune
+            what = (
+                "frozen DBN codes + softmax (thesis)"
+                if tuned is None
+                else f"fine-tuned {tuned.max_epochs} epochs, weight decay {tuned.weight_decay:g}, "
+                f"variation {','.join(info.augment.parts) or 'none'}"
+            )
+            how = "refit on every frame" if info.refit else "fitted on the non-held-out frames"
+            click.echo(f"head: {what}; softmax weight decay {info.softmax_decay:g}; {how}")
         if report.calibration is not None:
             cal = report.calibration
             click.echo(
@@ -180,6 +215,32 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     is_flag=True,
     help="Train on logs of several labs, merging rooms of the same name (CR of each lab).",
 )
+@click.option(
+    "--fine-tune/--no-fine-tune",
+    default=True,
+    show_default=True,
+    help="Fine-tune the whole stack after pretraining (--no-fine-tune: the thesis's frozen "
+    "codes + softmax).",
+)
+@click.option(
+    "--augment",
+    default=None,
+    metavar="PARTS",
+    help="Variation of the frames while fine-tuning: none, all, or some of "
+    "shift,zoom,gamma,gain,offset,shade,noise  [default: shift,gamma,noise]",
+)
+@click.option(
+    "--fine-tune-epochs",
+    type=click.IntRange(1, 100_000),
+    default=None,
+    help="Fine-tuning epochs at most (early stopping on held-out frames)  [default: 60]",
+)
+@click.option(
+    "--refit/--no-refit",
+    default=True,
+    show_default=True,
+    help="After choosing settings and calibrating on held-out frames, fit again on all.",
+)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option(
     "--threads",
@@ -199,6 +260,10 @@ def train_command(
     threads: int | None,
     quiet: bool,
     merge_labs: bool,
+    fine_tune: bool,
+    augment: str | None,
+    fine_tune_epochs: int | None,
+    refit: bool,
 ) -> None:
     """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
     setup_torch(threads)
@@ -213,6 +278,10 @@ def train_command(
             force=force,
             progress=not quiet,
             merge_labs=merge_labs,
+            fine_tune=fine_tune,
+            augment=augment,
+            fine_tune_epochs=fine_tune_epochs,
+            refit=refit,
         )
     )
 

@@ -25,7 +25,7 @@ import math
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -33,11 +33,14 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.baselines import BaselineConfig, fit_baseline
-from streamplace.classifier.calibrate import calibrate, held_out
+from streamplace.classifier.calibrate import held_out
 from streamplace.classifier.dbn import DBN, DBNConfig
 from streamplace.classifier.features import TINY_PIXELS
-from streamplace.classifier.model import PlaceModel, fit_head, fit_place_model
+from streamplace.classifier.finetune import FineTuneConfig
+from streamplace.classifier.fitting import TrainConfig, fit_calibrated
+from streamplace.classifier.model import PlaceModel, fit_place_model
 from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.scoring import UNKNOWN, score_frames
 from streamplace.classifier.softmax import SoftmaxConfig
@@ -103,9 +106,10 @@ def read_run(run: Run) -> TrainingSet:
 
 
 def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.int64]:
-    """The rows of the training run that ``model``'s softmax was fitted on: the baselines
-    are fitted on the same ones. :class:`ModelError` when the model's calibration does not
-    say the same number of held-out frames (a model trained on other frames)."""
+    """The rows of the training run that ``model``'s softmax was fitted on (all of them for a
+    refit model): the baselines are fitted on the same ones. :class:`ModelError` when the
+    model's calibration does not say the same number of held-out frames (a model trained on
+    other frames)."""
     held = held_out(data)
     cal = model.calibration
     if cal is None:
@@ -113,7 +117,7 @@ def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.in
             f"{where}: model has no calibration for the Bayes filter; train it with "
             "`streamplace train` (model format 2 or later)"
         )
-    if cal.held_out == 0:
+    if cal.held_out == 0 or (model.training is not None and model.training.refit):
         held[:] = False
     elif int(held.sum()) != cal.held_out:
         raise ModelError(
@@ -125,30 +129,20 @@ def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.in
 
 def fit_run_model(
     data: TrainingSet,
-    dbn_config: DBNConfig,
-    softmax_config: SoftmaxConfig,
+    config: TrainConfig,
     dbn: DBN | None = None,
     *,
     progress: bool = False,
 ) -> PlaceModel:
-    """The calibrated place model of one run's frames, as ``train_model`` fits it: the DBN
-    (unless a shared ``dbn`` is given) and the softmax on the frames not held out, then the
-    filter's calibration on the held-out ones (thesis eq. 2.7)."""
+    """The calibrated place model of one run's frames, as ``train_model`` fits it
+    (:func:`~streamplace.classifier.fitting.fit_calibrated`), on a shared ``dbn`` if given."""
     label_set = sorted(set(data.rooms))
     if len(label_set) < 2 or len(data.rooms) < 2:
         raise RecordingError(
             f"{data.sequences[0] if data.sequences else '?'}: need labelled frames of at "
             f"least two rooms to train on, got {len(data.rooms)} frame(s) of {label_set}"
         )
-    held = held_out(data)
-    rows = np.flatnonzero(~held)
-    pixels = data.pixels[rows]
-    rooms = [data.rooms[i] for i in rows]
-    if dbn is None:
-        model, _ = fit_place_model(pixels, rooms, dbn_config, softmax_config, progress=progress)
-    else:
-        model = fit_head(dbn, pixels, rooms, softmax_config)
-    return replace(model, calibration=calibrate(model, data, held))
+    return fit_calibrated(data, config, dbn=dbn, progress=progress).model
 
 
 @dataclass(frozen=True)
@@ -175,6 +169,17 @@ class TrainTask:
     dbn: Path | None  #: the shared DBN (features "all"), else None
     out: Path  #: cache/models/<key>.safetensors
     progress: bool
+    #: fine-tuning (the default head), or None for the thesis's frozen codes + softmax
+    fine_tune: FineTuneConfig | None = field(default_factory=FineTuneConfig)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+
+    def train_config(self) -> TrainConfig:
+        return TrainConfig(
+            dbn=self.dbn_config,
+            softmax=self.softmax_config,
+            fine_tune=self.fine_tune,
+            augment=self.augment,
+        )
 
 
 @dataclass(frozen=True)
@@ -211,19 +216,14 @@ def train_column_model(task: TrainTask) -> Done:
             train_model(
                 [task.run.log],
                 task.out,
-                task.dbn_config,
-                task.softmax_config,
+                task.train_config(),
                 force=True,
                 progress=task.progress,
             )
         else:
             dbn = load_model(task.dbn).dbn if task.dbn is not None else None
             model = fit_run_model(
-                read_run(task.run),
-                task.dbn_config,
-                task.softmax_config,
-                dbn,
-                progress=task.progress,
+                read_run(task.run), task.train_config(), dbn, progress=task.progress
             )
             save_model(model, task.out, force=True)
     return Done(task.out, time.perf_counter() - started)
@@ -425,9 +425,25 @@ def _float(value: object) -> float | None:
     return float(value) if isinstance(value, float) and math.isfinite(value) else None
 
 
-def task_settings(dbn_config: DBNConfig, softmax_config: SoftmaxConfig) -> dict[str, object]:
+#: The default head's settings (frozen dataclasses, so one shared instance is safe).
+DEFAULT_FINE_TUNE = FineTuneConfig()
+DEFAULT_AUGMENT = AugmentConfig()
+
+
+def task_settings(
+    dbn_config: DBNConfig,
+    softmax_config: SoftmaxConfig,
+    fine_tune: FineTuneConfig | None = DEFAULT_FINE_TUNE,
+    augment: AugmentConfig = DEFAULT_AUGMENT,
+) -> dict[str, object]:
     """The training settings as JSON values, for cache keys and the report."""
-    return {"dbn": dbn_config.to_json(), "softmax": asdict(softmax_config), "threads": THREADS}
+    return {
+        "dbn": dbn_config.to_json(),
+        "softmax": asdict(softmax_config),
+        "fine_tune": None if fine_tune is None else asdict(fine_tune),
+        "augment": asdict(augment),
+        "threads": THREADS,
+    }
 
 
 def baseline_settings(names: Sequence[str], config: BaselineConfig) -> dict[str, object]:

@@ -1,0 +1,224 @@
+"""The training protocol: fine-tuning (thesis §2.4.6), the frozen-code head (eq. 2.27) against
+scikit-learn's solver, selection on held-out frames, the model file's record of it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from click.testing import CliRunner
+from sklearn.linear_model import LogisticRegression
+from test_train import FAST, make_log
+
+from streamplace.classifier.augment import AugmentConfig
+from streamplace.classifier.calibrate import label_indices
+from streamplace.classifier.dbn import DBNConfig, train_dbn
+from streamplace.classifier.finetune import FineTuneConfig, fine_tune
+from streamplace.classifier.fitting import FINE_TUNE_DECAYS, SOFTMAX_DECAYS
+from streamplace.classifier.model import fit_head
+from streamplace.classifier.modelfile import (
+    load_model,
+    model_bytes,
+    model_metadata,
+    model_tensors,
+    serialize,
+    tensor_digest,
+)
+from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
+from streamplace.classifier.trainingset import read_training_set
+from streamplace.cli import run_train
+from streamplace.cli.classifier import train_command
+from streamplace.errors import ModelError
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    # 120 frames: enough for the protocol to hold a fifth out (it needs 100)
+    return make_log(tmp_path_factory.mktemp("fit") / "run.mcap", n=120)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, log):
+    out = tmp_path_factory.mktemp("model") / "m.safetensors"
+    assert run_train([log], out, progress=False, **FAST) == 0
+    return out
+
+
+def test_the_default_model_is_fine_tuned_and_says_what_was_chosen(trained):
+    model = load_model(trained)
+    assert model.head == "fine-tuned"
+    info = model.training
+    assert info is not None and info.fine_tune is not None
+    assert info.fine_tune.weight_decay in FINE_TUNE_DECAYS
+    assert info.fine_tune.max_epochs >= 1
+    assert info.softmax_decay in SOFTMAX_DECAYS
+    assert info.refit
+    assert info.augment == AugmentConfig()
+    assert model.calibration is not None and model.calibration.held_out > 0
+
+
+def test_fine_tuning_is_deterministic(tmp_path, log, trained):
+    again = tmp_path / "again.safetensors"
+    assert run_train([log], again, progress=False, **FAST) == 0
+    assert again.read_bytes() == trained.read_bytes()
+    other = tmp_path / "other.safetensors"
+    assert run_train([log], other, seed=1, progress=False, **FAST) == 0
+    assert other.read_bytes() != trained.read_bytes()
+
+
+def test_frozen_mode_is_the_thesis_protocol(tmp_path, log):
+    out = tmp_path / "frozen.safetensors"
+    assert run_train([log], out, fine_tune=False, progress=False, **FAST) == 0
+    model = load_model(out)
+    assert model.head == "frozen"
+    assert model.training is not None and model.training.fine_tune is None
+    # the head is fitted at the λ the held-out frames chose
+    assert model.softmax_config.weight_decay == model.training.softmax_decay
+
+
+def test_augment_none_trains_on_the_frames_as_they_are(tmp_path, log, trained):
+    out = tmp_path / "plain.safetensors"
+    assert run_train([log], out, augment="none", progress=False, **FAST) == 0
+    model = load_model(out)
+    assert model.training is not None and model.training.augment.parts == ()
+    assert out.read_bytes() != trained.read_bytes()
+
+
+def test_no_refit_keeps_the_model_the_held_out_frames_judged(tmp_path, log):
+    out = tmp_path / "norefit.safetensors"
+    assert run_train([log], out, refit=False, progress=False, **FAST) == 0
+    model = load_model(out)
+    assert model.training is not None and not model.training.refit
+
+
+@pytest.mark.parametrize(
+    ("args", "fragment"),
+    [
+        (["--augment", "blur"], "--augment takes none, all or parts"),
+        (["--augment", ""], "--augment takes none, all or parts"),
+        (["--fine-tune-epochs", "0"], "--fine-tune-epochs"),
+        (["--fine-tune-epochs", "x"], "--fine-tune-epochs"),
+        (["--no-fine-tune", "--augment", "shift"], "need fine-tuning"),
+        (["--no-fine-tune", "--fine-tune-epochs", "5"], "need fine-tuning"),
+    ],
+)
+def test_bad_fine_tuning_options_get_one_line(tmp_path, log, args, fragment):
+    out = tmp_path / "m.safetensors"
+    result = CliRunner().invoke(
+        train_command, [str(log), "-o", str(out), "--quiet", "--layers", "16,8", *args]
+    )
+    assert result.exit_code == 2
+    assert fragment in result.output
+    assert "Traceback" not in result.output
+    assert not out.exists()
+
+
+def _objective(weights, bias, x, y, decay):
+    logits = x @ weights + bias
+    ce = torch.nn.functional.cross_entropy(logits, y)
+    return float(ce + 0.5 * decay * ((weights**2).sum() + (bias**2).sum()))
+
+
+@pytest.mark.parametrize("decay", SOFTMAX_DECAYS)
+def test_the_softmax_head_reaches_the_optimum_scikit_learn_finds(log, decay):
+    data = read_training_set([log])
+    dbn, _ = train_dbn(data.pixels, DBNConfig(layers=(16, 8), epochs=(2, 2)))
+    codes = dbn.code(data.pixels)
+    labels = tuple(sorted(set(data.rooms)))
+    y = label_indices(data.rooms, labels)
+    ours = fit_softmax(codes, y, len(labels), SoftmaxConfig(weight_decay=decay))
+    # eq. 2.27 decays the intercepts too: give scikit-learn a constant column instead of
+    # its unpenalized intercept; its C * sum CE + |w|²/2 is eq. 2.27 scaled, C = 1/(λ m)
+    m = codes.shape[0]
+    augmented = np.hstack([codes.numpy(), np.ones((m, 1))])
+    reference = LogisticRegression(
+        C=1.0 / (decay * m), fit_intercept=False, tol=1e-10, max_iter=10_000
+    ).fit(augmented, y)
+    w_ref = torch.from_numpy(reference.coef_[:, :-1].T.copy())
+    b_ref = torch.from_numpy(reference.coef_[:, -1].copy())
+    x64, y64 = codes.to(torch.float64), torch.from_numpy(y)
+    mine = _objective(ours.weights.double(), ours.bias.double(), x64, y64, decay)
+    theirs = _objective(w_ref, b_ref, x64, y64, decay)
+    assert mine <= theirs + 1e-6
+    assert mine == pytest.approx(theirs, abs=1e-5)
+
+
+def test_fine_tuning_lowers_the_training_loss_and_stops_at_its_best_epoch(log):
+    data = read_training_set([log])
+    dbn, _ = train_dbn(data.pixels, DBNConfig(layers=(16, 8), epochs=(2, 2)))
+    labels = tuple(sorted(set(data.rooms)))
+    y = label_indices(data.rooms, labels)
+    head = fit_head(dbn, data.pixels, list(data.rooms)).softmax
+    fit, held = np.arange(0, 120, 2), np.arange(1, 120, 2)
+    config = FineTuneConfig(max_epochs=15, patience=3)
+    tuned = fine_tune(
+        dbn, head, data.pixels[fit], y[fit], data.pixels[held], y[held], config, AugmentConfig()
+    )
+    curve = tuned.held_out_loss
+    assert 1 <= len(curve) <= 15
+    if tuned.epochs:
+        assert curve[tuned.epochs - 1] == min(curve)
+    # the kept weights give the held-out loss the curve says (clean frames, and one varied
+    # copy each: the first half of the held-out set is the frames as they are)
+    model = replace(
+        fit_head(dbn, data.pixels, list(data.rooms)), dbn=tuned.dbn, softmax=tuned.softmax
+    )
+    if tuned.epochs:
+        p = model.posterior(data.pixels[held])
+        clean = -np.log(p[np.arange(len(held)), y[held]]).mean()
+        assert clean <= 2 * min(curve) + 1e-6
+    fixed = fine_tune(
+        dbn, head, data.pixels, y, data.pixels[:0], y[:0], config, AugmentConfig(parts=()),
+        epochs=10,
+    )
+    assert fixed.epochs == 10 and fixed.held_out_loss == ()
+    before = fit_head(dbn, data.pixels, list(data.rooms)).posterior(data.pixels)
+    after = replace(model, dbn=fixed.dbn, softmax=fixed.softmax).posterior(data.pixels)
+    nll = lambda p: -np.log(p[np.arange(len(y)), y]).mean()  # noqa: E731
+    assert nll(after) < nll(before)
+
+
+def test_the_model_file_round_trips_the_training_record(tmp_path, trained):
+    model = load_model(trained)
+    again = tmp_path / "again.safetensors"
+    again.write_bytes(model_bytes(model))
+    back = load_model(again)
+    assert back.training == model.training
+    assert model_bytes(back) == trained.read_bytes()
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda doc: doc.update(refit="yes"),
+        lambda doc: doc.pop("augment"),
+        lambda doc: doc["augment"].update(parts=["blur"]),
+        lambda doc: doc["fine_tune"].update(max_epochs=0),
+        lambda doc: doc["fine_tune"].update(learning_rate="fast"),
+        lambda doc: doc.update(softmax_decay=-1),
+    ],
+)
+def test_a_bad_training_record_is_one_line_naming_the_file(tmp_path, trained, change):
+    model = load_model(trained)
+    tensors = model_tensors(model)
+    metadata = model_metadata(model, tensors)
+    doc = json.loads(metadata["training"])
+    change(doc)
+    metadata["training"] = json.dumps(doc)
+    metadata["digest"] = tensor_digest(tensors, metadata)
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(serialize(tensors, metadata))
+    with pytest.raises(ModelError, match=f"^{bad}: model ") as info:
+        load_model(bad)
+    assert "\n" not in str(info.value)
+
+
+def test_a_format_3_model_loads_as_the_thesis_head(tmp_path):
+    from conftest import REPO
+
+    old = REPO / "recordings" / "model.safetensors"
+    model = load_model(old)
+    assert model.training is None and model.head == "frozen"
