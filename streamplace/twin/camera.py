@@ -114,7 +114,10 @@ class BoxArrays(NamedTuple):
         x1 = np.array([b.x1 for b in boxes], np.float64)
         y1 = np.array([b.y1 for b in boxes], np.float64)
         return cls(
-            x0, y0, x1, y1,
+            x0,
+            y0,
+            x1,
+            y1,
             np.array([b.z0 for b in boxes], np.float64),
             np.array([b.z1 for b in boxes], np.float64),
             np.array([b.texture * _TT for b in boxes], np.int32),
@@ -129,8 +132,9 @@ class BoxArrays(NamedTuple):
 class Camera:
     """Per-pixel geometry of the views of ``scene`` on the run ``changes``."""
 
-    def __init__(self, scene: Scene, changes: RunChanges, config: CameraConfig | None = None
-                 ) -> None:
+    def __init__(
+        self, scene: Scene, changes: RunChanges, config: CameraConfig | None = None
+    ) -> None:
         self.config = cfg = config or CameraConfig()
         self.scene = scene
         plan = scene.plan
@@ -171,8 +175,9 @@ class Camera:
         rooms = np.full((h + 2, w + 2), n_rooms, np.int16)
         rooms[1:-1, 1:-1] = np.where(plan.rooms == OUTSIDE, n_rooms, plan.rooms)
         self.cell_room = rooms.ravel()  #: room per padded cell, n_rooms outside every room
-        self.cell_room_id = np.where(self.cell_room == n_rooms, OUTSIDE,
-                                     self.cell_room).astype(np.int16)
+        self.cell_room_id = np.where(self.cell_room == n_rooms, OUTSIDE, self.cell_room).astype(
+            np.int16
+        )
         # Texture atlas offsets: the scene's textures, then one black texture for the void.
         void = len(scene.textures) * _TT
         looks = scene.looks
@@ -199,22 +204,26 @@ class Camera:
         self.plane_depth = depth.astype(np.float32)  #: depth of the floor or ceiling per row
         self.row_index = np.arange(cfg.height, dtype=np.int32)[:, None]
         self.row_slope32 = row_slope.astype(np.float32)
-        self.plane_surface = np.where(np.arange(cfg.height) < self.first_floor_row, CEILING,
-                                      FLOOR).astype(np.uint8)[:, None]
-        self.plane_shade = np.where(np.arange(cfg.height) < self.first_floor_row, 0.8,
-                                    0.92).astype(np.float32)[:, None]
+        self.plane_surface = np.where(
+            np.arange(cfg.height) < self.first_floor_row, CEILING, FLOOR
+        ).astype(np.uint8)[:, None]
+        self.plane_shade = np.where(np.arange(cfg.height) < self.first_floor_row, 0.8, 0.92).astype(
+            np.float32
+        )[:, None]
         # Floor and ceiling texture offset per padded cell (lamp panels on the ceiling).
         self.cell_x, self.cell_y = padded_centres(scene)
         self.lamps = lamp_cells(scene, self.cell_x, self.cell_y)  #: (H + 2, W + 2)
         lamp_cell = self.lamps.ravel()
         self.floor_texel = np.take(floor_off, self.cell_room)
-        self.ceiling_texel = np.where(lamp_cell, np.take(lamp_off, self.cell_room),
-                                      np.take(ceil_off, self.cell_room)).astype(np.int32)
+        self.ceiling_texel = np.where(
+            lamp_cell, np.take(lamp_off, self.cell_room), np.take(ceil_off, self.cell_room)
+        ).astype(np.int32)
 
     # --- geometry ---------------------------------------------------------------------------
 
-    def _cast_axis(self, pa: float, pb: float, da: F64, db: F64,
-                   x_axis: bool) -> tuple[F64, I64, I64, F64]:
+    def _cast_axis(
+        self, pa: float, pb: float, da: F64, db: F64, x_axis: bool
+    ) -> tuple[F64, I64, I64, F64]:
         """First solid cell crossing the grid lines of one axis (exact traversal).
 
         ``pa``/``da``: position/direction along the axis whose lines are crossed, in padded
@@ -250,8 +259,11 @@ class Camera:
                 idx = active[rows]
                 t_hit[idx] = t[rows, first]
                 hit_cell[idx] = cell[rows, first]
-                pcell = bi[rows, first] * wp + prv[rows, first] if x_axis else \
-                    prv[rows, first] * wp + bi[rows, first]
+                pcell = (
+                    bi[rows, first] * wp + prv[rows, first]
+                    if x_axis
+                    else prv[rows, first] * wp + bi[rows, first]
+                )
                 prev_cell[idx] = pcell
                 along[idx] = b[rows, first]
             active = active[~found]
@@ -281,7 +293,8 @@ class Camera:
         mat = np.take(self.material, hit)
         seg = np.floor(u_w).astype(np.int64)
         poster = ((seg * 2654435761 + face_room.astype(np.int64) * 40503) % 1000) < int(
-            1000 * self.poster_rate)
+            1000 * self.poster_rate
+        )
         wall_off = np.take(self.wall_texel, face_room)
         poster_off = np.take(self.poster_texel, face_room)
         poster &= mat == PLAIN
@@ -338,14 +351,16 @@ class Camera:
         self._draw_boxes(pose, dirx, diry, z_w, texel, cell, room, depth, surface, shade)
         return Geometry(depth, room, surface, texel, cell, shade)
 
-    def _wall_rows(self, rows: slice, walls: _WallColumns) -> tuple[
-            npt.NDArray[np.int32], npt.NDArray[np.uint8], F32]:
+    def _wall_rows(
+        self, rows: slice, walls: _WallColumns
+    ) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.uint8], F32]:
         """Texels and surface classes of the walls in ``rows``, and each pixel's height on
         the wall plane of its column."""
         hc = np.float32(self.config.camera_height)
         hw = hc - self.row_slope32[rows, None] * walls.z[None, :]
-        v_i = np.clip((self.wall_height - hw) * np.float32(_T / self.wall_height), 0,
-                      _MASK).astype(np.int32)
+        v_i = np.clip((self.wall_height - hw) * np.float32(_T / self.wall_height), 0, _MASK).astype(
+            np.int32
+        )
         v_i *= _T
         texel = v_i + walls.offset[None, :]
         surface = np.broadcast_to(walls.surface[None, :], hw.shape)
@@ -355,8 +370,9 @@ class Camera:
             surface = np.where(win, np.uint8(WINDOW), surface)
         return texel, surface, hw
 
-    def _floor_ceiling(self, rows: slice, pose: Pose, dirx: F64,
-                       diry: F64) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int32]]:
+    def _floor_ceiling(
+        self, rows: slice, pose: Pose, dirx: F64, diry: F64
+    ) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.int32]]:
         """Texels and padded cells of the floor (below the horizon) or the ceiling (above)
         seen in ``rows``, by inverse projection of each pixel onto its plane."""
         plan, res = self.scene.plan, self.resolution
@@ -373,11 +389,19 @@ class Camera:
         texel += (xs * _T).astype(np.int32) & _MASK
         return texel, cell
 
-    def _draw_boxes(self, pose: Pose, dirx: npt.NDArray[np.float64],
-                    diry: npt.NDArray[np.float64], z_w: npt.NDArray[np.float64],
-                    texel: npt.NDArray[np.int32], cell: npt.NDArray[np.int32],
-                    room: npt.NDArray[np.int16], depth: F32, surface: npt.NDArray[np.uint8],
-                    shade: F32) -> None:
+    def _draw_boxes(
+        self,
+        pose: Pose,
+        dirx: npt.NDArray[np.float64],
+        diry: npt.NDArray[np.float64],
+        z_w: npt.NDArray[np.float64],
+        texel: npt.NDArray[np.int32],
+        cell: npt.NDArray[np.int32],
+        room: npt.NDArray[np.int16],
+        depth: F32,
+        surface: npt.NDArray[np.uint8],
+        shade: F32,
+    ) -> None:
         """Slab-test the boxes in view per column and paint the nearest ``layers`` of them,
         far to near, as row spans; writes into the buffers in place."""
         cfg, plan = self.config, self.scene.plan
@@ -389,8 +413,11 @@ class Camera:
         side = rel_x * s - rel_y * c
         reach = float(z_w.max()) + 1.0
         slope = float(self.col_slope[-1])
-        keep = (fwd > -self.boxes.radius) & (fwd < reach + self.boxes.radius) & (
-            np.abs(side) < slope * np.maximum(fwd, 0) + self.boxes.radius * 1.5)
+        keep = (
+            (fwd > -self.boxes.radius)
+            & (fwd < reach + self.boxes.radius)
+            & (np.abs(side) < slope * np.maximum(fwd, 0) + self.boxes.radius * 1.5)
+        )
         ids = np.flatnonzero(keep)
         if ids.size == 0:
             return
@@ -459,16 +486,25 @@ class Camera:
         hx = pose.x + zin * np.take(dirx, pcol)
         hy = pose.y + zin * np.take(diry, pcol)
         by0, bx0 = np.take(self.boxes.y0, b), np.take(self.boxes.x0, b)
-        u = np.where(xf, (hy - by0) / (np.take(self.boxes.y1, b) - by0),
-                     (hx - bx0) / (np.take(self.boxes.x1, b) - bx0))
+        u = np.where(
+            xf,
+            (hy - by0) / (np.take(self.boxes.y1, b) - by0),
+            (hx - bx0) / (np.take(self.boxes.x1, b) - bx0),
+        )
         v = np.where(front, (bz1 - hf) / (bz1 - bz0), 0.5)
         ui = np.clip((u * _T).astype(np.int32), 0, _MASK)
         vi = np.clip((v * _T).astype(np.int32), 0, _MASK)
         texel.ravel()[pix] = np.take(self.boxes.texel, b) + vi * _T + ui
-        ci = np.clip(np.floor((hy - plan.origin_y) / self.resolution).astype(np.int32) + 1, 0,
-                     self.padded_height - 1)
-        cj = np.clip(np.floor((hx - plan.origin_x) / self.resolution).astype(np.int32) + 1, 0,
-                     self.padded_width - 1)
+        ci = np.clip(
+            np.floor((hy - plan.origin_y) / self.resolution).astype(np.int32) + 1,
+            0,
+            self.padded_height - 1,
+        )
+        cj = np.clip(
+            np.floor((hx - plan.origin_x) / self.resolution).astype(np.int32) + 1,
+            0,
+            self.padded_width - 1,
+        )
         cell.ravel()[pix] = ci * self.padded_width + cj
         broom = np.take(self.boxes.room, b)
         room.ravel()[pix] = np.where(broom == OUTSIDE, room.ravel()[pix], broom)
@@ -506,11 +542,11 @@ def window_open(u: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.bool_]:
     return out
 
 
-def lamp_pattern(x: npt.NDArray[np.floating[Any]],
-                  y: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.bool_]:
+def lamp_pattern(
+    x: npt.NDArray[np.floating[Any]], y: npt.NDArray[np.floating[Any]]
+) -> npt.NDArray[np.bool_]:
     """Ceiling lamp panels: one square metre in every 3 m (x) by 2 m (y)."""
     out: npt.NDArray[np.bool_] = (np.floor(x).astype(np.int64) % 3 == 1) & (
-        np.floor(y).astype(np.int64) % 2 == 0)
+        np.floor(y).astype(np.int64) % 2 == 0
+    )
     return out
-
-

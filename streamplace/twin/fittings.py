@@ -110,5 +110,3 @@ def _lamp_rows(centre: float, half: float, spacing: float) -> list[float]:
     ``centre +- half``."""
     n = max(int((2 * half - 1.0) // spacing) + 1, 1)
     return [centre + (k - (n - 1) / 2) * spacing for k in range(n)]
-
-

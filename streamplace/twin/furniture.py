@@ -54,10 +54,23 @@ _OFFICE: list[_Item] = [
 
 RECIPES: dict[str, list[_Item]] = {
     "1PO": _OFFICE,
-    "2PO": [(k, w, d, z0, z1, p, (n[0] * 2, n[1] * 2) if k in ("desk", "monitor", "chair")
-             else n, m) for k, w, d, z0, z1, p, n, m in _OFFICE],
-    "LO": [(k, w, d, z0, z1, p, (n[0] * 4, n[1] * 4) if k in ("desk", "monitor", "chair")
-            else (n[0] + 1, n[1] + 1), m) for k, w, d, z0, z1, p, n, m in _OFFICE],
+    "2PO": [
+        (k, w, d, z0, z1, p, (n[0] * 2, n[1] * 2) if k in ("desk", "monitor", "chair") else n, m)
+        for k, w, d, z0, z1, p, n, m in _OFFICE
+    ],
+    "LO": [
+        (
+            k,
+            w,
+            d,
+            z0,
+            z1,
+            p,
+            (n[0] * 4, n[1] * 4) if k in ("desk", "monitor", "chair") else (n[0] + 1, n[1] + 1),
+            m,
+        )
+        for k, w, d, z0, z1, p, n, m in _OFFICE
+    ],
     "PA": [
         ("copier", 1.0, 0.65, 0.0, 1.15, "wall", (1, 1), False),
         ("printer", 0.6, 0.5, 0.0, 1.0, "wall", (1, 2), False),
@@ -117,11 +130,27 @@ def category_of(label: str) -> str:
 
 
 _KIND_TEXTURE = {
-    "desk": "desk", "table": "desk", "bench": "desk", "counter": "desk", "upper": "desk",
-    "chair": "chair", "monitor": "monitor", "equipment": "monitor", "shelf": "shelf",
-    "cabinet": "cabinet", "printer": "metal", "copier": "metal", "box": "dark",
-    "sink": "white", "fridge": "white", "whiteboard": "white", "mirror": "mirror",
-    "cubicle": "cabinet", "plant": "green", "bin": "dark", "noticeboard": "cork",
+    "desk": "desk",
+    "table": "desk",
+    "bench": "desk",
+    "counter": "desk",
+    "upper": "desk",
+    "chair": "chair",
+    "monitor": "monitor",
+    "equipment": "monitor",
+    "shelf": "shelf",
+    "cabinet": "cabinet",
+    "printer": "metal",
+    "copier": "metal",
+    "box": "dark",
+    "sink": "white",
+    "fridge": "white",
+    "whiteboard": "white",
+    "mirror": "mirror",
+    "cubicle": "cabinet",
+    "plant": "green",
+    "bin": "dark",
+    "noticeboard": "cork",
     "stairs": "stone",
 }
 
@@ -129,8 +158,9 @@ _KIND_TEXTURE = {
 class Placer:
     """Puts boxes into one plan's rooms without overlap, off the path and off doorways."""
 
-    def __init__(self, plan: FloorPlan, keep_free: BoolGrid, path_margin: float,
-                 door_clearance: float) -> None:
+    def __init__(
+        self, plan: FloorPlan, keep_free: BoolGrid, path_margin: float, door_clearance: float
+    ) -> None:
         self.plan = plan
         self.res = plan.resolution
         solid = plan.walls | (plan.rooms == OUTSIDE)
@@ -163,8 +193,9 @@ class Placer:
         if mark and region is not None:
             self.occ[region] = True
 
-    def wall_slot(self, room: int, width: float, depth: float,
-                  rng: np.random.Generator) -> tuple[float, float, float, float] | None:
+    def wall_slot(
+        self, room: int, width: float, depth: float, rng: np.random.Generator
+    ) -> tuple[float, float, float, float] | None:
         """A footprint with its back against a wall of ``room``; None if none fits."""
         p = self.plan
         free = (p.rooms == room) & ~self.solid
@@ -199,8 +230,9 @@ class Placer:
                 return rect
         return None
 
-    def center_slot(self, room: int, width: float,
-                    depth: float) -> tuple[float, float, float, float] | None:
+    def center_slot(
+        self, room: int, width: float, depth: float
+    ) -> tuple[float, float, float, float] | None:
         """A footprint at the most open spot of ``room``, its long side along the room's."""
         p = self.plan
         mask = ((p.rooms == room) & ~self.occ).astype(np.uint8)
@@ -224,8 +256,7 @@ def _dilate(mask: BoolGrid, radius_cells: float) -> BoolGrid:
     return cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
 
 
-def place_room(placer: Placer, room: int, label: str, lab: str,
-                furniture: dict[str, int]) -> None:
+def place_room(placer: Placer, room: int, label: str, lab: str, furniture: dict[str, int]) -> None:
     category = category_of(label)
     rng = np.random.default_rng(tx.stable_seed(lab, "furniture", label))
     placed: dict[str, list[Box]] = {}
@@ -241,8 +272,15 @@ def place_room(placer: Placer, room: int, label: str, lab: str,
             elif where.startswith(("on:", "front:")):
                 hosts = placed.get(where.split(":")[1], [])
                 if hosts:
-                    rect = _relative(placer, room, hosts[n % len(hosts)], width, depth,
-                                     where.startswith("on:"), n // len(hosts))
+                    rect = _relative(
+                        placer,
+                        room,
+                        hosts[n % len(hosts)],
+                        width,
+                        depth,
+                        where.startswith("on:"),
+                        n // len(hosts),
+                    )
             if rect is None:
                 continue
             if kind == "stairs":
@@ -253,8 +291,9 @@ def place_room(placer: Placer, room: int, label: str, lab: str,
                 placed.setdefault(kind, []).append(box)
 
 
-def _relative(placer: Placer, room: int, host: Box, width: float, depth: float, on: bool,
-              k: int) -> tuple[float, float, float, float] | None:
+def _relative(
+    placer: Placer, room: int, host: Box, width: float, depth: float, on: bool, k: int
+) -> tuple[float, float, float, float] | None:
     """A footprint on top of ``host`` (against its back) or in front of it (a chair)."""
     hx, hy = (host.x0 + host.x1) / 2, (host.y0 + host.y1) / 2
     wide_x = (host.x1 - host.x0) >= (host.y1 - host.y0)
@@ -266,29 +305,46 @@ def _relative(placer: Placer, room: int, host: Box, width: float, depth: float, 
         sign = 1.0 if back_low else -1.0  # +1: front faces +y
         if on:
             yb = host.y0 if back_low else host.y1
-            return (hx - width / 2, min(yb, yb + sign * depth), hx + width / 2,
-                    max(yb, yb + sign * depth))
+            return (
+                hx - width / 2,
+                min(yb, yb + sign * depth),
+                hx + width / 2,
+                max(yb, yb + sign * depth),
+            )
         off = [0.0, -0.45, 0.45][k % 3] * (host.x1 - host.x0)
         yf = (host.y1 if back_low else host.y0) + sign * 0.1
-        rect = (hx + off - width / 2, min(yf, yf + sign * depth), hx + off + width / 2,
-                max(yf, yf + sign * depth))
+        rect = (
+            hx + off - width / 2,
+            min(yf, yf + sign * depth),
+            hx + off + width / 2,
+            max(yf, yf + sign * depth),
+        )
     else:
         left = placer.cells(host.x0 - 2 * p.resolution, host.y0, host.x0, host.y1)
         back_low = left is not None and bool(placer.solid[left].any())
         sign = 1.0 if back_low else -1.0
         if on:
             xb = host.x0 if back_low else host.x1
-            return (min(xb, xb + sign * depth), hy - width / 2, max(xb, xb + sign * depth),
-                    hy + width / 2)
+            return (
+                min(xb, xb + sign * depth),
+                hy - width / 2,
+                max(xb, xb + sign * depth),
+                hy + width / 2,
+            )
         off = [0.0, -0.45, 0.45][k % 3] * (host.y1 - host.y0)
         xf = (host.x1 if back_low else host.x0) + sign * 0.1
-        rect = (min(xf, xf + sign * depth), hy + off - width / 2, max(xf, xf + sign * depth),
-                hy + off + width / 2)
+        rect = (
+            min(xf, xf + sign * depth),
+            hy + off - width / 2,
+            max(xf, xf + sign * depth),
+            hy + off + width / 2,
+        )
     return rect if placer.fits(room, rect) else None
 
 
-def _stairs(placer: Placer, room: int, rect: tuple[float, float, float, float],
-            texture: int) -> None:
+def _stairs(
+    placer: Placer, room: int, rect: tuple[float, float, float, float], texture: int
+) -> None:
     """A flight of eight steps, 0.17 m each, rising along the footprint's long side."""
     x0, y0, x1, y1 = rect
     steps = 8

@@ -171,8 +171,11 @@ def job_from_building(
     seed = run_seed if run_seed is not None else _run_seed(info.lab, info.number, k)
     if keep_free is None:
         keep_free = _keep_free(building)
-    meta: dict[str, object] = {"source": str(label_file.places), "condition": condition,
-                               "run_seed": seed}
+    meta: dict[str, object] = {
+        "source": str(label_file.places),
+        "condition": condition,
+        "run_seed": seed,
+    }
     if len(building.sources) > 1 or run is not None:
         meta["building"] = [str(f.places) for f in building.sources]
         meta["run"] = k

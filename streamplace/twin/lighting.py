@@ -48,16 +48,28 @@ class Illumination:
 
 ILLUMINATIONS: dict[str, Illumination] = {
     # Overcast: even light, windows bright but not blinding, little noise.
-    "cloudy": Illumination(0.78, 0.30, 2.5, 1.1, 0.0, 0.9, 0.0, (0.96, 1.0, 1.05), 1.0, 2.0,
-                           0.025),
+    "cloudy": Illumination(0.78, 0.30, 2.5, 1.1, 0.0, 0.9, 0.0, (0.96, 1.0, 1.05), 1.0, 2.0, 0.025),
     # Sun: brighter overall, windows and sun patches clip, warm light, hard-edged patches.
-    "sunny": Illumination(0.85, 0.55, 3.0, 2.6, 0.0, 0.9, 1.6, (1.06, 1.0, 0.90), 1.2, 2.0,
-                          0.02),
+    "sunny": Illumination(0.85, 0.55, 3.0, 2.6, 0.0, 0.9, 1.6, (1.06, 1.0, 0.90), 1.2, 2.0, 0.02),
     # Night: the building's lamps on, fairly even light in rooms and corridors; windows show
     # a dark sky with the lit room mirrored in the glass; warm light; the camera's
     # auto-exposure raises the gain toward a (lower than daylight) target, amplifying noise.
-    "night": Illumination(0.40, 0.0, 1.0, 0.06, 0.35, 1.1, 0.0, (1.10, 0.97, 0.78), 0.6, 4.5,
-                          0.04, window_reflect=0.40, target_mean=52.0, max_gain=2.0),
+    "night": Illumination(
+        0.40,
+        0.0,
+        1.0,
+        0.06,
+        0.35,
+        1.1,
+        0.0,
+        (1.10, 0.97, 0.78),
+        0.6,
+        4.5,
+        0.04,
+        window_reflect=0.40,
+        target_mean=52.0,
+        max_gain=2.0,
+    ),
 }
 
 
@@ -70,9 +82,13 @@ def illumination(condition: str) -> Illumination:
         raise UsageError(f"lighting condition {condition!r} is not one of {names}") from None
 
 
-def base_light(free: npt.NDArray[np.bool_], windows: npt.NDArray[np.bool_],
-               lamps: npt.NDArray[np.bool_], resolution: float,
-               light: Illumination) -> FloatGrid:
+def base_light(
+    free: npt.NDArray[np.bool_],
+    windows: npt.NDArray[np.bool_],
+    lamps: npt.NDArray[np.bool_],
+    resolution: float,
+    light: Illumination,
+) -> FloatGrid:
     """Light reaching each cell: ambient, plus window light fading with the distance to the
     nearest window cell, plus ceiling lamps blurred over about 1.5 m (all on the plan grid)."""
     out = np.full(free.shape, light.ambient, np.float32)
@@ -87,9 +103,16 @@ def base_light(free: npt.NDArray[np.bool_], windows: npt.NDArray[np.bool_],
     return out
 
 
-def sun_patches(free: npt.NDArray[np.bool_], glass: npt.NDArray[np.bool_],
-                blockers: npt.NDArray[np.bool_], resolution: float, azimuth: float,
-                elevation: float = 0.6, sill: float = 0.85, top: float = 2.2) -> FloatGrid:
+def sun_patches(
+    free: npt.NDArray[np.bool_],
+    glass: npt.NDArray[np.bool_],
+    blockers: npt.NDArray[np.bool_],
+    resolution: float,
+    azimuth: float,
+    elevation: float = 0.6,
+    sill: float = 0.85,
+    top: float = 2.2,
+) -> FloatGrid:
     """Cells lit by direct sun: those whose line toward the sun leaves the room through a
     glass cell, between the heights of the window's sill and top; ``blockers`` (walls and
     furniture) cast hard shadows. A planar version of shadow rays (Whitted 1980)."""
@@ -114,8 +137,9 @@ def sun_patches(free: npt.NDArray[np.bool_], glass: npt.NDArray[np.bool_],
     return out
 
 
-def noise_pool(shape: tuple[int, int, int], sigma: float, seed: int,
-               size: int = 3) -> npt.NDArray[np.float32]:
+def noise_pool(
+    shape: tuple[int, int, int], sigma: float, seed: int, size: int = 3
+) -> npt.NDArray[np.float32]:
     """Frames of Gaussian sensor noise (8-bit units), drawn once; a frame picks one and may
     flip it, which keeps per-frame noise cheap and still deterministic."""
     rng = np.random.default_rng(seed)
@@ -124,8 +148,9 @@ def noise_pool(shape: tuple[int, int, int], sigma: float, seed: int,
     return pool
 
 
-def motion_blur(rgb: npt.NDArray[np.uint8], yaw_rate: float, focal: float,
-                exposure_s: float = 0.04) -> npt.NDArray[np.uint8]:
+def motion_blur(
+    rgb: npt.NDArray[np.uint8], yaw_rate: float, focal: float, exposure_s: float = 0.04
+) -> npt.NDArray[np.uint8]:
     """Horizontal box blur over the pixels the image sweeps during the exposure while
     turning at ``yaw_rate`` rad/s: length ``|yaw_rate| * exposure * focal`` pixels."""
     length = round(abs(yaw_rate) * exposure_s * focal)

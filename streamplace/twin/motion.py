@@ -180,5 +180,3 @@ def drive_legs(
         path=path,
         visits=visits,
     )
-
-

@@ -52,9 +52,7 @@ class Score:
     frames: int
 
 
-def nearest_neighbour(
-    train: tuple[F32, Sequence[str]], test: tuple[F32, Sequence[str]]
-) -> Score:
+def nearest_neighbour(train: tuple[F32, Sequence[str]], test: tuple[F32, Sequence[str]]) -> Score:
     """1-NN (Euclidean) from ``train`` to ``test``, on the rooms both hold."""
     xa, ya = train[0], np.array(train[1])
     xb, yb = test[0], np.array(test[1])

@@ -217,7 +217,9 @@ def split_overlap(
 
 def _inside(cells: npt.NDArray[np.int64], box: Box) -> npt.NDArray[np.bool_]:
     inside: npt.NDArray[np.bool_] = (
-        (cells[:, 0] >= box.i0) & (cells[:, 0] <= box.i1)
-        & (cells[:, 1] >= box.j0) & (cells[:, 1] <= box.j1)
+        (cells[:, 0] >= box.i0)
+        & (cells[:, 0] <= box.i1)
+        & (cells[:, 1] >= box.j0)
+        & (cells[:, 1] <= box.j1)
     )
     return inside

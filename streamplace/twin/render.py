@@ -33,8 +33,17 @@ from streamplace.twin.shading import Shader
 from streamplace.twin.variation import RunChanges, RunConfig, vary_run
 
 __all__ = [
-    "CEILING", "DOOR", "FLOOR", "FURNITURE", "WALL", "WINDOW",
-    "CameraConfig", "Geometry", "Renderer", "RunConfig", "encode_jpeg",
+    "CEILING",
+    "DOOR",
+    "FLOOR",
+    "FURNITURE",
+    "WALL",
+    "WINDOW",
+    "CameraConfig",
+    "Geometry",
+    "Renderer",
+    "RunConfig",
+    "encode_jpeg",
 ]
 
 
@@ -60,8 +69,9 @@ class Renderer:
         illumination = light if light is not None else lt.illumination(condition)
         self.changes: RunChanges = vary_run(scene, self.run_seed, run)
         self.camera = Camera(scene, self.changes, config)
-        self.shader = Shader(scene, self.camera, self.changes, illumination, self.run_seed,
-                             condition)
+        self.shader = Shader(
+            scene, self.camera, self.changes, illumination, self.run_seed, condition
+        )
 
     @property
     def light(self) -> lt.Illumination:
@@ -85,8 +95,9 @@ class Renderer:
 def encode_jpeg(rgb: npt.NDArray[np.uint8], quality: int = 85) -> bytes:
     """JPEG bytes of an RGB image (baseline JPEG with OpenCV's default 4:2:0 chroma
     subsampling; quality 85 gives 30-45 kB at 640x480 on the twin's images)."""
-    ok, buf = cv2.imencode(".jpeg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    ok, buf = cv2.imencode(
+        ".jpeg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(quality)]
+    )
     if not ok:
         raise ValueError("OpenCV could not encode the image as JPEG")
     return bytes(buf.tobytes())

@@ -329,5 +329,3 @@ def chaikin(space: FreeSpace, pts: F64, passes: int) -> F64:
             return pts
         pts = cand
     return pts
-
-

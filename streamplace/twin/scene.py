@@ -81,8 +81,16 @@ class Scene:
 
 # --- room styles -----------------------------------------------------------------------------
 
-_FLOORS: dict[str, str] = {"TL": "tiles", "KT": "tiles", "ST": "concrete", "CR": "lino",
-                           "LAB": "lino", "RL": "lino", "TR": "lino", "PA": "lino"}
+_FLOORS: dict[str, str] = {
+    "TL": "tiles",
+    "KT": "tiles",
+    "ST": "concrete",
+    "CR": "lino",
+    "LAB": "lino",
+    "RL": "lino",
+    "TR": "lino",
+    "PA": "lino",
+}
 
 
 class _Style(NamedTuple):
@@ -111,19 +119,31 @@ def _category_style(lab: str, category: str) -> _Style:
     rng = np.random.default_rng(tx.stable_seed(lab, "category", category))
     hue = float(rng.random())
     return _Style(
-        wall=tx.hsv(hue, 0.05 + 0.35 * float(rng.random()),
-                    0.4 + 0.55 * _rank(lab, "wall", category)),
-        floor=tx.hsv(float(rng.random()), 0.1 + 0.4 * float(rng.random()),
-                     0.15 + 0.6 * _rank(lab, "floor", category)),
+        wall=tx.hsv(
+            hue, 0.05 + 0.35 * float(rng.random()), 0.4 + 0.55 * _rank(lab, "wall", category)
+        ),
+        floor=tx.hsv(
+            float(rng.random()),
+            0.1 + 0.4 * float(rng.random()),
+            0.15 + 0.6 * _rank(lab, "floor", category),
+        ),
         ceiling=tx.hsv(hue, 0.03, 0.8 + 0.15 * float(rng.random())),
-        wood=tx.hsv(0.05 + 0.06 * float(rng.random()), 0.3 + 0.4 * float(rng.random()),
-                    0.35 + 0.5 * float(rng.random())),
-        fabric=tx.hsv(float(rng.random()), 0.3 + 0.6 * float(rng.random()),
-                      0.2 + 0.5 * float(rng.random())),
-        metal=tx.hsv(float(rng.random()), 0.05 + 0.1 * float(rng.random()),
-                     0.45 + 0.4 * float(rng.random())),
-        accent=tx.hsv(float(rng.random()), 0.2 + 0.5 * float(rng.random()),
-                      0.2 + 0.7 * (1.0 - _rank(lab, "wall", category))),
+        wood=tx.hsv(
+            0.05 + 0.06 * float(rng.random()),
+            0.3 + 0.4 * float(rng.random()),
+            0.35 + 0.5 * float(rng.random()),
+        ),
+        fabric=tx.hsv(
+            float(rng.random()), 0.3 + 0.6 * float(rng.random()), 0.2 + 0.5 * float(rng.random())
+        ),
+        metal=tx.hsv(
+            float(rng.random()), 0.05 + 0.1 * float(rng.random()), 0.45 + 0.4 * float(rng.random())
+        ),
+        accent=tx.hsv(
+            float(rng.random()),
+            0.2 + 0.5 * float(rng.random()),
+            0.2 + 0.7 * (1.0 - _rank(lab, "wall", category)),
+        ),
         design=_design(lab, category),
     )
 
@@ -158,8 +178,9 @@ class _Library:
         return len(self.items) - 1
 
 
-def _room_textures(lab: str, label: str, lib: _Library,
-                   config: SceneConfig) -> tuple[RoomLook, dict[str, int]]:
+def _room_textures(
+    lab: str, label: str, lib: _Library, config: SceneConfig
+) -> tuple[RoomLook, dict[str, int]]:
     """Textures of one room, fixed by (lab, label): walls, floor, ceiling and furniture."""
     category = category_of(label)
     style = _category_style(lab, category)
@@ -202,8 +223,9 @@ def _room_textures(lab: str, label: str, lib: _Library,
         "mirror": lib.add(tx.flat((0.75, 0.8, 0.85), crng, 0.1)),
         "green": lib.add(tx.carpet(crng, tx.hsv(0.3, 0.6, 0.35), 0.4)),
         "dark": lib.add(tx.flat((0.15, 0.15, 0.16), crng, 0.05)),
-        "cork": lib.add(tx.poster(tx.concrete(crng, (0.6, 0.45, 0.3)),
-                                  tx.stable_seed(lab, "notice", label))),
+        "cork": lib.add(
+            tx.poster(tx.concrete(crng, (0.6, 0.45, 0.3)), tx.stable_seed(lab, "notice", label))
+        ),
         "stone": lib.add(tx.concrete(crng, (0.6, 0.6, 0.58))),
     }
     return look, furniture
@@ -220,8 +242,9 @@ def _doorways(plan: FloorPlan, keep_free: BoolGrid) -> tuple[Doorway, ...]:
     return tuple(out)
 
 
-def _lintels(plan: FloorPlan, doorways: tuple[Doorway, ...], frame: int,
-             wall_height: float) -> list[Box]:
+def _lintels(
+    plan: FloorPlan, doorways: tuple[Doorway, ...], frame: int, wall_height: float
+) -> list[Box]:
     """The wall above each doorway, from 2.05 m to the ceiling, as a box."""
     out = []
     w = plan.shape[1]
@@ -229,13 +252,26 @@ def _lintels(plan: FloorPlan, doorways: tuple[Doorway, ...], frame: int,
         ii, jj = door.cells // w, door.cells % w
         x0, y0 = plan.points_of(ii.min(), jj.min(), (0, 0))
         x1, y1 = plan.points_of(ii.max(), jj.max(), (1, 1))
-        out.append(Box(float(x0), float(y0), float(x1), float(y1),
-                       2.05, wall_height, frame, OUTSIDE, "lintel", False))
+        out.append(
+            Box(
+                float(x0),
+                float(y0),
+                float(x1),
+                float(y1),
+                2.05,
+                wall_height,
+                frame,
+                OUTSIDE,
+                "lintel",
+                False,
+            )
+        )
     return out
 
 
-def build_scene(plan: FloorPlan, *, keep_free: BoolGrid | None = None,
-                config: SceneConfig | None = None) -> Scene:
+def build_scene(
+    plan: FloorPlan, *, keep_free: BoolGrid | None = None, config: SceneConfig | None = None
+) -> Scene:
     """Dress ``plan``: textures per room from (lab, label), furniture typical of each
     category, never on ``keep_free`` (the robot's path) nor in front of a doorway."""
     cfg = config or SceneConfig()
@@ -264,8 +300,19 @@ def build_scene(plan: FloorPlan, *, keep_free: BoolGrid | None = None,
         place_room(placer, room, label, plan.lab, furniture[room])
     doorways = _doorways(plan, keep)
     boxes = placer.boxes + _lintels(plan, doorways, frame, cfg.wall_height)
-    return Scene(plan, keep, tuple(lib.items), tuple(looks), tuple(boxes), doorways,
-                 window, frame, leaf, people, cfg)
+    return Scene(
+        plan,
+        keep,
+        tuple(lib.items),
+        tuple(looks),
+        tuple(boxes),
+        doorways,
+        window,
+        frame,
+        leaf,
+        people,
+        cfg,
+    )
 
 
 def _person(rng: np.random.Generator) -> tx.Texture:
@@ -281,9 +328,12 @@ def _person(rng: np.random.Generator) -> tx.Texture:
     return tex
 
 
-def plan_from_rects(lab: str, resolution: float,
-                    rooms: list[tuple[str, float, float, float, float]],
-                    doors: list[tuple[float, float, float, float]]) -> FloorPlan:
+def plan_from_rects(
+    lab: str,
+    resolution: float,
+    rooms: list[tuple[str, float, float, float, float]],
+    doors: list[tuple[float, float, float, float]],
+) -> FloorPlan:
     """A FloorPlan from axis-aligned room rectangles ``(label, x0, y0, x1, y1)`` (metres) and
     doorway rectangles cut through the walls: walls one cell thick on every room's border.
 

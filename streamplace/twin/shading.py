@@ -35,8 +35,15 @@ def _pose_seed(run_seed: int, pose: Pose) -> int:
 class Shader:
     """Lights views of ``scene`` seen by ``camera`` under ``light``, for run ``run_seed``."""
 
-    def __init__(self, scene: Scene, camera: Camera, changes: RunChanges,
-                 light: lt.Illumination, run_seed: int, condition: str) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        camera: Camera,
+        changes: RunChanges,
+        light: lt.Illumination,
+        run_seed: int,
+        condition: str,
+    ) -> None:
         self.camera = camera
         self.light = light
         self.run_seed = int(run_seed)
@@ -44,8 +51,9 @@ class Shader:
         plan = scene.plan
         h, w = plan.shape
         # Texture atlas: the scene's textures and one black texture for the void.
-        atlas = np.concatenate([*(t.reshape(_TT, 3) for t in scene.textures),
-                                np.zeros((_TT, 3), np.float32)])
+        atlas = np.concatenate(
+            [*(t.reshape(_TT, 3) for t in scene.textures), np.zeros((_TT, 3), np.float32)]
+        )
         self.atlas = np.ascontiguousarray(atlas, np.float32)
         # Light per padded cell.
         free = np.zeros((h + 2, w + 2), bool)
@@ -77,8 +85,11 @@ class Shader:
         self.gain = gain
         self.atlas *= gain[None, :]  # white balance and exposure folded into the albedo
         self.has_sun = bool(self.sun.any())
-        self.noise = lt.noise_pool((cfg.height, cfg.width, 3), light.noise_sigma,
-                                   tx.stable_seed(self.run_seed, condition, "noise"))
+        self.noise = lt.noise_pool(
+            (cfg.height, cfg.width, 3),
+            light.noise_sigma,
+            tx.stable_seed(self.run_seed, condition, "noise"),
+        )
 
     def shade(self, geo: Geometry, pose: Pose, yaw_rate: float = 0.0) -> npt.NDArray[np.uint8]:
         """Light and expose a :class:`Geometry`: albedo x light x orientation, window and lamp
@@ -94,8 +105,11 @@ class Shader:
             lamp_px = (geo.surface == CEILING) & (albedo[:, :, 0] > 0.99 * self.gain[0])
             lum = np.where(lamp_px, np.float32(light.lamp_emission), lum)
         if light.window_reflect > 0:  # a dark pane mirrors the lit room back
-            lum = np.where(geo.surface == WINDOW, np.float32(light.window_radiance)
-                           + np.float32(light.window_reflect) * lum, lum)
+            lum = np.where(
+                geo.surface == WINDOW,
+                np.float32(light.window_radiance) + np.float32(light.window_reflect) * lum,
+                lum,
+            )
         else:
             lum = np.where(geo.surface == WINDOW, np.float32(light.window_radiance), lum)
         lum *= self.vignette

@@ -52,8 +52,9 @@ def noise(rng: np.random.Generator, beta: float = 2.0, size: int = TEXTURE_SIZE)
 
 def _colorize(base: RGB, shade: npt.NDArray[np.float32]) -> Texture:
     """Albedo = base colour scaled per texel by ``shade`` (around 1), clipped to [0, 1]."""
-    out: Texture = np.clip(np.asarray(base, np.float32)[None, None, :] * shade[:, :, None],
-                           0.0, 1.0).astype(np.float32)
+    out: Texture = np.clip(
+        np.asarray(base, np.float32)[None, None, :] * shade[:, :, None], 0.0, 1.0
+    ).astype(np.float32)
     return out
 
 
@@ -132,8 +133,9 @@ def poster(wall: Texture, palette_seed: int) -> Texture:
     cut = np.sort(prng.integers(h0 + 1, h1, size=blocks - 1))
     edges = [h0, *cut.tolist(), h1]
     for a, b in itertools.pairwise(edges):
-        colour = hsv(float(prng.random()), 0.3 + 0.6 * float(prng.random()),
-                     0.3 + 0.7 * float(prng.random()))
+        colour = hsv(
+            float(prng.random()), 0.3 + 0.6 * float(prng.random()), 0.3 + 0.7 * float(prng.random())
+        )
         out[a:b, w0:w1, :] = colour
     out[h0:h1, w0, :] *= 0.3
     out[h0:h1, w1 - 1, :] *= 0.3
@@ -162,8 +164,9 @@ def books(rng: np.random.Generator) -> Texture:
     x = 0
     while x < n:
         w = int(rng.integers(2, 6))
-        tex[:, x : x + w, :] = hsv(float(rng.random()), 0.2 + 0.6 * float(rng.random()),
-                                   0.25 + 0.6 * float(rng.random()))
+        tex[:, x : x + w, :] = hsv(
+            float(rng.random()), 0.2 + 0.6 * float(rng.random()), 0.25 + 0.6 * float(rng.random())
+        )
         x += w
     shelf = (np.arange(n) % (n // 3)) < 2
     tex[shelf, :, :] = 0.35
@@ -174,8 +177,9 @@ def books(rng: np.random.Generator) -> Texture:
 WALL_DESIGNS: tuple[str, ...] = ("plain", "dado", "rail", "stripes", "panels", "tiles")
 
 
-def wall(rng: np.random.Generator, base: RGB, accent: RGB, design: str,
-         height: float = 2.6) -> Texture:
+def wall(
+    rng: np.random.Generator, base: RGB, accent: RGB, design: str, height: float = 2.6
+) -> Texture:
     """A wall from floor to ceiling, one metre wide: paint, wallpaper or tiles with a dado,
     a rail or panels in the accent colour, and a dark skirting board."""
     n = TEXTURE_SIZE

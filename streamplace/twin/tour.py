@@ -173,9 +173,7 @@ def plan_tour(
         inside = [entry] + [tuple(roadmap.nodes[w]) for w in wps] + [entry]
         for a, b in itertools.pairwise(inside):
             if math.dist(a, b) > 1e-6:
-                stops.append(
-                    rrt_star(space, (a[0], a[1]), (b[0], b[1]), region, rng, cfg.roadmap)
-                )
+                stops.append(rrt_star(space, (a[0], a[1]), (b[0], b[1]), region, rng, cfg.roadmap))
         nearest_entry = int(np.argmin(np.hypot(*(roadmap.nodes - np.array(entry)).T)))
         current = nearest_entry
     roadmap_legs(current, 0)
@@ -187,5 +185,3 @@ def plan_tour(
         smooth = chaikin(space, shortcut(space, pts), cfg.smoothing_passes)
         legs.append(Leg(smooth, float(rng.uniform(*cfg.motion.speed))))
     return drive_legs(plan, legs, tuple(order), rng, cfg.motion)
-
-

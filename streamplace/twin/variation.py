@@ -63,21 +63,30 @@ def _vary_boxes(scene: Scene, rng: np.random.Generator, cfg: RunConfig) -> list[
             if box.z1 < 0.6 and rng.random() < cfg.drop_p:
                 continue
             dx, dy = np.clip(rng.normal(0.0, cfg.move_sigma, 2), -0.4, 0.4)
-            moved = box._replace(x0=box.x0 + dx, x1=box.x1 + dx, y0=box.y0 + dy,
-                                 y1=box.y1 + dy)
+            moved = box._replace(x0=box.x0 + dx, x1=box.x1 + dx, y0=box.y0 + dy, y1=box.y1 + dy)
             if _fits(scene, moved, free, box.room):
                 box = moved
         out.append(box)
     lo, hi = cfg.people
     n_people = int(rng.integers(lo, hi + 1))
-    ii, jj = np.nonzero(free & ~cv2.dilate(keep.astype(np.uint8),
-                                           np.ones((7, 7), np.uint8)).astype(bool))
+    ii, jj = np.nonzero(
+        free & ~cv2.dilate(keep.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    )
     for k in range(n_people if len(ii) else 0):
         pick = int(rng.integers(len(ii)))
         x, y = plan.centre_of(int(ii[pick]), int(jj[pick]))
-        person = Box(x - 0.22, y - 0.15, x + 0.22, y + 0.15, 0.0, 1.6 + 0.2 * rng.random(),
-                     scene.person[k % len(scene.person)],
-                     int(plan.rooms[ii[pick], jj[pick]]), "person", True)
+        person = Box(
+            x - 0.22,
+            y - 0.15,
+            x + 0.22,
+            y + 0.15,
+            0.0,
+            1.6 + 0.2 * rng.random(),
+            scene.person[k % len(scene.person)],
+            int(plan.rooms[ii[pick], jj[pick]]),
+            "person",
+            True,
+        )
         if _fits(scene, person, free, person.room):
             out.append(person)
     return out
@@ -92,4 +101,3 @@ def _fits(scene: Scene, box: Box, free: npt.NDArray[np.bool_], room: int) -> boo
         return False
     region = (slice(i0, i1 + 1), slice(j0, j1 + 1))
     return bool(free[region].all() and (plan.rooms[region] == room).all())
-
