@@ -54,3 +54,9 @@ class StreamplaceWarning(UserWarning):
 class OutputError(StreamplaceError):
     """An output could not be written (a full disk, a read-only file system, no permission);
     the target was left as it was."""
+
+
+class TruncatedLogError(RecordingError):
+    """An MCAP log that ends before its footer (a write that was cut short): what it holds
+    up to the cut can still be read (``streamplace info --recover``, and a replay reads
+    every complete frame)."""

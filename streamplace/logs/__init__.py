@@ -3,15 +3,15 @@
 - :mod:`.topics`: topics, schemas, metadata names and each message's encoding;
 - :mod:`.writer`: :func:`create_log`, atomic on disk;
 - :mod:`.reader`: lazy raw messages (:func:`iter_raw`), decoding as a separate step
-  (:func:`decode_frames`, :func:`iter_frames`), :class:`Recovery` for damaged files;
+  (:func:`decode_frames`, :func:`iter_frames`);
+- :mod:`.scanner`: the hand-written scan of the data section: :func:`check_log`, the
+  index's CRC, :class:`Recovery` for damaged files;
 - :mod:`.pack`: COLD folders into logs; :mod:`.info`: a log's summary.
 """
 
 from __future__ import annotations
 
 from streamplace.logs.reader import (
-    Recovery,
-    check_log,
     decode_frames,
     frame_count,
     frames_stated,
@@ -21,6 +21,7 @@ from streamplace.logs.reader import (
     sequence_spans,
     spans_of,
 )
+from streamplace.logs.scanner import Recovery, check_log
 from streamplace.logs.topics import (
     CAMERA_FRAME,
     FLOORPLAN_METADATA,
