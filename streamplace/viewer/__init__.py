@@ -3,14 +3,18 @@
 - :mod:`.paths`: entity paths and timelines (the recording's contract);
 - :mod:`.colours`: one colour per room, everywhere;
 - :mod:`.events`: the text events (room changes, rejection runs, skipped frames, gaps);
-- :mod:`.recording`: :class:`RerunSink` and the default blueprint (the only module that
-  imports ``rerun``);
+- :mod:`.outputs`: where a recording goes (:class:`RerunOutputs`), checked before any frame;
+- :mod:`.recording`: :class:`RerunSink`, the replay sink that logs to Rerun, with
+  :mod:`.columns` (per-frame values in Arrow columns), :mod:`.trajectory` (the path on the
+  map), :mod:`.blueprint` (the default layout) and :mod:`.summary` (the summary document);
 - :mod:`.view`: the same recording from a results log and its input logs.
 """
 
 from __future__ import annotations
 
-from streamplace.viewer.recording import RerunOutputs, RerunSink, blueprint, recording_id
+from streamplace.viewer.blueprint import blueprint
+from streamplace.viewer.outputs import RerunOutputs
+from streamplace.viewer.recording import RerunSink, recording_id
 from streamplace.viewer.view import ViewReport, view
 
 __all__ = ["RerunOutputs", "RerunSink", "ViewReport", "blueprint", "recording_id", "view"]

@@ -27,7 +27,8 @@ from streamplace.logs import IMAGE_TOPIC, LogFrame, read_metadata
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.replay.results import RESULTS_METADATA, SUMMARY_METADATA, TOPICS
 from streamplace.replay.source import LogStatus, log_metadata, open_frames
-from streamplace.viewer.recording import RerunOutputs, RerunSink
+from streamplace.viewer.outputs import RerunOutputs
+from streamplace.viewer.recording import RerunSink
 
 
 @dataclass(frozen=True)
