@@ -68,7 +68,7 @@ def run_demo(
 ) -> int:
     """Run the demo in ``workdir``: 0 on success (errors raise)."""
     from streamplace.classifier.training import draw_filters, train_model
-    from streamplace.twin.procedural import lab_name
+    from streamplace.twin.plans.procedural import lab_name
 
     show = sys.stderr.isatty() if progress is None else progress
     lab = lab_name(config.lab_seed)
@@ -217,7 +217,7 @@ def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: boo
     from streamplace.cold import sequence_name
     from streamplace.logs.pack import pack
     from streamplace.twin.job import render_sequence
-    from streamplace.twin.procedural import lab_name
+    from streamplace.twin.plans.procedural import lab_name
 
     number, condition, run = key
     lab = lab_name(config.lab_seed)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from streamplace.twin.plan import FloorPlan
+from streamplace.twin.plans.grid import FloorPlan
 from streamplace.twin.scene import plan_from_rects
 
 RES = 0.1

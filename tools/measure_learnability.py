@@ -25,8 +25,8 @@ from pathlib import Path
 import click
 
 from streamplace.cold import CONDITIONS
-from streamplace.twin.building import find_label_files, group_by_part, read_label_file
 from streamplace.twin.job import RenderJob, job_from_procedural, jobs_from_places
+from streamplace.twin.plans.building import find_label_files, group_by_part, read_label_file
 from streamplace.twin.probe import F32, Score, nearest_neighbour, tiny_images
 
 TRAIN_EVERY = 4

@@ -30,7 +30,7 @@ import numpy.typing as npt
 from streamplace.cold import Pose
 from streamplace.twin import textures as tx
 from streamplace.twin.furniture import Box
-from streamplace.twin.plan import OUTSIDE
+from streamplace.twin.plans.grid import OUTSIDE
 from streamplace.twin.scene import Scene
 from streamplace.twin.variation import RunChanges
 

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from streamplace.cold import PlaceLabel
 from streamplace.twin import textures as tx
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
 
 BoolGrid = npt.NDArray[np.bool_]
 

@@ -4,12 +4,12 @@ Two sources:
 
 - ``--places``, real label files ``<lab>/seq<N>_<cond><K>/localization/places.lst`` (or
   lab folders holding them): one building per lab part is grown around the union of its
-  files' trajectories (:mod:`streamplace.twin.building`), and each sequence is rendered
+  files' trajectories (:mod:`streamplace.twin.plans.building`), and each sequence is rendered
   through it. Run 1 is the recorded drive, every frame with its exact name, time and label;
   ``--run K`` (K >= 2) is another drive along it (:mod:`streamplace.twin.redrive`). The
   output is ``<out>/<lab>/seq<N>_<condition><K>``: N from the source, K from ``--run`` or
   the source, the condition from ``--condition``.
-- ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.procedural`), with the
+- ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.plans.procedural`), with the
   tour of sequence ``--sequence N`` (odd: standard path, even: extended path) and run
   ``--run K`` (another drive of that kind; conditions of one run share the drive), written
   as ``<out>/twin<SEED>/seq<N>_<condition><K>``.
@@ -37,7 +37,8 @@ from tqdm import tqdm
 
 from streamplace.cold import CONDITIONS, Pose, path_kind, sequence_name
 from streamplace.errors import UsageError
-from streamplace.twin.building import (
+from streamplace.twin.odometry import drifting_odometry
+from streamplace.twin.plans.building import (
     Building,
     LabelFile,
     build,
@@ -46,11 +47,10 @@ from streamplace.twin.building import (
     read_label_file,
     turn,
 )
-from streamplace.twin.floorplan import densify_path
-from streamplace.twin.odometry import drifting_odometry
-from streamplace.twin.outline import outline
-from streamplace.twin.plan import FloorPlan, keep_free_mask
-from streamplace.twin.procedural import lab_name, procedural_plan
+from streamplace.twin.plans.grid import FloorPlan, keep_free_mask
+from streamplace.twin.plans.grown import densify_path
+from streamplace.twin.plans.outline import outline
+from streamplace.twin.plans.procedural import lab_name, procedural_plan
 from streamplace.twin.redrive import RUN_GAP_NS, redrive
 from streamplace.twin.sequence import (
     FrameRenderer,

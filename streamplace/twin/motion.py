@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.plan import FloorPlan
+from streamplace.twin.plans.grid import FloorPlan
 
 F64 = npt.NDArray[np.float64]
 

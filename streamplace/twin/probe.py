@@ -16,8 +16,8 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.building import turn
 from streamplace.twin.job import RenderJob
+from streamplace.twin.plans.building import turn
 from streamplace.twin.render import Renderer
 from streamplace.twin.scene import build_scene
 

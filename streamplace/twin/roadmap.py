@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
 
 F64 = npt.NDArray[np.float64]
 

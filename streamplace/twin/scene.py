@@ -10,7 +10,7 @@ COLD's offices look alike (Ullah et al. 2007; thesis section 2.2 and figure 2.1)
 Furniture (:mod:`streamplace.twin.furniture`) is a list of axis-aligned boxes placed inside
 its room and never on the robot's path (``keep_free``). Where it stands depends on the
 room's shape and the path; what it is and how it looks does not. One building per lab part
-(:mod:`streamplace.twin.building`) with one ``keep_free`` for all its paths gives every
+(:mod:`streamplace.twin.plans.building`) with one ``keep_free`` for all its paths gives every
 sequence of the part the same scene.
 """
 
@@ -26,7 +26,7 @@ import numpy.typing as npt
 from streamplace.cold import CATEGORIES
 from streamplace.twin import textures as tx
 from streamplace.twin.furniture import Box, Placer, category_of, place_room
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
 
 __all__ = ["Box", "Doorway", "RoomLook", "Scene", "SceneConfig", "build_scene", "plan_from_rects"]
 

@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from streamplace.cold import path_kind
 from streamplace.twin.motion import Leg, MotionConfig, Tour, drive_legs
-from streamplace.twin.plan import FloorPlan
+from streamplace.twin.plans.grid import FloorPlan
 from streamplace.twin.roadmap import (
     FreeSpace,
     Roadmap,

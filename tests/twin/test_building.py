@@ -1,4 +1,4 @@
-"""One building per lab part from several label files (streamplace.twin.building), rooms as
+"""One building per lab part from several label files (streamplace.twin.plans.building), rooms as
 rectilinear boxes, and other runs along a real path (streamplace.twin.redrive)."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from builders import write_sequence
 from streamplace.cli.twin import run_render
 from streamplace.cold import Pose, format_image_name
 from streamplace.errors import UsageError
-from streamplace.twin.building import Building, build, read_label_file
 from streamplace.twin.job import jobs_from_places, render_sequences
+from streamplace.twin.plans.building import Building, build, read_label_file
 from streamplace.twin.probe import nearest_neighbour, tiny_images
 from streamplace.twin.render import Renderer
 from streamplace.twin.scene import build_scene
@@ -114,7 +114,7 @@ def test_one_room_looks_the_same_in_both_sequences(cold_samples: Path) -> None:
     # a pose of seq4 in the toilet, seen in the scene of either sequence: the same image
     frame = next(f for f in seq4.frames[200:] if f.label == "TL-B")
     pose = Pose(*frame.pose)
-    from streamplace.twin.building import turn
+    from streamplace.twin.plans.building import turn
 
     view = turn(pose, -seq4.rotation)
     a = Renderer(scene3, "cloudy", 7).render(view)

@@ -1,4 +1,4 @@
-"""Floor plans grown around real COLD trajectories (streamplace.twin.floorplan)."""
+"""Floor plans grown around real COLD trajectories (streamplace.twin.plans.grown)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import pytest
 
 from streamplace.cold import ColdFrame, PlaceLabel, Pose, format_image_name, open_sequence
 from streamplace.errors import DatasetError
-from streamplace.twin.floorplan import (
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grown import (
     FloorplanConfig,
     frames_on_free,
     path_crossings,
@@ -18,7 +19,6 @@ from streamplace.twin.floorplan import (
     plan_from_places,
     room_walls,
 )
-from streamplace.twin.plan import OUTSIDE, FloorPlan
 
 SEQUENCES = [
     "freiburg/seq1_cloudy1",
@@ -191,7 +191,7 @@ def test_wall_through_a_door_is_straight_and_at_the_crossing() -> None:
 
 
 def test_door_sites_merge_nearby_crossings() -> None:
-    from streamplace.twin.floorplan import door_sites
+    from streamplace.twin.plans.grown import door_sites
 
     xy = np.array([[0.0, 0.0], [0.0, 1.0], [0.2, 1.0], [0.2, 0.0], [5.0, 0.0], [5.0, 1.0]])
     ids = np.array([0, 1, 1, 0, 0, 1])

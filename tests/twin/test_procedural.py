@@ -1,4 +1,4 @@
-"""Procedural COLD-like labs from a seed (streamplace.twin.procedural)."""
+"""Procedural COLD-like labs from a seed (streamplace.twin.plans.procedural)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from streamplace.cold import CATEGORIES, PlaceLabel
-from streamplace.twin.plan import OUTSIDE, FloorPlan
-from streamplace.twin.procedural import ProceduralConfig, lab_name, procedural_plan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
+from streamplace.twin.plans.procedural import ProceduralConfig, lab_name, procedural_plan
 from streamplace.twin.roadmap import find_doors
 
 SEEDS = range(24)

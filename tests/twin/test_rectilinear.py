@@ -1,5 +1,5 @@
-"""Rooms as rectilinear boxes (streamplace.twin.rectilinear) and the fittings of plans from
-real label files: lamps per room and windows on facades (streamplace.twin.fittings)."""
+"""Rooms as rectilinear boxes (streamplace.twin.plans.rectilinear) and the fittings of plans from
+real label files: lamps per room and windows on facades (streamplace.twin.plans.fittings)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import cv2
 import numpy as np
 import pytest
 
-from streamplace.twin.building import build, read_label_file
-from streamplace.twin.plan import OUTSIDE
-from streamplace.twin.rectilinear import cover, dominant_orientation
+from streamplace.twin.plans.building import build, read_label_file
+from streamplace.twin.plans.grid import OUTSIDE
+from streamplace.twin.plans.rectilinear import cover, dominant_orientation
 
 
 def l_cells(arm: int = 60) -> np.ndarray:

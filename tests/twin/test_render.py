@@ -11,7 +11,7 @@ from twinlab import corridor_path, small_lab
 
 from streamplace.cold import Pose
 from streamplace.errors import UsageError
-from streamplace.twin.plan import OUTSIDE
+from streamplace.twin.plans.grid import OUTSIDE
 from streamplace.twin.render import (
     DOOR,
     FLOOR,

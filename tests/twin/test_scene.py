@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from twinlab import RES, corridor_path, small_lab
 
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
 from streamplace.twin.scene import Box, Scene, build_scene
 
 

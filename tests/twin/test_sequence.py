@@ -12,7 +12,7 @@ import pytest
 from streamplace.cold import TWIN_MARKER, ColdFrame, PlaceLabel, Pose, open_sequence
 from streamplace.errors import UsageError
 from streamplace.twin.odometry import drifting_odometry
-from streamplace.twin.procedural import procedural_plan
+from streamplace.twin.plans.procedural import procedural_plan
 from streamplace.twin.sequence import (
     TwinFrame,
     frames_from_cold,

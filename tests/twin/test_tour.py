@@ -11,8 +11,8 @@ import pytest
 
 from streamplace.cold import Pose, format_odom_line, read_odometry
 from streamplace.twin.odometry import OdometryConfig, drifting_odometry
-from streamplace.twin.plan import OUTSIDE, FloorPlan, keep_free_mask
-from streamplace.twin.procedural import procedural_plan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan, keep_free_mask
+from streamplace.twin.plans.procedural import procedural_plan
 from streamplace.twin.roadmap import (
     FreeSpace,
     RoadmapConfig,

@@ -16,8 +16,8 @@ from streamplace.logs import FLOORPLAN_METADATA, read_metadata
 from streamplace.logs.pack import pack
 from streamplace.replay import ReplayConfig, run_replay
 from streamplace.twin.job import render_sequence
-from streamplace.twin.outline import outline
-from streamplace.twin.procedural import procedural_plan
+from streamplace.twin.plans.outline import outline
+from streamplace.twin.plans.procedural import procedural_plan
 from streamplace.viewer import RerunOutputs, RerunSink
 
 

@@ -3,13 +3,13 @@
 The COLD label files hold the robot's localization pose in every image name, so the rooms
 can be rebuilt around the path the robot really drove (Ullah et al. 2007, "The COLD
 Database"): each room is a union of axis-aligned boxes around its labelled points, grown
-by the room's radius (:mod:`streamplace.twin.rectilinear`); where boxes of two rooms
+by the room's radius (:mod:`streamplace.twin.plans.rectilinear`); where boxes of two rooms
 overlap, a cell belongs to the room of its nearest labelled point (a discrete Voronoi
 partition); walls stand where two rooms meet and around the outside, and a doorway opens
 wherever the path crosses from one room into another. Near each doorway the boundary
 between its two rooms is made one straight wall line across the direction the robot
 crossed in (COLD's labels switch at the door), instead of the Voronoi partition's
-45-degree steps. Lamps and windows come from :mod:`streamplace.twin.fittings`. The path,
+45-degree steps. Lamps and windows come from :mod:`streamplace.twin.plans.fittings`. The path,
 timestamps and labels themselves are not touched: the renderer draws them exactly as
 recorded.
 """
@@ -28,9 +28,9 @@ import numpy.typing as npt
 
 from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError
-from streamplace.twin.fittings import facades, room_lamps
-from streamplace.twin.plan import OUTSIDE, FloorPlan, Grid
-from streamplace.twin.rectilinear import rectilinear_rooms
+from streamplace.twin.plans.fittings import facades, room_lamps
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan, Grid
+from streamplace.twin.plans.rectilinear import rectilinear_rooms
 
 
 def _default_growth() -> dict[str, float]:

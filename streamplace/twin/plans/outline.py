@@ -5,7 +5,7 @@ The outline goes into each rendered sequence's ``twin.json`` (key ``floorplan``)
 copies it into the log's metadata, and the Rerun map draws it under the trajectory. Walls are
 the runs of at least two wall cells along a grid row or column, from centre to centre;
 a room's name stands on its free cell nearest the room's centroid;
-a plan turned into the path's dominant orientation (:mod:`streamplace.twin.building`) is
+a plan turned into the path's dominant orientation (:mod:`streamplace.twin.plans.building`) is
 turned back by ``rotation``.
 """
 
@@ -16,7 +16,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.plan import FloorPlan
+from streamplace.twin.plans.grid import FloorPlan
 
 
 def _runs(line: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:

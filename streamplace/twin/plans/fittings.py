@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.plan import OUTSIDE, Grid
+from streamplace.twin.plans.grid import OUTSIDE, Grid
 
 
 class Doorway(Protocol):

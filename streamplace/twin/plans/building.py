@@ -7,8 +7,8 @@ pose of the same room in another sequence of the part is 0.04-0.23 m in the file
 so their union outlines one floor; parts A and B of a lab are other floors, in other frames,
 and never go into one building.
 
-A :class:`Building` is that floor: a :class:`~streamplace.twin.plan.FloorPlan` grown around
-the union of the part's paths (:func:`~streamplace.twin.floorplan.plan_from_paths`), in a
+A :class:`Building` is that floor: a :class:`~streamplace.twin.plans.grid.FloorPlan` grown around
+the union of the part's paths (:func:`~streamplace.twin.plans.grown.plan_from_paths`), in a
 *building frame* turned by the paths' dominant orientation so that walls run along the
 grid. Poses go from the map frame of the label files into the building frame with
 :meth:`Building.to_plan`; the image names keep the map poses.
@@ -27,9 +27,9 @@ import numpy.typing as npt
 
 from streamplace.cold import ColdFrame, Pose, SequenceInfo, open_sequence
 from streamplace.errors import DatasetError, UsageError
-from streamplace.twin.floorplan import FloorplanConfig, densify_path, plan_from_paths
-from streamplace.twin.plan import FloorPlan
-from streamplace.twin.rectilinear import dominant_orientation
+from streamplace.twin.plans.grid import FloorPlan
+from streamplace.twin.plans.grown import FloorplanConfig, densify_path, plan_from_paths
+from streamplace.twin.plans.rectilinear import dominant_orientation
 
 #: The label files of one part must agree to within this (median distance from a pose to
 #: the nearest pose of the same room in another file), metres.

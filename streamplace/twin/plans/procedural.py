@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.floorplan import room_walls
-from streamplace.twin.plan import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
+from streamplace.twin.plans.grown import room_walls
 
 #: (category, width range along the corridor, depth range away from it), metres.
 ROOM_SIZES: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {

@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.plan import OUTSIDE
+from streamplace.twin.plans.grid import OUTSIDE
 
 F64 = npt.NDArray[np.float64]
 
