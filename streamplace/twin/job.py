@@ -6,7 +6,7 @@ Two sources:
   lab folders holding them): one building per lab part is grown around the union of its
   files' trajectories (:mod:`streamplace.twin.plans.building`), and each sequence is rendered
   through it. Run 1 is the recorded drive, every frame with its exact name, time and label;
-  ``--run K`` (K >= 2) is another drive along it (:mod:`streamplace.twin.redrive`). The
+  ``--run K`` (K >= 2) is another drive along it (:mod:`streamplace.twin.routes.redrive`). The
   output is ``<out>/<lab>/seq<N>_<condition><K>``: N from the source, K from ``--run`` or
   the source, the condition from ``--condition``.
 - ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.plans.procedural`), with the
@@ -37,7 +37,6 @@ from tqdm import tqdm
 
 from streamplace.cold import CONDITIONS, Pose, path_kind, sequence_name
 from streamplace.errors import UsageError
-from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.plans.building import (
     Building,
     LabelFile,
@@ -51,7 +50,9 @@ from streamplace.twin.plans.grid import FloorPlan, keep_free_mask
 from streamplace.twin.plans.grown import densify_path
 from streamplace.twin.plans.outline import outline
 from streamplace.twin.plans.procedural import lab_name, procedural_plan
-from streamplace.twin.redrive import RUN_GAP_NS, redrive
+from streamplace.twin.routes.odometry import drifting_odometry
+from streamplace.twin.routes.redrive import RUN_GAP_NS, redrive
+from streamplace.twin.routes.tour import TourConfig, cold_route, plan_tour
 from streamplace.twin.sequence import (
     FrameRenderer,
     TwinFrame,
@@ -61,7 +62,6 @@ from streamplace.twin.sequence import (
     subset,
     write_sequence,
 )
-from streamplace.twin.tour import TourConfig, cold_route, plan_tour
 
 #: Builds the frame renderer for a plan, the cells its path needs, a condition, a run seed.
 RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRenderer]
@@ -152,7 +152,7 @@ def job_from_building(
 ) -> RenderJob:
     """The render job for one label file of ``building``: run 1 (the default) is the
     recorded drive, every name, time and label exactly; run K >= 2 another drive along it
-    (:mod:`streamplace.twin.redrive`). The sequence is ``seq<N>_<condition><K>``, K from
+    (:mod:`streamplace.twin.routes.redrive`). The sequence is ``seq<N>_<condition><K>``, K from
     ``run`` or else from the source's name."""
     if run is not None and run < 1:
         raise UsageError(f"--run must be at least 1, got {run}")

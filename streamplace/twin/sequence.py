@@ -33,8 +33,8 @@ from streamplace.cold import (
     format_places_line,
 )
 from streamplace.errors import UsageError
-from streamplace.twin.motion import Tour
-from streamplace.twin.redrive import Drive
+from streamplace.twin.routes.motion import Tour
+from streamplace.twin.routes.redrive import Drive
 
 #: Renders the camera image at a pose, turning at ``yaw_rate`` rad/s, as JPEG bytes.
 FrameRenderer = Callable[[Pose, float], bytes]

@@ -1,5 +1,5 @@
 """One building per lab part from several label files (streamplace.twin.plans.building), rooms as
-rectilinear boxes, and other runs along a real path (streamplace.twin.redrive)."""
+rectilinear boxes, and other runs along a real path (streamplace.twin.routes.redrive)."""
 
 from __future__ import annotations
 

@@ -8,7 +8,7 @@ import pytest
 from streamplace.cold import CATEGORIES, PlaceLabel
 from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
 from streamplace.twin.plans.procedural import ProceduralConfig, lab_name, procedural_plan
-from streamplace.twin.roadmap import find_doors
+from streamplace.twin.routes.roadmap import find_doors
 
 SEEDS = range(24)
 

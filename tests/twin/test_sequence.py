@@ -11,8 +11,9 @@ import pytest
 
 from streamplace.cold import TWIN_MARKER, ColdFrame, PlaceLabel, Pose, open_sequence
 from streamplace.errors import UsageError
-from streamplace.twin.odometry import drifting_odometry
 from streamplace.twin.plans.procedural import procedural_plan
+from streamplace.twin.routes.odometry import drifting_odometry
+from streamplace.twin.routes.tour import cold_route, plan_tour
 from streamplace.twin.sequence import (
     TwinFrame,
     frames_from_cold,
@@ -21,7 +22,6 @@ from streamplace.twin.sequence import (
     write_sequence,
     yaw_rates,
 )
-from streamplace.twin.tour import cold_route, plan_tour
 
 
 def fake_jpeg(pose: Pose, yaw_rate: float) -> bytes:

@@ -1,5 +1,5 @@
-"""Tours (PRM + RRT*, smoothing, timing) and drifting odometry (streamplace.twin.tour,
-streamplace.twin.roadmap, streamplace.twin.motion, streamplace.twin.odometry)."""
+"""Tours (PRM + RRT*, smoothing, timing) and drifting odometry (streamplace.twin.routes:
+tour, roadmap, motion, odometry)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from streamplace.cold import Pose, format_odom_line, read_odometry
-from streamplace.twin.odometry import OdometryConfig, drifting_odometry
 from streamplace.twin.plans.grid import OUTSIDE, FloorPlan, keep_free_mask
 from streamplace.twin.plans.procedural import procedural_plan
-from streamplace.twin.roadmap import (
+from streamplace.twin.routes.odometry import OdometryConfig, drifting_odometry
+from streamplace.twin.routes.roadmap import (
     FreeSpace,
     RoadmapConfig,
     chaikin,
@@ -21,7 +21,7 @@ from streamplace.twin.roadmap import (
     rrt_star,
     shortcut,
 )
-from streamplace.twin.tour import Tour, TourConfig, cold_route, plan_tour
+from streamplace.twin.routes.tour import Tour, TourConfig, cold_route, plan_tour
 
 CASES = [(seed, number) for seed in (0, 1, 2, 3) for number in (1, 2)]
 

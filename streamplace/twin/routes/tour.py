@@ -3,9 +3,9 @@
 COLD's robots drove a standard path (odd sequence numbers) through part of a lab and an
 extended path (even numbers) through all of it (Ullah et al. 2007). A tour starts in the
 corridor, visits the rooms of its route in order of roadmap distance, one or two points in
-each, and comes back: routes between rooms follow the PRM (:mod:`streamplace.twin.roadmap`),
+each, and comes back: routes between rooms follow the PRM (:mod:`streamplace.twin.routes.roadmap`),
 paths inside a room come from RRT*, and the result is smoothed, then driven and sampled
-(:mod:`streamplace.twin.motion`).
+(:mod:`streamplace.twin.routes.motion`).
 """
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import path_kind
-from streamplace.twin.motion import Leg, MotionConfig, Tour, drive_legs
 from streamplace.twin.plans.grid import FloorPlan
-from streamplace.twin.roadmap import (
+from streamplace.twin.routes.motion import Leg, MotionConfig, Tour, drive_legs
+from streamplace.twin.routes.roadmap import (
     FreeSpace,
     Roadmap,
     RoadmapConfig,
