@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from streamplace.twin.plans.grid import FloorPlan
-from streamplace.twin.scene import plan_from_rects
+from streamplace.twin.scene.build import plan_from_rects
 
 RES = 0.1
 

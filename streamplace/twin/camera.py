@@ -28,11 +28,11 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import Pose
-from streamplace.twin import textures as tx
-from streamplace.twin.furniture import Box
 from streamplace.twin.plans.grid import OUTSIDE
-from streamplace.twin.scene import Scene
-from streamplace.twin.variation import RunChanges
+from streamplace.twin.scene import textures as tx
+from streamplace.twin.scene.build import Scene
+from streamplace.twin.scene.furniture import Box
+from streamplace.twin.scene.variation import RunChanges
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]

@@ -246,10 +246,10 @@ def job_from_procedural(
 def twin_renderer(
     plan: FloorPlan, keep_free: npt.NDArray[np.bool_], condition: str, run_seed: int
 ) -> FrameRenderer:
-    """The twin's renderer (:mod:`streamplace.twin.scene`, :mod:`streamplace.twin.render`)
+    """The twin's renderer (:mod:`streamplace.twin.scene.build`, :mod:`streamplace.twin.render`)
     as a pose -> JPEG function."""
     from streamplace.twin.render import Renderer, encode_jpeg
-    from streamplace.twin.scene import build_scene
+    from streamplace.twin.scene.build import build_scene
 
     renderer = Renderer(build_scene(plan, keep_free=keep_free), condition, run_seed)
 

@@ -1,7 +1,7 @@
-"""The twin's renderer: RGB camera frames of a :class:`~streamplace.twin.scene.Scene`.
+"""The twin's renderer: RGB camera frames of a :class:`~streamplace.twin.scene.build.Scene`.
 
 Three stages, one module each: the run-to-run changes of the scene
-(:mod:`streamplace.twin.variation`: moved chairs, closed doors, people; thesis figure
+(:mod:`streamplace.twin.scene.variation`: moved chairs, closed doors, people; thesis figure
 2.1b), the camera's per-pixel geometry (:mod:`streamplace.twin.camera`: COLD's 640x480
 pinhole camera at robot height, ray cast through the floor plan) and the shading
 (:mod:`streamplace.twin.shading`: the light of the condition, the sensor). The condition
@@ -28,9 +28,9 @@ from streamplace.twin.camera import (
     CameraConfig,
     Geometry,
 )
-from streamplace.twin.scene import Scene
+from streamplace.twin.scene.build import Scene
+from streamplace.twin.scene.variation import RunChanges, RunConfig, vary_run
 from streamplace.twin.shading import Shader
-from streamplace.twin.variation import RunChanges, RunConfig, vary_run
 
 __all__ = [
     "CEILING",

@@ -17,10 +17,10 @@ import numpy.typing as npt
 
 from streamplace.cold import Pose
 from streamplace.twin import lighting as lt
-from streamplace.twin import textures as tx
 from streamplace.twin.camera import CEILING, EXTERIOR, WINDOW, Camera, Geometry, window_open
-from streamplace.twin.scene import Scene
-from streamplace.twin.variation import RunChanges
+from streamplace.twin.scene import textures as tx
+from streamplace.twin.scene.build import Scene
+from streamplace.twin.scene.variation import RunChanges
 
 F32 = npt.NDArray[np.float32]
 

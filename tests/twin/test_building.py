@@ -17,7 +17,7 @@ from streamplace.twin.job import jobs_from_places, render_sequences
 from streamplace.twin.plans.building import Building, build, read_label_file
 from streamplace.twin.probe import nearest_neighbour, tiny_images
 from streamplace.twin.render import Renderer
-from streamplace.twin.scene import build_scene
+from streamplace.twin.scene.build import build_scene
 
 T0 = 1_150_000_000_000_000_000
 

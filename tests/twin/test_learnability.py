@@ -28,7 +28,7 @@ from sklearn.neighbors import KNeighborsClassifier
 
 from streamplace.twin.job import job_from_procedural
 from streamplace.twin.render import Renderer
-from streamplace.twin.scene import build_scene
+from streamplace.twin.scene.build import build_scene
 
 LAB_SEED = 3
 TRAIN_EVERY = 4  # every 4th frame of the training run (about 0.8 s apart)

@@ -22,7 +22,7 @@ from streamplace.twin.render import (
     Renderer,
     encode_jpeg,
 )
-from streamplace.twin.scene import Box, Scene, build_scene, plan_from_rects
+from streamplace.twin.scene.build import Box, Scene, build_scene, plan_from_rects
 
 CFG = CameraConfig()
 CY, CX = 240, 320

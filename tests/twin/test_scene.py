@@ -7,7 +7,7 @@ import pytest
 from twinlab import RES, corridor_path, small_lab
 
 from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
-from streamplace.twin.scene import Box, Scene, build_scene
+from streamplace.twin.scene.build import Box, Scene, build_scene
 
 
 @pytest.fixture(scope="module")

@@ -34,12 +34,16 @@ def main() -> None:
 
     from streamplace.twin.job import job_from_procedural
     from streamplace.twin.render import Renderer, encode_jpeg
-    from streamplace.twin.scene import build_scene
+    from streamplace.twin.scene.build import build_scene
 
-    print(f"streamplace twin renderer, 640x480, 1 thread, lab twin{args.seed} seq2, "
-          f"{args.frames} frames x {args.passes} passes")
-    print(f"{'condition':<8} {'render fps':>11} {'+jpeg fps':>10} {'geometry ms':>12} "
-          f"{'shade ms':>9} {'jpeg kB':>8}")
+    print(
+        f"streamplace twin renderer, 640x480, 1 thread, lab twin{args.seed} seq2, "
+        f"{args.frames} frames x {args.passes} passes"
+    )
+    print(
+        f"{'condition':<8} {'render fps':>11} {'+jpeg fps':>10} {'geometry ms':>12} "
+        f"{'shade ms':>9} {'jpeg kB':>8}"
+    )
     for condition in ("cloudy", "sunny", "night"):
         job = job_from_procedural(args.seed, 2, condition, None)
         t0 = time.perf_counter()
@@ -66,10 +70,12 @@ def main() -> None:
             for f, g in zip(frames[:50], geos, strict=True):
                 renderer.shade(g, f.pose, f.yaw_rate)
             shade_ms.append((time.perf_counter() - t) / len(geos) * 1e3)
-        print(f"{condition:<8} {statistics.median(render_fps):>11.1f} "
-              f"{statistics.median(jpeg_fps):>10.1f} {statistics.median(geo_ms):>12.1f} "
-              f"{statistics.median(shade_ms):>9.1f} {statistics.mean(sizes) / 1e3:>8.1f}"
-              f"   (scene + renderer setup {setup:.2f} s)")
+        print(
+            f"{condition:<8} {statistics.median(render_fps):>11.1f} "
+            f"{statistics.median(jpeg_fps):>10.1f} {statistics.median(geo_ms):>12.1f} "
+            f"{statistics.median(shade_ms):>9.1f} {statistics.mean(sizes) / 1e3:>8.1f}"
+            f"   (scene + renderer setup {setup:.2f} s)"
+        )
     print("target: >= 30 frames/s render only, at 640x480 on one core")
 
 

@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin import textures as tx
-from streamplace.twin.furniture import Box
-from streamplace.twin.scene import Doorway, Scene
+from streamplace.twin.scene import textures as tx
+from streamplace.twin.scene.build import Doorway, Scene
+from streamplace.twin.scene.furniture import Box
 
 
 @dataclass(frozen=True)

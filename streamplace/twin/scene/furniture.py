@@ -18,8 +18,8 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import PlaceLabel
-from streamplace.twin import textures as tx
 from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
+from streamplace.twin.scene import textures as tx
 
 BoolGrid = npt.NDArray[np.bool_]
 

@@ -2,12 +2,12 @@
 
 "One lab, one look": COLD trains on one sequence and tests on another of
 the same lab, so a room's textures, colours and furniture style are fixed by the lab and the
-room label, through :func:`~streamplace.twin.textures.stable_seed`, never by the sequence or
+room label, through :func:`~streamplace.twin.scene.textures.stable_seed`, never by the sequence or
 the geometry. Rooms of one category in a lab (``2PO1``, ``2PO2``) share the category's style
 and differ only by a small per-instance shift and by their posters, which is what makes
 COLD's offices look alike (Ullah et al. 2007; thesis section 2.2 and figure 2.1).
 
-Furniture (:mod:`streamplace.twin.furniture`) is a list of axis-aligned boxes placed inside
+Furniture (:mod:`streamplace.twin.scene.furniture`) is a list of axis-aligned boxes placed inside
 its room and never on the robot's path (``keep_free``). Where it stands depends on the
 room's shape and the path; what it is and how it looks does not. One building per lab part
 (:mod:`streamplace.twin.plans.building`) with one ``keep_free`` for all its paths gives every
@@ -24,9 +24,9 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import CATEGORIES
-from streamplace.twin import textures as tx
-from streamplace.twin.furniture import Box, Placer, category_of, place_room
 from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
+from streamplace.twin.scene import textures as tx
+from streamplace.twin.scene.furniture import Box, Placer, category_of, place_room
 
 __all__ = ["Box", "Doorway", "RoomLook", "Scene", "SceneConfig", "build_scene", "plan_from_rects"]
 
