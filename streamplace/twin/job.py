@@ -246,9 +246,9 @@ def job_from_procedural(
 def twin_renderer(
     plan: FloorPlan, keep_free: npt.NDArray[np.bool_], condition: str, run_seed: int
 ) -> FrameRenderer:
-    """The twin's renderer (:mod:`streamplace.twin.scene.build`, :mod:`streamplace.twin.render`)
-    as a pose -> JPEG function."""
-    from streamplace.twin.render import Renderer, encode_jpeg
+    """The twin's renderer (:mod:`streamplace.twin.scene.build`,
+    :mod:`streamplace.twin.render.renderer`) as a pose -> JPEG function."""
+    from streamplace.twin.render.renderer import Renderer, encode_jpeg
     from streamplace.twin.scene.build import build_scene
 
     renderer = Renderer(build_scene(plan, keep_free=keep_free), condition, run_seed)

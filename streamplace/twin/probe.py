@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from streamplace.twin.job import RenderJob
 from streamplace.twin.plans.building import turn
-from streamplace.twin.render import Renderer
+from streamplace.twin.render.renderer import Renderer
 from streamplace.twin.scene.build import build_scene
 
 F32 = npt.NDArray[np.float32]

@@ -16,7 +16,7 @@ from streamplace.errors import UsageError
 from streamplace.twin.job import jobs_from_places, render_sequences
 from streamplace.twin.plans.building import Building, build, read_label_file
 from streamplace.twin.probe import nearest_neighbour, tiny_images
-from streamplace.twin.render import Renderer
+from streamplace.twin.render.renderer import Renderer
 from streamplace.twin.scene.build import build_scene
 
 T0 = 1_150_000_000_000_000_000

@@ -27,7 +27,7 @@ import pytest
 from sklearn.neighbors import KNeighborsClassifier
 
 from streamplace.twin.job import job_from_procedural
-from streamplace.twin.render import Renderer
+from streamplace.twin.render.renderer import Renderer
 from streamplace.twin.scene.build import build_scene
 
 LAB_SEED = 3

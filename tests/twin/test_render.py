@@ -12,7 +12,7 @@ from twinlab import corridor_path, small_lab
 from streamplace.cold import Pose
 from streamplace.errors import UsageError
 from streamplace.twin.plans.grid import OUTSIDE
-from streamplace.twin.render import (
+from streamplace.twin.render.renderer import (
     DOOR,
     FLOOR,
     FURNITURE,

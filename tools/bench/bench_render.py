@@ -33,7 +33,7 @@ def main() -> None:
     cv2.setNumThreads(1)
 
     from streamplace.twin.job import job_from_procedural
-    from streamplace.twin.render import Renderer, encode_jpeg
+    from streamplace.twin.render.renderer import Renderer, encode_jpeg
     from streamplace.twin.scene.build import build_scene
 
     print(

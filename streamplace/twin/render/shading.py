@@ -1,7 +1,7 @@
-"""Shading: light and expose the twin camera's :class:`~streamplace.twin.camera.Geometry`.
+"""Shading: light and expose the twin camera's :class:`~streamplace.twin.render.camera.Geometry`.
 
 Each pixel's colour is its texture's albedo times the light reaching its cell (ambient,
-window light, ceiling lamps, sun patches: :mod:`streamplace.twin.lighting`) times its
+window light, ceiling lamps, sun patches: :mod:`streamplace.twin.render.lighting`) times its
 orientation shading, with window and lamp panels emitting their own light, a fall-off with
 distance and a vignette; then the sensor: white balance, noise, auto-exposure at night
 (thesis figure 2.1a: COLD's night frames are darker and noisier) and motion blur while the
@@ -16,8 +16,8 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import Pose
-from streamplace.twin import lighting as lt
-from streamplace.twin.camera import CEILING, EXTERIOR, WINDOW, Camera, Geometry, window_open
+from streamplace.twin.render import lighting as lt
+from streamplace.twin.render.camera import CEILING, EXTERIOR, WINDOW, Camera, Geometry, window_open
 from streamplace.twin.scene import textures as tx
 from streamplace.twin.scene.build import Scene
 from streamplace.twin.scene.variation import RunChanges

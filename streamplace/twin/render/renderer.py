@@ -2,9 +2,9 @@
 
 Three stages, one module each: the run-to-run changes of the scene
 (:mod:`streamplace.twin.scene.variation`: moved chairs, closed doors, people; thesis figure
-2.1b), the camera's per-pixel geometry (:mod:`streamplace.twin.camera`: COLD's 640x480
+2.1b), the camera's per-pixel geometry (:mod:`streamplace.twin.render.camera`: COLD's 640x480
 pinhole camera at robot height, ray cast through the floor plan) and the shading
-(:mod:`streamplace.twin.shading`: the light of the condition, the sensor). The condition
+(:mod:`streamplace.twin.render.shading`: the light of the condition, the sensor). The condition
 changes only the shading; the run seed the changes; the geometry follows from both the
 scene and the changes.
 """
@@ -16,8 +16,8 @@ import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import Pose
-from streamplace.twin import lighting as lt
-from streamplace.twin.camera import (
+from streamplace.twin.render import lighting as lt
+from streamplace.twin.render.camera import (
     CEILING,
     DOOR,
     FLOOR,
@@ -28,9 +28,9 @@ from streamplace.twin.camera import (
     CameraConfig,
     Geometry,
 )
+from streamplace.twin.render.shading import Shader
 from streamplace.twin.scene.build import Scene
 from streamplace.twin.scene.variation import RunChanges, RunConfig, vary_run
-from streamplace.twin.shading import Shader
 
 __all__ = [
     "CEILING",
@@ -50,7 +50,7 @@ __all__ = [
 class Renderer:
     """Renders RGB views of ``scene`` under ``condition`` for the run ``run_seed``.
 
-    ``light`` replaces the condition's :class:`~streamplace.twin.lighting.Illumination`
+    ``light`` replaces the condition's :class:`~streamplace.twin.render.lighting.Illumination`
     (for experiments); ``run`` sets how much runs differ."""
 
     def __init__(

@@ -7,7 +7,7 @@ exact grid traversal finds the first wall, vectorized over the 640 columns; floo
 ceiling come from inverse projection of each row onto their planes; furniture boxes are
 slab-tested per column (Kay and Kajiya 1986) and the nearest few are drawn far to near as
 row spans. Every pixel ends as an index into one texture atlas and a cell of the plan grid
-(:class:`Geometry`), from which :mod:`streamplace.twin.shading` lights it.
+(:class:`Geometry`), from which :mod:`streamplace.twin.render.shading` lights it.
 
 This module is over 400 lines on purpose: it is one ray caster, whose wall traversal, floor
 and ceiling projection and box slab test share the padded grids and the intrinsics built

@@ -1,0 +1,9 @@
+"""The twin's camera frames: a scene's geometry per pixel, then its light.
+
+- :mod:`.renderer`: :class:`~.renderer.Renderer`, the three stages of a frame, and
+  :func:`~.renderer.encode_jpeg`;
+- :mod:`.camera`: COLD's pinhole camera ray cast through the floor plan, per pixel a
+  texel and a cell;
+- :mod:`.shading`: light and sensor on that geometry;
+- :mod:`.lighting`: COLD's three conditions as light maps on the plan's grid.
+"""
