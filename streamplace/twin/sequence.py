@@ -34,7 +34,7 @@ from streamplace.cold import (
 )
 from streamplace.errors import UsageError
 from streamplace.twin.routes.motion import Tour
-from streamplace.twin.routes.redrive import Drive
+from streamplace.twin.routes.redrive import RedrivenRun
 
 #: Renders the camera image at a pose, turning at ``yaw_rate`` rad/s, as JPEG bytes.
 FrameRenderer = Callable[[Pose, float], bytes]
@@ -110,7 +110,7 @@ def frames_from_cold(
 
 
 def frames_from_drive(
-    frames: Sequence[ColdFrame], drive: Drive, odometry: npt.NDArray[np.float64]
+    frames: Sequence[ColdFrame], drive: RedrivenRun, odometry: npt.NDArray[np.float64]
 ) -> list[TwinFrame]:
     """Frames of another run along a real label file: each recorded frame's label, at the
     run's own time and pose (so a name of its own)."""

@@ -12,23 +12,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Protocol
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.plans.grid import OUTSIDE, Grid
-
-
-class Doorway(Protocol):
-    """Where the path crosses between two rooms (a :class:`floorplan.DoorSite`)."""
-
-    @property
-    def centre(self) -> tuple[float, float]: ...
-
-    @property
-    def rooms(self) -> tuple[int, int]: ...
+from streamplace.twin.plans.grid import OUTSIDE, DoorSite, Grid
 
 
 def facades(
@@ -36,7 +25,7 @@ def facades(
     walls: npt.NDArray[np.bool_],
     grid: Grid,
     labels: Sequence[str],
-    doors: Sequence[Doorway],
+    doors: Sequence[DoorSite],
 ) -> npt.NDArray[np.bool_]:
     """Wall cells with windows: in each room that is not a corridor, the outer wall (facing
     the outside) on the side opposite its doors, as in an office floor whose rooms open onto

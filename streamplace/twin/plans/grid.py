@@ -62,6 +62,16 @@ class Grid(NamedTuple):
         return float(x), float(y)
 
 
+class DoorSite(NamedTuple):
+    """Where the path crosses between two rooms: the middle of the crossings, the axis the
+    robot crossed along (a unit vector along x or y, pointing from ``rooms[0]`` to
+    ``rooms[1]``)."""
+
+    centre: tuple[float, float]
+    axis: tuple[float, float]
+    rooms: tuple[int, int]
+
+
 @dataclass(frozen=True, eq=False)
 class FloorPlan:
     """A lab's floor as a grid. Row ``i``, column ``j`` covers the square with corner

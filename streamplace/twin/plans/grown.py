@@ -20,7 +20,6 @@ import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -29,7 +28,7 @@ import numpy.typing as npt
 from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError
 from streamplace.twin.plans.fittings import facades, room_lamps
-from streamplace.twin.plans.grid import OUTSIDE, FloorPlan, Grid
+from streamplace.twin.plans.grid import OUTSIDE, DoorSite, FloorPlan, Grid
 from streamplace.twin.plans.rectilinear import rectilinear_rooms
 
 
@@ -191,16 +190,6 @@ def _same_path(path_ids: npt.NDArray[np.int64] | None, n: int) -> npt.NDArray[np
         return np.ones(max(n - 1, 0), dtype=np.bool_)
     same: npt.NDArray[np.bool_] = path_ids[1:] == path_ids[:-1]
     return same
-
-
-class DoorSite(NamedTuple):
-    """Where the path crosses between two rooms: the middle of the crossings, the axis the
-    robot crossed along (a unit vector along x or y, pointing from ``rooms[0]`` to
-    ``rooms[1]``)."""
-
-    centre: tuple[float, float]
-    axis: tuple[float, float]
-    rooms: tuple[int, int]
 
 
 def door_sites(

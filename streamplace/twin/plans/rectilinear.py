@@ -28,7 +28,7 @@ from streamplace.twin.plans.grid import OUTSIDE
 F64 = npt.NDArray[np.float64]
 
 
-class Box(NamedTuple):
+class CellBlock(NamedTuple):
     """An axis-aligned block of grid cells: rows ``i0..i1`` and columns ``j0..j1``,
     inclusive."""
 
@@ -78,20 +78,20 @@ def cover(
     min_fill: float = 0.72,
     max_depth: int = 6,
     min_gain: float = 0.1,
-) -> list[Box]:
+) -> list[CellBlock]:
     """Blocks covering the grid ``cells`` ((N, 2) rows and columns), each the bounding block
     of a subset grown by ``growth`` cells. A block is cut in two while less than
     ``min_fill`` of it is in ``reach`` (the cells within ``growth`` of the points) and the
     cut saves at least ``min_gain`` of its area."""
-    out: list[Box] = []
+    out: list[CellBlock] = []
     _cover(cells, reach, growth, min_fill, max_depth, min_gain, out)
     return out
 
 
-def _block(cells: npt.NDArray[np.int64], growth: int) -> Box:
+def _block(cells: npt.NDArray[np.int64], growth: int) -> CellBlock:
     lo = cells.min(axis=0) - growth
     hi = cells.max(axis=0) + growth
-    return Box(int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
+    return CellBlock(int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
 
 
 def _cover(
@@ -101,7 +101,7 @@ def _cover(
     min_fill: float,
     depth: int,
     min_gain: float,
-    out: list[Box],
+    out: list[CellBlock],
 ) -> None:
     block = _block(cells, growth)
     window = block.window((int(reach.shape[0]), int(reach.shape[1])))
@@ -156,7 +156,7 @@ def rectilinear_rooms(
     n_rooms = len(growth)
     best = np.full((h, w), np.inf, np.float32)
     rooms = np.full((h, w), OUTSIDE, np.int16)
-    blocks: list[tuple[int, Box]] = []
+    blocks: list[tuple[int, CellBlock]] = []
     for room in range(n_rooms):
         mine = pt_rooms == room
         if not mine.any():
@@ -183,8 +183,8 @@ def split_overlap(
     rooms: npt.NDArray[np.int16],
     cells: npt.NDArray[np.int64],
     pt_rooms: npt.NDArray[np.int64],
-    first: tuple[int, Box],
-    second: tuple[int, Box],
+    first: tuple[int, CellBlock],
+    second: tuple[int, CellBlock],
 ) -> None:
     """Where the blocks of two rooms overlap, put the boundary between the rooms on one
     straight grid line across the overlap's thinner side, midway between the two rooms'
@@ -215,7 +215,7 @@ def split_overlap(
     window[pair & (index > cut)] = high_room
 
 
-def _inside(cells: npt.NDArray[np.int64], box: Box) -> npt.NDArray[np.bool_]:
+def _inside(cells: npt.NDArray[np.int64], box: CellBlock) -> npt.NDArray[np.bool_]:
     inside: npt.NDArray[np.bool_] = (
         (cells[:, 0] >= box.i0)
         & (cells[:, 0] <= box.i1)

@@ -51,7 +51,7 @@ class DriveConfig:
 
 
 @dataclass(frozen=True)
-class Drive:
+class RedrivenRun:
     """One run along a recorded path: per frame its capture time and map-frame pose."""
 
     stamps_ns: npt.NDArray[np.int64]
@@ -97,7 +97,7 @@ def redrive(
     seed: Sequence[int],
     fits: PoseCheck,
     config: DriveConfig | None = None,
-) -> Drive:
+) -> RedrivenRun:
     """Run ``run`` (>= 2) along the recorded ``frames``; deterministic in ``seed``.
 
     ``fits(pose, label)`` says whether a pose may carry the frame's label (in that room, on
@@ -154,4 +154,4 @@ def redrive(
     us = np.round(new / 1_000).astype(np.int64)
     rank = np.arange(len(us))
     us = np.maximum.accumulate(us - rank) + rank  # strictly rising
-    return Drive(us * 1_000, poses, scale * offset)
+    return RedrivenRun(us * 1_000, poses, scale * offset)

@@ -45,8 +45,9 @@ class RoadmapConfig:
     rrt_goal_bias: float = 0.1  # RRT*: fraction of samples drawn at the goal
 
 
-class Door(NamedTuple):
-    """A doorway: its middle, the unit normal from room ``rooms[0]`` to ``rooms[1]``."""
+class RoadmapDoor(NamedTuple):
+    """A doorway as the roadmap crosses it: its middle, the unit normal from room
+    ``rooms[0]`` to ``rooms[1]``."""
 
     centre: tuple[float, float]
     normal: tuple[float, float]
@@ -95,7 +96,7 @@ def clearance(plan: FloorPlan, mask: npt.NDArray[np.bool_]) -> F64:
     return dist.astype(np.float64) * plan.resolution
 
 
-def find_doors(plan: FloorPlan, probe: float = 0.5) -> list[Door]:
+def find_doors(plan: FloorPlan, probe: float = 0.5) -> list[RoadmapDoor]:
     """The doorways of ``plan``: connected door cells, their middle, the normal across the
     wall (perpendicular to the cells' principal axis), and the rooms on either side."""
     count, comp = cv2.connectedComponents(plan.doors.astype(np.uint8), connectivity=8)
@@ -123,7 +124,7 @@ def find_doors(plan: FloorPlan, probe: float = 0.5) -> list[Door]:
                     break
             sides.append(room)
         if OUTSIDE not in sides and sides[0] != sides[1]:
-            out.append(Door((cx, cy), normal, (sides[0], sides[1])))
+            out.append(RoadmapDoor((cx, cy), normal, (sides[0], sides[1])))
     return out
 
 
