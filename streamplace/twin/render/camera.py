@@ -1,27 +1,20 @@
-"""The twin's camera: a pinhole camera at robot height seeing a :class:`Scene`.
+"""The twin's camera: a pinhole camera at robot height, ray cast through a :class:`Scene`.
 
-The camera of COLD's robots is 640x480 with a 68.9 x 54.4 degree field of view (Ullah et
-al. 2007) and sits at about 1 m. Its geometry is 2.5-D ray casting in numpy, as in grid ray
-casters (Amanatides and Woo 1987, "A fast voxel traversal algorithm"): per image column an
-exact grid traversal finds the first wall, vectorized over the 640 columns; floor and
-ceiling come from inverse projection of each row onto their planes; furniture boxes are
-slab-tested per column (Kay and Kajiya 1986) and the nearest few are drawn far to near as
-row spans. Every pixel ends as an index into one texture atlas and a cell of the plan grid
-(:class:`Geometry`), from which :mod:`streamplace.twin.render.shading` lights it.
-
-This module is over 400 lines on purpose: it is one ray caster, whose wall traversal, floor
-and ceiling projection and box slab test share the padded grids and the intrinsics built
-in :class:`Camera`; split apart they would pass a dozen arrays back and forth per frame.
-
-The ray caster works on the *padded* grid: the plan's grid with a solid border of one cell,
-so that every ray stops; padded cell (i, j) is plan cell (i - 1, j - 1), and positions on it
-are in cells (metres / resolution, plus one).
+Per image column an exact grid traversal finds the first wall (Amanatides and Woo 1987, "A
+fast voxel traversal algorithm"), vectorized over the columns; floor and ceiling come from
+inverse projection of each row onto their planes; furniture boxes are slab-tested per
+column (Kay and Kajiya 1986) and the nearest few are drawn far to near as row spans. Every
+pixel ends as a texel of one atlas and a cell of the *padded* grid (the plan's grid with a
+solid border of one cell, so that every ray stops: padded cell (i, j) is plan cell (i - 1,
+j - 1), and positions on it are in cells, metres / resolution plus one), in a
+:class:`~.geometry.Geometry` that :mod:`.shading` lights. The camera's settings (COLD's
+640x480 camera, 68.9 x 54.4 degrees, at about 1 m: Ullah et al. 2007) and the surface
+classes are in :mod:`.geometry`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -29,38 +22,35 @@ import numpy.typing as npt
 
 from streamplace.cold import Pose
 from streamplace.twin.plans.grid import OUTSIDE
+from streamplace.twin.render.geometry import (
+    CEILING,
+    DOOR,
+    EXTERIOR,
+    FLOOR,
+    FRAME,
+    FURNITURE,
+    LEAF,
+    PLAIN,
+    WALL,
+    WINDOW,
+    BoxArrays,
+    CameraConfig,
+    Geometry,
+    lamp_cells,
+    padded_centres,
+    window_open,
+)
 from streamplace.twin.scene import textures as tx
 from streamplace.twin.scene.build import Scene
-from streamplace.twin.scene.furniture import Box
 from streamplace.twin.scene.variation import RunChanges
 
 F32 = npt.NDArray[np.float32]
 F64 = npt.NDArray[np.float64]
 I64 = npt.NDArray[np.int64]
 
-#: Surface classes of :attr:`Geometry.surface`.
-FLOOR, CEILING, WALL, WINDOW, DOOR, FURNITURE = 0, 1, 2, 3, 4, 5
-
 _T = tx.TEXTURE_SIZE
 _TT = _T * _T
 _MASK = _T - 1
-#: Wall-cell materials of :attr:`Camera.material`.
-PLAIN, EXTERIOR, FRAME, LEAF = 0, 1, 2, 3
-
-
-@dataclass(frozen=True)
-class CameraConfig:
-    """The camera; defaults follow COLD."""
-
-    width: int = 640  # pixels, COLD std_cam
-    height: int = 480  # pixels, COLD std_cam
-    hfov_deg: float = 68.9  # horizontal field of view, COLD std_cam
-    vfov_deg: float = 54.4  # vertical field of view, COLD std_cam
-    camera_height: float = 1.0  # metres above the floor, about that of COLD's robots
-    near: float = 0.05  # metres; nearer surfaces are clipped
-    layers: int = 4  # furniture boxes drawn per column (nearest first)
-    chunk: int = 48  # grid cells traversed per vectorized step of the wall caster
-    exposure_s: float = 0.04  # shutter time for motion blur, seconds
 
 
 class _WallColumns(NamedTuple):
@@ -74,59 +64,6 @@ class _WallColumns(NamedTuple):
     cell: npt.NDArray[np.int32]  #: padded cell in front of the wall (its room's side)
     room: npt.NDArray[np.int16]  #: room index of that cell
     shade: F32  #: orientation shading
-
-
-class Geometry(NamedTuple):
-    """Per-pixel geometry of one view; the same for every condition of one run."""
-
-    depth: F32  #: (H, W) perpendicular depth in metres
-    room: npt.NDArray[np.int16]  #: (H, W) room index of the surface seen (OUTSIDE: none)
-    surface: npt.NDArray[np.uint8]  #: (H, W) FLOOR, CEILING, WALL, WINDOW, DOOR, FURNITURE
-    texel: npt.NDArray[np.int32]  #: (H, W) index into the atlas
-    cell: npt.NDArray[np.int32]  #: (H, W) padded plan cell the surface lies in
-    shade: F32  #: (H, W) orientation shading of the surface
-
-
-class BoxArrays(NamedTuple):
-    """The boxes of a run as arrays, one entry per box, for the slab test."""
-
-    x0: F64
-    y0: F64
-    x1: F64
-    y1: F64
-    z0: F64
-    z1: F64
-    texel: npt.NDArray[np.int32]  #: atlas offset of the box's texture
-    room: npt.NDArray[np.int16]
-    lintel: npt.NDArray[np.bool_]  #: a door lintel (drawn as a door)
-    cx: F64  #: footprint centre
-    cy: F64
-    radius: F64  #: half the footprint's diagonal
-
-    @property
-    def size(self) -> int:
-        return len(self.x0)
-
-    @classmethod
-    def of(cls, boxes: tuple[Box, ...]) -> BoxArrays:
-        x0 = np.array([b.x0 for b in boxes], np.float64)
-        y0 = np.array([b.y0 for b in boxes], np.float64)
-        x1 = np.array([b.x1 for b in boxes], np.float64)
-        y1 = np.array([b.y1 for b in boxes], np.float64)
-        return cls(
-            x0,
-            y0,
-            x1,
-            y1,
-            np.array([b.z0 for b in boxes], np.float64),
-            np.array([b.z1 for b in boxes], np.float64),
-            np.array([b.texture * _TT for b in boxes], np.int32),
-            np.array([b.room for b in boxes], np.int16),
-            np.array([b.kind == "lintel" for b in boxes], bool),
-            (x0 + x1) / 2,
-            (y0 + y1) / 2,
-            np.hypot(x1 - x0, y1 - y0) / 2,
-        )
 
 
 class Camera:
@@ -511,42 +448,3 @@ class Camera:
         depth.ravel()[pix] = zin
         surface.ravel()[pix] = np.where(np.take(self.boxes.lintel, b), DOOR, FURNITURE)
         shade.ravel()[pix] = np.where(front, np.where(xf, 0.95, 0.82), 1.08)
-
-    # --- shading ---------------------------------------------------------------------------
-
-
-def padded_centres(scene: Scene) -> tuple[F64, F64]:
-    """Map x of the padded grid's columns and y of its rows, at the cells' centres."""
-    plan = scene.plan
-    h, w = plan.shape
-    xc, _ = plan.points_of(0, np.arange(w + 2) - 1)
-    _, yc = plan.points_of(np.arange(h + 2) - 1, 0)
-    return xc, yc
-
-
-def lamp_cells(scene: Scene, xc: F64, yc: F64) -> npt.NDArray[np.bool_]:
-    """(H + 2, W + 2) lamp panels on the padded grid whose cell centres are ``xc``
-    (columns) and ``yc`` (rows): the plan's own lamps, or else the regular pattern."""
-    plan = scene.plan
-    if plan.lamps is None:
-        return lamp_pattern(xc[None, :], yc[:, None])
-    out = np.zeros((len(yc), len(xc)), np.bool_)
-    out[1:-1, 1:-1] = plan.lamps
-    return out
-
-
-def window_open(u: npt.NDArray[np.floating[Any]]) -> npt.NDArray[np.bool_]:
-    """Window panes along an exterior wall: 1.0 m of glass in every 2.5 m."""
-    m = np.mod(u, 2.5)
-    out: npt.NDArray[np.bool_] = (m > 0.75) & (m < 1.75)
-    return out
-
-
-def lamp_pattern(
-    x: npt.NDArray[np.floating[Any]], y: npt.NDArray[np.floating[Any]]
-) -> npt.NDArray[np.bool_]:
-    """Ceiling lamp panels: one square metre in every 3 m (x) by 2 m (y)."""
-    out: npt.NDArray[np.bool_] = (np.floor(x).astype(np.int64) % 3 == 1) & (
-        np.floor(y).astype(np.int64) % 2 == 0
-    )
-    return out

@@ -17,14 +17,14 @@ import numpy.typing as npt
 
 from streamplace.cold import Pose
 from streamplace.twin.render import lighting as lt
-from streamplace.twin.render.camera import (
+from streamplace.twin.render.camera import Camera
+from streamplace.twin.render.geometry import (
     CEILING,
     DOOR,
     FLOOR,
     FURNITURE,
     WALL,
     WINDOW,
-    Camera,
     CameraConfig,
     Geometry,
 )

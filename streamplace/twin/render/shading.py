@@ -17,7 +17,8 @@ import numpy.typing as npt
 
 from streamplace.cold import Pose
 from streamplace.twin.render import lighting as lt
-from streamplace.twin.render.camera import CEILING, EXTERIOR, WINDOW, Camera, Geometry, window_open
+from streamplace.twin.render.camera import Camera
+from streamplace.twin.render.geometry import CEILING, EXTERIOR, WINDOW, Geometry, window_open
 from streamplace.twin.scene import textures as tx
 from streamplace.twin.scene.build import Scene
 from streamplace.twin.scene.variation import RunChanges
