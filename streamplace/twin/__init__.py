@@ -1,1 +1,21 @@
-"""The COLD twin: floor plans, tours, odometry and a renderer that writes the COLD layout."""
+"""The COLD twin: labs in the COLD layout, driven and photographed like COLD's robots.
+
+The flow, one subpackage a stage:
+
+- :mod:`.plans`: floor plans, grown around real ``places.lst`` trajectories (one building
+  per lab part) or procedural from a seed;
+- :mod:`.routes`: tours through a plan (PRM and RRT*), their timing, other runs along a
+  real path, drifting odometry;
+- :mod:`.scene`: per-room looks, furniture and the run-to-run changes;
+- :mod:`.render`: the camera's geometry per pixel, then light and sensor;
+
+and on top of them :mod:`.job` (what ``streamplace render`` renders, from label files or a
+seed: :func:`render_sequence`, :func:`render_sequences`), :mod:`.sequence` (the COLD
+folder it writes) and :mod:`.probe` (how learnable a twin is).
+"""
+
+from __future__ import annotations
+
+from streamplace.twin.job import RenderJob, render_sequence, render_sequences
+
+__all__ = ["RenderJob", "render_sequence", "render_sequences"]
