@@ -18,8 +18,22 @@ from mcap.stream_reader import breakup_chunk
 
 from streamplace.cli import main, run_info, run_pack
 from streamplace.cold import open_sequence, read_odometry
-from streamplace.errors import DatasetError, StreamplaceWarning, UsageError
-from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, iter_frames, read_metadata
+from streamplace.errors import (
+    DatasetError,
+    RecordingError,
+    StreamplaceWarning,
+    TruncatedLogError,
+    UsageError,
+)
+from streamplace.logs import (
+    IMAGE_TOPIC,
+    LABEL_TOPIC,
+    MCAP_MAGIC,
+    Recovery,
+    check_log,
+    iter_frames,
+    read_metadata,
+)
 from streamplace.logs.pack import Clip, pack
 
 
@@ -142,6 +156,41 @@ def test_recover_passes_a_bad_chunk_and_counts_only_whole_frames(
     assert "skipped:   1 damaged part(s)" in out and "partial:   1 frame(s)" in out
     counts = {t["topic"]: t["messages"] for t in doc["topics"]}
     assert counts[IMAGE_TOPIC] == 12
+
+
+def test_a_cut_log_raises_the_truncation_error_and_recovery_reads_on(
+    small_sequence: Path, tmp_path: Path
+) -> None:
+    """A log cut short (no footer, or not even the whole header magic) is a
+    TruncatedLogError, which Recovery reads on from; other damage is not."""
+    log = tmp_path / "fine.mcap"
+    pack([small_sequence], log, progress=False)
+    data = log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) - 100])
+    with pytest.raises(TruncatedLogError, match="no footer"):
+        check_log(cut)
+    recovery = Recovery(cut)
+    assert len(list(recovery.messages())) > 0
+    assert recovery.skipped == []  # only the summary and footer were cut off
+    head = tmp_path / "head.mcap"
+    head.write_bytes(MCAP_MAGIC[:3])
+    with pytest.raises(TruncatedLogError, match="no header"):
+        check_log(head)
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap log at all")
+    with pytest.raises(RecordingError, match="bad magic") as caught:
+        check_log(junk)
+    assert not isinstance(caught.value, TruncatedLogError)
+
+
+def test_recovery_of_a_missing_log_says_so_whatever_its_path(tmp_path: Path) -> None:
+    """Defect: Recovery read on from any error whose text held "truncated", such as a
+    missing log under a folder of that name."""
+    missing = tmp_path / "truncated" / "log.mcap"
+    with pytest.raises(RecordingError, match="no such log file") as caught:
+        list(Recovery(missing).messages())
+    assert not isinstance(caught.value, TruncatedLogError)
 
 
 # ------------------------------------------------------------------- FIFO, /dev/zero
