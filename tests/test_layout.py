@@ -2,7 +2,8 @@
 
 COLD or twin -> logs -> (temporal) classifier -> replay -> viewer -> evaluate -> demo -> cli,
 on a ground floor of small helpers (errors, atomic, console) that import nothing above them.
-Every import of every module, at its top or inside a function, is read with :mod:`ast`.
+Within a stage, no modules import each other in a circle. Every import of every module, at
+its top or inside a function, is read with :mod:`ast`.
 """
 
 from __future__ import annotations
@@ -101,3 +102,79 @@ def test_the_check_can_fail() -> None:
     assert layer_of("streamplace.errors") == 0
     with pytest.raises(AssertionError, match="not in any layer"):
         layer_of("streamplace.elsewhere")
+
+
+def imported_modules(path: Path, known: set[str]) -> set[str]:
+    """The package's modules that ``path`` imports: ``from a.b import c`` names module
+    ``a.b.c`` when there is one, else ``a.b`` (the package's ``__init__``)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name in known)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module in known:
+            for alias in node.names:
+                sub = f"{node.module}.{alias.name}"
+                found.add(sub if sub in known else node.module)
+    return found
+
+
+def circles(edges: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan 1972), each
+    sorted: the sets of modules that import each other in a circle."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for nxt in sorted(edges.get(node, ())):
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in on_stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                top = stack.pop()
+                on_stack.discard(top)
+                component.append(top)
+                if top == node:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for node in sorted(edges):
+        if node not in index:
+            visit(node)
+    return sorted(found)
+
+
+STAGES = [names[0] for names in LAYERS]
+
+
+@pytest.mark.parametrize("stage", range(len(LAYERS)), ids=lambda i: STAGES[i])
+def test_no_import_circle_within_a_stage(stage: int) -> None:
+    known = {module_name(path) for path in MODULES}
+    edges = {
+        module_name(path): {m for m in imported_modules(path, known) if layer_of(m) == stage}
+        - {module_name(path)}
+        for path in MODULES
+        if layer_of(module_name(path)) == stage
+    }
+    assert not circles(edges), f"modules of {STAGES[stage]} import each other: {circles(edges)}"
+
+
+def test_the_circle_check_can_fail() -> None:
+    """A circle of three is found, a chain is not, and a submodule named in ``from a import
+    b`` counts as an import of ``a.b``."""
+    assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert circles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+    here = PACKAGE / "twin" / "render" / "camera.py"
+    known = {module_name(path) for path in MODULES}
+    assert "streamplace.twin.scene.textures" in imported_modules(here, known)
