@@ -4,12 +4,12 @@ Two sources:
 
 - ``--places``, real label files ``<lab>/seq<N>_<cond><K>/localization/places.lst`` (or
   lab folders holding them): one building per lab part is grown around the union of its
-  files' trajectories (:mod:`streamplace.twin.building`), and each sequence is rendered
+  files' trajectories (:mod:`streamplace.twin.plans.building`), and each sequence is rendered
   through it. Run 1 is the recorded drive, every frame with its exact name, time and label;
-  ``--run K`` (K >= 2) is another drive along it (:mod:`streamplace.twin.redrive`). The
+  ``--run K`` (K >= 2) is another drive along it (:mod:`streamplace.twin.routes.redrive`). The
   output is ``<out>/<lab>/seq<N>_<condition><K>``: N from the source, K from ``--run`` or
   the source, the condition from ``--condition``.
-- ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.procedural`), with the
+- ``--procedural SEED``: lab ``twin<SEED>`` (:mod:`streamplace.twin.plans.procedural`), with the
   tour of sequence ``--sequence N`` (odd: standard path, even: extended path) and run
   ``--run K`` (another drive of that kind; conditions of one run share the drive), written
   as ``<out>/twin<SEED>/seq<N>_<condition><K>``.
@@ -37,7 +37,7 @@ from tqdm import tqdm
 
 from streamplace.cold import CONDITIONS, Pose, path_kind, sequence_name
 from streamplace.errors import UsageError
-from streamplace.twin.building import (
+from streamplace.twin.plans.building import (
     Building,
     LabelFile,
     build,
@@ -46,12 +46,13 @@ from streamplace.twin.building import (
     read_label_file,
     turn,
 )
-from streamplace.twin.floorplan import densify_path
-from streamplace.twin.odometry import drifting_odometry
-from streamplace.twin.outline import outline
-from streamplace.twin.plan import FloorPlan, keep_free_mask
-from streamplace.twin.procedural import lab_name, procedural_plan
-from streamplace.twin.redrive import RUN_GAP_NS, redrive
+from streamplace.twin.plans.grid import FloorPlan, keep_free_mask
+from streamplace.twin.plans.grown import densify_path
+from streamplace.twin.plans.outline import outline
+from streamplace.twin.plans.procedural import lab_name, procedural_plan
+from streamplace.twin.routes.odometry import drifting_odometry
+from streamplace.twin.routes.redrive import RUN_GAP_NS, redrive
+from streamplace.twin.routes.tour import TourConfig, cold_route, plan_tour
 from streamplace.twin.sequence import (
     FrameRenderer,
     TwinFrame,
@@ -61,7 +62,6 @@ from streamplace.twin.sequence import (
     subset,
     write_sequence,
 )
-from streamplace.twin.tour import TourConfig, cold_route, plan_tour
 
 #: Builds the frame renderer for a plan, the cells its path needs, a condition, a run seed.
 RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRenderer]
@@ -152,7 +152,7 @@ def job_from_building(
 ) -> RenderJob:
     """The render job for one label file of ``building``: run 1 (the default) is the
     recorded drive, every name, time and label exactly; run K >= 2 another drive along it
-    (:mod:`streamplace.twin.redrive`). The sequence is ``seq<N>_<condition><K>``, K from
+    (:mod:`streamplace.twin.routes.redrive`). The sequence is ``seq<N>_<condition><K>``, K from
     ``run`` or else from the source's name."""
     if run is not None and run < 1:
         raise UsageError(f"--run must be at least 1, got {run}")
@@ -171,8 +171,11 @@ def job_from_building(
     seed = run_seed if run_seed is not None else _run_seed(info.lab, info.number, k)
     if keep_free is None:
         keep_free = _keep_free(building)
-    meta: dict[str, object] = {"source": str(label_file.places), "condition": condition,
-                               "run_seed": seed}
+    meta: dict[str, object] = {
+        "source": str(label_file.places),
+        "condition": condition,
+        "run_seed": seed,
+    }
     if len(building.sources) > 1 or run is not None:
         meta["building"] = [str(f.places) for f in building.sources]
         meta["run"] = k
@@ -243,10 +246,10 @@ def job_from_procedural(
 def twin_renderer(
     plan: FloorPlan, keep_free: npt.NDArray[np.bool_], condition: str, run_seed: int
 ) -> FrameRenderer:
-    """The twin's renderer (:mod:`streamplace.twin.scene`, :mod:`streamplace.twin.render`)
-    as a pose -> JPEG function."""
-    from streamplace.twin.render import Renderer, encode_jpeg
-    from streamplace.twin.scene import build_scene
+    """The twin's renderer (:mod:`streamplace.twin.scene.build`,
+    :mod:`streamplace.twin.render.renderer`) as a pose -> JPEG function."""
+    from streamplace.twin.render.renderer import Renderer, encode_jpeg
+    from streamplace.twin.scene.build import build_scene
 
     renderer = Renderer(build_scene(plan, keep_free=keep_free), condition, run_seed)
 

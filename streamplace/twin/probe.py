@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from streamplace.twin.building import turn
 from streamplace.twin.job import RenderJob
-from streamplace.twin.render import Renderer
-from streamplace.twin.scene import build_scene
+from streamplace.twin.plans.building import turn
+from streamplace.twin.render.renderer import Renderer
+from streamplace.twin.scene.build import build_scene
 
 F32 = npt.NDArray[np.float32]
 
@@ -52,9 +52,7 @@ class Score:
     frames: int
 
 
-def nearest_neighbour(
-    train: tuple[F32, Sequence[str]], test: tuple[F32, Sequence[str]]
-) -> Score:
+def nearest_neighbour(train: tuple[F32, Sequence[str]], test: tuple[F32, Sequence[str]]) -> Score:
     """1-NN (Euclidean) from ``train`` to ``test``, on the rooms both hold."""
     xa, ya = train[0], np.array(train[1])
     xb, yb = test[0], np.array(test[1])
