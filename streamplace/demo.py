@@ -28,6 +28,7 @@ import click
 from streamplace.atomic import atomic_file
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
+from streamplace.classifier.fitting import TrainConfig
 from streamplace.replay import ReplayConfig, Summary
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.replay.summary import percent
@@ -67,7 +68,6 @@ def run_demo(
     progress: bool | None = None,
 ) -> int:
     """Run the demo in ``workdir``: 0 on success (errors raise)."""
-    from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import draw_filters, train_model
     from streamplace.twin.plans.procedural import lab_name
 
@@ -82,24 +82,41 @@ def run_demo(
         epochs=config.epochs, normalization=config.normalization, seed=config.seed
     )
     model_path = workdir / "model.safetensors"
+    frozen_path = workdir / "model.frozen.safetensors"
     stamp = workdir / ".model.key"
+    train_config = TrainConfig(dbn=dbn_config)
     from streamplace.evaluate.cache import cache_key
     from streamplace.replay.pipeline import file_sha256
 
     # the evaluation cache's key: a new streamplace (calibration, model format) trains again
-    key = cache_key({"train_log": file_sha256(train_log), "dbn": asdict(dbn_config)})
+    key = cache_key({"train_log": file_sha256(train_log), "train": asdict(train_config)})
     click.echo(
         f"2/{steps} training the place model on {train_log.name} "
-        f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax, calibration)"
+        f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax, "
+        "fine-tuning, calibration)"
     )
-    if model_path.is_file() and stamp.is_file() and stamp.read_text() == key:
+    fresh = model_path.is_file() and frozen_path.is_file() and stamp.is_file()
+    if fresh and stamp.read_text() == key:
         click.echo(f"    reusing {model_path} (same training log and settings)")
     else:
         report = train_model(
-            [train_log], model_path, TrainConfig(dbn=dbn_config), force=True, progress=show
+            [train_log],
+            model_path,
+            train_config,
+            force=True,
+            progress=show,
+            frozen_output=frozen_path,
         )
         stamp.write_text(key)
         assert report.calibration is not None
+        assert report.training is not None
+        tuned = report.training.fine_tune
+        if tuned is not None:
+            click.echo(
+                f"    fine-tuned {tuned.max_epochs} epochs (weight decay {tuned.weight_decay:g}, "
+                f"chosen on held-out frames; frames varied by "
+                f"{', '.join(report.training.augment.parts) or 'nothing'})"
+            )
         click.echo(
             f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "
             f"{report.calibration.temperature:.3g}, prior exponent "
@@ -113,7 +130,7 @@ def run_demo(
     click.echo(f"    wrote {workdir / 'demo.results.mcap'} and {workdir / 'demo.rrd'}")
 
     click.echo(f"4/{steps} the thesis protocol on the demo's logs (streamplace evaluate)")
-    report_dir = _evaluate(workdir, train_log, tests, model_path, config, show)
+    report_dir = _evaluate(workdir, train_log, tests, (model_path, frozen_path), config, show)
 
     click.echo(f"5/{steps} drawing the first layer's filters")
     draw_filters(model_path, workdir / "filters.png", force=True)
@@ -188,12 +205,13 @@ def _evaluate(
     workdir: Path,
     train_log: Path,
     tests: list[Path],
-    model: Path,
+    models: tuple[Path, Path],
     config: DemoConfig,
     show: bool,
 ) -> Path:
     """The evaluation report of the demo's logs: the training condition's column, the
-    demo's model reused, with the scikit-learn baselines on its codes."""
+    demo's model and its thesis-mode twin reused, with the scikit-learn baselines on its
+    codes and on the tiny images."""
     from streamplace.evaluate import EvaluateConfig, TrainedModel, evaluate
 
     report_dir = workdir / "report"
@@ -208,7 +226,7 @@ def _evaluate(
             lag=config.lag,
             seed=config.seed,
         ),
-        trained=[TrainedModel(train_log, model)],
+        trained=[TrainedModel(train_log, models[0], frozen=models[1])],
         progress=show,
     )
     click.echo(f"    wrote {report_dir / 'report.md'} ({report.work.describe()})")
@@ -283,5 +301,15 @@ def _table(results: dict[str, dict[str, object]]) -> str:
         delays.append(" " + "/".join("-" if c is None else f"{c:.1f}" for c in cells))
     lines.append(
         f"    {'delay s (filt/lag/smooth)':<26}" + "".join(f"{c:>{width - 4}}" for c in delays)
+    )
+    runs = []
+    for n in names:
+        e = results[n].get("error_runs", {})
+        assert isinstance(e, dict)
+        got = e.get("per_frame") or {}
+        length, share = got.get("mean_length"), got.get("share_in_long_runs")
+        runs.append(" -" if length is None else f" {length:.1f} fr, {percent(share)}")
+    lines.append(
+        f"    {'error runs (mean, >=5 fr)':<26}" + "".join(f"{c:>{width - 4}}" for c in runs)
     )
     return "\n".join(lines)

@@ -9,6 +9,13 @@
   **AdaBoost** (review §5.3, with decision stumps as weak learners; scikit-learn's
   multi-class SAMME).
 
+Two more take the tiny images themselves, locally normalized (thesis §3.3.2), not the codes:
+the floor any learned feature must clear. They are Torralba et al.'s tiny-image baseline
+(2008), which the thesis builds its input on (§3.2):
+
+- **pixels-1nn**: the nearest training image by the L1 distance;
+- **pixels-logreg**: multinomial logistic regression (scikit-learn's, C = 1).
+
 Each baseline gives a posterior-like score (``predict_proba``) so that the thesis's 0.55
 rejection applies to it too. Every random choice is seeded from :class:`BaselineConfig`.
 """
@@ -23,9 +30,14 @@ import numpy as np
 from numpy.typing import NDArray
 from sklearn.calibration import CalibratedClassifierCV
 from sklearn.ensemble import AdaBoostClassifier, BaggingClassifier
+from sklearn.linear_model import LogisticRegression
 from sklearn.neighbors import KNeighborsClassifier
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import FunctionTransformer
 from sklearn.svm import SVC
 from sklearn.tree import DecisionTreeClassifier
+
+from streamplace.classifier.features import local_normalize
 
 
 @dataclass(frozen=True)
@@ -46,6 +58,10 @@ class BaselineConfig:
     adaboost_estimators: int = 100
     #: depth of AdaBoost's weak learners (1 = decision stumps, the classic weak learner).
     adaboost_depth: int = 1
+    #: inverse regularization of the logistic regression on pixels (scikit-learn's default).
+    logreg_c: float = 1.0
+    #: L-BFGS iterations at most of that regression.
+    logreg_max_iter: int = 1000
     #: seed of every random choice (bootstraps, tree splits).
     seed: int = 0
 
@@ -100,6 +116,34 @@ def _adaboost(config: BaselineConfig) -> Classifier:
     return model
 
 
+def _normalized() -> FunctionTransformer:
+    return FunctionTransformer(_local)
+
+
+def _local(x: NDArray[np.floating]) -> NDArray[np.float32]:
+    return local_normalize(np.asarray(x, dtype=np.float32))
+
+
+def _pixels_1nn(config: BaselineConfig) -> Classifier:
+    model: Classifier = make_pipeline(
+        _normalized(), KNeighborsClassifier(n_neighbors=1, metric="manhattan")
+    )
+    return model
+
+
+def _pixels_logreg(config: BaselineConfig) -> Classifier:
+    model: Classifier = make_pipeline(
+        _normalized(), LogisticRegression(C=config.logreg_c, max_iter=config.logreg_max_iter)
+    )
+    return model
+
+
+#: The baselines on tiny images (N, 768), 0..255, by the name the tables use.
+PIXEL_BASELINES: dict[str, Callable[[BaselineConfig], Classifier]] = {
+    "pixels-1nn": _pixels_1nn,
+    "pixels-logreg": _pixels_logreg,
+}
+
 #: The baselines by the name the tables use.
 BASELINES: dict[str, Callable[[BaselineConfig], Classifier]] = {
     "svm-poly2": _svm,
@@ -133,13 +177,15 @@ def fit_baseline(
     n_classes: int,
     config: BaselineConfig | None = None,
 ) -> FittedBaseline:
-    """Fit the baseline ``name`` (a key of :data:`BASELINES`) on codes (N, D), labels (N,)."""
-    if name not in BASELINES:
-        raise ValueError(f"unknown baseline {name!r}; choose from {sorted(BASELINES)}")
+    """Fit the baseline ``name`` on codes (N, D) (a key of :data:`BASELINES`) or on tiny
+    images (N, 768) (a key of :data:`PIXEL_BASELINES`), with labels (N,)."""
+    makers = {**BASELINES, **PIXEL_BASELINES}
+    if name not in makers:
+        raise ValueError(f"unknown baseline {name!r}; choose from {sorted(makers)}")
     config = config or BaselineConfig()
     x = np.asarray(codes, dtype=np.float64)
     y = np.asarray(labels, dtype=np.int64)
-    classifier = BASELINES[name](config)
+    classifier = makers[name](config)
     classifier.fit(x, y)
     classes = np.asarray(classifier.classes_, dtype=np.int64)  # type: ignore[attr-defined]
     return FittedBaseline(name, classifier, classes, n_classes)

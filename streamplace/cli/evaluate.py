@@ -48,6 +48,10 @@ def format_summary(report: EvaluateReport) -> str:
     return "\n".join(lines)
 
 
+#: Every baseline, on the codes and on the pixels.
+_DEFAULT_BASELINES = "svm-poly2,knn-l1,bagging,adaboost,pixels-1nn,pixels-logreg"
+
+
 def run_evaluate(
     logs: Sequence[Path],
     report_dir: Path,
@@ -56,7 +60,7 @@ def run_evaluate(
     layers: str = "256,128",
     normalizations: str = "local,zca",
     features: str = "train",
-    baselines: str = "svm-poly2,knn-l1,bagging,adaboost",
+    baselines: str = _DEFAULT_BASELINES,
     threshold: float = 0.55,
     lag: float = 1.0,
     seed: int = 0,
@@ -66,10 +70,13 @@ def run_evaluate(
     models: Sequence[str] = (),
     conditions: str | None = None,
     progress: bool | None = None,
+    fine_tune: bool = True,
+    augment: str | None = None,
 ) -> int:
     """The ``evaluate`` command as a function: 0 on success, else the error's exit code."""
     from tqdm import tqdm
 
+    from streamplace.classifier.augment import AugmentConfig, parse_parts
     from streamplace.evaluate import EvaluateConfig, TrainedModel, evaluate
 
     def body() -> int:
@@ -82,7 +89,15 @@ def run_evaluate(
             if not sep or not log or not model:
                 raise UsageError(f"--model {item}: give TRAIN_LOG=MODEL_FILE")
             given.append(TrainedModel(Path(log), Path(model)))
+        if not fine_tune and augment is not None:
+            raise UsageError("--augment needs fine-tuning (not --no-fine-tune)")
+        try:
+            parts = AugmentConfig().parts if augment is None else parse_parts(augment)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
         config = EvaluateConfig(
+            fine_tune=EvaluateConfig().fine_tune if fine_tune else None,
+            augment=AugmentConfig(parts=parts),
             epochs=_sizes(epochs, "epochs"),
             layers=_sizes(layers, "layers"),
             normalizations=_names(normalizations, "normalizations"),  # type: ignore[arg-type]
@@ -151,9 +166,22 @@ def run_evaluate(
 )
 @click.option(
     "--baselines",
-    default="svm-poly2,knn-l1,bagging,adaboost",
+    default=_DEFAULT_BASELINES,
     show_default=True,
-    help="Baselines on the same codes, or none.",
+    help="Baselines on the same codes and on the tiny images (pixels-*), or none.",
+)
+@click.option(
+    "--fine-tune/--no-fine-tune",
+    default=True,
+    show_default=True,
+    help="Fine-tune each model's stack (--no-fine-tune: the thesis's frozen codes + softmax; "
+    "its row is reported either way).",
+)
+@click.option(
+    "--augment",
+    default=None,
+    metavar="PARTS",
+    help="Variation of the frames while fine-tuning, as for train  [default: shift,gamma,noise]",
 )
 @click.option(
     "--threshold", type=float, default=0.55, show_default=True, help="Rejection threshold."
@@ -201,6 +229,8 @@ def evaluate_command(
     models: tuple[str, ...],
     conditions: str | None,
     progress: bool | None,
+    fine_tune: bool,
+    augment: str | None,
 ) -> None:
     """Train on the first run of each lab and condition, test on the others (thesis
     §5.2); write report.md, results.csv, results.json and figures into REPORT_DIR."""
@@ -223,5 +253,7 @@ def evaluate_command(
             models=models,
             conditions=conditions,
             progress=progress,
+            fine_tune=fine_tune,
+            augment=augment,
         )
     )

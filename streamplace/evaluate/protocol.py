@@ -28,9 +28,11 @@ from typing import Any, Literal
 
 from tqdm import tqdm
 
-from streamplace.classifier.baselines import BASELINES, BaselineConfig
+from streamplace.classifier.augment import AugmentConfig
+from streamplace.classifier.baselines import BASELINES, PIXEL_BASELINES, BaselineConfig
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import NORMALIZATIONS, Normalization
+from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.classifier.softmax import SoftmaxConfig
@@ -45,6 +47,7 @@ from streamplace.evaluate.work import (
     TestTask,
     TrainTask,
     baseline_settings,
+    frozen_path,
     task_settings,
     test_column,
     train_column_model,
@@ -70,8 +73,14 @@ class EvaluateConfig:
     # "all": from every run of the lab, test images unlabelled among them (transductive)
     features: tuple[Features, ...] = ("train",)
     # the baselines on the same DBN codes (thesis Table 5.1's SVM; the review's kNN-L1,
-    # bagging, AdaBoost); () for the softmax and the filter only
-    baselines: tuple[str, ...] = tuple(BASELINES)
+    # bagging, AdaBoost) and on the tiny images themselves (1-NN L1, logistic regression);
+    # () for the softmax and the filter only
+    baselines: tuple[str, ...] = (*BASELINES, *PIXEL_BASELINES)
+    # the fine-tuning of the model's stack (thesis §2.4.6); None: the thesis's frozen codes
+    # + softmax. Either way the thesis's frozen-code row is reported beside it.
+    fine_tune: FineTuneConfig | None = field(default_factory=FineTuneConfig)
+    # the variation of the training frames while fine-tuning
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
     # reject a frame whose largest posterior is below this (thesis §5.5)
     threshold: float = REJECT_THRESHOLD
     # the fixed-lag smoother's lag, seconds (1 s recovers nearly all of full smoothing)
@@ -99,10 +108,11 @@ class EvaluateConfig:
             raise ConfigError(f"normalizations repeat: {', '.join(self.normalizations)}")
         if not self.features or any(f not in FEATURES for f in self.features):
             raise ConfigError(f"features must be train, all or both, got {self.features}")
-        unknown = [b for b in self.baselines if b not in BASELINES]
+        known = (*BASELINES, *PIXEL_BASELINES)
+        unknown = [b for b in self.baselines if b not in known]
         if unknown:
             raise ConfigError(
-                f"unknown baselines {', '.join(unknown)}; choose from {', '.join(BASELINES)}"
+                f"unknown baselines {', '.join(unknown)}; choose from {', '.join(known)}"
             )
         if self.jobs < 1:
             raise ConfigError(f"jobs must be at least 1, got {self.jobs}")
@@ -141,6 +151,9 @@ class TrainedModel:
 
     log: Path  #: the training log
     model: Path  #: the model file
+    #: the thesis's frozen-code model of the same training (``train_model``'s
+    #: ``frozen_output``); None: the column has no thesis row
+    frozen: Path | None = None
 
 
 EventKind = Literal["dbn", "model", "test", "warning"]
@@ -247,6 +260,7 @@ class _Cell:
     normalization: Normalization
     column: Column
     model: Path | None = None
+    frozen: Path | None = None  #: the thesis's frozen-code model of the same training
     model_sha256: str = ""
     source: Source = ""
     train_seconds: float | None = None
@@ -264,10 +278,10 @@ def _given_models(
     runs: Sequence[Run],
     columns: Sequence[Column],
     config: EvaluateConfig,
-) -> dict[tuple[str, str], Path]:
+) -> dict[tuple[str, str], TrainedModel]:
     """The caller's models by (training run, normalization), each checked against the
     evaluation's settings."""
-    out: dict[tuple[str, str], Path] = {}
+    out: dict[tuple[str, str], TrainedModel] = {}
     trains = {c.train.key for c in columns}
     for given in trained:
         log, path = Path(given.log), Path(given.model)
@@ -292,14 +306,19 @@ def _given_models(
         if diff:
             detail = ", ".join(f"{k} {a} (evaluate: {b})" for k, (a, b) in sorted(diff.items()))
             raise ConfigError(f"{path}: model trained with other settings: {detail}")
-        if asdict(model.softmax_config) != asdict(SoftmaxConfig()):
+        # the softmax's λ is chosen on held-out frames: the other settings must agree
+        theirs = {**asdict(model.softmax_config), "weight_decay": None}
+        if theirs != {**asdict(SoftmaxConfig()), "weight_decay": None}:
             raise ConfigError(f"{path}: model's softmax has other settings than evaluate's")
+        head = "frozen" if config.fine_tune is None else "fine-tuned"
+        if model.head != head:
+            raise ConfigError(f"{path}: model's head is {model.head}, evaluate's is {head}")
         if model.calibration is None:
             raise ModelError(
                 f"{path}: model has no calibration for the Bayes filter; train it with "
                 "`streamplace train`"
             )
-        out[(run.key, norm)] = path
+        out[(run.key, norm)] = given
     return out
 
 
@@ -407,6 +426,7 @@ def evaluate(
                     {
                         "kind": "test",
                         "model_sha256": cell.model_sha256,
+                        "frozen_sha256": digest(cell.frozen) if cell.frozen else None,
                         "train_run": train.key,
                         "train_log_sha256": digest(train.log),
                         "test_run": test.key,
@@ -428,6 +448,7 @@ def evaluate(
                 return
             task = TestTask(
                 model=cell.model,
+                frozen=cell.frozen,
                 train=train,
                 tests=tuple(missing),
                 baselines=config.baselines,
@@ -452,7 +473,9 @@ def evaluate(
             train = cell.column.train
             norm = cell.normalization
             if cell.features == "train" and (train.key, norm) in given:
-                cell.model, cell.source = given[(train.key, norm)], "given"
+                mine = given[(train.key, norm)]
+                cell.model, cell.source = mine.model, "given"
+                cell.frozen = Path(mine.frozen) if mine.frozen is not None else None
                 work.models_given += 1
                 tell("model", "given", f"using the given model {cell.model} for {cell.label}")
                 submit_tests(cell)
@@ -466,13 +489,15 @@ def evaluate(
                     "log_sha256": digest(train.log),
                     "alone": train.alone,
                     "dbn_sha256": digest(dbn) if dbn is not None else None,
-                    "settings": task_settings(config.dbn_config(norm), softmax_config),
+                    "settings": task_settings(
+                        config.dbn_config(norm), softmax_config, config.fine_tune, config.augment
+                    ),
                 }
             )
             path = cache / "models" / f"{key}.safetensors"
             sidecar = path.with_suffix(".json")
-            cell.model = path
-            if _loads(path):
+            cell.model, cell.frozen = path, frozen_path(path)
+            if _loads(path) and _loads(cell.frozen):
                 note = read_json(sidecar)
                 seconds = note.get("seconds") if isinstance(note, dict) else None
                 cell.source = "cache"
@@ -489,6 +514,8 @@ def evaluate(
                 dbn=dbn,
                 out=path,
                 progress=inner_progress,
+                fine_tune=config.fine_tune,
+                augment=config.augment,
             )
 
             def done_training(done: Done) -> None:
@@ -505,7 +532,12 @@ def evaluate(
                         "run": train.key,
                         "log": str(train.log),
                         "log_sha256": digest(train.log),
-                        "settings": task_settings(config.dbn_config(norm), softmax_config),
+                        "settings": task_settings(
+                            config.dbn_config(norm),
+                            softmax_config,
+                            config.fine_tune,
+                            config.augment,
+                        ),
                         "seconds": done.seconds,
                     },
                 )
@@ -520,7 +552,9 @@ def evaluate(
                 {
                     "kind": "dbn",
                     "runs": [(r.key, digest(r.log)) for r in env_runs],
-                    "settings": task_settings(config.dbn_config(norm), softmax_config),
+                    "settings": task_settings(
+                        config.dbn_config(norm), softmax_config, config.fine_tune, config.augment
+                    ),
                 }
             )
             path = cache / "dbn" / f"{key}.safetensors"

@@ -280,6 +280,14 @@ def markdown_table(table: Table, features: str, normalization: str) -> list[str]
     return lines
 
 
+def _runs(record: Mapping[str, Any], stream: str) -> str:
+    got = record.get("error_runs", {}).get(stream) or {}
+    length, share = got.get("mean_length"), got.get("share_in_long_runs")
+    if length is None:
+        return "-"
+    return f"{length:.1f}, {pct(share)}"
+
+
 def _timeline_record(
     records: Sequence[Mapping[str, Any]], blocks: Sequence[tuple[str, str]], chosen: str | None
 ) -> Mapping[str, Any] | None:
@@ -325,7 +333,11 @@ def draw_figures(
     grid = sorted(
         {round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | close | {config.threshold}
     )
-    names = {"softmax": "softmax", **{b: CLASSIFIER_NAMES.get(b, b) for b in config.baselines}}
+    names = {
+        "softmax": "softmax",
+        "thesis": CLASSIFIER_NAMES["thesis"],
+        **{b: CLASSIFIER_NAMES.get(b, b) for b in config.baselines},
+    }
     panels = []
     streams = []
     sweeps: dict[str, Any] = {}
@@ -458,8 +470,15 @@ def write_report(
         "",
         *provenance(runs),
         f"- DBN 768-{'-'.join(map(str, config.layers))}, "
-        f"{'+'.join(map(str, config.epochs))} epochs, seed {config.seed}; softmax on the "
-        "codes; baselines on the same codes: "
+        f"{'+'.join(map(str, config.epochs))} epochs, seed {config.seed}; "
+        + (
+            "softmax on the frozen codes (the thesis's head)"
+            if config.fine_tune is None
+            else "softmax on the codes, then the whole stack fine-tuned (§2.4.6) on frames "
+            f"varied by {', '.join(config.augment.parts) or 'nothing'}; the thesis row is the "
+            "frozen-code softmax of the same pretraining"
+        )
+        + "; baselines: "
         + (", ".join(CLASSIFIER_NAMES.get(b, b) for b in config.baselines) or "none")
         + ".",
         f"- Rejection below a largest posterior of {config.threshold:g} (§5.5). Bayes filter "
@@ -499,8 +518,9 @@ def write_report(
         "## Per test run",
         "",
         "| features | norm. | column | test run | frames | softmax | "
-        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T | b |",
-        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T | b | "
+        "error runs, per frame | error runs, filtered |",
+        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in records:
         soft = r["classifiers"]["softmax"]
@@ -510,9 +530,14 @@ def write_report(
             f"{r['labelled']} | {pct(soft['accuracy'])} | {pct(soft['accuracy_accepted'])} | "
             f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
             f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} | "
-            f"{_temperature(r.get('temperature'))} | {_exponent(r.get('prior_exponent'))} |"
+            f"{_temperature(r.get('temperature'))} | {_exponent(r.get('prior_exponent'))} | "
+            f"{_runs(r, 'per_frame')} | {_runs(r, 'filtered')} |"
         )
     lines += [
+        "",
+        "*Error runs*: the mean length in frames of the runs of consecutive wrong frames, and "
+        "the share of the errors in runs of 5 frames or more (a filter that counts frames as "
+        "independent evidence is misled by those).",
         "",
         "*T* and *b* are the likelihood temperature and prior exponent (the filter's "
         "likelihood is p(r | I)^(1/T) / p(r)^b) that `train` calibrated for the model's "

@@ -21,6 +21,9 @@ import numpy as np
 #: :data:`streamplace.classifier.baselines.BASELINES`).
 CLASSIFIER_NAMES = {
     "softmax": "softmax",
+    "thesis": "thesis (frozen codes + softmax)",
+    "pixels-1nn": "1-NN L1 on pixels",
+    "pixels-logreg": "log. regression on pixels",
     "svm-poly2": "SVM poly-2",
     "knn-l1": "kNN-L1",
     "bagging": "bagging",
@@ -116,8 +119,9 @@ def _stream(name: str) -> Callable[[Record], float | None]:
 
 
 def row_specs(baselines: Sequence[str], threshold: float, lag: float) -> list[RowSpec]:
-    """The rows of one block: the softmax without and with the rejection, the filter's
-    streams, then each baseline without and with the rejection."""
+    """The rows of one block: the model's softmax without and with the rejection, the
+    filter's streams, then the thesis's frozen-code softmax and each baseline without and
+    with the rejection."""
     thr = f"{threshold:g} thr."
     specs = [
         RowSpec("softmax", "softmax, no thr.", "accuracy", _classifier("softmax", "accuracy")),
@@ -137,7 +141,7 @@ def row_specs(baselines: Sequence[str], threshold: float, lag: float) -> list[Ro
         RowSpec("lagged", f"{lag:g} s lag", "accuracy", _stream("lagged")),
         RowSpec("smoothed", "smoothed", "accuracy", _stream("smoothed")),
     ]
-    for name in baselines:
+    for name in ("thesis", *baselines):
         shown = CLASSIFIER_NAMES.get(name, name)
         specs += [
             RowSpec(name, f"{shown}, no thr.", "accuracy", _classifier(name, "accuracy")),

@@ -34,12 +34,12 @@ import torch
 from numpy.typing import NDArray
 
 from streamplace.classifier.augment import AugmentConfig
-from streamplace.classifier.baselines import BaselineConfig, fit_baseline
+from streamplace.classifier.baselines import PIXEL_BASELINES, BaselineConfig, fit_baseline
 from streamplace.classifier.calibrate import held_out
 from streamplace.classifier.dbn import DBN, DBNConfig
 from streamplace.classifier.features import TINY_PIXELS
 from streamplace.classifier.finetune import FineTuneConfig
-from streamplace.classifier.fitting import TrainConfig, fit_calibrated
+from streamplace.classifier.fitting import Fitted, TrainConfig, fit_calibrated
 from streamplace.classifier.model import PlaceModel, fit_place_model
 from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.scoring import UNKNOWN, score_frames
@@ -127,13 +127,19 @@ def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.in
     return np.flatnonzero(~held).astype(np.int64)
 
 
+def frozen_path(model: Path) -> Path:
+    """The thesis's frozen-code model beside ``model`` (``m.safetensors`` -> ``m.frozen.
+    safetensors``)."""
+    return model.with_name(f"{model.stem}.frozen{model.suffix}")
+
+
 def fit_run_model(
     data: TrainingSet,
     config: TrainConfig,
     dbn: DBN | None = None,
     *,
     progress: bool = False,
-) -> PlaceModel:
+) -> Fitted:
     """The calibrated place model of one run's frames, as ``train_model`` fits it
     (:func:`~streamplace.classifier.fitting.fit_calibrated`), on a shared ``dbn`` if given."""
     label_set = sorted(set(data.rooms))
@@ -142,7 +148,7 @@ def fit_run_model(
             f"{data.sequences[0] if data.sequences else '?'}: need labelled frames of at "
             f"least two rooms to train on, got {len(data.rooms)} frame(s) of {label_set}"
         )
-    return fit_calibrated(data, config, dbn=dbn, progress=progress).model
+    return fit_calibrated(data, config, dbn=dbn, progress=progress)
 
 
 @dataclass(frozen=True)
@@ -172,6 +178,11 @@ class TrainTask:
     #: fine-tuning (the default head), or None for the thesis's frozen codes + softmax
     fine_tune: FineTuneConfig | None = field(default_factory=FineTuneConfig)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
+
+    @property
+    def frozen_out(self) -> Path:
+        """Where the thesis's frozen-code model of the same pretraining is written."""
+        return frozen_path(self.out)
 
     def train_config(self) -> TrainConfig:
         return TrainConfig(
@@ -219,13 +230,15 @@ def train_column_model(task: TrainTask) -> Done:
                 task.train_config(),
                 force=True,
                 progress=task.progress,
+                frozen_output=task.frozen_out,
             )
         else:
             dbn = load_model(task.dbn).dbn if task.dbn is not None else None
-            model = fit_run_model(
+            fitted = fit_run_model(
                 read_run(task.run), task.train_config(), dbn, progress=task.progress
             )
-            save_model(model, task.out, force=True)
+            save_model(fitted.model, task.out, force=True)
+            save_model(fitted.frozen, task.frozen_out, force=True)
     return Done(task.out, time.perf_counter() - started)
 
 
@@ -303,6 +316,8 @@ class TestTask:
     """Score one column's model on the column's test runs that the cache lacks."""
 
     model: Path
+    #: the thesis's frozen-code model of the same pretraining (None: no thesis row)
+    frozen: Path | None
     train: Run
     #: (test run, the SHA-256 of its log, cache/tests/<key>.json to write)
     tests: tuple[tuple[Run, str, Path], ...]
@@ -336,9 +351,16 @@ def test_column(task: TestTask) -> Done:
         codes = model.codes(train.pixels[rows])
         y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
         fitted = [
-            fit_baseline(name, codes, y, len(model.labels), task.baseline_config)
+            fit_baseline(
+                name,
+                train.pixels[rows] if name in PIXEL_BASELINES else codes,
+                y,
+                len(model.labels),
+                task.baseline_config,
+            )
             for name in task.baselines
         ]
+        frozen = load_model(task.frozen, model.labels) if task.frozen is not None else None
         for test, test_sha256, out in task.tests:
             began = time.perf_counter()
             sink = RunSink(test.key)
@@ -366,23 +388,30 @@ def test_column(task: TestTask) -> Done:
                 "accuracy_accepted": acc["accepted"],
                 "accepted": _float(figures.get("acceptance")),
             }
-            if fitted:
-                good = np.stack([p for p in sink.pixels if p is not None]) if ok.any() else None
-                test_codes = model.codes(good) if good is not None else None
-                for baseline in fitted:
-                    post = np.zeros((len(truth), len(model.labels)), dtype=np.float64)
-                    if test_codes is not None:
-                        post[ok] = baseline.posterior(test_codes)
-                    scores = score_frames(post, truth, task.replay.threshold)
-                    conf, correct = confidence_and_correct(post, truth)
-                    conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
-                    correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
-                    sweep[baseline.name] = {"confidence": conf, "correct": correct}
-                    classifiers[baseline.name] = {
-                        "accuracy": scores.accuracy,
-                        "accuracy_accepted": _float(scores.accuracy_accepted),
-                        "accepted": scores.accepted,
-                    }
+            good = np.stack([p for p in sink.pixels if p is not None]) if ok.any() else None
+            others: list[tuple[str, NDArray[np.float64]]] = []
+            if good is not None:
+                if frozen is not None:
+                    others.append(("thesis", frozen.posterior(good)))
+                on_codes = any(b.name not in PIXEL_BASELINES for b in fitted)
+                test_codes = model.codes(good) if on_codes else good
+                for b in fitted:
+                    others.append(
+                        (b.name, b.posterior(good if b.name in PIXEL_BASELINES else test_codes))
+                    )
+            for name, scored in others:
+                post = np.zeros((len(truth), len(model.labels)), dtype=np.float64)
+                post[ok] = scored
+                scores = score_frames(post, truth, task.replay.threshold)
+                conf, correct = confidence_and_correct(post, truth)
+                conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
+                correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
+                sweep[name] = {"confidence": conf, "correct": correct}
+                classifiers[name] = {
+                    "accuracy": scores.accuracy,
+                    "accuracy_accepted": _float(scores.accuracy_accepted),
+                    "accepted": scores.accepted,
+                }
             start_ns = sink.times_ns[0] if sink.times_ns else 0
             record = {
                 **task.meta,
@@ -400,6 +429,7 @@ def test_column(task: TestTask) -> Done:
                 "acceptance": figures.get("acceptance"),
                 "classifiers": classifiers,
                 "room_changes_per_100_frames": figures["room_changes_per_100_frames"],
+                "error_runs": figures.get("error_runs", {}),
                 "confusion": figures["confusion"],
                 "recall": figures["recall"],
                 "warnings": list(report.warnings),

@@ -21,6 +21,12 @@ the frames answered: a fixed-lag answer is only known ``lag`` seconds after its 
 a smoothed one at the end of the drive. A filter that
 rides out runs of wrong frames trails true changes: the two are one trade (Shkurti 2013
 sec. 2.2: a causal filter cannot tell them apart before the run ends).
+
+Error runs: a run is a maximal stretch of consecutive labelled frames of one drive that a
+stream gets wrong (an unlabelled frame ends it). ``error_runs`` gives, for every stream but
+``accepted``, the errors, the runs, their mean length in frames and the share of the errors
+that lie in runs of :data:`LONG_RUN` frames or more. A Bayes filter that takes frames as
+independent evidence (thesis eq. 2.7) is misled by long runs, not by scattered errors.
 """
 
 from __future__ import annotations
@@ -37,6 +43,9 @@ from streamplace.replay.frames import (
     ReplayInfo,
     SmoothedResult,
 )
+
+#: An error run this long or longer counts as long in ``error_runs``.
+LONG_RUN = 5
 
 STREAMS = ("per_frame", "accepted", "filtered", "lagged", "smoothed", "viterbi")
 
@@ -128,7 +137,42 @@ class Summary:
                 for stream, d in decided.items()
                 if stream != "accepted"
             }
+            out["error_runs"] = {
+                stream: error_runs(d, truth, labelled, drive)
+                for stream, d in decided.items()
+                if stream != "accepted"
+            }
         return out
+
+
+def error_runs(
+    d: NDArray[np.int64],
+    truth: NDArray[np.int64],
+    labelled: NDArray[np.bool_],
+    drive: NDArray[np.int64],
+) -> dict[str, float | int | None]:
+    """How the errors of ``d`` fall into runs (see the module docstring)."""
+    wrong = labelled & (d != truth)
+    lengths: list[int] = []
+    length = 0
+    for t in range(len(d)):
+        if wrong[t] and (length == 0 or drive[t] == drive[t - 1]):
+            length += 1
+            continue
+        if length:
+            lengths.append(length)
+        length = 1 if wrong[t] else 0
+    if length:
+        lengths.append(length)
+    errors = sum(lengths)
+    return {
+        "errors": errors,
+        "runs": len(lengths),
+        "mean_length": float(np.mean(lengths)) if lengths else None,
+        "share_in_long_runs": (
+            float(sum(n for n in lengths if n >= LONG_RUN) / errors) if errors else None
+        ),
+    }
 
 
 def _changes(
