@@ -3,17 +3,26 @@
 Tests that need the real COLD label files reach them through one setting: the environment
 variable ``STREAMPLACE_SHARED`` (default: ``../shared`` beside the repository). When it is
 missing, those tests skip on a developer machine and fail loudly under ``CI=true``.
+
+Every process the tests start inherits a mark (the environment variable
+``STREAMPLACE_TEST_RUN``, one value a run). At the end of the run, a process still bearing
+the mark, other than pytest's own children, is one the suite left behind (a viewer or
+server whose launcher was ended, a display server): the run fails, naming it, and it is
+ended (:mod:`processes`).
 """
 
 from __future__ import annotations
 
 import os
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
+import psutil
 import pytest
 from builders import synthetic_rows, write_sequence
 from hypothesis import HealthCheck, settings
+from processes import alive, end
 from replaylab import T0, write_log
 
 from streamplace.classifier.dbn import DBNConfig
@@ -34,6 +43,48 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 settings.load_profile("fast")
+
+RUN_MARK = "STREAMPLACE_TEST_RUN"
+os.environ[RUN_MARK] = uuid.uuid4().hex
+
+
+#: Helpers that multiprocessing starts once and that end with pytest itself.
+_ENDS_WITH_PYTEST = ("multiprocessing.resource_tracker", "multiprocessing.forkserver")
+
+
+def left_behind() -> list[psutil.Process]:
+    """The processes bearing this run's mark, other than pytest and multiprocessing's own
+    helpers: a child still attached would outlive the run just as an orphan does."""
+    me = os.getpid()
+    out = []
+    for p in psutil.process_iter():
+        try:
+            if p.pid == me or p.environ().get(RUN_MARK) != os.environ[RUN_MARK]:
+                continue
+            if any(h in " ".join(p.cmdline()) for h in _ENDS_WITH_PYTEST):
+                continue
+            out.append(p)
+        except (psutil.NoSuchProcess, psutil.AccessDenied, psutil.ZombieProcess):
+            pass
+    return alive(out)
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    leaked = left_behind()
+    if not leaked:
+        return
+    names = []
+    for p in leaked:
+        try:
+            names.append(f"{p.pid} {' '.join(p.cmdline())[:120]}")
+        except psutil.Error:
+            names.append(str(p.pid))
+    end(leaked)
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    message = f"the tests left {len(leaked)} process(es) running (now ended): " + "; ".join(names)
+    if reporter is not None:
+        reporter.write_sep("!", message, red=True)
+    session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 def shared_root() -> Path:

@@ -1,131 +1,266 @@
 """Screenshot of a streamplace Rerun recording in the real viewer, headless.
 
-The rerun viewer renders under Xvfb with Mesa's software Vulkan (llvmpipe), and applies
-the blueprint sent with the recording. ``--focus A:B`` loops the playback over frames A..B
-(a blueprint file passed beside the recording), so the camera, the bars and the map show
-that moment; the tracks and series always show the whole replay. The pointer is moved to
-the corner first (with xdotool, when installed), so no tooltip covers a view.
+The rerun viewer runs headless (``rerun --headless``: no window, no X server) on Mesa's
+software Vulkan (llvmpipe), and this tool drives it through its control API
+(``rerun.experimental.ViewerClient``). It takes the picture only when the viewer is ready,
+never after a fixed time:
+
+1. the viewer has loaded the whole recording (its list of sources still loading is empty);
+2. it shows the recording's own blueprint: the views it lists are the views of
+   :func:`streamplace.viewer.recording.blueprint` for the recording's rooms, not the single
+   view and spinner of a viewer still loading, nor a layout of its own;
+3. the time cursor is paused on the frame to show (``--focus A:B``: frame B, with A..B
+   the loop selection; else the last frame);
+4. the picture has stopped changing: screenshots taken every half second are identical
+   for ``--settle`` seconds (every image decoded, every plot drawn).
+
+The viewer is started as its own binary (not the ``rerun`` launcher, which would start it
+as a child) in a process group of its own, and the group is ended on every way out, a
+timeout included: the tool leaves nothing running.
 ``--width`` scales the picture down and ``--colours`` quantizes it, for a small PNG.
 
-    apt-get install -y xvfb xauth mesa-vulkan-drivers xdotool
-    PYTHONPATH=. /work/venv/bin/python tools/screenshot.py /tmp/viewer/run.rrd -o shot.png
-    PYTHONPATH=. /work/venv/bin/python tools/screenshot.py run.rrd -o docs/timeline.png \\
+    apt-get install -y mesa-vulkan-drivers
+    PYTHONPATH=. python tools/screenshot.py /tmp/viewer/run.rrd -o shot.png
+    PYTHONPATH=. python tools/screenshot.py run.rrd -o docs/timeline.png \\
         --focus 120:124 --width 1600 --colours 128
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.util
+import io
 import os
-import shlex
-import shutil
+import signal
+import socket
 import subprocess
 import sys
 import tempfile
+import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rerun.experimental import ViewerClient
 
 
-def recorded_layout(rrd: Path) -> tuple[list[str], list[tuple[float, float]]]:
-    """The rooms of a recording (its truth track's static StateConfiguration) and its
-    route (the static map route), to rebuild its blueprint."""
+class ScreenshotError(Exception):
+    """One line for the user: what failed, and why."""
+
+
+def recorded_rooms(rrd: Path) -> list[str]:
+    """The rooms of a recording: its truth track's static StateConfiguration."""
     from rerun.chunk import RrdReader
 
     from streamplace.viewer import paths
     from streamplace.viewer.colours import NON_ROOM_COLOURS
 
     track = "/" + paths.track("truth")
-    rooms: list[str] = []
-    route: list[tuple[float, float]] = []
     for chunk in RrdReader(rrd).stream().collect().stream():
-        if not chunk.is_static:
+        if not chunk.is_static or chunk.entity_path != track:
             continue
         batch = chunk.to_record_batch()
         for name in batch.schema.names:
-            if chunk.entity_path == track and name.endswith("StateConfiguration:values"):
+            if name.endswith("StateConfiguration:values"):
                 values = batch.column(name).to_pylist()[0]
-                rooms = [str(v) for v in values if str(v) not in NON_ROOM_COLOURS]
-            if chunk.entity_path == "/" + paths.ROUTE and name.endswith("LineStrips2D:strips"):
-                for strip in batch.column(name).to_pylist()[0]:
-                    route += [(float(x), float(y)) for x, y in strip]
-    return rooms, route
+                return [str(v) for v in values if str(v) not in NON_ROOM_COLOURS]
+    raise ScreenshotError("not a streamplace recording (no truth track)")
+
+
+def view_names(rooms: list[str]) -> list[str]:
+    """The names of the views of the default blueprint for these rooms."""
+    import rerun.blueprint as rrb
+
+    from streamplace.viewer.recording import blueprint
+
+    names: list[str] = []
+
+    def walk(item: object) -> None:
+        if isinstance(item, rrb.Container):
+            for child in item.contents:
+                walk(child)
+        elif isinstance(item, rrb.View):
+            names.append(str(item.name))
+
+    walk(blueprint(rooms).root_container)
+    return sorted(names)
+
+
+def viewer_binary() -> str | None:
+    """The viewer binary of the installed ``rerun-cli`` package, not its launcher."""
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is None or spec.origin is None:
+        return None
+    binary = Path(spec.origin).parent / "rerun"
+    return str(binary) if binary.is_file() else None
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextlib.contextmanager
+def headless_viewer(binary: str, size: tuple[int, int], log: Path) -> Iterator[ViewerClient]:
+    """A headless viewer in its own process group, connected; the group ends on exit."""
+    from rerun.experimental import ViewerClient
+
+    port = free_port()
+    cmd = [binary, "--headless", "--hide-welcome-screen", "--port", str(port)]
+    cmd += ["--window-size", f"{size[0]}x{size[1]}"]
+    # RUST_LOG=error: the viewer's start-up notices (its address, "software rasterizer")
+    # would otherwise show as toasts over the views
+    env = {**os.environ, "RERUN_ANALYTICS": "0", "RERUN_APP_ONLY": "true", "RUST_LOG": "error"}
+    with log.open("wb") as out:
+        proc = subprocess.Popen(
+            cmd, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
+    try:
+        deadline = time.monotonic() + 60.0
+        while True:
+            if proc.poll() is not None:
+                tail = log.read_text(errors="replace").strip().splitlines()[-1:]
+                raise ScreenshotError(f"the viewer exited ({proc.returncode}): {tail}")
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise ScreenshotError("the viewer did not start within 60 s") from None
+                time.sleep(0.1)
+        yield ViewerClient.connect(f"rerun+http://127.0.0.1:{port}/proxy")
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+
+def wait_until_shown(client: ViewerClient, expected: list[str], deadline: float) -> tuple[str, int]:
+    """Until the recording is loaded and its blueprint applied; return the recording's
+    store id and last frame."""
+    from streamplace.viewer import paths
+
+    seen: tuple[list[str], list[str]] = ([], [])
+    while time.monotonic() < deadline:
+        state = client.get_state()
+        names = sorted(v.name for v in state.views)
+        loading = [s.status or s.name for s in state.loading]
+        seen = (loading, names)
+        frames = [
+            t
+            for r in state.recordings
+            if r.store_id == state.active_recording
+            for t in r.timelines
+            if t.name == paths.FRAME_TIMELINE and t.end is not None
+        ]
+        if not loading and names == expected and frames and state.active_recording:
+            return state.active_recording, int(frames[0].end or 0)
+        time.sleep(0.2)
+    loading, names = seen
+    if loading:
+        raise ScreenshotError(f"the viewer was still loading: {loading[0]}")
+    raise ScreenshotError(
+        f"the viewer shows {len(names)} views, not the recording's {len(expected)}: {names}"
+    )
+
+
+def settled_picture(client: ViewerClient, settle: float, deadline: float) -> bytes:
+    """A screenshot, once screenshots half a second apart were identical for ``settle`` s."""
+    from PIL import Image
+
+    last: bytes | None = None
+    since = time.monotonic()
+    while True:
+        png = client.take_screenshot()
+        pixels = Image.open(io.BytesIO(png)).convert("RGB").tobytes()
+        now = time.monotonic()
+        if pixels != last:
+            last, since = pixels, now
+        elif now - since >= settle:
+            return png
+        if now > deadline:
+            raise ScreenshotError(f"the picture did not stop changing for {settle} s")
+        time.sleep(0.5)
+
+
+def shoot(args: argparse.Namespace, binary: str, tmp: Path) -> bytes:
+    from streamplace.viewer import paths
+
+    width, height = (int(v) for v in args.size.lower().split("x"))
+    deadline = time.monotonic() + args.timeout
+    rooms = recorded_rooms(args.rrd)
+    with headless_viewer(binary, (width, height), tmp / "viewer.log") as client:
+        client.open(str(args.rrd.resolve()))
+        expected = view_names(rooms)
+        store, last = wait_until_shown(client, expected, deadline)
+        frame = last
+        if args.focus:
+            first, frame = (int(v) for v in args.focus.split(":"))
+            layout = client.get_blueprint(store_id=store).blueprint
+            panel = layout.setdefault("/time_panel", {}).setdefault("TimePanelBlueprint", {})
+            panel.update(time_selection={"min": first, "max": frame}, loop_mode="Selection")
+            client.set_blueprint(layout, store_id=store)
+            store, last = wait_until_shown(client, expected, deadline)
+        client.set_time(
+            paths.FRAME_TIMELINE,
+            sequence=min(frame, last),
+            play_state="paused",
+            recording=store,
+        )
+        return settled_picture(client, args.settle, deadline)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("rrd", type=Path, help="the recording (.rrd)")
     parser.add_argument("-o", "--out", type=Path, required=True, help="the PNG to write")
-    parser.add_argument("--size", default="1600x900", help="window size in points (WxH)")
-    parser.add_argument("--focus", help="A:B: loop the playback over frames A..B")
+    parser.add_argument("--size", default="1600x900", help="window size in pixels (WxH)")
+    parser.add_argument("--focus", help="A:B: select frames A..B and show frame B")
     parser.add_argument("--width", type=int, help="scale the PNG down to this width")
     parser.add_argument("--colours", type=int, help="quantize the PNG to this many colours")
+    parser.add_argument(
+        "--settle", type=float, default=2.0, help="seconds the picture must stay the same"
+    )
     parser.add_argument("--timeout", type=float, default=180.0, help="seconds to wait")
     args = parser.parse_args()
 
     if not args.rrd.is_file():
         print(f"screenshot: {args.rrd}: no such recording", file=sys.stderr)
         return 2
-    from streamplace.viewer.recording import viewer_executable
-
-    rerun = viewer_executable()
-    if rerun is None:
+    binary = viewer_binary()
+    if binary is None:
         print(
             "screenshot: the rerun viewer is not installed (pip install rerun-sdk)", file=sys.stderr
         )
         return 2
-    xvfb = shutil.which("xvfb-run")
-    if xvfb is None and not os.environ.get("DISPLAY"):
-        print(
-            "screenshot: no display and no xvfb-run; "
-            "apt-get install -y xvfb xauth mesa-vulkan-drivers",
-            file=sys.stderr,
-        )
-        return 2
-    width, height = (int(v) for v in args.size.lower().split("x"))
+    from PIL import Image
+
     with tempfile.TemporaryDirectory(prefix="screenshot-") as tmp:
-        files = [str(args.rrd)]
-        if args.focus:
-            from streamplace.viewer.recording import APPLICATION_ID, blueprint, route_bounds
-
-            first, last = (int(v) for v in args.focus.split(":"))
-            rbl = Path(tmp) / "focus.rbl"
-            rooms, route = recorded_layout(args.rrd)
-            bounds = route_bounds(route) if route else None
-            blueprint(rooms, focus=(first, last), bounds=bounds).save(APPLICATION_ID, rbl)
-            files.append(str(rbl))
-        raw = Path(tmp) / "raw.png"
-        viewer = [
-            rerun,
-            "--screenshot-to",
-            str(raw),
-            "--window-size",
-            f"{width}x{height}",
-            *files,
-        ]
-        script = shlex.join(viewer)
-        if shutil.which("xdotool"):
-            script = f"xdotool mousemove {width - 1} {height - 1} || true; exec {script}"
-        env = {**os.environ, "RERUN_ANALYTICS": "0"}
-        if xvfb is not None and not os.environ.get("SCREENSHOT_USE_DISPLAY"):
-            cmd = [xvfb, "-a", "-s", f"-screen 0 {width}x{height}x24", "sh", "-c", script]
-        else:
-            cmd = ["sh", "-c", script]
-        done = subprocess.run(
-            cmd, env=env, capture_output=True, text=True, timeout=args.timeout, check=False
-        )
-        if done.returncode != 0 or not raw.exists():
-            tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
-            print(f"screenshot: the viewer failed ({done.returncode}): {tail}", file=sys.stderr)
+        try:
+            png = shoot(args, binary, Path(tmp))
+        except ScreenshotError as exc:
+            print(f"screenshot: {args.rrd}: {exc}", file=sys.stderr)
             return 1
-        from PIL import Image
-
-        image = Image.open(raw).convert("RGB")
-        if args.width and image.width > args.width:
-            image = image.resize(
-                (args.width, round(image.height * args.width / image.width)), Image.LANCZOS
-            )
-        if args.colours:
-            image = image.quantize(colors=args.colours, method=Image.Quantize.MEDIANCUT)
-        image.save(args.out, optimize=True)
+        except (ConnectionError, RuntimeError, TimeoutError) as exc:  # the viewer's answer
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            print(f"screenshot: {args.rrd}: the viewer failed: {reason}", file=sys.stderr)
+            return 1
+    image: Image.Image = Image.open(io.BytesIO(png)).convert("RGB")
+    if args.width and image.width > args.width:
+        image = image.resize(
+            (args.width, round(image.height * args.width / image.width)), Image.Resampling.LANCZOS
+        )
+    if args.colours:
+        image = image.quantize(colors=args.colours, method=Image.Quantize.MEDIANCUT)
+    image.save(args.out, optimize=True)
     print(f"wrote {args.out} ({args.out.stat().st_size // 1024} KB)")
     return 0
 

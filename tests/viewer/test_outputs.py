@@ -6,12 +6,11 @@ from __future__ import annotations
 import os
 import shutil
 import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from processes import alive, rerun_binary, started, wait_for_port
 from rrdread import read, rerun_cli
 
 import streamplace.replay as replay_module
@@ -169,32 +168,26 @@ def test_a_failed_replay_leaves_no_file(vlab, tmp_path: Path) -> None:
     assert not list(tmp_path.iterdir())
 
 
-def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys) -> None:
+@pytest.mark.parametrize("server", ["binary", "launcher"])
+def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys, server: str) -> None:
     """A headless Rerun proxy (``rerun --serve-grpc``) takes the stream; --rrd at the same
-    time still writes the whole file."""
-    exe = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
+    time still writes the whole file. The server, started as the viewer binary itself or
+    through the ``rerun`` launcher (which starts the binary as its child), ends with the
+    test: no process it started is left, and its port is free again."""
+    exe = rerun_binary() if server == "binary" else (shutil.which("rerun") or "rerun")
     port = free_port()
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
-    server = subprocess.Popen(
-        [exe, "--serve-grpc", "--port", str(port)],
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    try:
-        for _ in range(100):
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
-                break
-            except OSError:
-                time.sleep(0.1)
+    with started([exe, "--serve-grpc", "--port", str(port)], env=env) as run:
+        wait_for_port(port)
+        tree = run.watch()
+        assert any(p.name() == "rerun" for p in tree), [p.name() for p in tree]
         url = f"rerun+http://127.0.0.1:{port}/proxy"
         rrd = tmp_path / "both.rrd"
         code = replay_with(vlab, tmp_path, connect=url, rrd=rrd, max_frames=30)
         assert code == 0, capsys.readouterr().err
-        assert server.poll() is None
+        assert run.popen.poll() is None
         assert rerun_cli("rrd", "verify", str(rrd), cwd=tmp_path).returncode == 0
         assert len(read(rrd).rows["/camera/image"]) == 30
-    finally:
-        server.terminate()
-        server.wait(timeout=10)
+    assert alive(run.watch()) == []
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", port))  # nothing holds the port any more
