@@ -193,16 +193,54 @@ def test_thesis_defaults():
     assert not RBMConfig(visible="bernoulli").samples_visible
 
 
-def test_single_row_gives_the_same_bits_as_in_a_batch():
+#: How far a row's hidden probabilities or reconstruction computed alone (a matrix-vector
+#: product) may be from the same row computed in a batch (a matrix product): the two sum in
+#: another order in float32, by how much depends on the CPU's BLAS kernels. Measured: 0 with
+#: this machine's MKL kernels, up to 4.8e-7 with MKL's SSE4.2 and AVX2 kernels (those of
+#: other x86 CPUs, e.g. an AMD EPYC).
+ROW_TOLERANCE = 1e-5
+
+
+def _row_alone_vs_in_a_batch() -> tuple[float, float]:
+    """The largest difference of a row alone from the same row in a batch: of the hidden
+    probabilities, of the reconstruction."""
     data = _low_rank(300, 768, 8, seed=6)
     model, _ = train_rbm(data[:200], RBMConfig(epochs=1, seed=2))
     batch = model.hidden_probabilities(data)
     assert batch.shape == (300, 256)
-    for i in (0, 1, 57, 299):
-        assert torch.equal(model.hidden_probabilities(data[i : i + 1])[0], batch[i])
+    hidden = max(
+        float((model.hidden_probabilities(data[i : i + 1])[0] - batch[i]).abs().max())
+        for i in (0, 1, 57, 299)
+    )
     recon = model.reconstruct(data[:5])
     assert recon.shape == (5, 768)
-    assert torch.equal(model.reconstruct(data[3:4])[0], recon[3])
+    again = float((model.reconstruct(data[3:4])[0] - recon[3]).abs().max())
+    return hidden, again
+
+
+def test_a_single_row_agrees_with_the_same_row_in_a_batch():
+    hidden, recon = _row_alone_vs_in_a_batch()
+    assert hidden <= ROW_TOLERANCE and recon <= ROW_TOLERANCE, (hidden, recon)
+
+
+@pytest.mark.parametrize("kernels", ["SSE4_2", "AVX2"])
+def test_a_single_row_agrees_with_a_batch_with_other_cpus_kernels(kernels: str):
+    """MKL's kernels for another instruction set (``MKL_ENABLE_INSTRUCTIONS``), as on a CPU
+    without this one's: the row alone and the batch then differ in their last bits, within
+    the tolerance. (Without MKL, the setting changes nothing and the test still holds.)"""
+    env = {
+        **os.environ,
+        "MKL_ENABLE_INSTRUCTIONS": kernels,
+        "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests")]),
+    }
+    code = "import test_rbm; print(*test_rbm._row_alone_vs_in_a_batch())"
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    hidden, recon = (float(v) for v in done.stdout.split())
+    assert hidden <= ROW_TOLERANCE and recon <= ROW_TOLERANCE, (hidden, recon)
 
 
 def test_returned_tensors_work_with_autograd():

@@ -6,8 +6,11 @@ Two kinds of clips, all from the procedural twin lab twin3 (never from real COLD
 files):
 
 - **render clips** (``CLIPS``), described by ``<clip>.json``: the ``info`` summary and a
-  digest of every frame's JPEG bytes, so that a change to the renderer, the packer or the
-  reader fails ``tests/test_recordings.py``;
+  digest of every frame's JPEG bytes (of the committed file: the same bytes again only on
+  a machine like this one). ``tests/test_recordings.py`` renders the clip again and
+  compares the summary exactly and the decoded pixels within a tolerance (the README's
+  "What 'same bytes' means"), so that a change to the renderer, the packer or the reader
+  fails it on any CPU;
 - **regression clips** (``REGRESSION``): short cuts of test drives (doorway crossings in both
   directions, a turn in place, a night run, a gap of minutes), replayed through
   ``recordings/model.safetensors`` (trained on another drive of the lab, the training
