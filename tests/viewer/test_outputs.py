@@ -179,8 +179,8 @@ def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys, serve
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
     with started([exe, "--serve-grpc", "--port", str(port)], env=env) as run:
         wait_for_port(port)
-        tree = run.watch()
-        assert any(p.name() == "rerun" for p in tree), [p.name() for p in tree]
+        tree = run.watch()  # the launcher and the binary it started, or the binary
+        assert rerun_binary() in [p.exe() for p in tree], [p.cmdline() for p in tree]
         url = f"rerun+http://127.0.0.1:{port}/proxy"
         rrd = tmp_path / "both.rrd"
         code = replay_with(vlab, tmp_path, connect=url, rrd=rrd, max_frames=30)
