@@ -7,6 +7,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.finetune import FineTuneConfig
+from streamplace.classifier.fitting import TrainConfig
 from streamplace.cold import Pose, format_image_name, format_odom_line
 
 
@@ -54,3 +57,9 @@ def synthetic_rows(
         pose = Pose(0.25 * i, -0.01 * i, 0.05 * i - 1.0)
         rows.append((format_image_name(t, pose), labels[(i * len(labels)) // n]))
     return rows
+
+
+def small_config(dbn: DBNConfig) -> TrainConfig:
+    """The training protocol with a small DBN and few fine-tuning epochs: quick, but every
+    step of ``train`` (pretraining, head, fine-tuning, selection, calibration, refit)."""
+    return TrainConfig(dbn=dbn, fine_tune=FineTuneConfig(max_epochs=5, patience=2))

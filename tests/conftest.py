@@ -20,7 +20,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from builders import synthetic_rows, write_sequence
+from builders import small_config, synthetic_rows, write_sequence
 from hypothesis import HealthCheck, settings
 from processes import alive, end
 from replaylab import T0, write_log
@@ -144,5 +144,5 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
         [("seq1_cloudy2", 2, T0 + 3_600 * 10**9), ("seq1_cloudy3", 3, T0 + 7_200 * 10**9)],
     )
     model = root / "model.safetensors"
-    train_model([train], model, DBNConfig(layers=(32, 16), epochs=(5, 5), seed=0))
+    train_model([train], model, small_config(DBNConfig(layers=(32, 16), epochs=(5, 5), seed=0)))
     return test, model

@@ -173,3 +173,18 @@ def test_regression_clips_replay_as_their_goldens_with_another_cpus_kernels() ->
     assert done.returncode == 0, done.stderr
     codes = [line.split()[0] for line in done.stdout.splitlines() if line.endswith(".json")]
     assert codes == ["0"] * len(GOLDENS), done.stdout
+
+
+def test_a_format_3_model_still_replays_as_it_did(capsys) -> None:
+    """A model file of format 3 (frozen codes + softmax, before fine-tuning) loads and
+    replays a clip exactly as it did when that format was current: the golden pinned then."""
+    from streamplace.classifier.modelfile import load_model
+    from streamplace.cli import run_check
+
+    fixtures = REPO / "tests" / "fixtures"
+    model = fixtures / "model-format3.safetensors"
+    assert load_model(model).head == "frozen"
+    code = run_check(
+        RECORDINGS / "twin3-night.mcap", model, fixtures / "twin3-night.format3.golden.json"
+    )
+    assert code == 0, capsys.readouterr().err

@@ -121,6 +121,7 @@ def cut(log: Path, ranges: list[tuple[int, int]], out: Path) -> None:
 
 def make_regression(out: Path) -> None:
     from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import train_model
     from streamplace.cli.process import setup_torch
     from streamplace.evaluate.check import write_golden
@@ -133,7 +134,7 @@ def make_regression(out: Path) -> None:
             logs[name] = Path(tmp) / f"{name}.mcap"
             pack([folder], logs[name], force=True, progress=False)
         model = out / MODEL
-        train_model([logs["train"]], model, DBNConfig(seed=0), force=True)
+        train_model([logs["train"]], model, TrainConfig(dbn=DBNConfig(seed=0)), force=True)
         for clip, (drive, ranges) in REGRESSION.items():
             log = out / f"{clip}.mcap"
             cut(logs[drive], ranges, log)

@@ -57,7 +57,8 @@ class AugmentConfig:
 
     #: the parts applied, a subset of :data:`PARTS` (empty: no variation).
     #: The default is what helped on twin labs trained cloudy and tested cloudy, night and
-    #: sunny: shift, gamma and noise; zoom and shade did not help in the mean.
+    #: sunny (twin3, twin5, twin7): shift, gamma and noise; zoom, occlude and shade did not
+    #: help in the mean.
     parts: tuple[str, ...] = ("shift", "gamma", "noise")
     #: std of log g: 0.4 spans g from about 0.45 to 2.2 at two sigmas.
     gamma_sigma: float = 0.4

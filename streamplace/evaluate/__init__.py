@@ -28,14 +28,14 @@ column is evaluated, on the local normalization, without baselines::
 
 from __future__ import annotations
 
-from streamplace.evaluate.protocol import (
+from streamplace.evaluate.config import (
     EvaluateConfig,
     EvaluateReport,
     Event,
     TrainedModel,
     WorkCounts,
-    evaluate,
 )
+from streamplace.evaluate.protocol import evaluate
 from streamplace.evaluate.runs import Column, Run, find_runs, plan_columns
 from streamplace.evaluate.tables import Table, TableRow
 

@@ -15,13 +15,14 @@ import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from streamplace.atomic import atomic_file
 from streamplace.errors import StreamplaceError
 from streamplace.evaluate.cache import code_versions
+from streamplace.evaluate.config import EvaluateConfig, WorkCounts
 from streamplace.evaluate.runs import Column, Run
 from streamplace.evaluate.tables import (
     CLASSIFIER_NAMES,
@@ -33,9 +34,6 @@ from streamplace.evaluate.tables import (
     sweep,
 )
 from streamplace.logs import LOG_METADATA, read_metadata
-
-if TYPE_CHECKING:
-    from streamplace.evaluate.protocol import EvaluateConfig, WorkCounts
 
 NORMALIZATION_TITLES = {
     "local": "local normalization (cf. thesis Table 5.2)",

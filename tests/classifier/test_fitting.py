@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -71,7 +72,8 @@ def test_fine_tuning_is_deterministic(tmp_path, log, trained):
 
 def test_frozen_mode_is_the_thesis_protocol(tmp_path, log):
     out = tmp_path / "frozen.safetensors"
-    assert run_train([log], out, fine_tune=False, progress=False, **FAST) == 0
+    thesis = {k: v for k, v in FAST.items() if k != "fine_tune_epochs"}
+    assert run_train([log], out, fine_tune=False, progress=False, **thesis) == 0
     model = load_model(out)
     assert model.head == "frozen"
     assert model.training is not None and model.training.fine_tune is None
@@ -217,8 +219,6 @@ def test_a_bad_training_record_is_one_line_naming_the_file(tmp_path, trained, ch
 
 
 def test_a_format_3_model_loads_as_the_thesis_head(tmp_path):
-    from conftest import REPO
-
-    old = REPO / "recordings" / "model.safetensors"
+    old = Path(__file__).resolve().parents[1] / "fixtures" / "model-format3.safetensors"
     model = load_model(old)
     assert model.training is None and model.head == "frozen"

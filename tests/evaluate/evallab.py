@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.evaluate import EvaluateConfig
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
@@ -20,7 +21,12 @@ STEP_NS = 204_000_000
 ROUTE = [0] * 25 + [1] * 20 + [0] * 15 + [2] * 20 + [0] * 15
 #: Small and fast, but a real DBN, softmax, calibration, filter and one baseline.
 FAST = EvaluateConfig(
-    epochs=(3, 2), layers=(32, 16), normalizations=("local",), baselines=("knn-l1",), plots=False
+    epochs=(3, 2),
+    layers=(32, 16),
+    normalizations=("local",),
+    baselines=("knn-l1", "pixels-1nn"),
+    plots=False,
+    fine_tune=FineTuneConfig(max_epochs=5, patience=2),
 )
 
 

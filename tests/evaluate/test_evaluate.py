@@ -15,9 +15,8 @@ from pathlib import Path
 import pytest
 from evallab import FAST, RUNS, write_log
 
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.modelfile import model_bytes
-from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.training import train_model
 from streamplace.cli.evaluate import run_evaluate
 from streamplace.errors import ConfigError, UsageError
@@ -83,7 +82,8 @@ def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
     # the Markdown table is the JSON's, cell by cell
     md = _markdown_rows(text, "## Local normalization")
     rows = [r for r in doc["table"]["rows"] if r["normalization"] == "local"]
-    assert len(rows) == 9  # softmax x3, filter x3, kNN x3
+    # softmax x3, filter x3, the thesis's frozen codes x3, kNN x3, 1-NN on pixels x3
+    assert len(rows) == 15
     for row in rows:
         assert md[row["label"]] == [_pct(c) for c in row["cells"]] + [_pct(row["mean"])]
     # the CSV too, in long form
@@ -162,7 +162,7 @@ def test_two_jobs_give_the_same_results_as_one(lab_logs, tmp_path) -> None:
 
 def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
     model = tmp_path / "model.safetensors"
-    train_model([lab_logs[0]], model, FAST.dbn_config("local"))
+    train_model([lab_logs[0]], model, FAST.train_config("local"))
     report = evaluate(
         lab_logs, tmp_path / "report", FAST, trained=[TrainedModel(lab_logs[0], model)]
     )
@@ -171,7 +171,8 @@ def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
     assert {r["model_sha256"] for r in mine} == {file_digest(model)}
     assert {r["model_source"] for r in mine} == {"given"}
     other = tmp_path / "other.safetensors"
-    train_model([lab_logs[0]], other, replace(FAST.dbn_config("local"), epochs=(4, 2)))
+    slower = FAST.train_config("local")
+    train_model([lab_logs[0]], other, replace(slower, dbn=replace(slower.dbn, epochs=(4, 2))))
     with pytest.raises(ConfigError, match="epochs"):
         evaluate(lab_logs, tmp_path / "r2", FAST, trained=[TrainedModel(lab_logs[0], other)])
     with pytest.raises(UsageError, match="no column trains on it"):
@@ -181,12 +182,14 @@ def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
 def test_a_run_inside_a_shared_log_trains_as_train_does(lab_logs, tmp_path) -> None:
     """A run that shares its log with others is trained by the protocol's own path; on a
     run alone in its log, that path gives the bytes `streamplace train` gives."""
-    config = DBNConfig(layers=(32, 16), epochs=(3, 2), seed=0)
+    config = FAST.train_config("local")
     runs, _ = find_runs([lab_logs[0]])
-    mine = fit_run_model(read_run(runs[0]), config, SoftmaxConfig())
+    mine = fit_run_model(read_run(runs[0]), config)
     theirs = tmp_path / "m.safetensors"
-    train_model([lab_logs[0]], theirs, config)
-    assert model_bytes(mine) == theirs.read_bytes()
+    frozen = tmp_path / "m.frozen.safetensors"
+    train_model([lab_logs[0]], theirs, config, frozen_output=frozen)
+    assert model_bytes(mine.model) == theirs.read_bytes()
+    assert model_bytes(mine.frozen) == frozen.read_bytes()
     both = write_log(tmp_path / "both.mcap", [RUNS[0], RUNS[1]])
     night = write_log(tmp_path / "night.mcap", [RUNS[2]])
     split = evaluate([both, night], tmp_path / "r", FAST)
@@ -261,7 +264,7 @@ def test_config_refuses_nonsense() -> None:
 def test_the_demos_call_trains_nothing(lab_logs, tmp_path) -> None:
     """The demo trains its model first, then evaluates its condition with it."""
     model = tmp_path / "model.safetensors"
-    train_model([lab_logs[0]], model, FAST.dbn_config("local"))
+    train_model([lab_logs[0]], model, FAST.train_config("local"))
     config = replace(FAST, conditions=("cloudy",))
     report = evaluate(lab_logs, tmp_path / "r", config, trained=[TrainedModel(lab_logs[0], model)])
     assert (report.work.models_given, report.work.models_trained) == (1, 0)
@@ -293,7 +296,7 @@ def test_ctrl_c_in_the_command_keeps_finished_trainings(lab_logs, tmp_path) -> N
     assert proc.returncode == 130, err
     assert "run the same command again to resume" in err
     assert not list(out.rglob("*.partial"))
-    config = replace(FAST, epochs=(150, 50), baselines=())
+    config = replace(FAST, epochs=(150, 50), baselines=(), fine_tune=FineTuneConfig())
     resumed = evaluate(lab_logs, out, config)
     assert resumed.work.models_reused >= 1
     assert resumed.work.models_reused + resumed.work.models_trained == 2

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+from builders import small_config
 from viewerlab import T0, write_log
 
 from streamplace.classifier.dbn import DBNConfig
@@ -25,7 +26,7 @@ def vlab(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
         ],
     )
     model = root / "model.safetensors"
-    train_model([train], model, DBNConfig(layers=(32, 16), epochs=(5, 5), seed=0))
+    train_model([train], model, small_config(DBNConfig(layers=(32, 16), epochs=(5, 5), seed=0)))
     return test, model
 
 

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from builders import small_config
 from rerun.chunk import RrdReader
 
 from streamplace.classifier.dbn import DBNConfig
@@ -53,7 +55,11 @@ def twin_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path
     log = root / "twin3.mcap"
     pack([folder], log, progress=False)
     model = root / "model.safetensors"
-    train_model([log], model, DBNConfig(layers=(16, 8), epochs=(2, 2)), calibrated=False)
+    train_model(
+        [log],
+        model,
+        replace(small_config(DBNConfig(layers=(16, 8), epochs=(2, 2))), calibrated=False),
+    )
     return folder, log, model
 
 

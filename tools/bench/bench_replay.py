@@ -42,6 +42,7 @@ print(json.dumps({"frames": report.frames, "peak_kib": peak}))
 def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path, Path]:
     """The short log, the long log and a model, made once into ``workdir``."""
     from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import train_model
     from streamplace.logs import FrameRecord, SequenceMeta, create_log, iter_frames
     from streamplace.logs.pack import Clip, pack
@@ -81,7 +82,7 @@ def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path,
     model = workdir / "model.safetensors"
     if not model.exists():
         # the replay's cost does not depend on how long the DBN was trained
-        train_model([short], model, DBNConfig(epochs=(5, 5), seed=0), force=True)
+        train_model([short], model, TrainConfig(dbn=DBNConfig(epochs=(5, 5), seed=0)), force=True)
     return short, long_log, model
 
 
