@@ -1,0 +1,311 @@
+"""Batch inference with an observation model, and fitting its parameters on labelled data.
+
+Batch inference (:func:`model_filter`, :func:`model_smooth`, :func:`model_viterbi`) runs
+the forward filter, forward-backward smoother and Viterbi of
+:mod:`streamplace.temporal.smoothing` on a model's expanded state (Shkurti 2013 sec. 2.1-2.2)
+and returns room beliefs (the marginal over the auxiliary state) or a room path. The
+likelihood of each frame is ``p_T(r | I_t) / pi(r)^b`` (:func:`~streamplace.temporal.
+likelihood`) for a frame whose largest posterior reaches ``threshold`` and none otherwise
+(a rejected frame: prediction only), exactly as the replay makes it.
+
+Fitting (:func:`fit_observation_model`). The objective is the mean negative log-likelihood
+of the true room under the *filtered* room belief, ``-mean_t log b_t(r*_t)``, over the
+labelled frames of whole segments, each filtered from the prior on its own: the use the
+filter is put to (a causal answer on a drive), on segments long enough to contain room
+changes. The search is on grids, by coordinate descent: T and b for the HMM first, then
+the model's own parameters at those, then T and b again at the best of those. Ties go to
+the first grid point (grids list the HMM-like settings first). Pure and deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from streamplace.errors import UsageError
+from streamplace.temporal._checks import FloatArray
+from streamplace.temporal.bayes import forward_step
+from streamplace.temporal.calibration import likelihood
+from streamplace.temporal.observation import (
+    HMM,
+    Discounted,
+    Dwell,
+    Novelty,
+    ObservationModel,
+    Switching,
+    room_marginal,
+    room_path,
+)
+from streamplace.temporal.smoothing import smooth_window, viterbi_path
+from streamplace.temporal.transitions import Transitions
+
+#: The rejection threshold of the replay (Hasasneh 2012 sec. 5.5): below it, no update.
+DEFAULT_THRESHOLD = 0.55
+#: The temperatures and prior exponents searched (T = 1, b = 1 is Bayes' rule as it is).
+TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
+PRIOR_EXPONENTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
+
+
+@dataclass(frozen=True)
+class Steps:
+    """What a batch run needs per frame: likelihoods (N, R) (rows of rejected frames are
+    ignored), the accepted mask, intervals ``dt`` (N,) in seconds (``dt[0]`` unused),
+    odometry metres (N,) (NaN: unknown) and novelty features (N, 3)."""
+
+    likelihoods: FloatArray
+    accepted: NDArray[np.bool_]
+    dt: FloatArray
+    moved: FloatArray
+    novelty: FloatArray
+
+
+def make_steps(
+    posteriors: ArrayLike,
+    times_s: ArrayLike,
+    novelty: ArrayLike,
+    transitions: Transitions,
+    temperature: float,
+    prior_exponent: float,
+    threshold: float = DEFAULT_THRESHOLD,
+) -> Steps:
+    """The :class:`Steps` of one segment (posteriors (N, R), times (N,), novelty (N, 3)).
+    Odometry metres are the novelty's second column."""
+    post = np.asarray(posteriors, dtype=np.float64)
+    times = np.asarray(times_s, dtype=np.float64)
+    feats = np.asarray(novelty, dtype=np.float64)
+    n = post.shape[0]
+    if post.ndim != 2 or post.shape[1] != transitions.n_rooms:
+        raise UsageError(f"posteriors must be (N, {transitions.n_rooms}), got {post.shape}.")
+    if times.shape != (n,) or feats.shape != (n, 3):
+        raise UsageError(f"times must be ({n},) and novelty ({n}, 3).")
+    accepted = post.max(axis=1) >= threshold if n else np.zeros(0, dtype=bool)
+    liks = np.ones_like(post)
+    if accepted.any():
+        liks[accepted] = likelihood(
+            post[accepted], transitions.prior, temperature, prior_exponent
+        )
+    dt = np.zeros(n, dtype=np.float64)
+    if n > 1:
+        dt[1:] = np.maximum(np.diff(times), 0.0)
+    return Steps(liks, accepted, dt, feats[:, 1].copy(), feats)
+
+
+def _forward(
+    model: ObservationModel, expanded: Transitions, steps: Steps, keep: bool
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Expanded filtered beliefs (N, S), effective likelihoods (N, S), matrices (N-1, S, S)
+    (the last two empty unless ``keep``)."""
+    n = steps.likelihoods.shape[0]
+    s = expanded.n_rooms
+    alphas = np.empty((n, s), dtype=np.float64)
+    effective = np.empty((n if keep else 0, s), dtype=np.float64)
+    matrices = np.empty((max(n - 1, 0) if keep else 0, s, s), dtype=np.float64)
+    belief = expanded.prior
+    for t in range(n):
+        matrix = None
+        if t > 0:
+            moved = float(steps.moved[t])
+            matrix = expanded.at(float(steps.dt[t]), None if math.isnan(moved) else moved)
+        lik = None
+        if steps.accepted[t]:
+            lik = model.expand_likelihood(steps.likelihoods[t], steps.novelty[t])
+        belief, eff = forward_step(belief, matrix, expanded.prior, lik)
+        alphas[t] = belief
+        if keep:
+            effective[t] = eff
+            if matrix is not None:
+                matrices[t - 1] = matrix
+    return alphas, effective, matrices
+
+
+def model_filter(model: ObservationModel, transitions: Transitions, steps: Steps) -> FloatArray:
+    """(N, R) filtered room beliefs ``p(r_t | y_0..y_t)`` of one segment."""
+    expanded = model.expand(transitions)
+    alphas, _, _ = _forward(model, expanded, steps, keep=False)
+    return room_marginal(alphas, model.states_per_room())
+
+
+def model_smooth(model: ObservationModel, transitions: Transitions, steps: Steps) -> FloatArray:
+    """(N, R) smoothed room marginals ``p(r_t | y_0..y_{N-1})`` of one segment."""
+    expanded = model.expand(transitions)
+    alphas, effective, matrices = _forward(model, expanded, steps, keep=True)
+    if alphas.shape[0] == 0:
+        return room_marginal(alphas, model.states_per_room())
+    return room_marginal(smooth_window(alphas, effective, matrices), model.states_per_room())
+
+
+def model_viterbi(
+    model: ObservationModel, transitions: Transitions, steps: Steps
+) -> NDArray[np.int64]:
+    """(N,) rooms of the most probable expanded state path of one segment."""
+    expanded = model.expand(transitions)
+    _, effective, matrices = _forward(model, expanded, steps, keep=True)
+    if effective.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    return room_path(viterbi_path(effective, matrices, expanded.prior), model.states_per_room())
+
+
+@dataclass(frozen=True)
+class ModelFit:
+    """A fitted observation model with the likelihood settings it was fitted with."""
+
+    model: ObservationModel
+    temperature: float
+    prior_exponent: float
+    nll: float  #: the objective: mean -log filtered belief of the true room
+    accuracy: float  #: filtered accuracy on the same frames
+    frames: int  #: labelled frames the fit saw
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON values: what a model file or a results log stores."""
+        return {
+            "observation_model": self.model.name,
+            "parameters": self.model.parameters(),
+            "temperature": self.temperature,
+            "prior_exponent": self.prior_exponent,
+            "nll": self.nll,
+            "accuracy": self.accuracy,
+            "frames": self.frames,
+        }
+
+
+def mean_dwell_frames(truth: ArrayLike, segments: Sequence[tuple[int, int]]) -> float:
+    """Mean length in frames of the runs of one true room within the segments (labelled
+    runs only; a run cut by a segment's end counts as it is)."""
+    y = np.asarray(truth, dtype=np.int64)
+    lengths: list[int] = []
+    for start, end in segments:
+        run = 0
+        for t in range(start, end):
+            if y[t] < 0:
+                if run:
+                    lengths.append(run)
+                run = 0
+            elif t > start and y[t - 1] == y[t] and run:
+                run += 1
+            else:
+                if run:
+                    lengths.append(run)
+                run = 1
+        if run:
+            lengths.append(run)
+    return float(np.mean(lengths)) if lengths else 50.0
+
+
+def candidates(name: str, mean_dwell: float) -> list[ObservationModel]:
+    """The grid of one model kind (HMM-like settings first)."""
+    if name == "hmm":
+        return [HMM()]
+    if name == "switching":
+        return [Switching(confused_exponent=1.0)] + [
+            Switching(sr, sc, g)
+            for g in (0.0, 0.25, 0.5)
+            for sr in (0.9, 0.95, 0.98, 0.99)
+            for sc in (0.8, 0.9, 0.95, 0.98)
+        ]
+    if name == "discounted":
+        return [Discounted(Novelty(floor=1.0))] + [
+            Discounted(Novelty(image_scale=s, metres_scale=m, floor=f))
+            for f in (0.0, 0.05, 0.1, 0.2, 0.4)
+            for s in (0.01, 0.02, 0.05, 0.1, 0.2)
+            for m in (None, 0.1, 0.3)
+        ]
+    if name == "dwell":
+        out: list[ObservationModel] = []
+        for d in (0, 2, 4, 6, 8, 12, 16):
+            base = 1.0 / max(mean_dwell - d, 1.0)
+            for factor in (0.5, 1.0, 2.0):
+                out.append(Dwell(d, min(1.0, base * factor)))
+        return out
+    raise UsageError(f"unknown observation model {name!r}.")
+
+
+def fit_observation_model(
+    name: str,
+    posteriors: ArrayLike,
+    truth: ArrayLike,
+    times_s: ArrayLike,
+    novelty: ArrayLike,
+    segments: Sequence[tuple[int, int]],
+    transitions: Transitions,
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    temperatures: Sequence[float] = TEMPERATURES,
+    prior_exponents: Sequence[float] = PRIOR_EXPONENTS,
+) -> ModelFit:
+    """Fit the observation model ``name`` (hmm, switching, discounted, dwell) with the
+    likelihood's T and b, on labelled frames held out of the classifier's training.
+
+    ``posteriors`` (N, R) the classifier's posteriors, ``truth`` (N,) true room indices
+    (< 0: unknown, not scored), ``times_s`` (N,) message times in seconds, ``novelty``
+    (N, 3) the frames' :data:`~streamplace.temporal.observation.NOVELTY_FEATURES` (its
+    metres column is also the odometry of the motion-aware transitions), ``segments``
+    (start, end) row ranges, each a drive segment filtered from the prior on its own,
+    ``transitions`` the room prior and per-step matrix (with its interval model).
+    """
+    post = np.asarray(posteriors, dtype=np.float64)
+    y = np.asarray(truth, dtype=np.int64)
+    times = np.asarray(times_s, dtype=np.float64)
+    feats = np.asarray(novelty, dtype=np.float64)
+    n = post.shape[0]
+    if y.shape != (n,) or times.shape != (n,) or feats.shape != (n, 3):
+        raise UsageError(f"truth and times must be ({n},), novelty ({n}, 3).")
+    spans = [(int(a), int(b)) for a, b in segments if 0 <= a < b <= n]
+    if not spans:
+        raise UsageError("no segment to fit on.")
+    labelled = sum(int((y[a:b] >= 0).sum()) for a, b in spans)
+    if labelled == 0:
+        raise UsageError("no labelled frame in the segments.")
+    cache: dict[tuple[float, float], list[Steps]] = {}
+
+    def steps_for(t: float, b: float) -> list[Steps]:
+        if (t, b) not in cache:
+            cache[(t, b)] = [
+                make_steps(post[a:e], times[a:e], feats[a:e], transitions, t, b, threshold)
+                for a, e in spans
+            ]
+        return cache[(t, b)]
+
+    def score(model: ObservationModel, t: float, b: float) -> tuple[float, float]:
+        total = 0.0
+        right = 0
+        for (a, e), steps in zip(spans, steps_for(t, b), strict=True):
+            beliefs = model_filter(model, transitions, steps)
+            known = np.flatnonzero(y[a:e] >= 0)
+            truth_rows = y[a:e][known]
+            picked = beliefs[known, truth_rows]
+            total -= float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
+            right += int((beliefs[known].argmax(axis=1) == truth_rows).sum())
+        return total / labelled, right / labelled
+
+    def best(options: list[tuple[ObservationModel, float, float]]) -> tuple[int, float, float]:
+        scores = [score(m, t, b) for m, t, b in options]
+        i = min(range(len(scores)), key=lambda k: scores[k][0])
+        return i, scores[i][0], scores[i][1]
+
+    grid_tb = [(float(t), float(b)) for t in temperatures for b in prior_exponents]
+
+    def tb_step(model: ObservationModel) -> tuple[float, float, float, float]:
+        i, nll, acc = best([(model, t, b) for t, b in grid_tb])
+        return grid_tb[i][0], grid_tb[i][1], nll, acc
+
+    t0, b0, nll, acc = tb_step(HMM())
+    models = candidates(name, mean_dwell_frames(y, spans))
+    chosen: ObservationModel = models[0]
+    if len(models) > 1:
+        i, nll, acc = best([(m, t0, b0) for m in models])
+        chosen = models[i]
+        t0, b0, nll, acc = tb_step(chosen)
+    return ModelFit(chosen, t0, b0, nll, acc, labelled)
+
+
+def fit_all(
+    names: Sequence[str],
+    fit: Callable[[str], ModelFit],
+) -> dict[str, ModelFit]:
+    """``fit(name)`` for each name, in order (a convenience for harnesses)."""
+    return {name: fit(name) for name in names}

@@ -1,0 +1,401 @@
+"""Observation models for the Bayes filter over rooms: how much evidence one frame carries.
+
+The plain HMM (Hasasneh 2012 eq. 2.7) treats every frame's likelihood ``L_t(r)`` as
+independent evidence. A classifier's errors come in runs (the robot sees the same wrong view
+for a while), so a run of k near-identical wrong frames counts as k pieces of evidence. The
+models here relax that assumption; each is a hidden Markov model on an *expanded* state
+``s = (r, k)`` (room ``r``, auxiliary state ``k`` of ``K`` per room, index ``s = r K + k``),
+so that the filter, the fixed-lag smoother, forward-backward smoothing and Viterbi of
+:mod:`streamplace.temporal` run on it unchanged (Shkurti 2013 sec. 2.1-2.2: the filtering
+and smoothing recursions hold for any finite state space), and the room belief is the
+marginal ``b(r) = sum_k b(r, k)``.
+
+The seam is :class:`ObservationModel`: ``expand(transitions)`` gives the expanded
+:class:`~streamplace.temporal.Transitions`, ``expand_likelihood(L_t, novelty_t)`` the (S,)
+likelihood of a frame, ``rooms(belief)`` the marginal and ``room_path(path)`` the rooms of
+an expanded Viterbi path (the most probable joint path, projected: not in general the most
+probable room path). The interval model of ``Transitions.at`` (motion- and time-aware)
+applies to the expanded matrix as a whole: a robot that has not moved keeps its whole state.
+
+* :class:`HMM` (``hmm``): ``K = 1``, ``L_t`` as it is. The default of the replay today.
+* :class:`Switching` (``switching``): ``k`` is the classifier's mode, reliable (0) or
+  confused (1), a Markov chain with persistences ``stay_reliable`` and ``stay_confused``
+  (``P(k_t = k | k_{t-1} = k)``), independent of the room chain:
+  ``A[(r, k), (r', k')] = T[r, r'] M[k, k']``. Reliable frames are observed through
+  ``L_t(r)``; confused ones through ``L_t(r)^gamma`` (``confused_exponent`` gamma in
+  [0, 1]: 0 is a classifier that repeats its previous decision whatever the room, which
+  carries no evidence; 1 is the HMM). This is the discrete form of state augmentation for
+  coloured (correlated) measurement noise (Shkurti 2013 sec. 2.1 on augmenting the state
+  with the noise process), i.e. a switching / jump-Markov observation model.
+* :class:`Discounted` (``discounted``): ``K = 1``, the likelihood raised to
+  ``w_t = f + (1 - f) (1 - exp(-z_t))``, ``z_t = c_t / image_scale + m_t / metres_scale +
+  a_t / radians_scale`` from the frame's *novelty*: ``c_t`` the mean absolute change of its
+  tiny image from the previous frame's (0..255 scale divided by 255), ``m_t`` the odometry
+  distance and ``a_t`` the absolute heading change since the previous frame (a term is
+  dropped when its feature is unknown, NaN, or its scale is None). A frame that repeats its
+  predecessor adds ``L^f`` (``floor`` f); a new view adds ``L``. A tempered ("power")
+  likelihood is the standard way to discount dependent evidence.
+* :class:`Dwell` (``dwell``): explicit dwell times, a semi-Markov model in its
+  expanded-state form (Murphy 2002, "Hidden semi-Markov models"; Yu 2010, "Hidden
+  semi-Markov models", Artif. Intell. 174): ``k = min(d, D - 1)`` counts the frames since
+  the room was entered (the run length of Adams & MacKay 2007, capped). The hazard of
+  leaving is ``h(d) = 0`` for ``d < min_dwell`` and ``h`` after, with ``h`` from the mean
+  dwell of the training labels; the next room is drawn from the off-diagonal of ``T``:
+  ``A[(r, d), (r, d+1)] = 1 - h(d)``, ``A[(r, d), (r', 0)] = h(d) T[r, r'] / (1 - T[r, r])``
+  (a room never left in training is never left). The start is the dwell chain's stationary
+  distribution. ``min_dwell = 0`` is a geometric dwell (an HMM with stay ``1 - h``).
+
+Every model is a frozen dataclass; functions are pure and never modify their inputs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from streamplace.errors import UsageError
+from streamplace.temporal._checks import FloatArray
+from streamplace.temporal.transitions import Transitions
+
+#: The per-frame novelty features, in column order: tiny-image change (mean |difference|
+#: from the previous frame's tiny image, divided by 255), odometry metres and radians since
+#: the previous frame. NaN: unknown (a drive's first frame is all ``inf``: wholly new).
+NOVELTY_FEATURES = ("image_change", "metres", "radians")
+
+
+@runtime_checkable
+class ObservationModel(Protocol):
+    """An observation model on the expanded state ``(room, k)`` (see the module docstring)."""
+
+    name: ClassVar[str]
+
+    def states_per_room(self) -> int: ...
+
+    def expand(self, transitions: Transitions) -> Transitions: ...
+
+    def expand_likelihood(
+        self, likelihood: FloatArray | None, novelty: FloatArray | None
+    ) -> FloatArray | None: ...
+
+    def parameters(self) -> dict[str, float | None]: ...
+
+
+def _probability(value: float, name: str, *, low_open: bool = False) -> float:
+    number = float(value)
+    if not (0.0 <= number <= 1.0) or (low_open and number == 0.0):
+        raise UsageError(f"{name} must be in {'(0' if low_open else '[0'}, 1], got {value!r}.")
+    return number
+
+
+def _scale(value: float | None, name: str) -> float | None:
+    if value is None:
+        return None
+    number = float(value)
+    if not (0.0 < number < math.inf):
+        raise UsageError(f"{name} must be a positive number or None, got {value!r}.")
+    return number
+
+
+@dataclass(frozen=True)
+class HMM:
+    """The plain HMM: every frame independent evidence (Hasasneh 2012 eq. 2.7)."""
+
+    name: ClassVar[str] = "hmm"
+
+    def states_per_room(self) -> int:
+        return 1
+
+    def expand(self, transitions: Transitions) -> Transitions:
+        return transitions
+
+    def expand_likelihood(
+        self, likelihood: FloatArray | None, novelty: FloatArray | None
+    ) -> FloatArray | None:
+        return likelihood
+
+    def parameters(self) -> dict[str, float | None]:
+        return {}
+
+
+@dataclass(frozen=True)
+class Switching:
+    """Reliable / confused classifier modes, each persistent (see the module docstring)."""
+
+    stay_reliable: float = 0.95
+    stay_confused: float = 0.9
+    confused_exponent: float = 0.0
+
+    name: ClassVar[str] = "switching"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "stay_reliable", _probability(self.stay_reliable, "stay_reliable")
+        )
+        object.__setattr__(
+            self, "stay_confused", _probability(self.stay_confused, "stay_confused")
+        )
+        object.__setattr__(
+            self, "confused_exponent", _probability(self.confused_exponent, "confused_exponent")
+        )
+
+    def states_per_room(self) -> int:
+        return 2
+
+    def mode_matrix(self) -> FloatArray:
+        """``M[k, k']``, the mode chain (0 reliable, 1 confused)."""
+        sr, sc = self.stay_reliable, self.stay_confused
+        return np.array([[sr, 1.0 - sr], [1.0 - sc, sc]], dtype=np.float64)
+
+    def mode_prior(self) -> FloatArray:
+        """The mode chain's stationary distribution (uniform when both modes are absorbing)."""
+        leave_r, leave_c = 1.0 - self.stay_reliable, 1.0 - self.stay_confused
+        if leave_r + leave_c == 0.0:
+            return np.array([0.5, 0.5])
+        return np.array([leave_c, leave_r], dtype=np.float64) / (leave_r + leave_c)
+
+    def expand(self, transitions: Transitions) -> Transitions:
+        matrix = np.kron(transitions.matrix, self.mode_matrix())
+        prior = np.kron(transitions.prior, self.mode_prior())
+        return _expanded(transitions, matrix, prior)
+
+    def expand_likelihood(
+        self, likelihood: FloatArray | None, novelty: FloatArray | None
+    ) -> FloatArray | None:
+        if likelihood is None:
+            return None
+        out = np.empty(2 * likelihood.shape[0], dtype=np.float64)
+        out[0::2] = likelihood
+        out[1::2] = np.power(likelihood, self.confused_exponent)
+        return out
+
+    def parameters(self) -> dict[str, float | None]:
+        return _fields(self)
+
+
+@dataclass(frozen=True)
+class Novelty:
+    """The likelihood exponent ``w = floor + (1 - floor)(1 - exp(-z))`` of a frame, with
+    ``z = image_change / image_scale + metres / metres_scale + radians / radians_scale``
+    (a term dropped when its feature is NaN or its scale None)."""
+
+    image_scale: float | None = 0.05
+    metres_scale: float | None = None
+    radians_scale: float | None = None
+    floor: float = 0.1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "image_scale", _scale(self.image_scale, "image_scale"))
+        object.__setattr__(self, "metres_scale", _scale(self.metres_scale, "metres_scale"))
+        object.__setattr__(self, "radians_scale", _scale(self.radians_scale, "radians_scale"))
+        object.__setattr__(self, "floor", _probability(self.floor, "floor"))
+
+    def weight(self, novelty: FloatArray | None) -> float:
+        """The exponent for one frame's features (1 when they are None: nothing known)."""
+        if novelty is None:
+            return 1.0
+        z = 0.0
+        known = False
+        for value, scale in zip(
+            novelty, (self.image_scale, self.metres_scale, self.radians_scale), strict=True
+        ):
+            if scale is not None and not math.isnan(float(value)):
+                z += float(value) / scale
+                known = True
+        if not known:
+            return 1.0
+        return self.floor + (1.0 - self.floor) * -math.expm1(-z)
+
+    def weights(self, novelty: ArrayLike) -> FloatArray:
+        """The exponents of (N, 3) features."""
+        rows = np.asarray(novelty, dtype=np.float64)
+        return np.array([self.weight(row) for row in rows], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Discounted:
+    """Evidence discounted by novelty: ``L_t^{w_t}`` (see :class:`Novelty`)."""
+
+    novelty: Novelty = Novelty()
+
+    name: ClassVar[str] = "discounted"
+
+    def states_per_room(self) -> int:
+        return 1
+
+    def expand(self, transitions: Transitions) -> Transitions:
+        return transitions
+
+    def expand_likelihood(
+        self, likelihood: FloatArray | None, novelty: FloatArray | None
+    ) -> FloatArray | None:
+        if likelihood is None:
+            return None
+        w = self.novelty.weight(novelty)
+        if w == 1.0:
+            return likelihood
+        return np.power(likelihood, w)
+
+    def parameters(self) -> dict[str, float | None]:
+        return _fields(self.novelty)
+
+
+@dataclass(frozen=True)
+class Dwell:
+    """Explicit dwell times: no room change within ``min_dwell`` frames of the last one, a
+    constant hazard ``hazard`` after (see the module docstring)."""
+
+    min_dwell: int = 5
+    hazard: float = 0.02
+
+    name: ClassVar[str] = "dwell"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.min_dwell, bool) or int(self.min_dwell) != self.min_dwell:
+            raise UsageError(f"min_dwell must be a whole number of frames, got {self.min_dwell!r}.")
+        if not 0 <= int(self.min_dwell) <= 200:
+            raise UsageError(f"min_dwell must be in [0, 200], got {self.min_dwell!r}.")
+        object.__setattr__(self, "min_dwell", int(self.min_dwell))
+        object.__setattr__(self, "hazard", _probability(self.hazard, "hazard"))
+
+    def states_per_room(self) -> int:
+        return self.min_dwell + 1
+
+    def hazards(self) -> FloatArray:
+        """``h(d)`` for ``d = 0..D-1`` (the last is the tail's)."""
+        h = np.zeros(self.states_per_room(), dtype=np.float64)
+        h[-1] = self.hazard
+        return h
+
+    def dwell_prior(self) -> FloatArray:
+        """The dwell chain's stationary distribution: survival ``S(d) = prod_{j<d} (1-h(j))``,
+        the capped tail weighted ``S(D-1) / h(D-1)`` (all on the tail if ``h = 0``)."""
+        d = self.states_per_room()
+        if self.hazard == 0.0:
+            out = np.zeros(d)
+            out[-1] = 1.0
+            return out
+        weights = np.ones(d, dtype=np.float64)
+        weights[-1] = 1.0 / self.hazard
+        return weights / weights.sum()
+
+    def expand(self, transitions: Transitions) -> Transitions:
+        t = transitions.matrix
+        n_rooms = t.shape[0]
+        d = self.states_per_room()
+        h = self.hazards()
+        stay = np.diag(t)
+        leave = 1.0 - stay
+        # destination of a change, from the off-diagonal of T (none for a room never left)
+        dest = np.where(leave[:, None] > 0, t / np.where(leave > 0, leave, 1.0)[:, None], 0.0)
+        np.fill_diagonal(dest, 0.0)
+        never_left = leave <= 0.0
+        matrix = np.zeros((n_rooms * d, n_rooms * d), dtype=np.float64)
+        for r in range(n_rooms):
+            for k in range(d):
+                row = r * d + k
+                hk = 0.0 if never_left[r] else h[k]
+                matrix[row, r * d + min(k + 1, d - 1)] += 1.0 - hk
+                if hk > 0.0:
+                    matrix[row, np.arange(n_rooms) * d] += hk * dest[r]
+        prior = np.kron(transitions.prior, self.dwell_prior())
+        return _expanded(transitions, matrix, prior)
+
+    def expand_likelihood(
+        self, likelihood: FloatArray | None, novelty: FloatArray | None
+    ) -> FloatArray | None:
+        if likelihood is None:
+            return None
+        return np.repeat(likelihood, self.states_per_room())
+
+    def parameters(self) -> dict[str, float | None]:
+        return {"min_dwell": float(self.min_dwell), "hazard": self.hazard}
+
+
+MODELS: dict[str, type[HMM] | type[Switching] | type[Discounted] | type[Dwell]] = {
+    "hmm": HMM,
+    "switching": Switching,
+    "discounted": Discounted,
+    "dwell": Dwell,
+}
+
+
+def model_from_parameters(name: str, parameters: Mapping[str, float | None]) -> ObservationModel:
+    """The model called ``name`` with ``parameters`` (as from ``parameters()``): what a
+    model file or a results log stores is ``name`` and this dictionary."""
+    if name not in MODELS:
+        raise UsageError(f"unknown observation model {name!r}; one of {sorted(MODELS)}.")
+    try:
+        if name == "discounted":
+            return Discounted(Novelty(**parameters))  # type: ignore[arg-type]
+        if name == "dwell":
+            return Dwell(
+                min_dwell=int(parameters["min_dwell"] or 0),
+                hazard=float(parameters["hazard"] or 0.0),
+            )
+        return MODELS[name](**parameters)  # type: ignore[arg-type]
+    except (TypeError, KeyError) as error:
+        raise UsageError(f"bad parameters for observation model {name!r}: {error}") from None
+
+
+def room_marginal(belief: FloatArray, states_per_room: int) -> FloatArray:
+    """``b(r) = sum_k b(r, k)`` of an (S,) or (N, S) expanded belief."""
+    if states_per_room == 1:
+        return belief
+    shape = (*belief.shape[:-1], belief.shape[-1] // states_per_room, states_per_room)
+    out: FloatArray = belief.reshape(shape).sum(axis=-1)
+    return out
+
+
+def room_path(path: NDArray[np.int64], states_per_room: int) -> NDArray[np.int64]:
+    """The rooms of an expanded state path."""
+    return path // states_per_room
+
+
+def novelty_features(
+    tiny: FloatArray | NDArray[np.float32] | None,
+    previous_tiny: FloatArray | NDArray[np.float32] | None,
+    metres: float | None,
+    radians: float | None,
+) -> FloatArray:
+    """One frame's (3,) novelty features (:data:`NOVELTY_FEATURES`); ``inf`` for the image
+    change when there is no previous tiny image (a drive's first frame), NaN where unknown."""
+    if tiny is None:
+        change = math.nan
+    elif previous_tiny is None:
+        change = math.inf
+    else:
+        diff = np.abs(np.asarray(tiny, dtype=np.float64) - np.asarray(previous_tiny, np.float64))
+        change = float(diff.mean()) / 255.0
+    return np.array(
+        [
+            change,
+            math.nan if metres is None else float(metres),
+            math.nan if radians is None else float(radians),
+        ],
+        dtype=np.float64,
+    )
+
+
+def heading_change(yaw: float, previous_yaw: float) -> float:
+    """``|yaw - previous_yaw|`` wrapped to [0, pi]."""
+    delta = (yaw - previous_yaw + math.pi) % (2.0 * math.pi) - math.pi
+    return abs(delta)
+
+
+def _expanded(transitions: Transitions, matrix: FloatArray, prior: FloatArray) -> Transitions:
+    return Transitions(
+        matrix=matrix,
+        prior=prior,
+        step_seconds=transitions.step_seconds,
+        relax_seconds=transitions.relax_seconds,
+        step_metres=transitions.step_metres,
+    )
+
+
+def _fields(instance: object) -> dict[str, float | None]:
+    return {f.name: getattr(instance, f.name) for f in fields(instance)}  # type: ignore[arg-type]
