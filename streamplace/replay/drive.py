@@ -3,6 +3,13 @@
 A drive is one sequence of one log: the belief resets at its start (thesis eq. 2.7 starts
 from the room prior). Its forward pass is the fixed-lag smoother's; with offline smoothing
 the drive keeps its steps for the backward pass and Viterbi at its end.
+
+With an observation model other than the HMM (:mod:`streamplace.temporal.observation`), the
+filter, lag smoother, backward pass and Viterbi all run on the model's expanded state
+(room, k), and every answer is the room marginal (Viterbi: the rooms of the expanded path).
+Its per-frame novelty features come from what the replay already has: the frame's tiny image
+(the classifier's input) against the drive's previous one, and the odometry distance and
+heading change since the previous frame.
 """
 
 from __future__ import annotations
@@ -17,6 +24,14 @@ from numpy.typing import NDArray
 from streamplace.logs import LogFrame
 from streamplace.replay.frames import LaggedResult, SmoothedResult
 from streamplace.temporal import FixedLagSmoother, Smoothed, Transitions
+from streamplace.temporal.observation import (
+    HMM,
+    ObservationModel,
+    heading_change,
+    novelty_features,
+    room_marginal,
+    room_path,
+)
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 
 
@@ -24,10 +39,24 @@ class Drive:
     """The filter state of one drive (one sequence of one log): the lag smoother, whose
     forward pass is the Bayes filter, and, for offline smoothing, the drive's steps."""
 
-    def __init__(self, key: tuple[int, str], trans: Transitions, lag: float, keep: bool) -> None:
+    def __init__(
+        self,
+        key: tuple[int, str],
+        trans: Transitions,
+        lag: float,
+        keep: bool,
+        model: ObservationModel | None = None,
+        expanded: Transitions | None = None,
+    ) -> None:
+        """``model`` (None: the HMM) and ``expanded``, its ``model.expand(trans)`` (made
+        once per replay by the caller; made here when None)."""
         self.key = key
-        self.trans = trans
-        self.lagger = FixedLagSmoother(trans, lag)
+        self.model = None if model is None or isinstance(model, HMM) else model
+        if self.model is not None and expanded is None:
+            expanded = self.model.expand(trans)
+        self.states = 1 if self.model is None else self.model.states_per_room()
+        self.trans = trans if self.model is None or expanded is None else expanded
+        self.lagger = FixedLagSmoother(self.trans, lag)
         self.keep = keep
         #: (replay index, log time) of the frames whose lagged answer is still to come
         self.waiting: deque[tuple[int, int]] = deque()
@@ -39,6 +68,8 @@ class Drive:
         self.first_ns: int | None = None
         self.clock_ns = 0  #: the smoother's clock: message time, made strictly increasing
         self.last_odom: tuple[float, float] | None = None
+        self.last_yaw: float | None = None
+        self.last_tiny: NDArray[np.float32] | None = None
 
     def gap(self, frame: LogFrame) -> float:
         """Seconds since the drive's previous frame (0 for its first)."""
@@ -56,12 +87,25 @@ class Drive:
         frame: LogFrame,
         likelihood: NDArray[np.float64] | None,
         moved: float | None,
+        tiny: NDArray[np.float32] | None = None,
     ) -> tuple[NDArray[np.float64], list[LaggedResult]]:
         """Filter one frame: its belief, and the lagged answers that became due.
 
         ``likelihood`` is a row of :func:`~streamplace.temporal.likelihood` (or None for a
         rejected frame): valid by construction, so the smoother does not check it again.
+        ``tiny`` is the frame's tiny image (None: not decodable), for the novelty features
+        of an observation model that uses them.
         """
+        if self.model is not None:
+            turned = None
+            if frame.odom is not None and self.last_yaw is not None:
+                turned = heading_change(frame.odom.yaw, self.last_yaw)
+            features = novelty_features(tiny, self.last_tiny, moved, turned)
+            likelihood = self.model.expand_likelihood(likelihood, features)
+            if tiny is not None:
+                self.last_tiny = tiny
+            if frame.odom is not None:
+                self.last_yaw = frame.odom.yaw
         self.waiting.append((index, frame.log_time_ns))
         if self.keep:
             self.frames.append((index, frame.log_time_ns))
@@ -73,11 +117,12 @@ class Drive:
         else:
             self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
         done = self.lagger.push_unchecked((self.clock_ns - self.first_ns) / 1e9, likelihood, moved)
-        belief = self.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
+        state = self.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
+        belief = state if self.model is None else room_marginal(state, self.states)
         if self.keep:
             matrix, effective = self.lagger.last_step
             self.likelihoods.append(effective)
-            self.alphas.append(belief)
+            self.alphas.append(state)
             if matrix is not None:
                 self.matrices.append(matrix)
         self.last_ns = frame.log_time_ns
@@ -96,20 +141,25 @@ class Drive:
         lik = np.array(self.likelihoods)
         mats = np.array(self.matrices).reshape(-1, n, n)
         marginals = smooth_window(np.array(self.alphas), lik, mats)  # the backward pass
+        path = viterbi_path(lik, mats, self.trans.prior)
+        if self.model is not None:
+            marginals = room_marginal(marginals, self.states)
+            path = room_path(path, self.states)
         smoothed = SmoothedResult(
             sequence=self.key[1],
             indices=np.array([i for i, _ in self.frames], dtype=np.int64),
             log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
             beliefs=marginals,
             decisions=marginals.argmax(axis=1).astype(np.int64),
-            viterbi=viterbi_path(lik, mats, self.trans.prior),
+            viterbi=path,
         )
         return lagged, smoothed
 
     def _lagged(self, done: Smoothed) -> LaggedResult:
         # the smoother answers every frame once, oldest first
         index, time_ns = self.waiting.popleft()
-        return LaggedResult(index, time_ns, done.belief, int(done.belief.argmax()))
+        belief = done.belief if self.model is None else room_marginal(done.belief, self.states)
+        return LaggedResult(index, time_ns, belief, int(belief.argmax()))
 
 
 class Pacer:

@@ -55,6 +55,7 @@ from streamplace.temporal import (
     likelihood,
     uniform_stay,
 )
+from streamplace.temporal.observation import HMM, ObservationModel
 
 TransitionKind = Literal["learned", "stay"]
 _T = TypeVar("_T")
@@ -77,6 +78,7 @@ class ReplayConfig:
     batch: int = 64  # frames per DBN batch (results are the same for any batch)
     rate: float | None = None  # 1.0 = recorded speed; None = as fast as possible
     image_topic: str = IMAGE_TOPIC  # the camera topic to classify
+    observation: ObservationModel = HMM()  # noqa: RUF009 (frozen) the filter's observation model
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.threshold <= 1.0:
@@ -101,6 +103,10 @@ class ReplayConfig:
         out = asdict(self)
         for key in ("batch", "rate"):  # speed only
             out.pop(key)
+        out.pop("observation")
+        if not isinstance(self.observation, HMM):  # the HMM's settings are as they were
+            out["observation_model"] = self.observation.name
+            out["observation_parameters"] = self.observation.parameters()
         return out
 
 
@@ -196,6 +202,8 @@ def replay(
     clip = clip or Clip()
     model = load_model(model_path)
     trans, lik_settings = transitions_for(model, config)
+    obs = config.observation
+    expanded = None if isinstance(obs, HMM) else obs.expand(trans)
     rooms = model.labels
     index_of = {room: i for i, room in enumerate(rooms)}
     metadata = [log_metadata(Path(p)) for p in logs]
@@ -260,14 +268,21 @@ def replay(
                 new_drive = drive is None or drive.key != (log_number, frame.sequence)
                 if new_drive:
                     end_drive()
-                    drive = Drive((log_number, frame.sequence), trans, config.lag, config.smooth)
+                    drive = Drive(
+                        (log_number, frame.sequence),
+                        trans,
+                        config.lag,
+                        config.smooth,
+                        obs,
+                        expanded,
+                    )
                 assert drive is not None
                 if problem is not None:
                     skipped += 1
                     warn(f"{path}: frame {frame.index}: skipped: {problem}")
                 gap = drive.gap(frame)
                 moved = drive.moved(frame) if config.odometry else None
-                belief, lagged = drive.step(total, frame, lik, moved)
+                belief, lagged = drive.step(total, frame, lik, moved, tiny)
                 label = frame.label.room if frame.label is not None else None
                 if label is not None:
                     seen_labels.add(label)

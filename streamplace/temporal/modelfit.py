@@ -85,9 +85,7 @@ def make_steps(
     accepted = post.max(axis=1) >= threshold if n else np.zeros(0, dtype=bool)
     liks = np.ones_like(post)
     if accepted.any():
-        liks[accepted] = likelihood(
-            post[accepted], transitions.prior, temperature, prior_exponent
-        )
+        liks[accepted] = likelihood(post[accepted], transitions.prior, temperature, prior_exponent)
     dt = np.zeros(n, dtype=np.float64)
     if n > 1:
         dt[1:] = np.maximum(np.diff(times), 0.0)
@@ -196,7 +194,7 @@ def mean_dwell_frames(truth: ArrayLike, segments: Sequence[tuple[int, int]]) -> 
     return float(np.mean(lengths)) if lengths else 50.0
 
 
-def candidates(name: str, mean_dwell: float) -> list[ObservationModel]:
+def candidates(name: str, mean_dwell: float) -> Sequence[ObservationModel]:
     """The grid of one model kind (HMM-like settings first)."""
     if name == "hmm":
         return [HMM()]

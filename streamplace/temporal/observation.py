@@ -133,12 +133,8 @@ class Switching:
     name: ClassVar[str] = "switching"
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self, "stay_reliable", _probability(self.stay_reliable, "stay_reliable")
-        )
-        object.__setattr__(
-            self, "stay_confused", _probability(self.stay_confused, "stay_confused")
-        )
+        object.__setattr__(self, "stay_reliable", _probability(self.stay_reliable, "stay_reliable"))
+        object.__setattr__(self, "stay_confused", _probability(self.stay_confused, "stay_confused"))
         object.__setattr__(
             self, "confused_exponent", _probability(self.confused_exponent, "confused_exponent")
         )
@@ -238,7 +234,8 @@ class Discounted:
         w = self.novelty.weight(novelty)
         if w == 1.0:
             return likelihood
-        return np.power(likelihood, w)
+        out: FloatArray = np.power(likelihood, w)
+        return out
 
     def parameters(self) -> dict[str, float | None]:
         return _fields(self.novelty)
@@ -281,7 +278,8 @@ class Dwell:
             return out
         weights = np.ones(d, dtype=np.float64)
         weights[-1] = 1.0 / self.hazard
-        return weights / weights.sum()
+        out_w: FloatArray = weights / weights.sum()
+        return out_w
 
     def expand(self, transitions: Transitions) -> Transitions:
         t = transitions.matrix
@@ -387,10 +385,12 @@ def heading_change(yaw: float, previous_yaw: float) -> float:
     return abs(delta)
 
 
-def _expanded(transitions: Transitions, matrix: FloatArray, prior: FloatArray) -> Transitions:
+def _expanded(
+    transitions: Transitions, matrix: NDArray[np.floating], prior: NDArray[np.floating]
+) -> Transitions:
     return Transitions(
-        matrix=matrix,
-        prior=prior,
+        matrix=np.asarray(matrix, dtype=np.float64),
+        prior=np.asarray(prior, dtype=np.float64),
         step_seconds=transitions.step_seconds,
         relax_seconds=transitions.relax_seconds,
         step_metres=transitions.step_metres,
