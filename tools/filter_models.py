@@ -1,0 +1,304 @@
+"""Measure the filter's observation models (HMM, switching, discounted, dwell) on labs.
+
+For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test drives
+``*cloudy2*``, ``*night2*``, ``*sunny2*``):
+
+1. the current place model is trained on the training drive (``--trainer``, default the
+   library's ``train_model`` with the demo's DBN settings), or taken from ``--model-path``;
+2. held-out posteriors on the training drive: it is cut into blocks of ``--block`` frames
+   (20, about 8 s at 2.5 frames/s), block k in fold ``k mod --folds``; for each fold a
+   model is fitted on the other folds' frames (``--fold-trainer``, default
+   ``fit_place_model`` with the same settings) and gives the posteriors of the fold's
+   blocks. Contiguous segments of a quarter of the drive do not work: a procedural drive
+   visits each room once, so such a segment takes whole rooms out of the fit (measured on
+   demo0: 43% per frame on the held-out quarters);
+3. every observation model (and T, b) is fitted on the posteriors so made, the whole drive
+   filtered as one segment (each frame's posterior from a model that did not see it)
+   (:func:`streamplace.temporal.modelfit.fit_observation_model`), with the final model's
+   learned transitions;
+4. each test drive is replayed with each fitted model (lag 1 s with smoothing, and lag 2 s)
+   and one table per model is printed: per frame, filtered, 1 s, 2 s, smoothed, the filtered
+   median delay at true room changes, and filtered room changes / the truth's.
+
+Everything is cached under ``--out`` (models, held-out posteriors, fits, figures).
+
+    PYTHONPATH=. python3 tools/filter_models.py --out /work/filter-runs \\
+        demo0=/work/runs/demo0 lab5=/work/evalset/lab5/logs
+
+A trainer is ``module:function``; ``function(train_log: Path, out: Path) -> None`` writes a
+model file; a fold trainer ``function(pixels, rooms) -> model`` returns an object with
+``labels`` and ``posterior(pixels)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import statistics
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+MODELS = ("hmm", "switching", "discounted", "dwell")
+TESTS = ("cloudy2", "night2", "sunny2")
+
+
+class Posterior(Protocol):
+    labels: tuple[str, ...]
+
+    def posterior(self, tiny_images: NDArray[np.floating]) -> NDArray[np.float64]: ...
+
+
+def _dbn_config() -> Any:
+    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.demo import DemoConfig
+
+    demo = DemoConfig()
+    return DBNConfig(epochs=demo.epochs, normalization=demo.normalization, seed=demo.seed)
+
+
+def default_trainer(train_log: Path, out: Path) -> None:
+    """The current model, as ``streamplace demo`` trains it (calibrated)."""
+    from streamplace.classifier.training import train_model
+
+    train_model([train_log], out, _dbn_config(), force=True)
+
+
+def default_fold_trainer(pixels: NDArray[np.float32], rooms: list[str]) -> Posterior:
+    """The current classifier (DBN + softmax) fitted on some rows of a training drive."""
+    from streamplace.classifier.model import fit_place_model
+
+    model, _ = fit_place_model(pixels, rooms, _dbn_config())
+    return model
+
+
+def _load(spec: str) -> Callable[..., Any]:
+    module, _, name = spec.partition(":")
+    fn: Callable[..., Any] = getattr(importlib.import_module(module), name)
+    return fn
+
+
+def heldout_posteriors(
+    train_log: Path,
+    labels: tuple[str, ...],
+    folds: int,
+    fold_trainer: Callable[[NDArray[np.float32], list[str]], Posterior],
+    block: int = 20,
+) -> dict[str, NDArray[Any]]:
+    """Posteriors (N, R) of the training drive's labelled frames, each from a model fitted
+    without its contiguous segment; with truth, times, novelty features and segments."""
+    from streamplace.classifier.trainingset import read_training_set
+    from streamplace.temporal.observation import heading_change  # noqa: F401
+
+    data = read_training_set([train_log])
+    n = len(data.rooms)
+    index = {room: i for i, room in enumerate(labels)}
+    truth = np.array([index.get(r, -1) for r in data.rooms], dtype=np.int64)
+    fold_of = (np.arange(n) // block) % folds
+    post = np.zeros((n, len(labels)), dtype=np.float64)
+    for k in range(folds):
+        held = np.flatnonzero(fold_of == k)
+        rest = np.flatnonzero(fold_of != k)
+        model = fold_trainer(data.pixels[rest], [data.rooms[i] for i in rest])
+        p = model.posterior(data.pixels[held])
+        for j, room in enumerate(model.labels):
+            if room in index:
+                post[held, index[room]] = p[:, j]
+    post = post + 1e-6  # a room the fold's model did not know
+    post /= post.sum(axis=1, keepdims=True)
+    times = (data.times_ns - data.times_ns[0]) / 1e9
+    change = np.full(n, np.inf)
+    pix = data.pixels.astype(np.float64)
+    change[1:] = np.abs(np.diff(pix, axis=0)).mean(axis=1) / 255.0
+    odo = data.odometry
+    metres = np.full(n, np.nan)
+    if odo.shape[0] == n:
+        metres[1:] = np.hypot(*np.diff(odo, axis=0).T)
+    radians = np.full(n, np.nan)  # the training set keeps no heading
+    novelty = np.column_stack([change, metres, radians])
+    segments = np.array([[0, n]])  # the whole drive, filtered as one
+    return {
+        "posteriors": post,
+        "truth": truth,
+        "times": times,
+        "novelty": novelty,
+        "segments": segments,
+    }
+
+
+def _transitions(model_path: Path) -> Any:
+    from streamplace.classifier.modelfile import load_model
+    from streamplace.temporal import Transitions
+
+    cal = load_model(model_path).calibration
+    assert cal is not None
+    return Transitions(
+        matrix=cal.transitions,
+        prior=cal.prior,
+        step_seconds=cal.step_seconds,
+        relax_seconds=30.0,
+        step_metres=cal.step_metres,
+    ), load_model(model_path).labels
+
+
+def figures_for(
+    logs: Sequence[Path], model_path: Path, fit: dict[str, Any]
+) -> dict[str, dict[str, Any]]:
+    from streamplace.replay import ReplayConfig, run_replay
+    from streamplace.temporal.observation import model_from_parameters
+
+    obs = model_from_parameters(fit["observation_model"], fit["parameters"])
+    out: dict[str, dict[str, Any]] = {}
+    for log in logs:
+        base = dict(
+            observation=obs, temperature=fit["temperature"], prior_exponent=fit["prior_exponent"]
+        )
+        _, f1 = run_replay([log], model_path, ReplayConfig(lag=1.0, smooth=True, **base))
+        _, f2 = run_replay([log], model_path, ReplayConfig(lag=2.0, **base))
+        acc1: dict[str, float] = f1["accuracy"]  # type: ignore[assignment]
+        acc2: dict[str, float] = f2["accuracy"]  # type: ignore[assignment]
+        delay: dict[str, dict[str, Any]] = f1["delay_at_room_changes"]  # type: ignore[assignment]
+        changes: dict[str, float] = f1["room_changes_per_100_frames"]  # type: ignore[assignment]
+        out[log.name] = {
+            "per_frame": acc1["per_frame"],
+            "filtered": acc1["filtered"],
+            "lag1": acc1["lagged"],
+            "lag2": acc2["lagged"],
+            "smoothed": acc1["smoothed"],
+            "delay_s": delay["filtered"]["median_s"],
+            "missed": delay["filtered"]["missed"],
+            "changes_ratio": changes["filtered"] / changes["truth"] if changes["truth"] else None,
+        }
+    return out
+
+
+def run_lab(
+    name: str,
+    folder: Path,
+    out: Path,
+    models: Sequence[str],
+    trainer: Callable[[Path, Path], None],
+    fold_trainer: Callable[[NDArray[np.float32], list[str]], Posterior],
+    folds: int,
+    model_path: Path | None,
+    block: int = 20,
+) -> dict[str, Any]:
+    from streamplace.temporal.modelfit import fit_observation_model
+
+    work = out / name
+    work.mkdir(parents=True, exist_ok=True)
+    train = sorted(folder.glob("*cloudy1*.mcap"))
+    tests = [p for t in TESTS for p in sorted(folder.glob(f"*{t}*.mcap"))]
+    if not train or not tests:
+        raise SystemExit(f"{folder}: no *cloudy1* training log or no test logs")
+    if model_path is None:
+        model_path = work / "model.safetensors"
+        if not model_path.exists():
+            print(f"[{name}] training on {train[0].name}", file=sys.stderr, flush=True)
+            trainer(train[0], model_path)
+    trans, labels = _transitions(model_path)
+    held_path = work / f"heldout-{folds}x{block}.npz"
+    if held_path.exists():
+        held = dict(np.load(held_path))
+    else:
+        print(f"[{name}] held-out posteriors, {folds} folds", file=sys.stderr, flush=True)
+        held = heldout_posteriors(train[0], labels, folds, fold_trainer, block)
+        np.savez(held_path, **held)
+    results: dict[str, Any] = {}
+    for m in models:
+        cached = work / f"{m}-{folds}x{block}.json"
+        if cached.exists():
+            results[m] = json.loads(cached.read_text())
+            continue
+        fit = fit_observation_model(
+            m,
+            held["posteriors"],
+            held["truth"],
+            held["times"],
+            held["novelty"],
+            [tuple(s) for s in held["segments"]],
+            trans,
+        ).as_dict()
+        print(f"[{name}] {m}: {fit}", file=sys.stderr, flush=True)
+        results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}
+        cached.write_text(json.dumps(results[m], indent=1))
+    return results
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f}"
+
+
+def print_tables(all_results: dict[str, dict[str, Any]], models: Sequence[str]) -> None:
+    for m in models:
+        print(f"\n### {m}\n")
+        print("| drive | per frame | filtered | 1 s lag | 2 s lag | smoothed | delay (s) | "
+              "changes / truth | fit |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        gains: list[float] = []
+        half: list[float] = []
+        delays: list[float] = []
+        for lab, res in all_results.items():
+            fit = res[m]["fit"]
+            desc = f"T={fit['temperature']:.3g} b={fit['prior_exponent']:.3g} " + " ".join(
+                f"{k}={v:.3g}" for k, v in fit["parameters"].items() if v is not None
+            )
+            for drive, f in res[m]["drives"].items():
+                gains.append(f["filtered"] - f["per_frame"])
+                sm = f["smoothed"] - f["per_frame"]
+                half.append((f["lag2"] - f["per_frame"]) / sm if sm > 0 else float("nan"))
+                if f["delay_s"] is not None:
+                    delays.append(f["delay_s"])
+                ratio = "-" if f["changes_ratio"] is None else f"{f['changes_ratio']:.1f}"
+                delay = "-" if f["delay_s"] is None else f"{f['delay_s']:.1f}"
+                print(
+                    f"| {lab}/{drive.removesuffix('.mcap')} | {_pct(f['per_frame'])} | "
+                    f"{_pct(f['filtered'])} | {_pct(f['lag1'])} | {_pct(f['lag2'])} | "
+                    f"{_pct(f['smoothed'])} | {delay} | {ratio} | {desc} |"
+                )
+                desc = ""
+        finite = [h for h in half if h == h]
+        print(
+            f"\n{m}: drives {len(gains)}, filtered >= per frame on {sum(g >= 0 for g in gains)}, "
+            f"mean gain {100 * statistics.mean(gains):+.1f}, worst {100 * min(gains):+.1f}; "
+            f"2 s lag share of smoother gain (median drive) "
+            f"{statistics.median(finite) if finite else float('nan'):.2f}; "
+            f"median of drives' delay {statistics.median(delays) if delays else float('nan'):.1f} s"
+        )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("labs", nargs="+", help="NAME=FOLDER of logs")
+    parser.add_argument("--out", type=Path, default=Path("/work/filter-runs"))
+    parser.add_argument("--models", default=",".join(MODELS))
+    parser.add_argument("--folds", type=int, default=3)
+    parser.add_argument("--block", type=int, default=20)
+    parser.add_argument("--trainer", help="module:function(train_log, out) writing a model")
+    parser.add_argument("--fold-trainer", help="module:function(pixels, rooms) -> model")
+    parser.add_argument("--model-path", type=Path, help="one model file for every lab")
+    args = parser.parse_args(argv)
+    import torch
+
+    torch.set_num_threads(1)
+    models = [m for m in args.models.split(",") if m]
+    trainer = _load(args.trainer) if args.trainer else default_trainer
+    fold_trainer = _load(args.fold_trainer) if args.fold_trainer else default_fold_trainer
+    all_results: dict[str, dict[str, Any]] = {}
+    for spec in args.labs:
+        name, _, folder = spec.partition("=")
+        all_results[name] = run_lab(
+            name, Path(folder), args.out, models, trainer, fold_trainer, args.folds,
+            args.model_path, args.block,
+        )
+    print_tables(all_results, models)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
