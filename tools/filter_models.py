@@ -237,8 +237,10 @@ def _pct(x: float | None) -> str:
 def print_tables(all_results: dict[str, dict[str, Any]], models: Sequence[str]) -> None:
     for m in models:
         print(f"\n### {m}\n")
-        print("| drive | per frame | filtered | 1 s lag | 2 s lag | smoothed | delay (s) | "
-              "changes / truth | fit |")
+        print(
+            "| drive | per frame | filtered | 1 s lag | 2 s lag | smoothed | delay (s) | "
+            "changes / truth | fit |"
+        )
         print("|---|---|---|---|---|---|---|---|---|")
         gains: list[float] = []
         half: list[float] = []
@@ -293,8 +295,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     for spec in args.labs:
         name, _, folder = spec.partition("=")
         all_results[name] = run_lab(
-            name, Path(folder), args.out, models, trainer, fold_trainer, args.folds,
-            args.model_path, args.block,
+            name,
+            Path(folder),
+            args.out,
+            models,
+            trainer,
+            fold_trainer,
+            args.folds,
+            args.model_path,
+            args.block,
         )
     print_tables(all_results, models)
     return 0
