@@ -55,6 +55,7 @@ class Drive:
         if self.model is not None and expanded is None:
             expanded = self.model.expand(trans)
         self.states = 1 if self.model is None else self.model.states_per_room()
+        self.room_prior = trans.prior
         self.trans = trans if self.model is None or expanded is None else expanded
         self.lagger = FixedLagSmoother(self.trans, lag)
         self.keep = keep
@@ -101,7 +102,7 @@ class Drive:
             if frame.odom is not None and self.last_yaw is not None:
                 turned = heading_change(frame.odom.yaw, self.last_yaw)
             features = novelty_features(tiny, self.last_tiny, moved, turned)
-            likelihood = self.model.expand_likelihood(likelihood, features)
+            likelihood = self.model.expand_likelihood(likelihood, features, self.room_prior)
             if tiny is not None:
                 self.last_tiny = tiny
             if frame.odom is not None:

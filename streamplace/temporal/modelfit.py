@@ -103,6 +103,7 @@ def _forward(
     effective = np.empty((n if keep else 0, s), dtype=np.float64)
     matrices = np.empty((max(n - 1, 0) if keep else 0, s, s), dtype=np.float64)
     belief = expanded.prior
+    room_prior = room_marginal(expanded.prior, model.states_per_room())
     for t in range(n):
         matrix = None
         if t > 0:
@@ -110,7 +111,7 @@ def _forward(
             matrix = expanded.at(float(steps.dt[t]), None if math.isnan(moved) else moved)
         lik = None
         if steps.accepted[t]:
-            lik = model.expand_likelihood(steps.likelihoods[t], steps.novelty[t])
+            lik = model.expand_likelihood(steps.likelihoods[t], steps.novelty[t], room_prior)
         belief, eff = forward_step(belief, matrix, expanded.prior, lik)
         alphas[t] = belief
         if keep:

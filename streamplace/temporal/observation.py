@@ -11,7 +11,7 @@ and smoothing recursions hold for any finite state space), and the room belief i
 marginal ``b(r) = sum_k b(r, k)``.
 
 The seam is :class:`ObservationModel`: ``expand(transitions)`` gives the expanded
-:class:`~streamplace.temporal.Transitions`, ``expand_likelihood(L_t, novelty_t)`` the (S,)
+:class:`~streamplace.temporal.Transitions`, ``expand_likelihood(L_t, novelty_t, pi)`` the (S,)
 likelihood of a frame, ``rooms(belief)`` the marginal and ``room_path(path)`` the rooms of
 an expanded Viterbi path (the most probable joint path, projected: not in general the most
 probable room path). The interval model of ``Transitions.at`` (motion- and time-aware)
@@ -22,11 +22,16 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   confused (1), a Markov chain with persistences ``stay_reliable`` and ``stay_confused``
   (``P(k_t = k | k_{t-1} = k)``), independent of the room chain:
   ``A[(r, k), (r', k')] = T[r, r'] M[k, k']``. Reliable frames are observed through
-  ``L_t(r)``; confused ones through ``L_t(r)^gamma`` (``confused_exponent`` gamma in
-  [0, 1]: 0 is a classifier that repeats its previous decision whatever the room, which
-  carries no evidence; 1 is the HMM). This is the discrete form of state augmentation for
-  coloured (correlated) measurement noise (Shkurti 2013 sec. 2.1 on augmenting the state
-  with the noise process), i.e. a switching / jump-Markov observation model.
+  ``L_t(r) ∝ p(y_t | r)``; confused ones through ``c_t^(1 - gamma) L_t(r)^gamma`` with
+  ``c_t = sum_r pi(r) L_t(r) ∝ p(y_t)``, the classifier's output whatever the room
+  (``confused_exponent`` gamma in [0, 1]: 0 is a classifier whose output says nothing of
+  the room, e.g. one that repeats its previous decision; 1 is the HMM). The confused
+  emission must be on the scale of the reliable one (in a mixture of modes the scale of a
+  likelihood matters, unlike in the HMM): both are scale-free as written. This is the
+  discrete form of state augmentation for coloured (correlated) measurement noise: the
+  filtering recursion of Shkurti (2013) sec. 2.1, eq. 3, assumes that ``z_t`` depends only
+  on ``x_t`` (its assumption 2); runs of errors break that, and a mode in the state
+  restores it (a switching, or jump-Markov, observation model).
 * :class:`Discounted` (``discounted``): ``K = 1``, the likelihood raised to
   ``w_t = f + (1 - f) (1 - exp(-z_t))``, ``z_t = c_t / image_scale + m_t / metres_scale +
   a_t / radians_scale`` from the frame's *novelty*: ``c_t`` the mean absolute change of its
@@ -79,8 +84,11 @@ class ObservationModel(Protocol):
     def expand(self, transitions: Transitions) -> Transitions: ...
 
     def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None
-    ) -> FloatArray | None: ...
+        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray | None:
+        """The (S,) likelihood of a frame from its room likelihood (None: rejected), its
+        novelty features (None: unknown) and the room prior."""
+        ...
 
     def parameters(self) -> dict[str, float | None]: ...
 
@@ -114,7 +122,7 @@ class HMM:
         return transitions
 
     def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None
+        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
     ) -> FloatArray | None:
         return likelihood
 
@@ -160,13 +168,20 @@ class Switching:
         return _expanded(transitions, matrix, prior)
 
     def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None
+        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
     ) -> FloatArray | None:
         if likelihood is None:
             return None
         out = np.empty(2 * likelihood.shape[0], dtype=np.float64)
         out[0::2] = likelihood
-        out[1::2] = np.power(likelihood, self.confused_exponent)
+        g = self.confused_exponent
+        broad = float(prior @ likelihood)
+        if g == 1.0:
+            out[1::2] = likelihood
+        elif g == 0.0:
+            out[1::2] = broad
+        else:
+            out[1::2] = broad ** (1.0 - g) * np.power(likelihood, g)
         return out
 
     def parameters(self) -> dict[str, float | None]:
@@ -227,7 +242,7 @@ class Discounted:
         return transitions
 
     def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None
+        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
     ) -> FloatArray | None:
         if likelihood is None:
             return None
@@ -304,7 +319,7 @@ class Dwell:
         return _expanded(transitions, matrix, prior)
 
     def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None
+        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
     ) -> FloatArray | None:
         if likelihood is None:
             return None

@@ -97,7 +97,9 @@ def _paths(model: ObservationModel, trans: Transitions, liks: np.ndarray, novelt
                     if k:
                         p *= t[rooms[k - 1], rooms[k]] * m[modes[k - 1], modes[k]]
                     e = liks[k, rooms[k]]
-                    p *= e if modes[k] == 0 else e**model.confused_exponent
+                    g = model.confused_exponent
+                    broad = float(pi @ liks[k])
+                    p *= e if modes[k] == 0 else broad ** (1 - g) * e**g
                 out.append((rooms, p))
     elif isinstance(model, Discounted):
         w = model.novelty.weights(novelty)
