@@ -6,14 +6,17 @@ For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test d
 1. the current place model is trained on the training drive (``--trainer``, default the
    library's ``train_model`` with the demo's DBN settings), or taken from ``--model-path``;
 2. held-out posteriors on the training drive: it is cut into blocks of ``--block`` frames
-   (20, about 8 s at 2.5 frames/s), block k in fold ``k mod --folds``; for each fold a
-   model is fitted on the other folds' frames (``--fold-trainer``, default
-   ``fit_place_model`` with the same settings) and gives the posteriors of the fold's
-   blocks. Contiguous segments of a quarter of the drive do not work: a procedural drive
-   visits each room once, so such a segment takes whole rooms out of the fit (measured on
-   demo0: 43% per frame on the held-out quarters);
+   (10, 4 s at 2.5 frames/s), block k in fold ``k mod --folds`` (5: the 20% hold-out of
+   ``train``'s calibration, but every frame held out once); for each fold a model is
+   fitted on the other folds' frames (``--fold-trainer``, default ``fit_place_model``
+   with the same settings) and gives the posteriors of the fold's blocks. Contiguous
+   segments of a quarter of the drive do not work: a procedural drive visits each room
+   once, so such a segment takes whole rooms out of the fit (demo0: 43% per frame on the
+   held-out quarters; 20-frame blocks in 3 folds: 56%; 10-frame blocks in 5 folds: 60%,
+   against 60-75% on the test drives);
 3. every observation model (and T, b) is fitted on the posteriors so made, the whole drive
-   filtered as one segment (each frame's posterior from a model that did not see it)
+   filtered as one segment (each frame's posterior from a model that did not see it), by
+   the filtered accuracy over a joint grid (``--objective``)
    (:func:`streamplace.temporal.modelfit.fit_observation_model`), with the final model's
    learned transitions;
 4. each test drive is replayed with each fitted model (lag 1 s with smoothing, and lag 2 s)
@@ -88,7 +91,7 @@ def heldout_posteriors(
     labels: tuple[str, ...],
     folds: int,
     fold_trainer: Callable[[NDArray[np.float32], list[str]], Posterior],
-    block: int = 20,
+    block: int = 10,
 ) -> dict[str, NDArray[Any]]:
     """Posteriors (N, R) of the training drive's labelled frames, each from a model fitted
     without its contiguous segment; with truth, times, novelty features and segments."""
@@ -186,7 +189,8 @@ def run_lab(
     fold_trainer: Callable[[NDArray[np.float32], list[str]], Posterior],
     folds: int,
     model_path: Path | None,
-    block: int = 20,
+    block: int = 10,
+    objective: str = "accuracy",
 ) -> dict[str, Any]:
     from streamplace.temporal.modelfit import fit_observation_model
 
@@ -211,7 +215,7 @@ def run_lab(
         np.savez(held_path, **held)
     results: dict[str, Any] = {}
     for m in models:
-        cached = work / f"{m}-{folds}x{block}.json"
+        cached = work / f"{m}-{folds}x{block}-{objective}.json"
         if cached.exists():
             results[m] = json.loads(cached.read_text())
             continue
@@ -223,6 +227,7 @@ def run_lab(
             held["novelty"],
             [tuple(s) for s in held["segments"]],
             trans,
+            objective=objective,  # type: ignore[arg-type]
         ).as_dict()
         print(f"[{name}] {m}: {fit}", file=sys.stderr, flush=True)
         results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}
@@ -279,8 +284,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("labs", nargs="+", help="NAME=FOLDER of logs")
     parser.add_argument("--out", type=Path, default=Path("/work/filter-runs"))
     parser.add_argument("--models", default=",".join(MODELS))
-    parser.add_argument("--folds", type=int, default=3)
-    parser.add_argument("--block", type=int, default=20)
+    parser.add_argument("--folds", type=int, default=5)
+    parser.add_argument("--block", type=int, default=10)
+    parser.add_argument("--objective", choices=("accuracy", "nll"), default="accuracy")
     parser.add_argument("--trainer", help="module:function(train_log, out) writing a model")
     parser.add_argument("--fold-trainer", help="module:function(pixels, rooms) -> model")
     parser.add_argument("--model-path", type=Path, help="one model file for every lab")

@@ -12,9 +12,9 @@ Fitting (:func:`fit_observation_model`). The objective is the mean negative log-
 of the true room under the *filtered* room belief, ``-mean_t log b_t(r*_t)``, over the
 labelled frames of whole segments, each filtered from the prior on its own: the use the
 filter is put to (a causal answer on a drive), on segments long enough to contain room
-changes. The search is on grids, by coordinate descent: T and b for the HMM first, then
-the model's own parameters at those, then T and b again at the best of those. Ties go to
-the first grid point (grids list the HMM-like settings first). Pure and deterministic.
+changes (or the filtered accuracy). The search is on grids: jointly over T, b and the
+model's own parameters, or by coordinate descent. Ties go to the first grid point (grids
+list the HMM-like settings first). Pure and deterministic.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -47,7 +48,7 @@ from streamplace.temporal.transitions import Transitions
 DEFAULT_THRESHOLD = 0.55
 #: The temperatures and prior exponents searched (T = 1, b = 1 is Bayes' rule as it is).
 TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
-PRIOR_EXPONENTS = (0.0, 0.125, 0.25, 0.5, 0.75, 1.0)
+PRIOR_EXPONENTS = (0.0, 0.25, 0.5, 1.0)
 
 
 @dataclass(frozen=True)
@@ -235,6 +236,8 @@ def fit_observation_model(
     threshold: float = DEFAULT_THRESHOLD,
     temperatures: Sequence[float] = TEMPERATURES,
     prior_exponents: Sequence[float] = PRIOR_EXPONENTS,
+    objective: Literal["nll", "accuracy"] = "accuracy",
+    search: Literal["joint", "coordinate"] = "joint",
 ) -> ModelFit:
     """Fit the observation model ``name`` (hmm, switching, discounted, dwell) with the
     likelihood's T and b, on labelled frames held out of the classifier's training.
@@ -245,7 +248,14 @@ def fit_observation_model(
     metres column is also the odometry of the motion-aware transitions), ``segments``
     (start, end) row ranges, each a drive segment filtered from the prior on its own,
     ``transitions`` the room prior and per-step matrix (with its interval model).
+    ``objective``: the filtered NLL (smallest), or the filtered accuracy (largest, ties
+    to the smaller NLL). ``search``: every (T, b, model parameters) of the grids
+    (``joint``), or coordinate descent (T and b for the HMM, then the model's parameters,
+    then T and b again: cheaper, but it stays where the HMM's T and b are best, which for
+    a mode-switching model is a flat likelihood that leaves the modes nothing to do).
     """
+    if objective not in ("nll", "accuracy"):
+        raise UsageError(f"objective must be 'nll' or 'accuracy', got {objective!r}.")
     post = np.asarray(posteriors, dtype=np.float64)
     y = np.asarray(truth, dtype=np.int64)
     times = np.asarray(times_s, dtype=np.float64)
@@ -283,7 +293,10 @@ def fit_observation_model(
 
     def best(options: list[tuple[ObservationModel, float, float]]) -> tuple[int, float, float]:
         scores = [score(m, t, b) for m, t, b in options]
-        i = min(range(len(scores)), key=lambda k: scores[k][0])
+        if objective == "nll":
+            i = min(range(len(scores)), key=lambda k: scores[k][0])
+        else:
+            i = min(range(len(scores)), key=lambda k: (-scores[k][1], scores[k][0]))
         return i, scores[i][0], scores[i][1]
 
     grid_tb = [(float(t), float(b)) for t in temperatures for b in prior_exponents]
@@ -292,8 +305,12 @@ def fit_observation_model(
         i, nll, acc = best([(model, t, b) for t, b in grid_tb])
         return grid_tb[i][0], grid_tb[i][1], nll, acc
 
-    t0, b0, nll, acc = tb_step(HMM())
     models = candidates(name, mean_dwell_frames(y, spans))
+    if search == "joint":
+        options = [(m, t, b) for t, b in grid_tb for m in models]
+        i, nll, acc = best(options)
+        return ModelFit(options[i][0], options[i][1], options[i][2], nll, acc, labelled)
+    t0, b0, nll, acc = tb_step(HMM())
     chosen: ObservationModel = models[0]
     if len(models) > 1:
         i, nll, acc = best([(m, t0, b0) for m in models])
