@@ -11,6 +11,11 @@ Contract, in order of use:
 3. Inference, Hasasneh (2012) eq. 2.7: :class:`BayesFilter` (streaming, causal),
    :class:`FixedLagSmoother` (streaming, a lag in seconds of message time), or in batch
    :func:`forward_filter`, :func:`forward_backward`, :func:`viterbi`.
+4. An observation model (:mod:`streamplace.temporal.observation`: :class:`HMM`,
+   :class:`Switching`, :class:`Discounted`, :class:`Dwell`) says how much evidence a frame
+   carries when errors come in runs; each runs the machinery of 3 on its expanded state
+   (:func:`model_filter`, :func:`model_smooth`, :func:`model_viterbi` in batch), and
+   :func:`fit_observation_model` fits it with T and b on labelled held-out frames.
 
 Beliefs are always finite (R,) distributions. Everything is pure numpy, deterministic, and
 never reads the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`
@@ -21,6 +26,26 @@ vouches for).
 from streamplace.temporal.bayes import BayesFilter, predict, update
 from streamplace.temporal.calibration import fit_temperature, likelihood, temper
 from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
+from streamplace.temporal.modelfit import (
+    ModelFit,
+    Steps,
+    fit_observation_model,
+    make_steps,
+    model_filter,
+    model_smooth,
+    model_viterbi,
+)
+from streamplace.temporal.observation import (
+    HMM,
+    NOVELTY_FEATURES,
+    Discounted,
+    Dwell,
+    Novelty,
+    ObservationModel,
+    Switching,
+    model_from_parameters,
+    novelty_features,
+)
 from streamplace.temporal.smoothing import forward_backward, forward_filter, viterbi
 from streamplace.temporal.transitions import (
     COLD_STEP_SECONDS,
@@ -35,17 +60,33 @@ from streamplace.temporal.transitions import (
 __all__ = [
     "COLD_STEP_SECONDS",
     "DEFAULT_RELAX_SECONDS",
+    "HMM",
+    "NOVELTY_FEATURES",
     "UNKNOWN_LABEL",
     "BayesFilter",
+    "Discounted",
+    "Dwell",
     "FixedLagSmoother",
+    "ModelFit",
+    "Novelty",
+    "ObservationModel",
     "Smoothed",
+    "Steps",
+    "Switching",
     "Transitions",
+    "fit_observation_model",
     "fit_temperature",
     "forward_backward",
     "forward_filter",
     "intervals_seconds",
     "learned_transitions",
     "likelihood",
+    "make_steps",
+    "model_filter",
+    "model_from_parameters",
+    "model_smooth",
+    "model_viterbi",
+    "novelty_features",
     "predict",
     "temper",
     "uniform_stay",

@@ -1,0 +1,103 @@
+"""The replay with an observation model other than the HMM: its filtered, lagged,
+smoothed and Viterbi answers are those of the temporal package's batch functions on the
+same frames, and its settings name the model; with the HMM nothing changes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from replaylab import ROUTE
+
+from streamplace.classifier.modelfile import load_model
+from streamplace.replay import ReplayConfig, Summary, replay, run_replay
+from streamplace.replay.pipeline import transitions_for
+from streamplace.temporal import likelihood
+from streamplace.temporal.modelfit import (
+    Steps,
+    model_filter,
+    model_smooth,
+    model_viterbi,
+)
+from streamplace.temporal.observation import (
+    HMM,
+    Discounted,
+    Dwell,
+    Novelty,
+    Switching,
+    heading_change,
+    novelty_features,
+)
+
+MODELS = [
+    Switching(0.95, 0.9, 0.0),
+    Discounted(Novelty(image_scale=0.05, metres_scale=0.2, floor=0.1)),
+    Dwell(3, 0.05),
+]
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.name)
+def test_streaming_answers_equal_the_batch_functions(lab, model) -> None:
+    log, model_path = lab
+    frames: list = []
+    lagged: dict[int, np.ndarray] = {}
+    smoothed: dict[int, np.ndarray] = {}
+    viterbi: dict[int, int] = {}
+
+    class Keep(Summary):
+        def frame(self, result) -> None:  # type: ignore[no-untyped-def]
+            frames.append(result)
+
+        def lagged(self, result) -> None:  # type: ignore[no-untyped-def]
+            lagged[result.frame] = result.belief
+
+        def smoothed(self, result) -> None:  # type: ignore[no-untyped-def]
+            for i, b, v in zip(result.indices, result.beliefs, result.viterbi, strict=True):
+                smoothed[int(i)] = b
+                viterbi[int(i)] = int(v)
+
+    config = ReplayConfig(smooth=True, lag=0.0, observation=model)
+    replay([log], model_path, [Keep()], config)
+    trans, settings = transitions_for(load_model(model_path), config)
+    for start in (0, len(ROUTE)):
+        rows = frames[start : start + len(ROUTE)]
+        n_rooms = trans.n_rooms
+        liks = np.array(
+            [
+                likelihood(r.posterior, trans.prior, *settings) if r.accepted else np.ones(n_rooms)
+                for r in rows
+            ]
+        )
+        novelty = []
+        previous = None
+        for k, r in enumerate(rows):
+            turned = heading_change(r.pose.yaw, rows[k - 1].pose.yaw) if k else None
+            novelty.append(novelty_features(r.tiny, previous, r.moved_m, turned))
+            previous = r.tiny if r.tiny is not None else previous
+        dt = np.array([r.gap_s for r in rows])
+        moved = np.array([np.nan if r.moved_m is None else r.moved_m for r in rows])
+        steps = Steps(liks, np.array([r.accepted for r in rows]), dt, moved, np.array(novelty))
+        filtered = model_filter(model, trans, steps)
+        marginals = model_smooth(model, trans, steps)
+        path = model_viterbi(model, trans, steps)
+        for k, r in enumerate(rows):
+            assert np.allclose(r.belief, filtered[k], atol=1e-9)
+            assert np.allclose(lagged[r.frame], filtered[k], atol=1e-9)  # lag 0: the filter
+            assert np.allclose(smoothed[r.frame], marginals[k], atol=1e-9)
+            assert viterbi[r.frame] == path[k]
+
+
+def test_settings_name_the_model_and_the_hmm_changes_nothing(lab) -> None:
+    log, model_path = lab
+    assert "observation_model" not in ReplayConfig().settings()
+    settings = ReplayConfig(observation=Switching(0.9, 0.8, 0.0)).settings()
+    assert settings["observation_model"] == "switching"
+    assert settings["observation_parameters"] == {
+        "stay_reliable": 0.9,
+        "stay_confused": 0.8,
+        "confused_exponent": 0.0,
+    }
+    _, default = run_replay([log], model_path, ReplayConfig(smooth=True))
+    _, hmm = run_replay([log], model_path, ReplayConfig(smooth=True, observation=HMM()))
+    _, other = run_replay([log], model_path, ReplayConfig(smooth=True, observation=MODELS[0]))
+    assert default == hmm
+    assert other["accuracy"]["per_frame"] == default["accuracy"]["per_frame"]
