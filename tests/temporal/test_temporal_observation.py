@@ -228,7 +228,10 @@ def test_a_repeated_view_adds_little_evidence():
     assert disc[-1, 1] < hmm[-1, 1]
 
 
-def test_fit_prefers_a_model_no_worse_than_the_hmm_on_its_objective():
+GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0)}
+
+
+def test_fit_finds_a_model_no_worse_than_the_hmm_on_its_objective():
     rng = np.random.default_rng(0)
     truth = np.repeat(rng.integers(0, 3, 12), 15)
     n = truth.size
@@ -238,11 +241,19 @@ def test_fit_prefers_a_model_no_worse_than_the_hmm_on_its_objective():
     trans = Transitions(matrix=np.full((3, 3), 0.01) + 0.97 * np.eye(3), prior=np.ones(3) / 3)
     times = np.arange(n) * 0.2
     novelty = np.column_stack([np.full(n, 0.01), np.full(n, np.nan), np.full(n, np.nan)])
-    base = fit_observation_model("hmm", post, truth, times, novelty, [(0, n)], trans)
+    base = fit_observation_model("hmm", post, truth, times, novelty, [(0, n)], trans, **GRID)
+    base_nll = fit_observation_model(
+        "hmm", post, truth, times, novelty, [(0, n)], trans, objective="nll", **GRID
+    )
     for name in ("switching", "discounted", "dwell"):
-        fit = fit_observation_model(name, post, truth, times, novelty, [(0, n)], trans)
+        fit = fit_observation_model(name, post, truth, times, novelty, [(0, n)], trans, **GRID)
         assert fit.model.name == name
         if name != "dwell":  # the dwell grid holds no exact HMM
-            assert fit.nll <= base.nll + 1e-12
+            assert fit.accuracy >= base.accuracy
+        by_nll = fit_observation_model(
+            name, post, truth, times, novelty, [(0, n)], trans, objective="nll", **GRID
+        )
+        if name != "dwell":
+            assert by_nll.nll <= base_nll.nll + 1e-12
         again = model_from_parameters(fit.model.name, fit.model.parameters())
         assert again == fit.model
