@@ -19,7 +19,8 @@ For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test d
    the filtered accuracy over a joint grid (``--objective``)
    (:func:`streamplace.temporal.modelfit.fit_observation_model`), with the final model's
    learned transitions;
-4. each test drive is replayed with each fitted model (lag 1 s with smoothing, and lag 2 s)
+4. each test drive is replayed with each fitted model (and ``shipped``: the HMM with the
+   model file's own T and b, as ``replay`` runs it today) (lag 1 s with smoothing, and lag 2 s)
    and one table per model is printed: per frame, filtered, 1 s, 2 s, smoothed, the filtered
    median delay at true room changes, and filtered room changes / the truth's.
 
@@ -47,7 +48,8 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-MODELS = ("hmm", "switching", "discounted", "dwell")
+#: ``shipped`` is the HMM with the T and b that ``train`` stored in the model file.
+MODELS = ("shipped", "hmm", "switching", "discounted", "dwell")
 TESTS = ("cloudy2", "night2", "sunny2")
 
 
@@ -218,6 +220,20 @@ def run_lab(
         cached = work / f"{m}-{folds}x{block}-{objective}.json"
         if cached.exists():
             results[m] = json.loads(cached.read_text())
+            continue
+        if m == "shipped":
+            from streamplace.classifier.modelfile import load_model
+
+            cal = load_model(model_path).calibration
+            assert cal is not None
+            fit = {
+                "observation_model": "hmm",
+                "parameters": {},
+                "temperature": cal.temperature,
+                "prior_exponent": cal.prior_exponent,
+            }
+            results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}
+            cached.write_text(json.dumps(results[m], indent=1))
             continue
         fit = fit_observation_model(
             m,
