@@ -54,7 +54,8 @@ TESTS = ("cloudy2", "night2", "sunny2")
 
 
 class Posterior(Protocol):
-    labels: tuple[str, ...]
+    @property
+    def labels(self) -> tuple[str, ...]: ...
 
     def posterior(self, tiny_images: NDArray[np.floating]) -> NDArray[np.float64]: ...
 
@@ -214,7 +215,7 @@ def run_lab(
     else:
         print(f"[{name}] held-out posteriors, {folds} folds", file=sys.stderr, flush=True)
         held = heldout_posteriors(train[0], labels, folds, fold_trainer, block)
-        np.savez(held_path, **held)
+        np.savez(held_path, **held)  # type: ignore[arg-type]
     results: dict[str, Any] = {}
     for m in models:
         cached = work / f"{m}-{folds}x{block}-{objective}.json"
