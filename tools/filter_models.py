@@ -99,7 +99,7 @@ def heldout_posteriors(
     """Posteriors (N, R) of the training drive's labelled frames, each from a model fitted
     without its contiguous segment; with truth, times, novelty features and segments."""
     from streamplace.classifier.trainingset import read_training_set
-    from streamplace.temporal.observation import heading_change  # noqa: F401
+    from streamplace.temporal.observation import novelty_of_rows
 
     data = read_training_set([train_log])
     n = len(data.rooms)
@@ -118,15 +118,9 @@ def heldout_posteriors(
     post = post + 1e-6  # a room the fold's model did not know
     post /= post.sum(axis=1, keepdims=True)
     times = (data.times_ns - data.times_ns[0]) / 1e9
-    change = np.full(n, np.inf)
-    pix = data.pixels.astype(np.float64)
-    change[1:] = np.abs(np.diff(pix, axis=0)).mean(axis=1) / 255.0
-    odo = data.odometry
-    metres = np.full(n, np.nan)
-    if odo.shape[0] == n:
-        metres[1:] = np.hypot(*np.diff(odo, axis=0).T)
-    radians = np.full(n, np.nan)  # the training set keeps no heading
-    novelty = np.column_stack([change, metres, radians])
+    odo = data.odometry if data.odometry.shape[0] == n else None
+    # the training set keeps no heading: radians unknown
+    novelty = novelty_of_rows(data.pixels, odo, [0])
     segments = np.array([[0, n]])  # the whole drive, filtered as one
     return {
         "posteriors": post,

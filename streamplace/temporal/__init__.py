@@ -45,6 +45,7 @@ from streamplace.temporal.observation import (
     Switching,
     model_from_parameters,
     novelty_features,
+    novelty_of_rows,
 )
 from streamplace.temporal.smoothing import forward_backward, forward_filter, viterbi
 from streamplace.temporal.transitions import (
@@ -87,6 +88,7 @@ __all__ = [
     "model_smooth",
     "model_viterbi",
     "novelty_features",
+    "novelty_of_rows",
     "predict",
     "temper",
     "uniform_stay",

@@ -394,6 +394,38 @@ def novelty_features(
     )
 
 
+def novelty_of_rows(
+    tiny_rows: ArrayLike,
+    odometry_xy: ArrayLike | None,
+    sequence_starts: ArrayLike,
+    yaw: ArrayLike | None = None,
+) -> FloatArray:
+    """(N, 3) novelty features of N consecutive frames in batch (e.g. a training set):
+    ``tiny_rows`` (N, ...) tiny images, 0..255; ``odometry_xy`` (N, 2) positions (NaN or
+    None: unknown); ``yaw`` (N,) headings (None: unknown); ``sequence_starts`` the rows
+    where a drive starts (row 0 always does), whose image change is ``inf`` and odometry
+    unknown, as :func:`novelty_features` gives a drive's first frame."""
+    rows = np.asarray(tiny_rows, dtype=np.float64)
+    n = rows.shape[0]
+    flat = rows.reshape(n, -1)
+    out = np.full((n, 3), np.nan, dtype=np.float64)
+    if n == 0:
+        return out
+    out[0, 0] = math.inf
+    out[1:, 0] = np.abs(np.diff(flat, axis=0)).mean(axis=1) / 255.0
+    if odometry_xy is not None:
+        xy = np.asarray(odometry_xy, dtype=np.float64).reshape(n, 2)
+        out[1:, 1] = np.hypot(*np.diff(xy, axis=0).T)
+    if yaw is not None:
+        h = np.asarray(yaw, dtype=np.float64).reshape(n)
+        out[1:, 2] = np.abs((np.diff(h) + math.pi) % (2.0 * math.pi) - math.pi)
+    starts = np.asarray(sequence_starts, dtype=np.int64).reshape(-1)
+    starts = starts[(starts >= 0) & (starts < n)]
+    out[starts, 0] = math.inf
+    out[starts, 1:] = np.nan
+    return out
+
+
 def heading_change(yaw: float, previous_yaw: float) -> float:
     """``|yaw - previous_yaw|`` wrapped to [0, pi]."""
     delta = (yaw - previous_yaw + math.pi) % (2.0 * math.pi) - math.pi

@@ -257,3 +257,21 @@ def test_fit_finds_a_model_no_worse_than_the_hmm_on_its_objective():
             assert by_nll.nll <= base_nll.nll + 1e-12
         again = model_from_parameters(fit.model.name, fit.model.parameters())
         assert again == fit.model
+
+
+def test_batch_novelty_equals_the_streaming_features():
+    from streamplace.temporal.observation import heading_change, novelty_features, novelty_of_rows
+
+    rng = np.random.default_rng(1)
+    tiny = rng.random((7, 24, 32)) * 255
+    xy = rng.random((7, 2))
+    yaw = rng.uniform(-3, 3, 7)
+    batch = novelty_of_rows(tiny, xy, [0, 4], yaw)
+    previous = None
+    for i in range(7):
+        start = i in (0, 4)
+        metres = None if start else float(np.hypot(*(xy[i] - xy[i - 1])))
+        turned = None if start else heading_change(yaw[i], yaw[i - 1])
+        one = novelty_features(tiny[i], None if start else previous, metres, turned)
+        np.testing.assert_allclose(batch[i], one, equal_nan=True)
+        previous = tiny[i]
