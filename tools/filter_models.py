@@ -26,8 +26,8 @@ For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test d
 
 Everything is cached under ``--out`` (models, held-out posteriors, fits, figures).
 
-    PYTHONPATH=. python3 tools/filter_models.py --out /work/filter-runs \\
-        demo0=/work/runs/demo0 lab5=/work/evalset/lab5/logs
+    python3 tools/filter_models.py --out runs/filters \\
+        demo=streamplace-demo lab5=evalset/lab5/logs
 
 A trainer is ``module:function``; ``function(train_log: Path, out: Path) -> None`` writes a
 model file; a fold trainer ``function(pixels, rooms) -> model`` returns an object with
@@ -70,17 +70,19 @@ def _dbn_config() -> Any:
 
 def default_trainer(train_log: Path, out: Path) -> None:
     """The current model, as ``streamplace demo`` trains it (calibrated)."""
+    from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import train_model
 
-    train_model([train_log], out, _dbn_config(), force=True)
+    train_model([train_log], out, TrainConfig(dbn=_dbn_config()), force=True)
 
 
 def default_fold_trainer(pixels: NDArray[np.float32], rooms: list[str]) -> Posterior:
-    """The current classifier (DBN + softmax) fitted on some rows of a training drive."""
-    from streamplace.classifier.model import fit_place_model
+    """The current classifier (DBN, softmax, fine-tuning with the default settings) fitted
+    on some rows of a training drive, without a selection of its own."""
+    from streamplace.classifier.fitting import TrainConfig, fit_model
 
-    model, _ = fit_place_model(pixels, rooms, _dbn_config())
-    return model
+    config = TrainConfig(dbn=_dbn_config())
+    return fit_model(pixels, rooms, tuple(sorted(set(rooms))), config).model
 
 
 def _load(spec: str) -> Callable[..., Any]:
@@ -293,7 +295,7 @@ def print_tables(all_results: dict[str, dict[str, Any]], models: Sequence[str]) 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("labs", nargs="+", help="NAME=FOLDER of logs")
-    parser.add_argument("--out", type=Path, default=Path("/work/filter-runs"))
+    parser.add_argument("--out", type=Path, required=True, help="cache and figures folder")
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--folds", type=int, default=5)
     parser.add_argument("--block", type=int, default=10)
