@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.classifier.model import Calibration, PlaceModel
+from streamplace.classifier.model import Calibration, ObservationFit, PlaceModel
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.temporal import (
     COLD_STEP_SECONDS,
@@ -44,6 +44,8 @@ from streamplace.temporal import (
     learned_transitions,
     likelihood,
 )
+from streamplace.temporal.modelfit import fit_observation_model
+from streamplace.temporal.observation import novelty_of_rows
 
 #: Frames per held-out block (about 2 s of COLD at 5 fps) ...
 BLOCK = 10
@@ -57,19 +59,27 @@ TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
 PRIOR_EXPONENTS = np.linspace(0.0, 1.0, 9)
 
 
-def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
-    """Which rows of ``data`` are held out: block ``every // 2`` of every ``every`` blocks of
-    ``block`` consecutive frames, counted within each sequence; none when a room would then
-    be missing from the fit (seen only in held-out blocks) or there are too few frames."""
-    mask = np.zeros(len(data.rooms), dtype=bool)
-    if len(data.rooms) < MIN_FRAMES:
-        return mask
+def folds(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.int64]:
+    """The fold of each row of ``data``: blocks of ``block`` consecutive frames, counted
+    within each sequence, go to folds 0, 1, ..., ``every - 1`` in turn."""
+    out = np.zeros(len(data.rooms), dtype=np.int64)
     position = 0
     last = None
     for i, seq in enumerate(data.sequences):
         position = position + 1 if seq == last else 0
         last = seq
-        mask[i] = (position // block) % every == every // 2
+        out[i] = (position // block) % every
+    return out
+
+
+def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
+    """Which rows of ``data`` are held out: fold ``every // 2`` of :func:`folds`; none when a
+    room would then be missing from the fit (seen only in held-out blocks) or there are too
+    few frames."""
+    mask = np.zeros(len(data.rooms), dtype=bool)
+    if len(data.rooms) < MIN_FRAMES:
+        return mask
+    mask = np.asarray(folds(data, block, every) == every // 2, dtype=bool)
     if len({data.rooms[i] for i in np.flatnonzero(~mask)}) < len(set(data.rooms)):
         mask[:] = False
     return mask
@@ -80,9 +90,17 @@ def label_indices(rooms: tuple[str, ...], labels: tuple[str, ...]) -> NDArray[np
     return np.array([index.get(r, -1) for r in rooms], dtype=np.int64)
 
 
-def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> Calibration:
+def calibrate(
+    model: PlaceModel,
+    data: TrainingSet,
+    held: NDArray[np.bool_],
+    observation: str = "hmm",
+) -> Calibration:
     """The calibration of ``model``, fitted on the rows ``held`` of ``data`` (held out of its
-    training) and the label sequences of all of ``data``."""
+    training) and the label sequences of all of ``data``: the HMM's T and b, and unless
+    ``observation`` is ``"hmm"`` that observation model's fit (with its own T and b) by
+    :func:`~streamplace.temporal.fit_observation_model`, on the same held-out blocks, each
+    filtered as a short drive from the room prior."""
     y = label_indices(data.rooms, model.labels)
     sequences: list[NDArray[np.int64]] = []
     steps: list[float] = []
@@ -102,6 +120,7 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
     step_metres = float(np.median(moving)) if moving else None
     trans = learned_transitions(sequences, len(model.labels), step_seconds=step_seconds)
     temperature, exponent = 1.0, 1.0
+    fit: ObservationFit | None = None
     if held.any():
         posterior = model.posterior(data.pixels[held])
         runs = _runs(np.flatnonzero(held), data.sequences)
@@ -109,6 +128,8 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
         losses = [filter_nll(posterior, y[held], runs, trans, t, b) for t, b in grid]
         if np.ptp(losses) > 0:  # else nothing to tell the settings apart: keep T = b = 1
             temperature, exponent = grid[int(np.argmin(losses))]  # the first of equal ones
+        if observation != "hmm":
+            fit = _fit_blocks(data, held, y, posterior, runs, trans, step_metres, observation)
     return Calibration(
         temperature=temperature,
         prior_exponent=exponent,
@@ -117,7 +138,30 @@ def calibrate(model: PlaceModel, data: TrainingSet, held: NDArray[np.bool_]) -> 
         step_seconds=step_seconds,
         step_metres=step_metres,
         held_out=int(held.sum()),
+        observation=fit,
     )
+
+
+def _fit_blocks(
+    data: TrainingSet,
+    held: NDArray[np.bool_],
+    y: NDArray[np.int64],
+    posterior: NDArray[np.float64],
+    runs: list[slice],
+    trans: Transitions,
+    step_metres: float | None,
+    observation: str,
+) -> ObservationFit:
+    """The observation model ``observation`` fitted on the held-out blocks."""
+    rows = np.flatnonzero(held)
+    segments = [(r.start, r.stop) for r in runs]
+    times = data.times_ns[rows] if data.times_ns.size == len(y) else np.zeros(len(rows))
+    times_s = (np.asarray(times, dtype=np.int64) - int(times[0])) / 1e9
+    odometry = data.odometry[rows] if data.odometry.shape[0] == len(y) else None
+    novelty = novelty_of_rows(data.pixels[rows], odometry, [a for a, _ in segments])
+    moving = Transitions(trans.matrix, trans.prior, trans.step_seconds, step_metres=step_metres)
+    got = fit_observation_model(observation, posterior, y[rows], times_s, novelty, segments, moving)
+    return ObservationFit.of(got.model, got.temperature, got.prior_exponent)
 
 
 def filter_nll(

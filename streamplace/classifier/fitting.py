@@ -12,7 +12,8 @@ One call, :func:`fit_calibrated`, serves ``streamplace train`` and ``streamplace
    frames (:mod:`streamplace.classifier.augment`), its λ chosen from :data:`FINE_TUNE_DECAYS`
    and its epoch count by early stopping, both on the held-out frames.
 3. **Calibrate** the Bayes filter on the held-out frames, which that model has not seen
-   (:func:`~streamplace.classifier.calibrate.calibrate`).
+   (:func:`~streamplace.classifier.calibrate.calibrate`): T and b of the HMM, and, when
+   asked for, another observation model with its own T and b.
 4. **Refit** (``refit``, the default): the same protocol on every frame, with the λs and the
    epoch count step 2 chose; the calibration of step 3 is kept. The held-out blocks are
    stretches of the path the first fit never saw, and a test drive comes along the same
@@ -35,6 +36,7 @@ from streamplace.classifier.finetune import FineTuneConfig, fine_tune
 from streamplace.classifier.model import PlaceModel, TrainingInfo
 from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
 from streamplace.classifier.trainingset import TrainingSet
+from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
 #: The softmax's λ (eq. 2.27) is chosen from these by the held-out cross-entropy.
 SOFTMAX_DECAYS: tuple[float, ...] = (1e-5, 1e-4, 1e-3, 1e-2)
@@ -58,6 +60,9 @@ class TrainConfig:
     refit: bool = True
     #: hold frames out to choose λ and the epochs and to calibrate the filter.
     calibrated: bool = True
+    #: the Bayes filter's observation model that ``train`` fits and ``replay`` runs by
+    #: default (:mod:`streamplace.temporal.observation`); the HMM is always fitted too.
+    observation: str = DEFAULT_OBSERVATION
 
 
 @dataclass(frozen=True)
@@ -174,50 +179,49 @@ def fit_calibrated(
     dbn: DBN | None = None,
     progress: bool = False,
 ) -> Fitted:
-    """The whole protocol (module docstring) on a training set of at least two rooms. The
-    frozen-code model is calibrated on the same held-out frames as the model."""
+    """The whole protocol (module docstring) on a training set of at least two rooms."""
     label_set = tuple(sorted(set(data.rooms)))
     held = held_out(data) if config.calibrated else np.zeros(len(data.rooms), dtype=bool)
     if not held.any():
         fitted = fit_model(data.pixels, data.rooms, label_set, config, dbn=dbn, progress=progress)
         if not config.calibrated:
             return fitted
-        return _calibrated(fitted, fitted, data, held)
-    fit = np.flatnonzero(~held)
-    rest = np.flatnonzero(held)
+        model = replace(fitted.model, calibration=calibrate(fitted.model, data, held))
+        frozen = replace(fitted.frozen, calibration=calibrate(fitted.frozen, data, held))
+        return replace(
+            fitted, model=model, frozen=model if fitted.frozen is fitted.model else frozen
+        )
     first = fit_model(
-        data.pixels[fit],
-        [data.rooms[i] for i in fit],
+        data.pixels[~held],
+        [r for r, h in zip(data.rooms, held, strict=True) if not h],
         label_set,
         config,
-        data.pixels[rest],
-        [data.rooms[i] for i in rest],
+        data.pixels[held],
+        [r for r, h in zip(data.rooms, held, strict=True) if h],
         dbn=dbn,
         progress=progress,
     )
-    if not config.refit:
-        return _calibrated(first, first, data, held)
     assert first.model.training is not None
-    final = fit_model(
-        data.pixels,
-        data.rooms,
-        label_set,
-        config,
-        dbn=dbn,
-        refit_of=first.model.training,
-        progress=progress,
-    )
-    return _calibrated(final, first, data, held)
-
-
-def _calibrated(
-    final: Fitted, judged: Fitted, data: TrainingSet, held: NDArray[np.bool_]
-) -> Fitted:
-    """``final`` with the calibrations of ``judged``'s models (held out of their fit)."""
-    model = replace(final.model, calibration=calibrate(judged.model, data, held))
-    if judged.frozen is judged.model:
+    calibration = calibrate(first.model, data, held, observation=config.observation)
+    if first.frozen is first.model:
+        frozen_calibration = calibration
+    else:  # the thesis row's model: its HMM calibration is enough
+        frozen_calibration = calibrate(first.frozen, data, held)
+    final = first
+    if config.refit:
+        final = fit_model(
+            data.pixels,
+            data.rooms,
+            label_set,
+            config,
+            dbn=dbn,
+            refit_of=first.model.training,
+            progress=progress,
+        )
+    model = replace(final.model, calibration=calibration)
+    if final.frozen is final.model:
         return replace(final, model=model, frozen=model)
-    frozen = replace(final.frozen, calibration=calibrate(judged.frozen, data, held))
+    frozen = replace(final.frozen, calibration=frozen_calibration)
     return replace(final, model=model, frozen=frozen)
 
 

@@ -20,6 +20,38 @@ from streamplace.classifier.dbn import DBN, DBNConfig, as_pixels, train_dbn
 from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.softmax import Softmax, SoftmaxConfig, fit_softmax
 from streamplace.errors import ModelError
+from streamplace.temporal.observation import ObservationModel, model_from_parameters
+
+
+@dataclass(frozen=True)
+class ObservationFit:
+    """The Bayes filter's observation model as ``train`` fitted it on held-out posteriors
+    (:mod:`streamplace.temporal.observation`), with the likelihood's T and b fitted with it."""
+
+    name: str  #: "hmm", "switching", "discounted" or "dwell"
+    parameters: tuple[tuple[str, float | None], ...]  #: the model's ``parameters()``, sorted
+    temperature: float
+    prior_exponent: float
+
+    def __post_init__(self) -> None:
+        if not (0 < self.temperature < float("inf")) or not 0.0 <= self.prior_exponent <= 1.0:
+            raise ValueError("observation fit: temperature > 0 and prior exponent in [0, 1]")
+        self.model()  # the name and parameters make a model
+
+    def model(self) -> ObservationModel:
+        """The observation model (ValueError when the name or parameters make none)."""
+        try:
+            return model_from_parameters(self.name, dict(self.parameters))
+        except Exception as exc:  # the model's own checks: UsageError or ValueError
+            raise ValueError(f"observation model {self.name!r}: {exc}") from None
+
+    @classmethod
+    def of(
+        cls, model: ObservationModel, temperature: float, prior_exponent: float
+    ) -> ObservationFit:
+        return cls(
+            model.name, tuple(sorted(model.parameters().items())), temperature, prior_exponent
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,6 +73,10 @@ class Calibration:
     step_metres: float | None  #: the median odometry distance between them (None: no odometry)
     held_out: int  #: training frames the temperature and prior exponent were fitted on
     prior_exponent: float = 1.0  #: the likelihood divides by prior ** prior_exponent
+    #: the observation model the filter runs by default, fitted with its own T and b (from
+    #: format version 4); None: the plain HMM with ``temperature`` and ``prior_exponent``
+    #: (which are always the HMM's own fit)
+    observation: ObservationFit | None = None
 
     def __post_init__(self) -> None:
         r = self.prior.shape[0]
@@ -77,7 +113,7 @@ class TrainingInfo:
 
     @property
     def head(self) -> str:
-        """"fine-tuned" or "frozen"."""
+        """ "fine-tuned" or "frozen"."""
         return "frozen" if self.fine_tune is None else "fine-tuned"
 
 
@@ -111,7 +147,7 @@ class PlaceModel:
 
     @property
     def head(self) -> str:
-        """"fine-tuned" or "frozen" (the thesis's codes + softmax)."""
+        """ "fine-tuned" or "frozen" (the thesis's codes + softmax)."""
         return "frozen" if self.training is None else self.training.head
 
     def codes(self, tiny_images: NDArray[np.floating]) -> NDArray[np.float64]:

@@ -35,7 +35,7 @@ from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.dbn import DBN, DBNConfig, Normalizer
 from streamplace.classifier.features import ZCA
 from streamplace.classifier.finetune import FineTuneConfig
-from streamplace.classifier.model import Calibration, PlaceModel, TrainingInfo
+from streamplace.classifier.model import Calibration, ObservationFit, PlaceModel, TrainingInfo
 from streamplace.classifier.rbm import RBM, RBMConfig
 from streamplace.classifier.softmax import Softmax, SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError
@@ -53,7 +53,9 @@ FORMAT_VERSION = 4
 #: Version 4 adds a ``training`` metadata entry (JSON: ``fine_tune``, the
 #: :class:`~streamplace.classifier.finetune.FineTuneConfig` that produced the weights or null
 #: for the thesis's frozen codes; ``augment``; ``refit``; ``softmax_decay``). A file without it
-#: (every earlier version) holds a frozen-code model.
+#: (every earlier version) holds a frozen-code model. Version 4 also adds ``observation`` to
+#: the calibration entry: null (the plain HMM) or the fitted observation model's ``name``,
+#: ``parameters``, ``temperature`` and ``prior_exponent``; earlier files load with the HMM.
 
 _RBM_SHAPES = {"weights": ("V", "H"), "visible_bias": ("V",), "hidden_bias": ("H",)}
 #: The dtype of every tensor, as the safetensors header spells it.
@@ -133,6 +135,14 @@ def _calibration_metadata(cal: Calibration | None) -> dict[str, str]:
         "step_metres": cal.step_metres,
         "held_out": cal.held_out,
         "prior_exponent": cal.prior_exponent,
+        "observation": None
+        if cal.observation is None
+        else {
+            "name": cal.observation.name,
+            "parameters": dict(cal.observation.parameters),
+            "temperature": cal.observation.temperature,
+            "prior_exponent": cal.observation.prior_exponent,
+        },
     }
     return {"calibration": json.dumps(doc, sort_keys=True)}
 
@@ -282,11 +292,12 @@ def _calibration(
         raise ModelError(f"{path}: model calibration is {_kind(doc)}, expected a JSON object")
     version = int(metadata.get("format_version", FORMAT_VERSION))
     exponent = ["prior_exponent"] if version >= 3 else []  # version 2: 1, as calibrated
+    observation = ["observation"] if version >= 4 else []  # before 4: the plain HMM
     _check_keys(
         path,
         "calibration",
         doc,
-        ["held_out", "step_metres", "step_seconds", "temperature", *exponent],
+        ["held_out", "step_metres", "step_seconds", "temperature", *exponent, *observation],
     )
     values = {k: _as_float(doc[k]) for k in ("temperature", "step_seconds", *exponent)}
     metres = doc["step_metres"]
@@ -309,9 +320,35 @@ def _calibration(
             step_metres=None if metres is None else float(metres),
             held_out=held,
             prior_exponent=float(doc["prior_exponent"]) if exponent else 1.0,
+            observation=_observation(path, doc.get("observation")),
         )
     except (ValueError, ZeroDivisionError, FloatingPointError) as exc:
         raise ModelError(f"{path}: model calibration is invalid ({exc})") from None
+
+
+def _observation(path: Path, doc: object) -> ObservationFit | None:
+    """The calibration's observation entry: null, or name, parameters, T and b."""
+    if doc is None:
+        return None
+    if not isinstance(doc, dict):
+        raise ModelError(
+            f"{path}: model calibration observation is {_kind(doc)}, expected an object"
+        )
+    _check_keys(path, "observation", doc, ["name", "parameters", "prior_exponent", "temperature"])
+    name, params = doc["name"], doc["parameters"]
+    t, b = _as_float(doc["temperature"]), _as_float(doc["prior_exponent"])
+    ok = isinstance(params, dict) and all(
+        isinstance(k, str) and (v is None or _as_float(v) is not None) for k, v in params.items()
+    )
+    if not isinstance(name, str) or not ok or t is None or b is None:
+        raise ModelError(
+            f"{path}: model calibration observation needs a name, numeric parameters, T and b"
+        )
+    values = tuple(sorted((k, None if v is None else float(v)) for k, v in params.items()))
+    try:
+        return ObservationFit(name, values, t, b)
+    except ValueError as exc:
+        raise ModelError(f"{path}: model calibration observation is invalid ({exc})") from None
 
 
 def _training(path: Path, metadata: Mapping[str, str]) -> TrainingInfo:

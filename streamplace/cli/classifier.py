@@ -14,6 +14,7 @@ from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
+from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
 if TYPE_CHECKING:
     from streamplace.classifier.trainingset import TrainingSet
@@ -76,6 +77,7 @@ def run_train(
     augment: str | None = None,
     fine_tune_epochs: int | None = None,
     refit: bool = True,
+    observation: str = DEFAULT_OBSERVATION,
 ) -> int:
     """Train a place model on the labelled frames of ``logs`` and write it to ``output``.
 
@@ -113,6 +115,7 @@ def run_train(
             fine_tune=tune if fine_tune else None,
             augment=AugmentConfig(parts=parts),
             refit=refit,
+            observation=observation,
         )
 
         def said(data: TrainingSet, paths: Sequence[Path]) -> None:
@@ -153,6 +156,13 @@ def run_train(
                 f"{cal.temperature:.3g}, prior exponent {cal.prior_exponent:.3g}, "
                 f"frame interval {cal.step_seconds:.3g} s"
             )
+            if cal.observation is not None:
+                fit = cal.observation
+                shown = ", ".join(f"{k} {v:.3g}" for k, v in fit.parameters if v is not None)
+                click.echo(
+                    f"observation model {fit.name}: {shown or 'no parameters'}; temperature "
+                    f"{fit.temperature:.3g}, prior exponent {fit.prior_exponent:.3g}"
+                )
         return 0
 
     return guarded(body)
@@ -236,6 +246,14 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     help="Fine-tuning epochs at most (early stopping on held-out frames)  [default: 60]",
 )
 @click.option(
+    "--observation",
+    type=click.Choice(["hmm", "switching", "discounted", "dwell"]),
+    default=DEFAULT_OBSERVATION,
+    show_default=True,
+    help="The filter's observation model to fit on the held-out frames and store as the "
+    "replay's default (the HMM's T and b are fitted always, for replay --observation hmm).",
+)
+@click.option(
     "--refit/--no-refit",
     default=True,
     show_default=True,
@@ -264,6 +282,7 @@ def train_command(
     augment: str | None,
     fine_tune_epochs: int | None,
     refit: bool,
+    observation: str,
 ) -> None:
     """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
     setup_torch(threads)
@@ -282,6 +301,7 @@ def train_command(
             augment=augment,
             fine_tune_epochs=fine_tune_epochs,
             refit=refit,
+            observation=observation,
         )
     )
 

@@ -112,6 +112,12 @@ def run_replay_command(
         clip = Clip(
             settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
         )
+        if settings.get("observation") == "hmm":
+            from streamplace.temporal.observation import HMM
+
+            settings["observation"] = HMM()
+        elif settings.get("observation") in ("model", None):
+            settings["observation"] = None
         config = ReplayConfig(**settings)
         sinks: list[Sink] = []
         viewer: Any = nullcontext()
@@ -188,6 +194,14 @@ def run_replay_command(
     default=None,
     help="Divide the tempered posterior by the class prior to this power, 0 to 1 "
     "(default: the model's calibrated one).",
+)
+@click.option(
+    "--observation",
+    type=click.Choice(["model", "hmm"]),
+    default="model",
+    show_default=True,
+    help="The filter's observation model: the one train fitted and stored in the model "
+    "file, or the plain HMM (each frame independent evidence), with its own fitted T and b.",
 )
 @click.option(
     "--lag",

@@ -78,7 +78,9 @@ class ReplayConfig:
     batch: int = 64  # frames per DBN batch (results are the same for any batch)
     rate: float | None = None  # 1.0 = recorded speed; None = as fast as possible
     image_topic: str = IMAGE_TOPIC  # the camera topic to classify
-    observation: ObservationModel = HMM()  # noqa: RUF009 (frozen) the filter's observation model
+    # the filter's observation model; None: the one ``train`` fitted and stored in the model
+    # file (the plain HMM for files before format 4)
+    observation: ObservationModel | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.threshold <= 1.0:
@@ -104,7 +106,7 @@ class ReplayConfig:
         for key in ("batch", "rate"):  # speed only
             out.pop(key)
         out.pop("observation")
-        if not isinstance(self.observation, HMM):  # the HMM's settings are as they were
+        if self.observation is not None:  # asked for; what was used is in the results too
             out["observation_model"] = self.observation.name
             out["observation_parameters"] = self.observation.parameters()
         return out
@@ -134,6 +136,8 @@ class Likelihood(NamedTuple):
 
     temperature: float  #: T
     prior_exponent: float  #: b
+    #: the filter's observation model (:mod:`streamplace.temporal.observation`)
+    observation: ObservationModel = HMM()
 
 
 def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, Likelihood]:
@@ -170,13 +174,18 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
             relax_seconds=config.relax_seconds,
             step_metres=step_metres,
         )
-    temperature = config.temperature
-    if temperature is None:
-        temperature = cal.temperature if cal is not None else 1.0
-    exponent = config.prior_exponent
-    if exponent is None:
-        exponent = cal.prior_exponent if cal is not None else 1.0
-    return trans, Likelihood(temperature, exponent)
+    fit = cal.observation if cal is not None else None
+    obs: ObservationModel = HMM()
+    stored_t, stored_b = (cal.temperature, cal.prior_exponent) if cal is not None else (1.0, 1.0)
+    if config.observation is not None:
+        obs = config.observation
+        if fit is not None and fit.model() == obs:  # the fitted one, asked for by name
+            stored_t, stored_b = fit.temperature, fit.prior_exponent
+    elif fit is not None:
+        obs, stored_t, stored_b = fit.model(), fit.temperature, fit.prior_exponent
+    temperature = stored_t if config.temperature is None else config.temperature
+    exponent = stored_b if config.prior_exponent is None else config.prior_exponent
+    return trans, Likelihood(temperature, exponent, obs)
 
 
 def replay(
@@ -202,7 +211,7 @@ def replay(
     clip = clip or Clip()
     model = load_model(model_path)
     trans, lik_settings = transitions_for(model, config)
-    obs = config.observation
+    obs = lik_settings.observation
     expanded = None if isinstance(obs, HMM) else obs.expand(trans)
     rooms = model.labels
     index_of = {room: i for i, room in enumerate(rooms)}
@@ -216,6 +225,8 @@ def replay(
             **config.settings(),
             "temperature_used": lik_settings.temperature,
             "prior_exponent_used": lik_settings.prior_exponent,
+            "observation_model_used": obs.name,
+            "observation_parameters_used": obs.parameters(),
         },
         frames=sum(c for c in counts if c is not None) if None not in counts else None,
     )

@@ -67,6 +67,13 @@ from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray
 from streamplace.temporal.transitions import Transitions
 
+#: The observation model the filter runs by default: reliable / confused classifier modes
+#: (:class:`Switching`), which do not count a run of correlated wrong frames as independent
+#: evidence. Fitted on the held-out blocks, it was at or above the per-frame answer on 17 of
+#: 18 test drives of six procedural labs, the plain HMM on 15, at the same mean gain
+#: (README, "The Bayes filter").
+DEFAULT_OBSERVATION = "switching"
+
 #: The per-frame novelty features, in column order: tiny-image change (mean |difference|
 #: from the previous frame's tiny image, divided by 255), odometry metres and radians since
 #: the previous frame. NaN: unknown (a drive's first frame is all ``inf``: wholly new).

@@ -48,6 +48,11 @@ def trained(tmp_path_factory, log):
     return out
 
 
+@pytest.fixture(scope="module")
+def switching(trained):
+    return trained  # the default observation model is the switching one
+
+
 def test_the_default_model_is_fine_tuned_and_says_what_was_chosen(trained):
     model = load_model(trained)
     assert model.head == "fine-tuned"
@@ -173,7 +178,14 @@ def test_fine_tuning_lowers_the_training_loss_and_stops_at_its_best_epoch(log):
         clean = -np.log(p[np.arange(len(held)), y[held]]).mean()
         assert clean <= 2 * min(curve) + 1e-6
     fixed = fine_tune(
-        dbn, head, data.pixels, y, data.pixels[:0], y[:0], config, AugmentConfig(parts=()),
+        dbn,
+        head,
+        data.pixels,
+        y,
+        data.pixels[:0],
+        y[:0],
+        config,
+        AugmentConfig(parts=()),
         epochs=10,
     )
     assert fixed.epochs == 10 and fixed.held_out_loss == ()
@@ -222,3 +234,92 @@ def test_a_format_3_model_loads_as_the_thesis_head(tmp_path):
     old = Path(__file__).resolve().parents[1] / "fixtures" / "model-format3.safetensors"
     model = load_model(old)
     assert model.training is None and model.head == "frozen"
+
+
+def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observation_model(
+    tmp_path, log, trained
+):
+    from streamplace.classifier.fitting import DEFAULT_OBSERVATION
+
+    cal = load_model(trained).calibration
+    assert cal is not None
+    assert cal.held_out == 20  # blocks 20-29, 70-79 of the 120 frames (one in 5 blocks of 10)
+    assert cal.observation is not None and cal.observation.name == DEFAULT_OBSERVATION
+    out = tmp_path / "hmm.safetensors"
+    assert run_train([log], out, observation="hmm", progress=False, **FAST) == 0
+    plain = load_model(out).calibration
+    assert plain is not None and plain.observation is None
+    # the HMM's own T and b are fitted either way, the same
+    assert (plain.temperature, plain.prior_exponent) == (cal.temperature, cal.prior_exponent)
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda doc: doc.pop("observation"),
+        lambda doc: doc.update(observation="switching"),
+        lambda doc: doc.update(
+            observation={
+                "name": "kalman",
+                "parameters": {},
+                "temperature": 1.0,
+                "prior_exponent": 0.5,
+            }
+        ),
+        lambda doc: doc.update(
+            observation={
+                "name": "switching",
+                "parameters": {"stay": 2.0},
+                "temperature": 1.0,
+                "prior_exponent": 0.5,
+            }
+        ),
+        lambda doc: doc.update(
+            observation={
+                "name": "hmm",
+                "parameters": {},
+                "temperature": -1.0,
+                "prior_exponent": 0.5,
+            }
+        ),
+    ],
+)
+def test_a_bad_observation_entry_is_one_line_naming_the_file(tmp_path, switching, change):
+    model = load_model(switching)
+    tensors = model_tensors(model)
+    metadata = model_metadata(model, tensors)
+    doc = json.loads(metadata["calibration"])
+    change(doc)
+    metadata["calibration"] = json.dumps(doc)
+    metadata["digest"] = tensor_digest(tensors, metadata)
+    bad = tmp_path / "bad.safetensors"
+    bad.write_bytes(serialize(tensors, metadata))
+    with pytest.raises(ModelError, match=f"^{bad}: model ") as info:
+        load_model(bad)
+    assert "\n" not in str(info.value)
+
+
+def test_replay_runs_the_fitted_observation_model_unless_asked_for_the_hmm(switching, log):
+    from streamplace.replay import ReplayConfig, Summary, run_replay
+    from streamplace.temporal.observation import HMM
+
+    trained = switching
+    cal = load_model(trained).calibration
+    assert cal is not None
+    used = {}
+    for name, config in (("model", ReplayConfig()), ("hmm", ReplayConfig(observation=HMM()))):
+        sink = Summary()
+        seen = {}
+        sink.start = lambda info, seen=seen, sink=sink: (  # type: ignore[method-assign]
+            seen.update(info.settings),
+            Summary.start(sink, info),
+        )
+        run_replay([log], trained, config, sinks=[sink])
+        used[name] = seen
+    fitted = cal.observation
+    assert used["model"]["observation_model_used"] == (fitted.name if fitted else "hmm")
+    assert used["hmm"]["observation_model_used"] == "hmm"
+    assert used["hmm"]["temperature_used"] == cal.temperature
+    if fitted is not None:
+        assert used["model"]["temperature_used"] == fitted.temperature
+        assert used["model"]["observation_parameters_used"] == dict(fitted.parameters)
