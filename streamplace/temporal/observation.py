@@ -69,9 +69,9 @@ from streamplace.temporal.transitions import Transitions
 
 #: The observation model the filter runs by default: reliable / confused classifier modes
 #: (:class:`Switching`), which do not count a run of correlated wrong frames as independent
-#: evidence. Fitted on the held-out blocks, it was at or above the per-frame answer on 17 of
-#: 18 test drives of six procedural labs, the plain HMM on 15, at the same mean gain
-#: (README, "The Bayes filter").
+#: evidence. Fitted on the held-out blocks, it answered true room changes in 1.4 s in the
+#: median over 18 test drives of six procedural labs, the plain HMM in 2.0 s, at the same
+#: mean gain over the per-frame answer (README, "The Bayes filter").
 DEFAULT_OBSERVATION = "switching"
 
 #: The per-frame novelty features, in column order: tiny-image change (mean |difference|
