@@ -111,11 +111,18 @@ def run_demo(
         assert report.calibration is not None
         assert report.training is not None
         tuned = report.training.fine_tune
+        fit = report.calibration.observation
         if tuned is not None:
             click.echo(
                 f"    fine-tuned {tuned.max_epochs} epochs (weight decay {tuned.weight_decay:g}, "
                 f"chosen on held-out frames; frames varied by "
                 f"{', '.join(report.training.augment.parts) or 'nothing'})"
+            )
+        if fit is not None:
+            shown = ", ".join(f"{k} {v:.3g}" for k, v in fit.parameters if v is not None)
+            click.echo(
+                f"    observation model {fit.name} ({shown}; temperature {fit.temperature:.3g}, "
+                f"prior exponent {fit.prior_exponent:.3g}), fitted on the held-out frames"
             )
         click.echo(
             f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "

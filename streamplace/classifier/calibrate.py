@@ -160,7 +160,11 @@ def _fit_blocks(
     odometry = data.odometry[rows] if data.odometry.shape[0] == len(y) else None
     novelty = novelty_of_rows(data.pixels[rows], odometry, [a for a, _ in segments])
     moving = Transitions(trans.matrix, trans.prior, trans.step_seconds, step_metres=step_metres)
-    got = fit_observation_model(observation, posterior, y[rows], times_s, novelty, segments, moving)
+    # the NLL of the filtered belief, as for the HMM's T and b (the filtered accuracy
+    # instead gained on more of 18 measured drives, but lost 12 points on one)
+    got = fit_observation_model(
+        observation, posterior, y[rows], times_s, novelty, segments, moving, objective="nll"
+    )
     return ObservationFit.of(got.model, got.temperature, got.prior_exponent)
 
 
