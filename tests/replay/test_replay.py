@@ -26,6 +26,7 @@ from streamplace.logs import SequenceMeta, create_log
 from streamplace.replay import Clip, ReplayConfig, Summary, replay, run_replay
 from streamplace.replay.pipeline import transitions_for
 from streamplace.temporal import forward_backward, forward_filter, likelihood, predict
+from streamplace.temporal.observation import HMM
 
 
 def figures_of(capsys: pytest.CaptureFixture[str], *args: object, **kw: object) -> dict:
@@ -348,12 +349,13 @@ def test_filtered_lagged_and_smoothed_answers_follow_the_equations(lab) -> None:
             for i, b in zip(result.indices, result.beliefs, strict=True):
                 smoothed[int(i)] = b
 
-    config = ReplayConfig(smooth=True, lag=0.0)
+    config = ReplayConfig(smooth=True, lag=0.0, observation=HMM())  # eq. 2.7 as it is
     replay([log], model, [Keep()], config)
     trans, settings = transitions_for(load_model(model), config)
+    t, b = settings.temperature, settings.prior_exponent
     for start in (0, len(ROUTE)):
         drive_frames = frames[start : start + len(ROUTE)]
-        lik = np.array([likelihood(r.posterior, trans.prior, *settings) for r in drive_frames])
+        lik = np.array([likelihood(r.posterior, trans.prior, t, b) for r in drive_frames])
         seen = np.array([r.accepted for r in drive_frames])
         mats = np.array([trans.at(r.gap_s, r.moved_m) for r in drive_frames[1:]])
         filtered = forward_filter(lik, mats, trans.prior, seen)
@@ -368,10 +370,14 @@ def test_explicit_temperature_and_prior_exponent_override_the_models(lab) -> Non
     _, model = lab
     loaded = load_model(model)
     assert loaded.calibration is not None
-    _, stored = transitions_for(loaded, ReplayConfig())
-    assert stored == (loaded.calibration.temperature, loaded.calibration.prior_exponent)
+    _, stored = transitions_for(loaded, ReplayConfig(observation=HMM()))
+    assert stored[:2] == (loaded.calibration.temperature, loaded.calibration.prior_exponent)
+    fit = loaded.calibration.observation
+    assert fit is not None  # the default: the fitted observation model, its own T and b
+    _, default = transitions_for(loaded, ReplayConfig())
+    assert default == (fit.temperature, fit.prior_exponent, fit.model())
     _, given = transitions_for(loaded, ReplayConfig(temperature=3.0, prior_exponent=0.0))
-    assert given == (3.0, 0.0)
+    assert given[:2] == (3.0, 0.0)
     # the override changes the filter's answers, not the classifier's
     _, a = run_replay([lab[0]], model, ReplayConfig(prior_exponent=0.0, temperature=16.0))
     _, b = run_replay([lab[0]], model, ReplayConfig(prior_exponent=1.0, temperature=16.0))

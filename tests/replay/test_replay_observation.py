@@ -63,7 +63,9 @@ def test_streaming_answers_equal_the_batch_functions(lab, model) -> None:
         n_rooms = trans.n_rooms
         liks = np.array(
             [
-                likelihood(r.posterior, trans.prior, *settings) if r.accepted else np.ones(n_rooms)
+                likelihood(r.posterior, trans.prior, settings.temperature, settings.prior_exponent)
+                if r.accepted
+                else np.ones(n_rooms)
                 for r in rows
             ]
         )
