@@ -332,7 +332,7 @@ def draw_figures(
         {round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | close | {config.threshold}
     )
     names = {
-        "softmax": "softmax",
+        "softmax": "softmax" if config.fine_tune is None else "fine-tuned softmax",
         "thesis": CLASSIFIER_NAMES["thesis"],
         **{b: CLASSIFIER_NAMES.get(b, b) for b in config.baselines},
     }
