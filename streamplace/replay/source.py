@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from streamplace.errors import RecordingError, UsageError
+from streamplace.errors import RecordingError, TruncatedLogError, UsageError
 from streamplace.logs import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
@@ -77,9 +77,7 @@ def open_frames(
     topics = [image_topic, POSE_TOPIC, LABEL_TOPIC, ODOM_TOPIC]
     try:
         check_log(path)
-    except RecordingError as exc:
-        if "truncated" not in str(exc):
-            raise
+    except TruncatedLogError:
         yield from _recover(path, image_topic, topics, status)
         return
     raw = _renamed(iter_raw(path, topics), image_topic)
