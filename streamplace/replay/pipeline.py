@@ -435,9 +435,10 @@ def _classify(
     return _posterior_in_blocks(model, stacked), good, tinies, problems
 
 
-#: Rows per DBN call. Every call has exactly this many rows (zero-padded), so a frame's
-#: posterior is bit for bit the same whatever the batch it is replayed in: BLAS kernels sum
-#: in an order that depends on the matrix shape, and rounding would differ otherwise.
+#: Rows per DBN call. Every call has exactly this many rows (zero-padded), so on one machine
+#: a frame's posterior is bit for bit the same whatever the batch it is replayed in: BLAS
+#: kernels sum in an order that depends on the matrix shape, and rounding would differ
+#: otherwise. Another CPU's kernels round differently (README, "What 'same bytes' means").
 _BLOCK = 64
 
 
