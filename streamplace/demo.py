@@ -29,6 +29,7 @@ from streamplace.atomic import atomic_file
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.fitting import TrainConfig
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.replay import ReplayConfig, Summary
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.replay.summary import percent
@@ -54,7 +55,7 @@ class DemoConfig:
 
 _ROWS = (
     ("per_frame", "per frame (no threshold)"),
-    ("accepted", "with 0.55 rejection"),
+    ("accepted", f"with {REJECT_THRESHOLD} rejection"),
     ("filtered", "Bayes filter"),
     ("lagged", "1 s fixed lag"),
     ("smoothed", "smoothed (offline)"),
@@ -289,7 +290,7 @@ def _table(results: dict[str, dict[str, object]]) -> str:
             cells.append(f" {percent(acc.get(key)):>{width - 5}}")
         lines.append(f"    {label:<26}" + "".join(cells))
     accepted = "".join(f" {percent(results[n].get('acceptance')):>{width - 5}}" for n in names)
-    lines.append(f"    {'acceptance at 0.55':<26}" + accepted)
+    lines.append(f"    {f'acceptance at {REJECT_THRESHOLD}':<26}" + accepted)
     changes = []
     for n in names:
         ch = results[n].get("room_changes_per_100_frames", {})

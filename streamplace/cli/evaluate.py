@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import click
 
 from streamplace.classifier import MAX_SEED
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -61,7 +62,7 @@ def run_evaluate(
     normalizations: str = "local,zca",
     features: str = "train",
     baselines: str = _DEFAULT_BASELINES,
-    threshold: float = 0.55,
+    threshold: float = REJECT_THRESHOLD,
     lag: float = 1.0,
     seed: int = 0,
     jobs: int = 1,
@@ -184,7 +185,11 @@ def run_evaluate(
     help="Variation of the frames while fine-tuning, as for train  [default: shift,gamma,noise]",
 )
 @click.option(
-    "--threshold", type=float, default=0.55, show_default=True, help="Rejection threshold."
+    "--threshold",
+    type=float,
+    default=REJECT_THRESHOLD,
+    show_default=True,
+    help="Rejection threshold.",
 )
 @click.option("--lag", type=float, default=1.0, show_default=True, help="Fixed lag, seconds.")
 @click.option(

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.logs import IMAGE_TOPIC
@@ -164,9 +165,9 @@ def run_replay_command(
 @click.option(
     "--threshold",
     type=float,
-    default=0.55,
+    default=REJECT_THRESHOLD,
     show_default=True,
-    help="Accept a frame when its largest posterior reaches this (thesis: 0.55).",
+    help=f"Accept a frame when its largest posterior reaches this (thesis: {REJECT_THRESHOLD}).",
 )
 @click.option(
     "--transitions",
