@@ -67,8 +67,9 @@ def thumbnails(
         for text, y in ((caption, 16), (pose, height - 6)):
             (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.42, 1)
             cv2.rectangle(tile, (2, y - th - 3), (6 + tw, y + 3), (0, 0, 0), -1)
-            cv2.putText(tile, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 255, 255), 1,
-                        cv2.LINE_AA)
+            cv2.putText(
+                tile, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 255, 255), 1, cv2.LINE_AA
+            )
         tiles.append(tile)
     title = f"{seq.info.lab}/{seq.info.name} ({len(frames)} frames)"
     return title, tiles, [frames[int(k)] for k in picks]
