@@ -5,8 +5,8 @@ Each thumbnail is labelled with its frame index, room label and pose. Several fo
 given (e.g. the cloudy, night and sunny renders of one path): each becomes a block of rows,
 with the same frame indices, so conditions can be compared side by side.
 
-    PYTHONPATH=. /work/venv/bin/python tools/contact_sheet.py OUT/twin3/seq2_cloudy1 -o sheet.png
-    PYTHONPATH=. /work/venv/bin/python tools/contact_sheet.py A/seq1_cloudy1 A/seq1_night1 \\
+    PYTHONPATH=. python3 tools/contact_sheet.py OUT/twin3/seq2_cloudy1 -o sheet.png
+    PYTHONPATH=. python3 tools/contact_sheet.py A/seq1_cloudy1 A/seq1_night1 \\
         --count 12 --columns 6 --width 240 -o compare.png
 
 With ``--match-poses``, the folders after the first show, for each frame picked from the

@@ -26,7 +26,7 @@ For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test d
 
 Everything is cached under ``--out`` (models, held-out posteriors, fits, figures).
 
-    python3 tools/filter_models.py --out runs/filters \\
+    python3 tools/filter_models.py -o runs/filters \\
         demo=streamplace-demo lab5=evalset/lab5/logs
 
 A trainer is ``module:function``; ``function(train_log: Path, out: Path) -> None`` writes a
@@ -295,7 +295,15 @@ def print_tables(all_results: dict[str, dict[str, Any]], models: Sequence[str]) 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("labs", nargs="+", help="NAME=FOLDER of logs")
-    parser.add_argument("--out", type=Path, required=True, help="cache and figures folder")
+    parser.add_argument(
+        "-o",
+        "--output",
+        "--out",
+        dest="out",
+        type=Path,
+        required=True,
+        help="cache and figures folder",
+    )
     parser.add_argument("--models", default=",".join(MODELS))
     parser.add_argument("--folds", type=int, default=5)
     parser.add_argument("--block", type=int, default=10)

@@ -24,6 +24,7 @@ from pathlib import Path
 import click
 
 from streamplace.cli import run_pack
+from streamplace.cli.options import output_option
 from streamplace.cold import CONDITIONS
 from streamplace.twin.job import render_sequence, render_sequences
 
@@ -39,7 +40,7 @@ from streamplace.twin.job import render_sequence, render_sequences
 @click.option("--runs", default="1,2", show_default=True, help="Run numbers K of each.")
 @click.option("--conditions", default=",".join(CONDITIONS), show_default=True)
 @click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")
-@click.option("-o", "--out", type=click.Path(path_type=Path), required=True)
+@output_option("--out", name="out", type=click.Path(path_type=Path), required=True)
 def main(
     seed: int,
     cold: Path | None,

@@ -221,7 +221,9 @@ def shoot(args: argparse.Namespace, binary: str, tmp: Path) -> bytes:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("rrd", type=Path, help="the recording (.rrd)")
-    parser.add_argument("-o", "--out", type=Path, required=True, help="the PNG to write")
+    parser.add_argument(
+        "-o", "--output", "--out", dest="out", type=Path, required=True, help="the PNG to write"
+    )
     parser.add_argument("--size", default="1600x900", help="window size in pixels (WxH)")
     parser.add_argument("--focus", help="A:B: select frames A..B and show frame B")
     parser.add_argument("--width", type=int, help="scale the PNG down to this width")

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from streamplace.classifier.scoring import REJECT_THRESHOLD
+from streamplace.cli.options import output_option
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.logs import IMAGE_TOPIC
@@ -229,7 +230,9 @@ def run_replay_command(
 @click.option("--max-frames", type=int, help="At most this many frames in all.")
 @click.option("--image-topic", default=IMAGE_TOPIC, show_default=True, help="Camera topic.")
 @click.option("--batch", type=int, default=64, show_default=True, help="Frames per DBN batch.")
-@click.option("-o", "--out", type=click.Path(path_type=Path), help="Write a results MCAP log.")
+@output_option(
+    "--out", name="out", type=click.Path(path_type=Path), help="Write a results MCAP log."
+)
 @click.option(
     "--rrd", type=click.Path(path_type=Path), help="Write the Rerun timeline to this .rrd file."
 )

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.cli.options import output_option
 from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
 from streamplace.twin.job import RendererFactory, render_sequences, twin_renderer
@@ -90,12 +91,12 @@ def run_render(
     help="Render procedural lab twin<SEED>.",
 )
 @click.option("--condition", type=click.Choice(CONDITIONS), required=True, help="Illumination.")
-@click.option(
-    "-o",
+@output_option(
     "--out",
+    name="out",
     required=True,
     type=click.Path(path_type=Path, file_okay=False),
-    help="Root folder; the sequence goes to <out>/<lab>/seq<N>_<condition><K>.",
+    help="Root folder; the sequence goes to <output>/<lab>/seq<N>_<condition><K>.",
 )
 @click.option(
     "--sequence",

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.cli.options import output_option
 from streamplace.console import guarded
 
 
@@ -34,8 +35,11 @@ def run_view(
 
 @click.command("view")
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option(
-    "-o", "--rrd", type=click.Path(path_type=Path), help="Write the Rerun timeline to this file."
+@output_option(
+    "--rrd",
+    name="rrd",
+    type=click.Path(path_type=Path),
+    help="Write the Rerun timeline to this file.",
 )
 @click.option("--spawn", is_flag=True, help="Open a Rerun viewer and send the timeline to it.")
 @click.option(

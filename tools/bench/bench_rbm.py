@@ -12,8 +12,8 @@ Each thread count runs in its own subprocess (torch.set_num_threads is called on
 start of that process). The machine may be shared: compare the ratios, which are measured
 side by side, rather than the absolute times.
 
-    /work/venv/bin/python tools/bench/bench_rbm.py                # 2 and 1 threads
-    /work/venv/bin/python tools/bench/bench_rbm.py --threads 2 --epochs 5 --rounds 5
+    python3 tools/bench/bench_rbm.py                # 2 and 1 threads
+    python3 tools/bench/bench_rbm.py --threads 2 --epochs 5 --rounds 5
 """
 
 from __future__ import annotations

@@ -8,8 +8,8 @@ geometry pass and the shading pass. One thread: ``torch.set_num_threads(1)`` and
 ``cv2.setNumThreads(1)`` are called once at start; numpy's element-wise work is single-threaded.
 The machine may be shared, so each figure is the median over ``--passes`` passes.
 
-    PYTHONPATH=. /work/venv/bin/python tools/bench/bench_render.py
-    PYTHONPATH=. /work/venv/bin/python tools/bench/bench_render.py --frames 300 --passes 5
+    PYTHONPATH=. python3 tools/bench/bench_render.py
+    PYTHONPATH=. python3 tools/bench/bench_render.py --frames 300 --passes 5
 """
 
 from __future__ import annotations

@@ -7,8 +7,8 @@ includes closing the file: the footer and the rename). The two are interleaved, 
 pass, and each figure is the median over ``--passes`` passes (the machine may be shared).
 A results log (``--out``) is written in neither, so the ratio is Rerun's cost alone.
 
-    PYTHONPATH=. /work/venv/bin/python tools/bench/bench_viewer.py
-    PYTHONPATH=. /work/venv/bin/python tools/bench/bench_viewer.py LOG.mcap --model M --passes 5
+    PYTHONPATH=. python3 tools/bench/bench_viewer.py
+    PYTHONPATH=. python3 tools/bench/bench_viewer.py LOG.mcap --model M --passes 5
 """
 
 from __future__ import annotations

@@ -1,0 +1,95 @@
+"""Two kinds of click option shared by the commands.
+
+- :class:`OutputOption`: ``-o/--output``, every command's primary output, with the older
+  long spellings still accepted but left out of the help;
+- :class:`FieldDefault`: an option's default read from a config dataclass's field, so the
+  default has one home. The dataclass's module is imported only when the default is needed
+  (parsing the command, or its ``--help``), never when the command line is imported: the
+  config modules import torch, which the other commands must not pay for.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import click
+
+
+class OutputOption(click.Option):
+    """An option whose ``hidden_aliases`` (old spellings) parse but are not shown."""
+
+    def __init__(
+        self, param_decls: Sequence[str], *, hidden_aliases: Sequence[str] = (), **attrs: Any
+    ) -> None:
+        super().__init__(param_decls, **attrs)
+        self.hidden_aliases = tuple(hidden_aliases)
+
+    def _shown(self) -> list[str]:
+        return [opt for opt in self.opts if opt not in self.hidden_aliases]
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        opts = self.opts
+        self.opts = self._shown()
+        try:
+            return super().get_help_record(ctx)
+        finally:
+            self.opts = opts
+
+    def get_error_hint(self, ctx: click.Context | None) -> str:
+        return " / ".join(f"'{opt}'" for opt in self._shown())
+
+
+def output_option(*aliases: str, **attrs: Any) -> Callable[[Any], Any]:
+    """``-o/--output`` for a command's primary output; ``aliases`` are its old long
+    spellings (still accepted, not shown); ``attrs`` go to :func:`click.option` (give the
+    parameter's name as ``name=``)."""
+    name = attrs.pop("name", "output")
+    return click.option(
+        "-o",
+        "--output",
+        *aliases,
+        name,
+        cls=OutputOption,
+        hidden_aliases=aliases,
+        **attrs,
+    )
+
+
+class FieldDefault:
+    """The default of field ``field`` of dataclass ``module.cls``, read when first needed,
+    as ``shown`` makes it a command-line value (e.g. ``(300, 100)`` -> ``"300,100"``).
+
+    Click calls it for the value and prints ``str()`` of it in the help, so give the option
+    an explicit ``type`` (click would otherwise guess one from this object)."""
+
+    def __init__(
+        self, module: str, cls: str, field: str, shown: Callable[[Any], Any] | None = None
+    ) -> None:
+        self.module = module
+        self.cls = cls
+        self.field = field
+        self.shown = shown
+
+    def __call__(self) -> Any:
+        config = getattr(importlib.import_module(self.module), self.cls)
+        for f in dataclasses.fields(config):
+            if f.name == self.field:
+                if f.default is not dataclasses.MISSING:
+                    value = f.default
+                elif f.default_factory is not dataclasses.MISSING:
+                    value = f.default_factory()
+                else:
+                    raise TypeError(f"{self.cls}.{self.field} has no default")
+                return value if self.shown is None else self.shown(value)
+        raise AttributeError(f"{self.cls} has no field {self.field}")
+
+    def __str__(self) -> str:
+        return str(self())
+
+
+def joined(values: Sequence[object]) -> str:
+    """A tuple default as the command line writes it: ``(300, 100)`` -> ``"300,100"``."""
+    return ",".join(str(v) for v in values)
