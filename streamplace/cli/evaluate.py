@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from streamplace.classifier import MAX_SEED
-from streamplace.classifier.scoring import REJECT_THRESHOLD
+from streamplace.cli.options import FieldDefault, joined
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -49,23 +49,24 @@ def format_summary(report: EvaluateReport) -> str:
     return "\n".join(lines)
 
 
-#: Every baseline, on the codes and on the pixels.
-_DEFAULT_BASELINES = "svm-poly2,knn-l1,bagging,adaboost,pixels-1nn,pixels-logreg"
+def _default(field: str, shown: Callable[[Any], Any] | None = None) -> FieldDefault:
+    """``EvaluateConfig``'s default of ``field``, as the command line writes it."""
+    return FieldDefault("streamplace.evaluate.config", "EvaluateConfig", field, shown)
 
 
 def run_evaluate(
     logs: Sequence[Path],
     report_dir: Path,
     *,
-    epochs: str = "300,100",
-    layers: str = "256,128",
-    normalizations: str = "local,zca",
-    features: str = "train",
-    baselines: str = _DEFAULT_BASELINES,
-    threshold: float = REJECT_THRESHOLD,
-    lag: float = 1.0,
-    seed: int = 0,
-    jobs: int = 1,
+    epochs: str | None = None,
+    layers: str | None = None,
+    normalizations: str | None = None,
+    features: str | None = None,
+    baselines: str | None = None,
+    threshold: float | None = None,
+    lag: float | None = None,
+    seed: int | None = None,
+    jobs: int | None = None,
     timeline: str | None = None,
     plots: bool = True,
     models: Sequence[str] = (),
@@ -74,7 +75,8 @@ def run_evaluate(
     fine_tune: bool = True,
     augment: str | None = None,
 ) -> int:
-    """The ``evaluate`` command as a function: 0 on success, else the error's exit code."""
+    """The ``evaluate`` command as a function: 0 on success, else the error's exit code.
+    A setting left at None takes :class:`~streamplace.evaluate.EvaluateConfig`'s default."""
     from tqdm import tqdm
 
     from streamplace.classifier.augment import AugmentConfig, parse_parts
@@ -83,7 +85,10 @@ def run_evaluate(
     def body() -> int:
         if not logs:
             raise UsageError("give at least one log to evaluate")
-        chosen = () if baselines.strip() in ("", "none") else _names(baselines, "baselines")
+        chosen = None
+        if baselines is not None:
+            none = baselines.strip() in ("", "none")
+            chosen = () if none else _names(baselines, "baselines")
         given = []
         for item in models:
             log, sep, model = item.partition("=")
@@ -96,21 +101,29 @@ def run_evaluate(
             parts = AugmentConfig().parts if augment is None else parse_parts(augment)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+        settings: dict[str, Any] = {
+            "threshold": threshold,
+            "lag": lag,
+            "seed": seed,
+            "jobs": jobs,
+            "timeline": timeline,
+            "conditions": _names(conditions, "conditions") if conditions else None,
+        }
+        if epochs is not None:
+            settings["epochs"] = _sizes(epochs, "epochs")
+        if layers is not None:
+            settings["layers"] = _sizes(layers, "layers")
+        if normalizations is not None:
+            settings["normalizations"] = _names(normalizations, "normalizations")
+        if features is not None:
+            settings["features"] = _names(features, "features")
+        if chosen is not None:
+            settings["baselines"] = chosen
         config = EvaluateConfig(
             fine_tune=EvaluateConfig().fine_tune if fine_tune else None,
             augment=AugmentConfig(parts=parts),
-            epochs=_sizes(epochs, "epochs"),
-            layers=_sizes(layers, "layers"),
-            normalizations=_names(normalizations, "normalizations"),  # type: ignore[arg-type]
-            features=_names(features, "features"),  # type: ignore[arg-type]
-            baselines=chosen,
-            threshold=threshold,
-            lag=lag,
-            seed=seed,
-            jobs=jobs,
-            timeline=timeline,
             plots=plots,
-            conditions=_names(conditions, "conditions") if conditions else None,
+            **{k: v for k, v in settings.items() if v is not None},
         )
         show = sys.stderr.isatty() if progress is None else progress
 
@@ -149,25 +162,38 @@ def run_evaluate(
     help="The report folder (made if missing; its cache/ makes a rerun resume).",
 )
 @click.option(
-    "--epochs", default="300,100", show_default=True, help="CD epochs per layer (thesis)."
+    "--epochs",
+    type=str,
+    default=_default("epochs", joined),
+    show_default=True,
+    help="CD epochs per layer (thesis).",
 )
-@click.option("--layers", default="256,128", show_default=True, help="Hidden layer sizes.")
+@click.option(
+    "--layers",
+    type=str,
+    default=_default("layers", joined),
+    show_default=True,
+    help="Hidden layer sizes.",
+)
 @click.option(
     "--normalizations",
-    default="local,zca",
+    type=str,
+    default=_default("normalizations", joined),
     show_default=True,
     help="local (Table 5.2), zca (Table 5.1), or both.",
 )
 @click.option(
     "--features",
-    default="train",
+    type=str,
+    default=_default("features", joined),
     show_default=True,
     help="train: DBN features from the training run only; all: from every run of the lab "
     "(transductive); train,all: both, and the report says what it changes.",
 )
 @click.option(
     "--baselines",
-    default=_DEFAULT_BASELINES,
+    type=str,
+    default=_default("baselines", joined),
     show_default=True,
     help="Baselines on the same codes and on the tiny images (pixels-*), or none.",
 )
@@ -187,22 +213,24 @@ def run_evaluate(
 @click.option(
     "--threshold",
     type=float,
-    default=REJECT_THRESHOLD,
+    default=_default("threshold"),
     show_default=True,
     help="Rejection threshold.",
 )
-@click.option("--lag", type=float, default=1.0, show_default=True, help="Fixed lag, seconds.")
+@click.option(
+    "--lag", type=float, default=_default("lag"), show_default=True, help="Fixed lag, seconds."
+)
 @click.option(
     "--seed",
     type=click.IntRange(0, MAX_SEED),
-    default=0,
+    default=_default("seed"),
     show_default=True,
     help="Seed of all training.",
 )
 @click.option(
     "--jobs",
     type=int,
-    default=1,
+    default=_default("jobs"),
     show_default=True,
     help="Worker processes (one torch thread each); the figures do not depend on it.",
 )

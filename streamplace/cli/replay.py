@@ -11,15 +11,20 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from streamplace.classifier.scoring import REJECT_THRESHOLD
-from streamplace.cli.options import output_option
+from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
-from streamplace.logs import IMAGE_TOPIC
 
 if TYPE_CHECKING:
     from tqdm import tqdm
 
     from streamplace.replay import Clip, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+
+
+def _default(field: str) -> FieldDefault:
+    """``ReplayConfig``'s default of ``field``."""
+    return FieldDefault("streamplace.replay", "ReplayConfig", field)
+
 
 _STREAMS = (
     ("per_frame", "per frame"),
@@ -166,21 +171,21 @@ def run_replay_command(
 @click.option(
     "--threshold",
     type=float,
-    default=REJECT_THRESHOLD,
+    default=_default("threshold"),
     show_default=True,
     help=f"Accept a frame when its largest posterior reaches this (thesis: {REJECT_THRESHOLD}).",
 )
 @click.option(
     "--transitions",
     type=click.Choice(["learned", "stay"]),
-    default="learned",
+    default=_default("transitions"),
     show_default=True,
     help="Room transitions learned by train, or a uniform stay.",
 )
 @click.option(
     "--stay",
     type=float,
-    default=0.95,
+    default=_default("stay"),
     show_default=True,
     help="Probability of staying in the room per frame, for --transitions stay.",
 )
@@ -208,7 +213,7 @@ def run_replay_command(
 @click.option(
     "--lag",
     type=float,
-    default=1.0,
+    default=_default("lag"),
     show_default=True,
     help="Fixed-lag smoother: seconds of later frames each decision waits for.",
 )
@@ -228,8 +233,16 @@ def run_replay_command(
 @click.option("--start", type=float, help="Seconds from each log's first frame to start at.")
 @click.option("--end", type=float, help="Seconds from each log's first frame to stop at.")
 @click.option("--max-frames", type=int, help="At most this many frames in all.")
-@click.option("--image-topic", default=IMAGE_TOPIC, show_default=True, help="Camera topic.")
-@click.option("--batch", type=int, default=64, show_default=True, help="Frames per DBN batch.")
+@click.option(
+    "--image-topic",
+    type=str,
+    default=_default("image_topic"),
+    show_default=True,
+    help="Camera topic.",
+)
+@click.option(
+    "--batch", type=int, default=_default("batch"), show_default=True, help="Frames per DBN batch."
+)
 @output_option(
     "--out", name="out", type=click.Path(path_type=Path), help="Write a results MCAP log."
 )

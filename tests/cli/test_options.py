@@ -56,3 +56,24 @@ def test_a_missing_output_names_the_one_spelling() -> None:
     result = CliRunner().invoke(main, ["render", "--condition", "cloudy"])
     assert result.exit_code == 2
     assert "Missing option '-o' / '--output'." in result.output
+
+
+def test_replay_defaults_are_replay_configs() -> None:
+    from streamplace.replay import ReplayConfig
+
+    ctx = main.commands["replay"].make_context("replay", ["x.mcap", "--model", "m"])
+    config = ReplayConfig()
+    for name in ("threshold", "transitions", "stay", "lag", "batch", "image_topic", "odometry"):
+        assert ctx.params[name] == getattr(config, name), name
+
+
+def test_evaluate_defaults_are_evaluate_configs() -> None:
+    from streamplace.evaluate import EvaluateConfig
+
+    ctx = main.commands["evaluate"].make_context("evaluate", ["x.mcap", "-o", "r"])
+    config = EvaluateConfig()
+    for name in ("epochs", "layers", "normalizations", "features", "baselines"):
+        assert ctx.params[name] == ",".join(map(str, getattr(config, name))), name
+    for name in ("threshold", "lag", "seed", "jobs"):
+        assert ctx.params[name] == getattr(config, name), name
+    assert ctx.params["fine_tune"] == (config.fine_tune is not None)
