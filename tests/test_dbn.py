@@ -24,6 +24,7 @@ def sigmoid(z):
     return 1.0 / (1.0 + np.exp(-z))
 
 
+@pytest.mark.slow
 def test_second_layer_is_trained_on_first_layer_probabilities():
     x = images()
     dbn, errors = train_dbn(x, SMALL)
@@ -66,6 +67,7 @@ def test_code_is_top_layer_real_valued_probabilities():
     assert len(np.unique(code)) > 100  # probabilities, not binary samples
 
 
+@pytest.mark.slow
 def test_frame_alone_gets_the_code_it_gets_in_a_batch():
     x = images(50)
     for normalization in ("local", "zca"):
@@ -85,6 +87,7 @@ def test_same_seed_same_weights_other_seed_other_weights():
         assert not torch.equal(ra.weights, rc.weights)
 
 
+@pytest.mark.slow
 def test_zca_normalizer_whitens_locally_normalized_images():
     x = images(400, seed=3)
     norm = Normalizer.fit(x, "zca", epsilon=0.1)

@@ -6,12 +6,14 @@ import json
 from pathlib import Path
 
 import cv2
+import pytest
 
 from streamplace.classifier.modelfile import load_model
 from streamplace.demo import DemoConfig, run_demo
 from streamplace.logs import iter_frames
 
 
+@pytest.mark.slow
 def test_demo_end_to_end(tmp_path: Path, capsys) -> None:
     config = DemoConfig(every=25, epochs=(3, 2), test_runs=((1, "night", 2), (1, "sunny", 2)))
     assert run_demo(tmp_path, config, progress=False) == 0

@@ -161,6 +161,7 @@ def test_zca_epsilon_shrinks_low_variance_directions():
     assert strong < 0.7 * weak
 
 
+@pytest.mark.slow
 def test_zca_row_alone_equals_row_in_batch():
     x = _correlated(300, 768, 3)
     zca = ZCA.fit(x)

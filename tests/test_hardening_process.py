@@ -82,6 +82,7 @@ def temporaries(folder: Path) -> list[Path]:
     ("signum", "code", "word"),
     [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGHUP, 129, "SIGHUP"), (signal.SIGINT, 130, "")],
 )
+@pytest.mark.slow
 def test_signal_mid_pack_leaves_target_and_no_temporary(
     small_sequence: Path, tmp_path: Path, signum: int, code: int, word: str
 ) -> None:
@@ -102,6 +103,7 @@ def test_signal_mid_pack_leaves_target_and_no_temporary(
     assert len(lines) == 1 and lines[0].startswith("streamplace: ") and word in lines[0], err
 
 
+@pytest.mark.slow
 def test_sigterm_mid_render_leaves_target_and_no_temporary(tmp_path: Path) -> None:
     """Defect: SIGTERM left render's partial folders behind."""
     seq = write_sequence(
@@ -124,6 +126,7 @@ def test_sigterm_mid_render_leaves_target_and_no_temporary(tmp_path: Path) -> No
     assert "SIGTERM" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_two_packs_to_one_output(small_sequence: Path, tmp_path: Path) -> None:
     """Defect: two pack runs to the same output both exited 0, the later replacing the
     other. Now exactly one succeeds and the other says why."""
@@ -164,6 +167,7 @@ def test_output_appearing_during_pack_is_not_replaced(
     assert temporaries(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_two_renders_to_one_output(tmp_path: Path) -> None:
     """Defect: two render runs to one output both succeeded, one replacing the other."""
     seq = write_sequence(
@@ -259,6 +263,7 @@ INTERRUPTED_IMPORT = textwrap.dedent(
     ("module", "args"),
     [("cv2", ["info", "x.mcap"]), ("torch", ["train", "x.mcap", "-o", "m.safetensors"])],
 )
+@pytest.mark.slow
 def test_ctrl_c_during_imports_exits_130_quietly(
     tmp_path: Path, module: str, args: list[str]
 ) -> None:

@@ -58,6 +58,7 @@ def test_rooms_of_different_labs_are_not_merged(tmp_path: Path, capsys) -> None:
     assert {s.split("/")[0] for s in merged.sequences} == {"twin3", "twin5"}
 
 
+@pytest.mark.slow
 def test_merge_labs_flag(tmp_path: Path) -> None:
     a = log_of(tmp_path, "twin3")
     b = log_of(tmp_path, "twin5", ("CR-A", "KT-A"))
@@ -80,6 +81,7 @@ def test_the_same_log_twice_is_read_once_with_a_word(tmp_path: Path) -> None:
     assert data.pixels.shape[0] == 12
 
 
+@pytest.mark.slow
 def test_the_same_log_twice_on_the_command_line(tmp_path: Path, capsys) -> None:
     a = log_of(tmp_path, "twin3")
     assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
@@ -226,6 +228,7 @@ def test_filters_huge_scale_is_an_option_error(model_file: Path, tmp_path: Path)
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_warnings_do_not_leak_out_of_a_command(tmp_path: Path) -> None:
     a = log_of(tmp_path, "twin3")
     with warnings.catch_warnings(record=True) as caught:

@@ -98,6 +98,7 @@ def test_decide_rejects_below_threshold() -> None:
 
 
 @pytest.mark.parametrize("normalization", ["local", "zca"])
+@pytest.mark.slow
 def test_round_trip_gives_identical_posteriors(
     tmp_path: Path, normalization: Normalization
 ) -> None:
@@ -114,6 +115,7 @@ def test_round_trip_gives_identical_posteriors(
     assert not [p for p in tmp_path.iterdir() if p.name != "m.safetensors"]  # no temp left
 
 
+@pytest.mark.slow
 def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path: Path) -> None:
     x, y = dataset(120, seed=3)
     a, _ = fit_place_model(x, y, small(seed=4))
@@ -325,6 +327,7 @@ def test_config_of_wrong_type_or_range_is_refused(
         (True, "normalization.matrix"),
     ],
 )
+@pytest.mark.slow
 def test_non_finite_tensors_are_refused_wherever_they_are(
     tmp_path: Path, trained: Trained, trained_zca: PlaceModel, zca: bool, name: str
 ) -> None:

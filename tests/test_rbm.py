@@ -118,6 +118,7 @@ def test_same_seed_same_bits_other_seed_other_weights():
     assert not torch.equal(a.weights, c.weights)
 
 
+@pytest.mark.slow
 def test_gaussian_rbm_learns_structured_data():
     data = _low_rank(2000, 64, 6, seed=3)
     cfg = RBMConfig(
@@ -224,6 +225,7 @@ def test_a_single_row_agrees_with_the_same_row_in_a_batch():
 
 
 @pytest.mark.parametrize("kernels", ["SSE4_2", "AVX2"])
+@pytest.mark.slow
 def test_a_single_row_agrees_with_a_batch_with_other_cpus_kernels(kernels: str):
     """MKL's kernels for another instruction set (``MKL_ENABLE_INSTRUCTIONS``), as on a CPU
     without this one's: the row alone and the batch then differ in their last bits, within
@@ -416,6 +418,7 @@ def _train_chapter3(out: str) -> None:
     )
 
 
+@pytest.mark.slow
 def test_chapter3_whitened_patches_give_localized_oriented_filters(tmp_path):
     """Thesis §3.4 / fig. 3.16-3.18: a Gaussian-Bernoulli RBM on ZCA-whitened 16x16 patches.
 

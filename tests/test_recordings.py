@@ -74,6 +74,7 @@ def without_digest(doc: dict[str, object]) -> dict[str, object]:
 
 
 @pytest.mark.parametrize("name", sorted(CLIPS))
+@pytest.mark.slow
 def test_rendering_the_clip_again_agrees_with_the_committed_clip(name: str, tmp_path: Path) -> None:
     """On any machine: the same frames, times, labels and topics, and pixels within the
     tolerance (the JPEG bytes are the same only on a machine like the one that made it)."""
@@ -85,6 +86,7 @@ def test_rendering_the_clip_again_agrees_with_the_committed_clip(name: str, tmp_
 
 
 @pytest.mark.parametrize("name", sorted(CLIPS))
+@pytest.mark.slow
 def test_rendering_the_clip_twice_on_one_machine_gives_the_same_bytes(
     name: str, tmp_path: Path
 ) -> None:
@@ -99,6 +101,7 @@ def test_rendering_the_clip_twice_on_one_machine_gives_the_same_bytes(
 
 
 @pytest.mark.parametrize("name", sorted(CLIPS))
+@pytest.mark.slow
 def test_rendering_with_another_cpus_kernels_agrees_within_the_tolerance(
     name: str, tmp_path: Path
 ) -> None:
@@ -151,6 +154,7 @@ def test_regression_clip_replays_as_its_golden(golden: Path, capsys) -> None:
     assert code == 0, capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_regression_clips_replay_as_their_goldens_with_another_cpus_kernels() -> None:
     """The goldens hold across machines: their posteriors are pinned to 6 decimals and
     compared within ``POSTERIOR_TOLERANCE``, which the last-bit differences of another CPU's

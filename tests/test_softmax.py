@@ -17,6 +17,7 @@ def clusters(n: int, d: int, r: int, seed: int, spread: float = 0.35):
     return x, y
 
 
+@pytest.mark.slow
 def test_learns_separable_classes_and_generalizes():
     x, y = clusters(1200, 32, 5, seed=1)
     model = fit_softmax(x[:800], y[:800], 5)
@@ -46,6 +47,7 @@ def test_optimum_has_zero_gradient_of_eq_2_27():
     assert np.abs(w).max() > 0.1
 
 
+@pytest.mark.slow
 def test_weight_decay_shrinks_the_weights():
     x, y = clusters(500, 16, 3, seed=3)
     small = fit_softmax(x, y, 3, SoftmaxConfig(weight_decay=1e-4))
@@ -53,6 +55,7 @@ def test_weight_decay_shrinks_the_weights():
     assert float(large.weights.norm()) < 0.5 * float(small.weights.norm())
 
 
+@pytest.mark.slow
 def test_deterministic_bits():
     x, y = clusters(500, 16, 3, seed=4, spread=0.7)
     a = fit_softmax(x, y, 3)
@@ -61,6 +64,7 @@ def test_deterministic_bits():
     assert torch.equal(a.bias, b.bias)
 
 
+@pytest.mark.slow
 def test_frame_alone_equals_frame_in_batch():
     x, y = clusters(300, 16, 3, seed=5)
     model = fit_softmax(x, y, 3)
@@ -70,6 +74,7 @@ def test_frame_alone_equals_frame_in_batch():
         np.testing.assert_allclose(alone[0], batch[i], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_class_without_examples_stays_finite_and_unlikely():
     x, y = clusters(300, 8, 3, seed=6)
     model = fit_softmax(x, y, 4)  # class 3 never appears

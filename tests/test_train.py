@@ -88,6 +88,7 @@ def test_reads_tiny_images_of_labelled_frames_and_counts_the_rest(log):
     assert data.pixels.min() >= 0 and data.pixels.max() <= 255
 
 
+@pytest.mark.slow
 def test_train_writes_a_model_that_loads_and_classifies(tmp_path, log, capsys):
     out = tmp_path / "model.safetensors"
     assert run_train([log], out, seed=3, progress=False, **FAST) == 0
@@ -103,6 +104,7 @@ def test_train_writes_a_model_that_loads_and_classifies(tmp_path, log, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name != "model.safetensors"]
 
 
+@pytest.mark.slow
 def test_same_seed_same_model_bytes(tmp_path, log):
     a, b = tmp_path / "a.safetensors", tmp_path / "b.safetensors"
     assert run_train([log], a, normalization="zca", progress=False, **FAST) == 0
@@ -121,6 +123,7 @@ def test_refuses_existing_output_unless_forced(tmp_path, log, capsys):
     load_model(out)
 
 
+@pytest.mark.slow
 def test_cli_trains_and_draws_filters(tmp_path, log):
     out = tmp_path / "m.safetensors"
     runner = CliRunner()

@@ -20,6 +20,7 @@ def images(n: int = 8, seed: int = 0) -> torch.Tensor:
     parts=st.lists(st.sampled_from(PARTS), unique=True),
     seed=st.integers(0, 2**32 - 1),
 )
+@pytest.mark.slow
 def test_every_combination_stays_a_tiny_image_and_leaves_its_input(parts, seed):
     x = images()
     before = x.clone()

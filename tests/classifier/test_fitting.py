@@ -53,6 +53,7 @@ def switching(trained):
     return trained  # the default observation model is the switching one
 
 
+@pytest.mark.slow
 def test_the_default_model_is_fine_tuned_and_says_what_was_chosen(trained):
     model = load_model(trained)
     assert model.head == "fine-tuned"
@@ -66,6 +67,7 @@ def test_the_default_model_is_fine_tuned_and_says_what_was_chosen(trained):
     assert model.calibration is not None and model.calibration.held_out > 0
 
 
+@pytest.mark.slow
 def test_fine_tuning_is_deterministic(tmp_path, log, trained):
     again = tmp_path / "again.safetensors"
     assert run_train([log], again, progress=False, **FAST) == 0
@@ -75,6 +77,7 @@ def test_fine_tuning_is_deterministic(tmp_path, log, trained):
     assert other.read_bytes() != trained.read_bytes()
 
 
+@pytest.mark.slow
 def test_frozen_mode_is_the_thesis_protocol(tmp_path, log):
     out = tmp_path / "frozen.safetensors"
     thesis = {k: v for k, v in FAST.items() if k != "fine_tune_epochs"}
@@ -86,6 +89,7 @@ def test_frozen_mode_is_the_thesis_protocol(tmp_path, log):
     assert model.softmax_config.weight_decay == model.training.softmax_decay
 
 
+@pytest.mark.slow
 def test_augment_none_trains_on_the_frames_as_they_are(tmp_path, log, trained):
     out = tmp_path / "plain.safetensors"
     assert run_train([log], out, augment="none", progress=False, **FAST) == 0
@@ -94,6 +98,7 @@ def test_augment_none_trains_on_the_frames_as_they_are(tmp_path, log, trained):
     assert out.read_bytes() != trained.read_bytes()
 
 
+@pytest.mark.slow
 def test_no_refit_keeps_the_model_the_held_out_frames_judged(tmp_path, log):
     out = tmp_path / "norefit.safetensors"
     assert run_train([log], out, refit=False, progress=False, **FAST) == 0
@@ -130,6 +135,7 @@ def _objective(weights, bias, x, y, decay):
 
 
 @pytest.mark.parametrize("decay", SOFTMAX_DECAYS)
+@pytest.mark.slow
 def test_the_softmax_head_reaches_the_optimum_scikit_learn_finds(log, decay):
     data = read_training_set([log])
     dbn, _ = train_dbn(data.pixels, DBNConfig(layers=(16, 8), epochs=(2, 2)))
@@ -153,6 +159,7 @@ def test_the_softmax_head_reaches_the_optimum_scikit_learn_finds(log, decay):
     assert mine == pytest.approx(theirs, abs=1e-5)
 
 
+@pytest.mark.slow
 def test_fine_tuning_lowers_the_training_loss_and_stops_at_its_best_epoch(log):
     data = read_training_set([log])
     dbn, _ = train_dbn(data.pixels, DBNConfig(layers=(16, 8), epochs=(2, 2)))
@@ -195,6 +202,7 @@ def test_fine_tuning_lowers_the_training_loss_and_stops_at_its_best_epoch(log):
     assert nll(after) < nll(before)
 
 
+@pytest.mark.slow
 def test_the_model_file_round_trips_the_training_record(tmp_path, trained):
     model = load_model(trained)
     again = tmp_path / "again.safetensors"
@@ -204,6 +212,7 @@ def test_the_model_file_round_trips_the_training_record(tmp_path, trained):
     assert model_bytes(back) == trained.read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "change",
     [
@@ -236,6 +245,7 @@ def test_a_format_3_model_loads_as_the_thesis_head(tmp_path):
     assert model.training is None and model.head == "frozen"
 
 
+@pytest.mark.slow
 def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observation_model(
     tmp_path, log, trained
 ):
@@ -253,6 +263,7 @@ def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observatio
     assert (plain.temperature, plain.prior_exponent) == (cal.temperature, cal.prior_exponent)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "change",
     [
@@ -299,6 +310,7 @@ def test_a_bad_observation_entry_is_one_line_naming_the_file(tmp_path, switching
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_replay_runs_the_fitted_observation_model_unless_asked_for_the_hmm(switching, log):
     from streamplace.replay import ReplayConfig, Summary, run_replay
     from streamplace.temporal.observation import HMM

@@ -14,6 +14,8 @@ from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.cli import run_check
 from streamplace.logs import SequenceMeta, create_log
 
+pytestmark = pytest.mark.slow  # each test replays the lab and writes its golden
+
 
 @pytest.fixture
 def golden(lab, tmp_path, capsys) -> Path:

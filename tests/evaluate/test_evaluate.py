@@ -60,6 +60,7 @@ def test_protocol_trains_on_each_conditions_first_run(lab_logs) -> None:
         assert {t.key for t in column.tests} == {r.key for r in runs} - {column.train.key}
 
 
+@pytest.mark.slow
 def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
     report = evaluate(lab_logs, out, replace(FAST, plots=True))
@@ -139,6 +140,7 @@ def test_interrupted_evaluate_resumes_without_retraining(lab_logs, tmp_path) -> 
     assert again.table == resumed.table
 
 
+@pytest.mark.slow
 def test_a_changed_setting_is_not_served_from_the_cache(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
     evaluate(lab_logs, out, FAST)
@@ -153,6 +155,7 @@ def _figures(report) -> tuple[object, list[dict]]:
     return report.table, [{k: v for k, v in r.items() if k not in drop} for r in report.records]
 
 
+@pytest.mark.slow
 def test_two_jobs_give_the_same_results_as_one(lab_logs, tmp_path) -> None:
     one = evaluate(lab_logs, tmp_path / "one", FAST)
     two = evaluate(lab_logs, tmp_path / "two", replace(FAST, jobs=2))
@@ -160,6 +163,7 @@ def test_two_jobs_give_the_same_results_as_one(lab_logs, tmp_path) -> None:
     assert _figures(one) == _figures(two)
 
 
+@pytest.mark.slow
 def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
     model = tmp_path / "model.safetensors"
     train_model([lab_logs[0]], model, FAST.train_config("local"))
@@ -179,6 +183,7 @@ def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
         evaluate(lab_logs, tmp_path / "r3", FAST, trained=[TrainedModel(lab_logs[1], model)])
 
 
+@pytest.mark.slow
 def test_a_run_inside_a_shared_log_trains_as_train_does(lab_logs, tmp_path) -> None:
     """A run that shares its log with others is trained by the protocol's own path; on a
     run alone in its log, that path gives the bytes `streamplace train` gives."""
@@ -197,6 +202,7 @@ def test_a_run_inside_a_shared_log_trains_as_train_does(lab_logs, tmp_path) -> N
     assert split.table == whole.table
 
 
+@pytest.mark.slow
 def test_transductive_features_are_labelled_and_compared(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
     report = evaluate(lab_logs, out, replace(FAST, features=("train", "all")))
@@ -261,6 +267,7 @@ def test_config_refuses_nonsense() -> None:
         EvaluateConfig(epochs=(3,))
 
 
+@pytest.mark.slow
 def test_the_demos_call_trains_nothing(lab_logs, tmp_path) -> None:
     """The demo trains its model first, then evaluates its condition with it."""
     model = tmp_path / "model.safetensors"
@@ -275,6 +282,7 @@ def test_the_demos_call_trains_nothing(lab_logs, tmp_path) -> None:
         evaluate(lab_logs, tmp_path / "r", replace(FAST, conditions=("sunny",)))
 
 
+@pytest.mark.slow
 def test_ctrl_c_in_the_command_keeps_finished_trainings(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
     args = ["--epochs", "150,50", "--layers", "32,16", "--normalizations", "local"]

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from fuzzkit import outcome, scratch
 from hypothesis import given
 from hypothesis import strategies as st
@@ -77,6 +78,7 @@ def test_places_arbitrary_bytes(data: bytes) -> None:
 
 
 @given(places_lines, separators, st.sampled_from(["utf-8", "latin-1"]))
+@pytest.mark.slow
 def test_places_built_lines(lines: list[str], sep: str, encoding: str) -> None:
     check_places(sep.join(lines).encode(encoding, "replace"))
 
@@ -102,5 +104,6 @@ def test_odometry_arbitrary_bytes(data: bytes) -> None:
 
 
 @given(st.lists(odom_fields, max_size=8), separators)
+@pytest.mark.slow
 def test_odometry_built_lines(rows: list[list[str]], sep: str) -> None:
     check_odometry(sep.join(" ".join(r) for r in rows).encode("utf-8", "surrogatepass"))

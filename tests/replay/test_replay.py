@@ -54,6 +54,7 @@ def test_every_frame_is_answered_and_scored(lab, capsys) -> None:
     assert confusion.shape == (len(ROOMS) + 1, len(ROOMS) + 1)
 
 
+@pytest.mark.slow
 def test_batched_and_frame_by_frame_replays_are_identical(lab, tmp_path, capsys) -> None:
     log, model = lab
     a = figures_of(capsys, [log], model, smooth=True, batch=1, out=tmp_path / "a.mcap")

@@ -231,6 +231,7 @@ def test_a_repeated_view_adds_little_evidence():
 GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0)}
 
 
+@pytest.mark.slow
 def test_fit_finds_a_model_no_worse_than_the_hmm_on_its_objective():
     rng = np.random.default_rng(0)
     truth = np.repeat(rng.integers(0, 3, 12), 15)

@@ -30,6 +30,7 @@ SETTINGS = settings(max_examples=80, deadline=None)
 
 @SETTINGS
 @given(hmm_case())
+@pytest.mark.slow
 def test_against_brute_force(case):
     liks, matrices, prior, observed = case
     assume(prefixes_possible(liks, matrices, prior, observed))

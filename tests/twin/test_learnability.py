@@ -66,6 +66,7 @@ def baseline() -> KNeighborsClassifier:
         (4, "night", 0.50, 0.70),  # measured 0.58
     ],
 )
+@pytest.mark.slow
 def test_nearest_neighbour_is_above_chance_and_below_perfect(
     baseline: KNeighborsClassifier, number: int, condition: str, low: float, high: float
 ) -> None:

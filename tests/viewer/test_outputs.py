@@ -62,6 +62,7 @@ def replay_with(vlab: tuple[Path, Path], tmp_path: Path, **kw: object) -> int:
         ("exists.rrd", "output exists; pass --force"),
     ],
 )
+@pytest.mark.slow
 def test_an_unwritable_rrd_is_refused_before_the_first_frame(
     vlab, tmp_path: Path, capsys, no_replay, target: str, message: str
 ) -> None:

@@ -48,6 +48,7 @@ def marked(mark: str) -> list[psutil.Process]:
 
 
 @pytest.mark.skipif(not VULKAN, reason="needs a Vulkan driver (apt: mesa-vulkan-drivers)")
+@pytest.mark.slow
 def test_the_viewer_renders_the_recording(replayed, tmp_path: Path) -> None:
     from PIL import Image
 
@@ -65,6 +66,7 @@ def test_the_viewer_renders_the_recording(replayed, tmp_path: Path) -> None:
 
 
 @pytest.mark.skipif(not VULKAN, reason="needs a Vulkan driver (apt: mesa-vulkan-drivers)")
+@pytest.mark.slow
 def test_a_viewer_that_does_not_settle_in_time_is_one_line_and_leaves_nothing(
     replayed, tmp_path: Path
 ) -> None:
@@ -82,6 +84,7 @@ def test_a_missing_recording_is_one_line(tmp_path: Path) -> None:
     assert done.stderr.strip() == f"screenshot: {tmp_path / 'none.rrd'}: no such recording"
 
 
+@pytest.mark.slow
 def test_a_recording_not_made_by_streamplace_is_one_line(tmp_path: Path) -> None:
     import rerun as rr
 

@@ -152,6 +152,7 @@ def test_events_mark_skipped_frames_gaps_and_rejections(
     assert replayed[2]["skipped"] == 1
 
 
+@pytest.mark.slow
 def test_view_rebuilds_the_same_recording_from_the_results(
     rec: Recording, replayed: tuple[Path, Path, dict[str, object]], tmp_path: Path, capsys
 ) -> None:

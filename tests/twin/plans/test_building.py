@@ -220,6 +220,7 @@ def test_other_runs_follow_the_real_path(cold_samples: Path) -> None:
         assert room.mean() > 0.995
 
 
+@pytest.mark.slow
 def test_nearest_neighbour_across_drives_and_light(cold_samples: Path) -> None:
     """Train on the twin of Saarbruecken seq3 under cloudy light, test on seq4 at night, on
     the rooms both visit: well above always answering the corridor, well below perfect.

@@ -62,6 +62,7 @@ def test_same_seed_same_bytes(scene: Scene) -> None:
         assert encode_jpeg(a.render(pose, 0.4)) == encode_jpeg(b.render(pose, 0.4))
 
 
+@pytest.mark.slow
 def test_conditions_change_appearance_not_geometry(scene: Scene) -> None:
     views = {c: Renderer(scene, c, 3) for c in ("cloudy", "night", "sunny")}
     means = {c: 0.0 for c in views}
