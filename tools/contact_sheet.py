@@ -5,8 +5,8 @@ Each thumbnail is labelled with its frame index, room label and pose. Several fo
 given (e.g. the cloudy, night and sunny renders of one path): each becomes a block of rows,
 with the same frame indices, so conditions can be compared side by side.
 
-    PYTHONPATH=. /work/venv/bin/python tools/contact_sheet.py OUT/twin3/seq2_cloudy1 -o sheet.png
-    PYTHONPATH=. /work/venv/bin/python tools/contact_sheet.py A/seq1_cloudy1 A/seq1_night1 \\
+    PYTHONPATH=. python3 tools/contact_sheet.py OUT/twin3/seq2_cloudy1 -o sheet.png
+    PYTHONPATH=. python3 tools/contact_sheet.py A/seq1_cloudy1 A/seq1_night1 \\
         --count 12 --columns 6 --width 240 -o compare.png
 
 With ``--match-poses``, the folders after the first show, for each frame picked from the
@@ -67,8 +67,9 @@ def thumbnails(
         for text, y in ((caption, 16), (pose, height - 6)):
             (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, 0.42, 1)
             cv2.rectangle(tile, (2, y - th - 3), (6 + tw, y + 3), (0, 0, 0), -1)
-            cv2.putText(tile, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 255, 255), 1,
-                        cv2.LINE_AA)
+            cv2.putText(
+                tile, text, (4, y), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (0, 255, 255), 1, cv2.LINE_AA
+            )
         tiles.append(tile)
     title = f"{seq.info.lab}/{seq.info.name} ({len(frames)} frames)"
     return title, tiles, [frames[int(k)] for k in picks]
