@@ -225,12 +225,18 @@ def test_the_model_file_round_trips_the_training_record(tmp_path, trained):
     ],
 )
 def test_a_bad_training_record_is_one_line_naming_the_file(tmp_path, trained, change):
-    model = load_model(trained)
+    _refused_with_one_line(tmp_path, trained, "training", change)
+
+
+def _refused_with_one_line(tmp_path, model_path, key, change):
+    """The model at ``model_path`` with its JSON metadata entry ``key`` changed by
+    ``change`` (and its digest made again) is refused with one line naming the file."""
+    model = load_model(model_path)
     tensors = model_tensors(model)
     metadata = model_metadata(model, tensors)
-    doc = json.loads(metadata["training"])
+    doc = json.loads(metadata[key])
     change(doc)
-    metadata["training"] = json.dumps(doc)
+    metadata[key] = json.dumps(doc)
     metadata["digest"] = tensor_digest(tensors, metadata)
     bad = tmp_path / "bad.safetensors"
     bad.write_bytes(serialize(tensors, metadata))
@@ -296,18 +302,7 @@ def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observatio
     ],
 )
 def test_a_bad_observation_entry_is_one_line_naming_the_file(tmp_path, switching, change):
-    model = load_model(switching)
-    tensors = model_tensors(model)
-    metadata = model_metadata(model, tensors)
-    doc = json.loads(metadata["calibration"])
-    change(doc)
-    metadata["calibration"] = json.dumps(doc)
-    metadata["digest"] = tensor_digest(tensors, metadata)
-    bad = tmp_path / "bad.safetensors"
-    bad.write_bytes(serialize(tensors, metadata))
-    with pytest.raises(ModelError, match=f"^{bad}: model ") as info:
-        load_model(bad)
-    assert "\n" not in str(info.value)
+    _refused_with_one_line(tmp_path, switching, "calibration", change)
 
 
 @pytest.mark.slow
