@@ -21,7 +21,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from streamplace.classifier import MAX_SEED
+from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.features import (
     NORMALIZATIONS,
     TINY_HEIGHT,
@@ -84,8 +84,8 @@ class DBNConfig:
             raise ValueError(
                 f"give one epoch count per layer: {len(self.layers)} layers, epochs {self.epochs}"
             )
-        if any(e < 1 for e in self.epochs):
-            raise ValueError(f"epochs must be >= 1, got {self.epochs}")
+        if any(not 1 <= e <= MAX_EPOCHS for e in self.epochs):
+            raise ValueError(f"epochs must be from 1 to {MAX_EPOCHS}, got {self.epochs}")
         if self.normalization not in NORMALIZATIONS:
             raise ValueError(f"normalization must be one of {NORMALIZATIONS}")
         if self.zca_epsilon <= 0:

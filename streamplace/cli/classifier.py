@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from streamplace.classifier import MAX_SEED
+from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
@@ -208,7 +208,7 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
 )
 @click.option(
     "--epochs",
-    type=_Counts(100_000),
+    type=_Counts(MAX_EPOCHS),
     default=_DEFAULT_EPOCHS,
     show_default=True,
     help="CD epochs per layer (the thesis used 300,100).",

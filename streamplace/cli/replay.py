@@ -271,6 +271,10 @@ def replay_command(
     **settings: Any,
 ) -> None:
     """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter."""
+    given = click.get_current_context().get_parameter_source("stay")
+    if given is click.core.ParameterSource.COMMANDLINE and settings.get("transitions") != "stay":
+        click.echo("streamplace: --stay has no effect without --transitions stay", err=True)
+        sys.exit(2)
     setup_torch()
     sys.exit(
         run_replay_command(

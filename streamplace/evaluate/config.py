@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from streamplace.classifier import MAX_EPOCHS
 from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.baselines import BASELINES, PIXEL_BASELINES, BaselineConfig
 from streamplace.classifier.dbn import DBNConfig
@@ -82,6 +83,11 @@ class EvaluateConfig:
             )
         if self.jobs < 1:
             raise ConfigError(f"jobs must be at least 1, got {self.jobs}")
+        if any(not 1 <= e <= MAX_EPOCHS for e in self.epochs):
+            raise ConfigError(
+                f"--epochs: each count must be from 1 to {MAX_EPOCHS}, got "
+                f"{','.join(map(str, self.epochs))}"
+            )
         if len(self.epochs) != len(self.layers) or any(e < 1 for e in self.epochs):
             raise ConfigError(
                 f"give one positive epoch count per layer: layers {self.layers}, "

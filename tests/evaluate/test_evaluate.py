@@ -313,3 +313,12 @@ def test_ctrl_c_in_the_command_keeps_finished_trainings(lab_logs, tmp_path) -> N
 def test_seed_outside_the_range_is_a_config_error() -> None:
     with pytest.raises(ConfigError, match="seed must be an integer in"):
         EvaluateConfig(seed=2**40)
+
+
+def test_epochs_beyond_trains_limit_are_refused_before_any_work(lab_logs, tmp_path) -> None:
+    out = tmp_path / "report"
+    code = run_evaluate(lab_logs, out, epochs="99999999999,1", progress=False)
+    assert code == 2
+    assert not out.exists()
+    with pytest.raises(ConfigError, match="--epochs: each count must be from 1 to 100000"):
+        EvaluateConfig(epochs=(100_001, 1))

@@ -415,3 +415,21 @@ def test_repeated_message_times_replay(lab, tmp_path) -> None:
         writer.add_sequence(meta, frames, odometry(T0, len(frames)))
     _, figures = run_replay([log], model, ReplayConfig(smooth=True))
     assert figures["frames"] == len(frames)
+
+
+def test_stay_without_stay_transitions_is_refused(lab, tmp_path) -> None:
+    from click.testing import CliRunner
+
+    from streamplace.cli.replay import replay_command
+
+    log, model = lab
+    out = tmp_path / "r.mcap"
+    args = [str(log), "--model", str(model), "-o", str(out), "--no-progress"]
+    result = CliRunner().invoke(replay_command, [*args, "--stay", "0.5"])
+    assert result.exit_code == 2
+    assert "--stay has no effect without --transitions stay" in result.output
+    assert "Traceback" not in result.output
+    assert not out.exists()
+    result = CliRunner().invoke(replay_command, [*args, "--stay", "0.5", "--transitions", "stay"])
+    assert result.exit_code == 0, result.output
+    assert out.is_file()

@@ -9,6 +9,7 @@ import socket
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 from processes import alive, rerun_binary, started, wait_for_port
 from rrdread import read, rerun_cli
@@ -190,5 +191,11 @@ def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys, serve
         assert rerun_cli("rrd", "verify", str(rrd), cwd=tmp_path).returncode == 0
         assert len(read(rrd).rows["/camera/image"]) == 30
     assert alive(run.watch()) == []
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", port))  # nothing holds the port any more
+    # nothing listens on the port any more (binding it would test more than that: the
+    # kernel keeps the dead server's side of the replay's connection for a while)
+    listening = [
+        c
+        for c in psutil.net_connections("tcp")
+        if c.laddr and c.laddr.port == port and c.status == psutil.CONN_LISTEN
+    ]
+    assert listening == []
