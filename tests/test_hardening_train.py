@@ -164,6 +164,10 @@ def test_a_file_without_digest_loads_as_before(model_file: Path, tmp_path: Path)
         meta = dict(f.metadata())
         tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
     del meta["digest"]
+    # a version-1 file: no digest yet, and none of the later entries
+    meta = {k: v for k, v in meta.items() if k in ("format", "config", "labels")}
+    meta["format_version"] = "1"
+    tensors = {k: v for k, v in tensors.items() if not k.startswith("calibration.")}
     old = tmp_path / "v1.safetensors"
     old.write_bytes(serialize(tensors, meta))
     assert load_model(old).labels == ("CR", "KT")

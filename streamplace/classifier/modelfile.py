@@ -255,7 +255,13 @@ def _check_digest(
     path: Path, metadata: Mapping[str, str], tensors: Mapping[str, NDArray[np.float32]]
 ) -> None:
     digest = metadata.get(DIGEST_KEY)
-    if digest is None:  # a file from before the digest holds exactly these entries
+    version = int(metadata.get("format_version", FORMAT_VERSION))  # checked on reading
+    if digest is None and version > 1:  # every file since version 2 was written with one
+        raise ModelError(
+            f"{path}: model file is damaged (format version {version} files carry a digest; "
+            "this one has none)"
+        )
+    if digest is None:  # a version-1 file from before the digest holds exactly these entries
         extra = sorted(set(metadata) - {"format", "format_version", "config", "labels"})
         if extra:
             raise ModelError(

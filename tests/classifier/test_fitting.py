@@ -330,3 +330,14 @@ def test_replay_runs_the_fitted_observation_model_unless_asked_for_the_hmm(switc
     if fitted is not None:
         assert used["model"]["temperature_used"] == fitted.temperature
         assert used["model"]["observation_parameters_used"] == dict(fitted.parameters)
+
+
+def test_a_model_without_its_digest_loads_only_for_format_1(tmp_path, trained):
+    model = load_model(trained)
+    tensors = model_tensors(model)
+    metadata = model_metadata(model, tensors)
+    del metadata["digest"]
+    bad = tmp_path / "nodigest.safetensors"
+    bad.write_bytes(serialize(tensors, metadata))
+    with pytest.raises(ModelError, match=f"^{bad}: model file is damaged .*version 4.*digest"):
+        load_model(bad)
