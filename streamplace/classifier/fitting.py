@@ -117,21 +117,7 @@ def fit_model(
     )
     frozen = PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
     if tune is not None:
-        if refit_of is not None and refit_of.fine_tune is not None:
-            chosen = refit_of.fine_tune
-            tuned = fine_tune(
-                dbn,
-                softmax,
-                x,
-                y,
-                x[:0],
-                y[:0],
-                chosen,
-                config.augment,
-                progress=progress,
-                epochs=chosen.max_epochs,
-            )
-        elif hx is not None:
+        if hx is not None:  # choose λ, and the epochs by early stopping, on held-out frames
             trials = [
                 fine_tune(
                     dbn,
@@ -152,7 +138,9 @@ def fit_model(
             chosen = replace(
                 tune, weight_decay=FINE_TUNE_DECAYS[best], max_epochs=max(tuned.epochs, 1)
             )
-        else:
+        else:  # the refit with those choices, or the config as it is: a fixed epoch count
+            earlier = refit_of.fine_tune if refit_of is not None else None
+            chosen = earlier if earlier is not None else tune
             tuned = fine_tune(
                 dbn,
                 softmax,
@@ -160,12 +148,11 @@ def fit_model(
                 y,
                 x[:0],
                 y[:0],
-                tune,
+                chosen,
                 config.augment,
                 progress=progress,
-                epochs=tune.max_epochs,
+                epochs=chosen.max_epochs,
             )
-            chosen = tune
         dbn, softmax = tuned.dbn, tuned.softmax
         info = replace(info, fine_tune=chosen)
     model = PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
