@@ -76,8 +76,8 @@ def planks(rng: np.random.Generator, base: RGB, boards: int = 5) -> Texture:
     n = TEXTURE_SIZE
     board_shade = 1.0 + 0.10 * rng.standard_normal(boards).astype(np.float32)
     rows = (np.arange(n) * boards) // n
-    grain = noise(rng, 1.2)
-    grain = 0.5 * (grain + np.roll(grain, 1, axis=1) + np.roll(grain, 2, axis=1)) / 1.5
+    raw = noise(rng, 1.2)
+    grain = 0.5 * (raw + np.roll(raw, 1, axis=1) + np.roll(raw, 2, axis=1)) / 1.5
     shade = board_shade[rows][:, None] + 0.06 * grain
     gaps = (np.arange(n) * boards) % n < boards
     shade[gaps, :] *= 0.65
