@@ -9,11 +9,15 @@ at the end; an interrupted or failed write leaves the target as it was. Besides 
 - temporary names carry the process id (``.<name>.<pid>.<random>.partial``); a command
   removes, at its start, the stale ones beside its target whose process is gone, and says
   so (a :class:`~streamplace.errors.StreamplaceWarning`);
-- :func:`check_output` refuses, before any long work, an output that is a folder, exists
-  (unless ``force``), has no folder, cannot be written (a probe file is written and
-  removed), or resolves to one of the command's inputs. An output so checked is *claimed*
-  until it is written: :func:`claim_input` refuses to read it as an input meanwhile, so a
-  command cannot read the file it is about to replace.
+- :func:`check_output` refuses, before any long work, an output that is a folder, a
+  symbolic link (``-o /dev/stdout`` among them: the link is never replaced by a file) or
+  not a regular file, exists (unless ``force``), has no folder, cannot be written (a probe
+  file is written and removed), or resolves to one of the command's inputs. An output so
+  checked is *claimed* until it is written: :func:`claim_input` refuses to read it as an
+  input meanwhile, so a command cannot read the file it is about to replace;
+- :func:`guard_outputs` is the check every command makes first, ``--force`` or not: no
+  output is (or reaches through a link) one of its inputs, no two outputs share a path,
+  and no output is a link or a device.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import re
 import secrets
 import shutil
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
@@ -64,21 +68,18 @@ def check_output(
     path: Path, *, force: bool = False, inputs: Iterable[Path] = (), probe: bool = True
 ) -> None:
     """Refuse an output a command must not write, each with a one-line UsageError: a
-    folder, an existing file (unless ``force``), one whose folder does not exist, one that
-    resolves to one of ``inputs`` (or to an output this process is writing), one in a folder
-    that cannot be written to (a probe file is written and removed unless
-    ``probe`` is False). Stale temporaries of earlier, stopped runs beside it are removed
-    with a warning. The output is claimed (see :func:`claim_input`) until written."""
+    folder, one that resolves to one of ``inputs``, a symbolic link or a device
+    (:func:`refuse_link`), an existing file (unless ``force``), one whose folder does not
+    exist, one in a folder that cannot be written to (a probe file is written and removed
+    unless ``probe`` is False). Stale temporaries of earlier, stopped runs beside it are
+    removed with a warning. The output is claimed (see :func:`claim_input`) until written."""
     path = Path(path)
-    if path.is_dir():
+    if path.is_dir() and not path.is_symlink():
         raise UsageError(f"{path}: is a folder; give a file name for the output")
-    for source in inputs:
-        if same_file(path, Path(source)):
-            raise UsageError(f"{path}: the output is also an input ({source}); choose another")
+    refuse_inputs(path, inputs)
+    refuse_link(path)
     if path.exists() and not force:
         raise UsageError(f"{path}: output exists; pass --force to overwrite it")
-    if path.exists() and not path.is_file():  # /dev/null, a FIFO: never replaced by a file
-        raise UsageError(f"{path}: is not a regular file; give a file name for the output")
     if not path.parent.is_dir():
         raise UsageError(f"{path}: output folder {path.parent} does not exist")
     remove_stale(path)
@@ -88,9 +89,59 @@ def check_output(
 
 
 def claim_input(path: Path) -> None:
-    """Refuse to read ``path`` as an input while this process means to replace it."""
-    if _key(path) in _claimed:
+    """Refuse to read ``path`` as an input while this process means to replace it (the
+    same path, a link to it, or a hard link of it)."""
+    if any(same_file(Path(path), claimed) for claimed in _claimed):
         raise UsageError(f"{path}: the input is also the output; choose another output")
+
+
+def refuse_link(path: Path) -> None:
+    """Refuse (one-line UsageError) an output that is a symbolic link, dangling or not,
+    or that exists and is not a regular file (``/dev/null``, a FIFO, a device): an output
+    is a file written beside it and renamed into place, which would replace the link or
+    the device node itself, never write through it."""
+    path = Path(path)
+    if path.is_symlink():
+        try:
+            target = os.readlink(path)
+        except OSError:
+            target = "?"
+        raise UsageError(
+            f"{path}: is a symbolic link (to {target}); outputs are never written through "
+            "a link: give the path of a regular file"
+        )
+    if path.exists() and not path.is_file():
+        raise UsageError(f"{path}: is not a regular file; give a file name for the output")
+
+
+def refuse_inputs(path: Path, inputs: Iterable[Path | str | None]) -> None:
+    """Refuse an output that is one of ``inputs``: the same path, one that resolves to it
+    through links, or a hard link of it (:func:`same_file`)."""
+    for source in inputs:
+        if source is not None and same_file(Path(path), Path(source)):
+            raise UsageError(f"{path}: the output is also an input ({source}); choose another")
+
+
+def guard_outputs(
+    outputs: Mapping[str, Path | str | None], inputs: Iterable[Path | str | None] = ()
+) -> None:
+    """What every command checks first, before any work, ``--force`` or not.
+
+    ``outputs`` maps each output option (``--rrd``) to its path, None when not given;
+    ``inputs`` are the files the command reads (None entries are skipped). Refused, each
+    with a one-line UsageError naming the path: an output that is an input (by path,
+    through a symbolic link, or a hard link); two outputs on one path; an output that is a
+    symbolic link or not a regular file (:func:`refuse_link`)."""
+    given = [(option, Path(p)) for option, p in outputs.items() if p is not None]
+    sources = [Path(p) for p in inputs if p is not None]
+    for i, (option, path) in enumerate(given):
+        for other, earlier in given[:i]:
+            if same_file(path, earlier):
+                raise UsageError(
+                    f"{path}: given to both {other} and {option}; give each output its own file"
+                )
+        refuse_inputs(path, sources)
+        refuse_link(path)
 
 
 def release(path: Path | None = None) -> None:
@@ -229,6 +280,7 @@ def atomic_file(path: Path, *, force: bool | None = None) -> Iterator[BinaryIO]:
     Without ``force`` a ``path`` that appeared meanwhile is not replaced (a UsageError);
     ``None`` takes the ``force`` that :func:`check_output` was given for ``path`` (replace
     when it was not checked).
+    A ``path`` that is a symbolic link or a device is refused (:func:`refuse_link`).
     On any exception (KeyboardInterrupt and a terminating signal included) the temporary
     file is removed and the exception propagates; an OSError of writing (a full disk, ...)
     becomes one :class:`OutputError` line. The folder of ``path`` must exist; one that
@@ -237,6 +289,11 @@ def atomic_file(path: Path, *, force: bool | None = None) -> Iterator[BinaryIO]:
     path = Path(path)
     if force is None:
         force = _claimed.get(_key(path), True)
+    try:
+        refuse_link(path)
+    except UsageError:
+        release(path)
+        raise
     remove_stale(path)
     tmp = path.parent / temp_name(path)
     try:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 
@@ -26,7 +27,8 @@ def run_check(
     from streamplace.evaluate.check import check, write_golden
 
     def body() -> int:
-        if update:
+        if update:  # the golden is read and rewritten; the clip and the model only read
+            guard_outputs({"--golden": golden}, [clip, model])
             report = write_golden(clip, model, golden, overrides)
             if report.changes:
                 click.echo(f"updated {golden}: {len(report.changes)} change(s)")

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.process import setup_torch
@@ -90,6 +91,7 @@ def run_train(
     from streamplace.classifier.training import train_model
 
     def body() -> int:
+        guard_outputs({"-o": output}, logs)
         if normalization not in NORMALIZATIONS:
             raise UsageError(f"--normalization must be one of {', '.join(NORMALIZATIONS)}")
         sizes = _sizes(layers, "layers")
@@ -174,6 +176,7 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     from streamplace.classifier.training import draw_filters
 
     def body() -> int:
+        guard_outputs({"-o": output}, [model_path])
         report = draw_filters(model_path, output, scale=scale, force=force)
         click.echo(
             f"wrote {report.output} ({report.filters} filters of {TINY_HEIGHT}x{TINY_WIDTH})"

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.console import guarded
 
 
@@ -47,6 +48,8 @@ def run_pack(
 ) -> int:
     def body() -> int:
         from streamplace.logs.pack import Clip, pack
+
+        guard_outputs({"-o": output}, seq_dirs)  # pack refuses each input file too
 
         report = pack(
             seq_dirs,

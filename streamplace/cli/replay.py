@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cli.process import setup_torch
@@ -116,6 +117,7 @@ def run_replay_command(
     from streamplace.replay import Clip, ReplayConfig, Sink, run_replay
 
     def body() -> int:
+        guard_outputs({"-o": out, "--rrd": rrd}, [*logs, model])
         clip = Clip(
             settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
         )
@@ -131,7 +133,10 @@ def run_replay_command(
         if rrd is not None or spawn or connect is not None:
             from streamplace.viewer import RerunOutputs, RerunSink
 
-            viewer = RerunSink(RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force))
+            where = RerunOutputs(
+                rrd=rrd, spawn=spawn, connect=connect, force=force, inputs=(*logs, model)
+            )
+            viewer = RerunSink(where)
             sinks.append(viewer)
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)

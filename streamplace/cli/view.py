@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.cli.options import output_option
 from streamplace.console import guarded
 
@@ -24,6 +25,7 @@ def run_view(
     from streamplace.viewer import RerunOutputs, view
 
     def body() -> int:
+        guard_outputs({"-o": rrd}, inputs)
         report = view(inputs, RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force))
         click.echo(f"{report.frames} frames from {', '.join(map(str, report.logs))}", err=True)
         if rrd is not None:

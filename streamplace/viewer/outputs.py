@@ -27,6 +27,7 @@ class RerunOutputs:
     spawn: bool = False
     connect: str | None = None
     force: bool = False
+    inputs: tuple[Path, ...] = ()  #: what the command reads: the .rrd must be none of them
 
     @property
     def any(self) -> bool:
@@ -34,10 +35,11 @@ class RerunOutputs:
 
     def check(self) -> None:
         """Refuse, before any frame is replayed, an output that cannot work: an ``.rrd``
-        that cannot be written, ``--spawn`` without a display or without the viewer, an
-        address no viewer listens on. Each is a one-line :class:`UsageError`."""
+        that cannot be written or is one of ``inputs``, ``--spawn`` without a display or
+        without the viewer, an address no viewer listens on. Each is a one-line
+        :class:`UsageError`."""
         if self.rrd is not None:
-            check_output(self.rrd, force=self.force)
+            check_output(self.rrd, force=self.force, inputs=self.inputs)
             if not os.access(self.rrd.parent, os.W_OK | os.X_OK):
                 raise UsageError(f"{self.rrd}: cannot write here: permission denied")
         if self.spawn:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -141,7 +141,7 @@ def view(
         if "/place/posterior" in d
     }
     image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
-    sink = RerunSink(outputs)
+    sink = RerunSink(replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))))
     times: dict[int, int] = {}
     drives: dict[int, tuple[int, str]] = {}
     count = 0
