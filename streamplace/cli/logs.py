@@ -49,7 +49,7 @@ def run_pack(
     def body() -> int:
         from streamplace.logs.pack import Clip, pack
 
-        guard_outputs({"-o": output}, seq_dirs)  # pack refuses each input file too
+        guard_outputs({"-o": output}, [f for d in seq_dirs for f in _sequence_files(d)])
 
         report = pack(
             seq_dirs,
@@ -68,6 +68,17 @@ def run_pack(
         return 0
 
     return guarded(body)
+
+
+def _sequence_files(folder: Path) -> list[Path]:
+    """The files of a COLD sequence folder that pack reads, besides its images (pack
+    itself refuses an output among those)."""
+    return [
+        folder,
+        folder / "localization" / "places.lst",
+        folder / "odom_scans" / "odom.tdf",
+        folder / "twin.json",
+    ]
 
 
 @click.command("pack")
