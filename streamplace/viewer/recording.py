@@ -3,7 +3,8 @@
 (never the global one).
 
 The recording goes to an ``.rrd`` file (atomic: a temporary file renamed into place after
-``disconnect`` wrote its footer), to a viewer it spawns, or to a running viewer by URL
+``disconnect`` wrote its footer; Rerun writes it through :mod:`.rrdpipe`, so that a full
+disk is one line naming the file), to a viewer it spawns, or to a running viewer by URL
 (:mod:`.outputs`). Everything the viewer shows is keyed by message time on two timelines,
 ``frame`` and ``capture_time``; Rerun's own ``log_time``/``log_tick`` are off, and the
 recording id is derived from the inputs (:func:`recording_id`), so the same replay gives
@@ -52,6 +53,7 @@ from streamplace.viewer.colours import (
 from streamplace.viewer.columns import COLUMN_FRAMES, Columns, set_time
 from streamplace.viewer.events import Event, EventTracker
 from streamplace.viewer.outputs import DEFAULT_PORT, RerunOutputs, viewer_executable
+from streamplace.viewer.rrdpipe import RrdPipe
 from streamplace.viewer.summary import summary_markdown
 from streamplace.viewer.trajectory import Trajectory
 
@@ -106,6 +108,7 @@ class RerunSink:
         self._stack = ExitStack()
         self._stream: IO[bytes] | None = None
         self._buffer: Any = None
+        self._pipe: RrdPipe | None = None
         self._rec: rr.RecordingStream | None = None
         self._rooms: tuple[str, ...] = ()
         self._threshold = REJECT_THRESHOLD
@@ -137,6 +140,8 @@ class RerunSink:
         if self._rec is not None:
             self._rec.flush()
             self._rec.disconnect()
+            if self._pipe is not None:  # a failed write of the .rrd raises here
+                self._pipe.close()
             if self._buffer is not None and self._stream is not None:
                 data = self._buffer.read(flush=True)
                 if data:
@@ -155,9 +160,10 @@ class RerunSink:
         rec.set_log_tick_enabled(False)
         sinks: list[Any] = []
         if self._stream is not None:
-            fd_path = Path(f"/proc/self/fd/{self._stream.fileno()}")
-            if fd_path.exists():  # stream straight into the atomic temporary file
-                sinks.append(rr.FileSink(str(fd_path)))
+            if Path("/proc/self/fd").is_dir():  # into the temporary file through a pipe
+                assert self.outputs.rrd is not None
+                self._pipe = RrdPipe(self._stream, self.outputs.rrd)
+                sinks.append(rr.FileSink(self._pipe.sink_path))
             else:  # elsewhere: buffer in memory, written at the end
                 self._buffer = rr.binary_stream(recording=rec)
         if self.outputs.spawn:
@@ -298,6 +304,8 @@ class RerunSink:
         set_time(self.rec, frame, log_time_ns)
 
     def frame(self, r: FrameResult) -> None:
+        if self._pipe is not None:  # a full disk stops the replay at once
+            self._pipe.check()
         rec = self.rec
         rooms = self._rooms
         cols = self._columns
