@@ -14,6 +14,10 @@
 
 Everything is seeded, so two runs print the same figures. A second run reuses the renders,
 logs and model it finds (each is keyed by what made it) and says so.
+
+The work folder is the demo's own (:mod:`streamplace.outdir`, marker :data:`MARKER`): a new
+or empty folder, or one an earlier demo made; another folder only with ``force``, and even
+then no file the demo did not write is replaced (each is refused before any work).
 """
 
 from __future__ import annotations
@@ -53,6 +57,9 @@ class DemoConfig:
     lag: float = 1.0  # the fixed-lag smoother's lag, seconds
 
 
+#: The marker file of a work folder the demo made (:func:`streamplace.outdir.claim`).
+MARKER = ".streamplace-demo.json"
+
 _ROWS = (
     ("per_frame", "per frame (no threshold)"),
     ("accepted", f"with {REJECT_THRESHOLD} rejection"),
@@ -67,11 +74,14 @@ def run_demo(
     config: DemoConfig = DemoConfig(),  # frozen, so one shared default is safe
     *,
     progress: bool | None = None,
+    force: bool = False,
 ) -> int:
-    """Run the demo in ``workdir``: 0 on success (errors raise)."""
+    """Run the demo in ``workdir``: 0 on success (errors raise). The folder is checked,
+    and every file the demo will write there, before any work (:func:`claim_workdir`)."""
     from streamplace.classifier.training import draw_filters, train_model
     from streamplace.twin.plans.procedural import lab_name
 
+    claim_workdir(workdir, config, force=force)
     show = sys.stderr.isatty() if progress is None else progress
     lab = lab_name(config.lab_seed)
     steps = 5
@@ -157,6 +167,31 @@ def run_demo(
         f"Read the report:    {report_dir / 'report.md'}"
     )
     return 0
+
+
+def outputs(workdir: Path, config: DemoConfig) -> list[Path]:
+    """Everything the demo writes in ``workdir`` (a folder owns all below it)."""
+    from streamplace.cold import sequence_name
+    from streamplace.twin.plans.procedural import lab_name
+
+    lab = lab_name(config.lab_seed)
+    logs = [
+        workdir / f"{lab}-{sequence_name(n, c, k)}.mcap"
+        for n, c, k in (config.train_run, *config.test_runs)
+    ]
+    names = ["twin", "model.safetensors", "model.frozen.safetensors", ".model.key"]
+    names += ["demo.results.mcap", "demo.rrd", "report", "filters.png", "report.json"]
+    return [*(workdir / n for n in names), *logs]
+
+
+def claim_workdir(workdir: Path, config: DemoConfig, *, force: bool = False) -> None:
+    """Take ``workdir`` for the demo and every file it will write there, or refuse in one
+    line: a folder neither new, empty nor made by a demo (unless ``force``), and a file of
+    one of the demo's names that the demo did not write (``force`` or not)."""
+    from streamplace.outdir import claim
+
+    folder = claim(workdir, force=force, marker_name=MARKER, by="streamplace demo")
+    folder.take(*outputs(workdir, config))
 
 
 class _PerLog:

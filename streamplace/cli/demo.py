@@ -9,7 +9,6 @@ import click
 
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
-from streamplace.errors import UsageError
 
 
 @click.command("demo")
@@ -18,19 +17,21 @@ from streamplace.errors import UsageError
     type=click.Path(path_type=Path),
     default=Path("streamplace-demo"),
     show_default=True,
-    help="Where the demo writes its data, logs and reports.",
+    help="Where the demo writes its data, logs and reports: a new or empty folder, or one "
+    "an earlier demo made.",
 )
-def demo_command(workdir: Path) -> None:
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Use a folder the demo did not make; no file the demo did not write is replaced.",
+)
+def demo_command(workdir: Path, force: bool) -> None:
     """Run the main job end to end on the embedded default."""
     from streamplace.demo import run_demo
 
     setup_torch()
 
     def body() -> int:
-        try:
-            workdir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise UsageError(f"{workdir}: cannot make the work folder: {exc.strerror}") from None
-        return run_demo(workdir)
+        return run_demo(workdir, force=force)
 
     sys.exit(guarded(body))

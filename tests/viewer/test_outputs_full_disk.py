@@ -39,12 +39,17 @@ def one_line(err: str, *fragments: str) -> str:
     return lines[0]
 
 
-def limited(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
-    """``streamplace ARGS`` with files limited to LIMIT bytes."""
+def limited(
+    args: list[str], cwd: Path, *, limit_size: bool = True
+) -> subprocess.CompletedProcess[str]:
+    """``streamplace ARGS`` with files limited to LIMIT bytes (unless not ``limit_size``),
+    in a subprocess that a hang cannot keep: today's Rerun file sink may wait forever on a
+    full disk."""
 
     def limit() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (LIMIT, LIMIT))
+        if limit_size:
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+            resource.setrlimit(resource.RLIMIT_FSIZE, (LIMIT, LIMIT))
 
     env = {**os.environ, "PYTHONPATH": str(REPO), "PYTHONDONTWRITEBYTECODE": "1"}
     code = "import sys; from streamplace.cli import main; sys.argv[0] = 'streamplace'; main()"
@@ -55,7 +60,7 @@ def limited(args: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
         capture_output=True,
         text=True,
         preexec_fn=limit,
-        timeout=600,
+        timeout=300,
         check=False,
     )
 
@@ -107,15 +112,13 @@ def disk(tmp_path: Path) -> Iterator[Path]:
         subprocess.run(["umount", str(where)], check=False)
 
 
-def test_replay_rrd_on_a_full_disk_keeps_the_old_file(
-    disk: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+@pytest.mark.slow
+def test_replay_rrd_on_a_full_disk_keeps_the_old_file(disk: Path, tmp_path: Path) -> None:
     old = disk / "run.rrd"
     old.write_bytes(b"an earlier recording")
-    code = run_replay_command(
-        [LOG], MODEL, rrd=old, force=True, progress=False, max_frames=int(FRAMES)
-    )
-    assert code == 1
-    one_line(capsys.readouterr().err, f"{old}: cannot write the output", "no space left")
+    args = ["replay", str(LOG), "--model", str(MODEL), "--rrd", str(old), "--force"]
+    done = limited([*args, "--max-frames", FRAMES], tmp_path, limit_size=False)
+    assert done.returncode == 1, done.stderr
+    one_line(done.stderr, f"{old}: cannot write the output", "no space left")
     assert old.read_bytes() == b"an earlier recording"
     assert [p.name for p in disk.iterdir()] == ["run.rrd"]
