@@ -262,7 +262,11 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     show_default=True,
     help="After choosing settings and calibrating on held-out frames, fit again on all.",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing output file (never an input, a link or a device).",
+)
 @click.option(
     "--threads",
     type=click.IntRange(min=1, max=1024),
@@ -321,7 +325,11 @@ def train_command(
     show_default=True,
     help="Pixels per filter weight.",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing output file (never an input, a link or a device).",
+)
 def filters_command(model: Path, output: Path, scale: int, force: bool) -> None:
     """Draw the first RBM layer's filters of MODEL as a grid of 24x32 tiles."""
     sys.exit(run_filters(model, output, force=force, scale=scale))

@@ -102,7 +102,11 @@ def _sequence_files(folder: Path) -> list[Path]:
     is_flag=True,
     help="Skip images that places.lst lists but std_cam lacks, and report how many.",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing output file (never an input, a link or a device).",
+)
 def pack_command(
     seq_dirs: tuple[Path, ...],
     output: Path,

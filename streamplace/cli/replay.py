@@ -261,7 +261,11 @@ def run_replay_command(
     help="Stream the replay to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite existing output files (never an input, a link or a device).",
+)
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
 def replay_command(
     logs: tuple[Path, ...],

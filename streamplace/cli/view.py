@@ -49,7 +49,11 @@ def run_view(
     metavar="URL",
     help="Send the timeline to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing .rrd.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing .rrd file (never an input, a link or a device).",
+)
 def view_command(
     inputs: tuple[Path, ...], rrd: Path | None, spawn: bool, connect: str | None, force: bool
 ) -> None:
