@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from streamplace.cold import CONDITIONS, Pose, path_kind, sequence_name
+from streamplace.cold import CONDITIONS, TWIN_MARKER, Pose, path_kind, sequence_name
 from streamplace.errors import UsageError
 from streamplace.twin.plans.building import (
     Building,
@@ -347,6 +347,11 @@ def render_sequences(
             raise UsageError(f"{target}: would overwrite the source sequence; choose another -o")
         if target.exists() and not force:
             raise UsageError(f"{target}: sequence folder exists (use --force to replace it)")
+        if target.is_symlink() or (target.exists() and not (target / TWIN_MARKER).is_file()):
+            raise UsageError(  # --force replaces a render, never a user's folder or a link
+                f"{target}: is not a folder render made (no {TWIN_MARKER}); it is left as "
+                "it is: choose another -o"
+            )
         chosen = subset(job.frames, start=start, end=end, every=every, max_frames=max_frames)
         meta = {**job.meta, "floorplan": outline(job.plan, job.rotation)}
         if len(chosen) != len(job.frames):
