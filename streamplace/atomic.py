@@ -110,6 +110,8 @@ def refuse_link(path: Path) -> None:
             f"{path}: is a symbolic link (to {target}); outputs are never written through "
             "a link: give the path of a regular file"
         )
+    if path.is_dir():
+        raise UsageError(f"{path}: is a folder; give a file name for the output")
     if path.exists() and not path.is_file():
         raise UsageError(f"{path}: is not a regular file; give a file name for the output")
 

@@ -90,7 +90,7 @@ def claim(
     command leaves no trace."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
-        raise UsageError(f"{folder}: is not a folder; give a folder for the output")
+        raise UsageError(f"{folder}: cannot make the work folder: is not a folder")
     marker = folder / marker_name
     if marker.is_symlink() or (marker.exists() and not marker.is_file()):
         raise UsageError(f"{marker}: is not a marker file of {by}; give another folder")
@@ -100,9 +100,7 @@ def claim(
         folder.mkdir(parents=True, exist_ok=True)
         entries = list(folder.iterdir())
     except OSError as exc:
-        raise UsageError(
-            f"{folder}: cannot make or read the folder: {exc.strerror or exc}"
-        ) from None
+        raise UsageError(f"{folder}: cannot make the work folder: {exc.strerror or exc}") from None
     if entries and not force:
         raise UsageError(
             f"{folder}: is not empty and was not made by {by}; give a new or empty folder, "

@@ -59,7 +59,7 @@ def test_a_marker_of_another_or_damaged_is_refused(
 
 def test_a_file_or_a_link_is_not_a_folder_to_claim(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("x")
-    with pytest.raises(UsageError, match="is not a folder"):
+    with pytest.raises(UsageError, match="cannot make the work folder: is not a folder"):
         claim(tmp_path / "file", marker_name=".mark", by=BY)
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / ".mark").symlink_to(tmp_path / "file")
