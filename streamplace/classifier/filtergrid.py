@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from streamplace.atomic import atomic_file
 from streamplace.errors import UsageError
 
 FilterScaling = Literal["each", "global"]
@@ -112,7 +113,8 @@ def draw_filter_grid(
 ) -> tuple[int, int]:
     """Write the filter grid of ``weights`` (V, H) to a PNG at ``path``; returns (height, width).
 
-    Raises :class:`UsageError` when the file cannot be written.
+    The PNG appears only when complete (:func:`streamplace.atomic.atomic_file`); a file
+    that cannot be written is a one-line :class:`UsageError` or :class:`OutputError`.
     """
     image = filter_grid(
         weights, patch_shape, columns=columns, padding=padding, scale=scale, normalize=normalize
@@ -121,11 +123,11 @@ def draw_filter_grid(
     if target.suffix.lower() != ".png":
         raise UsageError(f"{target}: the filter grid is written as PNG; give a .png path.")
     try:
-        ok = cv2.imwrite(str(target), image)
+        ok, png = cv2.imencode(".png", image)
     except cv2.error as exc:
         raise UsageError(f"{target}: cannot write the filter grid ({exc}).") from exc
     if not ok:
-        raise UsageError(
-            f"{target}: cannot write the filter grid (is the folder there and writable?)."
-        )
+        raise UsageError(f"{target}: cannot encode the filter grid as PNG.")
+    with atomic_file(target) as stream:  # a full disk leaves the target as it was
+        stream.write(png.tobytes())
     return image.shape[0], image.shape[1]
