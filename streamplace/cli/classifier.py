@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.process import setup_torch
@@ -90,6 +91,7 @@ def run_train(
     from streamplace.classifier.training import train_model
 
     def body() -> int:
+        guard_outputs({"-o": output}, logs)
         if normalization not in NORMALIZATIONS:
             raise UsageError(f"--normalization must be one of {', '.join(NORMALIZATIONS)}")
         sizes = _sizes(layers, "layers")
@@ -174,6 +176,7 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     from streamplace.classifier.training import draw_filters
 
     def body() -> int:
+        guard_outputs({"-o": output}, [model_path])
         report = draw_filters(model_path, output, scale=scale, force=force)
         click.echo(
             f"wrote {report.output} ({report.filters} filters of {TINY_HEIGHT}x{TINY_WIDTH})"
@@ -259,7 +262,11 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     show_default=True,
     help="After choosing settings and calibrating on held-out frames, fit again on all.",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing output file (never an input, a link or a device).",
+)
 @click.option(
     "--threads",
     type=click.IntRange(min=1, max=1024),
@@ -318,7 +325,11 @@ def train_command(
     show_default=True,
     help="Pixels per filter weight.",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing output file (never an input, a link or a device).",
+)
 def filters_command(model: Path, output: Path, scale: int, force: bool) -> None:
     """Draw the first RBM layer's filters of MODEL as a grid of 24x32 tiles."""
     sys.exit(run_filters(model, output, force=force, scale=scale))

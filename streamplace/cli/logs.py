@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.console import guarded
 
 
@@ -48,6 +49,8 @@ def run_pack(
     def body() -> int:
         from streamplace.logs.pack import Clip, pack
 
+        guard_outputs({"-o": output}, [f for d in seq_dirs for f in _sequence_files(d)])
+
         report = pack(
             seq_dirs,
             output,
@@ -65,6 +68,17 @@ def run_pack(
         return 0
 
     return guarded(body)
+
+
+def _sequence_files(folder: Path) -> list[Path]:
+    """The files of a COLD sequence folder that pack reads, besides its images (pack
+    itself refuses an output among those)."""
+    return [
+        folder,
+        folder / "localization" / "places.lst",
+        folder / "odom_scans" / "odom.tdf",
+        folder / "twin.json",
+    ]
 
 
 @click.command("pack")
@@ -88,7 +102,11 @@ def run_pack(
     is_flag=True,
     help="Skip images that places.lst lists but std_cam lacks, and report how many.",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing output file (never an input, a link or a device).",
+)
 def pack_command(
     seq_dirs: tuple[Path, ...],
     output: Path,

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cli.process import setup_torch
@@ -116,6 +117,7 @@ def run_replay_command(
     from streamplace.replay import Clip, ReplayConfig, Sink, run_replay
 
     def body() -> int:
+        guard_outputs({"-o": out, "--rrd": rrd}, [*logs, model])
         clip = Clip(
             settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
         )
@@ -131,7 +133,10 @@ def run_replay_command(
         if rrd is not None or spawn or connect is not None:
             from streamplace.viewer import RerunOutputs, RerunSink
 
-            viewer = RerunSink(RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force))
+            where = RerunOutputs(
+                rrd=rrd, spawn=spawn, connect=connect, force=force, inputs=(*logs, model)
+            )
+            viewer = RerunSink(where)
             sinks.append(viewer)
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
@@ -256,7 +261,11 @@ def run_replay_command(
     help="Stream the replay to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-@click.option("--force", is_flag=True, help="Overwrite existing outputs.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite existing output files (never an input, a link or a device).",
+)
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
 def replay_command(
     logs: tuple[Path, ...],

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.atomic import guard_outputs
 from streamplace.cli.options import output_option
 from streamplace.console import guarded
 
@@ -24,6 +25,7 @@ def run_view(
     from streamplace.viewer import RerunOutputs, view
 
     def body() -> int:
+        guard_outputs({"-o": rrd}, inputs)
         report = view(inputs, RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force))
         click.echo(f"{report.frames} frames from {', '.join(map(str, report.logs))}", err=True)
         if rrd is not None:
@@ -47,7 +49,11 @@ def run_view(
     metavar="URL",
     help="Send the timeline to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).",
 )
-@click.option("--force", is_flag=True, help="Overwrite an existing .rrd.")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Overwrite an existing .rrd file (never an input, a link or a device).",
+)
 def view_command(
     inputs: tuple[Path, ...], rrd: Path | None, spawn: bool, connect: str | None, force: bool
 ) -> None:
