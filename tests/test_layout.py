@@ -23,6 +23,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "streamplace",
         "streamplace.errors",
         "streamplace.atomic",
+        "streamplace.outdir",
         "streamplace.console",
         "streamplace.jpeg",
     ),
