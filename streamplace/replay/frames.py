@@ -40,6 +40,7 @@ class ReplayInfo:
     model_sha256: str  #: digest of the model file's bytes
     settings: dict[str, object]  #: the filter settings (JSON values)
     frames: int | None  #: frames the logs hold, when their metadata says so
+    log_sha256: tuple[str, ...] = ()  #: digest of each input log's bytes (empty: unknown)
 
 
 class FrameResult(NamedTuple):

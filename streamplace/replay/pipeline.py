@@ -1,6 +1,11 @@
 """The replay: every frame of some logs through the classifier, the rejection and the Bayes
 filter, in log order, into sinks.
 
+Map: :class:`ReplayConfig` (the settings), :func:`transitions_for` (the filter's transition
+model and likelihood settings from the model file) and :func:`replay` (the loop); the
+classifier's batches are in :mod:`.classify`, the drive's filter state in :mod:`.drive`,
+what a replay accepts as input in :mod:`.inputs`.
+
 Per frame (thesis §5.4-5.5, and eq. 2.7 for the filter):
 
 1. the JPEG is decoded straight into its 32x24 tiny image (a corrupt JPEG is *skipped*: a
@@ -24,42 +29,32 @@ with ``rate`` the wall clock only paces the output.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Literal, NamedTuple, TypeVar
+from typing import Literal
 
-import numpy as np
-from numpy.typing import NDArray
-
-from streamplace.classifier.features import tiny_image
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
-from streamplace.cold import PlaceLabel
-from streamplace.errors import DatasetError, RecordingError, StreamplaceError, UsageError
-from streamplace.logs import IMAGE_TOPIC, LOG_METADATA, LogFrame, frames_stated
+from streamplace.errors import RecordingError, UsageError
+from streamplace.logs import IMAGE_TOPIC, frames_stated
+from streamplace.replay.classify import Likelihood, batches, classify, likelihoods, spread
 from streamplace.replay.drive import Drive, Pacer
-from streamplace.replay.frames import (
-    FrameResult,
-    ReplayInfo,
-    Sink,
+from streamplace.replay.frames import FrameResult, ReplayInfo, Sink
+from streamplace.replay.inputs import (
+    check_decoded,
+    check_distinct,
+    check_format,
+    check_rooms,
 )
 from streamplace.replay.source import Clip, LogStatus, clipped, log_metadata, open_frames
-from streamplace.temporal import (
-    COLD_STEP_SECONDS,
-    Transitions,
-    likelihood,
-    uniform_stay,
-)
+from streamplace.temporal import COLD_STEP_SECONDS, Transitions, uniform_stay
 from streamplace.temporal.observation import HMM, ObservationModel
 
 TransitionKind = Literal["learned", "stay"]
-_T = TypeVar("_T")
-_F = TypeVar("_F")
 
 
 @dataclass(frozen=True)
@@ -131,15 +126,6 @@ def file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-class Likelihood(NamedTuple):
-    """How a replay turns a posterior into the filter's likelihood, p_T(r | I) / pi(r)^b."""
-
-    temperature: float  #: T
-    prior_exponent: float  #: b
-    #: the filter's observation model (:mod:`streamplace.temporal.observation`)
-    observation: ObservationModel = HMM()
-
-
 def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, Likelihood]:
     """The transition model and the likelihood settings a replay uses.
 
@@ -203,19 +189,23 @@ def replay(
     """Replay ``logs`` (in order) through the model at ``model_path`` into ``sinks``.
 
     Raises a :class:`~streamplace.errors.StreamplaceError` for a missing or unreadable log
-    or model, a model whose rooms the log does not share, or a log with no frames.
-    ``on_frame`` sees every result (a progress bar); ``on_warning`` every warning line.
+    or model, a model whose rooms the log does not share, a log with no frames, and every
+    input :mod:`.inputs` refuses. ``on_frame`` sees every result (a progress bar);
+    ``on_warning`` every warning line.
     """
     if not logs:
         raise UsageError("give at least one log to replay")
+    check_distinct(logs)
     clip = clip or Clip()
+    metadata = [log_metadata(Path(p)) for p in logs]
+    for path, records in zip(logs, metadata, strict=True):
+        check_format(Path(path), records)
     model = load_model(model_path)
     trans, lik_settings = transitions_for(model, config)
     obs = lik_settings.observation
     expanded = None if isinstance(obs, HMM) else obs.expand(trans)
     rooms = model.labels
     index_of = {room: i for i, room in enumerate(rooms)}
-    metadata = [log_metadata(Path(p)) for p in logs]
     counts = [frames_stated(m) for m in metadata]
     info = ReplayInfo(
         logs=tuple(str(p) for p in logs),
@@ -229,6 +219,7 @@ def replay(
             "observation_parameters_used": obs.parameters(),
         },
         frames=sum(c for c in counts if c is not None) if None not in counts else None,
+        log_sha256=tuple(_log_sha256(Path(p)) for p in logs),
     )
     warnings: list[str] = []
 
@@ -237,7 +228,7 @@ def replay(
         if on_warning is not None:
             on_warning(text)
 
-    _check_rooms(logs, metadata, rooms, warn)
+    unknown_said = check_rooms(logs, metadata, rooms, warn)
     for sink in sinks:
         sink.start(info)
 
@@ -267,14 +258,14 @@ def replay(
             break
         source = open_frames(path, config.image_topic, status, metadata[log_number])
         frames = clipped(source, clip, budget)
-        for batch in _batches(frames, config.batch):
-            post, good, tinies, problems = _classify(model, path, batch)
-            liks = _likelihoods(post, trans.prior, lik_settings, config.threshold)
-            posteriors = _spread(list(post), good, len(batch), None)
-            likelihoods = _spread(liks, good, len(batch), None)
-            decisions = _spread(post.argmax(axis=1).tolist(), good, len(batch), UNKNOWN)
+        for batch in batches(frames, config.batch):
+            post, good, tinies, problems = classify(model, path, batch)
+            liks = likelihoods(post, trans.prior, lik_settings, config.threshold)
+            posteriors = spread(list(post), good, len(batch), None)
+            likes = spread(liks, good, len(batch), None)
+            decisions = spread(post.argmax(axis=1).tolist(), good, len(batch), UNKNOWN)
             for frame, posterior, lik, decision, tiny, problem in zip(
-                batch, posteriors, likelihoods, decisions, tinies, problems, strict=True
+                batch, posteriors, likes, decisions, tinies, problems, strict=True
             ):
                 new_drive = drive is None or drive.key != (log_number, frame.sequence)
                 if new_drive:
@@ -290,6 +281,9 @@ def replay(
                 assert drive is not None
                 if problem is not None:
                     skipped += 1
+                    status.skipped += 1
+                    if status.first_skipped is None:
+                        status.first_skipped = f"frame {frame.index}: {problem}"
                     warn(f"{path}: frame {frame.index}: skipped: {problem}")
                 gap = drive.gap(frame)
                 moved = drive.moved(frame) if config.odometry else None
@@ -297,6 +291,12 @@ def replay(
                 label = frame.label.room if frame.label is not None else None
                 if label is not None:
                     seen_labels.add(label)
+                    if label not in index_of and label not in unknown_said[log_number]:
+                        unknown_said[log_number].add(label)
+                        warn(
+                            f"{path}: frame {frame.index}: room {label!r} is not among the "
+                            f"model's rooms {list(rooms)}; its frames count as wrong"
+                        )
                 result = FrameResult(
                     frame=total,
                     log=log_number,
@@ -328,6 +328,7 @@ def replay(
                     on_frame(result)
                 total += 1
                 status.frames += 1
+        _check_log_read(status, config.image_topic)
         if status.truncated is not None:
             warn(
                 f"{path}: truncated log ({status.truncated}); "
@@ -347,107 +348,18 @@ def replay(
     return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
 
 
-def _check_rooms(
-    logs: Sequence[Path],
-    metadata: list[list[tuple[str, dict[str, str]]]],
-    rooms: tuple[str, ...],
-    warn: Callable[[str], None],
-) -> None:
-    """Refuse, before any frame, a log whose label set (its metadata) shares no room with
-    the model; say which of its rooms the model does not know."""
-    for path, records in zip(logs, metadata, strict=True):
-        try:
-            meta = dict(records).get(LOG_METADATA, {})
-            labels = json.loads(meta.get("label_set", "[]"))
-            log_rooms = {PlaceLabel.parse(str(label)).room for label in labels}
-        except (StreamplaceError, ValueError, TypeError):
-            continue  # a damaged log: reading its frames will say what is wrong
-        if log_rooms and not log_rooms & set(rooms):
-            raise UsageError(
-                f"{path}: the log's rooms {sorted(log_rooms)} are none of the model's rooms "
-                f"{list(rooms)}; was the model trained on another lab?"
-            )
-        unknown = sorted(log_rooms - set(rooms))
-        if unknown:
-            warn(f"{path}: rooms {unknown} are not among the model's; their frames count as wrong")
+def _log_sha256(path: Path) -> str:
+    """A log's digest; "" when it cannot be read (reading its frames says why)."""
+    try:
+        return file_sha256(path)
+    except OSError:
+        return ""
 
 
-def _likelihoods(
-    posteriors: NDArray[np.float64],
-    prior: NDArray[np.float64],
-    settings: Likelihood,
-    threshold: float,
-) -> list[NDArray[np.float64] | None]:
-    """The filter's likelihood of each accepted row of ``posteriors`` (None: rejected),
-    computed in blocks of :data:`_BLOCK` rows (padded), so that every frame gets the same
-    numbers whatever its batch (numpy's vector loops split arrays by length)."""
-    out: list[NDArray[np.float64] | None] = [None] * posteriors.shape[0]
-    kept = np.flatnonzero(posteriors.max(axis=1) >= threshold).tolist()
-    block = np.full((_BLOCK, prior.shape[0]), 1.0 / prior.shape[0])
-    for start in range(0, len(kept), _BLOCK):
-        chunk = kept[start : start + _BLOCK]
-        block[: len(chunk)] = posteriors[chunk]
-        block[len(chunk) :] = 1.0 / prior.shape[0]
-        rows = likelihood(block, prior, settings.temperature, settings.prior_exponent)
-        for k, i in enumerate(chunk):
-            out[i] = rows[k]
-    return out
-
-
-def _spread(values: Sequence[_T], rows: list[int], size: int, fill: _F) -> list[_T | _F]:
-    """``values`` at the positions ``rows`` of a list of ``size``, ``fill`` elsewhere."""
-    out: list[_T | _F] = [fill] * size
-    for i, value in zip(rows, values, strict=True):
-        out[i] = value
-    return out
-
-
-def _batches(frames: Iterator[LogFrame], size: int) -> Iterator[list[LogFrame]]:
-    batch: list[LogFrame] = []
-    for frame in frames:
-        batch.append(frame)
-        if len(batch) == size:
-            yield batch
-            batch = []
-    if batch:
-        yield batch
-
-
-def _classify(
-    model: PlaceModel, path: Path, batch: list[LogFrame]
-) -> tuple[NDArray[np.float64], list[int], list[NDArray[np.float32] | None], list[str | None]]:
-    """The posteriors (G, R) of the G frames of a batch whose JPEG decodes and their
-    positions in the batch; each frame's tiny image (None: not decodable) and why its JPEG
-    does not decode (None: it does)."""
-    tinies: list[NDArray[np.float32] | None] = []
-    problems: list[str | None] = []
-    for frame in batch:
-        try:
-            tinies.append(tiny_image(frame.jpeg, source=f"{path} frame {frame.index}"))
-            problems.append(None)
-        except DatasetError as exc:
-            tinies.append(None)
-            problems.append(str(exc).split(": ", 2)[-1])
-    good = [i for i, t in enumerate(tinies) if t is not None]
-    if not good:
-        return np.empty((0, len(model.labels)), dtype=np.float64), good, tinies, problems
-    stacked = np.stack([t for t in tinies if t is not None]).reshape(len(good), -1)
-    return _posterior_in_blocks(model, stacked), good, tinies, problems
-
-
-#: Rows per DBN call. Every call has exactly this many rows (zero-padded), so on one machine
-#: a frame's posterior is bit for bit the same whatever the batch it is replayed in: BLAS
-#: kernels sum in an order that depends on the matrix shape, and rounding would differ
-#: otherwise. Another CPU's kernels round differently (README, "What 'same bytes' means").
-_BLOCK = 64
-
-
-def _posterior_in_blocks(model: PlaceModel, pixels: NDArray[np.float32]) -> NDArray[np.float64]:
-    out = np.empty((pixels.shape[0], len(model.labels)), dtype=np.float64)
-    block = np.zeros((_BLOCK, pixels.shape[1]), dtype=np.float32)
-    for start in range(0, pixels.shape[0], _BLOCK):
-        rows = pixels[start : start + _BLOCK]
-        block[: len(rows)] = rows
-        block[len(rows) :] = 0.0
-        out[start : start + len(rows)] = model.posterior(block)[: len(rows)]
-    return out
+def _check_log_read(status: LogStatus, image_topic: str) -> None:
+    """Refuse a log that has messages but none on the image topic, and one of whose frames
+    too few decode (:func:`~streamplace.replay.inputs.check_decoded`)."""
+    if status.messages and not status.images:
+        hint = "" if image_topic != IMAGE_TOPIC else "; give its camera topic with --image-topic"
+        raise RecordingError(f"{status.path}: no messages on the image topic {image_topic}{hint}")
+    check_decoded(status.path, status.frames, status.skipped, status.first_skipped)

@@ -14,7 +14,8 @@ topic                  content (JSON, schema ``streamplace.<Name>``)
 =====================  ==========================================================
 
 Room indices refer to the ``rooms`` of the ``streamplace.results`` metadata record, which
-also names the input logs, the model file's SHA-256 and the filter settings; -1 is no room.
+also names the input logs and their SHA-256 (``log_sha256``, from format version 2), the
+model file's SHA-256 and the filter settings; -1 is no room.
 Each message's MCAP ``sequence`` is the replay frame index. The file is written to a
 temporary file and renamed into place when complete; the same replay gives the same bytes.
 """
@@ -22,6 +23,7 @@ temporary file and renamed into place when complete; the same replay gives the s
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterator
 from contextlib import ExitStack
 from pathlib import Path
@@ -36,6 +38,8 @@ from streamplace.atomic import atomic_file, check_output
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
 RESULTS_METADATA = "streamplace.results"
+#: The results' format version: 2 added the input logs' digests (``log_sha256``).
+RESULTS_VERSION = 2
 #: The replay's summary figures (JSON, in ``json``), written when the replay finished.
 SUMMARY_METADATA = "streamplace.summary"
 TOPICS = {
@@ -51,14 +55,116 @@ _CHUNK_SIZE = 256 * 1024
 _ENCODER = json.JSONEncoder(separators=(",", ":"), sort_keys=True)
 
 
-def _schema(name: str) -> bytes:
+#: Each topic's fields and their kinds (the schema each message is written with, and that
+#: :func:`message_problem` checks): ``frame``, ``count`` (integers >= 0), ``log`` (an index
+#: into the results' logs), ``room`` (an index into its rooms), ``room-or-none`` (or -1),
+#: ``truth`` (or -1, or null), ``text``, ``text-or-null``, ``flag`` (true or false),
+#: ``probabilities`` (one number in [0, 1] per room) and ``probabilities-or-null``.
+FIELDS: dict[str, dict[str, str]] = {
+    "/place/posterior": {
+        "frame": "frame",
+        "log": "log",
+        "log_index": "count",
+        "sequence": "text",
+        "posterior": "probabilities-or-null",
+    },
+    "/place/decision": {
+        "frame": "frame",
+        "decision": "room-or-none",
+        "accepted": "flag",
+        "accepted_decision": "room-or-none",
+        "truth": "truth",
+        "skipped": "text-or-null",
+    },
+    "/place/belief": {"frame": "frame", "belief": "probabilities", "decision": "room"},
+    "/place/lagged": {"frame": "frame", "belief": "probabilities", "decision": "room"},
+    "/place/smoothed": {
+        "frame": "frame",
+        "belief": "probabilities",
+        "decision": "room",
+        "viterbi": "room",
+    },
+}
+_JSON_TYPES: dict[str, dict[str, object]] = {
+    "frame": {"type": "integer", "minimum": 0},
+    "count": {"type": "integer", "minimum": 0},
+    "log": {"type": "integer", "minimum": 0},
+    "room": {"type": "integer", "minimum": 0},
+    "room-or-none": {"type": "integer", "minimum": -1},
+    "truth": {"type": ["integer", "null"], "minimum": -1},
+    "text": {"type": "string"},
+    "text-or-null": {"type": ["string", "null"]},
+    "flag": {"type": "boolean"},
+    "probabilities": {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1}},
+    "probabilities-or-null": {
+        "type": ["array", "null"],
+        "items": {"type": "number", "minimum": 0, "maximum": 1},
+    },
+}
+
+
+def _schema(topic: str) -> bytes:
+    fields = FIELDS[topic]
     return json.dumps(
         {
-            "title": f"streamplace.{name}",
+            "title": f"streamplace.{TOPICS[topic]}",
             "type": "object",
-            "properties": {"frame": {"type": "integer"}},
+            "properties": {name: _JSON_TYPES[kind] for name, kind in fields.items()},
+            "required": list(fields),
         }
     ).encode()
+
+
+def message_problem(topic: str, doc: object, rooms: int, logs: int) -> str | None:
+    """What is wrong with a message ``doc`` of ``topic`` against :data:`FIELDS`, for a
+    results log of ``rooms`` rooms and ``logs`` input logs; None when nothing is."""
+    if not isinstance(doc, dict):
+        return f"not a JSON object ({type(doc).__name__})"
+    for name, kind in FIELDS[topic].items():
+        if name not in doc:
+            return f"no field {name!r}"
+        problem = _value_problem(kind, doc[name], rooms, logs)
+        if problem is not None:
+            return f"field {name!r}: {problem} (got {_shown(doc[name])})"
+    return None
+
+
+def _value_problem(kind: str, value: object, rooms: int, logs: int) -> str | None:
+    if kind.endswith("-or-null") and value is None:
+        return None
+    kind = kind.removesuffix("-or-null")
+    if kind == "truth":
+        return None if value is None else _value_problem("room-or-none", value, rooms, logs)
+    if kind == "text":
+        return None if isinstance(value, str) else "not a string"
+    if kind == "flag":
+        return None if isinstance(value, bool) else "not true or false"
+    if kind == "probabilities":
+        if not isinstance(value, list) or len(value) != rooms:
+            return f"not a list of {rooms} numbers (one per room)"
+        ok = all(_number(v) and 0.0 <= float(v) <= 1.0 for v in value)
+        return None if ok else "not numbers in [0, 1]"
+    if not isinstance(value, int) or isinstance(value, bool):
+        return "not an integer"
+    low, high = {
+        "frame": (0, None),
+        "count": (0, None),
+        "log": (0, logs),
+        "room": (0, rooms),
+        "room-or-none": (-1, rooms),
+    }[kind]
+    if value < low or (high is not None and value >= high):
+        return f"out of range [{low}, {'' if high is None else high - 1}]"
+    return None
+
+
+def _number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _shown(value: object) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def _floats(values: NDArray[np.float64]) -> list[float]:
@@ -82,7 +188,7 @@ class ResultsWriter:
         self._writer.start(profile="", library=f"streamplace {__version__}")
         for topic, name in TOPICS.items():
             schema = self._writer.register_schema(
-                name=f"streamplace.{name}", encoding="jsonschema", data=_schema(name)
+                name=f"streamplace.{name}", encoding="jsonschema", data=_schema(topic)
             )
             self._channels[topic] = self._writer.register_channel(topic, "json", schema)
         return self
@@ -107,8 +213,9 @@ class ResultsWriter:
             RESULTS_METADATA,
             {
                 "format": "streamplace-results",
-                "format_version": "1",
+                "format_version": str(RESULTS_VERSION),
                 "logs": json.dumps(list(info.logs)),
+                "log_sha256": json.dumps(list(info.log_sha256)),
                 "rooms": json.dumps(list(info.rooms)),
                 "model_sha256": info.model_sha256,
                 "settings": json.dumps(info.settings, sort_keys=True),

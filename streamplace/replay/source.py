@@ -26,6 +26,7 @@ from streamplace.logs import (
     read_metadata,
     spans_of,
 )
+from streamplace.replay.inputs import in_order
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,10 @@ class LogStatus:
     path: Path
     truncated: str | None = None  #: why reading stopped early, when the file is damaged
     frames: int = 0  #: frames read (after clipping)
+    messages: int = 0  #: messages read of the topics a replay reads
+    images: int = 0  #: of which on the image topic
+    skipped: int = 0  #: frames replayed whose JPEG does not decode
+    first_skipped: str | None = None  #: the first of them and why
 
 
 def log_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
@@ -80,19 +85,24 @@ def open_frames(
     except TruncatedLogError:
         yield from _recover(path, image_topic, topics, status)
         return
-    raw = _renamed(iter_raw(path, topics), image_topic)
-    yield from decode_frames(path, raw, spans_of(path, metadata))
+    raw = _renamed(iter_raw(path, topics), image_topic, status)
+    yield from decode_frames(path, in_order(path, raw), spans_of(path, metadata))
 
 
-def _renamed(messages: Iterator[RawMessage], image_topic: str) -> Iterator[RawMessage]:
-    """The messages with ``image_topic`` presented as the standard image topic."""
-    if image_topic == IMAGE_TOPIC:
-        yield from messages
-        return
+def _renamed(
+    messages: Iterator[RawMessage], image_topic: str, status: LogStatus
+) -> Iterator[RawMessage]:
+    """The messages with ``image_topic`` presented as the standard image topic, counted in
+    ``status``."""
     for msg in messages:
-        if msg.topic == IMAGE_TOPIC:
+        if image_topic != IMAGE_TOPIC and msg.topic == IMAGE_TOPIC:
             continue  # the standard topic is not the one asked for
-        yield msg._replace(topic=IMAGE_TOPIC) if msg.topic == image_topic else msg
+        status.messages += 1
+        if msg.topic == image_topic:
+            status.images += 1
+            yield msg if msg.topic == IMAGE_TOPIC else msg._replace(topic=IMAGE_TOPIC)
+        else:
+            yield msg
 
 
 def _recover(
@@ -101,7 +111,7 @@ def _recover(
     recovery = Recovery(path)
     wanted = set(topics)
     raw = (m for m in recovery.messages() if m.topic in wanted)
-    yield from decode_frames(path, _renamed(raw, image_topic))
+    yield from decode_frames(path, in_order(path, _renamed(raw, image_topic, status)))
     status.truncated = recovery.stopped or "no footer"
 
 

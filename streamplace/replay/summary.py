@@ -6,8 +6,9 @@ Streams: ``per_frame`` (argmax of the posterior, thesis Table 5.1 without thresh
 ``accepted`` (only frames whose max posterior reaches the threshold, §5.5), ``filtered``
 (the Bayes filter, eq. 2.7), ``lagged`` (fixed-lag smoothing), ``smoothed``
 (forward-backward) and ``viterbi``, each against the truth. Accuracy counts every labelled
-frame (a room the model does not know is always wrong) except for ``accepted``, which counts
-the accepted ones; a skipped frame is wrong per frame.
+frame (a room the model does not know is always wrong, in every stream, even where no
+decision was made) except for ``accepted``, which counts the accepted ones; a skipped frame
+is wrong per frame.
 
 Delay at room changes: for each change of the true room between two consecutive labelled
 frames of a drive, at frame t into a room r the model knows, the message time from t to
@@ -114,12 +115,13 @@ class Summary:
             changes[stream] = _changes(d, drive, np.ones(n, dtype=bool))
             if not labelled.any():
                 continue
+            right = (d == truth) & (truth != UNKNOWN)
             if stream == "accepted":
                 kept = labelled & (d != UNKNOWN)
                 out["acceptance"] = float(kept.sum() / labelled.sum())
-                accuracy[stream] = float((d[kept] == truth[kept]).mean()) if kept.any() else None
+                accuracy[stream] = float(right[kept].mean()) if kept.any() else None
             else:
-                accuracy[stream] = float((d[labelled] == truth[labelled]).mean())
+                accuracy[stream] = float(right[labelled].mean())
         if labelled.any():
             out["accuracy"] = accuracy
             out["recall"] = {
@@ -152,7 +154,7 @@ def error_runs(
     drive: NDArray[np.int64],
 ) -> dict[str, float | int | None]:
     """How the errors of ``d`` fall into runs (see the module docstring)."""
-    wrong = labelled & (d != truth)
+    wrong = labelled & ((d != truth) | (truth == UNKNOWN))
     lengths: list[int] = []
     length = 0
     for t in range(len(d)):

@@ -1,0 +1,374 @@
+"""What ``replay`` accepts as input: time order, labels against the model's rooms, each log
+once, log format versions, results logs, frames that decode and the image topic.
+
+Logs that ``pack`` could not have written are built with the real MCAP writer
+(:class:`mcap.writer.Writer`) and the log format's own encoders, as :mod:`streamplace.logs.writer`
+writes them, with the frame numbers, times and metadata each case needs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import register_schema
+from replaylab import ROUTE, T0, drive, odometry
+
+from streamplace.cli.replay import run_replay_command
+from streamplace.cold import PlaceLabel, Pose
+from streamplace.logs import (
+    FORMAT_VERSION,
+    IMAGE_TOPIC,
+    LABEL_SCHEMA,
+    LABEL_SCHEMA_NAME,
+    LABEL_TOPIC,
+    LOG_METADATA,
+    MAP_FRAME,
+    POSE_TOPIC,
+    SEQUENCE_METADATA,
+    FrameRecord,
+    SequenceMeta,
+    create_log,
+    encode_image,
+    encode_label,
+    encode_pose,
+)
+from streamplace.replay import ReplayConfig, run_replay
+from streamplace.replay.frames import FrameResult, ReplayInfo
+from streamplace.replay.summary import Summary
+
+SEQUENCE = "saarbruecken/seq1_cloudy2"
+CORRUPT_JPEG = b"\xff\xd8\xff\xe0garbage\xff\xd9"
+
+
+def write_raw(
+    path: Path,
+    frames: list[tuple[int, FrameRecord]],
+    *,
+    log_meta: dict[str, str] | None = None,
+) -> Path:
+    """A log of ``frames`` (frame number, record), written in the order given, with the
+    ``streamplace.log`` record ``log_meta`` (None: what pack writes, label set included)."""
+    with path.open("wb") as f:
+        writer = Writer(f, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        writer.start(profile="", library="test")
+        image = writer.register_channel(
+            IMAGE_TOPIC, "protobuf", register_schema(writer, CompressedImage)
+        )
+        pose = writer.register_channel(POSE_TOPIC, "protobuf", register_schema(writer, PoseInFrame))
+        schema = writer.register_schema(
+            name=LABEL_SCHEMA_NAME, encoding="jsonschema", data=json.dumps(LABEL_SCHEMA).encode()
+        )
+        label = writer.register_channel(LABEL_TOPIC, "json", schema)
+        for i, rec in frames:
+            t = rec.stamp_ns
+            writer.add_message(image, t, encode_image(t, rec.jpeg), t, i)
+            writer.add_message(pose, t, encode_pose(t, rec.pose, MAP_FRAME), t, i)
+            if rec.label is not None:
+                writer.add_message(
+                    label, t, encode_label(rec.label, SEQUENCE, rec.image_name), t, i
+                )
+        labels = sorted({r.label.text for _, r in frames if r.label is not None})
+        meta = {
+            "format": "streamplace-log",
+            "format_version": str(FORMAT_VERSION),
+            "dataset": "COLD twin",
+            "label_set": json.dumps(labels),
+            "sequences": json.dumps([SEQUENCE]),
+            "frames": str(len(frames)),
+        }
+        writer.add_metadata(LOG_METADATA, meta if log_meta is None else log_meta)
+        times = [r.stamp_ns for _, r in frames]
+        lab, name = SEQUENCE.split("/")
+        writer.add_metadata(
+            SEQUENCE_METADATA,
+            {
+                "dataset": "COLD twin",
+                "lab": lab,
+                "sequence": name,
+                "condition": "cloudy",
+                "part": "A",
+                "source": "test",
+                "frames": str(len(frames)),
+                "start_ns": str(min(times)),
+                "end_ns": str(max(times)),
+            },
+        )
+        writer.finish()
+    return path
+
+
+def numbered(frames: list[FrameRecord]) -> list[tuple[int, FrameRecord]]:
+    return list(enumerate(frames))
+
+
+def write_log(path: Path, frames: list[FrameRecord]) -> Path:
+    """A log as pack writes it (:func:`streamplace.logs.create_log`)."""
+    with create_log(path) as writer:
+        meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy2", "cloudy", "A", "test")
+        writer.add_sequence(meta, frames, odometry(T0, len(frames)))
+    return path
+
+
+def run(capsys: pytest.CaptureFixture[str], logs: list[Path], model: Path, **kw: object):
+    code = run_replay_command(logs, model, as_json=True, progress=False, **kw)  # type: ignore[arg-type]
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def one_line(err: str) -> str:
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# ---------------------------------------------------------------------- time order
+
+
+def test_frames_whose_times_run_backwards_are_refused(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    frames = list(drive(2, T0))
+    back = frames[19].stamp_ns - 50_000_000  # frame 20 is taken before frame 19
+    frames[20] = frames[20]._replace(stamp_ns=back)
+    log = write_log(tmp_path / "backwards.mcap", frames)  # the writer lets it through
+    code, out, err = run(capsys, [log], model)
+    assert code == 1
+    assert one_line(err) == (
+        f"streamplace: {log}: frame 20 (t={back} ns) is earlier than frame 19 "
+        f"(t={frames[19].stamp_ns} ns), which comes before it: times run backwards"
+    )
+    assert out == ""
+
+
+def test_equal_times_out_of_frame_order_are_refused(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    frames = numbered(list(drive(2, T0))[:30])
+    t = frames[8][1].stamp_ns
+    frames[9] = (9, frames[9][1]._replace(stamp_ns=t))
+    frames[8], frames[9] = frames[9], frames[8]  # frame 9 written before frame 8, same time
+    log = write_raw(tmp_path / "ties.mcap", frames)
+    code, _, err = run(capsys, [log], model)
+    assert code == 1
+    assert one_line(err) == (
+        f"streamplace: {log}: frames 8 and 9 share the time {t} ns out of frame order "
+        "(frame 9 is written first); the log's frames are out of order"
+    )
+
+
+def test_equal_times_in_frame_order_still_replay(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    frames = numbered(list(drive(2, T0))[:30])
+    frames[9] = (9, frames[9][1]._replace(stamp_ns=frames[8][1].stamp_ns))
+    log = write_raw(tmp_path / "ties.mcap", frames)
+    code, out, err = run(capsys, [log], model)
+    assert code == 0, err
+    assert json.loads(out)["frames"] == 30
+
+
+# ---------------------------------------------------------------------- labels
+
+
+def test_a_frame_room_the_model_does_not_know_is_said_and_counts_as_wrong(
+    lab, tmp_path, capsys
+) -> None:
+    """The log's label set says nothing of the room (it states none): each frame's label is
+    checked against the model's rooms."""
+    _, model = lab
+    frames = numbered(list(drive(2, T0))[:40])
+    for k in range(30, 40):
+        frames[k] = (k, frames[k][1]._replace(label=PlaceLabel.parse("LAB-A")))
+    meta = {"format": "streamplace-log", "format_version": "1", "frames": "40"}
+    log = write_raw(tmp_path / "unknown-room.mcap", frames, log_meta=meta)
+    code, out, err = run(capsys, [log], model)
+    assert code == 0, err
+    assert one_line(err) == (
+        f"streamplace: warning: {log}: frame 30: room 'LAB' is not among the model's rooms "
+        "['1PO1', 'CR', 'KT']; its frames count as wrong"
+    )
+    figures = json.loads(out)
+    assert figures["labelled"] == 40
+    confusion = np.array(figures["confusion"]["per_frame"])
+    assert confusion[-1].sum() == 10  # the row of rooms the model does not know
+    assert figures["accuracy"]["per_frame"] <= 30 / 40
+
+
+def test_a_skipped_frame_of_an_unknown_room_is_wrong() -> None:
+    """No decision (a skipped frame) and a room the model does not know are not a match."""
+    summary = Summary()
+    summary.start(ReplayInfo(("x.mcap",), ("CR", "KT"), "", {}, None))
+    belief = np.array([0.5, 0.5])
+    for i, (decision, truth) in enumerate([(0, 0), (-1, -1)]):
+        summary.frame(
+            FrameResult(
+                frame=i,
+                log=0,
+                log_index=i,
+                log_time_ns=T0 + i,
+                sequence="s",
+                new_drive=i == 0,
+                gap_s=0.0,
+                jpeg=b"",
+                tiny=None,
+                pose=Pose(0.0, 0.0, 0.0),
+                moved_m=None,
+                posterior=None,
+                accepted=decision == 0,
+                decision=decision,
+                accepted_decision=decision,
+                belief=belief,
+                filtered=0,
+                truth=truth,
+                truth_label="CR" if truth == 0 else "LAB",
+                skipped=None if decision == 0 else "corrupt",
+            )
+        )
+    figures = summary.figures()
+    assert figures["accuracy"]["per_frame"] == 0.5  # type: ignore[index]
+    assert figures["error_runs"]["per_frame"]["errors"] == 1  # type: ignore[index]
+
+
+# ---------------------------------------------------------------------- which logs
+
+
+def test_the_same_log_given_twice_is_refused(lab, tmp_path, capsys) -> None:
+    log, model = lab
+    link = tmp_path / "link.mcap"
+    link.symlink_to(log)
+    spelled = Path(os.path.relpath(log.parent, Path.cwd())) / "." / log.name
+    for second in (log, link, spelled):
+        code, out, err = run(capsys, [log, second], model)
+        assert code == 2
+        assert one_line(err) == (
+            f"streamplace: {second}: the same log as {log}, given twice "
+            "(a replay reads each log once)"
+        )
+        assert out == ""
+
+
+def test_a_newer_log_format_is_refused_naming_both_versions(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    frames = numbered(list(drive(2, T0))[:10])
+    meta = {"format": "streamplace-log", "format_version": "7", "frames": "10"}
+    log = write_raw(tmp_path / "future.mcap", frames, log_meta=meta)
+    code, _, err = run(capsys, [log], model)
+    assert code == 1
+    assert one_line(err) == (
+        f"streamplace: {log}: log format version 7 is newer than this streamplace reads "
+        f"(up to {FORMAT_VERSION}); upgrade streamplace"
+    )
+
+
+def test_a_results_log_given_as_the_recording_is_called_a_results_log(
+    lab, tmp_path, capsys
+) -> None:
+    log, model = lab
+    results = tmp_path / "results.mcap"
+    run_replay([log], model, ReplayConfig(), out=results)
+    code, _, err = run(capsys, [results], model)
+    assert code == 1
+    assert one_line(err) == (
+        f"streamplace: {results}: a results log (replay --out), not a recording; "
+        "replay and check read the logs that pack writes, view reads results logs"
+    )
+
+
+# ---------------------------------------------------------------------- frames that decode
+
+
+def corrupt(frames: list[FrameRecord], keep: int) -> list[FrameRecord]:
+    """``frames`` with every JPEG but the first ``keep`` cut to garbage."""
+    return [f if i < keep else f._replace(jpeg=CORRUPT_JPEG) for i, f in enumerate(frames)]
+
+
+def test_a_log_of_which_no_frame_decodes_is_refused(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    frames = list(drive(2, T0))[:20]
+    log = write_log(tmp_path / "corrupt.mcap", corrupt(frames, 0))
+    code, out, err = run(capsys, [log], model)
+    assert code == 1
+    last = err.splitlines()[-1]
+    assert last.startswith(
+        f"streamplace: {log}: none of the 20 frames replayed decode (a replay needs 10%): "
+        "corrupt JPEG payloads (first: frame 0: "
+    )
+    assert out == ""  # no figures ("filtered 40%") for a replay that saw nothing
+    assert "Traceback" not in err
+
+
+def test_a_log_of_which_almost_no_frame_decodes_is_refused(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    frames = list(drive(2, T0))[:20]
+    # the documented threshold is 10%: 1 frame in 20 is below it, 3 in 20 above
+    log = write_log(tmp_path / "corrupt.mcap", corrupt(frames, 1))
+    code, out, err = run(capsys, [log], model)
+    assert code == 1 and out == ""
+    assert err.splitlines()[-1].startswith(
+        f"streamplace: {log}: only 1 of the 20 frames replayed decode (a replay needs 10%): "
+        "corrupt JPEG payloads (first: frame 1: "
+    )
+    log = write_log(tmp_path / "some.mcap", corrupt(frames, 3))
+    code, out, err = run(capsys, [log], model)
+    assert code == 0, err
+    assert json.loads(out)["skipped"] == 17
+
+
+# ---------------------------------------------------------------------- the image topic
+
+
+def test_an_absent_image_topic_is_named(lab, capsys) -> None:
+    log, model = lab
+    code, _, err = run(capsys, [log], model, image_topic="/camera/other")
+    assert code == 1
+    assert one_line(err) == f"streamplace: {log}: no messages on the image topic /camera/other"
+
+
+def test_a_log_without_the_standard_image_topic_says_how_to_name_it(lab, tmp_path, capsys) -> None:
+    _, model = lab
+    src = write_log(tmp_path / "std.mcap", list(drive(2, T0))[:10])
+    # the same frames on another camera topic: the standard one is then absent
+    from mcap.reader import make_reader
+
+    log = tmp_path / "other-topic.mcap"
+    with src.open("rb") as f, log.open("wb") as g:
+        reader = make_reader(f)
+        writer = Writer(g, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        writer.start(profile="", library="test")
+        channels: dict[int, int] = {}
+        schemas: dict[int, int] = {}
+        summary = reader.get_summary()
+        assert summary is not None
+        for sid, schema in summary.schemas.items():
+            schemas[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
+        for cid, channel in summary.channels.items():
+            topic = "/camera/left" if channel.topic == IMAGE_TOPIC else channel.topic
+            channels[cid] = writer.register_channel(
+                topic, channel.message_encoding, schemas[channel.schema_id]
+            )
+        for _, channel, message in reader.iter_messages():
+            writer.add_message(
+                channels[channel.id],
+                message.log_time,
+                message.data,
+                message.publish_time,
+                message.sequence,
+            )
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, dict(record.metadata))
+        writer.finish()
+    code, _, err = run(capsys, [log], model)
+    assert code == 1
+    assert one_line(err) == (
+        f"streamplace: {log}: no messages on the image topic /camera/image; "
+        "give its camera topic with --image-topic"
+    )
+    code, out, err = run(capsys, [log], model, image_topic="/camera/left")
+    assert code == 0, err
+    assert json.loads(out)["frames"] == 10
+    assert len(ROUTE) > 10
