@@ -11,76 +11,32 @@ JPEG exactly as the replay computes it).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.reader import make_reader
 
 from streamplace.classifier.features import tiny_image
 from streamplace.errors import DatasetError, RecordingError, UsageError
-from streamplace.logs import IMAGE_TOPIC, LogFrame, read_metadata
-from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
-from streamplace.replay.results import RESULTS_METADATA, SUMMARY_METADATA, TOPICS
+from streamplace.logs import IMAGE_TOPIC, LogFrame
+from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
 from streamplace.replay.source import LogStatus, log_metadata, open_frames
 from streamplace.viewer.outputs import RerunOutputs
+from streamplace.viewer.reading import (
+    check_logs_match,
+    collect,
+    is_results,
+    read_results_info,
+)
 from streamplace.viewer.recording import RerunSink
-
-
-@dataclass(frozen=True)
-class ResultsLog:
-    """What a results log says about its replay."""
-
-    path: Path
-    info: ReplayInfo
-    summary: dict[str, object]
 
 
 @dataclass(frozen=True)
 class ViewReport:
     frames: int
     logs: tuple[Path, ...]
-
-
-def is_results(path: Path) -> bool:
-    """Whether ``path`` is a results log (it has the ``streamplace.results`` record)."""
-    return any(name == RESULTS_METADATA for name, _ in read_metadata(path))
-
-
-def read_results_info(path: Path) -> ResultsLog:
-    meta = dict(read_metadata(path))
-    doc = meta.get(RESULTS_METADATA)
-    if doc is None:
-        raise RecordingError(f"{path}: not a results log (no {RESULTS_METADATA} metadata)")
-    try:
-        logs = tuple(str(p) for p in json.loads(doc["logs"]))
-        rooms = tuple(str(r) for r in json.loads(doc["rooms"]))
-        settings = json.loads(doc["settings"])
-        summary = json.loads(meta.get(SUMMARY_METADATA, {}).get("json", "{}"))
-    except (KeyError, ValueError, TypeError) as exc:
-        raise RecordingError(f"{path}: damaged {RESULTS_METADATA} metadata ({exc})") from None
-    info = ReplayInfo(
-        logs=logs,
-        rooms=rooms,
-        model_sha256=str(doc.get("model_sha256", "")),
-        settings=dict(settings),
-        frames=None,
-    )
-    return ResultsLog(Path(path), info, dict(summary))
-
-
-def _messages(path: Path) -> Iterator[tuple[str, dict[str, Any]]]:
-    with path.open("rb") as f:
-        try:
-            reader = make_reader(f)
-            for _, channel, message in reader.iter_messages(topics=list(TOPICS)):
-                yield channel.topic, json.loads(message.data)
-        except (McapError, ValueError, OSError) as exc:
-            raise RecordingError(f"{path}: cannot read the results ({exc})") from None
 
 
 def _find_log(results: Path, named: str) -> Path:
@@ -123,23 +79,9 @@ def view(
             f"got {len(given)}"
         )
     logs = given or [_find_log(results_path, n) for n in named]
-    per_frame: dict[int, dict[str, dict[str, Any]]] = {}
-    lagged: list[dict[str, Any]] = []
-    smoothed: list[dict[str, Any]] = []
-    for topic, doc in _messages(results_path):
-        if topic == "/place/lagged":
-            lagged.append(doc)
-        elif topic == "/place/smoothed":
-            smoothed.append(doc)
-        else:
-            per_frame.setdefault(int(doc["frame"]), {})[topic] = doc
-    if not per_frame:
-        raise RecordingError(f"{results_path}: the results log has no frames")
-    wanted = {
-        (int(d["/place/posterior"]["log"]), int(d["/place/posterior"]["log_index"])): i
-        for i, d in per_frame.items()
-        if "/place/posterior" in d
-    }
+    check_logs_match(results, logs)
+    messages = collect(results)
+    per_frame, wanted = messages.per_frame, messages.wanted
     image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
     sink = RerunSink(outputs)
     times: dict[int, int] = {}
@@ -172,10 +114,10 @@ def view(
                 f"{results_path}: {len(per_frame) - count} of its frames are not in the logs "
                 f"{[str(p) for p in logs]}; are these the logs it was replayed from?"
             )
-        for doc in sorted(lagged, key=lambda d: int(d["frame"])):
+        for doc in messages.lagged:
             i = int(doc["frame"])
             sink.lagged(LaggedResult(i, times[i], np.array(doc["belief"]), int(doc["decision"])))
-        for drive in _smoothed(smoothed, times, drives):
+        for drive in _smoothed(messages.smoothed, times, drives):
             sink.smoothed(drive)
         sink.finish(results.summary)
     return ViewReport(count, tuple(Path(p) for p in logs))
