@@ -13,6 +13,11 @@ stream, old room, new room), every posterior that moved by more than ``POSTERIOR
 every figure that moved by more than ``FIGURE_TOLERANCE``, and a changed model file.
 :func:`write_golden` (``check --update``) rewrites the golden and returns the same list, so
 that what changed is said.
+
+Before comparing, the golden is checked against its schema (:mod:`.golden`: NaN, a wrong
+room list, missing or retyped fields), against the clip (its ``clip`` name: "golden for
+another clip") and against the model's rooms. A truncated clip with fewer complete frames
+than its golden is said as such ("truncated clip"), not listed as regressions.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ from pathlib import Path
 from typing import Any
 
 from streamplace.atomic import atomic_file
-from streamplace.errors import UsageError
+from streamplace.errors import RecordingError, UsageError
+from streamplace.evaluate.golden import PINNED, golden_problem
 from streamplace.replay import Clip, ReplayConfig, Summary, replay
 from streamplace.replay.frames import FrameResult, ReplayInfo
 from streamplace.replay.summary import STREAMS
@@ -35,8 +41,6 @@ GOLDEN_VERSION = 1
 POSTERIOR_TOLERANCE = 2e-6
 #: Accuracy figures (fractions) may move by this much before it is reported.
 FIGURE_TOLERANCE = 1e-9
-#: The decision streams a golden pins (viterbi is not: it may tie).
-PINNED = ("per_frame", "accepted", "filtered", "lagged", "smoothed")
 
 
 @dataclass(frozen=True)
@@ -90,9 +94,19 @@ class _Keep(Summary):
         self.results.append(result)
 
 
-def _run(clip: Path, model: Path, config: ReplayConfig) -> dict[str, Any]:
+def _run(
+    clip: Path,
+    model: Path,
+    config: ReplayConfig,
+    old: dict[str, Any] | None,
+    golden: Path,
+    *,
+    update: bool = False,
+) -> dict[str, Any]:
+    """The replay of ``clip`` as a golden document; ``old``, the golden it is compared
+    with, is checked to fit the clip's replay first (:func:`_check_fits`)."""
     keep = _Keep()
-    replay([clip], model, [keep], config, Clip())
+    report = replay([clip], model, [keep], config, Clip())
     assert keep.info is not None
     rooms = keep.info.rooms
     decided = {s: keep.decisions(s) for s in PINNED}
@@ -114,6 +128,9 @@ def _run(clip: Path, model: Path, config: ReplayConfig) -> dict[str, Any]:
             }
         )
     figures = keep.figures()
+    if old is not None:
+        truncated = report.logs[0].truncated if report.logs else None
+        _check_fits(old, golden, clip, None if update else list(rooms), frames, truncated)
     return {
         "format": GOLDEN_FORMAT,
         "format_version": GOLDEN_VERSION,
@@ -150,8 +167,49 @@ def read_golden(path: Path) -> dict[str, Any]:
     if not isinstance(doc, dict) or doc.get("format") != GOLDEN_FORMAT:
         raise UsageError(f"{path}: not a streamplace golden file")
     if doc.get("format_version") != GOLDEN_VERSION:
-        raise UsageError(f"{path}: golden format version {doc.get('format_version')!r} unknown")
+        raise UsageError(
+            f"{path}: golden format version {doc.get('format_version')!r} unknown "
+            f"(this streamplace reads version {GOLDEN_VERSION})"
+        )
+    problem = golden_problem(doc)
+    if problem is not None:
+        raise UsageError(f"{path}: not a valid golden file: {problem}")
     return doc
+
+
+def _check_fits(
+    old: dict[str, Any],
+    golden: Path,
+    clip: Path,
+    rooms: list[str] | None,
+    frames: list[dict[str, Any]],
+    truncated: str | None,
+) -> None:
+    """Refuse a golden made for another clip (another name, and frame times that differ),
+    one whose rooms are not the model's (``rooms``; None: not checked), and a truncated
+    clip that holds fewer frames than its golden: none is a regression to list frame by
+    frame."""
+    before = old["frames"]
+    times = [f["time_ns"] for f in frames[: len(before)]]
+    if old["clip"] != clip.name and (
+        not before or times != [f["time_ns"] for f in before[: len(times)]]
+    ):
+        raise UsageError(
+            f"{golden}: golden for another clip ({old['clip']}), not {clip.name}: "
+            "its frames are at other times; give the clip's own golden"
+        )
+    if rooms is None:
+        return
+    if old["rooms"] != rooms:
+        raise UsageError(
+            f"{golden}: the golden's rooms {old['rooms']} are not the model's rooms {rooms} "
+            "(a golden for another model)"
+        )
+    if truncated is not None and len(frames) < len(before):
+        raise RecordingError(
+            f"{clip}: truncated clip ({truncated}): {len(frames)} complete frames of the "
+            f"golden's {len(before)}; not compared"
+        )
 
 
 def compare(old: dict[str, Any], new: dict[str, Any]) -> list[Change]:
@@ -200,7 +258,7 @@ def check(
     """Replay ``clip`` with ``model`` under the golden's settings (and ``overrides``) and
     compare with ``golden``."""
     old = read_golden(golden)
-    new = _run(Path(clip), Path(model), config_from(old, overrides or {}))
+    new = _run(Path(clip), Path(model), config_from(old, overrides or {}), old, Path(golden))
     return CheckReport(Path(clip), Path(golden), len(new["frames"]), tuple(compare(old, new)))
 
 
@@ -215,7 +273,7 @@ def write_golden(
     golden = Path(golden)
     old: dict[str, Any] | None = read_golden(golden) if golden.exists() else None
     base = config_from(old or {}, overrides or {})
-    new = _run(Path(clip), Path(model), base)
+    new = _run(Path(clip), Path(model), base, old, golden, update=True)
     changes = compare(old, new) if old is not None else []
     with atomic_file(golden) as stream:
         stream.write((json.dumps(new, indent=1, sort_keys=True) + "\n").encode())

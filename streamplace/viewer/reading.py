@@ -186,29 +186,31 @@ def collect(results: ResultsLog) -> Messages:
     per_frame: dict[int, dict[str, dict[str, Any]]] = {}
     later: dict[str, dict[int, dict[str, Any]]] = {"/place/lagged": {}, "/place/smoothed": {}}
     for topic, frame, doc in read_messages(results):
-        seen = later[topic] if topic in later else per_frame.setdefault(frame, {})
-        if (frame if topic in later else topic) in seen:
-            raise RecordingError(f"{path}: {topic} frame {frame}: the frame's message is twice")
         if topic in later:
+            twice = frame in later[topic]
             later[topic][frame] = doc
         else:
-            per_frame[frame][topic] = doc
+            docs = per_frame.setdefault(frame, {})
+            twice = topic in docs
+            docs[topic] = doc
+        if twice:
+            raise RecordingError(f"{path}: {topic} frame {frame}: the frame's message is twice")
     if not per_frame:
         raise RecordingError(f"{path}: the results log has no frames")
     wanted: dict[tuple[int, int], int] = {}
-    for frame, docs in sorted(per_frame.items()):
+    for frame, found in sorted(per_frame.items()):
         for topic in _PER_FRAME:
-            if topic not in docs:
+            if topic not in found:
                 raise RecordingError(f"{path}: {topic} frame {frame}: no message for the frame")
-        key = (docs["/place/posterior"]["log"], docs["/place/posterior"]["log_index"])
+        key = (found["/place/posterior"]["log"], found["/place/posterior"]["log_index"])
         if key in wanted:
             raise RecordingError(
                 f"{path}: /place/posterior frame {frame}: log {key[0]} frame {key[1]} is "
                 f"already frame {wanted[key]}"
             )
         wanted[key] = frame
-    for topic, docs in later.items():
-        for frame in docs:
+    for topic, answers in later.items():
+        for frame in answers:
             if frame not in per_frame:
                 raise RecordingError(f"{path}: {topic} frame {frame}: no such frame replayed")
     return Messages(

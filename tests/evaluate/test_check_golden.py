@@ -1,0 +1,148 @@
+"""What ``check`` accepts as a golden: one that fits its schema (no NaN, a room list that is
+the model's, every field with its type), made for this clip; a truncated clip and a golden
+for another clip are said as such, not listed as regressions."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from replaylab import ROUTE, T0, drive, odometry
+
+from streamplace.cli import run_check
+from streamplace.logs import SequenceMeta, create_log
+
+
+def write_clip(path: Path, seed: int, start: int, n: int = 30) -> Path:
+    frames = list(drive(seed, start))[:n]
+    with create_log(path) as writer:
+        meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy2", "cloudy", "A", "test")
+        writer.add_sequence(meta, frames, odometry(start, n))
+    return path
+
+
+@pytest.fixture(scope="module")
+def clip(lab, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
+    """(a 30-frame clip, the model, the clip's golden)."""
+    _, model = lab
+    root = tmp_path_factory.mktemp("check-golden")
+    log = write_clip(root / "clip.mcap", 2, T0)
+    golden = root / "clip.golden.json"
+    assert run_check(log, model, golden, update=True) == 0
+    return log, model, golden
+
+
+def edited(golden: Path, tmp_path: Path, change: Callable[[dict[str, Any]], None]) -> Path:
+    doc = json.loads(golden.read_text())
+    change(doc)
+    out = tmp_path / "edited.golden.json"
+    out.write_text(json.dumps(doc))
+    return out
+
+
+def one_line(err: str) -> str:
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, lines
+    return lines[0]
+
+
+def set_(path: str, value: Any) -> Callable[[dict[str, Any]], None]:
+    def change(doc: dict[str, Any]) -> None:
+        *parents, last = path.split(".")
+        target: Any = doc
+        for key in parents:
+            target = target[int(key)] if isinstance(target, list) else target[key]
+        if isinstance(target, list):
+            target[int(last)] = value
+        else:
+            target[last] = value
+
+    return change
+
+
+def drop(name: str) -> Callable[[dict[str, Any]], None]:
+    return lambda doc: doc.pop(name) and None
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        (
+            set_("frames.4.posterior.1", math.nan),
+            "frame 4: 'posterior' is not one number in [0, 1] per room (3)",
+        ),
+        (set_("figures.accuracy.filtered", math.nan), "'figures.accuracy.filtered' is nan"),
+        (set_("rooms", ["CR", "CR", "KT"]), "'rooms' is not a list of distinct room names"),
+        (set_("frames.2.filtered", "LAB"), "frame 2: 'filtered' is 'LAB', not one of the rooms"),
+        (drop("frames"), "'frames' is missing or not a list"),
+        (drop("rooms"), "'rooms' is missing or not a list"),
+        (set_("settings.threshold", "0.5"), "setting 'threshold' is '0.5', not a number"),
+        (set_("frames.3.time_ns", "soon"), "frame 3: 'time_ns' is 'soon', not an integer"),
+        (set_("frames.5.frame", 9), "frame 5 is numbered 9"),
+    ],
+)
+def test_a_golden_off_its_schema_is_refused_before_any_replay(
+    clip, tmp_path: Path, capsys, change: Callable[[dict[str, Any]], None], problem: str
+) -> None:
+    log, model, golden = clip
+    bad = edited(golden, tmp_path, change)
+    assert run_check(log, model, bad) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"streamplace: {bad}: not a valid golden file: {problem}"), line
+
+
+def test_a_golden_whose_rooms_are_not_the_models_is_refused(clip, tmp_path: Path, capsys) -> None:
+    """A valid room list, in another order: every decision would read as another room."""
+    log, model, golden = clip
+    rooms = json.loads(golden.read_text())["rooms"]
+    bad = edited(golden, tmp_path, set_("rooms", rooms[::-1]))
+    assert run_check(log, model, bad) == 2
+    assert one_line(capsys.readouterr().err) == (
+        f"streamplace: {bad}: the golden's rooms {rooms[::-1]} are not the model's rooms "
+        f"{rooms} (a golden for another model)"
+    )
+
+
+def test_a_golden_for_another_clip_is_said_as_such(clip, tmp_path: Path, capsys) -> None:
+    _, model, golden = clip
+    other = write_clip(tmp_path / "other.mcap", 3, T0 + 3_600 * 10**9)
+    assert run_check(other, model, golden) == 2
+    assert one_line(capsys.readouterr().err) == (
+        f"streamplace: {golden}: golden for another clip (clip.mcap), not other.mcap: "
+        "its frames are at other times; give the clip's own golden"
+    )
+    # --update does not replace another clip's golden either
+    before = golden.read_bytes()
+    assert run_check(other, model, golden, update=True) == 2
+    assert "golden for another clip" in capsys.readouterr().err
+    assert golden.read_bytes() == before
+
+
+def test_the_same_clip_under_another_name_is_compared(clip, tmp_path: Path, capsys) -> None:
+    log, model, golden = clip
+    renamed = tmp_path / "renamed.mcap"
+    shutil.copy(log, renamed)
+    assert run_check(renamed, model, golden) == 0
+    assert "matches" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # replays the lab's two drives (more than one chunk) twice
+def test_a_truncated_clip_is_said_as_such(lab, tmp_path: Path, capsys) -> None:
+    log, model = lab
+    golden = tmp_path / "lab.golden.json"
+    assert run_check(log, model, golden, update=True) == 0
+    capsys.readouterr()
+    data = log.read_bytes()
+    (tmp_path / "cut").mkdir()
+    cut = tmp_path / "cut" / log.name
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    assert run_check(cut, model, golden) == 1
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"streamplace: {cut}: truncated clip ("), line
+    assert line.endswith(f"complete frames of the golden's {2 * len(ROUTE)}; not compared"), line
