@@ -174,6 +174,12 @@ def read_golden(path: Path) -> dict[str, Any]:
     problem = golden_problem(doc)
     if problem is not None:
         raise UsageError(f"{path}: not a valid golden file: {problem}")
+    try:
+        config_from(doc, {})
+    except UsageError as exc:
+        raise UsageError(
+            f"{path}: not a valid golden file: its replay settings are out of range ({exc})"
+        ) from None
     return doc
 
 
