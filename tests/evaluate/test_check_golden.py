@@ -146,3 +146,18 @@ def test_a_truncated_clip_is_said_as_such(lab, tmp_path: Path, capsys) -> None:
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"streamplace: {cut}: truncated clip ("), line
     assert line.endswith(f"complete frames of the golden's {2 * len(ROUTE)}; not compared"), line
+
+
+def test_a_results_log_given_as_the_clip_is_called_a_results_log(
+    clip, tmp_path: Path, capsys
+) -> None:
+    from streamplace.replay import run_replay
+
+    log, model, golden = clip
+    results = tmp_path / "clip.mcap"  # even under the clip's own name
+    run_replay([log], model, out=results)
+    assert run_check(results, model, golden) == 1
+    assert one_line(capsys.readouterr().err) == (
+        f"streamplace: {results}: a results log (replay --out), not a recording; "
+        "replay and check read the logs that pack writes, view reads results logs"
+    )
