@@ -185,3 +185,20 @@ def _frames(results: Path) -> int:
     assert summary is not None and summary.statistics is not None
     by_topic = {c.topic: c.id for c in summary.channels.values()}
     return summary.statistics.channel_message_counts[by_topic["/place/belief"]]
+
+
+def test_a_version_1_results_log_without_digests_is_still_drawn(
+    replayed, tmp_path: Path, capsys
+) -> None:
+    _, results, _ = replayed
+    log = Path(json.loads(_record(results)["logs"])[0])
+
+    def version_1(records: dict[str, dict[str, str]]) -> dict[str, dict[str, str]]:
+        record = records["streamplace.results"]
+        record.pop("log_sha256")
+        record["format_version"] = "1"
+        return records
+
+    old = rewrite(results, tmp_path / "results.mcap", metadata=version_1)
+    assert run_view([log, old], rrd=tmp_path / "x.rrd") == 0
+    assert (tmp_path / "x.rrd").exists()
