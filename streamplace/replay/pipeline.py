@@ -4,7 +4,10 @@ filter, in log order, into sinks.
 Map: :class:`ReplayConfig` (the settings), :func:`transitions_for` (the filter's transition
 model and likelihood settings from the model file) and :func:`replay` (the loop); the
 classifier's batches are in :mod:`.classify`, the drive's filter state in :mod:`.drive`,
-what a replay accepts as input in :mod:`.inputs`.
+what a replay accepts as input in :mod:`.inputs` (frames out of time order are refused,
+not re-sorted with the filter reset; a log of which fewer than 10% of the frames decode is
+refused once read; the same log twice, a newer log format and a results log are refused
+before any frame).
 
 Per frame (thesis §5.4-5.5, and eq. 2.7 for the filter):
 

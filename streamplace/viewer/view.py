@@ -22,6 +22,7 @@ from streamplace.classifier.features import tiny_image
 from streamplace.errors import DatasetError, RecordingError, UsageError
 from streamplace.logs import IMAGE_TOPIC, LogFrame
 from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
+from streamplace.replay.inputs import check_format
 from streamplace.replay.source import LogStatus, log_metadata, open_frames
 from streamplace.viewer.outputs import RerunOutputs
 from streamplace.viewer.reading import (
@@ -80,6 +81,9 @@ def view(
         )
     logs = given or [_find_log(results_path, n) for n in named]
     check_logs_match(results, logs)
+    metadata = [log_metadata(Path(log)) for log in logs]
+    for log, records in zip(logs, metadata, strict=True):
+        check_format(Path(log), records)  # a results log, or a newer log format
     messages = collect(results)
     per_frame, wanted = messages.per_frame, messages.wanted
     image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
@@ -92,7 +96,7 @@ def view(
         last: dict[tuple[int, str], int] = {}
         key: tuple[int, str] | None = None
         for log_number, log in enumerate(logs):
-            records = log_metadata(Path(log))
+            records = metadata[log_number]
             for frame in open_frames(Path(log), image_topic, LogStatus(Path(log)), records):
                 index = wanted.get((log_number, frame.index))
                 if index is None:

@@ -202,3 +202,24 @@ def test_a_version_1_results_log_without_digests_is_still_drawn(
     old = rewrite(results, tmp_path / "results.mcap", metadata=version_1)
     assert run_view([log, old], rrd=tmp_path / "x.rrd") == 0
     assert (tmp_path / "x.rrd").exists()
+
+
+def test_results_that_name_a_results_log_as_their_input_say_so(
+    replayed, tmp_path: Path, capsys
+) -> None:
+    _, results, _ = replayed
+    other = shutil.copy(results, tmp_path / "other-results.mcap")
+
+    def names_results(records: dict[str, dict[str, str]]) -> dict[str, dict[str, str]]:
+        record = records["streamplace.results"]
+        record.pop("log_sha256")
+        record["format_version"] = "1"
+        record["logs"] = json.dumps([str(other)])
+        return records
+
+    bad = rewrite(results, tmp_path / "results.mcap", metadata=names_results)
+    assert run_view([bad], rrd=tmp_path / "x.rrd") == 1
+    assert one_line(capsys) == (
+        f"streamplace: {other}: a results log (replay --out), not a recording; "
+        "replay and check read the logs that pack writes, view reads results logs"
+    )
