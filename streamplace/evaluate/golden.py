@@ -31,6 +31,15 @@ _SETTINGS: dict[str, tuple[str, ...]] = {
     "lag": (_NUMBER,),
     "smooth": ("bool",),
     "image_topic": ("str",),
+    "batch": ("int",),
+    "rate": (_NUMBER, "null"),
+}
+_WORDS = {
+    _NUMBER: "a number",
+    "null": "null",
+    "bool": "true or false",
+    "str": "a string",
+    "int": "an integer",
 }
 
 
@@ -52,7 +61,9 @@ def _kind_ok(value: object, kinds: tuple[str, ...]) -> bool:
             return True
         if kind == "str" and isinstance(value, str):
             return True
-        if kind not in (_NUMBER, "null", "bool", "str") and value == kind:
+        if kind == "int" and isinstance(value, int) and not isinstance(value, bool):
+            return True
+        if kind not in (_NUMBER, "null", "bool", "str", "int") and value == kind:
             return True
     return False
 
@@ -79,9 +90,12 @@ def golden_problem(doc: dict[str, Any]) -> str | None:
 def _settings_problem(settings: object) -> str | None:
     if not isinstance(settings, dict):
         return "'settings' is missing or not an object"
+    if "observation" in settings:  # a model object, stored by name (observation_model)
+        return "setting 'observation' is not one a golden stores (observation_model is)"
     for key, kinds in _SETTINGS.items():
         if key in settings and not _kind_ok(settings[key], kinds):
-            return f"setting {key!r} is {settings[key]!r}, not a {' or '.join(kinds)}"
+            wanted = " or ".join(_WORDS.get(kind, repr(kind)) for kind in kinds)
+            return f"setting {key!r} is {settings[key]!r}, not {wanted}"
     return None
 
 

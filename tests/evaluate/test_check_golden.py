@@ -161,3 +161,21 @@ def test_a_results_log_given_as_the_clip_is_called_a_results_log(
         f"streamplace: {results}: a results log (replay --out), not a recording; "
         "replay and check read the logs that pack writes, view reads results logs"
     )
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "problem"),
+    [
+        ("batch", "64", "setting 'batch' is '64', not an integer"),
+        ("observation", "hmm", "setting 'observation' is not one a golden stores"),
+        ("stay", 7.0, "its replay settings are out of range (--stay must be in (0, 1], got 7.0)"),
+    ],
+)
+def test_a_hand_added_setting_is_checked_too(
+    clip, tmp_path: Path, capsys, key: str, value: object, problem: str
+) -> None:
+    log, model, golden = clip
+    bad = edited(golden, tmp_path, set_(f"settings.{key}", value))
+    assert run_check(log, model, bad) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"streamplace: {bad}: not a valid golden file: {problem}"), line
