@@ -114,7 +114,7 @@ def test_train_output_that_is_an_input_is_refused(tmp_path: Path, capsys) -> Non
     a = log_of(tmp_path, "twin3")
     before = a.read_bytes()
     assert run_train([a], a, force=True, **TINY) == 2
-    one_line(capsys.readouterr().err, "also the output")
+    one_line(capsys.readouterr().err, "the output is also an input")
     assert a.read_bytes() == before
 
 
