@@ -37,7 +37,7 @@ def _sizes(text: str, what: str) -> tuple[int, ...]:
 
 def format_summary(report: EvaluateReport) -> str:
     """The tables as Markdown, then what was reused and where the report is."""
-    from streamplace.evaluate.report import block_title, markdown_table
+    from streamplace.evaluate.markdown import block_title, markdown_table
 
     lines: list[str] = []
     for features, normalization in report.table.blocks():

@@ -1,11 +1,18 @@
 """The thesis's experiments as one library call (``streamplace evaluate``).
 
 - :mod:`.runs`: the runs of some logs and the protocol's columns (thesis §5.2.2);
-- :mod:`.work`: the units of work (train a column's model, test it), alike in any process;
-- :mod:`.protocol`: :func:`evaluate`, its :class:`EvaluateConfig` and scheduling;
-- :mod:`.cache`: content-hashed intermediate results under ``REPORT_DIR/cache``;
-- :mod:`.tables`, :mod:`.report`, :mod:`.plots`: thesis Tables 5.1-5.2, the report files
-  and the figures;
+- :mod:`.config`: the shared types: :class:`EvaluateConfig`, events, work counts, the report;
+- :mod:`.protocol`: :func:`evaluate`, as its steps in order;
+- :mod:`.cells`: the cells (column x block) and their units: shared DBN, model, tests;
+- :mod:`.schedule`: the units run in this process or in workers, followed up in order;
+- :mod:`.work`, :mod:`.testing`: the units themselves (train a column's model, test it),
+  alike in any process;
+- :mod:`.cache`: content-hashed intermediate results under ``REPORT_DIR/cache``, and
+  their keys;
+- :mod:`.tables`, :mod:`.comparisons`: thesis Tables 5.1-5.2 and the thesis's effects
+  measured on them;
+- :mod:`.report` writes the report files: :mod:`.markdown` (``report.md``),
+  :mod:`.figures` (which PNGs) and :mod:`.plots` (how each is drawn);
 - :mod:`.check`: a regression clip's replay against its golden (``streamplace check``).
 
 The demo's call: its model (trained by ``streamplace train`` on the training log, with the

@@ -2,16 +2,17 @@
 SHA-256 of everything they depend on, so that a rerun after a crash or Ctrl-C resumes where
 it stopped and a second run only rewrites the report.
 
-A key is the digest of a JSON document: the inputs' byte digests (logs, model files), the
-settings, and :func:`code_versions` (the library versions and a digest of the source of
-every module whose code changes results). Entries are written atomically (a temporary file,
-then a rename: :func:`streamplace.atomic.atomic_file`), so an interrupted write leaves no
-entry, never a partial one.
+A key is the digest of a JSON document (:func:`cache_key`): the inputs' byte digests (logs,
+model files), the settings, and :func:`code_versions` (the library versions and a digest of
+the source of every module whose code changes results). Entries are written atomically (a
+temporary file, then a rename: :func:`streamplace.atomic.atomic_file`), so an interrupted
+write leaves no entry, never a partial one.
 
 Layout: ``cache/models/<key>.safetensors`` (a trained place model, with ``<key>.json``
 saying what it was trained on), ``cache/dbn/<key>.safetensors`` (a DBN shared by the
 columns of a lab, for transductive features) and ``cache/tests/<key>.json`` (the figures of
-one model on one test run).
+one model on one test run). The keys of the three kinds are :func:`dbn_key`,
+:func:`model_key` and :func:`record_key`.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import functools
 import hashlib
 import json
 import platform
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -43,6 +45,7 @@ _RESULT_CODE = (
     "replay",
     "evaluate/runs.py",
     "evaluate/work.py",
+    "evaluate/testing.py",
 )
 
 
@@ -79,6 +82,70 @@ def cache_key(doc: dict[str, Any]) -> str:
     full = {**doc, "versions": code_versions()}
     text = json.dumps(full, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def dbn_key(*, runs: Sequence[tuple[str, str]], settings: Mapping[str, object]) -> str:
+    """The key of a lab's shared DBN: its runs as (run, SHA-256 of the log), in run order,
+    and the training settings (:func:`~streamplace.evaluate.work.task_settings`)."""
+    return cache_key({"kind": "dbn", "runs": list(runs), "settings": settings})
+
+
+def model_key(
+    *,
+    features: str,
+    run: str,
+    log_sha256: str,
+    alone: bool,
+    dbn_sha256: str | None,
+    settings: Mapping[str, object],
+) -> str:
+    """The key of a column's model: the feature mode, the training run and its log's
+    SHA-256, whether the run is all of its log, the shared DBN's SHA-256 (transductive
+    features, else None) and the training settings."""
+    return cache_key(
+        {
+            "kind": "model",
+            "features": features,
+            "run": run,
+            "log_sha256": log_sha256,
+            "alone": alone,
+            "dbn_sha256": dbn_sha256,
+            "settings": settings,
+        }
+    )
+
+
+def record_key(
+    *,
+    model_sha256: str,
+    frozen_sha256: str | None,
+    train_run: str,
+    train_log_sha256: str,
+    test_run: str,
+    test_log_sha256: str,
+    replay: Mapping[str, object],
+    baselines: Mapping[str, object],
+    block: tuple[str, str, str],
+) -> str:
+    """The key of one test record: the model's and the frozen-code model's SHA-256, the
+    training and test runs with their logs' SHA-256, the replay settings
+    (:meth:`~streamplace.replay.ReplayConfig.settings`), the baselines
+    (:func:`~streamplace.evaluate.work.baseline_settings`) and the cell's block (feature
+    mode, normalization, column)."""
+    return cache_key(
+        {
+            "kind": "test",
+            "model_sha256": model_sha256,
+            "frozen_sha256": frozen_sha256,
+            "train_run": train_run,
+            "train_log_sha256": train_log_sha256,
+            "test_run": test_run,
+            "test_log_sha256": test_log_sha256,
+            "replay": replay,
+            "baselines": baselines,
+            "block": list(block),
+        }
+    )
 
 
 def write_json(path: Path, doc: object) -> None:

@@ -1,9 +1,12 @@
-"""The report of an evaluation: ``report.md`` (tables in the layout of thesis Tables
-5.1-5.2, the thesis's effects checked one by one, the figures), ``results.csv`` (the table
-in long form) and ``results.json`` (everything, per test run too), each written atomically.
+"""The report of an evaluation, each file written atomically into the report folder:
 
-Size: over 400 lines because the three report files must agree cell for cell; they are
-written from one table by one module.
+- ``report.md`` (:mod:`.markdown`): tables in the layout of thesis Tables 5.1-5.2, the
+  thesis's effects checked one by one (:mod:`.comparisons`), the figures;
+- ``results.csv``: the table in long form (:func:`~.tables.csv_rows`);
+- ``results.json``: everything, per test run too (records :func:`~.testing.without_arrays`);
+- ``figures/*.png`` (:mod:`.figures`), unless ``plots`` is off or matplotlib is missing.
+
+The three report files are written from one table, so they agree cell for cell.
 """
 
 from __future__ import annotations
@@ -11,426 +14,19 @@ from __future__ import annotations
 import csv
 import io
 import json
-import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from streamplace.atomic import atomic_file
-from streamplace.errors import StreamplaceError
 from streamplace.evaluate.cache import code_versions
+from streamplace.evaluate.comparisons import comparisons
 from streamplace.evaluate.config import EvaluateConfig, WorkCounts
+from streamplace.evaluate.markdown import report_markdown
 from streamplace.evaluate.runs import Column, Run
-from streamplace.evaluate.tables import (
-    CLASSIFIER_NAMES,
-    THESIS,
-    Table,
-    csv_rows,
-    mean,
-    pct,
-    sweep,
-)
-from streamplace.logs import LOG_METADATA, read_metadata
-
-NORMALIZATION_TITLES = {
-    "local": "local normalization (cf. thesis Table 5.2)",
-    "zca": "ZCA whitening (cf. thesis Table 5.1)",
-}
-FEATURE_TITLES = {
-    "train": "DBN features learned from the training run only",
-    "all": "TRANSDUCTIVE: DBN features learned from every run of the lab, the test images "
-    "unlabelled among them",
-}
-
-
-def block_title(features: str, normalization: str) -> str:
-    title = NORMALIZATION_TITLES.get(normalization, normalization)
-    return title + (", transductive features" if features == "all" else "")
-
-
-def short_title(features: str, normalization: str) -> str:
-    """The block's name in figure titles: "local normalization", "ZCA whitening", and
-    ", transductive" for features learned on every run."""
-    title = {"local": "local normalization", "zca": "ZCA whitening"}.get(
-        normalization, normalization
-    )
-    return title + (", transductive" if features == "all" else "")
-
-
-def _write_text(path: Path, text: str) -> None:
-    with atomic_file(path) as stream:
-        stream.write(text.encode("utf-8"))
-
-
-def _value(table: Table, features: str, normalization: str, key: str) -> float | None:
-    row = table.row(features, normalization, key)
-    return row.mean if row is not None else None
-
-
-def _diff(a: float | None, b: float | None) -> float | None:
-    return a - b if a is not None and b is not None else None
-
-
-def comparisons(
-    table: Table, records: Sequence[Mapping[str, Any]], baselines: Sequence[str]
-) -> dict[str, Any]:
-    """The thesis's effects (§5.4-5.5, Tables 5.1-5.2), measured on the table's means:
-    per block, the rejection's gain and cost, softmax against SVM, the filter against the
-    best per-frame classifier, same against other test conditions; across blocks, local
-    normalization against whitening and transductive against inductive features."""
-    out: dict[str, Any] = {"blocks": {}}
-    blocks = table.blocks()
-    for features, norm in blocks:
-        v = {key: _value(table, features, norm, key) for key in ("softmax", "softmax@thr")}
-        per_frame = {name: _value(table, features, norm, name) for name in ("softmax", *baselines)}
-        known = {k: x for k, x in per_frame.items() if x is not None}
-        best = max(known, key=lambda k: known[k]) if known else None
-        mine = [r for r in records if r["features"] == features and r["normalization"] == norm]
-        same = mean(
-            [
-                r["classifiers"]["softmax"]["accuracy"]
-                for r in mine
-                if r["test_condition"] == r["train_condition"]
-            ]
-        )
-        other = mean(
-            [
-                r["classifiers"]["softmax"]["accuracy"]
-                for r in mine
-                if r["test_condition"] != r["train_condition"]
-            ]
-        )
-        out["blocks"][f"{features}/{norm}"] = {
-            "features": features,
-            "normalization": norm,
-            "softmax": v["softmax"],
-            "softmax_thr": v["softmax@thr"],
-            "accepted": _value(table, features, norm, "softmax/accepted"),
-            "rejection_gain": _diff(v["softmax@thr"], v["softmax"]),
-            "svm": _value(table, features, norm, "svm-poly2"),
-            "softmax_minus_svm": _diff(v["softmax"], _value(table, features, norm, "svm-poly2")),
-            "best_per_frame": best,
-            "best_per_frame_accuracy": known.get(best) if best else None,
-            "filtered": _value(table, features, norm, "filtered"),
-            "lagged": _value(table, features, norm, "lagged"),
-            "smoothed": _value(table, features, norm, "smoothed"),
-            "same_condition": same,
-            "other_conditions": other,
-        }
-    local_vs_zca = {}
-    for features in dict.fromkeys(f for f, _ in blocks):
-        if (features, "local") in blocks and (features, "zca") in blocks:
-            local_vs_zca[features] = {
-                key: _diff(
-                    _value(table, features, "local", key), _value(table, features, "zca", key)
-                )
-                for key in ("softmax", "softmax@thr", "filtered", "smoothed")
-            }
-    out["local_minus_zca"] = local_vs_zca
-    transductive = {}
-    for norm in dict.fromkeys(n for _, n in blocks):
-        if ("train", norm) in blocks and ("all", norm) in blocks:
-            deltas = {}
-            worst: tuple[float, str, str] = (0.0, "", "")
-            for row in table.rows:
-                if row.features != "train" or row.normalization != norm:
-                    continue
-                other_row = table.row("all", norm, row.key)
-                assert other_row is not None
-                deltas[row.key] = _diff(other_row.mean, row.mean)
-                if row.kind != "accuracy":
-                    continue
-                for a, b, column in zip(other_row.cells, row.cells, table.columns, strict=True):
-                    if a is not None and b is not None and abs(a - b) > abs(worst[0]):
-                        worst = (a - b, row.label, column)
-            transductive[norm] = {
-                "mean_delta": deltas,
-                "largest_cell_delta": worst[0],
-                "largest_cell": {"row": worst[1], "column": worst[2]},
-            }
-    out["transductive_minus_inductive"] = transductive
-    return out
-
-
-def _temperature(value: object) -> str:
-    return f"{value:.2f}" if isinstance(value, float) else "-"
-
-
-def _exponent(value: object) -> str:
-    return f"{value:.3g}" if isinstance(value, float) else "-"
-
-
-def _points(value: float | None) -> str:
-    return f"{100 * value:+.1f} points" if value is not None else "-"
-
-
-def _effects(comp: Mapping[str, Any], threshold: float) -> list[str]:
-    """The thesis's effects, one bullet each, with a verdict."""
-    lines: list[str] = []
-    for block in comp["blocks"].values():
-        title = block_title(block["features"], block["normalization"])
-        lines.append(f"**{title[0].upper() + title[1:]}**")
-        lines.append("")
-        gain = block["rejection_gain"]
-        verdict = "holds" if gain is not None and gain > 0 else "does not hold"
-        lines.append(
-            f"- Rejection raises accuracy at a small cost in acceptance ({verdict}): softmax "
-            f"{pct(block['softmax'])} without threshold, {pct(block['softmax_thr'])} at "
-            f"{threshold:g} with {pct(block['accepted'])} of the frames kept "
-            + (
-                "(thesis Table 5.1, whitened: 71.4% -> 86.2% at 75-85% acceptance)."
-                if block["normalization"] == "zca"
-                else "(thesis Table 5.2: 81.8% -> 87.4% at 86-90% acceptance)."
-            )
-        )
-        if block["svm"] is not None:
-            d = block["softmax_minus_svm"]
-            verdict = (
-                "holds"
-                if d is not None and abs(d) <= 0.05
-                else f"does not hold: the {'softmax' if d and d > 0 else 'SVM'} is better"
-            )
-            lines.append(
-                f"- The softmax is within a few points of the SVM ({verdict}): "
-                f"{pct(block['softmax'])} vs {pct(block['svm'])} ({_points(d)}; thesis "
-                "Table 5.1, whitened: 71.1% vs 71.1%)."
-            )
-        best = block["best_per_frame"]
-        if best is not None:
-            top = block["best_per_frame_accuracy"]
-            beaten = [
-                block[k] is not None and top is not None and block[k] > top
-                for k in ("filtered", "smoothed")
-            ]
-            verdict = "holds" if all(beaten) else "does not hold"
-            lines.append(
-                f"- The filter and the smoother beat every per-frame classifier without "
-                f"dropping a frame ({verdict}): filtered {pct(block['filtered'])}, 1 s lag "
-                f"{pct(block['lagged'])}, smoothed {pct(block['smoothed'])}, against the best "
-                f"per-frame classifier, {CLASSIFIER_NAMES.get(best, best)}, at {pct(top)}."
-            )
-        lines.append(
-            f"- Softmax by test run: {pct(block['same_condition'])} under the training "
-            f"condition, {pct(block['other_conditions'])} under the others."
-        )
-        lines.append("")
-    for features, deltas in comp["local_minus_zca"].items():
-        d = deltas["softmax"]
-        verdict = "holds" if d is not None and d > 0 else "does not hold"
-        mode = " (transductive features)" if features == "all" else ""
-        lines.append(
-            f"- Local normalization beats whitening{mode} ({verdict}): softmax "
-            f"{_points(d)} without threshold, {_points(deltas['softmax@thr'])} at "
-            f"{threshold:g}, {_points(deltas['filtered'])} filtered (thesis Tables 5.2 and 5.1: "
-            "81.8% vs 71.1%, +10.7 points)."
-        )
-    for norm, got in comp["transductive_minus_inductive"].items():
-        d = got["mean_delta"]
-        lines.append(
-            f"- Transductive features ({norm}) change the means by {_points(d.get('softmax'))} "
-            f"(softmax), {_points(d.get('softmax@thr'))} (at {threshold:g}), "
-            f"{_points(d.get('filtered'))} (filtered), {_points(d.get('smoothed'))} "
-            f"(smoothed); the largest change of one accuracy cell is "
-            f"{_points(got['largest_cell_delta'])} ({got['largest_cell']['row']}, "
-            f"{got['largest_cell']['column']})."
-        )
-    return lines
-
-
-def markdown_table(table: Table, features: str, normalization: str) -> list[str]:
-    """One block of the table in Markdown, with the thesis's means for reference."""
-    lines = [
-        "| | " + " | ".join(table.columns) + " | mean |",
-        "|---|" + "---:|" * (len(table.columns) + 1),
-    ]
-    for row in table.rows:
-        if (row.features, row.normalization) != (features, normalization):
-            continue
-        label = f"*{row.label}*" if row.kind == "acceptance" else row.label
-        cells = [pct(c) for c in row.cells]
-        lines.append(f"| {label} | " + " | ".join(cells) + f" | {pct(row.mean)} |")
-    for row in table.rows:
-        if (row.features, row.normalization) == (features, normalization) and (
-            row.kind == "acceptance" and row.mean is not None and row.mean == 0.0
-        ):
-            name = row.label.split(",")[0]
-            lines.append("")
-            lines.append(
-                f"{name}: no frame's largest probability reaches the threshold (its "
-                "probabilities are flat: AdaBoost's SAMME scores over several rooms), so the "
-                "threshold keeps none and its accuracy there is undefined (-)."
-                if row.key.startswith("adaboost")
-                else f"{name}: no frame's largest probability reaches the threshold, so the "
-                "threshold keeps none and its accuracy there is undefined (-)."
-            )
-    reference = THESIS.get(normalization, {})
-    if reference:
-        shown = ", ".join(
-            f"{CLASSIFIER_NAMES.get(k.split('@')[0], k)}{' 0.55 thr.' if '@' in k else ''} "
-            f"{float(np.mean(v)):.1f}%"
-            for k, v in reference.items()
-        )
-        lines.append("")
-        lines.append(f"Thesis means over its 3 labs x 3 conditions: {shown}.")
-    return lines
-
-
-def _runs(record: Mapping[str, Any], stream: str) -> str:
-    got = record.get("error_runs", {}).get(stream) or {}
-    length, share = got.get("mean_length"), got.get("share_in_long_runs")
-    if length is None:
-        return "-"
-    return f"{length:.1f}, {pct(share)}"
-
-
-def _timeline_record(
-    records: Sequence[Mapping[str, Any]], blocks: Sequence[tuple[str, str]], chosen: str | None
-) -> Mapping[str, Any] | None:
-    """The test run drawn as Fig. 5.8: ``chosen`` in the first block and column that tests
-    it, else the first column's first test run under another condition."""
-    first = [r for r in records if (r["features"], r["normalization"]) == tuple(blocks[0])]
-    if chosen is not None:
-        for r in first:
-            if r["test_run"] == chosen:
-                return r
-        return None
-    if not first:
-        return None
-    column = first[0]["column"]
-    mine = [r for r in first if r["column"] == column]
-    other = [r for r in mine if r["test_condition"] != r["train_condition"]]
-    return (other or mine)[0]
-
-
-def _slug(*parts: str) -> str:
-    text = "-".join(parts)
-    return "".join(c if c.isalnum() or c in "-_." else "-" for c in text)
-
-
-def draw_figures(
-    report_dir: Path,
-    config: EvaluateConfig,
-    table: Table,
-    columns: Sequence[Column],
-    records: Sequence[Mapping[str, Any]],
-) -> tuple[list[tuple[str, Path]], dict[str, Any]]:
-    """Draw the PNGs; returns (caption, path) per figure and the sweep's points."""
-    from streamplace.evaluate import plots
-
-    folder = report_dir / "figures"
-    folder.mkdir(exist_ok=True)
-    figures: list[tuple[str, Path]] = []
-    blocks = table.blocks()
-    labels = [c.label for c in columns]
-    # steps of 0.01, then ever closer to 1: the softmax is confident, and its curve only
-    # reaches low acceptance at thresholds like 0.9999
-    close = {1.0 - 10.0 ** (-k / 4) for k in range(9, 49)}
-    grid = sorted(
-        {round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | close | {config.threshold}
-    )
-    names = {
-        "softmax": "softmax" if config.fine_tune is None else "fine-tuned softmax",
-        "thesis": CLASSIFIER_NAMES["thesis"],
-        **{b: CLASSIFIER_NAMES.get(b, b) for b in config.baselines},
-    }
-    panels = []
-    streams = []
-    sweeps: dict[str, Any] = {}
-    for features, norm in blocks:
-        mine = [r for r in records if (r["features"], r["normalization"]) == (features, norm)]
-        curves = {name: sweep(mine, labels, name, grid) for name in names}
-        sweeps[f"{features}/{norm}"] = {k: [list(p) for p in v] for k, v in curves.items()}
-        panels.append((block_title(features, norm), curves))
-        streams.append(
-            {
-                "filtered": _value(table, features, norm, "filtered"),
-                f"{config.lag:g} s lag": _value(table, features, norm, "lagged"),
-                "smoothed": _value(table, features, norm, "smoothed"),
-            }
-        )
-    path = folder / "accuracy-vs-acceptance.png"
-    plots.plot_sweep(path, panels, names, config.threshold, streams)
-    figures.append(("Accuracy against acceptance as the threshold sweeps", path))
-    for features, norm in blocks:
-        for column in columns:
-            mine = [
-                r
-                for r in records
-                if (r["features"], r["normalization"], r["column"])
-                == (features, norm, column.label)
-            ]
-            if not mine:
-                continue
-            rooms = mine[0]["rooms"]
-            matrices = [
-                (
-                    title,
-                    np.sum(
-                        [np.array(r["confusion"][stream], dtype=np.int64) for r in mine], axis=0
-                    ),
-                )
-                for title, stream in (("softmax, no thr.", "per_frame"), ("filtered", "filtered"))
-            ]
-            path = (
-                folder
-                / f"confusion-{_slug(features, norm, column.environment, column.condition)}.png"
-            )
-            title = (
-                f"Trained on {column.train.key} ({short_title(features, norm)}),\n"
-                f"tested on the {len(mine)} other run(s)"
-            )
-            plots.plot_confusion(path, title, rooms, matrices)
-            figures.append((f"Confusion, {column.label}, {block_title(features, norm)}", path))
-    chosen = _timeline_record(records, blocks, config.timeline)
-    if chosen is not None:
-        path = folder / "timeline.png"
-        title = (
-            f"{chosen['test_run']} ({chosen['test_condition']}), model trained on "
-            f"{chosen['train_run']} ({short_title(chosen['features'], chosen['normalization'])})"
-        )
-        plots.plot_timeline(
-            path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
-        )
-        figures.append((f"Timeline (cf. thesis Fig. 5.8) of {chosen['test_run']}", path))
-    drawn = {p for _, p in figures}
-    for stale in folder.glob("*.png"):  # from an earlier call with other settings
-        if stale not in drawn:
-            stale.unlink()
-    return figures, sweeps
-
-
-def provenance(runs: Sequence[Run]) -> list[str]:
-    """What the images and the paths are: rendered by the COLD twin along real COLD label
-    files (real paths, timing and labels), procedural twin labs (all synthetic), or real
-    COLD images; one paragraph, from the logs' metadata."""
-    kinds: dict[str, set[str]] = {"real-path twin": set(), "procedural twin": set(), "COLD": set()}
-    for log in sorted({r.log for r in runs}):
-        try:
-            meta = dict(read_metadata(log)).get(LOG_METADATA, {})
-        except StreamplaceError:
-            meta = {}
-        twin = "twin" in meta.get("dataset", "").lower()
-        for run in (r for r in runs if r.log == log):
-            procedural = re.fullmatch(r"twin\d+", run.lab) is not None
-            kind = "procedural twin" if procedural else "real-path twin" if twin else "COLD"
-            kinds[kind].add(run.environment)
-    said = []
-    if kinds["real-path twin"]:
-        said.append(
-            f"The images of {', '.join(sorted(kinds['real-path twin']))} are rendered by the "
-            "COLD twin; their paths, timing and labels are those of the real COLD label files."
-        )
-    if kinds["procedural twin"]:
-        said.append(
-            f"{', '.join(sorted(kinds['procedural twin']))}: procedural twin lab(s); the "
-            "building, the paths and the images are all synthetic."
-        )
-    if kinds["COLD"]:
-        said.append(f"{', '.join(sorted(kinds['COLD']))}: real COLD images.")
-    return [" ".join(said), ""] if said else []
+from streamplace.evaluate.tables import Table, csv_rows
+from streamplace.evaluate.testing import without_arrays
 
 
 def write_report(
@@ -457,116 +53,24 @@ def write_report(
         except ImportError:
             on_warning("matplotlib is not installed: the report has no figures")
         else:
+            from streamplace.evaluate.figures import draw_figures
+
             figures, sweeps = draw_figures(report_dir, config, table, columns, records)
-    lines = [
-        "# Semantic place recognition: the thesis's protocol",
-        "",
-        f"Hasasneh (2012) §5.2, after Ullah et al. (2008): per lab and per training "
-        f"condition, a model is trained on that condition's first run and tested on every "
-        f"other run of the lab, under every condition. {len(runs)} runs, "
-        f"{len({r.environment for r in runs})} lab(s), {len(columns)} column(s).",
-        "",
-        *provenance(runs),
-        f"- DBN 768-{'-'.join(map(str, config.layers))}, "
-        f"{'+'.join(map(str, config.epochs))} epochs, seed {config.seed}; "
-        + (
-            "softmax on the frozen codes (the thesis's head)"
-            if config.fine_tune is None
-            else "softmax on the codes, then the whole stack fine-tuned (§2.4.6) on frames "
-            f"varied by {', '.join(config.augment.parts) or 'nothing'}; the thesis row is the "
-            "frozen-code softmax of the same pretraining"
-        )
-        + "; baselines: "
-        + (", ".join(CLASSIFIER_NAMES.get(b, b) for b in config.baselines) or "none")
-        + ".",
-        f"- Rejection below a largest posterior of {config.threshold:g} (§5.5). Bayes filter "
-        f"(eq. 2.7) with the transitions, temperature and prior exponent calibrated by "
-        f"`train`; fixed lag "
-        f"{config.lag:g} s; forward-backward smoothing per drive.",
-        "- Features: " + "; ".join(FEATURE_TITLES[f] for f in config.features) + ".",
-        "- A cell is the mean over the column's test runs; *accepted* rows are the share of "
-        "frames kept at the threshold; filter rows keep every frame.",
-        "",
-        "## Runs",
-        "",
-        "| lab | run | condition | frames | log |",
-        "|---|---|---|---:|---|",
-    ]
-    for run in runs:
-        lines.append(
-            f"| {run.environment} | {run.key} | {run.condition} | {run.frames} | `{run.log.name}` |"
-        )
-    lines.append("")
-    for features, norm in table.blocks():
-        lines += [
-            f"## {block_title(features, norm)[0].upper()}{block_title(features, norm)[1:]}",
-            "",
-        ]
-        if features == "all":
-            lines += [f"*{FEATURE_TITLES['all']}.*", ""]
-        lines += markdown_table(table, features, norm)
-        lines.append("")
-    lines += ["## The thesis's effects", "", *_effects(comp, config.threshold), ""]
-    if figures:
-        lines += ["## Figures", ""]
-        for caption, path in figures:
-            rel = path.relative_to(report_dir).as_posix()
-            lines += [f"**{caption}**", "", f"![{caption}]({rel})", ""]
-    lines += [
-        "## Per test run",
-        "",
-        "| features | norm. | column | test run | frames | softmax | "
-        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T | b | "
-        "error runs, per frame | error runs, filtered |",
-        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
-    ]
-    for r in records:
-        soft = r["classifiers"]["softmax"]
-        mode = "transductive" if r["features"] == "all" else "train"
-        lines.append(
-            f"| {mode} | {r['normalization']} | {r['column']} | {r['test_run']} | "
-            f"{r['labelled']} | {pct(soft['accuracy'])} | {pct(soft['accuracy_accepted'])} | "
-            f"{pct(soft['accepted'])} | {pct(r['streams'].get('filtered'))} | "
-            f"{pct(r['streams'].get('lagged'))} | {pct(r['streams'].get('smoothed'))} | "
-            f"{_temperature(r.get('temperature'))} | {_exponent(r.get('prior_exponent'))} | "
-            f"{_runs(r, 'per_frame')} | {_runs(r, 'filtered')} |"
-        )
-    lines += [
-        "",
-        "*Error runs*: the mean length in frames of the runs of consecutive wrong frames, and "
-        "the share of the errors in runs of 5 frames or more (a filter that counts frames as "
-        "independent evidence is misled by those).",
-        "",
-        "*T* and *b* are the likelihood temperature and prior exponent (the filter's "
-        "likelihood is p(r | I)^(1/T) / p(r)^b) that `train` calibrated for the model's "
-        "filter (`streamplace/classifier/calibrate.py`).",
-    ]
-    made: dict[str, float] = {
-        r["model_sha256"]: float(r["model_seconds"])
-        for r in records
-        if r.get("model_source") == "cache" and r.get("model_seconds") is not None
-    }
-    earlier = (
-        f" (the {len(made)} reused model(s) had taken {sum(made.values()):.0f} s to train)"
-        if made
-        else ""
+    text = report_markdown(
+        report_dir,
+        config=config,
+        runs=runs,
+        columns=columns,
+        table=table,
+        records=records,
+        work=work,
+        seconds=seconds,
+        warnings=warnings,
+        comp=comp,
+        figures=figures,
     )
-    lines += [
-        "",
-        "## How this report was made",
-        "",
-        f"- {work.describe()}{earlier}.",
-        f"- This call: training took {work.training_seconds:.0f} s and testing "
-        f"{work.testing_seconds:.0f} s of worker time, {seconds:.0f} s of wall time until "
-        f"the report, with {config.jobs} job(s) of one torch thread each.",
-        "- Intermediate results are cached by content hash in `cache/` (models, shared DBNs, "
-        "per-test-run figures): a rerun reuses them.",
-        f"- Code: {', '.join(f'{k} {v}' for k, v in code_versions().items())}.",
-    ]
-    if warnings:
-        lines += ["", "## Warnings", ""] + [f"- {w}" for w in warnings]
     report_md = report_dir / "report.md"
-    _write_text(report_md, "\n".join(lines) + "\n")
+    _write_text(report_md, text)
     buffer = io.StringIO()
     csv.writer(buffer, lineterminator="\n").writerows(csv_rows(table))
     results_csv = report_dir / "results.csv"
@@ -586,9 +90,7 @@ def write_report(
         ],
         "table": table.to_json(),
         "comparisons": comp,
-        "records": [
-            {k: v for k, v in r.items() if k not in ("sweep", "timeline")} for r in records
-        ],
+        "records": [without_arrays(r) for r in records],
         "sweep": sweeps,
         "figures": [path.relative_to(report_dir).as_posix() for _, path in figures],
         "work": asdict(work),
@@ -599,3 +101,8 @@ def write_report(
     results_json = report_dir / "results.json"
     _write_text(results_json, json.dumps(doc, indent=1, default=str) + "\n")
     return [report_md, results_csv, results_json, *(p for _, p in figures)], comp
+
+
+def _write_text(path: Path, text: str) -> None:
+    with atomic_file(path) as stream:
+        stream.write(text.encode("utf-8"))

@@ -1,6 +1,6 @@
-"""The evaluation's units of work, each a pure function of its inputs that runs alike in
-this process or in a worker process (``--jobs N``), with one torch thread, so that results
-never depend on the number of jobs.
+"""The evaluation's training units, each a pure function of its inputs that runs alike in
+this process or in a worker process (``--jobs N``), with one torch thread (:data:`THREADS`),
+so that results never depend on the number of jobs; the test unit is in :mod:`.testing`.
 
 - :func:`train_shared_dbn`: transductive features only: one DBN per lab and normalization,
   trained without labels on the images of every run of the lab (thesis §4.4 trained its DBN
@@ -8,56 +8,38 @@ never depend on the number of jobs.
 - :func:`train_column_model`: the place model of one column (thesis §5.2.2: the training
   condition's first run), calibrated for the Bayes filter exactly as ``streamplace train``
   calibrates (a fifth of the frames held out, :mod:`streamplace.classifier.calibrate`);
-- :func:`test_column`: the model on the column's test runs, each replayed through the
-  rejection and the Bayes filter by :func:`streamplace.replay.run_replay` (so ``evaluate``
-  and ``replay`` cannot disagree), plus the baselines fitted on the same training codes.
+- what every unit shares: :func:`one_thread`, :func:`read_run` (one run's labelled frames),
+  :class:`Done` (what a unit returns), and :func:`task_settings` / :func:`baseline_settings`
+  (the settings as JSON, for cache keys).
 
 Every result is written to the cache before the function returns (atomic writes), so an
 interrupted evaluation loses at most the units in flight.
-
-Size: over 400 lines because each unit must run alike in any process, so everything a unit
-needs is here, in one importable place for the workers.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import torch
-from numpy.typing import NDArray
 
 from streamplace.classifier.augment import AugmentConfig
-from streamplace.classifier.baselines import PIXEL_BASELINES, BaselineConfig, fit_baseline
-from streamplace.classifier.calibrate import held_out
+from streamplace.classifier.baselines import BaselineConfig
 from streamplace.classifier.dbn import DBN, DBNConfig
-from streamplace.classifier.features import TINY_PIXELS
 from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.fitting import Fitted, TrainConfig, fit_calibrated
-from streamplace.classifier.model import PlaceModel, fit_place_model
+from streamplace.classifier.model import fit_place_model
 from streamplace.classifier.modelfile import load_model, save_model
-from streamplace.classifier.scoring import UNKNOWN, score_frames
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.training import train_model
 from streamplace.classifier.trainingset import TrainingSet, read_training_set
-from streamplace.errors import ModelError, RecordingError
-from streamplace.evaluate.cache import write_json
+from streamplace.errors import RecordingError
 from streamplace.evaluate.runs import Run
-from streamplace.replay import (
-    FrameResult,
-    LaggedResult,
-    ReplayConfig,
-    ReplayInfo,
-    SmoothedResult,
-    Summary,
-    run_replay,
-)
 
 Features = Literal["train", "all"]
 
@@ -103,28 +85,6 @@ def read_run(run: Run) -> TrainingSet:
     if not data.rooms:
         raise RecordingError(f"{run.log}: run {run.key} has no labelled frames")
     return data
-
-
-def fit_rows(data: TrainingSet, model: PlaceModel, where: Path) -> NDArray[np.int64]:
-    """The rows of the training run that ``model``'s softmax was fitted on (all of them for a
-    refit model): the baselines are fitted on the same ones. :class:`ModelError` when the
-    model's calibration does not say the same number of held-out frames (a model trained on
-    other frames)."""
-    held = held_out(data)
-    cal = model.calibration
-    if cal is None:
-        raise ModelError(
-            f"{where}: model has no calibration for the Bayes filter; train it with "
-            "`streamplace train` (model format 2 or later)"
-        )
-    if cal.held_out == 0 or (model.training is not None and model.training.refit):
-        held[:] = False
-    elif int(held.sum()) != cal.held_out:
-        raise ModelError(
-            f"{where}: model held out {cal.held_out} frames, but the training run's "
-            f"{len(data.rooms)} frames give {int(held.sum())}; was it trained on this run?"
-        )
-    return np.flatnonzero(~held).astype(np.int64)
 
 
 def frozen_path(model: Path) -> Path:
@@ -240,219 +200,6 @@ def train_column_model(task: TrainTask) -> Done:
             save_model(fitted.model, task.out, force=True)
             save_model(fitted.frozen, task.frozen_out, force=True)
     return Done(task.out, time.perf_counter() - started)
-
-
-# ---------------------------------------------------------------------- testing
-
-
-class RunSink:
-    """A replay sink that keeps one run of the replayed log: its own
-    :class:`~streamplace.replay.Summary` (the replay's figures, for this run only: frame
-    indices are renumbered from 0) and, per frame, what the plots and the baselines need.
-    Frames of other runs in the same log are ignored."""
-
-    def __init__(self, run: str) -> None:
-        self.run = run
-        self.summary = Summary()
-        self.rooms: tuple[str, ...] = ()
-        self.local: dict[int, int] = {}  #: replay frame index -> index in the run
-        self.lagged_at: dict[int, int] = {}  #: replay frame index -> lagged decision
-        self.times_ns: list[int] = []
-        self.posteriors: list[list[float] | None] = []
-        self.decisions: list[int] = []
-        self.accepted: list[int] = []
-        self.filtered: list[int] = []
-        self.truth: list[int | None] = []
-        self.smoothed_at: dict[int, int] = {}  #: index in the run -> smoothed decision
-        self.pixels: list[NDArray[np.float32] | None] = []  #: tiny images (labelled frames)
-
-    def start(self, info: ReplayInfo) -> None:
-        self.rooms = info.rooms
-        self.summary.start(info)
-
-    def frame(self, result: FrameResult) -> None:
-        if result.sequence != self.run:
-            return
-        i = len(self.local)
-        self.local[result.frame] = i
-        self.summary.frame(result._replace(frame=i))
-        self.times_ns.append(result.log_time_ns)
-        post = result.posterior
-        self.posteriors.append(None if post is None else [float(p) for p in post])
-        self.decisions.append(result.decision)
-        self.accepted.append(result.accepted_decision)
-        self.filtered.append(result.filtered)
-        self.truth.append(result.truth)
-        if result.truth is not None:  # the tiny image the replay decoded, None if skipped
-            self.pixels.append(None if result.tiny is None else result.tiny.reshape(TINY_PIXELS))
-
-    def lagged(self, result: LaggedResult) -> None:
-        # a lagged answer may come before its frame (lag 0): resolved in finish()
-        self.lagged_at[result.frame] = result.decision
-
-    def smoothed(self, result: SmoothedResult) -> None:
-        if result.sequence != self.run:
-            return
-        local = np.array([self.local[int(i)] for i in result.indices], dtype=np.int64)
-        self.summary.smoothed(result._replace(indices=local))
-        for i, d in zip(local, result.decisions, strict=True):
-            self.smoothed_at[int(i)] = int(d)
-
-    def finish(self, summary: dict[str, object]) -> None:
-        for frame, decision in sorted(self.lagged_at.items()):
-            if frame in self.local:
-                self.summary.lagged(LaggedResult(self.local[frame], 0, np.zeros(0), decision))
-
-    def lagged_decisions(self) -> list[int]:
-        out = [UNKNOWN] * len(self.local)
-        for frame, decision in self.lagged_at.items():
-            if frame in self.local:
-                out[self.local[frame]] = decision
-        return out
-
-
-@dataclass(frozen=True)
-class TestTask:
-    """Score one column's model on the column's test runs that the cache lacks."""
-
-    model: Path
-    #: the thesis's frozen-code model of the same pretraining (None: no thesis row)
-    frozen: Path | None
-    train: Run
-    #: (test run, the SHA-256 of its log, cache/tests/<key>.json to write)
-    tests: tuple[tuple[Run, str, Path], ...]
-    baselines: tuple[str, ...]
-    baseline_config: BaselineConfig
-    replay: ReplayConfig
-    meta: dict[str, Any]  #: written into every record (column, settings, keys)
-
-
-def confidence_and_correct(
-    posterior: NDArray[np.float64], truth: NDArray[np.int64]
-) -> tuple[list[float], list[int]]:
-    """Per frame, the largest posterior and whether the most probable room is right: what
-    the accuracy-against-acceptance sweep needs (thesis §5.5)."""
-    return (
-        [float(v) for v in posterior.max(axis=1)],
-        [int(v) for v in posterior.argmax(axis=1) == truth],
-    )
-
-
-def test_column(task: TestTask) -> Done:
-    """Replay each missing test run through the model (rejection, filter, 1 s lag,
-    smoothing) and score the baselines, fitted once on the training run's codes; one cache
-    record per test run."""
-    started = time.perf_counter()
-    with one_thread():
-        model = load_model(task.model)
-        train = read_run(task.train)
-        rows = fit_rows(train, model, task.model)
-        index = {room: i for i, room in enumerate(model.labels)}
-        codes = model.codes(train.pixels[rows])
-        y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
-        fitted = [
-            fit_baseline(
-                name,
-                train.pixels[rows] if name in PIXEL_BASELINES else codes,
-                y,
-                len(model.labels),
-                task.baseline_config,
-            )
-            for name in task.baselines
-        ]
-        frozen = load_model(task.frozen, model.labels) if task.frozen is not None else None
-        for test, test_sha256, out in task.tests:
-            began = time.perf_counter()
-            sink = RunSink(test.key)
-            report, _ = run_replay([test.log], task.model, task.replay, sinks=[sink])
-            figures = sink.summary.figures()
-            if not figures.get("labelled"):
-                raise RecordingError(f"{test.log}: run {test.key} has no labelled frames")
-            labelled = [i for i, t in enumerate(sink.truth) if t is not None]
-            truth = np.array([sink.truth[i] for i in labelled], dtype=np.int64)
-            ok = np.array([p is not None for p in sink.pixels], dtype=bool)
-            sweep: dict[str, dict[str, list[Any]]] = {}
-            classifiers: dict[str, dict[str, float | None]] = {}
-            soft = np.array(
-                [sink.posteriors[i] or [0.0] * len(model.labels) for i in labelled],
-                dtype=np.float64,
-            )
-            conf, correct = confidence_and_correct(soft, truth)
-            conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
-            correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
-            sweep["softmax"] = {"confidence": conf, "correct": correct}
-            acc = figures["accuracy"]
-            assert isinstance(acc, dict)
-            classifiers["softmax"] = {
-                "accuracy": acc["per_frame"],
-                "accuracy_accepted": acc["accepted"],
-                "accepted": _float(figures.get("acceptance")),
-            }
-            good = np.stack([p for p in sink.pixels if p is not None]) if ok.any() else None
-            others: list[tuple[str, NDArray[np.float64]]] = []
-            if good is not None:
-                if frozen is not None:
-                    others.append(("thesis", frozen.posterior(good)))
-                on_codes = any(b.name not in PIXEL_BASELINES for b in fitted)
-                test_codes = model.codes(good) if on_codes else good
-                for b in fitted:
-                    others.append(
-                        (b.name, b.posterior(good if b.name in PIXEL_BASELINES else test_codes))
-                    )
-            for name, scored in others:
-                post = np.zeros((len(truth), len(model.labels)), dtype=np.float64)
-                post[ok] = scored
-                scores = score_frames(post, truth, task.replay.threshold)
-                conf, correct = confidence_and_correct(post, truth)
-                conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
-                correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
-                sweep[name] = {"confidence": conf, "correct": correct}
-                classifiers[name] = {
-                    "accuracy": scores.accuracy,
-                    "accuracy_accepted": _float(scores.accuracy_accepted),
-                    "accepted": scores.accepted,
-                }
-            start_ns = sink.times_ns[0] if sink.times_ns else 0
-            record = {
-                **task.meta,
-                "key": out.stem,
-                "test_run": test.key,
-                "test_condition": test.condition,
-                "test_log": str(test.log),
-                "test_log_sha256": test_sha256,
-                "frames": int(figures["frames"]),  # type: ignore[call-overload]
-                "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
-                "rooms": list(model.labels),
-                "temperature": model.calibration.temperature if model.calibration else None,
-                "prior_exponent": (model.calibration.prior_exponent if model.calibration else None),
-                "streams": acc,
-                "acceptance": figures.get("acceptance"),
-                "classifiers": classifiers,
-                "room_changes_per_100_frames": figures["room_changes_per_100_frames"],
-                "error_runs": figures.get("error_runs", {}),
-                "confusion": figures["confusion"],
-                "recall": figures["recall"],
-                "warnings": list(report.warnings),
-                "seconds": time.perf_counter() - began,
-                "sweep": sweep,
-                "timeline": {
-                    "t": [(t - start_ns) / 1e9 for t in sink.times_ns],
-                    "truth": [UNKNOWN if t is None else t for t in sink.truth],
-                    "labelled": [int(t is not None) for t in sink.truth],
-                    "posterior": sink.posteriors,
-                    "per_frame": sink.decisions,
-                    "accepted": sink.accepted,
-                    "filtered": sink.filtered,
-                    "lagged": sink.lagged_decisions(),
-                    "smoothed": [sink.smoothed_at.get(i, UNKNOWN) for i in range(len(sink.local))],
-                },
-            }
-            write_json(out, record)
-    return Done(task.model, time.perf_counter() - started)
-
-
-def _float(value: object) -> float | None:
-    return float(value) if isinstance(value, float) and math.isfinite(value) else None
 
 
 #: The default head's settings (frozen dataclasses, so one shared instance is safe).
