@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from streamplace.classifier import MAX_SEED
-from streamplace.cli.options import FieldDefault, joined
+from streamplace.cli.options import FieldDefault, joined, output_option
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -74,9 +74,12 @@ def run_evaluate(
     progress: bool | None = None,
     fine_tune: bool = True,
     augment: str | None = None,
+    force: bool = False,
 ) -> int:
     """The ``evaluate`` command as a function: 0 on success, else the error's exit code.
-    A setting left at None takes :class:`~streamplace.evaluate.EvaluateConfig`'s default."""
+    A setting left at None takes :class:`~streamplace.evaluate.EvaluateConfig`'s default.
+    ``force`` writes into a folder that holds files evaluate did not write (never
+    replacing them)."""
     from tqdm import tqdm
 
     from streamplace.classifier.augment import AugmentConfig, parse_parts
@@ -136,7 +139,13 @@ def run_evaluate(
 
         try:
             report = evaluate(
-                logs, Path(report_dir), config, trained=given, progress=show, on_event=said
+                logs,
+                Path(report_dir),
+                config,
+                trained=given,
+                progress=show,
+                on_event=said,
+                force=force,
             )
         except KeyboardInterrupt:
             click.echo(
@@ -153,10 +162,8 @@ def run_evaluate(
 
 @click.command("evaluate")
 @click.argument("logs", nargs=-1, type=click.Path(path_type=Path))
-@click.option(
-    "-o",
-    "--output",
-    "report_dir",
+@output_option(
+    name="report_dir",
     required=True,
     type=click.Path(path_type=Path),
     help="The report folder (made if missing; its cache/ makes a rerun resume).",
@@ -206,9 +213,11 @@ def run_evaluate(
 )
 @click.option(
     "--augment",
-    default=None,
+    type=str,
+    default=FieldDefault("streamplace.classifier.augment", "AugmentConfig", "parts", joined),
+    show_default=True,
     metavar="PARTS",
-    help="Variation of the frames while fine-tuning, as for train  [default: shift,gamma,noise]",
+    help="Variation of the frames while fine-tuning, as for train",
 )
 @click.option(
     "--threshold",
@@ -245,7 +254,14 @@ def run_evaluate(
 )
 @click.option("--conditions", help="Only the columns of these training conditions, e.g. cloudy.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Write into a folder that holds files evaluate did not write (never replacing them).",
+)
+@click.pass_context
 def evaluate_command(
+    ctx: click.Context,
     logs: tuple[Path, ...],
     report_dir: Path,
     epochs: str,
@@ -263,11 +279,13 @@ def evaluate_command(
     conditions: str | None,
     progress: bool | None,
     fine_tune: bool,
-    augment: str | None,
+    augment: str,
+    force: bool,
 ) -> None:
     """Train on the first run of each lab and condition, test on the others (thesis
     §5.2); write report.md, results.csv, results.json and figures into REPORT_DIR."""
     setup_torch()
+    given = ctx.get_parameter_source("augment") is not click.core.ParameterSource.DEFAULT
     sys.exit(
         run_evaluate(
             logs,
@@ -287,6 +305,7 @@ def evaluate_command(
             conditions=conditions,
             progress=progress,
             fine_tune=fine_tune,
-            augment=augment,
+            augment=augment if given else None,  # only a given --augment needs fine-tuning
+            force=force,
         )
     )

@@ -6,6 +6,9 @@
 - ``confusion-<features>-<normalization>-<lab>-<condition>.png``: per column, the summed
   confusion of its test runs, per frame and filtered;
 - ``timeline.png``: one test run frame by frame (thesis Fig. 5.8).
+
+:func:`figure_paths` names them before any work (so that the report folder's files can be
+checked first); :func:`draw_figures` draws them.
 """
 
 from __future__ import annotations
@@ -47,6 +50,30 @@ def _slug(*parts: str) -> str:
     return "".join(c if c.isalnum() or c in "-_." else "-" for c in text)
 
 
+def sweep_path(report_dir: Path) -> Path:
+    return report_dir / "figures" / "accuracy-vs-acceptance.png"
+
+
+def confusion_path(report_dir: Path, features: str, norm: str, column: Column) -> Path:
+    slug = _slug(features, norm, column.environment, column.condition)
+    return report_dir / "figures" / f"confusion-{slug}.png"
+
+
+def timeline_path(report_dir: Path) -> Path:
+    return report_dir / "figures" / "timeline.png"
+
+
+def figure_paths(
+    report_dir: Path, blocks: Sequence[tuple[str, str]], columns: Sequence[Column]
+) -> list[Path]:
+    """Every figure :func:`draw_figures` may draw for these blocks and columns."""
+    return [
+        sweep_path(report_dir),
+        *(confusion_path(report_dir, f, n, c) for f, n in blocks for c in columns),
+        timeline_path(report_dir),
+    ]
+
+
 def draw_figures(
     report_dir: Path,
     config: EvaluateConfig,
@@ -57,8 +84,7 @@ def draw_figures(
     """Draw the PNGs; returns (caption, path) per figure and the sweep's points."""
     from streamplace.evaluate import plots
 
-    folder = report_dir / "figures"
-    folder.mkdir(exist_ok=True)
+    (report_dir / "figures").mkdir(exist_ok=True)
     figures: list[tuple[str, Path]] = []
     blocks = table.blocks()
     labels = [c.label for c in columns]
@@ -88,7 +114,7 @@ def draw_figures(
                 "smoothed": block_mean(table, features, norm, "smoothed"),
             }
         )
-    path = folder / "accuracy-vs-acceptance.png"
+    path = sweep_path(report_dir)
     plots.plot_sweep(path, panels, names, config.threshold, streams)
     figures.append(("Accuracy against acceptance as the threshold sweeps", path))
     for features, norm in blocks:
@@ -111,10 +137,7 @@ def draw_figures(
                 )
                 for title, stream in (("softmax, no thr.", "per_frame"), ("filtered", "filtered"))
             ]
-            path = (
-                folder
-                / f"confusion-{_slug(features, norm, column.environment, column.condition)}.png"
-            )
+            path = confusion_path(report_dir, features, norm, column)
             title = (
                 f"Trained on {column.train.key} ({short_title(features, norm)}),\n"
                 f"tested on the {len(mine)} other run(s)"
@@ -123,7 +146,7 @@ def draw_figures(
             figures.append((f"Confusion, {column.label}, {block_title(features, norm)}", path))
     chosen = _timeline_record(records, blocks, config.timeline)
     if chosen is not None:
-        path = folder / "timeline.png"
+        path = timeline_path(report_dir)
         title = (
             f"{chosen['test_run']} ({chosen['test_condition']}), model trained on "
             f"{chosen['train_run']} ({short_title(chosen['features'], chosen['normalization'])})"
@@ -132,8 +155,4 @@ def draw_figures(
             path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
         )
         figures.append((f"Timeline (cf. thesis Fig. 5.8) of {chosen['test_run']}", path))
-    drawn = {p for _, p in figures}
-    for stale in folder.glob("*.png"):  # from an earlier call with other settings
-        if stale not in drawn:
-            stale.unlink()
     return figures, sweeps

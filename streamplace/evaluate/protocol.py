@@ -9,9 +9,10 @@ hash (:mod:`.cache`), so an interrupted evaluation resumes and a second one only
 the report. ``jobs`` runs independent units in worker processes, each with one torch
 thread, so the figures are the same for any ``jobs``.
 
-Map: :func:`evaluate` is its steps in order: plan the columns (:mod:`.runs`), check the
-caller's models (:func:`check_given_models`), do the cells' units (:mod:`.cells`, scheduled
-by :mod:`.schedule`, the units in :mod:`.work` and :mod:`.testing`), gather the records into
+Map: :func:`evaluate` is its steps in order: plan the columns (:mod:`.runs`), claim the
+report folder (:func:`claim_report_dir`), check the caller's models
+(:func:`check_given_models`), do the cells' units (:mod:`.cells`, scheduled by
+:mod:`.schedule`, the units in :mod:`.work` and :mod:`.testing`), gather the records into
 the table (:mod:`.tables`) and write the report (:mod:`.report`). Its types are in
 :mod:`.config`.
 """
@@ -26,6 +27,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from streamplace import outdir
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError, UsageError
@@ -40,7 +42,7 @@ from streamplace.evaluate.config import (
     TrainedModel,
     WorkCounts,
 )
-from streamplace.evaluate.report import write_report
+from streamplace.evaluate.report import OWNER, report_files, write_report
 from streamplace.evaluate.runs import Column, Run, find_runs, plan_columns
 from streamplace.evaluate.schedule import Scheduler
 from streamplace.evaluate.tables import Table, build_table, row_specs
@@ -58,6 +60,7 @@ def evaluate(
     trained: Sequence[TrainedModel] = (),
     progress: bool = False,
     on_event: Callable[[Event], None] | None = None,
+    force: bool = False,
 ) -> EvaluateReport:
     """Run the thesis protocol on ``logs`` (files or folders of them) and write the report
     into ``report_dir`` (``report.md``, ``results.csv``, ``results.json``, ``figures/``),
@@ -67,10 +70,15 @@ def evaluate(
     ``on_event`` is told of every unit as it is trained, tested or reused; ``progress``
     shows a progress bar. Raises :class:`~streamplace.errors.StreamplaceError` on bad
     input (no logs, a lab with one run, a folder that cannot be written) before any
-    training."""
+    training.
+
+    ``report_dir`` must be new, empty or an earlier report folder of evaluate's; ``force``
+    writes into another folder too. Either way no file evaluate did not write is replaced
+    or deleted (:func:`claim_report_dir`)."""
     started = time.perf_counter()
     runs, columns, warnings = plan_protocol(logs, config)
     report_dir = Path(report_dir)
+    claim_report_dir(report_dir, config, columns, [*logs, *(r.log for r in runs)], trained, force)
     cache = prepare(report_dir)
     given = check_given_models(trained, runs, columns, config)
     cells = plan_cells(config, columns)
@@ -140,6 +148,29 @@ def plan_protocol(
     if config.timeline is not None and config.timeline not in {r.key for r in runs}:
         raise UsageError(f"--timeline {config.timeline}: no such run among the logs")
     return runs, columns, warnings
+
+
+def claim_report_dir(
+    report_dir: Path,
+    config: EvaluateConfig,
+    columns: Sequence[Column],
+    logs: Sequence[Path],
+    trained: Sequence[TrainedModel],
+    force: bool,
+) -> None:
+    """Refuse a report folder that is one of the inputs (the logs, their folders, the
+    given models), or one that holds files evaluate did not write (unless ``force``), or
+    whose report files or cache exist and are not evaluate's (``force`` or not); then
+    mark it as evaluate's (:mod:`streamplace.outdir`)."""
+    models = [Path(p) for t in trained for p in (t.model, t.frozen) if p is not None]
+    outdir.refuse_inputs(report_dir, [*logs, *models], "report folder")
+    outdir.claim_folder(report_dir, OWNER, force=force, what="the report here")
+    outdir.reserve(
+        report_dir,
+        OWNER,
+        files=report_files(report_dir, config, columns),
+        folders=[report_dir / "cache"],
+    )
 
 
 def check_given_models(

@@ -7,6 +7,11 @@
 - ``figures/*.png`` (:mod:`.figures`), unless ``plots`` is off or matplotlib is missing.
 
 The three report files are written from one table, so they agree cell for cell.
+
+The folder is evaluate's own (:mod:`streamplace.outdir`, owner :data:`OWNER`): its marker
+lists what evaluate wrote there. :func:`report_files` names the files before any work, so a
+file of the same name that evaluate did not write is refused first; a figure of an earlier
+call that this one does not draw is removed only when evaluate wrote it.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from streamplace import outdir
 from streamplace.atomic import atomic_file
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.comparisons import comparisons
@@ -27,6 +33,20 @@ from streamplace.evaluate.markdown import report_markdown
 from streamplace.evaluate.runs import Column, Run
 from streamplace.evaluate.tables import Table, csv_rows
 from streamplace.evaluate.testing import without_arrays
+
+#: The owner of report folders, as their marker names it.
+OWNER = "evaluate"
+
+
+def report_files(report_dir: Path, config: EvaluateConfig, columns: Sequence[Column]) -> list[Path]:
+    """The files :func:`write_report` may write: the report, the results and the figures."""
+    names = [report_dir / n for n in ("report.md", "results.csv", "results.json")]
+    if not config.plots:
+        return names
+    from streamplace.evaluate.figures import figure_paths
+
+    blocks = [(f, n) for f in config.features for n in config.normalizations]
+    return [*names, *figure_paths(report_dir, blocks, columns)]
 
 
 def write_report(
@@ -47,6 +67,7 @@ def write_report(
     comp = comparisons(table, records, config.baselines)
     figures: list[tuple[str, Path]] = []
     sweeps: dict[str, Any] = {}
+    removed: list[Path] = []
     if config.plots:
         try:
             import matplotlib  # noqa: F401
@@ -56,6 +77,7 @@ def write_report(
             from streamplace.evaluate.figures import draw_figures
 
             figures, sweeps = draw_figures(report_dir, config, table, columns, records)
+            removed = _remove_stale(report_dir, [p for _, p in figures])
     text = report_markdown(
         report_dir,
         config=config,
@@ -100,7 +122,20 @@ def write_report(
     }
     results_json = report_dir / "results.json"
     _write_text(results_json, json.dumps(doc, indent=1, default=str) + "\n")
-    return [report_md, results_csv, results_json, *(p for _, p in figures)], comp
+    files = [report_md, results_csv, results_json, *(p for _, p in figures)]
+    outdir.record(report_dir, OWNER, files, removed)
+    return files, comp
+
+
+def _remove_stale(report_dir: Path, drawn: Sequence[Path]) -> list[Path]:
+    """Remove the figures of an earlier call with other settings that this one did not
+    draw, those evaluate wrote only; returns them."""
+    removed = []
+    for stale in sorted((report_dir / "figures").glob("*.png")):
+        if stale not in drawn and outdir.is_ours(report_dir, OWNER, stale):
+            stale.unlink()
+            removed.append(stale)
+    return removed
 
 
 def _write_text(path: Path, text: str) -> None:

@@ -7,6 +7,10 @@ part: COLD's parts A and B have different rooms). Per environment and per traini
 condition, the model is trained on that condition's first run (the lowest ``(N, K)``) and
 tested on every *other* run of the environment, under every condition: one *column* of
 thesis Tables 5.1-5.2.
+
+A replay's results log (:mod:`streamplace.replay.results`) among the logs, such as the
+demo's beside its recordings, is skipped with a warning; given alone, it is refused as a
+results log.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from streamplace.classifier.trainingset import expand_logs
 from streamplace.cold import SEQUENCE_RE
 from streamplace.errors import RecordingError, UsageError
 from streamplace.logs import SEQUENCE_METADATA, read_metadata
+from streamplace.replay.results import RESULTS_METADATA
 
 #: The thesis's column order of the training conditions (Tables 5.1-5.2).
 CONDITION_ORDER = ("cloudy", "night", "sunny")
@@ -75,17 +80,24 @@ def find_runs(paths: Sequence[Path]) -> tuple[list[Run], list[str]]:
     (environment, run order, condition) order, and warnings for sequences skipped.
 
     Raises :class:`UsageError` for no logs and :class:`RecordingError` for a log that
-    cannot be read, holds no sequence metadata, or repeats a run of another log."""
+    cannot be read, holds no sequence metadata, or repeats a run of another log. A results
+    log is skipped with a warning (refused when no recording is left)."""
     logs = expand_logs([Path(p) for p in paths])
     if not logs:
         raise UsageError("give at least one log to evaluate")
     runs: list[Run] = []
     warnings: list[str] = []
     seen: dict[str, Path] = {}
+    results: list[Path] = []
     for log in logs:
         if not log.is_file():
             raise RecordingError(f"{log}: no such log")
-        docs = [doc for name, doc in read_metadata(log) if name == SEQUENCE_METADATA]
+        metadata = read_metadata(log)
+        docs = [doc for name, doc in metadata if name == SEQUENCE_METADATA]
+        if not docs and any(name == RESULTS_METADATA for name, _ in metadata):
+            results.append(log)
+            warnings.append(f"{log}: skipping a results log (a replay's output), not a recording")
+            continue
         if not docs:
             raise RecordingError(f"{log}: no {SEQUENCE_METADATA} metadata; was it packed?")
         for doc in docs:
@@ -112,6 +124,11 @@ def find_runs(paths: Sequence[Path]) -> tuple[list[Run], list[str]]:
                     alone=len(docs) == 1,
                 )
             )
+    if results and len(results) == len(logs):
+        raise RecordingError(
+            f"{results[0]}: a results log (a replay's output), not a recording; give the "
+            "recordings (packed logs) to evaluate"
+        )
     if not runs:
         raise RecordingError(f"{logs[0]}: no COLD runs (seq<N>_<cond><K>) in the logs given")
     runs.sort(key=lambda r: (r.environment, r.order, condition_rank(r.condition)))
