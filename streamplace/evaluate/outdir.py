@@ -15,7 +15,9 @@ subfolders it made:
 - :func:`refuse_inputs`: an output folder that resolves to one of the command's inputs
   (through a symlink too) is refused.
 
-Every refusal is one :class:`~streamplace.errors.UsageError` line naming the path.
+Every refusal is one :class:`~streamplace.errors.UsageError` line naming the path. The
+module needs only :mod:`streamplace.atomic` and :mod:`streamplace.errors`: any command's
+output folder can use it.
 """
 
 from __future__ import annotations

@@ -1,0 +1,56 @@
+"""A replay's results log where evaluate expects recordings: skipped with a note beside
+them (the demo's folder after a demo), called a results log when given alone."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from click.testing import CliRunner
+
+from streamplace.cli import main
+from streamplace.replay import ReplayInfo, ResultsWriter
+from streamplace.replay.pipeline import file_sha256
+
+
+def write_results_log(path: Path, logs: list[Path]) -> Path:
+    """A results log as ``replay -o`` writes one, without frames."""
+    with ResultsWriter(path) as writer:
+        writer.start(
+            ReplayInfo(
+                logs=tuple(str(p) for p in logs),
+                rooms=("CR-A", "1PO1-A", "KT-A"),
+                model_sha256=file_sha256(logs[0]),
+                settings={"threshold": 0.55},
+                frames=0,
+            )
+        )
+        writer.finish({})
+    return path
+
+
+SMALL = ["--epochs", "3,2", "--layers", "32,16", "--normalizations", "local"]
+SMALL += ["--baselines", "none", "--no-fine-tune", "--no-progress", "--no-plots"]
+
+
+def test_a_results_log_among_the_recordings_is_skipped_with_a_note(lab_logs, tmp_path) -> None:
+    results = write_results_log(tmp_path / "demo.results.mcap", lab_logs)
+    logs = [*lab_logs, results]
+    args = ["evaluate", *map(str, logs), "-o", str(tmp_path / "report"), *SMALL]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.stderr
+    note = f"warning: {results}: skipping a results log (a replay's output), not a recording\n"
+    assert note in result.stderr
+    assert result.stderr.count("results log") == 1
+    assert "trained 2 model(s)" in result.stdout
+
+
+def test_a_results_log_alone_is_called_a_results_log(lab_logs, tmp_path) -> None:
+    results = write_results_log(tmp_path / "demo.results.mcap", lab_logs)
+    args = ["evaluate", str(results), "-o", str(tmp_path / "report"), *SMALL]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 1
+    assert result.stderr == (
+        f"streamplace: {results}: a results log (a replay's output), not a recording; give "
+        "the recordings (packed logs) to evaluate\n"
+    )
+    assert not (tmp_path / "report").exists()
