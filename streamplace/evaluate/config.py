@@ -1,6 +1,7 @@
 """The shared types of an evaluation: its configuration, the models a caller gives it, the
-events it reports, its work counts and its report. :mod:`.protocol` runs it and :mod:`.report`
-writes it; both import these, neither imports the other.
+events it reports, its work counts, what it found (the report is written from that) and
+its report. :mod:`.protocol` runs it and :mod:`.report` writes it; both import these,
+neither imports the other.
 """
 
 from __future__ import annotations
@@ -172,6 +173,20 @@ class WorkCounts:
             parts.append(f"shared DBNs: {self.dbn_trained} trained, {self.dbn_reused} reused")
         parts.append(f"tested {self.tests_run} run(s), reused {self.tests_reused} results")
         return "; ".join(parts)
+
+
+@dataclass(frozen=True)
+class Findings:
+    """What an evaluation found: everything its report files are written from."""
+
+    config: EvaluateConfig
+    runs: tuple[Run, ...]
+    columns: tuple[Column, ...]
+    table: Table
+    records: tuple[dict[str, Any], ...]  #: one per (block, column, test run), with arrays
+    work: WorkCounts
+    seconds: float  #: wall time until the report
+    warnings: tuple[str, ...]  #: of finding the runs, then of the test records
 
 
 @dataclass(frozen=True)

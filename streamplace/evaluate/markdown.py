@@ -4,8 +4,8 @@
 - :func:`markdown_table`: one block of the table, with the thesis's means (also printed by
   the command);
 - :func:`provenance`: what the images are (COLD, the COLD twin, a procedural twin);
-- :func:`report_markdown`: the whole report, the thesis's effects (:mod:`.comparisons`)
-  each with a verdict.
+- :func:`report_markdown`: the whole report of :class:`~.config.Findings`, section by
+  section, the thesis's effects (:mod:`.comparisons`) each with a verdict.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import numpy as np
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.errors import StreamplaceError
 from streamplace.evaluate.cache import code_versions
-from streamplace.evaluate.config import EvaluateConfig, WorkCounts
-from streamplace.evaluate.runs import Column, Run
+from streamplace.evaluate.config import Findings
+from streamplace.evaluate.runs import Run
 from streamplace.evaluate.tables import CLASSIFIER_NAMES, THESIS, Table, pct
 from streamplace.logs import LOG_METADATA, read_metadata
 
@@ -215,28 +215,46 @@ def provenance(runs: Sequence[Run]) -> list[str]:
 
 def report_markdown(
     report_dir: Path,
-    *,
-    config: EvaluateConfig,
-    runs: Sequence[Run],
-    columns: Sequence[Column],
-    table: Table,
-    records: Sequence[Mapping[str, Any]],
-    work: WorkCounts,
-    seconds: float,
-    warnings: Sequence[str],
+    found: Findings,
     comp: Mapping[str, Any],
     figures: Sequence[tuple[str, Path]],
 ) -> str:
     """The text of ``report.md``: the protocol and its settings, the runs, one table per
     block, the thesis's effects, the figures (paths relative to ``report_dir``), every test
     run, how the report was made, and the warnings."""
-    lines = [
+    config, table = found.config, found.table
+    lines = [*_protocol(found), *_runs_table(found.runs)]
+    for features, norm in table.blocks():
+        lines += [
+            f"## {block_title(features, norm)[0].upper()}{block_title(features, norm)[1:]}",
+            "",
+        ]
+        if features == "all":
+            lines += [f"*{FEATURE_TITLES['all']}.*", ""]
+        lines += markdown_table(table, features, norm)
+        lines.append("")
+    lines += ["## The thesis's effects", "", *_effects(comp, config.threshold), ""]
+    if figures:
+        lines += ["## Figures", ""]
+        for caption, path in figures:
+            rel = path.relative_to(report_dir).as_posix()
+            lines += [f"**{caption}**", "", f"![{caption}]({rel})", ""]
+    lines += [*_per_test_run(found), *_how_made(found)]
+    if found.warnings:
+        lines += ["", "## Warnings", ""] + [f"- {w}" for w in found.warnings]
+    return "\n".join(lines) + "\n"
+
+
+def _protocol(found: Findings) -> list[str]:
+    """The title, the protocol and its settings."""
+    config, runs = found.config, found.runs
+    return [
         "# Semantic place recognition: the thesis's protocol",
         "",
         f"Hasasneh (2012) §5.2, after Ullah et al. (2008): per lab and per training "
         f"condition, a model is trained on that condition's first run and tested on every "
         f"other run of the lab, under every condition. {len(runs)} runs, "
-        f"{len({r.environment for r in runs})} lab(s), {len(columns)} column(s).",
+        f"{len({r.environment for r in runs})} lab(s), {len(found.columns)} column(s).",
         "",
         *provenance(runs),
         f"- DBN 768-{'-'.join(map(str, config.layers))}, "
@@ -259,6 +277,11 @@ def report_markdown(
         "- A cell is the mean over the column's test runs; *accepted* rows are the share of "
         "frames kept at the threshold; filter rows keep every frame.",
         "",
+    ]
+
+
+def _runs_table(runs: Sequence[Run]) -> list[str]:
+    lines = [
         "## Runs",
         "",
         "| lab | run | condition | frames | log |",
@@ -269,30 +292,20 @@ def report_markdown(
             f"| {run.environment} | {run.key} | {run.condition} | {run.frames} | `{run.log.name}` |"
         )
     lines.append("")
-    for features, norm in table.blocks():
-        lines += [
-            f"## {block_title(features, norm)[0].upper()}{block_title(features, norm)[1:]}",
-            "",
-        ]
-        if features == "all":
-            lines += [f"*{FEATURE_TITLES['all']}.*", ""]
-        lines += markdown_table(table, features, norm)
-        lines.append("")
-    lines += ["## The thesis's effects", "", *_effects(comp, config.threshold), ""]
-    if figures:
-        lines += ["## Figures", ""]
-        for caption, path in figures:
-            rel = path.relative_to(report_dir).as_posix()
-            lines += [f"**{caption}**", "", f"![{caption}]({rel})", ""]
-    lines += [
+    return lines
+
+
+def _per_test_run(found: Findings) -> list[str]:
+    """One row per test record, and what its columns mean."""
+    lines = [
         "## Per test run",
         "",
         "| features | norm. | column | test run | frames | softmax | "
-        f"{config.threshold:g} thr. | accepted | filtered | lag | smoothed | T | b | "
+        f"{found.config.threshold:g} thr. | accepted | filtered | lag | smoothed | T | b | "
         "error runs, per frame | error runs, filtered |",
         "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for r in records:
+    for r in found.records:
         soft = r["classifiers"]["softmax"]
         mode = "transductive" if r["features"] == "all" else "train"
         lines.append(
@@ -313,9 +326,15 @@ def report_markdown(
         "likelihood is p(r | I)^(1/T) / p(r)^b) that `train` calibrated for the model's "
         "filter (`streamplace/classifier/calibrate.py`).",
     ]
+    return lines
+
+
+def _how_made(found: Findings) -> list[str]:
+    """What was trained and reused, the time it took, the cache and the code."""
+    work = found.work
     made: dict[str, float] = {
         r["model_sha256"]: float(r["model_seconds"])
-        for r in records
+        for r in found.records
         if r.get("model_source") == "cache" and r.get("model_seconds") is not None
     }
     earlier = (
@@ -323,18 +342,15 @@ def report_markdown(
         if made
         else ""
     )
-    lines += [
+    return [
         "",
         "## How this report was made",
         "",
         f"- {work.describe()}{earlier}.",
         f"- This call: training took {work.training_seconds:.0f} s and testing "
-        f"{work.testing_seconds:.0f} s of worker time, {seconds:.0f} s of wall time until "
-        f"the report, with {config.jobs} job(s) of one torch thread each.",
+        f"{work.testing_seconds:.0f} s of worker time, {found.seconds:.0f} s of wall time "
+        f"until the report, with {found.config.jobs} job(s) of one torch thread each.",
         "- Intermediate results are cached by content hash in `cache/` (models, shared DBNs, "
         "per-test-run figures): a rerun reuses them.",
         f"- Code: {', '.join(f'{k} {v}' for k, v in code_versions().items())}.",
     ]
-    if warnings:
-        lines += ["", "## Warnings", ""] + [f"- {w}" for w in warnings]
-    return "\n".join(lines) + "\n"

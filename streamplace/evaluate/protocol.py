@@ -12,8 +12,8 @@ thread, so the figures are the same for any ``jobs``.
 Map: :func:`evaluate` is its steps in order: plan the columns (:mod:`.runs`), claim the
 report folder (:func:`claim_report_dir`), check the caller's models
 (:func:`check_given_models`), do the cells' units (:mod:`.cells`, scheduled by
-:mod:`.schedule`, the units in :mod:`.work` and :mod:`.testing`), gather the records into
-the table (:mod:`.tables`) and write the report (:mod:`.report`). Its types are in
+:mod:`.schedule`, the units in :mod:`.work` and :mod:`.testing`), :func:`gather` the
+records into the table (:mod:`.tables`) and write the report (:mod:`.report`). Its types are in
 :mod:`.config`.
 """
 
@@ -32,12 +32,20 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError, UsageError
 from streamplace.evaluate.cache import prepare
-from streamplace.evaluate.cells import CellWork, Tell, count_steps, plan_cells, read_records
+from streamplace.evaluate.cells import (
+    Cell,
+    CellWork,
+    Tell,
+    count_steps,
+    plan_cells,
+    read_records,
+)
 from streamplace.evaluate.config import (
     EvaluateConfig,
     EvaluateReport,
     Event,
     EventKind,
+    Findings,
     Source,
     TrainedModel,
     WorkCounts,
@@ -45,7 +53,7 @@ from streamplace.evaluate.config import (
 from streamplace.evaluate.report import OWNER, report_files, write_report
 from streamplace.evaluate.runs import Column, Run, find_runs, plan_columns
 from streamplace.evaluate.schedule import Scheduler
-from streamplace.evaluate.tables import Table, build_table, row_specs
+from streamplace.evaluate.tables import build_table, row_specs
 from streamplace.evaluate.testing import without_arrays
 
 #: The thesis's protocol with every default (frozen, so one shared instance is safe).
@@ -101,32 +109,20 @@ def evaluate(
             tell=tell,
             progress=progress and config.jobs == 1,
         ).run()
-    records = read_records(cells)
-    table = _table(records, columns, config)
-    for record in records:
-        warnings.extend(w for w in record.get("warnings", []) if w not in warnings)
+    found = gather(config, runs, columns, cells, work, warnings, started)
     files, comparisons = write_report(
-        report_dir,
-        config=config,
-        runs=runs,
-        columns=columns,
-        table=table,
-        records=records,
-        work=work,
-        seconds=time.perf_counter() - started,
-        warnings=warnings,
-        on_warning=lambda text: tell("warning", "", text, 0),
+        report_dir, found, on_warning=lambda text: tell("warning", "", text, 0)
     )
     return EvaluateReport(
         report_dir=report_dir,
         files=tuple(files),
-        runs=tuple(runs),
-        columns=tuple(columns),
-        table=table,
-        records=tuple(without_arrays(r) for r in records),
+        runs=found.runs,
+        columns=found.columns,
+        table=found.table,
+        records=tuple(without_arrays(r) for r in found.records),
         work=work,
         seconds=time.perf_counter() - started,
-        warnings=tuple(warnings),
+        warnings=found.warnings,
         comparisons=comparisons,
     )
 
@@ -222,6 +218,39 @@ def check_given_models(
     return out
 
 
+def gather(
+    config: EvaluateConfig,
+    runs: Sequence[Run],
+    columns: Sequence[Column],
+    cells: Sequence[Cell],
+    work: WorkCounts,
+    warnings: Sequence[str],
+    started: float,
+) -> Findings:
+    """The cells' test records, read back from the cache, in thesis Tables 5.1-5.2 (one
+    block per feature mode and normalization); the warnings of the records join those of
+    finding the runs, each once."""
+    records = read_records(cells)
+    labels = [c.label for c in columns]
+    blocks = [(f, n) for f in config.features for n in config.normalizations]
+    table = build_table(
+        records, labels, blocks, row_specs(config.baselines, config.threshold, config.lag)
+    )
+    said = list(warnings)
+    for record in records:
+        said.extend(w for w in record.get("warnings", []) if w not in said)
+    return Findings(
+        config=config,
+        runs=tuple(runs),
+        columns=tuple(columns),
+        table=table,
+        records=tuple(records),
+        work=work,
+        seconds=time.perf_counter() - started,
+        warnings=tuple(said),
+    )
+
+
 def _teller(bar: tqdm[Any], on_event: Callable[[Event], None] | None) -> Tell:
     """Tell an event: advance the progress bar by ``steps`` and pass it to ``on_event``."""
 
@@ -231,14 +260,3 @@ def _teller(bar: tqdm[Any], on_event: Callable[[Event], None] | None) -> Tell:
             on_event(Event(kind, source, text))
 
     return tell
-
-
-def _table(
-    records: Sequence[dict[str, Any]], columns: Sequence[Column], config: EvaluateConfig
-) -> Table:
-    """Thesis Tables 5.1-5.2 of the records: one block per feature mode and normalization."""
-    labels = [c.label for c in columns]
-    blocks = [(f, n) for f in config.features for n in config.normalizations]
-    return build_table(
-        records, labels, blocks, row_specs(config.baselines, config.threshold, config.lag)
-    )

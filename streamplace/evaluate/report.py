@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import json
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -28,10 +28,10 @@ import streamplace.evaluate.outdir as outdir
 from streamplace.atomic import atomic_file
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.comparisons import comparisons
-from streamplace.evaluate.config import EvaluateConfig, WorkCounts
+from streamplace.evaluate.config import EvaluateConfig, Findings
 from streamplace.evaluate.markdown import report_markdown
-from streamplace.evaluate.runs import Column, Run
-from streamplace.evaluate.tables import Table, csv_rows
+from streamplace.evaluate.runs import Column
+from streamplace.evaluate.tables import csv_rows
 from streamplace.evaluate.testing import without_arrays
 
 #: The owner of report folders, as their marker names it.
@@ -50,20 +50,11 @@ def report_files(report_dir: Path, config: EvaluateConfig, columns: Sequence[Col
 
 
 def write_report(
-    report_dir: Path,
-    *,
-    config: EvaluateConfig,
-    runs: Sequence[Run],
-    columns: Sequence[Column],
-    table: Table,
-    records: Sequence[Mapping[str, Any]],
-    work: WorkCounts,
-    seconds: float,
-    warnings: Sequence[str],
-    on_warning: Callable[[str], None],
+    report_dir: Path, found: Findings, on_warning: Callable[[str], None]
 ) -> tuple[list[Path], dict[str, Any]]:
-    """Write report.md, results.csv, results.json and the figures; returns the files
-    written and the comparisons."""
+    """Write report.md, results.csv, results.json and the figures of ``found``; returns
+    the files written and the comparisons."""
+    config, table, records = found.config, found.table, found.records
     comp = comparisons(table, records, config.baselines)
     figures: list[tuple[str, Path]] = []
     sweeps: dict[str, Any] = {}
@@ -76,21 +67,9 @@ def write_report(
         else:
             from streamplace.evaluate.figures import draw_figures
 
-            figures, sweeps = draw_figures(report_dir, config, table, columns, records)
+            figures, sweeps = draw_figures(report_dir, config, table, found.columns, records)
             removed = _remove_stale(report_dir, [p for _, p in figures])
-    text = report_markdown(
-        report_dir,
-        config=config,
-        runs=runs,
-        columns=columns,
-        table=table,
-        records=records,
-        work=work,
-        seconds=seconds,
-        warnings=warnings,
-        comp=comp,
-        figures=figures,
-    )
+    text = report_markdown(report_dir, found, comp, figures)
     report_md = report_dir / "report.md"
     _write_text(report_md, text)
     buffer = io.StringIO()
@@ -99,7 +78,9 @@ def write_report(
     _write_text(results_csv, buffer.getvalue())
     doc = {
         "config": asdict(config),
-        "runs": [{**asdict(r), "log": str(r.log), "environment": r.environment} for r in runs],
+        "runs": [
+            {**asdict(r), "log": str(r.log), "environment": r.environment} for r in found.runs
+        ],
         "columns": [
             {
                 "label": c.label,
@@ -108,17 +89,17 @@ def write_report(
                 "train_run": c.train.key,
                 "test_runs": [t.key for t in c.tests],
             }
-            for c in columns
+            for c in found.columns
         ],
         "table": table.to_json(),
         "comparisons": comp,
         "records": [without_arrays(r) for r in records],
         "sweep": sweeps,
         "figures": [path.relative_to(report_dir).as_posix() for _, path in figures],
-        "work": asdict(work),
-        "seconds": seconds,
+        "work": asdict(found.work),
+        "seconds": found.seconds,
         "versions": code_versions(),
-        "warnings": list(warnings),
+        "warnings": list(found.warnings),
     }
     results_json = report_dir / "results.json"
     _write_text(results_json, json.dumps(doc, indent=1, default=str) + "\n")
