@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -181,29 +182,8 @@ class CellWork:
             runs=[(r.key, self._digest(r.log)) for r in env_runs], settings=self._settings(norm)
         )
         path = self.cache / "dbn" / f"{key}.safetensors"
-        mine = [c for c in self.cells if c.features == "all" and c.column.environment == env]
-        mine = [c for c in mine if c.normalization == norm]
-
-        def ready(done: Done | None) -> None:
-            self.dbn_paths[(env, norm)] = path
-            if done is None:
-                self.work.dbn_reused += 1
-                self.tell("dbn", "cache", f"reused the shared DBN of {env} ({norm})", 1)
-            else:
-                self.work.dbn_trained += 1
-                self.work.training_seconds += done.seconds
-                self.tell(
-                    "dbn",
-                    "trained",
-                    f"trained the shared DBN of {env} ({norm}, {len(env_runs)} runs, "
-                    f"transductive) in {done.seconds:.0f} s",
-                    1,
-                )
-            for cell in mine:
-                self._submit_model(cell)
-
         if _loads(path):
-            ready(None)
+            self._dbn_ready(env, norm, path, len(env_runs), None)
             return
         task = SharedDBNTask(
             env,
@@ -214,21 +194,40 @@ class CellWork:
             path,
             self.progress,
         )
-        self.scheduler.submit(train_shared_dbn, task, ready)
+        then = partial(self._dbn_ready, env, norm, path, len(env_runs))
+        self.scheduler.submit(train_shared_dbn, task, then)
+
+    def _dbn_ready(
+        self, env: str, norm: Normalization, path: Path, runs: int, done: Done | None
+    ) -> None:
+        """The shared DBN of ``env`` is at ``path`` (trained now, or None: the cache's):
+        submit the models of its cells."""
+        self.dbn_paths[(env, norm)] = path
+        if done is None:
+            self.work.dbn_reused += 1
+            self.tell("dbn", "cache", f"reused the shared DBN of {env} ({norm})", 1)
+        else:
+            self.work.dbn_trained += 1
+            self.work.training_seconds += done.seconds
+            self.tell(
+                "dbn",
+                "trained",
+                f"trained the shared DBN of {env} ({norm}, {runs} runs, "
+                f"transductive) in {done.seconds:.0f} s",
+                1,
+            )
+        for cell in self.cells:
+            if (cell.features, cell.column.environment, cell.normalization) == ("all", env, norm):
+                self._submit_model(cell)
 
     # ------------------------------------------------------------------ models
 
     def _submit_model(self, cell: Cell) -> None:
-        config, work = self.config, self.work
+        config = self.config
         train = cell.column.train
         norm = cell.normalization
         if cell.features == "train" and (train.key, norm) in self.given:
-            mine = self.given[(train.key, norm)]
-            cell.model, cell.source = mine.model, "given"
-            cell.frozen = Path(mine.frozen) if mine.frozen is not None else None
-            work.models_given += 1
-            self.tell("model", "given", f"using the given model {cell.model} for {cell.label}", 1)
-            self._submit_tests(cell)
+            self._use_given(cell, self.given[(train.key, norm)])
             return
         dbn = (
             self.dbn_paths.get((cell.column.environment, norm)) if cell.features == "all" else None
@@ -242,14 +241,13 @@ class CellWork:
             settings=self._settings(norm),
         )
         path = self.cache / "models" / f"{key}.safetensors"
-        sidecar = path.with_suffix(".json")
         cell.model, cell.frozen = path, frozen_path(path)
         if _loads(path) and _loads(cell.frozen):
-            note = read_json(sidecar)
+            note = read_json(path.with_suffix(".json"))
             seconds = note.get("seconds") if isinstance(note, dict) else None
             cell.source = "cache"
             cell.train_seconds = float(seconds) if isinstance(seconds, int | float) else None
-            work.models_reused += 1
+            self.work.models_reused += 1
             self.tell("model", "cache", f"reused the model of {cell.label} from the cache", 1)
             self._submit_tests(cell)
             return
@@ -264,29 +262,39 @@ class CellWork:
             fine_tune=config.fine_tune,
             augment=config.augment,
         )
+        self.scheduler.submit(train_column_model, task, partial(self._model_trained, cell, key))
 
-        def trained(done: Done) -> None:
-            cell.source, cell.train_seconds = "trained", done.seconds
-            work.models_trained += 1
-            work.training_seconds += done.seconds
-            write_json(
-                sidecar,
-                {
-                    "key": key,
-                    "label": cell.label,
-                    "features": cell.features,
-                    "normalization": norm,
-                    "run": train.key,
-                    "log": str(train.log),
-                    "log_sha256": self._digest(train.log),
-                    "settings": self._settings(norm),
-                    "seconds": done.seconds,
-                },
-            )
-            self.tell("model", "trained", f"trained {cell.label} in {done.seconds:.0f} s", 1)
-            self._submit_tests(cell)
+    def _use_given(self, cell: Cell, given: TrainedModel) -> None:
+        cell.model, cell.source = given.model, "given"
+        cell.frozen = Path(given.frozen) if given.frozen is not None else None
+        self.work.models_given += 1
+        self.tell("model", "given", f"using the given model {cell.model} for {cell.label}", 1)
+        self._submit_tests(cell)
 
-        self.scheduler.submit(train_column_model, task, trained)
+    def _model_trained(self, cell: Cell, key: str, done: Done) -> None:
+        """The model of ``cell`` is trained: note what it was trained on beside it (the
+        cache's sidecar), then submit its tests."""
+        assert cell.model is not None
+        train, norm = cell.column.train, cell.normalization
+        cell.source, cell.train_seconds = "trained", done.seconds
+        self.work.models_trained += 1
+        self.work.training_seconds += done.seconds
+        write_json(
+            cell.model.with_suffix(".json"),
+            {
+                "key": key,
+                "label": cell.label,
+                "features": cell.features,
+                "normalization": norm,
+                "run": train.key,
+                "log": str(train.log),
+                "log_sha256": self._digest(train.log),
+                "settings": self._settings(norm),
+                "seconds": done.seconds,
+            },
+        )
+        self.tell("model", "trained", f"trained {cell.label} in {done.seconds:.0f} s", 1)
+        self._submit_tests(cell)
 
     # ------------------------------------------------------------------ tests
 
@@ -340,15 +348,14 @@ class CellWork:
             replay=self.replay_config,
             meta=cell.meta,
         )
+        self.scheduler.submit(test_column, task, partial(self._tested, cell, len(missing)))
 
-        def tested(done: Done) -> None:
-            self.work.tests_run += len(missing)
-            self.work.testing_seconds += done.seconds
-            self.tell(
-                "test",
-                "computed",
-                f"tested {cell.label} on {len(missing)} run(s) in {done.seconds:.0f} s",
-                len(missing),
-            )
-
-        self.scheduler.submit(test_column, task, tested)
+    def _tested(self, cell: Cell, runs: int, done: Done) -> None:
+        self.work.tests_run += runs
+        self.work.testing_seconds += done.seconds
+        self.tell(
+            "test",
+            "computed",
+            f"tested {cell.label} on {runs} run(s) in {done.seconds:.0f} s",
+            runs,
+        )
