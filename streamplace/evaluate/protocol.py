@@ -13,8 +13,8 @@ Map: :func:`evaluate` is its steps in order: plan the columns (:mod:`.runs`), cl
 report folder (:func:`claim_report_dir`), check the caller's models
 (:func:`check_given_models`), do the cells' units (:mod:`.cells`, scheduled by
 :mod:`.schedule`, the units in :mod:`.work` and :mod:`.testing`), :func:`gather` the
-records into the table (:mod:`.tables`) and write the report (:mod:`.report`). Its types are in
-:mod:`.config`.
+records into the table (:mod:`.tables`) and write the report (:mod:`.report`). Its types
+are in :mod:`.config`.
 """
 
 from __future__ import annotations
