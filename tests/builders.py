@@ -10,6 +10,8 @@ import numpy as np
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.fitting import TrainConfig
+from streamplace.classifier.model import fit_place_model
+from streamplace.classifier.modelfile import save_model
 from streamplace.cold import Pose, format_image_name, format_odom_line
 
 
@@ -63,3 +65,39 @@ def small_config(dbn: DBNConfig) -> TrainConfig:
     """The training protocol with a small DBN and few fine-tuning epochs: quick, but every
     step of ``train`` (pretraining, head, fine-tuning, selection, calibration, refit)."""
     return TrainConfig(dbn=dbn, fine_tune=FineTuneConfig(max_epochs=5, patience=2))
+
+
+def corrupt_entropy(jpeg: bytes) -> bytes:
+    """Half the entropy-coded data cut away, every marker intact (SOI ... SOS ... EOI):
+    OpenCV decodes it, with only libjpeg's 'premature end of data segment' on stderr."""
+    sos = jpeg.index(b"\xff\xda")
+    body = sos + 2 + int.from_bytes(jpeg[sos + 2 : sos + 4], "big")
+    return jpeg[: body + (len(jpeg) - body) // 2] + b"\xff\xd9"
+
+
+def fake_renderer(plan, keep_free, condition, run_seed):  # a grey 8x8 JPEG for every frame
+    ok, buf = cv2.imencode(".jpeg", np.full((8, 8, 3), 128, np.uint8))
+    assert ok
+    return lambda pose, yaw_rate: bytes(buf.tobytes())
+
+
+def noisy_renderer(plan, keep_free, condition, run_seed):  # about 60 KB a frame
+    rng = np.random.default_rng(0)
+
+    def render(pose, yaw_rate):
+        ok, buf = cv2.imencode(".jpeg", rng.integers(0, 256, (240, 320, 3), dtype=np.uint8))
+        assert ok
+        return bytes(buf.tobytes())
+
+    return render
+
+
+def small_model(path: Path) -> Path:
+    """A tiny real place model (a 6-unit DBN on noise, rooms CR and KT), saved at ``path``."""
+    rng = np.random.default_rng(0)
+    pixels = rng.uniform(0, 255, (40, 768)).astype(np.float32)
+    model, _ = fit_place_model(
+        pixels, tuple(["CR", "KT"] * 20), DBNConfig(layers=(6,), epochs=(1,))
+    )
+    save_model(model, path)
+    return path

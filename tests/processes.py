@@ -20,12 +20,15 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import psutil
+
+import streamplace
 
 
 def rerun_binary() -> str:
@@ -122,3 +125,18 @@ def wait_for_port(port: int, timeout: float = 30.0) -> None:
             if time.monotonic() > deadline:
                 raise TimeoutError(f"nothing listens on port {port} after {timeout} s") from None
             time.sleep(0.1)
+
+
+#: The folder holding the package, for a child's PYTHONPATH.
+SRC = str(Path(streamplace.__file__).resolve().parent.parent)
+
+
+def child(code: str, *args: str | Path) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": SRC}
+    return subprocess.Popen(
+        [sys.executable, "-c", code, *map(str, args)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )

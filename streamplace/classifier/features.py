@@ -15,7 +15,7 @@ through :func:`streamplace.jpeg.decode_gray`, strict: a decoder warning is an er
 the frame), which skips colour conversion and most of the inverse DCT. On 640x480 natural
 and rendered images the resulting tiny image differs from the full-decode path by less
 than 0.5 grey level on average and less than 2 at any pixel (on 0..255; tested in
-``tests/test_features.py``), at about a quarter of the decoding time.
+``tests/classifier/test_features.py``), at about a quarter of the decoding time.
 """
 
 from __future__ import annotations

@@ -18,7 +18,8 @@ from streamplace.classifier.features import ZCA
 from streamplace.classifier.rbm import RBM, RBMConfig, momentum_at, train_rbm
 from streamplace.errors import ModelError, UsageError
 
-REPO = Path(__file__).resolve().parent.parent
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
 
 
 def _low_rank(n: int, v: int, rank: int, seed: int) -> torch.Tensor:
@@ -234,7 +235,7 @@ def test_a_single_row_agrees_with_a_batch_with_other_cpus_kernels(kernels: str):
         **os.environ,
         "MKL_ENABLE_INSTRUCTIONS": kernels,
         "OMP_NUM_THREADS": "1",
-        "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests")]),
+        "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests"), str(HERE)]),
     }
     code = "import test_rbm; print(*test_rbm._row_alone_vs_in_a_batch())"
     done = subprocess.run(
@@ -436,7 +437,7 @@ def test_chapter3_whitened_patches_give_localized_oriented_filters(tmp_path):
         **os.environ,
         "OMP_NUM_THREADS": "1",
         "MKL_NUM_THREADS": "1",
-        "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests")]),
+        "PYTHONPATH": os.pathsep.join([str(REPO), str(REPO / "tests"), str(HERE)]),
     }
     code = "import sys, test_rbm; test_rbm._train_chapter3(sys.argv[1])"
     subprocess.run([sys.executable, "-c", code, str(out)], env=env, check=True, timeout=600)

@@ -6,7 +6,11 @@ import json
 from pathlib import Path
 
 import pytest
-from builders import make_jpeg, synthetic_rows, write_sequence
+from builders import (
+    make_jpeg,
+    synthetic_rows,
+    write_sequence,
+)
 from click.testing import CliRunner
 
 from streamplace.cli import main, run_info, run_pack
@@ -61,9 +65,6 @@ def test_click_entry_point(small_sequence: Path, tmp_path: Path) -> None:
     result = runner.invoke(main, ["info", str(log), "--json"])
     assert result.exit_code == 0
     assert json.loads(result.output)["frames"] == 4
-
-
-# ----------------------------------------------------------------------------- bad input
 
 
 def test_missing_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -256,12 +257,3 @@ def test_unwritable_or_folder_output(small_sequence: Path, tmp_path: Path, capsy
     folder.mkdir()
     assert run_pack([small_sequence], folder, force=True, progress=False) == 2
     one_line_error(capsys.readouterr().err, str(folder), "is a folder")
-
-
-def test_demo_workdir_that_is_a_file(tmp_path: Path) -> None:
-    afile = tmp_path / "afile"
-    afile.write_text("x")
-    result = CliRunner().invoke(main, ["demo", "--workdir", str(afile)])
-    assert result.exit_code == 2
-    assert "cannot make the work folder" in result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit)

@@ -1,24 +1,38 @@
-"""No lost work. Signals, two runs at once, stale temporaries, Ctrl-C while the
-imports run. The commands run in child processes, slowed down where a test must catch them
-mid-way (each frame waits), so the timing does not depend on the machine."""
+"""Outputs that appear only when complete (streamplace.atomic): a signal, a full disk or a
+read-only folder leaves the target as it was and no temporary; two runs to one output, one
+wins and the other says why; stale temporaries are removed with a word; a device is never
+replaced; each write error is one line.
+
+The commands run in child processes, slowed down where a test must catch them mid-way (each
+frame waits), so the timing does not depend on the machine. The full and read-only disks are
+small tmpfs mounts; where this process may not mount (not root, or no CAP_SYS_ADMIN), those
+tests skip.
+"""
 
 from __future__ import annotations
 
+import errno
 import os
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from builders import synthetic_rows, write_sequence
+from builders import (
+    fake_renderer,
+    noisy_renderer,
+    synthetic_rows,
+    write_sequence,
+)
+from processes import child
 
-import streamplace
-from streamplace.cli import run_info, run_pack, run_render
-
-SRC = str(Path(streamplace.__file__).resolve().parent.parent)
+from streamplace.atomic import write_error
+from streamplace.cli import run_info, run_pack, run_render, run_train
+from streamplace.logs.pack import pack
 
 #: A child that runs ``streamplace`` with every frame slowed down by DELAY seconds.
 SLOW_CLI = textwrap.dedent(
@@ -55,17 +69,6 @@ SLOW_RENDER = textwrap.dedent(
 )
 
 
-def child(code: str, *args: str | Path) -> subprocess.Popen[str]:
-    env = {**os.environ, "PYTHONPATH": SRC}
-    return subprocess.Popen(
-        [sys.executable, "-c", code, *map(str, args)],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-
-
 def wait_for(predicate, timeout: float = 60.0) -> None:
     end = time.monotonic() + timeout
     while not predicate():
@@ -76,6 +79,68 @@ def wait_for(predicate, timeout: float = 60.0) -> None:
 
 def temporaries(folder: Path) -> list[Path]:
     return [p for p in folder.iterdir() if p.name.endswith(".partial")]
+
+
+def one_line(err: str, *fragments: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("streamplace: ") and "Traceback" not in err
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+    return lines[0]
+
+
+def mount_tmpfs(where: Path, size: str, *, read_only: bool = False) -> None:
+    where.mkdir(parents=True, exist_ok=True)
+    options = f"size={size}" + (",ro" if read_only else "")
+    done = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(where)],
+        capture_output=True,
+        check=False,
+    )
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.decode().strip()}")
+
+
+@pytest.fixture
+def disk(tmp_path: Path) -> Iterator[Path]:
+    """A 512 KiB file system."""
+    where = tmp_path / "disk"
+    mount_tmpfs(where, "512k")
+    yield where
+    subprocess.run(["umount", str(where)], check=False)
+
+
+@pytest.fixture
+def read_only(tmp_path: Path) -> Iterator[Path]:
+    where = tmp_path / "ro"
+    mount_tmpfs(where, "64k", read_only=True)
+    yield where
+    subprocess.run(["umount", str(where)], check=False)
+
+
+def fill(folder: Path) -> None:
+    full = False
+    with (folder / "filler").open("wb", buffering=0) as f:
+        while not full:
+            try:
+                f.write(b"\0" * 4096)
+            except OSError as exc:
+                full = exc.errno == errno.ENOSPC
+                if not full:
+                    raise
+
+
+@pytest.fixture
+def big_sequence(tmp_path: Path) -> Path:
+    """20 frames of noise, 240x320 JPEGs: about 1 MB packed."""
+    rows = synthetic_rows(20)
+    seq = write_sequence(tmp_path / "freiburg" / "seq1_cloudy1", rows, images=False)
+    (seq / "std_cam").mkdir()
+    render = noisy_renderer(None, None, "", 0)
+    for name, _ in rows:
+        (seq / "std_cam" / name).write_bytes(render(None, 0.0))
+    return seq
 
 
 @pytest.mark.parametrize(
@@ -183,15 +248,6 @@ def test_two_renders_to_one_output(tmp_path: Path) -> None:
     assert temporaries(out / "lab") == []
 
 
-def fake_renderer(plan, keep_free, condition, run_seed):  # a grey 8x8 JPEG for every frame
-    import cv2
-    import numpy as np
-
-    ok, buf = cv2.imencode(".jpeg", np.full((8, 8, 3), 128, np.uint8))
-    assert ok
-    return lambda pose, yaw_rate: bytes(buf.tobytes())
-
-
 def dead_pid() -> int:
     proc = subprocess.run(
         [sys.executable, "-c", "import os; print(os.getpid())"],
@@ -243,33 +299,78 @@ def test_render_folders_have_the_usual_permissions(tmp_path: Path) -> None:
     assert folder.stat().st_mode & 0o777 == 0o777 & ~mask
 
 
-#: A child whose import of MODULE is interrupted, as Ctrl-C in the first second would.
-INTERRUPTED_IMPORT = textwrap.dedent(
-    """
-    import sys
-    class Interrupt:
-        def find_spec(self, name, path=None, target=None):
-            if name == {module!r}:
-                raise KeyboardInterrupt
-            return None
-    sys.meta_path.insert(0, Interrupt())
-    from streamplace.cli import main
-    main(sys.argv[1:])
-    """
-)
+def test_pack_on_a_full_disk(big_sequence: Path, disk: Path, capsys) -> None:
+    """Defect: a full disk in pack gave a traceback."""
+    out = disk / "log.mcap"
+    assert run_pack([big_sequence], out, progress=False) == 1
+    one_line(capsys.readouterr().err, str(out), "no space left on the device")
+    assert list(disk.iterdir()) == []  # no temporary left, nothing at the target
 
 
-@pytest.mark.parametrize(
-    ("module", "args"),
-    [("cv2", ["info", "x.mcap"]), ("torch", ["train", "x.mcap", "-o", "m.safetensors"])],
-)
-@pytest.mark.slow
-def test_ctrl_c_during_imports_exits_130_quietly(
-    tmp_path: Path, module: str, args: list[str]
+def test_train_on_a_full_disk_is_refused_before_reading(
+    small_sequence: Path, tmp_path: Path, disk: Path, capsys
 ) -> None:
-    """Defect: Ctrl-C during the first second, while imports run, gave a traceback."""
-    proc = child(INTERRUPTED_IMPORT.format(module=module), *args)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and "Aborted" not in err
-    assert err.strip() == ""
+    """Defect: train found a full disk only after training."""
+    log = tmp_path / "a.mcap"
+    pack([small_sequence], log, progress=False)
+    fill(disk)
+    out = disk / "m.safetensors"
+    assert run_train([log], out, layers="8", epochs="1", progress=False) == 2
+    one_line(capsys.readouterr().err, str(out), "no space left on the device")
+    assert sorted(p.name for p in disk.iterdir()) == ["filler"]
+
+
+def test_render_on_a_full_disk(tmp_path: Path, disk: Path, capsys) -> None:
+    """Defect: a full disk in render gave a traceback."""
+    seq = write_sequence(
+        tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(20), images=False
+    )
+    places = seq / "localization" / "places.lst"
+    code = run_render(disk, places=places, condition="cloudy", renderer=noisy_renderer)
+    assert code == 1
+    one_line(capsys.readouterr().err, "no space left on the device")
+    assert [p.name for p in (disk / "lab").iterdir()] == []
+
+
+def test_render_into_a_read_only_folder(tmp_path: Path, read_only: Path, capsys) -> None:
+    """Defect: render into a read-only folder gave a traceback."""
+    seq = write_sequence(tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(5), images=False)
+    places = seq / "localization" / "places.lst"
+    assert run_render(read_only, places=places, condition="cloudy", renderer=noisy_renderer) == 2
+    one_line(capsys.readouterr().err, str(read_only), "Read-only file system")
+
+
+def test_pack_into_a_read_only_folder(small_sequence: Path, read_only: Path, capsys) -> None:
+    out = read_only / "log.mcap"
+    assert run_pack([small_sequence], out, progress=False) == 2
+    one_line(capsys.readouterr().err, str(out), "the file system is read-only")
+
+
+def test_train_into_a_read_only_folder_is_refused_before_reading(
+    small_sequence: Path, tmp_path: Path, read_only: Path, capsys
+) -> None:
+    """Defect: train found a read-only folder only after training."""
+    log = tmp_path / "a.mcap"
+    pack([small_sequence], log, progress=False)
+    out = read_only / "m.safetensors"
+    assert run_train([log], out, layers="8", epochs="1", progress=False) == 2
+    one_line(capsys.readouterr().err, str(out), "read-only")  # and no "read N frames" line
+
+
+def test_each_write_error_has_its_line() -> None:
+    """ENOSPC, EACCES and EROFS get one line each, saying which it is."""
+    lines = {
+        code: str(write_error(Path("out.mcap"), OSError(code, os.strerror(code))))
+        for code in (errno.ENOSPC, errno.EACCES, errno.EROFS)
+    }
+    assert "no space left" in lines[errno.ENOSPC]
+    assert "permission denied" in lines[errno.EACCES]
+    assert "read-only" in lines[errno.EROFS]
+    assert all("\n" not in line and line.startswith("out.mcap: ") for line in lines.values())
+
+
+def test_a_device_is_never_replaced(small_sequence: Path, capsys) -> None:
+    """-o /dev/null --force would have replaced the device node with a log (as root)."""
+    assert run_pack([small_sequence], Path("/dev/null"), force=True, progress=False) == 2
+    one_line(capsys.readouterr().err, "/dev/null", "not a regular file")
+    assert Path("/dev/null").is_char_device()

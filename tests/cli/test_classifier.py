@@ -1,25 +1,25 @@
-"""Training and model files. Lab in the room's identity, a log given twice, an
-output checked before the long work, an output that is an input, the model digest, and
-out-of-range numbers as option errors."""
+"""The train and filters commands: lab in the room's identity, a log given twice, an output
+checked before the long work, an output that is an input, out-of-range numbers as option
+errors, warnings that do not leak out of a command.
+"""
 
 from __future__ import annotations
 
-import json
-import struct
 import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
-from builders import synthetic_rows, write_sequence
+from builders import (
+    small_model,
+    synthetic_rows,
+    write_sequence,
+)
 from click.testing import CliRunner
 
-from streamplace.classifier.dbn import DBNConfig
-from streamplace.classifier.model import fit_place_model
-from streamplace.classifier.modelfile import load_model, save_model
+from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.trainingset import read_training_set
 from streamplace.cli import main, run_train
-from streamplace.errors import ModelError, RecordingError, StreamplaceWarning
+from streamplace.errors import RecordingError, StreamplaceWarning
 from streamplace.logs.pack import pack
 
 TINY = {"layers": "8", "epochs": "1", "progress": False}
@@ -41,7 +41,9 @@ def one_line(err: str, *fragments: str) -> str:
     return lines[0]
 
 
-# ------------------------------------------------------------------ lab in identity
+@pytest.fixture(scope="module")
+def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return small_model(tmp_path_factory.mktemp("model") / "m.safetensors")
 
 
 def test_rooms_of_different_labs_are_not_merged(tmp_path: Path, capsys) -> None:
@@ -90,9 +92,6 @@ def test_the_same_log_twice_on_the_command_line(tmp_path: Path, capsys) -> None:
     assert "read 12 labelled frames" in err
 
 
-# --------------------------------------------------------------- before the long work
-
-
 def test_unwritable_output_is_found_before_reading(
     tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -118,65 +117,6 @@ def test_train_output_that_is_an_input_is_refused(tmp_path: Path, capsys) -> Non
     assert a.read_bytes() == before
 
 
-# ----------------------------------------------------------------------- model digest
-
-
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    rng = np.random.default_rng(0)
-    pixels = rng.uniform(0, 255, (40, 768)).astype(np.float32)
-    model, _ = fit_place_model(
-        pixels, tuple(["CR", "KT"] * 20), DBNConfig(layers=(6,), epochs=(1,))
-    )
-    path = tmp_path_factory.mktemp("model") / "m.safetensors"
-    save_model(model, path)
-    return path
-
-
-def test_flipped_tensor_byte_is_refused(model_file: Path, tmp_path: Path) -> None:
-    """Defect: a flipped byte in a model's tensor data loaded without complaint."""
-    data = bytearray(model_file.read_bytes())
-    (header_len,) = struct.unpack("<Q", data[:8])
-    data[8 + header_len + 100] ^= 0x01  # the lowest mantissa bit of one weight: still finite
-    bad = tmp_path / "bad.safetensors"
-    bad.write_bytes(bytes(data))
-    with pytest.raises(ModelError, match="damaged") as info:
-        load_model(bad)
-    assert str(bad) in str(info.value)
-    load_model(model_file)  # the original loads
-
-
-def test_renamed_label_is_refused(model_file: Path, tmp_path: Path) -> None:
-    data = model_file.read_bytes()
-    bad = tmp_path / "renamed.safetensors"
-    bad.write_bytes(data.replace(b'[\\"CR\\",', b'[\\"CX\\",', 1))
-    assert bad.read_bytes() != data
-    with pytest.raises(ModelError, match="damaged"):
-        load_model(bad)
-
-
-def test_a_file_without_digest_loads_as_before(model_file: Path, tmp_path: Path) -> None:
-    from safetensors import safe_open
-
-    from streamplace.classifier.modelfile import serialize
-
-    with safe_open(str(model_file), framework="numpy") as f:
-        meta = dict(f.metadata())
-        tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
-    del meta["digest"]
-    # a version-1 file: no digest yet, and none of the later entries
-    meta = {k: v for k, v in meta.items() if k in ("format", "config", "labels")}
-    meta["format_version"] = "1"
-    tensors = {k: v for k, v in tensors.items() if not k.startswith("calibration.")}
-    old = tmp_path / "v1.safetensors"
-    old.write_bytes(serialize(tensors, meta))
-    assert load_model(old).labels == ("CR", "KT")
-    assert json.loads(meta["labels"]) == ["CR", "KT"]
-
-
-# -------------------------------------------------------------- numbers out of range
-
-
 @pytest.mark.parametrize(
     "option",
     [
@@ -198,30 +138,6 @@ def test_train_numbers_out_of_range_are_option_errors(tmp_path: Path, option: li
     assert isinstance(result.exception, SystemExit)
 
 
-@pytest.mark.parametrize(
-    "option",
-    [
-        ["--run-seed", str(10**30)],
-        ["--sequence", str(10**30)],
-        ["--run", str(10**30)],
-        ["--procedural", str(10**30)],
-        ["--first-frame", "-5"],
-        ["--stop-frame", "-1"],
-        ["--every", "0"],
-    ],
-)
-def test_render_numbers_out_of_range_are_option_errors(tmp_path: Path, option: list[str]) -> None:
-    """Defects: huge integers for --run-seed, --sequence or --run gave a traceback; render
-    accepted negative frame indices and counted from the end."""
-    args = ["render", "--condition", "cloudy", "-o", str(tmp_path / "out"), *option]
-    if "--procedural" not in option:
-        args += ["--procedural", "3"]
-    result = CliRunner().invoke(main, args)
-    assert result.exit_code == 2, result.output
-    assert "Invalid value" in result.output
-    assert not (tmp_path / "out").exists()
-
-
 def test_filters_huge_scale_is_an_option_error(model_file: Path, tmp_path: Path) -> None:
     """Defect: filters --scale 100000 failed inside OpenCV (2 PB)."""
     out = tmp_path / "f.png"
@@ -239,18 +155,3 @@ def test_warnings_do_not_leak_out_of_a_command(tmp_path: Path) -> None:
         warnings.simplefilter("always")
         assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
     assert not [w for w in caught if issubclass(w.category, StreamplaceWarning)]
-
-
-def test_renamed_digest_entry_does_not_switch_the_check_off(
-    model_file: Path, tmp_path: Path
-) -> None:
-    """Found by the fuzzer: 'digest' renamed by damage (and a tensor bit flipped) loaded
-    unchecked, as a file from before the digest."""
-    data = bytearray(model_file.read_bytes())
-    data[data.index(b'"digest"') + 6] = ord("u")
-    (header_len,) = struct.unpack("<Q", data[:8])
-    data[8 + header_len + 100] ^= 0x01
-    bad = tmp_path / "bad.safetensors"
-    bad.write_bytes(bytes(data))
-    with pytest.raises(ModelError, match="damaged"):
-        load_model(bad)

@@ -7,6 +7,7 @@ import cv2
 import numpy as np
 import pytest
 import skimage.data
+from builders import corrupt_entropy, make_jpeg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -19,6 +20,7 @@ from streamplace.classifier.features import (
     local_normalize,
     normalize,
     reduction_factor,
+    tiny_from_gray,
     tiny_from_rgb,
     tiny_image,
 )
@@ -193,3 +195,33 @@ def test_normalize_by_name():
         normalize(x, "zca")
     with pytest.raises(UsageError, match="unknown normalization"):
         normalize(x, "pca")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("reduced", [True, False])
+def test_training_decode_refuses_corrupt_entropy_data(reduced: bool) -> None:
+    bad = corrupt_entropy(make_jpeg(3, (480, 640)))
+    with pytest.raises(DatasetError, match=r"^a\.mcap frame 9: corrupt JPEG"):
+        tiny_image(bad, source="a.mcap frame 9", reduced=reduced)
+
+
+def _detailed_jpeg(seed: int) -> bytes:
+    rng = np.random.default_rng(seed)
+    base = cv2.resize(
+        rng.integers(0, 256, (30, 40, 3), dtype=np.uint8), (640, 480), interpolation=cv2.INTER_CUBIC
+    )
+    noise = rng.normal(0, 12, base.shape)
+    img = np.clip(base + noise, 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 85])
+    assert ok
+    return bytes(buf.tobytes())
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_tiny_image_matches_the_opencv_reduced_path(seed: int) -> None:
+    """Within 0.5 grey levels on average of what OpenCV's 1/4 decode gave."""
+    for jpeg in (make_jpeg(seed, (480, 640)), _detailed_jpeg(seed)):
+        before = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_4)
+        old = tiny_from_gray(before)
+        new = tiny_image(jpeg)
+        assert new.shape == (24, 32) and new.dtype == np.float32
+        assert float(np.abs(new - old).mean()) < 0.5
