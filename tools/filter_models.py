@@ -101,7 +101,7 @@ def heldout_posteriors(
     """Posteriors (N, R) of the training drive's labelled frames, each from a model fitted
     without its contiguous segment; with truth, times, novelty features and segments."""
     from streamplace.classifier.trainingset import read_training_set
-    from streamplace.temporal.observation import novelty_of_rows
+    from streamplace.temporal.novelty import novelty_of_rows
 
     data = read_training_set([train_log])
     n = len(data.rooms)

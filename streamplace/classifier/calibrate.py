@@ -45,7 +45,7 @@ from streamplace.temporal import (
     likelihood,
 )
 from streamplace.temporal.modelfit import fit_observation_model
-from streamplace.temporal.observation import novelty_of_rows
+from streamplace.temporal.novelty import novelty_of_rows
 
 #: Frames per held-out block (about 2 s of COLD at 5 fps) ...
 BLOCK = 10

@@ -35,17 +35,19 @@ from streamplace.temporal.modelfit import (
     model_smooth,
     model_viterbi,
 )
+from streamplace.temporal.novelty import (
+    NOVELTY_FEATURES,
+    Novelty,
+    novelty_features,
+    novelty_of_rows,
+)
 from streamplace.temporal.observation import (
     HMM,
-    NOVELTY_FEATURES,
     Discounted,
     Dwell,
-    Novelty,
     ObservationModel,
     Switching,
     model_from_parameters,
-    novelty_features,
-    novelty_of_rows,
 )
 from streamplace.temporal.smoothing import forward_backward, forward_filter, viterbi
 from streamplace.temporal.transitions import (

@@ -37,6 +37,24 @@ def nonnegative_number(value: float, name: str, *, allow_inf: bool = False) -> f
     return number
 
 
+def unit_probability(value: float, name: str, *, low_open: bool = False) -> float:
+    """``value`` as a float in [0, 1] (in (0, 1] when ``low_open``)."""
+    number = float(value)
+    if not (0.0 <= number <= 1.0) or (low_open and number == 0.0):
+        raise UsageError(f"{name} must be in {'(0' if low_open else '[0'}, 1], got {value!r}.")
+    return number
+
+
+def optional_scale(value: float | None, name: str) -> float | None:
+    """``value`` as a float in (0, inf), or None."""
+    if value is None:
+        return None
+    number = float(value)
+    if not (0.0 < number < math.inf):
+        raise UsageError(f"{name} must be a positive number or None, got {value!r}.")
+    return number
+
+
 def float_array(values: ArrayLike, name: str, ndim: int | tuple[int, ...]) -> FloatArray:
     """A new float64 array of ``values`` with ``ndim`` dimensions, all finite and >= 0."""
     try:

@@ -31,11 +31,11 @@ from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray
 from streamplace.temporal.bayes import forward_step
 from streamplace.temporal.calibration import likelihood
+from streamplace.temporal.novelty import Novelty
 from streamplace.temporal.observation import (
     HMM,
     Discounted,
     Dwell,
-    Novelty,
     ObservationModel,
     Switching,
     room_marginal,
@@ -244,7 +244,7 @@ def fit_observation_model(
 
     ``posteriors`` (N, R) the classifier's posteriors, ``truth`` (N,) true room indices
     (< 0: unknown, not scored), ``times_s`` (N,) message times in seconds, ``novelty``
-    (N, 3) the frames' :data:`~streamplace.temporal.observation.NOVELTY_FEATURES` (its
+    (N, 3) the frames' :data:`~streamplace.temporal.novelty.NOVELTY_FEATURES` (its
     metres column is also the odometry of the motion-aware transitions), ``segments``
     (start, end) row ranges, each a drive segment filtered from the prior on its own,
     ``transitions`` the room prior and per-step matrix (with its interval model).

@@ -39,7 +39,8 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   distance and ``a_t`` the absolute heading change since the previous frame (a term is
   dropped when its feature is unknown, NaN, or its scale is None). A frame that repeats its
   predecessor adds ``L^f`` (``floor`` f); a new view adds ``L``. A tempered ("power")
-  likelihood is the standard way to discount dependent evidence.
+  likelihood is the standard way to discount dependent evidence. The features and the
+  exponent are :mod:`streamplace.temporal.novelty`'s.
 * :class:`Dwell` (``dwell``): explicit dwell times, a semi-Markov model in its
   expanded-state form (Murphy 2002, "Hidden semi-Markov models"; Yu 2010, "Hidden
   semi-Markov models", Artif. Intell. 174): ``k = min(d, D - 1)`` counts the frames since
@@ -64,7 +65,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from streamplace.errors import UsageError
-from streamplace.temporal._checks import FloatArray
+from streamplace.temporal._checks import FloatArray, unit_probability
+from streamplace.temporal.novelty import Novelty
+from streamplace.temporal.novelty import heading_change as heading_change  # re-exported
+from streamplace.temporal.novelty import novelty_features as novelty_features  # re-exported
 from streamplace.temporal.transitions import Transitions
 
 #: The observation model the filter runs by default: reliable / confused classifier modes
@@ -100,14 +104,7 @@ class ObservationModel(Protocol):
     def parameters(self) -> dict[str, float | None]: ...
 
 
-def _probability(value: float, name: str, *, low_open: bool = False) -> float:
-    number = float(value)
-    if not (0.0 <= number <= 1.0) or (low_open and number == 0.0):
-        raise UsageError(f"{name} must be in {'(0' if low_open else '[0'}, 1], got {value!r}.")
-    return number
-
-
-def _scale(value: float | None, name: str) -> float | None:
+def optional_scale(value: float | None, name: str) -> float | None:
     if value is None:
         return None
     number = float(value)
@@ -148,10 +145,14 @@ class Switching:
     name: ClassVar[str] = "switching"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "stay_reliable", _probability(self.stay_reliable, "stay_reliable"))
-        object.__setattr__(self, "stay_confused", _probability(self.stay_confused, "stay_confused"))
         object.__setattr__(
-            self, "confused_exponent", _probability(self.confused_exponent, "confused_exponent")
+            self, "stay_reliable", unit_probability(self.stay_reliable, "stay_reliable")
+        )
+        object.__setattr__(
+            self, "stay_confused", unit_probability(self.stay_confused, "stay_confused")
+        )
+        object.__setattr__(
+            self, "confused_exponent", unit_probability(self.confused_exponent, "confused_exponent")
         )
 
     def states_per_room(self) -> int:
@@ -196,49 +197,10 @@ class Switching:
 
 
 @dataclass(frozen=True)
-class Novelty:
-    """The likelihood exponent ``w = floor + (1 - floor)(1 - exp(-z))`` of a frame, with
-    ``z = image_change / image_scale + metres / metres_scale + radians / radians_scale``
-    (a term dropped when its feature is NaN or its scale None)."""
-
-    image_scale: float | None = 0.05
-    metres_scale: float | None = None
-    radians_scale: float | None = None
-    floor: float = 0.1
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "image_scale", _scale(self.image_scale, "image_scale"))
-        object.__setattr__(self, "metres_scale", _scale(self.metres_scale, "metres_scale"))
-        object.__setattr__(self, "radians_scale", _scale(self.radians_scale, "radians_scale"))
-        object.__setattr__(self, "floor", _probability(self.floor, "floor"))
-
-    def weight(self, novelty: FloatArray | None) -> float:
-        """The exponent for one frame's features (1 when they are None: nothing known)."""
-        if novelty is None:
-            return 1.0
-        z = 0.0
-        known = False
-        for value, scale in zip(
-            novelty, (self.image_scale, self.metres_scale, self.radians_scale), strict=True
-        ):
-            if scale is not None and not math.isnan(float(value)):
-                z += float(value) / scale
-                known = True
-        if not known:
-            return 1.0
-        return self.floor + (1.0 - self.floor) * -math.expm1(-z)
-
-    def weights(self, novelty: ArrayLike) -> FloatArray:
-        """The exponents of (N, 3) features."""
-        rows = np.asarray(novelty, dtype=np.float64)
-        return np.array([self.weight(row) for row in rows], dtype=np.float64)
-
-
-@dataclass(frozen=True)
 class Discounted:
     """Evidence discounted by novelty: ``L_t^{w_t}`` (see :class:`Novelty`)."""
 
-    novelty: Novelty = Novelty()
+    novelty: Novelty = Novelty()  # noqa: RUF009 (a frozen dataclass: one shared default is safe)
 
     name: ClassVar[str] = "discounted"
 
@@ -279,7 +241,7 @@ class Dwell:
         if not 0 <= int(self.min_dwell) <= 200:
             raise UsageError(f"min_dwell must be in [0, 200], got {self.min_dwell!r}.")
         object.__setattr__(self, "min_dwell", int(self.min_dwell))
-        object.__setattr__(self, "hazard", _probability(self.hazard, "hazard"))
+        object.__setattr__(self, "hazard", unit_probability(self.hazard, "hazard"))
 
     def states_per_room(self) -> int:
         return self.min_dwell + 1
@@ -376,31 +338,6 @@ def room_path(path: NDArray[np.int64], states_per_room: int) -> NDArray[np.int64
     return path // states_per_room
 
 
-def novelty_features(
-    tiny: FloatArray | NDArray[np.float32] | None,
-    previous_tiny: FloatArray | NDArray[np.float32] | None,
-    metres: float | None,
-    radians: float | None,
-) -> FloatArray:
-    """One frame's (3,) novelty features (:data:`NOVELTY_FEATURES`); ``inf`` for the image
-    change when there is no previous tiny image (a drive's first frame), NaN where unknown."""
-    if tiny is None:
-        change = math.nan
-    elif previous_tiny is None:
-        change = math.inf
-    else:
-        diff = np.abs(np.asarray(tiny, dtype=np.float64) - np.asarray(previous_tiny, np.float64))
-        change = float(diff.mean()) / 255.0
-    return np.array(
-        [
-            change,
-            math.nan if metres is None else float(metres),
-            math.nan if radians is None else float(radians),
-        ],
-        dtype=np.float64,
-    )
-
-
 def novelty_of_rows(
     tiny_rows: ArrayLike,
     odometry_xy: ArrayLike | None,
@@ -431,12 +368,6 @@ def novelty_of_rows(
     out[starts, 0] = math.inf
     out[starts, 1:] = np.nan
     return out
-
-
-def heading_change(yaw: float, previous_yaw: float) -> float:
-    """``|yaw - previous_yaw|`` wrapped to [0, pi]."""
-    delta = (yaw - previous_yaw + math.pi) % (2.0 * math.pi) - math.pi
-    return abs(delta)
 
 
 def _expanded(

@@ -19,11 +19,11 @@ from streamplace.temporal.modelfit import (
     model_smooth,
     model_viterbi,
 )
+from streamplace.temporal.novelty import Novelty
 from streamplace.temporal.observation import (
     HMM,
     Discounted,
     Dwell,
-    Novelty,
     ObservationModel,
     Switching,
     model_from_parameters,
@@ -261,7 +261,7 @@ def test_fit_finds_a_model_no_worse_than_the_hmm_on_its_objective():
 
 
 def test_batch_novelty_equals_the_streaming_features():
-    from streamplace.temporal.observation import heading_change, novelty_features, novelty_of_rows
+    from streamplace.temporal.novelty import heading_change, novelty_features, novelty_of_rows
 
     rng = np.random.default_rng(1)
     tiny = rng.random((7, 24, 32)) * 255
