@@ -8,7 +8,10 @@ tempered ("power") likelihood, the standard way to discount dependent evidence.
 - :func:`novelty_features`: one frame's, as a replay meets it; :func:`novelty_of_rows`: N
   consecutive frames' at once (a training set); :func:`heading_change`;
 - :class:`Novelty`: the exponent ``w = floor + (1 - floor)(1 - exp(-z))`` of a frame's
-  features.
+  features, ``z = c / image_scale + m / metres_scale + a / radians_scale`` with ``c`` the
+  mean absolute change of its tiny image from the previous frame's (0..255 divided by 255),
+  ``m`` the odometry distance and ``a`` the absolute heading change since the previous frame
+  (a term dropped when its feature is unknown, NaN, or its scale None).
 """
 
 from __future__ import annotations

@@ -32,15 +32,10 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   filtering recursion of Shkurti (2013) sec. 2.1, eq. 3, assumes that ``z_t`` depends only
   on ``x_t`` (its assumption 2); runs of errors break that, and a mode in the state
   restores it (a switching, or jump-Markov, observation model).
-* :class:`Discounted` (``discounted``): ``K = 1``, the likelihood raised to
-  ``w_t = f + (1 - f) (1 - exp(-z_t))``, ``z_t = c_t / image_scale + m_t / metres_scale +
-  a_t / radians_scale`` from the frame's *novelty*: ``c_t`` the mean absolute change of its
-  tiny image from the previous frame's (0..255 scale divided by 255), ``m_t`` the odometry
-  distance and ``a_t`` the absolute heading change since the previous frame (a term is
-  dropped when its feature is unknown, NaN, or its scale is None). A frame that repeats its
-  predecessor adds ``L^f`` (``floor`` f); a new view adds ``L``. A tempered ("power")
-  likelihood is the standard way to discount dependent evidence. The features and the
-  exponent are :mod:`streamplace.temporal.novelty`'s.
+* :class:`Discounted` (``discounted``): ``K = 1``, the likelihood raised to the frame's
+  novelty exponent ``w_t`` in ``[floor, 1]`` (:class:`~streamplace.temporal.novelty.Novelty`,
+  from how much its tiny image, position and heading changed): a frame that repeats its
+  predecessor adds ``L^floor``, a new view adds ``L``.
 * :class:`Dwell` (``dwell``): explicit dwell times, a semi-Markov model in its
   expanded-state form (Murphy 2002, "Hidden semi-Markov models"; Yu 2010, "Hidden
   semi-Markov models", Artif. Intell. 174): ``k = min(d, D - 1)`` counts the frames since
@@ -51,24 +46,27 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   (a room never left in training is never left). The start is the dwell chain's stationary
   distribution. ``min_dwell = 0`` is a geometric dwell (an HMM with stay ``1 - h``).
 
+Beside them: :data:`MODELS` and :func:`model_from_parameters` (a model from its stored
+name and parameters), :func:`room_marginal` and :func:`room_path` (expanded state to room).
 Every model is a frozen dataclass; functions are pure and never modify their inputs.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray, unit_probability
-from streamplace.temporal.novelty import Novelty
-from streamplace.temporal.novelty import heading_change as heading_change  # re-exported
-from streamplace.temporal.novelty import novelty_features as novelty_features  # re-exported
+
+# re-exported: the replay's drive and its tests meet the novelty features here
+from streamplace.temporal.novelty import Novelty as Novelty
+from streamplace.temporal.novelty import heading_change as heading_change
+from streamplace.temporal.novelty import novelty_features as novelty_features
 from streamplace.temporal.transitions import Transitions
 
 #: The observation model the filter runs by default: reliable / confused classifier modes
@@ -77,11 +75,6 @@ from streamplace.temporal.transitions import Transitions
 #: median over 18 test drives of six procedural labs, the plain HMM in 2.0 s, at the same
 #: mean gain over the per-frame answer (README, "The Bayes filter").
 DEFAULT_OBSERVATION = "switching"
-
-#: The per-frame novelty features, in column order: tiny-image change (mean |difference|
-#: from the previous frame's tiny image, divided by 255), odometry metres and radians since
-#: the previous frame. NaN: unknown (a drive's first frame is all ``inf``: wholly new).
-NOVELTY_FEATURES = ("image_change", "metres", "radians")
 
 
 @runtime_checkable
@@ -102,15 +95,6 @@ class ObservationModel(Protocol):
         ...
 
     def parameters(self) -> dict[str, float | None]: ...
-
-
-def optional_scale(value: float | None, name: str) -> float | None:
-    if value is None:
-        return None
-    number = float(value)
-    if not (0.0 < number < math.inf):
-        raise UsageError(f"{name} must be a positive number or None, got {value!r}.")
-    return number
 
 
 @dataclass(frozen=True)
@@ -336,38 +320,6 @@ def room_marginal(belief: FloatArray, states_per_room: int) -> FloatArray:
 def room_path(path: NDArray[np.int64], states_per_room: int) -> NDArray[np.int64]:
     """The rooms of an expanded state path."""
     return path // states_per_room
-
-
-def novelty_of_rows(
-    tiny_rows: ArrayLike,
-    odometry_xy: ArrayLike | None,
-    sequence_starts: ArrayLike,
-    yaw: ArrayLike | None = None,
-) -> FloatArray:
-    """(N, 3) novelty features of N consecutive frames in batch (e.g. a training set):
-    ``tiny_rows`` (N, ...) tiny images, 0..255; ``odometry_xy`` (N, 2) positions (NaN or
-    None: unknown); ``yaw`` (N,) headings (None: unknown); ``sequence_starts`` the rows
-    where a drive starts (row 0 always does), whose image change is ``inf`` and odometry
-    unknown, as :func:`novelty_features` gives a drive's first frame."""
-    rows = np.asarray(tiny_rows, dtype=np.float64)
-    n = rows.shape[0]
-    flat = rows.reshape(n, -1)
-    out = np.full((n, 3), np.nan, dtype=np.float64)
-    if n == 0:
-        return out
-    out[0, 0] = math.inf
-    out[1:, 0] = np.abs(np.diff(flat, axis=0)).mean(axis=1) / 255.0
-    if odometry_xy is not None:
-        xy = np.asarray(odometry_xy, dtype=np.float64).reshape(n, 2)
-        out[1:, 1] = np.hypot(*np.diff(xy, axis=0).T)
-    if yaw is not None:
-        h = np.asarray(yaw, dtype=np.float64).reshape(n)
-        out[1:, 2] = np.abs((np.diff(h) + math.pi) % (2.0 * math.pi) - math.pi)
-    starts = np.asarray(sequence_starts, dtype=np.int64).reshape(-1)
-    starts = starts[(starts >= 0) & (starts < n)]
-    out[starts, 0] = math.inf
-    out[starts, 1:] = np.nan
-    return out
 
 
 def _expanded(
