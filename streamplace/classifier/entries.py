@@ -39,6 +39,9 @@ from streamplace.errors import ConfigError, ModelError
 
 _T = TypeVar("_T")
 
+#: The calibration settings added after format version 2, with the version that added each.
+_CALIBRATION_SINCE = {"prior_exponent": 3, "observation": 4}
+
 
 def json_entry(path: Path, metadata: Mapping[str, str], key: str) -> object:
     """The JSON value of metadata entry ``key``, which must be present and parse."""
@@ -77,17 +80,27 @@ def calibration_entry(
 ) -> Calibration:
     """The ``calibration`` entry of a file of format ``version`` with its two tensors
     (``take`` checks each one's shape and values), normalized to distributions."""
+    if version < 2:
+        raise ModelError(f"{path}: model format version {version} has no calibration entry")
     doc = json_entry(path, metadata, "calibration")
     if not isinstance(doc, dict):
         raise ModelError(f"{path}: model calibration is {_kind(doc)}, expected a JSON object")
     exponent = ["prior_exponent"] if version >= 3 else []  # version 2: 1, as calibrated
     observation = ["observation"] if version >= 4 else []  # before 4: the plain HMM
-    _check_keys(
-        path,
-        "calibration",
-        doc,
-        ["held_out", "step_metres", "step_seconds", "temperature", *exponent, *observation],
-    )
+    names = ["held_out", "step_metres", "step_seconds", "temperature", *exponent, *observation]
+    later = sorted(k for k, since in _CALIBRATION_SINCE.items() if k in doc and since > version)
+    if later:  # a later version's setting: the file's own version is the cause
+        raise ModelError(
+            f"{path}: model calibration has unknown settings {later} for its format "
+            f"version {version} (added in a later version)"
+        )
+    missing = [name for name in names if name not in doc]
+    if missing:
+        raise ModelError(
+            f"{path}: model calibration has missing settings {missing} "
+            f"(format version {version} files have them)"
+        )
+    _check_keys(path, "calibration", doc, names)
     values = {k: _as_float(doc[k]) for k in ("temperature", "step_seconds", *exponent)}
     metres = doc["step_metres"]
     held = doc["held_out"]

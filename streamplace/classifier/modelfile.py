@@ -258,7 +258,7 @@ def _check_digest(
     path: Path, metadata: Mapping[str, str], tensors: Mapping[str, NDArray[np.float32]]
 ) -> None:
     digest = metadata.get(DIGEST_KEY)
-    version = int(metadata.get("format_version", FORMAT_VERSION))  # checked on reading
+    version = int(metadata["format_version"])  # checked on reading
     if digest is None and version > 1:  # every file since version 2 was written with one
         raise ModelError(
             f"{path}: model file is damaged (format version {version} files carry a digest; "
