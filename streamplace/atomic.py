@@ -1,5 +1,7 @@
 """Outputs that appear only when complete, and never over work that appeared meanwhile.
 
+:func:`file_sha256` names an input by its bytes (a model's or a log's, in results and caches).
+
 A command writes a temporary file (or folder) beside its target and renames it into place
 at the end; an interrupted or failed write leaves the target as it was. Besides that:
 
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import os
 import re
 import secrets
@@ -296,3 +299,12 @@ def atomic_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file's bytes, in hex (a model file's, in the results' metadata)."""
+    h = hashlib.sha256()
+    with Path(path).open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import click
 
-from streamplace.atomic import atomic_file
+from streamplace.atomic import atomic_file, file_sha256
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.fitting import TrainConfig
@@ -87,7 +87,6 @@ def run_demo(
     stamp = workdir / ".model.key"
     train_config = TrainConfig(dbn=dbn_config)
     from streamplace.evaluate.cache import cache_key
-    from streamplace.replay.pipeline import file_sha256
 
     # the evaluation cache's key: a new streamplace (calibration, model format) trains again
     key = cache_key({"train_log": file_sha256(train_log), "train": asdict(train_config)})

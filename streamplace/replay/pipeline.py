@@ -23,7 +23,6 @@ with ``rate`` the wall clock only paces the output.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -35,6 +34,7 @@ from typing import Literal, NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from streamplace.atomic import file_sha256 as file_sha256  # re-exported (its old home)
 from streamplace.classifier.features import tiny_image
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
@@ -120,15 +120,6 @@ class ReplayReport:
     skipped: int  #: frames whose JPEG could not be decoded
     logs: tuple[LogStatus, ...]
     warnings: tuple[str, ...]
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 of a file's bytes (a model file's, in the results' metadata)."""
-    h = hashlib.sha256()
-    with Path(path).open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 class Likelihood(NamedTuple):
