@@ -191,6 +191,7 @@ def run_lab(
     block: int = 10,
     objective: str = "accuracy",
 ) -> dict[str, Any]:
+    from streamplace.classifier.scoring import REJECT_THRESHOLD
     from streamplace.temporal.modelfit import fit_observation_model
 
     work = out / name
@@ -240,6 +241,7 @@ def run_lab(
             held["novelty"],
             [tuple(s) for s in held["segments"]],
             trans,
+            threshold=REJECT_THRESHOLD,
             objective=objective,  # type: ignore[arg-type]
         ).as_dict()
         print(f"[{name}] {m}: {fit}", file=sys.stderr, flush=True)

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from streamplace.classifier.model import Calibration, ObservationFit, PlaceModel
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.temporal import (
     COLD_STEP_SECONDS,
@@ -163,7 +164,15 @@ def _fit_blocks(
     # the NLL of the filtered belief, as for the HMM's T and b (the filtered accuracy
     # instead gained on more of 18 measured drives, but lost 12 points on one)
     got = fit_observation_model(
-        observation, posterior, y[rows], times_s, novelty, segments, moving, objective="nll"
+        observation,
+        posterior,
+        y[rows],
+        times_s,
+        novelty,
+        segments,
+        moving,
+        threshold=REJECT_THRESHOLD,
+        objective="nll",
     )
     return ObservationFit.of(got.model, got.temperature, got.prior_exponent)
 

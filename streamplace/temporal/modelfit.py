@@ -5,7 +5,8 @@ the forward filter, forward-backward smoother and Viterbi of
 :mod:`streamplace.temporal.smoothing` on a model's expanded state (Shkurti 2013 sec. 2.1-2.2)
 and returns room beliefs (the marginal over the auxiliary state) or a room path. The
 likelihood of each frame is ``p_T(r | I_t) / pi(r)^b`` (:func:`~streamplace.temporal.
-likelihood`) for a frame whose largest posterior reaches ``threshold`` and none otherwise
+likelihood`) for a frame whose largest posterior reaches ``threshold`` (the rejection
+threshold of the classifier, Hasasneh 2012 sec. 5.5, passed in) and none otherwise
 (a rejected frame: prediction only), exactly as the replay makes it.
 
 Fitting (:func:`fit_observation_model`). The objective is the mean negative log-likelihood
@@ -44,8 +45,6 @@ from streamplace.temporal.observation import (
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 from streamplace.temporal.transitions import Transitions
 
-#: The rejection threshold of the replay (Hasasneh 2012 sec. 5.5): below it, no update.
-DEFAULT_THRESHOLD = 0.55
 #: The temperatures and prior exponents searched (T = 1, b = 1 is Bayes' rule as it is).
 TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
 PRIOR_EXPONENTS = (0.0, 0.25, 0.5, 1.0)
@@ -71,7 +70,7 @@ def make_steps(
     transitions: Transitions,
     temperature: float,
     prior_exponent: float,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float,
 ) -> Steps:
     """The :class:`Steps` of one segment (posteriors (N, R), times (N,), novelty (N, 3)).
     Odometry metres are the novelty's second column."""
@@ -233,7 +232,7 @@ def fit_observation_model(
     segments: Sequence[tuple[int, int]],
     transitions: Transitions,
     *,
-    threshold: float = DEFAULT_THRESHOLD,
+    threshold: float,
     temperatures: Sequence[float] = TEMPERATURES,
     prior_exponents: Sequence[float] = PRIOR_EXPONENTS,
     objective: Literal["nll", "accuracy"] = "accuracy",

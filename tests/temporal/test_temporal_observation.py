@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.temporal import Transitions
 from streamplace.temporal.modelfit import (
     Steps,
@@ -228,7 +229,7 @@ def test_a_repeated_view_adds_little_evidence():
     assert disc[-1, 1] < hmm[-1, 1]
 
 
-GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0)}
+GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0), "threshold": REJECT_THRESHOLD}
 
 
 @pytest.mark.slow
