@@ -8,8 +8,19 @@ line on stderr (``streamplace: <file>: <what is wrong>``) and an exit code, neve
 traceback. Process-wide settings (torch's threads and flush-to-zero) are made once, at the
 entry of the commands that use torch (:func:`streamplace.cli.process.setup_torch`).
 
-One module per stage of the data flow: :mod:`.logs` (pack, info), :mod:`.twin` (render),
-:mod:`.classifier` (train, filters), :mod:`.demo`.
+One module per stage of the data flow, each with its commands:
+
+- :mod:`.twin`: ``render`` (:func:`run_render`), twin sequences in the COLD layout;
+- :mod:`.logs`: ``pack`` (:func:`run_pack`) and ``info`` (:func:`run_info`), MCAP logs;
+- :mod:`.classifier`: ``train`` (:func:`run_train`) and ``filters`` (:func:`run_filters`);
+- :mod:`.replay`: ``replay`` (:func:`run_replay_command`), the classifier and the filter;
+- :mod:`.check`: ``check`` (:func:`run_check`), a results log against its golden;
+- :mod:`.view`: ``view`` (:func:`run_view`), a results log in Rerun;
+- :mod:`.evaluate`: ``evaluate`` (:func:`run_evaluate`), the thesis protocol;
+- :mod:`.demo`: ``demo``, the whole pipeline on the embedded default.
+
+Beside them, :mod:`.options` (the shared click options) and :mod:`.process` (torch's
+process-wide settings).
 """
 
 from __future__ import annotations
@@ -24,22 +35,35 @@ try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no trac
     from streamplace.cli.check import check_command, run_check
     from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
     from streamplace.cli.demo import demo_command
-    from streamplace.cli.evaluate import evaluate_command
+    from streamplace.cli.evaluate import evaluate_command, run_evaluate
     from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
-    from streamplace.cli.replay import replay_command
+    from streamplace.cli.replay import replay_command, run_replay_command
     from streamplace.cli.twin import render_command, run_render
-    from streamplace.cli.view import view_command
+    from streamplace.cli.view import run_view, view_command
 except KeyboardInterrupt:
     sys.exit(130)
 
 __all__ = [
+    "check_command",
+    "demo_command",
+    "evaluate_command",
+    "filters_command",
+    "info_command",
     "main",
+    "pack_command",
+    "render_command",
+    "replay_command",
     "run_check",
+    "run_evaluate",
     "run_filters",
     "run_info",
     "run_pack",
     "run_render",
+    "run_replay_command",
     "run_train",
+    "run_view",
+    "train_command",
+    "view_command",
 ]
 
 
