@@ -246,6 +246,7 @@ def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: boo
     from streamplace.logs.pack import pack
     from streamplace.twin.job import render_sequence
     from streamplace.twin.plans.procedural import lab_name
+    from streamplace.twin.request import RenderRequest
 
     number, condition, run = key
     lab = lab_name(config.lab_seed)
@@ -255,15 +256,16 @@ def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: boo
     if (folder / "localization" / "places.lst").is_file():
         click.echo(f"    reusing {folder}")
     else:
-        folder, count = render_sequence(
+        request = RenderRequest(
             twin,
+            condition,
             procedural=config.lab_seed,
             sequence=number,
             run=run,
-            condition=condition,
             every=config.every,
             progress=show,
         )
+        folder, count = render_sequence(request)
         click.echo(f"    rendered {count} frames into {folder}")
         log.unlink(missing_ok=True)
     if log.is_file():

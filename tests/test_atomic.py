@@ -33,6 +33,7 @@ from processes import child
 from streamplace.atomic import write_error
 from streamplace.cli import run_info, run_pack, run_render, run_train
 from streamplace.logs.pack import pack
+from streamplace.twin import RenderRequest
 
 #: A child that runs ``streamplace`` with every frame slowed down by DELAY seconds.
 SLOW_CLI = textwrap.dedent(
@@ -57,14 +58,16 @@ SLOW_RENDER = textwrap.dedent(
     from pathlib import Path
     import cv2, numpy as np
     from streamplace.cli import run_render
+    from streamplace.twin import RenderRequest
     def renderer(plan, keep_free, condition, run_seed):
         def render(pose, yaw_rate):
             time.sleep({delay})
             ok, buf = cv2.imencode(".jpeg", np.full((8, 8, 3), 128, np.uint8))
             return bytes(buf.tobytes())
         return render
-    sys.exit(run_render(Path(sys.argv[2]), places=Path(sys.argv[1]), condition="cloudy",
-                        force="--force" in sys.argv, progress=False, renderer=renderer))
+    request = RenderRequest(Path(sys.argv[2]), "cloudy", places=(Path(sys.argv[1]),),
+                            force="--force" in sys.argv, progress=False)
+    sys.exit(run_render(request, renderer=renderer))
     """
 )
 
@@ -281,7 +284,10 @@ def test_stale_render_folder_is_removed(tmp_path: Path, capsys) -> None:
     stale = out / "lab" / f".seq1_cloudy1.{dead_pid()}.0badc0de.partial"
     (stale / "std_cam").mkdir(parents=True)
     places = seq / "localization" / "places.lst"
-    assert run_render(out, places=places, condition="cloudy", renderer=fake_renderer) == 0
+    assert (
+        run_render(RenderRequest(out, places=places, condition="cloudy"), renderer=fake_renderer)
+        == 0
+    )
     assert "removed 1 temporary file(s)" in capsys.readouterr().err
     assert not stale.exists()
 
@@ -291,7 +297,11 @@ def test_render_folders_have_the_usual_permissions(tmp_path: Path) -> None:
     seq = write_sequence(tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(5), images=False)
     places = seq / "localization" / "places.lst"
     assert (
-        run_render(tmp_path / "out", places=places, condition="cloudy", renderer=fake_renderer) == 0
+        run_render(
+            RenderRequest(tmp_path / "out", places=places, condition="cloudy"),
+            renderer=fake_renderer,
+        )
+        == 0
     )
     mask = os.umask(0)
     os.umask(mask)
@@ -326,7 +336,9 @@ def test_render_on_a_full_disk(tmp_path: Path, disk: Path, capsys) -> None:
         tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(20), images=False
     )
     places = seq / "localization" / "places.lst"
-    code = run_render(disk, places=places, condition="cloudy", renderer=noisy_renderer)
+    code = run_render(
+        RenderRequest(disk, places=places, condition="cloudy"), renderer=noisy_renderer
+    )
     assert code == 1
     one_line(capsys.readouterr().err, "no space left on the device")
     assert [p.name for p in (disk / "lab").iterdir()] == []
@@ -336,7 +348,12 @@ def test_render_into_a_read_only_folder(tmp_path: Path, read_only: Path, capsys)
     """Defect: render into a read-only folder gave a traceback."""
     seq = write_sequence(tmp_path / "src" / "lab" / "seq1_cloudy1", synthetic_rows(5), images=False)
     places = seq / "localization" / "places.lst"
-    assert run_render(read_only, places=places, condition="cloudy", renderer=noisy_renderer) == 2
+    assert (
+        run_render(
+            RenderRequest(read_only, places=places, condition="cloudy"), renderer=noisy_renderer
+        )
+        == 2
+    )
     one_line(capsys.readouterr().err, str(read_only), "Read-only file system")
 
 

@@ -20,6 +20,7 @@ from processes import child
 
 from streamplace.cli import run_pack, run_render
 from streamplace.console import guarded, printable
+from streamplace.twin import RenderRequest
 
 
 def one_line(err: str, *fragments: str) -> str:
@@ -53,7 +54,9 @@ def test_render_with_a_lab_name_that_is_not_utf8(tmp_path: Path, capsys) -> None
     lab = os.fsdecode(b"lab\xe9")
     seq = write_sequence(tmp_path / lab / "seq1_cloudy1", synthetic_rows(4), images=False)
     places = seq / "localization" / "places.lst"
-    code = run_render(tmp_path / "out", places=places, condition="cloudy", renderer=noisy_renderer)
+    code = run_render(
+        RenderRequest(tmp_path / "out", places=places, condition="cloudy"), renderer=noisy_renderer
+    )
     assert code == 1
     one_line(capsys.readouterr().err, "not valid UTF-8", "lab\\xe9")
 

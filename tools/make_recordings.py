@@ -36,6 +36,7 @@ from typing import Any
 from streamplace.logs import iter_frames
 from streamplace.logs.info import summarize
 from streamplace.logs.pack import pack
+from streamplace.twin import RenderRequest
 from streamplace.twin.job import render_sequence
 
 RECORDINGS = Path(__file__).resolve().parent.parent / "recordings"
@@ -73,7 +74,7 @@ def make(name: str, render: dict[str, Any], out: Path) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
         # Relative paths, so the log's "source" metadata (and so its bytes) do not depend on
         # where the temporary folder happens to be.
-        folder, _ = render_sequence(Path("."), progress=False, **render)
+        folder, _ = render_sequence(RenderRequest(Path("."), progress=False, **render))
         pack([folder], log, force=True, progress=False)
     return golden(log, render)
 
@@ -130,7 +131,7 @@ def make_regression(out: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
         logs = {}
         for name, render in {"train": TRAIN_DRIVE, **TEST_DRIVES}.items():
-            folder, _ = render_sequence(Path("."), progress=False, **render)
+            folder, _ = render_sequence(RenderRequest(Path("."), progress=False, **render))
             logs[name] = Path(tmp) / f"{name}.mcap"
             pack([folder], logs[name], force=True, progress=False)
         model = out / MODEL

@@ -26,6 +26,7 @@ import click
 from streamplace.cli import run_pack
 from streamplace.cli.options import output_option
 from streamplace.cold import CONDITIONS
+from streamplace.twin import RenderRequest
 from streamplace.twin.job import render_sequence, render_sequences
 
 
@@ -57,12 +58,14 @@ def main(
             for condition in conditions.split(","):
                 started = time.perf_counter()
                 done = render_sequences(
-                    out / "twin",
-                    places=[cold],
-                    run=run,
-                    condition=condition,
-                    every=every,
-                    force=True,
+                    RenderRequest(
+                        out / "twin",
+                        places=[cold],
+                        run=run,
+                        condition=condition,
+                        every=every,
+                        force=True,
+                    )
                 )
                 seconds = time.perf_counter() - started
                 frames = sum(count for _, count in done)
@@ -80,13 +83,15 @@ def main(
     for number, run in drives:
         for condition in conditions.split(","):
             folder, _ = render_sequence(
-                out / "twin",
-                procedural=seed,
-                sequence=number,
-                run=run,
-                condition=condition,
-                every=every,
-                force=True,
+                RenderRequest(
+                    out / "twin",
+                    procedural=seed,
+                    sequence=number,
+                    run=run,
+                    condition=condition,
+                    every=every,
+                    force=True,
+                )
             )
             log = logs / f"{folder.parent.name}_{folder.name}.mcap"
             if run_pack([folder], log, force=True) != 0:

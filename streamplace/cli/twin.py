@@ -3,72 +3,37 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import click
 
-from streamplace.cli.options import output_option
+from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
 from streamplace.twin.job import RendererFactory, render_sequences, twin_renderer
+from streamplace.twin.request import RenderRequest
 
 #: Option ranges: seeds in 32 bits, frame indices and counts below 2**31.
 _MAX_SEED = 2**32 - 1
 _MAX_FRAME = 2**31 - 1
 
 
-def run_render(
-    out: Path,
-    *,
-    places: Path | Sequence[Path] | None = None,
-    procedural: int | None = None,
-    condition: str = "cloudy",
-    sequence: int | None = None,
-    run: int | None = None,
-    run_seed: int | None = None,
-    force_merge: bool = False,
-    start: int = 0,
-    end: int | None = None,
-    every: int = 1,
-    max_frames: int | None = None,
-    force: bool = False,
-    progress: bool | None = None,
-    renderer: RendererFactory = twin_renderer,
-) -> int:
+def run_render(request: RenderRequest, *, renderer: RendererFactory = twin_renderer) -> int:
     """The ``render`` command as a function: 0 on success, else the error's exit code
     (with ``streamplace: <message>`` on stderr)."""
 
-    if places is None:
-        sources: tuple[Path, ...] = ()
-    elif isinstance(places, Path):
-        sources = (places,)
-    else:
-        sources = tuple(places)
-
     def body() -> int:
-        done = render_sequences(
-            out,
-            places=sources,
-            procedural=procedural,
-            condition=condition,
-            sequence=sequence,
-            run=run,
-            run_seed=run_seed,
-            force_merge=force_merge,
-            start=start,
-            end=end,
-            every=every,
-            max_frames=max_frames,
-            force=force,
-            progress=progress,
-            renderer=renderer,
-        )
-        for folder, count in done:
+        for folder, count in render_sequences(request, renderer):
             click.echo(f"rendered {count} frames into {folder}")
         return 0
 
     return guarded(body)
+
+
+def _default(field: str) -> FieldDefault:
+    """``RenderRequest``'s default of ``field``."""
+    return FieldDefault("streamplace.twin.request", "RenderRequest", field)
 
 
 @click.command("render")
@@ -82,6 +47,7 @@ def run_render(
 @click.option(
     "--force-merge",
     is_flag=True,
+    default=_default("force_merge"),
     help="Build one building from label files whose poses of one room disagree by > 0.5 m.",
 )
 @click.option(
@@ -120,7 +86,7 @@ def run_render(
     "--first-frame",
     "start",
     type=click.IntRange(0, _MAX_FRAME),
-    default=0,
+    default=_default("start"),
     show_default=True,
     help="Index of the first frame to render (--start/--end are seconds elsewhere).",
 )
@@ -130,46 +96,20 @@ def run_render(
 @click.option(
     "--every",
     type=click.IntRange(1, _MAX_FRAME),
-    default=1,
+    default=_default("every"),
     show_default=True,
     help="Keep every K-th frame.",
 )
 @click.option("--max-frames", type=click.IntRange(1, _MAX_FRAME), help="At most this many frames.")
-@click.option("--force", is_flag=True, help="Replace an existing sequence folder.")
-@click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
-def render_command(
-    places: tuple[Path, ...],
-    force_merge: bool,
-    procedural: int | None,
-    condition: str,
-    out: Path,
-    sequence: int | None,
-    run: int | None,
-    run_seed: int | None,
-    start: int,
-    end: int | None,
-    every: int,
-    max_frames: int | None,
-    force: bool,
-    progress: bool | None,
-) -> None:
+@click.option(
+    "--force", is_flag=True, default=_default("force"), help="Replace an existing sequence folder."
+)
+@click.option(
+    "--progress/--no-progress",
+    default=_default("progress"),
+    help="Progress bar (default: on a TTY).",
+)
+def render_command(**options: Any) -> None:
     """Render COLD twin sequences (from real places.lst files, one building per lab part, or
     a procedural lab) in the COLD layout."""
-    sys.exit(
-        run_render(
-            out,
-            places=places,
-            procedural=procedural,
-            condition=condition,
-            sequence=sequence,
-            run=run,
-            run_seed=run_seed,
-            force_merge=force_merge,
-            start=start,
-            end=end,
-            every=every,
-            max_frames=max_frames,
-            force=force,
-            progress=progress,
-        )
-    )
+    sys.exit(run_render(RenderRequest(**options)))

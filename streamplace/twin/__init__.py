@@ -9,13 +9,15 @@ The flow, one subpackage a stage:
 - :mod:`.scene`: per-room looks, furniture and the run-to-run changes;
 - :mod:`.render`: the camera's geometry per pixel, then light and sensor;
 
-and on top of them :mod:`.job` (what ``streamplace render`` renders, from label files or a
-seed: :func:`render_sequence`, :func:`render_sequences`), :mod:`.sequence` (the COLD
-folder it writes) and :mod:`.probe` (how learnable a twin is).
+and on top of them :mod:`.request` (what ``streamplace render`` is asked for:
+:class:`RenderRequest`), :mod:`.job` (how it renders it, from label files or a seed: the
+entry points :func:`render_sequence` and :func:`render_sequences`), :mod:`.sequence` (the
+COLD folder it writes) and :mod:`.probe` (how learnable a twin is).
 """
 
 from __future__ import annotations
 
 from streamplace.twin.job import RenderJob, render_sequence, render_sequences
+from streamplace.twin.request import RenderRequest
 
-__all__ = ["RenderJob", "render_sequence", "render_sequences"]
+__all__ = ["RenderJob", "RenderRequest", "render_sequence", "render_sequences"]

@@ -1,6 +1,7 @@
 """``streamplace render``: render twin sequences in the COLD layout.
 
-Two sources:
+:func:`render_sequences` (and :func:`render_sequence`, for one) renders what a
+:class:`~streamplace.twin.request.RenderRequest` asks, from one of two sources:
 
 - ``--places``, real label files ``<lab>/seq<N>_<cond><K>/localization/places.lst`` (or
   lab folders holding them): one building per lab part is grown around the union of its
@@ -50,6 +51,7 @@ from streamplace.twin.plans.grid import FloorPlan, keep_free_mask
 from streamplace.twin.plans.grown import densify_path
 from streamplace.twin.plans.outline import outline
 from streamplace.twin.plans.procedural import lab_name, procedural_plan
+from streamplace.twin.request import RenderRequest
 from streamplace.twin.routes.odometry import drifting_odometry
 from streamplace.twin.routes.redrive import RUN_GAP_NS, redrive
 from streamplace.twin.routes.tour import TourConfig, cold_route, plan_tour
@@ -260,67 +262,25 @@ def twin_renderer(
 
 
 def render_sequence(
-    out: Path,
-    *,
-    places: Path | None = None,
-    procedural: int | None = None,
-    condition: str,
-    sequence: int | None = None,
-    run: int | None = None,
-    run_seed: int | None = None,
-    start: int = 0,
-    end: int | None = None,
-    every: int = 1,
-    max_frames: int | None = None,
-    force: bool = False,
-    progress: bool | None = None,
-    renderer: RendererFactory = twin_renderer,
+    request: RenderRequest, renderer: RendererFactory = twin_renderer
 ) -> tuple[Path, int]:
-    """Render one twin sequence into ``out``; return its folder and frame count.
-
-    ``progress=None`` shows a bar on stderr only when stderr is a terminal."""
-    done = render_sequences(
-        out,
-        places=() if places is None else (places,),
-        procedural=procedural,
-        condition=condition,
-        sequence=sequence,
-        run=run,
-        run_seed=run_seed,
-        start=start,
-        end=end,
-        every=every,
-        max_frames=max_frames,
-        force=force,
-        progress=progress,
-        renderer=renderer,
-    )
+    """Render the one twin sequence ``request`` names; return its folder and frame count."""
+    done = render_sequences(request, renderer)
     if len(done) != 1:
-        raise UsageError(f"{places}: holds {len(done)} sequences; render them with --places")
+        where = ", ".join(str(p) for p in request.places)
+        raise UsageError(f"{where}: holds {len(done)} sequences; render them with --places")
     return done[0]
 
 
 def render_sequences(
-    out: Path,
-    *,
-    places: Sequence[Path] = (),
-    procedural: int | None = None,
-    condition: str,
-    sequence: int | None = None,
-    run: int | None = None,
-    run_seed: int | None = None,
-    force_merge: bool = False,
-    start: int = 0,
-    end: int | None = None,
-    every: int = 1,
-    max_frames: int | None = None,
-    force: bool = False,
-    progress: bool | None = None,
-    renderer: RendererFactory = twin_renderer,
+    request: RenderRequest, renderer: RendererFactory = twin_renderer
 ) -> list[tuple[Path, int]]:
-    """Render twin sequences into ``out``: every label file of ``places`` through the
-    building of its lab part, or one procedural sequence. Returns (folder, frame count) per
-    sequence. Every job and frame range is checked before the first frame is rendered."""
+    """Render the twin sequences ``request`` names into ``request.out``: every label file
+    of its places through the building of its lab part, or one procedural sequence.
+    Returns (folder, frame count) per sequence. Every job and frame range is checked before
+    the first frame is rendered."""
+    places, procedural, condition = request.places, request.procedural, request.condition
+    sequence, run, run_seed = request.sequence, request.run, request.run_seed
     if bool(places) == (procedural is not None):
         raise UsageError("give exactly one of --places PLACES.lst and --procedural SEED")
     if condition not in CONDITIONS:
@@ -328,7 +288,7 @@ def render_sequences(
     if places:
         if sequence is not None:
             raise UsageError("--sequence is for --procedural; --places takes N from the path")
-        jobs = jobs_from_places(places, condition, run_seed, run, force_merge=force_merge)
+        jobs = jobs_from_places(places, condition, run_seed, run, force_merge=request.force_merge)
     else:
         assert procedural is not None
         jobs = [
@@ -340,6 +300,8 @@ def render_sequences(
                 1 if run is None else run,
             )
         ]
+    out, force = request.out, request.force
+    start, end, every, max_frames = request.start, request.end, request.every, request.max_frames
     todo = []
     for job in jobs:
         target = out / job.lab / job.name
@@ -357,7 +319,7 @@ def render_sequences(
         render = renderer(job.plan, job.keep_free, condition, job.run_seed)
         if job.rotation != 0.0:
             render = _in_plan_frame(render, job.rotation)
-        show = sys.stderr.isatty() if progress is None else progress
+        show = sys.stderr.isatty() if request.progress is None else request.progress
         with tqdm(
             total=len(chosen),
             unit="frame",

@@ -14,6 +14,7 @@ from click.testing import CliRunner
 
 from streamplace.cli.twin import render_command, run_render
 from streamplace.cold import CONDITIONS, Pose, open_sequence
+from streamplace.twin import RenderRequest
 from streamplace.twin.job import job_from_procedural
 
 
@@ -48,7 +49,7 @@ CLIP = {"start": 120, "every": 211, "max_frames": 3, "progress": False}
 @pytest.fixture(scope="module")
 def cloudy(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("cloudy")
-    assert run_render(out, procedural=3, condition="cloudy", **CLIP) == 0
+    assert run_render(RenderRequest(out, procedural=3, condition="cloudy", **CLIP)) == 0
     return out / "twin3" / "seq1_cloudy1"
 
 
@@ -74,9 +75,9 @@ def test_procedural_clip_is_a_cold_sequence(cloudy: Path) -> None:
 
 
 def test_same_seed_same_bytes_and_conditions_change_only_appearance(cloudy, tmp_path) -> None:
-    assert run_render(tmp_path / "a", procedural=3, condition="cloudy", **CLIP) == 0
+    assert run_render(RenderRequest(tmp_path / "a", procedural=3, condition="cloudy", **CLIP)) == 0
     assert files(tmp_path / "a" / "twin3" / "seq1_cloudy1") == files(cloudy)
-    assert run_render(tmp_path / "b", procedural=3, condition="night", **CLIP) == 0
+    assert run_render(RenderRequest(tmp_path / "b", procedural=3, condition="night", **CLIP)) == 0
     night = tmp_path / "b" / "twin3" / "seq1_night1"
     a, b = files(cloudy), files(night)
     assert a["localization/places.lst"] == b["localization/places.lst"]
@@ -91,7 +92,12 @@ def test_same_seed_same_bytes_and_conditions_change_only_appearance(cloudy, tmp_
 
 def test_a_clip_frame_equals_the_same_frame_of_another_clip(cloudy, tmp_path) -> None:
     # the scene is built for the whole path, so what a frame shows does not depend on the clip
-    assert run_render(tmp_path, procedural=3, condition="cloudy", start=331, max_frames=1) == 0
+    assert (
+        run_render(
+            RenderRequest(tmp_path, procedural=3, condition="cloudy", start=331, max_frames=1)
+        )
+        == 0
+    )
     one = files(tmp_path / "twin3" / "seq1_cloudy1")
     key = next(k for k in one if k.startswith("std_cam/"))
     assert one[key] == files(cloudy)[key]
@@ -99,7 +105,9 @@ def test_a_clip_frame_equals_the_same_frame_of_another_clip(cloudy, tmp_path) ->
 
 def test_real_label_file_is_reproduced_exactly(cold_samples: Path, tmp_path: Path, capsys) -> None:
     source = cold_samples / "saarbruecken" / "seq3_cloudy1" / "localization" / "places.lst"
-    code = run_render(tmp_path, places=source, condition="night", renderer=fake_renderer)
+    code = run_render(
+        RenderRequest(tmp_path, places=source, condition="night"), renderer=fake_renderer
+    )
     assert code == 0
     assert "rendered 858 frames" in capsys.readouterr().out
     folder = tmp_path / "saarbruecken" / "seq3_night1"
@@ -112,7 +120,12 @@ def test_real_label_file_is_reproduced_exactly(cold_samples: Path, tmp_path: Pat
 
 def test_real_label_file_clip_with_the_renderer(cold_samples: Path, tmp_path: Path) -> None:
     source = cold_samples / "freiburg" / "seq1_cloudy1" / "localization" / "places.lst"
-    assert run_render(tmp_path, places=source, condition="sunny", every=500, progress=False) == 0
+    assert (
+        run_render(
+            RenderRequest(tmp_path, places=source, condition="sunny", every=500, progress=False)
+        )
+        == 0
+    )
     seq = open_sequence(tmp_path / "freiburg" / "seq1_sunny1")
     frames = list(seq.frames())
     original = [line.split() for line in source.read_text().splitlines()][::500]
@@ -123,22 +136,29 @@ def test_real_label_file_clip_with_the_renderer(cold_samples: Path, tmp_path: Pa
 
 
 def test_user_errors_are_one_line(tmp_path: Path, capsys) -> None:
-    assert run_render(tmp_path, condition="cloudy") == 2
+    assert run_render(RenderRequest(tmp_path, condition="cloudy")) == 2
     one_line_error(capsys.readouterr().err, "exactly one of --places")
-    assert run_render(tmp_path, places=tmp_path / "x.lst", procedural=1, condition="cloudy") == 2
+    assert (
+        run_render(
+            RenderRequest(tmp_path, places=tmp_path / "x.lst", procedural=1, condition="cloudy")
+        )
+        == 2
+    )
     one_line_error(capsys.readouterr().err, "exactly one")
     missing = tmp_path / "lab" / "seq1_cloudy1" / "localization" / "places.lst"
-    assert run_render(tmp_path, places=missing, condition="cloudy") == 1
+    assert run_render(RenderRequest(tmp_path, places=missing, condition="cloudy")) == 1
     one_line_error(capsys.readouterr().err, str(missing), "no such label file")
-    assert run_render(tmp_path, places=tmp_path / "places.txt", condition="cloudy") == 2
+    assert (
+        run_render(RenderRequest(tmp_path, places=tmp_path / "places.txt", condition="cloudy")) == 2
+    )
     one_line_error(capsys.readouterr().err, "localization/places.lst")
-    assert run_render(tmp_path, procedural=-3, condition="cloudy") == 2
+    assert run_render(RenderRequest(tmp_path, procedural=-3, condition="cloudy")) == 2
     one_line_error(capsys.readouterr().err, "non-negative")
-    assert run_render(tmp_path, procedural=1, sequence=0, condition="cloudy") == 2
+    assert run_render(RenderRequest(tmp_path, procedural=1, sequence=0, condition="cloudy")) == 2
     one_line_error(capsys.readouterr().err, "--sequence")
-    assert run_render(tmp_path, procedural=1, condition="foggy") == 2
+    assert run_render(RenderRequest(tmp_path, procedural=1, condition="foggy")) == 2
     one_line_error(capsys.readouterr().err, "--condition")
-    assert run_render(tmp_path, procedural=1, condition="cloudy", every=0) == 2
+    assert run_render(RenderRequest(tmp_path, procedural=1, condition="cloudy", every=0)) == 2
     one_line_error(capsys.readouterr().err, "--every")
 
 
@@ -150,24 +170,38 @@ def test_outputs_are_protected(tmp_path: Path, capsys) -> None:
     before = places.read_bytes()
     # rendering into the source's own folder would overwrite the real labels
     assert (
-        run_render(tmp_path / "data", places=places, condition="cloudy", renderer=fake_renderer)
+        run_render(
+            RenderRequest(tmp_path / "data", places=places, condition="cloudy"),
+            renderer=fake_renderer,
+        )
         == 2
     )
     one_line_error(capsys.readouterr().err, "source sequence")
     assert places.read_bytes() == before
     assert (
-        run_render(tmp_path / "out", places=places, condition="cloudy", renderer=fake_renderer) == 0
+        run_render(
+            RenderRequest(tmp_path / "out", places=places, condition="cloudy"),
+            renderer=fake_renderer,
+        )
+        == 0
     )
     capsys.readouterr()
     assert (
-        run_render(tmp_path / "out", places=places, condition="cloudy", renderer=fake_renderer) == 2
+        run_render(
+            RenderRequest(tmp_path / "out", places=places, condition="cloudy"),
+            renderer=fake_renderer,
+        )
+        == 2
     )
     one_line_error(capsys.readouterr().err, "exists", "--force")
-    args = {"places": places, "condition": "cloudy", "renderer": fake_renderer, "force": True}
-    assert run_render(tmp_path / "out", max_frames=5, **args) == 0
+    request = RenderRequest(tmp_path / "out", "cloudy", places=places, force=True, max_frames=5)
+    assert run_render(request, renderer=fake_renderer) == 0
     assert len(list(open_sequence(tmp_path / "out" / "lab" / "seq1_cloudy1").frames())) == 5
     # --sequence does not go with --places (the number comes from the path)
-    assert run_render(tmp_path / "x", places=places, sequence=2, condition="cloudy") == 2
+    assert (
+        run_render(RenderRequest(tmp_path / "x", places=places, sequence=2, condition="cloudy"))
+        == 2
+    )
     one_line_error(capsys.readouterr().err, "--sequence")
 
 

@@ -17,6 +17,7 @@ from streamplace.cold import TWIN_MARKER
 from streamplace.logs import FLOORPLAN_METADATA, read_metadata
 from streamplace.logs.pack import pack
 from streamplace.replay import ReplayConfig, run_replay
+from streamplace.twin import RenderRequest
 from streamplace.twin.job import render_sequence
 from streamplace.twin.plans.outline import outline
 from streamplace.twin.plans.procedural import procedural_plan
@@ -50,7 +51,7 @@ def test_turned_plans_are_turned_back() -> None:
 def twin_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
     root = tmp_path_factory.mktemp("floor")
     folder, _ = render_sequence(
-        root / "twin", procedural=3, condition="cloudy", every=40, progress=False
+        RenderRequest(root / "twin", procedural=3, condition="cloudy", every=40, progress=False)
     )
     log = root / "twin3.mcap"
     pack([folder], log, progress=False)

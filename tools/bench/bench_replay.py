@@ -46,6 +46,7 @@ def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path,
     from streamplace.classifier.training import train_model
     from streamplace.logs import FrameRecord, SequenceMeta, create_log, iter_frames
     from streamplace.logs.pack import Clip, pack
+    from streamplace.twin import RenderRequest
     from streamplace.twin.job import render_sequence
 
     workdir.mkdir(parents=True, exist_ok=True)
@@ -56,7 +57,9 @@ def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path,
             folder = workdir / "twin" / f"twin{seed}" / f"seq{number}_cloudy1"
             if not (folder / "localization" / "places.lst").is_file():
                 folder, _ = render_sequence(
-                    workdir / "twin", procedural=seed, sequence=number, condition="cloudy"
+                    RenderRequest(
+                        workdir / "twin", procedural=seed, sequence=number, condition="cloudy"
+                    )
                 )
             folders.append(folder)
         pack(folders, short, clip=Clip(max_frames=frames // 2 + frames % 2), force=True)

@@ -13,6 +13,7 @@ from builders import write_sequence
 from streamplace.cli.twin import run_render
 from streamplace.cold import Pose, format_image_name
 from streamplace.errors import UsageError
+from streamplace.twin import RenderRequest
 from streamplace.twin.job import jobs_from_places, render_sequences
 from streamplace.twin.plans.building import Building, build, read_label_file
 from streamplace.twin.probe import nearest_neighbour, tiny_images
@@ -131,7 +132,7 @@ def test_mixing_parts_is_refused_in_one_line(cold_samples: Path, tmp_path: Path,
     with pytest.raises(UsageError, match="different lab parts") as err:
         jobs_from_places([a, b], "cloudy", None)
     assert str(a) in str(err.value) and str(b) in str(err.value)
-    assert run_render(tmp_path, places=[a, b], condition="cloudy") == 2
+    assert run_render(RenderRequest(tmp_path, places=[a, b], condition="cloudy")) == 2
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(lines) == 1 and "part A" in lines[0] and "part B" in lines[0]
     assert not any(tmp_path.iterdir())
@@ -185,7 +186,8 @@ def test_run_one_is_the_recorded_drive(cold_samples: Path, tmp_path: Path) -> No
     lab = cold_samples / "saarbruecken"
     sources = [places(lab, "seq3_cloudy1"), places(lab, "seq4_cloudy1")]
     done = render_sequences(
-        tmp_path, places=sources, condition="night", renderer=_flat_renderer, progress=False
+        RenderRequest(tmp_path, places=sources, condition="night", progress=False),
+        renderer=_flat_renderer,
     )
     for (folder, count), source in zip(done, sources, strict=True):
         assert (folder / "localization" / "places.lst").read_bytes() == source.read_bytes()

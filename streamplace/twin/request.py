@@ -1,0 +1,56 @@
+"""What ``streamplace render`` is asked to render: :class:`RenderRequest`.
+
+One frozen dataclass, passed from the command line (:mod:`streamplace.cli.twin`, whose
+options take their defaults from its fields) through :func:`streamplace.cli.twin.run_render`
+to :func:`streamplace.twin.job.render_sequences`. The checks of its values are the job's
+(one line each, inside the command's error handling), not the dataclass's.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class RenderRequest:
+    """One render: the source (label files or a procedural seed), the drive, the clip of
+    frames and how the output is written."""
+
+    #: the root folder; a sequence goes to ``<out>/<lab>/seq<N>_<condition><K>``
+    out: Path
+    #: the illumination, one of :data:`streamplace.cold.CONDITIONS`
+    condition: str
+    #: real label files ``places.lst`` or lab folders holding them (empty: ``procedural``);
+    #: a lone path is taken as one
+    places: tuple[Path, ...] = ()
+    #: the seed of procedural lab ``twin<SEED>`` (None: render ``places``)
+    procedural: int | None = None
+    #: the procedural sequence number N, odd a standard path, even an extended one (None: 1)
+    sequence: int | None = None
+    #: run K, COLD's ``<cond>K``: another drive (None: 1; for ``places``, the source's K)
+    run: int | None = None
+    #: the seed of the run-to-run changes (None: derived from lab, N and K)
+    run_seed: int | None = None
+    #: one building even from label files whose poses of one room disagree by > 0.5 m
+    force_merge: bool = False
+    #: the index of the first frame rendered (0: from the drive's start)
+    start: int = 0
+    #: stop before this frame index (None: at the drive's end)
+    end: int | None = None
+    #: keep every K-th frame (1: every frame)
+    every: int = 1
+    #: at most this many frames (None: no limit)
+    max_frames: int | None = None
+    #: replace an existing sequence folder (False: refuse it)
+    force: bool = False
+    #: a progress bar on stderr (None: only when stderr is a terminal)
+    progress: bool | None = None
+
+    def __post_init__(self) -> None:
+        given: object = self.places
+        if isinstance(given, (str, os.PathLike)):
+            object.__setattr__(self, "places", (Path(given),))
+        else:
+            object.__setattr__(self, "places", tuple(self.places))
