@@ -31,76 +31,12 @@ copies. Functions are pure: the input is never modified.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import Tensor
 
+from streamplace.classifier.configs import PARTS as PARTS
+from streamplace.classifier.configs import AugmentConfig as AugmentConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
-
-#: The parts of :class:`AugmentConfig`, in the order they are applied.
-PARTS: tuple[str, ...] = (
-    "shift",
-    "zoom",
-    "occlude",
-    "gamma",
-    "gain",
-    "offset",
-    "shade",
-    "noise",
-)
-
-
-@dataclass(frozen=True)
-class AugmentConfig:
-    """Which variations are drawn for each training copy, and how strong they are."""
-
-    #: the parts applied, a subset of :data:`PARTS` (empty: no variation).
-    #: The default is what helped on twin labs trained cloudy and tested cloudy, night and
-    #: sunny (twin3, twin5, twin7): shift, gamma and noise; zoom, occlude and shade did not
-    #: help in the mean.
-    parts: tuple[str, ...] = ("shift", "gamma", "noise")
-    #: std of log g: 0.4 spans g from about 0.45 to 2.2 at two sigmas.
-    gamma_sigma: float = 0.4
-    #: std of the log gain.
-    gain_sigma: float = 0.3
-    #: std of the offset, grey levels.
-    offset_sigma: float = 20.0
-    #: std of the shading strength (log-brightness change from the image's centre to an edge).
-    shade_sigma: float = 0.5
-    #: std of the sensor noise, grey levels.
-    noise_sigma: float = 4.0
-    #: largest shift, tiny-image pixels (1 px is 20 px of a 640x480 COLD frame).
-    shift_pixels: int = 2
-    #: the largest side of an ``occlude`` rectangle, as a fraction of the image's side.
-    occlude_fraction: float = 0.5
-    #: std of the log scale of ``zoom``.
-    zoom_sigma: float = 0.08
-
-    def __post_init__(self) -> None:
-        unknown = [p for p in self.parts if p not in PARTS]
-        if unknown:
-            raise ValueError(f"unknown augmentation parts {unknown}; choose from {list(PARTS)}")
-        if len(set(self.parts)) != len(self.parts):
-            raise ValueError(f"augmentation parts repeat: {list(self.parts)}")
-        sigmas = (
-            self.gamma_sigma,
-            self.gain_sigma,
-            self.offset_sigma,
-            self.shade_sigma,
-            self.noise_sigma,
-            self.zoom_sigma,
-        )
-        if not 0.0 <= self.occlude_fraction <= 1.0:
-            raise ValueError(f"occlude_fraction must be in [0, 1], got {self.occlude_fraction}")
-        if any(not 0.0 <= s < 1e6 for s in sigmas):
-            raise ValueError("augmentation strengths must be finite and >= 0")
-        if not 0 <= self.shift_pixels <= 8:
-            raise ValueError(f"shift_pixels must be 0..8, got {self.shift_pixels}")
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.parts)
 
 
 def parse_parts(text: str) -> tuple[str, ...]:

@@ -21,120 +21,16 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from streamplace.classifier import MAX_EPOCHS, MAX_SEED
+from streamplace.classifier.configs import N_PIXELS as N_PIXELS
+from streamplace.classifier.configs import DBNConfig as DBNConfig
 from streamplace.classifier.features import (
-    NORMALIZATIONS,
     TINY_HEIGHT,
-    TINY_PIXELS,
     TINY_WIDTH,
     ZCA,
     Normalization,
     local_normalize,
 )
-from streamplace.classifier.rbm import RBM, RBMConfig, train_rbm
-
-N_PIXELS = TINY_PIXELS
-
-
-@dataclass(frozen=True)
-class DBNConfig:
-    """The network and its training protocol (thesis §5.2.2 and §5.4)."""
-
-    #: hidden layer sizes, bottom up; the visible layer is the 768 pixels (§5.2.2: 768-256-128).
-    layers: tuple[int, ...] = (256, 128)
-    #: CD epochs per layer (the thesis trained 300 and 100).
-    epochs: tuple[int, ...] = (300, 100)
-    #: "local": per-image mean and std (§3.3.2); "zca": the same, then ZCA whitening fitted
-    #: on the training set (§3.3.1; the order of Coates et al. 2011).
-    normalization: Normalization = "local"
-    #: ε added to the covariance eigenvalues of ZCA (eq. 3.3), in the units of locally
-    #: normalized pixels (variance 1): 0.1 as in Coates et al. 2011.
-    zca_epsilon: float = 0.1
-    #: minibatch size (thesis: 100).
-    batch_size: int = 100
-    #: learning rate of CD for the Gaussian first layer (thesis §4.4 and §5.4: 0.002).
-    learning_rate: float = 0.002
-    #: learning rate of the Bernoulli layers above. The thesis gives no rate for them and
-    #: lowers 0.002 because Gaussian visible units need a much smaller rate (Salakhutdinov &
-    #: Hinton 2009); binary layers use 0.1 in Hinton & Salakhutdinov 2006. Measured on twin
-    #: logs (6.7k frames, 50 epochs): at 0.002 layer 2 barely leaves its initialization
-    #: (code std over frames 0.02, softmax training accuracy 44%); at 0.1, std 0.25, 99%.
-    upper_learning_rate: float = 0.1
-    #: L2 weight decay on the weights (thesis: 0.0002).
-    weight_decay: float = 0.0002
-    #: sparsity target p of Lee et al. 2008 (thesis eq. 14-16: 0.02).
-    sparsity_target: float = 0.02
-    #: sparsity cost λ (thesis: 0.02).
-    sparsity_cost: float = 0.02
-    #: Gibbs steps of CD-k (thesis: 1).
-    cd_k: int = 1
-    #: momentum for the first epochs (thesis: 0.5) ...
-    initial_momentum: float = 0.5
-    #: ... and after them (thesis: 0.9).
-    final_momentum: float = 0.9
-    #: the first epoch (from 0) that uses the final momentum (Hinton 2010 guide: 5).
-    momentum_switch_epoch: int = 5
-    #: seed of the whole stack (0..MAX_SEED); layer i is trained with seed ``seed + i``.
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not self.layers or any(h < 1 for h in self.layers):
-            raise ValueError(f"layers must be positive sizes, got {self.layers}")
-        if len(self.epochs) != len(self.layers):
-            raise ValueError(
-                f"give one epoch count per layer: {len(self.layers)} layers, epochs {self.epochs}"
-            )
-        if any(not 1 <= e <= MAX_EPOCHS for e in self.epochs):
-            raise ValueError(f"epochs must be from 1 to {MAX_EPOCHS}, got {self.epochs}")
-        if self.normalization not in NORMALIZATIONS:
-            raise ValueError(f"normalization must be one of {NORMALIZATIONS}")
-        if self.zca_epsilon <= 0:
-            raise ValueError(f"zca_epsilon must be > 0, got {self.zca_epsilon}")
-        if isinstance(self.seed, bool) or not 0 <= self.seed <= MAX_SEED:
-            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, got {self.seed}")
-
-    def rbm_configs(self) -> list[RBMConfig]:
-        """One RBM configuration per layer: Gaussian at the bottom, Bernoulli above."""
-        sizes = (N_PIXELS, *self.layers)
-        return [
-            RBMConfig(
-                n_visible=sizes[i],
-                n_hidden=sizes[i + 1],
-                visible="gaussian" if i == 0 else "bernoulli",
-                epochs=self.epochs[i],
-                batch_size=self.batch_size,
-                learning_rate=self.learning_rate if i == 0 else self.upper_learning_rate,
-                weight_decay=self.weight_decay,
-                sparsity_target=self.sparsity_target,
-                sparsity_cost=self.sparsity_cost,
-                cd_k=self.cd_k,
-                initial_momentum=self.initial_momentum,
-                final_momentum=self.final_momentum,
-                momentum_switch_epoch=self.momentum_switch_epoch,
-                seed=self.seed + i,
-            )
-            for i in range(len(self.layers))
-        ]
-
-    def to_json(self) -> dict[str, object]:
-        """Plain JSON values (tuples become lists)."""
-        return {
-            "layers": list(self.layers),
-            "epochs": list(self.epochs),
-            "normalization": self.normalization,
-            "zca_epsilon": self.zca_epsilon,
-            "batch_size": self.batch_size,
-            "learning_rate": self.learning_rate,
-            "upper_learning_rate": self.upper_learning_rate,
-            "weight_decay": self.weight_decay,
-            "sparsity_target": self.sparsity_target,
-            "sparsity_cost": self.sparsity_cost,
-            "cd_k": self.cd_k,
-            "initial_momentum": self.initial_momentum,
-            "final_momentum": self.final_momentum,
-            "momentum_switch_epoch": self.momentum_switch_epoch,
-            "seed": self.seed,
-        }
+from streamplace.classifier.rbm import RBM, train_rbm
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,12 +29,14 @@ from typing import Any, Literal, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.classifier.augment import AugmentConfig
-from streamplace.classifier.dbn import DBNConfig
-from streamplace.classifier.finetune import FineTuneConfig
+from streamplace.classifier.configs import (
+    AugmentConfig,
+    DBNConfig,
+    FineTuneConfig,
+    RBMConfig,
+    SoftmaxConfig,
+)
 from streamplace.classifier.model import Calibration, ObservationFit, TrainingInfo
-from streamplace.classifier.rbm import RBMConfig
-from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError
 
 _T = TypeVar("_T")

@@ -32,57 +32,11 @@ from numpy.typing import NDArray
 from torch import Tensor
 from tqdm import tqdm
 
-from streamplace.classifier import MAX_SEED
 from streamplace.classifier.augment import AugmentConfig, augment
+from streamplace.classifier.configs import FineTuneConfig as FineTuneConfig
 from streamplace.classifier.dbn import DBN
 from streamplace.classifier.rbm import RBM
 from streamplace.classifier.softmax import Softmax
-
-
-@dataclass(frozen=True)
-class FineTuneConfig:
-    """How the stack is fine-tuned (beyond the thesis's experiments; its §2.4.6)."""
-
-    #: epochs at most; early stopping on the held-out frames usually ends sooner.
-    max_epochs: int = 60
-    #: stop after this many epochs without a better held-out cross-entropy.
-    patience: int = 10
-    #: frames per Adam step.
-    batch_size: int = 32
-    #: Adam's step size; 1e-3 is Kingma & Ba's default.
-    learning_rate: float = 1e-3
-    #: λ of J, on every weight matrix (not the biases).
-    weight_decay: float = 1e-4
-    #: dropout on each hidden layer's units during training (Hinton et al. 2012, who
-    #: fine-tune pretrained DBNs so): 0 disables. 0.5 lost 4 points on the demo's drives.
-    dropout: float = 0.0
-    #: dropout on the normalized input pixels.
-    input_dropout: float = 0.0
-    #: weigh each frame's cross-entropy by 1 / its room's frequency, so that every room
-    #: counts alike (the corridor is most of COLD's frames).
-    balanced: bool = True
-    #: seeds the shuffling and the variation (0..MAX_SEED).
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if not 1 <= self.max_epochs <= 100_000:
-            raise ValueError(f"fine-tuning epochs must be 1..100000, got {self.max_epochs}")
-        if not 1 <= self.patience <= 100_000:
-            raise ValueError(f"fine-tuning patience must be 1..100000, got {self.patience}")
-        if not 1 <= self.batch_size <= 1_000_000:
-            raise ValueError(f"fine-tuning batch size must be >= 1, got {self.batch_size}")
-        if not 0.0 < self.learning_rate < 10.0:
-            raise ValueError(
-                f"fine-tuning learning rate must be in (0, 10), got {self.learning_rate}"
-            )
-        if not 0.0 <= self.weight_decay < 10.0:
-            raise ValueError(
-                f"fine-tuning weight decay must be in [0, 10), got {self.weight_decay}"
-            )
-        if not (0.0 <= self.dropout < 1.0 and 0.0 <= self.input_dropout < 1.0):
-            raise ValueError("fine-tuning dropout must be in [0, 1)")
-        if isinstance(self.seed, bool) or not 0 <= self.seed <= MAX_SEED:
-            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, got {self.seed}")
 
 
 @dataclass(frozen=True)

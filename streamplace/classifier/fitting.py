@@ -23,46 +23,24 @@ One call, :func:`fit_calibrated`, serves ``streamplace train`` and ``streamplace
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.calibrate import calibrate, held_out, label_indices
-from streamplace.classifier.dbn import DBN, DBNConfig, as_pixels, train_dbn
-from streamplace.classifier.finetune import FineTuneConfig, fine_tune
+from streamplace.classifier.configs import TrainConfig as TrainConfig
+from streamplace.classifier.dbn import DBN, as_pixels, train_dbn
+from streamplace.classifier.finetune import fine_tune
 from streamplace.classifier.model import PlaceModel, TrainingInfo
 from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
 from streamplace.classifier.trainingset import TrainingSet
-from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
 #: The softmax's λ (eq. 2.27) is chosen from these by the held-out cross-entropy.
 SOFTMAX_DECAYS: tuple[float, ...] = (1e-5, 1e-4, 1e-3, 1e-2)
 #: The fine-tuning's λ is chosen from these, the same way.
 FINE_TUNE_DECAYS: tuple[float, ...] = (1e-5, 1e-4, 1e-3)
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    """Everything ``streamplace train`` decides, one field per choice."""
-
-    #: the DBN and its greedy pretraining (thesis §5.2.2, §5.4).
-    dbn: DBNConfig = field(default_factory=DBNConfig)
-    #: the frozen-code softmax (eq. 2.27); its λ is the fallback when nothing is held out.
-    softmax: SoftmaxConfig = field(default_factory=SoftmaxConfig)
-    #: fine-tuning of the whole stack (§2.4.6); None: the thesis's frozen codes + softmax.
-    fine_tune: FineTuneConfig | None = field(default_factory=FineTuneConfig)
-    #: the variation of the training frames during fine-tuning.
-    augment: AugmentConfig = field(default_factory=AugmentConfig)
-    #: after selection and calibration, fit again on every frame.
-    refit: bool = True
-    #: hold frames out to choose λ and the epochs and to calibrate the filter.
-    calibrated: bool = True
-    #: the Bayes filter's observation model that ``train`` fits and ``replay`` runs by
-    #: default (:mod:`streamplace.temporal.observation`); the HMM is always fitted too.
-    observation: str = DEFAULT_OBSERVATION
 
 
 @dataclass(frozen=True)

@@ -10,17 +10,25 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
 
-from streamplace.classifier.augment import AugmentConfig
-from streamplace.classifier.dbn import DBN, DBNConfig, as_pixels, train_dbn
-from streamplace.classifier.finetune import FineTuneConfig
-from streamplace.classifier.softmax import Softmax, SoftmaxConfig, fit_softmax
+from streamplace.classifier.configs import (
+    AugmentConfig,
+    DBNConfig,
+    FineTuneConfig,
+    SoftmaxConfig,
+)
 from streamplace.errors import ModelError
 from streamplace.temporal.observation import ObservationModel, model_from_parameters
+
+if TYPE_CHECKING:  # torch is imported where a model computes, not to read a file's header
+    import torch
+
+    from streamplace.classifier.dbn import DBN
+    from streamplace.classifier.softmax import Softmax
 
 
 @dataclass(frozen=True)
@@ -152,6 +160,10 @@ class PlaceModel:
 
     def codes(self, tiny_images: NDArray[np.floating]) -> NDArray[np.float64]:
         """DBN codes (N, code size) of tiny images (N, 24, 32) or (N, 768), 0..255."""
+        import torch
+
+        from streamplace.classifier.dbn import as_pixels
+
         with torch.no_grad():
             return self.dbn.code(as_pixels(tiny_images)).numpy()
 
@@ -161,11 +173,17 @@ class PlaceModel:
         Each frame is computed on its own: a frame alone gets the same posterior as inside
         a batch (up to float64 rounding).
         """
+        import torch
+
+        from streamplace.classifier.dbn import as_pixels
+
         with torch.no_grad():
             return self.posterior_of_codes(self.dbn.code(as_pixels(tiny_images)))
 
     def posterior_of_codes(self, codes: NDArray[np.floating] | torch.Tensor) -> NDArray[np.float64]:
         """The posterior (N, R) for DBN codes (N, code size), as from :meth:`codes`."""
+        import torch
+
         with torch.no_grad():
             return self.softmax.posterior(torch.as_tensor(codes)).numpy()
 
@@ -194,6 +212,8 @@ def fit_place_model(
     The label set is the sorted distinct ``labels``. Returns the model and the RBMs'
     reconstruction error per epoch.
     """
+    from streamplace.classifier.dbn import as_pixels, train_dbn
+
     x = as_pixels(pixels)
     if len(labels) != x.shape[0]:
         raise ValueError(f"{len(labels)} labels for {x.shape[0]} images")
@@ -213,6 +233,11 @@ def fit_head(
     137,069 COLD tiny images) and the classifier per lab and condition (§5.2.2); this is
     the second step. The label set is the sorted distinct ``labels``.
     """
+    import torch
+
+    from streamplace.classifier.dbn import as_pixels
+    from streamplace.classifier.softmax import fit_softmax
+
     softmax_config = softmax_config or SoftmaxConfig()
     x = as_pixels(pixels)
     if len(labels) != x.shape[0]:

@@ -27,12 +27,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 from numpy.typing import NDArray
 from safetensors import SafetensorError, safe_open
 
 from streamplace.atomic import atomic_file, check_output
-from streamplace.classifier.dbn import DBN, Normalizer
 from streamplace.classifier.entries import (
     calibration_entry,
     config_entry,
@@ -41,8 +39,6 @@ from streamplace.classifier.entries import (
 )
 from streamplace.classifier.features import ZCA
 from streamplace.classifier.model import Calibration, PlaceModel, TrainingInfo
-from streamplace.classifier.rbm import RBM
-from streamplace.classifier.softmax import Softmax
 from streamplace.errors import ConfigError, ModelError
 
 FORMAT_NAME = "streamplace-model"
@@ -72,6 +68,8 @@ _BUILD_ERRORS = (KeyError, TypeError, ValueError, OverflowError, RecursionError)
 
 def model_tensors(model: PlaceModel) -> dict[str, NDArray[np.float32]]:
     """Every parameter of ``model`` by its name in the model file."""
+    import torch
+
     out: dict[str, NDArray[np.float32]] = {}
     zca = model.dbn.normalizer.zca
     if zca is not None:
@@ -293,6 +291,12 @@ def _check_version(path: Path, text: str | None) -> None:
 def _build(
     path: Path, metadata: dict[str, str], tensors: dict[str, NDArray[np.float32]]
 ) -> PlaceModel:
+    import torch  # here, not at the top: a command reads its defaults without torch
+
+    from streamplace.classifier.dbn import DBN, Normalizer
+    from streamplace.classifier.rbm import RBM
+    from streamplace.classifier.softmax import Softmax
+
     version = int(metadata["format_version"])  # checked on reading
     dbn_config, softmax_config, rbm_configs = config_entry(
         path, json_entry(path, metadata, "config")

@@ -42,88 +42,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Literal
 
 import torch
 from tqdm import tqdm
 
+from streamplace.classifier.configs import NegativeVisible as NegativeVisible
+from streamplace.classifier.configs import RBMConfig as RBMConfig
+from streamplace.classifier.configs import VisibleKind as VisibleKind
 from streamplace.errors import ConfigError, ModelError
 
-VisibleKind = Literal["gaussian", "bernoulli"]
-NegativeVisible = Literal["auto", "sample", "mean"]
 TENSOR_NAMES: tuple[str, ...] = ("weights", "visible_bias", "hidden_bias")
-
-
-@dataclass(frozen=True)
-class RBMConfig:
-    """Hyper-parameters of one RBM; defaults are the thesis protocol for the first layer (§5.4)."""
-
-    n_visible: int = 768  # a 32x24 tiny image (§5.2)
-    n_hidden: int = 256  # first DBN layer of 768-256-128 (§5.4)
-    visible: VisibleKind = "gaussian"  # Gaussian-Bernoulli with sigma = 1 on normalized data
-    epochs: int = 300  # the thesis trains 300 (layer 1) and 100 (layer 2) epochs
-    batch_size: int = 100  # minibatch size gamma (§3.4.3)
-    learning_rate: float = 0.002  # η for COLD tiny images (§5.4; 0.02 for patches, §3.4.2)
-    initial_momentum: float = 0.5  # μ_i for the first epochs (§3.4.5)
-    final_momentum: float = 0.9  # μ_f afterwards (§3.4.5)
-    momentum_switch_epoch: int = 5  # epochs run at μ_i before switching to μ_f (§3.4.5)
-    weight_decay: float = 0.0002  # L2 cost λ_wd on the weights only, not the biases (§3.4.6)
-    sparsity_target: float = 0.02  # p, the desired mean hidden activation (§3.4.7)
-    sparsity_cost: float = 0.02  # λ_sp of Lee et al. 2008 (eq. 3.12-3.14); 0 disables
-    cd_k: int = 1  # Gibbs steps of contrastive divergence (CD-1, Algorithm 2)
-    seed: int = 0  # seeds the torch.Generator for init, shuffling and sampling
-    weight_init_std: float = 0.01  # w_ij ~ N(0, 0.01²) (§3.4.4, eq. 3.6)
-    initial_hidden_bias: float = (
-        0.0  # zero (§3.4.4); about -4 gives sparser, more local filters (§3.4.9)
-    )
-    negative_visible: NegativeVisible = (
-        "auto"  # auto: sample if Gaussian (Alg. 2 l.8), mean if Bernoulli
-    )
-
-    def __post_init__(self) -> None:
-        positive_ints = {
-            "n_visible": self.n_visible,
-            "n_hidden": self.n_hidden,
-            "epochs": self.epochs,
-            "batch_size": self.batch_size,
-            "cd_k": self.cd_k,
-        }
-        for name, value in positive_ints.items():
-            if value < 1:
-                raise ConfigError(f"RBM setting {name} must be at least 1, got {value}.")
-        if self.visible not in ("gaussian", "bernoulli"):
-            raise ConfigError(
-                f"RBM visible units must be 'gaussian' or 'bernoulli', got {self.visible!r}."
-            )
-        if self.negative_visible not in ("auto", "sample", "mean"):
-            raise ConfigError(
-                "RBM negative_visible must be 'auto', 'sample' or 'mean', "
-                f"got {self.negative_visible!r}."
-            )
-        if not self.learning_rate > 0.0:
-            raise ConfigError(f"RBM learning rate must be positive, got {self.learning_rate}.")
-        for name, momentum in (
-            ("initial_momentum", self.initial_momentum),
-            ("final_momentum", self.final_momentum),
-        ):
-            if not 0.0 <= momentum < 1.0:
-                raise ConfigError(f"RBM {name} must be in [0, 1), got {momentum}.")
-        if self.momentum_switch_epoch < 0:
-            raise ConfigError(
-                f"RBM momentum_switch_epoch must be >= 0, got {self.momentum_switch_epoch}."
-            )
-        if self.weight_decay < 0.0 or self.sparsity_cost < 0.0 or self.weight_init_std < 0.0:
-            raise ConfigError("RBM weight_decay, sparsity_cost and weight_init_std must be >= 0.")
-        if not 0.0 < self.sparsity_target < 1.0:
-            raise ConfigError(f"RBM sparsity target must be in (0, 1), got {self.sparsity_target}.")
-
-    @property
-    def samples_visible(self) -> bool:
-        """Whether the negative phase uses a visible sample rather than the mean."""
-        if self.negative_visible == "auto":
-            return self.visible == "gaussian"
-        return self.negative_visible == "sample"
 
 
 def _rows_stable(v: torch.Tensor) -> tuple[torch.Tensor, int]:

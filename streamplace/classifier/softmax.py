@@ -21,25 +21,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-
-@dataclass(frozen=True)
-class SoftmaxConfig:
-    """How the softmax head is fitted."""
-
-    #: λ of eq. 2.27 (weights and intercepts). 1e-4 keeps the weights of 128
-    #: codes in [0, 1] bounded without underfitting; the thesis's classifier stage does
-    #: not state its λ (the 0.0002 of figure 5.2 is the RBM's).
-    weight_decay: float = 1e-4
-    #: L-BFGS iterations at most; ~10k x 128 codes converge well within 500.
-    max_iterations: int = 500
-    #: stop when the gradient's largest entry falls below this.
-    tolerance: float = 1e-7
-
-    def __post_init__(self) -> None:
-        if self.weight_decay < 0:
-            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
-        if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+from streamplace.classifier.configs import SoftmaxConfig as SoftmaxConfig
 
 
 @dataclass(frozen=True, eq=False)

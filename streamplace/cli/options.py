@@ -4,8 +4,9 @@
   long spellings still accepted but left out of the help;
 - :class:`FieldDefault`: an option's default read from a config dataclass's field, so the
   default has one home. The dataclass's module is imported only when the default is needed
-  (parsing the command, or its ``--help``), never when the command line is imported: the
-  config modules import torch, which the other commands must not pay for.
+  (parsing the command, or its ``--help``), never when the command line is imported; the
+  config modules keep torch out of their imports (:mod:`streamplace.classifier.configs`),
+  so that ``--help`` does not pay for it.
 """
 
 from __future__ import annotations

@@ -255,7 +255,7 @@ def test_a_format_3_model_loads_as_the_thesis_head(tmp_path):
 def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observation_model(
     tmp_path, log, trained
 ):
-    from streamplace.classifier.fitting import DEFAULT_OBSERVATION
+    from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
     cal = load_model(trained).calibration
     assert cal is not None

@@ -1,0 +1,57 @@
+"""``streamplace <command> --help`` reads every default without importing torch: the
+config dataclasses live in modules without it (streamplace.classifier.configs), and torch
+is imported where a model computes. The commands are asked in a fresh process, one after
+another, and the first whose help imports torch is named."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from streamplace.cli import main
+
+PROBE = """
+import sys
+from streamplace.cli import main
+for name in sys.argv[1:]:
+    try:
+        main([name, "--help"])
+    except SystemExit as exit:
+        assert exit.code in (0, None), (name, exit.code)
+    if "torch" in sys.modules:
+        print("torch after", name)
+        break
+else:
+    print("no torch")
+"""
+
+#: The evaluate command's config module (streamplace.evaluate.config) still imports the
+#: torch modules of the classifier, and streamplace.evaluate.work imports torch.
+HEAVY = ("evaluate",)
+
+
+def helped(commands: list[str]) -> str:
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE, *commands],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("Usage:") == len(commands), done.stdout
+    return done.stdout.strip().splitlines()[-1]
+
+
+def test_no_commands_help_imports_torch() -> None:
+    light = sorted(name for name in main.commands if name not in HEAVY)
+    assert helped(light) == "no torch"
+
+
+@pytest.mark.xfail(strict=True, reason="streamplace.evaluate imports torch at module level")
+def test_evaluates_help_does_not_import_torch() -> None:
+    assert helped(list(HEAVY)) == "no torch"
