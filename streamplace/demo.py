@@ -29,7 +29,7 @@ from pathlib import Path
 
 import click
 
-from streamplace.atomic import atomic_file
+from streamplace.atomic import atomic_file, file_sha256
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.fitting import TrainConfig
@@ -97,7 +97,6 @@ def run_demo(
     stamp = workdir / ".model.key"
     train_config = TrainConfig(dbn=dbn_config)
     from streamplace.evaluate.cache import cache_key
-    from streamplace.replay.pipeline import file_sha256
 
     # the evaluation cache's key: a new streamplace (calibration, model format) trains again
     key = cache_key({"train_log": file_sha256(train_log), "train": asdict(train_config)})
@@ -282,6 +281,7 @@ def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: boo
     from streamplace.logs.pack import pack
     from streamplace.twin.job import render_sequence
     from streamplace.twin.plans.procedural import lab_name
+    from streamplace.twin.request import RenderRequest
 
     number, condition, run = key
     lab = lab_name(config.lab_seed)
@@ -291,15 +291,16 @@ def _log(workdir: Path, config: DemoConfig, key: tuple[int, str, int], show: boo
     if (folder / "localization" / "places.lst").is_file():
         click.echo(f"    reusing {folder}")
     else:
-        folder, count = render_sequence(
+        request = RenderRequest(
             twin,
+            condition,
             procedural=config.lab_seed,
             sequence=number,
             run=run,
-            condition=condition,
             every=config.every,
             progress=show,
         )
+        folder, count = render_sequence(request)
         click.echo(f"    rendered {count} frames into {folder}")
         log.unlink(missing_ok=True)
     if log.is_file():

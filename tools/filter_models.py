@@ -101,7 +101,7 @@ def heldout_posteriors(
     """Posteriors (N, R) of the training drive's labelled frames, each from a model fitted
     without its contiguous segment; with truth, times, novelty features and segments."""
     from streamplace.classifier.trainingset import read_training_set
-    from streamplace.temporal.observation import novelty_of_rows
+    from streamplace.temporal.novelty import novelty_of_rows
 
     data = read_training_set([train_log])
     n = len(data.rooms)
@@ -191,6 +191,7 @@ def run_lab(
     block: int = 10,
     objective: str = "accuracy",
 ) -> dict[str, Any]:
+    from streamplace.classifier.scoring import REJECT_THRESHOLD
     from streamplace.temporal.modelfit import fit_observation_model
 
     work = out / name
@@ -240,6 +241,7 @@ def run_lab(
             held["novelty"],
             [tuple(s) for s in held["segments"]],
             trans,
+            threshold=REJECT_THRESHOLD,
             objective=objective,  # type: ignore[arg-type]
         ).as_dict()
         print(f"[{name}] {m}: {fit}", file=sys.stderr, flush=True)

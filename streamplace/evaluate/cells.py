@@ -24,6 +24,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from streamplace.atomic import file_sha256
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
@@ -50,7 +51,6 @@ from streamplace.evaluate.work import (
     train_column_model,
     train_shared_dbn,
 )
-from streamplace.replay.pipeline import file_sha256 as file_digest
 
 #: Tells one event: (kind, source, text, progress steps done).
 Tell = Callable[[EventKind, Source, str, int], None]
@@ -165,7 +165,7 @@ class CellWork:
 
     def _digest(self, path: Path) -> str:
         if path not in self._digests:
-            self._digests[path] = file_digest(path)
+            self._digests[path] = file_sha256(path)
         return self._digests[path]
 
     def _settings(self, norm: Normalization) -> dict[str, object]:

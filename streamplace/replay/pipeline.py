@@ -31,7 +31,6 @@ with ``rate`` the wall clock only paces the output.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -39,6 +38,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Literal
 
+from streamplace.atomic import file_sha256
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
@@ -118,15 +118,6 @@ class ReplayReport:
     skipped: int  #: frames whose JPEG could not be decoded
     logs: tuple[LogStatus, ...]
     warnings: tuple[str, ...]
-
-
-def file_sha256(path: Path) -> str:
-    """The SHA-256 of a file's bytes (a model file's, in the results' metadata)."""
-    h = hashlib.sha256()
-    with Path(path).open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, Likelihood]:

@@ -32,14 +32,10 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   filtering recursion of Shkurti (2013) sec. 2.1, eq. 3, assumes that ``z_t`` depends only
   on ``x_t`` (its assumption 2); runs of errors break that, and a mode in the state
   restores it (a switching, or jump-Markov, observation model).
-* :class:`Discounted` (``discounted``): ``K = 1``, the likelihood raised to
-  ``w_t = f + (1 - f) (1 - exp(-z_t))``, ``z_t = c_t / image_scale + m_t / metres_scale +
-  a_t / radians_scale`` from the frame's *novelty*: ``c_t`` the mean absolute change of its
-  tiny image from the previous frame's (0..255 scale divided by 255), ``m_t`` the odometry
-  distance and ``a_t`` the absolute heading change since the previous frame (a term is
-  dropped when its feature is unknown, NaN, or its scale is None). A frame that repeats its
-  predecessor adds ``L^f`` (``floor`` f); a new view adds ``L``. A tempered ("power")
-  likelihood is the standard way to discount dependent evidence.
+* :class:`Discounted` (``discounted``): ``K = 1``, the likelihood raised to the frame's
+  novelty exponent ``w_t`` in ``[floor, 1]`` (:class:`~streamplace.temporal.novelty.Novelty`,
+  from how much its tiny image, position and heading changed): a frame that repeats its
+  predecessor adds ``L^floor``, a new view adds ``L``.
 * :class:`Dwell` (``dwell``): explicit dwell times, a semi-Markov model in its
   expanded-state form (Murphy 2002, "Hidden semi-Markov models"; Yu 2010, "Hidden
   semi-Markov models", Artif. Intell. 174): ``k = min(d, D - 1)`` counts the frames since
@@ -50,21 +46,27 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   (a room never left in training is never left). The start is the dwell chain's stationary
   distribution. ``min_dwell = 0`` is a geometric dwell (an HMM with stay ``1 - h``).
 
+Beside them: :data:`MODELS` and :func:`model_from_parameters` (a model from its stored
+name and parameters), :func:`room_marginal` and :func:`room_path` (expanded state to room).
 Every model is a frozen dataclass; functions are pure and never modify their inputs.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from streamplace.errors import UsageError
-from streamplace.temporal._checks import FloatArray
+from streamplace.temporal._checks import FloatArray, unit_probability
+
+# re-exported: the replay's drive and its tests meet the novelty features here
+from streamplace.temporal.novelty import Novelty as Novelty
+from streamplace.temporal.novelty import heading_change as heading_change
+from streamplace.temporal.novelty import novelty_features as novelty_features
 from streamplace.temporal.transitions import Transitions
 
 #: The observation model the filter runs by default: reliable / confused classifier modes
@@ -73,11 +75,6 @@ from streamplace.temporal.transitions import Transitions
 #: median over 18 test drives of six procedural labs, the plain HMM in 2.0 s, at the same
 #: mean gain over the per-frame answer (README, "The Bayes filter").
 DEFAULT_OBSERVATION = "switching"
-
-#: The per-frame novelty features, in column order: tiny-image change (mean |difference|
-#: from the previous frame's tiny image, divided by 255), odometry metres and radians since
-#: the previous frame. NaN: unknown (a drive's first frame is all ``inf``: wholly new).
-NOVELTY_FEATURES = ("image_change", "metres", "radians")
 
 
 @runtime_checkable
@@ -98,22 +95,6 @@ class ObservationModel(Protocol):
         ...
 
     def parameters(self) -> dict[str, float | None]: ...
-
-
-def _probability(value: float, name: str, *, low_open: bool = False) -> float:
-    number = float(value)
-    if not (0.0 <= number <= 1.0) or (low_open and number == 0.0):
-        raise UsageError(f"{name} must be in {'(0' if low_open else '[0'}, 1], got {value!r}.")
-    return number
-
-
-def _scale(value: float | None, name: str) -> float | None:
-    if value is None:
-        return None
-    number = float(value)
-    if not (0.0 < number < math.inf):
-        raise UsageError(f"{name} must be a positive number or None, got {value!r}.")
-    return number
 
 
 @dataclass(frozen=True)
@@ -148,10 +129,14 @@ class Switching:
     name: ClassVar[str] = "switching"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "stay_reliable", _probability(self.stay_reliable, "stay_reliable"))
-        object.__setattr__(self, "stay_confused", _probability(self.stay_confused, "stay_confused"))
         object.__setattr__(
-            self, "confused_exponent", _probability(self.confused_exponent, "confused_exponent")
+            self, "stay_reliable", unit_probability(self.stay_reliable, "stay_reliable")
+        )
+        object.__setattr__(
+            self, "stay_confused", unit_probability(self.stay_confused, "stay_confused")
+        )
+        object.__setattr__(
+            self, "confused_exponent", unit_probability(self.confused_exponent, "confused_exponent")
         )
 
     def states_per_room(self) -> int:
@@ -196,49 +181,10 @@ class Switching:
 
 
 @dataclass(frozen=True)
-class Novelty:
-    """The likelihood exponent ``w = floor + (1 - floor)(1 - exp(-z))`` of a frame, with
-    ``z = image_change / image_scale + metres / metres_scale + radians / radians_scale``
-    (a term dropped when its feature is NaN or its scale None)."""
-
-    image_scale: float | None = 0.05
-    metres_scale: float | None = None
-    radians_scale: float | None = None
-    floor: float = 0.1
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "image_scale", _scale(self.image_scale, "image_scale"))
-        object.__setattr__(self, "metres_scale", _scale(self.metres_scale, "metres_scale"))
-        object.__setattr__(self, "radians_scale", _scale(self.radians_scale, "radians_scale"))
-        object.__setattr__(self, "floor", _probability(self.floor, "floor"))
-
-    def weight(self, novelty: FloatArray | None) -> float:
-        """The exponent for one frame's features (1 when they are None: nothing known)."""
-        if novelty is None:
-            return 1.0
-        z = 0.0
-        known = False
-        for value, scale in zip(
-            novelty, (self.image_scale, self.metres_scale, self.radians_scale), strict=True
-        ):
-            if scale is not None and not math.isnan(float(value)):
-                z += float(value) / scale
-                known = True
-        if not known:
-            return 1.0
-        return self.floor + (1.0 - self.floor) * -math.expm1(-z)
-
-    def weights(self, novelty: ArrayLike) -> FloatArray:
-        """The exponents of (N, 3) features."""
-        rows = np.asarray(novelty, dtype=np.float64)
-        return np.array([self.weight(row) for row in rows], dtype=np.float64)
-
-
-@dataclass(frozen=True)
 class Discounted:
     """Evidence discounted by novelty: ``L_t^{w_t}`` (see :class:`Novelty`)."""
 
-    novelty: Novelty = Novelty()
+    novelty: Novelty = Novelty()  # noqa: RUF009 (a frozen dataclass: one shared default is safe)
 
     name: ClassVar[str] = "discounted"
 
@@ -279,7 +225,7 @@ class Dwell:
         if not 0 <= int(self.min_dwell) <= 200:
             raise UsageError(f"min_dwell must be in [0, 200], got {self.min_dwell!r}.")
         object.__setattr__(self, "min_dwell", int(self.min_dwell))
-        object.__setattr__(self, "hazard", _probability(self.hazard, "hazard"))
+        object.__setattr__(self, "hazard", unit_probability(self.hazard, "hazard"))
 
     def states_per_room(self) -> int:
         return self.min_dwell + 1
@@ -374,69 +320,6 @@ def room_marginal(belief: FloatArray, states_per_room: int) -> FloatArray:
 def room_path(path: NDArray[np.int64], states_per_room: int) -> NDArray[np.int64]:
     """The rooms of an expanded state path."""
     return path // states_per_room
-
-
-def novelty_features(
-    tiny: FloatArray | NDArray[np.float32] | None,
-    previous_tiny: FloatArray | NDArray[np.float32] | None,
-    metres: float | None,
-    radians: float | None,
-) -> FloatArray:
-    """One frame's (3,) novelty features (:data:`NOVELTY_FEATURES`); ``inf`` for the image
-    change when there is no previous tiny image (a drive's first frame), NaN where unknown."""
-    if tiny is None:
-        change = math.nan
-    elif previous_tiny is None:
-        change = math.inf
-    else:
-        diff = np.abs(np.asarray(tiny, dtype=np.float64) - np.asarray(previous_tiny, np.float64))
-        change = float(diff.mean()) / 255.0
-    return np.array(
-        [
-            change,
-            math.nan if metres is None else float(metres),
-            math.nan if radians is None else float(radians),
-        ],
-        dtype=np.float64,
-    )
-
-
-def novelty_of_rows(
-    tiny_rows: ArrayLike,
-    odometry_xy: ArrayLike | None,
-    sequence_starts: ArrayLike,
-    yaw: ArrayLike | None = None,
-) -> FloatArray:
-    """(N, 3) novelty features of N consecutive frames in batch (e.g. a training set):
-    ``tiny_rows`` (N, ...) tiny images, 0..255; ``odometry_xy`` (N, 2) positions (NaN or
-    None: unknown); ``yaw`` (N,) headings (None: unknown); ``sequence_starts`` the rows
-    where a drive starts (row 0 always does), whose image change is ``inf`` and odometry
-    unknown, as :func:`novelty_features` gives a drive's first frame."""
-    rows = np.asarray(tiny_rows, dtype=np.float64)
-    n = rows.shape[0]
-    flat = rows.reshape(n, -1)
-    out = np.full((n, 3), np.nan, dtype=np.float64)
-    if n == 0:
-        return out
-    out[0, 0] = math.inf
-    out[1:, 0] = np.abs(np.diff(flat, axis=0)).mean(axis=1) / 255.0
-    if odometry_xy is not None:
-        xy = np.asarray(odometry_xy, dtype=np.float64).reshape(n, 2)
-        out[1:, 1] = np.hypot(*np.diff(xy, axis=0).T)
-    if yaw is not None:
-        h = np.asarray(yaw, dtype=np.float64).reshape(n)
-        out[1:, 2] = np.abs((np.diff(h) + math.pi) % (2.0 * math.pi) - math.pi)
-    starts = np.asarray(sequence_starts, dtype=np.int64).reshape(-1)
-    starts = starts[(starts >= 0) & (starts < n)]
-    out[starts, 0] = math.inf
-    out[starts, 1:] = np.nan
-    return out
-
-
-def heading_change(yaw: float, previous_yaw: float) -> float:
-    """``|yaw - previous_yaw|`` wrapped to [0, pi]."""
-    delta = (yaw - previous_yaw + math.pi) % (2.0 * math.pi) - math.pi
-    return abs(delta)
 
 
 def _expanded(

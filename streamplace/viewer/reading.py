@@ -23,10 +23,10 @@ from typing import Any
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from streamplace.atomic import file_sha256
 from streamplace.errors import RecordingError
 from streamplace.logs import read_metadata
 from streamplace.replay.frames import ReplayInfo
-from streamplace.replay.pipeline import file_sha256
 from streamplace.replay.results import (
     RESULTS_METADATA,
     RESULTS_VERSION,

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from evallab import FAST, RUNS, write_log
 
+from streamplace.atomic import file_sha256
 from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.modelfile import model_bytes
 from streamplace.classifier.training import train_model
@@ -30,7 +31,6 @@ from streamplace.evaluate import (
 )
 from streamplace.evaluate.work import fit_run_model, read_run
 from streamplace.replay import run_replay
-from streamplace.replay.pipeline import file_sha256 as file_digest
 
 
 def _pct(value: float | None) -> str:
@@ -101,7 +101,7 @@ def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
     model = next(
         p
         for p in (out / "cache" / "models").glob("*.safetensors")
-        if file_digest(p) == record["model_sha256"]
+        if file_sha256(p) == record["model_sha256"]
     )
     _, figures = run_replay([Path(record["test_log"])], model, FAST.replay_config())
     assert record["streams"] == figures["accuracy"]
@@ -172,7 +172,7 @@ def test_a_given_model_is_used_not_trained_again(lab_logs, tmp_path) -> None:
     )
     assert (report.work.models_given, report.work.models_trained) == (1, 1)
     mine = [r for r in report.records if r["train_run"] == "evallab/seq1_cloudy1"]
-    assert {r["model_sha256"] for r in mine} == {file_digest(model)}
+    assert {r["model_sha256"] for r in mine} == {file_sha256(model)}
     assert {r["model_source"] for r in mine} == {"given"}
     other = tmp_path / "other.safetensors"
     slower = FAST.train_config("local")

@@ -7,9 +7,9 @@ from pathlib import Path
 
 from click.testing import CliRunner
 
+from streamplace.atomic import file_sha256
 from streamplace.cli import main
 from streamplace.replay import ReplayInfo, ResultsWriter
-from streamplace.replay.pipeline import file_sha256
 
 
 def write_results_log(path: Path, logs: list[Path]) -> Path:

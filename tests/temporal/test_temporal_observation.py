@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.temporal import Transitions
 from streamplace.temporal.modelfit import (
     Steps,
@@ -19,11 +20,11 @@ from streamplace.temporal.modelfit import (
     model_smooth,
     model_viterbi,
 )
+from streamplace.temporal.novelty import Novelty
 from streamplace.temporal.observation import (
     HMM,
     Discounted,
     Dwell,
-    Novelty,
     ObservationModel,
     Switching,
     model_from_parameters,
@@ -228,7 +229,7 @@ def test_a_repeated_view_adds_little_evidence():
     assert disc[-1, 1] < hmm[-1, 1]
 
 
-GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0)}
+GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0), "threshold": REJECT_THRESHOLD}
 
 
 @pytest.mark.slow
@@ -261,7 +262,7 @@ def test_fit_finds_a_model_no_worse_than_the_hmm_on_its_objective():
 
 
 def test_batch_novelty_equals_the_streaming_features():
-    from streamplace.temporal.observation import heading_change, novelty_features, novelty_of_rows
+    from streamplace.temporal.novelty import heading_change, novelty_features, novelty_of_rows
 
     rng = np.random.default_rng(1)
     tiny = rng.random((7, 24, 32)) * 255
