@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from streamplace.cli import run_render
+from streamplace.twin.request import RenderRequest
 
 
 def refuse(*args: object) -> object:
@@ -30,7 +31,8 @@ def test_force_never_replaces_a_folder_render_did_not_make(
     else:
         target.symlink_to(user)
     code = run_render(
-        tmp_path / "out", procedural=3, condition="cloudy", force=True, renderer=refuse
+        RenderRequest(tmp_path / "out", procedural=3, condition="cloudy", force=True),
+        renderer=refuse,
     )
     assert code == 2
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
