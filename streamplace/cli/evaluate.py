@@ -214,7 +214,7 @@ def run_evaluate(
 @click.option(
     "--augment",
     type=str,
-    default=FieldDefault("streamplace.classifier.augment", "AugmentConfig", "parts", joined),
+    default=FieldDefault("streamplace.classifier.configs", "AugmentConfig", "parts", joined),
     show_default=True,
     metavar="PARTS",
     help="Variation of the frames while fine-tuning, as for train",

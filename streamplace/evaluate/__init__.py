@@ -37,6 +37,8 @@ column is evaluated, on the local normalization, without baselines::
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from streamplace.evaluate.config import (
     EvaluateConfig,
     EvaluateReport,
@@ -44,9 +46,21 @@ from streamplace.evaluate.config import (
     TrainedModel,
     WorkCounts,
 )
-from streamplace.evaluate.protocol import evaluate
 from streamplace.evaluate.runs import Column, Run, find_runs, plan_columns
 from streamplace.evaluate.tables import Table, TableRow
+
+if TYPE_CHECKING:
+    from streamplace.evaluate.protocol import evaluate
+
+
+def __getattr__(name: str) -> Any:
+    """:func:`evaluate` is imported when first asked for, so that the command line's help
+    (which reads :class:`EvaluateConfig`'s defaults) does not load torch."""
+    if name == "evaluate":
+        from streamplace.evaluate.protocol import evaluate
+
+        return evaluate
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "Column",

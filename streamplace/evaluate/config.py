@@ -11,17 +11,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 from streamplace.classifier import MAX_EPOCHS
-from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.baselines import BASELINES, PIXEL_BASELINES, BaselineConfig
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, TrainConfig
 from streamplace.classifier.features import NORMALIZATIONS, Normalization
-from streamplace.classifier.finetune import FineTuneConfig
-from streamplace.classifier.fitting import TrainConfig
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.errors import ConfigError
 from streamplace.evaluate.runs import Column, Run
 from streamplace.evaluate.tables import Table
-from streamplace.evaluate.work import Features
 from streamplace.replay import ReplayConfig
 
 FEATURES: tuple[Features, ...] = ("train", "all")
@@ -135,6 +131,8 @@ class TrainedModel:
     frozen: Path | None = None
 
 
+#: which frames the DBN of a column is trained on: the training run's, or every run's
+Features = Literal["train", "all"]
 EventKind = Literal["dbn", "model", "test", "warning"]
 Source = Literal["trained", "cache", "given", "computed", ""]
 

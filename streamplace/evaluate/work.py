@@ -39,9 +39,9 @@ from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.training import train_model
 from streamplace.classifier.trainingset import TrainingSet, read_training_set
 from streamplace.errors import RecordingError
+from streamplace.evaluate.config import Features
 from streamplace.evaluate.runs import Run
 
-Features = Literal["train", "all"]
 
 #: Torch threads per unit of work: BLAS sums in an order that depends on the thread count,
 #: so one fixed count makes the model bytes the same whatever ``--jobs`` is.

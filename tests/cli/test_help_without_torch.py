@@ -9,8 +9,6 @@ import os
 import subprocess
 import sys
 
-import pytest
-
 from streamplace.cli import main
 
 PROBE = """
@@ -28,10 +26,6 @@ else:
     print("no torch")
 """
 
-#: The evaluate command's config module (streamplace.evaluate.config) still imports the
-#: torch modules of the classifier, and streamplace.evaluate.work imports torch.
-HEAVY = ("evaluate",)
-
 
 def helped(commands: list[str]) -> str:
     done = subprocess.run(
@@ -48,10 +42,21 @@ def helped(commands: list[str]) -> str:
 
 
 def test_no_commands_help_imports_torch() -> None:
-    light = sorted(name for name in main.commands if name not in HEAVY)
-    assert helped(light) == "no torch"
+    assert helped(sorted(main.commands)) == "no torch"
 
 
-@pytest.mark.xfail(strict=True, reason="streamplace.evaluate imports torch at module level")
-def test_evaluates_help_does_not_import_torch() -> None:
-    assert helped(list(HEAVY)) == "no torch"
+def test_the_probe_sees_torch_when_a_command_loads_it() -> None:
+    """The check can fail: a module that computes (the DBN) does load torch, and
+    ``sys.modules`` shows it."""
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            "import sys, streamplace.classifier.dbn; print('torch' in sys.modules)",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.stdout.strip() == "True", done.stderr
