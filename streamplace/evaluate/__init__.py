@@ -62,6 +62,7 @@ def __getattr__(name: str) -> Any:
         return evaluate
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
 __all__ = [
     "Column",
     "EvaluateConfig",

@@ -33,6 +33,7 @@ from streamplace.evaluate.cache import dbn_key, model_key, read_json, record_key
 from streamplace.evaluate.config import (
     EvaluateConfig,
     EventKind,
+    Features,
     Source,
     TrainedModel,
     WorkCounts,
@@ -42,7 +43,6 @@ from streamplace.evaluate.schedule import Scheduler
 from streamplace.evaluate.testing import TestTask, test_column
 from streamplace.evaluate.work import (
     Done,
-    Features,
     SharedDBNTask,
     TrainTask,
     baseline_settings,

@@ -23,7 +23,6 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import torch
@@ -41,7 +40,6 @@ from streamplace.classifier.trainingset import TrainingSet, read_training_set
 from streamplace.errors import RecordingError
 from streamplace.evaluate.config import Features
 from streamplace.evaluate.runs import Run
-
 
 #: Torch threads per unit of work: BLAS sums in an order that depends on the thread count,
 #: so one fixed count makes the model bytes the same whatever ``--jobs`` is.
