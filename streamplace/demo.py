@@ -29,6 +29,7 @@ from pathlib import Path
 
 import click
 
+from streamplace import outdir
 from streamplace.atomic import atomic_file, file_sha256
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.features import Normalization
@@ -57,8 +58,12 @@ class DemoConfig:
     lag: float = 1.0  # the fixed-lag smoother's lag, seconds
 
 
-#: The marker file of a work folder the demo made (:func:`streamplace.outdir.claim`).
-MARKER = ".streamplace-demo.json"
+#: The demo's name as the owner of its work folder (:mod:`streamplace.outdir`).
+OWNER = "demo"
+#: The marker file of a work folder the demo made.
+MARKER = outdir.marker_path(Path(), OWNER).name  # .streamplace-demo.json
+#: The work folder's sub-folders the demo makes (all below them is the demo's).
+FOLDERS = ("twin", "report")
 
 _ROWS = (
     ("per_frame", "per frame (no threshold)"),
@@ -161,6 +166,7 @@ def run_demo(
     with atomic_file(report_path) as stream:
         stream.write((json.dumps(doc, indent=2, sort_keys=True) + "\n").encode())
     click.echo(f"wrote {report_path}")
+    outdir.record(workdir, OWNER, outputs(workdir, config))
     click.echo(
         f"\nOpen the timeline:  rerun {workdir / 'demo.rrd'}\n"
         f"Read the report:    {report_dir / 'report.md'}"
@@ -169,7 +175,7 @@ def run_demo(
 
 
 def outputs(workdir: Path, config: DemoConfig) -> list[Path]:
-    """Everything the demo writes in ``workdir`` (a folder owns all below it)."""
+    """The files the demo writes in ``workdir`` (besides its :data:`FOLDERS`)."""
     from streamplace.cold import sequence_name
     from streamplace.twin.plans.procedural import lab_name
 
@@ -178,19 +184,18 @@ def outputs(workdir: Path, config: DemoConfig) -> list[Path]:
         workdir / f"{lab}-{sequence_name(n, c, k)}.mcap"
         for n, c, k in (config.train_run, *config.test_runs)
     ]
-    names = ["twin", "model.safetensors", "model.frozen.safetensors", ".model.key"]
-    names += ["demo.results.mcap", "demo.rrd", "report", "filters.png", "report.json"]
+    names = ["model.safetensors", "model.frozen.safetensors", ".model.key"]
+    names += ["demo.results.mcap", "demo.rrd", "filters.png", "report.json"]
     return [*(workdir / n for n in names), *logs]
 
 
 def claim_workdir(workdir: Path, config: DemoConfig, *, force: bool = False) -> None:
     """Take ``workdir`` for the demo and every file it will write there, or refuse in one
     line: a folder neither new, empty nor made by a demo (unless ``force``), and a file of
-    one of the demo's names that the demo did not write (``force`` or not)."""
-    from streamplace.outdir import claim
-
-    folder = claim(workdir, force=force, marker_name=MARKER, by="streamplace demo")
-    folder.take(*outputs(workdir, config))
+    one of the demo's names that the demo did not write or that changed since (``force`` or
+    not)."""
+    outdir.claim_folder(workdir, OWNER, force=force, what="the work folder")
+    outdir.reserve(workdir, OWNER, outputs(workdir, config), [workdir / f for f in FOLDERS])
 
 
 class _PerLog:

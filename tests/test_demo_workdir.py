@@ -42,7 +42,7 @@ def test_demo_refuses_a_folder_it_did_not_make(tmp_path: Path, capsys, no_render
     before = snapshot(tmp_path)
     code = guarded(lambda: run_demo(tmp_path, progress=False))
     assert code == 2
-    one_line(capsys, str(tmp_path), "was not made by streamplace demo", "--force")
+    one_line(capsys, str(tmp_path), "holds files demo did not write (notes.txt)", "--force")
     assert snapshot(tmp_path) == before and not (tmp_path / MARKER).exists()
 
 
@@ -62,7 +62,7 @@ def test_demo_never_replaces_a_file_of_its_names_force_or_not(
     before = snapshot(tmp_path)
     code = guarded(lambda: run_demo(tmp_path, DemoConfig(), progress=False, force=True))
     assert code == 2
-    one_line(capsys, f"{user}: was not written by streamplace demo", "left as it is")
+    one_line(capsys, f"{user}: not written by demo", "never replaced")
     assert snapshot(tmp_path) == before and not (tmp_path / MARKER).exists()
 
 
@@ -83,5 +83,6 @@ def test_demo_takes_a_new_folder_and_its_own_again(
     for _ in range(2):
         with pytest.raises(StopError):
             run_demo(work, progress=False)
-    files = json.loads((work / MARKER).read_text())["files"]
-    assert {"twin", "demo.rrd", "report", "twin3-seq1_cloudy1.mcap"} <= set(files)
+    doc = json.loads((work / MARKER).read_text())
+    assert {"twin", "report"} <= set(doc["folders"])
+    assert {"demo.rrd", "twin3-seq1_cloudy1.mcap"} <= set(doc["pending"])

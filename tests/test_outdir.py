@@ -1,71 +1,112 @@
-"""Folders a command owns (streamplace.outdir): taken when new, empty or marked as the
-command's (or with force), and no file in them the command did not write is ever taken."""
+"""The report folder's ownership (streamplace.outdir): its marker and what was written."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import pytest
 
+import streamplace.outdir as outdir
 from streamplace.errors import UsageError
-from streamplace.outdir import claim
-
-BY = "streamplace test"
 
 
-def test_a_new_folder_is_made_and_marked_at_the_first_take(tmp_path: Path) -> None:
-    folder = tmp_path / "a" / "b"
-    owned = claim(folder, marker_name=".mark", by=BY)
-    assert folder.is_dir() and not (folder / ".mark").exists()
-    owned.take(folder / "x.txt", folder / "sub")
-    doc = json.loads((folder / ".mark").read_text())
-    assert doc["by"] == BY and doc["files"] == ["sub", "x.txt"]
-    assert owned.owned(folder / "x.txt") and owned.owned(folder / "sub" / "deep" / "y")
-    assert not owned.owned(folder / "other.txt")
-    again = claim(folder, marker_name=".mark", by=BY)  # made by us: taken again, no force
-    assert again.owned(folder / "x.txt")
-    (folder / "x.txt").write_text("ours")
-    again.take(folder / "x.txt")  # ours: may be written again
+def test_a_new_or_empty_folder_is_claimed_and_marked_at_the_first_reserve(tmp_path) -> None:
+    new = tmp_path / "a" / "b"
+    outdir.claim_folder(new, "tool")
+    assert new.is_dir() and not outdir.marker_path(new, "tool").exists()
+    outdir.reserve(new, "tool", files=[new / "x.txt"])
+    assert outdir.marker_path(new, "tool").is_file()
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    outdir.claim_folder(empty, "tool")
+    outdir.reserve(empty, "tool")
+    outdir.claim_folder(empty, "tool")  # its own folder again
+    assert [p.name for p in empty.iterdir()] == [".streamplace-tool.json"]
 
 
-def test_a_folder_with_files_of_someone_else_is_refused(tmp_path: Path) -> None:
+def test_a_refused_reserve_leaves_no_marker(tmp_path) -> None:
     (tmp_path / "mine.txt").write_bytes(b"user")
-    with pytest.raises(UsageError, match="is not empty and was not made by streamplace test"):
-        claim(tmp_path, marker_name=".mark", by=BY)
-    owned = claim(tmp_path, force=True, marker_name=".mark", by=BY)
-    owned.take(tmp_path / "new.txt")
-    with pytest.raises(UsageError, match="mine.txt: was not written by streamplace test"):
-        owned.take(tmp_path / "other.txt", tmp_path / "mine.txt")
-    assert not owned.owned(tmp_path / "other.txt")  # nothing of a refused take is recorded
-    assert (tmp_path / "mine.txt").read_bytes() == b"user"
+    outdir.claim_folder(tmp_path, "tool", force=True)
+    with pytest.raises(UsageError, match="mine.txt: not written by tool"):
+        outdir.reserve(tmp_path, "tool", files=[tmp_path / "new.txt", tmp_path / "mine.txt"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.txt"]
 
 
-@pytest.mark.parametrize(
-    ("marker", "message"),
-    [
-        ("{not json", "damaged marker file"),
-        (json.dumps({"format": "streamplace-folder", "by": "another", "files": []}), "not a"),
-        (json.dumps({"format": "streamplace-folder", "by": BY, "files": [1]}), "not a"),
-    ],
-)
-def test_a_marker_of_another_or_damaged_is_refused(
-    tmp_path: Path, marker: str, message: str
-) -> None:
-    (tmp_path / ".mark").write_text(marker)
-    with pytest.raises(UsageError, match=message):
-        claim(tmp_path, force=True, marker_name=".mark", by=BY)
+def test_a_folder_of_other_files_needs_force_and_they_stay_not_ours(tmp_path) -> None:
+    (tmp_path / "x.txt").write_bytes(b"x")
+    with pytest.raises(UsageError, match="holds files tool did not write"):
+        outdir.claim_folder(tmp_path, "tool")
+    assert not outdir.marker_path(tmp_path, "tool").exists()
+    outdir.claim_folder(tmp_path, "tool", force=True)
+    assert not outdir.is_ours(tmp_path, "tool", tmp_path / "x.txt")
+    with pytest.raises(UsageError, match="x.txt: not written by tool"):
+        outdir.reserve(tmp_path, "tool", files=[tmp_path / "x.txt"])
+    assert (tmp_path / "x.txt").read_bytes() == b"x"
 
 
-def test_a_file_or_a_link_is_not_a_folder_to_claim(tmp_path: Path) -> None:
-    (tmp_path / "file").write_text("x")
-    with pytest.raises(UsageError, match="cannot make the work folder: is not a folder"):
-        claim(tmp_path / "file", marker_name=".mark", by=BY)
-    (tmp_path / "d").mkdir()
-    (tmp_path / "d" / ".mark").symlink_to(tmp_path / "file")
-    with pytest.raises(UsageError, match="is not a marker file"):
-        claim(tmp_path / "d", force=True, marker_name=".mark", by=BY)
-    owned = claim(tmp_path / "e", marker_name=".mark", by=BY)
-    (tmp_path / "e" / "link").symlink_to(tmp_path / "file")
-    with pytest.raises(UsageError, match="link: was not written"):
-        owned.take(tmp_path / "e" / "link")
+def test_another_owners_marker_does_not_make_the_folder_ours(tmp_path) -> None:
+    outdir.claim_folder(tmp_path, "demo")
+    outdir.reserve(tmp_path, "demo")
+    with pytest.raises(UsageError, match="holds files tool did not write"):
+        outdir.claim_folder(tmp_path, "tool")
+
+
+def test_what_was_written_is_ours_until_it_changes(tmp_path) -> None:
+    outdir.claim_folder(tmp_path, "tool")
+    out = tmp_path / "out.txt"
+    outdir.reserve(tmp_path, "tool", files=[out], folders=[tmp_path / "cache"])
+    assert outdir.is_ours(tmp_path, "tool", out)  # being written
+    out.write_bytes(b"ours")
+    outdir.record(tmp_path, "tool", [out])
+    assert outdir.is_ours(tmp_path, "tool", out)
+    assert outdir.is_ours(tmp_path, "tool", tmp_path / "cache" / "deep" / "entry.json")
+    out.write_bytes(b"edited by a person")
+    assert not outdir.is_ours(tmp_path, "tool", out)
+    assert not outdir.is_ours(tmp_path, "tool", tmp_path.parent / "elsewhere.txt")
+
+
+def test_reserved_and_not_written_is_no_longer_ours(tmp_path) -> None:
+    outdir.claim_folder(tmp_path, "tool")
+    late = tmp_path / "late.png"
+    outdir.reserve(tmp_path, "tool", files=[late])
+    outdir.record(tmp_path, "tool", [])
+    late.write_bytes(b"a person's")
+    assert not outdir.is_ours(tmp_path, "tool", late)
+
+
+def test_a_removed_file_is_forgotten(tmp_path) -> None:
+    outdir.claim_folder(tmp_path, "tool")
+    out = tmp_path / "old.png"
+    outdir.reserve(tmp_path, "tool", files=[out])
+    out.write_bytes(b"ours")
+    outdir.record(tmp_path, "tool", [out])
+    out.unlink()
+    outdir.record(tmp_path, "tool", [], removed=[out])
+    out.write_bytes(b"ours")  # the same bytes, put there by someone else
+    assert not outdir.is_ours(tmp_path, "tool", out)
+
+
+def test_a_damaged_marker_makes_nothing_ours(tmp_path) -> None:
+    outdir.claim_folder(tmp_path, "tool")
+    out = tmp_path / "out.txt"
+    outdir.reserve(tmp_path, "tool", files=[out])
+    out.write_bytes(b"ours")
+    outdir.record(tmp_path, "tool", [out])
+    outdir.marker_path(tmp_path, "tool").write_text('{"owner": "tool", "files": 3}')
+    assert not outdir.is_ours(tmp_path, "tool", out)
+    with pytest.raises(UsageError, match="holds files tool did not write"):
+        outdir.claim_folder(tmp_path, "tool")
+
+
+def test_an_output_folder_reaching_an_input_through_a_symlink_is_refused(tmp_path) -> None:
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(logs, target_is_directory=True)
+    with pytest.raises(UsageError, match=r"link: the output folder is also an input \(.*logs\)"):
+        outdir.refuse_inputs(link, [logs])
+    outdir.refuse_inputs(tmp_path / "other", [logs])
+
+
+def test_a_file_is_not_a_folder(tmp_path) -> None:
+    (tmp_path / "f").write_bytes(b"")
+    with pytest.raises(UsageError, match="f: not a folder"):
+        outdir.claim_folder(tmp_path / "f", "tool")

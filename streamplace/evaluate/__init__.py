@@ -13,7 +13,7 @@
   measured on them;
 - :mod:`.report` writes the report files: :mod:`.markdown` (``report.md``),
   :mod:`.figures` (which PNGs) and :mod:`.plots` (how each is drawn);
-- :mod:`.outdir`: the report folder is evaluate's own (a marker listing what it wrote):
+- :mod:`streamplace.outdir`: the report folder is evaluate's own (a marker listing what it wrote):
   nothing evaluate did not write is replaced or deleted;
 - :mod:`.check`: a regression clip's replay against its golden (``streamplace check``).
 

@@ -27,7 +27,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-import streamplace.evaluate.outdir as outdir
+import streamplace.outdir as outdir
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError, UsageError
@@ -157,7 +157,7 @@ def claim_report_dir(
     """Refuse a report folder that is one of the inputs (the logs, their folders, the
     given models), or one that holds files evaluate did not write (unless ``force``), or
     whose report files or cache exist and are not evaluate's (``force`` or not); then
-    mark it as evaluate's (:mod:`.outdir`)."""
+    mark it as evaluate's (:mod:`streamplace.outdir`)."""
     models = [Path(p) for t in trained for p in (t.model, t.frozen) if p is not None]
     outdir.refuse_inputs(report_dir, [*logs, *models], "report folder")
     outdir.claim_folder(report_dir, OWNER, force=force, what="the report here")

@@ -8,7 +8,7 @@
 
 The three report files are written from one table, so they agree cell for cell.
 
-The folder is evaluate's own (:mod:`.outdir`, owner :data:`OWNER`): its marker
+The folder is evaluate's own (:mod:`streamplace.outdir`, owner :data:`OWNER`): its marker
 lists what evaluate wrote there. :func:`report_files` names the files before any work, so a
 file of the same name that evaluate did not write is refused first; a figure of an earlier
 call that this one does not draw is removed only when evaluate wrote it.
@@ -24,7 +24,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import streamplace.evaluate.outdir as outdir
+import streamplace.outdir as outdir
 from streamplace.atomic import atomic_file
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.comparisons import comparisons

@@ -14,5 +14,5 @@ def test_demo_workdir_that_is_a_file(tmp_path: Path) -> None:
     afile.write_text("x")
     result = CliRunner().invoke(main, ["demo", "--workdir", str(afile)])
     assert result.exit_code == 2
-    assert "cannot make the work folder" in result.output
+    assert f"{afile}: not a folder" in result.output
     assert result.exception is None or isinstance(result.exception, SystemExit)
