@@ -11,6 +11,21 @@ in the official layout ``cold-<lab>/part_<a|b>/seq<N>_<cond><K>/`` or flattened 
 radians, map frame). COLD has no fixed frame rate: frames come about 0.2 s apart, with
 gaps of minutes, so every frame carries its own capture time.
 
+What the reader refuses (a :class:`~streamplace.errors.DatasetError` naming the file, and
+the line where there is one), because COLD never holds it:
+
+- a sequence number or a run number of 0, or written with a leading zero: COLD counts
+  both from 1 (``seq1_cloudy1``);
+- labels without a part (``CR`` rather than ``CR-A``) outside Ljubljana: Saarbrücken and
+  Freiburg are recorded in parts A and B, and every label names its part; only Ljubljana's
+  have none. The part comes from the ``part_<a|b>`` folder, or from the labels when the
+  folder level is absent (the flattened layout);
+- in ``places.lst``: two frames at one capture time (one camera takes one image at a time),
+  an image listed twice, times that go backwards; CRLF line ends are read as LF;
+- ``odom_scans`` that is not a folder, ``odom.tdf`` that is not a file or holds no
+  readings, and readings whose times go backwards. A sequence without ``odom.tdf`` has no
+  odometry.
+
 The reader yields :class:`ColdFrame` records lazily; it reads no image bytes itself.
 The twin (:mod:`streamplace.twin`) writes the same layout with :func:`format_image_name`,
 :func:`format_places_line` and :func:`format_odom_line`.
@@ -55,6 +70,8 @@ PARTS: tuple[str, ...] = ("A", "B")
 #: this keeps them inside a signed one too).
 MAX_STAMP_NS = 2**63 - 1
 LABS: tuple[str, ...] = ("saarbruecken", "freiburg", "ljubljana")
+#: The one COLD lab whose labels have no part.
+_PARTLESS_LAB = "ljubljana"
 
 _NUM = r"-?\d+(?:\.\d*)?"
 _IMAGE_RE = re.compile(
@@ -189,6 +206,7 @@ class ColdFrame:
     pose: Pose  #: localization pose from the image name, map frame
     label: PlaceLabel  #: ground-truth room
     image_path: Path  #: std_cam/<name>; may be absent when images are missing
+    line: int = 0  #: the line of places.lst it is on, from 1 (0: not read from a file)
 
     @property
     def image_name(self) -> str:
@@ -253,16 +271,25 @@ class ColdSequence:
         for frame in iter_places(self.places_path, self.image_dir):
             if frame.label.part != part:
                 raise DatasetError(
-                    f"{self.places_path}: frame {frame.index} ({frame.image_name}) is labelled "
+                    f"{where(self.places_path, frame.line)}: frame {frame.index} "
+                    f"({frame.image_name}) is labelled "
                     f"{frame.label.text}, but the sequence is "
                     + (f"part {part}" if part else "without parts")
                 )
             yield frame
 
     def has_odometry(self) -> bool:
-        return self.odom_path.is_file()
+        """Whether the sequence has an ``odom.tdf`` (or an ``odom_scans`` that is not a
+        folder): then :meth:`odometry` reads it, or says what is wrong with it."""
+        folder = self.odom_path.parent
+        if folder.exists() and not folder.is_dir():
+            return True
+        return self.odom_path.exists() or self.odom_path.is_symlink()
 
     def odometry(self) -> Iterator[OdomSample]:
+        folder = self.odom_path.parent
+        if folder.exists() and not folder.is_dir():
+            raise DatasetError(f"{folder}: a file, not the folder of odom.tdf")
         return read_odometry(self.odom_path)
 
     def labels(self) -> list[str]:
@@ -290,6 +317,12 @@ def open_sequence(path: Path | str) -> ColdSequence:
         raise DatasetError(
             f"{path}: folder name {resolved.name!r} is not a COLD sequence (seq<N>_<cond><K>)"
         )
+    for digits, what in ((m["num"], "sequence number"), (m["k"], "run number")):
+        if int(digits) == 0 or digits.startswith("0"):
+            raise DatasetError(
+                f"{path}: folder name {resolved.name!r} has {what} {digits}; COLD counts "
+                "sequences and runs from 1, without leading zeros (seq1_cloudy1)"
+            )
     places = resolved / "localization" / "places.lst"
     if not places.is_file():
         raise DatasetError(f"{path}: no localization/places.lst in this sequence folder")
@@ -309,7 +342,14 @@ def open_sequence(path: Path | str) -> ColdSequence:
     lab = lab.removeprefix("cold-").lower()
     if not _is_utf8(lab):
         raise DatasetError(f"{path}: lab folder name {lab!r} is not valid UTF-8; rename the folder")
-    labelled = _part_from_labels(places)
+    first = _first_frame(places)
+    labelled = first.label.part if first is not None else ""
+    if first is not None and not labelled and not part and lab != _PARTLESS_LAB:
+        raise DatasetError(
+            f"{where(places, first.line)}: label {first.label.text} has no part; COLD's "
+            f"{lab} labels name theirs ({first.label.room}-A or {first.label.room}-B), "
+            f"only {_PARTLESS_LAB}'s have none"
+        )
     if part and labelled != part:
         raise DatasetError(
             f"{path}: the folder is {parent.name} but places.lst labels say "
@@ -337,18 +377,19 @@ def _is_utf8(text: str) -> bool:
     return True
 
 
-def _part_from_labels(places: Path) -> str:
-    """The part letter of the first label (``CR-A`` → ``A``); ``""`` when labels have none."""
+def _first_frame(places: Path) -> ColdFrame | None:
+    """The first frame of ``places.lst`` (its label gives the part: ``CR-A`` → ``A``)."""
     for frame in iter_places(places, places.parent):
-        return frame.label.part
-    return ""
+        return frame
+    return None
 
 
 def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
     """Parse ``places.lst`` lazily into :class:`ColdFrame` records.
 
     Every malformed line is a :class:`DatasetError` naming ``file:line``; so are times that
-    go backwards (COLD lists frames in time order) and an image listed twice.
+    go backwards (COLD lists frames in time order), two frames at one time and an image
+    listed twice.
     """
     try:
         handle = places.open("rb")
@@ -359,6 +400,7 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
         index = 0
         lineno = 0
         first_line: dict[str, int] = {}  # image name -> line it was first listed on
+        last_line = 0  # the line of the frame at last_ns
         while True:
             try:
                 data = handle.readline()
@@ -396,18 +438,29 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
                     f"{where(places, lineno)}: time goes backwards "
                     f"({name} comes after a later frame)"
                 )
-            last_ns = image.stamp_ns
-            yield ColdFrame(index, image.stamp_ns, image.pose, label, image_dir / name)
+            if image.stamp_ns == last_ns:
+                raise DatasetError(
+                    f"{where(places, lineno)}: {name} has the capture time of the frame on "
+                    f"line {last_line}; one camera takes one image at a time"
+                )
+            last_ns, last_line = image.stamp_ns, lineno
+            yield ColdFrame(index, image.stamp_ns, image.pose, label, image_dir / name, lineno)
             index += 1
 
 
 def read_odometry(path: Path) -> Iterator[OdomSample]:
-    """Parse ``odom_scans/odom.tdf`` lazily; malformed lines raise :class:`DatasetError`."""
+    """Parse ``odom_scans/odom.tdf`` lazily. A :class:`DatasetError` names the file (and the
+    line) when it is a folder, holds no readings, has a malformed line, or its times go
+    backwards. Equal times are accepted: they keep the merge with the frames in order, and
+    no real ``odom.tdf`` is at hand to show that COLD never has them."""
+    if path.is_dir():
+        raise DatasetError(f"{path}: a folder, not an odometry file")
     try:
         handle = path.open("rb")
     except OSError as exc:
         raise DatasetError(f"{path}: cannot open odometry file: {exc.strerror}") from None
     with handle:
+        last_ns, last_line = -1, 0
         for lineno, raw_bytes in enumerate(handle, start=1):
             try:
                 raw = raw_bytes.decode("utf-8")
@@ -435,7 +488,15 @@ def read_odometry(path: Path) -> Iterator[OdomSample]:
             stamp_ns = sec * 1_000_000_000 + usec * 1_000
             if not 0 <= stamp_ns <= MAX_STAMP_NS:
                 raise DatasetError(f"{where(path, lineno)}: odometry time {sec} s is out of range")
+            if stamp_ns < last_ns:
+                raise DatasetError(
+                    f"{where(path, lineno)}: odometry time goes backwards ({sec}.{usec:06d} s "
+                    f"comes after the reading on line {last_line})"
+                )
+            last_ns, last_line = stamp_ns, lineno
             yield OdomSample(stamp_ns, pose)
+        if last_line == 0:
+            raise DatasetError(f"{path}: no odometry readings in the file")
 
 
 def _integer(text: str) -> int:

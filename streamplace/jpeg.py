@@ -12,7 +12,18 @@ or a log and frame).
   not);
 - :func:`decode_gray`: the luma plane at 1/``scale`` (1, 2, 4 or 8), strictly;
 - :func:`decode_rgb`: the full colour image, strictly;
-- :func:`jpeg_size`: width and height from the frame header, without decoding.
+- :func:`jpeg_size`: width and height from the frame header, without decoding;
+- :func:`check_frame_size`: raise unless the image is big enough to be a camera frame.
+
+Frame sizes. COLD's camera gives 640x480 (Ullah et al. 2007), but the classifier sees
+only the 32x24 tiny image, the area average of the frame (thesis §5.2). So:
+
+- a frame smaller than 32x24 on either side is refused: its tiny image would be made by
+  enlarging it, pixels the camera never saw, and no COLD camera writes such a frame;
+- any frame at least 32x24 is accepted without a word, whatever its size or shape: its
+  tiny image is a true area average, a lower-resolution camera (or the 64x48 frames the
+  tests build) gives a usable one, and a note on every such frame or sequence would say
+  nothing a person can act on. The twin renders COLD's 640x480.
 """
 
 from __future__ import annotations
@@ -24,6 +35,9 @@ import simplejpeg
 from numpy.typing import NDArray
 
 from streamplace.errors import DatasetError
+
+#: The smallest frame accepted: the classifier's tiny image (thesis §5.2, 32x24).
+MIN_FRAME_WIDTH, MIN_FRAME_HEIGHT = 32, 24
 
 #: The scale-downs libjpeg decodes in the DCT domain.
 SCALES: tuple[int, ...] = (1, 2, 4, 8)
@@ -49,6 +63,20 @@ def check_jpeg(data: bytes, source: Path | str) -> None:
     """
     size = _checked_size(data, source)
     _decode(data, source, "GRAY", _reduced(size, 8))
+
+
+def check_frame_size(data: bytes, source: Path | str) -> tuple[int, int]:
+    """The (width, height) of the JPEG ``data``; :class:`DatasetError` naming ``source``
+    when its headers are malformed or it is smaller than :data:`MIN_FRAME_WIDTH` x
+    :data:`MIN_FRAME_HEIGHT` (see the module's notes on frame sizes)."""
+    width, height = _checked_size(data, source)
+    if width < MIN_FRAME_WIDTH or height < MIN_FRAME_HEIGHT:
+        raise DatasetError(
+            f"{_shown(source)}: image is {width}x{height}, smaller than the "
+            f"{MIN_FRAME_WIDTH}x{MIN_FRAME_HEIGHT} tiny image: not a camera frame "
+            "(COLD's are 640x480)"
+        )
+    return width, height
 
 
 def decode_gray(data: bytes, source: Path | str, *, scale: int = 1) -> NDArray[np.uint8]:

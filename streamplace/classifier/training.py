@@ -13,6 +13,7 @@ the command line turns those into lines and exit codes.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,8 +26,13 @@ from streamplace.classifier.filtergrid import draw_filter_grid
 from streamplace.classifier.fitting import TrainConfig, fit_calibrated
 from streamplace.classifier.model import Calibration, TrainingInfo
 from streamplace.classifier.modelfile import load_model, save_model
-from streamplace.classifier.trainingset import TrainingSet, expand_logs, read_training_set
-from streamplace.errors import ConfigError, RecordingError, UsageError
+from streamplace.classifier.trainingset import (
+    TrainingSet,
+    expand_logs,
+    rare_rooms,
+    read_training_set,
+)
+from streamplace.errors import ConfigError, RecordingError, StreamplaceWarning, UsageError
 
 
 @dataclass(frozen=True)
@@ -85,6 +91,14 @@ def train_model(
         )
     if data.pixels.shape[0] < 2:
         raise RecordingError(f"{where}: only one labelled frame; need at least two")
+    for room, count in rare_rooms(data):
+        warnings.warn(
+            StreamplaceWarning(
+                f"{where}: room {room} has only {count} labelled frame; it becomes a class "
+                "all the same, learnt from that one view"
+            ),
+            stacklevel=2,
+        )
     if on_read is not None:
         on_read(data, paths)
     fitted = fit_calibrated(data, config, progress=progress)

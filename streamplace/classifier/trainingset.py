@@ -3,13 +3,29 @@
 Frames are streamed (:func:`streamplace.logs.iter_frames`) and each JPEG is
 decoded straight into its tiny image (thesis §3.2): memory grows with the 768 floats per
 frame, never with the JPEGs.
+
+What a log must hold to be trained on (a :class:`~streamplace.errors.RecordingError`
+naming the log, and the frame where there is one, otherwise):
+
+- frames of one lab, unless rooms of the same name are merged (the CR of one lab is not
+  the CR of another);
+- when its metadata states a label set (``pack`` writes the labels of its frames), exactly
+  the labels of its frames: a frame labelled outside the set, or a label of the set that
+  no frame has, means the log was altered or made by another tool, and either its labels
+  or its set is wrong;
+- frames at least 32x24, the tiny image itself (:mod:`streamplace.jpeg`'s frame sizes).
+
+:func:`rare_rooms` finds the rooms that would become a class on a single frame; training
+warns of them (one frame is one view of a room, not a room).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,8 +35,9 @@ from tqdm import tqdm
 
 from streamplace.atomic import same_file
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
-from streamplace.errors import RecordingError, StreamplaceWarning
-from streamplace.logs import frames_stated, iter_frames, read_metadata
+from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
+from streamplace.jpeg import check_frame_size
+from streamplace.logs import LOG_METADATA, frames_stated, iter_frames, read_metadata
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,6 +122,8 @@ def read_training_set(
     labs: dict[str, Path] = {}  # lab -> the first log holding it
     for path in unique_logs(logs):
         metadata = read_metadata(path)  # one scan of the file, for the frames and the count
+        stated = _label_set(path, metadata)
+        seen: set[str] = set()
         bar = tqdm(
             iter_frames(path, metadata),
             total=frames_stated(metadata),
@@ -117,6 +136,12 @@ def read_training_set(
             if frame.label is None:
                 skipped += 1
                 continue
+            if stated is not None and frame.label.text not in stated:
+                raise RecordingError(
+                    f"{path}: frame {frame.index} is labelled {frame.label.text}, which the "
+                    f"log's label set {sorted(stated)} does not hold"
+                )
+            seen.add(frame.label.text)
             lab = frame.sequence.split("/", 1)[0]
             if lab not in labs:
                 labs[lab] = path
@@ -128,12 +153,22 @@ def read_training_set(
                         "time, or pass --merge-labs to merge rooms of the same name"
                     )
             source = f"{path} frame {frame.index}"
+            try:
+                check_frame_size(frame.jpeg, source)
+            except DatasetError as exc:
+                raise RecordingError(str(exc)) from None
             rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
             rooms.append(frame.label.room)
             sequences.append(frame.sequence)
             times.append(frame.log_time_ns)
             odometry.append(
                 (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
+            )
+        unseen = sorted(stated - seen) if stated is not None else []
+        if unseen:
+            raise RecordingError(
+                f"{path}: the log's label set holds {unseen[0]}, but no frame is labelled "
+                f"{unseen[0]} (labels of its frames: {sorted(seen)})"
             )
     return TrainingSet(
         rows.array(),
@@ -143,3 +178,24 @@ def read_training_set(
         np.array(times, dtype=np.int64),
         np.array(odometry, dtype=np.float64).reshape(-1, 2),
     )
+
+
+def _label_set(path: Path, metadata: Sequence[tuple[str, Mapping[str, str]]]) -> set[str] | None:
+    """The label set a log's metadata states (None when it states none)."""
+    for name, doc in metadata:
+        if name != LOG_METADATA or "label_set" not in doc:
+            continue
+        try:
+            labels = json.loads(doc["label_set"])
+        except ValueError:
+            labels = None
+        if not isinstance(labels, list) or not all(isinstance(x, str) for x in labels):
+            raise RecordingError(f"{path}: the log's label set is not a list of labels")
+        return set(labels)
+    return None
+
+
+def rare_rooms(data: TrainingSet) -> list[tuple[str, int]]:
+    """The rooms of ``data`` with a single labelled frame, with that count, by name."""
+    counts = Counter(data.rooms)
+    return sorted((room, n) for room, n in counts.items() if n == 1)

@@ -1,4 +1,12 @@
-"""Pack COLD sequence folders (real or twin) into one MCAP log."""
+"""Pack COLD sequence folders (real or twin) into one MCAP log.
+
+Every input is checked before a byte is written where it can be (the folders, places.lst,
+odom.tdf), and as it is read otherwise (each JPEG); on any error the output is left as it
+was. What a sequence folder must hold is :mod:`streamplace.cold`'s contract, what a frame
+must be :mod:`streamplace.jpeg`'s (a complete JPEG, at least the 32x24 tiny image). A
+sequence folder given twice, or two folders of one lab and sequence name, are refused:
+their frames would be one sequence's twice over.
+"""
 
 from __future__ import annotations
 
@@ -12,8 +20,8 @@ from tqdm import tqdm
 
 from streamplace.atomic import same_file
 from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
-from streamplace.errors import DatasetError, UsageError
-from streamplace.jpeg import check_jpeg
+from streamplace.errors import DatasetError, UsageError, where
+from streamplace.jpeg import check_frame_size, check_jpeg
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 #: A sequence folder rendered by the twin carries this file (see streamplace.twin.sequence).
@@ -94,9 +102,16 @@ def pack(
     if not seq_dirs:
         raise UsageError("no sequence folders given")
     sequences = [open_sequence(p) for p in seq_dirs]  # fail early, before any output
+    _check_distinct(sequences)
     _check_not_inside(Path(output), sequences)
     inputs = [p for s in sequences for p in (s.places_path, s.odom_path)]
     totals = [sum(1 for _ in clip.select(s.frames())) for s in sequences]
+    for seq in sequences:
+        if next(seq.frames(), None) is None:
+            raise DatasetError(f"{seq.places_path}: lists no frames")
+        if seq.has_odometry():
+            for _ in seq.odometry():  # every line checked before any output
+                pass
     skipped = 0
     with (
         create_log(output, force=force, inputs=inputs) as writer,
@@ -113,6 +128,9 @@ def pack(
                         continue
                     jpeg = frame.read_jpeg()
                     check_jpeg(jpeg, frame.image_path)
+                    check_frame_size(
+                        jpeg, f"{frame.image_path} ({where(seq.places_path, frame.line)})"
+                    )
                     yield FrameRecord(
                         frame.stamp_ns, jpeg, frame.pose, frame.label, frame.image_name
                     )
@@ -143,6 +161,22 @@ def _floorplan(seq: ColdSequence) -> str | None:
         raise DatasetError(f"{marker}: not a twin marker file ({type(exc).__name__})") from None
     plan = doc.get("floorplan") if isinstance(doc, dict) else None
     return json.dumps(plan, separators=(",", ":"), sort_keys=True) if plan is not None else None
+
+
+def _check_distinct(sequences: Sequence[ColdSequence]) -> None:
+    """Refuse a sequence folder given twice (by any path), and two folders that are one
+    sequence by name (a copy): the log knows a sequence by its lab and name."""
+    for k, seq in enumerate(sequences):
+        for earlier in sequences[:k]:
+            if same_file(seq.info.path, earlier.info.path):
+                raise UsageError(
+                    f"{seq.info.path}: the same sequence folder as {earlier.info.path}, given twice"
+                )
+            if (seq.info.lab, seq.info.name) == (earlier.info.lab, earlier.info.name):
+                raise UsageError(
+                    f"{seq.info.path}: sequence {seq.info.lab}/{seq.info.name} again (also "
+                    f"{earlier.info.path}); a log holds each sequence once"
+                )
 
 
 def _check_not_inside(output: Path, sequences: Sequence[ColdSequence]) -> None:
