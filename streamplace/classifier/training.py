@@ -91,11 +91,11 @@ def train_model(
         )
     if data.pixels.shape[0] < 2:
         raise RecordingError(f"{where}: only one labelled frame; need at least two")
-    for room, count in rare_rooms(data):
+    for room, log in rare_rooms(data):
         warnings.warn(
             StreamplaceWarning(
-                f"{where}: room {room} has only {count} labelled frame; it becomes a class "
-                "all the same, learnt from that one view"
+                f"{log or where}: room {room} has a single labelled frame; it becomes a "
+                "class all the same, learnt from that one view"
             ),
             stacklevel=2,
         )

@@ -52,6 +52,8 @@ class TrainingSet:
     times_ns: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     #: the wheel odometry (x, y) at each row, NaN where the log has none
     odometry: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    #: the log each row was read from (empty for a set not read from logs)
+    logs: tuple[Path, ...] = ()
 
 
 def expand_logs(paths: Sequence[Path]) -> list[Path]:
@@ -118,6 +120,7 @@ def read_training_set(
     sequences: list[str] = []
     times: list[int] = []
     odometry: list[tuple[float, float]] = []
+    sources: list[Path] = []
     skipped = 0
     labs: dict[str, Path] = {}  # lab -> the first log holding it
     for path in unique_logs(logs):
@@ -160,6 +163,7 @@ def read_training_set(
             rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
             rooms.append(frame.label.room)
             sequences.append(frame.sequence)
+            sources.append(path)
             times.append(frame.log_time_ns)
             odometry.append(
                 (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
@@ -177,6 +181,7 @@ def read_training_set(
         skipped,
         np.array(times, dtype=np.int64),
         np.array(odometry, dtype=np.float64).reshape(-1, 2),
+        tuple(sources),
     )
 
 
@@ -195,7 +200,11 @@ def _label_set(path: Path, metadata: Sequence[tuple[str, Mapping[str, str]]]) ->
     return None
 
 
-def rare_rooms(data: TrainingSet) -> list[tuple[str, int]]:
-    """The rooms of ``data`` with a single labelled frame, with that count, by name."""
+def rare_rooms(data: TrainingSet) -> list[tuple[str, Path | None]]:
+    """The rooms of ``data`` with a single labelled frame, by name, each with the log that
+    frame was read from (None when ``data`` does not say)."""
     counts = Counter(data.rooms)
-    return sorted((room, n) for room, n in counts.items() if n == 1)
+    logs = data.logs if len(data.logs) == len(data.rooms) else (None,) * len(data.rooms)
+    return sorted(
+        (room, log) for room, log in zip(data.rooms, logs, strict=True) if counts[room] == 1
+    )

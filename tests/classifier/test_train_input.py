@@ -142,7 +142,6 @@ def test_frames_smaller_than_the_tiny_image_are_refused(tmp_path: Path) -> None:
 # ---------------------------------------------------------------------- a room, a frame
 
 
-@pytest.mark.slow
 def test_a_room_of_one_frame_is_said_once(tmp_path: Path) -> None:
     """Defect: a room with a single labelled frame became a class without a word."""
     log = log_of(tmp_path, ("CR-A",) * 11 + ("PA-A",))
@@ -150,13 +149,31 @@ def test_a_room_of_one_frame_is_said_once(tmp_path: Path) -> None:
     assert result.exit_code == 0, result.output
     notes = [line for line in result.stderr.splitlines() if line.startswith("streamplace:")]
     assert notes == [
-        f"streamplace: note: {log}: room PA has only 1 labelled frame; it becomes a class "
+        f"streamplace: note: {log}: room PA has a single labelled frame; it becomes a class "
         "all the same, learnt from that one view"
     ]
     assert load_model(model).labels == ("CR", "PA")
 
 
-@pytest.mark.slow
+def test_the_note_names_the_log_that_holds_the_frame(tmp_path: Path) -> None:
+    first = write_sequence(
+        tmp_path / "freiburg" / "seq1_cloudy1", synthetic_rows(8, labels=("CR-A", "TL-A"))
+    )
+    rows = synthetic_rows(8, t0_ns=T0 + 10**12, labels=("CR-A",) * 7 + ("PA-A",))
+    second = write_sequence(tmp_path / "freiburg" / "seq2_cloudy1", rows)
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    pack([first], a, progress=False)
+    pack([second], b, progress=False)
+    model = tmp_path / "m.safetensors"
+    result = CliRunner().invoke(main, ["train", str(a), str(b), "-o", str(model), *TINY])
+    assert result.exit_code == 0, result.output
+    notes = [line for line in result.stderr.splitlines() if line.startswith("streamplace:")]
+    assert notes == [
+        f"streamplace: note: {b}: room PA has a single labelled frame; it becomes a class "
+        "all the same, learnt from that one view"
+    ]
+
+
 def test_rooms_of_two_frames_and_more_are_not_noted(tmp_path: Path) -> None:
     log = log_of(tmp_path, ("CR-A",) * 10 + ("PA-A",) * 2)
     result, _ = train(tmp_path, log)

@@ -16,7 +16,6 @@ from click.testing import CliRunner
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 from streamplace.cli import main
 from streamplace.cold import Pose, format_odom_line, open_sequence
-from streamplace.jpeg import MIN_FRAME_HEIGHT, MIN_FRAME_WIDTH
 from streamplace.logs import iter_frames, read_metadata
 
 T0 = 1_150_000_123_456_789_000
@@ -74,6 +73,22 @@ def test_labels_without_a_part_are_refused_outside_ljubljana(tmp_path: Path) -> 
     )
     meta = dict(read_metadata(packs(tmp_path, [ljubljana])))
     assert meta["streamplace.sequence"]["part"] == ""
+    # a lab COLD does not have may label without parts, as long as it does so throughout
+    own = write_sequence(
+        tmp_path / "mylab" / "seq1_cloudy1", synthetic_rows(6, labels=("CR", "PA"))
+    )
+    meta = dict(read_metadata(packs(tmp_path, [own])))
+    assert meta["streamplace.sequence"]["part"] == ""
+
+
+def test_labels_with_a_part_are_refused_in_ljubljana(tmp_path: Path) -> None:
+    """Defect: Ljubljana, which COLD records without parts, packed as part A."""
+    seq = write_sequence(tmp_path / "ljubljana" / "seq1_cloudy1", synthetic_rows(6))
+    refused(tmp_path, [seq], 1, "places.lst:1:", "label CR-A has a part", "ljubljana has no parts")
+    official = write_sequence(
+        tmp_path / "cold-ljubljana" / "part_a" / "seq1_cloudy1", synthetic_rows(6)
+    )
+    refused(tmp_path, [official], 1, "label CR-A in folder part_a", "ljubljana has no parts")
 
 
 def test_a_label_without_a_part_later_in_a_part_sequence_names_its_line(tmp_path: Path) -> None:
@@ -161,6 +176,8 @@ def test_sequence_and_run_numbers_count_from_one(tmp_path: Path, name: str, frag
 
 
 def test_the_smallest_frame_is_the_tiny_image() -> None:
+    from streamplace.jpeg import MIN_FRAME_HEIGHT, MIN_FRAME_WIDTH
+
     assert (MIN_FRAME_WIDTH, MIN_FRAME_HEIGHT) == (TINY_WIDTH, TINY_HEIGHT)
 
 
