@@ -11,6 +11,7 @@ import click
 
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.features import NORMALIZATIONS
+from streamplace.cli.options import FilePath
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -184,12 +185,12 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
 
 
 @click.command("train")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.argument("logs", nargs=-1, required=True, type=FilePath())
 @click.option(
     "-o",
     "--output",
     required=True,
-    type=click.Path(path_type=Path),
+    type=FilePath(),
     help="The model file to write (safetensors).",
 )
 @click.option(
@@ -285,6 +286,14 @@ def train_command(
     observation: str,
 ) -> None:
     """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
+    cpus = _usable_cpus()
+    if threads is not None and threads > cpus:
+        click.echo(
+            f"streamplace: note: --threads {threads} is more than the {cpus} CPU(s) this "
+            f"process may use; training runs slower than with --threads {cpus} (the count "
+            "is kept: the model's bytes depend on it)",
+            err=True,
+        )
     setup_torch(threads)
     sys.exit(
         run_train(
@@ -306,11 +315,19 @@ def train_command(
     )
 
 
+def _usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask, where the system has one)."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 @click.command("filters")
-@click.argument("model", type=click.Path(path_type=Path))
-@click.option(
-    "-o", "--output", required=True, type=click.Path(path_type=Path), help="The PNG to write."
-)
+@click.argument("model", type=FilePath())
+@click.option("-o", "--output", required=True, type=FilePath(), help="The PNG to write.")
 @click.option(
     "--scale",
     type=click.IntRange(1, 64),

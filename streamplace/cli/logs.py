@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from streamplace.cli.options import FilePath
 from streamplace.console import guarded
 
 
@@ -68,10 +69,8 @@ def run_pack(
 
 
 @click.command("pack")
-@click.argument("seq_dirs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option(
-    "-o", "--output", required=True, type=click.Path(path_type=Path), help="The MCAP log to write."
-)
+@click.argument("seq_dirs", nargs=-1, required=True, type=FilePath())
+@click.option("-o", "--output", required=True, type=FilePath(), help="The MCAP log to write.")
 @click.option(
     "--start",
     type=_SECONDS,
@@ -124,7 +123,7 @@ def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
 
 
 @click.command("info")
-@click.argument("log", type=click.Path(path_type=Path))
+@click.argument("log", type=FilePath())
 @click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
 @click.option("--recover", is_flag=True, help="Read what a truncated or damaged log still holds.")
 def info_command(log: Path, as_json: bool, recover: bool) -> None:

@@ -1,11 +1,13 @@
-"""Two kinds of click option shared by the commands.
+"""Three kinds of click option shared by the commands.
 
 - :class:`OutputOption`: ``-o/--output``, every command's primary output, with the older
   long spellings still accepted but left out of the help;
 - :class:`FieldDefault`: an option's default read from a config dataclass's field, so the
   default has one home. The dataclass's module is imported only when the default is needed
   (parsing the command, or its ``--help``), never when the command line is imported: the
-  config modules import torch, which the other commands must not pay for.
+  config modules import torch, which the other commands must not pay for;
+- :class:`FilePath`: a path argument or option that refuses the empty string (which
+  :class:`pathlib.Path` would read as ``.``, the current folder).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import click
@@ -93,3 +96,17 @@ class FieldDefault:
 def joined(values: Sequence[object]) -> str:
     """A tuple default as the command line writes it: ``(300, 100)`` -> ``"300,100"``."""
     return ",".join(str(v) for v in values)
+
+
+class FilePath(click.Path):
+    """``click.Path(path_type=Path)`` that refuses ``""``: ``Path("")`` is ``.``, so an
+    empty argument (an unset shell variable, ``"$LOG"``) would silently mean the current
+    folder: ``train ""`` trained on every log in it, ``pack ""`` named the folder ``.``."""
+
+    def __init__(self) -> None:
+        super().__init__(path_type=Path)
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> Any:
+        if isinstance(value, str) and value == "":
+            self.fail("an empty path ('') names no file or folder", param, ctx)
+        return super().convert(value, param, ctx)
