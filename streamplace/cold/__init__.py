@@ -51,6 +51,7 @@ from streamplace.cold.names import (
     CATEGORIES,
     CONDITIONS,
     LABS,
+    MAX_LINE_BYTES,
     MAX_STAMP_NS,
     PARTS,
     SEQUENCE_RE,
@@ -72,6 +73,7 @@ __all__ = [
     "CONDITIONS",
     "LABS",
     "MAX_IMAGE_BYTES",
+    "MAX_LINE_BYTES",
     "MAX_STAMP_NS",
     "PARTED_LABS",
     "PARTS",
@@ -346,12 +348,17 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
         last_line = 0  # the line of the frame at last_ns
         while True:
             try:
-                data = handle.readline()
+                data = handle.readline(MAX_LINE_BYTES + 1)
             except OSError as exc:
                 raise DatasetError(f"{places}: cannot read label file: {exc.strerror}") from None
             if not data:
                 break
             lineno += 1
+            if len(data) > MAX_LINE_BYTES and not data.endswith(b"\n"):
+                raise DatasetError(
+                    f"{where(places, lineno)}: line longer than {MAX_LINE_BYTES} bytes; not a "
+                    "places.lst line ('<image name> <room label>')"
+                )
             try:  # line by line, so that the error names the line the bad byte is on
                 raw = data.decode("utf-8")
             except UnicodeDecodeError:

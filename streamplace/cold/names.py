@@ -51,6 +51,9 @@ _LABEL_RE = re.compile(
     + "|".join(sorted((re.escape(c) for c in CATEGORIES), key=len, reverse=True))
     + r")(?P<inst>\d*)(?:-(?P<part>[A-Z]))?$"
 )
+#: The longest line read from ``places.lst`` or ``odom.tdf``: COLD's are under 100 bytes, so
+#: a longer one is not a line of these files (and is not read whole, nor quoted whole).
+MAX_LINE_BYTES = 4096
 #: A sequence folder's name, ``seq<N>_<cond><K>`` (e.g. ``seq2_night1``).
 SEQUENCE_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
 #: The file that marks a sequence folder as rendered by the COLD twin.

@@ -127,3 +127,31 @@ def test_an_odometry_file_that_is_a_pipe_or_a_device_is_refused(tmp_path: Path, 
     refused(
         tmp_path, seq, "odom_scans/odom.tdf: not a regular file (a device or a pipe)", isolated=True
     )
+
+
+def test_a_places_line_longer_than_any_line_of_cold_is_refused(tmp_path: Path) -> None:
+    """Defect: a places.lst of one 1 MB line was read whole and quoted whole, a 1 MB
+    message."""
+    seq, _ = sequence(tmp_path)
+    (seq / "localization" / "places.lst").write_bytes(b"x" * 2**20 + b" CR-A\n")
+    line = refused(tmp_path, seq, "places.lst:1: line longer than 4096 bytes")
+    assert len(line) < 400
+
+
+def test_an_odometry_line_longer_than_any_record_is_refused(tmp_path: Path) -> None:
+    seq, _ = sequence(tmp_path)
+    (seq / "odom_scans").mkdir()
+    (seq / "odom_scans" / "odom.tdf").write_bytes(b"# CURE\n" + b"1 " * 2**19 + b"\n")
+    line = refused(tmp_path, seq, "odom.tdf:2: line longer than 4096 bytes")
+    assert len(line) < 400
+
+
+def test_lines_up_to_the_limit_are_read(tmp_path: Path) -> None:
+    """A comment of 4096 bytes in odom.tdf (and its newline) is a line like any other."""
+    seq, _ = sequence(tmp_path)
+    (seq / "odom_scans").mkdir()
+    reading = "ODOMETRY 0 0 1150000123 456789 3 0 0 0.0 0.0 0 0.0\n"
+    (seq / "odom_scans" / "odom.tdf").write_text("#" * 4096 + "\n" + reading)
+    out = tmp_path / "ok.mcap"
+    result = CliRunner().invoke(main, ["pack", str(seq), "-o", str(out)])
+    assert result.exit_code == 0, result.output
