@@ -13,7 +13,9 @@ naming the log, and the frame where there is one, otherwise):
   the labels of its frames: a frame labelled outside the set, or a label of the set that
   no frame has, means the log was altered or made by another tool, and either its labels
   or its set is wrong;
-- frames at least 32x24, the tiny image itself (:mod:`streamplace.jpeg`'s frame sizes).
+- frames at least 32x24, the tiny image itself (:mod:`streamplace.jpeg`'s frame sizes);
+- each frame once: a frame of the same sequence and capture time as one already read (a
+  copy of a log, a log packed twice over) would count twice.
 
 :func:`rare_rooms` finds the rooms that would become a class on a single frame; training
 warns of them (one frame is one view of a room, not a room).
@@ -123,6 +125,7 @@ def read_training_set(
     sources: list[Path] = []
     skipped = 0
     labs: dict[str, Path] = {}  # lab -> the first log holding it
+    read: dict[tuple[str, int], tuple[Path, int]] = {}  # (sequence, time) -> (log, frame)
     for path in unique_logs(logs):
         metadata = read_metadata(path)  # one scan of the file, for the frames and the count
         stated = _label_set(path, metadata)
@@ -155,6 +158,16 @@ def read_training_set(
                         "rooms of different labs are different classes: train one lab at a "
                         "time, or pass --merge-labs to merge rooms of the same name"
                     )
+            key = (frame.sequence, frame.log_time_ns)
+            if key in read:
+                log, index = read[key]
+                raise RecordingError(
+                    f"{path}: frame {frame.index} ({frame.sequence} at {frame.log_time_ns} ns) "
+                    f"was read already, as frame {index} of "
+                    + ("this log" if log == path else f"{log} (is one log a copy of the other?)")
+                    + "; a frame trained on twice weighs double"
+                )
+            read[key] = (path, frame.index)
             source = f"{path} frame {frame.index}"
             try:
                 check_frame_size(frame.jpeg, source)

@@ -18,7 +18,7 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.cli import main
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import LOG_METADATA, FrameRecord, SequenceMeta, create_log
-from streamplace.logs.pack import pack
+from streamplace.logs.pack import Clip, pack
 
 T0 = 1_150_000_123_456_789_000
 TINY = ["--layers", "8", "--epochs", "1", "--fine-tune-epochs", "1", "--quiet"]
@@ -179,3 +179,37 @@ def test_rooms_of_two_frames_and_more_are_not_noted(tmp_path: Path) -> None:
     result, _ = train(tmp_path, log)
     assert result.exit_code == 0, result.output
     assert "note:" not in result.stderr
+
+
+# ------------------------------------------------------------------- the hostile pass
+
+
+def test_a_copy_of_a_log_is_refused(tmp_path: Path) -> None:
+    """Defect: a copy of a log (another file, so not "the same log given twice") was
+    trained on twice over, every frame weighing double, without a word."""
+    log = log_of(tmp_path, ("CR-A", "PA-A"))
+    copy = tmp_path / "copy.mcap"
+    copy.write_bytes(log.read_bytes())
+    model = tmp_path / "m.safetensors"
+    model.write_bytes(KEEP)
+    args = ["train", str(log), str(copy), "-o", str(model), "--force", *TINY]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 1, result.output
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert lines == [
+        f"streamplace: {copy}: frame 0 (freiburg/seq1_cloudy1 at {T0} ns) was read already, "
+        f"as frame 0 of {log} (is one log a copy of the other?); a frame trained on twice "
+        "weighs double"
+    ]
+    assert model.read_bytes() == KEEP
+
+
+def test_two_clips_of_one_sequence_train_together(tmp_path: Path) -> None:
+    seq = write_sequence(tmp_path / "freiburg" / "seq1_cloudy1", synthetic_rows(12))
+    first, second = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    pack([seq], first, clip=Clip(end=2.0), progress=False)
+    pack([seq], second, clip=Clip(start=2.0), progress=False)
+    model = tmp_path / "m.safetensors"
+    result = CliRunner().invoke(main, ["train", str(first), str(second), "-o", str(model), *TINY])
+    assert result.exit_code == 0, result.output
+    assert "read 12 labelled frames" in result.output
