@@ -101,7 +101,7 @@ __all__ = [
 #: Ljubljana's labels have none, and a lab COLD does not have may do either.
 PARTED_LABS: tuple[str, ...] = ("saarbruecken", "freiburg")
 
-_PART_RE = re.compile(r"^part_(?P<part>[a-z])$")
+_PART_RE = re.compile(r"^part_(?P<part>[a-z])\Z", re.ASCII)
 #: The largest image file read as a frame: COLD's 640x480 JPEGs are about 40 KB, and even
 #: an uncompressed frame is under 1 MB; a larger file is not one (and is not read whole).
 MAX_IMAGE_BYTES = 64 * 2**20

@@ -41,21 +41,25 @@ PARTS: tuple[str, ...] = ("A", "B")
 MAX_STAMP_NS = 2**63 - 1
 LABS: tuple[str, ...] = ("saarbruecken", "freiburg", "ljubljana")
 
+# Every pattern is ASCII (\d is 0-9 only, not every script's digits, which int() reads) and
+# ends at \Z (a "$" also matches before a final newline, as in a folder name "seq1_cloudy1\n").
 _NUM = r"-?\d+(?:\.\d*)?"
 _IMAGE_RE = re.compile(
-    rf"^t(?P<sec>\d+)\.(?P<usec>\d{{1,6}})_x(?P<x>{_NUM})_y(?P<y>{_NUM})_a(?P<a>{_NUM})\.jpe?g$"
+    rf"^t(?P<sec>\d+)\.(?P<usec>\d{{1,6}})_x(?P<x>{_NUM})_y(?P<y>{_NUM})_a(?P<a>{_NUM})\.jpe?g\Z",
+    re.ASCII,
 )
 # Longest codes first so that "1PO" wins over a shorter prefix.
 _LABEL_RE = re.compile(
     r"^(?P<cat>"
     + "|".join(sorted((re.escape(c) for c in CATEGORIES), key=len, reverse=True))
-    + r")(?P<inst>\d*)(?:-(?P<part>[A-Z]))?$"
+    + r")(?P<inst>\d*)(?:-(?P<part>[A-Z]))?\Z",
+    re.ASCII,
 )
 #: The longest line read from ``places.lst`` or ``odom.tdf``: COLD's are under 100 bytes, so
 #: a longer one is not a line of these files (and is not read whole, nor quoted whole).
 MAX_LINE_BYTES = 4096
 #: A sequence folder's name, ``seq<N>_<cond><K>`` (e.g. ``seq2_night1``).
-SEQUENCE_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)$")
+SEQUENCE_RE = re.compile(r"^seq(?P<num>\d+)_(?P<cond>cloudy|night|sunny)(?P<k>\d+)\Z", re.ASCII)
 #: The file that marks a sequence folder as rendered by the COLD twin.
 TWIN_MARKER = "twin.json"
 

@@ -247,3 +247,33 @@ def test_crlf_line_ends_pack_as_lf(tmp_path: Path) -> None:
     places.write_bytes(places.read_bytes().replace(b"\n", b"\r\n"))
     frames = list(iter_frames(packs(tmp_path, [seq])))
     assert [(f.image_name, f.label.text if f.label else "") for f in frames] == rows
+
+
+@pytest.mark.parametrize(
+    ("row", "fragment"),
+    [
+        (
+            ("t\u0661\u0661\u0665\u0660.5_x0.0_y0.0_a0.0.jpeg", "CR-A"),
+            "is not a COLD image name",
+        ),
+        (("t1150000200.5_x0.0_y0.0_a0.0.jpeg", "CR\u0661-A"), "is not a COLD room label"),
+    ],
+)
+def test_digits_of_other_scripts_are_not_cold_numbers(
+    tmp_path: Path, row: tuple[str, str], fragment: str
+) -> None:
+    """Defect: Arabic-Indic digits (which int() reads) made a capture time or a room
+    instance: t + U+0661 U+0661 U+0665 U+0660 + .5 packed as t1150.5, and CR + U+0661 + -A
+    as a room of its own."""
+    rows = [*synthetic_rows(4), row]
+    seq = write_sequence(tmp_path / "freiburg" / "seq1_cloudy1", rows, images=False)
+    (seq / "std_cam").mkdir()
+    refused(tmp_path, [seq], 1, "places.lst:5:", fragment)
+
+
+@pytest.mark.parametrize("name", ["seq\u0661_cloudy1", "seq1_cloudy1\n"])
+def test_a_sequence_folder_name_is_ascii_and_ends_where_it_seems(tmp_path: Path, name: str) -> None:
+    """Defect: seq + U+0661 + _cloudy1 was sequence 1, and a folder named "seq1_cloudy1" and
+    a newline was a sequence of that name (the newline went into the log)."""
+    seq = write_sequence(tmp_path / "freiburg" / name, synthetic_rows(4))
+    refused(tmp_path, [seq], 1, "is not a COLD sequence (seq<N>_<cond><K>)")
