@@ -87,17 +87,21 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
     """Counts, times and labels. A frame counts when its image and pose were read, and, in a
     recovery from a labelled log, its label too: a recovery may find only part of a frame."""
     counts: Counter[tuple[str, str]] = Counter()
-    parts: dict[int, set[str]] = {}  # the frame topics read of each frame: no image bytes kept
-    image_ns: dict[int, int] = {}
-    label_data: dict[int, bytes] = {}
+    # A frame is the messages of one sequence number at one log time, as the reader joins
+    # them (a log made elsewhere may number every message 0: its frames are still its own).
+    # Per frame only its topics, image time and label bytes are kept, no image bytes.
+    parts: dict[tuple[int, int], set[str]] = {}
+    image_ns: dict[tuple[int, int], int] = {}
+    label_data: dict[tuple[int, int], bytes] = {}
     for msg in messages:
         counts[(msg.topic, msg.schema)] += 1
         if msg.topic in FRAME_TOPICS:
-            parts.setdefault(msg.sequence, set()).add(msg.topic)
+            key = (msg.sequence, msg.log_time_ns)
+            parts.setdefault(key, set()).add(msg.topic)
             if msg.topic == IMAGE_TOPIC:
-                image_ns[msg.sequence] = msg.log_time_ns
+                image_ns[key] = msg.log_time_ns
             elif msg.topic == LABEL_TOPIC:
-                label_data[msg.sequence] = msg.data
+                label_data[key] = msg.data
     # A complete log may hold unlabelled frames; in a recovered one, a labelled log's frame
     # without its label most likely lost it with a damaged chunk.
     labelled = not complete and any(topic == LABEL_TOPIC for topic, _ in counts)
@@ -105,17 +109,17 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
     labels: Counter[str] = Counter()
     times: list[int] = []
     partial = 0
-    for sequence, topics in parts.items():
+    for key, topics in parts.items():
         if not needed <= topics:
             partial += 1
             continue
-        times.append(image_ns[sequence])
+        times.append(image_ns[key])
         if LABEL_TOPIC in topics:
             try:
-                labels[decode_label(label_data[sequence])[0].text] += 1
+                labels[decode_label(label_data[key])[0].text] += 1
             except (ValueError, KeyError, TypeError, RecursionError):
                 raise RecordingError(
-                    f"{path}: label message {sequence} on {LABEL_TOPIC} does not decode"
+                    f"{path}: label message {key[0]} on {LABEL_TOPIC} does not decode"
                 ) from None
     stamps = np.sort(np.asarray(times, dtype=np.int64))
     gaps: list[Gap] = []
