@@ -36,7 +36,7 @@ CACHE_FORMAT = 1
 #: the readers, the classifier, the filter, the replay and the protocol itself. The report
 #: writer and the plots are not among them: changing them only rewrites the report.
 _RESULT_CODE = (
-    "cold.py",
+    "cold",
     "logs",
     "classifier",
     "temporal",
