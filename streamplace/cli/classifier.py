@@ -11,7 +11,8 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
-from streamplace.classifier.features import NORMALIZATIONS
+from streamplace.classifier.features import NORMALIZATIONS, TINY_PIXELS
+from streamplace.cli.options import FilePath
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -49,6 +50,11 @@ class _Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from c
 #: The command-line defaults, spelled from DBNConfig's own (thesis §5.2.2: 768-256-128,
 #: 300 and 100 epochs).
 _DEFAULT_LAYERS = "256,128"
+#: The most weights a stack may have (its RBMs' matrices, the tiny image's 768 pixels up):
+#: 1 GiB of float32. Each layer's size is bounded by ``--layers``' own range, but not their
+#: count or product: "16384,16384,16384" asked for 3 GiB of weights, and training's copies
+#: (gradients, momentum, the fine-tuned stack) took the machine's memory.
+MAX_WEIGHTS = 2**28
 _DEFAULT_EPOCHS = "300,100"
 
 
@@ -99,6 +105,13 @@ def run_train(
         if len(counts) != len(sizes):
             raise UsageError(
                 f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
+            )
+        weights = sum(a * b for a, b in zip((TINY_PIXELS, *sizes), sizes, strict=False))
+        if weights > MAX_WEIGHTS:
+            raise UsageError(
+                f"--layers {','.join(map(str, sizes))}: {weights:,} weights, more than the "
+                f"{MAX_WEIGHTS:,} a stack may have (1 GiB of float32; training holds several "
+                "times that); the thesis's 256,128 has 229,376"
             )
         dbn = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
         try:
@@ -187,12 +200,12 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
 
 
 @click.command("train")
-@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.argument("logs", nargs=-1, required=True, type=FilePath())
 @click.option(
     "-o",
     "--output",
     required=True,
-    type=click.Path(path_type=Path),
+    type=FilePath(),
     help="The model file to write (safetensors).",
 )
 @click.option(
@@ -292,6 +305,14 @@ def train_command(
     observation: str,
 ) -> None:
     """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
+    cpus = _usable_cpus()
+    if threads is not None and threads > cpus:
+        click.echo(
+            f"streamplace: note: --threads {threads} is more than the {cpus} CPU(s) this "
+            f"process may use; training runs slower than with --threads {cpus} (the count "
+            "is kept: the model's bytes depend on it)",
+            err=True,
+        )
     setup_torch(threads)
     sys.exit(
         run_train(
@@ -313,11 +334,19 @@ def train_command(
     )
 
 
+def _usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity mask, where the system has one)."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
 @click.command("filters")
-@click.argument("model", type=click.Path(path_type=Path))
-@click.option(
-    "-o", "--output", required=True, type=click.Path(path_type=Path), help="The PNG to write."
-)
+@click.argument("model", type=FilePath())
+@click.option("-o", "--output", required=True, type=FilePath(), help="The PNG to write.")
 @click.option(
     "--scale",
     type=click.IntRange(1, 64),
