@@ -64,6 +64,7 @@ from streamplace.cold.names import (
     parse_image_name,
     path_kind,
     sequence_name,
+    text_lines,
 )
 from streamplace.cold.odometry import OdomSample, format_odom_line, read_odometry
 from streamplace.errors import DatasetError, where
@@ -343,26 +344,11 @@ def iter_places(places: Path, image_dir: Path) -> Iterator[ColdFrame]:
     with handle:
         last_ns = -1
         index = 0
-        lineno = 0
         first_line: dict[str, int] = {}  # image name -> line it was first listed on
         last_line = 0  # the line of the frame at last_ns
-        while True:
-            try:
-                data = handle.readline(MAX_LINE_BYTES + 1)
-            except OSError as exc:
-                raise DatasetError(f"{places}: cannot read label file: {exc.strerror}") from None
-            if not data:
-                break
-            lineno += 1
-            if len(data) > MAX_LINE_BYTES and not data.endswith(b"\n"):
-                raise DatasetError(
-                    f"{where(places, lineno)}: line longer than {MAX_LINE_BYTES} bytes; not a "
-                    "places.lst line ('<image name> <room label>')"
-                )
-            try:  # line by line, so that the error names the line the bad byte is on
-                raw = data.decode("utf-8")
-            except UnicodeDecodeError:
-                raise DatasetError(f"{where(places, lineno)}: not UTF-8 text") from None
+        for lineno, raw in text_lines(
+            handle, places, "label file", "a places.lst line ('<image name> <room label>')"
+        ):
             line = raw.rstrip("\r\n")
             if not line.strip():
                 continue

@@ -13,7 +13,11 @@ from __future__ import annotations
 
 import math
 import re
-from typing import NamedTuple
+from collections.abc import Iterator
+from pathlib import Path
+from typing import BinaryIO, NamedTuple
+
+from streamplace.errors import DatasetError, where
 
 #: Room category codes of COLD, with their names.
 CATEGORIES: dict[str, str] = {
@@ -148,3 +152,28 @@ def format_image_name(stamp_ns: int, pose: Pose, decimals: int = 6) -> str:
 def format_places_line(image_name: str, label: str) -> str:
     """One line of ``places.lst`` (without the newline)."""
     return f"{image_name} {label}"
+
+
+def text_lines(handle: BinaryIO, path: Path, kind: str, record: str) -> Iterator[tuple[int, str]]:
+    """The lines of ``path``, a COLD text file (a ``kind``: label or odometry file) open in
+    ``handle``, numbered from 1 and decoded as UTF-8. Read one at a time, so that an error
+    names the line: one that cannot be read, is not UTF-8 or is longer than
+    :data:`MAX_LINE_BYTES` (not ``record``: no line of COLD is) is a DatasetError."""
+    lineno = 0
+    while True:
+        try:
+            data = handle.readline(MAX_LINE_BYTES + 1)
+        except OSError as exc:
+            raise DatasetError(f"{path}: cannot read {kind}: {exc.strerror}") from None
+        if not data:
+            return
+        lineno += 1
+        if len(data) > MAX_LINE_BYTES and not data.endswith(b"\n"):
+            raise DatasetError(
+                f"{where(path, lineno)}: line longer than {MAX_LINE_BYTES} bytes; not {record}"
+            )
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            raise DatasetError(f"{where(path, lineno)}: not UTF-8 text") from None
+        yield lineno, text

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from streamplace.cold.names import MAX_LINE_BYTES, MAX_STAMP_NS, Pose
+from streamplace.cold.names import MAX_STAMP_NS, Pose, text_lines
 from streamplace.errors import DatasetError, where
 
 # odom.tdf (CURE TimestampedData text): whitespace-separated fields; counting from 0,
@@ -55,24 +55,7 @@ def read_odometry(path: Path) -> Iterator[OdomSample]:
         raise DatasetError(f"{path}: cannot open odometry file: {exc.strerror}") from None
     with handle:
         last_ns, last_line = -1, 0
-        lineno = 0
-        while True:
-            try:
-                raw_bytes = handle.readline(MAX_LINE_BYTES + 1)
-            except OSError as exc:
-                raise DatasetError(f"{path}: cannot read odometry file: {exc.strerror}") from None
-            if not raw_bytes:
-                break
-            lineno += 1
-            if len(raw_bytes) > MAX_LINE_BYTES and not raw_bytes.endswith(b"\n"):
-                raise DatasetError(
-                    f"{where(path, lineno)}: line longer than {MAX_LINE_BYTES} bytes; not an "
-                    "odometry record"
-                )
-            try:
-                raw = raw_bytes.decode("utf-8")
-            except UnicodeDecodeError:
-                raise DatasetError(f"{where(path, lineno)}: not UTF-8 text") from None
+        for lineno, raw in text_lines(handle, path, "odometry file", "an odometry record"):
             fields = raw.split()
             if not fields or fields[0].startswith("#"):
                 continue
