@@ -62,20 +62,26 @@ def check_format(path: Path, metadata: Metadata) -> None:
             f"{path}: a results log (replay --out), not a recording; "
             "replay and check read the logs that pack writes, view reads results logs"
         )
-    text = records.get(LOG_METADATA, {}).get("format_version")
+    check_version(path, records.get(LOG_METADATA, {}).get("format_version"), "log", FORMAT_VERSION)
+
+
+def check_version(path: Path, text: str | None, what: str, newest: int) -> None:
+    """A :class:`RecordingError` unless ``text``, the ``what`` format version ``path``
+    states (None: it states none, as the first files did), is a number from 1 to
+    ``newest``; the message gives the file's own version."""
     if text is None:
         return
     try:
         version = int(text)
     except ValueError:
-        raise RecordingError(f"{path}: log format version {text!r} is not a number") from None
-    if version > FORMAT_VERSION:
+        raise RecordingError(f"{path}: {what} format version {text!r} is not a number") from None
+    if version > newest:
         raise RecordingError(
-            f"{path}: log format version {version} is newer than this streamplace reads "
-            f"(up to {FORMAT_VERSION}); upgrade streamplace"
+            f"{path}: {what} format version {version} is newer than this streamplace reads "
+            f"(up to {newest}); upgrade streamplace"
         )
     if version < 1:
-        raise RecordingError(f"{path}: log format version {version} is not a valid version")
+        raise RecordingError(f"{path}: {what} format version {version} is not a valid version")
 
 
 def in_order(path: Path, messages: Iterator[RawMessage]) -> Iterator[RawMessage]:

@@ -27,6 +27,7 @@ from streamplace.atomic import file_sha256
 from streamplace.errors import RecordingError
 from streamplace.logs import read_metadata
 from streamplace.replay.frames import ReplayInfo
+from streamplace.replay.inputs import check_version
 from streamplace.replay.results import (
     RESULTS_METADATA,
     RESULTS_VERSION,
@@ -58,7 +59,7 @@ def read_results_info(path: Path) -> ResultsLog:
     doc = meta.get(RESULTS_METADATA)
     if doc is None:
         raise RecordingError(f"{path}: not a results log (no {RESULTS_METADATA} metadata)")
-    _check_version(path, doc.get("format_version"))
+    check_version(path, doc.get("format_version"), "results", RESULTS_VERSION)
 
     def damaged(what: str) -> RecordingError:
         return RecordingError(f"{path}: damaged {RESULTS_METADATA} metadata ({what})")
@@ -99,22 +100,6 @@ def read_results_info(path: Path) -> ResultsLog:
         log_sha256=tuple(digests),
     )
     return ResultsLog(Path(path), info, summary)
-
-
-def _check_version(path: Path, text: str | None) -> None:
-    if text is None:
-        return  # the first results logs stated none
-    try:
-        version = int(text)
-    except ValueError:
-        raise RecordingError(f"{path}: results format version {text!r} is not a number") from None
-    if version > RESULTS_VERSION:
-        raise RecordingError(
-            f"{path}: results format version {version} is newer than this streamplace reads "
-            f"(up to {RESULTS_VERSION}); upgrade streamplace"
-        )
-    if version < 1:
-        raise RecordingError(f"{path}: results format version {version} is not a valid version")
 
 
 def _strings(value: object) -> bool:
