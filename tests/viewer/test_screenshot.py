@@ -16,7 +16,8 @@ from processes import alive
 TOOL = Path(__file__).resolve().parents[2] / "tools" / "screenshot.py"
 
 #: A Vulkan driver (Mesa's lavapipe is one) is all the headless viewer needs.
-VULKAN = any(Path(d).glob("*.json") for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"))
+#: Mesa's (or any) Vulkan driver is installed: an ICD file in one of the loader's folders.
+VULKAN = any(any(Path(d).glob("*.json")) for d in ("/usr/share/vulkan/icd.d", "/etc/vulkan/icd.d"))
 
 
 def run_tool(
