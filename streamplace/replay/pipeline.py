@@ -125,15 +125,15 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
 
     ``learned`` takes the transitions, room prior, temperature and prior exponent stored by
     ``train``; ``stay`` a uniform stay probability with the stored prior (uniform for a
-    model file without calibration, of format version 1: then T = 1 and b = 1). An explicit
+    model without calibration, as format version 1 files are: then T = 1 and b = 1). An explicit
     temperature or prior exponent wins.
     """
     n = len(model.labels)
     cal = model.calibration
     if config.transitions == "learned" and cal is None:
         raise UsageError(
-            "the model file has no learned transitions (format version 1); "
-            "retrain it, or pass --transitions stay"
+            "the model file holds no learned transitions (no calibration: a file of format "
+            "version 1, or a model trained without it); retrain it, or pass --transitions stay"
         )
     step_metres = cal.step_metres if cal is not None and config.odometry else None
     if config.transitions == "learned":
