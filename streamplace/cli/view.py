@@ -57,7 +57,7 @@ def run_view(
 def view_command(
     inputs: tuple[Path, ...], rrd: Path | None, spawn: bool, connect: str | None, force: bool
 ) -> None:
-    """Build the Rerun timeline of a replay from RESULTS.mcap (replay --out), without
+    """Build the Rerun timeline of a replay from RESULTS.mcap (replay -o), without
     running the model again. Its input logs are found where the replay read them, or
     beside the results; or give them first: view LOG.mcap... RESULTS.mcap."""
     sys.exit(run_view(inputs, rrd=rrd, spawn=spawn, connect=connect, force=force))

@@ -4,7 +4,7 @@
   link) is refused before any frame: its frames would be counted twice in every figure.
 - **Logs it can read.** A log whose ``streamplace.log`` record states a format version
   newer than :data:`~streamplace.logs.FORMAT_VERSION` is refused, naming the file's
-  version and the newest this streamplace reads; a results log (``replay --out``) given as
+  version and the newest this streamplace reads; a results log (``replay -o``) given as
   a recording is refused as a results log.
 - **Time order, as pack keeps it.** Frames are replayed in time order, and a log's frame
   numbers (the MCAP ``sequence`` of its image messages) must run in the same order: a
@@ -59,7 +59,7 @@ def check_format(path: Path, metadata: Metadata) -> None:
     records = dict(metadata)
     if RESULTS_METADATA in records and LOG_METADATA not in records:
         raise RecordingError(
-            f"{path}: a results log (replay --out), not a recording; "
+            f"{path}: a results log (replay -o), not a recording; "
             "replay and check read the logs that pack writes, view reads results logs"
         )
     check_version(path, records.get(LOG_METADATA, {}).get("format_version"), "log", FORMAT_VERSION)

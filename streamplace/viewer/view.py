@@ -57,7 +57,7 @@ def split_inputs(inputs: Sequence[Path]) -> tuple[Path, list[Path]]:
     results = [p for p in inputs if is_results(Path(p))]
     if len(results) != 1:
         raise UsageError(
-            "give one results log (from replay --out), optionally after its input logs; "
+            "give one results log (from replay -o), optionally after its input logs; "
             f"found {len(results)} results logs among {[str(p) for p in inputs]}"
         )
     logs = [Path(p) for p in inputs if Path(p) != results[0]]

@@ -158,7 +158,7 @@ def test_a_results_log_given_as_the_clip_is_called_a_results_log(
     run_replay([log], model, out=results)
     assert run_check(results, model, golden) == 1
     assert one_line(capsys.readouterr().err) == (
-        f"streamplace: {results}: a results log (replay --out), not a recording; "
+        f"streamplace: {results}: a results log (replay -o), not a recording; "
         "replay and check read the logs that pack writes, view reads results logs"
     )
 

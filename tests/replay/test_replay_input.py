@@ -274,7 +274,7 @@ def test_a_results_log_given_as_the_recording_is_called_a_results_log(
     code, _, err = run(capsys, [results], model)
     assert code == 1
     assert one_line(err) == (
-        f"streamplace: {results}: a results log (replay --out), not a recording; "
+        f"streamplace: {results}: a results log (replay -o), not a recording; "
         "replay and check read the logs that pack writes, view reads results logs"
     )
 

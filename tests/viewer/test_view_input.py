@@ -220,6 +220,6 @@ def test_results_that_name_a_results_log_as_their_input_say_so(
     bad = rewrite(results, tmp_path / "results.mcap", metadata=names_results)
     assert run_view([bad], rrd=tmp_path / "x.rrd") == 1
     assert one_line(capsys) == (
-        f"streamplace: {other}: a results log (replay --out), not a recording; "
+        f"streamplace: {other}: a results log (replay -o), not a recording; "
         "replay and check read the logs that pack writes, view reads results logs"
     )
