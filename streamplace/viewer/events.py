@@ -8,6 +8,7 @@ its first frame, so the line sits where the run starts.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -112,7 +113,7 @@ class EventTracker:
             if run.count == 1
             else f"frames {run.first.frame}-{run.last.frame} ({run.count} frames)"
         )
-        conf = f"{run.high:.2f}" if run.count == 1 else f"{run.low:.2f}-{run.high:.2f}"
+        conf = _down(run.high) if run.count == 1 else f"{_down(run.low)}-{_down(run.high)}"
         return [
             Event(
                 run.first.frame,
@@ -121,3 +122,9 @@ class EventTracker:
                 f"rejected {span}: max posterior {conf} < threshold {self.threshold:.2f}",
             )
         ]
+
+
+def _down(confidence: float) -> str:
+    """``confidence`` to two decimals, rounded down, so that a rejected frame's value never
+    reads as the threshold itself (0.549 is "0.54 < threshold 0.55", not "0.55 < 0.55")."""
+    return f"{math.floor(confidence * 100 + 1e-9) / 100:.2f}"  # 1e-9: 0.29 * 100 < 29
