@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from streamplace.classifier.calibrate import (
     BLOCK,
@@ -100,6 +101,7 @@ def leaning_data(rooms: tuple[str, ...]) -> TrainingSet:
     return TrainingSet(pixels, rooms, ("lab/seq1_cloudy1",) * len(rooms), 0)
 
 
+@pytest.mark.slow
 def test_calibrate_stores_the_best_temperature_and_prior_exponent_of_the_grid() -> None:
     # a common room and two rare ones, and a classifier that says little
     rooms = tuple(["CR"] * 40 + ["PA"] * 10 + ["CR"] * 40 + ["TL"] * 10 + ["CR"] * 50)

@@ -332,6 +332,7 @@ def test_replay_runs_the_fitted_observation_model_unless_asked_for_the_hmm(switc
         assert used["model"]["observation_parameters_used"] == dict(fitted.parameters)
 
 
+@pytest.mark.slow
 def test_a_model_without_its_digest_loads_only_for_format_1(tmp_path, trained):
     model = load_model(trained)
     tensors = model_tensors(model)

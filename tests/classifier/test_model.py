@@ -67,6 +67,7 @@ def trained() -> Trained:
     return model, x, y
 
 
+@pytest.mark.slow
 def test_posterior_is_over_the_sorted_label_set(trained: Trained) -> None:
     model, x, y = trained
     assert model.labels == tuple(sorted(ROOMS))

@@ -9,7 +9,12 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from streamplace.cli import main
+
+#: each test starts fresh interpreters
+pytestmark = pytest.mark.slow
 
 PROBE = """
 import sys

@@ -17,6 +17,9 @@ from replaylab import ROUTE, T0, drive, odometry
 from streamplace.cli import run_check
 from streamplace.logs import SequenceMeta, create_log
 
+#: the tests replay clips through a trained model
+pytestmark = pytest.mark.slow
+
 
 def write_clip(path: Path, seed: int, start: int, n: int = 30) -> Path:
     frames = list(drive(seed, start))[:n]

@@ -116,6 +116,7 @@ def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
     )
 
 
+@pytest.mark.slow
 def test_interrupted_evaluate_resumes_without_retraining(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
     trained: list[str] = []
@@ -214,6 +215,7 @@ def test_transductive_features_are_labelled_and_compared(lab_logs, tmp_path) -> 
     assert set(delta["mean_delta"]) >= {"softmax", "filtered", "smoothed"}
 
 
+@pytest.mark.slow
 def test_command_prints_the_table_and_what_it_reused(lab_logs, tmp_path, capsys) -> None:
     args = dict(epochs="3,2", layers="32,16", normalizations="local", baselines="none")
     assert run_evaluate(lab_logs, tmp_path / "r", plots=False, progress=False, **args) == 0

@@ -12,6 +12,9 @@ from click.testing import CliRunner, Result
 
 from streamplace.cli import main
 
+#: each test runs evaluate on a lab
+pytestmark = pytest.mark.slow
+
 #: The smallest evaluation the command line can ask for.
 SMALL = [
     "--epochs",

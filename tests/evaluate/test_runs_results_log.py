@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from streamplace.atomic import file_sha256
@@ -32,6 +33,7 @@ SMALL = ["--epochs", "3,2", "--layers", "32,16", "--normalizations", "local"]
 SMALL += ["--baselines", "none", "--no-fine-tune", "--no-progress", "--no-plots"]
 
 
+@pytest.mark.slow
 def test_a_results_log_among_the_recordings_is_skipped_with_a_note(lab_logs, tmp_path) -> None:
     results = write_results_log(tmp_path / "demo.results.mcap", lab_logs)
     logs = [*lab_logs, results]

@@ -36,6 +36,7 @@ def figures_of(capsys: pytest.CaptureFixture[str], *args: object, **kw: object) 
     return json.loads(out.out)
 
 
+@pytest.mark.slow
 def test_every_frame_is_answered_and_scored(lab, capsys) -> None:
     log, model = lab
     figures = figures_of(capsys, [log], model, smooth=True)

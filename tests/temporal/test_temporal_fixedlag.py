@@ -104,6 +104,7 @@ def test_zero_lag_equals_the_forward_filter(case):
         assert np.allclose(out[i], belief, atol=1e-12)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(stream(max_frames=40), st.sampled_from([0.3, 0.61, 1.0, 5.0, 45.0]))
 def test_each_decision_uses_exactly_its_lag_window(case, lag):
@@ -178,6 +179,7 @@ def test_time_must_increase():
         smoother.push(1.0, None)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(stream(max_frames=60), st.sampled_from([0.61, 5.0, 45.0, math.inf]))
 def test_long_windows_equal_forward_backward_and_unchecked_pushes_equal_checked(case, lag):

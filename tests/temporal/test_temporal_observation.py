@@ -145,6 +145,7 @@ def _marginal(paths, n: int, r: int, upto: int, at: int) -> np.ndarray:
     return m / m.sum()
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(cases())
 def test_filter_smoother_viterbi_match_brute_force(case):
@@ -173,6 +174,7 @@ def test_filter_smoother_viterbi_match_brute_force(case):
     assert mine == pytest.approx(best, rel=1e-7)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(models(), st.integers(1, 4), st.integers(1, 6), st.data())
 def test_belief_is_a_distribution_for_any_likelihood(model, n_rooms, n, data):
@@ -187,6 +189,7 @@ def test_belief_is_a_distribution_for_any_likelihood(model, n_rooms, n, data):
     assert rooms.shape == (n,) and np.all((rooms >= 0) & (rooms < n_rooms))
 
 
+@pytest.mark.slow
 @settings(max_examples=100, deadline=None)
 @given(cases(max_frames=5), st.data())
 def test_a_uniform_likelihood_changes_nothing(case, data):

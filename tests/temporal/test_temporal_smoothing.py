@@ -53,6 +53,7 @@ def test_against_brute_force(case):
     assert table[tuple(int(x) for x in path)] == pytest.approx(best, rel=1e-9)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(hmm_case(max_rooms=5, max_frames=10))
 def test_batch_results_are_distributions_even_when_impossible(case):
@@ -67,6 +68,7 @@ def test_batch_results_are_distributions_even_when_impossible(case):
     assert np.allclose(smoothed[-1], filtered[-1], atol=1e-12)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(hmm_case(max_rooms=5, max_frames=10), st.data())
 def test_batch_filter_equals_streaming_filter(case, data):

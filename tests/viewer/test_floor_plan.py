@@ -64,6 +64,7 @@ def twin_log(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path
     return folder, log, model
 
 
+@pytest.mark.slow
 def test_pack_copies_the_outline_into_the_log(twin_log) -> None:
     folder, log, _ = twin_log
     marker = json.loads((folder / TWIN_MARKER).read_text())

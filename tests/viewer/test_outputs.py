@@ -92,6 +92,7 @@ def test_a_read_only_folder_is_refused(vlab, tmp_path: Path, capsys, no_replay) 
     assert "cannot write here" in one_line(capsys)
 
 
+@pytest.mark.slow
 def test_spawn_without_a_display_is_refused(
     vlab, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch, no_replay
 ) -> None:
@@ -103,6 +104,7 @@ def test_spawn_without_a_display_is_refused(
     assert "--spawn needs a display" in line and "--rrd" in line
 
 
+@pytest.mark.slow
 def test_an_unreachable_viewer_is_refused(vlab, tmp_path: Path, capsys, no_replay) -> None:
     url = f"rerun+http://127.0.0.1:{free_port()}/proxy"
     started = time.monotonic()
@@ -119,6 +121,7 @@ def test_a_url_that_is_not_rerun_is_refused(vlab, tmp_path: Path, capsys, no_rep
     assert "not a Rerun address" in one_line(capsys)
 
 
+@pytest.mark.slow
 def test_view_refuses_bad_outputs_and_inputs(
     replayed, vlab, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -170,6 +173,7 @@ def test_a_failed_replay_leaves_no_file(vlab, tmp_path: Path) -> None:
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("server", ["binary", "launcher"])
 def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys, server: str) -> None:
     """A headless Rerun proxy (``rerun --serve-grpc``) takes the stream; --rrd at the same

@@ -148,6 +148,7 @@ def test_a_damaged_results_record_is_refused(
     )
 
 
+@pytest.mark.slow
 def test_another_log_of_the_same_shape_is_refused(replayed, vlab, tmp_path: Path, capsys) -> None:
     """Another drive with as many frames, numbered alike: only its bytes tell it apart."""
     _, results, _ = replayed

@@ -47,6 +47,7 @@ def test_the_file_verifies(replayed: tuple[Path, Path, dict[str, object]]) -> No
     assert not list(rrd.parent.glob(".*partial"))  # no temporary file left behind
 
 
+@pytest.mark.slow
 def test_every_entity_has_one_row_per_frame_on_both_timelines(rec: Recording, vlab) -> None:
     log_times = [f.log_time_ns for f in iter_frames(vlab[0])]
     for entity in PER_FRAME:
@@ -172,6 +173,7 @@ def test_view_rebuilds_the_same_recording_from_the_results(
             assert again.static[entity] == values, entity
 
 
+@pytest.mark.slow
 def test_two_replays_give_the_same_recording(rec: Recording, vlab, tmp_path: Path, capsys) -> None:
     from streamplace.cli.replay import run_replay_command
 

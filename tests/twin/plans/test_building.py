@@ -138,6 +138,7 @@ def test_mixing_parts_is_refused_in_one_line(cold_samples: Path, tmp_path: Path,
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_a_lab_folder_gives_one_building_per_part(cold_samples: Path) -> None:
     jobs = jobs_from_places([cold_samples / "saarbruecken"], "night", None)
     assert [j.name for j in jobs] == [f"seq{n}_night1" for n in (1, 2, 3, 4)]
@@ -251,6 +252,7 @@ def _as_cold(frame):  # type: ignore[no-untyped-def]
     return ColdFrame(0, frame.stamp_ns, frame.pose, PlaceLabel.parse(frame.label), Path(frame.name))
 
 
+@pytest.mark.slow
 def test_the_command_renders_a_lab_part_through_one_building(
     cold_samples: Path, tmp_path: Path
 ) -> None:

@@ -141,6 +141,7 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
         plan_from_frames("lab", [])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SEQUENCES)
 def test_real_label_files(cold_samples: Path, name: str) -> None:
     places = cold_samples / name / "localization" / "places.lst"
