@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import cv2
 import numpy as np
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
 
 from streamplace.classifier.dbn import DBNConfig
 from streamplace.classifier.finetune import FineTuneConfig
@@ -101,3 +105,51 @@ def small_model(path: Path) -> Path:
     )
     save_model(model, path)
     return path
+
+
+_T = TypeVar("_T")
+
+
+def _same(value: _T) -> _T:
+    return value
+
+
+def rewrite_log(
+    src: Path,
+    dst: Path,
+    *,
+    topic: Callable[[str], str] = _same,
+    sequence: Callable[[int], int] = _same,
+    metadata: Callable[[str, dict[str, str]], dict[str, str]] = lambda name, doc: doc,
+) -> Path:
+    """A copy of the MCAP log ``src`` at ``dst``, every message as it was, through the mcap
+    library's reader and writer, but for each channel's ``topic``, each message's
+    ``sequence`` number and each metadata record (``metadata(name, doc)``) mapped."""
+    with src.open("rb") as f, dst.open("wb") as g:
+        reader = make_reader(f)
+        writer = Writer(g, compression=CompressionType.ZSTD, enable_data_crcs=True)
+        writer.start(profile="", library="test")
+        schemas: dict[int, int] = {}
+        channels: dict[int, int] = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if schema is not None and schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(
+                    schema.name, schema.encoding, schema.data
+                )
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    topic(channel.topic),
+                    channel.message_encoding,
+                    schemas[schema.id] if schema is not None else 0,
+                )
+            writer.add_message(
+                channels[channel.id],
+                message.log_time,
+                message.data,
+                message.publish_time,
+                sequence(message.sequence),
+            )
+        for record in reader.iter_metadata():
+            writer.add_metadata(record.name, metadata(record.name, dict(record.metadata)))
+        writer.finish()
+    return dst

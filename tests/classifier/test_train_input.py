@@ -9,10 +9,8 @@ import json
 from pathlib import Path
 
 import pytest
-from builders import make_jpeg, synthetic_rows, write_sequence
+from builders import make_jpeg, rewrite_log, synthetic_rows, write_sequence
 from click.testing import CliRunner, Result
-from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from streamplace.classifier.modelfile import load_model
 from streamplace.cli import main
@@ -34,39 +32,12 @@ def log_of(tmp_path: Path, labels: tuple[str, ...], n: int = 12) -> Path:
 
 
 def with_label_set(log: Path, out: Path, label_set: str) -> Path:
-    """A copy of ``log`` whose metadata states ``label_set`` (the record's text): every
-    message as it was, through the mcap library's reader and writer."""
-    with log.open("rb") as src, out.open("wb") as dst:
-        reader = make_reader(src)
-        writer = Writer(dst, compression=CompressionType.ZSTD, enable_data_crcs=True)
-        writer.start(profile="", library="test")
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            if schema is not None and schema.id not in schemas:
-                schemas[schema.id] = writer.register_schema(
-                    schema.name, schema.encoding, schema.data
-                )
-            if channel.id not in channels:
-                channels[channel.id] = writer.register_channel(
-                    channel.topic,
-                    channel.message_encoding,
-                    schemas[schema.id] if schema is not None else 0,
-                )
-            writer.add_message(
-                channels[channel.id],
-                message.log_time,
-                message.data,
-                message.publish_time,
-                message.sequence,
-            )
-        for record in reader.iter_metadata():
-            doc = dict(record.metadata)
-            if record.name == LOG_METADATA:
-                doc["label_set"] = label_set
-            writer.add_metadata(record.name, doc)
-        writer.finish()
-    return out
+    """A copy of ``log`` whose metadata states ``label_set`` (the record's text)."""
+
+    def stated(name: str, doc: dict[str, str]) -> dict[str, str]:
+        return {**doc, "label_set": label_set} if name == LOG_METADATA else doc
+
+    return rewrite_log(log, out, metadata=stated)
 
 
 def train(tmp_path: Path, log: Path, *more: str) -> tuple[Result, Path]:

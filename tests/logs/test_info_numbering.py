@@ -10,10 +10,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from builders import synthetic_rows, write_sequence
+from builders import rewrite_log, synthetic_rows, write_sequence
 from click.testing import CliRunner
-from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from streamplace.cli import main
 from streamplace.logs import iter_frames
@@ -22,34 +20,7 @@ from streamplace.logs.pack import pack
 
 def renumbered(log: Path, out: Path, number: Callable[[int], int]) -> Path:
     """A copy of ``log`` with every message's sequence number mapped by ``number``."""
-    with log.open("rb") as src, out.open("wb") as dst:
-        reader = make_reader(src)
-        writer = Writer(dst, compression=CompressionType.ZSTD, enable_data_crcs=True)
-        writer.start(profile="", library="test")
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            if schema is not None and schema.id not in schemas:
-                schemas[schema.id] = writer.register_schema(
-                    schema.name, schema.encoding, schema.data
-                )
-            if channel.id not in channels:
-                channels[channel.id] = writer.register_channel(
-                    channel.topic,
-                    channel.message_encoding,
-                    schemas[schema.id] if schema is not None else 0,
-                )
-            writer.add_message(
-                channels[channel.id],
-                message.log_time,
-                message.data,
-                message.publish_time,
-                number(message.sequence),
-            )
-        for record in reader.iter_metadata():
-            writer.add_metadata(record.name, dict(record.metadata))
-        writer.finish()
-    return out
+    return rewrite_log(log, out, sequence=number)
 
 
 def summary(log: Path) -> dict[str, object]:

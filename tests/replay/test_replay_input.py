@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from builders import rewrite_log
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.writer import CompressionType, Writer
@@ -333,35 +334,11 @@ def test_a_log_without_the_standard_image_topic_says_how_to_name_it(lab, tmp_pat
     _, model = lab
     src = write_log(tmp_path / "std.mcap", list(drive(2, T0))[:10])
     # the same frames on another camera topic: the standard one is then absent
-    from mcap.reader import make_reader
-
-    log = tmp_path / "other-topic.mcap"
-    with src.open("rb") as f, log.open("wb") as g:
-        reader = make_reader(f)
-        writer = Writer(g, compression=CompressionType.ZSTD, enable_data_crcs=True)
-        writer.start(profile="", library="test")
-        channels: dict[int, int] = {}
-        schemas: dict[int, int] = {}
-        summary = reader.get_summary()
-        assert summary is not None
-        for sid, schema in summary.schemas.items():
-            schemas[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
-        for cid, channel in summary.channels.items():
-            topic = "/camera/left" if channel.topic == IMAGE_TOPIC else channel.topic
-            channels[cid] = writer.register_channel(
-                topic, channel.message_encoding, schemas[channel.schema_id]
-            )
-        for _, channel, message in reader.iter_messages():
-            writer.add_message(
-                channels[channel.id],
-                message.log_time,
-                message.data,
-                message.publish_time,
-                message.sequence,
-            )
-        for record in reader.iter_metadata():
-            writer.add_metadata(record.name, dict(record.metadata))
-        writer.finish()
+    log = rewrite_log(
+        src,
+        tmp_path / "other-topic.mcap",
+        topic=lambda t: "/camera/left" if t == IMAGE_TOPIC else t,
+    )
     code, _, err = run(capsys, [log], model)
     assert code == 1
     assert one_line(err) == (
