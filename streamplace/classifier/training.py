@@ -74,12 +74,12 @@ def train_model(
     there too (for ``evaluate``'s thesis row)."""
     config = config or TrainConfig()
     out = Path(output)
-    check_output(out, force=force)
-    if frozen_output is not None:
-        check_output(Path(frozen_output), force=force)
     paths = expand_logs([Path(p) for p in logs])
     if not paths:
         raise UsageError("give at least one log to train on")
+    check_output(out, force=force, inputs=paths)
+    if frozen_output is not None:
+        check_output(Path(frozen_output), force=force, inputs=[*paths, out])
     data = read_training_set(paths, progress=progress, merge_labs=merge_labs)
     where = paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
     if not data.rooms:
@@ -125,7 +125,7 @@ def draw_filters(
     out = Path(output)
     if scale < 1:
         raise ConfigError(f"--scale must be at least 1, got {scale}")
-    check_output(out, force=force)
+    check_output(out, force=force, inputs=[model_path])
     model = load_model(model_path)
     weights = model.dbn.rbms[0].weights.detach().to(torch.float32).numpy()
     draw_filter_grid(weights, out, (TINY_HEIGHT, TINY_WIDTH), scale=scale)

@@ -50,10 +50,10 @@ def run_replay(
 ) -> tuple[ReplayReport, dict[str, object]]:
     """Replay ``logs`` through ``model`` into a :class:`Summary`, the results log ``out``
     (if given) and ``sinks``; return the report and the summary's figures. Every output is
-    checked before the first frame is read."""
+    checked before the first frame is read; ``out`` is never one of the logs or the model."""
     config = config or ReplayConfig()
     summary = Summary()
-    writer = ResultsWriter(out, force=force) if out is not None else None
+    writer = ResultsWriter(out, force=force, inputs=[*logs, model]) if out is not None else None
     finishing: list[Sink] = [*sinks, *([writer] if writer is not None else [])]
     with writer if writer is not None else nullcontext():
         report = replay(

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
@@ -173,11 +173,12 @@ def _floats(values: NDArray[np.float64]) -> list[float]:
 
 class ResultsWriter:
     """A sink writing the results log. Use as a context manager; the file appears at
-    ``path`` only when the replay finished."""
+    ``path`` only when the replay finished; it is never one of ``inputs`` (the replay's logs
+    and model)."""
 
-    def __init__(self, path: Path, *, force: bool = False) -> None:
+    def __init__(self, path: Path, *, force: bool = False, inputs: Iterable[Path] = ()) -> None:
         self.path = Path(path)
-        check_output(self.path, force=force)
+        check_output(self.path, force=force, inputs=inputs)
         self._stack = ExitStack()
         self._writer: Writer | None = None
         self._channels: dict[str, int] = {}
