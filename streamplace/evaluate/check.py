@@ -204,9 +204,7 @@ def _check_fits(
             f"{golden}: golden for another clip ({old['clip']}), not {clip.name}: "
             "its frames are at other times; give the clip's own golden"
         )
-    if rooms is None:
-        return
-    if old["rooms"] != rooms:
+    if rooms is not None and old["rooms"] != rooms:
         raise UsageError(
             f"{golden}: the golden's rooms {old['rooms']} are not the model's rooms {rooms} "
             "(a golden for another model)"

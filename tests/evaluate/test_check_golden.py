@@ -151,6 +151,23 @@ def test_a_truncated_clip_is_said_as_such(lab, tmp_path: Path, capsys) -> None:
     assert line.endswith(f"complete frames of the golden's {2 * len(ROUTE)}; not compared"), line
 
 
+def test_update_from_a_truncated_clip_never_rewrites_the_golden(
+    lab, tmp_path: Path, capsys
+) -> None:
+    log, model = lab
+    golden = tmp_path / "lab.golden.json"
+    assert run_check(log, model, golden, update=True) == 0
+    before = golden.read_bytes()
+    capsys.readouterr()
+    data = log.read_bytes()
+    (tmp_path / "cut").mkdir()
+    cut = tmp_path / "cut" / log.name
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    assert run_check(cut, model, golden, update=True) == 1
+    assert one_line(capsys.readouterr().err).startswith(f"streamplace: {cut}: truncated clip (")
+    assert golden.read_bytes() == before
+
+
 def test_a_results_log_given_as_the_clip_is_called_a_results_log(
     clip, tmp_path: Path, capsys
 ) -> None:
