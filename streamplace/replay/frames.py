@@ -40,7 +40,9 @@ class ReplayInfo:
     model_sha256: str  #: digest of the model file's bytes
     settings: dict[str, object]  #: the filter settings (JSON values)
     frames: int | None  #: frames the logs hold, when their metadata says so
-    log_sha256: tuple[str, ...] = ()  #: digest of each input log's bytes (empty: unknown)
+    #: digest of each input log's bytes, as a results log states them (empty: unknown; a
+    #: replay leaves it empty, the results writer hashes the logs itself)
+    log_sha256: tuple[str, ...] = ()
 
 
 class FrameResult(NamedTuple):

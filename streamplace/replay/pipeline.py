@@ -213,7 +213,6 @@ def replay(
             "observation_parameters_used": obs.parameters(),
         },
         frames=sum(c for c in counts if c is not None) if None not in counts else None,
-        log_sha256=tuple(_log_sha256(Path(p)) for p in logs),
     )
     warnings: list[str] = []
 
@@ -340,14 +339,6 @@ def replay(
             f"rooms {list(rooms)}; was the model trained on another lab?"
         )
     return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
-
-
-def _log_sha256(path: Path) -> str:
-    """A log's digest; "" when it cannot be read (reading its frames says why)."""
-    try:
-        return file_sha256(path)
-    except OSError:
-        return ""
 
 
 def _check_log_read(status: LogStatus, image_topic: str) -> None:

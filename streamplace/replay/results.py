@@ -34,7 +34,7 @@ from mcap.writer import CompressionType, Writer
 from numpy.typing import NDArray
 
 from streamplace import __version__
-from streamplace.atomic import atomic_file, check_output
+from streamplace.atomic import atomic_file, check_output, file_sha256
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
 RESULTS_METADATA = "streamplace.results"
@@ -167,6 +167,16 @@ def _shown(value: object) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
+def _log_sha256(path: Path) -> str:
+    """A log's digest, for view to know it again; "" when it cannot be read (reading its
+    frames says why). Computed only here: a replay without a results log reads each log
+    once."""
+    try:
+        return file_sha256(path)
+    except OSError:
+        return ""
+
+
 def _floats(values: NDArray[np.float64]) -> list[float]:
     return [round(v, 9) for v in values.tolist()]
 
@@ -216,7 +226,7 @@ class ResultsWriter:
                 "format": "streamplace-results",
                 "format_version": str(RESULTS_VERSION),
                 "logs": json.dumps(list(info.logs)),
-                "log_sha256": json.dumps(list(info.log_sha256)),
+                "log_sha256": json.dumps([_log_sha256(Path(p)) for p in info.logs]),
                 "rooms": json.dumps(list(info.rooms)),
                 "model_sha256": info.model_sha256,
                 "settings": json.dumps(info.settings, sort_keys=True),
