@@ -113,7 +113,10 @@ class EventTracker:
             if run.count == 1
             else f"frames {run.first.frame}-{run.last.frame} ({run.count} frames)"
         )
-        conf = _down(run.high) if run.count == 1 else f"{_down(run.low)}-{_down(run.high)}"
+        t = self.threshold
+        conf = (
+            _below(run.high, t) if run.count == 1 else f"{_below(run.low, t)}-{_below(run.high, t)}"
+        )
         return [
             Event(
                 run.first.frame,
@@ -124,7 +127,11 @@ class EventTracker:
         ]
 
 
-def _down(confidence: float) -> str:
-    """``confidence`` to two decimals, rounded down, so that a rejected frame's value never
-    reads as the threshold itself (0.549 is "0.54 < threshold 0.55", not "0.55 < 0.55")."""
-    return f"{math.floor(confidence * 100 + 1e-9) / 100:.2f}"  # 1e-9: 0.29 * 100 < 29
+def _below(confidence: float, threshold: float) -> str:
+    """``confidence``, a rejected frame's (below ``threshold``), to two decimals, rounded
+    down and never shown as the threshold itself (0.549 is "0.54 < threshold 0.55", not
+    "0.55 < 0.55"; 1e-9 keeps 0.29 from reading as 0.28)."""
+    shown = math.floor(confidence * 100 + 1e-9) / 100
+    if shown >= threshold:
+        shown = math.ceil(threshold * 100 - 1e-9) / 100 - 0.01
+    return f"{shown:.2f}"

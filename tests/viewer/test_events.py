@@ -65,6 +65,8 @@ def test_a_rejection_run_is_one_line_at_its_first_frame() -> None:
 def test_a_confidence_just_below_the_threshold_does_not_read_as_it() -> None:
     events = run([result(0), result(1, top=0.549), result(2)])
     assert events[1][2] == "rejected frame 1: max posterior 0.54 < threshold 0.55"
+    events = run([result(0), result(1, top=0.5499999999999), result(2)])
+    assert events[1][2] == "rejected frame 1: max posterior 0.54 < threshold 0.55"
 
 
 def test_a_run_open_at_the_end_is_reported() -> None:
