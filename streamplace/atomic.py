@@ -119,12 +119,13 @@ def refuse_link(path: Path) -> None:
         raise UsageError(f"{path}: is not a regular file; give a file name for the output")
 
 
-def refuse_inputs(path: Path, inputs: Iterable[Path | str | None]) -> None:
-    """Refuse an output that is one of ``inputs``: the same path, one that resolves to it
-    through links, or a hard link of it (:func:`same_file`)."""
+def refuse_inputs(path: Path, inputs: Iterable[Path | str | None], what: str = "output") -> None:
+    """Refuse an output (``what``: a file, a report folder) that is one of ``inputs``: the
+    same path, one that resolves to it through links, or a hard link of it
+    (:func:`same_file`)."""
     for source in inputs:
         if source is not None and same_file(Path(path), Path(source)):
-            raise UsageError(f"{path}: the output is also an input ({source}); choose another")
+            raise UsageError(f"{path}: the {what} is also an input ({source}); choose another")
 
 
 def guard_outputs(

@@ -13,8 +13,6 @@ subfolders it made:
 - :func:`record`: after writing them, their digests (and the end of the reservation);
 - :func:`is_ours`: whether a path inside was written by the command and is unchanged
   since, or lies in a subfolder it made (a file is only ever deleted or replaced when so);
-- :func:`refuse_inputs`: an output folder that resolves to one of the command's inputs
-  (through a symlink too) is refused.
 
 Every refusal is one :class:`~streamplace.errors.UsageError` line naming the path. The
 module needs only :mod:`streamplace.atomic` and :mod:`streamplace.errors`: any command's
@@ -23,14 +21,13 @@ output folder can use it.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from streamplace.atomic import same_file, temp_name, write_error
+from streamplace.atomic import file_sha256, temp_name, write_error
 from streamplace.errors import UsageError
 
 MARKER_FORMAT = 1
@@ -40,15 +37,6 @@ _EMPTY: dict[str, Any] = {"files": {}, "folders": [], "pending": []}
 def marker_path(folder: Path, owner: str) -> Path:
     """The marker file of ``owner`` in ``folder``."""
     return Path(folder) / f".streamplace-{owner}.json"
-
-
-def refuse_inputs(folder: Path, inputs: Iterable[Path], what: str = "output folder") -> None:
-    """A :class:`UsageError` when ``folder`` is, or resolves to, one of ``inputs``."""
-    for source in inputs:
-        if same_file(Path(folder), Path(source)):
-            raise UsageError(
-                f"{folder}: the {what} is also an input ({source}); choose another folder"
-            )
 
 
 def claim_folder(folder: Path, owner: str, *, force: bool = False, what: str = "here") -> None:
@@ -152,16 +140,13 @@ def _relative(folder: Path, path: Path) -> str | None:
 
 
 def _digest(path: Path) -> str | None:
+    """The file's SHA-256; None for a link, a folder or a file that cannot be read."""
     if path.is_symlink() or not path.is_file():
         return None
-    h = hashlib.sha256()
     try:
-        with path.open("rb") as stream:
-            for block in iter(lambda: stream.read(1 << 20), b""):
-                h.update(block)
+        return file_sha256(path)
     except OSError:
         return None
-    return h.hexdigest()
 
 
 def _read(folder: Path, owner: str) -> dict[str, Any] | None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 import streamplace.outdir as outdir
+from streamplace.atomic import refuse_inputs
 from streamplace.errors import UsageError
 
 
@@ -102,8 +103,8 @@ def test_an_output_folder_reaching_an_input_through_a_symlink_is_refused(tmp_pat
     link = tmp_path / "link"
     link.symlink_to(logs, target_is_directory=True)
     with pytest.raises(UsageError, match=r"link: the output folder is also an input \(.*logs\)"):
-        outdir.refuse_inputs(link, [logs])
-    outdir.refuse_inputs(tmp_path / "other", [logs])
+        refuse_inputs(link, [logs], "output folder")
+    refuse_inputs(tmp_path / "other", [logs], "output folder")
 
 
 def test_a_file_is_not_a_folder(tmp_path) -> None:

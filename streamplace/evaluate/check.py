@@ -150,7 +150,11 @@ def _run(
 def config_from(golden: dict[str, Any], overrides: dict[str, object]) -> ReplayConfig:
     """The replay settings a golden was made with, with ``overrides`` on top."""
     known = {f.name for f in fields(ReplayConfig)}
-    stored = {k: v for k, v in golden.get("settings", {}).items() if k in known}
+    # the observation model is an object, not a stored setting (goldens record its name,
+    # observation_model, as a result): never taken from a golden's text
+    stored = {
+        k: v for k, v in golden.get("settings", {}).items() if k in known and k != "observation"
+    }
     unknown = sorted(set(overrides) - known)
     if unknown:
         raise UsageError(f"unknown replay settings {unknown}")

@@ -28,6 +28,7 @@ from typing import Any
 from tqdm import tqdm
 
 import streamplace.outdir as outdir
+from streamplace.atomic import refuse_inputs
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError, UsageError
@@ -159,7 +160,7 @@ def claim_report_dir(
     whose report files or cache exist and are not evaluate's (``force`` or not); then
     mark it as evaluate's (:mod:`streamplace.outdir`)."""
     models = [Path(p) for t in trained for p in (t.model, t.frozen) if p is not None]
-    outdir.refuse_inputs(report_dir, [*logs, *models], "report folder")
+    refuse_inputs(report_dir, [*logs, *models], "report folder")
     outdir.claim_folder(report_dir, OWNER, force=force, what="the report here")
     outdir.reserve(
         report_dir,

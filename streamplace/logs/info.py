@@ -89,18 +89,15 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
     counts: Counter[tuple[str, str]] = Counter()
     # A frame is the messages of one sequence number at one log time, as the reader joins
     # them (a log made elsewhere may number every message 0: its frames are still its own).
-    # Per frame only its topics, image time and label bytes are kept, no image bytes.
+    # Per frame only its topics and label bytes are kept (its time is its key), no image bytes.
     parts: dict[tuple[int, int], set[str]] = {}
-    image_ns: dict[tuple[int, int], int] = {}
     label_data: dict[tuple[int, int], bytes] = {}
     for msg in messages:
         counts[(msg.topic, msg.schema)] += 1
         if msg.topic in FRAME_TOPICS:
             key = (msg.sequence, msg.log_time_ns)
             parts.setdefault(key, set()).add(msg.topic)
-            if msg.topic == IMAGE_TOPIC:
-                image_ns[key] = msg.log_time_ns
-            elif msg.topic == LABEL_TOPIC:
+            if msg.topic == LABEL_TOPIC:
                 label_data[key] = msg.data
     # A complete log may hold unlabelled frames; in a recovered one, a labelled log's frame
     # without its label most likely lost it with a damaged chunk.
@@ -113,7 +110,7 @@ def _summarize(path: Path, messages: Iterable[RawMessage], *, complete: bool) ->
         if not needed <= topics:
             partial += 1
             continue
-        times.append(image_ns[key])
+        times.append(key[1])  # the frame's log time
         if LABEL_TOPIC in topics:
             try:
                 labels[decode_label(label_data[key])[0].text] += 1

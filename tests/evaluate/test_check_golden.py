@@ -199,3 +199,12 @@ def test_a_hand_added_setting_is_checked_too(
     assert run_check(log, model, bad) == 2
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"streamplace: {bad}: not a valid golden file: {problem}"), line
+
+
+def test_a_golden_s_text_never_becomes_the_observation_model() -> None:
+    """The observation model is an object; a golden's settings hold only its name (as
+    observation_model), so a stored 'observation' string is never passed to the replay."""
+    from streamplace.evaluate.check import config_from
+
+    config = config_from({"settings": {"observation": "hmm", "lag": 2.0}}, {})
+    assert config.observation is None and config.lag == 2.0
