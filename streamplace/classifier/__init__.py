@@ -5,3 +5,7 @@ MAX_SEED = 2**32 - 1
 
 #: The most CD epochs per layer ``train`` and ``evaluate`` accept.
 MAX_EPOCHS = 100_000
+
+#: The most weights a DBN stack may have (1 GiB of float32; training holds several times
+#: that): ``train``, ``evaluate`` and the library refuse a larger one before reading a log.
+MAX_WEIGHTS = 2**28

@@ -20,13 +20,25 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from streamplace.classifier import MAX_EPOCHS, MAX_SEED
+from streamplace.classifier import MAX_EPOCHS, MAX_SEED, MAX_WEIGHTS
 from streamplace.classifier.features import NORMALIZATIONS, TINY_PIXELS, Normalization
 from streamplace.errors import ConfigError
 from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
 #: The visible layer of the DBN: one tiny image's pixels (§5.2).
 N_PIXELS = TINY_PIXELS
+
+
+def check_stack(layers: tuple[int, ...]) -> None:
+    """A ValueError when a stack of hidden ``layers`` over the tiny image's pixels has more
+    than :data:`~streamplace.classifier.MAX_WEIGHTS` weights."""
+    weights = sum(a * b for a, b in zip((N_PIXELS, *layers), layers, strict=False))
+    if weights > MAX_WEIGHTS:
+        raise ValueError(
+            f"{weights:,} weights, more than the {MAX_WEIGHTS:,} a stack may have (1 GiB of "
+            "float32; training holds several times that); the thesis's 256,128 has 229,376"
+        )
+
 
 VisibleKind = Literal["gaussian", "bernoulli"]
 NegativeVisible = Literal["auto", "sample", "mean"]
@@ -153,6 +165,7 @@ class DBNConfig:
             )
         if any(not 1 <= e <= MAX_EPOCHS for e in self.epochs):
             raise ValueError(f"epochs must be from 1 to {MAX_EPOCHS}, got {self.epochs}")
+        check_stack(self.layers)
         if self.normalization not in NORMALIZATIONS:
             raise ValueError(f"normalization must be one of {NORMALIZATIONS}")
         if self.zca_epsilon <= 0:

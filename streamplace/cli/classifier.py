@@ -11,7 +11,7 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
-from streamplace.classifier.features import NORMALIZATIONS, TINY_PIXELS
+from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.options import FilePath
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
@@ -50,11 +50,6 @@ class _Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from c
 #: The command-line defaults, spelled from DBNConfig's own (thesis §5.2.2: 768-256-128,
 #: 300 and 100 epochs).
 _DEFAULT_LAYERS = "256,128"
-#: The most weights a stack may have (its RBMs' matrices, the tiny image's 768 pixels up):
-#: 1 GiB of float32. Each layer's size is bounded by ``--layers``' own range, but not their
-#: count or product: "16384,16384,16384" asked for 3 GiB of weights, and training's copies
-#: (gradients, momentum, the fine-tuned stack) took the machine's memory.
-MAX_WEIGHTS = 2**28
 _DEFAULT_EPOCHS = "300,100"
 
 
@@ -91,6 +86,7 @@ def run_train(
     Returns the exit code: 0, or the code of the :class:`StreamplaceError` it reports.
     """
     from streamplace.classifier.augment import AugmentConfig, parse_parts
+    from streamplace.classifier.configs import check_stack
     from streamplace.classifier.dbn import DBNConfig
     from streamplace.classifier.finetune import FineTuneConfig
     from streamplace.classifier.fitting import TrainConfig
@@ -106,13 +102,10 @@ def run_train(
             raise UsageError(
                 f"--epochs gives {len(counts)} count(s) for {len(sizes)} layer(s); give one each"
             )
-        weights = sum(a * b for a, b in zip((TINY_PIXELS, *sizes), sizes, strict=False))
-        if weights > MAX_WEIGHTS:
-            raise UsageError(
-                f"--layers {','.join(map(str, sizes))}: {weights:,} weights, more than the "
-                f"{MAX_WEIGHTS:,} a stack may have (1 GiB of float32; training holds several "
-                "times that); the thesis's 256,128 has 229,376"
-            )
+        try:
+            check_stack(sizes)
+        except ValueError as exc:
+            raise UsageError(f"--layers {','.join(map(str, sizes))}: {exc}") from None
         dbn = DBNConfig(layers=sizes, epochs=counts, normalization=normalization, seed=seed)
         try:
             parts = AugmentConfig().parts if augment is None else parse_parts(augment)

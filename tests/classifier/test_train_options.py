@@ -88,3 +88,11 @@ def test_the_largest_stack_allowed_is_accepted(tmp_path: Path) -> None:
     result = CliRunner().invoke(main, [*args, "--layers", "16384,8192", "--epochs", "1,1"])
     assert result.exit_code == 1
     assert "none.mcap: no such log file" in result.stderr
+
+
+def test_the_stack_limit_is_the_configs_so_evaluate_and_the_library_keep_it_too() -> None:
+    from streamplace.classifier.configs import DBNConfig
+
+    with pytest.raises(ValueError, match="weights, more than the 268,435,456 a stack may have"):
+        DBNConfig(layers=(16384, 16384), epochs=(1, 1))
+    DBNConfig(layers=(16384, 8192), epochs=(1, 1))  # the largest allowed is accepted
