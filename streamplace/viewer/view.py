@@ -80,14 +80,16 @@ def view(
             f"got {len(given)}"
         )
     logs = given or [_find_log(results_path, n) for n in named]
-    check_logs_match(results, logs)
+    # cheapest first: the outputs, each log's metadata, then the logs' digests, then every
+    # message of the results
+    sink = RerunSink(replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))))
     metadata = [log_metadata(Path(log)) for log in logs]
     for log, records in zip(logs, metadata, strict=True):
         check_format(Path(log), records)  # a results log, or a newer log format
+    check_logs_match(results, logs)
     messages = collect(results)
     per_frame, wanted = messages.per_frame, messages.wanted
     image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
-    sink = RerunSink(replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))))
     times: dict[int, int] = {}
     drives: dict[int, tuple[int, str]] = {}
     count = 0

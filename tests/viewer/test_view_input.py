@@ -172,6 +172,27 @@ def test_another_log_of_the_same_shape_is_refused(replayed, vlab, tmp_path: Path
     assert run_view([copy, results], rrd=tmp_path / "x.rrd") == 0
 
 
+def test_a_bad_output_is_said_before_the_logs_are_read(
+    replayed, vlab, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An existing --rrd (no --force) is refused before any log is hashed or read."""
+    import importlib
+
+    view_module = importlib.import_module("streamplace.viewer.view")  # the module, not view()
+
+    def unread(*args: object) -> None:
+        raise AssertionError("the logs were read before the output was checked")
+
+    monkeypatch.setattr(view_module, "check_logs_match", unread)
+    monkeypatch.setattr(view_module, "log_metadata", unread)
+    _, results, _ = replayed
+    rrd = tmp_path / "x.rrd"
+    rrd.write_bytes(b"the user's timeline")
+    assert run_view([vlab[0], results], rrd=rrd) == 2
+    assert "output exists" in one_line(capsys)
+    assert rrd.read_bytes() == b"the user's timeline"
+
+
 def _record(results: Path) -> dict[str, str]:
     from streamplace.logs import read_metadata
 
