@@ -9,7 +9,6 @@ from pathlib import Path
 
 import click
 
-from streamplace.atomic import guard_outputs
 from streamplace.cli.options import FilePath
 from streamplace.console import guarded
 
@@ -50,8 +49,6 @@ def run_pack(
     def body() -> int:
         from streamplace.logs.pack import Clip, pack
 
-        guard_outputs({"-o": output}, [f for d in seq_dirs for f in _sequence_files(d)])
-
         report = pack(
             seq_dirs,
             output,
@@ -69,17 +66,6 @@ def run_pack(
         return 0
 
     return guarded(body)
-
-
-def _sequence_files(folder: Path) -> list[Path]:
-    """The files of a COLD sequence folder that pack reads, besides its images (pack
-    itself refuses an output among those)."""
-    return [
-        folder,
-        folder / "localization" / "places.lst",
-        folder / "odom_scans" / "odom.tdf",
-        folder / "twin.json",
-    ]
 
 
 @click.command("pack")

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from streamplace.atomic import same_file
+from streamplace.atomic import refuse_inputs, refuse_link, same_file
 from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError, where
 from streamplace.jpeg import check_frame_size, check_jpeg
@@ -104,7 +104,13 @@ def pack(
     sequences = [open_sequence(p) for p in seq_dirs]  # fail early, before any output
     _check_distinct(sequences)
     _check_not_inside(Path(output), sequences)
-    inputs = [p for s in sequences for p in (s.places_path, s.odom_path)]
+    inputs = [
+        p
+        for s in sequences
+        for p in (s.info.path, s.places_path, s.odom_path, s.info.path / TWIN_MARKER)
+    ]
+    refuse_inputs(Path(output), inputs)  # before the frames and the odometry are read
+    refuse_link(Path(output))
     totals = [sum(1 for _ in clip.select(s.frames())) for s in sequences]
     for seq in sequences:
         if next(seq.frames(), None) is None:

@@ -227,7 +227,6 @@ def replay(
 
     statuses: list[LogStatus] = []
     total = 0
-    skipped = 0
     seen_labels: set[str] = set()
     pace = Pacer(config.rate, sleep, clock)
     drive: Drive | None = None
@@ -273,7 +272,6 @@ def replay(
                     )
                 assert drive is not None
                 if problem is not None:
-                    skipped += 1
                     status.skipped += 1
                     if status.first_skipped is None:
                         status.first_skipped = f"frame {frame.index}: {problem}"
@@ -338,6 +336,7 @@ def replay(
             f"{logs[0]}: the log's rooms {sorted(seen_labels)} are none of the model's "
             f"rooms {list(rooms)}; was the model trained on another lab?"
         )
+    skipped = sum(s.skipped for s in statuses)
     return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
 
 
