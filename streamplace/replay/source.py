@@ -93,10 +93,9 @@ def _renamed(
     messages: Iterator[RawMessage], image_topic: str, status: LogStatus
 ) -> Iterator[RawMessage]:
     """The messages with ``image_topic`` presented as the standard image topic, counted in
-    ``status``."""
+    ``status`` (``messages`` are read from ``image_topic`` and the other frame topics only,
+    so the standard image topic is among them only when it is the one asked for)."""
     for msg in messages:
-        if image_topic != IMAGE_TOPIC and msg.topic == IMAGE_TOPIC:
-            continue  # the standard topic is not the one asked for
         status.messages += 1
         if msg.topic == image_topic:
             status.images += 1
