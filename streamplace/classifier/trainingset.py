@@ -23,11 +23,10 @@ warns of them (one frame is one view of a room, not a room).
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from collections import Counter
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,7 +38,12 @@ from streamplace.atomic import same_file
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
 from streamplace.jpeg import check_frame_size
-from streamplace.logs import LOG_METADATA, frames_stated, iter_frames, read_metadata
+from streamplace.logs import (
+    frames_stated,
+    iter_frames,
+    label_set_stated,
+    read_metadata,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,7 +132,7 @@ def read_training_set(
     read: dict[tuple[str, int], tuple[Path, int]] = {}  # (sequence, time) -> (log, frame)
     for path in unique_logs(logs):
         metadata = read_metadata(path)  # one scan of the file, for the frames and the count
-        stated = _label_set(path, metadata)
+        stated = label_set_stated(path, metadata)
         seen: set[str] = set()
         bar = tqdm(
             iter_frames(path, metadata),
@@ -196,21 +200,6 @@ def read_training_set(
         np.array(odometry, dtype=np.float64).reshape(-1, 2),
         tuple(sources),
     )
-
-
-def _label_set(path: Path, metadata: Sequence[tuple[str, Mapping[str, str]]]) -> set[str] | None:
-    """The label set a log's metadata states (None when it states none)."""
-    for name, doc in metadata:
-        if name != LOG_METADATA or "label_set" not in doc:
-            continue
-        try:
-            labels = json.loads(doc["label_set"])
-        except ValueError:
-            labels = None
-        if not isinstance(labels, list) or not all(isinstance(x, str) for x in labels):
-            raise RecordingError(f"{path}: the log's label set is not a list of labels")
-        return set(labels)
-    return None
 
 
 def rare_rooms(data: TrainingSet) -> list[tuple[str, Path | None]]:

@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any, NamedTuple
@@ -251,4 +252,22 @@ def frames_stated(metadata: Sequence[tuple[str, Mapping[str, str]]]) -> int | No
     for name, doc in metadata:
         if name == LOG_METADATA and doc.get("frames", "").isdigit():
             return int(doc["frames"])
+    return None
+
+
+def label_set_stated(
+    path: Path, metadata: Sequence[tuple[str, Mapping[str, str]]]
+) -> set[str] | None:
+    """The label set in metadata records already read (None when they state none), as the
+    writer stores it; a RecordingError naming ``path`` when it is not a list of labels."""
+    for name, doc in metadata:
+        if name != LOG_METADATA or "label_set" not in doc:
+            continue
+        try:
+            labels = json.loads(doc["label_set"])
+        except ValueError:
+            labels = None
+        if not isinstance(labels, list) or not all(isinstance(x, str) for x in labels):
+            raise RecordingError(f"{path}: the log's label set is not a list of labels")
+        return set(labels)
     return None

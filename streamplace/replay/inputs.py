@@ -27,14 +27,13 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from streamplace.atomic import same_file
 from streamplace.cold import PlaceLabel
 from streamplace.errors import RecordingError, StreamplaceError, UsageError
-from streamplace.logs import FORMAT_VERSION, IMAGE_TOPIC, LOG_METADATA, RawMessage
+from streamplace.logs import FORMAT_VERSION, IMAGE_TOPIC, LOG_METADATA, RawMessage, label_set_stated
 from streamplace.replay.results import RESULTS_METADATA
 
 #: A log of which fewer of the frames replayed decode is refused ("almost no frame").
@@ -120,12 +119,9 @@ def label_rooms(path: Path, metadata: Metadata) -> set[str] | None:
     """The rooms of a log's label set (its metadata); None when it states none or the
     record is damaged (reading its frames says what is wrong)."""
     try:
-        meta = dict(metadata).get(LOG_METADATA, {})
-        if "label_set" not in meta:
-            return None
-        labels = json.loads(meta["label_set"])
-        return {PlaceLabel.parse(str(label)).room for label in labels}
-    except (StreamplaceError, ValueError, TypeError):
+        labels = label_set_stated(path, metadata)
+        return None if labels is None else {PlaceLabel.parse(label).room for label in labels}
+    except (StreamplaceError, ValueError):
         return None
 
 
