@@ -11,9 +11,9 @@ those rooms or none (""); frames are numbered 0, 1, ... in order; replay setting
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
+from streamplace.replay.results import is_number
 from streamplace.replay.summary import STREAMS
 
 #: The decision streams a golden pins (viterbi is not: it may tie).
@@ -43,17 +43,13 @@ _WORDS = {
 }
 
 
-def _number(value: object) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def _fraction(value: object) -> bool:
-    return _number(value) and 0.0 <= float(value) <= 1.0  # type: ignore[arg-type]
+    return is_number(value) and 0.0 <= float(value) <= 1.0  # type: ignore[arg-type]
 
 
 def _kind_ok(value: object, kinds: tuple[str, ...]) -> bool:
     for kind in kinds:
-        if kind == _NUMBER and _number(value):
+        if kind == _NUMBER and is_number(value):
             return True
         if kind == "null" and value is None:
             return True

@@ -142,7 +142,7 @@ def _value_problem(kind: str, value: object, rooms: int, logs: int) -> str | Non
     if kind == "probabilities":
         if not isinstance(value, list) or len(value) != rooms:
             return f"not a list of {rooms} numbers (one per room)"
-        ok = all(_number(v) and 0.0 <= float(v) <= 1.0 for v in value)
+        ok = all(is_number(v) and 0.0 <= float(v) <= 1.0 for v in value)
         return None if ok else "not numbers in [0, 1]"
     if not isinstance(value, int) or isinstance(value, bool):
         return "not an integer"
@@ -158,7 +158,8 @@ def _value_problem(kind: str, value: object, rooms: int, logs: int) -> str | Non
     return None
 
 
-def _number(v: object) -> bool:
+def is_number(v: object) -> bool:
+    """Whether a decoded JSON value is a finite number (not a bool, NaN or infinity)."""
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
