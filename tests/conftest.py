@@ -15,6 +15,13 @@ from __future__ import annotations
 
 import os
 import uuid
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # One BLAS/OpenMP thread a worker, set before torch and numpy load: the workers already
+    # fill the cores, and two workers of two spinning threads each on two cores run the suite
+    # slower than one process does. Children the tests start inherit it.
+    for _name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ.setdefault(_name, "1")
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -45,7 +52,8 @@ settings.register_profile(
 settings.load_profile("fast")
 
 RUN_MARK = "STREAMPLACE_TEST_RUN"
-os.environ[RUN_MARK] = uuid.uuid4().hex
+# One mark a run: pytest-xdist's workers inherit the controller's and keep it.
+os.environ.setdefault(RUN_MARK, uuid.uuid4().hex)
 
 
 #: Helpers that multiprocessing starts once and that end with pytest itself.
@@ -69,7 +77,14 @@ def left_behind() -> list[psutil.Process]:
     return alive(out)
 
 
-def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+@pytest.hookimpl(wrapper=True)
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> Iterator[None]:
+    """After every other finish (pytest-xdist's ends its workers there), the run's one
+    process left: a worker does not check, since a live child of another worker bears the
+    same mark."""
+    yield
+    if hasattr(session.config, "workerinput"):
+        return
     leaked = left_behind()
     if not leaked:
         return

@@ -21,6 +21,7 @@ import signal
 import socket
 import subprocess
 import sys
+import textwrap
 import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -127,6 +128,10 @@ def wait_for_port(port: int, timeout: float = 30.0) -> None:
             time.sleep(0.1)
 
 
+#: Seconds after which a child that should have ended is taken to hang: a guard that turns
+#: a hang into a failure, never what decides an outcome (a child that gets there has failed).
+HANG = 300.0
+
 #: The folder holding the package, for a child's PYTHONPATH.
 SRC = str(Path(streamplace.__file__).resolve().parent.parent)
 
@@ -140,3 +145,81 @@ def child(code: str, *args: str | Path) -> subprocess.Popen[str]:
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+#: Child-side code of a :class:`Gate`: ``gate()`` says "reached" on one pipe, then blocks
+#: reading the other until the test lets it go (or signals it, or ends it).
+GATE_CODE = textwrap.dedent(
+    """
+    import os as _os
+    def gate():
+        _os.write(int(_os.environ["STREAMPLACE_TEST_GATE_REACHED"]), b"r")
+        if not _os.read(int(_os.environ["STREAMPLACE_TEST_GATE_GO"]), 1):
+            raise SystemExit("the test ended the gate")
+    """
+)
+
+
+class Gate:
+    """A point a child process stops at until the test has done what it tests there: the
+    moment is made by construction, not by a sleep long enough on a quiet machine.
+
+    The child's code calls ``gate()`` (:data:`GATE_CODE`) where the test needs it: it writes
+    one byte to the *reached* pipe, then blocks reading the *go* pipe. :meth:`reached`
+    returns when the child is there (or fails the test if the child ended first);
+    :meth:`release` lets it go on. A signal sent while the child waits is handled there,
+    inside the work, as one sent mid-run would be. Each call of ``gate()`` is one stop.
+    """
+
+    def __init__(self, code: str, *args: str | Path, stdin: int | None = None) -> None:
+        reached_r, reached_w = os.pipe()
+        go_r, go_w = os.pipe()
+        env = {
+            **os.environ,
+            "PYTHONPATH": SRC,
+            "STREAMPLACE_TEST_GATE_REACHED": str(reached_w),
+            "STREAMPLACE_TEST_GATE_GO": str(go_r),
+        }
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", GATE_CODE + code, *map(str, args)],
+            env=env,
+            stdin=stdin,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            pass_fds=(reached_w, go_r),
+        )
+        os.close(reached_w)  # so that the child's end is the only writer: EOF when it ends
+        os.close(go_r)
+        self._reached = os.fdopen(reached_r, "rb", buffering=0)
+        self._go = os.fdopen(go_w, "wb", buffering=0)
+
+    def reached(self) -> None:
+        """Block until the child is at its gate; fail if it ended without reaching it."""
+        if not self._reached.read(1):
+            out, err = self.proc.communicate()
+            raise AssertionError(
+                f"the child ended (exit {self.proc.returncode}) before its gate:\n{out}{err}"
+            )
+
+    def release(self) -> None:
+        self._go.write(b"g")
+
+    def communicate(self) -> tuple[str, str]:
+        """The child's stdout and stderr once it has ended (the go pipe closed first, so a
+        child still at a gate ends instead of waiting for ever)."""
+        self.close()
+        out, err = self.proc.communicate(timeout=HANG)
+        return out, err
+
+    def close(self) -> None:
+        for f in (self._go, self._reached):
+            with contextlib.suppress(OSError):
+                f.close()
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.returncode
+
+    def send_signal(self, signum: int) -> None:
+        self.proc.send_signal(signum)

@@ -3,10 +3,11 @@ read-only folder leaves the target as it was and no temporary; two runs to one o
 wins and the other says why; stale temporaries are removed with a word; a device is never
 replaced; each write error is one line.
 
-The commands run in child processes, slowed down where a test must catch them mid-way (each
-frame waits), so the timing does not depend on the machine. The full and read-only disks are
-small tmpfs mounts; where this process may not mount (not root, or no CAP_SYS_ADMIN), those
-tests skip.
+The commands run in child processes that stop at a gate where a test must catch them mid-way
+(:class:`processes.Gate`): the signal arrives, or the other run finishes, while the child
+waits there, so the outcome does not depend on the machine's speed or load. The full and
+read-only disks are small tmpfs mounts; where this process may not mount (not root, or no
+CAP_SYS_ADMIN), those tests skip.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -28,56 +28,54 @@ from builders import (
     synthetic_rows,
     write_sequence,
 )
-from processes import child
+from processes import Gate
 
 from streamplace.atomic import write_error
 from streamplace.cli import run_info, run_pack, run_render, run_train
 from streamplace.logs.pack import pack
 from streamplace.twin import RenderRequest
 
-#: A child that runs ``streamplace`` with every frame slowed down by DELAY seconds.
-SLOW_CLI = textwrap.dedent(
+#: A child that runs ``streamplace ARGS...`` (argv[2:]) and stops at the gate after its
+#: STOP-th (argv[1]) frame has been checked: inside the output's temporary (:class:`Gate`).
+GATED_CLI = textwrap.dedent(
     """
-    import sys, time
-    import streamplace.jpeg as jpeg
+    import sys
     import streamplace.logs.pack as pack
-    real = jpeg.check_jpeg
-    def slow(data, source):
-        time.sleep({delay})
+    real, stop, seen = pack.check_jpeg, int(sys.argv[1]), [0]
+    def gated(data, source):
         real(data, source)
-    pack.check_jpeg = slow
+        seen[0] += 1
+        if seen[0] == stop:
+            gate()
+    pack.check_jpeg = gated
     from streamplace.cli import main
-    main(sys.argv[1:])
+    main(sys.argv[2:])
     """
 )
 
-#: A child that renders SEQ's places.lst into OUT with a slow fake renderer.
-SLOW_RENDER = textwrap.dedent(
+#: A child that renders PLACES (argv[2]) into OUT (argv[3]) with a fake renderer, stopping
+#: at the gate when it renders its STOP-th (argv[1]) frame (0: no stop).
+GATED_RENDER = textwrap.dedent(
     """
-    import sys, time
+    import sys
     from pathlib import Path
     import cv2, numpy as np
     from streamplace.cli import run_render
     from streamplace.twin import RenderRequest
+    stop, seen = int(sys.argv[1]), [0]
     def renderer(plan, keep_free, condition, run_seed):
         def render(pose, yaw_rate):
-            time.sleep({delay})
+            seen[0] += 1
+            if seen[0] == stop:
+                gate()
             ok, buf = cv2.imencode(".jpeg", np.full((8, 8, 3), 128, np.uint8))
             return bytes(buf.tobytes())
         return render
-    request = RenderRequest(Path(sys.argv[2]), "cloudy", places=(Path(sys.argv[1]),),
+    request = RenderRequest(Path(sys.argv[3]), "cloudy", places=(Path(sys.argv[2]),),
                             force="--force" in sys.argv, progress=False)
     sys.exit(run_render(request, renderer=renderer))
     """
 )
-
-
-def wait_for(predicate, timeout: float = 60.0) -> None:
-    end = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > end:
-            pytest.fail("timed out waiting for the child")
-        time.sleep(0.02)
 
 
 def temporaries(folder: Path) -> list[Path]:
@@ -159,12 +157,12 @@ def test_signal_mid_pack_leaves_target_and_no_temporary(
     out_dir.mkdir()
     target = out_dir / "log.mcap"
     target.write_bytes(b"precious")
-    proc = child(SLOW_CLI.format(delay=0.2), "pack", small_sequence, "-o", target, "--force")
-    wait_for(lambda: bool(temporaries(out_dir)))
-    time.sleep(0.3)  # a frame or two into the temporary
-    proc.send_signal(signum)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == code, err
+    run = Gate(GATED_CLI, 3, "pack", small_sequence, "-o", target, "--force")
+    run.reached()  # three frames into the temporary, and waiting there
+    assert temporaries(out_dir) != []
+    run.send_signal(signum)
+    _, err = run.communicate()
+    assert run.returncode == code, err
     assert target.read_bytes() == b"precious"
     assert temporaries(out_dir) == []
     lines = [line for line in err.splitlines() if line.strip()]
@@ -179,16 +177,17 @@ def test_sigterm_mid_render_leaves_target_and_no_temporary(tmp_path: Path) -> No
     )
     places = seq / "localization" / "places.lst"
     out = tmp_path / "out"
-    first = child(SLOW_RENDER.format(delay=0.0), places, out)
-    assert first.wait(timeout=120) == 0, first.communicate()[1]
+    first = Gate(GATED_RENDER, 0, places, out)
+    _, err = first.communicate()
+    assert first.returncode == 0, err
     target = out / "lab" / "seq1_cloudy1"
     before = sorted(p.relative_to(target) for p in target.rglob("*"))
-    proc = child(SLOW_RENDER.format(delay=0.1), places, out, "--force")
-    wait_for(lambda: bool(temporaries(target.parent)))
-    time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 143, err
+    run = Gate(GATED_RENDER, 3, places, out, "--force")
+    run.reached()  # rendering the third frame into the temporary folder
+    assert temporaries(target.parent) != []
+    run.send_signal(signal.SIGTERM)
+    _, err = run.communicate()
+    assert run.returncode == 143, err
     assert sorted(p.relative_to(target) for p in target.rglob("*")) == before
     assert temporaries(target.parent) == []
     assert "SIGTERM" in err and "Traceback" not in err
@@ -199,14 +198,17 @@ def test_two_packs_to_one_output(small_sequence: Path, tmp_path: Path) -> None:
     """Defect: two pack runs to the same output both exited 0, the later replacing the
     other. Now exactly one succeeds and the other says why."""
     target = tmp_path / "same.mcap"
-    runs = [
-        child(SLOW_CLI.format(delay=0.05), "pack", small_sequence, "-o", target) for _ in range(2)
-    ]
-    results = [(p.wait(timeout=120), p.communicate()[1]) for p in runs]
-    codes = sorted(code for code, _ in results)
-    assert codes == [0, 2], results
-    loser = next(err for code, err in results if code == 2)
-    assert "appeared while this command ran" in loser or "output exists" in loser
+    first, second = (Gate(GATED_CLI, 3, "pack", small_sequence, "-o", target) for _ in range(2))
+    first.reached()
+    second.reached()  # both are writing their temporaries; neither has an output yet
+    assert len(temporaries(tmp_path)) == 2 and not target.exists()
+    first.release()
+    _, err = first.communicate()
+    assert first.returncode == 0, err
+    second.release()
+    _, loser = second.communicate()
+    assert second.returncode == 2, loser
+    assert "appeared while this command ran" in loser and "--force" in loser
     assert run_info(target) == 0  # the winner's log is whole
     assert temporaries(tmp_path) == []
 
@@ -243,11 +245,17 @@ def test_two_renders_to_one_output(tmp_path: Path) -> None:
     )
     places = seq / "localization" / "places.lst"
     out = tmp_path / "out"
-    runs = [child(SLOW_RENDER.format(delay=0.05), places, out) for _ in range(2)]
-    results = [(p.wait(timeout=120), p.communicate()[1]) for p in runs]
-    assert sorted(code for code, _ in results) == [0, 2], results
-    loser = next(err for code, err in results if code == 2)
-    assert "appeared while this command ran" in loser or "exists" in loser
+    first, second = (Gate(GATED_RENDER, 3, places, out) for _ in range(2))
+    first.reached()
+    second.reached()  # both are rendering into temporary folders
+    assert len(temporaries(out / "lab")) == 2
+    first.release()
+    _, err = first.communicate()
+    assert first.returncode == 0, err
+    second.release()
+    _, loser = second.communicate()
+    assert second.returncode == 2, loser
+    assert "appeared while this command ran" in loser
     assert temporaries(out / "lab") == []
 
 

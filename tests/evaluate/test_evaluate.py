@@ -6,17 +6,15 @@ import csv
 import json
 import re
 import signal
-import subprocess
-import sys
-import time
+import textwrap
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 from evallab import FAST, RUNS, write_log
+from processes import Gate
 
 from streamplace.atomic import file_sha256
-from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.modelfile import model_bytes
 from streamplace.classifier.training import train_model
 from streamplace.cli.evaluate import run_evaluate
@@ -284,32 +282,38 @@ def test_the_demos_call_trains_nothing(lab_logs, tmp_path) -> None:
         evaluate(lab_logs, tmp_path / "r", replace(FAST, conditions=("sunny",)))
 
 
+#: ``streamplace evaluate ARGS...`` in a child that stops at the gate once it has cached a
+#: trained model (its sidecar written), before it trains the next.
+GATED_EVALUATE = textwrap.dedent(
+    """
+    import sys
+    import streamplace.evaluate.cells as cells
+    real = cells.write_json
+    def gated(path, doc):
+        real(path, doc)
+        gate()
+    cells.write_json = gated
+    from streamplace.cli import main
+    main(sys.argv[1:])
+    """
+)
+
+
 @pytest.mark.slow
 def test_ctrl_c_in_the_command_keeps_finished_trainings(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
-    args = ["--epochs", "150,50", "--layers", "32,16", "--normalizations", "local"]
-    args += ["--baselines", "none", "--no-plots", "--no-progress"]
-    command = [sys.executable, "-c", "from streamplace.cli import main; main()", "evaluate"]
-    proc = subprocess.Popen(
-        [*command, *map(str, lab_logs), "-o", str(out), *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.monotonic() + 120
-    while not list((out / "cache" / "models").glob("*.json")):
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
+    args = ["--epochs", "3,2", "--layers", "32,16", "--normalizations", "local"]
+    args += ["--no-fine-tune", "--baselines", "none", "--no-plots", "--no-progress"]
+    run = Gate(GATED_EVALUATE, "evaluate", *lab_logs, "-o", out, *args)
+    run.reached()  # the first of the two trainings is in the cache; the second not begun
+    assert len(list((out / "cache" / "models").glob("*.json"))) == 1
+    run.send_signal(signal.SIGINT)
+    _, err = run.communicate()
+    assert run.returncode == 130, err
     assert "run the same command again to resume" in err
     assert not list(out.rglob("*.partial"))
-    config = replace(FAST, epochs=(150, 50), baselines=(), fine_tune=FineTuneConfig())
-    resumed = evaluate(lab_logs, out, config)
-    assert resumed.work.models_reused >= 1
-    assert resumed.work.models_reused + resumed.work.models_trained == 2
+    resumed = evaluate(lab_logs, out, replace(FAST, baselines=(), fine_tune=None))
+    assert (resumed.work.models_reused, resumed.work.models_trained) == (1, 1)
 
 
 def test_seed_outside_the_range_is_a_config_error() -> None:
