@@ -25,10 +25,10 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
 from collections.abc import Iterator
 from pathlib import Path
 
+import profiles  # noqa: F401  (loads the Hypothesis profile in force)
 import psutil
 import pytest
 from builders import small_config, synthetic_rows, write_sequence
-from hypothesis import HealthCheck, settings
 from processes import alive, end
 from replaylab import T0, write_log
 
@@ -38,18 +38,6 @@ from streamplace.cold import Pose
 
 REPO = Path(__file__).resolve().parent.parent
 
-# Hypothesis profiles. "fast" (the default): hypothesis's usual 100 examples a test, no
-# deadline (a loaded CI machine must not fail a test by slowness). "long", on demand with
-# ``pytest --hypothesis-profile=long tests/fuzz``: 10,000 examples a test. The example
-# database lives in .hypothesis/, which git ignores.
-settings.register_profile("fast", deadline=None)
-settings.register_profile(
-    "long",
-    max_examples=10_000,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-)
-settings.load_profile("fast")
 
 RUN_MARK = "STREAMPLACE_TEST_RUN"
 # One mark a run: pytest-xdist's workers inherit the controller's and keep it.

@@ -115,8 +115,9 @@ def started(
         end(run.seen.values(), timeout=timeout)
 
 
-def wait_for_port(port: int, timeout: float = 30.0) -> None:
-    """Until something accepts TCP connections on 127.0.0.1:``port``."""
+def wait_for_port(port: int, timeout: float = 300.0) -> None:
+    """Until something accepts TCP connections on 127.0.0.1:``port`` (polled; ``timeout`` is
+    a hang guard: a server that never listens fails the test, a slow one does not)."""
     deadline = time.monotonic() + timeout
     while True:
         try:

@@ -10,6 +10,7 @@ import skimage.data
 from builders import corrupt_entropy, make_jpeg
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from profiles import examples
 
 from streamplace.classifier.features import (
     TINY_HEIGHT,
@@ -130,7 +131,7 @@ def test_local_normalize_guards_flat_images():
     assert (z == 0.0).all()
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(
     gain=st.floats(min_value=0.05, max_value=20.0),
     offset=st.floats(min_value=-100.0, max_value=100.0),

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from jsonmutate import mutated
+from profiles import examples
 from replaylab import T0, drive, odometry
 
 from streamplace.cli import run_check
@@ -38,7 +39,7 @@ def clip(lab, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dic
 
 
 @settings(
-    max_examples=30,
+    max_examples=examples(30),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )

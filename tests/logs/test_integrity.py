@@ -15,6 +15,7 @@ from click.testing import CliRunner
 from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
+from processes import HANG
 
 from streamplace.cli import main, run_info, run_pack
 from streamplace.cold import open_sequence, read_odometry
@@ -203,11 +204,11 @@ def test_info_on_a_fifo_does_not_hang(tmp_path: Path, capsys: pytest.CaptureFixt
     result: list[int] = []
     worker = threading.Thread(target=lambda: result.append(run_info(fifo)), daemon=True)
     worker.start()
-    worker.join(timeout=10)
+    worker.join(timeout=HANG)  # a hang guard: a correct info returns at once
     if worker.is_alive():  # unblock the reader so the test process can end
         with open(fifo, "wb"):
             pass
-        worker.join(timeout=5)
+        worker.join()
         pytest.fail("info blocked on a FIFO")
     assert result == [1]
     one_line(capsys.readouterr().err, str(fifo), "not a regular file")

@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from profiles import examples
 from temporal_strategies import vector, wild
 
 from streamplace.errors import UsageError
 from streamplace.temporal import fit_temperature, likelihood, temper
 
-SETTINGS = settings(max_examples=60, deadline=None)
+SETTINGS = settings(max_examples=examples(60), deadline=None)
 
 
 def softmax(z):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from profiles import examples
 from temporal_strategies import dist, is_distribution, stochastic, vector
 
 from streamplace.errors import UsageError
@@ -20,7 +21,7 @@ from streamplace.temporal import (
     uniform_stay,
 )
 
-SETTINGS = settings(max_examples=40, deadline=None)
+SETTINGS = settings(max_examples=examples(40), deadline=None)
 
 
 @st.composite

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from profiles import examples
 
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.temporal import Transitions
@@ -146,7 +147,7 @@ def _marginal(paths, n: int, r: int, upto: int, at: int) -> np.ndarray:
 
 
 @pytest.mark.slow
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(cases())
 def test_filter_smoother_viterbi_match_brute_force(case):
     model, trans, liks, novelty = case
@@ -175,7 +176,7 @@ def test_filter_smoother_viterbi_match_brute_force(case):
 
 
 @pytest.mark.slow
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(models(), st.integers(1, 4), st.integers(1, 6), st.data())
 def test_belief_is_a_distribution_for_any_likelihood(model, n_rooms, n, data):
     trans = Transitions(matrix=data.draw(stochastic(n_rooms)), prior=data.draw(dist(n_rooms)))
@@ -190,7 +191,7 @@ def test_belief_is_a_distribution_for_any_likelihood(model, n_rooms, n, data):
 
 
 @pytest.mark.slow
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(cases(max_frames=5), st.data())
 def test_a_uniform_likelihood_changes_nothing(case, data):
     model, trans, liks, novelty = case

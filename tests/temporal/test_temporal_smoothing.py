@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from profiles import examples
 from temporal_strategies import (
     hmm_case,
     is_distribution,
@@ -25,7 +26,7 @@ from streamplace.temporal import (
     viterbi,
 )
 
-SETTINGS = settings(max_examples=80, deadline=None)
+SETTINGS = settings(max_examples=examples(80), deadline=None)
 
 
 @SETTINGS

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from profiles import examples
 from temporal_strategies import dist, stochastic
 
 from streamplace.errors import UsageError
@@ -20,7 +21,7 @@ from streamplace.temporal import (
     uniform_stay,
 )
 
-SETTINGS = settings(max_examples=60, deadline=None)
+SETTINGS = settings(max_examples=examples(60), deadline=None)
 
 
 @st.composite
@@ -123,7 +124,7 @@ def test_learned_counts_stay_within_sequences():
     assert np.allclose(t.prior, np.array([4, 3, 2, 2]) / 11)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(
     st.lists(st.lists(st.integers(-1, 4), max_size=30), min_size=1, max_size=4),
     st.floats(0.0, 5.0),

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from processes import alive, rerun_binary, started, wait_for_port
+from processes import HANG, alive, rerun_binary, started, wait_for_port
 from rrdread import read, rerun_cli
 
 import streamplace.replay as replay_module
@@ -183,7 +183,8 @@ def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys, serve
     exe = rerun_binary() if server == "binary" else (shutil.which("rerun") or "rerun")
     port = free_port()
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
-    with started([exe, "--serve-grpc", "--port", str(port)], env=env) as run:
+    command = [exe, "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port)]
+    with started(command, env=env) as run:
         wait_for_port(port)
         tree = run.watch()  # the launcher and the binary it started, or the binary
         assert rerun_binary() in [p.exe() for p in tree], [p.cmdline() for p in tree]
@@ -195,11 +196,25 @@ def test_connect_streams_to_a_running_viewer(vlab, tmp_path: Path, capsys, serve
         assert rerun_cli("rrd", "verify", str(rrd), cwd=tmp_path).returncode == 0
         assert len(read(rrd).rows["/camera/image"]) == 30
     assert alive(run.watch()) == []
-    # nothing listens on the port any more (binding it would test more than that: the
+    # no process listens on the port any more (binding it would test more than that: the
     # kernel keeps the dead server's side of the replay's connection for a while)
-    listening = [
-        c
-        for c in psutil.net_connections("tcp")
-        if c.laddr and c.laddr.port == port and c.status == psutil.CONN_LISTEN
-    ]
-    assert listening == []
+    assert no_process_listens(port)
+
+
+def no_process_listens(port: int) -> bool:
+    """True once nothing listens on ``port``; False at once if a process holds it there. A
+    listening socket that no process holds is the kernel closing an ended server's (its
+    files are released before its socket is): it goes without anyone's help, so wait."""
+    deadline = time.monotonic() + HANG  # a hang guard, not what decides
+    while time.monotonic() < deadline:
+        listening = [
+            c
+            for c in psutil.net_connections("tcp")
+            if c.laddr and c.laddr.port == port and c.status == psutil.CONN_LISTEN
+        ]
+        if any(c.pid is not None for c in listening):
+            return False
+        if not listening:
+            return True
+        time.sleep(0.05)
+    return False

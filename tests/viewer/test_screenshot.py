@@ -71,7 +71,8 @@ def test_the_viewer_renders_the_recording(replayed, tmp_path: Path) -> None:
 def test_a_viewer_that_does_not_settle_in_time_is_one_line_and_leaves_nothing(
     replayed, tmp_path: Path
 ) -> None:
-    done, mark = run_tool(replayed[0], "-o", tmp_path / "x.png", "--timeout", "0.5")
+    # a deadline already past when the viewer starts: it cannot have shown the recording
+    done, mark = run_tool(replayed[0], "-o", tmp_path / "x.png", "--timeout", "0")
     assert done.returncode == 1
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"screenshot: {replayed[0]}: "), lines

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from jsonmutate import VALUES, mutated
+from profiles import examples
 from resultslab import rewrite
 
 from streamplace.errors import StreamplaceError
@@ -51,7 +52,7 @@ def _view(log: Path, results: Path, root: Path) -> None:
 
 
 @settings(
-    max_examples=30,
+    max_examples=examples(30),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
@@ -72,7 +73,7 @@ def test_a_damaged_message_is_refused_or_drawn(small, data: st.DataObject) -> No
 
 
 @settings(
-    max_examples=30,
+    max_examples=examples(30),
     deadline=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
