@@ -28,16 +28,13 @@ from pathlib import Path
 import profiles  # noqa: F401  (loads the Hypothesis profile in force)
 import psutil
 import pytest
-from builders import small_config, synthetic_rows, write_sequence
 from processes import alive, end
-from replaylab import T0, write_log
-
-from streamplace.classifier.dbn import DBNConfig
-from streamplace.classifier.training import train_model
-from streamplace.cold import Pose
 
 REPO = Path(__file__).resolve().parent.parent
 
+
+# The package is imported by the fixtures that need it, not here: the xdist controller loads
+# this file too, and runs no test.
 
 RUN_MARK = "STREAMPLACE_TEST_RUN"
 # One mark a run: pytest-xdist's workers inherit the controller's and keep it.
@@ -117,6 +114,10 @@ def cold_samples(shared_dir: Path) -> Path:
 @pytest.fixture
 def small_sequence(tmp_path: Path) -> Path:
     """A flattened-layout sequence of 12 frames with odometry and a timing gap."""
+    from builders import synthetic_rows, write_sequence
+
+    from streamplace.cold import Pose
+
     rows = synthetic_rows(12)
     odom = [
         (t0 + 100_000_000 * k, Pose(0.1 * k, 0.0, 0.01 * k))
@@ -140,6 +141,12 @@ def _restore_float_state() -> Iterator[None]:
 def lab(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """(a test log of two drives, a model trained on a third drive): small, but a real DBN,
     softmax and calibration (:mod:`replaylab`)."""
+    from builders import small_config
+    from replaylab import T0, write_log
+
+    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.training import train_model
+
     root = tmp_path_factory.mktemp("replay")
     train = write_log(root / "train.mcap", [("seq1_cloudy1", 1, T0)])
     test = write_log(

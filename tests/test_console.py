@@ -16,7 +16,7 @@ from builders import (
     synthetic_rows,
     write_sequence,
 )
-from processes import child
+from processes import HANG, child
 
 from streamplace.cli import run_pack, run_render
 from streamplace.console import guarded, printable
@@ -94,7 +94,7 @@ def test_ctrl_c_during_imports_exits_130_quietly(
 ) -> None:
     """Defect: Ctrl-C during the first second, while imports run, gave a traceback."""
     proc = child(INTERRUPTED_IMPORT.format(module=module), *args)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=HANG)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "Aborted" not in err
     assert err.strip() == ""

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner
+from processes import HANG
 
 from streamplace.cli import main
 from streamplace.cold import MAX_IMAGE_BYTES
@@ -43,7 +44,7 @@ def refused(tmp_path: Path, seq: Path, *fragments: str, isolated: bool = False) 
             [sys.executable, "-c", CLI, *args],
             capture_output=True,
             text=True,
-            timeout=60,
+            timeout=HANG,
             env={**os.environ, "PYTHONPATH": str(ROOT)},
             check=False,
             preexec_fn=_limited,

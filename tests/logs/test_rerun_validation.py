@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from processes import HANG
 from rerun.chunk import RrdReader
 
 from streamplace.logs import iter_frames
@@ -19,7 +20,7 @@ def rerun(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     assert Path(exe).exists(), "the rerun CLI ships in the rerun-sdk wheel; it must be installed"
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
     return subprocess.run(
-        [exe, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=120, check=False
+        [exe, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=HANG, check=False
     )
 
 

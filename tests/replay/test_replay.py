@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap.reader import make_reader
+from processes import HANG
 from replaylab import ROOMS, ROUTE, T0, drive, odometry
 
 from streamplace.classifier.modelfile import (
@@ -118,7 +119,7 @@ def test_results_log_passes_rerun_mcap_check(lab, tmp_path) -> None:
         capture_output=True,
         text=True,
         env={**os.environ, "RERUN_ANALYTICS": "0"},
-        timeout=120,
+        timeout=HANG,
         check=False,
     )
     assert check.returncode == 0, check.stderr

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
+from processes import HANG
 from rerun.chunk import RrdReader
 
 
@@ -75,5 +76,5 @@ def rerun_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     exe = shutil.which("rerun") or str(Path(sys.executable).parent / "rerun")
     env = {**os.environ, "RERUN_ANALYTICS": "0"}
     return subprocess.run(
-        [exe, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=120, check=False
+        [exe, *args], cwd=cwd, capture_output=True, text=True, env=env, timeout=HANG, check=False
     )

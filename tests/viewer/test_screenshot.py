@@ -11,7 +11,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from processes import alive
+from processes import HANG, alive
 
 TOOL = Path(__file__).resolve().parents[2] / "tools" / "screenshot.py"
 
@@ -21,7 +21,7 @@ VULKAN = any(any(Path(d).glob("*.json")) for d in ("/usr/share/vulkan/icd.d", "/
 
 
 def run_tool(
-    *args: str | Path, timeout: float = 240
+    *args: str | Path, timeout: float = HANG
 ) -> tuple[subprocess.CompletedProcess[str], str]:
     """The tool in a child, with a mark of its own in the environment its processes inherit."""
     mark = uuid.uuid4().hex
@@ -81,7 +81,7 @@ def test_a_viewer_that_does_not_settle_in_time_is_one_line_and_leaves_nothing(
 
 
 def test_a_missing_recording_is_one_line(tmp_path: Path) -> None:
-    done, _ = run_tool(tmp_path / "none.rrd", "-o", tmp_path / "x.png", timeout=60)
+    done, _ = run_tool(tmp_path / "none.rrd", "-o", tmp_path / "x.png", timeout=HANG)
     assert done.returncode == 2
     assert done.stderr.strip() == f"screenshot: {tmp_path / 'none.rrd'}: no such recording"
 
@@ -96,6 +96,6 @@ def test_a_recording_not_made_by_streamplace_is_one_line(tmp_path: Path) -> None
     rec.log("points", rr.Points2D([[0.0, 0.0]]))
     rec.flush()
     rec.disconnect()
-    done, _ = run_tool(rrd, "-o", tmp_path / "x.png", timeout=60)
+    done, _ = run_tool(rrd, "-o", tmp_path / "x.png", timeout=HANG)
     assert done.returncode == 1
     assert done.stderr.strip() == f"screenshot: {rrd}: not a streamplace recording (no truth track)"
