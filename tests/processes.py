@@ -149,10 +149,13 @@ def child(code: str, *args: str | Path) -> subprocess.Popen[str]:
 
 
 #: Child-side code of a :class:`Gate`: ``gate()`` says "reached" on one pipe, then blocks
-#: reading the other until the test lets it go (or signals it, or ends it).
+#: reading the other until the test lets it go (or signals it, or ends it). Ctrl-C raises
+#: KeyboardInterrupt in the child as at a terminal, even where the test run itself was
+#: started with SIGINT ignored (a shell's background job: Python then leaves it ignored).
 GATE_CODE = textwrap.dedent(
     """
-    import os as _os
+    import os as _os, signal as _signal
+    _signal.signal(_signal.SIGINT, _signal.default_int_handler)
     def gate():
         _os.write(int(_os.environ["STREAMPLACE_TEST_GATE_REACHED"]), b"r")
         if not _os.read(int(_os.environ["STREAMPLACE_TEST_GATE_GO"]), 1):
