@@ -1,5 +1,6 @@
-"""The suite's own guard (``conftest.py``): a run that leaves a process behind fails, naming
-it, and ends it, also when the tests run in pytest-xdist workers (the README's command)."""
+"""The suite's own guard (``guard.py``, whose hook ``conftest.py`` takes): a run that leaves
+a process behind fails, naming it, and ends it, also when the tests run in pytest-xdist
+workers (the README's command)."""
 
 from __future__ import annotations
 
@@ -31,8 +32,9 @@ def test_passes():
 @pytest.mark.slow
 @pytest.mark.parametrize("workers", ["0", "2"])
 def test_a_run_that_leaves_a_process_fails_naming_it(tmp_path: Path, workers: str) -> None:
-    for name in ("conftest.py", "processes.py", "profiles.py"):
+    for name in ("guard.py", "processes.py"):
         shutil.copy(HERE / name, tmp_path / name)
+    (tmp_path / "conftest.py").write_text("from guard import pytest_sessionfinish  # noqa\n")
     (tmp_path / "test_leaky.py").write_text(LEAKY)
     # a run of its own: not this run's mark, so that this run's processes are not its own
     env = {
