@@ -22,7 +22,7 @@ rejection applies to it too. Every random choice is seeded from :class:`Baseline
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -74,6 +74,11 @@ class Classifier(Protocol):
     def predict_proba(self, x: Any) -> Any: ...
 
 
+#: Folds of the SVM's Platt scaling (LIBSVM's -b 1 takes 5): every room needs a training
+#: frame in each fold.
+SVM_FOLDS = 5
+
+
 def _svm(config: BaselineConfig) -> Classifier:
     # Platt scaling (LIBSVM's -b 1) through CalibratedClassifierCV, as scikit-learn 1.9
     # deprecates SVC(probability=True): sigmoid fits on 5 unshuffled stratified folds, then
@@ -87,7 +92,7 @@ def _svm(config: BaselineConfig) -> Classifier:
         max_iter=config.svm_max_iter,
         random_state=config.seed,
     )
-    model: Classifier = CalibratedClassifierCV(svc, method="sigmoid", cv=5, ensemble=False)
+    model: Classifier = CalibratedClassifierCV(svc, method="sigmoid", cv=SVM_FOLDS, ensemble=False)
     return model
 
 
@@ -170,6 +175,32 @@ class FittedBaseline:
         return out
 
 
+def unfit_reason(
+    name: str,
+    labels: NDArray[np.integer],
+    rooms: Sequence[str],
+    config: BaselineConfig | None = None,
+) -> str | None:
+    """Why the baseline ``name`` cannot be fitted on training ``labels`` (indices into
+    ``rooms``), or None. A user's drive may pass a room in a few frames: the SVM's Platt
+    scaling needs :data:`SVM_FOLDS` frames of every room it saw, kNN more frames in all than
+    its neighbours; the other baselines fit on any."""
+    config = config or BaselineConfig()
+    counts = np.bincount(np.asarray(labels, dtype=np.int64), minlength=len(rooms))
+    if name == "svm-poly2":
+        rare = [f"{rooms[i]} has {int(n)}" for i, n in enumerate(counts) if 0 < n < SVM_FOLDS]
+        if rare:
+            return (
+                f"Platt scaling on {SVM_FOLDS} folds needs {SVM_FOLDS} training frames of "
+                f"each room; {', '.join(rare)}"
+            )
+    if name == "knn-l1" and int(counts.sum()) < config.knn_neighbors:
+        return (
+            f"{int(counts.sum())} training frames, fewer than its {config.knn_neighbors} neighbours"
+        )
+    return None
+
+
 def fit_baseline(
     name: str,
     codes: NDArray[np.floating],
@@ -178,7 +209,8 @@ def fit_baseline(
     config: BaselineConfig | None = None,
 ) -> FittedBaseline:
     """Fit the baseline ``name`` on codes (N, D) (a key of :data:`BASELINES`) or on tiny
-    images (N, 768) (a key of :data:`PIXEL_BASELINES`), with labels (N,)."""
+    images (N, 768) (a key of :data:`PIXEL_BASELINES`), with labels (N,); one for which
+    :func:`unfit_reason` has a reason is not to be asked for."""
     makers = {**BASELINES, **PIXEL_BASELINES}
     if name not in makers:
         raise ValueError(f"unknown baseline {name!r}; choose from {sorted(makers)}")

@@ -27,7 +27,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.classifier.baselines import PIXEL_BASELINES, BaselineConfig, fit_baseline
+from streamplace.classifier.baselines import (
+    PIXEL_BASELINES,
+    BaselineConfig,
+    fit_baseline,
+    unfit_reason,
+)
 from streamplace.classifier.calibrate import held_out
 from streamplace.classifier.features import TINY_PIXELS
 from streamplace.classifier.model import PlaceModel
@@ -184,6 +189,12 @@ def test_column(task: TestTask) -> Done:
         index = {room: i for i, room in enumerate(model.labels)}
         codes = model.codes(train.pixels[rows])
         y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
+        unfit = {
+            name: reason
+            for name in task.baselines
+            if (reason := unfit_reason(name, y, model.labels, task.baseline_config)) is not None
+        }
+        said = [f"{name} not fitted on {task.train.key}: {why}" for name, why in unfit.items()]
         fitted = [
             fit_baseline(
                 name,
@@ -193,6 +204,7 @@ def test_column(task: TestTask) -> Done:
                 task.baseline_config,
             )
             for name in task.baselines
+            if name not in unfit
         ]
         frozen = load_model(task.frozen, model.labels) if task.frozen is not None else None
         for test, test_sha256, out in task.tests:
@@ -266,7 +278,8 @@ def test_column(task: TestTask) -> Done:
                 "error_runs": figures.get("error_runs", {}),
                 "confusion": figures["confusion"],
                 "recall": figures["recall"],
-                "warnings": list(report.warnings),
+                "baselines_not_fitted": unfit,
+                "warnings": [*report.warnings, *said],
                 "seconds": time.perf_counter() - began,
                 "sweep": sweep,
                 "timeline": {

@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from streamplace.classifier.baselines import BASELINES, BaselineConfig, fit_baseline
+from streamplace.classifier.baselines import (
+    BASELINES,
+    PIXEL_BASELINES,
+    BaselineConfig,
+    fit_baseline,
+    unfit_reason,
+)
 
 FAST = BaselineConfig(bagging_estimators=8, adaboost_estimators=30, adaboost_depth=2)
 
@@ -56,3 +62,37 @@ def test_svm_is_degree_2_polynomial():
 def test_unknown_baseline_is_refused():
     with pytest.raises(ValueError, match="unknown baseline"):
         fit_baseline("forest", np.zeros((2, 2)), np.array([0, 1]), 2)
+
+
+@pytest.mark.parametrize("name", [*BASELINES, *PIXEL_BASELINES])
+def test_a_baseline_with_no_reason_against_it_fits_a_rare_room(name) -> None:
+    """Each baseline either fits a training set whose rarest room has one frame, or says
+    why not (unfit_reason): nothing else is raised by scikit-learn."""
+    rng = np.random.default_rng(0)
+    y = np.array([0] * 30 + [1] * 30 + [2], dtype=np.int64)
+    x = rng.normal(size=(len(y), 768 if name in PIXEL_BASELINES else 16)) * 40 + 128
+    x[:, 0] += 60 * y
+    rooms = ["CR", "KT", "PA"]
+    reason = unfit_reason(name, y, rooms)
+    if reason is None:
+        fitted = fit_baseline(name, x, y, 3)
+        assert fitted.posterior(x[:2]).shape == (2, 3)
+    else:
+        assert name == "svm-poly2"
+        assert reason.endswith("; PA has 1")
+
+
+def test_the_svm_needs_five_frames_of_each_room_and_knn_its_neighbours() -> None:
+    rooms = ["CR", "KT", "PA"]
+    five = np.repeat([0, 1, 2], 5)
+    assert unfit_reason("svm-poly2", five, rooms) is None
+    assert unfit_reason("svm-poly2", five[1:], rooms) == (
+        "Platt scaling on 5 folds needs 5 training frames of each room; CR has 4"
+    )
+    assert unfit_reason("svm-poly2", np.array([0] * 9 + [2] * 3), rooms).endswith("PA has 3")
+    assert unfit_reason("knn-l1", np.repeat([0, 1], 5), rooms) is None
+    assert unfit_reason("knn-l1", np.repeat([0, 1], [5, 4]), rooms) == (
+        "9 training frames, fewer than its 10 neighbours"
+    )
+    for name in ("bagging", "adaboost", "pixels-1nn", "pixels-logreg"):
+        assert unfit_reason(name, np.array([0, 1]), rooms) is None

@@ -40,9 +40,11 @@ def room_jpeg(room: int, i: int, rng: np.random.Generator, gain: float) -> bytes
     return buf.tobytes()
 
 
-def drive(seed: int, start_ns: int, gain: float) -> Iterator[FrameRecord]:
+def drive(
+    seed: int, start_ns: int, gain: float, route: Sequence[int] = ROUTE
+) -> Iterator[FrameRecord]:
     rng = np.random.default_rng(seed)
-    for i, room in enumerate(ROUTE):
+    for i, room in enumerate(route):
         yield FrameRecord(
             start_ns + i * STEP_NS,
             room_jpeg(room, i, rng, gain),
@@ -52,22 +54,29 @@ def drive(seed: int, start_ns: int, gain: float) -> Iterator[FrameRecord]:
         )
 
 
-def odometry(start_ns: int) -> list[tuple[int, Pose]]:
-    return [(start_ns + i * STEP_NS, Pose(0.1 * i, 0.0, 0.0)) for i in range(len(ROUTE))]
+def odometry(start_ns: int, frames: int = len(ROUTE)) -> list[tuple[int, Pose]]:
+    return [(start_ns + i * STEP_NS, Pose(0.1 * i, 0.0, 0.0)) for i in range(frames)]
 
 
 #: (sequence, seed, gain): the runs of the lab
 RUNS = (("seq1_cloudy1", 1, 1.0), ("seq1_cloudy2", 2, 1.0), ("seq1_night1", 3, 0.6))
 
 
-def write_log(path: Path, runs: Sequence[tuple[str, int, float]], lab: str = "evallab") -> Path:
-    """One log holding ``runs`` (sequence name, seed, gain), an hour apart."""
+def write_log(
+    path: Path,
+    runs: Sequence[tuple[str, int, float]],
+    lab: str = "evallab",
+    route: Sequence[int] = ROUTE,
+) -> Path:
+    """One log holding ``runs`` (sequence name, seed, gain), an hour apart, each along
+    ``route`` (the room of each frame)."""
     with create_log(path) as writer:
         for k, (name, seed, gain) in enumerate(runs):
             start = T0 + (seed + k) * 3_600 * 10**9
             condition = name.split("_")[1].rstrip("0123456789")
             meta = SequenceMeta("COLD twin", lab, name, condition, "A", "test")
-            writer.add_sequence(meta, list(drive(seed, start, gain)), odometry(start))
+            frames = list(drive(seed, start, gain, route))
+            writer.add_sequence(meta, frames, odometry(start, len(route)))
     return path
 
 

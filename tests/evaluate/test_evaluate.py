@@ -328,3 +328,36 @@ def test_epochs_beyond_trains_limit_are_refused_before_any_work(lab_logs, tmp_pa
     assert not out.exists()
     with pytest.raises(ConfigError, match="--epochs: each count must be from 1 to 100000"):
         EvaluateConfig(epochs=(100_001, 1))
+
+
+def rare_room_route(frames: int) -> list[int]:
+    """The lab's route with its third room (KT) passed in ``frames`` frames."""
+    return [0] * 25 + [1] * 20 + [0] * 15 + [2] * frames + [0] * 15
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("frames", [1, 2, 3, 4, 5])
+def test_a_rare_room_in_the_training_run_names_the_baselines_not_fitted(
+    lab_logs, tmp_path, frames: int
+) -> None:
+    """A room of 1 to 5 training frames: the evaluation completes; a baseline that cannot
+    be fitted on so few (the SVM's Platt scaling takes 5 folds of every room) is named, with
+    its reason, in the records and the report's warnings, and its cells are empty."""
+    train = write_log(tmp_path / "rare.mcap", [RUNS[0]], route=rare_room_route(frames))
+    config = replace(FAST, conditions=("cloudy",), baselines=("svm-poly2", "knn-l1"))
+    report = evaluate([train, lab_logs[1]], tmp_path / "r", config)
+    not_fitted = {r["test_run"]: r["baselines_not_fitted"] for r in report.records}
+    reason = f"Platt scaling on 5 folds needs 5 training frames of each room; KT has {frames}"
+    if frames < 5:
+        assert not_fitted == {"evallab/seq1_cloudy2": {"svm-poly2": reason}}
+        svm = report.table.row("train", "local", "svm-poly2")
+        assert svm is not None and svm.mean is None
+        warning = f"svm-poly2 not fitted on evallab/seq1_cloudy1: {reason}"
+        assert warning in report.warnings
+        assert warning in (tmp_path / "r" / "report.md").read_text()
+    else:  # the control: five frames are enough
+        assert not_fitted == {"evallab/seq1_cloudy2": {}}
+        svm = report.table.row("train", "local", "svm-poly2")
+        assert svm is not None and svm.mean is not None
+    knn = report.table.row("train", "local", "knn-l1")
+    assert knn is not None and knn.mean is not None
