@@ -11,6 +11,7 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
+from streamplace.classifier.configs import PARTS, AugmentConfig
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.options import FilePath
 from streamplace.cli.process import setup_torch
@@ -85,7 +86,7 @@ def run_train(
 
     Returns the exit code: 0, or the code of the :class:`StreamplaceError` it reports.
     """
-    from streamplace.classifier.augment import AugmentConfig, parse_parts
+    from streamplace.classifier.augment import parse_parts
     from streamplace.classifier.configs import check_stack
     from streamplace.classifier.dbn import DBNConfig
     from streamplace.classifier.finetune import FineTuneConfig
@@ -245,8 +246,8 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     "--augment",
     default=None,
     metavar="PARTS",
-    help="Variation of the frames while fine-tuning: none, all, or some of "
-    "shift,zoom,gamma,gain,offset,shade,noise  [default: shift,gamma,noise]",
+    help="Variation of the frames while fine-tuning: none, all, or some of these, "
+    f"comma-separated: {', '.join(PARTS)}  [default: {','.join(AugmentConfig().parts)}]",
 )
 @click.option(
     "--fine-tune-epochs",

@@ -155,3 +155,16 @@ def test_warnings_do_not_leak_out_of_a_command(tmp_path: Path) -> None:
         warnings.simplefilter("always")
         assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
     assert not [w for w in caught if issubclass(w.category, StreamplaceWarning)]
+
+
+def test_train_help_lists_every_augmentation_part_and_the_default() -> None:
+    """The --augment help is made from the parts the fine-tuning knows, so none is left out
+    (occlude was) and the default shown is the config's."""
+    from streamplace.classifier.configs import PARTS, AugmentConfig
+
+    result = CliRunner().invoke(main, ["train", "--help"])
+    assert result.exit_code == 0
+    text = " ".join(result.output.split())
+    assert f"none, all, or some of these, comma-separated: {', '.join(PARTS)}" in text
+    assert "occlude" in PARTS
+    assert f"[default: {','.join(AugmentConfig().parts)}]" in text
