@@ -1,0 +1,45 @@
+"""The README's examples: the commands of one example block, run in order in one folder,
+do not write one output file twice (the second would be refused as an existing output)."""
+
+from __future__ import annotations
+
+import re
+import shlex
+from collections import Counter
+from pathlib import Path
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+#: An output *file* (folders such as render's ``-o twin/`` are written into many times).
+FILE = re.compile(r".+\.(mcap|safetensors|rrd|png|json)$")
+
+
+def blocks() -> list[list[str]]:
+    out: list[list[str]] = []
+    inside = False
+    for line in README.read_text(encoding="utf-8").splitlines():
+        if line.startswith("```"):
+            inside = not inside
+            if inside:
+                out.append([])
+            continue
+        if inside and line.startswith("streamplace "):
+            out[-1].append(line.split("  #")[0])
+    return [b for b in out if b]
+
+
+def outputs(command: str) -> list[str]:
+    words = shlex.split(command.replace("&&", ";").split(";")[0])
+    return [
+        words[k + 1]
+        for k, w in enumerate(words[:-1])
+        if w in ("-o", "--output", "--rrd") and FILE.match(words[k + 1])
+    ]
+
+
+def test_no_example_block_writes_one_output_file_twice() -> None:
+    found = blocks()
+    assert len(found) > 5  # the README's example blocks were found
+    for block in found:
+        written = Counter(o for command in block for o in outputs(command))
+        assert [o for o, n in written.items() if n > 1] == [], block
