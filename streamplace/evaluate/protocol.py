@@ -136,11 +136,13 @@ def plan_protocol(
     runs, warnings = find_runs(logs)
     columns = plan_columns(runs)
     if config.conditions is not None:
+        present = sorted({c.condition for c in columns})
+        missing = [c for c in config.conditions if c not in present]
         columns = [c for c in columns if c.condition in config.conditions]
-        if not columns:
+        if missing or not columns:  # every condition asked for, not only some
             raise UsageError(
-                f"no training run under {', '.join(config.conditions) or 'no condition'} "
-                "among the logs"
+                f"no training run under {', '.join(missing) or 'no condition'} among the "
+                f"logs (their training conditions: {', '.join(present) or 'none'})"
             )
     if config.timeline is not None and config.timeline not in {r.key for r in runs}:
         raise UsageError(f"--timeline {config.timeline}: no such run among the logs")

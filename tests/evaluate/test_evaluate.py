@@ -361,3 +361,22 @@ def test_a_rare_room_in_the_training_run_names_the_baselines_not_fitted(
         assert svm is not None and svm.mean is not None
     knn = report.table.row("train", "local", "knn-l1")
     assert knn is not None and knn.mean is not None
+
+
+@pytest.mark.parametrize(
+    ("conditions", "missing"), [("cloudy,foggy", "foggy"), ("foggy", "foggy"), ("sunny", "sunny")]
+)
+def test_every_condition_asked_for_has_a_training_run(
+    lab_logs, tmp_path, capsys, conditions: str, missing: str
+) -> None:
+    """A condition with no training run is refused, also beside one that has (it was dropped
+    without a word), before any work."""
+    out = tmp_path / "r"
+    code = run_evaluate(lab_logs, out, conditions=conditions, progress=False)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err == (
+        f"streamplace: no training run under {missing} among the logs "
+        "(their training conditions: cloudy, night)\n"
+    )
+    assert not out.exists()
