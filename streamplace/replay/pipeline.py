@@ -43,7 +43,7 @@ from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
 from streamplace.errors import RecordingError, UsageError
-from streamplace.logs import IMAGE_TOPIC, frames_stated
+from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC, frames_stated
 from streamplace.replay.classify import Likelihood, batches, classify, likelihoods, spread
 from streamplace.replay.drive import Drive, Pacer
 from streamplace.replay.frames import FrameResult, ReplayInfo, Sink
@@ -58,6 +58,10 @@ from streamplace.temporal import COLD_STEP_SECONDS, Transitions, uniform_stay
 from streamplace.temporal.observation import HMM, ObservationModel
 
 TransitionKind = Literal["learned", "stay"]
+
+
+#: The frame topics of a log that are not its camera, by what they hold.
+_FRAME_TOPICS = {LABEL_TOPIC: "label", POSE_TOPIC: "pose", ODOM_TOPIC: "odometry"}
 
 
 @dataclass(frozen=True)
@@ -97,6 +101,12 @@ class ReplayConfig:
             raise UsageError(f"--batch must be at least 1, got {self.batch}")
         if self.rate is not None and not (0.0 < self.rate < math.inf):
             raise UsageError(f"--rate must be positive, got {self.rate}")
+        other = _FRAME_TOPICS.get(self.image_topic)
+        if other is not None:
+            raise UsageError(
+                f"--image-topic {self.image_topic}: that is the log's {other} topic, not a "
+                f"camera's (the camera of a log pack wrote is {IMAGE_TOPIC})"
+            )
 
     def settings(self) -> dict[str, object]:
         """The settings that change results (JSON values), for the results' metadata."""

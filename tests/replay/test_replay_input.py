@@ -330,6 +330,21 @@ def test_an_absent_image_topic_is_named(lab, capsys) -> None:
     assert one_line(err) == f"streamplace: {log}: no messages on the image topic /camera/other"
 
 
+@pytest.mark.parametrize(("topic", "what"), [("/place/label", "label"), ("/robot/pose", "pose")])
+def test_an_image_topic_that_is_another_frame_topic_is_named(
+    lab, capsys, topic: str, what: str
+) -> None:
+    """Defect: --image-topic /place/label decoded labels as images, and the message named
+    /camera/image, not the topic given."""
+    log, model = lab
+    code, out, err = run(capsys, [log], model, image_topic=topic)
+    assert code == 2 and out == ""
+    assert one_line(err) == (
+        f"streamplace: --image-topic {topic}: that is the log's {what} topic, not a camera's "
+        "(the camera of a log pack wrote is /camera/image)"
+    )
+
+
 def test_a_log_without_the_standard_image_topic_says_how_to_name_it(lab, tmp_path, capsys) -> None:
     _, model = lab
     src = write_log(tmp_path / "std.mcap", list(drive(2, T0))[:10])
