@@ -40,6 +40,7 @@ from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
 from streamplace.jpeg import check_frame_size
 from streamplace.logs import (
     frames_stated,
+    is_results_log,
     iter_frames,
     label_set_stated,
     read_metadata,
@@ -132,6 +133,11 @@ def read_training_set(
     read: dict[tuple[str, int], tuple[Path, int]] = {}  # (sequence, time) -> (log, frame)
     for path in unique_logs(logs):
         metadata = read_metadata(path)  # one scan of the file, for the frames and the count
+        if is_results_log(metadata):
+            raise RecordingError(
+                f"{path}: a results log (replay -o), not a recording; train reads the logs "
+                "that pack writes"
+            )
         stated = label_set_stated(path, metadata)
         seen: set[str] = set()
         bar = tqdm(

@@ -22,8 +22,7 @@ from pathlib import Path
 from streamplace.classifier.trainingset import expand_logs
 from streamplace.cold import SEQUENCE_RE
 from streamplace.errors import RecordingError, UsageError
-from streamplace.logs import SEQUENCE_METADATA, read_metadata
-from streamplace.replay.results import RESULTS_METADATA
+from streamplace.logs import SEQUENCE_METADATA, is_results_log, read_metadata
 
 #: The thesis's column order of the training conditions (Tables 5.1-5.2).
 CONDITION_ORDER = ("cloudy", "night", "sunny")
@@ -94,7 +93,7 @@ def find_runs(paths: Sequence[Path]) -> tuple[list[Run], list[str]]:
             raise RecordingError(f"{log}: no such log")
         metadata = read_metadata(log)
         docs = [doc for name, doc in metadata if name == SEQUENCE_METADATA]
-        if not docs and any(name == RESULTS_METADATA for name, _ in metadata):
+        if not docs and is_results_log(metadata):
             results.append(log)
             warnings.append(f"{log}: skipping a results log (a replay's output), not a recording")
             continue

@@ -43,6 +43,8 @@ MAP_FRAME = "map"
 ODOM_FRAME = "odom"
 
 LOG_METADATA = "streamplace.log"
+#: The record that marks a replay's results log (``replay -o``), which is not a recording.
+RESULTS_METADATA = "streamplace.results"
 SEQUENCE_METADATA = "streamplace.sequence"
 #: A twin sequence's floor-plan outline (walls and room names, map frame; keys ``sequence``
 #: and ``json``), copied by ``pack`` from the sequence's ``twin.json``.
@@ -173,3 +175,10 @@ def decode_label(data: bytes) -> tuple[PlaceLabel, str, str]:
     """(label, sequence, image name) of a ``/place/label`` payload."""
     doc = json.loads(data)
     return PlaceLabel.parse(doc["label"]), str(doc["sequence"]), str(doc.get("image", ""))
+
+
+def is_results_log(metadata: list[tuple[str, dict[str, str]]]) -> bool:
+    """Whether a log's metadata records are a results log's (the results record, no
+    recording's record): what replay, train and evaluate refuse or skip as a recording."""
+    names = {name for name, _ in metadata}
+    return RESULTS_METADATA in names and LOG_METADATA not in names

@@ -33,8 +33,14 @@ from pathlib import Path
 from streamplace.atomic import same_file
 from streamplace.cold import PlaceLabel
 from streamplace.errors import RecordingError, StreamplaceError, UsageError
-from streamplace.logs import FORMAT_VERSION, IMAGE_TOPIC, LOG_METADATA, RawMessage, label_set_stated
-from streamplace.replay.results import RESULTS_METADATA
+from streamplace.logs import (
+    FORMAT_VERSION,
+    IMAGE_TOPIC,
+    LOG_METADATA,
+    RawMessage,
+    is_results_log,
+    label_set_stated,
+)
 
 #: A log of which fewer of the frames replayed decode is refused ("almost no frame").
 MIN_DECODED_SHARE = 0.1
@@ -56,7 +62,7 @@ def check_distinct(logs: Sequence[Path]) -> None:
 def check_format(path: Path, metadata: Metadata) -> None:
     """Refuse a results log given as a recording, and a log of a newer format version."""
     records = dict(metadata)
-    if RESULTS_METADATA in records and LOG_METADATA not in records:
+    if is_results_log(metadata):
         raise RecordingError(
             f"{path}: a results log (replay -o), not a recording; "
             "replay and check read the logs that pack writes, view reads results logs"

@@ -35,9 +35,9 @@ from numpy.typing import NDArray
 
 from streamplace import __version__
 from streamplace.atomic import atomic_file, check_output, file_sha256
+from streamplace.logs import RESULTS_METADATA as RESULTS_METADATA
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
-RESULTS_METADATA = "streamplace.results"
 #: The results' format version: 2 added the input logs' digests (``log_sha256``).
 RESULTS_VERSION = 2
 #: The replay's summary figures (JSON, in ``json``), written when the replay finished.

@@ -29,6 +29,8 @@ def write_results_log(path: Path, logs: list[Path]) -> Path:
     return path
 
 
+#: The smallest train: one 8-unit layer, one epoch of each kind.
+TINY = ["--layers", "8", "--epochs", "1", "--fine-tune-epochs", "1", "--quiet"]
 SMALL = ["--epochs", "3,2", "--layers", "32,16", "--normalizations", "local"]
 SMALL += ["--baselines", "none", "--no-fine-tune", "--no-progress", "--no-plots"]
 
@@ -56,3 +58,27 @@ def test_a_results_log_alone_is_called_a_results_log(lab_logs, tmp_path) -> None
         "the recordings (packed logs) to evaluate\n"
     )
     assert not (tmp_path / "report").exists()
+
+
+@pytest.mark.parametrize("beside", [True, False])
+def test_train_refuses_a_results_log_among_its_logs(lab_logs, tmp_path, beside: bool) -> None:
+    """Defect: train trained on the good log and ignored a results log beside it; alone, it
+    said "no labelled frames". Either way it is named as a results log, before any output."""
+    results = write_results_log(tmp_path / "demo.results.mcap", lab_logs)
+    model = tmp_path / "model.safetensors"
+    logs = [str(lab_logs[0]), str(results)] if beside else [str(results)]
+    result = CliRunner().invoke(main, ["train", *logs, "-o", str(model), *TINY])
+    assert result.exit_code == 1
+    assert result.stderr == (
+        f"streamplace: {results}: a results log (replay -o), not a recording; train reads "
+        "the logs that pack writes\n"
+    )
+    assert not model.exists()
+
+
+def test_train_on_the_recording_alone_trains(lab_logs, tmp_path) -> None:
+    """The control: the same recording without the results log trains."""
+    model = tmp_path / "model.safetensors"
+    result = CliRunner().invoke(main, ["train", str(lab_logs[0]), "-o", str(model), *TINY])
+    assert result.exit_code == 0, result.stderr
+    assert model.is_file()
