@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import re
@@ -18,7 +19,7 @@ from streamplace.atomic import file_sha256
 from streamplace.classifier.modelfile import model_bytes
 from streamplace.classifier.training import train_model
 from streamplace.cli.evaluate import run_evaluate
-from streamplace.errors import ConfigError, UsageError
+from streamplace.errors import ConfigError, StreamplaceWarning, UsageError
 from streamplace.evaluate import (
     EvaluateConfig,
     Event,
@@ -345,7 +346,13 @@ def test_a_rare_room_in_the_training_run_names_the_baselines_not_fitted(
     its reason, in the records and the report's warnings, and its cells are empty."""
     train = write_log(tmp_path / "rare.mcap", [RUNS[0]], route=rare_room_route(frames))
     config = replace(FAST, conditions=("cloudy",), baselines=("svm-poly2", "knn-l1"))
-    report = evaluate([train, lab_logs[1]], tmp_path / "r", config)
+    said = (
+        pytest.warns(StreamplaceWarning, match="KT has a single labelled frame")
+        if frames == 1
+        else contextlib.nullcontext()
+    )
+    with said:
+        report = evaluate([train, lab_logs[1]], tmp_path / "r", config)
     not_fitted = {r["test_run"]: r["baselines_not_fitted"] for r in report.records}
     reason = f"Platt scaling on 5 folds needs 5 training frames of each room; KT has {frames}"
     if frames < 5:
