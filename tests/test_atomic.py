@@ -193,21 +193,30 @@ def test_sigterm_mid_render_leaves_target_and_no_temporary(tmp_path: Path) -> No
     assert "SIGTERM" in err and "Traceback" not in err
 
 
-@pytest.mark.slow
-def test_two_packs_to_one_output(small_sequence: Path, tmp_path: Path) -> None:
-    """Defect: two pack runs to the same output both exited 0, the later replacing the
-    other. Now exactly one succeeds and the other says why."""
-    target = tmp_path / "same.mcap"
-    first, second = (Gate(GATED_CLI, 3, "pack", small_sequence, "-o", target) for _ in range(2))
+def one_then_the_other(first: Gate, second: Gate, target: Path) -> str:
+    """Two runs to the output ``target``, both stopped at their gates inside their
+    temporaries beside it: the first finishes (exit 0), then the second, which must exit 2;
+    its stderr."""
     first.reached()
-    second.reached()  # both are writing their temporaries; neither has an output yet
-    assert len(temporaries(tmp_path)) == 2 and not target.exists()
+    second.reached()
+    assert len(temporaries(target.parent)) == 2  # both are writing
+    assert not target.exists()  # and neither output is there yet
     first.release()
     _, err = first.communicate()
     assert first.returncode == 0, err
     second.release()
     _, loser = second.communicate()
     assert second.returncode == 2, loser
+    return loser
+
+
+@pytest.mark.slow
+def test_two_packs_to_one_output(small_sequence: Path, tmp_path: Path) -> None:
+    """Defect: two pack runs to the same output both exited 0, the later replacing the
+    other. Now exactly one succeeds and the other says why."""
+    target = tmp_path / "same.mcap"
+    runs = (Gate(GATED_CLI, 3, "pack", small_sequence, "-o", target) for _ in range(2))
+    loser = one_then_the_other(*runs, target)
     assert "appeared while this command ran" in loser and "--force" in loser
     assert run_info(target) == 0  # the winner's log is whole
     assert temporaries(tmp_path) == []
@@ -245,16 +254,8 @@ def test_two_renders_to_one_output(tmp_path: Path) -> None:
     )
     places = seq / "localization" / "places.lst"
     out = tmp_path / "out"
-    first, second = (Gate(GATED_RENDER, 3, places, out) for _ in range(2))
-    first.reached()
-    second.reached()  # both are rendering into temporary folders
-    assert len(temporaries(out / "lab")) == 2
-    first.release()
-    _, err = first.communicate()
-    assert first.returncode == 0, err
-    second.release()
-    _, loser = second.communicate()
-    assert second.returncode == 2, loser
+    runs = (Gate(GATED_RENDER, 3, places, out) for _ in range(2))
+    loser = one_then_the_other(*runs, out / "lab" / "seq1_cloudy1")
     assert "appeared while this command ran" in loser
     assert temporaries(out / "lab") == []
 
