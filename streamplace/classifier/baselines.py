@@ -18,6 +18,9 @@ the floor any learned feature must clear. They are Torralba et al.'s tiny-image 
 
 Each baseline gives a posterior-like score (``predict_proba``) so that the thesis's 0.55
 rejection applies to it too. Every random choice is seeded from :class:`BaselineConfig`.
+:func:`unfit_reason` says which cannot be fitted on a training set (a room of fewer frames
+than the SVM's Platt scaling has folds, fewer frames than kNN has neighbours), so that a
+caller names it instead of meeting scikit-learn's error.
 """
 
 from __future__ import annotations

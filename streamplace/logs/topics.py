@@ -14,7 +14,9 @@ topic              schema                          content
 The three per-frame messages share the MCAP message ``sequence`` field: the frame's index in
 the log, which is how :func:`iter_frames` joins them (nothing makes capture times unique,
 so time alone is not a key). Metadata records: ``streamplace.log`` once,
-``streamplace.sequence`` per packed sequence.
+``streamplace.sequence`` per packed sequence. A replay's results log holds
+``streamplace.results`` and no ``streamplace.log`` (:func:`is_results_log`, the test that
+replay, train and evaluate share).
 
 Reading follows the mcap library's split: :func:`iter_raw` yields raw messages lazily,
 :func:`decode_frames` turns them into :class:`LogFrame` records.
