@@ -115,7 +115,12 @@ def started(
         end(run.seen.values(), timeout=timeout)
 
 
-def wait_for_port(port: int, timeout: float = 300.0) -> None:
+#: Seconds after which a child that should have ended is taken to hang: a guard that turns
+#: a hang into a failure, never what decides an outcome (a child that gets there has failed).
+HANG = 300.0
+
+
+def wait_for_port(port: int, timeout: float = HANG) -> None:
     """Until something accepts TCP connections on 127.0.0.1:``port`` (polled; ``timeout`` is
     a hang guard: a server that never listens fails the test, a slow one does not)."""
     deadline = time.monotonic() + timeout
@@ -128,10 +133,6 @@ def wait_for_port(port: int, timeout: float = 300.0) -> None:
                 raise TimeoutError(f"nothing listens on port {port} after {timeout} s") from None
             time.sleep(0.1)
 
-
-#: Seconds after which a child that should have ended is taken to hang: a guard that turns
-#: a hang into a failure, never what decides an outcome (a child that gets there has failed).
-HANG = 300.0
 
 #: The folder holding the package, for a child's PYTHONPATH.
 SRC = str(Path(streamplace.__file__).resolve().parent.parent)
@@ -175,7 +176,7 @@ class Gate:
     inside the work, as one sent mid-run would be. Each call of ``gate()`` is one stop.
     """
 
-    def __init__(self, code: str, *args: str | Path, stdin: int | None = None) -> None:
+    def __init__(self, code: str, *args: str | Path) -> None:
         reached_r, reached_w = os.pipe()
         go_r, go_w = os.pipe()
         env = {
@@ -187,7 +188,6 @@ class Gate:
         self.proc = subprocess.Popen(
             [sys.executable, "-c", GATE_CODE + code, *map(str, args)],
             env=env,
-            stdin=stdin,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -213,8 +213,7 @@ class Gate:
         """The child's stdout and stderr once it has ended (the go pipe closed first, so a
         child still at a gate ends instead of waiting for ever)."""
         self.close()
-        out, err = self.proc.communicate(timeout=HANG)
-        return out, err
+        return self.proc.communicate(timeout=HANG)
 
     def close(self) -> None:
         for f in (self._go, self._reached):

@@ -109,7 +109,16 @@ def headless_viewer(binary: str, size: tuple[int, int], log: Path) -> Iterator[V
     from rerun.experimental import ViewerClient
 
     port = free_port()
-    cmd = [binary, "--headless", "--hide-welcome-screen", "--port", str(port)]
+    # its server on the loopback only (the default is 0.0.0.0, every interface)
+    cmd = [
+        binary,
+        "--headless",
+        "--hide-welcome-screen",
+        "--bind",
+        "127.0.0.1",
+        "--port",
+        str(port),
+    ]
     cmd += ["--window-size", f"{size[0]}x{size[1]}"]
     # RUST_LOG=error: the viewer's start-up notices (its address, "software rasterizer")
     # would otherwise show as toasts over the views
