@@ -28,13 +28,17 @@ def blocks() -> list[list[str]]:
     return [b for b in out if b]
 
 
-def outputs(command: str) -> list[str]:
-    words = shlex.split(command.replace("&&", ";").split(";")[0])
-    return [
-        words[k + 1]
-        for k, w in enumerate(words[:-1])
-        if w in ("-o", "--output", "--rrd") and FILE.match(words[k + 1])
-    ]
+def outputs(line: str) -> list[str]:
+    """The output files of every command on ``line`` (``a && b`` is two)."""
+    found = []
+    for command in line.replace("&&", ";").split(";"):
+        words = shlex.split(command)
+        found += [
+            words[k + 1]
+            for k, w in enumerate(words[:-1])
+            if w in ("-o", "--output", "--rrd") and FILE.match(words[k + 1])
+        ]
+    return found
 
 
 def test_no_example_block_writes_one_output_file_twice() -> None:
