@@ -32,7 +32,7 @@ import re
 import secrets
 import shutil
 import warnings
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
@@ -54,6 +54,8 @@ _PROBE_BYTES = 64 * 1024
 
 #: Outputs this process has checked and not yet written, with their ``force``.
 _claimed: dict[Path, bool] = {}
+#: Called with (temporary, target) before each rename into place (:func:`before_commit`).
+_commit_hooks: list[Callable[[Path, Path], None]] = []
 
 
 def temp_name(path: Path, pid: int | None = None) -> str:
@@ -240,10 +242,25 @@ def _alive(pid: int) -> bool:
     return True
 
 
+@contextmanager
+def before_commit(hook: Callable[[Path, Path], None]) -> Iterator[None]:
+    """While the block runs, call ``hook(temporary, target)`` before each output of this
+    process is renamed into place (:func:`commit`); an exception it raises fails that
+    write, the target left as it was (:mod:`streamplace.outdir` seals its files so)."""
+    _commit_hooks.append(hook)
+    try:
+        yield
+    finally:
+        _commit_hooks.remove(hook)
+
+
 def commit(tmp: Path, path: Path, *, force: bool) -> None:
     """Rename ``tmp`` to ``path``; without ``force``, refuse (UsageError) when ``path``
     appeared meanwhile. A file is linked then unlinked (atomic, no replace); a folder is
-    renamed only if ``path`` is absent (os.rename replaces only an empty folder)."""
+    renamed only if ``path`` is absent (os.rename replaces only an empty folder). The
+    :func:`before_commit` hooks run first."""
+    for hook in list(_commit_hooks):
+        hook(tmp, path)
     if force:
         os.replace(tmp, path)
         return

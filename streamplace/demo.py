@@ -83,11 +83,17 @@ def run_demo(
 ) -> int:
     """Run the demo in ``workdir``: 0 on success (errors raise). The folder is checked,
     and every file the demo will write there, before any work (:func:`claim_workdir`)."""
+    claim_workdir(workdir, config, force=force)
+    show = sys.stderr.isatty() if progress is None else progress
+    with outdir.sealing(workdir, OWNER):  # each file written is provably the demo's
+        return _run_steps(workdir, config, show)
+
+
+def _run_steps(workdir: Path, config: DemoConfig, show: bool) -> int:
+    """The demo's five steps in its claimed work folder."""
     from streamplace.classifier.training import draw_filters, train_model
     from streamplace.twin.plans.procedural import lab_name
 
-    claim_workdir(workdir, config, force=force)
-    show = sys.stderr.isatty() if progress is None else progress
     lab = lab_name(config.lab_seed)
     steps = 5
     click.echo(f"1/{steps} rendering and packing procedural lab {lab} (1 frame in {config.every})")
@@ -122,7 +128,8 @@ def run_demo(
             progress=show,
             frozen_output=frozen_path,
         )
-        stamp.write_text(key)
+        with atomic_file(stamp) as stream:
+            stream.write(key.encode())
         assert report.calibration is not None
         assert report.training is not None
         tuned = report.training.fine_tune

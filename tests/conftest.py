@@ -20,6 +20,18 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
     for _name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(_name, "1")
 
+if not os.environ.get("STREAMPLACE_STATE_DIR"):
+    # The key sealing output markers (streamplace.outdir) lives in a folder of the run's, not
+    # in the user's home; set here, in the controller, before the workers start, so that they
+    # and every child the tests start share it.
+    import atexit
+    import shutil
+    import tempfile
+
+    _state = tempfile.mkdtemp(prefix="streamplace-state-")
+    os.environ["STREAMPLACE_STATE_DIR"] = _state
+    atexit.register(shutil.rmtree, _state, ignore_errors=True)
+
 import profiles  # noqa: F401  (loads the Hypothesis profile in force)
 import pytest
 from guard import pytest_sessionfinish  # noqa: F401  (the hook, found here by name)

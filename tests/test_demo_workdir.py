@@ -69,7 +69,7 @@ def test_demo_never_replaces_a_file_of_its_names_force_or_not(
 def test_demo_takes_a_new_folder_and_its_own_again(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """A new folder is the demo's (its marker lists what it writes); a second demo into it
+    """A new folder is the demo's (its marker seals the folders it makes); a second demo into it
     needs no --force."""
 
     class StopError(Exception):
@@ -84,5 +84,4 @@ def test_demo_takes_a_new_folder_and_its_own_again(
         with pytest.raises(StopError):
             run_demo(work, progress=False)
     doc = json.loads((work / MARKER).read_text())
-    assert {"twin", "report"} <= set(doc["folders"])
-    assert {"demo.rrd", "twin3-seq1_cloudy1.mcap"} <= set(doc["pending"])
+    assert {"twin", "report"} == set(doc["folders"]) and doc["files"] == {}

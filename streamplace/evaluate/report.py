@@ -54,6 +54,13 @@ def write_report(
 ) -> tuple[list[Path], dict[str, Any]]:
     """Write report.md, results.csv, results.json and the figures of ``found``; returns
     the files written and the comparisons."""
+    with outdir.sealing(report_dir, OWNER):  # each file written is provably evaluate's
+        return _write_report(report_dir, found, on_warning)
+
+
+def _write_report(
+    report_dir: Path, found: Findings, on_warning: Callable[[str], None]
+) -> tuple[list[Path], dict[str, Any]]:
     config, table, records = found.config, found.table, found.records
     comp = comparisons(table, records, config.baselines)
     figures: list[tuple[str, Path]] = []
