@@ -124,7 +124,7 @@ def reserve(
         if rel is None:
             raise UsageError(f"{path}: outside the output folder {folder}")
         if (path.exists() or path.is_symlink()) and not is_ours(folder, owner, path):
-            raise _not_ours(path, owner)
+            raise _not_ours(path, owner, _moved(folder, owner))
     made = dict(doc["folders"])
     for path in folders:
         rel = _relative(folder, path)
@@ -178,11 +178,23 @@ def record(folder: Path, owner: str, written: Iterable[Path], removed: Iterable[
     _update(folder, owner, {**doc, "files": dict(sorted(files.items()))})
 
 
-def _not_ours(path: Path, owner: str) -> UsageError:
+def _not_ours(path: Path, owner: str, moved: str | None = None) -> UsageError:
+    where = f" (the folder's marker was made in {moved}: a moved or copied folder is not {owner}'s)"
     return UsageError(
-        f"{path}: not written by {owner} (or changed since); it is never replaced: "
-        "move it away or give another folder"
+        f"{path}: not written by {owner} (or changed since){where if moved else ''}; it is "
+        "never replaced: move it away or give another folder"
     )
+
+
+def _moved(folder: Path, owner: str) -> str | None:
+    """Where the folder's marker says it was made, when that is not here."""
+    try:
+        doc = json.loads(marker_path(folder, owner).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    made = doc.get("folder") if isinstance(doc, dict) else None
+    here = os.path.realpath(folder)
+    return made if isinstance(made, str) and made != here else None
 
 
 def _in_made(folder: Path, owner: str, doc: dict[str, Any], rel: str) -> bool:
@@ -199,9 +211,7 @@ def _sealed_file(folder: Path, owner: str, doc: dict[str, Any], rel: str) -> boo
     if not seals:
         return False
     digest = _digest(Path(folder) / rel)
-    return digest is not None and any(
-        _check(s, folder, owner, "file", rel, digest) for s in seals
-    )
+    return digest is not None and any(_check(s, folder, owner, "file", rel, digest) for s in seals)
 
 
 def _seal(folder: Path, owner: str, kind: str, rel: str, digest: str = "") -> str:
@@ -322,7 +332,7 @@ def _read(folder: Path, owner: str) -> dict[str, Any] | None:
 def _write(folder: Path, owner: str, doc: dict[str, Any]) -> None:
     """Write the marker atomically (a temporary file, then a rename); OSError as is."""
     marker = marker_path(folder, owner)
-    full = {"format": MARKER_FORMAT, "owner": owner, **doc}
+    full = {"format": MARKER_FORMAT, "owner": owner, "folder": os.path.realpath(folder), **doc}
     tmp = marker.parent / temp_name(marker)
     try:
         tmp.write_bytes((json.dumps(full, indent=1, sort_keys=True) + "\n").encode())

@@ -90,3 +90,20 @@ def test_a_forged_marker_never_costs_a_persons_file(
     assert code in (0, 2)
     assert unchanged(work, files) == []
     assert unchanged(root, outside) == []
+
+
+def test_a_demo_log_replaced_by_a_shorter_one_is_refused_on_the_rerun(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The training log of an earlier demo, replaced by another (shorter) drive: the rerun
+    refuses it in one line (it is no longer the demo's), before any work."""
+    assert run_demo(tmp_path, SHORT, progress=False) == 0
+    train, other = tmp_path / "twin3-seq1_cloudy1.mcap", tmp_path / "twin3-seq1_night2.mcap"
+    shorter = other.read_bytes()
+    assert len(shorter) < train.stat().st_size
+    train.write_bytes(shorter)
+    capsys.readouterr()
+    assert guarded(lambda: run_demo(tmp_path, SHORT, progress=False)) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{train}: not written by demo" in err[0], err
+    assert train.read_bytes() == shorter

@@ -187,6 +187,8 @@ def test_entries_copied_from_another_folder_prove_nothing_here(tmp_path) -> None
     shutil.copy(outdir.marker_path(one, "tool"), outdir.marker_path(two, "tool"))
     assert not outdir.is_ours(two, "tool", two / "out.txt")
     assert not outdir.is_ours(two, "tool", two / "cache" / "x")
+    with pytest.raises(UsageError, match=rf"out.txt: .*made in {one}: a moved or copied folder"):
+        outdir.reserve(two, "tool", files=[two / "out.txt"])
 
 
 def test_another_key_makes_nothing_ours(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
