@@ -121,10 +121,12 @@ def rewrite_log(
     topic: Callable[[str], str] = _same,
     sequence: Callable[[int], int] = _same,
     metadata: Callable[[str, dict[str, str]], dict[str, str]] = lambda name, doc: doc,
+    keep: Callable[[str], bool] = lambda topic: True,
 ) -> Path:
     """A copy of the MCAP log ``src`` at ``dst``, every message as it was, through the mcap
     library's reader and writer, but for each channel's ``topic``, each message's
-    ``sequence`` number and each metadata record (``metadata(name, doc)``) mapped."""
+    ``sequence`` number and each metadata record (``metadata(name, doc)``) mapped, and only
+    the messages of the topics ``keep`` takes."""
     with src.open("rb") as f, dst.open("wb") as g:
         reader = make_reader(f)
         writer = Writer(g, compression=CompressionType.ZSTD, enable_data_crcs=True)
@@ -132,6 +134,8 @@ def rewrite_log(
         schemas: dict[int, int] = {}
         channels: dict[int, int] = {}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if not keep(channel.topic):
+                continue
             if schema is not None and schema.id not in schemas:
                 schemas[schema.id] = writer.register_schema(
                     schema.name, schema.encoding, schema.data

@@ -152,11 +152,6 @@ def read_training_set(
             if frame.label is None:
                 skipped += 1
                 continue
-            if stated is not None and frame.label.text not in stated:
-                raise RecordingError(
-                    f"{path}: frame {frame.index} is labelled {frame.label.text}, which the "
-                    f"log's label set {sorted(stated)} does not hold"
-                )
             seen.add(frame.label.text)
             lab = frame.sequence.split("/", 1)[0]
             if lab not in labs:

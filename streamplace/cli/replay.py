@@ -53,7 +53,7 @@ def format_figures(figures: dict[str, Any]) -> str:
         a = acc.get(key)
         shown = f"{a:.1%}" if isinstance(a, float) else "-"
         c = changes[key]
-        row = f"  {name:<16} {shown:>9} {c if c is None else f'{c:.1f}':>12}"
+        row = f"  {name:<16} {shown:>9} {'-' if c is None else f'{c:.1f}':>12}"
         delay = delays.get(key)
         if delay is not None and delay["changes"]:
             median = delay["median_s"]

@@ -100,18 +100,27 @@ _EXPECTED_SCHEMAS = {
 def decode_frames(
     path: Path,
     messages: Iterable[RawMessage],
-    spans: Mapping[str, tuple[int, int]] | None = None,
+    metadata: Sequence[tuple[str, Mapping[str, str]]] = (),
 ) -> Iterator[LogFrame]:
     """Join the per-frame messages (by their shared ``sequence`` index) into frames.
 
     Frames are yielded in log-time order. A frame needs an image and a pose; the label is
-    optional (a log without ground truth still replays). ``spans`` (sequence -> first and
-    last frame time, from :func:`sequence_spans`) keeps one sequence's odometry off the
-    frames of the next. ``path`` only names the log in errors.
+    optional (a log without ground truth still replays). ``path`` only names the log in
+    errors. The log's ``metadata`` records (none: no checks against them):
+
+    - each sequence's time span (:func:`spans_of`) keeps its odometry off the frames of the
+      next;
+    - a frame labelled with another part than its sequence's (``CR-B`` in a part A
+      sequence, :func:`parts_of`) is a :class:`RecordingError`, as ``pack`` refuses it in
+      a COLD folder;
+    - so is a frame labelled outside the label set the log states (:func:`label_set_stated`):
+      ``pack`` writes the labels of its frames, so either was edited.
     """
     pending: dict[int, dict[str, RawMessage]] = {}
     odom: _Odom | None = None
-    spans = spans or {}
+    spans = spans_of(path, metadata)
+    parts = parts_of(metadata)
+    stated = label_set_stated(path, metadata)
     index = 0
     for msg in messages:
         expected = _EXPECTED_SCHEMAS.get(msg.topic)
@@ -122,24 +131,24 @@ def decode_frames(
         # A frame's messages share one log time: once time has moved on, a frame still
         # pending has all it will get (e.g. no label), so memory stays flat.
         for key in [k for k, p in pending.items() if _time(p) < msg.log_time_ns]:
-            parts = pending.pop(key)
-            if IMAGE_TOPIC in parts and POSE_TOPIC in parts:
-                yield _frame(path, index, parts, odom, spans)
+            got = pending.pop(key)
+            if IMAGE_TOPIC in got and POSE_TOPIC in got:
+                yield _frame(path, index, got, odom, spans, parts, stated)
                 index += 1
         if msg.topic == ODOM_TOPIC:
             odom = _Odom(msg.log_time_ns, _decode(path, msg, decode_pose))
             continue
         if msg.topic not in FRAME_TOPICS:
             continue
-        parts = pending.setdefault(msg.sequence, {})
-        parts[msg.topic] = msg
-        if len(parts) == len(FRAME_TOPICS):
+        got = pending.setdefault(msg.sequence, {})
+        got[msg.topic] = msg
+        if len(got) == len(FRAME_TOPICS):
             del pending[msg.sequence]
-            yield _frame(path, index, parts, odom, spans)
+            yield _frame(path, index, got, odom, spans, parts, stated)
             index += 1
-    for parts in sorted(pending.values(), key=_time):
-        if IMAGE_TOPIC in parts and POSE_TOPIC in parts:
-            yield _frame(path, index, parts, odom, spans)
+    for got in sorted(pending.values(), key=_time):
+        if IMAGE_TOPIC in got and POSE_TOPIC in got:
+            yield _frame(path, index, got, odom, spans, parts, stated)
             index += 1
 
 
@@ -164,16 +173,29 @@ def _decode(path: Path, msg: RawMessage, fn: Any) -> Any:
 def _frame(
     path: Path,
     index: int,
-    parts: dict[str, RawMessage],
+    got: dict[str, RawMessage],
     odom: _Odom | None,
     spans: Mapping[str, tuple[int, int]],
+    parts: Mapping[str, str],
+    stated: set[str] | None,
 ) -> LogFrame:
-    image = parts[IMAGE_TOPIC]
-    pose = _decode(path, parts[POSE_TOPIC], decode_pose)
+    image = got[IMAGE_TOPIC]
+    pose = _decode(path, got[POSE_TOPIC], decode_pose)
     label: PlaceLabel | None = None
     sequence = image_name = ""
-    if LABEL_TOPIC in parts:
-        label, sequence, image_name = _decode(path, parts[LABEL_TOPIC], decode_label)
+    if LABEL_TOPIC in got:
+        label, sequence, image_name = _decode(path, got[LABEL_TOPIC], decode_label)
+        part = parts.get(sequence)
+        if label is not None and part is not None and label.part != part:
+            raise RecordingError(
+                f"{path}: frame {index} ({image_name}) is labelled {label.text}, but its "
+                f"sequence {sequence} is " + (f"part {part}" if part else "without parts")
+            )
+        if label is not None and stated is not None and label.text not in stated:
+            raise RecordingError(
+                f"{path}: frame {index} is labelled {label.text}, which the log's label set "
+                f"{sorted(stated)} does not hold"
+            )
     else:  # no label: the sequence whose time span holds the frame
         t = image.log_time_ns
         sequence = next((k for k, (a, b) in spans.items() if a <= t <= b), "")
@@ -199,8 +221,9 @@ def iter_frames(
     ``metadata``: the log's records when the caller has read them (:func:`read_metadata`
     scans the whole file), else they are read here."""
     path = Path(path)
-    spans = sequence_spans(path) if metadata is None else spans_of(path, metadata)
-    return decode_frames(path, iter_raw(path, [*FRAME_TOPICS, ODOM_TOPIC]), spans)
+    metadata = read_metadata(path) if metadata is None else metadata
+    raw = iter_raw(path, [*FRAME_TOPICS, ODOM_TOPIC])
+    return decode_frames(path, raw, metadata)
 
 
 def sequence_spans(path: Path) -> dict[str, tuple[int, int]]:
@@ -222,6 +245,16 @@ def spans_of(
             except (KeyError, ValueError):
                 raise RecordingError(f"{path}: malformed {SEQUENCE_METADATA} metadata") from None
     return spans
+
+
+def parts_of(metadata: Sequence[tuple[str, Mapping[str, str]]]) -> dict[str, str]:
+    """ "<lab>/<sequence>" -> its COLD part ("" for none), from the sequence metadata
+    records that state one."""
+    parts: dict[str, str] = {}
+    for name, doc in metadata:
+        if name == SEQUENCE_METADATA and isinstance(doc.get("part"), str):
+            parts[f"{doc.get('lab')}/{doc.get('sequence')}"] = doc["part"]
+    return parts
 
 
 def read_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:

@@ -1,7 +1,8 @@
 """The classifier's side of a replay, batch by batch: JPEGs to tiny images (a corrupt one is
-*skipped*), the DBN and softmax's posteriors p(r | I_t) (thesis §5.4), and the filter's
-likelihood p_T(r | I_t) / p(r)^b of each frame whose largest posterior reaches the
-rejection threshold (§5.5).
+*skipped*; one smaller than the tiny image is refused, as ``train`` refuses it), the DBN
+and softmax's posteriors p(r | I_t) (thesis §5.4), and the filter's likelihood
+p_T(r | I_t) / p(r)^b of each frame whose largest posterior reaches the rejection
+threshold (§5.5).
 
 Every DBN call and every likelihood block has exactly :data:`BLOCK` rows (padded), so that
 on one machine a frame's numbers are bit for bit the same whatever batch it is replayed in.
@@ -19,6 +20,7 @@ from numpy.typing import NDArray
 from streamplace.classifier.features import tiny_image
 from streamplace.classifier.model import PlaceModel
 from streamplace.errors import DatasetError
+from streamplace.jpeg import MIN_FRAME_HEIGHT, MIN_FRAME_WIDTH, check_frame_size, jpeg_size
 from streamplace.logs import LogFrame
 from streamplace.temporal import likelihood
 from streamplace.temporal.observation import HMM, ObservationModel
@@ -63,6 +65,10 @@ def classify(
     tinies: list[NDArray[np.float32] | None] = []
     problems: list[str | None] = []
     for frame in batch:
+        size = jpeg_size(frame.jpeg)
+        if size is not None and (size[0] < MIN_FRAME_WIDTH or size[1] < MIN_FRAME_HEIGHT):
+            # not a camera frame: refused, as train and pack refuse it (streamplace.jpeg)
+            check_frame_size(frame.jpeg, f"{path} frame {frame.index}")
         try:
             tinies.append(tiny_image(frame.jpeg, source=f"{path} frame {frame.index}"))
             problems.append(None)

@@ -23,6 +23,9 @@
   replayed decode (corrupt JPEG payloads) is refused once its frames are read: the filter
   would run on prediction alone, and its figures would measure the room prior, not the
   classifier. Above that share, each skipped frame is a warning line and counts as wrong.
+- **Camera frames.** A frame smaller than the 32x24 tiny image (:mod:`streamplace.jpeg`)
+  is refused, naming the log and frame, as ``train`` and ``pack`` refuse it: its tiny image
+  would be pixels the camera never saw, and the figures would measure nothing.
 """
 
 from __future__ import annotations
@@ -36,9 +39,12 @@ from streamplace.errors import RecordingError, StreamplaceError, UsageError
 from streamplace.logs import (
     FORMAT_VERSION,
     IMAGE_TOPIC,
+    LABEL_TOPIC,
     LOG_METADATA,
     RawMessage,
+    decode_label,
     is_results_log,
+    iter_raw,
     label_set_stated,
 )
 
@@ -143,6 +149,7 @@ def check_rooms(
     for path, records in zip(logs, metadata, strict=True):
         log_rooms = label_rooms(path, records) or set()
         if log_rooms and not log_rooms & set(rooms):
+            _check_first_label(path, records)  # the label set may be what is wrong
             raise UsageError(
                 f"{path}: the log's rooms {sorted(log_rooms)} are none of the model's rooms "
                 f"{list(rooms)}; was the model trained on another lab?"
@@ -152,6 +159,22 @@ def check_rooms(
             warn(f"{path}: rooms {unknown} are not among the model's; their frames count as wrong")
         said.append(set(unknown))
     return said
+
+
+def _check_first_label(path: Path, metadata: Metadata) -> None:
+    """Refuse a log whose first label is outside the label set it states (an edited label
+    set, not another lab): the reader refuses it so at that frame."""
+    try:
+        stated = label_set_stated(path, metadata)
+        first = next(iter_raw(path, [LABEL_TOPIC]), None)
+        label = None if first is None else decode_label(first.data)[0]
+    except (StreamplaceError, ValueError):
+        return  # a damaged log: reading its frames says what is wrong
+    if label is not None and stated is not None and label.text not in stated:
+        raise RecordingError(
+            f"{path}: frame {first.sequence if first else 0} is labelled {label.text}, which "
+            f"the log's label set {sorted(stated)} does not hold"
+        )
 
 
 def check_decoded(path: Path, frames: int, skipped: int, first: str | None) -> None:

@@ -351,9 +351,20 @@ def replay(
 
 
 def _check_log_read(status: LogStatus, image_topic: str) -> None:
-    """Refuse a log that has messages but none on the image topic, and one of whose frames
-    too few decode (:func:`~streamplace.replay.inputs.check_decoded`)."""
+    """Refuse a log that has messages but none on the image topic, images but no pose (a
+    frame is both), damage before its first frame, and a log of whose frames too few decode
+    (:func:`~streamplace.replay.inputs.check_decoded`)."""
     if status.messages and not status.images:
         hint = "" if image_topic != IMAGE_TOPIC else "; give its camera topic with --image-topic"
         raise RecordingError(f"{status.path}: no messages on the image topic {image_topic}{hint}")
+    if status.images and not status.poses:
+        raise RecordingError(
+            f"{status.path}: no messages on the pose topic {POSE_TOPIC}, so none of its "
+            f"{status.images} images on {image_topic} is a frame (a frame is an image and "
+            "the map pose of its time)"
+        )
+    if status.truncated is not None and status.images == 0:
+        raise RecordingError(
+            f"{status.path}: truncated log ({status.truncated}): no frame before the damage"
+        )
     check_decoded(status.path, status.frames, status.skipped, status.first_skipped)

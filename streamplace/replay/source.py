@@ -24,7 +24,6 @@ from streamplace.logs import (
     decode_frames,
     iter_raw,
     read_metadata,
-    spans_of,
 )
 from streamplace.replay.inputs import in_order
 
@@ -57,6 +56,7 @@ class LogStatus:
     frames: int = 0  #: frames read (after clipping)
     messages: int = 0  #: messages read of the topics a replay reads
     images: int = 0  #: of which on the image topic
+    poses: int = 0  #: of which on the pose topic
     skipped: int = 0  #: frames replayed whose JPEG does not decode
     first_skipped: str | None = None  #: the first of them and why
 
@@ -86,7 +86,7 @@ def open_frames(
         yield from _recover(path, image_topic, topics, status)
         return
     raw = _renamed(iter_raw(path, topics), image_topic, status)
-    yield from decode_frames(path, in_order(path, raw), spans_of(path, metadata))
+    yield from decode_frames(path, in_order(path, raw), metadata)
 
 
 def _renamed(
@@ -101,6 +101,7 @@ def _renamed(
             status.images += 1
             yield msg if msg.topic == IMAGE_TOPIC else msg._replace(topic=IMAGE_TOPIC)
         else:
+            status.poses += msg.topic == POSE_TOPIC
             yield msg
 
 

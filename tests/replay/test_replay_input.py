@@ -364,3 +364,157 @@ def test_a_log_without_the_standard_image_topic_says_how_to_name_it(lab, tmp_pat
     assert code == 0, err
     assert json.loads(out)["frames"] == 10
     assert len(ROUTE) > 10
+
+
+# ---------------------------------------------------------------------- camera frames
+
+
+def _jpeg(width: int, height: int) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(".jpg", np.full((height, width, 3), 128, np.uint8))
+    assert ok
+    return buf.tobytes()
+
+
+@pytest.mark.parametrize(("width", "height"), [(8, 8), (31, 24), (32, 23)])
+def test_a_frame_smaller_than_the_tiny_image_is_refused_as_train_refuses_it(
+    lab, tmp_path, capsys, width: int, height: int
+) -> None:
+    _, model = lab
+    frames = list(drive(2, T0))[:20]
+    frames[5] = frames[5]._replace(jpeg=_jpeg(width, height))
+    log = write_log(tmp_path / "small.mcap", frames)
+    code, out, err = run(capsys, [log], model)
+    assert code != 0 and out == ""
+    assert err.splitlines()[-1] == (
+        f"streamplace: {log} frame 5: image is {width}x{height}, smaller than the 32x24 tiny "
+        "image: not a camera frame (COLD's are 640x480)"
+    )
+    frames[5] = frames[5]._replace(jpeg=_jpeg(32, 24))  # the smallest camera frame is taken
+    log = write_log(tmp_path / "smallest.mcap", frames)
+    code, out, err = run(capsys, [log], model)
+    assert code == 0, err
+    assert json.loads(out)["frames"] == 20
+
+
+# ---------------------------------------------------------------------- topics a frame needs
+
+
+@pytest.mark.parametrize("kept", [{IMAGE_TOPIC}, {IMAGE_TOPIC, LABEL_TOPIC, "/robot/odom"}])
+def test_a_log_without_poses_names_the_missing_topic(lab, tmp_path, capsys, kept) -> None:
+    _, model = lab
+    full = write_log(tmp_path / "full.mcap", list(drive(2, T0))[:20])
+    log = rewrite_log(full, tmp_path / "some.mcap", keep=lambda topic: topic in kept)
+    code, out, err = run(capsys, [log], model)
+    assert code == 1 and out == ""
+    assert one_line(err) == (
+        f"streamplace: {log}: no messages on the pose topic {POSE_TOPIC}, so none of its 20 "
+        f"images on {IMAGE_TOPIC} is a frame (a frame is an image and the map pose of its time)"
+    )
+    code, out, err = run(capsys, [full], model)  # the control: every topic
+    assert code == 0 and json.loads(out)["frames"] == 20
+
+
+def test_a_log_without_labels_replays_and_its_table_shows_no_truth(lab, tmp_path, capsys) -> None:
+    """No ground truth: the table (not only --json) prints, with "-" where truth would be."""
+    _, model = lab
+    full = write_log(tmp_path / "full.mcap", list(drive(2, T0))[:20])
+    log = rewrite_log(full, tmp_path / "unlabelled.mcap", keep=lambda t: t != LABEL_TOPIC)
+    code = run_replay_command([log], model, as_json=False, progress=False)
+    out, err = capsys.readouterr()
+    assert code == 0 and "Traceback" not in err, err
+    assert out.startswith("20 frames, 0 skipped")
+    truth = [line.split() for line in out.splitlines() if line.strip().startswith("truth")]
+    assert truth == [["truth", "-", "-"]]
+
+
+def test_a_log_truncated_before_its_first_frame_says_so(lab, tmp_path, capsys) -> None:
+    full, model = lab  # two drives: more than one chunk
+    log = tmp_path / "cut.mcap"
+    log.write_bytes(full.read_bytes()[:3000])  # inside the first chunk
+    code, out, err = run(capsys, [log], model)
+    assert code == 1 and out == ""
+    line = one_line(err)
+    assert line.startswith(f"streamplace: {log}: truncated log (") and line.endswith(
+        "): no frame before the damage"
+    )
+    cut = tmp_path / "later.mcap"  # the control: damage after some frames replays them
+    cut.write_bytes(full.read_bytes()[: full.stat().st_size * 2 // 3])
+    code, out, err = run(capsys, [cut], model)
+    assert code == 0 and 0 < json.loads(out)["frames"] < 2 * len(ROUTE), err
+
+
+# ---------------------------------------------------------------------- labels against the metadata
+
+
+def _train(log: Path, out: Path) -> tuple[int, str]:
+    from click.testing import CliRunner
+
+    from streamplace.cli import main
+
+    args = ["train", str(log), "-o", str(out), "--epochs", "2,1", "--layers", "8,4"]
+    result = CliRunner().invoke(main, [*args, "--no-fine-tune"])
+    return result.exit_code, result.stderr
+
+
+def _labelled(frames: list[FrameRecord], first: int, text: str) -> list[FrameRecord]:
+    return [
+        f._replace(label=PlaceLabel.parse(text)) if i < first else f for i, f in enumerate(frames)
+    ]
+
+
+def test_a_label_of_another_part_than_its_sequence_is_refused_by_replay_and_train(
+    lab, tmp_path, capsys
+) -> None:
+    """pack refuses CR-B in a part A sequence of a COLD folder; a log holding it was edited."""
+    _, model = lab
+    frames = list(drive(2, T0))[:20]
+    log = write_log(tmp_path / "parts.mcap", _labelled(frames, 3, "CR-B"))
+    expected = f"{log}: frame 0 (t0.jpeg) is labelled CR-B, but its sequence {SEQUENCE} is part A"
+    code, out, err = run(capsys, [log], model)
+    assert code == 1 and out == "" and one_line(err) == f"streamplace: {expected}"
+    code, err = _train(log, tmp_path / "model.safetensors")
+    assert code == 1 and err.strip().splitlines()[-1].endswith(expected), err
+    good = write_log(tmp_path / "good.mcap", frames)  # the control: labels of part A
+    code, _, err = run(capsys, [good], model)
+    assert code == 0, err
+
+
+@pytest.mark.parametrize(
+    ("stated", "frame", "label"),
+    [(["PA-A", "TL-A"], 0, "CR-A"), (["1PO1-A", "CR-A"], 20, "KT-A")],
+)
+def test_a_label_set_its_frames_contradict_is_named_not_taken_for_another_lab(
+    lab, tmp_path, capsys, stated: list[str], frame: int, label: str
+) -> None:
+    """Rooms none of the model's (refused before any frame, as "another lab?") or merely
+    missing one: either way the label set is what was edited, and replay says so, as train
+    does."""
+    _, model = lab
+    route = [0] * 10 + [1] * 10 + [2] * 5
+    frames = list(drive(2, T0, route))
+    full = write_log(tmp_path / "full.mcap", frames)
+
+    def edited(name: str, doc: dict[str, str]) -> dict[str, str]:
+        return {**doc, "label_set": json.dumps(stated)} if name == LOG_METADATA else doc
+
+    log = rewrite_log(full, tmp_path / "edited.mcap", metadata=edited)
+    expected = f"{log}: frame {frame} is labelled {label}, which the log's label set {stated}"
+    expected += " does not hold"
+    code, out, err = run(capsys, [log], model)
+    assert code == 1 and out == "" and one_line(err) == f"streamplace: {expected}"
+    code, err = _train(log, tmp_path / "model.safetensors")
+    assert code == 1 and err.strip().splitlines()[-1].endswith(expected), err
+    code, _, err = run(capsys, [full], model)  # the control: the label set pack wrote
+    assert code == 0, err
+
+
+def test_a_log_of_another_labs_rooms_is_still_asked_about(lab, tmp_path, capsys) -> None:
+    """The control of the case above: a label set its frames agree with, of none of the
+    model's rooms, is refused as a log of another lab."""
+    _, model = lab
+    frames = _labelled(list(drive(2, T0))[:20], 20, "TL-A")
+    log = write_log(tmp_path / "other.mcap", frames)
+    code, _, err = run(capsys, [log], model)
+    assert code != 0 and one_line(err).endswith("was the model trained on another lab?")
