@@ -14,6 +14,12 @@ keys and tensors are sorted, so the same model always gives the same bytes.
   tensor float32), builds the model from the checked entries
   (:mod:`streamplace.classifier.entries`) and the tensors (each of the expected shape and
   finite, none left over), then checks the digest.
+
+A weight or bias of the DBN or the softmax larger in magnitude than :data:`MAX_PARAMETER`
+is refused, digest or not: weight decay (thesis §2.3.2.3, from eq. 2.26) keeps a trained
+model's parameters near 1 (measured: at most 26, a softmax bias, over the demo's and the
+tests' models), and with parameters a thousand times larger every posterior is exactly 0
+or 1, so rejection (§5.5) and the filter's calibration would be measuring nothing.
 """
 
 from __future__ import annotations
@@ -175,6 +181,10 @@ def save_model(model: PlaceModel, path: Path | str, *, force: bool = False) -> N
         stream.write(model_bytes(model))
 
 
+#: The largest magnitude of a DBN or softmax parameter a model file may hold.
+MAX_PARAMETER = 1e4
+
+
 def load_model(path: Path | str, expected_labels: Sequence[str] | None = None) -> PlaceModel:
     """Read a model file; :class:`ModelError` naming ``path`` when it is not one of ours,
     is of a newer format, has a config of the wrong types or out of range, lacks a
@@ -315,6 +325,12 @@ def _build(
             )
         if not np.isfinite(tensor).all():
             raise ModelError(f"{path}: tensor {name!r} contains NaN or infinite values")
+        largest = float(np.abs(tensor).max(initial=0.0))
+        if name.startswith(("rbm.", "softmax.")) and largest > MAX_PARAMETER:
+            raise ModelError(
+                f"{path}: tensor {name!r} holds a value of magnitude {largest:.3g}, beyond the "
+                f"{MAX_PARAMETER:g} no training makes (a trained model's are near 1)"
+            )
         return tensor
 
     pixels = rbm_configs[0].n_visible
