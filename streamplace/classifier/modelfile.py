@@ -18,8 +18,9 @@ keys and tensors are sorted, so the same model always gives the same bytes.
 A weight or bias of the DBN or the softmax larger in magnitude than :data:`MAX_PARAMETER`
 is refused, digest or not: weight decay (thesis §2.3.2.3, from eq. 2.26) keeps a trained
 model's parameters near 1 (measured: at most 26, a softmax bias, over the demo's and the
-tests' models), and with parameters a thousand times larger every posterior is exactly 0
-or 1, so rejection (§5.5) and the filter's calibration would be measuring nothing.
+tests' models). With its softmax a thousand times larger, a demo model put 97% of a night
+drive's frames at a posterior of exactly 1 and every frame above 0.9999: rejection (§5.5)
+and the filter's calibration would measure nothing.
 """
 
 from __future__ import annotations
