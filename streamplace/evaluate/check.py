@@ -11,13 +11,23 @@ A golden file (JSON) pins what the robot believed on a short logged clip:
 :func:`check` replays the clip and lists every frame whose decisions changed (frame, time,
 stream, old room, new room), every posterior that moved by more than ``POSTERIOR_TOLERANCE``,
 every figure that moved by more than ``FIGURE_TOLERANCE``, and a changed model file.
-:func:`write_golden` (``check --update``) rewrites the golden and returns the same list, so
-that what changed is said.
+:func:`write_golden` (``check --update``) rewrites the golden and returns the same list,
+with every frame whose true room changed (a relabelled clip, which :func:`check` refuses),
+so that what changed is said.
 
 Before comparing, the golden is checked against its schema (:mod:`.golden`: NaN, a wrong
-room list, missing or retyped fields), against the clip (its ``clip`` name: "golden for
-another clip") and against the model's rooms. A truncated clip with fewer complete frames
-than its golden is said as such ("truncated clip"), not listed as regressions.
+room list, missing or retyped fields), against the clip ("golden for another clip", see
+:func:`_another_clip`), against the model's rooms, and against the clip's labels (the
+golden's ``truth`` per frame). A truncated clip with fewer complete frames than its golden
+is said as such ("truncated clip"), not listed as regressions.
+
+A golden names its clip (``clip``, the file name) and records the SHA-256 of the clip's
+bytes (``clip_sha256``; goldens of earlier versions lack it). The bytes decide: the clip
+they hash to is the golden's, under any name and in any folder. A clip with other bytes is
+the golden's only under the golden's clip name and with the golden's frame times (the clip
+re-packed or edited: what changed is listed); under another name it is another clip, even
+at the same times. A golden without ``clip_sha256`` is the golden of a clip under its
+name, or under another name at its frame times, as before.
 """
 
 from __future__ import annotations
@@ -28,7 +38,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from streamplace.atomic import atomic_file
+from streamplace.atomic import atomic_file, file_sha256
 from streamplace.errors import RecordingError, UsageError
 from streamplace.evaluate.golden import PINNED, golden_problem
 from streamplace.replay import Clip, ReplayConfig, Summary, replay
@@ -47,7 +57,8 @@ FIGURE_TOLERANCE = 1e-9
 class Change:
     """One difference between a replay and its golden."""
 
-    what: str  #: "decision", "posterior", "figure", "model", "frames" or "settings"
+    #: "decision", "truth", "posterior", "figure", "model", "frames" or "settings"
+    what: str
     frame: int | None = None
     time_ns: int | None = None
     stream: str = ""
@@ -55,7 +66,7 @@ class Change:
     new: object = None
 
     def line(self) -> str:
-        if self.what == "decision":
+        if self.what in ("decision", "truth"):
             return (
                 f"frame {self.frame} (t={self.time_ns}): {self.stream} "
                 f"{self.old or '-'} -> {self.new or '-'}"
@@ -128,13 +139,15 @@ def _run(
             }
         )
     figures = keep.figures()
+    digest = _clip_sha256(clip)
     if old is not None:
         truncated = report.logs[0].truncated if report.logs else None
-        _check_fits(old, golden, clip, None if update else list(rooms), frames, truncated)
+        _check_fits(old, golden, clip, digest, list(rooms), frames, truncated, update=update)
     return {
         "format": GOLDEN_FORMAT,
         "format_version": GOLDEN_VERSION,
         "clip": clip.name,
+        "clip_sha256": digest,
         "model_sha256": keep.info.model_sha256,
         "rooms": list(rooms),
         "settings": config.settings(),
@@ -187,37 +200,100 @@ def read_golden(path: Path) -> dict[str, Any]:
     return doc
 
 
+def _clip_sha256(clip: Path) -> str:
+    """The SHA-256 of the clip's bytes (read once more, after its replay)."""
+    try:
+        return file_sha256(clip)
+    except OSError as exc:
+        raise RecordingError(f"{clip}: cannot be read ({exc.strerror or exc})") from None
+
+
 def _check_fits(
     old: dict[str, Any],
     golden: Path,
     clip: Path,
-    rooms: list[str] | None,
+    digest: str,
+    rooms: list[str],
     frames: list[dict[str, Any]],
     truncated: str | None,
+    *,
+    update: bool,
 ) -> None:
-    """Refuse a golden made for another clip (another name, and frame times that differ),
-    one whose rooms are not the model's (``rooms``; None: not checked), and a truncated
-    clip that holds fewer frames than its golden: none is a regression to list frame by
-    frame."""
+    """Refuse a golden made for another clip (:func:`_another_clip`); unless ``update``
+    (which rewrites them), one whose rooms are not the model's ``rooms`` and one whose truth
+    is not the clip's labels; and a truncated clip that holds fewer frames than its golden:
+    none is a regression to list frame by frame."""
     before = old["frames"]
-    times = [f["time_ns"] for f in frames[: len(before)]]
-    if old["clip"] != clip.name and (
-        not before or times != [f["time_ns"] for f in before[: len(times)]]
-    ):
-        raise UsageError(
-            f"{golden}: golden for another clip ({old['clip']}), not {clip.name}: "
-            "its frames are at other times; give the clip's own golden"
-        )
-    if rooms is not None and old["rooms"] != rooms:
+    reason = _another_clip(old, clip, digest, frames)
+    if reason is not None:
+        raise UsageError(f"{golden}: {reason}; give the clip's own golden")
+    if not update and old["rooms"] != rooms:
         raise UsageError(
             f"{golden}: the golden's rooms {old['rooms']} are not the model's rooms {rooms} "
             "(a golden for another model)"
         )
+    if not update:
+        _check_truth(old, golden, clip, frames)
     if truncated is not None and len(frames) < len(before):
         raise RecordingError(
             f"{clip}: truncated clip ({truncated}): {len(frames)} complete frames of the "
             f"golden's {len(before)}; not compared"
         )
+
+
+def _another_clip(
+    old: dict[str, Any], clip: Path, digest: str, frames: list[dict[str, Any]]
+) -> str | None:
+    """Why ``clip`` (its bytes hash to ``digest``, its replay gave ``frames``) is not the
+    clip the golden ``old`` was made for; None: it is.
+
+    The bytes the golden recorded (``clip_sha256``) make it the golden's clip whatever its
+    name. Other bytes are the golden's clip changed (compared, and what changed listed) only
+    at the golden's frame times (those of the frames both hold) and under the golden's clip
+    name; a golden without ``clip_sha256`` also takes another name at its frame times."""
+    recorded = old.get("clip_sha256")
+    if recorded == digest:
+        return None
+    same_name = old["clip"] == clip.name
+    given = clip.name if not same_name else str(clip)
+    before = old["frames"]
+    times = [f["time_ns"] for f in frames[: len(before)]]
+    if times != [f["time_ns"] for f in before[: len(times)]]:
+        return (
+            f"golden for another clip ({old['clip']}), not {given}: its frames are at other times"
+        )
+    if same_name:
+        return None
+    if recorded is not None:
+        return (
+            f"golden for another clip ({old['clip']}, SHA-256 {recorded[:12]}), not {given} "
+            f"(SHA-256 {digest[:12]}): other bytes at the same frame times"
+        )
+    if not before:
+        return f"golden for another clip ({old['clip']}), not {given}: it pins no frames"
+    return None
+
+
+def _check_truth(
+    old: dict[str, Any], golden: Path, clip: Path, frames: list[dict[str, Any]]
+) -> None:
+    """Refuse a golden whose true room of a frame is not the clip's label of it: its
+    accuracy figures were measured against other labels."""
+    pairs = list(zip(old["frames"], frames, strict=False))
+    differ = [(a, b) for a, b in pairs if a["truth"] != b["truth"]]
+    if not differ:
+        return
+    a, b = differ[0]
+    raise UsageError(
+        f"{golden}: the golden's truth is not the labels of {clip.name}: frame {b['frame']} "
+        f"(t={b['time_ns']}) is {_room(a['truth'])} in the golden, {_room(b['truth'])} in "
+        f"the clip; {len(differ)} of {len(pairs)} frames differ (a relabelled clip: remake "
+        "its golden with --update)"
+    )
+
+
+def _room(name: str) -> str:
+    return name or "unlabelled"
 
 
 def compare(old: dict[str, Any], new: dict[str, Any]) -> list[Change]:
@@ -234,6 +310,10 @@ def compare(old: dict[str, Any], new: dict[str, Any]) -> list[Change]:
     if len(before) != len(after):
         changes.append(Change("frames", old=len(before), new=len(after)))
     for a, b in zip(before, after, strict=False):
+        if a.get("truth") != b["truth"]:
+            changes.append(
+                Change("truth", b["frame"], b["time_ns"], "truth", a.get("truth"), b["truth"])
+            )
         for stream in PINNED:
             if a.get(stream) != b[stream]:
                 changes.append(

@@ -1,16 +1,19 @@
 """The golden file's schema, checked before a golden is compared with a replay.
 
 :func:`golden_problem` says what is wrong with a golden document (None: nothing): every
-field :mod:`.check` writes must be there with its type; numbers are finite; posteriors are
-one number in [0, 1] per room of ``rooms``, which are distinct names; decisions name one of
-those rooms or none (""); frames are numbered 0, 1, ... in order; replay settings that
-:class:`~streamplace.replay.ReplayConfig` knows have its types; figures are fractions in
-[0, 1] (or null). That the golden is for this clip and this model's rooms is checked by
+field :mod:`.check` writes must be there with its type (but ``clip_sha256``, which goldens
+made by earlier versions lack: when there, it is a SHA-256 in hex); numbers are finite;
+posteriors are one number in [0, 1] per room of ``rooms``, which are distinct names;
+decisions name one of those rooms or none (""); frames are numbered 0, 1, ... in order;
+replay settings that :class:`~streamplace.replay.ReplayConfig` knows have its types;
+figures are fractions in [0, 1] (or null). That the golden is for this clip (its bytes,
+name and frame times) and holds its labels and this model's rooms is checked by
 :mod:`.check`, which knows the clip and the model.
 """
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 from streamplace.replay.results import is_number
@@ -19,6 +22,7 @@ from streamplace.replay.summary import STREAMS
 #: The decision streams a golden pins (viterbi is not: it may tie).
 PINNED = ("per_frame", "accepted", "filtered", "lagged", "smoothed")
 
+_SHA256 = re.compile(r"[0-9a-f]{64}")
 _NUMBER = "number"
 _SETTINGS: dict[str, tuple[str, ...]] = {
     "threshold": (_NUMBER,),
@@ -69,6 +73,10 @@ def golden_problem(doc: dict[str, Any]) -> str | None:
     for name, kind in (("clip", str), ("model_sha256", str), ("rooms", list)):
         if not isinstance(doc.get(name), kind):
             return f"{name!r} is missing or not a {'list' if kind is list else 'string'}"
+    if "clip_sha256" in doc and not (
+        isinstance(doc["clip_sha256"], str) and _SHA256.fullmatch(doc["clip_sha256"])
+    ):
+        return f"'clip_sha256' is {doc['clip_sha256']!r}, not a SHA-256 (64 hex digits)"
     rooms = doc["rooms"]
     if (
         not rooms

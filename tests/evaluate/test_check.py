@@ -66,8 +66,9 @@ def test_another_stay_probability_fails(lab, golden, capsys) -> None:
 
 
 def test_one_changed_frame_image_fails(lab, golden, tmp_path, capsys) -> None:
-    _, model = lab
-    clip = tmp_path / "clip.mcap"
+    log, model = lab
+    (tmp_path / "changed").mkdir()
+    clip = tmp_path / "changed" / log.name  # the clip re-recorded under its name:
     # the same two drives, but frame 50 of the first one shows another room
     from replaylab import ROUTE, room_jpeg
 

@@ -1,9 +1,11 @@
 """What ``check`` accepts as a golden: one that fits its schema (no NaN, a room list that is
-the model's, every field with its type), made for this clip; a truncated clip and a golden
+the model's, every field with its type), made for this clip (its bytes under any name, or
+its name and frame times), whose truth is the clip's labels; a truncated clip and a golden
 for another clip are said as such, not listed as regressions."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import shutil
@@ -15,16 +17,30 @@ import pytest
 from replaylab import ROUTE, T0, drive, odometry
 
 from streamplace.cli import run_check
+from streamplace.cold import PlaceLabel
 from streamplace.logs import SequenceMeta, create_log
 
 #: the tests replay clips through a trained model
 pytestmark = pytest.mark.slow
 
 
-def write_clip(path: Path, seed: int, start: int, n: int = 30) -> Path:
+def write_clip(
+    path: Path,
+    seed: int,
+    start: int,
+    n: int = 30,
+    *,
+    source: str = "test",
+    relabel: dict[int, str] | None = None,
+) -> Path:
+    """A clip of the first ``n`` frames of a drive; ``source``, the folder its metadata says
+    it was packed from; ``relabel``, other labels of some frames (frame: label)."""
     frames = list(drive(seed, start))[:n]
+    for i, label in (relabel or {}).items():
+        frames[i] = frames[i]._replace(label=PlaceLabel.parse(label))
+    path.parent.mkdir(parents=True, exist_ok=True)
     with create_log(path) as writer:
-        meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy2", "cloudy", "A", "test")
+        meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy2", "cloudy", "A", source)
         writer.add_sequence(meta, frames, odometry(start, n))
     return path
 
@@ -88,6 +104,10 @@ def drop(name: str) -> Callable[[dict[str, Any]], None]:
         (set_("settings.threshold", "0.5"), "setting 'threshold' is '0.5', not a number"),
         (set_("frames.3.time_ns", "soon"), "frame 3: 'time_ns' is 'soon', not an integer"),
         (set_("frames.5.frame", 9), "frame 5 is numbered 9"),
+        (
+            set_("clip_sha256", "C0FFEE"),
+            "'clip_sha256' is 'C0FFEE', not a SHA-256 (64 hex digits)",
+        ),
     ],
 )
 def test_a_golden_off_its_schema_is_refused_before_any_replay(
@@ -132,6 +152,134 @@ def test_the_same_clip_under_another_name_is_compared(clip, tmp_path: Path, caps
     renamed = tmp_path / "renamed.mcap"
     shutil.copy(log, renamed)
     assert run_check(renamed, model, golden) == 0
+    assert "matches" in capsys.readouterr().out
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_golden_records_its_clip_s_bytes(clip) -> None:
+    log, _, golden = clip
+    doc = json.loads(golden.read_text())
+    assert doc["clip"] == "clip.mcap" and doc["clip_sha256"] == sha256(log)
+
+
+def test_another_clip_at_the_same_frame_times_is_refused(clip, tmp_path: Path, capsys) -> None:
+    """The same frames packed from elsewhere, under another name: they replay as the golden
+    says, but they are not the clip the golden was made for."""
+    log, model, golden = clip
+    assert run_check(log, model, golden) == 0  # the golden's own clip matches
+    assert "matches" in capsys.readouterr().out
+    other = write_clip(tmp_path / "other.mcap", 2, T0, source="elsewhere")
+    assert run_check(other, model, golden) == 2
+    assert one_line(capsys.readouterr().err) == (
+        f"streamplace: {golden}: golden for another clip (clip.mcap, SHA-256 "
+        f"{sha256(log)[:12]}), not other.mcap (SHA-256 {sha256(other)[:12]}): other bytes "
+        "at the same frame times; give the clip's own golden"
+    )
+    before = golden.read_bytes()
+    assert run_check(other, model, golden, update=True) == 2
+    assert "golden for another clip (clip.mcap, SHA-256" in capsys.readouterr().err
+    assert golden.read_bytes() == before
+
+
+def test_the_clip_copied_elsewhere_with_its_golden_renamed_matches(
+    clip, tmp_path: Path, capsys
+) -> None:
+    log, model, golden = clip
+    copy = tmp_path / "elsewhere" / "copy.mcap"
+    copy.parent.mkdir()
+    shutil.copy(log, copy)
+    renamed = shutil.copy(golden, tmp_path / "renamed.json")
+    assert run_check(copy, model, renamed) == 0
+    assert "matches" in capsys.readouterr().out
+
+
+def test_the_bytes_decide_over_the_name_the_golden_gives(clip, tmp_path: Path, capsys) -> None:
+    """A golden's clip name is where its clip was: the clip its digest names is its own."""
+    log, model, golden = clip
+    moved = edited(golden, tmp_path, set_("clip", "moved.mcap"))
+    assert run_check(log, model, moved) == 0
+    assert "matches" in capsys.readouterr().out
+
+
+def test_a_clip_under_the_golden_s_name_at_other_times_is_refused(
+    clip, tmp_path: Path, capsys
+) -> None:
+    log, model, golden = clip
+    other = write_clip(tmp_path / "another" / log.name, 3, T0 + 3_600 * 10**9)
+    assert run_check(other, model, golden) == 2
+    assert one_line(capsys.readouterr().err) == (
+        f"streamplace: {golden}: golden for another clip (clip.mcap), not {other}: "
+        "its frames are at other times; give the clip's own golden"
+    )
+
+
+def test_the_clip_repacked_under_its_name_is_compared(clip, tmp_path: Path, capsys) -> None:
+    """Other bytes (metadata) under the golden's clip name at its frame times: the clip
+    changed, compared frame by frame (here nothing the golden pins changed)."""
+    log, model, golden = clip
+    repacked = write_clip(tmp_path / "repacked" / log.name, 2, T0, source="elsewhere")
+    assert sha256(repacked) != sha256(log)
+    assert run_check(repacked, model, golden) == 0
+    assert "matches" in capsys.readouterr().out
+
+
+def test_a_golden_without_the_clip_s_digest_is_checked_by_name_and_times(
+    clip, tmp_path: Path, capsys
+) -> None:
+    """Goldens made before ``clip_sha256`` was recorded: the clip's own, also renamed at
+    its frame times, is compared; another clip at other times is refused."""
+    log, model, golden = clip
+    old = edited(golden, tmp_path, drop("clip_sha256"))
+    assert run_check(log, model, old) == 0
+    renamed = shutil.copy(log, tmp_path / "renamed.mcap")
+    assert run_check(renamed, model, old) == 0
+    assert capsys.readouterr().out.count("matches") == 2
+    other = write_clip(tmp_path / "another" / log.name, 3, T0 + 3_600 * 10**9)
+    assert run_check(other, model, old) == 2
+    assert "its frames are at other times" in one_line(capsys.readouterr().err)
+
+
+def test_a_golden_whose_truth_is_not_the_clip_s_labels_is_refused(
+    clip, tmp_path: Path, capsys
+) -> None:
+    log, model, golden = clip
+    assert run_check(log, model, golden) == 0  # its own truth matches
+    assert "matches" in capsys.readouterr().out
+    frames = json.loads(golden.read_text())["frames"]
+    assert frames[4]["truth"] == frames[7]["truth"] == "CR"
+
+    def change(doc: dict[str, Any]) -> None:
+        doc["frames"][4]["truth"] = ""
+        doc["frames"][7]["truth"] = "KT"
+
+    bad = edited(golden, tmp_path, change)
+    assert run_check(log, model, bad) == 2
+    assert one_line(capsys.readouterr().err) == (
+        f"streamplace: {bad}: the golden's truth is not the labels of clip.mcap: frame 4 "
+        f"(t={frames[4]['time_ns']}) is unlabelled in the golden, CR in the clip; 2 of 30 "
+        "frames differ (a relabelled clip: remake its golden with --update)"
+    )
+
+
+def test_a_relabelled_clip_is_refused_and_its_golden_remade_with_update(
+    clip, tmp_path: Path, capsys
+) -> None:
+    log, model, golden = clip
+    relabelled = write_clip(
+        tmp_path / "relabelled" / log.name, 2, T0, relabel=dict.fromkeys(range(10, 15), "KT-A")
+    )
+    mine = shutil.copy(golden, tmp_path / "mine.golden.json")
+    assert run_check(relabelled, model, mine) == 2
+    line = one_line(capsys.readouterr().err)
+    assert line.startswith(f"streamplace: {mine}: the golden's truth is not the labels of "), line
+    assert "frame 10 (t=" in line and "is CR in the golden, KT in the clip; 5 of 30" in line
+    assert run_check(relabelled, model, mine, update=True) == 0
+    out = capsys.readouterr().out
+    assert out.count(": truth CR -> KT") == 5, out
+    assert run_check(relabelled, model, mine) == 0  # the remade golden holds its labels
     assert "matches" in capsys.readouterr().out
 
 
