@@ -128,6 +128,13 @@ def run_replay_command(
         elif settings.get("observation") in ("model", None):
             settings["observation"] = None
         config = ReplayConfig(**settings)
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
+
+        def warn(text: str) -> None:
+            bar.clear()
+            click.echo(f"streamplace: warning: {text}", err=True)
+
         sinks: list[Sink] = []
         viewer: Any = nullcontext()
         if rrd is not None or spawn or connect is not None:
@@ -136,15 +143,9 @@ def run_replay_command(
             where = RerunOutputs(
                 rrd=rrd, spawn=spawn, connect=connect, force=force, inputs=(*logs, model)
             )
-            viewer = RerunSink(where)
+            viewer = RerunSink(where, on_warning=warn)
             sinks.append(viewer)
-        show = sys.stderr.isatty() if progress is None else progress
-        bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
         sinks.append(_BarTotal(bar, clip))
-
-        def warn(text: str) -> None:
-            bar.clear()
-            click.echo(f"streamplace: warning: {text}", err=True)
 
         with viewer, bar:
             _, figures = run_replay(

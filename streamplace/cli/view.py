@@ -10,7 +10,7 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.cli.options import output_option
-from streamplace.console import guarded
+from streamplace.console import guarded, say
 
 
 def run_view(
@@ -26,7 +26,11 @@ def run_view(
 
     def body() -> int:
         guard_outputs({"-o": rrd}, inputs)
-        report = view(inputs, RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force))
+        report = view(
+            inputs,
+            RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force),
+            on_warning=lambda text: say(f"warning: {text}"),
+        )
         click.echo(f"{report.frames} frames from {', '.join(map(str, report.logs))}", err=True)
         if rrd is not None:
             click.echo(f"wrote {rrd}", err=True)

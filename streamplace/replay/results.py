@@ -160,7 +160,12 @@ def _value_problem(kind: str, value: object, rooms: int, logs: int) -> str | Non
 
 def is_number(v: object) -> bool:
     """Whether a decoded JSON value is a finite number (not a bool, NaN or infinity)."""
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an int beyond any float (JSON holds 400 digits as readily as 4)
+        return False
 
 
 def _shown(value: object) -> str:

@@ -10,12 +10,23 @@
 - :func:`check_logs_match`: the logs drawn over are the ones the results were made from
   (their SHA-256 against the record's; a version-1 results log states none, and only the
   frame count and frame numbers are checked, by :mod:`.view`).
+- the room names: the record's ``rooms`` (the model's label set, in posterior order) are
+  what every room index of the messages means. They are refused when the summary names
+  other rooms (:func:`read_results_info`), and, frame by frame as :mod:`.view` reads the
+  logs, when a frame's truth index names another room than its label in the log
+  (:func:`truth_problem`): every track, bar and colour would be drawn under wrong names.
+- :func:`check_answers`: what the settings say was replayed for every frame, the fixed-lag
+  answers (``lag``) and the offline smoothing (``smooth``), is in the messages. None of
+  them is a warning (their tracks stay empty; the rest is drawn right); some but not all
+  is refused (a state track holds its last state over a missing frame, so it would show
+  answers the replay never gave).
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator, Sequence
+import math
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,7 +37,7 @@ from mcap.reader import make_reader
 from streamplace.atomic import file_sha256
 from streamplace.errors import RecordingError
 from streamplace.logs import read_metadata
-from streamplace.replay.frames import ReplayInfo
+from streamplace.replay.frames import UNKNOWN, ReplayInfo
 from streamplace.replay.inputs import check_version
 from streamplace.replay.results import (
     RESULTS_METADATA,
@@ -91,6 +102,13 @@ def read_results_info(path: Path) -> ResultsLog:
         summary = None
     if not isinstance(summary, dict):
         raise RecordingError(f"{path}: damaged {SUMMARY_METADATA} metadata (not a JSON object)")
+    summary_rooms = summary.get("rooms", rooms)
+    if summary_rooms != rooms:
+        raise RecordingError(
+            f"{path}: its {RESULTS_METADATA} metadata names the rooms {rooms}, its "
+            f"{SUMMARY_METADATA} {_shown(summary_rooms)}; the room indices of its messages "
+            "cannot be named"
+        )
     info = ReplayInfo(
         logs=tuple(logs),
         rooms=tuple(rooms),
@@ -100,6 +118,18 @@ def read_results_info(path: Path) -> ResultsLog:
         log_sha256=tuple(digests),
     )
     return ResultsLog(Path(path), info, summary)
+
+
+def _finite(value: float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer too large for a float
+        return False
+
+
+def _shown(value: object) -> str:
+    text = json.dumps(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _strings(value: object) -> bool:
@@ -122,7 +152,10 @@ def read_messages(results: ResultsLog) -> Iterator[tuple[str, int, dict[str, Any
                     doc = json.loads(message.data)
                 except (ValueError, UnicodeDecodeError):
                     raise RecordingError(f"{where}: the message is not JSON") from None
-                problem = message_problem(topic, doc, rooms, logs)
+                try:
+                    problem = message_problem(topic, doc, rooms, logs)
+                except OverflowError:  # an integer of hundreds of digits where a number goes
+                    problem = "a number in the message is too large for a float"
                 if problem is None and doc["frame"] != frame:
                     problem = f"field 'frame' is {doc['frame']}, not the message's frame"
                 if problem is not None:
@@ -148,6 +181,22 @@ def check_logs_match(results: ResultsLog, logs: Sequence[Path]) -> None:
                 f"{results.path}: {log} is not the log it was replayed from ({named}): "
                 f"its SHA-256 is {actual[:16]}..., the results name {expected[:16]}..."
             )
+
+
+def truth_problem(rooms: tuple[str, ...], truth: int | None, label: str | None) -> str | None:
+    """What is wrong with a frame whose results give the true room index ``truth`` and
+    whose log labels it ``label`` (its room), under the results' ``rooms``; None when they
+    agree (the replay gives a room's index, or -1 for a room the model does not know)."""
+    if truth is None or label is None:
+        return None
+    expected = rooms.index(label) if label in rooms else UNKNOWN
+    if truth == expected:
+        return None
+    if 0 <= truth < len(rooms):
+        said = f"room {truth}, which the rooms name {rooms[truth]!r}"
+    else:
+        said = f"{truth}, a room the model does not know"
+    return f"is labelled {label!r} in its log, but its /place/decision truth is {said}"
 
 
 _PER_FRAME = ("/place/posterior", "/place/decision", "/place/belief")
@@ -204,3 +253,33 @@ def collect(results: ResultsLog) -> Messages:
         [later["/place/smoothed"][i] for i in sorted(later["/place/smoothed"])],
         wanted,
     )
+
+
+def check_answers(results: ResultsLog, messages: Messages, warn: Callable[[str], None]) -> None:
+    """The answers the settings say the replay gave every frame, there: the fixed-lag
+    smoother's (``lag``, always) and, with ``smooth``, the forward-backward and Viterbi.
+    None of a stream is ``warn``-ed (its tracks stay empty); a stream with some frames but
+    not all is refused."""
+    path, settings = results.path, results.info.settings
+    frames = sorted(messages.per_frame)
+    expected: list[tuple[str, list[dict[str, Any]], str, str]] = []
+    lag = settings.get("lag")
+    if isinstance(lag, float | int) and not isinstance(lag, bool) and _finite(lag):
+        said = f"lag {lag:g} s: the fixed-lag smoother answered every frame"
+        expected.append(("/place/lagged", messages.lagged, said, "the lagged track is"))
+    if settings.get("smooth") is True:
+        said = "smooth: every drive was smoothed (forward-backward, Viterbi)"
+        expected.append(
+            ("/place/smoothed", messages.smoothed, said, "the smoothed and Viterbi tracks are")
+        )
+    for topic, docs, said, tracks in expected:
+        answered = {int(doc["frame"]) for doc in docs}
+        if not answered:
+            warn(f"{path}: its settings say {said}, but it holds no {topic}; {tracks} empty")
+            continue
+        missing = [frame for frame in frames if frame not in answered]
+        if missing:
+            raise RecordingError(
+                f"{path}: {topic} frame {missing[0]}: no answer for the frame ({len(missing)} "
+                f"of its {len(frames)} frames have none), though its settings say {said}"
+            )

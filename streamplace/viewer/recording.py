@@ -22,7 +22,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
@@ -34,9 +35,7 @@ from numpy.typing import NDArray
 from streamplace.atomic import atomic_file
 from streamplace.classifier.features import local_normalize
 from streamplace.classifier.scoring import REJECT_THRESHOLD
-from streamplace.cold import PlaceLabel
-from streamplace.errors import StreamplaceError, UsageError
-from streamplace.logs import FLOORPLAN_METADATA, read_metadata
+from streamplace.errors import StreamplaceWarning, UsageError
 from streamplace.replay.frames import UNKNOWN, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.viewer import paths as P  # noqa: N812
 from streamplace.viewer.blueprint import blueprint, route_bounds
@@ -52,6 +51,7 @@ from streamplace.viewer.colours import (
 )
 from streamplace.viewer.columns import COLUMN_FRAMES, Columns, set_time
 from streamplace.viewer.events import Event, EventTracker
+from streamplace.viewer.floorplan import read_floor_plans
 from streamplace.viewer.outputs import DEFAULT_PORT, RerunOutputs, viewer_executable
 from streamplace.viewer.rrdpipe import RrdPipe
 from streamplace.viewer.summary import summary_markdown
@@ -99,7 +99,18 @@ class RerunSink:
     """A replay sink that logs to Rerun. Use as a context manager around the replay; the
     outputs are checked when it is made, before any frame."""
 
-    def __init__(self, outputs: RerunOutputs, *, recording_name: str | None = None) -> None:
+    def __init__(
+        self,
+        outputs: RerunOutputs,
+        *,
+        recording_name: str | None = None,
+        logs: Sequence[Path] | None = None,
+        on_warning: Callable[[str], None] | None = None,
+    ) -> None:
+        """``logs``: where the input logs are read (their floor plans), when not at the
+        paths the replay info names (``view`` finds them beside the results, or is given
+        them). ``on_warning`` hears each warning once (a damaged floor plan); without it,
+        each is a :class:`~streamplace.errors.StreamplaceWarning`."""
         if not outputs.any:
             raise UsageError("give a Rerun output: --rrd FILE, --spawn or --connect URL")
         outputs.check()
@@ -119,6 +130,9 @@ class RerunSink:
         self._info: ReplayInfo | None = None
         self._columns: Columns | None = None
         self._trajectory: Trajectory | None = None
+        self._logs = None if logs is None else tuple(Path(p) for p in logs)
+        self._on_warning = on_warning
+        self._said: set[str] = set()
 
     # context manager: the .rrd appears only when the replay finished
     def __enter__(self) -> RerunSink:
@@ -243,45 +257,40 @@ class RerunSink:
 
     def _floor_plans(self, info: ReplayInfo) -> None:
         """The twin's floor plans the input logs hold (walls and room names), static, under
-        the trajectory; each distinct plan once."""
+        the trajectory; each distinct plan once. A damaged plan is not drawn and is said
+        (:func:`~streamplace.viewer.floorplan.read_floor_plans`)."""
         index = {room: i for i, room in enumerate(info.rooms)}
-        seen: set[str] = set()
-        for log in info.logs:
-            try:
-                records = read_metadata(Path(log))
-            except StreamplaceError:
-                continue  # the replay reads its frames and says what is wrong with it
-            for name, doc in records:
-                text = doc.get("json", "")
-                if name != FLOORPLAN_METADATA or text in seen:
-                    continue
-                seen.add(text)
-                try:
-                    plan = json.loads(text)
-                    walls = [((x0, -y0), (x1, -y1)) for x0, y0, x1, y1 in plan["walls"]]
-                    names = [(str(label), (x, -y)) for label, x, y in plan["rooms"]]
-                    rooms = [index.get(PlaceLabel.parse(label).room, 0) for label, _ in names]
-                except (ValueError, KeyError, TypeError, StreamplaceError):
-                    continue  # a damaged outline: the map does without it
-                path = f"{P.FLOOR_PLAN}/{len(seen) - 1}"
-                self.rec.log(
-                    f"{path}/walls",
-                    rr.LineStrips2D(
-                        walls, colors=rgba((170, 170, 170)), radii=0.05, draw_order=-2.0
-                    ),
-                    static=True,
-                )
-                self.rec.log(
-                    f"{path}/rooms",
-                    rr.Points2D(
-                        [xy for _, xy in names],
-                        labels=[label for label, _ in names],
-                        class_ids=rooms,
-                        radii=0.01,
-                        show_labels=True,
-                    ),
-                    static=True,
-                )
+        logs = self._logs if self._logs is not None else tuple(Path(p) for p in info.logs)
+        for k, plan in enumerate(read_floor_plans(logs, self._warn)):
+            path = f"{P.FLOOR_PLAN}/{k}"
+            self.rec.log(
+                f"{path}/walls",
+                rr.LineStrips2D(
+                    list(plan.walls), colors=rgba((170, 170, 170)), radii=0.05, draw_order=-2.0
+                ),
+                static=True,
+            )
+            self.rec.log(
+                f"{path}/rooms",
+                rr.Points2D(
+                    [xy for _, xy in plan.names],
+                    labels=[label for label, _ in plan.names],
+                    class_ids=[index.get(room, 0) for room in plan.rooms()],
+                    radii=0.01,
+                    show_labels=True,
+                ),
+                static=True,
+            )
+
+    def _warn(self, text: str) -> None:
+        """Say ``text`` once: to ``on_warning``, else as a StreamplaceWarning."""
+        if text in self._said:
+            return
+        self._said.add(text)
+        if self._on_warning is not None:
+            self._on_warning(text)
+        else:
+            warnings.warn(StreamplaceWarning(text), stacklevel=2)
 
     def _static_styles(self) -> None:
         """The pose's and heading's sizes, once: the per-frame rows hold positions only."""

@@ -7,10 +7,18 @@ labels. :func:`view` joins them on (log, frame index in the log) and feeds a
 :class:`~streamplace.viewer.recording.RerunSink` the same results a replay would, so the
 recording holds the same data as ``replay --rrd`` (the tiny image is recomputed from the
 JPEG exactly as the replay computes it).
+
+What it refuses and what it says (:mod:`.reading`): results whose room names the summary or
+a frame contradicts (a labelled frame whose truth index names another room than its label
+in the log: refused as the frame is read, before it is drawn); a fixed-lag or smoothed
+stream that the settings say was replayed and that the messages hold for some frames only
+(refused before any frame), or for none (a warning: its tracks stay empty); a damaged floor
+plan in a log (a warning; the map is drawn without it).
 """
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -19,17 +27,19 @@ from typing import Any
 import numpy as np
 
 from streamplace.classifier.features import tiny_image
-from streamplace.errors import DatasetError, RecordingError, UsageError
+from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning, UsageError
 from streamplace.logs import IMAGE_TOPIC, LogFrame
 from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
 from streamplace.replay.inputs import check_format
 from streamplace.replay.source import LogStatus, log_metadata, open_frames
 from streamplace.viewer.outputs import RerunOutputs
 from streamplace.viewer.reading import (
+    check_answers,
     check_logs_match,
     collect,
     is_results,
     read_results_info,
+    truth_problem,
 )
 from streamplace.viewer.recording import RerunSink
 
@@ -69,8 +79,25 @@ def view(
     outputs: RerunOutputs,
     *,
     on_frame: Callable[[FrameResult], None] | None = None,
+    on_warning: Callable[[str], None] | None = None,
 ) -> ViewReport:
-    """Build the Rerun recording of the replay in the results log among ``inputs``."""
+    """Build the Rerun recording of the replay in the results log among ``inputs``.
+
+    ``on_warning`` hears, once each, what is drawn but incomplete (a stream the settings
+    say was replayed and the results do not hold, a damaged floor plan); without it, each
+    is a :class:`~streamplace.errors.StreamplaceWarning`.
+    """
+    said: set[str] = set()
+
+    def warn(text: str) -> None:
+        if text in said:
+            return
+        said.add(text)
+        if on_warning is not None:
+            on_warning(text)
+        else:
+            warnings.warn(StreamplaceWarning(text), stacklevel=3)
+
     results_path, given = split_inputs(inputs)
     results = read_results_info(results_path)
     named = results.info.logs
@@ -82,13 +109,19 @@ def view(
     logs = given or [_find_log(results_path, n) for n in named]
     # cheapest first: the outputs, each log's metadata, then the logs' digests, then every
     # message of the results
-    sink = RerunSink(replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))))
+    sink = RerunSink(
+        replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))),
+        logs=[Path(log) for log in logs],  # the floor plans of the logs drawn over
+        on_warning=warn,
+    )
     metadata = [log_metadata(Path(log)) for log in logs]
     for log, records in zip(logs, metadata, strict=True):
         check_format(Path(log), records)  # a results log, or a newer log format
     check_logs_match(results, logs)
     messages = collect(results)
+    check_answers(results, messages, warn)
     per_frame, wanted = messages.per_frame, messages.wanted
+    rooms = results.info.rooms
     image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
     times: dict[int, int] = {}
     drives: dict[int, tuple[int, str]] = {}
@@ -109,6 +142,12 @@ def view(
                 gap = 0.0 if new_drive else (frame.log_time_ns - last[here]) / 1e9
                 last[here] = frame.log_time_ns
                 result = _frame_result(index, log_number, frame, per_frame[index], new_drive, gap)
+                problem = truth_problem(rooms, result.truth, result.truth_label)
+                if problem is not None:
+                    raise RecordingError(
+                        f"{results_path}: its rooms {list(rooms)} contradict its messages: "
+                        f"frame {index} ({log} frame {frame.index}) {problem}"
+                    )
                 times[index] = frame.log_time_ns
                 drives[index] = here
                 sink.frame(result)

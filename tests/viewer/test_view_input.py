@@ -59,6 +59,16 @@ def setting(name: str, value: Any) -> Any:
         ("/place/lagged", 8, setting("frame", "8"), "field 'frame': not an integer (got \"8\")"),
         ("/place/smoothed", 9, lambda doc: [doc], "not a JSON object (list)"),
         ("/place/posterior", 10, lambda doc: b"{not json", "the message is not JSON"),
+        (
+            "/place/posterior",
+            11,
+            lambda doc: (
+                json.dumps({**doc, "posterior": None})
+                .replace("null", f"[1{'0' * 400}, 0, 0]")
+                .encode()
+            ),
+            "field 'posterior': not numbers in [0, 1] (got [1000",
+        ),
     ],
 )
 def test_a_malformed_message_is_one_line_naming_log_topic_and_frame(
