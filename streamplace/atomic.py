@@ -14,12 +14,17 @@ at the end; an interrupted or failed write leaves the target as it was. Besides 
 - :func:`check_output` refuses, before any long work, an output that is a folder, a
   symbolic link (``-o /dev/stdout`` among them: the link is never replaced by a file) or
   not a regular file, exists (unless ``force``), has no folder, cannot be written (a probe
-  file is written and removed), or resolves to one of the command's inputs. An output so
-  checked is *claimed* until it is written: :func:`claim_input` refuses to read it as an
-  input meanwhile, so a command cannot read the file it is about to replace;
+  file is written and removed; a folder that takes no new files, such as ``/proc``, is
+  told as such: a file there cannot be replaced), or resolves to one of the command's
+  inputs. An output so checked is *claimed* until it is written: :func:`claim_input`
+  refuses to read it as an input meanwhile, so a command cannot read the file it is about
+  to replace;
 - :func:`guard_outputs` is the check every command makes first, ``--force`` or not: no
   output is (or reaches through a link) one of its inputs, no two outputs share a path,
-  and no output is a link or a device.
+  and no output is a link or a device;
+- :func:`refuse_input_files` makes the same refusal against many inputs (a sequence's
+  frames) by file identity alone, ``(st_dev, st_ino)``: the output is stat'ed once, and the
+  inputs, one stat each, only when it exists, never compared path by path.
 """
 
 from __future__ import annotations
@@ -76,8 +81,10 @@ def check_output(
     folder, one that resolves to one of ``inputs``, a symbolic link or a device
     (:func:`refuse_link`), an existing file (unless ``force``), one whose folder does not
     exist, one in a folder that cannot be written to (a probe file is written and removed
-    unless ``probe`` is False). Stale temporaries of earlier, stopped runs beside it are
-    removed with a warning. The output is claimed (see :func:`claim_input`) until written."""
+    unless ``probe`` is False; a folder that takes no new files, ``/proc``, is said to be
+    one, a file there being one this command cannot replace). Stale temporaries of
+    earlier, stopped runs beside it are removed with a warning. The output is claimed (see
+    :func:`claim_input`) until written."""
     path = Path(path)
     if path.is_dir() and not path.is_symlink():
         raise UsageError(f"{path}: is a folder; give a file name for the output")
@@ -127,6 +134,34 @@ def refuse_inputs(path: Path, inputs: Iterable[Path | str | None], what: str = "
     (:func:`same_file`)."""
     for source in inputs:
         if source is not None and same_file(Path(path), Path(source)):
+            raise UsageError(f"{path}: the {what} is also an input ({source}); choose another")
+
+
+def file_id(path: Path | str) -> tuple[int, int] | None:
+    """The identity ``(st_dev, st_ino)`` of the file ``path`` names, through symbolic links
+    (a hard link of it has the same); None when it cannot be stat'ed (absent, say)."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError):
+        return None
+    return st.st_dev, st.st_ino
+
+
+def refuse_input_files(
+    path: Path, inputs: Iterable[Path | str | None], what: str = "output"
+) -> None:
+    """Refuse (one-line UsageError naming both) an output that is the same file as one of
+    ``inputs``, by :func:`file_id`: a hard link of an input, the input itself, or a path
+    reaching it through links. Meant for many inputs (every frame of a sequence): the
+    output is stat'ed once; when it does not exist (no existing input can then be it)
+    ``inputs`` is not even iterated, and otherwise each input costs one stat, never a
+    path resolution. The few named inputs go to :func:`refuse_inputs`, which also knows
+    paths that do not exist."""
+    target = file_id(path)
+    if target is None:
+        return
+    for source in inputs:
+        if source is not None and file_id(source) == target:
             raise UsageError(f"{path}: the {what} is also an input ({source}); choose another")
 
 
@@ -182,7 +217,7 @@ def _probe(path: Path) -> None:
     try:
         fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     except OSError as exc:
-        raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
+        raise _cannot_create(path, exc) from None
     try:
         try:
             os.write(fd, b"\0" * _PROBE_BYTES)
@@ -192,6 +227,24 @@ def _probe(path: Path) -> None:
         raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
     finally:
         probe.unlink(missing_ok=True)
+
+
+def _cannot_create(path: Path, exc: OSError) -> UsageError:
+    """One line for a temporary file that could not be created beside ``path``. ENOENT in
+    a folder that exists is a folder that takes no new files (``/proc``, ``/sys``): its
+    own message, never "No such file or directory" about a file that exists."""
+    if exc.errno == errno.ENOENT and path.parent.is_dir():
+        reason = (
+            f"its folder {path.parent} takes no new files (a virtual file system such as "
+            "/proc or /sys)"
+        )
+        if path.exists():
+            reason = (
+                f"a file this command cannot replace, since {reason} and an output is "
+                "written beside its target, then renamed into place"
+            )
+        return UsageError(f"{path}: cannot write here: {reason}; give a path in an ordinary folder")
+    return UsageError(f"{path}: cannot write here: {_reason(exc)}")
 
 
 def _reason(exc: OSError) -> str:
@@ -323,7 +376,7 @@ def atomic_file(path: Path, *, force: bool | None = None) -> Iterator[BinaryIO]:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # umask applies
     except OSError as exc:
         release(path)
-        raise UsageError(f"{path}: cannot write here: {_reason(exc)}") from None
+        raise _cannot_create(path, exc) from None
     try:
         with os.fdopen(fd, "wb") as stream:
             yield stream

@@ -241,9 +241,11 @@ class SoftmaxConfig:
 class FineTuneConfig:
     """How the stack is fine-tuned (beyond the thesis's experiments; its §2.4.6)."""
 
-    #: epochs at most; early stopping on the held-out frames usually ends sooner.
+    #: epochs at most; early stopping on the held-out frames (on the training frames when
+    #: none are held out) usually ends sooner.
     max_epochs: int = 60
-    #: stop after this many epochs without a better held-out cross-entropy.
+    #: stop after this many epochs without a better held-out cross-entropy (or training
+    #: cross-entropy, lower by more than finetune.MIN_IMPROVEMENT, when none are held out).
     patience: int = 10
     #: frames per Adam step.
     batch_size: int = 32

@@ -16,15 +16,27 @@ with Adam (Kingma & Ba 2015) on minibatches, ``x̃_i`` a varied copy of the trai
 (:mod:`streamplace.classifier.augment`) drawn afresh each epoch, so memory stays that of the
 training images. The held-out frames decide when to stop: after each epoch their mean
 cross-entropy is measured, and the weights of the best epoch are kept (early stopping, with
-``patience`` epochs without improvement). Every random draw (shuffle, variation) comes from
-one ``torch.Generator`` seeded by the config, so the same seed and thread count give the same
-bits.
+``patience`` epochs without improvement). With no held-out frames (a training set too small
+to hold any out) the training frames themselves decide, the same way, so that
+``max_epochs`` is always a maximum, except that an epoch is better only when it lowers
+their cross-entropy by more than :data:`MIN_IMPROVEMENT`: a training loss may keep creeping
+down for as long as the net grows more confident in frames it already classifies. Only a
+refit, told its epoch count, runs a fixed number. Every random draw (shuffle, variation)
+comes from one ``torch.Generator`` seeded by the config, so the same seed and thread count
+give the same bits.
+
+``progress`` shows a tqdm bar, as the RBMs' training does: its total is the epoch by which
+early stopping ends the run unless the criterion improves again (``patience`` epochs after
+the best; never more than ``max_epochs``), so its time estimate is that of the least
+remaining work, and the postfix shows the criterion, the best epoch and ``max_epochs``.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 import torch
@@ -38,15 +50,43 @@ from streamplace.classifier.dbn import DBN
 from streamplace.classifier.rbm import RBM
 from streamplace.classifier.softmax import Softmax
 
+#: What ended a fine-tuning run: early stopping on the held-out frames, early stopping on
+#: the training frames (none held out), or a fixed epoch count (the refit).
+StoppedBy = Literal["held-out", "training", "fixed"]
+
+#: Early stopping on the training frames counts an epoch as better only when it lowers
+#: their mean cross-entropy by more than this (nats): 1e-4 is a change of 0.01% in the true
+#: room's (geometric mean) probability, no better a model. Measured on two 40-frame logs,
+#: none held out (768-256-128, weight decay 1e-4, patience 10): strict improvement ended
+#: the runs after 137 and 252 epochs, this margin after 58 and 175, the cross-entropy then
+#: 0.0017 and 0.0019 (against 0.0010 and 0.0012). The held-out frames keep strict
+#: improvement, as measured before: on the demo's drive patience ended each run within 16
+#: to 31 epochs, and no margin up to 1e-3 changed that; on a synthetic 120-frame log whose
+#: held-out frames look like the training ones it ran 700 to 2700 epochs, a loss still
+#: falling on frames the fit has not seen.
+MIN_IMPROVEMENT = 1e-4
+
+
+@dataclass(frozen=True)
+class FineTuneRun:
+    """How one fine-tuning ran."""
+
+    epochs_run: int  #: epochs trained
+    kept: int  #: the epoch whose weights were kept (1-based; 0: the pretrained ones)
+    stopped_by: StoppedBy  #: what decided the epoch count
+
 
 @dataclass(frozen=True)
 class FineTuned:
-    """The fine-tuned stack and head, with the held-out curve that chose the epoch."""
+    """The fine-tuned stack and head, with the curve that chose the epoch."""
 
     dbn: DBN
     softmax: Softmax
     epochs: int  #: the epoch whose weights were kept (1-based; 0: none improved on the start)
     held_out_loss: tuple[float, ...] = field(default=())  #: mean cross-entropy after each epoch
+    #: with no held-out frames: the training frames' mean cross-entropy after each epoch
+    training_loss: tuple[float, ...] = field(default=())
+    run: FineTuneRun = FineTuneRun(0, 0, "fixed")  #: how it ran
 
 
 class _Network(torch.nn.Module):
@@ -102,13 +142,19 @@ def fine_tune(
     *,
     progress: bool = False,
     epochs: int | None = None,
+    on_epoch: Callable[[int, float | None], None] | None = None,
 ) -> FineTuned:
     """Fine-tune ``dbn`` + ``softmax`` on tiny images ``pixels`` (N, 768, 0..255) with class
     indices ``labels``, early-stopped on ``held_pixels``/``held_labels`` (never varied).
 
-    With no held-out frames, or with ``epochs`` given, it trains exactly ``epochs`` (or
-    ``config.max_epochs``) epochs and keeps the last weights: the refit on all frames once
-    the held-out frames have chosen the epoch count.
+    With ``epochs`` given, it trains exactly that many epochs and keeps the last weights:
+    the refit on all frames once the held-out frames have chosen the epoch count. With no
+    held-out frames and no ``epochs``, the training frames (as they are, and one varied
+    copy each drawn once, as the held-out frames would be) decide when to stop, an epoch
+    counting as better only when it lowers their cross-entropy by more than
+    :data:`MIN_IMPROVEMENT`; at least one epoch runs, and the best epoch's weights are
+    kept. ``progress`` shows a bar (module docstring); ``on_epoch(epoch, value)`` is
+    called after each epoch (0-based) with the criterion's value (None when fixed).
     """
     generator = torch.Generator().manual_seed(config.seed)
     net = _Network(dbn, softmax)
@@ -118,6 +164,11 @@ def fine_tune(
     normalize = dbn.normalizer
     held_raw = torch.from_numpy(np.ascontiguousarray(held_pixels, dtype=np.float32))
     held_y = torch.from_numpy(np.ascontiguousarray(held_labels, dtype=np.int64))
+    stopped_by: StoppedBy = "fixed" if epochs is not None else "held-out"
+    if stopped_by == "held-out" and held_y.numel() == 0:
+        stopped_by = "training"  # nothing held out: the training frames judge
+        held_raw, held_y = x_all, y_all
+    margin = MIN_IMPROVEMENT if stopped_by == "training" else 0.0
     if augmentation.enabled and held_y.numel() > 0:
         # the held-out frames as they are and as another condition might show them: one
         # varied copy each, drawn once, so every epoch is judged on the same frames
@@ -125,7 +176,7 @@ def fine_tune(
         held_raw = torch.cat([held_raw, varied])
         held_y = torch.cat([held_y, held_y])
     held_x = torch.from_numpy(normalize(held_raw.numpy()))
-    fixed = epochs is not None or held_y.numel() == 0
+    fixed = stopped_by == "fixed"
     total = epochs if epochs is not None else config.max_epochs
     n = x_all.shape[0]
     classes = int(softmax.n_classes)
@@ -138,12 +189,21 @@ def fine_tune(
         with torch.no_grad():
             return float(torch.nn.functional.cross_entropy(net(held_x), held_y))
 
-    best = math.inf if fixed else held_loss()
+    # the held-out frames start from the pretrained weights' loss (epoch 0 may be kept);
+    # the training frames from none, so that at least one epoch is trained and kept
+    best = held_loss() if stopped_by == "held-out" else math.inf
     best_state = _state(net)
     best_epoch = 0
     curve: list[float] = []
-    bar = tqdm(range(total), desc="fine-tuning", unit="epoch", disable=not progress, leave=False)
-    for epoch in bar:
+    ran = 0
+    bar = tqdm(
+        total=total if fixed else min(total, config.patience),
+        desc="fine-tuning",
+        unit="epoch",
+        disable=not progress,
+        leave=False,
+    )
+    for epoch in range(total):
         order = torch.randperm(n, generator=generator)
         net.train()
         for start in range(0, n, config.batch_size):
@@ -158,19 +218,36 @@ def fine_tune(
             optimizer.zero_grad()
             loss.backward()  # type: ignore[no-untyped-call]
             optimizer.step()
+        ran = epoch + 1
         if fixed:
+            bar.update(1)
+            if on_epoch is not None:
+                on_epoch(epoch, None)
             continue
         value = held_loss()
         curve.append(value)
-        bar.set_postfix(held_out=f"{value:.3f}")
-        if value < best:
+        if value < best - margin:
             best, best_state, best_epoch = value, _state(net), epoch + 1
-        elif epoch + 1 - best_epoch >= config.patience:
+        # the epoch by which patience ends the run unless the criterion improves again
+        bar.total = min(total, best_epoch + config.patience)
+        shown = {stopped_by: f"{value:.4g}", "best": best_epoch, "max": str(total)}
+        bar.set_postfix(shown, refresh=False)
+        bar.update(1)
+        if on_epoch is not None:
+            on_epoch(epoch, value)
+        if epoch + 1 - best_epoch >= config.patience:
             break
     bar.close()
     if fixed:
         best_state, best_epoch = _state(net), total
-    return FineTuned(*_unpack(dbn, best_state), epochs=best_epoch, held_out_loss=tuple(curve))
+    run = FineTuneRun(epochs_run=ran, kept=best_epoch, stopped_by=stopped_by)
+    return FineTuned(
+        *_unpack(dbn, best_state),
+        epochs=best_epoch,
+        held_out_loss=tuple(curve) if stopped_by == "held-out" else (),
+        training_loss=tuple(curve) if stopped_by == "training" else (),
+        run=run,
+    )
 
 
 def _drop(x: Tensor, rate: float, generator: torch.Generator) -> Tensor:

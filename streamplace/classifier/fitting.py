@@ -10,7 +10,10 @@ One call, :func:`fit_calibrated`, serves ``streamplace train`` and ``streamplace
    the held-out cross-entropy; then, unless the thesis's frozen mode is asked for, the whole
    stack fine-tuned (§2.4.6, :mod:`streamplace.classifier.finetune`) on varied copies of the
    frames (:mod:`streamplace.classifier.augment`), its λ chosen from :data:`FINE_TUNE_DECAYS`
-   and its epoch count by early stopping, both on the held-out frames.
+   and its epoch count by early stopping, both on the held-out frames. When nothing can be
+   held out (fewer than 100 frames, or a room seen only in held-out blocks), the config's
+   λ is kept and the training frames themselves end the fine-tuning by early stopping
+   (:func:`~streamplace.classifier.finetune.fine_tune`), never ``max_epochs`` regardless.
 3. **Calibrate** the Bayes filter on the held-out frames, which that model has not seen
    (:func:`~streamplace.classifier.calibrate.calibrate`): T and b of the HMM, and, when
    asked for, another observation model with its own T and b.
@@ -32,7 +35,7 @@ from numpy.typing import NDArray
 from streamplace.classifier.calibrate import calibrate, held_out, label_indices
 from streamplace.classifier.configs import TrainConfig as TrainConfig
 from streamplace.classifier.dbn import DBN, as_pixels, train_dbn
-from streamplace.classifier.finetune import fine_tune
+from streamplace.classifier.finetune import FineTuneRun, fine_tune
 from streamplace.classifier.model import PlaceModel, TrainingInfo
 from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
 from streamplace.classifier.trainingset import TrainingSet
@@ -51,6 +54,8 @@ class Fitted:
     model: PlaceModel
     errors: list[list[float]]
     frozen: PlaceModel
+    #: every fine-tuning run, in order (one per λ tried on held-out frames, then the refit)
+    fine_tuning: tuple[FineTuneRun, ...] = ()
 
 
 def fit_model(
@@ -94,6 +99,7 @@ def fit_model(
         fine_tune=None, augment=config.augment, refit=config.refit, softmax_decay=decay
     )
     frozen = PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
+    runs: list[FineTuneRun] = []
     if tune is not None:
         if hx is not None:  # choose λ, and the epochs by early stopping, on held-out frames
             trials = [
@@ -110,15 +116,15 @@ def fit_model(
                 )
                 for d in FINE_TUNE_DECAYS
             ]
+            runs.extend(t.run for t in trials)
             scores = [min(t.held_out_loss, default=np.inf) for t in trials]
             best = int(np.argmin(scores))
             tuned = trials[best]
             chosen = replace(
                 tune, weight_decay=FINE_TUNE_DECAYS[best], max_epochs=max(tuned.epochs, 1)
             )
-        else:  # the refit with those choices, or the config as it is: a fixed epoch count
-            earlier = refit_of.fine_tune if refit_of is not None else None
-            chosen = earlier if earlier is not None else tune
+        elif refit_of is not None and refit_of.fine_tune is not None:
+            chosen = refit_of.fine_tune  # the refit: the epoch count the held-out frames chose
             tuned = fine_tune(
                 dbn,
                 softmax,
@@ -131,10 +137,17 @@ def fit_model(
                 progress=progress,
                 epochs=chosen.max_epochs,
             )
+            runs.append(tuned.run)
+        else:  # nothing held out: early stopping on the training frames, max_epochs at most
+            tuned = fine_tune(
+                dbn, softmax, x, y, x[:0], y[:0], tune, config.augment, progress=progress
+            )
+            runs.append(tuned.run)
+            chosen = replace(tune, max_epochs=max(tuned.epochs, 1))
         dbn, softmax = tuned.dbn, tuned.softmax
         info = replace(info, fine_tune=chosen)
     model = PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
-    return Fitted(model, errors, frozen if tune is not None else model)
+    return Fitted(model, errors, frozen if tune is not None else model, tuple(runs))
 
 
 def fit_calibrated(
@@ -184,10 +197,11 @@ def fit_calibrated(
             progress=progress,
         )
     model = replace(final.model, calibration=calibration)
+    runs = first.fine_tuning + (final.fine_tuning if final is not first else ())
     if final.frozen is final.model:
-        return replace(final, model=model, frozen=model)
+        return replace(final, model=model, frozen=model, fine_tuning=runs)
     frozen = replace(final.frozen, calibration=frozen_calibration)
-    return replace(final, model=model, frozen=frozen)
+    return replace(final, model=model, frozen=frozen, fine_tuning=runs)
 
 
 def _choose_decay(

@@ -23,6 +23,7 @@ import torch
 from streamplace.atomic import check_output
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 from streamplace.classifier.filtergrid import draw_filter_grid
+from streamplace.classifier.finetune import FineTuneRun
 from streamplace.classifier.fitting import TrainConfig, fit_calibrated
 from streamplace.classifier.model import Calibration, TrainingInfo
 from streamplace.classifier.modelfile import load_model, save_model
@@ -47,6 +48,13 @@ class TrainReport:
     final_errors: tuple[float, ...]  #: each RBM's reconstruction error at its last epoch
     calibration: Calibration | None  #: what the Bayes filter will use
     training: TrainingInfo | None  #: the head, and what the held-out frames chose
+    #: every fine-tuning run (one per weight decay tried, then the refit), none if frozen
+    fine_tuning: tuple[FineTuneRun, ...] = ()
+
+    @property
+    def fine_tune_epochs_run(self) -> int:
+        """Epochs of fine-tuning trained in all (every run, each early-stopped or fixed)."""
+        return sum(run.epochs_run for run in self.fine_tuning)
 
 
 @dataclass(frozen=True)
@@ -115,6 +123,7 @@ def train_model(
         final_errors=tuple(float(curve[-1]) for curve in fitted.errors),
         calibration=model.calibration,
         training=model.training,
+        fine_tuning=fitted.fine_tuning,
     )
 
 

@@ -11,7 +11,7 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
-from streamplace.classifier.configs import PARTS, AugmentConfig
+from streamplace.classifier.configs import PARTS, AugmentConfig, FineTuneConfig
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.options import FilePath
 from streamplace.cli.process import setup_torch
@@ -20,6 +20,7 @@ from streamplace.errors import UsageError
 from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
 if TYPE_CHECKING:
+    from streamplace.classifier.training import TrainReport
     from streamplace.classifier.trainingset import TrainingSet
 
 #: The largest seed (torch and numpy take 64 bits; layer i trains with seed + i).
@@ -47,6 +48,10 @@ class _Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from c
             self.fail(f"{text!r}: each number must be from 1 to {self.most}", param, ctx)
         return numbers
 
+
+#: Fewer labelled frames than this hold none out (calibrate.MIN_FRAMES, which imports
+#: torch; a test keeps the two equal).
+_MIN_HELD_FRAMES = 100
 
 #: The command-line defaults, spelled from DBNConfig's own (thesis §5.2.2: 768-256-128,
 #: 300 and 100 epochs).
@@ -89,7 +94,6 @@ def run_train(
     from streamplace.classifier.augment import parse_parts
     from streamplace.classifier.configs import check_stack
     from streamplace.classifier.dbn import DBNConfig
-    from streamplace.classifier.finetune import FineTuneConfig
     from streamplace.classifier.fitting import TrainConfig
     from streamplace.classifier.training import train_model
 
@@ -153,8 +157,8 @@ def run_train(
             what = (
                 "frozen DBN codes + softmax (thesis)"
                 if tuned is None
-                else f"fine-tuned {tuned.max_epochs} epochs, weight decay {tuned.weight_decay:g}, "
-                f"variation {','.join(info.augment.parts) or 'none'}"
+                else f"fine-tuned {tuned.max_epochs} epochs ({_stopping(report)}), weight "
+                f"decay {tuned.weight_decay:g}, variation {','.join(info.augment.parts) or 'none'}"
             )
             how = "refit on every frame" if info.refit else "fitted on the non-held-out frames"
             click.echo(f"head: {what}; softmax weight decay {info.softmax_decay:g}; {how}")
@@ -175,6 +179,19 @@ def run_train(
         return 0
 
     return guarded(body)
+
+
+def _stopping(report: TrainReport) -> str:
+    """What chose the fine-tuning's epoch count, and how many epochs ran in all."""
+    judged = {run.stopped_by for run in report.fine_tuning} - {"fixed"}
+    how = (
+        "early stopping on the held-out frames"
+        if "held-out" in judged
+        else "early stopping on the training frames, none held out"
+        if judged
+        else "a fixed count"
+    )
+    return f"{how}; {report.fine_tune_epochs_run} epochs run in all"
 
 
 def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: int = 2) -> int:
@@ -253,7 +270,11 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     "--fine-tune-epochs",
     type=click.IntRange(1, 100_000),
     default=None,
-    help="Fine-tuning epochs at most (early stopping on held-out frames)  [default: 60]",
+    help=f"Fine-tuning epochs at most. Early stopping ends it sooner: after "
+    f"{FineTuneConfig().patience} epochs without a lower cross-entropy on the held-out frames "
+    f"(on the training frames themselves when the logs are too small to hold any out: fewer "
+    f"than {_MIN_HELD_FRAMES} labelled frames). The progress bar counts to the epoch by which "
+    f"it stops unless it improves  [default: {FineTuneConfig().max_epochs}]",
 )
 @click.option(
     "--observation",

@@ -2,10 +2,13 @@
 
 Every input is checked before a byte is written where it can be (the folders, places.lst,
 odom.tdf), and as it is read otherwise (each JPEG); on any error the output is left as it
-was. What a sequence folder must hold is :mod:`streamplace.cold`'s contract, what a frame
-must be :mod:`streamplace.jpeg`'s (a complete JPEG, at least the 32x24 tiny image). A
-sequence folder given twice, or two folders of one lab and sequence name, are refused:
-their frames would be one sequence's twice over.
+was. No input is the output: not places.lst, odom.tdf or the twin marker (by path, through
+links or as a hard link), nor the JPEG of any frame places.lst lists, in the clip or not
+(by file identity: one stat per frame, and only when the output exists). What a sequence
+folder must hold is :mod:`streamplace.cold`'s contract, what a frame must be
+:mod:`streamplace.jpeg`'s (a complete JPEG, at least the 32x24 tiny image). A sequence
+folder given twice, or two folders of one lab and sequence name, are refused: their frames
+would be one sequence's twice over.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from streamplace.atomic import refuse_inputs, refuse_link, same_file
+from streamplace.atomic import refuse_input_files, refuse_inputs, refuse_link, same_file
 from streamplace.cold import TWIN_MARKER, ColdFrame, ColdSequence, open_sequence
 from streamplace.errors import DatasetError, UsageError, where
 from streamplace.jpeg import check_frame_size, check_jpeg
@@ -110,6 +113,9 @@ def pack(
         for p in (s.info.path, s.places_path, s.odom_path, s.info.path / TWIN_MARKER)
     ]
     refuse_inputs(Path(output), inputs)  # before the frames and the odometry are read
+    # every frame's JPEG, by (st_dev, st_ino): a hard link of one is refused too
+    images = (frame.image_path for s in sequences for frame in s.frames())
+    refuse_input_files(Path(output), images)
     refuse_link(Path(output))
     totals = [sum(1 for _ in clip.select(s.frames())) for s in sequences]
     for seq in sequences:
