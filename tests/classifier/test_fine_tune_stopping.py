@@ -115,7 +115,9 @@ def test_the_command_line_shows_the_fine_tuning_and_says_what_ended_it(
     bars = [s for s in re.split(r"[\r\n]", result.stderr) if s.startswith("fine-tuning:")]
     assert bars, result.stderr
     totals = {int(t) for t in re.findall(r"\| *\d+/(\d+) \[", "\n".join(bars))}
-    assert totals and max(totals) <= ran and str(MOST) not in "".join(bars)
+    # (the first render, at 0, is there by construction; later ones as tqdm's clock allows,
+    # and their postfix names the maximum: only the counts are compared)
+    assert totals and max(totals) <= ran and MOST not in totals
 
 
 def test_control_quiet_shows_no_bar_and_a_small_count_is_the_most_that_runs(
