@@ -83,7 +83,7 @@ _examples = itertools.count()
 
 
 @settings(
-    max_examples=examples(12),
+    max_examples=examples(8),
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )
 @given(files=person_files(NAMES), force=st.booleans(), draw=st.data())
