@@ -1,6 +1,7 @@
 """The package layout follows the data flow, and no import runs back up it.
 
-COLD or twin -> logs -> (temporal) classifier -> replay -> viewer -> evaluate -> demo -> cli,
+COLD or twin -> logs -> bags -> (temporal) classifier -> replay -> viewer -> evaluate -> demo
+-> cli,
 on a ground floor of small helpers (errors, atomic, console) that import nothing above them.
 Within a stage, no modules import each other in a circle. Every import of every module, at
 its top or inside a function, is read with :mod:`ast`.
@@ -30,6 +31,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("streamplace.cold",),
     ("streamplace.twin",),
     ("streamplace.logs",),
+    # a robot's own recordings, read into frames and packed as logs
+    ("streamplace.bags",),
     # temporal is numpy only and needs nothing of the classifier, whose training fits the
     # filter's temperature and transitions (streamplace.classifier.calibrate)
     ("streamplace.temporal",),

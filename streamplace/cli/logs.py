@@ -6,11 +6,13 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import click
 
 from streamplace.cli.options import FilePath
 from streamplace.console import guarded
+from streamplace.errors import UsageError
 
 
 class _Seconds(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
@@ -45,9 +47,22 @@ def run_pack(
     skip_missing: bool = False,
     force: bool = False,
     progress: bool | None = None,
+    recording: dict[str, Any] | None = None,
 ) -> int:
+    """``pack``: COLD folders, or a robot's own recording (``recording``: the options of
+    :class:`~streamplace.bags.importer.ImportConfig` given)."""
+
     def body() -> int:
+        from streamplace.bags.source import is_recording
         from streamplace.logs.pack import Clip, pack
+
+        given = {k: v for k, v in (recording or {}).items() if v is not None}
+        if seq_dirs and is_recording(seq_dirs[0]):
+            clip = (start, end, max_frames)
+            return _pack_recording(seq_dirs, output, clip, force, progress, given)
+        if given:
+            flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
+            raise UsageError(f"{seq_dirs[0]}: a COLD folder; {flags} apply to a recording only")
 
         report = pack(
             seq_dirs,
@@ -66,6 +81,48 @@ def run_pack(
         return 0
 
     return guarded(body)
+
+
+def _pack_recording(
+    paths: Sequence[Path],
+    output: Path,
+    clip: tuple[float | None, float | None, int | None],
+    force: bool,
+    progress: bool | None,
+    given: dict[str, Any],
+) -> int:
+    from streamplace.bags.frames import TOLERANCE_S
+    from streamplace.bags.importer import ImportConfig, import_recording
+
+    start, end, max_frames = clip
+    config = ImportConfig(start=start, end=end, max_frames=max_frames, **given)
+    show = sys.stderr.isatty() if progress is None else progress
+    report = import_recording(paths, output, config, force=force, progress=show)
+    t = report.topics
+    named = (("images", t.image), ("pose", t.pose), ("odometry", t.odom), ("labels", t.label))
+    used = ", ".join(f"{what} {topic}" for what, topic in named if topic is not None)
+    click.echo(
+        f"packed {report.frames} frames ({report.labelled} labelled; {used}) into "
+        f"{report.output} ({report.bytes / 1e6:.1f} MB)"
+    )
+    c = report.counts
+    notes = []
+    if c.pose_from_odometry:
+        notes.append(
+            f"note: {c.pose_from_odometry} frames have no map pose: their pose is the odometry's"
+        )
+    if c.no_pose:
+        notes.append(
+            f"warning: {c.no_pose} frames have no pose or odometry within {TOLERANCE_S:g} s: "
+            "their pose is (0, 0, 0)"
+        )
+    for text, n in sorted(c.unknown_labels.items()):
+        notes.append(
+            f"warning: {n} frames labelled {text!r}, not a COLD room label: packed unlabelled"
+        )
+    for line in notes:
+        click.echo(f"streamplace: {line}", err=True)
+    return 0
 
 
 @click.command("pack")
@@ -92,6 +149,21 @@ def run_pack(
     is_flag=True,
     help="Overwrite an existing output file (never an input, a link or a device).",
 )
+@click.option("--labels", type=FilePath(), help="A recording's ROOMS.csv (start_s,end_s,room).")
+@click.option("--image-topic", help="A recording's camera topic (default: its only image topic).")
+@click.option("--pose-topic", help="A recording's map-pose topic (default: its only one, if any).")
+@click.option("--odom-topic", help="A recording's odometry topic (default: its only one, if any).")
+@click.option("--label-topic", help="A recording's std_msgs/String topic of room labels.")
+@click.option(
+    "--time",
+    type=click.Choice(["log", "header"]),
+    help="A recording's frame time: the log time, or header.stamp  [default: log]",
+)
+@click.option("--lab", help="The lab name of a recording's log  [default: its file name]")
+@click.option(
+    "--sequence",
+    help="The sequence name of a recording's log, seq<N>_<cond><K>  [default: seq1_cloudy1]",
+)
 def pack_command(
     seq_dirs: tuple[Path, ...],
     output: Path,
@@ -100,8 +172,11 @@ def pack_command(
     max_frames: int | None,
     skip_missing: bool,
     force: bool,
+    **recording: Any,
 ) -> None:
-    """Pack COLD sequence folders SEQ_DIRS (in order) into one MCAP log."""
+    """Pack COLD sequence folders SEQ_DIRS (in order) into one MCAP log, or a robot's own
+    recording: a rosbag2 folder or .mcap/.db3, ROS 1 .bag files, or a Foxglove MCAP
+    (--start/--end then count from its first message)."""
     sys.exit(
         run_pack(
             seq_dirs,
@@ -111,13 +186,22 @@ def pack_command(
             max_frames=max_frames,
             skip_missing=skip_missing,
             force=force,
+            recording=recording,
         )
     )
 
 
 def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
     def body() -> int:
+        from streamplace.bags.source import is_recording
         from streamplace.logs.info import format_summary, summarize
+
+        if is_recording(log):
+            from streamplace.bags.inspect import format_recording, inspect_recording
+
+            found = inspect_recording([log])
+            click.echo(found.to_json() if as_json else format_recording(found))
+            return 0
 
         summary = summarize(log, recover=recover)
         click.echo(summary.to_json() if as_json else format_summary(summary))
@@ -131,5 +215,7 @@ def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
 @click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
 @click.option("--recover", is_flag=True, help="Read what a truncated or damaged log still holds.")
 def info_command(log: Path, as_json: bool, recover: bool) -> None:
-    """Summarize an MCAP log: topics, counts, duration, rate, gaps, labels, metadata."""
+    """Summarize an MCAP log: topics, counts, duration, rate, gaps, labels, metadata; or a
+    robot's recording: every topic's type, count, rate and time span, and the topics
+    streamplace would read."""
     sys.exit(run_info(log, as_json=as_json, recover=recover))

@@ -89,6 +89,7 @@ class LogWriter:
         self._labels: dict[str, int] = {}
         self._sequences: list[tuple[SequenceMeta, int, int, int]] = []
         self._floorplans: list[tuple[str, str]] = []
+        self._records: list[tuple[str, dict[str, str]]] = []
 
     def _protobuf_channel(self, topic: str, cls: Any) -> int:
         schema_id = register_schema(self._writer, cls)
@@ -135,6 +136,38 @@ class LogWriter:
         if count:
             self._sequences.append((meta, count, start_ns, end_ns))
         return count
+
+    def add_stream(
+        self, meta: SequenceMeta, items: Iterable[FrameRecord | tuple[int, Pose]]
+    ) -> int:
+        """Write a sequence whose frames and odometry readings ``(time, pose)`` come as one
+        stream in time order (a recording read once); return the frames written. Odometry
+        before the first frame is dropped, as :meth:`add_sequence` drops it."""
+        first = self._frames
+        start_ns = end_ns = -1
+        odom_seq = 0
+        for item in items:
+            if isinstance(item, FrameRecord):
+                if start_ns < 0:
+                    if item.stamp_ns < self._last_ns:
+                        raise UsageError(
+                            f"{meta.source}: sequence {meta.key} starts before the previous ends"
+                        )
+                    start_ns = item.stamp_ns
+                self._write_frame(item, meta.key)
+                end_ns = item.stamp_ns
+            elif start_ns >= 0 and item[0] >= start_ns:
+                self._write_odom(item[0], item[1], odom_seq)
+                odom_seq += 1
+        count = self._frames - first
+        if count:
+            self._sequences.append((meta, count, start_ns, end_ns))
+        return count
+
+    def add_record(self, name: str, doc: dict[str, str]) -> None:
+        """A metadata record of the caller's (e.g. what a recording was imported from),
+        written with the others at the end."""
+        self._records.append((name, dict(doc)))
 
     def _write_odom(self, stamp_ns: int, pose: Pose, seq: int) -> None:
         if self._odom is None:
@@ -189,6 +222,8 @@ class LogWriter:
             )
         for sequence, outline in self._floorplans:
             self._writer.add_metadata(FLOORPLAN_METADATA, {"sequence": sequence, "json": outline})
+        for name, doc in self._records:
+            self._writer.add_metadata(name, doc)
         self._writer.finish()  # type: ignore[no-untyped-call]
 
 

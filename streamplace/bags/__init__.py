@@ -1,0 +1,12 @@
+"""A robot's own recordings: ROS 1 ``.bag`` files, rosbag2 folders or ``.mcap``/``.db3``
+files (through rosbags), and MCAP files of another tool with Foxglove image messages.
+
+- :mod:`.messages`: the neutral message types every reader yields;
+- :mod:`.recording` (ROS) and :mod:`.foxglove` (Foxglove MCAP): readers; :mod:`.source`
+  opens either;
+- :mod:`.images`: a picture (compressed or raw) to the JPEG bytes the classifier reads;
+- :mod:`.rooms`: ``ROOMS.csv``, a drive's room labels by time interval;
+- :mod:`.frames`: topic choice, and the frames joined by time with pose, odometry, label;
+- :mod:`.importer`: ``pack`` of a recording into a streamplace log;
+- :mod:`.inspect`: ``info`` of a recording.
+"""

@@ -1,0 +1,241 @@
+"""A robot's own ROS recording, opened with `rosbags <https://gitlab.com/ternaris/rosbags>`_
+(pure Python, no ROS install): one or more ROS 1 ``.bag`` files, a rosbag2 folder
+(``metadata.yaml`` with its numbered ``.mcap`` or ``.db3`` files) or a bare rosbag2 ``.mcap``
+or ``.db3`` file.
+
+rosbags was chosen over ``mcap-ros2-support`` because it reads all three containers (the
+latter reads ROS 2 MCAP only), its writers make test recordings without ROS, and its
+``AnyReader`` iterates chosen topics lazily in time order (flat memory).
+
+:func:`open_recording` checks the paths and opens them (:class:`Recording`); its ``topics``
+list every topic with its type, count and time span, and :meth:`Recording.messages` yields
+the messages of chosen topics, converted (:mod:`.messages`), in log-time order. ROS 1 types
+come back under their ROS 2 names (``sensor_msgs/msg/Image``). Every problem is one
+:class:`~streamplace.errors.RecordingError` line naming the file (and topic and message).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from streamplace.bags.messages import (
+    IMAGE,
+    ODOM,
+    POSE,
+    TEXT,
+    BagMessage,
+    CompressedPicture,
+    PoseReading,
+    RawPicture,
+    Reading,
+    TextReading,
+    TopicInfo,
+)
+from streamplace.errors import RecordingError
+
+#: The ROS message types streamplace reads, by kind.
+KINDS: dict[str, str] = {
+    "sensor_msgs/msg/CompressedImage": IMAGE,
+    "sensor_msgs/msg/Image": IMAGE,
+    "geometry_msgs/msg/PoseStamped": POSE,
+    "geometry_msgs/msg/PoseWithCovarianceStamped": POSE,
+    "nav_msgs/msg/Odometry": ODOM,
+    "std_msgs/msg/String": TEXT,
+}
+
+
+def is_ros_recording(path: Path) -> bool:
+    """Whether ``path`` looks like a ROS recording: a ``.bag`` or ``.db3`` file, a folder
+    holding ``metadata.yaml``, or an ``.mcap`` whose profile is ``ros2``."""
+    path = Path(path)
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file()
+    if path.suffix in (".bag", ".db3"):
+        return True
+    return path.suffix == ".mcap" and _mcap_profile(path) == "ros2"
+
+
+def _mcap_profile(path: Path) -> str | None:
+    """The profile an MCAP file's header states (None: not an MCAP, or unreadable)."""
+    if not path.is_file():  # a pipe or a device: never opened here (it could block)
+        return None
+    try:
+        with path.open("rb") as f:
+            head = f.read(8 + 9 + 4 + 256)
+    except OSError:
+        return None
+    if not head.startswith(b"\x89MCAP0\r\n") or len(head) < 8 + 9 + 4 or head[8] != 0x01:
+        return None
+    size = int.from_bytes(head[17:21], "little")
+    return head[21 : 21 + size].decode("utf-8", "replace")
+
+
+class Recording:
+    """An open ROS recording (a context manager): its topics, and its messages on demand."""
+
+    def __init__(self, paths: Sequence[Path]) -> None:
+        from rosbags.highlevel import AnyReader
+
+        self.paths = tuple(Path(p) for p in paths)
+        self.kind = "ros"
+        self.name = (
+            str(self.paths[0])
+            if len(self.paths) == 1
+            else f"{self.paths[0]} (+{len(self.paths) - 1})"
+        )
+        self._reader: Any = AnyReader(list(self.paths))
+        try:
+            self._reader.open()
+        except Exception as exc:  # rosbags raises its own errors, and OSError, KeyError...
+            raise RecordingError(
+                f"{self.name}: not a readable ROS recording ({_why(exc)})"
+            ) from None
+        self.topics = self._topics()
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(
+        self,
+        kind: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._reader.close()
+
+    @property
+    def start_ns(self) -> int:
+        """The log time of the recording's first message."""
+        return int(self._reader.start_time)
+
+    def _topics(self) -> tuple[TopicInfo, ...]:
+        """Every topic with its type and count (its time span unknown: :meth:`spans`)."""
+        return tuple(
+            TopicInfo(
+                name,
+                str(info.msgtype),
+                KINDS.get(str(info.msgtype)),
+                int(info.msgcount),
+                None,
+                None,
+            )
+            for name, info in sorted(self._reader.topics.items())
+        )
+
+    def spans(self) -> tuple[TopicInfo, ...]:
+        """:attr:`topics` with each one's first and last log time, by one pass over the
+        recording's messages (no message is deserialized)."""
+        first: dict[str, int] = {}
+        last: dict[str, int] = {}
+        try:
+            for connection, t_ns, _ in self._reader.messages():
+                first.setdefault(connection.topic, int(t_ns))
+                last[connection.topic] = int(t_ns)
+        except Exception as exc:
+            raise RecordingError(f"{self.name}: damaged recording ({_why(exc)})") from None
+        return tuple(
+            t._replace(first_ns=first.get(t.name), last_ns=last.get(t.name)) for t in self.topics
+        )
+
+    def messages(self, topics: Sequence[str]) -> Iterator[BagMessage]:
+        """The messages on ``topics``, converted (:mod:`.messages`), in log-time order."""
+        wanted = set(topics)
+        connections = [c for c in self._reader.connections if c.topic in wanted]
+        counts: dict[str, int] = {}
+        raw_messages = self._reader.messages(connections=connections)
+        while True:
+            try:
+                connection, t_ns, raw = next(raw_messages)
+            except StopIteration:
+                return
+            except Exception as exc:  # a damaged chunk or page
+                raise RecordingError(f"{self.name}: damaged recording ({_why(exc)})") from None
+            topic = connection.topic
+            index = counts[topic] = counts.get(topic, -1) + 1
+            where = f"{self.name}: {topic} message {index}"
+            try:
+                msg = self._reader.deserialize(raw, connection.msgtype)
+                value = convert(msg, connection.msgtype)
+            except RecordingError as exc:
+                raise RecordingError(f"{where}: {exc}") from None
+            except Exception as exc:
+                raise RecordingError(
+                    f"{where}: does not decode as {connection.msgtype} ({_why(exc)})"
+                ) from None
+            if value is not None:
+                yield BagMessage(topic, int(t_ns), value)
+
+
+def open_recording(paths: Sequence[Path]) -> Recording:
+    """Open a ROS recording: one rosbag2 folder or bare ``.mcap``/``.db3``, or one or more
+    ROS 1 ``.bag`` files. :class:`RecordingError` for a path that is missing, a folder
+    without ``metadata.yaml``, a mix of kinds, or a recording rosbags cannot read."""
+    paths = [Path(p) for p in paths]
+    for path in paths:
+        if not path.exists():
+            raise RecordingError(f"{path}: no such file or folder")
+        if path.is_dir() and not (path / "metadata.yaml").is_file():
+            raise RecordingError(
+                f"{path}: a folder without metadata.yaml is not a rosbag2 recording "
+                "(give the folder rosbag2 wrote, or its .mcap/.db3 file)"
+            )
+    if len(paths) > 1 and not all(p.suffix == ".bag" for p in paths):
+        raise RecordingError(
+            f"{paths[1]}: several recordings are read together only as ROS 1 .bag files; "
+            "give one rosbag2 folder or file at a time"
+        )
+    return Recording(paths)
+
+
+def convert(msg: Any, msgtype: str) -> Reading | None:
+    """A deserialized ROS message as streamplace's type (None: a type it does not read)."""
+    if msgtype == "sensor_msgs/msg/CompressedImage":
+        return CompressedPicture(_stamp(msg), bytes(msg.data), str(msg.format))
+    if msgtype == "sensor_msgs/msg/Image":
+        return RawPicture(
+            _stamp(msg),
+            int(msg.width),
+            int(msg.height),
+            str(msg.encoding),
+            int(msg.step),
+            bool(msg.is_bigendian),
+            bytes(msg.data),
+        )
+    if (
+        msgtype == "nav_msgs/msg/Odometry"
+        or msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped"
+    ):
+        return _pose(msg, msg.pose.pose)
+    if msgtype == "geometry_msgs/msg/PoseStamped":
+        return _pose(msg, msg.pose)
+    if msgtype == "std_msgs/msg/String":
+        return TextReading(None, str(msg.data))
+    return None
+
+
+def _pose(msg: Any, pose: Any) -> PoseReading:
+    p, q = pose.position, pose.orientation
+    values = (float(p.x), float(p.y), float(q.x), float(q.y), float(q.z), float(q.w))
+    if not all(math.isfinite(v) for v in values):
+        raise RecordingError("a pose that is not finite")
+    x, y, qx, qy, qz, qw = values
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+    return PoseReading(_stamp(msg), x, y, yaw, str(msg.header.frame_id))
+
+
+def _stamp(msg: Any) -> int | None:
+    stamp = msg.header.stamp
+    ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return ns if ns > 0 else None
+
+
+def _why(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
