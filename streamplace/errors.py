@@ -60,3 +60,8 @@ class TruncatedLogError(RecordingError):
     """An MCAP log that ends before its footer (a write that was cut short): what it holds
     up to the cut can still be read (``streamplace info --recover``, and a replay reads
     every complete frame)."""
+
+
+class ForeignLogError(RecordingError):
+    """A recording of another tool (a ROS bag, a rosbag2 folder, another tool's MCAP) given
+    where a streamplace log is read: ``streamplace pack`` imports it (:mod:`streamplace.bags`)."""

@@ -39,6 +39,7 @@ from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
 from streamplace.jpeg import check_frame_size
 from streamplace.logs import (
+    check_log,
     frames_stated,
     is_results_log,
     iter_frames,
@@ -64,9 +65,12 @@ class TrainingSet:
 
 
 def expand_logs(paths: Sequence[Path]) -> list[Path]:
-    """Log files, with each folder replaced by its ``*.mcap`` files in name order."""
+    """Log files, with each folder replaced by its ``*.mcap`` files in name order (a rosbag2
+    folder is refused as such, :class:`~streamplace.errors.ForeignLogError`)."""
     out: list[Path] = []
     for path in paths:
+        if path.is_dir() and (path / "metadata.yaml").is_file():
+            check_log(path)  # says what it is, and how to pack it
         if path.is_dir():
             found = sorted(path.glob("*.mcap"))
             if not found:

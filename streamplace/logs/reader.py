@@ -20,13 +20,14 @@ from mcap.reader import make_reader
 from mcap.records import Metadata
 
 from streamplace.cold import PlaceLabel, Pose
-from streamplace.errors import RecordingError
+from streamplace.errors import ForeignLogError, RecordingError
 from streamplace.logs.scanner import (
     CORRUPT,
     Scan,
     ScannedMessage,
     check_log,
     describe,
+    foreign_mcap,
     open_log,
     summary_intact,
 )
@@ -266,9 +267,15 @@ def read_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
     with open_log(path) as f:
         scan = Scan(f, resync=False, messages=False)
         try:
-            return [(r.name, dict(r.metadata)) for r in scan.records() if isinstance(r, Metadata)]
+            records = [
+                (r.name, dict(r.metadata)) for r in scan.records() if isinstance(r, Metadata)
+            ]
         except CORRUPT as exc:
             raise RecordingError(f"{path}: corrupt MCAP log ({describe(exc)})") from None
+    foreign = foreign_mcap(path, records)
+    if foreign is not None:
+        raise ForeignLogError(foreign)
+    return records
 
 
 def frame_count(path: Path) -> int | None:

@@ -32,7 +32,12 @@ from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from zstandard import ZstdError
 
 from streamplace.atomic import claim_input
-from streamplace.errors import RecordingError, StreamplaceWarning, TruncatedLogError
+from streamplace.errors import (
+    ForeignLogError,
+    RecordingError,
+    StreamplaceWarning,
+    TruncatedLogError,
+)
 from streamplace.logs.topics import MCAP_MAGIC, RawMessage
 
 # --------------------------------------------------------------------------- the file
@@ -62,6 +67,8 @@ def check_log(path: Path) -> None:
     except FileNotFoundError:
         raise RecordingError(f"{path}: no such log file") from None
     except IsADirectoryError:
+        if (path / "metadata.yaml").is_file():
+            raise ForeignLogError(_pack_first(path, "a rosbag2 recording")) from None
         raise RecordingError(f"{path}: is a folder, not an MCAP log") from None
     except OSError as exc:
         raise RecordingError(f"{path}: cannot read log: {exc.strerror}") from None
@@ -70,12 +77,57 @@ def check_log(path: Path) -> None:
             raise RecordingError(f"{path}: empty file, not an MCAP log")
         if MCAP_MAGIC.startswith(head):
             raise TruncatedLogError(f"{path}: truncated MCAP log ({size} bytes, no header)")
+        if head.startswith(b"#ROSBAG"):
+            raise ForeignLogError(_pack_first(path, "a ROS 1 bag"))
+        if head.startswith(b"SQLite f"):
+            raise ForeignLogError(_pack_first(path, "a rosbag2 sqlite3 recording"))
         raise RecordingError(f"{path}: not an MCAP log (bad magic)")
     if size < 2 * len(MCAP_MAGIC) or tail != MCAP_MAGIC:
         raise TruncatedLogError(
             f"{path}: truncated MCAP log ({size} bytes, no footer); "
             "use 'streamplace info --recover' to see what is still readable"
         )
+
+
+def _pack_first(path: Path, what: str) -> str:
+    return (
+        f"{path}: {what}, not a streamplace log: pack it first "
+        f"(streamplace pack {path} [--labels ROOMS.csv] -o LOG.mcap)"
+    )
+
+
+def foreign_mcap(path: Path, metadata: list[tuple[str, dict[str, str]]]) -> str | None:
+    """Why a complete MCAP file is another tool's rather than a streamplace log (its
+    header's profile or library, and no ``streamplace.*`` record), as the one line that
+    says to pack it first; None for a streamplace log (or one that may be)."""
+    if any(name.startswith("streamplace.") for name, _ in metadata):
+        return None
+    try:
+        with Path(path).open("rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return None
+    strings = _header_strings(head)
+    if strings is None or strings[1].startswith("streamplace"):
+        return None
+    profile, library = strings
+    tool = f"profile {profile}" if profile else (f"written by {library}" if library else "")
+    return _pack_first(Path(path), "an MCAP of another tool" + (f" ({tool})" if tool else ""))
+
+
+def _header_strings(head: bytes) -> tuple[str, str] | None:
+    """The profile and library of an MCAP header record at the start of ``head``."""
+    at = len(MCAP_MAGIC) + 9  # magic, opcode, record length
+    if not head.startswith(MCAP_MAGIC) or len(head) < at or head[len(MCAP_MAGIC)] != 0x01:
+        return None
+    out = []
+    for _ in range(2):
+        if len(head) < at + 4:
+            return None
+        size = int.from_bytes(head[at : at + 4], "little")
+        out.append(head[at + 4 : at + 4 + size].decode("utf-8", "replace"))
+        at += 4 + size
+    return out[0], out[1]
 
 
 def open_log(path: Path) -> IO[bytes]:

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from streamplace.errors import RecordingError, TruncatedLogError, UsageError
+from streamplace.errors import ForeignLogError, RecordingError, TruncatedLogError, UsageError
 from streamplace.logs import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
@@ -66,6 +66,8 @@ def log_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:
     (reading its frames says what is wrong)."""
     try:
         return read_metadata(path)
+    except ForeignLogError:
+        raise  # another tool's recording: say so, and how to pack it
     except RecordingError:
         return []
 
