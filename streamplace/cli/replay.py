@@ -15,6 +15,7 @@ from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
+from streamplace.errors import UsageError
 
 if TYPE_CHECKING:
     from tqdm import tqdm
@@ -63,6 +64,23 @@ def format_figures(figures: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _rooms_out(path: Path, logs: Sequence[Path], config: Any, force: bool) -> Any:
+    """The ``--rooms-out`` sink, checked before any frame: one log, ``--smooth`` on."""
+    from streamplace.atomic import check_output
+    from streamplace.bags.importer import IMPORT_METADATA
+    from streamplace.logs import read_metadata
+    from streamplace.replay.roomsout import RoomsOut
+
+    if len(logs) != 1:
+        raise UsageError(f"--rooms-out {path}: takes one log (one drive), not {len(logs)}")
+    if not config.smooth:
+        raise UsageError(f"--rooms-out {path}: writes the Viterbi rooms: give --smooth too")
+    check_output(path, force=force, inputs=logs)
+    records = dict(read_metadata(Path(logs[0])))
+    start = records.get(IMPORT_METADATA, {}).get("start_ns", "")
+    return RoomsOut(path, force=force, start_ns=int(start) if start.isdigit() else None)
+
+
 class _BarTotal:
     """A sink that gives the progress bar its total: the frames the logs state, unless a
     time clip makes that unknown (the bar then counts without one)."""
@@ -104,6 +122,7 @@ def run_replay_command(
     rrd: Path | None = None,
     spawn: bool = False,
     connect: str | None = None,
+    rooms_out: Path | None = None,
     **settings: Any,
 ) -> int:
     """The ``replay`` command as a function: 0 on success, else the error's exit code.
@@ -117,7 +136,7 @@ def run_replay_command(
     from streamplace.replay import Clip, ReplayConfig, Sink, run_replay
 
     def body() -> int:
-        guard_outputs({"-o": out, "--rrd": rrd}, [*logs, model])
+        guard_outputs({"-o": out, "--rrd": rrd, "--rooms-out": rooms_out}, [*logs, model])
         clip = Clip(
             settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
         )
@@ -146,6 +165,8 @@ def run_replay_command(
             viewer = RerunSink(where, on_warning=warn)
             sinks.append(viewer)
         sinks.append(_BarTotal(bar, clip))
+        if rooms_out is not None:
+            sinks.append(_rooms_out(rooms_out, logs, config, force))
 
         with viewer, bar:
             _, figures = run_replay(
@@ -166,6 +187,8 @@ def run_replay_command(
             click.echo(f"wrote {out}", err=True)
         if rrd is not None:
             click.echo(f"wrote {rrd}", err=True)
+        if rooms_out is not None:
+            click.echo(f"wrote {rooms_out}", err=True)
         return 0
 
     return guarded(body)
@@ -261,6 +284,12 @@ def run_replay_command(
     metavar="URL",
     help="Stream the replay to a running Rerun viewer (e.g. rerun+http://127.0.0.1:9876/proxy).",
 )
+@click.option(
+    "--rooms-out",
+    type=click.Path(path_type=Path),
+    help="Write the drive's Viterbi rooms as ROOMS.csv intervals (with --smooth; one log), "
+    "to correct and give to pack --labels.",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option(
     "--force",
@@ -278,6 +307,7 @@ def replay_command(
     rrd: Path | None,
     spawn: bool,
     connect: str | None,
+    rooms_out: Path | None,
     **settings: Any,
 ) -> None:
     """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter."""
@@ -297,6 +327,7 @@ def replay_command(
             rrd=rrd,
             spawn=spawn,
             connect=connect,
+            rooms_out=rooms_out,
             **settings,
         )
     )

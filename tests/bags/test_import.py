@@ -214,3 +214,55 @@ def test_a_foxglove_mcap_of_another_tool_packs_on_its_own_topic_names(
     assert [f.label.text if f.label else None for f in frames] == [ROOMS[r] for r in ROUTE]
     assert frames[5].pose.x == pytest.approx(1.0) and frames[5].log_time_ns == T0 + 5 * STEP_NS + 1
     assert frames[5].jpeg == entries[11][2].data
+
+
+def test_rooms_out_writes_the_viterbi_rooms_that_pack_reads_back(
+    tmp_path: Path, rooms_csv: Path
+) -> None:
+    """Labelling a new drive: replay --smooth --rooms-out gives ROOMS.csv intervals whose
+    room at each frame is that frame's Viterbi room (from the results log), counted from
+    the recording's first message, and pack --labels takes the file back."""
+    from mcap.reader import make_reader
+
+    from streamplace.bags.rooms import read_rooms, room_at
+
+    bag = recording(tmp_path, "mcap")
+    log, model = tmp_path / "drive.mcap", tmp_path / "m.safetensors"
+    assert cli("pack", bag, "--labels", rooms_csv, "-o", log).exit_code == 0
+    trained = cli(
+        "train", log, "-o", model, "--epochs", "2,1", "--layers", "16,8", "--no-fine-tune"
+    )
+    assert trained.exit_code == 0, trained.stderr
+    rooms, results = tmp_path / "guess.csv", tmp_path / "results.mcap"
+    args = ["replay", log, "--model", model, "--smooth", "--rooms-out", rooms, "-o", results]
+    replayed = cli(*args)
+    assert replayed.exit_code == 0, replayed.stderr
+    assert f"wrote {rooms}" in replayed.stderr
+    with results.open("rb") as f:
+        smoothed = [
+            json.loads(m.data)
+            for _, c, m in make_reader(f).iter_messages(topics=["/place/smoothed"])
+        ]
+    from streamplace.classifier.modelfile import load_model
+
+    names = load_model(model).labels
+    intervals = read_rooms(rooms)
+    assert intervals[0].start_s == 0.0
+    for i, doc in enumerate(smoothed):
+        assert room_at(intervals, i * STEP_NS / 1e9) == names[doc["viterbi"]]
+    again = tmp_path / "again.mcap"
+    assert cli("pack", bag, "--labels", rooms, "-o", again).exit_code == 0
+    assert [f.label.room for f in iter_frames(again)] == [names[d["viterbi"]] for d in smoothed]
+
+
+def test_rooms_out_takes_one_drive_with_smooth(tmp_path: Path, rooms_csv: Path) -> None:
+    bag = recording(tmp_path, "mcap", route=[0] * 10)
+    log = tmp_path / "drive.mcap"
+    assert cli("pack", bag, "-o", log).exit_code == 0
+    model = tmp_path / "absent.safetensors"
+    out = tmp_path / "r.csv"
+    no_smooth = cli("replay", log, "--model", model, "--rooms-out", out)
+    assert no_smooth.exit_code == 2 and "give --smooth too" in one_line(no_smooth)
+    two = cli("replay", log, log, "--model", model, "--smooth", "--rooms-out", out)
+    assert two.exit_code == 2 and "takes one log (one drive), not 2" in one_line(two)
+    assert not out.exists()

@@ -1,0 +1,59 @@
+"""``replay --rooms-out ROOMS.csv``: the drive's Viterbi rooms (thesis eq. 2.7's filter,
+smoothed offline; the most probable room sequence) as ``ROOMS.csv`` intervals
+(:mod:`streamplace.bags.rooms`), for a person to correct and give back to
+``pack --labels`` or ``train``: labelling a new drive need not start from nothing.
+
+Times count from the recording's first message when the log was packed from a recording
+(its ``streamplace.import`` record states it), else from the drive's first frame, so that
+the file lines up with the recording ``pack --labels`` reads. One drive per file: a replay
+of several drives is refused before its first frame.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from streamplace.bags.rooms import RoomInterval, segments, write_rooms
+from streamplace.errors import UsageError
+from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+
+
+class RoomsOut:
+    """A sink writing the Viterbi rooms of the one drive replayed to ``path`` at the end."""
+
+    def __init__(self, path: Path, *, force: bool, start_ns: int | None = None) -> None:
+        self.path = Path(path)
+        self.force = force
+        self.start_ns = start_ns  #: the recording's first message (None: the first frame)
+        self.rooms: tuple[str, ...] = ()
+        self.drives: list[SmoothedResult] = []
+
+    def start(self, info: ReplayInfo) -> None:
+        self.rooms = info.rooms
+
+    def frame(self, result: FrameResult) -> None:
+        pass
+
+    def lagged(self, result: LaggedResult) -> None:
+        pass
+
+    def smoothed(self, result: SmoothedResult) -> None:
+        self.drives.append(result)
+        if len(self.drives) > 1:
+            raise UsageError(
+                f"{self.path}: --rooms-out takes one drive, and the replay holds more "
+                f"({self.drives[0].sequence}, {result.sequence}): replay one at a time"
+            )
+
+    def finish(self, summary: dict[str, object]) -> None:
+        if not self.drives:
+            return
+        drive = self.drives[0]
+        times = [int(t) for t in drive.log_times_ns]
+        origin = self.start_ns if self.start_ns is not None else times[0]
+        seconds = [(t - origin) / 1e9 for t in times]
+        rooms = [self.rooms[int(k)] for k in drive.viterbi]
+        intervals: tuple[RoomInterval, ...] = segments(
+            seconds, rooms, end_s=None if len(seconds) > 1 else seconds[0] + 1.0
+        )
+        write_rooms(self.path, intervals, force=self.force)
