@@ -8,5 +8,6 @@ files (through rosbags), and MCAP files of another tool with Foxglove image mess
 - :mod:`.rooms`: ``ROOMS.csv``, a drive's room labels by time interval;
 - :mod:`.frames`: topic choice, and the frames joined by time with pose, odometry, label;
 - :mod:`.importer`: ``pack`` of a recording into a streamplace log;
-- :mod:`.inspect`: ``info`` of a recording.
+- :mod:`.inspect`: ``info`` of a recording;
+- :mod:`.export`: a COLD sequence folder written as a ROS recording (``streamplace export``).
 """

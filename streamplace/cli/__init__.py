@@ -10,7 +10,8 @@ entry of the commands that use torch (:func:`streamplace.cli.process.setup_torch
 
 One module per stage of the data flow, each with its commands:
 
-- :mod:`.twin`: ``render`` (:func:`run_render`), twin sequences in the COLD layout;
+- :mod:`.twin`: ``render`` (:func:`run_render`), twin sequences in the COLD layout, and
+  ``export`` (:func:`run_export`), a sequence folder as a ROS recording;
 - :mod:`.logs`: ``pack`` (:func:`run_pack`) and ``info`` (:func:`run_info`), MCAP logs;
 - :mod:`.classifier`: ``train`` (:func:`run_train`) and ``filters`` (:func:`run_filters`);
 - :mod:`.replay`: ``replay`` (:func:`run_replay_command`), the classifier and the filter;
@@ -38,7 +39,7 @@ try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no trac
     from streamplace.cli.evaluate import evaluate_command, run_evaluate
     from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
     from streamplace.cli.replay import replay_command, run_replay_command
-    from streamplace.cli.twin import render_command, run_render
+    from streamplace.cli.twin import export_command, render_command, run_export, run_render
     from streamplace.cli.view import run_view, view_command
 except KeyboardInterrupt:
     sys.exit(130)
@@ -47,6 +48,7 @@ __all__ = [
     "check_command",
     "demo_command",
     "evaluate_command",
+    "export_command",
     "filters_command",
     "info_command",
     "main",
@@ -55,6 +57,7 @@ __all__ = [
     "replay_command",
     "run_check",
     "run_evaluate",
+    "run_export",
     "run_filters",
     "run_info",
     "run_pack",
@@ -88,6 +91,7 @@ for _command in (
     pack_command,
     info_command,
     render_command,
+    export_command,
     train_command,
     filters_command,
     replay_command,

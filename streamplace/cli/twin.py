@@ -1,18 +1,29 @@
-"""``streamplace render``: a COLD twin sequence in the COLD layout (:mod:`streamplace.twin`)."""
+"""``streamplace render``: a COLD twin sequence in the COLD layout (:mod:`streamplace.twin`);
+``streamplace export``: a sequence folder as a robot's ROS recording with its ``ROOMS.csv``
+(:mod:`streamplace.bags.export`), so a twin drive takes the path of a robot's own recording.
+
+Why ``export`` is a command of its own rather than ``render --format``: render's options
+are the fields of :class:`~streamplace.twin.request.RenderRequest`, one each, and its job
+writes COLD folders; a recording is another output of an existing folder (a render, or a
+real COLD sequence), made in well under a second, so it needs no re-render.
+"""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import click
 
-from streamplace.cli.options import FieldDefault, output_option
+from streamplace.cli.options import FieldDefault, FilePath, output_option
 from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
 from streamplace.twin.job import RendererFactory, render_sequences, twin_renderer
 from streamplace.twin.request import RenderRequest
+
+if TYPE_CHECKING:
+    from streamplace.bags.export import ExportFormat
 
 #: Option ranges: seeds in 32 bits, frame indices and counts below 2**31.
 _MAX_SEED = 2**32 - 1
@@ -113,3 +124,54 @@ def render_command(**options: Any) -> None:
     """Render COLD twin sequences (from real places.lst files, one building per lab part, or
     a procedural lab) in the COLD layout."""
     sys.exit(run_render(RenderRequest(**options)))
+
+
+#: ``export``'s formats (:data:`streamplace.bags.export.FORMATS`, listed here so that
+#: ``--help`` imports no ROS library).
+EXPORT_FORMATS = ("rosbag2", "rosbag2-sqlite3", "rosbag1")
+
+
+def run_export(seq_dir: Path, output: Path, fmt: str = "rosbag2", *, force: bool = False) -> int:
+    """The ``export`` command as a function: 0 on success, else the error's exit code
+    (with ``streamplace: <message>`` on stderr)."""
+
+    def body() -> int:
+        from streamplace.bags.export import export_sequence
+
+        report = export_sequence(seq_dir, output, cast("ExportFormat", fmt), force=force)
+        click.echo(
+            f"exported {report.frames} frames and {report.odometry} odometry readings of "
+            f"{seq_dir} into {report.output} ({report.format}, {report.bytes / 1e6:.1f} MB); "
+            f"labels: {report.rooms} ({report.intervals} intervals)"
+        )
+        return 0
+
+    return guarded(body)
+
+
+@click.command("export")
+@click.argument("seq_dir", type=FilePath())
+@output_option(
+    required=True,
+    type=FilePath(),
+    help="The recording to write: a rosbag2 folder, or a ROS 1 file ending in .bag.",
+)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(EXPORT_FORMATS),
+    default=EXPORT_FORMATS[0],
+    show_default=True,
+    help="rosbag2: a folder with one .mcap; rosbag2-sqlite3: one .db3; rosbag1: a .bag file.",
+)
+@click.option(
+    "--force",
+    is_flag=True,
+    help="Replace a recording export wrote before (never another file or folder).",
+)
+def export_command(seq_dir: Path, output: Path, fmt: str, force: bool) -> None:
+    """Write the COLD sequence folder SEQ_DIR (a twin render, or a real sequence) as a robot
+    records a drive: camera frames (CompressedImage, the JPEGs unchanged), odometry and map
+    poses, and the drive's labels as ROOMS.csv (inside a rosbag2 folder; <name>.rooms.csv
+    beside a .bag), for pack --labels."""
+    sys.exit(run_export(seq_dir, output, fmt, force=force))

@@ -146,6 +146,7 @@ class LogWriter:
         first = self._frames
         start_ns = end_ns = -1
         odom_seq = 0
+        early: list[tuple[int, Pose]] = []  # readings before the first frame arrives
         for item in items:
             if isinstance(item, FrameRecord):
                 if start_ns < 0:
@@ -154,9 +155,15 @@ class LogWriter:
                             f"{meta.source}: sequence {meta.key} starts before the previous ends"
                         )
                     start_ns = item.stamp_ns
+                    for t, pose in early:  # those at the first frame's time are kept
+                        if t >= start_ns:
+                            self._write_odom(t, pose, odom_seq)
+                            odom_seq += 1
                 self._write_frame(item, meta.key)
                 end_ns = item.stamp_ns
-            elif start_ns >= 0 and item[0] >= start_ns:
+            elif start_ns < 0:
+                early.append(item)
+            elif item[0] >= start_ns:
                 self._write_odom(item[0], item[1], odom_seq)
                 odom_seq += 1
         count = self._frames - first
