@@ -6,11 +6,20 @@ the sequence to ``seq1_cloudy1``: give COLD's form ``seq<N>_<condition><K>`` to 
 drive in the thesis protocol), dataset ``ros``, the source recording, and in the log record
 the topics used. Frames keep their times; frames without a label are packed unlabelled
 (replayed and shown, counted in no accuracy). Odometry is the recording's, at its own times.
+
+Refused, each in one line and before anything is written where it can be: a window
+(``--start``/``--end``) that holds no frame, naming where the frames are (a ``--start``
+past the recording's end, with log times, before any frame is read); a ``ROOMS.csv`` none
+of whose intervals starts before the recording's end (Unix times written for seconds from
+its first message, or another drive's file), naming the recording's span; a frame whose
+JPEG is damaged, naming its topic, index and time. Intervals that start after the
+recording's end beside others that label it are a note: they label nothing.
 """
 
 from __future__ import annotations
 
 import json
+import warnings
 from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -25,7 +34,13 @@ from streamplace.bags.rooms import RoomInterval
 from streamplace.bags.source import Source
 from streamplace.cold import CONDITIONS, PlaceLabel, Pose
 from streamplace.cold.names import SEQUENCE_RE
-from streamplace.errors import RecordingError, UsageError
+from streamplace.errors import (
+    DatasetError,
+    RecordingError,
+    StreamplaceError,
+    StreamplaceWarning,
+    UsageError,
+)
 from streamplace.jpeg import check_frame_size, check_jpeg
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
@@ -86,7 +101,7 @@ def import_recording(
     refuse_inputs(Path(output), [*paths, config.labels])
     refuse_link(Path(output))
     rooms = read_rooms(config.labels) if config.labels is not None else None
-    with open_source(paths) as source:
+    with open_source(paths, cold=True) as source:
         topics = choose_topics(
             source.name,
             source.topics,
@@ -95,11 +110,14 @@ def import_recording(
             odom=config.odom_topic,
             label=config.label_topic,
         )
+        _check_start(source, config)
+        if rooms is not None and config.labels is not None:
+            _check_rooms(config.labels, rooms, source)
         counts = JoinCounts()
         odometry: deque[tuple[int, Pose]] = deque()
         start_ns = source.start_ns
-        frames = _clipped(
-            source.name,
+        window = _Window(source.name, topics.image, config, start_ns, source.end_ns)
+        frames = window.clipped(
             iter_bag_frames(
                 source.name,
                 _capture_odometry(source.messages(topics.all()), topics.odom, odometry),
@@ -109,8 +127,7 @@ def import_recording(
                 time=config.time,
                 counts=counts,
             ),
-            config,
-            start_ns,
+            counts,
         )
         total = next((t.messages for t in source.topics if t.name == topics.image), None)
         bar = tqdm(
@@ -123,13 +140,14 @@ def import_recording(
         meta = SequenceMeta("ros", lab, config.sequence, match["cond"], part, source.name)
         with create_log(output, force=force, inputs=paths) as writer:
             written = writer.add_stream(meta, _merged(bar, odometry))
-            if written == 0:
-                raise RecordingError(f"{source.name}: no frames on {topics.image} to pack")
+            if written == 0:  # raised inside the block: no file appears, none is replaced
+                raise window.nothing_packed()
             writer.add_record(
-                IMPORT_METADATA, _import_doc(source.name, source.kind, topics, config)
+                IMPORT_METADATA, _import_doc(source.name, source.kind, topics, config, start_ns)
             )
+    kept = window.kept
     return ImportReport(
-        Path(output), counts.frames, counts.labelled, topics, counts, Path(output).stat().st_size
+        Path(output), kept.frames, kept.labelled, topics, kept, Path(output).stat().st_size
     )
 
 
@@ -137,7 +155,9 @@ def import_recording(
 IMPORT_METADATA = "streamplace.import"
 
 
-def _import_doc(name: str, kind: str, topics: Topics, config: ImportConfig) -> dict[str, str]:
+def _import_doc(
+    name: str, kind: str, topics: Topics, config: ImportConfig, start_ns: int
+) -> dict[str, str]:
     return {
         "source": name,
         "kind": kind,
@@ -145,6 +165,7 @@ def _import_doc(name: str, kind: str, topics: Topics, config: ImportConfig) -> d
             {"image": topics.image, "pose": topics.pose, "odom": topics.odom, "label": topics.label}
         ),
         "labels": "" if config.labels is None else str(config.labels),
+        "start_ns": str(start_ns),
         "time": config.time,
     }
 
@@ -202,22 +223,165 @@ def _merged(
     yield from odometry
 
 
-def _clipped(
-    name: str, frames: Iterator[BagFrame], config: ImportConfig, start_ns: int
-) -> Iterator[BagFrame]:
-    """The frames inside ``--start``/``--end`` (seconds from the recording's first
-    message), at most ``--max-frames``; each one packed is checked as pack checks a COLD
-    frame (a complete JPEG, at least the tiny image)."""
-    kept = 0
-    for frame in frames:
-        t = (frame.time_ns - start_ns) / 1e9
-        if config.start is not None and t < config.start:
-            continue
-        if config.end is not None and t >= config.end:
-            return
-        if config.max_frames is not None and kept >= config.max_frames:
-            return
-        check_jpeg(frame.jpeg, f"{name} frame {frame.index}")
-        check_frame_size(frame.jpeg, f"{name} frame {frame.index}")
-        kept += 1
-        yield frame
+def _check_start(source: Source, config: ImportConfig) -> None:
+    """A ``--start`` past the recording's last message, with log times: refused before
+    any frame is read (with header times a frame's time is not known before it is)."""
+    span = (source.end_ns - source.start_ns) / 1e9
+    if config.time == "log" and config.start is not None and config.start > span:
+        raise UsageError(
+            f"{source.name}: the window {_window_text(config)} holds no frame: the recording "
+            f"spans {span:.1f} s (seconds from its first message)"
+        )
+
+
+def _check_rooms(path: Path, rooms: Sequence[RoomInterval], source: Source) -> None:
+    """``ROOMS.csv`` against the recording's span: refused when no interval starts before
+    its last message (it would label nothing: most likely Unix times written for seconds
+    from the first message, or another drive's file); a note for intervals that start
+    after it beside others that label it."""
+    span = (source.end_ns - source.start_ns) / 1e9
+    late = [i for i, r in enumerate(rooms) if r.start_s > span]
+    if not late:
+        return
+    at = f"{path}:{_interval_line(path, late[0])}"
+    if len(late) == len(rooms):
+        unix = (
+            f"; these look like Unix times: its first message is at Unix time "
+            f"{source.start_ns / 1e9:.3f}"
+            if rooms[0].start_s > _UNIX_LOOKING_S
+            else ""
+        )
+        raise DatasetError(
+            f"{at}: every interval starts after the end of {source.name}, which spans "
+            f"{span:.1f} s: ROOMS.csv counts seconds from the recording's first message"
+            f"{unix}"
+        )
+    warnings.warn(
+        StreamplaceWarning(
+            f"{at}: {len(late)} interval(s) from here on start after the end of "
+            f"{source.name} ({span:.1f} s from its first message): they label no frame"
+        ),
+        stacklevel=2,
+    )
+
+
+#: A ``ROOMS.csv`` time beyond this (about three years, in seconds) looks like a Unix time.
+_UNIX_LOOKING_S = 1e8
+
+
+def _interval_line(path: Path, index: int) -> int:
+    """The line of ``path`` (a rooms file :func:`.rooms.read_rooms` has read) that holds
+    its ``index``-th interval, from 0: blank and comment lines and the header skipped, as
+    that reader skips them (0: not found, the file changed meanwhile)."""
+    try:
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return 0
+    data = [n for n, line in enumerate(lines, 1) if line.strip() and line.strip()[0] != "#"]
+    return data[index + 1] if index + 1 < len(data) else 0
+
+
+def _window_text(config: ImportConfig) -> str:
+    """``--start``/``--end`` as given, for a message."""
+    given = [
+        f"--{flag} {value:g} s"
+        for flag, value in (("start", config.start), ("end", config.end))
+        if value is not None
+    ]
+    return " to ".join(given) or "(the whole recording)"
+
+
+@dataclass
+class _Window:
+    """``--start``/``--end`` (seconds from the recording's first message) and
+    ``--max-frames`` over a recording's frames: what was kept, and where the frames read
+    were (for the line that says why none was kept)."""
+
+    name: str
+    topic: str
+    config: ImportConfig
+    start_ns: int
+    end_ns: int
+    kept: JoinCounts = field(default_factory=JoinCounts)  #: of the frames kept only
+    seen: int = 0  #: frames read
+    first_s: float = 0.0  #: the first frame's time read, seconds from the start
+    last_s: float = 0.0  #: the last one's
+    before_s: float | None = None  #: the last frame's before the window
+    after_s: float | None = None  #: the first frame's at or after its end
+
+    def clipped(self, frames: Iterator[BagFrame], counts: JoinCounts) -> Iterator[BagFrame]:
+        """The frames inside the window, at most ``--max-frames``; each one packed is
+        checked as pack checks a COLD frame (a complete JPEG, at least the tiny image).
+        ``counts``: what :func:`.frames.iter_bag_frames` fills in, of every frame read;
+        :attr:`kept` gets the share of the frames kept (a frame's share is what ``counts``
+        gained while it was read)."""
+        config, kept = self.config, 0
+        before = _tally(counts)
+        for frame in frames:
+            now = _tally(counts)
+            gained, before = _gain(before, now), now
+            t = (frame.time_ns - self.start_ns) / 1e9
+            self.first_s = t if self.seen == 0 else self.first_s
+            self.last_s = t
+            self.seen += 1
+            if config.start is not None and t < config.start:
+                self.before_s = t
+                continue
+            if config.end is not None and t >= config.end:
+                self.after_s = t
+                return
+            if config.max_frames is not None and kept >= config.max_frames:
+                return
+            where = f"{self.name}: {self.topic} frame {frame.index} (at {t:.3f} s)"
+            check_jpeg(frame.jpeg, where)
+            check_frame_size(frame.jpeg, where)
+            kept += 1
+            self._count(frame, gained)
+            yield frame
+
+    def _count(self, frame: BagFrame, gained: _Tally) -> None:
+        no_pose, from_odometry, unknown = gained
+        self.kept.frames += 1
+        self.kept.labelled += frame.label is not None
+        self.kept.no_pose += no_pose
+        self.kept.pose_from_odometry += from_odometry
+        for text, n in unknown.items():
+            self.kept.unknown_labels[text] = self.kept.unknown_labels.get(text, 0) + n
+
+    def nothing_packed(self) -> StreamplaceError:
+        """Why no frame was packed, in one line: the topic holds none, or the window holds
+        none (naming where the frames are)."""
+        if self.seen == 0:
+            return RecordingError(f"{self.name}: no frames on {self.topic} to pack")
+        span = (self.end_ns - self.start_ns) / 1e9
+        text = f"{self.name}: the window {_window_text(self.config)} holds no frame: "
+        if self.before_s is not None and self.after_s is not None:
+            text += (
+                f"the frames on {self.topic} nearest it are at {self.before_s:.3f} s and "
+                f"{self.after_s:.3f} s"
+            )
+        elif self.after_s is not None:
+            text += f"the first frame on {self.topic} is at {self.after_s:.3f} s"
+        else:
+            text += (
+                f"its {self.seen} frames on {self.topic} are at {self.first_s:.3f} s to "
+                f"{self.last_s:.3f} s"
+            )
+        return UsageError(
+            f"{text} (seconds from the recording's first message; it spans {span:.1f} s)"
+        )
+
+
+#: What :class:`JoinCounts` holds of frames besides their count and labels: those without
+#: a pose, those whose pose is the odometry's, and the unknown labels.
+_Tally = tuple[int, int, dict[str, int]]
+
+
+def _tally(counts: JoinCounts) -> _Tally:
+    return counts.no_pose, counts.pose_from_odometry, dict(counts.unknown_labels)
+
+
+def _gain(before: _Tally, now: _Tally) -> _Tally:
+    """What ``now`` holds more than ``before``."""
+    unknown = {k: n - before[2].get(k, 0) for k, n in now[2].items() if n != before[2].get(k, 0)}
+    return now[0] - before[0], now[1] - before[1], unknown

@@ -12,13 +12,28 @@ list every topic with its type, count and time span, and :meth:`Recording.messag
 the messages of chosen topics, converted (:mod:`.messages`), in log-time order. ROS 1 types
 come back under their ROS 2 names (``sensor_msgs/msg/Image``). Every problem is one
 :class:`~streamplace.errors.RecordingError` line naming the file (and topic and message).
+
+Damage. rosbags reads no container past damage, and this module does not try to: a cut-off
+``.mcap`` has no footer (rosbags needs it), a cut-off ``.bag`` has no index (it is at the
+end), a cut-off or corrupt ``.db3`` is "malformed" to sqlite3; each is refused as it is
+opened, naming the damaged file (inside a rosbag2 folder too) and the tool that copies out
+what it holds (``mcap recover``, ``rosbag reindex``, sqlite3's ``.recover``). Damage met
+while reading (a chunk that fails its checksum) is refused too, naming how many messages
+were read: a drive that silently lacks its end would train and score as a whole one.
+A split rosbag2 recording is read only whole: a file its ``metadata.yaml`` lists that is
+missing is refused before anything is read, and a storage file beside it that it does not
+list is said (rosbags would not read it). A rosbag2 folder's files are read one after
+another, so files that overlap in time would give log times that run backwards: refused,
+naming the message.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Iterator, Sequence
-from pathlib import Path
+from itertools import islice
+from pathlib import Path, PurePath
 from types import TracebackType
 from typing import Any
 
@@ -35,7 +50,7 @@ from streamplace.bags.messages import (
     TextReading,
     TopicInfo,
 )
-from streamplace.errors import RecordingError
+from streamplace.errors import RecordingError, StreamplaceWarning
 
 #: The ROS message types streamplace reads, by kind.
 KINDS: dict[str, str] = {
@@ -46,6 +61,11 @@ KINDS: dict[str, str] = {
     "nav_msgs/msg/Odometry": ODOM,
     "std_msgs/msg/String": TEXT,
 }
+
+#: The suffixes of rosbag2's storage files.
+STORAGE_SUFFIXES = (".mcap", ".db3")
+#: How many entries of a folder that is not a recording are looked at for a hint.
+_LOOKED_AT = 1000
 
 
 def is_ros_recording(path: Path) -> bool:
@@ -87,13 +107,21 @@ class Recording:
             if len(self.paths) == 1
             else f"{self.paths[0]} (+{len(self.paths) - 1})"
         )
+        files = self._files()
+        #: How damage met while reading names the recording: its one file, when it has one.
+        self._damage_name = str(files[0]) if len(files) == 1 else self.name
+        #: What log times that run backwards mean (rosbags sorts each file's messages).
+        self._why_backwards = (
+            ": the folder's files, read one after another in the order its metadata.yaml "
+            "lists them, overlap in time or are listed out of order"
+            if len(files) > 1 and self.paths[0].is_dir()
+            else ""
+        )
         self._reader: Any = AnyReader(list(self.paths))
         try:
             self._reader.open()
         except Exception as exc:  # rosbags raises its own errors, and OSError, KeyError...
-            raise RecordingError(
-                f"{self.name}: not a readable ROS recording ({_why(exc)})"
-            ) from None
+            raise RecordingError(self._open_problem(files, exc)) from None
         self.topics = self._topics()
 
     def __enter__(self) -> Recording:
@@ -115,6 +143,35 @@ class Recording:
         """The log time of the recording's first message."""
         return int(self._reader.start_time)
 
+    @property
+    def end_ns(self) -> int:
+        """The log time of the recording's last message (its start: none)."""
+        return max(int(self._reader.end_time) - 1, self.start_ns)
+
+    def _files(self) -> list[Path]:
+        """The files the recording is read from: a rosbag2 folder's storage files (those
+        its metadata.yaml lists; none when it cannot be read here), or the paths."""
+        if len(self.paths) == 1 and self.paths[0].is_dir():
+            return listed_files(self.paths[0]) or []
+        return list(self.paths)
+
+    def _open_problem(self, files: Sequence[Path], exc: BaseException) -> str:
+        """One line on why rosbags cannot open the recording: naming the file that is
+        damaged, found by opening each on its own when there are several (or a folder)."""
+        if len(files) > 1 or self.paths[0].is_dir():
+            found = _unreadable(files)
+            if found is not None:
+                path, cause = found
+                return f"{path}: {describe_damage(path, cause)}"
+            return f"{self.name}: not a readable ROS recording ({_why(exc)})"  # its metadata
+        return f"{self.name}: {describe_damage(self.paths[0], exc)}"
+
+    def _damaged(self, read: int, exc: BaseException) -> RecordingError:
+        return RecordingError(
+            f"{self._damage_name}: damaged after {read} readable messages "
+            f"({_why(exc)}): rosbags reads no further"
+        )
+
     def _topics(self) -> tuple[TopicInfo, ...]:
         """Every topic with its type and count (its time span unknown: :meth:`spans`)."""
         return tuple(
@@ -134,12 +191,15 @@ class Recording:
         recording's messages (no message is deserialized)."""
         first: dict[str, int] = {}
         last: dict[str, int] = {}
+        read = 0
         try:
             for connection, t_ns, _ in self._reader.messages():
-                first.setdefault(connection.topic, int(t_ns))
-                last[connection.topic] = int(t_ns)
+                topic, t = connection.topic, int(t_ns)
+                first[topic] = min(first.get(topic, t), t)
+                last[topic] = max(last.get(topic, t), t)
+                read += 1
         except Exception as exc:
-            raise RecordingError(f"{self.name}: damaged recording ({_why(exc)})") from None
+            raise self._damaged(read, exc) from None
         return tuple(
             t._replace(first_ns=first.get(t.name), last_ns=last.get(t.name)) for t in self.topics
         )
@@ -150,16 +210,27 @@ class Recording:
         connections = [c for c in self._reader.connections if c.topic in wanted]
         counts: dict[str, int] = {}
         raw_messages = self._reader.messages(connections=connections)
+        read = 0
+        previous: int | None = None
         while True:
             try:
                 connection, t_ns, raw = next(raw_messages)
             except StopIteration:
                 return
             except Exception as exc:  # a damaged chunk or page
-                raise RecordingError(f"{self.name}: damaged recording ({_why(exc)})") from None
+                raise self._damaged(read, exc) from None
+            read += 1
             topic = connection.topic
             index = counts[topic] = counts.get(topic, -1) + 1
             where = f"{self.name}: {topic} message {index}"
+            t_ns = int(t_ns)
+            if previous is not None and t_ns < previous:
+                raise RecordingError(
+                    f"{where}: its log time runs backwards, "
+                    f"{(previous - t_ns) / 1e9:.3f} s before the message read before it"
+                    + self._why_backwards
+                )
+            previous = t_ns
             try:
                 msg = self._reader.deserialize(raw, connection.msgtype)
                 value = convert(msg, connection.msgtype)
@@ -170,27 +241,181 @@ class Recording:
                     f"{where}: does not decode as {connection.msgtype} ({_why(exc)})"
                 ) from None
             if value is not None:
-                yield BagMessage(topic, int(t_ns), value)
+                yield BagMessage(topic, t_ns, value)
 
 
-def open_recording(paths: Sequence[Path]) -> Recording:
+def listed_files(folder: Path) -> list[Path] | None:
+    """The storage files a rosbag2 folder's ``metadata.yaml`` lists, as rosbags finds them
+    (by name, in the folder); None when it cannot be read here (rosbags then says why)."""
+    from ruamel.yaml import YAML
+
+    try:
+        doc = YAML(typ="safe").load((folder / "metadata.yaml").read_text(encoding="utf-8"))
+        names = doc["rosbag2_bagfile_information"]["relative_file_paths"]
+        return [folder / PurePath(str(name)).name for name in names]
+    except Exception:  # unreadable, not YAML, not rosbag2's: rosbags' message is better
+        return None
+
+
+def _check_split(folder: Path) -> None:
+    """A rosbag2 folder is read only whole: :class:`RecordingError` for a file its
+    ``metadata.yaml`` lists that is missing; a warning for a storage file beside it that it
+    does not list (rosbags reads only those it lists)."""
+    files = listed_files(folder)
+    if files is None:
+        return
+    missing = [f for f in files if not f.exists()]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise RecordingError(
+            f"{missing[0]}{more}: missing: {folder / 'metadata.yaml'} lists it among the "
+            f"recording's {len(files)} files (a split recording is read only whole)"
+        )
+    listed = {f.name for f in files}
+    try:
+        beside = sorted(
+            p.name
+            for p in islice(folder.iterdir(), _LOOKED_AT)
+            if p.suffix in STORAGE_SUFFIXES and p.name not in listed
+        )
+    except OSError:
+        return
+    if beside:
+        more = f" (and {len(beside) - 1} more)" if len(beside) > 1 else ""
+        warnings.warn(
+            StreamplaceWarning(
+                f"{folder / beside[0]}{more}: not listed in {folder / 'metadata.yaml'}: not "
+                "read (`ros2 bag reindex` rewrites metadata.yaml from the files present)"
+            ),
+            stacklevel=2,
+        )
+
+
+def _unreadable(files: Sequence[Path]) -> tuple[Path, BaseException] | None:
+    """The first of ``files`` (rosbag2 storage files or ROS 1 bags) that rosbags cannot
+    open on its own, and why; None: each opens."""
+    from rosbags.rosbag1 import Reader as Reader1
+    from rosbags.rosbag2 import Reader as Reader2
+
+    for path in files:
+        try:
+            reader: Any = Reader1(path) if path.suffix == ".bag" else Reader2(path)
+            reader.open()
+        except Exception as exc:
+            return path, exc
+        reader.close()
+    return None
+
+
+#: rosbags' words for a file cut short or damaged, by container: (its words, what to say).
+_DAMAGE: dict[str, tuple[tuple[str, ...], str]] = {
+    ".mcap": (
+        ("end magic", "footer", "summary offset", "truncated record"),
+        "cut short or damaged: the MCAP file has no valid footer and index, which rosbags "
+        "needs ({why}); `mcap recover` copies out what it holds",
+    ),
+    ".bag": (
+        ("index", "header could not be read", "got only", "could not read"),
+        "cut short or damaged: the bag's index at its end cannot be read ({why}); "
+        "`rosbag reindex` rebuilds it",
+    ),
+    ".db3": (
+        ("malformed", "not a database"),
+        "damaged or cut short: sqlite3 cannot read the database ({why}); sqlite3's "
+        "`.recover` copies out what it holds",
+    ),
+}
+
+
+def describe_damage(path: Path, exc: BaseException) -> str:
+    """What rosbags' error ``exc`` on opening the file ``path`` means, in a person's words
+    (its own words in brackets)."""
+    why = _why(exc).removesuffix(".")
+    if why.startswith("Cannot open database ") and ": " in why:  # sqlite3's words follow
+        why = why.rsplit(": ", 1)[-1]
+    try:
+        empty = path.is_file() and path.stat().st_size == 0
+    except OSError:
+        empty = False
+    if empty or "seems to be empty" in why:
+        return "an empty file, not a recording"
+    if "not indexed" in why:
+        return "not indexed (its recording did not close it): `rosbag reindex` rebuilds the index"
+    if "missing tables" in why:
+        return f"not a rosbag2 database ({why})"
+    if "file magic is invalid" in why.lower():
+        return f"not a {_FORMATS.get(path.suffix, 'ROS recording')} ({why})"
+    words, said = _DAMAGE.get(path.suffix, ((), ""))
+    if any(w in why.lower() for w in words):
+        return said.format(why=why)
+    return f"not a readable ROS recording ({why})"
+
+
+#: The formats, by suffix, for a file whose first bytes are not its format's.
+_FORMATS = {".mcap": "MCAP file", ".bag": "ROS 1 bag", ".db3": "sqlite3 database"}
+
+
+def not_a_recording_folder(path: Path, *, cold: bool = False) -> str:
+    """Why the folder ``path`` (without ``metadata.yaml``) is not a recording, in one line:
+    what a rosbag2 folder needs (and, with ``cold``, for a command that reads COLD sequence
+    folders too, what those need), and what it holds when that says what was meant."""
+    rosbag2 = "metadata.yaml beside its .mcap or .db3 files"
+    text = (
+        f"{path}: neither a COLD sequence folder (named seq<N>_<cond><K>, holding "
+        f"localization/places.lst and std_cam/) nor a rosbag2 folder ({rosbag2})"
+        if cold
+        else f"{path}: is a folder, not a rosbag2 recording ({rosbag2})"
+    )
+    try:
+        entries = sorted(islice(path.iterdir(), _LOOKED_AT))
+    except OSError:
+        return text
+    if not entries:
+        return f"{text}; it is empty"
+    bags = [p for p in entries if p.suffix == ".bag" and p.is_file()]
+    stores = [p for p in entries if p.suffix in STORAGE_SUFFIXES and p.is_file()]
+    if bags:
+        return f"{text}; it holds ROS 1 .bag files: give them ({path / '*.bag'})"
+    if stores:
+        return (
+            f"{text}; it holds {stores[0]} but no metadata.yaml: give that file, or "
+            "recreate metadata.yaml with `ros2 bag reindex`"
+        )
+    if not cold:
+        return text
+    from streamplace.cold.names import SEQUENCE_RE
+
+    inner = [p for p in entries if p.is_dir()]
+    for folder in inner[:20]:  # a lab's folder, or one of its part_a/part_b
+        try:
+            inner += [q for q in sorted(islice(folder.iterdir(), 100)) if q.is_dir()]
+        except OSError:
+            continue
+    sequences = [p for p in inner if SEQUENCE_RE.match(p.name)]
+    if sequences:
+        return f"{text}; it holds COLD sequence folders: give those (e.g. {sequences[0]})"
+    return text
+
+
+def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
     """Open a ROS recording: one rosbag2 folder or bare ``.mcap``/``.db3``, or one or more
     ROS 1 ``.bag`` files. :class:`RecordingError` for a path that is missing, a folder
-    without ``metadata.yaml``, a mix of kinds, or a recording rosbags cannot read."""
+    without ``metadata.yaml`` (``cold``: see :func:`not_a_recording_folder`), a split
+    rosbag2 recording that lacks one of its files, a mix of kinds, or a recording rosbags
+    cannot read."""
     paths = [Path(p) for p in paths]
     for path in paths:
         if not path.exists():
             raise RecordingError(f"{path}: no such file or folder")
         if path.is_dir() and not (path / "metadata.yaml").is_file():
-            raise RecordingError(
-                f"{path}: a folder without metadata.yaml is not a rosbag2 recording "
-                "(give the folder rosbag2 wrote, or its .mcap/.db3 file)"
-            )
+            raise RecordingError(not_a_recording_folder(path, cold=cold))
     if len(paths) > 1 and not all(p.suffix == ".bag" for p in paths):
         raise RecordingError(
             f"{paths[1]}: several recordings are read together only as ROS 1 .bag files; "
             "give one rosbag2 folder or file at a time"
         )
+    if paths[0].is_dir():
+        _check_split(paths[0])
     return Recording(paths)
 
 

@@ -27,19 +27,44 @@ class Source(Protocol):
     @property
     def start_ns(self) -> int: ...
 
+    @property
+    def end_ns(self) -> int:
+        """The log time of its last message (with none, its start)."""
+        ...
+
     def spans(self) -> tuple[TopicInfo, ...]: ...
 
     def messages(self, topics: Sequence[str]) -> Iterator[BagMessage]: ...
 
 
 def is_recording(path: Path) -> bool:
-    """Whether ``path`` is a recording of another tool (ROS, or a Foxglove MCAP that is not
-    a streamplace log)."""
+    """Whether ``path`` is to be read as a recording of another tool (ROS, or a Foxglove
+    MCAP that is not a streamplace log), not as a COLD sequence folder or a streamplace
+    log. A folder that is neither a rosbag2 folder nor shaped as a COLD sequence (see
+    :func:`looks_like_cold`) counts as one too, so that :func:`open_source` refuses it
+    saying what a rosbag2 folder needs (and ``pack``, what each kind of folder needs), not
+    only what COLD's needs."""
     from streamplace.bags.foxglove import is_foxglove_mcap
     from streamplace.bags.recording import is_ros_recording
 
     path = Path(path)
+    if path.is_dir():
+        return is_ros_recording(path) or not looks_like_cold(path)
     return is_ros_recording(path) or (path.suffix == ".mcap" and is_foxglove_mcap(path))
+
+
+def looks_like_cold(folder: Path) -> bool:
+    """Whether ``folder`` is shaped as a COLD sequence folder, rightly or not: named
+    ``seq<N>_<cond><K>``, or holding ``localization/`` or ``std_cam/`` (COLD's reader then
+    says precisely what it lacks)."""
+    from streamplace.cold.names import SEQUENCE_RE
+
+    folder = Path(folder)
+    return (
+        SEQUENCE_RE.match(folder.resolve().name) is not None
+        or (folder / "localization").is_dir()
+        or (folder / "std_cam").is_dir()
+    )
 
 
 @dataclass
@@ -64,6 +89,11 @@ class _Foxglove:
         firsts = [t.first_ns for t in self._topics if t.first_ns is not None]
         return min(firsts) if firsts else 0
 
+    @property
+    def end_ns(self) -> int:
+        lasts = [t.last_ns for t in self._topics if t.last_ns is not None]
+        return max(lasts) if lasts else self.start_ns
+
     def spans(self) -> tuple[TopicInfo, ...]:
         return self._topics
 
@@ -74,11 +104,16 @@ class _Foxglove:
 
 
 @contextmanager
-def open_source(paths: Sequence[Path]) -> Iterator[Source]:
+def open_source(paths: Sequence[Path], *, cold: bool = False) -> Iterator[Source]:
     """Open a recording (ROS or Foxglove MCAP) for reading; :class:`RecordingError` for one
-    that is neither."""
+    that is neither. ``cold``: the command reads COLD sequence folders too (``pack``), so a
+    folder that is neither says what each kind of folder needs."""
     from streamplace.bags.foxglove import is_foxglove_mcap
-    from streamplace.bags.recording import is_ros_recording, open_recording
+    from streamplace.bags.recording import (
+        is_ros_recording,
+        not_a_recording_folder,
+        open_recording,
+    )
 
     paths = [Path(p) for p in paths]
     if len(paths) == 1 and paths[0].suffix == ".mcap" and is_foxglove_mcap(paths[0]):
@@ -86,9 +121,11 @@ def open_source(paths: Sequence[Path]) -> Iterator[Source]:
         return
     if not all(is_ros_recording(p) or not p.exists() for p in paths):
         bad = next(p for p in paths if p.exists() and not is_ros_recording(p))
+        if bad.is_dir():
+            raise RecordingError(not_a_recording_folder(bad, cold=cold))
         raise RecordingError(
             f"{bad}: not a recording streamplace reads (a ROS 1 .bag, a rosbag2 folder or "
             ".mcap/.db3, or an MCAP of Foxglove image messages)"
         )
-    with open_recording(paths) as recording:
+    with open_recording(paths, cold=cold) as recording:
         yield recording

@@ -170,10 +170,10 @@ def test_an_unlabelled_recording_trains_nothing_but_replays(
 
 
 def test_bad_recordings_are_one_line(tmp_path: Path, rooms_csv: Path) -> None:
-    empty = tmp_path / "folder"
+    empty = tmp_path / "seq1_cloudy1"
     empty.mkdir()
     result = cli("pack", empty, "-o", tmp_path / "a.mcap")
-    assert result.exit_code != 0  # a folder without metadata.yaml is a COLD folder to pack
+    assert result.exit_code != 0  # an empty COLD-named folder: COLD pack refuses it
     bag = recording(tmp_path, "rosbag1")
     cut = tmp_path / "cut.bag"
     cut.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
