@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
+from itertools import chain
 
 from streamplace.bags.images import picture_jpeg
 from streamplace.bags.messages import (
@@ -143,15 +145,22 @@ class JoinCounts:
 
 @dataclass(frozen=True)
 class BagFrame:
-    """One frame of a recording, joined."""
+    """One frame of a recording, joined. Its picture is decoded into JPEG bytes only when
+    :attr:`jpeg` is asked for (a frame outside a ``--start/--end`` window never is)."""
 
     index: int  #: from 0, in time order
     time_ns: int  #: its time (log time, or header stamp)
-    jpeg: bytes
+    picture: CompressedPicture | RawPicture
+    where: str  #: the recording, topic and message, for errors
     pose: Pose
     odom: Pose | None
     odom_time_ns: int | None
     label: PlaceLabel | None
+
+    @cached_property
+    def jpeg(self) -> bytes:
+        """The frame as JPEG bytes (:func:`.images.picture_jpeg`)."""
+        return picture_jpeg(self.picture, self.where)
 
 
 def iter_bag_frames(
@@ -176,7 +185,46 @@ def iter_bag_frames(
     index = 0
     last: tuple[int, int] | None = None  # (index, time) of the previous frame
     per_topic: dict[str, int] = {}
-    for msg in messages:
+    # An image waits until the log time moves on: a pose, odometry reading or label stored
+    # after it at the same log time is still "at or before" its time.
+    pending: tuple[CompressedPicture | RawPicture, int, int, str] | None = None
+
+    def joined(
+        picture: CompressedPicture | RawPicture, log_ns: int, t_ns: int, where: str
+    ) -> BagFrame:
+        fresh_pose = _fresh(pose, log_ns, tolerance)
+        fresh_odom = _fresh(odom, log_ns, tolerance)
+        if fresh_pose is not None:
+            frame_pose = Pose(fresh_pose.x, fresh_pose.y, fresh_pose.yaw)
+        elif fresh_odom is not None:
+            frame_pose = Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw)
+            counts.pose_from_odometry += 1
+        else:
+            frame_pose = Pose(0.0, 0.0, 0.0)
+            counts.no_pose += 1
+        room = room_at(rooms, (log_ns - start_ns) / 1e9) if rooms is not None else text
+        return BagFrame(
+            index=index,
+            time_ns=t_ns,
+            picture=picture,
+            where=where,
+            pose=frame_pose,
+            odom=None if fresh_odom is None else Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw),
+            odom_time_ns=None if fresh_odom is None or odom is None else odom[0],
+            label=_label(room, counts),
+        )
+
+    for msg in chain(messages, [None]):  # None: the end, which lets the last image go
+        if pending is not None and (msg is None or msg.log_time_ns > pending[1]):
+            frame = joined(*pending)
+            pending = None
+            yield frame
+            counts.frames += 1
+            counts.labelled += frame.label is not None
+            last = (index, frame.time_ns)
+            index += 1
+        if msg is None:
+            break
         number = per_topic[msg.topic] = per_topic.get(msg.topic, -1) + 1
         value = msg.value
         if msg.topic == topics.pose and isinstance(value, PoseReading):
@@ -190,6 +238,14 @@ def iter_bag_frames(
             continue
         if msg.topic != topics.image or not isinstance(value, (CompressedPicture, RawPicture)):
             continue
+        if pending is not None:  # two images at one log time: the first has all it gets
+            frame = joined(*pending)
+            pending = None
+            yield frame
+            counts.frames += 1
+            counts.labelled += frame.label is not None
+            last = (index, frame.time_ns)
+            index += 1
         where = f"{name}: {msg.topic} message {number}"
         t_ns = msg.log_time_ns
         if time == "header":
@@ -201,32 +257,7 @@ def iter_bag_frames(
                 f"{where}: frame {index} at {t_ns} ns runs backwards from frame {last[0]} at "
                 f"{last[1]} ns ({time} times)"
             )
-        jpeg = picture_jpeg(value, where)
-        fresh_pose = _fresh(pose, msg.log_time_ns, tolerance)
-        fresh_odom = _fresh(odom, msg.log_time_ns, tolerance)
-        if fresh_pose is not None:
-            frame_pose = Pose(fresh_pose.x, fresh_pose.y, fresh_pose.yaw)
-        elif fresh_odom is not None:
-            frame_pose = Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw)
-            counts.pose_from_odometry += 1
-        else:
-            frame_pose = Pose(0.0, 0.0, 0.0)
-            counts.no_pose += 1
-        room = room_at(rooms, (msg.log_time_ns - start_ns) / 1e9) if rooms is not None else text
-        label = _label(room, counts)
-        yield BagFrame(
-            index=index,
-            time_ns=t_ns,
-            jpeg=jpeg,
-            pose=frame_pose,
-            odom=None if fresh_odom is None else Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw),
-            odom_time_ns=None if fresh_odom is None or odom is None else odom[0],
-            label=label,
-        )
-        counts.frames += 1
-        counts.labelled += label is not None
-        last = (index, t_ns)
-        index += 1
+        pending = (value, msg.log_time_ns, t_ns, where)
 
 
 def _fresh(reading: tuple[int, PoseReading] | None, now: int, tolerance: int) -> PoseReading | None:

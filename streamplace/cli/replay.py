@@ -68,7 +68,7 @@ def _rooms_out(path: Path, logs: Sequence[Path], config: Any, force: bool) -> An
     """The ``--rooms-out`` sink, checked before any frame: one log, ``--smooth`` on."""
     from streamplace.atomic import check_output
     from streamplace.bags.importer import IMPORT_METADATA
-    from streamplace.logs import read_metadata
+    from streamplace.logs import SEQUENCE_METADATA, read_metadata
     from streamplace.replay.roomsout import RoomsOut
 
     if len(logs) != 1:
@@ -76,9 +76,12 @@ def _rooms_out(path: Path, logs: Sequence[Path], config: Any, force: bool) -> An
     if not config.smooth:
         raise UsageError(f"--rooms-out {path}: writes the Viterbi rooms: give --smooth too")
     check_output(path, force=force, inputs=logs)
-    records = dict(read_metadata(Path(logs[0])))
-    start = records.get(IMPORT_METADATA, {}).get("start_ns", "")
-    return RoomsOut(path, force=force, start_ns=int(start) if start.isdigit() else None)
+    records = read_metadata(Path(logs[0]))
+    start = dict(records).get(IMPORT_METADATA, {}).get("start_ns", "")
+    parts = {doc.get("part", "") for name, doc in records if name == SEQUENCE_METADATA}
+    part = parts.pop() if len(parts) == 1 else ""
+    first = int(start) if start.isdigit() else None
+    return RoomsOut(path, force=force, start_ns=first, part=part)
 
 
 class _BarTotal:

@@ -5,7 +5,9 @@ smoothed offline; the most probable room sequence) as ``ROOMS.csv`` intervals
 
 Times count from the recording's first message when the log was packed from a recording
 (its ``streamplace.import`` record states it), else from the drive's first frame, so that
-the file lines up with the recording ``pack --labels`` reads. One drive per file: a replay
+the file lines up with the recording ``pack --labels`` reads; rooms carry the sequence's
+COLD part (``CR-A``), so that the drive packed again stays in its lab part. Of frames at
+one time, the first counts. One drive per file: a replay
 of several drives is refused before its first frame.
 """
 
@@ -21,10 +23,13 @@ from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Smo
 class RoomsOut:
     """A sink writing the Viterbi rooms of the one drive replayed to ``path`` at the end."""
 
-    def __init__(self, path: Path, *, force: bool, start_ns: int | None = None) -> None:
+    def __init__(
+        self, path: Path, *, force: bool, start_ns: int | None = None, part: str = ""
+    ) -> None:
         self.path = Path(path)
         self.force = force
         self.start_ns = start_ns  #: the recording's first message (None: the first frame)
+        self.part = part  #: the COLD part of the drive's sequence, added to each room
         self.rooms: tuple[str, ...] = ()
         self.drives: list[SmoothedResult] = []
 
@@ -49,10 +54,16 @@ class RoomsOut:
         if not self.drives:
             return
         drive = self.drives[0]
-        times = [int(t) for t in drive.log_times_ns]
-        origin = self.start_ns if self.start_ns is not None else times[0]
+        kept: list[tuple[int, int]] = []  # of frames at one time, the first
+        for t, k in zip(drive.log_times_ns, drive.viterbi, strict=True):
+            if not kept or int(t) > kept[-1][0]:
+                kept.append((int(t), int(k)))
+        times = [t for t, _ in kept]
+        # never before the first frame: header stamps may precede the first log time
+        origin = times[0] if self.start_ns is None else min(self.start_ns, times[0])
         seconds = [(t - origin) / 1e9 for t in times]
-        rooms = [self.rooms[int(k)] for k in drive.viterbi]
+        suffix = f"-{self.part}" if self.part else ""
+        rooms = [self.rooms[k] + suffix for _, k in kept]
         intervals: tuple[RoomInterval, ...] = segments(
             seconds, rooms, end_s=None if len(seconds) > 1 else seconds[0] + 1.0
         )

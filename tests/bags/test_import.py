@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from bagmaker import IMAGE, ODOM, POSE, RAW, ROOM, STEP_NS, T0, write_bag
 from click.testing import CliRunner, Result
@@ -248,11 +249,12 @@ def test_rooms_out_writes_the_viterbi_rooms_that_pack_reads_back(
     names = load_model(model).labels
     intervals = read_rooms(rooms)
     assert intervals[0].start_s == 0.0
-    for i, doc in enumerate(smoothed):
-        assert room_at(intervals, i * STEP_NS / 1e9) == names[doc["viterbi"]]
+    for i, doc in enumerate(smoothed):  # the drive is part A: so are its rooms
+        assert room_at(intervals, i * STEP_NS / 1e9) == names[doc["viterbi"]] + "-A"
     again = tmp_path / "again.mcap"
     assert cli("pack", bag, "--labels", rooms, "-o", again).exit_code == 0
     assert [f.label.room for f in iter_frames(again)] == [names[d["viterbi"]] for d in smoothed]
+    assert dict(read_metadata(again))["streamplace.sequence"]["part"] == "A"
 
 
 def test_rooms_out_takes_one_drive_with_smooth(tmp_path: Path, rooms_csv: Path) -> None:
@@ -266,3 +268,89 @@ def test_rooms_out_takes_one_drive_with_smooth(tmp_path: Path, rooms_csv: Path) 
     two = cli("replay", log, log, "--model", model, "--smooth", "--rooms-out", out)
     assert two.exit_code == 2 and "takes one log (one drive), not 2" in one_line(two)
     assert not out.exists()
+
+
+def _rewritten(path: Path, messages: list[tuple[str, str, int, object]]) -> Path:
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with Writer2(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conns: dict[str, object] = {}
+        for topic, msgtype, t_ns, msg in messages:
+            if topic not in conns:
+                conns[topic] = writer.add_connection(topic, msgtype, typestore=ts)
+            writer.write(conns[topic], t_ns, ts.serialize_cdr(msg, msgtype))  # type: ignore[arg-type]
+    return path
+
+
+def test_a_pose_stored_after_its_image_at_the_same_log_time_is_the_frames(tmp_path: Path) -> None:
+    """Readers give equal-time messages in file order: an image stored before its pose (and
+    odometry, and label) of the same time still takes them, as "at or before its time"."""
+    from bagmaker import drive_messages
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    messages = list(drive_messages(ts, False, route=[0] * 10 + [2] * 10))
+    images_first = sorted(messages, key=lambda m: (m[2], m[0] != IMAGE))
+    bag = _rewritten(tmp_path / "images-first", images_first)
+    out = tmp_path / "out.mcap"
+    result = cli("pack", bag, "--label-topic", ROOM, "-o", out)
+    assert result.exit_code == 0, result.stderr
+    assert "no pose" not in result.stderr
+    frames = list(iter_frames(out))
+    assert [round(f.pose.x, 6) for f in frames] == [round(0.1 * i, 6) for i in range(20)]
+    assert [f.label.text if f.label else None for f in frames] == ["CR-A"] * 10 + ["KT-A"] * 10
+
+
+def test_a_damaged_frame_outside_the_window_is_never_decoded(tmp_path: Path) -> None:
+    from bagmaker import drive_messages
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    messages = list(drive_messages(ts, False, route=[0] * 10))
+    first = next(i for i, m in enumerate(messages) if m[0] == IMAGE)
+    topic, msgtype, t_ns, msg = messages[first]
+    broken = ts.types[msgtype](
+        header=msg.header, format="jpeg", data=np.frombuffer(b"junk", np.uint8)
+    )
+    messages[first] = (topic, msgtype, t_ns, broken)
+    bag = _rewritten(tmp_path / "first-broken", messages)
+    whole = cli("pack", bag, "-o", tmp_path / "whole.mcap")
+    assert whole.exit_code == 1 and f"{IMAGE} message 0: not a JPEG or PNG" in one_line(whole)
+    out = tmp_path / "cut.mcap"
+    cut = cli("pack", bag, "--start", "0.1", "-o", out)
+    assert cut.exit_code == 0, cut.stderr
+    assert len(list(iter_frames(out))) == 9
+
+
+def test_rooms_out_of_header_times_before_the_first_message(
+    tmp_path: Path, rooms_csv: Path
+) -> None:
+    """Camera stamps 30 ms before the log time: the file is still written, counting from
+    the first frame, no traceback."""
+    from bagmaker import drive_messages
+    from rosbags.typesys import Stores, get_typestore
+
+    from streamplace.bags.rooms import read_rooms
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    messages = []
+    for topic, msgtype, t_ns, msg in drive_messages(ts, False, route=[0] * 10 + [2] * 10):
+        if topic == IMAGE:
+            stamp = ts.types["builtin_interfaces/msg/Time"]
+            early = t_ns - 30_000_000
+            msg.header.stamp = stamp(sec=early // 10**9, nanosec=early % 10**9)
+        messages.append((topic, msgtype, t_ns, msg))
+    bag = _rewritten(tmp_path / "stamped", messages)
+    log = tmp_path / "log.mcap"
+    assert cli("pack", bag, "--label-topic", ROOM, "--time", "header", "-o", log).exit_code == 0
+    model = tmp_path / "m.safetensors"
+    args = ["--epochs", "2,1", "--layers", "16,8", "--no-fine-tune"]
+    assert cli("train", log, "-o", model, *args).exit_code == 0
+    rooms = tmp_path / "guess.csv"
+    result = cli("replay", log, "--model", model, "--smooth", "--rooms-out", rooms)
+    assert result.exit_code == 0 and "Traceback" not in result.stderr, result.stderr
+    intervals = read_rooms(rooms)
+    assert intervals[0].start_s == 0.0 and intervals[-1].end_s > 3.7
