@@ -107,11 +107,12 @@ def claim_input(path: Path) -> None:
         raise UsageError(f"{path}: the input is also the output; choose another output")
 
 
-def refuse_link(path: Path) -> None:
+def refuse_link(path: Path, *, folder: bool = False) -> None:
     """Refuse (one-line UsageError) an output that is a symbolic link, dangling or not,
     or that exists and is not a regular file (``/dev/null``, a FIFO, a device): an output
     is a file written beside it and renamed into place, which would replace the link or
-    the device node itself, never write through it."""
+    the device node itself, never write through it. ``folder``: the output is a folder
+    (a rosbag2 recording), and only a link is refused here."""
     path = Path(path)
     if path.is_symlink():
         try:
@@ -122,6 +123,8 @@ def refuse_link(path: Path) -> None:
             f"{path}: is a symbolic link (to {target}); outputs are never written through "
             "a link: give the path of a regular file"
         )
+    if folder:
+        return
     if path.is_dir():
         raise UsageError(f"{path}: is a folder; give a file name for the output")
     if path.exists() and not path.is_file():

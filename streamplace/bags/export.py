@@ -76,7 +76,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
-from streamplace.atomic import commit, remove_stale, temp_name, write_error
+from streamplace.atomic import commit, refuse_link, remove_stale, temp_name, write_error
 from streamplace.bags.rooms import ROOMS_FILE, format_rooms, read_rooms, segments
 from streamplace.cold import TWIN_MARKER, ColdFrame, OdomSample, Pose, open_sequence
 from streamplace.errors import DatasetError, UsageError
@@ -213,20 +213,8 @@ def _resolved(path: Path) -> Path:
         return Path(os.path.abspath(path))
 
 
-def _refuse_link(path: Path) -> None:
-    if path.is_symlink():
-        try:
-            target = os.readlink(path)
-        except OSError:
-            target = "?"
-        raise UsageError(
-            f"{path}: is a symbolic link (to {target}); outputs are never written through "
-            "a link: give another path"
-        )
-
-
 def _check_recording(out: Path, kind: ExportFormat, force: bool) -> None:
-    _refuse_link(out)
+    refuse_link(out, folder=True)
     if not out.exists():
         return
     if not force:
@@ -246,7 +234,7 @@ def _check_recording(out: Path, kind: ExportFormat, force: bool) -> None:
 
 
 def _check_rooms_file(path: Path, force: bool) -> None:
-    _refuse_link(path)
+    refuse_link(path, folder=True)
     if path.is_dir():
         raise UsageError(f"{path}: is a folder, where the rooms file goes; choose another -o")
     if not path.exists():

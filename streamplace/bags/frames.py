@@ -215,7 +215,9 @@ def iter_bag_frames(
         )
 
     for msg in chain(messages, [None]):  # None: the end, which lets the last image go
-        if pending is not None and (msg is None or msg.log_time_ns > pending[1]):
+        image = msg is not None and msg.topic == topics.image
+        if pending is not None and (msg is None or image or msg.log_time_ns > pending[1]):
+            # its time has passed, or another image came (it has all it will get)
             frame = joined(*pending)
             pending = None
             yield frame
@@ -238,14 +240,6 @@ def iter_bag_frames(
             continue
         if msg.topic != topics.image or not isinstance(value, (CompressedPicture, RawPicture)):
             continue
-        if pending is not None:  # two images at one log time: the first has all it gets
-            frame = joined(*pending)
-            pending = None
-            yield frame
-            counts.frames += 1
-            counts.labelled += frame.label is not None
-            last = (index, frame.time_ns)
-            index += 1
         where = f"{name}: {msg.topic} message {number}"
         t_ns = msg.log_time_ns
         if time == "header":
