@@ -120,7 +120,12 @@ def import_recording(
         frames = window.clipped(
             iter_bag_frames(
                 source.name,
-                _capture_odometry(source.messages(topics.all()), topics.odom, odometry),
+                _capture_odometry(
+                    source.messages(topics.all()),
+                    topics.odom,
+                    odometry,
+                    not_before=None if config.start is None else start_ns + int(config.start * 1e9),
+                ),
                 topics,
                 start_ns=start_ns,
                 rooms=rooms,
@@ -203,12 +208,21 @@ def _name(path: Path) -> str:
 
 
 def _capture_odometry(
-    messages: Iterator[BagMessage], topic: str | None, into: deque[tuple[int, Pose]]
+    messages: Iterator[BagMessage],
+    topic: str | None,
+    into: deque[tuple[int, Pose]],
+    *,
+    not_before: int | None = None,
 ) -> Iterator[BagMessage]:
-    """``messages``, each odometry reading on ``topic`` also put ``into`` the queue."""
+    """``messages``, each odometry reading on ``topic`` also put ``into`` the queue, but
+    those before ``not_before`` (the ``--start`` of the window: the log holds no odometry
+    before its first frame), so that skipping a long stretch does not fill memory."""
     for msg in messages:
-        if topic is not None and msg.topic == topic and isinstance(msg.value, PoseReading):
-            into.append((msg.log_time_ns, Pose(msg.value.x, msg.value.y, msg.value.yaw)))
+        reading = msg.value
+        wanted = topic is not None and msg.topic == topic and isinstance(reading, PoseReading)
+        if wanted and (not_before is None or msg.log_time_ns >= not_before):
+            assert isinstance(reading, PoseReading)
+            into.append((msg.log_time_ns, Pose(reading.x, reading.y, reading.yaw)))
         yield msg
 
 
