@@ -78,7 +78,6 @@ import bisect
 import itertools
 import math
 import re
-import stat
 import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -86,7 +85,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from streamplace.atomic import atomic_file, check_output
-from streamplace.cold.names import CATEGORIES, MAX_STAMP_NS, PlaceLabel, text_lines
+from streamplace.cold.names import CATEGORIES, MAX_STAMP_NS, PlaceLabel, open_text, text_lines
 from streamplace.errors import DatasetError, where
 
 #: The header line of a rooms file, the names of its three fields.
@@ -179,18 +178,7 @@ def read_rooms(path: Path) -> tuple[RoomInterval, ...]:
     before the one above it or overlaps it (naming that line too); a room that is not a
     COLD label; no intervals."""
     path = Path(path)
-    try:
-        mode = path.stat().st_mode
-    except OSError:
-        mode = stat.S_IFREG  # open() below says what is wrong
-    if stat.S_ISDIR(mode):
-        raise DatasetError(f"{path}: a folder, not a rooms file ({HEADER_LINE} lines)")
-    if not stat.S_ISREG(mode):  # a FIFO or a device: reading it could hang or never end
-        raise DatasetError(f"{path}: not a regular file (a device or a pipe), not a rooms file")
-    try:
-        handle = path.open("rb")
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot open rooms file: {exc.strerror}") from None
+    handle = open_text(path, "rooms file", f" ({HEADER_LINE} lines)")
     intervals: list[RoomInterval] = []
     header_line = 0
     previous_line = 0

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO, NamedTuple
@@ -152,6 +153,30 @@ def format_image_name(stamp_ns: int, pose: Pose, decimals: int = 6) -> str:
 def format_places_line(image_name: str, label: str) -> str:
     """One line of ``places.lst`` (without the newline)."""
     return f"{image_name} {label}"
+
+
+def open_text(path: Path, kind: str, folder: str = "") -> BinaryIO:
+    """``path`` opened for :func:`text_lines`, or a DatasetError naming it: a folder (a
+    ``kind`` is a file; ``folder`` adds what its lines hold), a device or a pipe (reading
+    one could hang or never end), a file that cannot be opened."""
+    try:
+        mode = path.stat().st_mode
+    except OSError:
+        mode = stat.S_IFREG  # open() below says what is wrong
+    if stat.S_ISDIR(mode):
+        raise DatasetError(f"{path}: a folder, not {_article(kind)} {kind}{folder}")
+    if not stat.S_ISREG(mode):
+        raise DatasetError(
+            f"{path}: not a regular file (a device or a pipe), not {_article(kind)} {kind}"
+        )
+    try:
+        return path.open("rb")
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot open {kind}: {exc.strerror}") from None
+
+
+def _article(noun: str) -> str:
+    return "an" if noun[:1] in "aeiou" else "a"
 
 
 def text_lines(handle: BinaryIO, path: Path, kind: str, record: str) -> Iterator[tuple[int, str]]:

@@ -7,12 +7,11 @@
 from __future__ import annotations
 
 import math
-import stat
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from streamplace.cold.names import MAX_STAMP_NS, Pose, text_lines
+from streamplace.cold.names import MAX_STAMP_NS, Pose, open_text, text_lines
 from streamplace.errors import DatasetError, where
 
 # odom.tdf (CURE TimestampedData text): whitespace-separated fields; counting from 0,
@@ -41,18 +40,7 @@ def read_odometry(path: Path) -> Iterator[OdomSample]:
     line) when it is a folder or not a regular file, holds no readings, has a malformed
     line, or its times go backwards. Equal times are accepted: they keep the merge with the
     frames in order, and no real ``odom.tdf`` is at hand to show that COLD never has them."""
-    try:
-        mode = path.stat().st_mode
-    except OSError:
-        mode = stat.S_IFREG  # open() below says what is wrong
-    if stat.S_ISDIR(mode):
-        raise DatasetError(f"{path}: a folder, not an odometry file")
-    if not stat.S_ISREG(mode):  # a device or a pipe: reading it would hang or never end
-        raise DatasetError(f"{path}: not a regular file (a device or a pipe), not an odometry file")
-    try:
-        handle = path.open("rb")
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot open odometry file: {exc.strerror}") from None
+    handle = open_text(path, "odometry file")
     with handle:
         last_ns, last_line = -1, 0
         for lineno, raw in text_lines(handle, path, "odometry file", "an odometry record"):
