@@ -441,3 +441,16 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
+
+
+def input_sha256(path: Path) -> str:
+    """The SHA-256 of an input: a file's bytes (:func:`file_sha256`), or for a folder (a
+    rosbag2 recording) the SHA-256 of the lines ``<relative path> <file's SHA-256>`` of
+    every file under it, in name order."""
+    path = Path(path)
+    if not path.is_dir():
+        return file_sha256(path)
+    h = hashlib.sha256()
+    for file in sorted(p for p in path.rglob("*") if p.is_file()):
+        h.update(f"{file.relative_to(path).as_posix()} {file_sha256(file)}\n".encode())
+    return h.hexdigest()

@@ -143,6 +143,26 @@ class JoinCounts:
     unknown_labels: dict[str, int] = field(default_factory=dict)  #: label text -> frames
 
 
+def join_notes(counts: JoinCounts) -> list[str]:
+    """What a user is told of the frames ``counts`` counts: those whose pose is the
+    odometry's (a note), those with no pose (a warning) and labels that are not COLD room
+    labels (a warning each), one line each."""
+    notes = []
+    if counts.pose_from_odometry:
+        notes.append(
+            f"note: {counts.pose_from_odometry} frames have no map pose: their pose is the "
+            "odometry's"
+        )
+    if counts.no_pose:
+        notes.append(
+            f"warning: {counts.no_pose} frames have no pose or odometry within {TOLERANCE_S:g} "
+            "s: their pose is (0, 0, 0)"
+        )
+    for text, n in sorted(counts.unknown_labels.items()):
+        notes.append(f"warning: {n} frames labelled {text!r}, not a COLD room label: unlabelled")
+    return notes
+
+
 @dataclass(frozen=True)
 class BagFrame:
     """One frame of a recording, joined. Its picture is decoded into JPEG bytes only when

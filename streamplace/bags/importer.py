@@ -22,7 +22,7 @@ import json
 import warnings
 from collections import deque
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
@@ -60,6 +60,12 @@ class ImportConfig:
     start: float | None = None  #: seconds from the recording's first message to start at
     end: float | None = None  #: seconds from it to stop at (exclusive)
     max_frames: int | None = None  #: at most this many frames
+
+    def settings(self) -> dict[str, str | int | float | None]:
+        """The fields as JSON values (the labels file as its path's text)."""
+        out = asdict(self)
+        out["labels"] = None if self.labels is None else str(self.labels)
+        return out
 
     def __post_init__(self) -> None:
         if self.time not in ("log", "header"):
@@ -102,58 +108,96 @@ def import_recording(
     refuse_link(Path(output))
     rooms = read_rooms(config.labels) if config.labels is not None else None
     with open_source(paths, cold=True) as source:
-        topics = choose_topics(
-            source.name,
-            source.topics,
-            image=config.image_topic,
-            pose=config.pose_topic,
-            odom=config.odom_topic,
-            label=config.label_topic,
-        )
-        _check_start(source, config)
-        if rooms is not None and config.labels is not None:
-            _check_rooms(config.labels, rooms, source)
-        counts = JoinCounts()
-        odometry: deque[tuple[int, Pose]] = deque()
-        start_ns = source.start_ns
-        window = _Window(source.name, topics.image, config, start_ns, source.end_ns)
-        frames = window.clipped(
-            iter_bag_frames(
-                source.name,
-                _capture_odometry(
-                    source.messages(topics.all()),
-                    topics.odom,
-                    odometry,
-                    not_before=None if config.start is None else start_ns + int(config.start * 1e9),
-                ),
-                topics,
-                start_ns=start_ns,
-                rooms=rooms,
-                time=config.time,
-                counts=counts,
-            ),
-            counts,
-        )
-        total = next((t.messages for t in source.topics if t.name == topics.image), None)
+        read = read_recording(source, paths, config, rooms, checked=True)
+        total = next((t.messages for t in source.topics if t.name == read.topics.image), None)
         bar = tqdm(
-            frames, total=total, desc="packing", unit="frame", disable=not progress, leave=False
+            read.records,
+            total=total,
+            desc="packing",
+            unit="frame",
+            disable=not progress,
+            leave=False,
         )
-        lab = config.lab or _name(paths[0])
-        match = SEQUENCE_RE.match(config.sequence)
-        assert match is not None  # checked by the config
-        part = _part(source, topics, rooms)
-        meta = SequenceMeta("ros", lab, config.sequence, match["cond"], part, source.name)
         with create_log(output, force=force, inputs=paths) as writer:
-            written = writer.add_stream(meta, _merged(bar, odometry))
+            written = writer.add_stream(read.meta, bar)
             if written == 0:  # raised inside the block: no file appears, none is replaced
-                raise window.nothing_packed()
+                raise read.window.nothing_packed()
             writer.add_record(
-                IMPORT_METADATA, _import_doc(source.name, source.kind, topics, config, start_ns)
+                IMPORT_METADATA,
+                _import_doc(source.name, source.kind, read.topics, config, source.start_ns),
             )
-    kept = window.kept
+    kept = read.window.kept
     return ImportReport(
-        Path(output), kept.frames, kept.labelled, topics, kept, Path(output).stat().st_size
+        Path(output), kept.frames, kept.labelled, read.topics, kept, Path(output).stat().st_size
     )
+
+
+@dataclass
+class RecordingRead:
+    """A recording being read as the one sequence of a streamplace log."""
+
+    meta: SequenceMeta  #: the sequence, as the log records it
+    topics: Topics  #: the topics read
+    #: its frames and odometry readings ``(time, pose)`` in time order, as
+    #: :meth:`~streamplace.logs.LogWriter.add_stream` takes them (lazily: read once)
+    records: Iterator[FrameRecord | tuple[int, Pose]]
+    window: _Window  #: what was kept of the frames read, as they are read
+
+
+def read_recording(
+    source: Source,
+    paths: Sequence[Path],
+    config: ImportConfig,
+    rooms: Sequence[RoomInterval] | None,
+    *,
+    checked: bool,
+    part: str | None = None,
+) -> RecordingRead:
+    """Start reading the open recording ``source`` (of ``paths``) as ``config`` says, its
+    rooms from the intervals ``rooms`` (read from ``config.labels``). The topics, the
+    window's start and the intervals are checked now; each frame as it is read. With
+    ``checked``, each frame's JPEG is decoded to check it is whole, as ``pack`` checks a
+    COLD frame; without, neither it nor its size is (the reader does: a replay decodes each
+    frame, skips a damaged one with a warning and refuses one under 32x24; training refuses
+    either, naming it)."""
+    topics = choose_topics(
+        source.name,
+        source.topics,
+        image=config.image_topic,
+        pose=config.pose_topic,
+        odom=config.odom_topic,
+        label=config.label_topic,
+    )
+    _check_start(source, config)
+    if rooms is not None and config.labels is not None:
+        _check_rooms(config.labels, rooms, source)
+    counts = JoinCounts()
+    odometry: deque[tuple[int, Pose]] = deque()
+    start_ns = source.start_ns
+    window = _Window(source.name, topics.image, config, start_ns, source.end_ns, checked=checked)
+    frames = window.clipped(
+        iter_bag_frames(
+            source.name,
+            _capture_odometry(
+                source.messages(topics.all()),
+                topics.odom,
+                odometry,
+                not_before=None if config.start is None else start_ns + int(config.start * 1e9),
+            ),
+            topics,
+            start_ns=start_ns,
+            rooms=rooms,
+            time=config.time,
+            counts=counts,
+        ),
+        counts,
+    )
+    lab = config.lab or _name(Path(paths[0]))
+    match = SEQUENCE_RE.match(config.sequence)
+    assert match is not None  # checked by the config
+    part = drive_part(source, topics, rooms) if part is None else part
+    meta = SequenceMeta("ros", lab, config.sequence, match["cond"], part, source.name)
+    return RecordingRead(meta, topics, _merged(frames, odometry), window)
 
 
 #: The metadata record of a log packed from a recording: where from, and how.
@@ -175,7 +219,7 @@ def _import_doc(
     }
 
 
-def _part(source: Source, topics: Topics, rooms: Sequence[RoomInterval] | None) -> str:
+def drive_part(source: Source, topics: Topics, rooms: Sequence[RoomInterval] | None) -> str:
     """The COLD part of the drive's labels ("" when they have none): one part, since COLD's
     parts A and B are different rooms; the label topic is read once for it (text only)."""
     if rooms is not None:
@@ -316,6 +360,7 @@ class _Window:
     config: ImportConfig
     start_ns: int
     end_ns: int
+    checked: bool = True  #: each frame's JPEG checked as pack checks it (else left to the reader)
     kept: JoinCounts = field(default_factory=JoinCounts)  #: of the frames kept only
     seen: int = 0  #: frames read
     first_s: float = 0.0  #: the first frame's time read, seconds from the start
@@ -324,8 +369,9 @@ class _Window:
     after_s: float | None = None  #: the first frame's at or after its end
 
     def clipped(self, frames: Iterator[BagFrame], counts: JoinCounts) -> Iterator[BagFrame]:
-        """The frames inside the window, at most ``--max-frames``; each one packed is
-        checked as pack checks a COLD frame (a complete JPEG, at least the tiny image).
+        """The frames inside the window, at most ``--max-frames``; each one kept is
+        checked as pack checks a COLD frame (a complete JPEG, at least the tiny image)
+        when :attr:`checked`.
         ``counts``: what :func:`.frames.iter_bag_frames` fills in, of every frame read;
         :attr:`kept` gets the share of the frames kept (a frame's share is what ``counts``
         gained while it was read)."""
@@ -347,8 +393,9 @@ class _Window:
             if config.max_frames is not None and kept >= config.max_frames:
                 return
             where = f"{self.name}: {self.topic} frame {frame.index} (at {t:.3f} s)"
-            check_jpeg(frame.jpeg, where)
-            check_frame_size(frame.jpeg, where)
+            if self.checked:
+                check_jpeg(frame.jpeg, where)
+                check_frame_size(frame.jpeg, where)
             kept += 1
             self._count(frame, gained)
             yield frame

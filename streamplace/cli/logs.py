@@ -10,7 +10,7 @@ from typing import Any
 
 import click
 
-from streamplace.cli.options import FilePath
+from streamplace.cli.options import FilePath, recording_options
 from streamplace.console import guarded
 from streamplace.errors import UsageError
 
@@ -91,7 +91,7 @@ def _pack_recording(
     progress: bool | None,
     given: dict[str, Any],
 ) -> int:
-    from streamplace.bags.frames import TOLERANCE_S
+    from streamplace.bags.frames import join_notes
     from streamplace.bags.importer import ImportConfig, import_recording
 
     start, end, max_frames = clip
@@ -105,21 +105,7 @@ def _pack_recording(
         f"packed {report.frames} frames ({report.labelled} labelled; {used}) into "
         f"{report.output} ({report.bytes / 1e6:.1f} MB)"
     )
-    c = report.counts
-    notes = []
-    if c.pose_from_odometry:
-        notes.append(
-            f"note: {c.pose_from_odometry} frames have no map pose: their pose is the odometry's"
-        )
-    if c.no_pose:
-        notes.append(
-            f"warning: {c.no_pose} frames have no pose or odometry within {TOLERANCE_S:g} s: "
-            "their pose is (0, 0, 0)"
-        )
-    for text, n in sorted(c.unknown_labels.items()):
-        notes.append(
-            f"warning: {n} frames labelled {text!r}, not a COLD room label: packed unlabelled"
-        )
+    notes = join_notes(report.counts)
     for line in notes:
         click.echo(f"streamplace: {line}", err=True)
     return 0
@@ -149,21 +135,8 @@ def _pack_recording(
     is_flag=True,
     help="Overwrite an existing output file (never an input, a link or a device).",
 )
-@click.option("--labels", type=FilePath(), help="A recording's ROOMS.csv (start_s,end_s,room).")
 @click.option("--image-topic", help="A recording's camera topic (default: its only image topic).")
-@click.option("--pose-topic", help="A recording's map-pose topic (default: its only one, if any).")
-@click.option("--odom-topic", help="A recording's odometry topic (default: its only one, if any).")
-@click.option("--label-topic", help="A recording's std_msgs/String topic of room labels.")
-@click.option(
-    "--time",
-    type=click.Choice(["log", "header"]),
-    help="A recording's frame time: the log time, or header.stamp  [default: log]",
-)
-@click.option("--lab", help="The lab name of a recording's log  [default: its file name]")
-@click.option(
-    "--sequence",
-    help="The sequence name of a recording's log, seq<N>_<cond><K>  [default: seq1_cloudy1]",
-)
+@recording_options
 def pack_command(
     seq_dirs: tuple[Path, ...],
     output: Path,

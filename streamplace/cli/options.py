@@ -111,3 +111,40 @@ class FilePath(click.Path):
         if isinstance(value, str) and value == "":
             self.fail("an empty path ('') names no file or folder", param, ctx)
         return super().convert(value, param, ctx)
+
+
+#: The options of a robot's own recording (:class:`~streamplace.bags.importer.ImportConfig`)
+#: besides its camera topic, as ``pack``, ``replay`` and ``train`` take them.
+RECORDING_OPTIONS = ("labels", "pose_topic", "odom_topic", "label_topic", "time", "lab", "sequence")
+
+
+def recording_options(command: Callable[..., Any]) -> Callable[..., Any]:
+    """The :data:`RECORDING_OPTIONS` of a command that reads recordings."""
+    options = [
+        click.option(
+            "--labels", type=FilePath(), help="A recording's ROOMS.csv (start_s,end_s,room)."
+        ),
+        click.option(
+            "--pose-topic", help="A recording's map-pose topic (default: its only one, if any)."
+        ),
+        click.option(
+            "--odom-topic", help="A recording's odometry topic (default: its only one, if any)."
+        ),
+        click.option("--label-topic", help="A recording's std_msgs/String topic of room labels."),
+        click.option(
+            "--time",
+            type=click.Choice(["log", "header"]),
+            help="A recording's frame time: the log time, or header.stamp  [default: log]",
+        ),
+        click.option(
+            "--lab", help="The lab name of a recording's frames  [default: its file name]"
+        ),
+        click.option(
+            "--sequence",
+            help="The sequence name of a recording's frames, seq<N>_<cond><K>  "
+            "[default: seq1_cloudy1]",
+        ),
+    ]
+    for option in reversed(options):
+        command = option(command)
+    return command

@@ -12,10 +12,16 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.classifier.scoring import REJECT_THRESHOLD
-from streamplace.cli.options import FieldDefault, output_option
+from streamplace.cli.options import (
+    RECORDING_OPTIONS,
+    FieldDefault,
+    output_option,
+    recording_options,
+)
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
+from streamplace.logs import IMAGE_TOPIC
 
 if TYPE_CHECKING:
     from tqdm import tqdm
@@ -64,24 +70,56 @@ def format_figures(figures: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _rooms_out(path: Path, logs: Sequence[Path], config: Any, force: bool) -> Any:
-    """The ``--rooms-out`` sink, checked before any frame: one log, ``--smooth`` on."""
+def _rooms_out(path: Path, inputs: Sequence[Any], config: Any, force: bool) -> Any:
+    """The ``--rooms-out`` sink, checked before any frame: one input, ``--smooth`` on."""
     from streamplace.atomic import check_output
     from streamplace.bags.importer import IMPORT_METADATA
-    from streamplace.logs import SEQUENCE_METADATA, read_metadata
+    from streamplace.logs import SEQUENCE_METADATA
+    from streamplace.replay import RecordingInput
     from streamplace.replay.roomsout import RoomsOut
 
-    if len(logs) != 1:
-        raise UsageError(f"--rooms-out {path}: takes one log (one drive), not {len(logs)}")
+    if len(inputs) != 1:
+        raise UsageError(f"--rooms-out {path}: takes one log (one drive), not {len(inputs)}")
     if not config.smooth:
         raise UsageError(f"--rooms-out {path}: writes the Viterbi rooms: give --smooth too")
-    check_output(path, force=force, inputs=logs)
-    records = read_metadata(Path(logs[0]))
-    start = dict(records).get(IMPORT_METADATA, {}).get("start_ns", "")
-    parts = {doc.get("part", "") for name, doc in records if name == SEQUENCE_METADATA}
-    part = parts.pop() if len(parts) == 1 else ""
-    first = int(start) if start.isdigit() else None
+    source = inputs[0]
+    check_output(path, force=force, inputs=[source.path])
+    if isinstance(source, RecordingInput):  # ROOMS.csv counts from its first message
+        first: int | None = source.recording.start_ns
+        part = source.recording.part
+    else:
+        records = source.metadata
+        start = dict(records).get(IMPORT_METADATA, {}).get("start_ns", "")
+        parts = {doc.get("part", "") for name, doc in records if name == SEQUENCE_METADATA}
+        part = parts.pop() if len(parts) == 1 else ""
+        first = int(start) if start.isdigit() else None
     return RoomsOut(path, force=force, start_ns=first, part=part)
+
+
+def _open_inputs(logs: Sequence[Path], image_topic: str | None, given: dict[str, Any]) -> list[Any]:
+    """The replay's inputs, opened (:func:`~streamplace.replay.open_input`): each recording
+    read as ``given`` (the recording options given) and ``image_topic`` say. The recording
+    options are refused when no input is a recording, and ``--labels`` (one drive's rooms)
+    with more than one."""
+    from streamplace.bags.importer import ImportConfig
+    from streamplace.bags.source import is_recording
+    from streamplace.replay import check_distinct, open_input
+
+    check_distinct(logs)
+    recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]
+    if given and not recordings:
+        flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
+        raise UsageError(
+            f"{logs[0]}: a streamplace log; {flags} apply to a robot's own recording only "
+            "(a ROS bag, or an MCAP of another tool)"
+        )
+    if "labels" in given and len(recordings) > 1:
+        raise UsageError(
+            f"--labels {given['labels']}: one drive's rooms, but {len(recordings)} recordings "
+            "are given; replay them one at a time, or pack each with its labels"
+        )
+    config = ImportConfig(image_topic=image_topic, **given)
+    return [open_input(Path(p), config) for p in logs]
 
 
 class _BarTotal:
@@ -126,12 +164,15 @@ def run_replay_command(
     spawn: bool = False,
     connect: str | None = None,
     rooms_out: Path | None = None,
+    recording: dict[str, Any] | None = None,
     **settings: Any,
 ) -> int:
     """The ``replay`` command as a function: 0 on success, else the error's exit code.
 
-    ``rrd``, ``spawn`` and ``connect`` send the replay to Rerun (a file, a viewer it opens,
-    a running viewer); each is checked before the first frame."""
+    ``recording``: the recording options given (:data:`~.options.RECORDING_OPTIONS`), for
+    the inputs that are a robot's own recordings. ``rrd``, ``spawn`` and ``connect`` send
+    the replay to Rerun (a file, a viewer it opens, a running viewer); each is checked
+    before the first frame."""
     from contextlib import nullcontext
 
     from tqdm import tqdm
@@ -139,7 +180,11 @@ def run_replay_command(
     from streamplace.replay import Clip, ReplayConfig, Sink, run_replay
 
     def body() -> int:
-        guard_outputs({"-o": out, "--rrd": rrd, "--rooms-out": rooms_out}, [*logs, model])
+        given = {k: v for k, v in (recording or {}).items() if v is not None}
+        labels = [given["labels"]] if "labels" in given else []
+        outputs = {"-o": out, "--rrd": rrd, "--rooms-out": rooms_out}
+        guard_outputs(outputs, [*logs, model, *labels])
+        image_topic = settings.pop("image_topic", None)
         clip = Clip(
             settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
         )
@@ -149,7 +194,8 @@ def run_replay_command(
             settings["observation"] = HMM()
         elif settings.get("observation") in ("model", None):
             settings["observation"] = None
-        config = ReplayConfig(**settings)
+        config = ReplayConfig(**settings, image_topic=image_topic or IMAGE_TOPIC)
+        inputs = _open_inputs(logs, image_topic, given)
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
 
@@ -163,17 +209,17 @@ def run_replay_command(
             from streamplace.viewer import RerunOutputs, RerunSink
 
             where = RerunOutputs(
-                rrd=rrd, spawn=spawn, connect=connect, force=force, inputs=(*logs, model)
+                rrd=rrd, spawn=spawn, connect=connect, force=force, inputs=(*logs, model, *labels)
             )
             viewer = RerunSink(where, on_warning=warn)
             sinks.append(viewer)
         sinks.append(_BarTotal(bar, clip))
         if rooms_out is not None:
-            sinks.append(_rooms_out(rooms_out, logs, config, force))
+            sinks.append(_rooms_out(rooms_out, inputs, config, force))
 
         with viewer, bar:
             _, figures = run_replay(
-                logs,
+                inputs,
                 model,
                 config,
                 clip,
@@ -268,10 +314,10 @@ def run_replay_command(
 @click.option(
     "--image-topic",
     type=str,
-    default=_default("image_topic"),
-    show_default=True,
-    help="Camera topic.",
+    default=None,
+    help=f"Camera topic  [default: {IMAGE_TOPIC} in a log, a recording's only image topic]",
 )
+@recording_options
 @click.option(
     "--batch", type=int, default=_default("batch"), show_default=True, help="Frames per DBN batch."
 )
@@ -313,7 +359,12 @@ def replay_command(
     rooms_out: Path | None,
     **settings: Any,
 ) -> None:
-    """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter."""
+    """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter.
+
+    Each of LOGS is a log that pack wrote or a robot's own recording, read directly: a
+    rosbag2 folder or .mcap/.db3, a ROS 1 .bag, or a Foxglove MCAP (its frames are those
+    pack would write from it, labelled by --labels or --label-topic)."""
+    recording = {k: settings.pop(k) for k in RECORDING_OPTIONS}
     given = click.get_current_context().get_parameter_source("stay")
     if given is click.core.ParameterSource.COMMANDLINE and settings.get("transitions") != "stay":
         click.echo("streamplace: --stay has no effect without --transitions stay", err=True)
@@ -331,6 +382,7 @@ def replay_command(
             spawn=spawn,
             connect=connect,
             rooms_out=rooms_out,
+            recording=recording,
             **settings,
         )
     )

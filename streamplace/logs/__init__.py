@@ -40,6 +40,7 @@ from streamplace.logs.topics import (
     ODOM_TOPIC,
     POSE_TOPIC,
     RESULTS_METADATA,
+    SCHEMAS,
     SEQUENCE_METADATA,
     FrameRecord,
     LogFrame,
@@ -54,7 +55,7 @@ from streamplace.logs.topics import (
     quaternion_to_yaw,
     yaw_to_quaternion,
 )
-from streamplace.logs.writer import LogWriter, SequenceMeta, create_log
+from streamplace.logs.writer import LogWriter, SequenceMeta, create_log, stream_messages
 
 __all__ = [
     "CAMERA_FRAME",
@@ -72,6 +73,7 @@ __all__ = [
     "ODOM_TOPIC",
     "POSE_TOPIC",
     "RESULTS_METADATA",
+    "SCHEMAS",
     "SEQUENCE_METADATA",
     "FrameRecord",
     "LogFrame",
@@ -99,5 +101,6 @@ __all__ = [
     "read_metadata",
     "sequence_spans",
     "spans_of",
+    "stream_messages",
     "yaw_to_quaternion",
 ]

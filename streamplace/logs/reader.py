@@ -34,11 +34,11 @@ from streamplace.logs.scanner import (
 from streamplace.logs.topics import (
     FRAME_TOPICS,
     IMAGE_TOPIC,
-    LABEL_SCHEMA_NAME,
     LABEL_TOPIC,
     LOG_METADATA,
     ODOM_TOPIC,
     POSE_TOPIC,
+    SCHEMAS,
     SEQUENCE_METADATA,
     LogFrame,
     RawMessage,
@@ -90,12 +90,7 @@ def _scanned_messages(path: Path, f: IO[bytes], wanted: list[str] | None) -> Ite
         raise RecordingError(f"{path}: corrupt MCAP log ({scan.damage[0]})")
 
 
-_EXPECTED_SCHEMAS = {
-    IMAGE_TOPIC: "foxglove.CompressedImage",
-    POSE_TOPIC: "foxglove.PoseInFrame",
-    ODOM_TOPIC: "foxglove.PoseInFrame",
-    LABEL_TOPIC: LABEL_SCHEMA_NAME,
-}
+_EXPECTED_SCHEMAS = SCHEMAS
 
 
 def decode_frames(

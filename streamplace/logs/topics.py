@@ -68,6 +68,13 @@ LABEL_SCHEMA = {
     },
     "required": ["label", "room", "category", "part", "sequence", "image"],
 }
+#: Each topic's schema name, as the log's schema records state it.
+SCHEMAS = {
+    IMAGE_TOPIC: "foxglove.CompressedImage",
+    POSE_TOPIC: "foxglove.PoseInFrame",
+    ODOM_TOPIC: "foxglove.PoseInFrame",
+    LABEL_TOPIC: LABEL_SCHEMA_NAME,
+}
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 

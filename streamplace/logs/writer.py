@@ -30,8 +30,10 @@ from streamplace.logs.topics import (
     ODOM_FRAME,
     ODOM_TOPIC,
     POSE_TOPIC,
+    SCHEMAS,
     SEQUENCE_METADATA,
     FrameRecord,
+    RawMessage,
     encode_image,
     encode_label,
     encode_pose,
@@ -79,6 +81,7 @@ class LogWriter:
         self._writer.start(profile="", library=f"streamplace {__version__}")
         self._image = self._protobuf_channel(IMAGE_TOPIC, CompressedImage)
         self._pose = self._protobuf_channel(POSE_TOPIC, PoseInFrame)
+        self._frame_channels = {IMAGE_TOPIC: self._image, POSE_TOPIC: self._pose}
         label_schema = self._writer.register_schema(
             name=LABEL_SCHEMA_NAME, encoding="jsonschema", data=json.dumps(LABEL_SCHEMA).encode()
         )
@@ -142,12 +145,11 @@ class LogWriter:
     ) -> int:
         """Write a sequence whose frames and odometry readings ``(time, pose)`` come as one
         stream in time order (a recording read once); return the frames written. Odometry
-        before the first frame is dropped, as :meth:`add_sequence` drops it."""
+        before the first frame is dropped, as :meth:`add_sequence` drops it; the messages
+        are those of :func:`stream_messages`."""
         first = self._frames
         start_ns = end_ns = -1
-        odom_seq = 0
-        early: list[tuple[int, Pose]] = []  # readings before the first frame arrives
-        for item in items:
+        for item in _stream(items):
             if isinstance(item, FrameRecord):
                 if start_ns < 0:
                     if item.stamp_ns < self._last_ns:
@@ -155,17 +157,10 @@ class LogWriter:
                             f"{meta.source}: sequence {meta.key} starts before the previous ends"
                         )
                     start_ns = item.stamp_ns
-                    for t, pose in early:  # those at the first frame's time are kept
-                        if t >= start_ns:
-                            self._write_odom(t, pose, odom_seq)
-                            odom_seq += 1
                 self._write_frame(item, meta.key)
                 end_ns = item.stamp_ns
-            elif start_ns < 0:
-                early.append(item)
-            elif item[0] >= start_ns:
-                self._write_odom(item[0], item[1], odom_seq)
-                odom_seq += 1
+            else:
+                self._write_odom(*item)
         count = self._frames - first
         if count:
             self._sequences.append((meta, count, start_ns, end_ns))
@@ -179,20 +174,20 @@ class LogWriter:
     def _write_odom(self, stamp_ns: int, pose: Pose, seq: int) -> None:
         if self._odom is None:
             self._odom = self._protobuf_channel(ODOM_TOPIC, PoseInFrame)
-        data = encode_pose(stamp_ns, pose, ODOM_FRAME)
-        self._writer.add_message(self._odom, stamp_ns, data, stamp_ns, seq)
+        self._emit(self._odom, odom_message(stamp_ns, pose, seq))
 
     def _write_frame(self, rec: FrameRecord, sequence: str) -> None:
-        t, i = rec.stamp_ns, self._frames
-        self._writer.add_message(self._image, t, encode_image(t, rec.jpeg), t, i)
-        self._writer.add_message(self._pose, t, encode_pose(t, rec.pose, MAP_FRAME), t, i)
+        for msg in frame_messages(rec, self._frames, sequence):
+            channel = self._label if msg.topic == LABEL_TOPIC else self._frame_channels[msg.topic]
+            self._emit(channel, msg)
         if rec.label is not None:
-            self._writer.add_message(
-                self._label, t, encode_label(rec.label, sequence, rec.image_name), t, i
-            )
             self._labels[rec.label.text] = self._labels.get(rec.label.text, 0) + 1
         self._frames += 1
-        self._last_ns = t
+        self._last_ns = rec.stamp_ns
+
+    def _emit(self, channel: int, msg: RawMessage) -> None:
+        t = msg.log_time_ns
+        self._writer.add_message(channel, t, msg.data, t, msg.sequence)
 
     def add_floorplan(self, sequence: str, outline: str) -> None:
         """Record a sequence's floor-plan outline (JSON text), written with the metadata."""
@@ -232,6 +227,67 @@ class LogWriter:
         for name, doc in self._records:
             self._writer.add_metadata(name, doc)
         self._writer.finish()  # type: ignore[no-untyped-call]
+
+
+def frame_messages(rec: FrameRecord, index: int, sequence: str) -> list[RawMessage]:
+    """The messages a log holds for frame ``index`` of ``sequence`` ("<lab>/<sequence>"):
+    its image, its pose and, when it has one, its label, all at its time."""
+    t = rec.stamp_ns
+    out = [
+        RawMessage(IMAGE_TOPIC, SCHEMAS[IMAGE_TOPIC], t, index, encode_image(t, rec.jpeg)),
+        RawMessage(POSE_TOPIC, SCHEMAS[POSE_TOPIC], t, index, encode_pose(t, rec.pose, MAP_FRAME)),
+    ]
+    if rec.label is not None:
+        data = encode_label(rec.label, sequence, rec.image_name)
+        out.append(RawMessage(LABEL_TOPIC, SCHEMAS[LABEL_TOPIC], t, index, data))
+    return out
+
+
+def odom_message(stamp_ns: int, pose: Pose, seq: int) -> RawMessage:
+    """The message a log holds for odometry reading ``seq`` of a sequence."""
+    data = encode_pose(stamp_ns, pose, ODOM_FRAME)
+    return RawMessage(ODOM_TOPIC, SCHEMAS[ODOM_TOPIC], stamp_ns, seq, data)
+
+
+def stream_messages(
+    meta: SequenceMeta, items: Iterable[FrameRecord | tuple[int, Pose]]
+) -> Iterator[RawMessage]:
+    """The messages :meth:`LogWriter.add_stream` writes for ``meta``'s sequence, in the
+    order it writes them (which is the order :func:`~streamplace.logs.iter_raw` reads them
+    back: log time, ties in file order), without writing them: a log in memory, for
+    :func:`~streamplace.logs.decode_frames` to read."""
+    frames = 0
+    for item in _stream(items):
+        if isinstance(item, FrameRecord):
+            yield from frame_messages(item, frames, meta.key)
+            frames += 1
+        else:
+            yield odom_message(*item)
+
+
+def _stream(
+    items: Iterable[FrameRecord | tuple[int, Pose]],
+) -> Iterator[FrameRecord | tuple[int, Pose, int]]:
+    """The frames and odometry readings of one sequence as a log holds them: odometry
+    before the first frame dropped (those at its time kept), each reading numbered."""
+    started = False
+    start_ns = odom_seq = 0
+    early: list[tuple[int, Pose]] = []  # readings before the first frame arrives
+    for item in items:
+        if isinstance(item, FrameRecord):
+            if not started:
+                started = True
+                for t, pose in early:
+                    if t >= item.stamp_ns:
+                        yield t, pose, odom_seq
+                        odom_seq += 1
+                start_ns = item.stamp_ns
+            yield item
+        elif not started:
+            early.append(item)
+        elif item[0] >= start_ns:
+            yield item[0], item[1], odom_seq
+            odom_seq += 1
 
 
 @contextmanager

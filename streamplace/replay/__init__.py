@@ -1,7 +1,8 @@
 """The streaming replay: logs through the classifier, the rejection and the Bayes filter,
 into sinks (:mod:`.frames` holds the contract between them).
 
-- :mod:`.source`: the frames of logs, lazily, clipped, truncated files included;
+- :mod:`.source`: the inputs (streamplace logs, and recordings read directly) and their
+  frames, lazily, clipped, truncated files included;
 - :mod:`.pipeline`: :func:`replay` and its :class:`ReplayConfig`;
 - :mod:`.summary`: the figures (accuracy per stream, acceptance, recall, confusion, changes,
   the delay at true room changes);
@@ -15,29 +16,35 @@ from contextlib import nullcontext
 from pathlib import Path
 
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
+from streamplace.replay.inputs import check_distinct
 from streamplace.replay.pipeline import ReplayConfig, ReplayReport, replay
 from streamplace.replay.results import ResultsWriter
-from streamplace.replay.source import Clip
+from streamplace.replay.source import Clip, LogInput, RecordingInput, ReplayInput, open_input
 from streamplace.replay.summary import Summary
 
 __all__ = [
     "Clip",
     "FrameResult",
     "LaggedResult",
+    "LogInput",
+    "RecordingInput",
     "ReplayConfig",
     "ReplayInfo",
+    "ReplayInput",
     "ReplayReport",
     "ResultsWriter",
     "Sink",
     "SmoothedResult",
     "Summary",
+    "check_distinct",
+    "open_input",
     "replay",
     "run_replay",
 ]
 
 
 def run_replay(
-    logs: Sequence[Path],
+    logs: Sequence[Path | ReplayInput],
     model: Path,
     config: ReplayConfig | None = None,
     clip: Clip | None = None,
@@ -53,7 +60,8 @@ def run_replay(
     checked before the first frame is read; ``out`` is never one of the logs or the model."""
     config = config or ReplayConfig()
     summary = Summary()
-    writer = ResultsWriter(out, force=force, inputs=[*logs, model]) if out is not None else None
+    paths = [x.path if isinstance(x, (LogInput, RecordingInput)) else Path(x) for x in logs]
+    writer = ResultsWriter(out, force=force, inputs=[*paths, model]) if out is not None else None
     finishing: list[Sink] = [*sinks, *([writer] if writer is not None else [])]
     with writer if writer is not None else nullcontext():
         report = replay(

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import Protocol
 
 from streamplace.atomic import same_file
 from streamplace.cold import PlaceLabel
@@ -137,19 +138,31 @@ def label_rooms(path: Path, metadata: Metadata) -> set[str] | None:
         return None
 
 
+class _Labelled(Protocol):
+    """An input as :func:`check_rooms` sees it (:class:`~.source.LogInput`,
+    :class:`~.source.RecordingInput`)."""
+
+    name: str
+    metadata: Metadata  #: a log's records; none for a recording
+
+    def label_rooms(self) -> set[str] | None: ...
+
+
 def check_rooms(
-    logs: Sequence[Path],
-    metadata: Sequence[Metadata],
+    inputs: Sequence[_Labelled],
     rooms: tuple[str, ...],
     warn: Callable[[str], None],
 ) -> list[set[str]]:
-    """Refuse, before any frame, a log whose label set shares no room with the model; say
-    which of its rooms the model does not know. Returns, per log, the unknown rooms said."""
+    """Refuse, before any frame, an input whose label set shares no room with the model;
+    say which of its rooms the model does not know. Returns, per input, the unknown rooms
+    said."""
     said: list[set[str]] = []
-    for path, records in zip(logs, metadata, strict=True):
-        log_rooms = label_rooms(path, records) or set()
+    for source in inputs:
+        path = Path(source.name)
+        log_rooms = source.label_rooms() or set()
         if log_rooms and not log_rooms & set(rooms):
-            _check_first_label(path, records)  # the label set may be what is wrong
+            if source.metadata:
+                _check_first_label(path, source.metadata)  # the label set may be what is wrong
             raise UsageError(
                 f"{path}: the log's rooms {sorted(log_rooms)} are none of the model's rooms "
                 f"{list(rooms)}; was the model trained on another lab?"

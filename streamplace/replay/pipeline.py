@@ -43,17 +43,20 @@ from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
 from streamplace.errors import RecordingError, UsageError
-from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC, frames_stated
+from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC
 from streamplace.replay.classify import Likelihood, batches, classify, likelihoods, spread
 from streamplace.replay.drive import Drive, Pacer
 from streamplace.replay.frames import FrameResult, ReplayInfo, Sink
-from streamplace.replay.inputs import (
-    check_decoded,
-    check_distinct,
-    check_format,
-    check_rooms,
+from streamplace.replay.inputs import check_decoded, check_distinct, check_rooms
+from streamplace.replay.source import (
+    Clip,
+    LogInput,
+    LogStatus,
+    RecordingInput,
+    ReplayInput,
+    clipped,
+    open_input,
 )
-from streamplace.replay.source import Clip, LogStatus, clipped, log_metadata, open_frames
 from streamplace.temporal import COLD_STEP_SECONDS, Transitions, uniform_stay
 from streamplace.temporal.observation import HMM, ObservationModel
 
@@ -179,7 +182,7 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
 
 
 def replay(
-    logs: Sequence[Path],
+    logs: Sequence[Path | ReplayInput],
     model_path: Path,
     sinks: Sequence[Sink],
     config: ReplayConfig = ReplayConfig(),  # frozen, so one shared default is safe
@@ -192,27 +195,28 @@ def replay(
 ) -> ReplayReport:
     """Replay ``logs`` (in order) through the model at ``model_path`` into ``sinks``.
 
-    Raises a :class:`~streamplace.errors.StreamplaceError` for a missing or unreadable log
-    or model, a model whose rooms the log does not share, a log with no frames, and every
-    input :mod:`.inputs` refuses. ``on_frame`` sees every result (a progress bar);
+    Each of ``logs`` is a streamplace log, a recording (read with its only image topic and
+    no labels) or an input :func:`~.source.open_input` opened (a recording read as its
+    :class:`~streamplace.bags.importer.ImportConfig` says). Raises a
+    :class:`~streamplace.errors.StreamplaceError` for a missing or unreadable log or model,
+    a model whose rooms the log does not share, a log with no frames, and every input
+    :mod:`.inputs` refuses. ``on_frame`` sees every result (a progress bar);
     ``on_warning`` every warning line.
     """
     if not logs:
         raise UsageError("give at least one log to replay")
-    check_distinct(logs)
+    check_distinct([Path(x.path) if isinstance(x, (LogInput, RecordingInput)) else x for x in logs])
     clip = clip or Clip()
-    metadata = [log_metadata(Path(p)) for p in logs]
-    for path, records in zip(logs, metadata, strict=True):
-        check_format(Path(path), records)
+    inputs = [open_input(x) for x in logs]
     model = load_model(model_path)
     trans, lik_settings = transitions_for(model, config)
     obs = lik_settings.observation
     expanded = None if isinstance(obs, HMM) else obs.expand(trans)
     rooms = model.labels
     index_of = {room: i for i, room in enumerate(rooms)}
-    counts = [frames_stated(m) for m in metadata]
+    counts = [source.frames_stated for source in inputs]
     info = ReplayInfo(
-        logs=tuple(str(p) for p in logs),
+        logs=tuple(source.name for source in inputs),
         rooms=rooms,
         model_sha256=file_sha256(model_path),
         settings={
@@ -221,6 +225,7 @@ def replay(
             "prior_exponent_used": lik_settings.prior_exponent,
             "observation_model_used": obs.name,
             "observation_parameters_used": obs.parameters(),
+            **_recording_settings(inputs),
         },
         frames=sum(c for c in counts if c is not None) if None not in counts else None,
     )
@@ -231,7 +236,7 @@ def replay(
         if on_warning is not None:
             on_warning(text)
 
-    unknown_said = check_rooms(logs, metadata, rooms, warn)
+    unknown_said = check_rooms(inputs, rooms, warn)
     for sink in sinks:
         sink.start(info)
 
@@ -251,15 +256,14 @@ def replay(
             if smoothed is not None:
                 sink.smoothed(smoothed)
 
-    for log_number, path in enumerate(logs):
-        path = Path(path)
+    for log_number, source in enumerate(inputs):
+        path = Path(source.name)
         status = LogStatus(path)
         statuses.append(status)
         budget = None if clip.max_frames is None else clip.max_frames - total
         if budget is not None and budget <= 0:
             break
-        source = open_frames(path, config.image_topic, status, metadata[log_number])
-        frames = clipped(source, clip, budget)
+        frames = clipped(source.frames(config.image_topic, status), clip, budget)
         for batch in batches(frames, config.batch):
             post, good, tinies, problems = classify(model, path, batch)
             liks = likelihoods(post, trans.prior, lik_settings, config.threshold)
@@ -329,7 +333,12 @@ def replay(
                     on_frame(result)
                 total += 1
                 status.frames += 1
-        _check_log_read(status, config.image_topic)
+        for note in source.notes():
+            warn(note)
+        if isinstance(source, LogInput):
+            _check_log_read(status, config.image_topic)
+        else:  # a recording's topics were checked as it was opened
+            check_decoded(status.path, status.frames, status.skipped, status.first_skipped)
         if status.truncated is not None:
             warn(
                 f"{path}: truncated log ({status.truncated}); "
@@ -338,16 +347,29 @@ def replay(
     end_drive()
     if total == 0:
         raise RecordingError(
-            f"{logs[0]}: no frames to replay"
+            f"{inputs[0].name}: no frames to replay"
             + (" in the --start/--end window" if clip.start or clip.end else "")
         )
     if seen_labels and not seen_labels & set(rooms):
         raise UsageError(
-            f"{logs[0]}: the log's rooms {sorted(seen_labels)} are none of the model's "
+            f"{inputs[0].name}: the log's rooms {sorted(seen_labels)} are none of the model's "
             f"rooms {list(rooms)}; was the model trained on another lab?"
         )
     skipped = sum(s.skipped for s in statuses)
     return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
+
+
+def _recording_settings(inputs: Sequence[ReplayInput]) -> dict[str, object]:
+    """How each recording among ``inputs`` was read (its :class:`ImportConfig`, JSON
+    values; None for a log), so that ``view`` reads its frames again as the replay did;
+    nothing when every input is a log (results of logs are as they were)."""
+    if not any(isinstance(x, RecordingInput) for x in inputs):
+        return {}
+    return {
+        "recordings": [
+            x.recording.config.settings() if isinstance(x, RecordingInput) else None for x in inputs
+        ]
+    }
 
 
 def _check_log_read(status: LogStatus, image_topic: str) -> None:

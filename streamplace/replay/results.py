@@ -34,7 +34,7 @@ from mcap.writer import CompressionType, Writer
 from numpy.typing import NDArray
 
 from streamplace import __version__
-from streamplace.atomic import atomic_file, check_output, file_sha256
+from streamplace.atomic import atomic_file, check_output, input_sha256
 from streamplace.logs import RESULTS_METADATA as RESULTS_METADATA
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
@@ -174,11 +174,11 @@ def _shown(value: object) -> str:
 
 
 def _log_sha256(path: Path) -> str:
-    """A log's digest, for view to know it again; "" when it cannot be read (reading its
-    frames says why). Computed only here: a replay without a results log reads each log
-    once."""
+    """A log's (or a recording's) digest, for view to know it again; "" when it cannot be
+    read (reading its frames says why). Computed only here: a replay without a results log
+    reads each log once."""
     try:
-        return file_sha256(path)
+        return input_sha256(path)
     except OSError:
         return ""
 

@@ -1,7 +1,13 @@
-"""Reading the frames of logs for a replay: lazily, in log order, clipped, and tolerant of a
-truncated file (every complete frame is replayed, then the truncation is reported).
+"""Reading the frames of a replay's inputs: lazily, in log order, clipped, and tolerant of a
+truncated log (every complete frame is replayed, then the truncation is reported).
 
-Times are message times. ``start``/``end`` are seconds from the first frame of each log,
+An input is a streamplace log (:class:`LogInput`) or a robot's own recording read directly
+(:class:`RecordingInput`: a ROS 1 ``.bag``, a rosbag2 folder or file, a Foxglove MCAP of
+another tool), whose frames are those of the log ``pack`` would write from it
+(:mod:`streamplace.bags.direct`). :func:`open_input` tells them apart. Both give
+:class:`~streamplace.logs.LogFrame` s; the replay does not know which it reads.
+
+Times are message times. ``start``/``end`` are seconds from the first frame of each input,
 as ``pack --start/--end`` are seconds from the first frame of each sequence.
 """
 
@@ -10,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from streamplace.errors import ForeignLogError, RecordingError, TruncatedLogError, UsageError
 from streamplace.logs import (
@@ -25,7 +32,12 @@ from streamplace.logs import (
     iter_raw,
     read_metadata,
 )
-from streamplace.replay.inputs import in_order
+from streamplace.logs import frames_stated as stated_frames
+from streamplace.replay.inputs import Metadata, check_format, in_order, label_rooms
+
+if TYPE_CHECKING:
+    from streamplace.bags.direct import RecordingLog
+    from streamplace.bags.importer import ImportConfig
 
 
 @dataclass(frozen=True)
@@ -133,3 +145,74 @@ def clipped(frames: Iterator[LogFrame], clip: Clip, budget: int | None) -> Itera
             return
         taken += 1
         yield frame
+
+
+class LogInput:
+    """A streamplace log to replay; its metadata is read once, here, and a results log or a
+    newer format is refused (:func:`~streamplace.replay.inputs.check_format`)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.name = str(path)  #: how the replay names it (its results log too)
+        self.metadata: Metadata = log_metadata(self.path)
+        check_format(self.path, self.metadata)
+
+    @property
+    def frames_stated(self) -> int | None:
+        return stated_frames(self.metadata)
+
+    def label_rooms(self) -> set[str] | None:
+        return label_rooms(self.path, self.metadata)
+
+    def frames(self, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
+        return open_frames(self.path, image_topic, status, self.metadata)
+
+    def notes(self) -> list[str]:
+        return []
+
+
+class RecordingInput:
+    """A robot's own recording to replay, read directly (:mod:`streamplace.bags.direct`);
+    its topics and labels are chosen as ``config`` says (``config.image_topic`` for its
+    camera, never the replay's ``image_topic``, which names a log's)."""
+
+    def __init__(self, path: Path, config: ImportConfig | None = None) -> None:
+        from streamplace.bags.direct import RecordingLog
+
+        self.path = Path(path)
+        self.recording: RecordingLog = RecordingLog([self.path], config)
+        self.name = self.recording.name
+        self.metadata: Metadata = []
+
+    @property
+    def frames_stated(self) -> int | None:
+        return self.recording.frames_stated
+
+    def label_rooms(self) -> set[str] | None:
+        return self.recording.label_rooms()
+
+    def frames(self, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
+        for frame in self.recording.frames():
+            status.messages += 1
+            status.images += 1
+            status.poses += 1
+            yield frame
+
+    def notes(self) -> list[str]:
+        """What reading its frames met that a user is told (once they are read)."""
+        return [f"{self.name}: {line}" for line in self.recording.notes]
+
+
+ReplayInput = LogInput | RecordingInput
+
+
+def open_input(path: Path | ReplayInput, recording: ImportConfig | None = None) -> ReplayInput:
+    """``path`` as an input: a recording (``recording``: how to read it; None: its only
+    image topic, no labels) or else a streamplace log. An input already open is itself."""
+    if isinstance(path, (LogInput, RecordingInput)):
+        return path
+    from streamplace.bags.source import is_recording
+
+    if Path(path).exists() and is_recording(Path(path)):
+        return RecordingInput(Path(path), recording)
+    return LogInput(Path(path))

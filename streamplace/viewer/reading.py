@@ -34,7 +34,7 @@ from typing import Any
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
-from streamplace.atomic import file_sha256
+from streamplace.atomic import input_sha256
 from streamplace.errors import RecordingError
 from streamplace.logs import read_metadata
 from streamplace.replay.frames import UNKNOWN, ReplayInfo
@@ -173,7 +173,7 @@ def check_logs_match(results: ResultsLog, logs: Sequence[Path]) -> None:
         if not expected:
             continue
         try:
-            actual = file_sha256(log)
+            actual = input_sha256(log)
         except OSError as exc:
             raise RecordingError(f"{log}: cannot read it ({exc.strerror or exc})") from None
         if actual != expected:

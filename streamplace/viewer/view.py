@@ -22,16 +22,21 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from streamplace.classifier.features import tiny_image
-from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning, UsageError
+from streamplace.errors import (
+    DatasetError,
+    RecordingError,
+    StreamplaceError,
+    StreamplaceWarning,
+    UsageError,
+)
 from streamplace.logs import IMAGE_TOPIC, LogFrame
 from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
-from streamplace.replay.inputs import check_format
-from streamplace.replay.source import LogStatus, log_metadata, open_frames
+from streamplace.replay.source import LogStatus, RecordingInput, open_input
 from streamplace.viewer.outputs import RerunOutputs
 from streamplace.viewer.reading import (
     check_answers,
@@ -42,6 +47,9 @@ from streamplace.viewer.reading import (
     truth_problem,
 )
 from streamplace.viewer.recording import RerunSink
+
+if TYPE_CHECKING:
+    from streamplace.bags.importer import ImportConfig
 
 
 @dataclass(frozen=True)
@@ -54,7 +62,7 @@ def _find_log(results: Path, named: str) -> Path:
     """An input log named by the results: as written, else beside the results log."""
     candidates = [Path(named), results.parent / named, results.parent / Path(named).name]
     for candidate in candidates:
-        if candidate.is_file():
+        if candidate.is_file() or candidate.is_dir():  # a log, or a recording
             return candidate
     raise UsageError(
         f"{results}: its input log {named} is not found (also not beside it); "
@@ -114,9 +122,13 @@ def view(
         logs=[Path(log) for log in logs],  # the floor plans of the logs drawn over
         on_warning=warn,
     )
-    metadata = [log_metadata(Path(log)) for log in logs]
-    for log, records in zip(logs, metadata, strict=True):
-        check_format(Path(log), records)  # a results log, or a newer log format
+    recorded = _recordings(results_path, results.info.settings, len(logs))
+    # a results log, or a newer log format, is refused as it is opened
+    sources = [open_input(Path(log), config) for log, config in zip(logs, recorded, strict=True)]
+    for log, source, config in zip(logs, sources, recorded, strict=True):
+        if isinstance(source, RecordingInput) != (config is not None):
+            what = "a recording" if config is not None else "a streamplace log"
+            raise RecordingError(f"{results_path}: {log} is not what was replayed ({what})")
     check_logs_match(results, logs)
     messages = collect(results)
     check_answers(results, messages, warn)
@@ -131,8 +143,8 @@ def view(
         last: dict[tuple[int, str], int] = {}
         key: tuple[int, str] | None = None
         for log_number, log in enumerate(logs):
-            records = metadata[log_number]
-            for frame in open_frames(Path(log), image_topic, LogStatus(Path(log)), records):
+            status = LogStatus(Path(log))
+            for frame in sources[log_number].frames(image_topic, status):
                 index = wanted.get((log_number, frame.index))
                 if index is None:
                     continue
@@ -166,6 +178,33 @@ def view(
             sink.smoothed(drive)
         sink.finish(results.summary)
     return ViewReport(count, tuple(Path(p) for p in logs))
+
+
+def _recordings(results: Path, settings: dict[str, object], logs: int) -> list[ImportConfig | None]:
+    """How the replay read each of its ``logs`` inputs that was a recording (None: a
+    log), as its results' settings state it (:class:`ImportConfig`'s fields)."""
+    from streamplace.bags.importer import ImportConfig
+
+    stated = settings.get("recordings")
+    if stated is None:
+        return [None] * logs
+    if not isinstance(stated, list) or len(stated) != logs:
+        raise RecordingError(f"{results}: its settings' recordings are not one per input")
+    out: list[ImportConfig | None] = []
+    for doc in stated:
+        if doc is None:
+            out.append(None)
+            continue
+        try:
+            assert isinstance(doc, dict)
+            labels = doc.get("labels")
+            out.append(ImportConfig(**{**doc, "labels": None if labels is None else Path(labels)}))
+        except (AssertionError, TypeError, StreamplaceError) as exc:
+            raise RecordingError(
+                f"{results}: its settings' recordings hold {doc!r}, not how a recording was "
+                f"read ({exc})"
+            ) from None
+    return out
 
 
 def _frame_result(

@@ -1,0 +1,92 @@
+"""A recording read directly, as the log ``pack`` would write from it, without writing it.
+
+``replay`` and ``train`` read a robot's own recording through :class:`RecordingLog`. Its
+frames are, by construction, those that reading back the log ``pack`` writes gives: the
+same join (:mod:`.frames`), the same records (:func:`.importer.read_recording`), encoded as
+the log's messages (:func:`streamplace.logs.stream_messages`, what the log writer writes)
+and read back by the log's own reader (:func:`streamplace.logs.decode_frames`), in memory.
+So a model trained on a recording is the one trained on its packed log, byte for byte, and
+a replay of it gives its packed log's figures.
+
+One difference: ``pack`` decodes each frame's JPEG to refuse a damaged one before it
+writes it; read directly, a frame is left to its reader, as a frame of a log is (a replay
+skips a damaged frame with a warning and refuses one under 32x24, ``train`` refuses
+either, naming it).
+
+A recording is opened twice: once when a :class:`RecordingLog` is made (its topics and
+span, the topics chosen and the labels checked against them, so that a bad ``--image-topic``
+or ``ROOMS.csv`` is refused before any frame of any input is read), and once to read its
+frames.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+from streamplace.bags.frames import Topics, choose_topics, join_notes
+from streamplace.bags.importer import ImportConfig, drive_part, read_recording
+from streamplace.bags.rooms import RoomInterval, read_rooms
+from streamplace.bags.source import open_source
+from streamplace.cold import PlaceLabel
+from streamplace.logs import LogFrame, decode_frames, stream_messages
+
+
+class RecordingLog:
+    """A robot's own recording (``paths``: one recording) read as a streamplace log."""
+
+    def __init__(self, paths: Sequence[Path], config: ImportConfig | None = None) -> None:
+        self.paths = tuple(Path(p) for p in paths)
+        self.config = config = config or ImportConfig()
+        self._rooms: tuple[RoomInterval, ...] | None = (
+            read_rooms(config.labels) if config.labels is not None else None
+        )
+        with open_source(self.paths) as source:
+            self.name = source.name  #: how messages name it
+            self.kind = source.kind  #: "ros" or "foxglove"
+            self.start_ns = source.start_ns  #: its first message's log time
+            self.topics: Topics = choose_topics(
+                source.name,
+                source.topics,
+                image=config.image_topic,
+                pose=config.pose_topic,
+                odom=config.odom_topic,
+                label=config.label_topic,
+            )
+            self.part = drive_part(source, self.topics, self._rooms)  #: its labels' COLD part
+            self._images = next(
+                (t.messages for t in source.topics if t.name == self.topics.image), None
+            )
+        #: What reading its frames met that a user is told (:func:`.frames.join_notes`),
+        #: filled in once they are read.
+        self.notes: list[str] = []
+
+    @property
+    def frames_stated(self) -> int | None:
+        """How many frames it holds: its image topic's messages (None when a window or a
+        frame limit is given, or the recording does not say)."""
+        c = self.config
+        if c.start is not None or c.end is not None or c.max_frames is not None:
+            return None
+        return self._images
+
+    def label_rooms(self) -> set[str] | None:
+        """The rooms its ``ROOMS.csv`` names (None: labels from a topic, or none)."""
+        if self._rooms is None:
+            return None
+        rooms = set()
+        for interval in self._rooms:
+            try:
+                rooms.add(PlaceLabel.parse(interval.room).room)
+            except ValueError:
+                continue  # read unlabelled, and said
+        return rooms
+
+    def frames(self) -> Iterator[LogFrame]:
+        """Its frames, lazily, in time order: those of its packed log (module docstring)."""
+        with open_source(self.paths) as source:
+            read = read_recording(
+                source, self.paths, self.config, self._rooms, checked=False, part=self.part
+            )
+            yield from decode_frames(Path(self.name), stream_messages(read.meta, read.records))
+            self.notes = join_notes(read.window.kept)
