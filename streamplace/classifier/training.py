@@ -21,6 +21,7 @@ from pathlib import Path
 import torch
 
 from streamplace.atomic import check_output
+from streamplace.bags.importer import ImportConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 from streamplace.classifier.filtergrid import draw_filter_grid
 from streamplace.classifier.finetune import FineTuneRun
@@ -30,6 +31,7 @@ from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.trainingset import (
     TrainingSet,
     expand_logs,
+    open_inputs,
     rare_rooms,
     read_training_set,
 )
@@ -73,13 +75,16 @@ def train_model(
     on_read: Callable[[TrainingSet, Sequence[Path]], None] | None = None,
     merge_labs: bool = False,
     frozen_output: Path | None = None,
+    recording: ImportConfig | None = None,
 ) -> TrainReport:
     """Train a place model on the labelled frames of ``logs`` (files or folders of them) and
     write it to ``output``. The output is checked before any frame is read; ``on_read`` is
     told what was read before training starts. The protocol (held-out frames, selection,
     calibration, refit) is :func:`~streamplace.classifier.fitting.fit_calibrated`. With
     ``frozen_output``, the thesis's frozen-code model of the same pretraining is written
-    there too (for ``evaluate``'s thesis row)."""
+    there too (for ``evaluate``'s thesis row). A robot's own recording among ``logs`` is read
+    directly, as ``recording`` says (:func:`~.trainingset.open_inputs`): the model is the one
+    its packed log trains."""
     config = config or TrainConfig()
     out = Path(output)
     paths = expand_logs([Path(p) for p in logs])
@@ -88,7 +93,8 @@ def train_model(
     check_output(out, force=force, inputs=paths)
     if frozen_output is not None:
         check_output(Path(frozen_output), force=force, inputs=[*paths, out])
-    data = read_training_set(paths, progress=progress, merge_labs=merge_labs)
+    inputs = open_inputs(paths, recording)
+    data = read_training_set(inputs, progress=progress, merge_labs=merge_labs)
     where = paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
     if not data.rooms:
         raise RecordingError(f"{where}: no labelled frames to train on")

@@ -29,23 +29,30 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from tqdm import tqdm
 
 from streamplace.atomic import same_file
+from streamplace.bags.direct import RecordingLog
 from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
 from streamplace.jpeg import check_frame_size
 from streamplace.logs import (
-    check_log,
     frames_stated,
     is_results_log,
     iter_frames,
     label_set_stated,
     read_metadata,
 )
+
+if TYPE_CHECKING:
+    from streamplace.bags.importer import ImportConfig
+
+#: What training reads: a streamplace log, or a recording read directly.
+Input = Path | RecordingLog
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,13 +72,13 @@ class TrainingSet:
 
 
 def expand_logs(paths: Sequence[Path]) -> list[Path]:
-    """Log files, with each folder replaced by its ``*.mcap`` files in name order (a rosbag2
-    folder is refused as such, :class:`~streamplace.errors.ForeignLogError`)."""
+    """Log files, with each folder replaced by its ``*.mcap`` files in name order; a
+    rosbag2 recording folder (``metadata.yaml``) is one input, as it is."""
     out: list[Path] = []
     for path in paths:
         if path.is_dir() and (path / "metadata.yaml").is_file():
-            check_log(path)  # says what it is, and how to pack it
-        if path.is_dir():
+            out.append(path)
+        elif path.is_dir():
             found = sorted(path.glob("*.mcap"))
             if not found:
                 raise RecordingError(f"{path}: folder holds no .mcap logs")
@@ -79,6 +86,15 @@ def expand_logs(paths: Sequence[Path]) -> list[Path]:
         else:
             out.append(path)
     return out
+
+
+def open_inputs(paths: Sequence[Path], recording: ImportConfig | None = None) -> list[Input]:
+    """``paths`` as training inputs: each robot's own recording read directly, as
+    ``recording`` says (:class:`~streamplace.bags.direct.RecordingLog`: the frames of the
+    log ``pack`` would write from it), each streamplace log as it is."""
+    from streamplace.bags.source import is_recording
+
+    return [RecordingLog([p], recording) if p.exists() and is_recording(p) else p for p in paths]
 
 
 class _Rows:
@@ -100,28 +116,34 @@ class _Rows:
         return np.ascontiguousarray(self._data[: self._n])
 
 
-def unique_logs(logs: Sequence[Path]) -> list[Path]:
+def unique_logs(logs: Sequence[Input]) -> list[Input]:
     """``logs`` without repeats (the same file given twice, by any path), first one kept;
     a repeat is said with a :class:`~streamplace.errors.StreamplaceWarning`."""
-    out: list[Path] = []
-    for path in logs:
-        first = next((p for p in out if same_file(p, path)), None)
+    out: list[Input] = []
+    for given in logs:
+        path = _path(given)
+        first = next((p for p in out if same_file(_path(p), path)), None)
         if first is not None:
             warnings.warn(
                 StreamplaceWarning(
-                    f"{path}: the same log as {first}, given twice; reading it once"
+                    f"{path}: the same log as {_path(first)}, given twice; reading it once"
                 ),
                 stacklevel=2,
             )
             continue
-        out.append(path)
+        out.append(given)
     return out
 
 
+def _path(given: Input) -> Path:
+    return given.paths[0] if isinstance(given, RecordingLog) else Path(given)
+
+
 def read_training_set(
-    logs: Sequence[Path], *, progress: bool = False, merge_labs: bool = False
+    logs: Sequence[Input], *, progress: bool = False, merge_labs: bool = False
 ) -> TrainingSet:
-    """Stream the frames of ``logs`` into tiny images; frames without a label are skipped.
+    """Stream the frames of ``logs`` (logs, and recordings :func:`open_inputs` opened) into
+    tiny images; frames without a label are skipped.
 
     A room is known by its lab and its name: frames of more than one lab are refused (the
     CR of one lab is not the CR of another) unless ``merge_labs``, which merges rooms of
@@ -135,18 +157,24 @@ def read_training_set(
     skipped = 0
     labs: dict[str, Path] = {}  # lab -> the first log holding it
     read: dict[tuple[str, int], tuple[Path, int]] = {}  # (sequence, time) -> (log, frame)
-    for path in unique_logs(logs):
-        metadata = read_metadata(path)  # one scan of the file, for the frames and the count
-        if is_results_log(metadata):
-            raise RecordingError(
-                f"{path}: a results log (replay -o), not a recording; train reads the logs "
-                "that pack writes"
-            )
-        stated = label_set_stated(path, metadata)
+    for given in unique_logs(logs):
+        if isinstance(given, RecordingLog):
+            path, stated = Path(given.name), None
+            frames, total = given.frames(), given.frames_stated
+        else:
+            path = given
+            metadata = read_metadata(path)  # one scan of the file, for frames and count
+            if is_results_log(metadata):
+                raise RecordingError(
+                    f"{path}: a results log (replay -o), not a recording; train reads the "
+                    "logs that pack writes"
+                )
+            stated = label_set_stated(path, metadata)
+            frames, total = iter_frames(path, metadata), frames_stated(metadata)
         seen: set[str] = set()
         bar = tqdm(
-            iter_frames(path, metadata),
-            total=frames_stated(metadata),
+            frames,
+            total=total,
             desc=f"reading {path.name}",
             unit="frame",
             disable=not progress,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -13,7 +13,7 @@ from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.configs import PARTS, AugmentConfig, FineTuneConfig
 from streamplace.classifier.features import NORMALIZATIONS
-from streamplace.cli.options import FilePath
+from streamplace.cli.options import FilePath, recording_options
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -86,8 +86,11 @@ def run_train(
     fine_tune_epochs: int | None = None,
     refit: bool = True,
     observation: str = DEFAULT_OBSERVATION,
+    recording: dict[str, Any] | None = None,
 ) -> int:
     """Train a place model on the labelled frames of ``logs`` and write it to ``output``.
+    ``recording``: the recording options given (:data:`~.options.RECORDING_OPTIONS` and
+    ``image_topic``), for the inputs that are a robot's own recordings.
 
     Returns the exit code: 0, or the code of the :class:`StreamplaceError` it reports.
     """
@@ -98,7 +101,9 @@ def run_train(
     from streamplace.classifier.training import train_model
 
     def body() -> int:
-        guard_outputs({"-o": output}, logs)
+        given = {k: v for k, v in (recording or {}).items() if v is not None}
+        guard_outputs({"-o": output}, [*logs, *([given["labels"]] if "labels" in given else [])])
+        read_as = _recording_config(logs, given)
         if normalization not in NORMALIZATIONS:
             raise UsageError(f"--normalization must be one of {', '.join(NORMALIZATIONS)}")
         sizes = _sizes(layers, "layers")
@@ -148,6 +153,7 @@ def run_train(
             progress=progress,
             on_read=said,
             merge_labs=merge_labs,
+            recording=read_as,
         )
         final = ", ".join(f"layer {i + 1}: {e:.4g}" for i, e in enumerate(report.final_errors))
         click.echo(f"wrote {report.output} (final reconstruction error {final})")
@@ -179,6 +185,28 @@ def run_train(
         return 0
 
     return guarded(body)
+
+
+def _recording_config(logs: Sequence[Path], given: dict[str, Any]) -> Any:
+    """How the recordings among ``logs`` are read (an ImportConfig of the options
+    ``given``); the options are refused when no input is a recording, and ``--labels`` (one
+    drive's rooms) with more than one."""
+    from streamplace.bags.importer import ImportConfig
+    from streamplace.bags.source import is_recording
+
+    recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]
+    if given and not recordings:
+        flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
+        raise UsageError(
+            f"{logs[0]}: a streamplace log; {flags} apply to a robot's own recording only "
+            "(a ROS bag, or an MCAP of another tool)"
+        )
+    if "labels" in given and len(recordings) > 1:
+        raise UsageError(
+            f"--labels {given['labels']}: one drive's rooms, but {len(recordings)} recordings "
+            "are given; train on them one at a time, or pack each with its labels"
+        )
+    return ImportConfig(**given)
 
 
 def _stopping(report: TrainReport) -> str:
@@ -302,6 +330,8 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     help="Torch CPU threads (default: torch's).",
 )
 @click.option("--quiet", is_flag=True, help="No progress bars.")
+@click.option("--image-topic", help="A recording's camera topic (default: its only image topic).")
+@recording_options
 def train_command(
     logs: tuple[Path, ...],
     output: Path,
@@ -318,8 +348,11 @@ def train_command(
     fine_tune_epochs: int | None,
     refit: bool,
     observation: str,
+    **recording: Any,
 ) -> None:
-    """Train the DBN and softmax place model on LOGS (MCAP files or folders of them)."""
+    """Train the DBN and softmax place model on LOGS (MCAP files or folders of them), or on
+    a robot's own recording read directly (a rosbag2 folder or .mcap/.db3, a ROS 1 .bag, a
+    Foxglove MCAP), labelled by --labels ROOMS.csv or --label-topic."""
     cpus = _usable_cpus()
     if threads is not None and threads > cpus:
         click.echo(
@@ -345,6 +378,7 @@ def train_command(
             fine_tune_epochs=fine_tune_epochs,
             refit=refit,
             observation=observation,
+            recording=recording,
         )
     )
 
