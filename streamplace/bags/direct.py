@@ -4,7 +4,8 @@
 frames are, by construction, those that reading back the log ``pack`` writes gives: the
 same join (:mod:`.frames`), the same records (:func:`.importer.read_recording`), encoded as
 the log's messages (:func:`streamplace.logs.stream_messages`, what the log writer writes)
-and read back by the log's own reader (:func:`streamplace.logs.decode_frames`), in memory.
+with its sequence's record (:func:`streamplace.logs.stream_metadata`) and read back by the
+log's own reader (:func:`streamplace.logs.decode_frames`), in memory.
 So a model trained on a recording is the one trained on its packed log, byte for byte, and
 a replay of it gives its packed log's figures.
 
@@ -29,7 +30,7 @@ from streamplace.bags.importer import ImportConfig, drive_part, read_recording
 from streamplace.bags.rooms import RoomInterval, read_rooms
 from streamplace.bags.source import open_source
 from streamplace.cold import PlaceLabel
-from streamplace.logs import LogFrame, decode_frames, stream_messages
+from streamplace.logs import LogFrame, decode_frames, stream_messages, stream_metadata
 
 
 class RecordingLog:
@@ -88,5 +89,6 @@ class RecordingLog:
             read = read_recording(
                 source, self.paths, self.config, self._rooms, checked=False, part=self.part
             )
-            yield from decode_frames(Path(self.name), stream_messages(read.meta, read.records))
+            messages = stream_messages(read.meta, read.records)
+            yield from decode_frames(Path(self.name), messages, stream_metadata(read.meta))
             self.notes = join_notes(read.window.kept)

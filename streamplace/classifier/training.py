@@ -87,7 +87,7 @@ def train_model(
     its packed log trains."""
     config = config or TrainConfig()
     out = Path(output)
-    paths = expand_logs([Path(p) for p in logs])
+    paths = expand_logs([Path(p) for p in logs], recordings=True)
     if not paths:
         raise UsageError("give at least one log to train on")
     check_output(out, force=force, inputs=paths)

@@ -41,6 +41,7 @@ from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
 from streamplace.jpeg import check_frame_size
 from streamplace.logs import (
+    check_log,
     frames_stated,
     is_results_log,
     iter_frames,
@@ -71,12 +72,16 @@ class TrainingSet:
     logs: tuple[Path, ...] = ()
 
 
-def expand_logs(paths: Sequence[Path]) -> list[Path]:
-    """Log files, with each folder replaced by its ``*.mcap`` files in name order; a
-    rosbag2 recording folder (``metadata.yaml``) is one input, as it is."""
+def expand_logs(paths: Sequence[Path], *, recordings: bool = False) -> list[Path]:
+    """Log files, with each folder replaced by its ``*.mcap`` files in name order. A
+    rosbag2 recording folder (``metadata.yaml``) is one input, as it is, with
+    ``recordings`` (the caller reads them, :func:`open_inputs`); else it is refused as
+    such (:class:`~streamplace.errors.ForeignLogError`)."""
     out: list[Path] = []
     for path in paths:
         if path.is_dir() and (path / "metadata.yaml").is_file():
+            if not recordings:
+                check_log(path)  # says what it is, and how to pack it
             out.append(path)
         elif path.is_dir():
             found = sorted(path.glob("*.mcap"))

@@ -71,17 +71,13 @@ def format_figures(figures: dict[str, Any]) -> str:
 
 
 def _rooms_out(path: Path, inputs: Sequence[Any], config: Any, force: bool) -> Any:
-    """The ``--rooms-out`` sink, checked before any frame: one input, ``--smooth`` on."""
+    """The ``--rooms-out`` sink (:func:`_check_rooms_out` checked it takes the inputs)."""
     from streamplace.atomic import check_output
     from streamplace.bags.importer import IMPORT_METADATA
     from streamplace.logs import SEQUENCE_METADATA
     from streamplace.replay import RecordingInput
     from streamplace.replay.roomsout import RoomsOut
 
-    if len(inputs) != 1:
-        raise UsageError(f"--rooms-out {path}: takes one log (one drive), not {len(inputs)}")
-    if not config.smooth:
-        raise UsageError(f"--rooms-out {path}: writes the Viterbi rooms: give --smooth too")
     source = inputs[0]
     check_output(path, force=force, inputs=[source.path])
     if isinstance(source, RecordingInput):  # ROOMS.csv counts from its first message
@@ -94,6 +90,14 @@ def _rooms_out(path: Path, inputs: Sequence[Any], config: Any, force: bool) -> A
         part = parts.pop() if len(parts) == 1 else ""
         first = int(start) if start.isdigit() else None
     return RoomsOut(path, force=force, start_ns=first, part=part)
+
+
+def _check_rooms_out(path: Path, logs: Sequence[Path], config: Any) -> None:
+    """``--rooms-out`` takes one input (one drive), with ``--smooth``."""
+    if len(logs) != 1:
+        raise UsageError(f"--rooms-out {path}: takes one log (one drive), not {len(logs)}")
+    if not config.smooth:
+        raise UsageError(f"--rooms-out {path}: writes the Viterbi rooms: give --smooth too")
 
 
 def _open_inputs(logs: Sequence[Path], image_topic: str | None, given: dict[str, Any]) -> list[Any]:
@@ -195,6 +199,8 @@ def run_replay_command(
         elif settings.get("observation") in ("model", None):
             settings["observation"] = None
         config = ReplayConfig(**settings, image_topic=image_topic or IMAGE_TOPIC)
+        if rooms_out is not None:
+            _check_rooms_out(rooms_out, logs, config)
         inputs = _open_inputs(logs, image_topic, given)
         show = sys.stderr.isatty() if progress is None else progress
         bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)

@@ -55,7 +55,13 @@ from streamplace.logs.topics import (
     quaternion_to_yaw,
     yaw_to_quaternion,
 )
-from streamplace.logs.writer import LogWriter, SequenceMeta, create_log, stream_messages
+from streamplace.logs.writer import (
+    LogWriter,
+    SequenceMeta,
+    create_log,
+    stream_messages,
+    stream_metadata,
+)
 
 __all__ = [
     "CAMERA_FRAME",
@@ -102,5 +108,6 @@ __all__ = [
     "sequence_spans",
     "spans_of",
     "stream_messages",
+    "stream_metadata",
     "yaw_to_quaternion",
 ]

@@ -265,6 +265,25 @@ def stream_messages(
             yield odom_message(*item)
 
 
+def stream_metadata(meta: SequenceMeta) -> list[tuple[str, dict[str, str]]]:
+    """The metadata records :func:`~streamplace.logs.decode_frames` reads, of the log
+    :func:`stream_messages` gives: ``meta``'s sequence record, its time span open at both
+    ends (the file's states its first and last frame times, and no frame or odometry
+    reading of the stream lies outside them, so either span reads the same frames: an
+    unlabelled frame is of the sequence, no reading is of an earlier one)."""
+    doc = {
+        "dataset": meta.dataset,
+        "lab": meta.lab,
+        "sequence": meta.sequence,
+        "condition": meta.condition,
+        "part": meta.part,
+        "source": meta.source,
+        "start_ns": str(-(2**63)),
+        "end_ns": str(2**63 - 1),
+    }
+    return [(SEQUENCE_METADATA, doc)]
+
+
 def _stream(
     items: Iterable[FrameRecord | tuple[int, Pose]],
 ) -> Iterator[FrameRecord | tuple[int, Pose, int]]:

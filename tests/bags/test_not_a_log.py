@@ -1,5 +1,6 @@
-"""A robot's recording given where a streamplace log is read (replay, train, evaluate,
-info --recover...): one line saying what it is and how to pack it, never "no frames"."""
+"""A robot's recording given where only a streamplace log is read (evaluate, info
+--recover...): one line saying what it is and how to pack it, never "no frames"; replay and
+train read it directly."""
 
 from __future__ import annotations
 
@@ -35,14 +36,12 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path
 
 
 @pytest.mark.parametrize("kind", ["rosbag2 folder", "rosbag2 mcap", "sqlite3", "ros1", "foxglove"])
-@pytest.mark.parametrize("command", ["replay", "train", "evaluate"])
+@pytest.mark.parametrize("command", ["evaluate"])
 def test_a_recording_is_named_and_the_pack_command_given(
     recordings: dict[str, tuple[Path, str]], tmp_path: Path, kind: str, command: str
 ) -> None:
     path, what = recordings[kind]
     args: list[object] = {
-        "replay": ["replay", path, "--model", tmp_path / "absent.safetensors"],
-        "train": ["train", path, "-o", tmp_path / "m.safetensors"],
         "evaluate": ["evaluate", path, path, "-o", tmp_path / "report"],
     }[command]
     result = cli(*args)
@@ -53,6 +52,22 @@ def test_a_recording_is_named_and_the_pack_command_given(
         f"(streamplace pack {path} [--labels ROOMS.csv] -o LOG.mcap)"
     ), result.stderr
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("kind", ["rosbag2 folder", "rosbag2 mcap", "sqlite3", "ros1", "foxglove"])
+def test_replay_and_train_read_each_kind_directly(
+    recordings: dict[str, tuple[Path, str]], tmp_path: Path, kind: str
+) -> None:
+    path, _ = recordings[kind]
+    extra = ["--image-topic", "/front_cam/jpeg"] if kind == "foxglove" else []
+    trained = cli("train", path, *extra, "-o", tmp_path / "m.safetensors", "--quiet")
+    assert trained.exit_code == 1
+    assert trained.stderr.strip().splitlines()[-1] == (
+        f"streamplace: {path}: no labelled frames to train on"  # read, and unlabelled
+    ), trained.stderr
+    replayed = cli("replay", path, *extra, "--model", tmp_path / "absent.safetensors")
+    assert replayed.exit_code != 0
+    assert "pack it first" not in replayed.stderr and "absent.safetensors" in replayed.stderr
 
 
 def test_control_the_packed_recording_is_read(

@@ -63,8 +63,10 @@ def test_replay_defaults_are_replay_configs() -> None:
 
     ctx = main.commands["replay"].make_context("replay", ["x.mcap", "--model", "m"])
     config = ReplayConfig()
-    for name in ("threshold", "transitions", "stay", "lag", "batch", "image_topic", "odometry"):
+    for name in ("threshold", "transitions", "stay", "lag", "batch", "odometry"):
         assert ctx.params[name] == getattr(config, name), name
+    # no --image-topic: a log's camera topic (the config's), or a recording's only one
+    assert ctx.params["image_topic"] is None
 
 
 def test_evaluate_defaults_are_evaluate_configs() -> None:

@@ -194,7 +194,7 @@ def test_a_bad_output_is_said_before_the_logs_are_read(
         raise AssertionError("the logs were read before the output was checked")
 
     monkeypatch.setattr(view_module, "check_logs_match", unread)
-    monkeypatch.setattr(view_module, "log_metadata", unread)
+    monkeypatch.setattr(view_module, "open_input", unread)
     _, results, _ = replayed
     rrd = tmp_path / "x.rrd"
     rrd.write_bytes(b"the user's timeline")
