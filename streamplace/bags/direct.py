@@ -14,21 +14,22 @@ writes it; read directly, a frame is left to its reader, as a frame of a log is 
 skips a damaged frame with a warning and refuses one under 32x24, ``train`` refuses
 either, naming it).
 
-A recording is opened twice: once when a :class:`RecordingLog` is made (its topics and
-span, the topics chosen and the labels checked against them, so that a bad ``--image-topic``
-or ``ROOMS.csv`` is refused before any frame of any input is read), and once to read its
-frames.
+A recording is opened when a :class:`RecordingLog` is made (its topics and span, the topics
+chosen and the labels checked against them, so that a bad ``--image-topic`` or
+``ROOMS.csv`` is refused before any frame of any input is read), and stays open until its
+frames are first read (:meth:`RecordingLog.close`, or its context, closes it unread).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from contextlib import ExitStack
 from pathlib import Path
 
 from streamplace.bags.frames import Topics, choose_topics, join_notes
 from streamplace.bags.importer import ImportConfig, drive_part, read_recording
 from streamplace.bags.rooms import RoomInterval, read_rooms
-from streamplace.bags.source import open_source
+from streamplace.bags.source import Source, open_source
 from streamplace.cold import PlaceLabel
 from streamplace.logs import LogFrame, decode_frames, stream_messages, stream_metadata
 
@@ -42,7 +43,9 @@ class RecordingLog:
         self._rooms: tuple[RoomInterval, ...] | None = (
             read_rooms(config.labels) if config.labels is not None else None
         )
-        with open_source(self.paths) as source:
+        self._open: ExitStack | None = ExitStack()
+        try:
+            source = self._open.enter_context(open_source(self.paths))
             self.name = source.name  #: how messages name it
             self.kind = source.kind  #: "ros" or "foxglove"
             self.start_ns = source.start_ns  #: its first message's log time
@@ -58,6 +61,10 @@ class RecordingLog:
             self._images = next(
                 (t.messages for t in source.topics if t.name == self.topics.image), None
             )
+        except BaseException:
+            self.close()
+            raise
+        self._source: Source | None = source
         #: What reading its frames met that a user is told (:func:`.frames.join_notes`),
         #: filled in once they are read.
         self.notes: list[str] = []
@@ -84,11 +91,31 @@ class RecordingLog:
         return rooms
 
     def frames(self) -> Iterator[LogFrame]:
-        """Its frames, lazily, in time order: those of its packed log (module docstring)."""
-        with open_source(self.paths) as source:
+        """Its frames, lazily, in time order: those of its packed log (module docstring).
+        The first reading uses the recording as it was opened (opening a recording is not
+        free: rosbags reads its metadata and builds its types' readers), and closes it."""
+        with ExitStack() as stack:
+            if self._open is not None and self._source is not None:
+                source = self._source
+                stack.push(self._open.pop_all())
+                self._open = self._source = None
+            else:
+                source = stack.enter_context(open_source(self.paths))
             read = read_recording(
                 source, self.paths, self.config, self._rooms, checked=False, part=self.part
             )
             messages = stream_messages(read.meta, read.records)
             yield from decode_frames(Path(self.name), messages, stream_metadata(read.meta))
             self.notes = join_notes(read.window.kept)
+
+    def close(self) -> None:
+        """Close the recording if it is still open (it is until its frames are read)."""
+        if self._open is not None:
+            self._open.close()
+            self._open = self._source = None
+
+    def __enter__(self) -> RecordingLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -376,6 +376,9 @@ class _Window:
         :attr:`kept` gets the share of the frames kept (a frame's share is what ``counts``
         gained while it was read)."""
         config, kept = self.config, 0
+        if config.start is None and config.end is None and config.max_frames is None:
+            yield from self._all(frames, counts)
+            return
         before = _tally(counts)
         for frame in frames:
             now = _tally(counts)
@@ -399,6 +402,23 @@ class _Window:
             kept += 1
             self._count(frame, gained)
             yield frame
+
+    def _all(self, frames: Iterator[BagFrame], counts: JoinCounts) -> Iterator[BagFrame]:
+        """:meth:`clipped` without a window: every frame is kept, and so is what
+        ``counts`` holds of them (no share to find)."""
+        for frame in frames:
+            if self.seen == 0:
+                self.first_s = (frame.time_ns - self.start_ns) / 1e9
+            self.seen += 1
+            if self.checked:
+                t = (frame.time_ns - self.start_ns) / 1e9
+                where = f"{self.name}: {self.topic} frame {frame.index} (at {t:.3f} s)"
+                check_jpeg(frame.jpeg, where)
+                check_frame_size(frame.jpeg, where)
+            yield frame
+        self.kept = counts
+        if self.seen:
+            self.last_s = (frame.time_ns - self.start_ns) / 1e9
 
     def _count(self, frame: BagFrame, gained: _Tally) -> None:
         no_pose, from_odometry, unknown = gained

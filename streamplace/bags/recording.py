@@ -29,6 +29,7 @@ naming the message.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Iterator, Sequence
@@ -222,9 +223,9 @@ class Recording:
             read += 1
             topic = connection.topic
             index = counts[topic] = counts.get(topic, -1) + 1
-            where = f"{self.name}: {topic} message {index}"
             t_ns = int(t_ns)
             if previous is not None and t_ns < previous:
+                where = f"{self.name}: {topic} message {index}"
                 raise RecordingError(
                     f"{where}: its log time runs backwards, "
                     f"{(previous - t_ns) / 1e9:.3f} s before the message read before it"
@@ -235,10 +236,11 @@ class Recording:
                 msg = self._reader.deserialize(raw, connection.msgtype)
                 value = convert(msg, connection.msgtype)
             except RecordingError as exc:
-                raise RecordingError(f"{where}: {exc}") from None
+                raise RecordingError(f"{self.name}: {topic} message {index}: {exc}") from None
             except Exception as exc:
                 raise RecordingError(
-                    f"{where}: does not decode as {connection.msgtype} ({_why(exc)})"
+                    f"{self.name}: {topic} message {index}: does not decode as "
+                    f"{connection.msgtype} ({_why(exc)})"
                 ) from None
             if value is not None:
                 yield BagMessage(topic, t_ns, value)
@@ -247,13 +249,25 @@ class Recording:
 def listed_files(folder: Path) -> list[Path] | None:
     """The storage files a rosbag2 folder's ``metadata.yaml`` lists, as rosbags finds them
     (by name, in the folder); None when it cannot be read here (rosbags then says why)."""
+    try:
+        text = (folder / "metadata.yaml").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+    names = _listed_names(text)
+    return None if names is None else [folder / name for name in names]
+
+
+@functools.lru_cache(maxsize=64)
+def _listed_names(text: str) -> tuple[str, ...] | None:
+    """:func:`listed_files`' names in a ``metadata.yaml`` text, parsed once per text (a
+    YAML parse is not free, and a recording is opened more than once)."""
     from ruamel.yaml import YAML
 
     try:
-        doc = YAML(typ="safe").load((folder / "metadata.yaml").read_text(encoding="utf-8"))
+        doc = YAML(typ="safe").load(text)
         names = doc["rosbag2_bagfile_information"]["relative_file_paths"]
-        return [folder / PurePath(str(name)).name for name in names]
-    except Exception:  # unreadable, not YAML, not rosbag2's: rosbags' message is better
+        return tuple(PurePath(str(name)).name for name in names)
+    except Exception:  # not YAML, not rosbag2's: rosbags' message is better
         return None
 
 
@@ -447,10 +461,10 @@ def convert(msg: Any, msgtype: str) -> Reading | None:
 
 def _pose(msg: Any, pose: Any) -> PoseReading:
     p, q = pose.position, pose.orientation
-    values = (float(p.x), float(p.y), float(q.x), float(q.y), float(q.z), float(q.w))
-    if not all(math.isfinite(v) for v in values):
+    x, y, qx, qy, qz, qw = float(p.x), float(p.y), float(q.x), float(q.y), float(q.z), float(q.w)
+    finite = math.isfinite
+    if not (finite(x) and finite(y) and finite(qx) and finite(qy) and finite(qz) and finite(qw)):
         raise RecordingError("a pose that is not finite")
-    x, y, qx, qy, qz, qw = values
     yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     return PoseReading(_stamp(msg), x, y, yaw, str(msg.header.frame_id))
 

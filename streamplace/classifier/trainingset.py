@@ -153,6 +153,15 @@ def read_training_set(
     A room is known by its lab and its name: frames of more than one lab are refused (the
     CR of one lab is not the CR of another) unless ``merge_labs``, which merges rooms of
     the same name. A log given twice is read once, with a warning."""
+    try:
+        return _read(logs, progress, merge_labs)
+    finally:
+        for given in logs:  # a recording is open until read: one never read is closed
+            if isinstance(given, RecordingLog):
+                given.close()
+
+
+def _read(logs: Sequence[Input], progress: bool, merge_labs: bool) -> TrainingSet:
     rows = _Rows(TINY_PIXELS)
     rooms: list[str] = []
     sequences: list[str] = []

@@ -207,7 +207,27 @@ def replay(
         raise UsageError("give at least one log to replay")
     check_distinct([Path(x.path) if isinstance(x, (LogInput, RecordingInput)) else x for x in logs])
     clip = clip or Clip()
-    inputs = [open_input(x) for x in logs]
+    inputs: list[ReplayInput] = []
+    try:
+        for x in logs:
+            inputs.append(open_input(x))
+        return _replay(inputs, model_path, sinks, config, clip, on_frame, on_warning, sleep, clock)
+    finally:
+        for source in inputs:  # a recording is open until read: one never read is closed
+            source.close()
+
+
+def _replay(
+    inputs: Sequence[ReplayInput],
+    model_path: Path,
+    sinks: Sequence[Sink],
+    config: ReplayConfig,
+    clip: Clip,
+    on_frame: Callable[[FrameResult], None] | None,
+    on_warning: Callable[[str], None] | None,
+    sleep: Callable[[float], None],
+    clock: Callable[[], float],
+) -> ReplayReport:
     model = load_model(model_path)
     trans, lik_settings = transitions_for(model, config)
     obs = lik_settings.observation

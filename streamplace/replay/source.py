@@ -170,6 +170,9 @@ class LogInput:
     def notes(self) -> list[str]:
         return []
 
+    def close(self) -> None:
+        pass  # nothing is held open between reads
+
 
 class RecordingInput:
     """A robot's own recording to replay, read directly (:mod:`streamplace.bags.direct`);
@@ -201,6 +204,10 @@ class RecordingInput:
     def notes(self) -> list[str]:
         """What reading its frames met that a user is told (once they are read)."""
         return [f"{self.name}: {line}" for line in self.recording.notes]
+
+    def close(self) -> None:
+        """Close the recording if it was never read (:meth:`RecordingLog.close`)."""
+        self.recording.close()
 
 
 ReplayInput = LogInput | RecordingInput
