@@ -396,3 +396,25 @@ def test_a_damaged_frame_is_skipped_by_replay_and_refused_by_train_as_in_a_log(
     trained = cli("train", damaged, "--labels", rooms_csv, "-o", model, "--quiet")
     one_line(trained, "frame 7")
     assert not (tmp_path / "m.safetensors").exists()
+
+
+def test_a_log_and_recordings_replay_together_each_its_own_drive(
+    tmp_path: Path, cold: tuple[Path, Path, str]
+) -> None:
+    """Inputs of both kinds in one replay: each is a drive (the belief resets), in the
+    order given, and the label topic labels the recordings' frames."""
+    a = write_bag(tmp_path / "a", "mcap", route=[0] * 10 + [1] * 10)
+    b = write_bag(tmp_path / "b.bag", "rosbag1", route=[0] * 15)
+    log = tmp_path / "b.mcap"
+    ok(cli("pack", b, "--label-topic", ROOM, "-o", log))
+    out = tmp_path / "results.mcap"
+    args = ["--label-topic", ROOM, "--model", cold[1], "--json", "-o", out]
+    figures = json.loads(ok(cli("replay", a, log, b, *args)).stdout)
+    assert figures["frames"] == 20 + 15 + 15
+    with out.open("rb") as f:
+        posts = [
+            json.loads(m.data) for _, _, m in make_reader(f).iter_messages(["/place/posterior"])
+        ]
+    posts.sort(key=lambda p: p["frame"])  # the drives share times: in replay order
+    assert [p["log"] for p in posts] == [0] * 20 + [1] * 15 + [2] * 15
+    assert {p["sequence"] for p in posts} == {"a/seq1_cloudy1", "b/seq1_cloudy1"}
