@@ -61,6 +61,15 @@ and ``odom.tdf`` is read whole first, so a recording written always packs.
 
 ``streamplace export SEQ_DIR -o OUT --format F`` (:mod:`streamplace.cli.twin`) is this
 module on the command line.
+
+Modules
+-------
+
+This module writes: :func:`export_sequence`, the rosbag2 and ROS 1 writers, and the
+renames into place. The formats, names, marks and the checks of an output are in
+:mod:`.export_checks`; the topics and the messages of a drive in :mod:`.export_messages`.
+The names of both that a caller meets (:data:`FORMATS`, :func:`rooms_path`,
+:func:`check_export`, the topics...) are re-exported here.
 """
 
 from __future__ import annotations
@@ -69,47 +78,69 @@ import contextlib
 import json
 import os
 import shutil
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, get_args
 
-import numpy as np
+from streamplace.atomic import commit, temp_name, write_error
+from streamplace.bags.export_checks import (
+    BAG_SUFFIX,
+    CALLERID,
+    EXPORT_KEY,
+    FORMATS,
+    ROOMS_SUFFIX,
+    ExportFormat,
+    _cannot_write,
+    _checked_format,
+    check_export,
+    is_exported_rosbag1,
+    is_exported_rosbag2,
+    rooms_path,
+)
+from streamplace.bags.export_messages import (
+    BASE_FRAME,
+    CAMERA_FRAME,
+    IMAGE_TOPIC,
+    IMAGE_TYPE,
+    MAP_FRAME,
+    ODOM_FRAME,
+    ODOM_TOPIC,
+    ODOM_TYPE,
+    POSE_TOPIC,
+    POSE_TYPE,
+    _Messages,
+    _topics,
+    _write_drive,
+)
+from streamplace.bags.rooms import ROOMS_FILE, format_rooms, segments
+from streamplace.cold import TWIN_MARKER, ColdFrame, OdomSample, open_sequence
+from streamplace.errors import DatasetError
 
-from streamplace.atomic import commit, refuse_link, remove_stale, temp_name, write_error
-from streamplace.bags.rooms import ROOMS_FILE, format_rooms, read_rooms, segments
-from streamplace.cold import TWIN_MARKER, ColdFrame, OdomSample, Pose, open_sequence
-from streamplace.errors import DatasetError, UsageError
-from streamplace.jpeg import check_frame_size, check_jpeg
-from streamplace.logs.topics import yaw_to_quaternion
+__all__ = [
+    "BAG_SUFFIX",
+    "BASE_FRAME",
+    "CALLERID",
+    "CAMERA_FRAME",
+    "EXPORT_KEY",
+    "FORMATS",
+    "IMAGE_TOPIC",
+    "IMAGE_TYPE",
+    "MAP_FRAME",
+    "ODOM_FRAME",
+    "ODOM_TOPIC",
+    "ODOM_TYPE",
+    "POSE_TOPIC",
+    "POSE_TYPE",
+    "ROOMS_SUFFIX",
+    "ExportFormat",
+    "ExportReport",
+    "check_export",
+    "export_sequence",
+    "is_exported_rosbag1",
+    "is_exported_rosbag2",
+    "rooms_path",
+]
 
-#: The recording kinds :func:`export_sequence` writes.
-ExportFormat = Literal["rosbag2", "rosbag2-sqlite3", "rosbag1"]
-FORMATS: tuple[ExportFormat, ...] = get_args(ExportFormat)
-
-#: The topics of an exported drive, as a robot with a camera, wheels and AMCL records them.
-IMAGE_TOPIC = "/camera/image_raw/compressed"
-ODOM_TOPIC = "/odom"
-POSE_TOPIC = "/amcl_pose"
-IMAGE_TYPE = "sensor_msgs/msg/CompressedImage"
-ODOM_TYPE = "nav_msgs/msg/Odometry"
-POSE_TYPE = "geometry_msgs/msg/PoseWithCovarianceStamped"
-#: The frames the messages name.
-MAP_FRAME, ODOM_FRAME, BASE_FRAME, CAMERA_FRAME = "map", "odom", "base_link", "camera"
-
-#: The ``custom_data`` key of a rosbag2 folder this module wrote (its value: JSON, where
-#: the drive came from).
-EXPORT_KEY = "streamplace.export"
-#: The ``callerid`` of every connection of a ROS 1 bag this module wrote.
-CALLERID = "/streamplace_export"
-#: The ROS 1 bag's first line.
-_ROSBAG1_MAGIC = b"#ROSBAG V2.0\n"
-
-#: Name endings: a ROS 1 bag; the rooms file beside it.
-BAG_SUFFIX = ".bag"
-ROOMS_SUFFIX = ".rooms.csv"
-#: Endings that name a file, refused for a rosbag2 folder.
-_FILE_SUFFIXES = (".bag", ".mcap", ".db3")
 #: The interval of a lone frame's room: COLD's frame spacing, seconds.
 _LONE_FRAME_S = 0.204
 
@@ -127,295 +158,6 @@ class ExportReport:
     start_ns: int  #: the log time of the first message (``ROOMS.csv`` counts from it)
     end_ns: int  #: the log time of the last message
     bytes: int  #: the recording's size on disk (its rooms file not counted)
-
-
-def _checked_format(fmt: str) -> ExportFormat:
-    for known in FORMATS:
-        if fmt == known:
-            return known
-    raise UsageError(f"--format {fmt}: give one of {', '.join(FORMATS)}")
-
-
-def rooms_path(out: Path, fmt: str) -> Path:
-    """Where the rooms file of the recording ``out`` goes: ``<out>/ROOMS.csv`` in a rosbag2
-    folder, ``<name>.rooms.csv`` beside a ROS 1 ``<name>.bag``."""
-    out = Path(out)
-    if _checked_format(fmt) == "rosbag1":
-        return out.with_name(out.stem + ROOMS_SUFFIX)
-    return out / ROOMS_FILE
-
-
-# --- checking the output ---------------------------------------------------------------
-
-
-def check_export(
-    out: Path,
-    fmt: str,
-    *,
-    force: bool = False,
-    inputs: Sequence[Path] = (),
-) -> None:
-    """Refuse, in one :class:`UsageError` line, an output :func:`export_sequence` must not
-    write (module docstring, "Outputs"): a name of the wrong kind, one inside an input
-    sequence folder of ``inputs`` or holding one, a symbolic link, an existing output
-    without ``force`` or, with it, one this module did not write in the same kind, a folder
-    that does not exist or takes no new files. Stale
-    temporaries of stopped runs beside it are removed (with a warning)."""
-    kind = _checked_format(fmt)
-    out = Path(out)
-    _check_name(out, kind)
-    for source in inputs:
-        if _within(out, Path(source)):
-            raise UsageError(
-                f"{out}: the output would be inside the input sequence folder {source}; "
-                "choose another"
-            )
-        if _within(Path(source), out):
-            raise UsageError(f"{out}: holds the input sequence folder {source}; choose another")
-    _check_recording(out, kind, force)
-    rooms = rooms_path(out, kind) if kind == "rosbag1" else None
-    if rooms is not None:
-        _check_rooms_file(rooms, force)
-    folder = out.parent
-    if not folder.is_dir():
-        raise UsageError(f"{out}: output folder {folder} does not exist")
-    remove_stale(out)
-    if rooms is not None:
-        remove_stale(rooms)
-    _probe(out)
-
-
-def _check_name(out: Path, kind: ExportFormat) -> None:
-    if kind == "rosbag1" and out.suffix != BAG_SUFFIX:
-        raise UsageError(
-            f"{out}: a ROS 1 recording is a .bag file; give a name ending in .bag "
-            "(pack and info know a ROS 1 bag by it)"
-        )
-    if kind != "rosbag1" and out.suffix in _FILE_SUFFIXES:
-        raise UsageError(
-            f"{out}: a rosbag2 recording is a folder; give a folder name, not one ending in "
-            f"{out.suffix}" + (" (or --format rosbag1)" if out.suffix == BAG_SUFFIX else "")
-        )
-    if out.name in ("", ".", ".."):
-        raise UsageError(f"{out}: give the name of the recording to write")
-
-
-def _within(path: Path, folder: Path) -> bool:
-    """Whether ``path`` is ``folder`` or inside it (both resolved through links)."""
-    inner, outer = _resolved(path), _resolved(folder)
-    return inner == outer or outer in inner.parents
-
-
-def _resolved(path: Path) -> Path:
-    try:
-        return path.resolve()
-    except (OSError, RuntimeError):
-        return Path(os.path.abspath(path))
-
-
-def _check_recording(out: Path, kind: ExportFormat, force: bool) -> None:
-    refuse_link(out, folder=True)
-    if not out.exists():
-        return
-    if not force:
-        raise UsageError(f"{out}: output exists; pass --force to replace it")
-    if kind == "rosbag1":
-        if is_exported_rosbag1(out):
-            return
-        what = "a ROS 1 bag streamplace exported"
-    else:
-        if is_exported_rosbag2(out):
-            return
-        what = "a rosbag2 folder streamplace exported"
-    raise UsageError(
-        f"{out}: not {what}; --force replaces only such an output, so it is left as it is: "
-        "choose another -o"
-    )
-
-
-def _check_rooms_file(path: Path, force: bool) -> None:
-    refuse_link(path, folder=True)
-    if path.is_dir():
-        raise UsageError(f"{path}: is a folder, where the rooms file goes; choose another -o")
-    if not path.exists():
-        return
-    if not force:
-        raise UsageError(f"{path}: output exists; pass --force to replace it")
-    if not path.is_file():
-        raise UsageError(f"{path}: is not a regular file, where the rooms file goes")
-    try:
-        read_rooms(path)
-    except DatasetError:
-        raise UsageError(
-            f"{path}: not a rooms file; --force replaces only a rooms file here, so it is "
-            "left as it is: choose another -o"
-        ) from None
-
-
-def _probe(out: Path) -> None:
-    """A temporary folder made and removed beside ``out``: a folder that takes no new files
-    is refused before any work."""
-    probe = out.parent / temp_name(out)
-    try:
-        probe.mkdir()
-    except OSError as exc:
-        raise _cannot_write(out, exc) from None
-    probe.rmdir()
-
-
-def _cannot_write(out: Path, exc: OSError) -> UsageError:
-    return UsageError(f"{out}: cannot write here: {exc.strerror or type(exc).__name__}")
-
-
-def is_exported_rosbag2(path: Path) -> bool:
-    """Whether ``path`` is a rosbag2 folder this module wrote: its ``metadata.yaml`` (a
-    regular file) holds :data:`EXPORT_KEY` in ``custom_data``."""
-    from ruamel.yaml import YAML
-
-    path = Path(path)
-    meta = path / "metadata.yaml"
-    if path.is_symlink() or not path.is_dir() or meta.is_symlink() or not meta.is_file():
-        return False
-    try:
-        doc = YAML(typ="safe").load(meta.read_text(encoding="utf-8"))
-        custom = doc["rosbag2_bagfile_information"]["custom_data"]
-        return isinstance(custom, dict) and EXPORT_KEY in custom
-    except Exception:  # unreadable, not YAML, another layout: not one of ours
-        return False
-
-
-def is_exported_rosbag1(path: Path) -> bool:
-    """Whether ``path`` is a ROS 1 bag this module wrote: a regular file that rosbags opens,
-    every connection's ``callerid`` :data:`CALLERID`."""
-    from rosbags.rosbag1 import Reader
-
-    path = Path(path)
-    if path.is_symlink() or not path.is_file():
-        return False
-    try:
-        with path.open("rb") as f:
-            if f.read(len(_ROSBAG1_MAGIC)) != _ROSBAG1_MAGIC:
-                return False
-        with Reader(path) as reader:
-            connections = list(reader.connections)
-            return bool(connections) and all(
-                getattr(c.ext, "callerid", None) == CALLERID for c in connections
-            )
-    except Exception:  # a damaged or foreign file: not one of ours
-        return False
-
-
-# --- the messages ----------------------------------------------------------------------
-
-
-class _Messages:
-    """The ROS messages of a drive, built and serialized for ROS 1 or ROS 2."""
-
-    def __init__(self, ros1: bool) -> None:
-        from rosbags.typesys import Stores, get_typestore
-
-        self.ros1 = ros1
-        self.store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
-        self.types: dict[str, Any] = dict(self.store.types)
-        self._seq: dict[str, int] = {}
-
-    def serialize(self, msg: object, msgtype: str) -> bytes | memoryview:
-        if self.ros1:
-            return self.store.serialize_ros1(msg, msgtype)
-        return self.store.serialize_cdr(msg, msgtype)
-
-    def _header(self, topic: str, t_ns: int, frame_id: str) -> Any:
-        sec, nanosec = divmod(t_ns, 1_000_000_000)
-        stamp = self.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
-        header = self.types["std_msgs/msg/Header"]
-        if not self.ros1:
-            return header(stamp=stamp, frame_id=frame_id)
-        seq = self._seq[topic] = self._seq.get(topic, -1) + 1
-        return header(seq=seq % 2**32, stamp=stamp, frame_id=frame_id)
-
-    def _pose(self, pose: Pose) -> Any:
-        t = self.types
-        qx, qy, qz, qw = yaw_to_quaternion(pose.yaw)
-        return t["geometry_msgs/msg/Pose"](
-            position=t["geometry_msgs/msg/Point"](x=pose.x, y=pose.y, z=0.0),
-            orientation=t["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
-        )
-
-    def _with_covariance(self, pose: Pose) -> Any:
-        return self.types["geometry_msgs/msg/PoseWithCovariance"](
-            pose=self._pose(pose), covariance=np.zeros(36, np.float64)
-        )
-
-    def image(self, t_ns: int, jpeg: bytes) -> bytes | memoryview:
-        msg = self.types[IMAGE_TYPE](
-            header=self._header(IMAGE_TOPIC, t_ns, CAMERA_FRAME),
-            format="jpeg",
-            data=np.frombuffer(jpeg, np.uint8),
-        )
-        return self.serialize(msg, IMAGE_TYPE)
-
-    def map_pose(self, t_ns: int, pose: Pose) -> bytes | memoryview:
-        msg = self.types[POSE_TYPE](
-            header=self._header(POSE_TOPIC, t_ns, MAP_FRAME), pose=self._with_covariance(pose)
-        )
-        return self.serialize(msg, POSE_TYPE)
-
-    def odometry(self, t_ns: int, pose: Pose) -> bytes | memoryview:
-        t = self.types
-        zero = t["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
-        msg = t[ODOM_TYPE](
-            header=self._header(ODOM_TOPIC, t_ns, ODOM_FRAME),
-            child_frame_id=BASE_FRAME,
-            pose=self._with_covariance(pose),
-            twist=t["geometry_msgs/msg/TwistWithCovariance"](
-                twist=t["geometry_msgs/msg/Twist"](linear=zero, angular=zero),
-                covariance=np.zeros(36, np.float64),
-            ),
-        )
-        return self.serialize(msg, ODOM_TYPE)
-
-
-#: Writes one message: (topic, log time, serialized bytes).
-_Write = Callable[[str, int, bytes | memoryview], None]
-
-
-def _timeline(
-    frames: Sequence[ColdFrame], odometry: Sequence[OdomSample]
-) -> Iterator[ColdFrame | OdomSample]:
-    """Frames and odometry readings in time order, the readings at a frame's time first."""
-    k = 0
-    for frame in frames:
-        while k < len(odometry) and odometry[k].stamp_ns <= frame.stamp_ns:
-            yield odometry[k]
-            k += 1
-        yield frame
-    yield from odometry[k:]
-
-
-def _write_drive(
-    write: _Write,
-    messages: _Messages,
-    frames: Sequence[ColdFrame],
-    odometry: Sequence[OdomSample],
-    places: Path,
-) -> None:
-    """Every message of the drive, in time order (module docstring)."""
-    for item in _timeline(frames, odometry):
-        if isinstance(item, OdomSample):
-            write(ODOM_TOPIC, item.stamp_ns, messages.odometry(item.stamp_ns, item.pose))
-            continue
-        jpeg = item.read_jpeg()
-        check_jpeg(jpeg, item.image_path)
-        check_frame_size(jpeg, f"{item.image_path} ({places}:{item.line})")
-        write(POSE_TOPIC, item.stamp_ns, messages.map_pose(item.stamp_ns, item.pose))
-        write(IMAGE_TOPIC, item.stamp_ns, messages.image(item.stamp_ns, jpeg))
-
-
-def _topics(odometry: Sequence[OdomSample]) -> list[tuple[str, str]]:
-    """(topic, type) in the order their connections are added: at one time, the order the
-    messages are written (ROS 1 readers break ties by it)."""
-    topics = [(POSE_TOPIC, POSE_TYPE), (IMAGE_TOPIC, IMAGE_TYPE)]
-    return ([(ODOM_TOPIC, ODOM_TYPE)] if odometry else []) + topics
 
 
 # --- writing ---------------------------------------------------------------------------

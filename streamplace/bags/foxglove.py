@@ -41,48 +41,55 @@ for streamplace's logs; with ``recover=True`` (as ``info --recover`` and a repla
 cut log), every message of the complete chunks before the damage (a cut, or a chunk that
 fails its CRC) is read, and a :class:`~streamplace.errors.StreamplaceWarning` then says
 where reading stopped. A message that does not decode is an error in either mode.
+
+**Modules.** The schemas and encodings read, and the conversion of one message, are in
+:mod:`.foxglove_decode` (:data:`KINDS`, :data:`ENCODINGS` and the schema names are
+re-exported here); the records below the messages' content (the summary section, message
+index records, the pass over the data section, topics made of spans) in
+:mod:`.foxglove_records`. This module holds the three readers and what they decide: the
+choice of index or scan, the order and damage checks, and the warnings.
 """
 
 from __future__ import annotations
 
-import base64
 import contextlib
-import json
-import math
 import os
 import stat
-import struct
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-import numpy as np
-from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
-from foxglove_schemas_protobuf.Odometry_pb2 import Odometry
-from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
-from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
-from google.protobuf.message import DecodeError
-from mcap.exceptions import McapError
-from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, DataEnd, Header, Message, Metadata, Schema
+from mcap.records import Channel, Header, Message, Metadata
 from mcap.stream_reader import StreamReader
 
-from streamplace.bags.messages import (
-    IMAGE,
-    ODOM,
-    POSE,
-    BagMessage,
-    CompressedPicture,
-    PoseReading,
-    RawPicture,
-    Reading,
-    TopicInfo,
+from streamplace.bags.foxglove_decode import (
+    _DECODE_ERRORS,
+    COMPRESSED_IMAGE,
+    ENCODINGS,
+    KINDS,
+    ODOMETRY,
+    POSE_IN_FRAME,
+    RAW_IMAGE,
+    _converter,
+    _kind,
 )
+from streamplace.bags.foxglove_records import (
+    _DataSection,
+    _extend,
+    _index_times,
+    _Item,
+    _scanned,
+    _schema_name,
+    _schemas_known,
+    _topic_infos,
+    _usable,
+)
+from streamplace.bags.messages import IMAGE, BagMessage, Reading, TopicInfo
 from streamplace.errors import RecordingError, StreamplaceWarning, TruncatedLogError
 from streamplace.logs.scanner import CORRUPT, check_log, describe, open_log, summary_intact
-from streamplace.logs.topics import MCAP_MAGIC, quaternion_to_yaw
+from streamplace.logs.topics import MCAP_MAGIC
 
 __all__ = [
     "COMPRESSED_IMAGE",
@@ -96,21 +103,6 @@ __all__ = [
     "is_foxglove_mcap",
 ]
 
-COMPRESSED_IMAGE = "foxglove.CompressedImage"
-RAW_IMAGE = "foxglove.RawImage"
-POSE_IN_FRAME = "foxglove.PoseInFrame"
-ODOMETRY = "foxglove.Odometry"
-
-#: The Foxglove schemas read here, by kind.
-KINDS: dict[str, str] = {
-    COMPRESSED_IMAGE: IMAGE,
-    RAW_IMAGE: IMAGE,
-    POSE_IN_FRAME: POSE,
-    ODOMETRY: ODOM,
-}
-
-#: The message encodings read here.
-ENCODINGS = ("protobuf", "json")
 
 _ROS2_PROFILE = "ros2"
 #: The name streamplace writes its logs under (the header's library, schema and metadata names).
@@ -120,10 +112,6 @@ _STREAMPLACE = "streamplace"
 _UNREADABLE: tuple[type[BaseException], ...] = (OSError, *CORRUPT)
 #: What reading messages may meet: damage, and a channel the summary lacks (KeyError).
 _READ_ERRORS: tuple[type[BaseException], ...] = (*CORRUPT, KeyError)
-
-
-def _kind(schema: str, encoding: str) -> str | None:
-    return KINDS.get(schema) if encoding in ENCODINGS else None
 
 
 # --------------------------------------------------------------------------- detection
@@ -257,88 +245,6 @@ def _indexed_topics(path: Path, f: IO[bytes]) -> tuple[TopicInfo, ...] | None:
     return _topic_infos(summary.channels, summary.schemas, spans)
 
 
-def _usable(summary: Any) -> bool:
-    """Whether a summary section can stand for the data section: chunk indexes to read
-    messages by, statistics, and every channel and schema the messages need."""
-    return (
-        summary is not None
-        and bool(summary.chunk_indexes)
-        and summary.statistics is not None
-        and set(summary.statistics.channel_message_counts) <= set(summary.channels)
-        and _schemas_known(summary)
-    )
-
-
-def _schemas_known(summary: Any) -> bool:
-    return all(
-        c.schema_id == 0 or c.schema_id in summary.schemas for c in summary.channels.values()
-    )
-
-
-def _index_times(f: IO[bytes], offset: int, channel_id: int, limit: int) -> Any:
-    """The log times a MessageIndex record lists (a numpy array), None when the record at
-    ``offset`` is not that channel's message index."""
-    f.seek(offset)
-    head = f.read(9)
-    if len(head) < 9 or head[0] != Opcode.MESSAGE_INDEX:
-        return None
-    length = int.from_bytes(head[1:], "little")
-    if length < 6 or length > limit:
-        return None
-    content = f.read(length)
-    if len(content) < length:
-        return None
-    record_channel, records_length = struct.unpack_from("<HI", content)
-    if record_channel != channel_id or records_length != length - 6 or records_length % 16:
-        return None
-    return np.frombuffer(content, dtype="<u8", offset=6).reshape(-1, 2)[:, 0]
-
-
-def _extend(spans: dict[int, list[int]], channel_id: int, n: int, first: int, last: int) -> None:
-    span = spans.get(channel_id)
-    if span is None:
-        spans[channel_id] = [n, first, last]
-    else:
-        span[0] += n
-        span[1] = min(span[1], first)
-        span[2] = max(span[2], last)
-
-
-def _topic_infos(
-    channels: Mapping[int, Any], schemas: Mapping[int, Any], spans: Mapping[int, list[int]]
-) -> tuple[TopicInfo, ...]:
-    merged: dict[tuple[str, str, str | None], list[int]] = {}
-    for channel_id, channel in channels.items():
-        schema = _schema_name(schemas, channel)
-        key = (str(channel.topic), schema, _kind(schema, str(channel.message_encoding)))
-        merged.setdefault(key, [0, 0, 0])
-        span = spans.get(channel_id)
-        if span is not None:
-            total = merged[key]
-            if total[0] == 0:
-                total[1], total[2] = span[1], span[2]
-            total[0] += span[0]
-            total[1], total[2] = min(total[1], span[1]), max(total[2], span[2])
-    return tuple(
-        TopicInfo(
-            topic,
-            schema,
-            kind,
-            n,
-            first if n else None,
-            last if n else None,
-        )
-        for (topic, schema, kind), (n, first, last) in sorted(
-            merged.items(), key=lambda item: (item[0][0], item[0][1], item[0][2] or "")
-        )
-    )
-
-
-def _schema_name(schemas: Mapping[int, Any], channel: Any) -> str:
-    schema = schemas.get(channel.schema_id)
-    return str(schema.name) if schema is not None else ""
-
-
 # --------------------------------------------------------------------------- messages
 
 
@@ -405,9 +311,6 @@ def foxglove_messages(
             _warn_stopped(path, truncated, None, read)
 
 
-_Item = tuple[str, Any, Any]  # schema name, channel, message
-
-
 def _open_messages(
     path: Path, f: IO[bytes], wanted: set[str], truncated: bool
 ) -> tuple[Iterator[_Item], bool]:
@@ -429,56 +332,6 @@ def _open_messages(
 def _named(messages: Iterator[tuple[Any, Any, Any]]) -> Iterator[_Item]:
     for schema, channel, message in messages:
         yield (str(schema.name) if schema is not None else ""), channel, message
-
-
-def _scanned(f: IO[bytes], wanted: set[str]) -> Iterator[_Item]:
-    section = _DataSection(f)
-    for record in section.records():
-        if isinstance(record, Message):
-            channel = section.channels[record.channel_id]
-            if channel.topic in wanted:
-                yield _schema_name(section.schemas, channel), channel, record
-
-
-class _DataSection:
-    """The records of an MCAP file's data section, from the header to the DataEnd record,
-    read by the mcap library's stream reader (zstd, lz4, CRCs checked). Raises what
-    :data:`~streamplace.logs.scanner.CORRUPT` lists on damage, a message on a channel not
-    defined before it included."""
-
-    def __init__(self, f: IO[bytes], *, metadata: bool = False) -> None:
-        self._f = f
-        self._metadata = metadata
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        self.spans: dict[int, list[int]] = {}  #: channel -> [count, first, last], by count()
-        self.messages = 0  #: messages counted
-
-    def records(self) -> Iterator[Schema | Channel | Message | Metadata]:
-        """Schema, Channel and Message records (and Metadata ones, when asked for)."""
-        self._f.seek(0)
-        for record in StreamReader(self._f, validate_crcs=True).records:
-            if isinstance(record, Metadata):
-                if not self._metadata:
-                    continue
-            elif isinstance(record, Schema):
-                self.schemas[record.id] = record
-            elif isinstance(record, Channel):
-                self.channels[record.id] = record
-            elif isinstance(record, Message):
-                if record.channel_id not in self.channels:
-                    raise McapError(f"a message on channel {record.channel_id}, never defined")
-            elif isinstance(record, DataEnd):
-                return
-            else:
-                continue
-            yield record
-        raise McapError("the file has no DataEnd record")
-
-    def count(self, message: Message) -> None:
-        t = int(message.log_time)
-        _extend(self.spans, int(message.channel_id), 1, t, t)
-        self.messages += 1
 
 
 # --------------------------------------------------------------------------- checks
@@ -514,186 +367,3 @@ def _warn_stopped(path: Path, truncated: bool, why: str | None, read: int) -> No
         ),
         stacklevel=3,
     )
-
-
-# --------------------------------------------------------------------------- conversion
-
-_DECODE_ERRORS: tuple[type[BaseException], ...] = (
-    DecodeError,
-    ValueError,  # json, base64 (binascii.Error), UnicodeDecodeError, the checks below
-    KeyError,
-    TypeError,
-    RecursionError,
-    OverflowError,
-)
-
-
-def _converter(where: str, schema: str, encoding: str) -> Callable[[bytes], Reading]:
-    """The function that converts a channel's messages; :class:`RecordingError` (``where``
-    names the first message) when it has a schema or an encoding not read here."""
-    if encoding not in ENCODINGS:
-        hint = " (a ROS 2 message: read the file as a ROS recording)" if encoding == "cdr" else ""
-        raise RecordingError(
-            f"{where}: message encoding {encoding!r} is not one read here "
-            f"({', '.join(ENCODINGS)}){hint}"
-        )
-    table = _PROTOBUF if encoding == "protobuf" else _JSON
-    convert = table.get(schema)
-    if convert is None:
-        raise RecordingError(
-            f"{where}: schema {schema or 'none'!r} is not one streamplace reads "
-            f"({', '.join(KINDS)})"
-        )
-    return convert
-
-
-def _stamp(sec: int, nsec: int) -> int | None:
-    ns = sec * 1_000_000_000 + nsec
-    return ns if ns > 0 else None
-
-
-def _planar(
-    stamp: int | None, x: float, y: float, q: tuple[float, float, float, float], frame: str
-) -> PoseReading:
-    if not all(math.isfinite(v) for v in (x, y, *q)):
-        raise ValueError("a pose that is not finite")
-    return PoseReading(stamp, x, y, quaternion_to_yaw(*q), frame)
-
-
-# protobuf
-
-
-def _pb_stamp(msg: Any) -> int | None:
-    if not msg.HasField("timestamp"):
-        return None
-    return _stamp(int(msg.timestamp.seconds), int(msg.timestamp.nanos))
-
-
-def _pb_compressed(data: bytes) -> Reading:
-    msg = CompressedImage()
-    msg.ParseFromString(data)
-    return CompressedPicture(_pb_stamp(msg), bytes(msg.data), str(msg.format))
-
-
-def _pb_raw(data: bytes) -> Reading:
-    msg = RawImage()
-    msg.ParseFromString(data)
-    return RawPicture(
-        _pb_stamp(msg),
-        int(msg.width),
-        int(msg.height),
-        str(msg.encoding),
-        int(msg.step),
-        False,
-        bytes(msg.data),
-    )
-
-
-def _pb_pose(cls: Any) -> Callable[[bytes], Reading]:
-    def convert(data: bytes) -> Reading:
-        msg = cls()
-        msg.ParseFromString(data)
-        p, o = msg.pose.position, msg.pose.orientation
-        q = (float(o.x), float(o.y), float(o.z), float(o.w))
-        return _planar(_pb_stamp(msg), float(p.x), float(p.y), q, str(msg.frame_id))
-
-    return convert
-
-
-_PROTOBUF: dict[str, Callable[[bytes], Reading]] = {
-    COMPRESSED_IMAGE: _pb_compressed,
-    RAW_IMAGE: _pb_raw,
-    POSE_IN_FRAME: _pb_pose(PoseInFrame),
-    ODOMETRY: _pb_pose(Odometry),
-}
-
-# JSON
-
-
-def _json_doc(data: bytes) -> dict[str, Any]:
-    doc = json.loads(data)
-    if not isinstance(doc, dict):
-        raise ValueError("not a JSON object")
-    return doc
-
-
-def _obj(doc: Mapping[str, Any], key: str) -> dict[str, Any] | None:
-    value = doc.get(key)
-    if value is not None and not isinstance(value, dict):
-        raise ValueError(f"{key} is not an object")
-    return value
-
-
-def _int(doc: Mapping[str, Any], key: str) -> int:
-    value = doc.get(key, 0)
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)
-    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-        raise ValueError(f"{key} is not an integer >= 0")
-    return value
-
-
-def _float(doc: Mapping[str, Any], key: str) -> float:
-    value = doc.get(key, 0.0)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{key} is not a number")
-    return float(value)
-
-
-def _str(doc: Mapping[str, Any], key: str) -> str:
-    value = doc.get(key, "")
-    if not isinstance(value, str):
-        raise ValueError(f"{key} is not a string")
-    return value
-
-
-def _bytes(doc: Mapping[str, Any], key: str) -> bytes:
-    value = doc.get(key, "")
-    if not isinstance(value, str):
-        raise ValueError(f"{key} is not a base64 string")
-    return base64.b64decode(value, validate=True)
-
-
-def _json_stamp(doc: Mapping[str, Any]) -> int | None:
-    time = _obj(doc, "timestamp")
-    if time is None:
-        return None
-    sec, nsec = _int(time, "sec"), _int(time, "nsec")
-    if nsec > 999_999_999:
-        raise ValueError("timestamp.nsec is over 999999999")
-    return _stamp(sec, nsec)
-
-
-def _json_compressed(data: bytes) -> Reading:
-    doc = _json_doc(data)
-    return CompressedPicture(_json_stamp(doc), _bytes(doc, "data"), _str(doc, "format"))
-
-
-def _json_raw(data: bytes) -> Reading:
-    doc = _json_doc(data)
-    return RawPicture(
-        _json_stamp(doc),
-        _int(doc, "width"),
-        _int(doc, "height"),
-        _str(doc, "encoding"),
-        _int(doc, "step"),
-        False,
-        _bytes(doc, "data"),
-    )
-
-
-def _json_pose(data: bytes) -> Reading:
-    doc = _json_doc(data)
-    pose = _obj(doc, "pose") or {}
-    p = _obj(pose, "position") or {}
-    o = _obj(pose, "orientation") or {}
-    q = (_float(o, "x"), _float(o, "y"), _float(o, "z"), _float(o, "w"))
-    return _planar(_json_stamp(doc), _float(p, "x"), _float(p, "y"), q, _str(doc, "frame_id"))
-
-
-_JSON: dict[str, Callable[[bytes], Reading]] = {
-    COMPRESSED_IMAGE: _json_compressed,
-    RAW_IMAGE: _json_raw,
-    POSE_IN_FRAME: _json_pose,
-    ODOMETRY: _json_pose,
-}

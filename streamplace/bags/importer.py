@@ -8,12 +8,12 @@ the topics used. Frames keep their times; frames without a label are packed unla
 (replayed and shown, counted in no accuracy). Odometry is the recording's, at its own times.
 
 Refused, each in one line and before anything is written where it can be: a window
-(``--start``/``--end``) that holds no frame, naming where the frames are (a ``--start``
-past the recording's end, with log times, before any frame is read); a ``ROOMS.csv`` none
-of whose intervals starts before the recording's end (Unix times written for seconds from
-its first message, or another drive's file), naming the recording's span; a frame whose
-JPEG is damaged, naming its topic, index and time. Intervals that start after the
-recording's end beside others that label it are a note: they label nothing.
+(``--start``/``--end``, :mod:`.window`) that holds no frame, naming where the frames are
+(a ``--start`` past the recording's end, with log times, before any frame is read); a
+``ROOMS.csv`` none of whose intervals starts before the recording's end (Unix times written
+for seconds from its first message, or another drive's file), naming the recording's span;
+a frame whose JPEG is damaged, naming its topic, index and time. Intervals that start after
+the recording's end beside others that label it are a note: they label nothing.
 """
 
 from __future__ import annotations
@@ -32,16 +32,15 @@ from streamplace.bags.frames import BagFrame, JoinCounts, Topics, choose_topics,
 from streamplace.bags.messages import BagMessage, PoseReading, TextReading
 from streamplace.bags.rooms import RoomInterval
 from streamplace.bags.source import Source
+from streamplace.bags.window import Window, window_text
 from streamplace.cold import CONDITIONS, PlaceLabel, Pose
 from streamplace.cold.names import SEQUENCE_RE
 from streamplace.errors import (
     DatasetError,
     RecordingError,
-    StreamplaceError,
     StreamplaceWarning,
     UsageError,
 )
-from streamplace.jpeg import check_frame_size, check_jpeg
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 
@@ -141,7 +140,7 @@ class RecordingRead:
     #: its frames and odometry readings ``(time, pose)`` in time order, as
     #: :meth:`~streamplace.logs.LogWriter.add_stream` takes them (lazily: read once)
     records: Iterator[FrameRecord | tuple[int, Pose]]
-    window: _Window  #: what was kept of the frames read, as they are read
+    window: Window  #: what was kept of the frames read, as they are read
 
 
 def read_recording(
@@ -174,7 +173,7 @@ def read_recording(
     counts = JoinCounts()
     odometry: deque[tuple[int, Pose]] = deque()
     start_ns = source.start_ns
-    window = _Window(source.name, topics.image, config, start_ns, source.end_ns, checked=checked)
+    window = Window(source.name, topics.image, config, start_ns, source.end_ns, checked=checked)
     frames = window.clipped(
         iter_bag_frames(
             source.name,
@@ -287,7 +286,7 @@ def _check_start(source: Source, config: ImportConfig) -> None:
     span = (source.end_ns - source.start_ns) / 1e9
     if config.time == "log" and config.start is not None and config.start > span:
         raise UsageError(
-            f"{source.name}: the window {_window_text(config)} holds no frame: the recording "
+            f"{source.name}: the window {window_text(config)} holds no frame: the recording "
             f"spans {span:.1f} s (seconds from its first message)"
         )
 
@@ -337,132 +336,3 @@ def _interval_line(path: Path, index: int) -> int:
         return 0
     data = [n for n, line in enumerate(lines, 1) if line.strip() and line.strip()[0] != "#"]
     return data[index + 1] if index + 1 < len(data) else 0
-
-
-def _window_text(config: ImportConfig) -> str:
-    """``--start``/``--end`` as given, for a message."""
-    given = [
-        f"--{flag} {value:g} s"
-        for flag, value in (("start", config.start), ("end", config.end))
-        if value is not None
-    ]
-    return " to ".join(given) or "(the whole recording)"
-
-
-@dataclass
-class _Window:
-    """``--start``/``--end`` (seconds from the recording's first message) and
-    ``--max-frames`` over a recording's frames: what was kept, and where the frames read
-    were (for the line that says why none was kept)."""
-
-    name: str
-    topic: str
-    config: ImportConfig
-    start_ns: int
-    end_ns: int
-    checked: bool = True  #: each frame's JPEG checked as pack checks it (else left to the reader)
-    kept: JoinCounts = field(default_factory=JoinCounts)  #: of the frames kept only
-    seen: int = 0  #: frames read
-    first_s: float = 0.0  #: the first frame's time read, seconds from the start
-    last_s: float = 0.0  #: the last one's
-    before_s: float | None = None  #: the last frame's before the window
-    after_s: float | None = None  #: the first frame's at or after its end
-
-    def clipped(self, frames: Iterator[BagFrame], counts: JoinCounts) -> Iterator[BagFrame]:
-        """The frames inside the window, at most ``--max-frames``; each one kept is
-        checked as pack checks a COLD frame (a complete JPEG, at least the tiny image)
-        when :attr:`checked`.
-        ``counts``: what :func:`.frames.iter_bag_frames` fills in, of every frame read;
-        :attr:`kept` gets the share of the frames kept (a frame's share is what ``counts``
-        gained while it was read)."""
-        config, kept = self.config, 0
-        if config.start is None and config.end is None and config.max_frames is None:
-            yield from self._all(frames, counts)
-            return
-        before = _tally(counts)
-        for frame in frames:
-            now = _tally(counts)
-            gained, before = _gain(before, now), now
-            t = (frame.time_ns - self.start_ns) / 1e9
-            self.first_s = t if self.seen == 0 else self.first_s
-            self.last_s = t
-            self.seen += 1
-            if config.start is not None and t < config.start:
-                self.before_s = t
-                continue
-            if config.end is not None and t >= config.end:
-                self.after_s = t
-                return
-            if config.max_frames is not None and kept >= config.max_frames:
-                return
-            where = f"{self.name}: {self.topic} frame {frame.index} (at {t:.3f} s)"
-            if self.checked:
-                check_jpeg(frame.jpeg, where)
-                check_frame_size(frame.jpeg, where)
-            kept += 1
-            self._count(frame, gained)
-            yield frame
-
-    def _all(self, frames: Iterator[BagFrame], counts: JoinCounts) -> Iterator[BagFrame]:
-        """:meth:`clipped` without a window: every frame is kept, and so is what
-        ``counts`` holds of them (no share to find)."""
-        for frame in frames:
-            if self.seen == 0:
-                self.first_s = (frame.time_ns - self.start_ns) / 1e9
-            self.seen += 1
-            if self.checked:
-                t = (frame.time_ns - self.start_ns) / 1e9
-                where = f"{self.name}: {self.topic} frame {frame.index} (at {t:.3f} s)"
-                check_jpeg(frame.jpeg, where)
-                check_frame_size(frame.jpeg, where)
-            yield frame
-        self.kept = counts
-        if self.seen:
-            self.last_s = (frame.time_ns - self.start_ns) / 1e9
-
-    def _count(self, frame: BagFrame, gained: _Tally) -> None:
-        no_pose, from_odometry, unknown = gained
-        self.kept.frames += 1
-        self.kept.labelled += frame.label is not None
-        self.kept.no_pose += no_pose
-        self.kept.pose_from_odometry += from_odometry
-        for text, n in unknown.items():
-            self.kept.unknown_labels[text] = self.kept.unknown_labels.get(text, 0) + n
-
-    def nothing_packed(self) -> StreamplaceError:
-        """Why no frame was packed, in one line: the topic holds none, or the window holds
-        none (naming where the frames are)."""
-        if self.seen == 0:
-            return RecordingError(f"{self.name}: no frames on {self.topic} to pack")
-        span = (self.end_ns - self.start_ns) / 1e9
-        text = f"{self.name}: the window {_window_text(self.config)} holds no frame: "
-        if self.before_s is not None and self.after_s is not None:
-            text += (
-                f"the frames on {self.topic} nearest it are at {self.before_s:.3f} s and "
-                f"{self.after_s:.3f} s"
-            )
-        elif self.after_s is not None:
-            text += f"the first frame on {self.topic} is at {self.after_s:.3f} s"
-        else:
-            text += (
-                f"its {self.seen} frames on {self.topic} are at {self.first_s:.3f} s to "
-                f"{self.last_s:.3f} s"
-            )
-        return UsageError(
-            f"{text} (seconds from the recording's first message; it spans {span:.1f} s)"
-        )
-
-
-#: What :class:`JoinCounts` holds of frames besides their count and labels: those without
-#: a pose, those whose pose is the odometry's, and the unknown labels.
-_Tally = tuple[int, int, dict[str, int]]
-
-
-def _tally(counts: JoinCounts) -> _Tally:
-    return counts.no_pose, counts.pose_from_odometry, dict(counts.unknown_labels)
-
-
-def _gain(before: _Tally, now: _Tally) -> _Tally:
-    """What ``now`` holds more than ``before``."""
-    unknown = {k: n - before[2].get(k, 0) for k, n in now[2].items() if n != before[2].get(k, 0)}
-    return now[0] - before[0], now[1] - before[1], unknown

@@ -13,28 +13,21 @@ the messages of chosen topics, converted (:mod:`.messages`), in log-time order. 
 come back under their ROS 2 names (``sensor_msgs/msg/Image``). Every problem is one
 :class:`~streamplace.errors.RecordingError` line naming the file (and topic and message).
 
-Damage. rosbags reads no container past damage, and this module does not try to: a cut-off
-``.mcap`` has no footer (rosbags needs it), a cut-off ``.bag`` has no index (it is at the
-end), a cut-off or corrupt ``.db3`` is "malformed" to sqlite3; each is refused as it is
-opened, naming the damaged file (inside a rosbag2 folder too) and the tool that copies out
-what it holds (``mcap recover``, ``rosbag reindex``, sqlite3's ``.recover``). Damage met
-while reading (a chunk that fails its checksum) is refused too, naming how many messages
-were read: a drive that silently lacks its end would train and score as a whole one.
-A split rosbag2 recording is read only whole: a file its ``metadata.yaml`` lists that is
-missing is refused before anything is read, and a storage file beside it that it does not
-list is said (rosbags would not read it). A rosbag2 folder's files are read one after
-another, so files that overlap in time would give log times that run backwards: refused,
-naming the message.
+Damage. rosbags reads no container past damage, and this module does not try to: a
+damaged or cut-off file is refused as it is opened, naming the damaged file (inside a
+rosbag2 folder too) and the tool that copies out what it holds (:mod:`.recording_checks`).
+Damage met while reading (a chunk that fails its checksum) is refused too, naming how many
+messages were read: a drive that silently lacks its end would train and score as a whole
+one. A split rosbag2 recording is read only whole (:mod:`.recording_checks`). A rosbag2
+folder's files are read one after another, so files that overlap in time would give log
+times that run backwards: refused, naming the message.
 """
 
 from __future__ import annotations
 
-import functools
 import math
-import warnings
 from collections.abc import Iterator, Sequence
-from itertools import islice
-from pathlib import Path, PurePath
+from pathlib import Path
 from types import TracebackType
 from typing import Any
 
@@ -51,7 +44,14 @@ from streamplace.bags.messages import (
     TextReading,
     TopicInfo,
 )
-from streamplace.errors import RecordingError, StreamplaceWarning
+
+# re-exported: this module was their home, and callers import them from it
+from streamplace.bags.recording_checks import STORAGE_SUFFIXES as STORAGE_SUFFIXES
+from streamplace.bags.recording_checks import _check_split, _unreadable, _why
+from streamplace.bags.recording_checks import describe_damage as describe_damage
+from streamplace.bags.recording_checks import listed_files as listed_files
+from streamplace.bags.recording_checks import not_a_recording_folder as not_a_recording_folder
+from streamplace.errors import RecordingError
 
 #: The ROS message types streamplace reads, by kind.
 KINDS: dict[str, str] = {
@@ -62,11 +62,6 @@ KINDS: dict[str, str] = {
     "nav_msgs/msg/Odometry": ODOM,
     "std_msgs/msg/String": TEXT,
 }
-
-#: The suffixes of rosbag2's storage files.
-STORAGE_SUFFIXES = (".mcap", ".db3")
-#: How many entries of a folder that is not a recording are looked at for a hint.
-_LOOKED_AT = 1000
 
 
 def is_ros_recording(path: Path) -> bool:
@@ -246,171 +241,6 @@ class Recording:
                 yield BagMessage(topic, t_ns, value)
 
 
-def listed_files(folder: Path) -> list[Path] | None:
-    """The storage files a rosbag2 folder's ``metadata.yaml`` lists, as rosbags finds them
-    (by name, in the folder); None when it cannot be read here (rosbags then says why)."""
-    try:
-        text = (folder / "metadata.yaml").read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        return None
-    names = _listed_names(text)
-    return None if names is None else [folder / name for name in names]
-
-
-@functools.lru_cache(maxsize=64)
-def _listed_names(text: str) -> tuple[str, ...] | None:
-    """:func:`listed_files`' names in a ``metadata.yaml`` text, parsed once per text (a
-    YAML parse is not free, and a recording is opened more than once)."""
-    from ruamel.yaml import YAML
-
-    try:
-        doc = YAML(typ="safe").load(text)
-        names = doc["rosbag2_bagfile_information"]["relative_file_paths"]
-        return tuple(PurePath(str(name)).name for name in names)
-    except Exception:  # not YAML, not rosbag2's: rosbags' message is better
-        return None
-
-
-def _check_split(folder: Path) -> None:
-    """A rosbag2 folder is read only whole: :class:`RecordingError` for a file its
-    ``metadata.yaml`` lists that is missing; a warning for a storage file beside it that it
-    does not list (rosbags reads only those it lists)."""
-    files = listed_files(folder)
-    if files is None:
-        return
-    missing = [f for f in files if not f.exists()]
-    if missing:
-        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
-        raise RecordingError(
-            f"{missing[0]}{more}: missing: {folder / 'metadata.yaml'} lists it among the "
-            f"recording's {len(files)} files (a split recording is read only whole)"
-        )
-    listed = {f.name for f in files}
-    try:
-        beside = sorted(
-            p.name
-            for p in islice(folder.iterdir(), _LOOKED_AT)
-            if p.suffix in STORAGE_SUFFIXES and p.name not in listed
-        )
-    except OSError:
-        return
-    if beside:
-        more = f" (and {len(beside) - 1} more)" if len(beside) > 1 else ""
-        warnings.warn(
-            StreamplaceWarning(
-                f"{folder / beside[0]}{more}: not listed in {folder / 'metadata.yaml'}: not "
-                "read (`ros2 bag reindex` rewrites metadata.yaml from the files present)"
-            ),
-            stacklevel=2,
-        )
-
-
-def _unreadable(files: Sequence[Path]) -> tuple[Path, BaseException] | None:
-    """The first of ``files`` (rosbag2 storage files or ROS 1 bags) that rosbags cannot
-    open on its own, and why; None: each opens."""
-    from rosbags.rosbag1 import Reader as Reader1
-    from rosbags.rosbag2 import Reader as Reader2
-
-    for path in files:
-        try:
-            reader: Any = Reader1(path) if path.suffix == ".bag" else Reader2(path)
-            reader.open()
-        except Exception as exc:
-            return path, exc
-        reader.close()
-    return None
-
-
-#: rosbags' words for a file cut short or damaged, by container: (its words, what to say).
-_DAMAGE: dict[str, tuple[tuple[str, ...], str]] = {
-    ".mcap": (
-        ("end magic", "footer", "summary offset", "truncated record"),
-        "cut short or damaged: the MCAP file has no valid footer and index, which rosbags "
-        "needs ({why}); `mcap recover` copies out what it holds",
-    ),
-    ".bag": (
-        ("index", "header could not be read", "got only", "could not read"),
-        "cut short or damaged: the bag's index at its end cannot be read ({why}); "
-        "`rosbag reindex` rebuilds it",
-    ),
-    ".db3": (
-        ("malformed", "not a database"),
-        "damaged or cut short: sqlite3 cannot read the database ({why}); sqlite3's "
-        "`.recover` copies out what it holds",
-    ),
-}
-
-
-def describe_damage(path: Path, exc: BaseException) -> str:
-    """What rosbags' error ``exc`` on opening the file ``path`` means, in a person's words
-    (its own words in brackets)."""
-    why = _why(exc).removesuffix(".")
-    if why.startswith("Cannot open database ") and ": " in why:  # sqlite3's words follow
-        why = why.rsplit(": ", 1)[-1]
-    try:
-        empty = path.is_file() and path.stat().st_size == 0
-    except OSError:
-        empty = False
-    if empty or "seems to be empty" in why:
-        return "an empty file, not a recording"
-    if "not indexed" in why:
-        return "not indexed (its recording did not close it): `rosbag reindex` rebuilds the index"
-    if "missing tables" in why:
-        return f"not a rosbag2 database ({why})"
-    if "file magic is invalid" in why.lower():
-        return f"not a {_FORMATS.get(path.suffix, 'ROS recording')} ({why})"
-    words, said = _DAMAGE.get(path.suffix, ((), ""))
-    if any(w in why.lower() for w in words):
-        return said.format(why=why)
-    return f"not a readable ROS recording ({why})"
-
-
-#: The formats, by suffix, for a file whose first bytes are not its format's.
-_FORMATS = {".mcap": "MCAP file", ".bag": "ROS 1 bag", ".db3": "sqlite3 database"}
-
-
-def not_a_recording_folder(path: Path, *, cold: bool = False) -> str:
-    """Why the folder ``path`` (without ``metadata.yaml``) is not a recording, in one line:
-    what a rosbag2 folder needs (and, with ``cold``, for a command that reads COLD sequence
-    folders too, what those need), and what it holds when that says what was meant."""
-    rosbag2 = "metadata.yaml beside its .mcap or .db3 files"
-    text = (
-        f"{path}: neither a COLD sequence folder (named seq<N>_<cond><K>, holding "
-        f"localization/places.lst and std_cam/) nor a rosbag2 folder ({rosbag2})"
-        if cold
-        else f"{path}: is a folder, not a rosbag2 recording ({rosbag2})"
-    )
-    try:
-        entries = sorted(islice(path.iterdir(), _LOOKED_AT))
-    except OSError:
-        return text
-    if not entries:
-        return f"{text}; it is empty"
-    bags = [p for p in entries if p.suffix == ".bag" and p.is_file()]
-    stores = [p for p in entries if p.suffix in STORAGE_SUFFIXES and p.is_file()]
-    if bags:
-        return f"{text}; it holds ROS 1 .bag files: give them ({path / '*.bag'})"
-    if stores:
-        return (
-            f"{text}; it holds {stores[0]} but no metadata.yaml: give that file, or "
-            "recreate metadata.yaml with `ros2 bag reindex`"
-        )
-    if not cold:
-        return text
-    from streamplace.cold.names import SEQUENCE_RE
-
-    inner = [p for p in entries if p.is_dir()]
-    for folder in inner[:20]:  # a lab's folder, or one of its part_a/part_b
-        try:
-            inner += [q for q in sorted(islice(folder.iterdir(), 100)) if q.is_dir()]
-        except OSError:
-            continue
-    sequences = [p for p in inner if SEQUENCE_RE.match(p.name)]
-    if sequences:
-        return f"{text}; it holds COLD sequence folders: give those (e.g. {sequences[0]})"
-    return text
-
-
 def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
     """Open a ROS recording: one rosbag2 folder or bare ``.mcap``/``.db3``, or one or more
     ROS 1 ``.bag`` files. :class:`RecordingError` for a path that is missing, a folder
@@ -473,8 +303,3 @@ def _stamp(msg: Any) -> int | None:
     stamp = msg.header.stamp
     ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
     return ns if ns > 0 else None
-
-
-def _why(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__

@@ -53,7 +53,8 @@ The format
 
 Anything else is refused with one :class:`~streamplace.errors.DatasetError` line naming the
 file and line (``ROOMS.csv:4: ...``) and what is wrong; an unsorted or overlapping
-interval names the line of the one it collides with.
+interval names the line of the one it collides with. The rules an interval keeps are
+checked by :mod:`.intervals`, alike in reading, writing and :class:`Rooms`.
 
 What is written
 ---------------
@@ -82,17 +83,25 @@ import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
 
 from streamplace.atomic import atomic_file, check_output
-from streamplace.cold.names import CATEGORIES, MAX_STAMP_NS, PlaceLabel, open_text, text_lines
+
+# re-exported: this module was their home, and callers import them from it
+from streamplace.bags.intervals import HEADER as HEADER
+from streamplace.bags.intervals import HEADER_LINE as HEADER_LINE
+from streamplace.bags.intervals import MAX_SECONDS as MAX_SECONDS
+from streamplace.bags.intervals import RoomInterval as RoomInterval
+from streamplace.bags.intervals import (
+    _check_intervals,
+    _fmt,
+    _interval_problem,
+    _order_problem,
+    _quote,
+    _room_problem,
+)
+from streamplace.cold.names import open_text, text_lines
 from streamplace.errors import DatasetError, where
 
-#: The header line of a rooms file, the names of its three fields.
-HEADER: tuple[str, str, str] = ("start_s", "end_s", "room")
-HEADER_LINE = ",".join(HEADER)
-#: The latest time a rooms file holds, in seconds: the latest a log can (2**63 - 1 ns).
-MAX_SECONDS = MAX_STAMP_NS / 1e9
 #: The usual name of a rooms file.
 ROOMS_FILE = "ROOMS.csv"
 
@@ -102,18 +111,6 @@ _NUMBER_RE = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\Z", re.A
 _NON_FINITE_RE = re.compile(r"[+-]?(?:nan|inf|infinity)\Z", re.ASCII | re.IGNORECASE)
 _BOM = "\ufeff"
 _FIELD_SPACE = " \t"
-# Category names (lower case) -> code, for the hint on "kitchen" and the like.
-_CODE_OF_NAME = {name: code for code, name in CATEGORIES.items()}
-_QUOTE_MAX = 60
-
-
-class RoomInterval(NamedTuple):
-    """The robot was in ``room`` from ``start_s`` (included) to ``end_s`` (excluded),
-    seconds from the recording's first message."""
-
-    start_s: float
-    end_s: float
-    room: str  #: a COLD room label as written, e.g. ``CR-A``, ``1PO1``
 
 
 def room_at(intervals: Sequence[RoomInterval], t_s: float) -> str | None:
@@ -257,113 +254,6 @@ def _number(at: str, name: str, text: str) -> float:
 
 def _looks_like_data(fields: list[str]) -> bool:
     return len(fields) == len(HEADER) and bool(_NUMBER_RE.match(fields[0]))
-
-
-def _quote(text: str) -> str:
-    """``text`` quoted for a one-line message (control characters escaped), cut short."""
-    if len(text) > _QUOTE_MAX:
-        return repr(text[:_QUOTE_MAX]) + "..."
-    return repr(text)
-
-
-# --- checking (shared by reading, writing and Rooms) -------------------------------------
-
-
-def _fmt(value: float) -> str:
-    """A time as a rooms file writes it: the float's repr, the shortest decimal that reads
-    back as the same float (``-0.0`` as ``0.0``)."""
-    return repr(float(value) + 0.0)
-
-
-def _interval_problem(interval: RoomInterval) -> str | None:
-    """What is wrong with one interval on its own, None when nothing is."""
-    start, end, room = interval
-    for name, value in zip(HEADER[:2], (start, end), strict=True):
-        if not math.isfinite(value):
-            return f"{name} {value} is not finite"
-    if end > MAX_SECONDS:  # start < end, below
-        name, value = ("start_s", start) if start > MAX_SECONDS else ("end_s", end)
-        return (
-            f"{name} {_fmt(value)} is beyond the latest time of a recording "
-            f"({_fmt(MAX_SECONDS)} s); times are in seconds"
-        )
-    if start < 0:
-        return (
-            f"start_s {_fmt(start)} is negative; times are seconds from the recording's "
-            "first message, 0 or more"
-        )
-    if end <= start:
-        return (
-            f"end_s {_fmt(end)} is not after start_s {_fmt(start)}; an interval "
-            "[start_s, end_s) needs end_s > start_s"
-        )
-    return _room_problem(room)
-
-
-def _room_problem(room: str) -> str | None:
-    try:
-        PlaceLabel.parse(room)
-    except ValueError:
-        pass
-    else:
-        return None
-    if not room:
-        return "room is empty; give a COLD room label (e.g. CR-A, 1PO1-B, KT1)"
-    return (
-        f"room {_quote(room)} is not a COLD room label: <category><instance>[-<part>], "
-        f"category one of {', '.join(CATEGORIES)} (e.g. CR-A, 1PO1-B, KT1)" + _room_hint(room)
-    )
-
-
-def _room_hint(room: str) -> str:
-    """A suggestion for a room written in another form: the label in capitals, or the code
-    of a category given by its name (``kitchen`` -> ``KT``)."""
-    with_capitals = room.upper()
-    if with_capitals != room:
-        try:
-            PlaceLabel.parse(with_capitals)
-        except ValueError:
-            pass
-        else:
-            return f"; codes are in capitals: {with_capitals}"
-    m = re.match(r"(?P<name>.*?)[\s_-]*(?P<inst>\d*)\Z", room.strip(), re.ASCII)
-    name = re.sub(r"[\s_-]+", " ", m["name"]).lower() if m else ""
-    code = _CODE_OF_NAME.get(name)
-    if code is None:
-        return ""
-    inst = m["inst"] if m else ""
-    return f"; a {name} is {code} (e.g. {code}{inst or '1'})"
-
-
-def _order_problem(previous: RoomInterval, interval: RoomInterval, previous_is: str) -> str | None:
-    """What is wrong with ``interval`` coming after ``previous`` (``previous_is`` names it:
-    "line 3", "interval 2"), None when nothing is."""
-    if interval.start_s < previous.start_s:
-        return (
-            f"interval starts at {_fmt(interval.start_s)}, before the one on {previous_is} "
-            f"(which starts at {_fmt(previous.start_s)}); list intervals in order of start_s"
-        )
-    if interval.start_s < previous.end_s:
-        return (
-            f"interval [{_fmt(interval.start_s)}, {_fmt(interval.end_s)}) overlaps the one on "
-            f"{previous_is} ([{_fmt(previous.start_s)}, {_fmt(previous.end_s)})); an interval "
-            "may start where the one before ends, not earlier"
-        )
-    return None
-
-
-def _check_intervals(intervals: Sequence[RoomInterval], *, allow_empty: bool) -> None:
-    """ValueError naming the first interval (counted from 1) a rooms file cannot hold."""
-    if not intervals and not allow_empty:
-        raise ValueError("no intervals: a rooms file holds at least one")
-    for i, interval in enumerate(intervals):
-        if not isinstance(interval.room, str):
-            raise ValueError(f"interval {i + 1}: room {interval.room!r} is not a string")
-        problem = _interval_problem(interval)
-        if problem is None and i:
-            problem = _order_problem(intervals[i - 1], interval, f"interval {i}")
-        if problem:
-            raise ValueError(f"interval {i + 1}: {problem}")
 
 
 # --- writing ---------------------------------------------------------------------------
