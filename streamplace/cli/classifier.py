@@ -13,7 +13,7 @@ from streamplace.atomic import guard_outputs
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED
 from streamplace.classifier.configs import PARTS, AugmentConfig, FineTuneConfig
 from streamplace.classifier.features import NORMALIZATIONS
-from streamplace.cli.options import FilePath, recording_options
+from streamplace.cli.options import FilePath, recording_config, recording_options
 from streamplace.cli.process import setup_torch
 from streamplace.console import guarded
 from streamplace.errors import UsageError
@@ -103,7 +103,7 @@ def run_train(
     def body() -> int:
         given = {k: v for k, v in (recording or {}).items() if v is not None}
         guard_outputs({"-o": output}, [*logs, *([given["labels"]] if "labels" in given else [])])
-        read_as = _recording_config(logs, given)
+        read_as = recording_config(logs, given, "train on")
         if normalization not in NORMALIZATIONS:
             raise UsageError(f"--normalization must be one of {', '.join(NORMALIZATIONS)}")
         sizes = _sizes(layers, "layers")
@@ -185,28 +185,6 @@ def run_train(
         return 0
 
     return guarded(body)
-
-
-def _recording_config(logs: Sequence[Path], given: dict[str, Any]) -> Any:
-    """How the recordings among ``logs`` are read (an ImportConfig of the options
-    ``given``); the options are refused when no input is a recording, and ``--labels`` (one
-    drive's rooms) with more than one."""
-    from streamplace.bags.importer import ImportConfig
-    from streamplace.bags.source import is_recording
-
-    recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]
-    if given and not recordings:
-        flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
-        raise UsageError(
-            f"{logs[0]}: a streamplace log; {flags} apply to a robot's own recording only "
-            "(a ROS bag, or an MCAP of another tool)"
-        )
-    if "labels" in given and len(recordings) > 1:
-        raise UsageError(
-            f"--labels {given['labels']}: one drive's rooms, but {len(recordings)} recordings "
-            "are given; train on them one at a time, or pack each with its labels"
-        )
-    return ImportConfig(**given)
 
 
 def _stopping(report: TrainReport) -> str:

@@ -148,3 +148,28 @@ def recording_options(command: Callable[..., Any]) -> Callable[..., Any]:
     for option in reversed(options):
         command = option(command)
     return command
+
+
+def recording_config(logs: Sequence[Path], given: dict[str, Any], verb: str) -> Any:
+    """How the robot's own recordings among ``logs`` are read: an
+    :class:`~streamplace.bags.importer.ImportConfig` of the recording options ``given``
+    (those not None). Refused in one line: options given when no input is a recording, and
+    ``--labels`` (one drive's rooms) with more than one recording (``verb``: what the
+    command does to them, for the message)."""
+    from streamplace.bags.importer import ImportConfig
+    from streamplace.bags.source import is_recording
+    from streamplace.errors import UsageError
+
+    recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]
+    if given and not recordings:
+        flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
+        raise UsageError(
+            f"{logs[0]}: a streamplace log; {flags} apply to a robot's own recording only "
+            "(a ROS bag, or an MCAP of another tool)"
+        )
+    if "labels" in given and len(recordings) > 1:
+        raise UsageError(
+            f"--labels {given['labels']}: one drive's rooms, but {len(recordings)} recordings "
+            f"are given; {verb} them one at a time, or pack each with its labels"
+        )
+    return ImportConfig(**given)

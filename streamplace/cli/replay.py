@@ -16,6 +16,7 @@ from streamplace.cli.options import (
     RECORDING_OPTIONS,
     FieldDefault,
     output_option,
+    recording_config,
     recording_options,
 )
 from streamplace.cli.process import setup_torch
@@ -105,24 +106,12 @@ def _open_inputs(logs: Sequence[Path], image_topic: str | None, given: dict[str,
     read as ``given`` (the recording options given) and ``image_topic`` say. The recording
     options are refused when no input is a recording, and ``--labels`` (one drive's rooms)
     with more than one."""
-    from streamplace.bags.importer import ImportConfig
-    from streamplace.bags.source import is_recording
+    from dataclasses import replace
+
     from streamplace.replay import check_distinct, open_input
 
     check_distinct(logs)
-    recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]
-    if given and not recordings:
-        flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
-        raise UsageError(
-            f"{logs[0]}: a streamplace log; {flags} apply to a robot's own recording only "
-            "(a ROS bag, or an MCAP of another tool)"
-        )
-    if "labels" in given and len(recordings) > 1:
-        raise UsageError(
-            f"--labels {given['labels']}: one drive's rooms, but {len(recordings)} recordings "
-            "are given; replay them one at a time, or pack each with its labels"
-        )
-    config = ImportConfig(image_topic=image_topic, **given)
+    config = replace(recording_config(logs, given, "replay"), image_topic=image_topic)
     return [open_input(Path(p), config) for p in logs]
 
 
