@@ -59,27 +59,16 @@ def run_replay(
     (if given) and ``sinks``; return the report and the summary's figures. Every output is
     checked before the first frame is read; ``out`` is never one of the logs or the model."""
     config = config or ReplayConfig()
-    summary = Summary()
     paths = [x.path if isinstance(x, (LogInput, RecordingInput)) else Path(x) for x in logs]
     writer = ResultsWriter(out, force=force, inputs=[*paths, model]) if out is not None else None
-    finishing: list[Sink] = [*sinks, *([writer] if writer is not None else [])]
     with writer if writer is not None else nullcontext():
-        report = replay(
+        report = replay(  # the results log's summary is written before it closes
             logs,
             model,
-            [summary, *finishing],
+            [*sinks, *([writer] if writer is not None else [])],
             config,
             clip,
             on_frame=on_frame,
             on_warning=on_warning,
         )
-        figures = _figures(summary, report)
-        for sink in finishing:  # the results log's summary is written before it closes
-            sink.finish(figures)
-    return report, figures
-
-
-def _figures(summary: Summary, report: ReplayReport) -> dict[str, object]:
-    figures = summary.figures()
-    figures["truncated"] = [str(s.path) for s in report.logs if s.truncated is not None]
-    return figures
+    return report, report.figures

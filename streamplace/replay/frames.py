@@ -43,6 +43,9 @@ class ReplayInfo:
     #: digest of each input log's bytes, as a results log states them (empty: unknown; a
     #: replay leaves it empty, the results writer hashes the logs itself)
     log_sha256: tuple[str, ...] = ()
+    #: each input's metadata records, as the replay read them (a recording's: none), so
+    #: that no sink reads an input again (empty: not known, e.g. a view of old results)
+    metadata: tuple[list[tuple[str, dict[str, str]]], ...] = ()
 
 
 class FrameResult(NamedTuple):

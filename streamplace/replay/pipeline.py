@@ -34,16 +34,19 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
 
 from streamplace.atomic import file_sha256
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import REJECT_THRESHOLD, UNKNOWN
 from streamplace.errors import RecordingError, UsageError
-from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC
+from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC, LogFrame
 from streamplace.replay.classify import Likelihood, batches, classify, likelihoods, spread
 from streamplace.replay.drive import Drive, Pacer
 from streamplace.replay.frames import FrameResult, ReplayInfo, Sink
@@ -57,6 +60,7 @@ from streamplace.replay.source import (
     clipped,
     open_input,
 )
+from streamplace.replay.summary import Summary
 from streamplace.temporal import COLD_STEP_SECONDS, Transitions, uniform_stay
 from streamplace.temporal.observation import HMM, ObservationModel
 
@@ -131,6 +135,8 @@ class ReplayReport:
     skipped: int  #: frames whose JPEG could not be decoded
     logs: tuple[LogStatus, ...]
     warnings: tuple[str, ...]
+    #: the summary's figures (:class:`~.summary.Summary`), as every sink's ``finish`` got them
+    figures: dict[str, object] = field(default_factory=dict)
 
 
 def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transitions, Likelihood]:
@@ -193,7 +199,10 @@ def replay(
     sleep: Callable[[float], None] = time.sleep,
     clock: Callable[[], float] = time.monotonic,
 ) -> ReplayReport:
-    """Replay ``logs`` (in order) through the model at ``model_path`` into ``sinks``.
+    """Replay ``logs`` (in order) through the model at ``model_path`` into ``sinks``, in
+    three steps: prepare (the inputs, the model, the filter, every sink's ``start``), each
+    input's drives (``frame``, ``lagged``, ``smoothed``), the result (the summary's figures,
+    every sink's ``finish`` with them, in the order given).
 
     Each of ``logs`` is a streamplace log, a recording (read with its only image topic and
     no labels) or an input :func:`~.source.open_input` opened (a recording read as its
@@ -206,177 +215,249 @@ def replay(
     if not logs:
         raise UsageError("give at least one log to replay")
     check_distinct([Path(x.path) if isinstance(x, (LogInput, RecordingInput)) else x for x in logs])
-    clip = clip or Clip()
     inputs: list[ReplayInput] = []
     try:
         for x in logs:
             inputs.append(open_input(x))
-        return _replay(inputs, model_path, sinks, config, clip, on_frame, on_warning, sleep, clock)
+        run = _Run.prepare(inputs, model_path, sinks, config, clip or Clip(), on_warning)
+        run.pace = Pacer(config.rate, sleep, clock)
+        run.on_frame = on_frame
+        for number, source in enumerate(inputs):
+            if not run.read(number, source):
+                break
+        return run.result()
     finally:
         for source in inputs:  # a recording is open until read: one never read is closed
             source.close()
 
 
-def _replay(
-    inputs: Sequence[ReplayInput],
-    model_path: Path,
-    sinks: Sequence[Sink],
-    config: ReplayConfig,
-    clip: Clip,
-    on_frame: Callable[[FrameResult], None] | None,
-    on_warning: Callable[[str], None] | None,
-    sleep: Callable[[float], None],
-    clock: Callable[[], float],
-) -> ReplayReport:
-    model = load_model(model_path)
-    trans, lik_settings = transitions_for(model, config)
-    obs = lik_settings.observation
-    expanded = None if isinstance(obs, HMM) else obs.expand(trans)
-    rooms = model.labels
-    index_of = {room: i for i, room in enumerate(rooms)}
-    counts = [source.frames_stated for source in inputs]
-    info = ReplayInfo(
-        logs=tuple(source.name for source in inputs),
-        rooms=rooms,
-        model_sha256=file_sha256(model_path),
-        settings={
-            **config.settings(),
-            "temperature_used": lik_settings.temperature,
-            "prior_exponent_used": lik_settings.prior_exponent,
-            "observation_model_used": obs.name,
-            "observation_parameters_used": obs.parameters(),
-            **_recording_settings(inputs),
-        },
-        frames=sum(c for c in counts if c is not None) if None not in counts else None,
-    )
-    warnings: list[str] = []
+@dataclass
+class _Run:
+    """One replay as it goes: what :func:`replay` prepared, and what it has met so far."""
 
-    def warn(text: str) -> None:
-        warnings.append(text)
-        if on_warning is not None:
-            on_warning(text)
-
-    unknown_said = check_rooms(inputs, rooms, warn)
-    for sink in sinks:
-        sink.start(info)
-
-    statuses: list[LogStatus] = []
-    total = 0
-    seen_labels: set[str] = set()
-    pace = Pacer(config.rate, sleep, clock)
+    inputs: Sequence[ReplayInput]
+    sinks: list[Sink]  #: the summary's first, then the caller's
+    summary: Summary
+    config: ReplayConfig
+    clip: Clip
+    model: PlaceModel
+    transitions: Transitions
+    likelihood: Likelihood
+    expanded: Transitions | None  #: the observation model's expanded chain, if it has one
+    unknown_said: list[set[str]]  #: per input, the rooms the model does not know, said
+    on_warning: Callable[[str], None] | None
+    warnings: list[str] = field(default_factory=list)
+    statuses: list[LogStatus] = field(default_factory=list)
+    total: int = 0
+    seen_labels: set[str] = field(default_factory=set)
     drive: Drive | None = None
+    pace: Pacer = field(default_factory=lambda: Pacer(None, time.sleep, time.monotonic))
+    on_frame: Callable[[FrameResult], None] | None = None
 
-    def end_drive() -> None:
-        if drive is None:
-            return
-        lagged, smoothed = drive.finish()
-        for sink in sinks:
-            for result in lagged:
-                sink.lagged(result)
-            if smoothed is not None:
-                sink.smoothed(smoothed)
+    @staticmethod
+    def prepare(
+        inputs: Sequence[ReplayInput],
+        model_path: Path,
+        sinks: Sequence[Sink],
+        config: ReplayConfig,
+        clip: Clip,
+        on_warning: Callable[[str], None] | None,
+    ) -> _Run:
+        """The model, the filter and the settings; the inputs' rooms against the model's;
+        every sink started."""
+        model = load_model(model_path)
+        trans, lik = transitions_for(model, config)
+        obs = lik.observation
+        counts = [source.frames_stated for source in inputs]
+        info = ReplayInfo(
+            logs=tuple(source.name for source in inputs),
+            rooms=model.labels,
+            model_sha256=file_sha256(model_path),
+            settings={
+                **config.settings(),
+                "temperature_used": lik.temperature,
+                "prior_exponent_used": lik.prior_exponent,
+                "observation_model_used": obs.name,
+                "observation_parameters_used": obs.parameters(),
+                **_recording_settings(inputs),
+            },
+            frames=sum(c for c in counts if c is not None) if None not in counts else None,
+            metadata=tuple(source.metadata for source in inputs),
+        )
+        summary = Summary()
+        run = _Run(
+            inputs=inputs,
+            sinks=[summary, *sinks],
+            summary=summary,
+            config=config,
+            clip=clip,
+            model=model,
+            transitions=trans,
+            likelihood=lik,
+            expanded=None if isinstance(obs, HMM) else obs.expand(trans),
+            unknown_said=[],
+            on_warning=on_warning,
+        )
+        run.unknown_said = check_rooms(inputs, model.labels, run.warn)
+        for sink in run.sinks:
+            sink.start(info)
+        return run
 
-    for log_number, source in enumerate(inputs):
+    def warn(self, text: str) -> None:
+        self.warnings.append(text)
+        if self.on_warning is not None:
+            self.on_warning(text)
+
+    def read(self, number: int, source: ReplayInput) -> bool:
+        """Replay the frames of input ``number``; False when the frame budget was spent
+        before it (no input after it is read either)."""
+        config, clip = self.config, self.clip
         path = Path(source.name)
         status = LogStatus(path)
-        statuses.append(status)
-        budget = None if clip.max_frames is None else clip.max_frames - total
+        self.statuses.append(status)
+        budget = None if clip.max_frames is None else clip.max_frames - self.total
         if budget is not None and budget <= 0:
-            break
+            return False
         frames = clipped(source.frames(config.image_topic, status), clip, budget)
         for batch in batches(frames, config.batch):
-            post, good, tinies, problems = classify(model, path, batch)
-            liks = likelihoods(post, trans.prior, lik_settings, config.threshold)
-            posteriors = spread(list(post), good, len(batch), None)
-            likes = spread(liks, good, len(batch), None)
-            decisions = spread(post.argmax(axis=1).tolist(), good, len(batch), UNKNOWN)
-            for frame, posterior, lik, decision, tiny, problem in zip(
-                batch, posteriors, likes, decisions, tinies, problems, strict=True
-            ):
-                new_drive = drive is None or drive.key != (log_number, frame.sequence)
-                if new_drive:
-                    end_drive()
-                    drive = Drive(
-                        (log_number, frame.sequence),
-                        trans,
-                        config.lag,
-                        config.smooth,
-                        obs,
-                        expanded,
-                    )
-                assert drive is not None
-                if problem is not None:
-                    status.skipped += 1
-                    if status.first_skipped is None:
-                        status.first_skipped = f"frame {frame.index}: {problem}"
-                    warn(f"{path}: frame {frame.index}: skipped: {problem}")
-                gap = drive.gap(frame)
-                moved = drive.moved(frame) if config.odometry else None
-                belief, lagged = drive.step(total, frame, lik, moved, tiny)
-                label = frame.label.room if frame.label is not None else None
-                if label is not None:
-                    seen_labels.add(label)
-                    if label not in index_of and label not in unknown_said[log_number]:
-                        unknown_said[log_number].add(label)
-                        warn(
-                            f"{path}: frame {frame.index}: room {label!r} is not among the "
-                            f"model's rooms {list(rooms)}; its frames count as wrong"
-                        )
-                result = FrameResult(
-                    frame=total,
-                    log=log_number,
-                    log_index=frame.index,
-                    log_time_ns=frame.log_time_ns,
-                    sequence=frame.sequence,
-                    new_drive=new_drive,
-                    gap_s=gap,
-                    jpeg=frame.jpeg,
-                    tiny=tiny,
-                    pose=frame.pose,
-                    moved_m=moved,
-                    posterior=posterior,
-                    accepted=lik is not None,
-                    decision=decision,
-                    accepted_decision=decision if lik is not None else UNKNOWN,
-                    belief=belief,
-                    filtered=int(belief.argmax()),
-                    truth=None if label is None else index_of.get(label, UNKNOWN),
-                    truth_label=label,
-                    skipped=problem,
-                )
-                pace.wait(frame.log_time_ns)
-                for sink in sinks:
-                    sink.frame(result)
-                    for done in lagged:
-                        sink.lagged(done)
-                if on_frame is not None:
-                    on_frame(result)
-                total += 1
-                status.frames += 1
+            self._batch(number, path, status, batch)
         for note in source.notes():
-            warn(note)
+            self.warn(note)
         if isinstance(source, LogInput):
             _check_log_read(status, config.image_topic)
         else:  # a recording's topics were checked as it was opened
             check_decoded(status.path, status.frames, status.skipped, status.first_skipped)
         if status.truncated is not None:
-            warn(
+            self.warn(
                 f"{path}: truncated log ({status.truncated}); "
                 f"replayed its {status.frames} complete frames"
             )
-    end_drive()
-    if total == 0:
-        raise RecordingError(
-            f"{inputs[0].name}: no frames to replay"
-            + (" in the --start/--end window" if clip.start or clip.end else "")
+        return True
+
+    def _batch(self, number: int, path: Path, status: LogStatus, batch: list[LogFrame]) -> None:
+        """One DBN batch of frames through the classifier, then frame by frame through the
+        filter, into the sinks."""
+        post, good, tinies, problems = classify(self.model, path, batch)
+        liks = likelihoods(post, self.transitions.prior, self.likelihood, self.config.threshold)
+        posteriors = spread(list(post), good, len(batch), None)
+        likes = spread(liks, good, len(batch), None)
+        decisions = spread(post.argmax(axis=1).tolist(), good, len(batch), UNKNOWN)
+        for frame, posterior, lik, decision, tiny, problem in zip(
+            batch, posteriors, likes, decisions, tinies, problems, strict=True
+        ):
+            self._frame(number, path, status, frame, posterior, lik, decision, tiny, problem)
+
+    def _frame(
+        self,
+        number: int,
+        path: Path,
+        status: LogStatus,
+        frame: LogFrame,
+        posterior: NDArray[np.float64] | None,
+        lik: NDArray[np.float64] | None,
+        decision: int,
+        tiny: NDArray[np.float32] | None,
+        problem: str | None,
+    ) -> None:
+        new_drive = self.drive is None or self.drive.key != (number, frame.sequence)
+        if new_drive:
+            self._end_drive()
+            c = self.config
+            self.drive = Drive(
+                (number, frame.sequence),
+                self.transitions,
+                c.lag,
+                c.smooth,
+                self.likelihood.observation,
+                self.expanded,
+            )
+        drive = self.drive
+        assert drive is not None
+        if problem is not None:
+            status.skipped += 1
+            if status.first_skipped is None:
+                status.first_skipped = f"frame {frame.index}: {problem}"
+            self.warn(f"{path}: frame {frame.index}: skipped: {problem}")
+        gap = drive.gap(frame)
+        moved = drive.moved(frame) if self.config.odometry else None
+        belief, lagged = drive.step(self.total, frame, lik, moved, tiny)
+        label = frame.label.room if frame.label is not None else None
+        rooms = self.model.labels
+        if label is not None:
+            self.seen_labels.add(label)
+            if label not in rooms and label not in self.unknown_said[number]:
+                self.unknown_said[number].add(label)
+                self.warn(
+                    f"{path}: frame {frame.index}: room {label!r} is not among the "
+                    f"model's rooms {list(rooms)}; its frames count as wrong"
+                )
+        result = FrameResult(
+            frame=self.total,
+            log=number,
+            log_index=frame.index,
+            log_time_ns=frame.log_time_ns,
+            sequence=frame.sequence,
+            new_drive=new_drive,
+            gap_s=gap,
+            jpeg=frame.jpeg,
+            tiny=tiny,
+            pose=frame.pose,
+            moved_m=moved,
+            posterior=posterior,
+            accepted=lik is not None,
+            decision=decision,
+            accepted_decision=decision if lik is not None else UNKNOWN,
+            belief=belief,
+            filtered=int(belief.argmax()),
+            truth=None if label is None else (rooms.index(label) if label in rooms else UNKNOWN),
+            truth_label=label,
+            skipped=problem,
         )
-    if seen_labels and not seen_labels & set(rooms):
-        raise UsageError(
-            f"{inputs[0].name}: the log's rooms {sorted(seen_labels)} are none of the model's "
-            f"rooms {list(rooms)}; was the model trained on another lab?"
+        self.pace.wait(frame.log_time_ns)
+        for sink in self.sinks:
+            sink.frame(result)
+            for done in lagged:
+                sink.lagged(done)
+        if self.on_frame is not None:
+            self.on_frame(result)
+        self.total += 1
+        status.frames += 1
+
+    def _end_drive(self) -> None:
+        """The fixed-lag answers the drive still owes, and its smoothed answers."""
+        if self.drive is None:
+            return
+        lagged, smoothed = self.drive.finish()
+        for sink in self.sinks:
+            for result in lagged:
+                sink.lagged(result)
+            if smoothed is not None:
+                sink.smoothed(smoothed)
+
+    def result(self) -> ReplayReport:
+        """The last drive ended; the summary's figures to every sink's ``finish``."""
+        self._end_drive()
+        first = self.inputs[0].name
+        if self.total == 0:
+            clipped_by_time = self.clip.start or self.clip.end
+            raise RecordingError(
+                f"{first}: no frames to replay"
+                + (" in the --start/--end window" if clipped_by_time else "")
+            )
+        rooms = self.model.labels
+        if self.seen_labels and not self.seen_labels & set(rooms):
+            raise UsageError(
+                f"{first}: the log's rooms {sorted(self.seen_labels)} are none of the model's "
+                f"rooms {list(rooms)}; was the model trained on another lab?"
+            )
+        figures = self.summary.figures()
+        figures["truncated"] = [str(s.path) for s in self.statuses if s.truncated is not None]
+        for sink in self.sinks[1:]:
+            sink.finish(figures)
+        skipped = sum(s.skipped for s in self.statuses)
+        return ReplayReport(
+            self.total, skipped, tuple(self.statuses), tuple(self.warnings), figures
         )
-    skipped = sum(s.skipped for s in statuses)
-    return ReplayReport(total, skipped, tuple(statuses), tuple(warnings))
 
 
 def _recording_settings(inputs: Sequence[ReplayInput]) -> dict[str, object]:

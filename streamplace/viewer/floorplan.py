@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,17 +107,29 @@ def parse_outline(text: str) -> Outline:
 
 
 def read_floor_plans(logs: Sequence[Path], warn: Callable[[str], None]) -> list[Outline]:
-    """The distinct floor plans the logs hold, in order. A damaged one is left out and
-    said with ``warn``, once per log and record text; a log whose metadata cannot be read
-    is left to the reading of its frames, which says what is wrong with it."""
+    """The distinct floor plans the logs hold, in order (:func:`floor_plans_of` of each
+    log's metadata, read here); a log whose metadata cannot be read is left to the reading
+    of its frames, which says what is wrong with it."""
+    named = []
+    for log in logs:
+        try:
+            named.append((Path(log), read_metadata(Path(log))))
+        except StreamplaceError:
+            continue
+    return floor_plans_of(named, warn)
+
+
+def floor_plans_of(
+    named: Iterable[tuple[Path | str, Sequence[tuple[str, Mapping[str, str]]]]],
+    warn: Callable[[str], None],
+) -> list[Outline]:
+    """The distinct floor plans of inputs whose metadata records were read already, each
+    ``(its name, its records)``, in order. A damaged one is left out and said with
+    ``warn``, once per input and record text."""
     plans: list[Outline] = []
     seen: set[str] = set()
     said: set[tuple[str, str]] = set()
-    for log in logs:
-        try:
-            records = read_metadata(Path(log))
-        except StreamplaceError:
-            continue
+    for log, records in named:
         for name, doc in records:
             if name != FLOORPLAN_METADATA:
                 continue

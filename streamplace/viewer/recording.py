@@ -51,7 +51,7 @@ from streamplace.viewer.colours import (
 )
 from streamplace.viewer.columns import COLUMN_FRAMES, Columns, set_time
 from streamplace.viewer.events import Event, EventTracker
-from streamplace.viewer.floorplan import read_floor_plans
+from streamplace.viewer.floorplan import floor_plans_of, read_floor_plans
 from streamplace.viewer.outputs import DEFAULT_PORT, RerunOutputs, viewer_executable
 from streamplace.viewer.rrdpipe import RrdPipe
 from streamplace.viewer.summary import summary_markdown
@@ -260,8 +260,12 @@ class RerunSink:
         the trajectory; each distinct plan once. A damaged plan is not drawn and is said
         (:func:`~streamplace.viewer.floorplan.read_floor_plans`)."""
         index = {room: i for i, room in enumerate(info.rooms)}
-        logs = self._logs if self._logs is not None else tuple(Path(p) for p in info.logs)
-        for k, plan in enumerate(read_floor_plans(logs, self._warn)):
+        if self._logs is None and info.metadata:  # as the replay read them
+            plans = floor_plans_of(zip(info.logs, info.metadata, strict=True), self._warn)
+        else:
+            logs = self._logs if self._logs is not None else tuple(Path(p) for p in info.logs)
+            plans = read_floor_plans(logs, self._warn)
+        for k, plan in enumerate(plans):
             path = f"{P.FLOOR_PLAN}/{k}"
             self.rec.log(
                 f"{path}/walls",
