@@ -66,10 +66,11 @@ KINDS: dict[str, str] = {
 
 def is_ros_recording(path: Path) -> bool:
     """Whether ``path`` looks like a ROS recording: a ``.bag`` or ``.db3`` file, a folder
-    holding ``metadata.yaml``, or an ``.mcap`` whose profile is ``ros2``."""
+    holding ``metadata.yaml``, a folder of ROS 1 ``.bag`` files (:func:`ros1_files`), or an
+    ``.mcap`` whose profile is ``ros2``."""
     path = Path(path)
     if path.is_dir():
-        return (path / "metadata.yaml").is_file()
+        return (path / "metadata.yaml").is_file() or bool(ros1_files(path))
     if path.suffix in (".bag", ".db3"):
         return True
     return path.suffix == ".mcap" and _mcap_profile(path) == "ros2"
@@ -93,12 +94,14 @@ def _mcap_profile(path: Path) -> str | None:
 class Recording:
     """An open ROS recording (a context manager): its topics, and its messages on demand."""
 
-    def __init__(self, paths: Sequence[Path]) -> None:
+    def __init__(self, paths: Sequence[Path], *, name: str | None = None) -> None:
         from rosbags.highlevel import AnyReader
 
         self.paths = tuple(Path(p) for p in paths)
         self.kind = "ros"
-        self.name = (
+        #: how messages name it: its path, the folder of its .bag files (``name``), or its
+        #: first file and how many more
+        self.name = name or (
             str(self.paths[0])
             if len(self.paths) == 1
             else f"{self.paths[0]} (+{len(self.paths) - 1})"
@@ -241,6 +244,19 @@ class Recording:
                 yield BagMessage(topic, t_ns, value)
 
 
+def ros1_files(folder: Path) -> list[Path]:
+    """The ROS 1 ``.bag`` files a folder without ``metadata.yaml`` holds, in name order:
+    one drive recorded in several files (``rosbag record --split``), read as one recording
+    (rosbags merges their messages in time order, so the order of the names does not
+    matter). Empty when it holds none, or has a ``metadata.yaml`` (a rosbag2 folder)."""
+    if (folder / "metadata.yaml").is_file():
+        return []
+    try:
+        return sorted(p for p in folder.iterdir() if p.suffix == ".bag" and p.is_file())
+    except OSError:
+        return []
+
+
 def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
     """Open a ROS recording: one rosbag2 folder or bare ``.mcap``/``.db3``, or one or more
     ROS 1 ``.bag`` files. :class:`RecordingError` for a path that is missing, a folder
@@ -248,6 +264,9 @@ def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
     rosbag2 recording that lacks one of its files, a mix of kinds, or a recording rosbags
     cannot read."""
     paths = [Path(p) for p in paths]
+    name = None
+    if len(paths) == 1 and paths[0].is_dir() and ros1_files(paths[0]):
+        name, paths = str(paths[0]), ros1_files(paths[0])  # a drive split into .bag files
     for path in paths:
         if not path.exists():
             raise RecordingError(f"{path}: no such file or folder")
@@ -260,7 +279,7 @@ def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
         )
     if paths[0].is_dir():
         _check_split(paths[0])
-    return Recording(paths)
+    return Recording(paths, name=name)
 
 
 def convert(msg: Any, msgtype: str) -> Reading | None:

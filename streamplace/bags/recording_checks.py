@@ -178,11 +178,8 @@ def not_a_recording_folder(path: Path, *, cold: bool = False) -> str:
         return text
     if not entries:
         return f"{text}; it is empty"
-    bags = [p for p in entries if p.suffix == ".bag" and p.is_file()]
     stores = [p for p in entries if p.suffix in STORAGE_SUFFIXES and p.is_file()]
-    if bags:
-        return f"{text}; it holds ROS 1 .bag files: give them ({path / '*.bag'})"
-    if stores:
+    if stores:  # (a folder of ROS 1 .bag files is a recording: recording.ros1_files)
         return (
             f"{text}; it holds {stores[0]} but no metadata.yaml: give that file, or "
             "recreate metadata.yaml with `ros2 bag reindex`"

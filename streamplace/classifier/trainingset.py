@@ -74,12 +74,14 @@ class TrainingSet:
 
 def expand_logs(paths: Sequence[Path], *, recordings: bool = False) -> list[Path]:
     """Log files, with each folder replaced by its ``*.mcap`` files in name order. A
-    rosbag2 recording folder (``metadata.yaml``) is one input, as it is, with
+    recording folder (a rosbag2 one, or one of ROS 1 ``.bag`` files) is one input, as it is, with
     ``recordings`` (the caller reads them, :func:`open_inputs`); else it is refused as
     such (:class:`~streamplace.errors.ForeignLogError`)."""
     out: list[Path] = []
+    from streamplace.bags.recording import ros1_files
+
     for path in paths:
-        if path.is_dir() and (path / "metadata.yaml").is_file():
+        if path.is_dir() and ((path / "metadata.yaml").is_file() or ros1_files(path)):
             if not recordings:
                 check_log(path)  # says what it is, and how to pack it
             out.append(path)

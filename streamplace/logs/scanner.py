@@ -69,6 +69,8 @@ def check_log(path: Path) -> None:
     except IsADirectoryError:
         if (path / "metadata.yaml").is_file():
             raise ForeignLogError(_pack_first(path, "a rosbag2 recording")) from None
+        if _holds_bags(path):
+            raise ForeignLogError(_pack_first(path, "a ROS 1 recording (.bag files)")) from None
         raise RecordingError(f"{path}: is a folder, not an MCAP log") from None
     except OSError as exc:
         raise RecordingError(f"{path}: cannot read log: {exc.strerror}") from None
@@ -87,6 +89,14 @@ def check_log(path: Path) -> None:
             f"{path}: truncated MCAP log ({size} bytes, no footer); "
             "use 'streamplace info --recover' to see what is still readable"
         )
+
+
+def _holds_bags(folder: Path) -> bool:
+    """Whether ``folder`` holds ROS 1 ``.bag`` files (a drive recorded in several)."""
+    try:
+        return any(p.suffix == ".bag" for p in folder.iterdir())
+    except OSError:
+        return False
 
 
 def _pack_first(path: Path, what: str) -> str:

@@ -201,15 +201,15 @@ def storage_file(folder: Path) -> Path:
 # --- 1. a folder that is no recording -----------------------------------------------------
 
 
-@pytest.mark.parametrize("holds", ["nothing", "a bag", "an mcap", "cold sequences", "other"])
+@pytest.mark.parametrize("holds", ["nothing", "an mcap", "cold sequences", "other"])
 def test_a_folder_neither_cold_nor_rosbag2_says_what_each_needs(tmp_path: Path, holds: str) -> None:
     """pack reads COLD sequence folders and rosbag2 folders: a folder that is neither says
-    what each needs, and what it holds when that tells what was meant."""
+    what each needs, and what it holds when that tells what was meant (a folder of ROS 1
+    .bag files is one recording: tests/bags/test_direct.py)."""
     folder = tmp_path / "drive"
     folder.mkdir()
     hint = {
         "nothing": "; it is empty",
-        "a bag": f"; it holds ROS 1 .bag files: give them ({folder / '*.bag'})",
         "an mcap": (
             f"; it holds {folder / 'drive_0.mcap'} but no metadata.yaml: give that file, or "
             "recreate metadata.yaml with `ros2 bag reindex`"
@@ -219,9 +219,7 @@ def test_a_folder_neither_cold_nor_rosbag2_says_what_each_needs(tmp_path: Path, 
         ),
         "other": "",
     }[holds]
-    if holds == "a bag":
-        write_bag(folder / "drive.bag", "rosbag1")
-    elif holds == "an mcap":
+    if holds == "an mcap":
         write_bag(tmp_path / "whole", "mcap")
         shutil.move(storage_file(tmp_path / "whole"), folder / "drive_0.mcap")
     elif holds == "cold sequences":

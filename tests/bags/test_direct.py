@@ -11,10 +11,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from bagmaker import IMAGE, ODOM, POSE, RAW, ROOM, write_bag
+from bagmaker import IMAGE, ODOM, POSE, RAW, ROOM, drive_messages, write_bag
 from click.testing import CliRunner, Result
 from mcap.reader import make_reader
 from replaylab import room_jpeg
+from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
@@ -418,3 +419,39 @@ def test_a_log_and_recordings_replay_together_each_its_own_drive(
     posts.sort(key=lambda p: p["frame"])  # the drives share times: in replay order
     assert [p["log"] for p in posts] == [0] * 20 + [1] * 15 + [2] * 15
     assert {p["sequence"] for p in posts} == {"a/seq1_cloudy1", "b/seq1_cloudy1"}
+
+
+def _split_drive(folder: Path) -> Path:
+    """bagmaker's drive as ROS 1 writes a drive with ``rosbag record --split``: two .bag
+    files in one folder, the second starting where the first stops."""
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    messages = list(drive_messages(ts, True))
+    half = len(messages) // 2
+    folder.mkdir()
+    for k, part in enumerate((messages[:half], messages[half:])):
+        with Writer1(folder / f"drive_{k}.bag") as writer:
+            conns: dict[str, object] = {}
+            for topic, msgtype, t_ns, msg in part:
+                if topic not in conns:
+                    conns[topic] = writer.add_connection(topic, msgtype, typestore=ts)
+                writer.write(conns[topic], t_ns, ts.serialize_ros1(msg, msgtype))  # type: ignore[arg-type]
+    return folder
+
+
+def test_a_folder_of_ros1_bags_is_one_drive(tmp_path: Path, cold: tuple[Path, Path, str]) -> None:
+    """A drive split into .bag files is one recording, as a folder: its frames are the
+    whole drive's, for pack, info, replay and train alike; evaluate says to pack it."""
+    split = _split_drive(tmp_path / "split")
+    whole = write_bag(tmp_path / "whole.bag", "rosbag1")
+    config = ImportConfig(label_topic=ROOM, lab="drive")
+    import_recording([whole], tmp_path / "whole.mcap", config)
+    import_recording([split], tmp_path / "split.mcap", config)
+    expected = list(iter_frames(tmp_path / "whole.mcap"))
+    assert list(iter_frames(tmp_path / "split.mcap")) == expected
+    assert list(RecordingLog([split], config).frames()) == expected
+    info = ok(cli("info", split)).stdout
+    assert f"{IMAGE}" in info and "120 msgs" in info
+    replayed = ok(cli("replay", split, "--label-topic", ROOM, "--model", cold[1], "--json"))
+    assert json.loads(replayed.stdout)["frames"] == 120
+    evaluated = cli("evaluate", split, split, "-o", tmp_path / "report")
+    one_line(evaluated, "a ROS 1 recording (.bag files), not a streamplace log: pack it first")
