@@ -325,6 +325,39 @@ def _per_test_run(found: Findings) -> list[str]:
         "*T* and *b* are the likelihood temperature and prior exponent (the filter's "
         "likelihood is p(r | I)^(1/T) / p(r)^b) that `train` calibrated for the model's "
         "filter (`streamplace/classifier/calibrate.py`).",
+        *_ceiling(found),
+    ]
+    return lines
+
+
+def _ceiling(found: Findings) -> list[str]:
+    """How far the causal filter is from its best, per test run: per frame, the filter,
+    and the hindsight HMM (:mod:`.hindsight`)."""
+    rows = [r for r in found.records if r.get("hindsight")]
+    if not rows:
+        return []
+    lines = [
+        "",
+        "### How far the filter is from its best",
+        "",
+        "| features | norm. | column | test run | per frame | filtered | hindsight HMM | "
+        "its T, b, stay |",
+        "|---|---|---|---|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        best = r["hindsight"]
+        mode = "transductive" if r["features"] == "all" else "train"
+        lines.append(
+            f"| {mode} | {r['normalization']} | {r['column']} | {r['test_run']} | "
+            f"{pct(r['streams'].get('per_frame'))} | {pct(r['streams'].get('filtered'))} | "
+            f"{pct(best['accuracy'])} | {best['temperature']:g}, {best['prior_exponent']:g}, "
+            f"{best['stay']:g} |"
+        )
+    lines += [
+        "",
+        "*Hindsight HMM*: a plain HMM filter whose T, b and stay probability are chosen on a "
+        "grid with the test run's own labels (`streamplace/evaluate/hindsight.py`): the "
+        "ceiling of a filter of that family on the run, not a method.",
     ]
     return lines
 

@@ -41,6 +41,7 @@ from streamplace.classifier.scoring import UNKNOWN, score_frames
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.errors import ModelError, RecordingError
 from streamplace.evaluate.cache import write_json
+from streamplace.evaluate.hindsight import hindsight_hmm
 from streamplace.evaluate.runs import Run
 from streamplace.evaluate.work import Done, one_thread, read_run
 from streamplace.replay import (
@@ -276,6 +277,13 @@ def test_column(task: TestTask) -> Done:
                 "classifiers": classifiers,
                 "room_changes_per_100_frames": figures["room_changes_per_100_frames"],
                 "error_runs": figures.get("error_runs", {}),
+                "hindsight": hindsight_hmm(
+                    sink.posteriors,
+                    sink.truth,
+                    model.calibration.prior
+                    if model.calibration is not None
+                    else np.full(len(model.labels), 1.0 / len(model.labels)),
+                ),
                 "confusion": figures["confusion"],
                 "recall": figures["recall"],
                 "baselines_not_fitted": unfit,

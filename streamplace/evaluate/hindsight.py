@@ -1,0 +1,74 @@
+"""The hindsight ceiling of the causal filter on one test drive.
+
+A plain HMM filter (thesis eq. 2.7: predict with the transitions, update with the
+likelihood ``p(r | I)^(1/T) / p(r)^b``) whose temperature ``T``, prior exponent ``b`` and
+stay probability are chosen on a grid *with that drive's own labels*: the best filtered
+accuracy a filter of this family reaches on the drive. It is a ceiling, not a method (it
+looks at the answers); a report gives it beside the default filter so that it says how far
+the causal filter is from its best, drive by drive.
+
+The HMM is the simplest one: a room stays with probability ``stay`` a frame and moves to
+each other room alike (:func:`~streamplace.temporal.uniform_stay`), the belief starts at the
+model's room prior, every frame with a posterior updates it (no rejection threshold) and a
+frame without one (its JPEG did not decode) only predicts; frames are taken one step apart
+(time gaps and odometry are not used). Accuracy is counted as the replay counts it
+(:mod:`streamplace.replay.summary`): over the labelled frames, a room the model does not
+know counting as wrong.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from streamplace.temporal import forward_filter, likelihood, uniform_stay
+
+#: The grid the ceiling is chosen on: temperatures ...
+TEMPERATURES = (1.0, 2.0, 4.0, 8.0, 16.0)
+#: ... prior exponents ...
+PRIOR_EXPONENTS = (0.0, 0.25, 0.5)
+#: ... and stay probabilities a frame.
+STAYS = (0.6, 0.8, 0.9, 0.95, 0.98)
+
+
+def hindsight_hmm(
+    posteriors: Sequence[Sequence[float] | None],
+    truth: Sequence[int | None],
+    prior: ArrayLike,
+) -> dict[str, Any] | None:
+    """The best filtered accuracy over the grid, with the settings that reach it (the first
+    of equal ones, in grid order): ``{"accuracy", "temperature", "prior_exponent",
+    "stay"}``; None when the drive has no labelled frame or no posterior. ``posteriors``:
+    each frame's (None: skipped); ``truth``: each frame's room index (-1: a room the model
+    does not know; None: unlabelled); ``prior``: the model's room prior."""
+    pi = np.asarray(prior, dtype=np.float64)
+    rooms = pi.size
+    observed = np.array([p is not None for p in posteriors], dtype=bool)
+    labelled = np.array([t is not None for t in truth], dtype=bool)
+    if not observed.any() or not labelled.any() or rooms < 1:
+        return None
+    post = np.array(
+        [p if p is not None else [1.0 / rooms] * rooms for p in posteriors], dtype=np.float64
+    )
+    target = np.array([-2 if t is None else t for t in truth], dtype=np.int64)[labelled]
+    best: dict[str, Any] | None = None
+    for temperature in TEMPERATURES:
+        for exponent in PRIOR_EXPONENTS:
+            lik = likelihood(post, pi, temperature, exponent)
+            lik[~observed] = 1.0  # no evidence: the belief only predicts
+            for stay in STAYS:
+                trans = uniform_stay(rooms, stay, prior=pi)
+                belief = forward_filter(lik, trans.matrix, pi)
+                decided = belief.argmax(axis=1)[labelled]
+                accuracy = float(np.mean(decided == target))
+                if best is None or accuracy > best["accuracy"]:
+                    best = {
+                        "accuracy": accuracy,
+                        "temperature": temperature,
+                        "prior_exponent": exponent,
+                        "stay": stay,
+                    }
+    return best
