@@ -27,7 +27,13 @@ model.Calibration`):
   fitted is slow to follow the classifier: it rides out runs of wrong frames, and trails
   true room changes;
 - **the transitions**, counted frame to frame on all training label sequences (never across
-  sequences), with the room prior, the median frame interval and odometry step.
+  sequences), with the room prior, the median frame interval and odometry step. Rooms the
+  training drive never moved between get :data:`TRANSITION_FLOOR` a step, not the counts'
+  near-zero: the classifier's errors come in runs at particular places (a corridor read as
+  the toilet for seconds), and a belief a run has led into a room not adjacent to the true
+  one could otherwise only leave it through the rooms between, seconds late; under another
+  light (COLD's night runs) such runs are long and frequent, and a filter whose
+  transitions only allow the training drive's moves ended below the per-frame answer.
 """
 
 from __future__ import annotations
@@ -58,6 +64,11 @@ MIN_FRAMES = 100
 TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
 #: ... and the prior exponents, with every temperature (b = 1: divide by the whole prior).
 PRIOR_EXPONENTS = np.linspace(0.0, 1.0, 9)
+#: The probability per step of moving between two rooms the training drive never moved
+#: between (the transitions' ``floor``, :func:`~streamplace.temporal.learned_transitions`).
+#: Not the counts' near-zero: a belief the classifier led into the wrong room must be able
+#: to leave it for the right one directly, or the filter sticks (module docstring).
+TRANSITION_FLOOR = 0.01
 
 
 def folds(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.int64]:
@@ -119,7 +130,9 @@ def calibrate(
     step_seconds = median_step if median_step > 0 else COLD_STEP_SECONDS
     moving = [m for m in metres if m > 1e-4]
     step_metres = float(np.median(moving)) if moving else None
-    trans = learned_transitions(sequences, len(model.labels), step_seconds=step_seconds)
+    trans = learned_transitions(
+        sequences, len(model.labels), step_seconds=step_seconds, floor=TRANSITION_FLOOR
+    )
     temperature, exponent = 1.0, 1.0
     fit: ObservationFit | None = None
     if held.any():

@@ -91,8 +91,9 @@ def test_results_log_aligns_with_the_input_and_names_model_and_settings(lab, tmp
     assert settings["threshold"] == 0.55
     cal = load_model(model).calibration
     assert cal is not None
-    assert settings["temperature_used"] == cal.temperature
-    assert settings["prior_exponent_used"] == cal.prior_exponent
+    fit = cal.observation  # the observation model train fitted, with its own T and b
+    used = (fit.temperature, fit.prior_exponent) if fit else (cal.temperature, cal.prior_exponent)
+    assert (settings["temperature_used"], settings["prior_exponent_used"]) == used
     by_topic: dict[str, list] = {}
     for _, channel, message in messages:
         by_topic.setdefault(channel.topic, []).append(message)

@@ -101,5 +101,11 @@ def test_settings_name_the_model_and_the_hmm_changes_nothing(lab) -> None:
     _, default = run_replay([log], model_path, ReplayConfig(smooth=True))
     _, hmm = run_replay([log], model_path, ReplayConfig(smooth=True, observation=HMM()))
     _, other = run_replay([log], model_path, ReplayConfig(smooth=True, observation=MODELS[0]))
-    assert default == hmm
+    # the observation model changes the filter, never the per-frame answers
     assert other["accuracy"]["per_frame"] == default["accuracy"]["per_frame"]
+    assert hmm["accuracy"]["per_frame"] == default["accuracy"]["per_frame"]
+    cal = load_model(model_path).calibration
+    assert cal is not None and cal.observation is not None
+    # the HMM asked for by name runs with its own fitted T and b
+    _, used = transitions_for(load_model(model_path), ReplayConfig(observation=HMM()))
+    assert (used.temperature, used.prior_exponent) == (cal.temperature, cal.prior_exponent)
