@@ -62,8 +62,10 @@ EVERY = 5
 MIN_FRAMES = 100
 #: The temperatures tried, 0.5 to 32 in steps of 2^(1/6) (T = 1 is the softmax as it is) ...
 TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
-#: ... and the prior exponents, with every temperature (b = 1: divide by the whole prior).
-PRIOR_EXPONENTS = np.linspace(0.0, 1.0, 9)
+#: ... and the prior exponents, with every temperature: at most 1/4 (b = 1 would divide by
+#: the whole prior). The held-out blocks are frames of the training drive, easier than a new
+#: drive's; fitted there, b up to 1 leaned the filter toward the rare rooms on new drives.
+PRIOR_EXPONENTS = np.linspace(0.0, 0.25, 3)
 #: The probability per step of moving between two rooms the training drive never moved
 #: between (the transitions' ``floor``, :func:`~streamplace.temporal.learned_transitions`).
 #: Not the counts' near-zero: a belief the classifier led into the wrong room must be able

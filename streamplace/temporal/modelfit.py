@@ -45,9 +45,11 @@ from streamplace.temporal.observation import (
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 from streamplace.temporal.transitions import Transitions
 
-#: The temperatures and prior exponents searched (T = 1, b = 1 is Bayes' rule as it is).
+#: The temperatures and prior exponents searched (T = 1, b = 1 would be Bayes' rule as it
+#: is; b stops at 1/4, as for the HMM's: :data:`streamplace.classifier.calibrate.
+#: PRIOR_EXPONENTS` says why).
 TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
-PRIOR_EXPONENTS = (0.0, 0.25, 0.5, 1.0)
+PRIOR_EXPONENTS = (0.0, 0.125, 0.25)
 
 
 @dataclass(frozen=True)
