@@ -355,9 +355,11 @@ def _ceiling(found: Findings) -> list[str]:
         )
     lines += [
         "",
-        "*Hindsight HMM*: a plain HMM filter whose T, b and stay probability are chosen on a "
-        "grid with the test run's own labels (`streamplace/evaluate/hindsight.py`): the "
-        "ceiling of a filter of that family on the run, not a method.",
+        "*Hindsight HMM*: a plain HMM filter (a uniform stay, no time gaps or odometry) whose "
+        "T, b and stay probability are chosen on a grid with the test run's own labels "
+        "(`streamplace/evaluate/hindsight.py`): the ceiling of that plain family on the run, "
+        "not a method. The default filter, with learned transitions and its observation model, "
+        "can pass it.",
     ]
     return lines
 
