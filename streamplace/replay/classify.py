@@ -4,8 +4,9 @@ and softmax's posteriors p(r | I_t) (thesis §5.4), and the filter's likelihood
 p_T(r | I_t) / p(r)^b of each frame whose largest posterior reaches the rejection
 threshold (§5.5).
 
-Every DBN call and every likelihood block has exactly :data:`BLOCK` rows (padded), so that
-on one machine a frame's numbers are bit for bit the same whatever batch it is replayed in.
+Every DBN call and every likelihood block has exactly :data:`PADDED_ROWS` rows (padded), so
+that on one machine a frame's numbers are bit for bit the same whatever batch it is
+replayed in.
 """
 
 from __future__ import annotations
@@ -28,11 +29,12 @@ from streamplace.temporal.observation import HMM, ObservationModel
 _T = TypeVar("_T")
 _F = TypeVar("_F")
 
-#: Rows per DBN call. Every call has exactly this many rows (zero-padded), so on one machine
-#: a frame's posterior is bit for bit the same whatever the batch it is replayed in: BLAS
+#: Rows per DBN call and per likelihood block. Every call has exactly this many rows
+#: (zero-padded), so on one machine a frame's posterior is bit for bit the same whatever the
+#: batch it is replayed in: BLAS
 #: kernels sum in an order that depends on the matrix shape, and rounding would differ
 #: otherwise. Another CPU's kernels round differently (README, "What 'same bytes' means").
-BLOCK = 64
+PADDED_ROWS = 64
 
 
 class Likelihood(NamedTuple):
@@ -84,9 +86,9 @@ def classify(
 
 def _posterior_in_blocks(model: PlaceModel, pixels: NDArray[np.float32]) -> NDArray[np.float64]:
     out = np.empty((pixels.shape[0], len(model.labels)), dtype=np.float64)
-    block = np.zeros((BLOCK, pixels.shape[1]), dtype=np.float32)
-    for start in range(0, pixels.shape[0], BLOCK):
-        rows = pixels[start : start + BLOCK]
+    block = np.zeros((PADDED_ROWS, pixels.shape[1]), dtype=np.float32)
+    for start in range(0, pixels.shape[0], PADDED_ROWS):
+        rows = pixels[start : start + PADDED_ROWS]
         block[: len(rows)] = rows
         block[len(rows) :] = 0.0
         out[start : start + len(rows)] = model.posterior(block)[: len(rows)]
@@ -100,13 +102,13 @@ def likelihoods(
     threshold: float,
 ) -> list[NDArray[np.float64] | None]:
     """The filter's likelihood of each accepted row of ``posteriors`` (None: rejected),
-    computed in blocks of :data:`BLOCK` rows (padded), so that every frame gets the same
+    computed in blocks of :data:`PADDED_ROWS` rows (padded), so that every frame gets the same
     numbers whatever its batch (numpy's vector loops split arrays by length)."""
     out: list[NDArray[np.float64] | None] = [None] * posteriors.shape[0]
     kept = np.flatnonzero(posteriors.max(axis=1) >= threshold).tolist()
-    block = np.full((BLOCK, prior.shape[0]), 1.0 / prior.shape[0])
-    for start in range(0, len(kept), BLOCK):
-        chunk = kept[start : start + BLOCK]
+    block = np.full((PADDED_ROWS, prior.shape[0]), 1.0 / prior.shape[0])
+    for start in range(0, len(kept), PADDED_ROWS):
+        chunk = kept[start : start + PADDED_ROWS]
         block[: len(chunk)] = posteriors[chunk]
         block[len(chunk) :] = 1.0 / prior.shape[0]
         rows = likelihood(block, prior, settings.temperature, settings.prior_exponent)

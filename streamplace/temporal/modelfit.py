@@ -21,7 +21,7 @@ list the HMM-like settings first). Pure and deterministic.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -318,11 +318,3 @@ def fit_observation_model(
         chosen = models[i]
         t0, b0, nll, acc = tb_step(chosen)
     return ModelFit(chosen, t0, b0, nll, acc, labelled)
-
-
-def fit_all(
-    names: Sequence[str],
-    fit: Callable[[str], ModelFit],
-) -> dict[str, ModelFit]:
-    """``fit(name)`` for each name, in order (a convenience for harnesses)."""
-    return {name: fit(name) for name in names}

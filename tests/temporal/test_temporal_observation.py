@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from profiles import examples
 
@@ -154,8 +154,7 @@ def test_filter_smoother_viterbi_match_brute_force(case):
     n, r = liks.shape
     paths = _paths(model, trans, liks, novelty)
     total = sum(p for _, p in paths)
-    if total <= 1e-250:
-        return
+    assume(total > 1e-250)  # every path (almost) impossible: no posterior to compare with
     smoothed = model_smooth(model, trans, _steps(liks, novelty, trans))
     filtered = model_filter(model, trans, _steps(liks, novelty, trans))
     for k in range(n):
