@@ -307,7 +307,8 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
     default=None,
     help="Torch CPU threads (default: torch's).",
 )
-@click.option("--quiet", is_flag=True, help="No progress bars.")
+@click.option("--quiet", is_flag=True, help="No progress bars (as --no-progress).")
+@click.option("--progress/--no-progress", default=None, help="Progress bars (default: on a TTY).")
 @click.option("--image-topic", help="A recording's camera topic (default: its only image topic).")
 @recording_options
 def train_command(
@@ -320,6 +321,7 @@ def train_command(
     force: bool,
     threads: int | None,
     quiet: bool,
+    progress: bool | None,
     merge_labs: bool,
     fine_tune: bool,
     augment: str | None,
@@ -349,7 +351,7 @@ def train_command(
             epochs=epochs,
             seed=seed,
             force=force,
-            progress=not quiet,
+            progress=not quiet and (sys.stderr.isatty() if progress is None else progress),
             merge_labs=merge_labs,
             fine_tune=fine_tune,
             augment=augment,

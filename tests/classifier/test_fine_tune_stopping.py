@@ -100,7 +100,7 @@ def test_the_command_line_shows_the_fine_tuning_and_says_what_ended_it(
 ) -> None:
     out = tmp_path / "m.safetensors"
     args = ["train", str(tiny_log), "-o", str(out), *SMALL, "--fine-tune-epochs", str(MOST)]
-    result = CliRunner().invoke(main, args)
+    result = CliRunner().invoke(main, [*args, "--progress"])  # stderr is no TTY here
     assert result.exit_code == 0, result.stderr
     line = next(s for s in result.stdout.splitlines() if s.startswith("head: "))
     m = re.search(
@@ -120,14 +120,17 @@ def test_the_command_line_shows_the_fine_tuning_and_says_what_ended_it(
     assert totals and max(totals) <= ran and MOST not in totals
 
 
+@pytest.mark.parametrize("flags", [["--quiet"], [], ["--progress", "--quiet"]])
 def test_control_quiet_shows_no_bar_and_a_small_count_is_the_most_that_runs(
-    tmp_path: Path, tiny_log: Path, step_guard: list[int]
+    tmp_path: Path, tiny_log: Path, step_guard: list[int], flags: list[str]
 ) -> None:
+    """No bar with --quiet, nor by default when stderr is not a terminal (a log of it piped
+    to a file is not full of bars)."""
     out = tmp_path / "m.safetensors"
     args = ["train", str(tiny_log), "-o", str(out), *SMALL, "--fine-tune-epochs", "3"]
-    result = CliRunner().invoke(main, [*args, "--quiet"])
+    result = CliRunner().invoke(main, [*args, *flags])
     assert result.exit_code == 0, result.stderr
-    assert "fine-tuning:" not in result.stderr
+    assert "fine-tuning:" not in result.stderr and "RBM 768" not in result.stderr
     line = next(s for s in result.stdout.splitlines() if s.startswith("head: "))
     m = re.search(r"fine-tuned (\d+) epochs", line)
     assert m is not None, line
