@@ -25,7 +25,9 @@ model.Calibration`):
   b = 1/8 to 1/2, and the filter gained 10.6 in the mean (lost 1.6 at worst), the smoother
   18.0, with filtered room changes falling from 4.1 to 2.0 times the truth's. The filter so
   fitted is slow to follow the classifier: it rides out runs of wrong frames, and trails
-  true room changes;
+  true room changes. b is now fitted in [0, 1/4] (:data:`PRIOR_EXPONENTS`): on the
+  real-trajectory twins a larger b, chosen on the training drive's easy held-out frames,
+  leaned the filter toward the rare rooms of a new drive;
 - **the transitions**, counted frame to frame on all training label sequences (never across
   sequences), with the room prior, the median frame interval and odometry step. Rooms the
   training drive never moved between get :data:`TRANSITION_FLOOR` a step, not the counts'

@@ -19,7 +19,14 @@ from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sin
 from streamplace.replay.inputs import check_distinct
 from streamplace.replay.pipeline import ReplayConfig, ReplayReport, replay
 from streamplace.replay.results import ResultsWriter
-from streamplace.replay.source import Clip, LogInput, RecordingInput, ReplayInput, open_input
+from streamplace.replay.source import (
+    Clip,
+    LogInput,
+    RecordingInput,
+    ReplayInput,
+    input_path,
+    open_input,
+)
 from streamplace.replay.summary import Summary
 
 __all__ = [
@@ -59,7 +66,7 @@ def run_replay(
     (if given) and ``sinks``; return the report and the summary's figures. Every output is
     checked before the first frame is read; ``out`` is never one of the logs or the model."""
     config = config or ReplayConfig()
-    paths = [x.path if isinstance(x, (LogInput, RecordingInput)) else Path(x) for x in logs]
+    paths = [input_path(x) for x in logs]
     writer = ResultsWriter(out, force=force, inputs=[*paths, model]) if out is not None else None
     with writer if writer is not None else nullcontext():
         report = replay(  # the results log's summary is written before it closes

@@ -58,6 +58,7 @@ from streamplace.replay.source import (
     RecordingInput,
     ReplayInput,
     clipped,
+    input_path,
     open_input,
 )
 from streamplace.replay.summary import Summary
@@ -214,14 +215,15 @@ def replay(
     """
     if not logs:
         raise UsageError("give at least one log to replay")
-    check_distinct([Path(x.path) if isinstance(x, (LogInput, RecordingInput)) else x for x in logs])
+    check_distinct([input_path(x) for x in logs])
     inputs: list[ReplayInput] = []
     try:
         for x in logs:
             inputs.append(open_input(x))
-        run = _Run.prepare(inputs, model_path, sinks, config, clip or Clip(), on_warning)
-        run.pace = Pacer(config.rate, sleep, clock)
-        run.on_frame = on_frame
+        pace = Pacer(config.rate, sleep, clock)
+        run = _Run.prepare(
+            inputs, model_path, sinks, config, clip or Clip(), pace, on_frame, on_warning
+        )
         for number, source in enumerate(inputs):
             if not run.read(number, source):
                 break
@@ -244,15 +246,16 @@ class _Run:
     transitions: Transitions
     likelihood: Likelihood
     expanded: Transitions | None  #: the observation model's expanded chain, if it has one
-    unknown_said: list[set[str]]  #: per input, the rooms the model does not know, said
-    on_warning: Callable[[str], None] | None
+    pace: Pacer  #: message time to the output's pace (``rate``)
+    on_frame: Callable[[FrameResult], None] | None = None
+    on_warning: Callable[[str], None] | None = None
+    #: per input, the rooms the model does not know, said
+    unknown_said: list[set[str]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     statuses: list[LogStatus] = field(default_factory=list)
     total: int = 0
     seen_labels: set[str] = field(default_factory=set)
     drive: Drive | None = None
-    pace: Pacer = field(default_factory=lambda: Pacer(None, time.sleep, time.monotonic))
-    on_frame: Callable[[FrameResult], None] | None = None
 
     @staticmethod
     def prepare(
@@ -261,6 +264,8 @@ class _Run:
         sinks: Sequence[Sink],
         config: ReplayConfig,
         clip: Clip,
+        pace: Pacer,
+        on_frame: Callable[[FrameResult], None] | None,
         on_warning: Callable[[str], None] | None,
     ) -> _Run:
         """The model, the filter and the settings; the inputs' rooms against the model's;
@@ -295,7 +300,8 @@ class _Run:
             transitions=trans,
             likelihood=lik,
             expanded=None if isinstance(obs, HMM) else obs.expand(trans),
-            unknown_said=[],
+            pace=pace,
+            on_frame=on_frame,
             on_warning=on_warning,
         )
         run.unknown_said = check_rooms(inputs, model.labels, run.warn)

@@ -66,7 +66,7 @@ class LogStatus:
     path: Path
     truncated: str | None = None  #: why reading stopped early, when the file is damaged
     frames: int = 0  #: frames read (after clipping)
-    messages: int = 0  #: messages read of the topics a replay reads
+    messages: int = 0  #: a log's messages read of the topics a replay reads (a recording: 0)
     images: int = 0  #: of which on the image topic
     poses: int = 0  #: of which on the pose topic
     skipped: int = 0  #: frames replayed whose JPEG does not decode
@@ -195,11 +195,9 @@ class RecordingInput:
         return self.recording.label_rooms()
 
     def frames(self, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
-        for frame in self.recording.frames():
-            status.messages += 1
-            status.images += 1
-            status.poses += 1
-            yield frame
+        """Its frames (``status``'s message counts are a log's: its topics were checked as
+        it was opened)."""
+        return self.recording.frames()
 
     def notes(self) -> list[str]:
         """What reading its frames met that a user is told (once they are read)."""
@@ -211,6 +209,11 @@ class RecordingInput:
 
 
 ReplayInput = LogInput | RecordingInput
+
+
+def input_path(given: Path | ReplayInput) -> Path:
+    """The path of an input, given as a path or opened."""
+    return given.path if isinstance(given, (LogInput, RecordingInput)) else Path(given)
 
 
 def open_input(path: Path | ReplayInput, recording: ImportConfig | None = None) -> ReplayInput:

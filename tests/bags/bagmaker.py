@@ -10,7 +10,7 @@ Topics: ``/camera/image_raw/compressed`` (``sensor_msgs/CompressedImage``, JPEG)
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Literal
 
@@ -155,3 +155,29 @@ def write_bag(
                 conns[topic] = writer2.add_connection(topic, msgtype, typestore=ts)
             writer2.write(conns[topic], t_ns, ts.serialize_cdr(msg, msgtype))
     return path
+
+
+#: A message's change in :func:`rewrite_bag`: (topic, type, its number on its topic, CDR
+#: bytes, the reader that deserializes them) to (type, CDR bytes) written instead.
+Change = Callable[[str, str, int, bytes, Any], tuple[str, bytes]]
+
+
+def rewrite_bag(source: Path, out: Path, change: Change) -> Path:
+    """The rosbag2 recording ``source`` written again into the rosbag2 MCAP folder ``out``
+    by rosbags' writer, each message through ``change``."""
+    from streamplace.bags.recording import open_recording
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    with open_recording([source]) as recording:
+        reader = recording._reader
+        with Writer2(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+            conns: dict[str, Any] = {}
+            counts: dict[str, int] = {}
+            for connection, t_ns, raw in reader.messages():
+                topic = connection.topic
+                number = counts[topic] = counts.get(topic, -1) + 1
+                msgtype, data = change(topic, connection.msgtype, number, raw, reader)
+                if topic not in conns:
+                    conns[topic] = writer.add_connection(topic, msgtype, typestore=ts)
+                writer.write(conns[topic], t_ns, data)
+    return out

@@ -7,17 +7,17 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 import pytest
-from bagmaker import IMAGE, ODOM, POSE, RAW, ROOM, drive_messages, write_bag
+from bagmaker import IMAGE, ODOM, POSE, RAW, ROOM, drive_messages, rewrite_bag, write_bag
+from builders import corrupt_entropy
 from click.testing import CliRunner, Result
 from mcap.reader import make_reader
 from replaylab import room_jpeg
 from rosbags.rosbag1 import Writer as Writer1
-from rosbags.rosbag2 import StoragePlugin
-from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
 from rrdread import read
 from test_foxglove import JPEG_T, MS, POSE_T, T0, write_mcap
@@ -26,7 +26,6 @@ from streamplace.bags.direct import RecordingLog
 from streamplace.bags.export import rooms_path
 from streamplace.bags.importer import ImportConfig, import_recording
 from streamplace.bags.messages import CompressedPicture, PoseReading
-from streamplace.bags.recording import open_recording
 from streamplace.cli import main
 from streamplace.cli.twin import run_render
 from streamplace.logs import iter_frames
@@ -171,36 +170,27 @@ def _bgr8_bag(jpeg_bag: Path, out: Path) -> Path:
     ``bgr8`` (rows padded), every other message as it is."""
     ts = get_typestore(Stores.ROS2_HUMBLE)
     image_t = ts.types["sensor_msgs/msg/Image"]
-    with open_recording([jpeg_bag]) as recording:
-        reader = recording._reader
-        with Writer2(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            conns: dict[str, object] = {}
-            for connection, t_ns, raw in reader.messages():
-                msgtype = connection.msgtype
-                if msgtype == "sensor_msgs/msg/CompressedImage":
-                    msg = reader.deserialize(raw, msgtype)
-                    bgr = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_COLOR)
-                    h, w = bgr.shape[:2]
-                    rows = np.zeros((h, w * 3 + 4), np.uint8)
-                    rows[:, : w * 3] = bgr.reshape(h, w * 3)
-                    msg = image_t(
-                        header=msg.header,
-                        height=h,
-                        width=w,
-                        encoding="bgr8",
-                        is_bigendian=0,
-                        step=w * 3 + 4,
-                        data=rows.reshape(-1),
-                    )
-                    msgtype = "sensor_msgs/msg/Image"
-                    data = ts.serialize_cdr(msg, msgtype)
-                else:
-                    data = raw
-                key = connection.topic
-                if key not in conns:
-                    conns[key] = writer.add_connection(key, msgtype, typestore=ts)
-                writer.write(conns[key], t_ns, data)  # type: ignore[arg-type]
-    return out
+
+    def raw_image(topic: str, msgtype: str, n: int, raw: bytes, reader: Any) -> tuple[str, bytes]:
+        if msgtype != "sensor_msgs/msg/CompressedImage":
+            return msgtype, raw
+        msg = reader.deserialize(raw, msgtype)
+        bgr = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_COLOR)
+        h, w = bgr.shape[:2]
+        rows = np.zeros((h, w * 3 + 4), np.uint8)
+        rows[:, : w * 3] = bgr.reshape(h, w * 3)
+        image = image_t(
+            header=msg.header,
+            height=h,
+            width=w,
+            encoding="bgr8",
+            is_bigendian=0,
+            step=w * 3 + 4,
+            data=rows.reshape(-1),
+        )
+        return "sensor_msgs/msg/Image", bytes(ts.serialize_cdr(image, "sensor_msgs/msg/Image"))
+
+    return rewrite_bag(jpeg_bag, out, raw_image)
 
 
 def test_raw_bgr8_images_replay_within_one_point_of_the_jpegs(
@@ -365,28 +355,15 @@ def test_a_damaged_frame_is_skipped_by_replay_and_refused_by_train_as_in_a_log(
     """pack refuses a recording with a damaged JPEG; read directly, the frame is what it
     would be in a log: a warning and a skipped frame in a replay, a refusal in training."""
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    source = write_bag(tmp_path / "drive", "mcap")
-    damaged = tmp_path / "damaged"
-    with open_recording([source]) as recording:
-        reader = recording._reader
-        with Writer2(damaged, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-            conns: dict[str, object] = {}
-            images = 0
-            for connection, t_ns, raw in reader.messages():
-                data = raw
-                if connection.topic == IMAGE:
-                    if images == 7:  # cut the JPEG's entropy-coded data short
-                        msg = reader.deserialize(raw, connection.msgtype)
-                        jpeg = bytes(msg.data)
-                        cut = jpeg[: len(jpeg) // 2] + b"\xff\xd9"
-                        msg.data = np.frombuffer(cut, np.uint8)
-                        data = ts.serialize_cdr(msg, connection.msgtype)
-                    images += 1
-                if connection.topic not in conns:
-                    conns[connection.topic] = writer.add_connection(
-                        connection.topic, connection.msgtype, typestore=ts
-                    )
-                writer.write(conns[connection.topic], t_ns, data)  # type: ignore[arg-type]
+
+    def damage(topic: str, msgtype: str, n: int, raw: bytes, reader: Any) -> tuple[str, bytes]:
+        if topic != IMAGE or n != 7:
+            return msgtype, raw
+        msg = reader.deserialize(raw, msgtype)
+        msg.data = np.frombuffer(corrupt_entropy(bytes(msg.data)), np.uint8)
+        return msgtype, bytes(ts.serialize_cdr(msg, msgtype))
+
+    damaged = rewrite_bag(write_bag(tmp_path / "drive", "mcap"), tmp_path / "damaged", damage)
     packed = cli("pack", damaged, "--labels", rooms_csv, "-o", tmp_path / "x.mcap")
     one_line(packed, "frame 7")
     replayed = cli("replay", damaged, "--labels", rooms_csv, "--model", cold[1], "--json")
