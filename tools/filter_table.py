@@ -55,10 +55,12 @@ def model_for(workdir: Path, name: str, log: Path) -> Path:
     return model
 
 
-def replayed(name: str, log: Path, model: Path) -> Row:
+def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> Row:
     from streamplace.replay import ReplayConfig, run_replay
+    from streamplace.temporal import HMM
 
-    _, figures = run_replay([log], model, ReplayConfig(lag=2.0, smooth=True))
+    config = ReplayConfig(lag=2.0, smooth=True, observation=HMM() if observation == "hmm" else None)
+    _, figures = run_replay([log], model, config)
     a = figures["accuracy"]
     delay = figures["delay_at_room_changes"]["filtered"]["median_s"]  # type: ignore[index]
     row = (name, a["per_frame"], a["filtered"], a["lagged"], a["smoothed"], delay)  # type: ignore[index]
@@ -91,6 +93,12 @@ def main() -> None:
     parser.add_argument("--workdir", type=Path, default=Path("/tmp/filter-table"))
     parser.add_argument("--labs", default="3,5,7,11,13", help="procedural lab seeds")
     parser.add_argument("--cold-logs", type=Path, help="logs of the real-trajectory twins")
+    parser.add_argument(
+        "--observation",
+        choices=("fitted", "hmm"),
+        default="fitted",
+        help="the observation model train fitted (the default filter), or the plain HMM",
+    )
     args = parser.parse_args()
 
     import torch
@@ -104,7 +112,7 @@ def main() -> None:
         model = model_for(args.workdir, f"twin{lab}", train)
         for condition, run in TESTS:
             log = procedural_log(args.workdir, lab, condition, run)
-            procedural.append(replayed(f"twin{lab} {condition}{run}", log, model))
+            procedural.append(replayed(f"twin{lab} {condition}{run}", log, model, args.observation))
     same: list[Row] = []
     cross: list[Row] = []
     if args.cold_logs is not None:
@@ -116,7 +124,7 @@ def main() -> None:
             model = model_for(args.workdir, train, args.cold_logs / f"{train}_cloudy1.mcap")
             for condition, run in TESTS:
                 log = args.cold_logs / f"{test}_{condition}{run}.mcap"
-                row = replayed(f"{train} -> {test} {condition}{run}", log, model)
+                row = replayed(f"{train} -> {test} {condition}{run}", log, model, args.observation)
                 (same if train == test else cross).append(row)
     print()
     for title, rows in (

@@ -13,7 +13,12 @@ model.Calibration`):
   so as to minimize the negative log-likelihood of the true room under the *filtered* belief,
   each held-out block filtered as a short drive of its own (:func:`filter_nll`). Held-out
   blocks are runs of frames the model has not seen, between frames it has: as close as the
-  training logs come to another drive through the same rooms.
+  training logs come to another drive through the same rooms. They are few (a fifth of
+  one drive), so the choice follows the one-standard-error rule
+  (:func:`~streamplace.temporal.modelfit.one_se_choice`): of the settings within a standard
+  error of the least loss, the lowest T. The least loss alone chose T = 4 for the switching
+  filter on the 89 held-out frames of the twin of COLD Saarbrücken seq3, which then held
+  a wrong room for seconds after a run of wrong frames on the same path's run 2.
 
   Why both. Tempering flattens the posterior toward uniform; divided by the whole prior
   (``b = 1``, Bayes' rule for a calibrated posterior) a flat posterior is evidence for the
@@ -53,7 +58,7 @@ from streamplace.temporal import (
     learned_transitions,
     likelihood,
 )
-from streamplace.temporal.modelfit import fit_observation_model
+from streamplace.temporal.modelfit import ONE_SE, fit_observation_model, one_se_choice
 from streamplace.temporal.novelty import novelty_of_rows
 
 #: Frames per held-out block (about 2 s of COLD at 5 fps) ...
@@ -143,9 +148,10 @@ def calibrate(
         posterior = model.posterior(data.pixels[held])
         runs = _runs(np.flatnonzero(held), data.sequences)
         grid = [(float(t), float(b)) for t in TEMPERATURES for b in PRIOR_EXPONENTS]
-        losses = [filter_nll(posterior, y[held], runs, trans, t, b) for t, b in grid]
-        if np.ptp(losses) > 0:  # else nothing to tell the settings apart: keep T = b = 1
-            temperature, exponent = grid[int(np.argmin(losses))]  # the first of equal ones
+        losses = np.array([run_losses(posterior, y[held], runs, trans, t, b) for t, b in grid])
+        if np.ptp(losses.sum(axis=1)) > 0:  # else nothing tells them apart: keep T = b = 1
+            chosen = one_se_choice(losses, [t for t, _ in grid], ONE_SE)
+            temperature, exponent = grid[chosen]
         if observation != "hmm":
             fit = _fit_blocks(data, held, y, posterior, runs, trans, step_metres, observation)
     return Calibration(
@@ -190,6 +196,7 @@ def _fit_blocks(
         moving,
         threshold=REJECT_THRESHOLD,
         objective="nll",
+        se=ONE_SE,
     )
     return ObservationFit.of(got.model, got.temperature, got.prior_exponent)
 
@@ -205,16 +212,29 @@ def filter_nll(
     """Mean negative log-likelihood of the true rooms under the filtered belief, each run of
     rows filtered from the room prior on its own (thesis eq. 2.7 with the likelihood
     p_T(r | I) / p(r)^b)."""
-    total = 0.0
-    count = 0
-    for run in runs:
+    count = sum(int((truth[run] >= 0).sum()) for run in runs)
+    losses = run_losses(posterior, truth, runs, transitions, temperature, prior_exponent)
+    return float(losses.sum()) / max(count, 1)
+
+
+def run_losses(
+    posterior: NDArray[np.float64],
+    truth: NDArray[np.int64],
+    runs: list[slice],
+    transitions: Transitions,
+    temperature: float,
+    prior_exponent: float = 1.0,
+) -> NDArray[np.float64]:
+    """(runs,) the summed negative log-likelihood of the true rooms (``truth`` >= 0) of each
+    run under :func:`filter_nll`'s filtered belief."""
+    out = np.zeros(len(runs), dtype=np.float64)
+    for k, run in enumerate(runs):
         lik = likelihood(posterior[run], transitions.prior, temperature, prior_exponent)
         belief = forward_filter(lik, transitions.matrix, transitions.prior)
         known = truth[run] >= 0
         picked = belief[np.flatnonzero(known), truth[run][known]]
-        total -= float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
-        count += int(known.sum())
-    return total / max(count, 1)
+        out[k] = -float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
+    return out
 
 
 def _runs(rows: NDArray[np.int64], sequences: tuple[str, ...]) -> list[slice]:

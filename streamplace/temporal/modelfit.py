@@ -16,6 +16,16 @@ filter is put to (a causal answer on a drive), on segments long enough to contai
 changes (or the filtered accuracy). The search is on grids: jointly over T, b and the
 model's own parameters, or by coordinate descent. Ties go to the first grid point (grids
 list the HMM-like settings first). Pure and deterministic.
+
+Choosing on few frames (:func:`one_se_choice`). Held-out blocks are few (``train`` holds
+out a fifth of one drive: 80 to 280 frames in 8 to 28 blocks on the twins), and a setting
+that leans hard on the filter (a high T, a sticky mode) can win there by less than the
+noise between blocks, then trail every room change and ride out every run of wrong frames
+on a new drive. With ``se`` > 0 the fit takes the *one-standard-error rule* (Breiman et al.
+1984, "Classification and regression trees", sec. 3.4.3; Hastie, Tibshirani & Friedman
+2009, "The elements of statistical learning", sec. 7.10): of the settings whose loss is
+within ``se`` standard errors of the least (the error of the paired per-segment difference),
+the one that trusts each frame most, the lowest T (then the least loss).
 """
 
 from __future__ import annotations
@@ -50,6 +60,38 @@ from streamplace.temporal.transitions import Transitions
 #: PRIOR_EXPONENTS` says why).
 TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
 PRIOR_EXPONENTS = (0.0, 0.125, 0.25)
+#: The one-standard-error rule's tolerance ``train`` fits with (:func:`one_se_choice`) ...
+ONE_SE = 1.0
+#: ... and the fewest segments it applies to: the standard error of fewer is itself too
+#: noisy to judge by (on two segments of ten frames the rule chose a switching filter that
+#: sat in its confused mode and ignored every frame), so the least loss is taken.
+MIN_SEGMENTS = 5
+
+
+def one_se_choice(losses: ArrayLike, temperatures: Sequence[float], se: float = ONE_SE) -> int:
+    """The setting chosen from ``losses`` (options, segments), each option's summed loss per
+    segment, with ``temperatures`` (options,) its T: the least total loss when ``se`` is 0
+    or there are fewer than :data:`MIN_SEGMENTS` segments; else, of the options whose total
+    is within ``se`` standard errors of the least (the error of the mean per-segment
+    difference to it, paired), the lowest T, then the least total (the first of equal
+    ones). Module docstring: why."""
+    loss = np.asarray(losses, dtype=np.float64)
+    temps = np.asarray(temperatures, dtype=np.float64)
+    if loss.ndim != 2 or loss.shape[0] == 0 or loss.shape[1] == 0:
+        raise UsageError(f"losses must be (options, segments), got {loss.shape}.")
+    if temps.shape != (loss.shape[0],):
+        raise UsageError(f"one temperature per option: {temps.shape} for {loss.shape[0]}.")
+    if not se >= 0:
+        raise UsageError(f"se must be >= 0, got {se}.")
+    total = loss.sum(axis=1)
+    best = int(np.argmin(total))
+    segments = loss.shape[1]
+    if se == 0 or segments < MIN_SEGMENTS:
+        return best
+    differences = (loss - loss[best]) * segments  # per segment, mean = the totals' difference
+    error = differences.std(axis=1, ddof=1) / math.sqrt(segments)
+    within = np.flatnonzero(total - total[best] <= se * error)
+    return int(min(within, key=lambda i: (temps[i], total[i], i)))
 
 
 @dataclass(frozen=True)
@@ -239,6 +281,7 @@ def fit_observation_model(
     prior_exponents: Sequence[float] = PRIOR_EXPONENTS,
     objective: Literal["nll", "accuracy"] = "accuracy",
     search: Literal["joint", "coordinate"] = "joint",
+    se: float = 0.0,
 ) -> ModelFit:
     """Fit the observation model ``name`` (hmm, switching, discounted, dwell) with the
     likelihood's T and b, on labelled frames held out of the classifier's training.
@@ -250,7 +293,8 @@ def fit_observation_model(
     (start, end) row ranges, each a drive segment filtered from the prior on its own,
     ``transitions`` the room prior and per-step matrix (with its interval model).
     ``objective``: the filtered NLL (smallest), or the filtered accuracy (largest, ties
-    to the smaller NLL). ``search``: every (T, b, model parameters) of the grids
+    to the smaller NLL); with ``se`` > 0, the NLL's choice follows the one-standard-error
+    rule (:func:`one_se_choice`). ``search``: every (T, b, model parameters) of the grids
     (``joint``), or coordinate descent (T and b for the HMM, then the model's parameters,
     then T and b again: cheaper, but it stays where the HMM's T and b are best, which for
     a mode-switching model is a flat likelihood that leaves the modes nothing to do).
@@ -280,25 +324,27 @@ def fit_observation_model(
             ]
         return cache[(t, b)]
 
-    def score(model: ObservationModel, t: float, b: float) -> tuple[float, float]:
-        total = 0.0
+    def score(model: ObservationModel, t: float, b: float) -> tuple[FloatArray, float]:
+        """Summed NLL per segment, and the filtered accuracy."""
+        losses = np.zeros(len(spans), dtype=np.float64)
         right = 0
-        for (a, e), steps in zip(spans, steps_for(t, b), strict=True):
+        for k, ((a, e), steps) in enumerate(zip(spans, steps_for(t, b), strict=True)):
             beliefs = model_filter(model, transitions, steps)
             known = np.flatnonzero(y[a:e] >= 0)
             truth_rows = y[a:e][known]
             picked = beliefs[known, truth_rows]
-            total -= float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
+            losses[k] = -float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
             right += int((beliefs[known].argmax(axis=1) == truth_rows).sum())
-        return total / labelled, right / labelled
+        return losses, right / labelled
 
     def best(options: list[tuple[ObservationModel, float, float]]) -> tuple[int, float, float]:
         scores = [score(m, t, b) for m, t, b in options]
+        nll = [float(losses.sum()) / labelled for losses, _ in scores]
         if objective == "nll":
-            i = min(range(len(scores)), key=lambda k: scores[k][0])
+            i = one_se_choice([losses for losses, _ in scores], [t for _, t, _ in options], se)
         else:
-            i = min(range(len(scores)), key=lambda k: (-scores[k][1], scores[k][0]))
-        return i, scores[i][0], scores[i][1]
+            i = min(range(len(scores)), key=lambda k: (-scores[k][1], nll[k]))
+        return i, nll[i], scores[i][1]
 
     grid_tb = [(float(t), float(b)) for t in temperatures for b in prior_exponents]
 
