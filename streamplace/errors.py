@@ -65,3 +65,10 @@ class TruncatedLogError(RecordingError):
 class ForeignLogError(RecordingError):
     """A recording of another tool (a ROS bag, a rosbag2 folder, another tool's MCAP) given
     where a streamplace log is read: ``streamplace pack`` imports it (:mod:`streamplace.bags`)."""
+
+
+class ClusterError(StreamplaceError):
+    """A Dask cluster given to run the work on (``evaluate --scheduler``) cannot be used: no
+    scheduler answers at its address, it has no workers, a worker lacks streamplace or runs
+    another version of it, a worker died on a unit too often, or ``distributed`` (the
+    ``streamplace[cluster]`` extra) is not installed here."""

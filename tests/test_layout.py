@@ -2,7 +2,8 @@
 
 COLD or twin -> logs -> bags -> (temporal) classifier -> replay -> viewer -> evaluate -> demo
 -> cli,
-on a ground floor of small helpers (errors, atomic, console) that import nothing above them.
+on a ground floor of small helpers (errors, atomic, console, cluster) that import nothing
+above them.
 Within a stage, no modules import each other in a circle. Every import of every module, at
 its top or inside a function, is read with :mod:`ast`.
 """
@@ -27,6 +28,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "streamplace.outdir",
         "streamplace.console",
         "streamplace.jpeg",
+        "streamplace.cluster",  # a Dask cluster's client; distributed imported lazily
     ),
     ("streamplace.cold",),
     ("streamplace.twin",),

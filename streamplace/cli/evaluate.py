@@ -75,11 +75,13 @@ def run_evaluate(
     fine_tune: bool = True,
     augment: str | None = None,
     force: bool = False,
+    scheduler: str | None = None,
 ) -> int:
     """The ``evaluate`` command as a function: 0 on success, else the error's exit code.
     A setting left at None takes :class:`~streamplace.evaluate.EvaluateConfig`'s default.
     ``force`` writes into a folder that holds files evaluate did not write (never
-    replacing them)."""
+    replacing them). ``scheduler``: the address of a Dask scheduler whose workers run the
+    units (:mod:`streamplace.cluster`)."""
     from tqdm import tqdm
 
     from streamplace.classifier.augment import AugmentConfig, parse_parts
@@ -146,11 +148,13 @@ def run_evaluate(
                 progress=show,
                 on_event=said,
                 force=force,
+                cluster=scheduler,
             )
         except KeyboardInterrupt:
+            left = f" (the cluster at {scheduler} keeps running)" if scheduler else ""
             click.echo(
                 f"streamplace: interrupted; what was finished is kept in "
-                f"{Path(report_dir) / 'cache'}: run the same command again to resume",
+                f"{Path(report_dir) / 'cache'}: run the same command again to resume{left}",
                 err=True,
             )
             return 130
@@ -243,6 +247,12 @@ def run_evaluate(
     show_default=True,
     help="Worker processes (one torch thread each); the figures do not depend on it.",
 )
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Run the units on the workers of the Dask scheduler at ADDRESS "
+    "(tcp://HOST:PORT; needs streamplace[cluster]), instead of --jobs.",
+)
 @click.option("--timeline", help="The test run drawn as Fig. 5.8, e.g. twin3/seq1_night2.")
 @click.option("--no-plots", is_flag=True, help="Tables only, no PNG figures.")
 @click.option(
@@ -273,6 +283,7 @@ def evaluate_command(
     lag: float,
     seed: int,
     jobs: int,
+    scheduler: str | None,
     timeline: str | None,
     no_plots: bool,
     models: tuple[str, ...],
@@ -307,5 +318,6 @@ def evaluate_command(
             fine_tune=fine_tune,
             augment=augment if given else None,  # only a given --augment needs fine-tuning
             force=force,
+            scheduler=scheduler,
         )
     )

@@ -148,11 +148,15 @@ def record_key(
     )
 
 
+def json_bytes(doc: object) -> bytes:
+    """``doc`` as the cache's JSON: indented, keys sorted, no NaN."""
+    return (json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
+
+
 def write_json(path: Path, doc: object) -> None:
     """Write ``doc`` as JSON, atomically."""
-    data = (json.dumps(doc, indent=1, sort_keys=True, allow_nan=False) + "\n").encode()
     with atomic_file(path) as stream:
-        stream.write(data)
+        stream.write(json_bytes(doc))
 
 
 def read_json(path: Path) -> Any | None:

@@ -11,6 +11,11 @@ each cell's units done, each taken from the cache when it holds it (keys:
 3. per cell, its test records: the cache's, or tested, all the missing runs of a cell in
    one unit.
 
+A unit gets the cache entries it needs as bytes and returns its results as values
+(:class:`~.work.Done`); its follow-up, in this process, stores them in the cache (each
+entry atomically, a model before its sidecar) before anything depends on them: the cache
+is written by this process alone, wherever the units run.
+
 Every unit is counted in :class:`~.config.WorkCounts` and told as an
 :class:`~.config.Event` when it is done or found in the cache, in the order of the steps
 above, cell by cell.
@@ -43,6 +48,7 @@ from streamplace.evaluate.schedule import Scheduler
 from streamplace.evaluate.testing import TestTask, test_column
 from streamplace.evaluate.work import (
     Done,
+    Entry,
     SharedDBNTask,
     TrainTask,
     baseline_settings,
@@ -200,8 +206,10 @@ class CellWork:
     def _dbn_ready(
         self, env: str, norm: Normalization, path: Path, runs: int, done: Done | None
     ) -> None:
-        """The shared DBN of ``env`` is at ``path`` (trained now, or None: the cache's):
-        submit the models of its cells."""
+        """The shared DBN of ``env`` is at ``path`` (trained now, stored here; or None: the
+        cache's): submit the models of its cells."""
+        if done is not None:
+            done.store()
         self.dbn_paths[(env, norm)] = path
         if done is None:
             self.work.dbn_reused += 1
@@ -256,7 +264,7 @@ class CellWork:
             run=train,
             dbn_config=config.dbn_config(norm),
             softmax_config=self.softmax_config,
-            dbn=dbn,
+            dbn=Entry(dbn, dbn.read_bytes()) if dbn is not None else None,
             out=path,
             progress=self.progress,
             fine_tune=config.fine_tune,
@@ -272,9 +280,10 @@ class CellWork:
         self._submit_tests(cell)
 
     def _model_trained(self, cell: Cell, key: str, done: Done) -> None:
-        """The model of ``cell`` is trained: note what it was trained on beside it (the
-        cache's sidecar), then submit its tests."""
+        """The model of ``cell`` is trained: store it and its frozen twin, note what it was
+        trained on beside it (the cache's sidecar), then submit its tests."""
         assert cell.model is not None
+        done.store()
         train, norm = cell.column.train, cell.normalization
         cell.source, cell.train_seconds = "trained", done.seconds
         self.work.models_trained += 1
@@ -339,8 +348,10 @@ class CellWork:
         if not missing:
             return
         task = TestTask(
-            model=cell.model,
-            frozen=cell.frozen,
+            model=Entry(cell.model, cell.model.read_bytes()),
+            frozen=(
+                Entry(cell.frozen, cell.frozen.read_bytes()) if cell.frozen is not None else None
+            ),
             train=train,
             tests=tuple(missing),
             baselines=self.config.baselines,
@@ -351,6 +362,7 @@ class CellWork:
         self.scheduler.submit(test_column, task, partial(self._tested, cell, len(missing)))
 
     def _tested(self, cell: Cell, runs: int, done: Done) -> None:
+        done.store()
         self.work.tests_run += runs
         self.work.testing_seconds += done.seconds
         self.tell(

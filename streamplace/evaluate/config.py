@@ -185,6 +185,8 @@ class Findings:
     work: WorkCounts
     seconds: float  #: wall time until the report
     warnings: tuple[str, ...]  #: of finding the runs, then of the test records
+    #: where the units ran, when not in this machine's ``jobs`` (on a Dask cluster's workers)
+    where: str | None = None
 
 
 @dataclass(frozen=True)

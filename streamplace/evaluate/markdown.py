@@ -377,6 +377,11 @@ def _how_made(found: Findings) -> list[str]:
         if made
         else ""
     )
+    ran = (
+        f"{found.where}, one torch thread a unit"
+        if found.where
+        else f"with {found.config.jobs} job(s) of one torch thread each"
+    )
     return [
         "",
         "## How this report was made",
@@ -384,7 +389,7 @@ def _how_made(found: Findings) -> list[str]:
         f"- {work.describe()}{earlier}.",
         f"- This call: training took {work.training_seconds:.0f} s and testing "
         f"{work.testing_seconds:.0f} s of worker time, {found.seconds:.0f} s of wall time "
-        f"until the report, with {found.config.jobs} job(s) of one torch thread each.",
+        f"until the report, {ran}.",
         "- Intermediate results are cached by content hash in `cache/` (models, shared DBNs, "
         "per-test-run figures): a rerun reuses them.",
         f"- Code: {', '.join(f'{k} {v}' for k, v in code_versions().items())}.",

@@ -7,7 +7,9 @@ The work is a small graph: (for transductive features) one DBN per lab and norma
 then one model per column, then the column's test runs; each unit is cached by content
 hash (:mod:`.cache`), so an interrupted evaluation resumes and a second one only rewrites
 the report. ``jobs`` runs independent units in worker processes, each with one torch
-thread, so the figures are the same for any ``jobs``.
+thread, so the figures are the same for any ``jobs``; ``cluster`` runs them on the workers
+of a Dask cluster instead (:mod:`.cluster`), with the same figures. Wherever the units
+run, they return their results and this process alone writes the cache.
 
 Map: :func:`evaluate` is its steps in order: plan the columns (:mod:`.runs`), claim the
 report folder (:func:`claim_report_dir`), check the caller's models
@@ -70,6 +72,7 @@ def evaluate(
     progress: bool = False,
     on_event: Callable[[Event], None] | None = None,
     force: bool = False,
+    cluster: str | None = None,
 ) -> EvaluateReport:
     """Run the thesis protocol on ``logs`` (files or folders of them) and write the report
     into ``report_dir`` (``report.md``, ``results.csv``, ``results.json``, ``figures/``),
@@ -77,40 +80,54 @@ def evaluate(
 
     ``trained`` models are used for their columns instead of training (the demo's model);
     ``on_event`` is told of every unit as it is trained, tested or reused; ``progress``
-    shows a progress bar. Raises :class:`~streamplace.errors.StreamplaceError` on bad
-    input (no logs, a lab with one run, a folder that cannot be written) before any
-    training.
+    shows a progress bar. ``cluster`` is the address of a Dask scheduler whose workers run
+    the units (``config.jobs`` must then be 1); it is reached and its workers checked
+    before the report folder is touched. Raises
+    :class:`~streamplace.errors.StreamplaceError` on bad input (no logs, a lab with one run,
+    a folder that cannot be written, a cluster that cannot be used) before any training.
 
     ``report_dir`` must be new, empty or an earlier report folder of evaluate's; ``force``
     writes into another folder too. Either way no file evaluate did not write is replaced
     or deleted (:func:`claim_report_dir`)."""
     started = time.perf_counter()
+    scheduler = Scheduler(config.jobs, cluster)  # refuses a cluster with jobs
     runs, columns, warnings = plan_protocol(logs, config)
     report_dir = Path(report_dir)
-    claim_report_dir(report_dir, config, columns, [*logs, *(r.log for r in runs)], trained, force)
-    cache = prepare(report_dir)
-    given = check_given_models(trained, runs, columns, config)
-    cells = plan_cells(config, columns)
-    bar = tqdm(
-        total=count_steps(cells), desc="evaluate", unit="step", disable=not progress, leave=False
-    )
-    tell = _teller(bar, on_event)
-    for text in warnings:
-        tell("warning", "", text, 0)
     work = WorkCounts()
-    with bar, Scheduler(config.jobs) as scheduler:
-        CellWork(
-            config=config,
-            runs=runs,
-            cells=cells,
-            cache=cache,
-            given=given,
-            scheduler=scheduler,
-            work=work,
-            tell=tell,
-            progress=progress and config.jobs == 1,
-        ).run()
-    found = gather(config, runs, columns, cells, work, warnings, started)
+    with scheduler:  # a cluster is reached and checked here
+        claim_report_dir(
+            report_dir, config, columns, [*logs, *(r.log for r in runs)], trained, force
+        )
+        cache = prepare(report_dir)
+        given = check_given_models(trained, runs, columns, config)
+        cells = plan_cells(config, columns)
+        bar = tqdm(
+            total=count_steps(cells),
+            desc="evaluate",
+            unit="step",
+            disable=not progress,
+            leave=False,
+        )
+        tell = _teller(bar, on_event)
+        for text in warnings:
+            tell("warning", "", text, 0)
+        with bar:
+            CellWork(
+                config=config,
+                runs=runs,
+                cells=cells,
+                cache=cache,
+                given=given,
+                scheduler=scheduler,
+                work=work,
+                tell=tell,
+                progress=progress and config.jobs == 1 and cluster is None,
+            ).run()
+        workers = scheduler.workers
+    where = (
+        None if cluster is None else f"on the {workers} worker(s) of the Dask cluster at {cluster}"
+    )
+    found = gather(config, runs, columns, cells, work, warnings, started, where)
     files, comparisons = write_report(
         report_dir, found, on_warning=lambda text: tell("warning", "", text, 0)
     )
@@ -229,10 +246,12 @@ def gather(
     work: WorkCounts,
     warnings: Sequence[str],
     started: float,
+    where: str | None = None,
 ) -> Findings:
     """The cells' test records, read back from the cache, in thesis Tables 5.1-5.2 (one
     block per feature mode and normalization); the warnings of the records join those of
-    finding the runs, each once."""
+    finding the runs, each once. ``where`` says where the units ran when not in this
+    machine's ``jobs``."""
     records = read_records(cells)
     labels = [c.label for c in columns]
     blocks = [(f, n) for f in config.features for n in config.normalizations]
@@ -251,6 +270,7 @@ def gather(
         work=work,
         seconds=time.perf_counter() - started,
         warnings=tuple(said),
+        where=where,
     )
 
 

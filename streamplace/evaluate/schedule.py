@@ -1,20 +1,26 @@
 """The scheduler of an evaluation's units of work (:mod:`.work`, :mod:`.testing`).
 
-:class:`Scheduler`'s contract, for ``jobs`` worker processes:
+:class:`Scheduler`'s contract, for ``jobs`` worker processes or the workers of a Dask cluster
+(``cluster``, a scheduler's address, :mod:`streamplace.cluster`):
 
 - :meth:`Scheduler.submit` queues ``unit(task)`` with a follow-up ``then``. With ``jobs`` = 1
   the unit runs in this process, one at a time, in submission order; with more, in a worker
-  process (spawned, not forked; the unit and its task must pickle).
+  process (spawned, not forked; the unit and its task must pickle); with a cluster, on one
+  of its workers (the cluster is reached and its workers checked when the ``with`` block is
+  entered, before any unit; ``jobs`` must then be 1).
 - :meth:`Scheduler.run` waits for units until none is pending. Each finished unit's
   follow-up runs in this process with the unit's :class:`~.work.Done`; a follow-up may submit
   more units (a model's follow-up submits its tests). Units that finish together are followed
   up in submission order, and with ``jobs`` = 1 a unit's follow-up runs before the next unit
   starts, as with workers.
 - A unit's exception is raised from :meth:`Scheduler.run`, in this process, where its
-  follow-up would have run.
+  follow-up would have run; a failure of the cluster itself (a unit that killed its workers
+  too often) as a :class:`~streamplace.errors.ClusterError`.
 - Leaving the ``with`` block by an exception (a unit's error, a follow-up's, Ctrl-C)
   cancels the queued units and does not wait for those running; leaving it normally waits
-  for the workers to exit. What finished was written to the cache by the unit itself.
+  for the workers to exit. A cluster is left running either way: only this process's
+  client of it is closed. Units return their results; what the follow-ups stored (the
+  cache) is all that is kept.
 """
 
 from __future__ import annotations
@@ -26,9 +32,19 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from types import TracebackType
 from typing import Any, TypeVar
 
+import streamplace
+from streamplace.cluster import Cluster, connect, explain
+from streamplace.errors import ConfigError
+from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.work import Done
 
 Task = TypeVar("Task")
+
+
+def worker_versions() -> dict[str, str]:
+    """What a cluster's worker must agree with this process on (run there): streamplace's
+    version and everything the cached results depend on (:func:`~.cache.code_versions`)."""
+    return {**code_versions(), "streamplace": streamplace.__version__}
 
 
 class _Inline(Executor):
@@ -53,17 +69,28 @@ class _Inline(Executor):
 
 
 class Scheduler:
-    """Units of work and their follow-ups, in this process or in ``jobs`` workers; use as a
-    context manager (the module's docstring is the contract)."""
+    """Units of work and their follow-ups, in this process, in ``jobs`` workers or on the
+    Dask cluster whose scheduler is at ``cluster``; use as a context manager (the module's
+    docstring is the contract)."""
 
-    def __init__(self, jobs: int) -> None:
+    def __init__(self, jobs: int, cluster: str | None = None) -> None:
+        if cluster is not None and jobs != 1:
+            raise ConfigError(
+                f"--scheduler runs the units on the cluster's workers: give it without "
+                f"--jobs {jobs}"
+            )
         self.jobs = jobs
+        self.cluster = cluster
+        self._cluster: Cluster | None = None
         self._pool: Executor | None = None
         self._pending: dict[Future[Done], tuple[int, Callable[[Done], None]]] = {}
         self._order = itertools.count()  #: finished units are followed up in this order
 
     def __enter__(self) -> Scheduler:
-        if self.jobs == 1:
+        if self.cluster is not None:
+            self._cluster = connect(self.cluster, versions=worker_versions)
+            self._pool = self._cluster.executor
+        elif self.jobs == 1:
             self._pool = _Inline()
         else:
             # spawn, not fork: a forked torch with live OpenMP threads can hang
@@ -72,6 +99,11 @@ class Scheduler:
             )
         return self
 
+    @property
+    def workers(self) -> int | None:
+        """How many workers the cluster had when it was checked (None: no cluster)."""
+        return self._cluster.workers if self._cluster is not None else None
+
     def __exit__(
         self,
         kind: type[BaseException] | None,
@@ -79,7 +111,10 @@ class Scheduler:
         tb: TracebackType | None,
     ) -> None:
         pool, self._pool = self._pool, None
-        if isinstance(pool, ProcessPoolExecutor):
+        cluster, self._cluster = self._cluster, None
+        if cluster is not None:
+            cluster.close(cancel=kind is not None)
+        elif isinstance(pool, ProcessPoolExecutor):
             if kind is None:
                 pool.shutdown(wait=True)
             else:
@@ -103,4 +138,13 @@ class Scheduler:
                 finished, _ = wait(list(self._pending), return_when=FIRST_COMPLETED)
             for future in sorted(finished, key=lambda f: self._pending[f][0]):
                 _, then = self._pending.pop(future)
-                then(future.result())  # a unit's error is raised here, in this process
+                then(self._result(future))  # a unit's error is raised here, in this process
+
+    def _result(self, future: Future[Done]) -> Done:
+        try:
+            return future.result()
+        except Exception as exc:
+            failure = explain(exc, self.cluster) if self.cluster is not None else None
+            if failure is None:
+                raise
+            raise failure from None

@@ -1,5 +1,6 @@
 """The evaluation's test unit: one column's model on the column's test runs, run alike in
-this process or in a worker process (``--jobs N``), like the training units of :mod:`.work`.
+this process, in a worker process (``--jobs N``) or on a cluster's worker, like the
+training units of :mod:`.work`: it takes its models as bytes and returns its records.
 
 - :func:`test_column`: each test run replayed through the rejection and the Bayes filter by
   :func:`streamplace.replay.run_replay` (so ``evaluate`` and ``replay`` cannot disagree), plus
@@ -7,10 +8,11 @@ this process or in a worker process (``--jobs N``), like the training units of :
   (:func:`fit_rows`);
 - :class:`RunSink`: the replay sink that keeps one run of a log that may hold several.
 
-A *test record* is the JSON document :func:`test_column` writes to the cache for one test
-run: the cell's ``meta`` (column, model, settings), the replay's figures, each classifier's
-accuracy, and two per-frame arrays for the figures only, :data:`ARRAY_FIELDS` (``sweep``:
-confidence and correctness per classifier, thesis §5.5; ``timeline``: thesis Fig. 5.8).
+A *test record* is the JSON document :func:`test_column` returns for one test run (this
+process stores it in the cache, :class:`~.work.Done`): the cell's ``meta`` (column, model,
+settings), the replay's figures, each classifier's accuracy, and two per-frame arrays for
+the figures only, :data:`ARRAY_FIELDS` (``sweep``: confidence and correctness per
+classifier, thesis §5.5; ``timeline``: thesis Fig. 5.8).
 :func:`without_arrays` is the record as ``results.json`` and
 :attr:`~streamplace.evaluate.EvaluateReport.records` hold it.
 """
@@ -40,10 +42,10 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.scoring import UNKNOWN, score_frames
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.errors import ModelError, RecordingError
-from streamplace.evaluate.cache import write_json
+from streamplace.evaluate.cache import json_bytes
 from streamplace.evaluate.hindsight import hindsight_hmm
 from streamplace.evaluate.runs import Run
-from streamplace.evaluate.work import Done, one_thread, read_run
+from streamplace.evaluate.work import Done, Entry, one_thread, read_run, scratch_files
 from streamplace.replay import (
     FrameResult,
     LaggedResult,
@@ -155,11 +157,11 @@ class RunSink:
 class TestTask:
     """Score one column's model on the column's test runs that the cache lacks."""
 
-    model: Path
+    model: Entry
     #: the thesis's frozen-code model of the same pretraining (None: no thesis row)
-    frozen: Path | None
+    frozen: Entry | None
     train: Run
-    #: (test run, the SHA-256 of its log, cache/tests/<key>.json to write)
+    #: (test run, the SHA-256 of its log, cache/tests/<key>.json where it is stored)
     tests: tuple[tuple[Run, str, Path], ...]
     baselines: tuple[str, ...]
     baseline_config: BaselineConfig
@@ -183,10 +185,12 @@ def test_column(task: TestTask) -> Done:
     smoothing) and score the baselines, fitted once on the training run's codes; one cache
     record per test run."""
     started = time.perf_counter()
-    with one_thread():
-        model = load_model(task.model)
+    given = [task.model] if task.frozen is None else [task.model, task.frozen]
+    with one_thread(), scratch_files(given) as paths:
+        model_path = paths[0]
+        model = load_model(model_path)
         train = read_run(task.train)
-        rows = fit_rows(train, model, task.model)
+        rows = fit_rows(train, model, task.model.path)
         index = {room: i for i, room in enumerate(model.labels)}
         codes = model.codes(train.pixels[rows])
         y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
@@ -207,11 +211,12 @@ def test_column(task: TestTask) -> Done:
             for name in task.baselines
             if name not in unfit
         ]
-        frozen = load_model(task.frozen, model.labels) if task.frozen is not None else None
+        frozen = load_model(paths[1], model.labels) if task.frozen is not None else None
+        records: list[Entry] = []
         for test, test_sha256, out in task.tests:
             began = time.perf_counter()
             sink = RunSink(test.key)
-            report, _ = run_replay([test.log], task.model, task.replay, sinks=[sink])
+            report, _ = run_replay([test.log], model_path, task.replay, sinks=[sink])
             figures = sink.summary.figures()
             if not figures.get("labelled"):
                 raise RecordingError(f"{test.log}: run {test.key} has no labelled frames")
@@ -302,8 +307,8 @@ def test_column(task: TestTask) -> Done:
                     "smoothed": [sink.smoothed_at.get(i, UNKNOWN) for i in range(len(sink.local))],
                 },
             }
-            write_json(out, record)
-    return Done(task.model, time.perf_counter() - started)
+            records.append(Entry(out, json_bytes(record)))
+    return Done(tuple(records), time.perf_counter() - started)
 
 
 def _float(value: object) -> float | None:

@@ -12,12 +12,19 @@ so that results never depend on the number of jobs; the test unit is in :mod:`.t
   :class:`Done` (what a unit returns), and :func:`task_settings` / :func:`baseline_settings`
   (the settings as JSON, for cache keys).
 
-Every result is written to the cache before the function returns (atomic writes), so an
-interrupted evaluation loses at most the units in flight.
+A unit writes nothing where it runs but scratch files of its own (deleted before it
+returns): it takes the cache entries it needs as bytes (a shared DBN, a model to test) and
+returns its results as values, :class:`Entry` items of its :class:`Done`, which the
+evaluation's follow-up stores in the cache, each atomically, in this process
+(:meth:`Done.store`). So a unit runs alike on a cluster's worker, whose disk is not this
+process's, and a worker that dies mid-unit leaves no entry; an interrupted evaluation loses
+at most the units in flight. The logs are read at their paths (on a cluster: shared
+storage, the same path on every node).
 """
 
 from __future__ import annotations
 
+import tempfile
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -27,13 +34,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from streamplace.atomic import atomic_file
 from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.baselines import BaselineConfig
 from streamplace.classifier.dbn import DBN, DBNConfig
 from streamplace.classifier.finetune import FineTuneConfig
 from streamplace.classifier.fitting import Fitted, TrainConfig, fit_calibrated
 from streamplace.classifier.model import fit_place_model
-from streamplace.classifier.modelfile import load_model, save_model
+from streamplace.classifier.modelfile import load_model, model_bytes
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.training import train_model
 from streamplace.classifier.trainingset import TrainingSet, read_training_set
@@ -109,6 +117,19 @@ def fit_run_model(
     return fit_calibrated(data, config, dbn=dbn, progress=progress)
 
 
+@contextmanager
+def scratch_files(entries: Sequence[Entry]) -> Iterator[list[Path]]:
+    """Each entry as a file of its name in a scratch folder of this unit's own, deleted on
+    the way out: a model given as bytes, for the readers that take a path."""
+    with tempfile.TemporaryDirectory(prefix="streamplace-unit-") as folder:
+        paths = []
+        for entry in entries:
+            path = Path(folder) / entry.path.name
+            path.write_bytes(entry.data)
+            paths.append(path)
+        yield paths
+
+
 @dataclass(frozen=True)
 class SharedDBNTask:
     """Train one DBN on the images of all runs of a lab (transductive features)."""
@@ -118,7 +139,7 @@ class SharedDBNTask:
     runs: tuple[Run, ...]
     dbn_config: DBNConfig
     softmax_config: SoftmaxConfig
-    out: Path  #: cache/dbn/<key>.safetensors
+    out: Path  #: cache/dbn/<key>.safetensors, where the client stores it
     progress: bool
 
 
@@ -130,8 +151,8 @@ class TrainTask:
     run: Run
     dbn_config: DBNConfig
     softmax_config: SoftmaxConfig
-    dbn: Path | None  #: the shared DBN (features "all"), else None
-    out: Path  #: cache/models/<key>.safetensors
+    dbn: Entry | None  #: the shared DBN's model file (features "all"), else None
+    out: Path  #: cache/models/<key>.safetensors, where the client stores it
     progress: bool
     #: fine-tuning (the default head), or None for the thesis's frozen codes + softmax
     fine_tune: FineTuneConfig | None = field(default_factory=FineTuneConfig)
@@ -139,7 +160,7 @@ class TrainTask:
 
     @property
     def frozen_out(self) -> Path:
-        """Where the thesis's frozen-code model of the same pretraining is written."""
+        """Where the thesis's frozen-code model of the same pretraining is stored."""
         return frozen_path(self.out)
 
     def train_config(self) -> TrainConfig:
@@ -152,17 +173,34 @@ class TrainTask:
 
 
 @dataclass(frozen=True)
-class Done:
-    """What a unit of work did (returned to the scheduler)."""
+class Entry:
+    """A cache entry as a value: where it is (or is to be) in the client's cache, and its
+    bytes (a unit's input or result)."""
 
-    path: Path  #: what it wrote
+    path: Path
+    data: bytes
+
+
+@dataclass(frozen=True)
+class Done:
+    """What a unit of work did (returned to the scheduler): its results, in the order they
+    are stored (a model before its frozen twin), and how long it took."""
+
+    outputs: tuple[Entry, ...]  #: what to store in the cache
     seconds: float
+
+    def store(self) -> None:
+        """Write every output into the cache, each atomically (a temporary file, then a
+        rename): an interruption leaves the entries before it, never a partial one."""
+        for output in self.outputs:
+            with atomic_file(output.path, force=True) as stream:
+                stream.write(output.data)
 
 
 def train_shared_dbn(task: SharedDBNTask) -> Done:
-    """The DBN of a lab, trained without labels on every run's images, saved as a place
-    model (its softmax fitted on all those frames, and unused) so that the safe model file
-    format holds it."""
+    """The DBN of a lab, trained without labels on every run's images, as a place model
+    (its softmax fitted on all those frames, and unused) so that the safe model file format
+    holds it."""
     started = time.perf_counter()
     with one_thread():
         parts = [read_run(run) for run in task.runs]
@@ -171,33 +209,41 @@ def train_shared_dbn(task: SharedDBNTask) -> Done:
         model, _ = fit_place_model(
             pixels, rooms, task.dbn_config, task.softmax_config, progress=task.progress
         )
-        save_model(model, task.out, force=True)
-    return Done(task.out, time.perf_counter() - started)
+        data = model_bytes(model)
+    return Done((Entry(task.out, data),), time.perf_counter() - started)
 
 
 def train_column_model(task: TrainTask) -> Done:
-    """The column's place model. A run that is all of its log (the usual case) is trained
-    by :func:`~streamplace.classifier.training.train_model` itself, the library call of
-    ``streamplace train``: the model is the one that command writes."""
+    """The column's place model and its frozen-code twin. A run that is all of its log (the
+    usual case) is trained by :func:`~streamplace.classifier.training.train_model` itself,
+    the library call of ``streamplace train`` (into scratch files): the model is the one
+    that command writes."""
     started = time.perf_counter()
     with one_thread():
         if task.dbn is None and task.run.alone:
-            train_model(
-                [task.run.log],
-                task.out,
-                task.train_config(),
-                force=True,
-                progress=task.progress,
-                frozen_output=task.frozen_out,
-            )
+            with tempfile.TemporaryDirectory(prefix="streamplace-unit-") as folder:
+                out = Path(folder) / task.out.name
+                frozen = Path(folder) / task.frozen_out.name
+                train_model(
+                    [task.run.log],
+                    out,
+                    task.train_config(),
+                    force=True,
+                    progress=task.progress,
+                    frozen_output=frozen,
+                )
+                model, frozen_model = out.read_bytes(), frozen.read_bytes()
         else:
-            dbn = load_model(task.dbn).dbn if task.dbn is not None else None
+            dbn = None
+            if task.dbn is not None:
+                with scratch_files([task.dbn]) as (path,):
+                    dbn = load_model(path).dbn
             fitted = fit_run_model(
                 read_run(task.run), task.train_config(), dbn, progress=task.progress
             )
-            save_model(fitted.model, task.out, force=True)
-            save_model(fitted.frozen, task.frozen_out, force=True)
-    return Done(task.out, time.perf_counter() - started)
+            model, frozen_model = model_bytes(fitted.model), model_bytes(fitted.frozen)
+    outputs = (Entry(task.out, model), Entry(task.frozen_out, frozen_model))
+    return Done(outputs, time.perf_counter() - started)
 
 
 #: The default head's settings (frozen dataclasses, so one shared instance is safe).
