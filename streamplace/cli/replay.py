@@ -158,6 +158,8 @@ def run_replay_command(
     connect: str | None = None,
     rooms_out: Path | None = None,
     recording: dict[str, Any] | None = None,
+    jobs: int = 1,
+    scheduler: str | None = None,
     **settings: Any,
 ) -> int:
     """The ``replay`` command as a function: 0 on success, else the error's exit code.
@@ -165,14 +167,17 @@ def run_replay_command(
     ``recording``: the recording options given (:data:`~.options.RECORDING_OPTIONS`), for
     the inputs that are a robot's own recordings. ``rrd``, ``spawn`` and ``connect`` send
     the replay to Rerun (a file, a viewer it opens, a running viewer); each is checked
-    before the first frame."""
+    before the first frame. ``jobs`` and ``scheduler``: the logs replayed in parallel, by
+    local worker processes or the workers of a Dask cluster (:mod:`streamplace.replay.parallel`);
+    every output is the serial replay's."""
     from contextlib import nullcontext
 
     from tqdm import tqdm
 
-    from streamplace.replay import Clip, ReplayConfig, Sink, run_replay
+    from streamplace.replay import Clip, Parallel, ReplayConfig, Sink, run_replay
 
     def body() -> int:
+        parallel = Parallel(jobs, scheduler)
         given = {k: v for k, v in (recording or {}).items() if v is not None}
         labels = [given["labels"]] if "labels" in given else []
         outputs = {"-o": out, "--rrd": rrd, "--rooms-out": rooms_out}
@@ -188,6 +193,7 @@ def run_replay_command(
         elif settings.get("observation") in ("model", None):
             settings["observation"] = None
         config = ReplayConfig(**settings, image_topic=image_topic or IMAGE_TOPIC)
+        parallel.check(config)
         if rooms_out is not None:
             _check_rooms_out(rooms_out, logs, config)
         inputs = _open_inputs(logs, image_topic, given)
@@ -200,7 +206,8 @@ def run_replay_command(
 
         sinks: list[Sink] = []
         viewer: Any = nullcontext()
-        if rrd is not None or spawn or connect is not None:
+        rerun = rrd is not None or spawn or connect is not None
+        if rerun:
             from streamplace.viewer import RerunOutputs, RerunSink
 
             where = RerunOutputs(
@@ -223,6 +230,8 @@ def run_replay_command(
                 sinks=sinks,
                 on_frame=lambda _: bar.update(1),
                 on_warning=warn,
+                parallel=parallel,
+                images=rerun,  # only Rerun shows the frames' images
             )
         click.echo(
             json.dumps(figures, indent=2, sort_keys=True) if as_json else format_figures(figures)
@@ -333,6 +342,19 @@ def run_replay_command(
     type=click.Path(path_type=Path),
     help="Write the drive's Viterbi rooms as ROOMS.csv intervals (with --smooth; one log), "
     "to correct and give to pack --labels.",
+)
+@click.option(
+    "--jobs",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Replay the logs in this many worker processes (the outputs are the serial ones).",
+)
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Replay the logs on the workers of the Dask scheduler at ADDRESS (tcp://HOST:PORT; "
+    "needs streamplace[cluster]), instead of --jobs.",
 )
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option(

@@ -3,7 +3,9 @@ into sinks (:mod:`.frames` holds the contract between them).
 
 - :mod:`.source`: the inputs (streamplace logs, and recordings read directly) and their
   frames, lazily, clipped, truncated files included;
-- :mod:`.pipeline`: :func:`replay` and its :class:`ReplayConfig`;
+- :mod:`.pipeline`: :func:`replay` and its :class:`ReplayConfig`; the loop over one input's
+  frames is :mod:`.reader`'s, run here or, in a batch replay in parallel, by the workers of
+  :mod:`.parallel` (``--jobs``, ``--scheduler``);
 - :mod:`.summary`: the figures (accuracy per stream, acceptance, recall, confusion, changes,
   the delay at true room changes);
 - :mod:`.results`: the results MCAP log.
@@ -17,6 +19,7 @@ from pathlib import Path
 
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
 from streamplace.replay.inputs import check_distinct
+from streamplace.replay.parallel import Parallel
 from streamplace.replay.pipeline import ReplayConfig, ReplayReport, replay
 from streamplace.replay.results import ResultsWriter
 from streamplace.replay.source import (
@@ -34,6 +37,7 @@ __all__ = [
     "FrameResult",
     "LaggedResult",
     "LogInput",
+    "Parallel",
     "RecordingInput",
     "ReplayConfig",
     "ReplayInfo",
@@ -61,10 +65,14 @@ def run_replay(
     sinks: Sequence[Sink] = (),
     on_frame: Callable[[FrameResult], None] | None = None,
     on_warning: Callable[[str], None] | None = None,
+    parallel: Parallel | None = None,
+    images: bool = True,
 ) -> tuple[ReplayReport, dict[str, object]]:
     """Replay ``logs`` through ``model`` into a :class:`Summary`, the results log ``out``
     (if given) and ``sinks``; return the report and the summary's figures. Every output is
-    checked before the first frame is read; ``out`` is never one of the logs or the model."""
+    checked before the first frame is read; ``out`` is never one of the logs or the model.
+    ``parallel`` and ``images``: as :func:`~.pipeline.replay` takes them (every output the
+    same as a serial replay's)."""
     config = config or ReplayConfig()
     paths = [input_path(x) for x in logs]
     writer = ResultsWriter(out, force=force, inputs=[*paths, model]) if out is not None else None
@@ -77,5 +85,7 @@ def run_replay(
             clip,
             on_frame=on_frame,
             on_warning=on_warning,
+            parallel=parallel,
+            images=images,
         )
     return report, report.figures
