@@ -9,8 +9,8 @@ at the end; an interrupted or failed write leaves the target as it was. Besides 
   run writing the same output), unless ``force``: on Linux ``os.link`` then ``unlink`` is
   an atomic rename that refuses to replace;
 - temporary names carry the process id (``.<name>.<pid>.<random>.partial``); a command
-  removes, at its start, the stale ones beside its target whose process is gone, and says
-  so (a :class:`~streamplace.errors.StreamplaceWarning`);
+  removes, at its start, the stale ones beside its target whose process is gone (ended,
+  reaped or not yet), and says so (a :class:`~streamplace.errors.StreamplaceWarning`);
 - :func:`check_output` refuses, before any long work, an output that is a folder, a
   symbolic link (``-o /dev/stdout`` among them: the link is never replaced by a file) or
   not a regular file, exists (unless ``force``), has no folder, cannot be written (a probe
@@ -295,7 +295,19 @@ def _alive(pid: int) -> bool:
         return False
     except (PermissionError, OverflowError, ValueError):
         return True  # another user's process, or not a pid we can ask about: keep it
-    return True
+    return not _zombie(pid)
+
+
+def _zombie(pid: int) -> bool:
+    """Whether ``pid`` has ended but is not yet reaped by its parent (Linux's ``Z`` state,
+    or ``X``): it writes nothing more, so its temporaries are stale (a killed worker's,
+    while its pool or nanny has not yet waited for it)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii", errors="replace")
+    except OSError:
+        return False  # no /proc (not Linux), or the process just went: as os.kill said
+    state = stat.rpartition(")")[2].split()
+    return bool(state) and state[0] in ("Z", "X")
 
 
 @contextmanager

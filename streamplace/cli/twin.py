@@ -120,6 +120,21 @@ def _default(field: str) -> FieldDefault:
     default=_default("progress"),
     help="Progress bar (default: on a TTY).",
 )
+@click.option(
+    "--jobs",
+    type=click.IntRange(1, 1024),
+    metavar="N",
+    default=_default("jobs"),
+    show_default=True,
+    help="Render the sequences in N processes of this machine (the same files as one).",
+)
+@click.option(
+    "--scheduler",
+    metavar="ADDRESS",
+    help="Render them on the workers of the Dask scheduler at ADDRESS (tcp://HOST:PORT; "
+    "needs streamplace[cluster]; -o must be shared storage, the same path on every node), "
+    "instead of --jobs.",
+)
 def render_command(**options: Any) -> None:
     """Render COLD twin sequences (from real places.lst files, one building per lab part, or
     a procedural lab) in the COLD layout."""

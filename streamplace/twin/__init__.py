@@ -11,8 +11,9 @@ The flow, one subpackage a stage:
 
 and on top of them :mod:`.request` (what ``streamplace render`` is asked for:
 :class:`RenderRequest`), :mod:`.job` (how it renders it, from label files or a seed: the
-entry points :func:`render_sequence` and :func:`render_sequences`), :mod:`.sequence` (the
-COLD folder it writes) and :mod:`.probe` (how learnable a twin is).
+entry points :func:`render_sequence` and :func:`render_sequences`), :mod:`.parallel` (its
+sequences in several processes or on a Dask cluster), :mod:`.sequence` (the COLD folder it
+writes) and :mod:`.probe` (how learnable a twin is).
 """
 
 from __future__ import annotations

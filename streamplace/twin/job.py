@@ -20,14 +20,21 @@ the condition changes only the light, and the run seed (by default derived from 
 sequence number and run) the run-to-run changes. ``--first-frame/--stop-frame/--every/
 --max-frames`` render a clip; the scene is still built for the whole building, so a
 clip's frames equal the full render's.
+
+One request renders one procedural sequence, or every label file its ``--places`` bring
+(one condition, one run). ``--jobs N`` renders those sequences in N processes and
+``--scheduler ADDRESS`` on a Dask cluster's workers (:mod:`.parallel`): the same files,
+byte for byte, as one after another (each sequence is seeded by its own run seed); with
+``--jobs 1`` they are rendered here, in order, each under its own progress bar.
 """
 
 from __future__ import annotations
 
 import math
 import sys
+import warnings
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 from typing import NamedTuple
@@ -37,7 +44,14 @@ import numpy.typing as npt
 from tqdm import tqdm
 
 from streamplace.cold import CONDITIONS, TWIN_MARKER, Pose, path_kind, sequence_name
-from streamplace.errors import UsageError
+from streamplace.errors import StreamplaceWarning, UsageError
+from streamplace.twin.parallel import RendererFactory as RendererFactory
+from streamplace.twin.parallel import (
+    SequenceUnit,
+    check_parallel,
+    in_plan_frame,
+    render_units,
+)
 from streamplace.twin.plans.building import (
     Building,
     LabelFile,
@@ -45,7 +59,6 @@ from streamplace.twin.plans.building import (
     find_label_files,
     group_by_part,
     read_label_file,
-    turn,
 )
 from streamplace.twin.plans.grid import FloorPlan, keep_free_mask
 from streamplace.twin.plans.grown import densify_path
@@ -64,9 +77,6 @@ from streamplace.twin.sequence import (
     subset,
     write_sequence,
 )
-
-#: Builds the frame renderer for a plan, the cells its path needs, a condition, a run seed.
-RendererFactory = Callable[[FloorPlan, npt.NDArray[np.bool_], str, int], FrameRenderer]
 
 #: Cells within this distance of the path are kept clear of furniture (the scene builder
 #: adds the robot's half width on top), metres.
@@ -278,7 +288,9 @@ def render_sequences(
     """Render the twin sequences ``request`` names into ``request.out``: every label file
     of its places through the building of its lab part, or one procedural sequence.
     Returns (folder, frame count) per sequence. Every job and frame range is checked before
-    the first frame is rendered."""
+    the first frame is rendered. With ``request.jobs`` above 1 or a ``request.scheduler``
+    the sequences are rendered in parallel (:mod:`.parallel`), into the same files."""
+    check_parallel(request.jobs, request.scheduler)
     places, procedural, condition = request.places, request.procedural, request.condition
     sequence, run, run_seed = request.sequence, request.run, request.run_seed
     if bool(places) == (procedural is not None):
@@ -319,12 +331,22 @@ def render_sequences(
         if len(chosen) != len(job.frames):
             meta["clip"] = {"start": start, "end": end, "every": every, "max_frames": max_frames}
         todo.append((job, chosen, meta))
+    show = sys.stderr.isatty() if request.progress is None else request.progress
+    if request.scheduler is not None or (request.jobs > 1 and len(todo) > 1):
+        return _render_parallel(request, todo, renderer, show)
+    if request.jobs > 1:
+        warnings.warn(
+            StreamplaceWarning(
+                f"one sequence to render: --jobs {request.jobs} has nothing to share out; "
+                "it is rendered in this process"
+            ),
+            stacklevel=2,
+        )
     done = []
     for job, chosen, meta in todo:
         render = renderer(job.plan, job.keep_free, condition, job.run_seed)
         if job.rotation != 0.0:
-            render = _in_plan_frame(render, job.rotation)
-        show = sys.stderr.isatty() if request.progress is None else request.progress
+            render = in_plan_frame(render, job.rotation)
         with tqdm(
             total=len(chosen),
             unit="frame",
@@ -346,11 +368,34 @@ def render_sequences(
     return done
 
 
-def _in_plan_frame(render: FrameRenderer, rotation: float) -> FrameRenderer:
-    """``render`` for map-frame poses, when the plan's frame is the map turned by
-    -``rotation``."""
-
-    def turned(pose: Pose, yaw_rate: float) -> bytes:
-        return render(turn(pose, -rotation), yaw_rate)
-
-    return turned
+def _render_parallel(
+    request: RenderRequest,
+    todo: Sequence[tuple[RenderJob, list[TwinFrame], dict[str, object]]],
+    renderer: RendererFactory,
+    show: bool,
+) -> list[tuple[Path, int]]:
+    """The checked sequences ``todo`` rendered by :func:`.parallel.render_units`; each
+    folder named as the serial render names it (under ``request.out`` as given)."""
+    root = request.out.absolute()  # a worker's working folder is not this one
+    units = [
+        SequenceUnit(
+            root=root,
+            lab=job.lab,
+            name=job.name,
+            frames=tuple(chosen),
+            plan=job.plan,
+            keep_free=job.keep_free,
+            condition=request.condition,
+            run_seed=job.run_seed,
+            rotation=job.rotation,
+            meta=meta,
+            force=request.force,
+            renderer=renderer,
+        )
+        for job, chosen, meta in todo
+    ]
+    results = render_units(units, jobs=request.jobs, scheduler=request.scheduler, progress=show)
+    return [
+        (request.out / job.lab / job.name, done.frames)
+        for (job, _, _), done in zip(todo, results, strict=True)
+    ]

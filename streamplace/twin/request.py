@@ -47,6 +47,12 @@ class RenderRequest:
     force: bool = False
     #: a progress bar on stderr (None: only when stderr is a terminal)
     progress: bool | None = None
+    #: render the sequences in this many processes of this machine (1: one after another,
+    #: in this process)
+    jobs: int = 1
+    #: render them on the workers of the Dask scheduler at this address instead (None: none);
+    #: the output folder must then be shared storage, at the same path on every node
+    scheduler: str | None = None
 
     def __post_init__(self) -> None:
         given: object = self.places
