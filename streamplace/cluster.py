@@ -182,16 +182,18 @@ def check_workers(
     return len(theirs)
 
 
-def explain(exc: BaseException, address: str) -> ClusterError | None:
+def explain(exc: BaseException, address: str, unit: str | None = None) -> ClusterError | None:
     """``exc`` (raised by a unit's future) as a :class:`ClusterError` when it is the
     cluster's failure rather than the unit's: a unit that killed its workers too often, or
-    a unit the scheduler dropped (it went away). None for a unit's own error."""
+    a unit the scheduler dropped (it went away); ``unit`` names it. None for a unit's own
+    error."""
+    what = unit or "a unit of work"
     kind = type(exc)
     if kind.__name__ == "KilledWorker" and kind.__module__.startswith("distributed"):
         return ClusterError(
-            f"a unit of work killed the workers of {address} that ran it, again and again "
+            f"{what} killed the workers of {address} that ran it, again and again "
             f"({exc}); see the workers' logs (out of memory?)"
         )
     if isinstance(exc, CancelledError):
-        return ClusterError(f"the Dask scheduler at {address} dropped a unit of work (gone?)")
+        return ClusterError(f"the Dask scheduler at {address} dropped {what} (gone?)")
     return None

@@ -33,7 +33,7 @@ from streamplace.atomic import file_sha256
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
-from streamplace.errors import StreamplaceError
+from streamplace.errors import RecordingError, StreamplaceError
 from streamplace.evaluate.cache import dbn_key, model_key, read_json, record_key, write_json
 from streamplace.evaluate.config import (
     EvaluateConfig,
@@ -171,7 +171,10 @@ class CellWork:
 
     def _digest(self, path: Path) -> str:
         if path not in self._digests:
-            self._digests[path] = file_sha256(path)
+            try:
+                self._digests[path] = file_sha256(path)
+            except OSError as exc:  # gone or unreadable since the plan read it
+                raise RecordingError(f"{path}: cannot be read: {exc.strerror or exc}") from None
         return self._digests[path]
 
     def _settings(self, norm: Normalization) -> dict[str, object]:
@@ -201,7 +204,7 @@ class CellWork:
             self.progress,
         )
         then = partial(self._dbn_ready, env, norm, path, len(env_runs))
-        self.scheduler.submit(train_shared_dbn, task, then)
+        self.scheduler.submit(train_shared_dbn, task, then, f"the shared DBN of {env} ({norm})")
 
     def _dbn_ready(
         self, env: str, norm: Normalization, path: Path, runs: int, done: Done | None
@@ -270,7 +273,12 @@ class CellWork:
             fine_tune=config.fine_tune,
             augment=config.augment,
         )
-        self.scheduler.submit(train_column_model, task, partial(self._model_trained, cell, key))
+        self.scheduler.submit(
+            train_column_model,
+            task,
+            partial(self._model_trained, cell, key),
+            f"the training of {cell.label}",
+        )
 
     def _use_given(self, cell: Cell, given: TrainedModel) -> None:
         cell.model, cell.source = given.model, "given"
@@ -359,7 +367,12 @@ class CellWork:
             replay=self.replay_config,
             meta=cell.meta,
         )
-        self.scheduler.submit(test_column, task, partial(self._tested, cell, len(missing)))
+        self.scheduler.submit(
+            test_column,
+            task,
+            partial(self._tested, cell, len(missing)),
+            f"the tests of {cell.label}",
+        )
 
     def _tested(self, cell: Cell, runs: int, done: Done) -> None:
         done.store()

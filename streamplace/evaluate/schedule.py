@@ -14,8 +14,9 @@
   up in submission order, and with ``jobs`` = 1 a unit's follow-up runs before the next unit
   starts, as with workers.
 - A unit's exception is raised from :meth:`Scheduler.run`, in this process, where its
-  follow-up would have run; a failure of the cluster itself (a unit that killed its workers
-  too often) as a :class:`~streamplace.errors.ClusterError`.
+  follow-up would have run (on a cluster, an error of the package names the worker); a
+  failure of the cluster itself (a unit that killed its workers too often) as a
+  :class:`~streamplace.errors.ClusterError` naming the unit.
 - Leaving the ``with`` block by an exception (a unit's error, a follow-up's, Ctrl-C)
   cancels the queued units and does not wait for those running; leaving it normally waits
   for the workers to exit. A cluster is left running either way: only this process's
@@ -33,12 +34,24 @@ from types import TracebackType
 from typing import Any, TypeVar
 
 import streamplace
-from streamplace.cluster import Cluster, connect, explain
-from streamplace.errors import ConfigError
+from streamplace.cluster import Cluster, connect, current_worker, explain
+from streamplace.errors import ConfigError, StreamplaceError
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.work import Done
 
 Task = TypeVar("Task")
+
+
+def on_worker(unit: Callable[[Task], Done], task: Task) -> Done:
+    """``unit(task)`` on a cluster's worker: an error of the package it raises (a log it
+    cannot read there, say) names the worker, as one line."""
+    try:
+        return unit(task)
+    except StreamplaceError as exc:
+        worker = current_worker()
+        if worker is None:
+            raise
+        raise type(exc)(f"{exc} (on worker {worker})") from None
 
 
 def worker_versions() -> dict[str, str]:
@@ -83,7 +96,8 @@ class Scheduler:
         self.cluster = cluster
         self._cluster: Cluster | None = None
         self._pool: Executor | None = None
-        self._pending: dict[Future[Done], tuple[int, Callable[[Done], None]]] = {}
+        #: each queued unit's order, follow-up and name
+        self._pending: dict[Future[Done], tuple[int, Callable[[Done], None], str]] = {}
         self._order = itertools.count()  #: finished units are followed up in this order
 
     def __enter__(self) -> Scheduler:
@@ -121,12 +135,22 @@ class Scheduler:
                 pool.shutdown(wait=False, cancel_futures=True)
 
     def submit(
-        self, unit: Callable[[Task], Done], task: Task, then: Callable[[Done], None]
+        self,
+        unit: Callable[[Task], Done],
+        task: Task,
+        then: Callable[[Done], None],
+        name: str = "a unit of work",
     ) -> None:
-        """Queue ``unit(task)``; ``then`` gets its :class:`~.work.Done` in :meth:`run`."""
+        """Queue ``unit(task)``; ``then`` gets its :class:`~.work.Done` in :meth:`run`.
+        ``name`` says which unit it is, in an error of the cluster that ran it."""
         if self._pool is None:
             raise RuntimeError("Scheduler.submit outside its with block")
-        self._pending[self._pool.submit(unit, task)] = (next(self._order), then)
+        future = (
+            self._pool.submit(on_worker, unit, task)
+            if self._cluster is not None
+            else self._pool.submit(unit, task)
+        )
+        self._pending[future] = (next(self._order), then, name)
 
     def run(self) -> None:
         """Run the units and their follow-ups until none is pending."""
@@ -137,14 +161,14 @@ class Scheduler:
             else:
                 finished, _ = wait(list(self._pending), return_when=FIRST_COMPLETED)
             for future in sorted(finished, key=lambda f: self._pending[f][0]):
-                _, then = self._pending.pop(future)
-                then(self._result(future))  # a unit's error is raised here, in this process
+                _, then, name = self._pending.pop(future)
+                then(self._result(future, name))  # a unit's error is raised here
 
-    def _result(self, future: Future[Done]) -> Done:
+    def _result(self, future: Future[Done], name: str) -> Done:
         try:
             return future.result()
         except Exception as exc:
-            failure = explain(exc, self.cluster) if self.cluster is not None else None
+            failure = explain(exc, self.cluster, name) if self.cluster is not None else None
             if failure is None:
                 raise
             raise failure from None

@@ -387,3 +387,24 @@ def test_every_condition_asked_for_has_a_training_run(
         "(their training conditions: cloudy, night)\n"
     )
     assert not out.exists()
+
+
+def test_a_log_gone_once_the_plan_read_it_is_one_line(lab_logs, tmp_path, monkeypatch):
+    import streamplace.evaluate.cells as cells
+    from streamplace.errors import RecordingError
+
+    logs = []
+    for log in lab_logs:
+        logs.append(tmp_path / log.name)
+        logs[-1].write_bytes(log.read_bytes())
+    gone = logs[1]
+    plan = cells.CellWork.run
+
+    def remove_then_run(self: cells.CellWork) -> None:
+        gone.unlink()  # the plan has read it; its digest is taken when its tests are due
+        plan(self)
+
+    monkeypatch.setattr(cells.CellWork, "run", remove_then_run)
+    with pytest.raises(RecordingError) as caught:
+        evaluate(logs, tmp_path / "r", FAST)
+    assert str(caught.value) == f"{gone}: cannot be read: No such file or directory"

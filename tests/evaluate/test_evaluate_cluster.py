@@ -24,7 +24,7 @@ import streamplace.evaluate.cells as cells
 import streamplace.evaluate.protocol as protocol
 from streamplace.atomic import file_sha256
 from streamplace.cli.evaluate import run_evaluate
-from streamplace.errors import ClusterError
+from streamplace.errors import ClusterError, StreamplaceError
 from streamplace.evaluate import evaluate
 from streamplace.evaluate.work import Done, TrainTask, train_column_model
 
@@ -145,6 +145,59 @@ def test_a_worker_killed_mid_unit_is_replaced_and_the_unit_rerun(
     assert _cache(out) == _cache(one)
     with distributed.Client(cluster, set_as_default=False) as client:
         client.wait_for_workers(2, timeout=60)  # its nanny started the worker again
+
+
+def _always_dies(task: TrainTask) -> Done:
+    """A training unit that takes its worker down every time it runs (as the kernel's
+    out-of-memory killer would)."""
+    os.kill(os.getpid(), signal.SIGKILL)
+    raise AssertionError("not reached")
+
+
+def test_a_unit_that_kills_every_worker_is_refused_in_one_line_naming_it(
+    lab_logs, tmp_path, monkeypatch
+) -> None:
+    import dask
+
+    monkeypatch.setattr(cells, "train_column_model", _always_dies)
+    out = tmp_path / "report"
+    # the scheduler (in this process) gives up on a unit after its second dead worker
+    with (
+        dask.config.set({"distributed.scheduler.allowed-failures": 1}),
+        _local_cluster(2) as local,
+        pytest.raises(ClusterError) as caught,
+    ):
+        evaluate(lab_logs, out, FAST, cluster=local.scheduler_address)
+    message = str(caught.value)
+    assert message.startswith("the training of ")
+    assert f"killed the workers of {local.scheduler_address}" in message
+    assert "\n" not in message
+    assert not list((out / "cache").rglob("*.safetensors"))  # nothing of it was stored
+
+
+def test_a_log_a_worker_cannot_read_is_one_line_naming_the_log_and_the_worker(
+    lab_logs, cluster, tmp_path, monkeypatch
+) -> None:
+    logs = []
+    for log in lab_logs:  # copies: one is removed once this process has read it
+        logs.append(tmp_path / log.name)
+        logs[-1].write_bytes(log.read_bytes())
+    out = tmp_path / "report"
+    gone = logs[1]
+    digest = cells.CellWork._digest
+
+    def read_here_then_gone(self: cells.CellWork, path: Path) -> str:
+        got = digest(self, path)
+        if path == gone and gone.exists():
+            gone.unlink()  # read here; a worker will not find it
+        return got
+
+    monkeypatch.setattr(cells.CellWork, "_digest", read_here_then_gone)
+    with pytest.raises(StreamplaceError) as caught:
+        evaluate(logs, out, FAST, cluster=cluster)
+    message = str(caught.value)
+    assert str(gone) in message and "(on worker tcp://127.0.0.1:" in message
+    assert "\n" not in message
 
 
 def test_ctrl_c_leaves_the_cluster_running_and_the_finished_units_cached(
