@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 from streamplace.errors import OutputError, StreamplaceWarning, UsageError
+from streamplace.liveness import alive
 
 #: Errors of writing, each told in one line by :func:`write_error`.
 _WRITE_ERRNOS = {
@@ -267,7 +268,7 @@ def remove_stale(path: Path) -> list[Path]:
         return removed
     for entry in entries:
         m = _TEMP_RE.match(entry.name)
-        if m is None or m["name"] != path.name or _alive(int(m["pid"])):
+        if m is None or m["name"] != path.name or alive(int(m["pid"])):
             continue
         with contextlib.suppress(OSError):
             if entry.is_dir() and not entry.is_symlink():
@@ -284,30 +285,6 @@ def remove_stale(path: Path) -> list[Path]:
             stacklevel=2,
         )
     return removed
-
-
-def _alive(pid: int) -> bool:
-    if pid == os.getpid():
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except (PermissionError, OverflowError, ValueError):
-        return True  # another user's process, or not a pid we can ask about: keep it
-    return not _zombie(pid)
-
-
-def _zombie(pid: int) -> bool:
-    """Whether ``pid`` has ended but is not yet reaped by its parent (Linux's ``Z`` state,
-    or ``X``): it writes nothing more, so its temporaries are stale (a killed worker's,
-    while its pool or nanny has not yet waited for it)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii", errors="replace")
-    except OSError:
-        return False  # no /proc (not Linux), or the process just went: as os.kill said
-    state = stat.rpartition(")")[2].split()
-    return bool(state) and state[0] in ("Z", "X")
 
 
 @contextmanager

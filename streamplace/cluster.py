@@ -17,6 +17,10 @@ Contract:
   scheduler reruns the unit elsewhere. A unit that killed workers too often
   (``distributed.scheduler.allowed-failures``) or a scheduler that went away is an error of
   the cluster: :func:`explain` turns it into a :class:`~streamplace.errors.ClusterError`.
+- Every worker runs one thread (``dask worker --nthreads 1``): units set process-wide
+  state (torch's thread count), which two threads of one worker would race for.
+- :func:`local_pool`, :func:`end_pool` and :func:`unit_result` are the same seam for local
+  worker processes (``--jobs N``): a worker that dies is one line, Ctrl-C is the client's.
 - :func:`current_worker` names the worker a unit runs on (None outside a worker), for a
   unit's error to say where it was met.
 - :meth:`Cluster.close` closes this client only; the scheduler and its workers keep running
@@ -32,15 +36,20 @@ only critical things: the command's own lines are the report.
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import platform
+import signal
 import sys
 from collections.abc import Callable
-from concurrent.futures import CancelledError, Executor
+from concurrent.futures import CancelledError, Executor, Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import streamplace
 from streamplace.errors import ClusterError
+
+_T = TypeVar("_T")
 
 #: Seconds to reach the scheduler, and then to wait for its first worker.
 CONNECT_TIMEOUT = 5.0
@@ -157,6 +166,14 @@ def check_workers(
             f"--scheduler {address}: the scheduler has no workers (start some with "
             f"`dask worker {address}`)"
         ) from None
+    info: dict[str, Any] = client.scheduler_info().get("workers", {})
+    for worker, state in sorted(info.items()):
+        if int(state.get("nthreads", 1)) != 1:
+            raise ClusterError(
+                f"worker {worker} of {address} runs {state.get('nthreads')} threads: a unit "
+                "sets process-wide state (torch's threads), so start workers with "
+                "`dask worker ... --nthreads 1` (and --nworkers N for N cores)"
+            )
     ours = versions()
     theirs: dict[str, Any] = client.run(versions, on_error="return")
     if not theirs:
@@ -197,3 +214,49 @@ def explain(exc: BaseException, address: str, unit: str | None = None) -> Cluste
     if isinstance(exc, CancelledError):
         return ClusterError(f"the Dask scheduler at {address} dropped {what} (gone?)")
     return None
+
+
+def ignore_interrupts() -> None:
+    """A local worker process's initializer: it leaves Ctrl-C to the process that started
+    it, which cancels the work and ends the workers (no traceback from each of them)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def local_pool(jobs: int) -> ProcessPoolExecutor:
+    """``jobs`` local worker processes, spawned (a forked torch with live OpenMP threads
+    can hang), each ignoring Ctrl-C (:func:`ignore_interrupts`)."""
+    return ProcessPoolExecutor(
+        max_workers=jobs,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=ignore_interrupts,
+    )
+
+
+def end_pool(pool: ProcessPoolExecutor, *, cancel: bool) -> None:
+    """Shut ``pool`` down: wait for its workers; with ``cancel``, drop the queued units and
+    end the running ones now (what they would have returned is not wanted, and they write
+    only temporaries of their own)."""
+    processes: dict[int, Any] = dict(getattr(pool, "_processes", None) or {})
+    pool.shutdown(wait=not cancel, cancel_futures=cancel)
+    if cancel:
+        for process in processes.values():
+            process.terminate()
+        for process in processes.values():
+            process.join()
+
+
+def unit_result(future: Future[_T], address: str | None, unit: str | None = None) -> _T:
+    """The result of a unit's ``future``; a unit's own error as it is; a failure of what ran
+    it as one :class:`ClusterError` line naming ``unit``: a local worker process that died
+    (killed, out of memory), or, on the cluster at ``address``, :func:`explain`'s."""
+    try:
+        return future.result()
+    except BrokenProcessPool:
+        raise ClusterError(
+            f"a worker process died running {unit or 'a unit of work'} (killed, or out of memory?)"
+        ) from None
+    except Exception as exc:
+        failure = explain(exc, address, unit) if address is not None else None
+        if failure is None:
+            raise
+        raise failure from None

@@ -68,7 +68,9 @@ class ForeignLogError(RecordingError):
 
 
 class ClusterError(StreamplaceError):
-    """A Dask cluster given to run the work on (``evaluate --scheduler``) cannot be used: no
-    scheduler answers at its address, it has no workers, a worker lacks streamplace or runs
-    another version of it, a worker died on a unit too often, or ``distributed`` (the
-    ``streamplace[cluster]`` extra) is not installed here."""
+    """What runs the units of work cannot be used (``evaluate``, ``replay`` or ``render``
+    with ``--scheduler``, or ``--jobs``): no scheduler answers at its address, it has no
+    workers, a worker lacks streamplace or runs another version of it, runs more than one
+    thread or does not see the output folder, a unit killed its workers too often, a local
+    worker process died, or ``distributed`` (the ``streamplace[cluster]`` extra) is not
+    installed here."""

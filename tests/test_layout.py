@@ -25,6 +25,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
         "streamplace",
         "streamplace.errors",
         "streamplace.atomic",
+        "streamplace.liveness",
         "streamplace.outdir",
         "streamplace.console",
         "streamplace.jpeg",

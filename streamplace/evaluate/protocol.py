@@ -8,7 +8,7 @@ then one model per column, then the column's test runs; each unit is cached by c
 hash (:mod:`.cache`), so an interrupted evaluation resumes and a second one only rewrites
 the report. ``jobs`` runs independent units in worker processes, each with one torch
 thread, so the figures are the same for any ``jobs``; ``cluster`` runs them on the workers
-of a Dask cluster instead (:mod:`.cluster`), with the same figures. Wherever the units
+of a Dask cluster instead (:mod:`streamplace.cluster`), with the same figures. Wherever the units
 run, they return their results and this process alone writes the cache.
 
 Map: :func:`evaluate` is its steps in order: plan the columns (:mod:`.runs`), claim the

@@ -18,7 +18,8 @@
   failure of the cluster itself (a unit that killed its workers too often) as a
   :class:`~streamplace.errors.ClusterError` naming the unit.
 - Leaving the ``with`` block by an exception (a unit's error, a follow-up's, Ctrl-C)
-  cancels the queued units and does not wait for those running; leaving it normally waits
+  cancels the queued units and ends the local workers running others (Ctrl-C is this
+  process's: the workers ignore it); leaving it normally waits
   for the workers to exit. A cluster is left running either way: only this process's
   client of it is closed. Units return their results; what the follow-ups stored (the
   cache) is all that is kept.
@@ -27,14 +28,21 @@
 from __future__ import annotations
 
 import itertools
-import multiprocessing
+import platform
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from types import TracebackType
 from typing import Any, TypeVar
 
 import streamplace
-from streamplace.cluster import Cluster, connect, current_worker, explain
+from streamplace.cluster import (
+    Cluster,
+    connect,
+    current_worker,
+    end_pool,
+    local_pool,
+    unit_result,
+)
 from streamplace.errors import ConfigError, StreamplaceError
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.work import Done
@@ -55,9 +63,12 @@ def on_worker(unit: Callable[[Task], Done], task: Task) -> Done:
 
 
 def worker_versions() -> dict[str, str]:
-    """What a cluster's worker must agree with this process on (run there): streamplace's
-    version and everything the cached results depend on (:func:`~.cache.code_versions`)."""
-    return {**code_versions(), "streamplace": streamplace.__version__}
+    """What a cluster's worker must agree with this process on (run there): everything the
+    cached results depend on (:func:`~.cache.code_versions`: streamplace's version among
+    them) and the machine type."""
+    # streamplace's version read now, not through code_versions' cache of it
+    versions = {**code_versions(), "streamplace": streamplace.__version__}
+    return {**versions, "machine": platform.machine()}
 
 
 class _Inline(Executor):
@@ -107,10 +118,7 @@ class Scheduler:
         elif self.jobs == 1:
             self._pool = _Inline()
         else:
-            # spawn, not fork: a forked torch with live OpenMP threads can hang
-            self._pool = ProcessPoolExecutor(
-                max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn")
-            )
+            self._pool = local_pool(self.jobs)
         return self
 
     @property
@@ -129,10 +137,9 @@ class Scheduler:
         if cluster is not None:
             cluster.close(cancel=kind is not None)
         elif isinstance(pool, ProcessPoolExecutor):
-            if kind is None:
-                pool.shutdown(wait=True)
-            else:
-                pool.shutdown(wait=False, cancel_futures=True)
+            # on the way out by an exception, the running units are ended: they write
+            # nothing (their results come back as values), so nothing half-done is left
+            end_pool(pool, cancel=kind is not None)
 
     def submit(
         self,
@@ -165,10 +172,4 @@ class Scheduler:
                 then(self._result(future, name))  # a unit's error is raised here
 
     def _result(self, future: Future[Done], name: str) -> Done:
-        try:
-            return future.result()
-        except Exception as exc:
-            failure = explain(exc, self.cluster, name) if self.cluster is not None else None
-            if failure is None:
-                raise
-            raise failure from None
+        return unit_result(future, self.cluster, name)

@@ -30,19 +30,17 @@ Contract:
 
 from __future__ import annotations
 
-import multiprocessing
 import platform
-import signal
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 from streamplace.atomic import file_sha256
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
-from streamplace.cluster import Cluster, connect, current_worker, explain
+from streamplace.cluster import Cluster, connect, current_worker, end_pool, local_pool, unit_result
 from streamplace.cluster import worker_versions as cluster_versions
 from streamplace.errors import ConfigError, ModelError, RecordingError, StreamplaceError, UsageError
 from streamplace.replay.config import ReplayConfig
@@ -85,7 +83,8 @@ class Parallel:
 
 def worker_versions() -> dict[str, str]:
     """What a cluster's worker must agree with this process on (run there): streamplace's,
-    Python's, numpy's and torch's versions (the posteriors are torch's)."""
+    Python's, numpy's and torch's versions (the posteriors are torch's) and the machine
+    type."""
     import torch
 
     return {**cluster_versions(), "torch": str(torch.__version__), "machine": platform.machine()}
@@ -190,11 +189,6 @@ def _model(plan: Plan) -> PlaceModel:
     return _MODELS[key]
 
 
-def _ignore_interrupts() -> None:
-    """A local worker leaves Ctrl-C to the client, which cancels the work and ends it."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class Workers:
     """The workers of a parallel replay of ``sources``; use as a context manager (the
     module's docstring is the contract)."""
@@ -224,12 +218,7 @@ class Workers:
             self._pool = self._cluster.executor
             self._window = self._cluster.workers + 1
         else:
-            # spawn, not fork: a forked torch with live OpenMP threads can hang
-            self._pool = ProcessPoolExecutor(
-                max_workers=self.parallel.jobs,
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_ignore_interrupts,
-            )
+            self._pool = local_pool(self.parallel.jobs)
         return self
 
     def __exit__(
@@ -245,13 +234,7 @@ class Workers:
         if self._cluster is not None:
             self._cluster.close(cancel=cancel)
         elif isinstance(pool, ProcessPoolExecutor):
-            processes: dict[int, Any] = dict(getattr(pool, "_processes", None) or {})
-            pool.shutdown(wait=not cancel, cancel_futures=cancel)
-            if cancel:  # their units' answers are not wanted: end them now
-                for process in processes.values():
-                    process.terminate()
-                for process in processes.values():
-                    process.join()
+            end_pool(pool, cancel=cancel)  # their units' answers are not wanted: end them
 
     def recorded(self, number: int, budget: int | None) -> Recorded:
         """Input ``number`` as a serial replay with ``budget`` frames left would read it."""
@@ -259,12 +242,12 @@ class Workers:
         while self._submitted < min(number + self._window, len(self.sources)):
             self._futures[self._submitted] = self._submit(self._submitted, whole)
             self._submitted += 1
-        done = self._result(self._futures.pop(number))
+        done = self._result(self._futures.pop(number), number)
         if budget is not None and budget != whole and done.status.frames >= budget:
             # it read what is left or more: read it again as the serial replay does
             for later in sorted(self._futures):  # and no frame is left for the inputs after it
                 self._futures.pop(later).cancel()
-            done = self._result(self._submit(number, budget))
+            done = self._result(self._submit(number, budget), number)
         return done
 
     def _submit(self, number: int, budget: int | None) -> Future[Recorded]:
@@ -274,12 +257,6 @@ class Workers:
         self._every.append(future)
         return future
 
-    def _result(self, future: Future[Recorded]) -> Recorded:
-        try:
-            return future.result()
-        except Exception as exc:
-            address = self.parallel.scheduler
-            failure = explain(exc, address) if address is not None else None
-            if failure is None:
-                raise
-            raise failure from None
+    def _result(self, future: Future[Recorded], number: int) -> Recorded:
+        name = f"the replay of {self.sources[number].path}"
+        return unit_result(future, self.parallel.scheduler, name)

@@ -30,14 +30,12 @@ Contract:
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 import secrets
 import sys
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -46,9 +44,16 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from streamplace.cluster import Cluster, connect, explain, worker_versions
+from streamplace.cluster import (
+    Cluster,
+    connect,
+    end_pool,
+    local_pool,
+    unit_result,
+    worker_versions,
+)
 from streamplace.cold import Pose
-from streamplace.errors import ClusterError, StreamplaceError, StreamplaceWarning, UsageError
+from streamplace.errors import ClusterError, StreamplaceWarning, UsageError
 from streamplace.twin.plans.building import turn
 from streamplace.twin.plans.grid import FloorPlan
 from streamplace.twin.sequence import FrameRenderer, TwinFrame, write_sequence
@@ -182,21 +187,19 @@ def render_units(
             raise
         pool = cluster.executor
     else:
-        pool = ProcessPoolExecutor(
-            max_workers=min(jobs, len(units)), mp_context=multiprocessing.get_context("spawn")
-        )
+        pool = local_pool(min(jobs, len(units)))
     try:
         results = _run(pool, units, scheduler, progress)
     except BaseException:
         if cluster is not None:
             cluster.close(cancel=True)
         elif isinstance(pool, ProcessPoolExecutor):
-            pool.shutdown(wait=False, cancel_futures=True)
+            end_pool(pool, cancel=True)  # a worker ended mid-sequence leaves its temporary only
         raise
     if cluster is not None:
         cluster.close(cancel=False)
-    else:
-        pool.shutdown(wait=True)
+    elif isinstance(pool, ProcessPoolExecutor):
+        end_pool(pool, cancel=False)
     return results
 
 
@@ -217,24 +220,10 @@ def _run(
         while pending:
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in sorted(finished, key=order.__getitem__):
-                done = _result(future, scheduler)
+                unit = units[order[future]]
+                done = unit_result(future, scheduler, f"the render of {unit.lab}/{unit.name}")
                 results[order[future]] = done
                 bar.update(done.frames)
                 for note in done.notes:
                     warnings.warn(StreamplaceWarning(note), stacklevel=2)
     return [results[k] for k in range(len(units))]
-
-
-def _result(future: Future[Rendered], scheduler: str | None) -> Rendered:
-    try:
-        return future.result()
-    except BrokenProcessPool:
-        raise StreamplaceError(
-            "a render worker process died (killed, or out of memory?); the sequences it "
-            "was rendering were not written, those finished are in place"
-        ) from None
-    except Exception as exc:
-        failure = explain(exc, scheduler) if scheduler is not None else None
-        if failure is None:
-            raise
-        raise failure from None

@@ -293,6 +293,16 @@ def test_no_workers_and_a_worker_without_streamplace_are_refused(lab_logs, tmp_p
     assert not (tmp_path / "r").exists()
 
 
+def test_a_worker_of_two_threads_is_refused(lab_logs, tmp_path) -> None:
+    cluster = distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, host="127.0.0.1", dashboard_address=None
+    )
+    with cluster, pytest.raises(ClusterError, match="runs 2 threads") as caught:
+        evaluate(lab_logs, tmp_path / "r", FAST, cluster=cluster.scheduler_address)
+    assert "--nthreads 1" in str(caught.value)
+    assert not (tmp_path / "r").exists()
+
+
 def test_without_distributed_the_scheduler_says_what_to_install(
     lab_logs, tmp_path, monkeypatch
 ) -> None:

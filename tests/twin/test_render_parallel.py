@@ -21,10 +21,11 @@ import pytest
 from tqdm import tqdm
 
 import streamplace.twin.parallel as parallel
-from streamplace.atomic import _alive, remove_stale
+from streamplace.atomic import remove_stale
 from streamplace.cli.twin import render_command, run_render
 from streamplace.cold import Pose
 from streamplace.errors import StreamplaceWarning
+from streamplace.liveness import alive
 from streamplace.twin import RenderRequest
 from streamplace.twin.job import twin_renderer
 
@@ -126,7 +127,8 @@ def test_a_killed_worker_process_is_one_line_and_nothing_half_done(
     assert run_render(request, renderer=partial(_dies_once, marker)) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert "streamplace: a render worker process died (killed, or out of memory?)" in err
+    assert "streamplace: a worker process died running the render of freiburg/" in err
+    assert "(killed, or out of memory?)" in err
     pid = int(marker.with_suffix(".taken").read_text())
     # what is there: complete sequences, and hidden temporary folders (the dead worker's,
     # and the other's, stopped with the pool), which no render takes for a sequence
@@ -140,7 +142,7 @@ def test_a_killed_worker_process_is_one_line_and_nothing_half_done(
     # the next write of that sequence removes it once its process is gone (a process
     # killed on a loaded machine may take a moment to be through its exit)
     for _ in range(600):
-        if not _alive(pid):
+        if not alive(pid):
             break
         time.sleep(0.1)
     name = killed[0].name.split(".")[1]
@@ -246,9 +248,9 @@ def test_a_temporary_of_an_ended_process_not_yet_reaped_is_stale(tmp_path) -> No
     try:
         left = tmp_path / f".seq1_cloudy1.{child.pid}.0123abcd.partial"
         left.mkdir()
-        assert not _alive(child.pid)
+        assert not alive(child.pid)
         with pytest.warns(StreamplaceWarning, match="removed 1 temporary file"):
             assert remove_stale(tmp_path / "seq1_cloudy1") == [left]
     finally:
         child.wait()
-    assert _alive(os.getpid())
+    assert alive(os.getpid())
