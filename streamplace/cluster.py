@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import streamplace
-from streamplace.errors import ClusterError
+from streamplace.errors import ClusterError, UsageError
 
 _T = TypeVar("_T")
 
@@ -260,3 +260,17 @@ def unit_result(future: Future[_T], address: str | None, unit: str | None = None
         if failure is None:
             raise
         raise failure from None
+
+
+def check_parallel(jobs: int, scheduler: str | None) -> None:
+    """Refuse (one :class:`~streamplace.errors.UsageError` line) ``jobs`` below 1, an empty
+    ``scheduler``, or both a scheduler and ``jobs`` above 1 (the cluster's workers are the
+    jobs): the one rule of every command that runs its work in parallel."""
+    if jobs < 1:
+        raise UsageError(f"--jobs must be at least 1, got {jobs}")
+    if scheduler is not None and not scheduler.strip():
+        raise UsageError("--scheduler needs the address of a Dask scheduler (tcp://HOST:PORT)")
+    if scheduler is not None and jobs != 1:
+        raise UsageError(
+            f"--scheduler runs the work on the cluster's workers: give it without --jobs {jobs}"
+        )

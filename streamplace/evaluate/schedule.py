@@ -37,13 +37,14 @@ from typing import Any, TypeVar
 import streamplace
 from streamplace.cluster import (
     Cluster,
+    check_parallel,
     connect,
     current_worker,
     end_pool,
     local_pool,
     unit_result,
 )
-from streamplace.errors import ConfigError, StreamplaceError
+from streamplace.errors import StreamplaceError
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.work import Done
 
@@ -98,11 +99,7 @@ class Scheduler:
     docstring is the contract)."""
 
     def __init__(self, jobs: int, cluster: str | None = None) -> None:
-        if cluster is not None and jobs != 1:
-            raise ConfigError(
-                f"--scheduler runs the units on the cluster's workers: give it without "
-                f"--jobs {jobs}"
-            )
+        check_parallel(jobs, cluster)
         self.jobs = jobs
         self.cluster = cluster
         self._cluster: Cluster | None = None

@@ -40,9 +40,17 @@ from typing import TYPE_CHECKING, NamedTuple
 from streamplace.atomic import file_sha256
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
-from streamplace.cluster import Cluster, connect, current_worker, end_pool, local_pool, unit_result
+from streamplace.cluster import (
+    Cluster,
+    check_parallel,
+    connect,
+    current_worker,
+    end_pool,
+    local_pool,
+    unit_result,
+)
 from streamplace.cluster import worker_versions as cluster_versions
-from streamplace.errors import ConfigError, ModelError, RecordingError, StreamplaceError, UsageError
+from streamplace.errors import ModelError, RecordingError, StreamplaceError, UsageError
 from streamplace.replay.config import ReplayConfig
 from streamplace.replay.reader import Recorded, Recorder, Setup, read_input
 from streamplace.replay.source import Clip, LogInput, LogStatus, RecordingInput, ReplayInput
@@ -60,12 +68,7 @@ class Parallel:
     scheduler: str | None = None
 
     def __post_init__(self) -> None:
-        if self.jobs < 1:
-            raise UsageError(f"--jobs must be at least 1, got {self.jobs}")
-        if self.scheduler is not None and self.jobs != 1:
-            raise ConfigError(
-                f"--scheduler replays on the cluster's workers: give it without --jobs {self.jobs}"
-            )
+        check_parallel(self.jobs, self.scheduler)
 
     @property
     def serial(self) -> bool:

@@ -43,12 +43,12 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
+from streamplace.cluster import check_parallel
 from streamplace.cold import CONDITIONS, TWIN_MARKER, Pose, path_kind, sequence_name
 from streamplace.errors import StreamplaceWarning, UsageError
 from streamplace.twin.parallel import RendererFactory as RendererFactory
 from streamplace.twin.parallel import (
     SequenceUnit,
-    check_parallel,
     in_plan_frame,
     render_units,
 )

@@ -13,14 +13,15 @@ Contract:
   only its hidden temporary folder, which no render takes for a sequence and the next
   write of that sequence removes (its process is gone).
 - :func:`render_units` runs the units in ``jobs`` spawned processes (not forked), or on the
-  cluster at ``scheduler`` (then ``jobs`` is 1: :func:`check_parallel`), under one progress
-  bar over all frames (advanced as each sequence completes), and returns each unit's
-  (folder, frame count) in the units' order. A unit's error is raised here, in this
-  process; queued units are then cancelled, and running ones finish their sequence or
-  leave nothing (a local pool's are waited for as this process exits; on a cluster their
-  results are dropped). A local worker process that dies is one line;
-  so is a cluster failure (:func:`streamplace.cluster.explain`). The notes a unit warns
-  (stale temporary folders removed) are warned again here.
+  cluster at ``scheduler`` (then ``jobs`` is 1: :func:`streamplace.cluster.check_parallel`),
+  under one progress bar over all frames (advanced as each sequence completes), and
+  returns each unit's (folder, frame count) in the units' order. A unit's error is raised
+  here, in this process; queued units are then cancelled, and running ones are ended
+  (local workers, :func:`streamplace.cluster.end_pool`: a sequence they had not renamed
+  into place stays a hidden temporary, which no render takes for a sequence) or their
+  results dropped (on a cluster). A local worker process that dies is one line; so is a
+  cluster failure (:func:`streamplace.cluster.unit_result`). The notes a unit warns (stale
+  temporary folders removed) are warned again here.
 - On a cluster, before any unit: every worker must agree with this process on
   :func:`render_versions` (streamplace, Python, numpy, OpenCV: the JPEG bytes depend on
   it), and must see the output folder at the same path (a probe file made here is looked
@@ -46,6 +47,7 @@ from tqdm import tqdm
 
 from streamplace.cluster import (
     Cluster,
+    check_parallel,
     connect,
     end_pool,
     local_pool,
@@ -114,20 +116,6 @@ def render_unit(unit: SequenceUnit) -> Rendered:
         )
     notes = tuple(str(w.message) for w in caught if issubclass(w.category, StreamplaceWarning))
     return Rendered(folder, len(unit.frames), notes)
-
-
-def check_parallel(jobs: int, scheduler: str | None) -> None:
-    """Refuse (one UsageError line) ``jobs`` below 1, an empty ``scheduler``, or both a
-    scheduler and ``jobs`` above 1."""
-    if jobs < 1:
-        raise UsageError(f"--jobs must be at least 1, got {jobs}")
-    if scheduler is not None and not scheduler.strip():
-        raise UsageError("--scheduler needs the address of a Dask scheduler (tcp://HOST:PORT)")
-    if scheduler is not None and jobs != 1:
-        raise UsageError(
-            f"--scheduler renders the sequences on the cluster's workers: give it without "
-            f"--jobs {jobs}"
-        )
 
 
 def render_versions() -> dict[str, str]:

@@ -248,7 +248,7 @@ def test_scheduler_and_jobs_together_are_refused(lab_logs, tmp_path, capsys) -> 
     code = run_evaluate(lab_logs, tmp_path / "r", scheduler="tcp://127.0.0.1:1", jobs=2)
     err = capsys.readouterr().err
     assert code == 2
-    assert err == "streamplace: --scheduler runs the units on the cluster's workers: " + (
+    assert err == "streamplace: --scheduler runs the work on the cluster's workers: " + (
         "give it without --jobs 2\n"
     )
 

@@ -193,7 +193,7 @@ def test_scheduler_with_jobs_is_refused_in_one_line(tmp_path, capsys) -> None:
     request = RenderRequest(tmp_path, procedural=3, jobs=2, scheduler="tcp://127.0.0.1:1", **CLIP)  # type: ignore[arg-type]
     assert run_render(request) == 2
     assert capsys.readouterr().err == (
-        "streamplace: --scheduler renders the sequences on the cluster's workers: give it "
+        "streamplace: --scheduler runs the work on the cluster's workers: give it "
         "without --jobs 2\n"
     )
     assert list(tmp_path.iterdir()) == []
