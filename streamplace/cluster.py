@@ -19,8 +19,9 @@ Contract:
   the cluster: :func:`explain` turns it into a :class:`~streamplace.errors.ClusterError`.
 - Every worker runs one thread (``dask worker --nthreads 1``): units set process-wide
   state (torch's thread count), which two threads of one worker would race for.
-- :func:`local_pool`, :func:`end_pool` and :func:`unit_result` are the same seam for local
-  worker processes (``--jobs N``): a worker that dies is one line, Ctrl-C is the client's.
+- :func:`open_pool` gives either (a :class:`Pool`): the cluster, or local worker processes
+  (``--jobs N``, :func:`local_pool`, ended by :func:`end_pool`); :func:`unit_result` unwraps
+  a unit's future from both: a worker that dies is one line, Ctrl-C is the client's.
 - :func:`current_worker` names the worker a unit runs on (None outside a worker), for a
   unit's error to say where it was met.
 - :meth:`Cluster.close` closes this client only; the scheduler and its workers keep running
@@ -243,6 +244,35 @@ def end_pool(pool: ProcessPoolExecutor, *, cancel: bool) -> None:
             process.terminate()
         for process in processes.values():
             process.join()
+
+
+@dataclass
+class Pool:
+    """Where a command's units run: local worker processes (:func:`local_pool`) or the
+    executor of a checked cluster (:func:`connect`)."""
+
+    executor: Executor
+    cluster: Cluster | None = None  #: None: local worker processes
+
+    def close(self, *, cancel: bool) -> None:
+        """Close it (``cancel``: on the way out by an error or Ctrl-C): a cluster keeps
+        running (only this client is closed), local workers are waited for or ended
+        (:func:`end_pool`)."""
+        if self.cluster is not None:
+            self.cluster.close(cancel=cancel)
+        elif isinstance(self.executor, ProcessPoolExecutor):
+            end_pool(self.executor, cancel=cancel)
+
+
+def open_pool(
+    jobs: int, scheduler: str | None, versions: Callable[[], dict[str, str]] = worker_versions
+) -> Pool:
+    """The cluster at ``scheduler`` (checked with ``versions``), else ``jobs`` local worker
+    processes."""
+    if scheduler is not None:
+        cluster = connect(scheduler, versions=versions)
+        return Pool(cluster.executor, cluster)
+    return Pool(local_pool(jobs))
 
 
 def unit_result(future: Future[_T], address: str | None, unit: str | None = None) -> _T:

@@ -30,20 +30,12 @@ from __future__ import annotations
 import itertools
 import platform
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from types import TracebackType
 from typing import Any, TypeVar
 
 import streamplace
-from streamplace.cluster import (
-    Cluster,
-    check_parallel,
-    connect,
-    current_worker,
-    end_pool,
-    local_pool,
-    unit_result,
-)
+from streamplace.cluster import Pool, check_parallel, current_worker, open_pool, unit_result
 from streamplace.errors import StreamplaceError
 from streamplace.evaluate.cache import code_versions
 from streamplace.evaluate.work import Done
@@ -102,26 +94,25 @@ class Scheduler:
         check_parallel(jobs, cluster)
         self.jobs = jobs
         self.cluster = cluster
-        self._cluster: Cluster | None = None
+        self._workers: Pool | None = None  #: None: this process runs the units
         self._pool: Executor | None = None
         #: each queued unit's order, follow-up and name
         self._pending: dict[Future[Done], tuple[int, Callable[[Done], None], str]] = {}
         self._order = itertools.count()  #: finished units are followed up in this order
 
     def __enter__(self) -> Scheduler:
-        if self.cluster is not None:
-            self._cluster = connect(self.cluster, versions=worker_versions)
-            self._pool = self._cluster.executor
-        elif self.jobs == 1:
+        if self.cluster is None and self.jobs == 1:
             self._pool = _Inline()
         else:
-            self._pool = local_pool(self.jobs)
+            self._workers = open_pool(self.jobs, self.cluster, worker_versions)
+            self._pool = self._workers.executor
         return self
 
     @property
     def workers(self) -> int | None:
         """How many workers the cluster had when it was checked (None: no cluster)."""
-        return self._cluster.workers if self._cluster is not None else None
+        cluster = self._workers.cluster if self._workers is not None else None
+        return cluster.workers if cluster is not None else None
 
     def __exit__(
         self,
@@ -129,14 +120,11 @@ class Scheduler:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        pool, self._pool = self._pool, None
-        cluster, self._cluster = self._cluster, None
-        if cluster is not None:
-            cluster.close(cancel=kind is not None)
-        elif isinstance(pool, ProcessPoolExecutor):
+        workers, self._workers, self._pool = self._workers, None, None
+        if workers is not None:
             # on the way out by an exception, the running units are ended: they write
             # nothing (their results come back as values), so nothing half-done is left
-            end_pool(pool, cancel=kind is not None)
+            workers.close(cancel=kind is not None)
 
     def submit(
         self,
@@ -151,7 +139,7 @@ class Scheduler:
             raise RuntimeError("Scheduler.submit outside its with block")
         future = (
             self._pool.submit(on_worker, unit, task)
-            if self._cluster is not None
+            if self.cluster is not None
             else self._pool.submit(unit, task)
         )
         self._pending[future] = (next(self._order), then, name)

@@ -31,7 +31,7 @@ Contract:
 from __future__ import annotations
 
 import platform
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -41,12 +41,10 @@ from streamplace.atomic import file_sha256
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.modelfile import load_model
 from streamplace.cluster import (
-    Cluster,
+    Pool,
     check_parallel,
-    connect,
     current_worker,
-    end_pool,
-    local_pool,
+    open_pool,
     unit_result,
 )
 from streamplace.cluster import worker_versions as cluster_versions
@@ -207,21 +205,16 @@ class Workers:
         self.plan = plan
         self.sources = sources
         self.unknown = [frozenset(u) for u in unknown]
-        self._cluster: Cluster | None = None
-        self._pool: Executor | None = None
+        self._workers: Pool | None = None
         self._window = parallel.jobs + 1
         self._futures: dict[int, Future[Recorded]] = {}  #: submitted, not yet played
         self._every: list[Future[Recorded]] = []  #: every unit submitted
         self._submitted = 0  #: inputs submitted so far (a prefix)
 
     def __enter__(self) -> Workers:
-        address = self.parallel.scheduler
-        if address is not None:
-            self._cluster = connect(address, versions=worker_versions)
-            self._pool = self._cluster.executor
-            self._window = self._cluster.workers + 1
-        else:
-            self._pool = local_pool(self.parallel.jobs)
+        self._workers = open_pool(self.parallel.jobs, self.parallel.scheduler, worker_versions)
+        if self._workers.cluster is not None:
+            self._window = self._workers.cluster.workers + 1
         return self
 
     def __exit__(
@@ -230,14 +223,12 @@ class Workers:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        pool, self._pool = self._pool, None
+        workers, self._workers = self._workers, None
         cancel = kind is not None or any(not f.done() for f in self._every)
         self._futures.clear()
         self._every.clear()
-        if self._cluster is not None:
-            self._cluster.close(cancel=cancel)
-        elif isinstance(pool, ProcessPoolExecutor):
-            end_pool(pool, cancel=cancel)  # their units' answers are not wanted: end them
+        if workers is not None:
+            workers.close(cancel=cancel)  # their units' answers are not wanted: end them
 
     def recorded(self, number: int, budget: int | None) -> Recorded:
         """Input ``number`` as a serial replay with ``budget`` frames left would read it."""
@@ -254,9 +245,9 @@ class Workers:
         return done
 
     def _submit(self, number: int, budget: int | None) -> Future[Recorded]:
-        assert self._pool is not None, "use Workers as a context manager"
+        assert self._workers is not None, "use Workers as a context manager"
         task = Task(self.plan, number, self.sources[number], self.unknown[number], budget)
-        future = self._pool.submit(replay_unit, task)
+        future = self._workers.executor.submit(replay_unit, task)
         self._every.append(future)
         return future
 

@@ -36,7 +36,7 @@ import secrets
 import sys
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -48,9 +48,7 @@ from tqdm import tqdm
 from streamplace.cluster import (
     Cluster,
     check_parallel,
-    connect,
-    end_pool,
-    local_pool,
+    open_pool,
     unit_result,
     worker_versions,
 )
@@ -162,32 +160,17 @@ def render_units(
     """Render ``units`` in ``jobs`` processes, or on the Dask cluster at ``scheduler``; the
     results in the units' order (the module's docstring is the contract)."""
     check_parallel(jobs, scheduler)
-    cluster: Cluster | None = None
-    pool: Executor
-    if scheduler is not None:
-        cluster = connect(scheduler, versions=render_versions)
-        try:
+    pool = open_pool(min(jobs, len(units)), scheduler, render_versions)
+    try:
+        if pool.cluster is not None:  # the workers write the sequences: they must see -o
             for root in sorted({u.root for u in units}):
                 root.mkdir(parents=True, exist_ok=True)
-                check_shared(cluster, root)
-        except BaseException:
-            cluster.close(cancel=True)
-            raise
-        pool = cluster.executor
-    else:
-        pool = local_pool(min(jobs, len(units)))
-    try:
-        results = _run(pool, units, scheduler, progress)
+                check_shared(pool.cluster, root)
+        results = _run(pool.executor, units, scheduler, progress)
     except BaseException:
-        if cluster is not None:
-            cluster.close(cancel=True)
-        elif isinstance(pool, ProcessPoolExecutor):
-            end_pool(pool, cancel=True)  # a worker ended mid-sequence leaves its temporary only
+        pool.close(cancel=True)  # a worker ended mid-sequence leaves its temporary only
         raise
-    if cluster is not None:
-        cluster.close(cancel=False)
-    elif isinstance(pool, ProcessPoolExecutor):
-        end_pool(pool, cancel=False)
+    pool.close(cancel=False)
     return results
 
 

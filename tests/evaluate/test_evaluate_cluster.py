@@ -17,6 +17,7 @@ from typing import ClassVar
 
 import pytest
 from evallab import FAST
+from localcluster import local_cluster
 from tqdm import tqdm
 
 import streamplace
@@ -42,22 +43,10 @@ WORKER_ARGS = ("--host", "127.0.0.1", "--nthreads", "1", "--no-nanny", "--no-das
 TIMES = ("seconds", "model_seconds")
 
 
-def _local_cluster(workers: int) -> distributed.LocalCluster:
-    cluster = distributed.LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    )
-    assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
-    return cluster
-
-
 @pytest.fixture(scope="module")
 def cluster() -> Iterator[str]:
     """The address of a cluster of two worker processes, each with one thread."""
-    with _local_cluster(2) as local:
+    with local_cluster(2) as local:
         yield local.scheduler_address
 
 
@@ -164,7 +153,7 @@ def test_a_unit_that_kills_every_worker_is_refused_in_one_line_naming_it(
     # the scheduler (in this process) gives up on a unit after its second dead worker
     with (
         dask.config.set({"distributed.scheduler.allowed-failures": 1}),
-        _local_cluster(2) as local,
+        local_cluster(2) as local,
         pytest.raises(ClusterError) as caught,
     ):
         evaluate(lab_logs, out, FAST, cluster=local.scheduler_address)
@@ -267,7 +256,7 @@ def test_a_worker_of_another_version_is_refused(lab_logs, cluster, tmp_path, mon
 
 
 def test_no_workers_and_a_worker_without_streamplace_are_refused(lab_logs, tmp_path) -> None:
-    with _local_cluster(0) as local:
+    with local_cluster(0) as local:
         address = local.scheduler_address
         with pytest.raises(ClusterError, match="the scheduler has no workers"):
             evaluate(lab_logs, tmp_path / "r", FAST, cluster=address)
@@ -294,9 +283,7 @@ def test_no_workers_and_a_worker_without_streamplace_are_refused(lab_logs, tmp_p
 
 
 def test_a_worker_of_two_threads_is_refused(lab_logs, tmp_path) -> None:
-    cluster = distributed.LocalCluster(
-        n_workers=1, threads_per_worker=2, host="127.0.0.1", dashboard_address=None
-    )
+    cluster = local_cluster(1, threads=2)
     with cluster, pytest.raises(ClusterError, match="runs 2 threads") as caught:
         evaluate(lab_logs, tmp_path / "r", FAST, cluster=cluster.scheduler_address)
     assert "--nthreads 1" in str(caught.value)

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from localcluster import local_cluster
 from processes import HANG
 from replaylab import ROUTE, T0, drive, odometry, write_log
 from rrdread import read
@@ -137,15 +138,7 @@ def test_the_default_install_imports_no_distributed() -> None:
 @pytest.fixture(scope="module")
 def cluster() -> Iterator[str]:
     """The address of a local cluster of two worker processes, each with one thread."""
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    ) as local:
-        assert local.scheduler_address.startswith("tcp://127.0.0.1")
+    with local_cluster(2) as local:
         yield local.scheduler_address
 
 

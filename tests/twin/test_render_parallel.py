@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import ClassVar
 
 import pytest
+from localcluster import local_cluster
 from tqdm import tqdm
 
 import streamplace.twin.parallel as parallel
@@ -153,15 +154,7 @@ def test_a_killed_worker_process_is_one_line_and_nothing_half_done(
 @pytest.fixture(scope="module")
 def cluster() -> Iterator[str]:
     """The address of a LocalCluster of two worker processes, one thread each."""
-    distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-    ) as local:
-        assert local.scheduler_address.startswith("tcp://127.0.0.1")
+    with local_cluster(2) as local:
         yield local.scheduler_address
 
 
