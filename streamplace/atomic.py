@@ -174,7 +174,8 @@ def guard_outputs(
 ) -> None:
     """What every command checks first, before any work, ``--force`` or not.
 
-    ``outputs`` maps each output option (``--rrd``) to its path, None when not given;
+    ``outputs`` maps each output (its field, ``rrd``: named as the flag on the command
+    line, :func:`streamplace.console.flag`) to its path, None when not given;
     ``inputs`` are the files the command reads (None entries are skipped). Refused, each
     with a one-line UsageError naming the path: an output that is an input (by path,
     through a symbolic link, or a hard link); two outputs on one path; an output that is a
@@ -185,7 +186,10 @@ def guard_outputs(
         for other, earlier in given[:i]:
             if same_file(path, earlier):
                 raise UsageError(
-                    f"{path}: given to both {other} and {option}; give each output its own file"
+                    f"{path}: given to both {{{other}}} and {{{option}}}; give each output "
+                    "its own file",
+                    other,
+                    option,
                 )
         refuse_inputs(path, sources)
         refuse_link(path)

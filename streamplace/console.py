@@ -81,7 +81,7 @@ def guarded(fn: Callable[[], int]) -> int:
         with _signals_raise(), _warnings_said():
             return fn()
     except StreamplaceError as exc:
-        say(str(exc))
+        say(exc.named(flag))
         return exc.exit_code
     except KeyboardInterrupt:
         say("interrupted; nothing was written at the target")
@@ -101,6 +101,22 @@ def guarded(fn: Callable[[], int]) -> int:
         return 1
     finally:
         atomic.release()
+
+
+def flag(field: str) -> str:
+    """How the running command's user names setting ``field``: the option of that name
+    (its long spelling, e.g. ``rooms_out`` -> ``--rooms-out``, ``as_json`` -> ``--json``),
+    or the argument (``LOGS``); outside a command, or for a field no option sets, the
+    field's own name. The one place where the library's field names become flags."""
+    ctx = click.get_current_context(silent=True)
+    for param in ctx.command.params if ctx is not None else ():
+        if param.name != field:
+            continue
+        if isinstance(param, click.Argument):
+            return param.human_readable_name
+        shown = [o for o in param.opts if o not in getattr(param, "hidden_aliases", ())]
+        return max(shown, key=len) if shown else field
+    return field
 
 
 @contextlib.contextmanager

@@ -7,13 +7,40 @@ the message is a sentence that names the file and what is wrong with it.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 
 class StreamplaceError(Exception):
-    """Root of all errors streamplace raises on purpose."""
+    """Root of all errors streamplace raises on purpose.
+
+    A message names the settings it is about by their field names, written ``{field}`` in
+    the message and listed after it::
+
+        ConfigError("{threshold} must be in [0, 1], got 2", "threshold")
+
+    ``str()`` shows the field's name (``threshold must be in [0, 1], got 2``), as a caller of
+    the library wrote it; the command line shows the option that sets the field instead
+    (``--threshold must be ...``: :func:`streamplace.console.guarded` is the one place that
+    maps fields to flags). The fields travel in ``args``, so an error pickled between
+    processes (a Dask worker's) keeps them."""
 
     exit_code: int = 1
+
+    def __init__(self, message: str = "", *fields: str) -> None:
+        super().__init__(message, *fields)
+        self.message = message
+        self.fields = fields
+
+    def __str__(self) -> str:
+        return self.named(str)
+
+    def named(self, name: Callable[[str], str]) -> str:
+        """The message, each ``{field}`` it names written as ``name(field)``."""
+        text = self.message
+        for field in self.fields:
+            text = text.replace("{" + field + "}", name(field))
+        return text
 
 
 class UsageError(StreamplaceError):

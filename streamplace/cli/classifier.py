@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -15,6 +16,7 @@ from streamplace.classifier.configs import PARTS, AugmentConfig, FineTuneConfig
 from streamplace.classifier.features import NORMALIZATIONS
 from streamplace.cli.options import FilePath, recording_config, recording_options
 from streamplace.cli.process import setup_torch
+from streamplace.cli.request import Counts, invoke
 from streamplace.console import guarded
 from streamplace.errors import UsageError
 from streamplace.temporal.observation import DEFAULT_OBSERVATION
@@ -24,29 +26,6 @@ if TYPE_CHECKING:
     from streamplace.classifier.trainingset import TrainingSet
 
 #: The largest seed (torch and numpy take 64 bits; layer i trains with seed + i).
-
-
-class _Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
-    """Comma-separated whole numbers, each from 1 to ``most`` (e.g. ``256,128``)."""
-
-    name = "N[,N...]"
-
-    def __init__(self, most: int) -> None:
-        self.most = most
-
-    def convert(
-        self, value: object, param: click.Parameter | None, ctx: click.Context | None
-    ) -> tuple[int, ...]:
-        if isinstance(value, tuple):
-            return value
-        text = str(value)
-        parts = text.split(",")
-        if not all(p.strip().isascii() and p.strip().isdigit() for p in parts):
-            self.fail(f"{text!r} is not comma-separated whole numbers", param, ctx)
-        numbers = tuple(int(p) for p in parts)
-        if any(not 1 <= n <= self.most for n in numbers):
-            self.fail(f"{text!r}: each number must be from 1 to {self.most}", param, ctx)
-        return numbers
 
 
 #: Fewer labelled frames than this hold none out (calibrate.MIN_FRAMES, which imports
@@ -200,14 +179,26 @@ def _stopping(report: TrainReport) -> str:
     return f"{how}; {report.fine_tune_epochs_run} epochs run in all"
 
 
-def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: int = 2) -> int:
-    """Draw the first layer's filters of the model at ``model_path`` into ``output`` (PNG)."""
+@dataclass(frozen=True)
+class FiltersRequest:
+    """``streamplace filters``: the first layer's filters of ``model`` drawn into ``output``."""
+
+    model: Path  #: a model file of ``streamplace train``
+    output: Path  #: the PNG to write
+    scale: int = 2  #: pixels per filter weight
+    force: bool = False  #: replace an existing ``output`` (never an input, a link or a device)
+
+
+def run_filters(request: FiltersRequest) -> int:
+    """Draw the filters ``request`` asks for; 0, or the exit code of the error it reports."""
     from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
     from streamplace.classifier.training import draw_filters
 
     def body() -> int:
-        guard_outputs({"-o": output}, [model_path])
-        report = draw_filters(model_path, output, scale=scale, force=force)
+        guard_outputs({"output": request.output}, [request.model])
+        report = draw_filters(
+            request.model, request.output, scale=request.scale, force=request.force
+        )
         click.echo(
             f"wrote {report.output} ({report.filters} filters of {TINY_HEIGHT}x{TINY_WIDTH})"
         )
@@ -234,14 +225,14 @@ def run_filters(model_path: Path, output: Path, *, force: bool = False, scale: i
 )
 @click.option(
     "--layers",
-    type=_Counts(16384),
+    type=Counts(16384),
     default=_DEFAULT_LAYERS,
     show_default=True,
     help="Hidden layer sizes, bottom up.",
 )
 @click.option(
     "--epochs",
-    type=_Counts(MAX_EPOCHS),
+    type=Counts(MAX_EPOCHS),
     default=_DEFAULT_EPOCHS,
     show_default=True,
     help="CD epochs per layer (the thesis used 300,100).",
@@ -388,6 +379,6 @@ def _usable_cpus() -> int:
     is_flag=True,
     help="Overwrite an existing output file (never an input, a link or a device).",
 )
-def filters_command(model: Path, output: Path, scale: int, force: bool) -> None:
+def filters_command(**options: Any) -> None:
     """Draw the first RBM layer's filters of MODEL as a grid of 24x32 tiles."""
-    sys.exit(run_filters(model, output, force=force, scale=scale))
+    invoke(run_filters, FiltersRequest, options)

@@ -13,6 +13,7 @@ from safetensors import safe_open
 
 from streamplace.classifier.modelfile import DIGEST_KEY, load_model, serialize, tensor_digest
 from streamplace.cli import run_filters
+from streamplace.cli.classifier import FiltersRequest
 from streamplace.errors import ModelError
 
 #: The recordings' model: format version 4, calibrated (with an observation model), trained.
@@ -87,7 +88,7 @@ def test_the_cli_gives_one_line_with_the_files_version_and_exit_1(
 ) -> None:
     path = rewritten(tmp_path / "v3.safetensors", "3")
     out = tmp_path / "filters.png"
-    assert run_filters(path, out) == 1
+    assert run_filters(FiltersRequest(path, out)) == 1
     captured = capsys.readouterr()
     lines = captured.err.splitlines()
     assert len(lines) == 1, captured.err

@@ -35,6 +35,7 @@ from streamplace.classifier.modelfile import (
 )
 from streamplace.classifier.scoring import UNKNOWN, decide, decide_frame
 from streamplace.cli import run_filters
+from streamplace.cli.classifier import FiltersRequest
 from streamplace.errors import ModelError, UsageError
 
 ROOMS = ("CR", "1PO1", "KT")
@@ -382,7 +383,7 @@ def test_cli_on_a_crafted_model_exits_non_zero_with_one_line(
     model, _, _ = trained
     path = with_config(model, tmp_path / "seed.safetensors", "dbn", "seed", "x")
     out = tmp_path / "filters.png"
-    assert run_filters(path, out) == 1
+    assert run_filters(FiltersRequest(path, out)) == 1
     captured = capsys.readouterr()
     lines = captured.err.splitlines()
     assert len(lines) == 1, captured.err

@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.trainingset import expand_logs, read_training_set
 from streamplace.cli import run_filters, run_train
-from streamplace.cli.classifier import filters_command, train_command
+from streamplace.cli.classifier import FiltersRequest, filters_command, train_command
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import (
     FrameRecord,
@@ -214,4 +214,4 @@ def test_filters_on_bad_model_files_exit_non_zero_naming_the_file(tmp_path):
         assert result.exit_code == 1
         assert f"streamplace: {bad}:" in result.output
         assert "Traceback" not in result.output
-        assert run_filters(bad, tmp_path / "f2.png") == 1
+        assert run_filters(FiltersRequest(bad, tmp_path / "f2.png")) == 1

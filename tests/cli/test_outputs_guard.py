@@ -18,6 +18,7 @@ import streamplace.classifier.training as training_module
 import streamplace.replay as replay_module
 from streamplace.atomic import check_output
 from streamplace.cli import run_check, run_filters, run_pack, run_train
+from streamplace.cli.classifier import FiltersRequest
 from streamplace.cli.replay import run_replay_command
 from streamplace.cli.view import run_view
 
@@ -126,7 +127,7 @@ def test_filters_never_draw_over_the_model(lab, tmp_path: Path, capsys, no_work)
     alias = tmp_path / "filters.png"
     alias.symlink_to(lab["model"].name)
     before = snapshot(tmp_path)
-    assert run_filters(lab["model"], alias, force=True) == 2
+    assert run_filters(FiltersRequest(lab["model"], alias, force=True)) == 2
     one_line(capsys, str(alias), "is also an input")
     assert snapshot(tmp_path) == before
 

@@ -1,0 +1,94 @@
+"""Each command's options as one typed request.
+
+A command is three layers, each with one job:
+
+1. **click** parses the command line into typed values: paths, numbers, and the types
+   below for lists (:class:`Counts` ``"300,100"`` -> ``(300, 100)``, :class:`Names`
+   ``"local,zca"`` -> ``("local", "zca")``). Its parameter names are the request's field
+   names, so no layer renames a value.
+2. The **request**, a frozen dataclass (``TrainRequest``, ``ReplayRequest``, ...), holds
+   those values. Each rule about them is checked once, where it lives: a rule of the library's
+   (an epoch count per layer, a threshold in [0, 1]) in the library config the request
+   builds, a rule between options (``--augment`` needs fine-tuning) in the request's
+   ``__post_init__``. Either raises the package's error naming *fields*
+   (:class:`~streamplace.errors.StreamplaceError`), never flags.
+3. The **run** function (``run_train(request)``) calls the library with it, prints what it
+   returns, and maps an error to one line and an exit code
+   (:func:`~streamplace.console.guarded`, which writes each field the error names as the
+   flag that sets it: :func:`~streamplace.console.flag`).
+
+:func:`invoke` joins them in a command's callback; the run functions are the tested
+interface (a test builds a request and calls ``run_*``, or runs the command line).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Mapping
+from typing import Any, NoReturn, TypeVar
+
+import click
+
+from streamplace.console import guarded
+
+R = TypeVar("R")
+
+
+def invoke(
+    run: Callable[[R], int], request: Callable[..., R], options: Mapping[str, Any]
+) -> NoReturn:
+    """A command's callback: ``run(request(**options))``, exiting with its code. A request
+    the options make refused (a rule between options) is one line naming the flags, as an
+    error of the run is."""
+    sys.exit(guarded(lambda: run(request(**options))))
+
+
+class Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
+    """Comma-separated whole numbers, each from 1 to ``most`` (e.g. ``256,128``)."""
+
+    name = "N[,N...]"
+
+    def __init__(self, most: int) -> None:
+        self.most = most
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[int, ...]:
+        if isinstance(value, tuple):
+            return value
+        text = str(value)
+        parts = text.split(",")
+        if not all(p.strip().isascii() and p.strip().isdigit() for p in parts):
+            self.fail(f"{text!r} is not comma-separated whole numbers", param, ctx)
+        numbers = tuple(int(p) for p in parts)
+        if any(not 1 <= n <= self.most for n in numbers):
+            self.fail(f"{text!r}: each number must be from 1 to {self.most}", param, ctx)
+        return numbers
+
+
+class Names(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
+    """Comma-separated names (``local,zca``), at least one; each from ``choices`` when
+    given. ``none`` is the empty tuple when ``empty`` allows it (``--baselines none``)."""
+
+    name = "NAME[,NAME...]"
+
+    def __init__(self, choices: tuple[str, ...] = (), *, empty: bool = False) -> None:
+        self.choices = choices
+        self.empty = empty
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[str, ...]:
+        if isinstance(value, tuple):
+            return value
+        text = str(value).strip()
+        if self.empty and text in ("", "none"):
+            return ()
+        names = tuple(part.strip() for part in text.split(",") if part.strip())
+        if not names:
+            more = " (or none)" if self.empty else ""
+            self.fail(f"{text!r}: give at least one, comma-separated{more}", param, ctx)
+        unknown = [n for n in names if self.choices and n not in self.choices]
+        if unknown:
+            self.fail(f"{', '.join(unknown)}: not one of {', '.join(self.choices)}", param, ctx)
+        return names
