@@ -1,5 +1,6 @@
-"""The README's examples: the commands of one example block, run in order in one folder,
-do not write one output file twice (the second would be refused as an existing output)."""
+"""The examples of the README and of the user guide under docs/: the commands of one example
+block, run in order in one folder, do not write one output file twice (the second would be
+refused as an existing output)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,9 @@ import shlex
 from collections import Counter
 from pathlib import Path
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+REPO = Path(__file__).resolve().parent.parent
+#: The README and every page of the user guide.
+PAGES = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 #: An output *file* (folders such as render's ``-o twin/`` are written into many times).
 FILE = re.compile(r".+\.(mcap|safetensors|rrd|png|json)$")
@@ -16,15 +19,16 @@ FILE = re.compile(r".+\.(mcap|safetensors|rrd|png|json)$")
 
 def blocks() -> list[list[str]]:
     out: list[list[str]] = []
-    inside = False
-    for line in README.read_text(encoding="utf-8").splitlines():
-        if line.startswith("```"):
-            inside = not inside
-            if inside:
-                out.append([])
-            continue
-        if inside and line.startswith("streamplace "):
-            out[-1].append(line.split("  #")[0])
+    for page in PAGES:
+        inside = False
+        for line in page.read_text(encoding="utf-8").splitlines():
+            if line.startswith("```"):
+                inside = not inside
+                if inside:
+                    out.append([])
+                continue
+            if inside and line.startswith("streamplace "):
+                out[-1].append(line.split("  #")[0])
     return [b for b in out if b]
 
 
@@ -43,7 +47,7 @@ def outputs(line: str) -> list[str]:
 
 def test_no_example_block_writes_one_output_file_twice() -> None:
     found = blocks()
-    assert len(found) > 5  # the README's example blocks were found
+    assert len(found) > 5  # the example blocks were found
     for block in found:
         written = Counter(o for command in block for o in outputs(command))
         assert [o for o, n in written.items() if n > 1] == [], block

@@ -1,7 +1,7 @@
-"""The README's twin drive as a robot's recording, run as written: render two drives,
-export them as a ROS 1 bag and a rosbag2 folder, train on the one and replay the other
-to Rerun, read directly; then pack the second and replay its log, whose timeline is the
-recording's."""
+"""The user guide's twin drive as a robot's recording (docs/recordings.md), run as
+written: render two drives, export them as a ROS 1 bag and a rosbag2 folder, train on the
+one and replay the other to Rerun, read directly; then pack the second and replay its log,
+whose timeline is the recording's."""
 
 from __future__ import annotations
 
@@ -14,14 +14,15 @@ from rrdread import read
 
 from streamplace.cli import main
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+#: The user guide's page of a robot's own recordings, which holds the block.
+PAGE = Path(__file__).resolve().parents[2] / "docs" / "recordings.md"
 #: The sentence that introduces the block.
 INTRO = "A twin drive as a robot's recording"
 
 
 def block() -> list[list[str]]:
     """The commands of the first example block after :data:`INTRO`, as arguments."""
-    text = README.read_text(encoding="utf-8")
+    text = PAGE.read_text(encoding="utf-8")
     after = text[text.index(INTRO) :]
     start = after.index("```\n") + 4
     body = after[start : after.index("```", start)]
