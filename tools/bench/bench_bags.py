@@ -16,32 +16,24 @@ Measured side by side in one run, on one twin drive (procedural lab ``--seed``,
   figures are checked equal;
 - **peak RSS** of a replay of the bag in a fresh process, and of a bag ``--long`` times
   longer (the drive's messages written again by rosbags' writer, later in time): the long
-  one should be within 10% of the short one (memory flat in the length of the recording).
+  one should be within 10% of the short one (memory flat in the length of the recording;
+  :mod:`peak_rss`, shared with ``bench_replay.py``).
 
     PYTHONPATH=. python tools/bench/bench_bags.py --workdir /tmp/bench-bags
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-_CHILD = """
-import json, resource, sys
-from pathlib import Path
-import torch
-torch.set_flush_denormal(True)
-torch.set_num_threads(1)
-from streamplace.replay import ReplayConfig, run_replay
-report, figures = run_replay([Path(sys.argv[1])], Path(sys.argv[2]), ReplayConfig())
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"frames": report.frames, "peak_kib": peak}))
-"""
+import click
+from peak_rss import peak_rss_line
+
+if TYPE_CHECKING:
+    from streamplace.replay import ReplayInput
 
 
 def build(workdir: Path, seed: int, long: int) -> tuple[Path, Path, Path, Path, Path]:
@@ -95,45 +87,38 @@ def _repeat(bag: Path, out: Path, times: int) -> None:
                 w.write(conns[connection.topic], t_ns + k * span, raw)
 
 
-def replay_once(source: object, model: Path) -> tuple[int, dict[str, object]]:
+def replay_once(source: Path | ReplayInput, model: Path) -> tuple[int, dict[str, object]]:
     from streamplace.replay import ReplayConfig, run_replay
 
-    report, figures = run_replay([source], model, ReplayConfig())  # type: ignore[list-item]
+    report, figures = run_replay([source], model, ReplayConfig())
     return report.frames, figures
 
 
-def peak_rss(recording: Path, model: Path) -> dict[str, int]:
-    out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(recording), str(model)],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.option(
+    "--workdir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=Path("/tmp/bench-bags"),
+    show_default=True,
+    help="Where the drive, its bag, the long bag and the model are made once and kept.",
+)
+@click.option("--seed", type=int, default=3, show_default=True, help="Procedural lab seed.")
+@click.option("--long", type=int, default=10, show_default=True, help="Long bag length, in drives.")
+@click.option("--passes", type=int, default=3, show_default=True, help="Timed passes of each.")
+def main(workdir: Path, seed: int, long: int, passes: int) -> None:
+    from streamplace.cli.process import setup_torch
 
-
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--workdir", type=Path, default=Path("/tmp/bench-bags"))
-    parser.add_argument("--seed", type=int, default=3, help="procedural lab seed")
-    parser.add_argument("--long", type=int, default=10, help="long bag length, in drives")
-    parser.add_argument("--passes", type=int, default=3)
-    args = parser.parse_args()
-
-    import torch
-
-    torch.set_flush_denormal(True)
-    torch.set_num_threads(1)
+    setup_torch(1)
 
     from streamplace.bags.importer import ImportConfig
     from streamplace.replay import open_input
 
-    log, bag, rooms, long_bag, model = build(args.workdir, args.seed, args.long)
-    config = ImportConfig(labels=rooms, lab=f"twin{args.seed}", sequence="seq1_cloudy1")
+    log, bag, rooms, long_bag, model = build(workdir, seed, long)
+    config = ImportConfig(labels=rooms, lab=f"twin{seed}", sequence="seq1_cloudy1")
     packed_times: list[float] = []
     bag_times: list[float] = []
     frames = 0
-    for _ in range(args.passes):
+    for _ in range(passes):
         t = time.perf_counter()
         frames, packed_figures = replay_once(log, model)
         packed_times.append(time.perf_counter() - t)
@@ -145,19 +130,13 @@ def main() -> None:
     packed_fps = frames / statistics.median(packed_times)
     bag_fps = frames / statistics.median(bag_times)
     print(
-        f"drive: twin{args.seed}/seq1_cloudy1, {frames} frames; 1 torch thread; median of "
-        f"{args.passes} passes"
+        f"drive: twin{seed}/seq1_cloudy1, {frames} frames; 1 torch thread; median of "
+        f"{passes} passes"
     )
     print(f"replay of the packed log:          {packed_fps:8.1f} frames/s")
     print(f"replay of the rosbag2 MCAP bag:    {bag_fps:8.1f} frames/s (same figures)")
     print(f"ratio bag / packed: {bag_fps / packed_fps:.3f} (target >= 0.9)")
-    small = peak_rss(bag, model)
-    big = peak_rss(long_bag, model)
-    print(
-        f"peak RSS: {small['peak_kib'] / 1024:.1f} MiB for {small['frames']} frames, "
-        f"{big['peak_kib'] / 1024:.1f} MiB for {big['frames']} frames: "
-        f"ratio {big['peak_kib'] / small['peak_kib']:.3f} (target <= 1.10)"
-    )
+    print(peak_rss_line(bag, long_bag, model))
 
 
 if __name__ == "__main__":

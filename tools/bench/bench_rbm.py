@@ -18,21 +18,27 @@ side by side, rather than the absolute times.
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import logging
+import os
 import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import click
+
+if TYPE_CHECKING:
+    import torch
 
 N, V, H, B = 10_000, 768, 256, 100
 EPOCH_FLOP = 5 * 2 * N * V * H
 
 
-def _data(seed: int):
+def _data(seed: int) -> torch.Tensor:
     import numpy as np
     import torch
 
@@ -91,7 +97,7 @@ def _gemm_rates(repeats: int) -> dict[str, float]:
     return out
 
 
-def _ours(data, epochs: int, **overrides) -> list[float]:
+def _ours(data: torch.Tensor, epochs: int, **overrides: Any) -> list[float]:
     from streamplace.classifier.rbm import RBMConfig, train_rbm
 
     stamps: list[float] = []
@@ -104,7 +110,7 @@ def _ours(data, epochs: int, **overrides) -> list[float]:
 class _Learnergy:
     """learnergy's GaussianRBM with the thesis settings, fitted one epoch at a time."""
 
-    def __init__(self, data) -> None:
+    def __init__(self, data: torch.Tensor) -> None:
         import torch
         from learnergy.models.gaussian import GaussianRBM
 
@@ -124,7 +130,7 @@ class _Learnergy:
         return time.perf_counter() - start
 
 
-def worker(threads: int, epochs: int, rounds: int) -> dict[str, float]:
+def measure(threads: int, epochs: int, rounds: int) -> dict[str, float]:
     """Interleave ``rounds`` of (GEMM peaks, our epochs, a learnergy epoch); keep the best of each.
 
     On a shared machine the fastest repetition is the least disturbed one, so each figure is
@@ -165,40 +171,48 @@ def worker(threads: int, epochs: int, rounds: int) -> dict[str, float]:
     }
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument("--threads", default="2,1", help="comma-separated torch thread counts")
-    parser.add_argument(
-        "--epochs", type=int, default=6, help="timed CD-1 epochs (after one warm-up)"
-    )
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved repetitions")
-    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
-    args = parser.parse_args()
-    if args.worker:
-        print(json.dumps(worker(int(args.threads), args.epochs, args.rounds)))
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.option(
+    "--threads", default="2,1", show_default=True, help="Comma-separated torch thread counts."
+)
+@click.option(
+    "--epochs",
+    type=int,
+    default=6,
+    show_default=True,
+    help="Timed CD-1 epochs (after one warm-up).",
+)
+@click.option("--rounds", type=int, default=3, show_default=True, help="Interleaved repetitions.")
+@click.option("--worker", is_flag=True, hidden=True)
+def main(threads: str, epochs: int, rounds: int, worker: bool) -> None:
+    sys.exit(run(threads, epochs, rounds, worker=worker))
+
+
+def run(threads: str, epochs: int, rounds: int, *, worker: bool = False) -> int:
+    """The benchmark, each thread count in a child of this script (``--worker``)."""
+    if worker:
+        print(json.dumps(measure(int(threads), epochs, rounds)))
         return 0
     repo = Path(__file__).resolve().parents[2]
     print(f"CD-1 on {N}x{V} -> {H}, minibatch {B}: {EPOCH_FLOP / 1e9:.2f} GFLOP per epoch")
-    for threads in args.threads.split(","):
+    for count in threads.split(","):
         proc = subprocess.run(
             [
                 sys.executable,
                 __file__,
                 "--worker",
                 "--threads",
-                threads,
+                count,
                 "--epochs",
-                str(args.epochs),
+                str(epochs),
                 "--rounds",
-                str(args.rounds),
+                str(rounds),
             ],
             capture_output=True,
             text=True,
             check=False,
             cwd=repo,
-            env={**__import__("os").environ, "PYTHONPATH": str(repo)},
+            env={**os.environ, "PYTHONPATH": str(repo)},
         )
         if proc.returncode != 0:
             print(proc.stderr, file=sys.stderr)
@@ -233,7 +247,7 @@ def main() -> int:
 
 def _unreliable(r: dict[str, float]) -> list[str]:
     """Signs that other load disturbed the run, so that its best-of figures mislead."""
-    out = []
+    out: list[str] = []
     for key in ("fraction_of_shaped_gemm", "fraction_of_cd1_gemms", "fraction_of_square_gemm"):
         if r[key] > 1.0:
             out.append(f"{key} is {r[key]:.0%}, above 100% (a GEMM peak was measured while busy)")
@@ -247,4 +261,4 @@ def _unreliable(r: dict[str, float]) -> list[str]:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    main()

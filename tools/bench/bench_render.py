@@ -14,18 +14,19 @@ The machine may be shared, so each figure is the median over ``--passes`` passes
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 
+import click
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=3, help="procedural lab seed")
-    parser.add_argument("--frames", type=int, default=200, help="frames per pass")
-    parser.add_argument("--passes", type=int, default=3, help="passes per measurement")
-    args = parser.parse_args()
 
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.option("--seed", type=int, default=3, show_default=True, help="Procedural lab seed.")
+@click.option(
+    "--frames", "count", type=int, default=200, show_default=True, help="Frames per pass."
+)
+@click.option("--passes", type=int, default=3, show_default=True, help="Passes per measurement.")
+def main(seed: int, count: int, passes: int) -> None:
     import cv2
     import torch
 
@@ -37,24 +38,24 @@ def main() -> None:
     from streamplace.twin.scene.build import build_scene
 
     print(
-        f"streamplace twin renderer, 640x480, 1 thread, lab twin{args.seed} seq2, "
-        f"{args.frames} frames x {args.passes} passes"
+        f"streamplace twin renderer, 640x480, 1 thread, lab twin{seed} seq2, "
+        f"{count} frames x {passes} passes"
     )
     print(
         f"{'condition':<8} {'render fps':>11} {'+jpeg fps':>10} {'geometry ms':>12} "
         f"{'shade ms':>9} {'jpeg kB':>8}"
     )
     for condition in ("cloudy", "sunny", "night"):
-        job = job_from_procedural(args.seed, 2, condition, None)
+        job = job_from_procedural(seed, 2, condition, None)
         t0 = time.perf_counter()
         scene = build_scene(job.plan, keep_free=job.keep_free)
         renderer = Renderer(scene, condition, job.run_seed)
         setup = time.perf_counter() - t0
-        step = max(len(job.frames) // args.frames, 1)
-        frames = job.frames[::step][: args.frames]
+        step = max(len(job.frames) // count, 1)
+        frames = job.frames[::step][:count]
         renderer.render(frames[0].pose)  # warm up
         render_fps, jpeg_fps, geo_ms, shade_ms, sizes = [], [], [], [], []
-        for _ in range(args.passes):
+        for _ in range(passes):
             t = time.perf_counter()
             for f in frames:
                 renderer.render(f.pose, f.yaw_rate)

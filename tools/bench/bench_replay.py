@@ -11,32 +11,20 @@ Measured side by side in one run, on one twin log of ``--frames`` frames (proced
   alternated so that both see the same machine;
 - **peak RSS** of a replay in a fresh process, on the log and on a log ``--long`` times
   longer (the same frames repeated as further drives, later in time): the long one should be
-  within 10% of the short one (memory flat in the length of the log).
+  within 10% of the short one (memory flat in the length of the log; :mod:`peak_rss`,
+  shared with ``bench_bags.py``).
 
     PYTHONPATH=. python tools/bench/bench_replay.py --workdir /tmp/bench-replay
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import statistics
-import subprocess
-import sys
 import time
 from pathlib import Path
 
-_CHILD = """
-import json, resource, sys
-from pathlib import Path
-import torch
-torch.set_flush_denormal(True)
-torch.set_num_threads(1)
-from streamplace.replay import ReplayConfig, run_replay
-report, figures = run_replay([Path(sys.argv[1])], Path(sys.argv[2]), ReplayConfig(smooth=True))
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"frames": report.frames, "peak_kib": peak}))
-"""
+import click
+from peak_rss import peak_rss_line
 
 
 def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path, Path]:
@@ -107,61 +95,52 @@ def replay_once(log: Path, model: Path, smooth: bool) -> int:
     return report.frames
 
 
-def peak_rss(log: Path, model: Path) -> dict[str, int]:
-    out = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(log), str(model)],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return dict(json.loads(out.stdout.strip().splitlines()[-1]))
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.option(
+    "--workdir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=Path("/tmp/bench-replay"),
+    show_default=True,
+    help="Where the logs and the model are made once and kept.",
+)
+@click.option("--seed", type=int, default=3, show_default=True, help="Procedural lab seed.")
+@click.option(
+    "--frames", type=int, default=2000, show_default=True, help="Frames of the short log."
+)
+@click.option(
+    "--long", type=int, default=10, show_default=True, help="Long log length, in short logs."
+)
+@click.option("--passes", type=int, default=3, show_default=True, help="Timed passes of each.")
+def main(workdir: Path, seed: int, frames: int, long: int, passes: int) -> None:
+    from streamplace.cli.process import setup_torch
 
+    setup_torch(1)
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--workdir", type=Path, default=Path("/tmp/bench-replay"))
-    parser.add_argument("--seed", type=int, default=3, help="procedural lab seed")
-    parser.add_argument("--frames", type=int, default=2000, help="frames of the short log")
-    parser.add_argument("--long", type=int, default=10, help="long log length, in short logs")
-    parser.add_argument("--passes", type=int, default=3)
-    args = parser.parse_args()
-
-    import torch
-
-    torch.set_flush_denormal(True)
-    torch.set_num_threads(1)
-
-    short, long_log, model = build(args.workdir, args.seed, args.frames, args.long)
+    short, long_log, model = build(workdir, seed, frames, long)
     decode_times: list[float] = []
     replay_times: list[float] = []
     smooth_times: list[float] = []
-    frames = 0
-    for _ in range(args.passes):
+    count = 0
+    for _ in range(passes):
         t = time.perf_counter()
-        frames = decode_only(short)
+        count = decode_only(short)
         decode_times.append(time.perf_counter() - t)
         t = time.perf_counter()
-        assert replay_once(short, model, smooth=False) == frames
+        assert replay_once(short, model, smooth=False) == count
         replay_times.append(time.perf_counter() - t)
         t = time.perf_counter()
-        assert replay_once(short, model, smooth=True) == frames
+        assert replay_once(short, model, smooth=True) == count
         smooth_times.append(time.perf_counter() - t)
-    decode_fps = frames / statistics.median(decode_times)
-    replay_fps = frames / statistics.median(replay_times)
-    smooth_fps = frames / statistics.median(smooth_times)
-    print(f"log: {short} ({frames} frames), 1 torch thread, median of {args.passes} passes")
+    decode_fps = count / statistics.median(decode_times)
+    replay_fps = count / statistics.median(replay_times)
+    smooth_fps = count / statistics.median(smooth_times)
+    print(f"log: {short} ({count} frames), 1 torch thread, median of {passes} passes")
     print(f"decode only (read + JPEG + tiny image): {decode_fps:8.1f} frames/s")
     print(f"replay (filter + 1 s lag, no Rerun):    {replay_fps:8.1f} frames/s")
     print(f"replay --smooth (+ forward-backward):   {smooth_fps:8.1f} frames/s")
     print(f"ratio replay / decode-only: {replay_fps / decode_fps:.3f} (target >= 0.85)")
     print(f"ratio replay --smooth / decode-only: {smooth_fps / decode_fps:.3f}")
-    small = peak_rss(short, model)
-    big = peak_rss(long_log, model)
-    print(
-        f"peak RSS: {small['peak_kib'] / 1024:.1f} MiB for {small['frames']} frames, "
-        f"{big['peak_kib'] / 1024:.1f} MiB for {big['frames']} frames: "
-        f"ratio {big['peak_kib'] / small['peak_kib']:.3f} (target <= 1.10)"
-    )
+    print(peak_rss_line(short, long_log, model, smooth=True))
 
 
 if __name__ == "__main__":

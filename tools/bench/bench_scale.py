@@ -24,7 +24,6 @@ most 60 epochs with early stopping, refit).
 
 from __future__ import annotations
 
-import argparse
 import multiprocessing
 import os
 import re
@@ -33,6 +32,8 @@ import subprocess
 import tempfile
 import time
 from pathlib import Path
+
+import click
 
 #: (sequence N, run K) of the procedural lab, in the order they are added to a set.
 DRIVES = [(n, k) for n in (1, 2, 3, 4, 5) for k in (1, 2, 3)]
@@ -63,14 +64,15 @@ def _parallelism() -> float:
     return 2 * alone / max(both)
 
 
-def bench_render(args: argparse.Namespace) -> None:
+def bench_render(places: Path, every: int, max_frames: int, passes: int) -> None:
+    """``streamplace render --places`` with ``--jobs 1`` and ``--jobs 2``, alternately."""
     print(f"control: two CPU-bound processes run at {_parallelism():.2f} cores")
-    clip = ["--every", str(args.every), "--max-frames", str(args.max_frames)]
-    base = ["streamplace", "render", "--places", str(args.places), "--condition", "cloudy"]
+    clip = ["--every", str(every), "--max-frames", str(max_frames)]
+    base = ["streamplace", "render", "--places", str(places), "--condition", "cloudy"]
     rates: dict[int, list[float]] = {1: [], 2: []}
     frames = 0
     with tempfile.TemporaryDirectory(prefix="bench-render-") as tmp:
-        for p in range(args.passes):
+        for p in range(passes):
             for jobs in (1, 2):
                 out = Path(tmp) / f"j{jobs}-{p}"
                 cmd = [*base, *clip, "-o", str(out), "--no-progress", "--jobs", str(jobs)]
@@ -112,16 +114,16 @@ def _logs(workdir: Path, seed: int, needed: int) -> list[tuple[Path, int]]:
     return out
 
 
-def bench_train(args: argparse.Namespace) -> None:
-    sizes = [int(s) for s in args.sizes.split(",")]
+def bench_train(workdir: Path, seed: int, sizes: list[int]) -> None:
+    """``streamplace train --threads 1`` on the first drives that make each size."""
     print(
         f"{'frames':>7} {'logs':>5} {'wall s':>8} {'CPU s':>7} {'peak RSS MB':>12} "
         f"{'load 1 min':>9}"
     )
     for size in sizes:
-        logs = _logs(args.workdir, args.seed, size)
+        logs = _logs(workdir, seed, size)
         frames = sum(c for _, c in logs)
-        model = args.workdir / f"model-{size}.safetensors"
+        model = workdir / f"model-{size}.safetensors"
         cmd = ["/usr/bin/time", "-v", "streamplace", "train", *[str(p) for p, _ in logs]]
         cmd += ["-o", str(model), "--force", "--threads", "1", "--no-progress"]
         done = subprocess.run(cmd, env=_env(), check=True, capture_output=True, text=True)
@@ -141,20 +143,42 @@ def bench_train(args: argparse.Namespace) -> None:
             print(f"        {line}")
 
 
+@click.group(help=(__doc__ or "").split("\n\n")[0])
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="what", required=True)
-    render = sub.add_parser("render", help="render throughput, --jobs 1 and 2")
-    render.add_argument("--places", type=Path, required=True, help="a lab folder of label files")
-    render.add_argument("--every", type=int, default=10)
-    render.add_argument("--max-frames", type=int, default=100, help="per sequence")
-    render.add_argument("--passes", type=int, default=2)
-    train = sub.add_parser("train", help="training wall time and peak RSS at growing sizes")
-    train.add_argument("--workdir", type=Path, required=True)
-    train.add_argument("--seed", type=int, default=3, help="procedural lab seed")
-    train.add_argument("--sizes", default="2500,5000,10000", help="frames, at least")
-    args = parser.parse_args()
-    bench_render(args) if args.what == "render" else bench_train(args)
+    pass
+
+
+@main.command("render", help="Render throughput, --jobs 1 and 2.")
+@click.option(
+    "--places",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="A lab folder of label files.",
+)
+@click.option("--every", type=int, default=10, show_default=True, help="Keep every K-th frame.")
+@click.option("--max-frames", type=int, default=100, show_default=True, help="Per sequence.")
+@click.option("--passes", type=int, default=2, show_default=True, help="Commands per --jobs value.")
+def render_command(places: Path, every: int, max_frames: int, passes: int) -> None:
+    bench_render(places, every, max_frames, passes)
+
+
+@main.command("train", help="Training wall time and peak RSS at growing sizes.")
+@click.option(
+    "--workdir",
+    type=click.Path(path_type=Path, file_okay=False),
+    required=True,
+    help="Where the drives' renders and logs are kept for reruns, and the models written.",
+)
+@click.option("--seed", type=int, default=3, show_default=True, help="Procedural lab seed.")
+@click.option("--sizes", default="2500,5000,10000", show_default=True, help="Frames, at least.")
+def train_command(workdir: Path, seed: int, sizes: str) -> None:
+    try:
+        counts = [int(s) for s in sizes.split(",")]
+    except ValueError:
+        raise click.BadParameter(
+            f"{sizes!r}: not comma-separated numbers", param_hint="--sizes"
+        ) from None
+    bench_train(workdir, seed, counts)
 
 
 if __name__ == "__main__":

@@ -13,27 +13,35 @@ A results log (``--out``) is written in neither, so the ratio is Rerun's cost al
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import tempfile
 import time
 from pathlib import Path
+
+import click
 
 #: What ``streamplace demo`` (the README's first command) leaves in the current folder.
 DEMO_LOG = Path("streamplace-demo/twin3-seq1_cloudy2.mcap")
 DEMO_MODEL = Path("streamplace-demo/model.safetensors")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("log", type=Path, nargs="?", default=DEMO_LOG)
-    parser.add_argument("--model", type=Path, default=DEMO_MODEL)
-    parser.add_argument("--passes", type=int, default=3)
-    parser.add_argument("--smooth", action="store_true", help="replay with --smooth")
-    args = parser.parse_args()
-    for path in (args.log, args.model):
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.argument("log", type=click.Path(path_type=Path), default=DEMO_LOG, required=False)
+@click.option(
+    "--model",
+    type=click.Path(path_type=Path),
+    default=DEMO_MODEL,
+    show_default=True,
+    help="The model file (LOG's default is the demo's cloudy test drive).",
+)
+@click.option("--passes", type=int, default=3, show_default=True, help="Timed passes of each.")
+@click.option("--smooth", is_flag=True, help="Replay with --smooth.")
+def main(log: Path, model: Path, passes: int, smooth: bool) -> None:
+    for path in (log, model):
         if not path.is_file():
-            parser.error(f"{path}: not found; run `streamplace demo` first, or give LOG, --model")
+            raise click.UsageError(
+                f"{path}: not found; run `streamplace demo` first, or give LOG, --model"
+            )
 
     from streamplace.cli.process import setup_torch
 
@@ -41,25 +49,25 @@ def main() -> None:
     from streamplace.replay import ReplayConfig, run_replay
     from streamplace.viewer import RerunOutputs, RerunSink
 
-    config = ReplayConfig(smooth=args.smooth)
-    run_replay([args.log], args.model, config)  # warm up (file cache, torch)
+    config = ReplayConfig(smooth=smooth)
+    run_replay([log], model, config)  # warm up (file cache, torch)
     plain: list[float] = []
     rerun: list[float] = []
     frames = 0
     size = 0
     with tempfile.TemporaryDirectory(prefix="bench-viewer-") as tmp:
-        for k in range(args.passes):
+        for k in range(passes):
             t = time.perf_counter()
-            report, _ = run_replay([args.log], args.model, config)
+            report, _ = run_replay([log], model, config)
             plain.append(report.frames / (time.perf_counter() - t))
             out = Path(tmp) / f"run{k}.rrd"
             t = time.perf_counter()
             with RerunSink(RerunOutputs(rrd=out)) as sink:
-                report, _ = run_replay([args.log], args.model, config, sinks=[sink])
+                report, _ = run_replay([log], model, config, sinks=[sink])
             rerun.append(report.frames / (time.perf_counter() - t))
             frames, size = report.frames, out.stat().st_size
     a, b = statistics.median(plain), statistics.median(rerun)
-    print(f"replay of {args.log.name}: {frames} frames, {args.passes} passes, median frames/s")
+    print(f"replay of {log.name}: {frames} frames, {passes} passes, median frames/s")
     print(f"  {'without Rerun':<16} {a:8.1f} frames/s")
     print(f"  {'with --rrd':<16} {b:8.1f} frames/s   ({size / 1e6:.1f} MB .rrd)")
     print(f"  ratio            {b / a:8.2f}   (target >= 0.50)")
