@@ -27,7 +27,6 @@ timeout included: the tool leaves nothing running.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import importlib.util
 import io
@@ -39,8 +38,13 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
+
+import click
+
+from streamplace.cli.options import output_option
 
 if TYPE_CHECKING:
     from rerun.experimental import ViewerClient
@@ -73,7 +77,7 @@ def view_names(rooms: list[str]) -> list[str]:
     """The names of the views of the default blueprint for these rooms."""
     import rerun.blueprint as rrb
 
-    from streamplace.viewer.recording import blueprint
+    from streamplace.viewer.blueprint import blueprint
 
     names: list[str] = []
 
@@ -200,19 +204,30 @@ def settled_picture(client: ViewerClient, settle: float, deadline: float) -> byt
         time.sleep(0.5)
 
 
-def shoot(args: argparse.Namespace, binary: str, tmp: Path) -> bytes:
+@dataclass(frozen=True)
+class Shot:
+    """What to take: the recording, the window size, the frames to focus on (first, last;
+    None: the last frame), and how long the picture must stay the same and all may take."""
+
+    rrd: Path
+    size: tuple[int, int]
+    focus: tuple[int, int] | None
+    settle: float
+    timeout: float
+
+
+def shoot(shot: Shot, binary: str, tmp: Path) -> bytes:
     from streamplace.viewer import paths
 
-    width, height = (int(v) for v in args.size.lower().split("x"))
-    deadline = time.monotonic() + args.timeout
-    rooms = recorded_rooms(args.rrd)
-    with headless_viewer(binary, (width, height), tmp / "viewer.log") as client:
-        client.open(str(args.rrd.resolve()))
+    deadline = time.monotonic() + shot.timeout
+    rooms = recorded_rooms(shot.rrd)
+    with headless_viewer(binary, shot.size, tmp / "viewer.log") as client:
+        client.open(str(shot.rrd.resolve()))
         expected = view_names(rooms)
         store, last = wait_until_shown(client, expected, deadline)
         frame = last
-        if args.focus:
-            first, frame = (int(v) for v in args.focus.split(":"))
+        if shot.focus is not None:
+            first, frame = shot.focus
             layout = client.get_blueprint(store_id=store).blueprint
             panel = layout.setdefault("/time_panel", {}).setdefault("TimePanelBlueprint", {})
             panel.update(time_selection={"min": first, "max": frame}, loop_mode="Selection")
@@ -224,27 +239,61 @@ def shoot(args: argparse.Namespace, binary: str, tmp: Path) -> bytes:
             play_state="paused",
             recording=store,
         )
-        return settled_picture(client, args.settle, deadline)
+        return settled_picture(client, shot.settle, deadline)
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("rrd", type=Path, help="the recording (.rrd)")
-    parser.add_argument(
-        "-o", "--output", "--out", dest="out", type=Path, required=True, help="the PNG to write"
+def _pair(text: str, sep: str, what: str, param: str) -> tuple[int, int]:
+    """``A<sep>B`` as two integers, or a one-line usage error naming the option."""
+    parts = text.lower().split(sep)
+    try:
+        a, b = (int(v) for v in parts)
+    except ValueError:
+        raise click.BadParameter(f"{text!r}: not {what}", param_hint=param) from None
+    return a, b
+
+
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.argument("rrd", type=click.Path(path_type=Path))
+@output_option(
+    "--out", name="out", type=click.Path(path_type=Path), required=True, help="The PNG to write."
+)
+@click.option("--size", default="1600x900", show_default=True, help="Window size in pixels (WxH).")
+@click.option("--focus", help="A:B: select frames A..B and show frame B  [default: the last frame]")
+@click.option("--width", type=int, help="Scale the PNG down to this width.")
+@click.option("--colours", type=int, help="Quantize the PNG to this many colours.")
+@click.option(
+    "--settle",
+    type=float,
+    default=2.0,
+    show_default=True,
+    help="Seconds the picture must stay the same.",
+)
+@click.option("--timeout", type=float, default=180.0, show_default=True, help="Seconds to wait.")
+def main(
+    rrd: Path,
+    out: Path,
+    size: str,
+    focus: str | None,
+    width: int | None,
+    colours: int | None,
+    settle: float,
+    timeout: float,
+) -> None:
+    shot = Shot(
+        rrd,
+        _pair(size, "x", "WxH", "--size"),
+        None if focus is None else _pair(focus, ":", "A:B", "--focus"),
+        settle,
+        timeout,
     )
-    parser.add_argument("--size", default="1600x900", help="window size in pixels (WxH)")
-    parser.add_argument("--focus", help="A:B: select frames A..B and show frame B")
-    parser.add_argument("--width", type=int, help="scale the PNG down to this width")
-    parser.add_argument("--colours", type=int, help="quantize the PNG to this many colours")
-    parser.add_argument(
-        "--settle", type=float, default=2.0, help="seconds the picture must stay the same"
-    )
-    parser.add_argument("--timeout", type=float, default=180.0, help="seconds to wait")
-    args = parser.parse_args()
+    sys.exit(run(shot, out, width, colours))
 
-    if not args.rrd.is_file():
-        print(f"screenshot: {args.rrd}: no such recording", file=sys.stderr)
+
+def run(shot: Shot, out: Path, width: int | None, colours: int | None) -> int:
+    """Take the picture and write it to ``out``: 0, or one line on stderr and 1 (2 when
+    there is no recording or no viewer)."""
+    if not shot.rrd.is_file():
+        print(f"screenshot: {shot.rrd}: no such recording", file=sys.stderr)
         return 2
     binary = viewer_binary()
     if binary is None:
@@ -256,25 +305,25 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory(prefix="screenshot-") as tmp:
         try:
-            png = shoot(args, binary, Path(tmp))
+            png = shoot(shot, binary, Path(tmp))
         except ScreenshotError as exc:
-            print(f"screenshot: {args.rrd}: {exc}", file=sys.stderr)
+            print(f"screenshot: {shot.rrd}: {exc}", file=sys.stderr)
             return 1
         except (ConnectionError, RuntimeError, TimeoutError) as exc:  # the viewer's answer
             reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            print(f"screenshot: {args.rrd}: the viewer failed: {reason}", file=sys.stderr)
+            print(f"screenshot: {shot.rrd}: the viewer failed: {reason}", file=sys.stderr)
             return 1
     image: Image.Image = Image.open(io.BytesIO(png)).convert("RGB")
-    if args.width and image.width > args.width:
+    if width and image.width > width:
         image = image.resize(
-            (args.width, round(image.height * args.width / image.width)), Image.Resampling.LANCZOS
+            (width, round(image.height * width / image.width)), Image.Resampling.LANCZOS
         )
-    if args.colours:
-        image = image.quantize(colors=args.colours, method=Image.Quantize.MEDIANCUT)
-    image.save(args.out, optimize=True)
-    print(f"wrote {args.out} ({args.out.stat().st_size // 1024} KB)")
+    if colours:
+        image = image.quantize(colors=colours, method=Image.Quantize.MEDIANCUT)
+    image.save(out, optimize=True)
+    print(f"wrote {out} ({out.stat().st_size // 1024} KB)")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
