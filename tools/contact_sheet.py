@@ -16,15 +16,18 @@ one building seen from two sequences of a lab part then shows the same places si
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
+import click
 import cv2
 import numpy as np
+from numpy.typing import NDArray
 
+from streamplace.cli.options import output_option
 from streamplace.cold import ColdFrame, open_sequence
 from streamplace.errors import DatasetError, StreamplaceError
+from streamplace.jpeg import decode_rgb
 
 
 def nearest_poses(frames: list[ColdFrame], targets: list[ColdFrame]) -> list[int]:
@@ -32,7 +35,7 @@ def nearest_poses(frames: list[ColdFrame], targets: list[ColdFrame]) -> list[int
     heading differs by less than 45 degrees (any heading when none does)."""
     xy = np.array([[f.pose.x, f.pose.y] for f in frames])
     yaw = np.array([f.pose.yaw for f in frames])
-    out = []
+    out: list[int] = []
     for t in targets:
         d = np.hypot(xy[:, 0] - t.pose.x, xy[:, 1] - t.pose.y)
         turn = np.abs(np.angle(np.exp(1j * (yaw - t.pose.yaw))))
@@ -43,7 +46,7 @@ def nearest_poses(frames: list[ColdFrame], targets: list[ColdFrame]) -> list[int
 
 def thumbnails(
     folder: Path, count: int, width: int, match: list[ColdFrame] | None = None
-) -> tuple[str, list[np.ndarray], list[ColdFrame]]:
+) -> tuple[str, list[NDArray[np.uint8]], list[ColdFrame]]:
     """``count`` evenly spaced frames of the sequence in ``folder`` (or the frames nearest
     in pose to ``match``), as labelled BGR tiles, and the frames picked."""
     seq = open_sequence(folder)
@@ -55,13 +58,15 @@ def thumbnails(
     else:
         picks = np.array(nearest_poses(frames, match))
     height = width * 3 // 4
-    tiles = []
+    tiles: list[NDArray[np.uint8]] = []
     for k in picks:
         frame = frames[int(k)]
-        img = cv2.imdecode(np.frombuffer(frame.read_jpeg(), np.uint8), cv2.IMREAD_COLOR)
-        if img is None:
-            raise DatasetError(f"{frame.image_path}: not a decodable JPEG")
-        tile = cv2.resize(img, (width, height), interpolation=cv2.INTER_AREA)
+        # strictly, as pack reads it: a damaged JPEG is one line naming it, not grey blocks
+        rgb = decode_rgb(frame.read_jpeg(), frame.image_path)
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        tile = np.asarray(
+            cv2.resize(bgr, (width, height), interpolation=cv2.INTER_AREA), dtype=np.uint8
+        )
         caption = f"#{frame.index} {frame.label.text}"
         pose = f"x{frame.pose.x:.1f} y{frame.pose.y:.1f} a{frame.pose.yaw:.2f}"
         for text, y in ((caption, 16), (pose, height - 6)):
@@ -75,10 +80,10 @@ def thumbnails(
     return title, tiles, [frames[int(k)] for k in picks]
 
 
-def sheet(blocks: list[tuple[str, list[np.ndarray]]], columns: int) -> np.ndarray:
+def sheet(blocks: list[tuple[str, list[NDArray[np.uint8]]]], columns: int) -> NDArray[np.uint8]:
     """Stack each block's tiles in rows of ``columns``, under a title bar."""
     th, tw = blocks[0][1][0].shape[:2]
-    rows = []
+    rows: list[NDArray[np.uint8]] = []
     for title, tiles in blocks:
         bar = np.full((22, tw * columns, 3), 40, np.uint8)
         cv2.putText(bar, title, (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
@@ -90,34 +95,47 @@ def sheet(blocks: list[tuple[str, list[np.ndarray]]], columns: int) -> np.ndarra
     return np.vstack(rows)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("folders", nargs="+", type=Path, help="COLD sequence folders")
-    parser.add_argument("-o", "--output", type=Path, required=True, help="PNG to write")
-    parser.add_argument("--count", type=int, default=24, help="frames per folder")
-    parser.add_argument("--columns", type=int, default=6, help="thumbnails per row")
-    parser.add_argument("--width", type=int, default=256, help="thumbnail width, pixels")
-    parser.add_argument(
-        "--match-poses", action="store_true", help="later folders: frames nearest in pose"
-    )
-    args = parser.parse_args(argv)
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.argument("folders", nargs=-1, required=True, type=click.Path(path_type=Path))
+@output_option(type=click.Path(path_type=Path), required=True, help="The PNG to write.")
+@click.option("--count", type=int, default=24, show_default=True, help="Frames per folder.")
+@click.option("--columns", type=int, default=6, show_default=True, help="Thumbnails per row.")
+@click.option("--width", type=int, default=256, show_default=True, help="Thumbnail width, pixels.")
+@click.option("--match-poses", is_flag=True, help="Later folders: their frames nearest in pose.")
+def main(
+    folders: tuple[Path, ...], output: Path, count: int, columns: int, width: int, match_poses: bool
+) -> None:
+    sys.exit(run(list(folders), output, count, columns, width, match_poses=match_poses))
+
+
+def run(
+    folders: list[Path],
+    output: Path,
+    count: int,
+    columns: int,
+    width: int,
+    *,
+    match_poses: bool = False,
+) -> int:
+    """Write the sheet of ``folders`` to ``output``: 0, or one line on stderr and the
+    error's exit code."""
     try:
-        blocks: list[tuple[str, list[np.ndarray]]] = []
+        blocks: list[tuple[str, list[NDArray[np.uint8]]]] = []
         first: list[ColdFrame] | None = None
-        for folder in args.folders:
-            title, tiles, picked = thumbnails(folder, args.count, args.width, first)
+        for folder in folders:
+            title, tiles, picked = thumbnails(folder, count, width, first)
             blocks.append((title, tiles))
-            if args.match_poses and first is None:
+            if match_poses and first is None:
                 first = picked
-        image = sheet(blocks, args.columns)
-        if not cv2.imwrite(str(args.output), image):
-            raise DatasetError(f"{args.output}: could not write the PNG")
+        image = sheet(blocks, columns)
+        if not cv2.imwrite(str(output), image):
+            raise DatasetError(f"{output}: could not write the PNG")
     except StreamplaceError as exc:
         print(f"contact_sheet: {exc}", file=sys.stderr)
         return exc.exit_code
-    print(f"{args.output}: {sum(len(t) for _, t in blocks)} frames from {len(blocks)} folder(s)")
+    print(f"{output}: {sum(len(t) for _, t in blocks)} frames from {len(blocks)} folder(s)")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
