@@ -13,9 +13,10 @@ Models and logs are kept in ``--workdir`` and reused.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 from pathlib import Path
+
+import click
 
 #: (training sequence, test sequence) pairs across sequences of one part (COLD's parts:
 #: freiburg seq1, seq2 are A; saarbruecken seq1, seq2 are A, seq3, seq4 B).
@@ -62,14 +63,17 @@ def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> 
     config = ReplayConfig(lag=2.0, smooth=True, observation=HMM() if observation == "hmm" else None)
     _, figures = run_replay([log], model, config)
     a = figures["accuracy"]
-    delay = figures["delay_at_room_changes"]["filtered"]["median_s"]  # type: ignore[index]
-    row = (name, a["per_frame"], a["filtered"], a["lagged"], a["smoothed"], delay)  # type: ignore[index]
+    delays = figures["delay_at_room_changes"]
+    assert isinstance(a, dict)  # the log has labelled frames
+    assert isinstance(delays, dict)
+    delay: float | None = delays["filtered"]["median_s"]
+    row: Row = (name, a["per_frame"], a["filtered"], a["lagged"], a["smoothed"], delay)
     print(
         f"{name}: per frame {100 * row[1]:.1f}, filtered {100 * row[2]:.1f}, 2 s lag "
         f"{100 * row[3]:.1f}, smoothed {100 * row[4]:.1f}, delay {delay} s",
         flush=True,
     )
-    return row  # type: ignore[return-value]
+    return row
 
 
 def summary(title: str, rows: list[Row]) -> str:
@@ -88,43 +92,51 @@ def summary(title: str, rows: list[Row]) -> str:
     )
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--workdir", type=Path, default=Path("/tmp/filter-table"))
-    parser.add_argument("--labs", default="3,5,7,11,13", help="procedural lab seeds")
-    parser.add_argument("--cold-logs", type=Path, help="logs of the real-trajectory twins")
-    parser.add_argument(
-        "--observation",
-        choices=("fitted", "hmm"),
-        default="fitted",
-        help="the observation model train fitted (the default filter), or the plain HMM",
-    )
-    args = parser.parse_args()
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.option(
+    "--workdir",
+    type=click.Path(path_type=Path, file_okay=False),
+    default=Path("/tmp/filter-table"),
+    show_default=True,
+    help="Where the procedural renders, logs and models are made once and reused.",
+)
+@click.option("--labs", default="3,5,7,11,13", show_default=True, help="Procedural lab seeds.")
+@click.option(
+    "--cold-logs",
+    type=click.Path(path_type=Path, file_okay=False),
+    help="Logs of the real-trajectory twins (render_eval_set.py --cold writes them).",
+)
+@click.option(
+    "--observation",
+    type=click.Choice(["fitted", "hmm"]),
+    default="fitted",
+    show_default=True,
+    help="The observation model train fitted (the default filter), or the plain HMM.",
+)
+def main(workdir: Path, labs: str, cold_logs: Path | None, observation: str) -> None:
+    from streamplace.cli.process import setup_torch
 
-    import torch
-
-    torch.set_flush_denormal(True)
-    torch.set_num_threads(1)
+    setup_torch(1)
 
     procedural: list[Row] = []
-    for lab in (int(x) for x in args.labs.split(",")):
-        train = procedural_log(args.workdir, lab, "cloudy", 1)
-        model = model_for(args.workdir, f"twin{lab}", train)
+    for lab in (int(x) for x in labs.split(",")):
+        train_log = procedural_log(workdir, lab, "cloudy", 1)
+        model = model_for(workdir, f"twin{lab}", train_log)
         for condition, run in TESTS:
-            log = procedural_log(args.workdir, lab, condition, run)
-            procedural.append(replayed(f"twin{lab} {condition}{run}", log, model, args.observation))
+            log = procedural_log(workdir, lab, condition, run)
+            procedural.append(replayed(f"twin{lab} {condition}{run}", log, model, observation))
     same: list[Row] = []
     cross: list[Row] = []
-    if args.cold_logs is not None:
+    if cold_logs is not None:
         sequences = sorted(
-            p.name[: -len("_cloudy1.mcap")] for p in args.cold_logs.glob("*_cloudy1.mcap")
+            p.name[: -len("_cloudy1.mcap")] for p in cold_logs.glob("*_cloudy1.mcap")
         )
         pairs = [(s, s) for s in sequences] + [p for p in CROSS if p[0] in sequences]
         for train, test in pairs:
-            model = model_for(args.workdir, train, args.cold_logs / f"{train}_cloudy1.mcap")
+            model = model_for(workdir, train, cold_logs / f"{train}_cloudy1.mcap")
             for condition, run in TESTS:
-                log = args.cold_logs / f"{test}_{condition}{run}.mcap"
-                row = replayed(f"{train} -> {test} {condition}{run}", log, model, args.observation)
+                log = cold_logs / f"{test}_{condition}{run}.mcap"
+                row = replayed(f"{train} -> {test} {condition}{run}", log, model, observation)
                 (same if train == test else cross).append(row)
     print()
     for title, rows in (
