@@ -33,6 +33,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import click
+
 from streamplace.logs import iter_frames
 from streamplace.logs.info import summarize
 from streamplace.logs.pack import pack
@@ -80,8 +82,14 @@ def make(name: str, render: dict[str, Any], out: Path) -> dict[str, Any]:
 
 
 #: The drives the regression clips come from, rendered like the demo's (1 frame in 2).
-TRAIN_DRIVE = {"procedural": 3, "sequence": 1, "condition": "cloudy", "run": 1, "every": 2}
-TEST_DRIVES = {
+TRAIN_DRIVE: dict[str, Any] = {
+    "procedural": 3,
+    "sequence": 1,
+    "condition": "cloudy",
+    "run": 1,
+    "every": 2,
+}
+TEST_DRIVES: dict[str, dict[str, Any]] = {
     "cloudy2": {"procedural": 3, "sequence": 1, "condition": "cloudy", "run": 2, "every": 2},
     "night2": {"procedural": 3, "sequence": 1, "condition": "night", "run": 2, "every": 2},
 }
@@ -129,7 +137,7 @@ def make_regression(out: Path) -> None:
 
     setup_torch(1)  # the same model bytes on any machine of this kind
     with tempfile.TemporaryDirectory() as tmp, contextlib.chdir(tmp):
-        logs = {}
+        logs: dict[str, Path] = {}
         for name, render in {"train": TRAIN_DRIVE, **TEST_DRIVES}.items():
             folder, _ = render_sequence(RenderRequest(Path("."), progress=False, **render))
             logs[name] = Path(tmp) / f"{name}.mcap"
@@ -143,7 +151,12 @@ def make_regression(out: Path) -> None:
             print(f"{clip}: {report.frames} frames, {len(report.changes)} change(s)")
 
 
+@click.command()
 def main() -> None:
+    """Make the short clips in recordings/, their model and their golden expectations:
+    rewrites everything in recordings/. Only when a change is meant to alter what the robot
+    sees or believes; then review the goldens' diff (git diff recordings/*.golden.json)
+    before committing."""
     RECORDINGS.mkdir(exist_ok=True)
     for name, render in CLIPS.items():
         doc = make(name, render, RECORDINGS)
