@@ -2,7 +2,7 @@
 
     python tools/render_eval_set.py --procedural 7 -o /tmp/evalset
     python tools/render_eval_set.py --cold ../shared/data/cold-samples -o /tmp/evalset
-    python tools/eval_tables.py /tmp/evalset/logs/*.mcap
+    streamplace evaluate /tmp/evalset/logs -o /tmp/evalset/report
 
 With ``--cold``, every real label file below the folder is rendered through the building
 of its lab part (one building per part, from all its label files), run 1 along the
@@ -30,8 +30,10 @@ from streamplace.twin import RenderRequest
 from streamplace.twin.job import render_sequence, render_sequences
 
 
-@click.command()
-@click.option("--procedural", "seed", type=int, default=7, show_default=True)
+@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.option(
+    "--procedural", "seed", type=int, default=7, show_default=True, help="Procedural lab seed."
+)
 @click.option(
     "--cold",
     type=click.Path(path_type=Path, file_okay=False, exists=True),
@@ -39,9 +41,17 @@ from streamplace.twin.job import render_sequence, render_sequences
 )
 @click.option("--sequences", default="1", show_default=True, help="Sequence numbers N.")
 @click.option("--runs", default="1,2", show_default=True, help="Run numbers K of each.")
-@click.option("--conditions", default=",".join(CONDITIONS), show_default=True)
+@click.option(
+    "--conditions", default=",".join(CONDITIONS), show_default=True, help="Lighting conditions."
+)
 @click.option("--every", type=int, default=1, show_default=True, help="Keep every K-th frame.")
-@output_option("--out", name="out", type=click.Path(path_type=Path), required=True)
+@output_option(
+    "--out",
+    name="out",
+    type=click.Path(path_type=Path),
+    required=True,
+    help="The set's folder: renders in <out>/twin, logs in <out>/logs.",
+)
 def main(
     seed: int,
     cold: Path | None,
@@ -60,7 +70,7 @@ def main(
                 done = render_sequences(
                     RenderRequest(
                         out / "twin",
-                        places=[cold],
+                        places=(cold,),
                         run=run,
                         condition=condition,
                         every=every,
