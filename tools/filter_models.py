@@ -6,10 +6,12 @@ For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test d
 1. the current place model is trained on the training drive (``--trainer``, default the
    library's ``train_model`` with the demo's DBN settings), or taken from ``--model-path``;
 2. held-out posteriors on the training drive: it is cut into blocks of ``--block`` frames
-   (10, 4 s at 2.5 frames/s), block k in fold ``k mod --folds`` (5: the 20% hold-out of
-   ``train``'s calibration, but every frame held out once); for each fold a model is
-   fitted on the other folds' frames (``--fold-trainer``, default ``fit_place_model``
-   with the same settings) and gives the posteriors of the fold's blocks. Contiguous
+   (10, 4 s at 2.5 frames/s), block k of a sequence in fold ``k mod --folds`` (5), the
+   folds of ``train``'s calibration (:func:`streamplace.classifier.calibrate.folds`, which
+   holds out one of them, 20%; here every frame is held out once); for each fold a model
+   is fitted on the other folds' frames (``--fold-trainer``, default
+   :func:`streamplace.classifier.fitting.fit_model` with the same settings) and gives the
+   posteriors of the fold's blocks. Contiguous
    segments of a quarter of the drive do not work: a procedural drive visits each room
    once, so such a segment takes whole rooms out of the fit (demo0: 43% per frame on the
    held-out quarters; 20-frame blocks in 3 folds: 56%; 10-frame blocks in 5 folds: 60%,
@@ -20,9 +22,10 @@ For each lab (a folder of logs: one ``*cloudy1*`` training drive, and the test d
    (:func:`streamplace.temporal.modelfit.fit_observation_model`), with the final model's
    learned transitions;
 4. each test drive is replayed with each fitted model (and ``shipped``: the HMM with the
-   model file's own T and b, as ``replay`` runs it today) (lag 1 s with smoothing, and lag 2 s)
-   and one table per model is printed: per frame, filtered, 1 s, 2 s, smoothed, the filtered
-   median delay at true room changes, and filtered room changes / the truth's.
+   model file's own T and b, as ``replay --observation hmm`` runs it) (lag 1 s with
+   smoothing, and lag 2 s) and one table per model is printed: per frame, filtered, 1 s,
+   2 s, smoothed, the filtered median delay at true room changes, and filtered room
+   changes / the truth's.
 
 Everything is cached under ``--out`` (models, held-out posteriors, fits, figures).
 
@@ -36,20 +39,29 @@ model file; a fold trainer ``function(pixels, rooms) -> model`` returns an objec
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import json
 import statistics
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
+import click
 import numpy as np
 from numpy.typing import NDArray
 
-#: ``shipped`` is the HMM with the T and b that ``train`` stored in the model file.
-MODELS = ("shipped", "hmm", "switching", "discounted", "dwell")
+from streamplace.cli.options import output_option
+from streamplace.temporal.observation import MODELS as OBSERVATION_MODELS
+
+if TYPE_CHECKING:
+    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.replay.classify import Likelihood
+    from streamplace.temporal import Transitions
+
+#: ``shipped`` is the HMM with the T and b that ``train`` stored in the model file; the
+#: others are the observation models (hmm, switching, discounted, dwell), each fitted here.
+MODELS = ("shipped", *OBSERVATION_MODELS)
 TESTS = ("cloudy2", "night2", "sunny2")
 
 
@@ -60,7 +72,7 @@ class Posterior(Protocol):
     def posterior(self, tiny_images: NDArray[np.floating]) -> NDArray[np.float64]: ...
 
 
-def _dbn_config() -> Any:
+def _dbn_config() -> DBNConfig:
     from streamplace.classifier.dbn import DBNConfig
     from streamplace.demo import DemoConfig
 
@@ -99,15 +111,18 @@ def heldout_posteriors(
     block: int = 10,
 ) -> dict[str, NDArray[Any]]:
     """Posteriors (N, R) of the training drive's labelled frames, each from a model fitted
-    without its contiguous segment; with truth, times, novelty features and segments."""
+    without its fold (:func:`streamplace.classifier.calibrate.folds`: blocks of ``block``
+    frames of each sequence, in turn); with truth, times, novelty features and segments."""
+    from streamplace.classifier.calibrate import folds as fold_of_rows
+    from streamplace.classifier.calibrate import label_indices
     from streamplace.classifier.trainingset import read_training_set
     from streamplace.temporal.novelty import novelty_of_rows
 
     data = read_training_set([train_log])
     n = len(data.rooms)
     index = {room: i for i, room in enumerate(labels)}
-    truth = np.array([index.get(r, -1) for r in data.rooms], dtype=np.int64)
-    fold_of = (np.arange(n) // block) % folds
+    truth = label_indices(data.rooms, labels)
+    fold_of = fold_of_rows(data, block, folds)
     post = np.zeros((n, len(labels)), dtype=np.float64)
     for k in range(folds):
         held = np.flatnonzero(fold_of == k)
@@ -133,19 +148,20 @@ def heldout_posteriors(
     }
 
 
-def _transitions(model_path: Path) -> Any:
+def _replay_settings(model_path: Path) -> tuple[Transitions, Likelihood, tuple[str, ...]]:
+    """What a default replay takes from the model file: its learned transitions (with the
+    replay's relaxation and odometry step), the HMM's likelihood settings (``replay
+    --observation hmm``: the model file's own T and b), and the model's rooms
+    (:func:`streamplace.replay.config.transitions_for`)."""
     from streamplace.classifier.modelfile import load_model
-    from streamplace.temporal import Transitions
+    from streamplace.replay import ReplayConfig
+    from streamplace.replay.config import transitions_for
+    from streamplace.temporal import HMM
 
-    cal = load_model(model_path).calibration
-    assert cal is not None
-    return Transitions(
-        matrix=cal.transitions,
-        prior=cal.prior,
-        step_seconds=cal.step_seconds,
-        relax_seconds=30.0,
-        step_metres=cal.step_metres,
-    ), load_model(model_path).labels
+    model = load_model(model_path)
+    transitions, _ = transitions_for(model, ReplayConfig())
+    _, hmm = transitions_for(model, ReplayConfig(observation=HMM()))
+    return transitions, hmm, model.labels
 
 
 def figures_for(
@@ -189,7 +205,7 @@ def run_lab(
     folds: int,
     model_path: Path | None,
     block: int = 10,
-    objective: str = "accuracy",
+    objective: Literal["accuracy", "nll"] = "accuracy",
 ) -> dict[str, Any]:
     from streamplace.classifier.scoring import REJECT_THRESHOLD
     from streamplace.temporal.modelfit import fit_observation_model
@@ -205,7 +221,7 @@ def run_lab(
         if not model_path.exists():
             print(f"[{name}] training on {train[0].name}", file=sys.stderr, flush=True)
             trainer(train[0], model_path)
-    trans, labels = _transitions(model_path)
+    trans, hmm, labels = _replay_settings(model_path)
     held_path = work / f"heldout-{folds}x{block}.npz"
     if held_path.exists():
         held = dict(np.load(held_path))
@@ -220,15 +236,11 @@ def run_lab(
             results[m] = json.loads(cached.read_text())
             continue
         if m == "shipped":
-            from streamplace.classifier.modelfile import load_model
-
-            cal = load_model(model_path).calibration
-            assert cal is not None
             fit = {
                 "observation_model": "hmm",
                 "parameters": {},
-                "temperature": cal.temperature,
-                "prior_exponent": cal.prior_exponent,
+                "temperature": hmm.temperature,
+                "prior_exponent": hmm.prior_exponent,
             }
             results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}
             cached.write_text(json.dumps(results[m], indent=1))
@@ -242,7 +254,7 @@ def run_lab(
             [tuple(s) for s in held["segments"]],
             trans,
             threshold=REJECT_THRESHOLD,
-            objective=objective,  # type: ignore[arg-type]
+            objective=objective,
         ).as_dict()
         print(f"[{name}] {m}: {fit}", file=sys.stderr, flush=True)
         results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}
@@ -294,49 +306,88 @@ def print_tables(all_results: dict[str, dict[str, Any]], models: Sequence[str]) 
         )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("labs", nargs="+", help="NAME=FOLDER of logs")
-    parser.add_argument(
-        "-o",
-        "--output",
-        "--out",
-        dest="out",
-        type=Path,
-        required=True,
-        help="cache and figures folder",
-    )
-    parser.add_argument("--models", default=",".join(MODELS))
-    parser.add_argument("--folds", type=int, default=5)
-    parser.add_argument("--block", type=int, default=10)
-    parser.add_argument("--objective", choices=("accuracy", "nll"), default="accuracy")
-    parser.add_argument("--trainer", help="module:function(train_log, out) writing a model")
-    parser.add_argument("--fold-trainer", help="module:function(pixels, rooms) -> model")
-    parser.add_argument("--model-path", type=Path, help="one model file for every lab")
-    args = parser.parse_args(argv)
-    import torch
+def _lab(text: str) -> tuple[str, Path]:
+    """``NAME=FOLDER`` as the lab's name and folder, or a one-line usage error."""
+    name, sep, folder = text.partition("=")
+    if not sep or not name or not folder:
+        raise click.BadParameter(f"{text!r}: not NAME=FOLDER", param_hint="LABS")
+    return name, Path(folder)
 
-    torch.set_num_threads(1)
-    models = [m for m in args.models.split(",") if m]
-    trainer = _load(args.trainer) if args.trainer else default_trainer
-    fold_trainer = _load(args.fold_trainer) if args.fold_trainer else default_fold_trainer
+
+@click.command(
+    help=(__doc__ or "").split("\n\n")[0],
+    epilog="LABS: NAME=FOLDER, one or more; each folder holds a *cloudy1* training log and "
+    "the test logs *cloudy2*, *night2*, *sunny2*.",
+)
+@click.argument("labs", nargs=-1, required=True)
+@output_option(
+    "--out",
+    name="out",
+    type=click.Path(path_type=Path, file_okay=False),
+    required=True,
+    help="Cache and figures folder.",
+)
+@click.option(
+    "--models",
+    default=",".join(MODELS),
+    show_default=True,
+    help="The observation models to fit and replay, comma-separated.",
+)
+@click.option("--folds", type=int, default=5, show_default=True, help="Held-out folds.")
+@click.option("--block", type=int, default=10, show_default=True, help="Frames per held-out block.")
+@click.option(
+    "--objective",
+    type=click.Choice(["accuracy", "nll"]),
+    default="accuracy",
+    show_default=True,
+    help="The fit's objective: the filtered accuracy (largest) or NLL (smallest).",
+)
+@click.option("--trainer", help="module:function(train_log, out) writing a model.")
+@click.option("--fold-trainer", help="module:function(pixels, rooms) -> model.")
+@click.option(
+    "--model-path",
+    type=click.Path(path_type=Path, dir_okay=False),
+    help="One model file for every lab (none is trained).",
+)
+def main(
+    labs: tuple[str, ...],
+    out: Path,
+    models: str,
+    folds: int,
+    block: int,
+    objective: Literal["accuracy", "nll"],
+    trainer: str | None,
+    fold_trainer: str | None,
+    model_path: Path | None,
+) -> None:
+    from streamplace.cli.process import setup_torch
+
+    chosen = [m for m in models.split(",") if m]
+    unknown = [m for m in chosen if m not in MODELS]
+    if unknown:
+        raise click.BadParameter(
+            f"{', '.join(unknown)}: not one of {', '.join(MODELS)}", param_hint="--models"
+        )
+    folders = [_lab(spec) for spec in labs]
+    setup_torch(1)
+    train = _load(trainer) if trainer else default_trainer
+    train_folds = _load(fold_trainer) if fold_trainer else default_fold_trainer
     all_results: dict[str, dict[str, Any]] = {}
-    for spec in args.labs:
-        name, _, folder = spec.partition("=")
+    for name, folder in folders:
         all_results[name] = run_lab(
             name,
-            Path(folder),
-            args.out,
-            models,
-            trainer,
-            fold_trainer,
-            args.folds,
-            args.model_path,
-            args.block,
+            folder,
+            out,
+            chosen,
+            train,
+            train_folds,
+            folds,
+            model_path,
+            block,
+            objective,
         )
-    print_tables(all_results, models)
-    return 0
+    print_tables(all_results, chosen)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
