@@ -4,8 +4,15 @@
 # folder). Prints the load average around each run and each run's closing line; exits non-zero
 # if any run failed. Usage: bash tools/suite_under_load.sh [RUNS]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+case "${1:-}" in
+  -h | --help) sed -n '2,5s/^# \{0,1\}//p' "$0"; exit 0 ;;
+esac
 runs="${1:-3}"
+if ! [[ "$runs" =~ ^[1-9][0-9]*$ ]]; then
+  echo "suite_under_load.sh: RUNS must be a positive number, got '$runs'" >&2
+  exit 2
+fi
+cd "$(dirname "$0")/.."
 work="$(mktemp -d)"
 : >"$work/demos.txt"
 set -m  # each background loop in a process group of its own, so that it ends whole
