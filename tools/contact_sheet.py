@@ -95,7 +95,9 @@ def sheet(blocks: list[tuple[str, list[NDArray[np.uint8]]]], columns: int) -> ND
     return np.vstack(rows)
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.argument("folders", nargs=-1, required=True, type=click.Path(path_type=Path))
 @output_option(type=click.Path(path_type=Path), required=True, help="The PNG to write.")
 @click.option("--count", type=int, default=24, show_default=True, help="Frames per folder.")

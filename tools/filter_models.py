@@ -315,6 +315,7 @@ def _lab(text: str) -> tuple[str, Path]:
 
 
 @click.command(
+    context_settings={"help_option_names": ["-h", "--help"]},
     help=(__doc__ or "").split("\n\n")[0],
     epilog="LABS: NAME=FOLDER, one or more; each folder holds a *cloudy1* training log and "
     "the test logs *cloudy2*, *night2*, *sunny2*.",

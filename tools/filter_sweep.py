@@ -37,7 +37,9 @@ import click
 TARGETS = {"filtered": 5.0, "smoothed": 8.0, "lag_gap": 1.5, "changes": 3.0}
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.argument("model", type=click.Path(path_type=Path))
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(

@@ -92,7 +92,9 @@ def summary(title: str, rows: list[Row]) -> str:
     )
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option(
     "--workdir",
     type=click.Path(path_type=Path, file_okay=False),

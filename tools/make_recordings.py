@@ -151,7 +151,7 @@ def make_regression(out: Path) -> None:
             print(f"{clip}: {report.frames} frames, {len(report.changes)} change(s)")
 
 
-@click.command()
+@click.command(context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """Make the short clips in recordings/, their model and their golden expectations:
     rewrites everything in recordings/. Only when a change is meant to alter what the robot

@@ -78,7 +78,9 @@ def real(folder: Path) -> None:
         report(f"{lab}/{first[0].name.split('_')[0]}", train, tests)
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option("--lab", type=int, default=3, show_default=True, help="Procedural lab seed.")
 @click.option(
     "--cold",

@@ -30,7 +30,9 @@ from streamplace.twin import RenderRequest
 from streamplace.twin.job import render_sequence, render_sequences
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option(
     "--procedural", "seed", type=int, default=7, show_default=True, help="Procedural lab seed."
 )

@@ -252,7 +252,9 @@ def _pair(text: str, sep: str, what: str, param: str) -> tuple[int, int]:
     return a, b
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.argument("rrd", type=click.Path(path_type=Path))
 @output_option(
     "--out", name="out", type=click.Path(path_type=Path), required=True, help="The PNG to write."

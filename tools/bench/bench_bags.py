@@ -94,7 +94,9 @@ def replay_once(source: Path | ReplayInput, model: Path) -> tuple[int, dict[str,
     return report.frames, figures
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option(
     "--workdir",
     type=click.Path(path_type=Path, file_okay=False),

@@ -171,7 +171,9 @@ def measure(threads: int, epochs: int, rounds: int) -> dict[str, float]:
     }
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option(
     "--threads", default="2,1", show_default=True, help="Comma-separated torch thread counts."
 )

@@ -20,7 +20,9 @@ import time
 import click
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option("--seed", type=int, default=3, show_default=True, help="Procedural lab seed.")
 @click.option(
     "--frames", "count", type=int, default=200, show_default=True, help="Frames per pass."

@@ -95,7 +95,9 @@ def replay_once(log: Path, model: Path, smooth: bool) -> int:
     return report.frames
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.option(
     "--workdir",
     type=click.Path(path_type=Path, file_okay=False),

@@ -143,7 +143,9 @@ def bench_train(workdir: Path, seed: int, sizes: list[int]) -> None:
             print(f"        {line}")
 
 
-@click.group(help=(__doc__ or "").split("\n\n")[0])
+@click.group(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 def main() -> None:
     pass
 

@@ -25,7 +25,9 @@ DEMO_LOG = Path("streamplace-demo/twin3-seq1_cloudy2.mcap")
 DEMO_MODEL = Path("streamplace-demo/model.safetensors")
 
 
-@click.command(help=(__doc__ or "").split("\n\n")[0])
+@click.command(
+    context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
+)
 @click.argument("log", type=click.Path(path_type=Path), default=DEMO_LOG, required=False)
 @click.option(
     "--model",
