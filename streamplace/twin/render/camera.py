@@ -3,32 +3,32 @@
 Per image column an exact grid traversal finds the first wall (Amanatides and Woo 1987, "A
 fast voxel traversal algorithm"), vectorized over the columns; floor and ceiling come from
 inverse projection of each row onto their planes; furniture boxes are slab-tested per
-column (Kay and Kajiya 1986) and the nearest few are drawn far to near as row spans. Every
-pixel ends as a texel of one atlas and a cell of the *padded* grid (the plan's grid with a
-solid border of one cell, so that every ray stops: padded cell (i, j) is plan cell (i - 1,
-j - 1), and positions on it are in cells, metres / resolution plus one), in a
-:class:`~.geometry.Geometry` that :mod:`.shading` lights. The camera's settings (COLD's
+column (Kay and Kajiya 1986) and the nearest few are drawn far to near as row spans
+(:mod:`.boxes`). Every pixel ends as a texel of one atlas and a cell of the *padded* grid
+(the plan's grid with a solid border of one cell, so that every ray stops: padded cell (i,
+j) is plan cell (i - 1, j - 1), and positions on it are in cells, metres / resolution plus
+one), in a :class:`~.geometry.Geometry` that :mod:`.shading` lights. The camera's settings (COLD's
 640x480 camera, 68.9 x 54.4 degrees, at about 1 m: Ullah et al. 2007) and the surface
 classes are in :mod:`.geometry`.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
 from streamplace.cold import Pose
-from streamplace.twin.plans.grid import OUTSIDE
+from streamplace.twin.plans.grid import OUTSIDE, FloorPlan
+from streamplace.twin.render.boxes import BoxPainter, PaddedGrid, Rays
 from streamplace.twin.render.geometry import (
     CEILING,
     DOOR,
     EXTERIOR,
     FLOOR,
     FRAME,
-    FURNITURE,
     LEAF,
     PLAIN,
     WALL,
@@ -66,6 +66,122 @@ class _WallColumns(NamedTuple):
     shade: F32  #: orientation shading
 
 
+class _WallCells(NamedTuple):
+    """The padded grid's cells as the wall caster reads them, flattened."""
+
+    solid: npt.NDArray[np.bool_]  #: the cell stops a ray
+    material: npt.NDArray[np.int8]  #: PLAIN, EXTERIOR, FRAME or LEAF
+    room: npt.NDArray[np.int16]  #: room per cell, n_rooms outside every room
+    room_id: npt.NDArray[np.int16]  #: the same, OUTSIDE outside every room
+
+
+class _Texels(NamedTuple):
+    """Atlas offsets of the surfaces: per room (the last entry: the void), per padded cell
+    (floor and ceiling), and the scene-wide ones."""
+
+    wall: npt.NDArray[np.int32]  #: per room
+    poster: npt.NDArray[np.int32]  #: per room
+    floor: npt.NDArray[np.int32]  #: per padded cell
+    ceiling: npt.NDArray[np.int32]  #: per padded cell, lamp panels where there are lamps
+    frame: int
+    leaf: int
+    window: int
+
+
+class _Rows(NamedTuple):
+    """What each image row sees of the floor or ceiling plane (ceiling above the horizon)."""
+
+    first_floor: int  #: the first row below the horizon
+    depth: F32  #: (H,) depth of the plane at the row
+    surface: npt.NDArray[np.uint8]  #: (H, 1) CEILING or FLOOR
+    shade: F32  #: (H, 1) orientation shading of the plane
+
+
+def _padded(
+    inner: npt.NDArray[np.generic], border: int, dtype: type[np.generic]
+) -> npt.NDArray[Any]:
+    """``inner`` (H, W) inside a border of one cell of value ``border``."""
+    out = np.full((inner.shape[0] + 2, inner.shape[1] + 2), border, dtype)
+    out[1:-1, 1:-1] = inner
+    return out
+
+
+def _exterior(plan: FloorPlan, solid: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+    """Padded cells of the facades: the plan's window walls, or else the solid cells near
+    both the outside and a room that is not a corridor (COLD's corridors are mostly
+    windowless)."""
+    if plan.windows is not None:
+        facade: npt.NDArray[np.bool_] = solid & _padded(plan.windows, 0, np.bool_)
+        return facade
+    outside = _padded(plan.rooms == OUTSIDE, 1, np.bool_)
+    near_out = cv2.dilate(outside.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    lit_rooms = [k for k, lb in enumerate(plan.labels) if not lb.startswith("CR")]
+    roomy = _padded(np.isin(plan.rooms, lit_rooms) & ~plan.walls, 0, np.uint8)
+    near_room = cv2.dilate(roomy, np.ones((3, 3), np.uint8)).astype(bool)
+    near: npt.NDArray[np.bool_] = solid & near_out & near_room
+    return near
+
+
+def _wall_cells(plan: FloorPlan, changes: RunChanges) -> _WallCells:
+    """Solid cells (a solid border of one cell stops every ray), their materials (door
+    frames around doorways, leaves in the doors ``changes`` closes) and rooms."""
+    w = plan.shape[1]
+    solid = _padded(plan.walls | (plan.rooms == OUTSIDE), 1, np.bool_)
+    mat = np.zeros(solid.shape, np.int8)
+    mat[_exterior(plan, solid)] = EXTERIOR
+    doors = _padded(plan.doors, 0, np.bool_)
+    near_door = cv2.dilate(doors.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    mat[solid & near_door] = FRAME
+    for door in changes.closed:
+        r, c = door.cells // w + 1, door.cells % w + 1
+        solid[r, c] = True
+        mat[r, c] = LEAF
+    n_rooms = len(plan.labels)
+    rooms = _padded(np.where(plan.rooms == OUTSIDE, n_rooms, plan.rooms), n_rooms, np.int16)
+    room = rooms.ravel()
+    room_id = np.where(room == n_rooms, OUTSIDE, room).astype(np.int16)
+    return _WallCells(solid.ravel(), mat.ravel(), room, room_id)
+
+
+def _texels(
+    scene: Scene, cell_room: npt.NDArray[np.int16], lamps: npt.NDArray[np.bool_]
+) -> _Texels:
+    """The scene's atlas offsets; one black texture after the scene's stands for the void
+    (the rooms' entry n_rooms)."""
+    void = len(scene.textures) * _TT
+    looks = scene.looks
+    floor_off = np.array([lk.floor * _TT for lk in looks] + [void], np.int32)
+    ceil_off = np.array([lk.ceiling * _TT for lk in looks] + [void], np.int32)
+    lamp_off = np.array([lk.ceiling_lamp * _TT for lk in looks] + [void], np.int32)
+    return _Texels(
+        wall=np.array([lk.wall * _TT for lk in looks] + [void], np.int32),
+        poster=np.array([lk.wall_poster * _TT for lk in looks] + [void], np.int32),
+        floor=np.take(floor_off, cell_room),
+        ceiling=np.where(
+            lamps.ravel(), np.take(lamp_off, cell_room), np.take(ceil_off, cell_room)
+        ).astype(np.int32),
+        frame=scene.frame * _TT,
+        leaf=scene.door_leaf * _TT,
+        window=scene.window * _TT,
+    )
+
+
+def _plane_rows(cfg: CameraConfig, cy: float, row_slope: F64, wall_height: float) -> _Rows:
+    """Depth, surface class and shading of the floor (below the horizon) and the ceiling
+    (above) per image row."""
+    hc = cfg.camera_height
+    first = int(np.ceil(cy))
+    with np.errstate(divide="ignore"):
+        depth = np.where(row_slope > 0, hc / row_slope, (wall_height - hc) / -row_slope)
+    above = np.arange(cfg.height) < first
+    return _Rows(
+        first_floor=first,
+        depth=depth.astype(np.float32),
+        surface=np.where(above, CEILING, FLOOR).astype(np.uint8)[:, None],
+        shade=np.where(above, 0.8, 0.92).astype(np.float32)[:, None],
+    )
+
+
 class Camera:
     """Per-pixel geometry of the views of ``scene`` on the run ``changes``."""
 
@@ -80,81 +196,30 @@ class Camera:
         self.poster_rate = scene.config.poster_rate
         h, w = plan.shape
         self.padded_height, self.padded_width = h + 2, w + 2
-        # Padded grids: a solid border of one cell stops every ray.
-        solid = np.ones((h + 2, w + 2), bool)
-        solid[1:-1, 1:-1] = plan.walls | (plan.rooms == OUTSIDE)
-        mat = np.zeros((h + 2, w + 2), np.int8)
-        outside = np.ones((h + 2, w + 2), bool)
-        outside[1:-1, 1:-1] = plan.rooms == OUTSIDE
-        near_out = cv2.dilate(outside.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
-        # Windows only in rooms, not corridors (COLD's corridors are mostly windowless).
-        lit_rooms = [k for k, lb in enumerate(plan.labels) if not lb.startswith("CR")]
-        roomy = np.zeros((h + 2, w + 2), np.uint8)
-        roomy[1:-1, 1:-1] = np.isin(plan.rooms, lit_rooms) & ~plan.walls
-        near_room = cv2.dilate(roomy, np.ones((3, 3), np.uint8)).astype(bool)
-        if plan.windows is None:
-            mat[solid & near_out & near_room] = EXTERIOR
-        else:  # the plan says which walls are facades
-            facade = np.zeros((h + 2, w + 2), bool)
-            facade[1:-1, 1:-1] = plan.windows
-            mat[solid & facade] = EXTERIOR
-        doors = np.zeros((h + 2, w + 2), bool)
-        doors[1:-1, 1:-1] = plan.doors
-        near_door = cv2.dilate(doors.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-        mat[solid & near_door] = FRAME
-        for door in changes.closed:
-            r, c = door.cells // w + 1, door.cells % w + 1
-            solid[r, c] = True
-            mat[r, c] = LEAF
-        self.solid = solid.ravel()  #: padded cells that stop a ray
-        self.material = mat.ravel()  #: PLAIN, EXTERIOR, FRAME or LEAF per padded cell
-        n_rooms = len(plan.labels)
-        rooms = np.full((h + 2, w + 2), n_rooms, np.int16)
-        rooms[1:-1, 1:-1] = np.where(plan.rooms == OUTSIDE, n_rooms, plan.rooms)
-        self.cell_room = rooms.ravel()  #: room per padded cell, n_rooms outside every room
-        self.cell_room_id = np.where(self.cell_room == n_rooms, OUTSIDE, self.cell_room).astype(
-            np.int16
-        )
-        # Texture atlas offsets: the scene's textures, then one black texture for the void.
-        void = len(scene.textures) * _TT
-        looks = scene.looks
-        self.wall_texel = np.array([lk.wall * _TT for lk in looks] + [void], np.int32)
-        self.poster_texel = np.array([lk.wall_poster * _TT for lk in looks] + [void], np.int32)
-        floor_off = np.array([lk.floor * _TT for lk in looks] + [void], np.int32)
-        ceil_off = np.array([lk.ceiling * _TT for lk in looks] + [void], np.int32)
-        lamp_off = np.array([lk.ceiling_lamp * _TT for lk in looks] + [void], np.int32)
-        self.frame_texel = scene.frame * _TT
-        self.leaf_texel = scene.door_leaf * _TT
-        self.window_texel = scene.window * _TT
-        self.boxes = BoxArrays.of(changes.boxes)
+        cells = _wall_cells(plan, changes)
+        self.solid = cells.solid  #: padded cells that stop a ray
+        self.material = cells.material  #: PLAIN, EXTERIOR, FRAME or LEAF per padded cell
+        self.cell_room = cells.room  #: room per padded cell, n_rooms outside every room
+        self.cell_room_id = cells.room_id  #: room per padded cell, OUTSIDE outside every room
         # Intrinsics: pixel rows and columns as slopes of their rays.
         self.fx = (cfg.width / 2) / np.tan(np.radians(cfg.hfov_deg) / 2)
         self.fy = (cfg.height / 2) / np.tan(np.radians(cfg.vfov_deg) / 2)
         self.cx, self.cy = (cfg.width - 1) / 2, (cfg.height - 1) / 2
         self.col_slope = ((np.arange(cfg.width) - self.cx) / self.fx).astype(np.float64)
-        row_slope = ((np.arange(cfg.height) - self.cy) / self.fy).astype(np.float64)
-        self.row_slope = row_slope
-        hc = cfg.camera_height
-        self.first_floor_row = int(np.ceil(self.cy))
-        with np.errstate(divide="ignore"):
-            depth = np.where(row_slope > 0, hc / row_slope, (self.wall_height - hc) / -row_slope)
-        self.plane_depth = depth.astype(np.float32)  #: depth of the floor or ceiling per row
-        self.row_index = np.arange(cfg.height, dtype=np.int32)[:, None]
-        self.row_slope32 = row_slope.astype(np.float32)
-        self.plane_surface = np.where(
-            np.arange(cfg.height) < self.first_floor_row, CEILING, FLOOR
-        ).astype(np.uint8)[:, None]
-        self.plane_shade = np.where(np.arange(cfg.height) < self.first_floor_row, 0.8, 0.92).astype(
-            np.float32
-        )[:, None]
+        self.row_slope = ((np.arange(cfg.height) - self.cy) / self.fy).astype(np.float64)
+        self.row_slope32 = self.row_slope.astype(np.float32)
+        rows = _plane_rows(cfg, self.cy, self.row_slope, self.wall_height)
+        self.first_floor_row = rows.first_floor
+        self.plane_depth = rows.depth  #: depth of the floor or ceiling per row
+        self.plane_surface, self.plane_shade = rows.surface, rows.shade
         # Floor and ceiling texture offset per padded cell (lamp panels on the ceiling).
         self.cell_x, self.cell_y = padded_centres(scene)
         self.lamps = lamp_cells(scene, self.cell_x, self.cell_y)  #: (H + 2, W + 2)
-        lamp_cell = self.lamps.ravel()
-        self.floor_texel = np.take(floor_off, self.cell_room)
-        self.ceiling_texel = np.where(
-            lamp_cell, np.take(lamp_off, self.cell_room), np.take(ceil_off, self.cell_room)
-        ).astype(np.int32)
+        self.texels = _texels(scene, self.cell_room, self.lamps)
+        grid = PaddedGrid(plan.origin_x, plan.origin_y, plan.resolution, h + 2, w + 2)
+        self.box_painter = BoxPainter(
+            BoxArrays.of(changes.boxes), cfg, grid, self.col_slope, self.row_slope, self.cy, self.fy
+        )
 
     # --- geometry ---------------------------------------------------------------------------
 
@@ -232,11 +297,11 @@ class Camera:
         poster = ((seg * 2654435761 + face_room.astype(np.int64) * 40503) % 1000) < int(
             1000 * self.poster_rate
         )
-        wall_off = np.take(self.wall_texel, face_room)
-        poster_off = np.take(self.poster_texel, face_room)
+        wall_off = np.take(self.texels.wall, face_room)
+        poster_off = np.take(self.texels.poster, face_room)
         poster &= mat == PLAIN
-        wall_off = np.where(mat == FRAME, self.frame_texel, wall_off)
-        wall_off = np.where(mat == LEAF, self.leaf_texel, wall_off)
+        wall_off = np.where(mat == FRAME, self.texels.frame, wall_off)
+        wall_off = np.where(mat == LEAF, self.texels.leaf, wall_off)
         poster_off = np.where(mat == PLAIN, poster_off, wall_off)
         u_i = (np.floor(u_w * _T).astype(np.int64) & _MASK).astype(np.int32)
         window_col = (mat == EXTERIOR) & window_open(u_w)
@@ -252,7 +317,7 @@ class Camera:
         walls = _WallColumns(
             z=zw32,
             offset=(np.where(poster, poster_off, wall_off) + u_i).astype(np.int32),
-            window_offset=(self.window_texel + u_i).astype(np.int32),
+            window_offset=(self.texels.window + u_i).astype(np.int32),
             window=window_col,
             surface=np.where((mat == FRAME) | (mat == LEAF), DOOR, WALL).astype(np.uint8),
             cell=prev.astype(np.int32),
@@ -285,8 +350,9 @@ class Camera:
             surface[rows] = np.where(on_wall, w_surface, self.plane_surface[rows])
             shade[rows] = np.where(on_wall, walls.shade, self.plane_shade[rows])
 
-        self._draw_boxes(pose, dirx, diry, z_w, texel, cell, room, depth, surface, shade)
-        return Geometry(depth, room, surface, texel, cell, shade)
+        out = Geometry(depth, room, surface, texel, cell, shade)
+        self.box_painter.paint(pose, Rays(dirx, diry), z_w, out)
+        return out
 
     def _wall_rows(
         self, rows: slice, walls: _WallColumns
@@ -320,131 +386,9 @@ class Camera:
         ci = np.clip(ys * inv + np.float32(1.0 - plan.origin_y / res), 0, self.padded_height - 1)
         cj = np.clip(xs * inv + np.float32(1.0 - plan.origin_x / res), 0, self.padded_width - 1)
         cell = ci.astype(np.int32) * self.padded_width + cj.astype(np.int32)
-        table = self.ceiling_texel if rows.start < self.first_floor_row else self.floor_texel
+        texels = self.texels
+        table = texels.ceiling if rows.start < self.first_floor_row else texels.floor
         texel = np.take(table, cell)
         texel += ((ys * _T).astype(np.int32) & _MASK) * _T
         texel += (xs * _T).astype(np.int32) & _MASK
         return texel, cell
-
-    def _draw_boxes(
-        self,
-        pose: Pose,
-        dirx: npt.NDArray[np.float64],
-        diry: npt.NDArray[np.float64],
-        z_w: npt.NDArray[np.float64],
-        texel: npt.NDArray[np.int32],
-        cell: npt.NDArray[np.int32],
-        room: npt.NDArray[np.int16],
-        depth: F32,
-        surface: npt.NDArray[np.uint8],
-        shade: F32,
-    ) -> None:
-        """Slab-test the boxes in view per column and paint the nearest ``layers`` of them,
-        far to near, as row spans; writes into the buffers in place."""
-        cfg, plan = self.config, self.scene.plan
-        if not self.boxes.size:
-            return
-        c, s = np.cos(pose.yaw), np.sin(pose.yaw)
-        rel_x, rel_y = self.boxes.cx - pose.x, self.boxes.cy - pose.y
-        fwd = rel_x * c + rel_y * s
-        side = rel_x * s - rel_y * c
-        reach = float(z_w.max()) + 1.0
-        slope = float(self.col_slope[-1])
-        keep = (
-            (fwd > -self.boxes.radius)
-            & (fwd < reach + self.boxes.radius)
-            & (np.abs(side) < slope * np.maximum(fwd, 0) + self.boxes.radius * 1.5)
-        )
-        ids = np.flatnonzero(keep)
-        if ids.size == 0:
-            return
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv_x = 1.0 / np.where(dirx == 0, 1e-12, dirx)
-            inv_y = 1.0 / np.where(diry == 0, 1e-12, diry)
-            t0x = (self.boxes.x0[ids][None, :] - pose.x) * inv_x[:, None]
-            t1x = (self.boxes.x1[ids][None, :] - pose.x) * inv_x[:, None]
-            t0y = (self.boxes.y0[ids][None, :] - pose.y) * inv_y[:, None]
-            t1y = (self.boxes.y1[ids][None, :] - pose.y) * inv_y[:, None]
-        tminx, tmaxx = np.minimum(t0x, t1x), np.maximum(t0x, t1x)
-        tminy, tmaxy = np.minimum(t0y, t1y), np.maximum(t0y, t1y)
-        t_in = np.maximum(tminx, tminy)
-        t_out = np.minimum(tmaxx, tmaxy)
-        ok = (t_in < t_out) & (t_out > cfg.near) & (t_in < z_w[:, None] - 1e-3)
-        t_key = np.where(ok, t_in, np.inf)
-        k = min(cfg.layers, ids.size)
-        if ids.size > k:
-            near = np.argpartition(t_key, k - 1, axis=1)[:, :k]
-        else:
-            near = np.broadcast_to(np.arange(ids.size), (t_key.shape[0], ids.size))
-        cols = np.arange(t_key.shape[0])[:, None]
-        order = np.argsort(-t_key[cols, near], axis=1)  # far to near
-        near = near[cols, order]
-        lt_in = np.maximum(t_in[cols, near], cfg.near)  # (W, k)
-        lt_out = t_out[cols, near]
-        lok = ok[cols, near]
-        lxf = (tminx >= tminy)[cols, near]
-        box = ids[near]
-        hc = cfg.camera_height
-        z0, z1 = self.boxes.z0[box], self.boxes.z1[box]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rr_top = np.where(z1 < hc, (hc - z1) / lt_out, (hc - z1) / lt_in)
-            rr_bot = np.where(z0 < hc, (hc - z0) / lt_in, (hc - z0) / lt_out)
-        r_top = np.ceil(self.cy + self.fy * rr_top)
-        r_bot = np.floor(self.cy + self.fy * rr_bot)
-        r_top = np.where(lok, r_top, cfg.height).clip(-1, cfg.height).astype(np.int32)
-        r_bot = r_bot.clip(-1, cfg.height).astype(np.int32)
-        layer = np.full((cfg.height, cfg.width), -1, np.int8)
-        rows = self.row_index
-        for j in range(k):
-            valid = lok[:, j]
-            if not valid.any():
-                continue
-            lo = int(r_top[valid, j].min())
-            hi = int(r_bot[valid, j].max()) + 1
-            lo, hi = max(lo, 0), min(hi, cfg.height)
-            if lo >= hi:
-                continue
-            sub = rows[lo:hi]
-            m = (sub >= r_top[None, :, j]) & (sub <= r_bot[None, :, j])
-            layer[lo:hi][m] = j
-        pix = np.flatnonzero(layer.ravel() >= 0)
-        if pix.size == 0:
-            return
-        prow = pix // cfg.width
-        pcol = pix % cfg.width
-        pl = layer.ravel()[pix].astype(np.int64)
-        q = pcol * k + pl
-        b = np.take(box, q)
-        zin = np.take(lt_in, q)
-        hf = hc - np.take(self.row_slope, prow) * zin
-        bz0, bz1 = np.take(self.boxes.z0, b), np.take(self.boxes.z1, b)
-        front = (hf >= bz0) & (hf <= bz1)
-        xf = np.take(lxf, q)
-        hx = pose.x + zin * np.take(dirx, pcol)
-        hy = pose.y + zin * np.take(diry, pcol)
-        by0, bx0 = np.take(self.boxes.y0, b), np.take(self.boxes.x0, b)
-        u = np.where(
-            xf,
-            (hy - by0) / (np.take(self.boxes.y1, b) - by0),
-            (hx - bx0) / (np.take(self.boxes.x1, b) - bx0),
-        )
-        v = np.where(front, (bz1 - hf) / (bz1 - bz0), 0.5)
-        ui = np.clip((u * _T).astype(np.int32), 0, _MASK)
-        vi = np.clip((v * _T).astype(np.int32), 0, _MASK)
-        texel.ravel()[pix] = np.take(self.boxes.texel, b) + vi * _T + ui
-        ci = np.clip(
-            np.floor((hy - plan.origin_y) / self.resolution).astype(np.int32) + 1,
-            0,
-            self.padded_height - 1,
-        )
-        cj = np.clip(
-            np.floor((hx - plan.origin_x) / self.resolution).astype(np.int32) + 1,
-            0,
-            self.padded_width - 1,
-        )
-        cell.ravel()[pix] = ci * self.padded_width + cj
-        broom = np.take(self.boxes.room, b)
-        room.ravel()[pix] = np.where(broom == OUTSIDE, room.ravel()[pix], broom)
-        depth.ravel()[pix] = zin
-        surface.ravel()[pix] = np.where(np.take(self.boxes.lintel, b), DOOR, FURNITURE)
-        shade.ravel()[pix] = np.where(front, np.where(xf, 0.95, 0.82), 1.08)
