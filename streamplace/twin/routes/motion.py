@@ -20,6 +20,7 @@ import numpy.typing as npt
 from streamplace.twin.plans.grid import FloorPlan
 
 F64 = npt.NDArray[np.float64]
+I64 = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -77,6 +78,128 @@ def _progress(t: F64, ramp: float, peak: float, total: float, accel: float) -> F
     return np.asarray(a + cruise + dec, dtype=np.float64)
 
 
+class _Turn(NamedTuple):
+    """A turn in place from ``yaw0`` by ``turn`` (rad), on a trapezoidal rate profile."""
+
+    duration: float  #: s
+    yaw0: float
+    turn: float
+    ramp: float  #: s
+    peak: float  #: rad/s
+
+
+class _Drive(NamedTuple):
+    """A straight-line drive on a trapezoidal speed profile along ``table``."""
+
+    duration: float  #: s
+    ramp: float  #: s
+    peak: float  #: m/s
+    table: F64  #: rows (arc length, x, y, yaw), exact at every breakpoint of both
+
+
+def _straight_runs(points: F64, sharp_corner: float) -> list[F64]:
+    """The polyline ``points`` without zero-length segments, split at corners sharper than
+    ``sharp_corner`` (where smoothing could not cut them); none if it has no length."""
+    seg = np.diff(points, axis=0)
+    seg_len = np.hypot(seg[:, 0], seg[:, 1])
+    keep = seg_len > 1e-9
+    pts = np.concatenate([points[:1], points[1:][keep]])
+    if len(pts) < 2:
+        return []
+    heads = np.unwrap(np.arctan2(*np.diff(pts, axis=0).T[::-1]))
+    cut = np.flatnonzero(np.abs(np.diff(heads)) > sharp_corner) + 1  # vertex indices
+    bounds = [0, *cut.tolist(), len(pts) - 1]
+    return [pts[b0 : b1 + 1] for b0, b1 in itertools.pairwise(bounds)]
+
+
+def _turn(yaw: float, turn: float, rng: np.random.Generator, cfg: MotionConfig) -> _Turn:
+    """A turn in place at a rate drawn from ``turn_rate``."""
+    rate = float(rng.uniform(*cfg.turn_rate))
+    ramp, peak, total = _trapezoid(abs(turn), rate, cfg.turn_accel)
+    return _Turn(total, yaw, turn, ramp, peak)
+
+
+def _drive(run: F64, seg_len: F64, head: F64, speed: float, cfg: MotionConfig) -> _Drive:
+    """The drive along ``run`` at cruising ``speed``: the yaw follows the heading ``head``
+    of each straight piece and blends into the next one over ``yaw_blend`` either side of a
+    vertex."""
+    arc = np.concatenate([[0.0], np.cumsum(seg_len)])
+    blend = np.minimum(cfg.yaw_blend, 0.45 * seg_len)
+    y_arc = np.stack([arc[:-1] + blend, arc[1:] - blend], axis=1).ravel()
+    y_arc = np.concatenate([[0.0], y_arc, [arc[-1]]])
+    y_val = np.concatenate([head[:1], np.repeat(head, 2), head[-1:]])
+    ramp, peak, total = _trapezoid(float(arc[-1]), speed, cfg.accel)
+    u = np.union1d(arc, y_arc)  # both tables are exact on the union of breakpoints
+    table = np.column_stack(
+        [
+            u,
+            np.interp(u, arc, run[:, 0]),
+            np.interp(u, arc, run[:, 1]),
+            np.interp(u, y_arc, y_val),
+        ]
+    )
+    return _Drive(total, ramp, peak, table)
+
+
+def _primitives(
+    legs: list[Leg], rng: np.random.Generator, cfg: MotionConfig
+) -> list[_Turn | _Drive]:
+    """The legs as drives along their straight runs, with a turn in place before each run
+    that does not start in the heading the robot has."""
+    prims: list[_Turn | _Drive] = []
+    yaw: float | None = None
+    for leg in legs:
+        for run in _straight_runs(leg.points, cfg.sharp_corner):
+            seg = np.diff(run, axis=0)
+            seg_len = np.hypot(seg[:, 0], seg[:, 1])
+            head = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+            if yaw is not None:
+                turn = math.remainder(float(head[0]) - yaw, math.tau)
+                if abs(turn) > 1e-3:
+                    prims.append(_turn(yaw, turn, rng, cfg))
+                head = head - head[0] + yaw + turn
+            prims.append(_drive(run, seg_len, head, leg.speed, cfg))
+            yaw = float(head[-1])
+    return prims
+
+
+def _frame_micros(horizon: float, rng: np.random.Generator, cfg: MotionConfig) -> I64:
+    """Frame times in whole microseconds from 0 to ``horizon`` seconds: periods of
+    ``frame_period`` with ``frame_jitter``, kept within 15% of the period."""
+    n_est = int(horizon / cfg.frame_period * 1.2) + 16
+    periods = np.clip(
+        rng.normal(cfg.frame_period, cfg.frame_jitter, n_est),
+        cfg.frame_period * 0.85,
+        cfg.frame_period * 1.15,
+    )
+    micros = np.round(np.concatenate([[0.0], np.cumsum(periods)]) * 1e6).astype(np.int64)
+    kept: I64 = micros[micros <= int(horizon * 1e6)]
+    return kept
+
+
+def _sample_poses(prims: list[_Turn | _Drive], begins: F64, times: F64, cfg: MotionConfig) -> F64:
+    """(N, 3) x, y, yaw at ``times`` (s) of the primitives starting at ``begins``; a turn
+    stands where the drive before it ended."""
+    which = np.clip(np.searchsorted(begins, times, side="right") - 1, 0, len(prims) - 1)
+    poses = np.zeros((len(times), 3))
+    last_xy = np.zeros(2)
+    for k, prim in enumerate(prims):
+        sel = which == k
+        local = np.clip(times[sel] - begins[k], 0.0, prim.duration)
+        if isinstance(prim, _Drive):
+            table = prim.table
+            s = _progress(local, prim.ramp, prim.peak, prim.duration, cfg.accel)
+            poses[sel, 0] = np.interp(s, table[:, 0], table[:, 1])
+            poses[sel, 1] = np.interp(s, table[:, 0], table[:, 2])
+            poses[sel, 2] = np.interp(s, table[:, 0], table[:, 3])
+            last_xy = table[-1, 1:3]
+        else:
+            done = _progress(local, prim.ramp, prim.peak, prim.duration, cfg.turn_accel)
+            poses[sel, 0:2] = last_xy
+            poses[sel, 2] = prim.yaw0 + math.copysign(1.0, prim.turn) * done
+    return poses
+
+
 def drive_legs(
     plan: FloorPlan,
     legs: list[Leg],
@@ -90,83 +213,13 @@ def drive_legs(
     them): the robot stops there and turns in place. Elsewhere its yaw follows the heading
     of each straight piece and blends into the next one over ``yaw_blend`` either side of
     a vertex."""
-    # Each primitive: (kind, duration, scalars, table). A turn's scalars are (yaw0, dyaw,
-    # ramp, peak); a drive's are (ramp, peak) and its table rows (arc, x, y, yaw).
-    prims: list[tuple[str, float, tuple[float, ...], F64 | None]] = []
-    yaw: float | None = None
-    for leg in legs:
-        seg = np.diff(leg.points, axis=0)
-        seg_len = np.hypot(seg[:, 0], seg[:, 1])
-        keep = seg_len > 1e-9
-        pts = np.concatenate([leg.points[:1], leg.points[1:][keep]])
-        if len(pts) < 2:
-            continue
-        heads = np.unwrap(np.arctan2(*np.diff(pts, axis=0).T[::-1]))
-        cut = np.flatnonzero(np.abs(np.diff(heads)) > cfg.sharp_corner) + 1  # vertex indices
-        bounds = [0, *cut.tolist(), len(pts) - 1]
-        for b0, b1 in itertools.pairwise(bounds):
-            run = pts[b0 : b1 + 1]
-            seg = np.diff(run, axis=0)
-            seg_len = np.hypot(seg[:, 0], seg[:, 1])
-            head = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
-            if yaw is not None:
-                turn = math.remainder(float(head[0]) - yaw, math.tau)
-                if abs(turn) > 1e-3:
-                    rate = float(rng.uniform(*cfg.turn_rate))
-                    ramp, peak, total = _trapezoid(abs(turn), rate, cfg.turn_accel)
-                    prims.append(("turn", total, (yaw, turn, ramp, peak), None))
-                head = head - head[0] + yaw + turn
-            arc = np.concatenate([[0.0], np.cumsum(seg_len)])
-            blend = np.minimum(cfg.yaw_blend, 0.45 * seg_len)
-            y_arc = np.stack([arc[:-1] + blend, arc[1:] - blend], axis=1).ravel()
-            y_arc = np.concatenate([[0.0], y_arc, [arc[-1]]])
-            y_val = np.concatenate([head[:1], np.repeat(head, 2), head[-1:]])
-            ramp, peak, total = _trapezoid(float(arc[-1]), leg.speed, cfg.accel)
-            u = np.union1d(arc, y_arc)  # both tables are exact on the union of breakpoints
-            table = np.column_stack(
-                [
-                    u,
-                    np.interp(u, arc, run[:, 0]),
-                    np.interp(u, arc, run[:, 1]),
-                    np.interp(u, y_arc, y_val),
-                ]
-            )
-            prims.append(("drive", total, (ramp, peak), table))
-            yaw = float(head[-1])
+    prims = _primitives(legs, rng, cfg)
     if not prims:
         raise ValueError(f"the tour of {plan.lab} is empty")
-    durations = np.array([p[1] for p in prims])
-    begins = np.concatenate([[0.0], np.cumsum(durations)])
-    horizon = float(begins[-1])
-    n_est = int(horizon / cfg.frame_period * 1.2) + 16
-    periods = np.clip(
-        rng.normal(cfg.frame_period, cfg.frame_jitter, n_est),
-        cfg.frame_period * 0.85,
-        cfg.frame_period * 1.15,
-    )
-    micros = np.round(np.concatenate([[0.0], np.cumsum(periods)]) * 1e6).astype(np.int64)
-    micros = micros[micros <= int(horizon * 1e6)]
+    begins = np.concatenate([[0.0], np.cumsum(np.array([p.duration for p in prims]))])
+    micros = _frame_micros(float(begins[-1]), rng, cfg)
     times = micros / 1e6
-    which = np.clip(np.searchsorted(begins, times, side="right") - 1, 0, len(prims) - 1)
-    poses = np.zeros((len(times), 3))
-    last_xy = np.zeros(2)
-    for k, (kind, total, data, tab) in enumerate(prims):
-        sel = which == k
-        local = np.clip(times[sel] - begins[k], 0.0, total)
-        if kind == "drive":
-            assert tab is not None
-            table = tab
-            ramp, peak = data
-            s = _progress(local, ramp, peak, total, cfg.accel)
-            poses[sel, 0] = np.interp(s, table[:, 0], table[:, 1])
-            poses[sel, 1] = np.interp(s, table[:, 0], table[:, 2])
-            poses[sel, 2] = np.interp(s, table[:, 0], table[:, 3])
-            last_xy = table[-1, 1:3]
-        else:
-            yaw0, turn, ramp, peak = data
-            done = _progress(local, ramp, peak, total, cfg.turn_accel)
-            poses[sel, 0:2] = last_xy
-            poses[sel, 2] = yaw0 + math.copysign(1.0, turn) * done
+    poses = _sample_poses(prims, begins, times, cfg)
     yaw_unwrapped = np.unwrap(poses[:, 2])
     rates = np.gradient(yaw_unwrapped, times) if len(times) > 1 else np.zeros(len(times))
     poses[:, 2] = np.angle(np.exp(1j * poses[:, 2]))
