@@ -212,6 +212,105 @@ def trace_route(prev: npt.NDArray[np.int64], goal: int) -> list[int]:
     return out[::-1]
 
 
+class _Tree:
+    """An RRT* tree of at most ``cap`` nodes: positions, parents, costs from the root (path
+    length) and children, so that a rewired subtree's costs can follow."""
+
+    def __init__(self, root: F64, cap: int) -> None:
+        self.nodes = np.zeros((cap, 2))
+        self.parent = np.full(cap, -1, dtype=np.int64)
+        self.cost = np.zeros(cap)
+        self.children: list[set[int]] = [set() for _ in range(cap)]
+        self.nodes[0] = root
+        self.n = 1
+
+    def add(self, x: F64, parent: int, cost: float) -> int:
+        """Add node ``x`` under ``parent`` at ``cost``; return its index."""
+        k = self.n
+        self.nodes[k], self.parent[k], self.cost[k] = x, parent, cost
+        self.children[parent].add(k)
+        self.n += 1
+        return k
+
+    def rewire(self, k: int, p: int, near: npt.NDArray[np.int64], d_near: F64) -> None:
+        """Neighbours ``near`` (at distances ``d_near``) of the new node ``k`` (parent ``p``)
+        reached more cheaply through it change parent; their subtrees' costs follow."""
+        for q_raw, dq in zip(near.tolist(), d_near.tolist(), strict=True):
+            q = int(q_raw)
+            delta = float(self.cost[q]) - (float(self.cost[k]) + float(dq))
+            if q != p and delta > 1e-9:
+                self.children[int(self.parent[q])].discard(q)
+                self.parent[q] = k
+                self.children[k].add(q)
+                stack: list[int] = [q]
+                while stack:
+                    u = stack.pop()
+                    self.cost[u] -= delta
+                    stack.extend(self.children[u])
+
+    def chain(self, end: int) -> list[int]:
+        """The node indices from the root to ``end``."""
+        chain = [end]
+        while self.parent[chain[-1]] >= 0:
+            chain.append(int(self.parent[chain[-1]]))
+        return chain[::-1]
+
+
+def _sample(
+    space: FreeSpace,
+    goal: F64,
+    region: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]],
+    rng: np.random.Generator,
+    cfg: RoadmapConfig,
+) -> F64:
+    """The goal with probability ``rrt_goal_bias``, else a uniform point of ``region``."""
+    if rng.random() < cfg.rrt_goal_bias:
+        return goal
+    c = int(rng.integers(len(region[0])))
+    across_x = rng.random()
+    across_y = rng.random()
+    return np.array(space.plan.points_of(region[0][c], region[1][c], (across_x, across_y)))
+
+
+def _steer(tree: _Tree, space: FreeSpace, x_rand: F64, cfg: RoadmapConfig) -> F64 | None:
+    """The point at most ``rrt_step`` from the tree's node nearest ``x_rand``, towards it;
+    None if the straight step is not free."""
+    nodes = tree.nodes[: tree.n]
+    near_i = int(np.argmin(np.hypot(*(nodes - x_rand).T)))
+    step = x_rand - nodes[near_i]
+    length = float(np.hypot(*step))
+    if length < 1e-9:
+        return None
+    x_new: F64 = nodes[near_i] + step * min(1.0, cfg.rrt_step / length)
+    if not space.segments_ok(nodes[near_i][None], x_new[None])[0]:
+        return None
+    return x_new
+
+
+def _extend(
+    tree: _Tree, space: FreeSpace, x_rand: F64, gamma: float, cfg: RoadmapConfig
+) -> int | None:
+    """Steer towards ``x_rand``, choose the new node's cheapest parent among its free
+    neighbours within ``r_n = min(gamma * sqrt(log n / n), 2 eta)`` (at least eta), add
+    it and rewire; return its index, or None if nothing was added."""
+    x_new = _steer(tree, space, x_rand, cfg)
+    if x_new is None:
+        return None
+    n = tree.n
+    r = min(gamma * math.sqrt(math.log(n + 1) / (n + 1)), cfg.rrt_step * 2)
+    d_new = np.hypot(*(tree.nodes[:n] - x_new).T)
+    near = np.flatnonzero(d_new <= max(r, cfg.rrt_step))
+    free = space.segments_ok(tree.nodes[near], np.repeat(x_new[None], len(near), axis=0))
+    near, d_near = near[free], d_new[near[free]]
+    if len(near) == 0:
+        return None
+    through = tree.cost[near] + d_near
+    p = int(near[int(np.argmin(through))])
+    k = tree.add(x_new, p, float(through.min()))
+    tree.rewire(k, p, near, d_near)
+    return k
+
+
 def rrt_star(
     space: FreeSpace,
     start: tuple[float, float],
@@ -227,78 +326,36 @@ def rrt_star(
     g = np.array(goal, dtype=np.float64)
     if space.segments_ok(s[None], g[None])[0]:
         return np.stack([s, g])
-    cap = cfg.rrt_iterations + 1
-    nodes = np.zeros((cap, 2))
-    parent = np.full(cap, -1, dtype=np.int64)
-    cost = np.zeros(cap)
-    children: list[set[int]] = [set() for _ in range(cap)]
-    nodes[0] = s
-    n = 1
+    tree = _Tree(s, cfg.rrt_iterations + 1)
     area = len(region[0]) * space.res**2
     gamma = 2.0 * math.sqrt(1.5 * area / math.pi)
-    best, best_cost = -1, math.inf
+    best_cost = math.inf
     for _ in range(cfg.rrt_iterations):
-        if rng.random() < cfg.rrt_goal_bias:
-            x_rand = g
-        else:
-            c = int(rng.integers(len(region[0])))
-            across_x = rng.random()
-            across_y = rng.random()
-            at = (across_x, across_y)
-            x_rand = np.array(space.plan.points_of(region[0][c], region[1][c], at))
-        d_all = np.hypot(*(nodes[:n] - x_rand).T)
-        near_i = int(np.argmin(d_all))
-        step = x_rand - nodes[near_i]
-        length = float(np.hypot(*step))
-        if length < 1e-9:
+        k = _extend(tree, space, _sample(space, g, region, rng, cfg), gamma, cfg)
+        if k is None:
             continue
-        x_new = nodes[near_i] + step * min(1.0, cfg.rrt_step / length)
-        if not space.segments_ok(nodes[near_i][None], x_new[None])[0]:
-            continue
-        r = min(gamma * math.sqrt(math.log(n + 1) / (n + 1)), cfg.rrt_step * 2)
-        d_new = np.hypot(*(nodes[:n] - x_new).T)
-        near = np.flatnonzero(d_new <= max(r, cfg.rrt_step))
-        free = space.segments_ok(nodes[near], np.repeat(x_new[None], len(near), axis=0))
-        near, d_near = near[free], d_new[near[free]]
-        if len(near) == 0:
-            continue
-        through = cost[near] + d_near
-        p = int(near[int(np.argmin(through))])
-        k = n
-        nodes[k], parent[k], cost[k] = x_new, p, float(through.min())
-        children[p].add(k)
-        n += 1
-        # Rewire: neighbours reached more cheaply through the new node change parent.
-        for q_raw, dq in zip(near.tolist(), d_near.tolist(), strict=True):
-            q = int(q_raw)
-            delta = float(cost[q]) - (float(cost[k]) + float(dq))
-            if q != p and delta > 1e-9:
-                children[int(parent[q])].discard(q)
-                parent[q] = k
-                children[k].add(q)
-                stack: list[int] = [q]
-                while stack:
-                    u = stack.pop()
-                    cost[u] -= delta
-                    stack.extend(children[u])
+        x_new = tree.nodes[k]
         d_goal = float(np.hypot(*(g - x_new)))
         if (
             d_goal <= cfg.rrt_step
-            and cost[k] + d_goal < best_cost
+            and tree.cost[k] + d_goal < best_cost
             and space.segments_ok(x_new[None], g[None])[0]
         ):
-            best, best_cost = k, cost[k] + d_goal
-    if best < 0:
+            best_cost = tree.cost[k] + d_goal
+    if best_cost == math.inf:
         raise ValueError(f"RRT* found no path from {start} to {goal}")
-    # The tree may have been rewired after the goal link was found: re-pick the best.
-    ends = np.flatnonzero(np.hypot(*(nodes[:n] - g).T) <= cfg.rrt_step)
-    total = cost[ends] + np.hypot(*(nodes[ends] - g).T)
-    linkable = space.segments_ok(nodes[ends], np.repeat(g[None], len(ends), axis=0))
+    return _best_path(tree, space, g, cfg)
+
+
+def _best_path(tree: _Tree, space: FreeSpace, goal: F64, cfg: RoadmapConfig) -> F64:
+    """The cheapest path through a node within ``rrt_step`` of ``goal`` that links to it
+    freely: the tree may have been rewired after the goal link was found."""
+    nodes = tree.nodes[: tree.n]
+    ends = np.flatnonzero(np.hypot(*(nodes - goal).T) <= cfg.rrt_step)
+    total = tree.cost[ends] + np.hypot(*(nodes[ends] - goal).T)
+    linkable = space.segments_ok(nodes[ends], np.repeat(goal[None], len(ends), axis=0))
     best = int(ends[linkable][int(np.argmin(total[linkable]))])
-    chain = [best]
-    while parent[chain[-1]] >= 0:
-        chain.append(int(parent[chain[-1]]))
-    return np.concatenate([nodes[chain[::-1]], g[None]])
+    return np.concatenate([nodes[tree.chain(best)], goal[None]])
 
 
 def shortcut(space: FreeSpace, pts: F64) -> F64:
