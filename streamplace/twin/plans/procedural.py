@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +33,8 @@ ROOM_SIZES: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
     "LAB": ((5.0, 6.5), (5.0, 6.0)),
     "CNR": ((4.5, 6.0), (4.5, 5.5)),
 }
+_Rect = tuple[float, float, float, float]  # x0, y0, x1, y1, metres
+
 #: Rooms every procedural lab has (besides the corridor), then the optional ones.
 MANDATORY: tuple[str, ...] = ("2PO", "2PO", "PA", "TL", "ST")
 OPTIONAL: tuple[str, ...] = ("1PO", "LO", "KT", "LAB", "CNR")
@@ -72,6 +75,32 @@ def procedural_plan(seed: int, config: ProceduralConfig | None = None) -> FloorP
     if seed < 0:
         raise ValueError("seed must be non-negative")
     rng = np.random.default_rng([seed, 0x7717])
+    drawn = _draw_rooms(rng, cfg)
+    layout = _lay_out(drawn, rng, cfg)
+    labels = (f"CR-{cfg.part}", *_labels(drawn.categories, cfg.part))
+    return _rasterize(lab_name(seed), labels, layout, cfg)
+
+
+class _Rooms(NamedTuple):
+    """What a lab's rooms are, drawn before any is placed."""
+
+    categories: list[str]  #: in the order they are placed along the corridor
+    sizes: list[tuple[float, float]]  #: (width along the corridor, depth away from it), m
+    corridor_width: float  #: m
+    l_shape: bool  #: the corridor turns a corner
+
+
+class _Layout(NamedTuple):
+    """Rectangles (x0, y0, x1, y1) of a lab in map metres."""
+
+    corridor: list[_Rect]  #: one per arm
+    rooms: list[_Rect]  #: room index k + 1 is ``rooms[k]``
+    doors: list[_Rect]  #: the door of each room, across its wall with the corridor
+
+
+def _draw_rooms(rng: np.random.Generator, cfg: ProceduralConfig) -> _Rooms:
+    """The number of rooms, their categories (the mandatory ones first), their order and
+    sizes, the corridor's width and whether it turns."""
     n_rooms = int(rng.integers(cfg.min_rooms, cfg.max_rooms + 1)) - 1
     extra = [str(c) for c in rng.permutation(OPTIONAL)[: max(n_rooms - len(MANDATORY), 0)]]
     cats = list(MANDATORY)[:n_rooms] + extra
@@ -82,31 +111,37 @@ def procedural_plan(seed: int, config: ProceduralConfig | None = None) -> FloorP
     ]
     width = float(rng.uniform(*cfg.corridor_width))
     l_shape = bool(rng.random() < cfg.l_shape_probability)
+    return _Rooms(order, sizes, width, l_shape)
 
-    # Rooms alternate sides and fill the arms in order; an L corridor turns left after the
-    # first arm, whose inner side then ends short of the corner.
-    half = width / 2
+
+def _lay_out(drawn: _Rooms, rng: np.random.Generator, cfg: ProceduralConfig) -> _Layout:
+    """Rooms alternate sides and fill the arms in order; an L corridor turns left after the
+    first arm, whose inner side then ends short of the corner. Each room's door is placed
+    at random along its wall with the corridor; the arms are then lengthened to reach past
+    their last rooms."""
+    sizes, l_shape = drawn.sizes, drawn.l_shape
+    half = drawn.corridor_width / 2
     total = sum(w for w, _ in sizes)
     if l_shape:
         len0 = total * 0.3 + 2.0
         arms = [_Arm((0.0, 0.0), (1, 0), len0), _Arm((len0, 0.0), (0, 1), total * 0.3 + 2.0)]
     else:
         arms = [_Arm((0.0, 0.0), (1, 0), total / 2 + 2.0)]
-    rects: list[tuple[float, float, float, float]] = []  # x0, y0, x1, y1
-    door_rects: list[tuple[float, float, float, float]] = []
+    rects: list[_Rect] = []
+    door_rects: list[_Rect] = []
     # Fill positions per (arm, side); side +1 is the arm's left.
     fill: dict[tuple[int, int], float] = {(a, s): 1.0 for a in range(len(arms)) for s in (1, -1)}
     if l_shape:
         fill[(1, -1)] = half + 0.3  # clear of the first arm's corridor
         fill[(1, 1)] = half + 0.3 + max(d for _, d in sizes)  # clear of the first arm's rooms
     slots = [(a, s) for a in range(len(arms)) for s in (1, -1)]
-    for k, (w, d) in enumerate(sizes):
+    for category, (w, d) in zip(drawn.categories, sizes, strict=True):
         a, s = _pick_slot(slots, fill, arms, w, l_shape, half, rng)
         arm = arms[a]
         t0 = fill[(a, s)]
         fill[(a, s)] = t0 + w
         rects.append(_rect(arm, t0, t0 + w, s * half, s * (half + d)))
-        dw = min(cfg.door_width, w - 0.8) if order[k] != "PA" else w - 0.6
+        dw = min(cfg.door_width, w - 0.8) if category != "PA" else w - 0.6
         c = t0 + w / 2 + float(rng.uniform(-1, 1)) * max((w - dw) / 2 - 0.4, 0.0)
         door_rects.append(_rect(arm, c - dw / 2, c + dw / 2, s * (half - 0.3), s * (half + 0.3)))
     lengths = [
@@ -114,10 +149,16 @@ def procedural_plan(seed: int, config: ProceduralConfig | None = None) -> FloorP
     ]
     arms = [_Arm(arm.start, arm.axis, ln) for arm, ln in zip(arms, lengths, strict=True)]
     corridor = [_rect(arm, -half, arm.length + half, -half, half) for arm in arms]
+    return _Layout(corridor, rects, door_rects)
 
-    labels = [f"CR-{cfg.part}", *_labels(order, cfg.part)]
+
+def _rasterize(
+    lab: str, labels: tuple[str, ...], layout: _Layout, cfg: ProceduralConfig
+) -> FloorPlan:
+    """The grid of ``layout`` (a margin of outside cells around it): rooms, the corridor
+    where no room is, walls along their boundaries, doors opened in them."""
     res = cfg.resolution
-    every = corridor + rects
+    every = layout.corridor + layout.rooms
     pad = (cfg.wall_cells + 2) * res
     x_lo = math.floor((min(r[0] for r in every) - pad) / res) * res
     y_lo = math.floor((min(r[1] for r in every) - pad) / res) * res
@@ -126,25 +167,25 @@ def procedural_plan(seed: int, config: ProceduralConfig | None = None) -> FloorP
     rooms = np.full((h_cells, w_cells), OUTSIDE, dtype=np.int16)
     xs = x_lo + (np.arange(w_cells, dtype=np.float64) + 0.5) * res
     ys = y_lo + (np.arange(h_cells, dtype=np.float64) + 0.5) * res
-    for index, rect in enumerate(rects, start=1):
+    for index, rect in enumerate(layout.rooms, start=1):
         rooms[_mask(xs, ys, rect)] = index
-    for rect in corridor:
+    for rect in layout.corridor:
         rooms[_mask(xs, ys, rect) & (rooms == OUTSIDE)] = 0
     walls = room_walls(rooms, cfg.wall_cells)
     doors = np.zeros_like(walls)
-    for rect in door_rects:
+    for rect in layout.doors:
         opening = _mask(xs, ys, rect) & walls
         walls &= ~opening
         doors |= opening
     return FloorPlan(
-        lab=lab_name(seed),
+        lab=lab,
         resolution=res,
         origin_x=x_lo,
         origin_y=y_lo,
         rooms=rooms,
         walls=walls,
         doors=doors,
-        labels=tuple(labels),
+        labels=labels,
     )
 
 
@@ -168,9 +209,7 @@ def _pick_slot(
     return a, s
 
 
-def _rect(
-    arm: _Arm, t0: float, t1: float, n0: float, n1: float
-) -> tuple[float, float, float, float]:
+def _rect(arm: _Arm, t0: float, t1: float, n0: float, n1: float) -> _Rect:
     """Axis-aligned rectangle covering ``t0..t1`` along the arm and ``n0..n1`` to its left."""
     sx, sy = arm.start
     if arm.axis == (1, 0):
@@ -183,7 +222,7 @@ def _rect(
 def _mask(
     xs: npt.NDArray[np.float64],
     ys: npt.NDArray[np.float64],
-    rect: tuple[float, float, float, float],
+    rect: _Rect,
 ) -> npt.NDArray[np.bool_]:
     x0, y0, x1, y1 = rect
     inx = (xs >= x0) & (xs < x1)
