@@ -20,6 +20,11 @@ I64 = npt.NDArray[np.int64]
 #: Cell value of ``FloorPlan.rooms`` outside every room (solid, never visible).
 OUTSIDE = -1
 
+#: How far into a cell a point lies: (across x, across y), each 0 (the low side) to 1.
+Across = tuple[npt.ArrayLike, npt.ArrayLike]
+#: A cell's centre.
+CENTRE: Across = (0.5, 0.5)
+
 
 class Grid(NamedTuple):
     """Where a grid lies in the map frame: row ``i``, column ``j`` covers the square with
@@ -44,10 +49,7 @@ class Grid(NamedTuple):
         return rows, cols
 
     def points_of(
-        self,
-        rows: npt.ArrayLike,
-        cols: npt.ArrayLike,
-        at: tuple[npt.ArrayLike, npt.ArrayLike] = (0.5, 0.5),
+        self, rows: npt.ArrayLike, cols: npt.ArrayLike, at: Across = CENTRE
     ) -> tuple[F64, F64]:
         """Map (x, y) of the points a fraction ``at`` (across x, across y) into the cells
         ``rows``, ``cols``: by default their centres; (0, 0) is the low corner. The inverse
@@ -125,10 +127,7 @@ class FloorPlan:
         return self.grid.cells_of(xy)
 
     def points_of(
-        self,
-        rows: npt.ArrayLike,
-        cols: npt.ArrayLike,
-        at: tuple[npt.ArrayLike, npt.ArrayLike] = (0.5, 0.5),
+        self, rows: npt.ArrayLike, cols: npt.ArrayLike, at: Across = CENTRE
     ) -> tuple[F64, F64]:
         """Map (x, y) a fraction ``at`` into cells (rows, cols): see :meth:`Grid.points_of`."""
         return self.grid.points_of(rows, cols, at)

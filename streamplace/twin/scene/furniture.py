@@ -52,25 +52,23 @@ _OFFICE: list[_Item] = [
     ("bin", 0.3, 0.3, 0.0, 0.4, "wall", (0, 1), True),
 ]
 
+
+def _offices(desks: int, more: int) -> list[_Item]:
+    """The one-person office's recipe for a bigger office: ``desks`` times the desks,
+    monitors and chairs, ``more`` more of everything else."""
+
+    def count(kind: str, n: tuple[int, int]) -> tuple[int, int]:
+        if kind in ("desk", "monitor", "chair"):
+            return (n[0] * desks, n[1] * desks)
+        return (n[0] + more, n[1] + more)
+
+    return [(k, w, d, z0, z1, p, count(k, n), m) for k, w, d, z0, z1, p, n, m in _OFFICE]
+
+
 RECIPES: dict[str, list[_Item]] = {
     "1PO": _OFFICE,
-    "2PO": [
-        (k, w, d, z0, z1, p, (n[0] * 2, n[1] * 2) if k in ("desk", "monitor", "chair") else n, m)
-        for k, w, d, z0, z1, p, n, m in _OFFICE
-    ],
-    "LO": [
-        (
-            k,
-            w,
-            d,
-            z0,
-            z1,
-            p,
-            (n[0] * 4, n[1] * 4) if k in ("desk", "monitor", "chair") else (n[0] + 1, n[1] + 1),
-            m,
-        )
-        for k, w, d, z0, z1, p, n, m in _OFFICE
-    ],
+    "2PO": _offices(2, 0),
+    "LO": _offices(4, 1),
     "PA": [
         ("copier", 1.0, 0.65, 0.0, 1.15, "wall", (1, 1), False),
         ("printer", 0.6, 0.5, 0.0, 1.0, "wall", (1, 2), False),
@@ -295,51 +293,37 @@ def _relative(
     placer: Placer, room: int, host: Box, width: float, depth: float, on: bool, k: int
 ) -> tuple[float, float, float, float] | None:
     """A footprint on top of ``host`` (against its back) or in front of it (a chair)."""
-    hx, hy = (host.x0 + host.x1) / 2, (host.y0 + host.y1) / 2
+    # Axis a runs along the host's long side, b across it (x and y, or y and x).
     wide_x = (host.x1 - host.x0) >= (host.y1 - host.y0)
+    a0, b0, a1, b1 = (
+        (host.x0, host.y0, host.x1, host.y1) if wide_x else (host.y0, host.x0, host.y1, host.x1)
+    )
+
+    def rect(ra0: float, rb0: float, ra1: float, rb1: float) -> tuple[float, float, float, float]:
+        return (ra0, rb0, ra1, rb1) if wide_x else (rb0, ra0, rb1, ra1)
+
     # The host's back is the side nearest a wall: test which side has solid cells beyond it.
-    p = placer.plan
-    if wide_x:
-        below = placer.cells(host.x0, host.y0 - 2 * p.resolution, host.x1, host.y0)
-        back_low = below is not None and bool(placer.solid[below].any())
-        sign = 1.0 if back_low else -1.0  # +1: front faces +y
-        if on:
-            yb = host.y0 if back_low else host.y1
-            return (
-                hx - width / 2,
-                min(yb, yb + sign * depth),
-                hx + width / 2,
-                max(yb, yb + sign * depth),
-            )
-        off = [0.0, -0.45, 0.45][k % 3] * (host.x1 - host.x0)
-        yf = (host.y1 if back_low else host.y0) + sign * 0.1
-        rect = (
-            hx + off - width / 2,
-            min(yf, yf + sign * depth),
-            hx + off + width / 2,
-            max(yf, yf + sign * depth),
+    beyond = placer.cells(*rect(a0, b0 - 2 * placer.plan.resolution, a1, b0))
+    back_low = beyond is not None and bool(placer.solid[beyond].any())
+    sign = 1.0 if back_low else -1.0  # +1: the front faces +b
+    mid = (a0 + a1) / 2
+    if on:
+        back = b0 if back_low else b1
+        return rect(
+            mid - width / 2,
+            min(back, back + sign * depth),
+            mid + width / 2,
+            max(back, back + sign * depth),
         )
-    else:
-        left = placer.cells(host.x0 - 2 * p.resolution, host.y0, host.x0, host.y1)
-        back_low = left is not None and bool(placer.solid[left].any())
-        sign = 1.0 if back_low else -1.0
-        if on:
-            xb = host.x0 if back_low else host.x1
-            return (
-                min(xb, xb + sign * depth),
-                hy - width / 2,
-                max(xb, xb + sign * depth),
-                hy + width / 2,
-            )
-        off = [0.0, -0.45, 0.45][k % 3] * (host.y1 - host.y0)
-        xf = (host.x1 if back_low else host.x0) + sign * 0.1
-        rect = (
-            min(xf, xf + sign * depth),
-            hy + off - width / 2,
-            max(xf, xf + sign * depth),
-            hy + off + width / 2,
-        )
-    return rect if placer.fits(room, rect) else None
+    off = [0.0, -0.45, 0.45][k % 3] * (a1 - a0)
+    front = (b1 if back_low else b0) + sign * 0.1
+    spot = rect(
+        mid + off - width / 2,
+        min(front, front + sign * depth),
+        mid + off + width / 2,
+        max(front, front + sign * depth),
+    )
+    return spot if placer.fits(room, spot) else None
 
 
 def _stairs(
