@@ -342,9 +342,20 @@ def render_sequences(
             ),
             stacklevel=2,
         )
+    return _render_serial(request, todo, renderer, show)
+
+
+def _render_serial(
+    request: RenderRequest,
+    todo: Sequence[tuple[RenderJob, list[TwinFrame], dict[str, object]]],
+    renderer: RendererFactory,
+    show: bool,
+) -> list[tuple[Path, int]]:
+    """The checked sequences ``todo`` rendered here, one after another, each under its own
+    progress bar (shown if ``show``)."""
     done = []
     for job, chosen, meta in todo:
-        render = renderer(job.plan, job.keep_free, condition, job.run_seed)
+        render = renderer(job.plan, job.keep_free, request.condition, job.run_seed)
         if job.rotation != 0.0:
             render = in_plan_frame(render, job.rotation)
         with tqdm(
@@ -355,12 +366,12 @@ def render_sequences(
             file=sys.stderr,
         ) as bar:
             folder = write_sequence(
-                out,
+                request.out,
                 job.lab,
                 job.name,
                 chosen,
                 render,
-                force=force,
+                force=request.force,
                 on_frame=lambda _: bar.update(1),
                 meta=meta,
             )

@@ -274,12 +274,19 @@ class Camera:
 
     def geometry(self, pose: Pose) -> Geometry:
         """Per-pixel depth, room, surface class, texel and cell of the view from ``pose``."""
-        cfg, plan, res = self.config, self.scene.plan, self.resolution
-        hgt, wid = cfg.height, cfg.width
-        hc = cfg.camera_height
         c, s = np.cos(pose.yaw), np.sin(pose.yaw)
-        dirx = c + self.col_slope * s  # forward + a * right, right = (sin, -cos)
-        diry = s - self.col_slope * c
+        # forward + a * right, right = (sin, -cos)
+        rays = Rays(c + self.col_slope * s, s - self.col_slope * c)
+        walls, z_w = self._walls(pose, rays)
+        out = self._walls_floor_ceiling(pose, rays, walls, z_w)
+        self.box_painter.paint(pose, rays, z_w, out)
+        return out
+
+    def _walls(self, pose: Pose, rays: Rays) -> tuple[_WallColumns, F64]:
+        """The wall each column's ray meets (and its depth in float64), with its texture:
+        posters on plain walls, frames and leaves at doors, window panes on facades."""
+        cfg, plan, res = self.config, self.scene.plan, self.resolution
+        dirx, diry = rays
         gx = (pose.x - plan.origin_x) / res + 1.0
         gy = (pose.y - plan.origin_y) / res + 1.0
         tx_, cx_, px_, ax_ = self._cast_axis(gx, gy, dirx, diry, True)
@@ -306,16 +313,8 @@ class Camera:
         u_i = (np.floor(u_w * _T).astype(np.int64) & _MASK).astype(np.int32)
         window_col = (mat == EXTERIOR) & window_open(u_w)
         wall_shade = np.where(xface, np.float32(1.0), np.float32(0.86))
-
-        # Rows [a0, a1) show a wall in every column; only the rows above and below need the
-        # floor and ceiling as well.
-        zw32 = z_w.astype(np.float32)
-        top = self.cy - self.fy * (self.wall_height - hc) / z_w
-        bot = self.cy + self.fy * hc / z_w
-        a0 = int(np.clip(np.ceil(top.max()), 0, self.first_floor_row))
-        a1 = int(np.clip(np.floor(bot.min()) + 1, self.first_floor_row, hgt))
         walls = _WallColumns(
-            z=zw32,
+            z=z_w.astype(np.float32),
             offset=(np.where(poster, poster_off, wall_off) + u_i).astype(np.int32),
             window_offset=(self.texels.window + u_i).astype(np.int32),
             window=window_col,
@@ -324,6 +323,21 @@ class Camera:
             room=np.take(self.cell_room_id, prev),
             shade=wall_shade.astype(np.float32),
         )
+        return walls, z_w
+
+    def _walls_floor_ceiling(
+        self, pose: Pose, rays: Rays, walls: _WallColumns, z_w: F64
+    ) -> Geometry:
+        """The view of ``walls`` (at depth ``z_w`` per column) and of the floor and ceiling
+        around them, before any furniture."""
+        cfg, hc = self.config, self.config.camera_height
+        hgt, wid = cfg.height, cfg.width
+        # Rows [a0, a1) show a wall in every column; only the rows above and below need the
+        # floor and ceiling as well.
+        top = self.cy - self.fy * (self.wall_height - hc) / z_w
+        bot = self.cy + self.fy * hc / z_w
+        a0 = int(np.clip(np.ceil(top.max()), 0, self.first_floor_row))
+        a1 = int(np.clip(np.floor(bot.min()) + 1, self.first_floor_row, hgt))
         texel = np.empty((hgt, wid), np.int32)
         cell = np.empty((hgt, wid), np.int32)
         room = np.empty((hgt, wid), np.int16)
@@ -342,17 +356,14 @@ class Camera:
                 continue
             w_texel, w_surface, hw = self._wall_rows(rows, walls)
             on_wall = (hw >= 0) & (hw <= self.wall_height)
-            f_texel, f_cell = self._floor_ceiling(rows, pose, dirx, diry)
+            f_texel, f_cell = self._floor_ceiling(rows, pose, rays.x, rays.y)
             texel[rows] = np.where(on_wall, w_texel, f_texel)
             cell[rows] = np.where(on_wall, walls.cell, f_cell)
             room[rows] = np.where(on_wall, walls.room, np.take(self.cell_room_id, f_cell))
             depth[rows] = np.where(on_wall, walls.z, self.plane_depth[rows, None])
             surface[rows] = np.where(on_wall, w_surface, self.plane_surface[rows])
             shade[rows] = np.where(on_wall, walls.shade, self.plane_shade[rows])
-
-        out = Geometry(depth, room, surface, texel, cell, shade)
-        self.box_painter.paint(pose, Rays(dirx, diry), z_w, out)
-        return out
+        return Geometry(depth, room, surface, texel, cell, shade)
 
     def _wall_rows(
         self, rows: slice, walls: _WallColumns
