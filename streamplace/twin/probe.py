@@ -24,8 +24,13 @@ from streamplace.twin.scene.build import build_scene
 F32 = npt.NDArray[np.float32]
 
 
-def tiny_image(rgb: npt.NDArray[np.uint8]) -> F32:
-    """The locally normalized 32x24 grey tiny image of an RGB frame, as a 768-vector."""
+def normalized_tiny_vector(rgb: npt.NDArray[np.uint8]) -> F32:
+    """The locally normalized 32x24 grey tiny image of an RGB frame, as a 768-vector.
+
+    Not the classifier's :func:`~streamplace.classifier.features.tiny_image`, which decodes
+    a JPEG into an un-normalized (24, 32) float image: this one takes a rendered RGB array,
+    rounds its grey levels to bytes (OpenCV's conversion and area averaging) and normalizes
+    in float32."""
     grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
     t = cv2.resize(grey, (32, 24), interpolation=cv2.INTER_AREA).astype(np.float32).ravel()
     out: F32 = (t - t.mean()) / (t.std() + 1e-6)
@@ -38,7 +43,10 @@ def tiny_images(job: RenderJob, condition: str, every: int) -> tuple[F32, list[s
     renderer = Renderer(build_scene(job.plan, keep_free=job.keep_free), condition, job.run_seed)
     frames = job.frames[::every]
     x = np.stack(
-        [tiny_image(renderer.render(turn(f.pose, -job.rotation), f.yaw_rate)) for f in frames]
+        [
+            normalized_tiny_vector(renderer.render(turn(f.pose, -job.rotation), f.yaw_rate))
+            for f in frames
+        ]
     )
     return x, [f.label for f in frames]
 

@@ -21,12 +21,12 @@ costs 5-20 points but leaves the rooms recognisable.
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 from sklearn.neighbors import KNeighborsClassifier
 
 from streamplace.twin.job import job_from_procedural
+from streamplace.twin.probe import normalized_tiny_vector
 from streamplace.twin.render.renderer import Renderer
 from streamplace.twin.scene.build import build_scene
 
@@ -35,17 +35,11 @@ TRAIN_EVERY = 4  # every 4th frame of the training run (about 0.8 s apart)
 TEST_EVERY = 6  # every 6th frame of a test run
 
 
-def tiny(rgb: np.ndarray) -> np.ndarray:
-    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-    t = cv2.resize(grey, (32, 24), interpolation=cv2.INTER_AREA).astype(np.float32).ravel()
-    return (t - t.mean()) / (t.std() + 1e-6)
-
-
 def run(number: int, condition: str, every: int) -> tuple[np.ndarray, np.ndarray]:
     job = job_from_procedural(LAB_SEED, number, condition, None)
     renderer = Renderer(build_scene(job.plan, keep_free=job.keep_free), condition, job.run_seed)
     frames = job.frames[::every]
-    x = np.stack([tiny(renderer.render(f.pose, f.yaw_rate)) for f in frames])
+    x = np.stack([normalized_tiny_vector(renderer.render(f.pose, f.yaw_rate)) for f in frames])
     return x, np.array([f.label for f in frames])
 
 
