@@ -12,16 +12,8 @@ from twinlab import corridor_path, small_lab
 from streamplace.cold import Pose
 from streamplace.errors import UsageError
 from streamplace.twin.plans.grid import OUTSIDE
-from streamplace.twin.render.renderer import (
-    DOOR,
-    FLOOR,
-    FURNITURE,
-    WALL,
-    WINDOW,
-    CameraConfig,
-    Renderer,
-    encode_jpeg,
-)
+from streamplace.twin.render.geometry import DOOR, FLOOR, FURNITURE, WALL, WINDOW, CameraConfig
+from streamplace.twin.render.renderer import Renderer, encode_jpeg
 from streamplace.twin.scene.build import Box, Scene, build_scene, plan_from_rects
 
 CFG = CameraConfig()
