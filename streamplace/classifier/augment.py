@@ -34,8 +34,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from streamplace.classifier.configs import PARTS as PARTS
-from streamplace.classifier.configs import AugmentConfig as AugmentConfig
+from streamplace.classifier.configs import PARTS, AugmentConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 
 

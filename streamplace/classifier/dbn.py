@@ -21,8 +21,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from streamplace.classifier.configs import N_PIXELS as N_PIXELS
-from streamplace.classifier.configs import DBNConfig as DBNConfig
+from streamplace.classifier.configs import N_PIXELS, DBNConfig
 from streamplace.classifier.features import (
     TINY_HEIGHT,
     TINY_WIDTH,

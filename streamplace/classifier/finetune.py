@@ -44,8 +44,8 @@ from numpy.typing import NDArray
 from torch import Tensor
 from tqdm import tqdm
 
-from streamplace.classifier.augment import AugmentConfig, augment
-from streamplace.classifier.configs import FineTuneConfig as FineTuneConfig
+from streamplace.classifier.augment import augment
+from streamplace.classifier.configs import AugmentConfig, FineTuneConfig
 from streamplace.classifier.dbn import DBN
 from streamplace.classifier.rbm import RBM
 from streamplace.classifier.softmax import Softmax

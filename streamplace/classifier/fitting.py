@@ -33,11 +33,11 @@ import torch
 from numpy.typing import NDArray
 
 from streamplace.classifier.calibrate import calibrate, held_out, label_indices
-from streamplace.classifier.configs import TrainConfig as TrainConfig
+from streamplace.classifier.configs import SoftmaxConfig, TrainConfig
 from streamplace.classifier.dbn import DBN, as_pixels, train_dbn
 from streamplace.classifier.finetune import FineTuneRun, fine_tune
 from streamplace.classifier.model import PlaceModel, TrainingInfo
-from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
+from streamplace.classifier.softmax import fit_softmax
 from streamplace.classifier.trainingset import TrainingSet
 
 #: The softmax's λ (eq. 2.27) is chosen from these by the held-out cross-entropy.

@@ -46,9 +46,7 @@ from collections.abc import Callable, Mapping
 import torch
 from tqdm import tqdm
 
-from streamplace.classifier.configs import NegativeVisible as NegativeVisible
-from streamplace.classifier.configs import RBMConfig as RBMConfig
-from streamplace.classifier.configs import VisibleKind as VisibleKind
+from streamplace.classifier.configs import RBMConfig
 from streamplace.errors import ConfigError, ModelError
 
 TENSOR_NAMES: tuple[str, ...] = ("weights", "visible_bias", "hidden_bias")

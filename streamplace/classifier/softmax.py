@@ -21,7 +21,7 @@ import torch
 from numpy.typing import NDArray
 from torch import Tensor
 
-from streamplace.classifier.configs import SoftmaxConfig as SoftmaxConfig
+from streamplace.classifier.configs import SoftmaxConfig
 
 
 @dataclass(frozen=True, eq=False)

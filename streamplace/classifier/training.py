@@ -22,10 +22,11 @@ import torch
 
 from streamplace.atomic import check_output
 from streamplace.bags.importer import ImportConfig
+from streamplace.classifier.configs import TrainConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
 from streamplace.classifier.filtergrid import draw_filter_grid
 from streamplace.classifier.finetune import FineTuneRun
-from streamplace.classifier.fitting import TrainConfig, fit_calibrated
+from streamplace.classifier.fitting import fit_calibrated
 from streamplace.classifier.model import Calibration, TrainingInfo
 from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.trainingset import (

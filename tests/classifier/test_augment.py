@@ -8,7 +8,8 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from streamplace.classifier.augment import PARTS, AugmentConfig, augment, parse_parts
+from streamplace.classifier.augment import augment, parse_parts
+from streamplace.classifier.configs import PARTS, AugmentConfig
 
 
 def images(n: int = 8, seed: int = 0) -> torch.Tensor:

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from streamplace.classifier.dbn import DBNConfig, Normalizer, as_pixels, parse_sizes, train_dbn
+from streamplace.classifier.configs import DBNConfig
+from streamplace.classifier.dbn import Normalizer, as_pixels, parse_sizes, train_dbn
 from streamplace.classifier.features import ZCA, local_normalize
 from streamplace.classifier.rbm import train_rbm
 

@@ -24,12 +24,10 @@ import torch
 from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner
 
-from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.calibrate import MIN_FRAMES, label_indices
-from streamplace.classifier.configs import FineTuneConfig
-from streamplace.classifier.dbn import DBNConfig, train_dbn
+from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, TrainConfig
+from streamplace.classifier.dbn import train_dbn
 from streamplace.classifier.finetune import fine_tune
-from streamplace.classifier.fitting import TrainConfig
 from streamplace.classifier.model import fit_head
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.training import train_model

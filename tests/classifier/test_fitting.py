@@ -14,10 +14,10 @@ from click.testing import CliRunner
 from sklearn.linear_model import LogisticRegression
 from test_train import FAST, make_log
 
-from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.calibrate import label_indices
-from streamplace.classifier.dbn import DBNConfig, train_dbn
-from streamplace.classifier.finetune import FineTuneConfig, fine_tune
+from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, SoftmaxConfig
+from streamplace.classifier.dbn import train_dbn
+from streamplace.classifier.finetune import fine_tune
 from streamplace.classifier.fitting import FINE_TUNE_DECAYS, SOFTMAX_DECAYS
 from streamplace.classifier.model import fit_head
 from streamplace.classifier.modelfile import (
@@ -28,7 +28,7 @@ from streamplace.classifier.modelfile import (
     serialize,
     tensor_digest,
 )
-from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
+from streamplace.classifier.softmax import fit_softmax
 from streamplace.classifier.trainingset import read_training_set
 from streamplace.cli import run_train
 from streamplace.cli.classifier import train_command

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from safetensors.numpy import load_file, save_file
 from safetensors.torch import save_file as save_torch
 
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.configs import DBNConfig
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.model import Calibration, PlaceModel, fit_place_model
 from streamplace.classifier.modelfile import (

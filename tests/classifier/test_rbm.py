@@ -14,8 +14,9 @@ import skimage.color
 import skimage.data
 import torch
 
+from streamplace.classifier.configs import RBMConfig
 from streamplace.classifier.features import ZCA
-from streamplace.classifier.rbm import RBM, RBMConfig, momentum_at, train_rbm
+from streamplace.classifier.rbm import RBM, momentum_at, train_rbm
 from streamplace.errors import ModelError, UsageError
 
 HERE = Path(__file__).resolve().parent

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
+from streamplace.classifier.configs import SoftmaxConfig
+from streamplace.classifier.softmax import fit_softmax
 
 
 def clusters(n: int, d: int, r: int, seed: int, spread: float = 0.35):
