@@ -30,7 +30,7 @@ model.Calibration`):
   b = 1/8 to 1/2, and the filter gained 10.6 in the mean (lost 1.6 at worst), the smoother
   18.0, with filtered room changes falling from 4.1 to 2.0 times the truth's. The filter so
   fitted is slow to follow the classifier: it rides out runs of wrong frames, and trails
-  true room changes. b is now fitted in [0, 1/4] (:data:`PRIOR_EXPONENTS`): on the
+  true room changes. b is now fitted in [0, 1/4] (:data:`HMM_PRIOR_EXPONENTS`): on the
   real-trajectory twins a larger b, chosen on the training drive's easy held-out frames,
   leaned the filter toward the rare rooms of a new drive;
 - **the transitions**, counted frame to frame on all training label sequences (never across
@@ -45,6 +45,9 @@ model.Calibration`):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -53,6 +56,8 @@ from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.temporal import (
     COLD_STEP_SECONDS,
+    FitSettings,
+    HeldOutSegments,
     Transitions,
     forward_filter,
     learned_transitions,
@@ -62,17 +67,20 @@ from streamplace.temporal.modelfit import ONE_SE, fit_observation_model, one_se_
 from streamplace.temporal.novelty import novelty_of_rows
 
 #: Frames per held-out block (about 2 s of COLD at 5 fps) ...
-BLOCK = 10
-#: ... and one block in this many is held out (20% of the frames).
-EVERY = 5
+BLOCK_FRAMES = 10
+#: ... and the folds the blocks go to in turn, one of which is held out (20% of the frames).
+FOLDS = 5
 #: Fewer labelled frames than this are all used for training, with T = 1 and b = 1.
 MIN_FRAMES = 100
-#: The temperatures tried, 0.5 to 32 in steps of 2^(1/6) (T = 1 is the softmax as it is) ...
-TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
-#: ... and the prior exponents, with every temperature: at most 1/4 (b = 1 would divide by
+#: The temperatures tried for the HMM, 0.5 to 32 in steps of 2^(1/6) (T = 1 is the softmax
+#: as it is) ...
+HMM_TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
+#: ... and its prior exponents, with every temperature: at most 1/4 (b = 1 would divide by
 #: the whole prior). The held-out blocks are frames of the training drive, easier than a new
 #: drive's; fitted there, b up to 1 leaned the filter toward the rare rooms on new drives.
-PRIOR_EXPONENTS = np.linspace(0.0, 0.25, 3)
+#: (Another observation model searches the coarser grid of
+#: :data:`~streamplace.temporal.modelfit.OBSERVATION_TEMPERATURES` with its own parameters.)
+HMM_PRIOR_EXPONENTS = np.linspace(0.0, 0.25, 3)
 #: The probability per step of moving between two rooms the training drive never moved
 #: between (the transitions' ``floor``, :func:`~streamplace.temporal.learned_transitions`).
 #: Not the counts' near-zero: a belief the classifier led into the wrong room must be able
@@ -80,27 +88,31 @@ PRIOR_EXPONENTS = np.linspace(0.0, 0.25, 3)
 TRANSITION_FLOOR = 0.01
 
 
-def folds(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.int64]:
-    """The fold of each row of ``data``: blocks of ``block`` consecutive frames, counted
-    within each sequence, go to folds 0, 1, ..., ``every - 1`` in turn."""
+def folds(
+    data: TrainingSet, block_frames: int = BLOCK_FRAMES, n_folds: int = FOLDS
+) -> NDArray[np.int64]:
+    """The fold of each row of ``data``: blocks of ``block_frames`` consecutive frames,
+    counted within each sequence, go to folds 0, 1, ..., ``n_folds - 1`` in turn."""
     out = np.zeros(len(data.rooms), dtype=np.int64)
     position = 0
     last = None
     for i, seq in enumerate(data.sequences):
         position = position + 1 if seq == last else 0
         last = seq
-        out[i] = (position // block) % every
+        out[i] = (position // block_frames) % n_folds
     return out
 
 
-def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArray[np.bool_]:
-    """Which rows of ``data`` are held out: fold ``every // 2`` of :func:`folds`; none when a
-    room would then be missing from the fit (seen only in held-out blocks) or there are too
-    few frames."""
+def held_out(
+    data: TrainingSet, block_frames: int = BLOCK_FRAMES, n_folds: int = FOLDS
+) -> NDArray[np.bool_]:
+    """Which rows of ``data`` are held out: fold ``n_folds // 2`` of :func:`folds`; none when
+    a room would then be missing from the fit (seen only in held-out blocks) or there are
+    too few frames."""
     mask = np.zeros(len(data.rooms), dtype=bool)
     if len(data.rooms) < MIN_FRAMES:
         return mask
-    mask = np.asarray(folds(data, block, every) == every // 2, dtype=bool)
+    mask = np.asarray(folds(data, block_frames, n_folds) == n_folds // 2, dtype=bool)
     if len({data.rooms[i] for i in np.flatnonzero(~mask)}) < len(set(data.rooms)):
         mask[:] = False
     return mask
@@ -109,6 +121,18 @@ def held_out(data: TrainingSet, block: int = BLOCK, every: int = EVERY) -> NDArr
 def label_indices(rooms: tuple[str, ...], labels: tuple[str, ...]) -> NDArray[np.int64]:
     index = {label: i for i, label in enumerate(labels)}
     return np.array([index.get(r, -1) for r in rooms], dtype=np.int64)
+
+
+@dataclass(frozen=True, eq=False)
+class HeldBlocks:
+    """The held-out blocks under a model: its ``posterior`` (n, R) of each held-out row, the
+    ``truth`` (n,) of each (the room's index, < 0: not scored), and the ``runs`` of
+    consecutive held-out rows of one sequence (slices into the n rows), each filtered as a
+    short drive of its own from the room prior."""
+
+    posterior: NDArray[np.float64]
+    truth: NDArray[np.int64]
+    runs: Sequence[slice]
 
 
 def calibrate(
@@ -123,37 +147,20 @@ def calibrate(
     :func:`~streamplace.temporal.fit_observation_model`, on the same held-out blocks, each
     filtered as a short drive from the room prior."""
     y = label_indices(data.rooms, model.labels)
-    sequences: list[NDArray[np.int64]] = []
-    steps: list[float] = []
-    metres: list[float] = []
-    start = 0
-    for end in [*_boundaries(data.sequences), len(y)]:
-        sequences.append(y[start:end])
-        if data.times_ns.size == len(y):
-            steps.extend(np.diff(data.times_ns[start:end]).astype(np.float64) / 1e9)
-        if data.odometry.shape[0] == len(y):
-            d = np.hypot(*np.diff(data.odometry[start:end], axis=0).T)
-            metres.extend(d[np.isfinite(d)])
-        start = end
-    median_step = float(np.median(steps)) if steps else 0.0
-    step_seconds = median_step if median_step > 0 else COLD_STEP_SECONDS
-    moving = [m for m in metres if m > 1e-4]
-    step_metres = float(np.median(moving)) if moving else None
+    step_seconds, step_metres = _steps(data)
+    sequences = [y[start:end] for start, end in _spans(data.sequences)]
     trans = learned_transitions(
         sequences, len(model.labels), step_seconds=step_seconds, floor=TRANSITION_FLOOR
     )
     temperature, exponent = 1.0, 1.0
     fit: ObservationFit | None = None
     if held.any():
-        posterior = model.posterior(data.pixels[held])
         runs = _runs(np.flatnonzero(held), data.sequences)
-        grid = [(float(t), float(b)) for t in TEMPERATURES for b in PRIOR_EXPONENTS]
-        losses = np.array([run_losses(posterior, y[held], runs, trans, t, b) for t, b in grid])
-        if np.ptp(losses.sum(axis=1)) > 0:  # else nothing tells them apart: keep T = b = 1
-            chosen = one_se_choice(losses, [t for t, _ in grid], ONE_SE)
-            temperature, exponent = grid[chosen]
+        blocks = HeldBlocks(model.posterior(data.pixels[held]), y[held], runs)
+        temperature, exponent = _fit_hmm(blocks, trans)
         if observation != "hmm":
-            fit = _fit_blocks(data, held, y, posterior, runs, trans, step_metres, observation)
+            moving = replace(trans, step_metres=step_metres)
+            fit = _fit_blocks(data, held, blocks, moving, observation)
     return Calibration(
         temperature=temperature,
         prior_exponent=exponent,
@@ -166,45 +173,64 @@ def calibrate(
     )
 
 
+def _steps(data: TrainingSet) -> tuple[float, float | None]:
+    """The median interval between consecutive frames of one sequence (COLD's when none
+    is known), and the median distance the odometry moved between them (None: unknown)."""
+    steps: list[float] = []
+    metres: list[float] = []
+    rows = len(data.rooms)
+    for start, end in _spans(data.sequences):
+        if data.times_ns.size == rows:
+            steps.extend(np.diff(data.times_ns[start:end]).astype(np.float64) / 1e9)
+        if data.odometry.shape[0] == rows:
+            d = np.hypot(*np.diff(data.odometry[start:end], axis=0).T)
+            metres.extend(d[np.isfinite(d)])
+    median_step = float(np.median(steps)) if steps else 0.0
+    moving = [m for m in metres if m > 1e-4]
+    return (
+        median_step if median_step > 0 else COLD_STEP_SECONDS,
+        float(np.median(moving)) if moving else None,
+    )
+
+
+def _fit_hmm(blocks: HeldBlocks, trans: Transitions) -> tuple[float, float]:
+    """The HMM's (T, b) of the grid, by the one-standard-error rule on the blocks'
+    filtered NLL; (1, 1) when no setting of the grid tells them apart."""
+    grid = [(float(t), float(b)) for t in HMM_TEMPERATURES for b in HMM_PRIOR_EXPONENTS]
+    losses = np.array([run_losses(blocks, trans, t, b) for t, b in grid])
+    if np.ptp(losses.sum(axis=1)) > 0:  # else nothing tells them apart: keep T = b = 1
+        return grid[one_se_choice(losses, [t for t, _ in grid], ONE_SE)]
+    return 1.0, 1.0
+
+
 def _fit_blocks(
     data: TrainingSet,
     held: NDArray[np.bool_],
-    y: NDArray[np.int64],
-    posterior: NDArray[np.float64],
-    runs: list[slice],
-    trans: Transitions,
-    step_metres: float | None,
+    blocks: HeldBlocks,
+    moving: Transitions,
     observation: str,
 ) -> ObservationFit:
-    """The observation model ``observation`` fitted on the held-out blocks."""
+    """The observation model ``observation`` fitted on the held-out blocks, under the
+    motion-aware transitions ``moving``."""
     rows = np.flatnonzero(held)
-    segments = [(r.start, r.stop) for r in runs]
-    times = data.times_ns[rows] if data.times_ns.size == len(y) else np.zeros(len(rows))
+    segments = [(r.start, r.stop) for r in blocks.runs]
+    n = len(data.rooms)
+    times = data.times_ns[rows] if data.times_ns.size == n else np.zeros(len(rows))
     times_s = (np.asarray(times, dtype=np.int64) - int(times[0])) / 1e9
-    odometry = data.odometry[rows] if data.odometry.shape[0] == len(y) else None
+    odometry = data.odometry[rows] if data.odometry.shape[0] == n else None
     novelty = novelty_of_rows(data.pixels[rows], odometry, [a for a, _ in segments])
-    moving = Transitions(trans.matrix, trans.prior, trans.step_seconds, step_metres=step_metres)
+    frames = HeldOutSegments(blocks.posterior, blocks.truth, times_s, novelty, segments)
     # the NLL of the filtered belief, as for the HMM's T and b (the filtered accuracy
     # instead gained on more of 18 measured drives, but lost 12 points on one)
+    settings = FitSettings(objective="nll", se=ONE_SE)
     got = fit_observation_model(
-        observation,
-        posterior,
-        y[rows],
-        times_s,
-        novelty,
-        segments,
-        moving,
-        threshold=REJECT_THRESHOLD,
-        objective="nll",
-        se=ONE_SE,
+        observation, frames, moving, threshold=REJECT_THRESHOLD, settings=settings
     )
     return ObservationFit.of(got.model, got.temperature, got.prior_exponent)
 
 
 def filter_nll(
-    posterior: NDArray[np.float64],
-    truth: NDArray[np.int64],
-    runs: list[slice],
+    blocks: HeldBlocks,
     transitions: Transitions,
     temperature: float,
     prior_exponent: float = 1.0,
@@ -212,27 +238,26 @@ def filter_nll(
     """Mean negative log-likelihood of the true rooms under the filtered belief, each run of
     rows filtered from the room prior on its own (thesis eq. 2.7 with the likelihood
     p_T(r | I) / p(r)^b)."""
-    count = sum(int((truth[run] >= 0).sum()) for run in runs)
-    losses = run_losses(posterior, truth, runs, transitions, temperature, prior_exponent)
+    count = sum(int((blocks.truth[run] >= 0).sum()) for run in blocks.runs)
+    losses = run_losses(blocks, transitions, temperature, prior_exponent)
     return float(losses.sum()) / max(count, 1)
 
 
 def run_losses(
-    posterior: NDArray[np.float64],
-    truth: NDArray[np.int64],
-    runs: list[slice],
+    blocks: HeldBlocks,
     transitions: Transitions,
     temperature: float,
     prior_exponent: float = 1.0,
 ) -> NDArray[np.float64]:
     """(runs,) the summed negative log-likelihood of the true rooms (``truth`` >= 0) of each
     run under :func:`filter_nll`'s filtered belief."""
-    out = np.zeros(len(runs), dtype=np.float64)
-    for k, run in enumerate(runs):
-        lik = likelihood(posterior[run], transitions.prior, temperature, prior_exponent)
+    out = np.zeros(len(blocks.runs), dtype=np.float64)
+    for k, run in enumerate(blocks.runs):
+        lik = likelihood(blocks.posterior[run], transitions.prior, temperature, prior_exponent)
         belief = forward_filter(lik, transitions.matrix, transitions.prior)
-        known = truth[run] >= 0
-        picked = belief[np.flatnonzero(known), truth[run][known]]
+        truth = blocks.truth[run]
+        known = truth >= 0
+        picked = belief[np.flatnonzero(known), truth[known]]
         out[k] = -float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
     return out
 
@@ -252,5 +277,7 @@ def _runs(rows: NDArray[np.int64], sequences: tuple[str, ...]) -> list[slice]:
     return runs
 
 
-def _boundaries(sequences: tuple[str, ...]) -> list[int]:
-    return [i for i in range(1, len(sequences)) if sequences[i] != sequences[i - 1]]
+def _spans(sequences: tuple[str, ...]) -> list[tuple[int, int]]:
+    """The (start, end) rows of each sequence (consecutive rows of one name)."""
+    bounds = [0, *(i for i in range(1, len(sequences)) if sequences[i] != sequences[i - 1])]
+    return list(zip(bounds, [*bounds[1:], len(sequences)], strict=True))

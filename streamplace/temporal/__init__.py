@@ -15,7 +15,8 @@ Contract, in order of use:
    :class:`Switching`, :class:`Discounted`, :class:`Dwell`) says how much evidence a frame
    carries when errors come in runs; each runs the machinery of 3 on its expanded state
    (:func:`model_filter`, :func:`model_smooth`, :func:`model_viterbi` in batch), and
-   :func:`fit_observation_model` fits it with T and b on labelled held-out frames.
+   :func:`fit_observation_model` fits it with T and b on labelled held-out frames
+   (:class:`HeldOutSegments`), as :class:`FitSettings` say.
 
 Beliefs are always finite (R,) distributions. Everything is pure numpy, deterministic, and
 never reads the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`
@@ -27,6 +28,8 @@ from streamplace.temporal.bayes import BayesFilter, predict, update
 from streamplace.temporal.calibration import fit_temperature, likelihood, temper
 from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
 from streamplace.temporal.modelfit import (
+    FitSettings,
+    HeldOutSegments,
     ModelFit,
     Steps,
     fit_observation_model,
@@ -69,7 +72,9 @@ __all__ = [
     "BayesFilter",
     "Discounted",
     "Dwell",
+    "FitSettings",
     "FixedLagSmoother",
+    "HeldOutSegments",
     "ModelFit",
     "Novelty",
     "ObservationModel",

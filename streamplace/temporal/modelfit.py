@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -55,11 +55,12 @@ from streamplace.temporal.observation import (
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 from streamplace.temporal.transitions import Transitions
 
-#: The temperatures and prior exponents searched (T = 1, b = 1 would be Bayes' rule as it
-#: is; b stops at 1/4, as for the HMM's: :data:`streamplace.classifier.calibrate.
-#: PRIOR_EXPONENTS` says why).
-TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
-PRIOR_EXPONENTS = (0.0, 0.125, 0.25)
+#: The temperatures and prior exponents searched with an observation model's own parameters
+#: (T = 1, b = 1 would be Bayes' rule as it is; b stops at 1/4, as for the HMM's:
+#: :data:`streamplace.classifier.calibrate.HMM_PRIOR_EXPONENTS` says why). Coarser than the
+#: HMM's grid there: every point is tried with every setting of the model.
+OBSERVATION_TEMPERATURES = tuple(float(2.0 ** (k / 2)) for k in range(11))
+OBSERVATION_PRIOR_EXPONENTS = (0.0, 0.125, 0.25)
 #: The one-standard-error rule's tolerance ``train`` fits with (:func:`one_se_choice`) ...
 ONE_SE = 1.0
 #: ... and the fewest segments it applies to: the standard error of fewer is itself too
@@ -267,100 +268,169 @@ def candidates(name: str, mean_dwell: float) -> Sequence[ObservationModel]:
     raise UsageError(f"unknown observation model {name!r}.")
 
 
-def fit_observation_model(
-    name: str,
-    posteriors: ArrayLike,
-    truth: ArrayLike,
-    times_s: ArrayLike,
-    novelty: ArrayLike,
-    segments: Sequence[tuple[int, int]],
-    transitions: Transitions,
-    *,
-    threshold: float,
-    temperatures: Sequence[float] = TEMPERATURES,
-    prior_exponents: Sequence[float] = PRIOR_EXPONENTS,
-    objective: Literal["nll", "accuracy"] = "accuracy",
-    search: Literal["joint", "coordinate"] = "joint",
-    se: float = 0.0,
-) -> ModelFit:
-    """Fit the observation model ``name`` (hmm, switching, discounted, dwell) with the
-    likelihood's T and b, on labelled frames held out of the classifier's training.
+@dataclass(frozen=True, eq=False)
+class HeldOutSegments:
+    """Labelled frames held out of the classifier's training, in segments: what
+    :func:`fit_observation_model` fits on.
 
     ``posteriors`` (N, R) the classifier's posteriors, ``truth`` (N,) true room indices
     (< 0: unknown, not scored), ``times_s`` (N,) message times in seconds, ``novelty``
-    (N, 3) the frames' :data:`~streamplace.temporal.novelty.NOVELTY_FEATURES` (its
-    metres column is also the odometry of the motion-aware transitions), ``segments``
-    (start, end) row ranges, each a drive segment filtered from the prior on its own,
-    ``transitions`` the room prior and per-step matrix (with its interval model).
-    ``objective``: the filtered NLL (smallest), or the filtered accuracy (largest, ties
-    to the smaller NLL); with ``se`` > 0, the NLL's choice follows the one-standard-error
-    rule (:func:`one_se_choice`). ``search``: every (T, b, model parameters) of the grids
+    (N, 3) the frames' :data:`~streamplace.temporal.novelty.NOVELTY_FEATURES` (its metres
+    column is also the odometry of the motion-aware transitions), ``segments`` (start,
+    end) row ranges, each a drive segment filtered from the prior on its own (empty ones,
+    and ones outside the N rows, are dropped). Arrays are read as float64 (``truth`` as
+    int64); a :class:`~streamplace.errors.UsageError` when shapes disagree, or no segment
+    or no labelled frame in one is left.
+    """
+
+    posteriors: FloatArray
+    truth: NDArray[np.int64]
+    times_s: FloatArray
+    novelty: FloatArray
+    segments: Sequence[tuple[int, int]]
+    #: labelled frames (truth >= 0) in the segments
+    labelled: int = field(init=False)
+
+    def __post_init__(self) -> None:
+        post = np.asarray(self.posteriors, dtype=np.float64)
+        y = np.asarray(self.truth, dtype=np.int64)
+        times = np.asarray(self.times_s, dtype=np.float64)
+        feats = np.asarray(self.novelty, dtype=np.float64)
+        n = post.shape[0]
+        if y.shape != (n,) or times.shape != (n,) or feats.shape != (n, 3):
+            raise UsageError(f"truth and times must be ({n},), novelty ({n}, 3).")
+        spans = tuple((int(a), int(b)) for a, b in self.segments if 0 <= a < b <= n)
+        if not spans:
+            raise UsageError("no segment to fit on.")
+        labelled = sum(int((y[a:b] >= 0).sum()) for a, b in spans)
+        if labelled == 0:
+            raise UsageError("no labelled frame in the segments.")
+        for name, value in (
+            ("posteriors", post),
+            ("truth", y),
+            ("times_s", times),
+            ("novelty", feats),
+            ("segments", spans),
+            ("labelled", labelled),
+        ):
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """How :func:`fit_observation_model` chooses (module docstring).
+
+    ``objective``: the filtered NLL (smallest), or the filtered accuracy (largest, ties to
+    the smaller NLL); with ``se`` > 0, the NLL's choice follows the one-standard-error rule
+    (:func:`one_se_choice`). ``search``: every (T, b, model parameters) of the grids
     (``joint``), or coordinate descent (T and b for the HMM, then the model's parameters,
     then T and b again: cheaper, but it stays where the HMM's T and b are best, which for
     a mode-switching model is a flat likelihood that leaves the modes nothing to do).
     """
-    if objective not in ("nll", "accuracy"):
-        raise UsageError(f"objective must be 'nll' or 'accuracy', got {objective!r}.")
-    post = np.asarray(posteriors, dtype=np.float64)
-    y = np.asarray(truth, dtype=np.int64)
-    times = np.asarray(times_s, dtype=np.float64)
-    feats = np.asarray(novelty, dtype=np.float64)
-    n = post.shape[0]
-    if y.shape != (n,) or times.shape != (n,) or feats.shape != (n, 3):
-        raise UsageError(f"truth and times must be ({n},), novelty ({n}, 3).")
-    spans = [(int(a), int(b)) for a, b in segments if 0 <= a < b <= n]
-    if not spans:
-        raise UsageError("no segment to fit on.")
-    labelled = sum(int((y[a:b] >= 0).sum()) for a, b in spans)
-    if labelled == 0:
-        raise UsageError("no labelled frame in the segments.")
-    cache: dict[tuple[float, float], list[Steps]] = {}
 
-    def steps_for(t: float, b: float) -> list[Steps]:
-        if (t, b) not in cache:
-            cache[(t, b)] = [
-                make_steps(post[a:e], times[a:e], feats[a:e], transitions, t, b, threshold)
-                for a, e in spans
+    temperatures: Sequence[float] = OBSERVATION_TEMPERATURES
+    prior_exponents: Sequence[float] = OBSERVATION_PRIOR_EXPONENTS
+    objective: Literal["nll", "accuracy"] = "accuracy"
+    search: Literal["joint", "coordinate"] = "joint"
+    se: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.objective not in ("nll", "accuracy"):
+            raise UsageError(f"objective must be 'nll' or 'accuracy', got {self.objective!r}.")
+
+    def grid(self) -> list[tuple[float, float]]:
+        """Every (T, b), T first."""
+        return [(float(t), float(b)) for t in self.temperatures for b in self.prior_exponents]
+
+
+#: One point of the search: a model with the likelihood's T and b.
+Option = tuple[ObservationModel, float, float]
+
+
+def fit_observation_model(
+    name: str,
+    held: HeldOutSegments,
+    transitions: Transitions,
+    *,
+    threshold: float,
+    settings: FitSettings = FitSettings(),
+) -> ModelFit:
+    """Fit the observation model ``name`` (hmm, switching, discounted, dwell) with the
+    likelihood's T and b, on the labelled frames ``held`` out of the classifier's training,
+    as ``settings`` say; ``transitions`` the room prior and per-step matrix (with its
+    interval model), ``threshold`` the classifier's rejection threshold.
+    """
+    scorer = _Scorer(held, transitions, threshold, settings)
+    models = candidates(name, mean_dwell_frames(held.truth, held.segments))
+    if settings.search == "joint":
+        options = [(m, t, b) for t, b in settings.grid() for m in models]
+        i, nll, acc = scorer.best(options)
+        return ModelFit(options[i][0], options[i][1], options[i][2], nll, acc, held.labelled)
+    t0, b0, nll, acc = scorer.best_likelihood(HMM())
+    chosen: ObservationModel = models[0]
+    if len(models) > 1:
+        i, nll, acc = scorer.best([(m, t0, b0) for m in models])
+        chosen = models[i]
+        t0, b0, nll, acc = scorer.best_likelihood(chosen)
+    return ModelFit(chosen, t0, b0, nll, acc, held.labelled)
+
+
+@dataclass
+class _Scorer:
+    """The options of a fit scored on its held-out segments, each segment's
+    :class:`Steps` made once per (T, b)."""
+
+    held: HeldOutSegments
+    transitions: Transitions
+    threshold: float
+    settings: FitSettings
+    _steps: dict[tuple[float, float], list[Steps]] = field(default_factory=dict)
+
+    def steps(self, t: float, b: float) -> list[Steps]:
+        """The steps of each segment under the likelihood's T = ``t`` and b = ``b``."""
+        if (t, b) not in self._steps:
+            h = self.held
+            self._steps[(t, b)] = [
+                make_steps(
+                    h.posteriors[a:e],
+                    h.times_s[a:e],
+                    h.novelty[a:e],
+                    self.transitions,
+                    t,
+                    b,
+                    self.threshold,
+                )
+                for a, e in h.segments
             ]
-        return cache[(t, b)]
+        return self._steps[(t, b)]
 
-    def score(model: ObservationModel, t: float, b: float) -> tuple[FloatArray, float]:
+    def score(self, model: ObservationModel, t: float, b: float) -> tuple[FloatArray, float]:
         """Summed NLL per segment, and the filtered accuracy."""
-        losses = np.zeros(len(spans), dtype=np.float64)
+        y, segments = self.held.truth, self.held.segments
+        losses = np.zeros(len(segments), dtype=np.float64)
         right = 0
-        for k, ((a, e), steps) in enumerate(zip(spans, steps_for(t, b), strict=True)):
-            beliefs = model_filter(model, transitions, steps)
+        for k, ((a, e), steps) in enumerate(zip(segments, self.steps(t, b), strict=True)):
+            beliefs = model_filter(model, self.transitions, steps)
             known = np.flatnonzero(y[a:e] >= 0)
             truth_rows = y[a:e][known]
             picked = beliefs[known, truth_rows]
             losses[k] = -float(np.log(np.clip(picked, 1e-12, 1.0)).sum())
             right += int((beliefs[known].argmax(axis=1) == truth_rows).sum())
-        return losses, right / labelled
+        return losses, right / self.held.labelled
 
-    def best(options: list[tuple[ObservationModel, float, float]]) -> tuple[int, float, float]:
-        scores = [score(m, t, b) for m, t, b in options]
-        nll = [float(losses.sum()) / labelled for losses, _ in scores]
-        if objective == "nll":
-            i = one_se_choice([losses for losses, _ in scores], [t for _, t, _ in options], se)
+    def best(self, options: list[Option]) -> tuple[int, float, float]:
+        """The index of the chosen option, its mean NLL and its accuracy."""
+        scores = [self.score(m, t, b) for m, t, b in options]
+        nll = [float(losses.sum()) / self.held.labelled for losses, _ in scores]
+        if self.settings.objective == "nll":
+            temps = [t for _, t, _ in options]
+            i = one_se_choice([losses for losses, _ in scores], temps, self.settings.se)
         else:
             i = min(range(len(scores)), key=lambda k: (-scores[k][1], nll[k]))
         return i, nll[i], scores[i][1]
 
-    grid_tb = [(float(t), float(b)) for t in temperatures for b in prior_exponents]
-
-    def tb_step(model: ObservationModel) -> tuple[float, float, float, float]:
-        i, nll, acc = best([(model, t, b) for t, b in grid_tb])
-        return grid_tb[i][0], grid_tb[i][1], nll, acc
-
-    models = candidates(name, mean_dwell_frames(y, spans))
-    if search == "joint":
-        options = [(m, t, b) for t, b in grid_tb for m in models]
-        i, nll, acc = best(options)
-        return ModelFit(options[i][0], options[i][1], options[i][2], nll, acc, labelled)
-    t0, b0, nll, acc = tb_step(HMM())
-    chosen: ObservationModel = models[0]
-    if len(models) > 1:
-        i, nll, acc = best([(m, t0, b0) for m in models])
-        chosen = models[i]
-        t0, b0, nll, acc = tb_step(chosen)
-    return ModelFit(chosen, t0, b0, nll, acc, labelled)
+    def best_likelihood(self, model: ObservationModel) -> tuple[float, float, float, float]:
+        """The (T, b) of the grid chosen for ``model``, its mean NLL and its accuracy."""
+        grid = self.settings.grid()
+        i, nll, acc = self.best([(model, t, b) for t, b in grid])
+        return grid[i][0], grid[i][1], nll, acc

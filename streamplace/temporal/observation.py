@@ -53,6 +53,7 @@ Every model is a frozen dataclass; functions are pure and never modify their inp
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import ClassVar, Protocol, runtime_checkable
@@ -97,11 +98,27 @@ class ObservationModel(Protocol):
     def parameters(self) -> dict[str, float | None]: ...
 
 
-@dataclass(frozen=True)
-class HMM:
-    """The plain HMM: every frame independent evidence (Hasasneh 2012 eq. 2.7)."""
+class _Evidence(ABC):
+    """What every model shares: a rejected frame (no likelihood) is no evidence, in any
+    auxiliary state; an accepted one is expanded to the (S,) likelihood by the model's
+    :meth:`_expand`."""
 
-    name: ClassVar[str] = "hmm"
+    def expand_likelihood(
+        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray | None:
+        if likelihood is None:
+            return None
+        return self._expand(likelihood, novelty, prior)
+
+    @abstractmethod
+    def _expand(
+        self, likelihood: FloatArray, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray:
+        """The (S,) likelihood of an accepted frame (module docstring, per model)."""
+
+
+class _RoomState(_Evidence):
+    """A model on the room state itself (``K = 1``): the transitions are the rooms' own."""
 
     def states_per_room(self) -> int:
         return 1
@@ -109,9 +126,16 @@ class HMM:
     def expand(self, transitions: Transitions) -> Transitions:
         return transitions
 
-    def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
-    ) -> FloatArray | None:
+
+@dataclass(frozen=True)
+class HMM(_RoomState):
+    """The plain HMM: every frame independent evidence (Hasasneh 2012 eq. 2.7)."""
+
+    name: ClassVar[str] = "hmm"
+
+    def _expand(
+        self, likelihood: FloatArray, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray:
         return likelihood
 
     def parameters(self) -> dict[str, float | None]:
@@ -119,7 +143,7 @@ class HMM:
 
 
 @dataclass(frozen=True)
-class Switching:
+class Switching(_Evidence):
     """Reliable / confused classifier modes, each persistent (see the module docstring)."""
 
     stay_reliable: float = 0.95
@@ -159,11 +183,9 @@ class Switching:
         prior = np.kron(transitions.prior, self.mode_prior())
         return _expanded(transitions, matrix, prior)
 
-    def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
-    ) -> FloatArray | None:
-        if likelihood is None:
-            return None
+    def _expand(
+        self, likelihood: FloatArray, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray:
         out = np.empty(2 * likelihood.shape[0], dtype=np.float64)
         out[0::2] = likelihood
         g = self.confused_exponent
@@ -181,24 +203,16 @@ class Switching:
 
 
 @dataclass(frozen=True)
-class Discounted:
+class Discounted(_RoomState):
     """Evidence discounted by novelty: ``L_t^{w_t}`` (see :class:`Novelty`)."""
 
     novelty: Novelty = Novelty()  # noqa: RUF009 (a frozen dataclass: one shared default is safe)
 
     name: ClassVar[str] = "discounted"
 
-    def states_per_room(self) -> int:
-        return 1
-
-    def expand(self, transitions: Transitions) -> Transitions:
-        return transitions
-
-    def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
-    ) -> FloatArray | None:
-        if likelihood is None:
-            return None
+    def _expand(
+        self, likelihood: FloatArray, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray:
         w = self.novelty.weight(novelty)
         if w == 1.0:
             return likelihood
@@ -210,7 +224,7 @@ class Discounted:
 
 
 @dataclass(frozen=True)
-class Dwell:
+class Dwell(_Evidence):
     """Explicit dwell times: no room change within ``min_dwell`` frames of the last one, a
     constant hazard ``hazard`` after (see the module docstring)."""
 
@@ -271,11 +285,9 @@ class Dwell:
         prior = np.kron(transitions.prior, self.dwell_prior())
         return _expanded(transitions, matrix, prior)
 
-    def expand_likelihood(
-        self, likelihood: FloatArray | None, novelty: FloatArray | None, prior: FloatArray
-    ) -> FloatArray | None:
-        if likelihood is None:
-            return None
+    def _expand(
+        self, likelihood: FloatArray, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray:
         return np.repeat(likelihood, self.states_per_room())
 
     def parameters(self) -> dict[str, float | None]:

@@ -105,8 +105,7 @@ def forward_filter(
     observed: ArrayLike | None = None,
 ) -> FloatArray:
     """(N, R) filtered beliefs ``p(x_t | y_0..y_t)``, identical to stepping a BayesFilter."""
-    liks, stack, pi, mask = _inputs(likelihoods, matrices, prior, observed)
-    return _forward(liks, stack, pi, mask)[0]
+    return _forward(*_inputs(likelihoods, matrices, prior, observed))[0]
 
 
 def forward_backward(

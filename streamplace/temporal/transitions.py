@@ -213,8 +213,6 @@ def learned_transitions(
     prior_pseudo_count: float = 1.0,
     times: Sequence[ArrayLike] | None = None,
     step_seconds: float | None = None,
-    relax_seconds: float = DEFAULT_RELAX_SECONDS,
-    step_metres: float | None = None,
 ) -> Transitions:
     """Per-step transitions counted from training label sequences (maximum a posteriori).
 
@@ -230,7 +228,9 @@ def learned_transitions(
     ``prior_pseudo_count`` per room, normalized.
 
     ``step_seconds``: given, or the median positive interval of ``times`` (one array of
-    message times per sequence, ns ints or float seconds), or 0.204 s. Not both.
+    message times per sequence, ns ints or float seconds), or 0.204 s. Not both. The rest
+    of the interval model is not counted: ``relax_seconds`` is the default and
+    ``step_metres`` unknown (``dataclasses.replace`` sets them).
     """
     if isinstance(n_rooms, bool) or not isinstance(n_rooms, int | np.integer) or n_rooms < 1:
         raise UsageError(f"n_rooms must be an integer >= 1, got {n_rooms!r}.")
@@ -242,16 +242,7 @@ def learned_transitions(
         raise UsageError(f"floor must be in (0, 1/R) = (0, {1.0 / r:.6g}), got {floor!r}.")
     if isinstance(label_sequences, np.ndarray) and label_sequences.ndim == 1:
         raise UsageError("label_sequences must be a sequence of 1-D label arrays, not one array.")
-    counts = np.zeros((r, r), dtype=np.float64)
-    frequency = np.zeros(r, dtype=np.float64)
-    for index, sequence in enumerate(label_sequences):
-        labels = _label_array(sequence, index, r)
-        known = labels[labels != UNKNOWN_LABEL]
-        frequency += np.bincount(known, minlength=r)
-        if labels.size > 1:
-            src, dst = labels[:-1], labels[1:]
-            keep = (src != UNKNOWN_LABEL) & (dst != UNKNOWN_LABEL)
-            np.add.at(counts, (src[keep], dst[keep]), 1.0)
+    counts, frequency = _pair_counts(label_sequences, r)
     rows = counts + pseudo * np.eye(r)
     totals = rows.sum(axis=1)
     # A row with no data and no pseudo count: the room stays put.
@@ -264,7 +255,24 @@ def learned_transitions(
         prior_counts = np.ones(r)
     prior = prior_counts / prior_counts.sum()
     step = _step_seconds(times, step_seconds, len(label_sequences))
-    return Transitions(matrix, prior, step, relax_seconds, step_metres)
+    return Transitions(matrix, prior, step)
+
+
+def _pair_counts(
+    label_sequences: Sequence[NDArray[np.int64]], n_rooms: int
+) -> tuple[FloatArray, FloatArray]:
+    """``C`` (R, R) of :func:`learned_transitions`, and how many frames have each label."""
+    counts = np.zeros((n_rooms, n_rooms), dtype=np.float64)
+    frequency = np.zeros(n_rooms, dtype=np.float64)
+    for index, sequence in enumerate(label_sequences):
+        labels = _label_array(sequence, index, n_rooms)
+        known = labels[labels != UNKNOWN_LABEL]
+        frequency += np.bincount(known, minlength=n_rooms)
+        if labels.size > 1:
+            src, dst = labels[:-1], labels[1:]
+            keep = (src != UNKNOWN_LABEL) & (dst != UNKNOWN_LABEL)
+            np.add.at(counts, (src[keep], dst[keep]), 1.0)
+    return counts, frequency
 
 
 def _step_seconds(

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from streamplace.classifier.calibrate import (
-    BLOCK,
-    EVERY,
+    BLOCK_FRAMES,
+    FOLDS,
+    HMM_PRIOR_EXPONENTS,
+    HMM_TEMPERATURES,
     MIN_FRAMES,
-    PRIOR_EXPONENTS,
-    TEMPERATURES,
+    HeldBlocks,
     calibrate,
     filter_nll,
     held_out,
@@ -28,10 +29,10 @@ def test_held_out_blocks_are_counted_within_each_sequence() -> None:
     data = data_of([("lab/seq1_cloudy1", 120), ("lab/seq2_cloudy1", 55)])
     mask = held_out(data)
     first, second = mask[:120], mask[120:]
-    # block EVERY // 2 of each EVERY blocks of BLOCK frames, from each sequence's start
-    expected = (np.arange(120) // BLOCK) % EVERY == EVERY // 2
+    # block FOLDS // 2 of each FOLDS blocks of BLOCK_FRAMES frames, from each sequence's start
+    expected = (np.arange(120) // BLOCK_FRAMES) % FOLDS == FOLDS // 2
     assert np.array_equal(first, expected)
-    assert np.array_equal(second, ((np.arange(55) // BLOCK) % EVERY == EVERY // 2))
+    assert np.array_equal(second, ((np.arange(55) // BLOCK_FRAMES) % FOLDS == FOLDS // 2))
     assert 0.15 < mask.mean() < 0.25
 
 
@@ -47,21 +48,23 @@ def test_filter_nll_trusts_good_evidence_and_doubts_bad() -> None:
     # a classifier that is right and fairly sure: a sharper likelihood (low T) is better
     good = np.full((40, 3), 0.15)
     good[np.arange(40), truth] = 0.7
-    assert filter_nll(good, truth, runs, trans, 0.5) < filter_nll(good, truth, runs, trans, 8.0)
+    right = HeldBlocks(good, truth, runs)
+    assert filter_nll(right, trans, 0.5) < filter_nll(right, trans, 8.0)
     # one that is as sure but wrong half the time: a flatter likelihood (high T) is better
     bad = good.copy()
     wrong = rng.random(40) < 0.5
     bad[wrong] = np.roll(good[wrong], 1, axis=1)
     bad = np.clip(bad, 1e-3, None) ** 4
     bad /= bad.sum(axis=1, keepdims=True)
-    assert filter_nll(bad, truth, runs, trans, 8.0) < filter_nll(bad, truth, runs, trans, 0.5)
+    often_wrong = HeldBlocks(bad, truth, runs)
+    assert filter_nll(often_wrong, trans, 8.0) < filter_nll(often_wrong, trans, 0.5)
 
 
 def test_unknown_rooms_are_not_scored() -> None:
     trans = uniform_stay(2, 0.9)
     post = np.array([[0.9, 0.1], [0.9, 0.1]])
-    one = filter_nll(post, np.array([0, -1]), [slice(0, 2)], trans, 1.0)
-    alone = filter_nll(post[:1], np.array([0]), [slice(0, 1)], trans, 1.0)
+    one = filter_nll(HeldBlocks(post, np.array([0, -1]), [slice(0, 2)]), trans, 1.0)
+    alone = filter_nll(HeldBlocks(post[:1], np.array([0]), [slice(0, 1)]), trans, 1.0)
     assert one == alone
 
 
@@ -71,11 +74,11 @@ def test_dividing_a_flat_posterior_by_the_whole_prior_drifts_to_rare_rooms() -> 
     trans = uniform_stay(3, 0.95, prior=np.array([0.8, 0.1, 0.1]))
     truth = np.zeros(30, dtype=np.int64)
     post = np.tile([0.5, 0.25, 0.25], (30, 1))
-    runs = [slice(0, 30)]
-    whole = filter_nll(post, truth, runs, trans, 8.0, 1.0)
-    none = filter_nll(post, truth, runs, trans, 8.0, 0.0)
+    blocks = HeldBlocks(post, truth, [slice(0, 30)])
+    whole = filter_nll(blocks, trans, 8.0, 1.0)
+    none = filter_nll(blocks, trans, 8.0, 0.0)
     assert none < whole
-    assert filter_nll(post, truth, runs, trans, 8.0) == whole  # b = 1 is the default
+    assert filter_nll(blocks, trans, 8.0) == whole  # b = 1 is the default
 
 
 class Leaning:
@@ -114,11 +117,12 @@ def test_calibrate_stores_the_best_temperature_and_prior_exponent_of_the_grid() 
     assert cal.held_out == int(held.sum())
     trans = Transitions(cal.transitions, cal.prior, cal.step_seconds)
     post = model.posterior(data.pixels[held])
-    runs = [slice(k, k + BLOCK) for k in range(0, int(held.sum()), BLOCK)]
+    runs = [slice(k, k + BLOCK_FRAMES) for k in range(0, int(held.sum()), BLOCK_FRAMES)]
+    blocks = HeldBlocks(post, truth[held], runs)
     losses = {
-        (float(t), float(b)): filter_nll(post, truth[held], runs, trans, float(t), float(b))
-        for t in TEMPERATURES
-        for b in PRIOR_EXPONENTS
+        (float(t), float(b)): filter_nll(blocks, trans, float(t), float(b))
+        for t in HMM_TEMPERATURES
+        for b in HMM_PRIOR_EXPONENTS
     }
     best = min(losses.values())
     assert losses[(cal.temperature, cal.prior_exponent)] == best
@@ -132,9 +136,9 @@ def test_calibrate_keeps_t_and_b_at_1_when_nothing_tells_them_apart() -> None:
 
 
 def test_a_room_seen_only_in_held_out_blocks_holds_nothing_out() -> None:
-    first = EVERY // 2 * BLOCK  # the first held-out block
+    first = FOLDS // 2 * BLOCK_FRAMES  # the first held-out block
     rooms = ["CR"] * 150
-    rooms[first : first + BLOCK] = ["PA"] * BLOCK
+    rooms[first : first + BLOCK_FRAMES] = ["PA"] * BLOCK_FRAMES
     data = TrainingSet(
         np.zeros((150, 768), np.float32), tuple(rooms), ("lab/seq1_cloudy1",) * 150, 0
     )

@@ -15,6 +15,8 @@ from profiles import examples
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.temporal import Transitions
 from streamplace.temporal.modelfit import (
+    FitSettings,
+    HeldOutSegments,
     Steps,
     fit_observation_model,
     model_filter,
@@ -232,7 +234,8 @@ def test_a_repeated_view_adds_little_evidence():
     assert disc[-1, 1] < hmm[-1, 1]
 
 
-GRID = {"temperatures": (1.0, 4.0), "prior_exponents": (0.0, 1.0), "threshold": REJECT_THRESHOLD}
+GRID = FitSettings(temperatures=(1.0, 4.0), prior_exponents=(0.0, 1.0))
+BY_NLL = FitSettings(temperatures=(1.0, 4.0), prior_exponents=(0.0, 1.0), objective="nll")
 
 
 @pytest.mark.slow
@@ -246,17 +249,18 @@ def test_fit_finds_a_model_no_worse_than_the_hmm_on_its_objective():
     trans = Transitions(matrix=np.full((3, 3), 0.01) + 0.97 * np.eye(3), prior=np.ones(3) / 3)
     times = np.arange(n) * 0.2
     novelty = np.column_stack([np.full(n, 0.01), np.full(n, np.nan), np.full(n, np.nan)])
-    base = fit_observation_model("hmm", post, truth, times, novelty, [(0, n)], trans, **GRID)
+    held = HeldOutSegments(post, truth, times, novelty, [(0, n)])
+    base = fit_observation_model("hmm", held, trans, threshold=REJECT_THRESHOLD, settings=GRID)
     base_nll = fit_observation_model(
-        "hmm", post, truth, times, novelty, [(0, n)], trans, objective="nll", **GRID
+        "hmm", held, trans, threshold=REJECT_THRESHOLD, settings=BY_NLL
     )
     for name in ("switching", "discounted", "dwell"):
-        fit = fit_observation_model(name, post, truth, times, novelty, [(0, n)], trans, **GRID)
+        fit = fit_observation_model(name, held, trans, threshold=REJECT_THRESHOLD, settings=GRID)
         assert fit.model.name == name
         if name != "dwell":  # the dwell grid holds no exact HMM
             assert fit.accuracy >= base.accuracy
         by_nll = fit_observation_model(
-            name, post, truth, times, novelty, [(0, n)], trans, objective="nll", **GRID
+            name, held, trans, threshold=REJECT_THRESHOLD, settings=BY_NLL
         )
         if name != "dwell":
             assert by_nll.nll <= base_nll.nll + 1e-12

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import statistics
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,7 +16,13 @@ from profiles import examples
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.errors import UsageError
 from streamplace.temporal import Transitions
-from streamplace.temporal.modelfit import MIN_SEGMENTS, fit_observation_model, one_se_choice
+from streamplace.temporal.modelfit import (
+    MIN_SEGMENTS,
+    FitSettings,
+    HeldOutSegments,
+    fit_observation_model,
+    one_se_choice,
+)
 
 
 def by_definition(losses: list[list[float]], temps: list[float], se: float) -> int:
@@ -92,11 +99,11 @@ def test_the_fit_with_the_rule_trusts_frames_more_on_few_noisy_segments():
     trans = Transitions(matrix=np.full((3, 3), 0.02) + 0.94 * np.eye(3), prior=np.ones(3) / 3)
     times = np.arange(n) * 0.4
     novelty = np.column_stack([np.full(n, 0.01), np.full(n, np.nan), np.full(n, np.nan)])
-    grid = {"temperatures": (1.0, 2.0, 4.0, 8.0), "prior_exponents": (0.0,)}
-    args = (post, truth, times, novelty, segments, trans)
-    plain = fit_observation_model("hmm", *args, threshold=REJECT_THRESHOLD, objective="nll", **grid)
+    held = HeldOutSegments(post, truth, times, novelty, segments)
+    grid = FitSettings(temperatures=(1.0, 2.0, 4.0, 8.0), prior_exponents=(0.0,), objective="nll")
+    plain = fit_observation_model("hmm", held, trans, threshold=REJECT_THRESHOLD, settings=grid)
     ruled = fit_observation_model(
-        "hmm", *args, threshold=REJECT_THRESHOLD, objective="nll", se=1.0, **grid
+        "hmm", held, trans, threshold=REJECT_THRESHOLD, settings=replace(grid, se=1.0)
     )
     assert plain.temperature > 1.0
     assert ruled.temperature < plain.temperature
