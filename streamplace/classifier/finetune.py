@@ -46,7 +46,8 @@ from tqdm import tqdm
 
 from streamplace.classifier.augment import augment
 from streamplace.classifier.configs import AugmentConfig, FineTuneConfig
-from streamplace.classifier.dbn import DBN
+from streamplace.classifier.dbn import DBN, Normalizer
+from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.rbm import RBM
 from streamplace.classifier.softmax import Softmax
 
@@ -130,22 +131,34 @@ class _Network(torch.nn.Module):
         return total
 
 
+@dataclass(frozen=True, eq=False)
+class LabelledImages:
+    """Tiny images ``pixels`` (N, 768, 0..255) with the class index of each (``labels``, N)."""
+
+    pixels: NDArray[np.float32]
+    labels: NDArray[np.int64]
+
+    def tensors(self) -> tuple[Tensor, Tensor]:
+        """The pixels (float32) and labels (int64) as contiguous tensors."""
+        return (
+            torch.from_numpy(np.ascontiguousarray(self.pixels, dtype=np.float32)),
+            torch.from_numpy(np.ascontiguousarray(self.labels, dtype=np.int64)),
+        )
+
+
 def fine_tune(
-    dbn: DBN,
-    softmax: Softmax,
-    pixels: NDArray[np.float32],
-    labels: NDArray[np.int64],
-    held_pixels: NDArray[np.float32],
-    held_labels: NDArray[np.int64],
+    start: PlaceModel,
+    frames: LabelledImages,
     config: FineTuneConfig,
     augmentation: AugmentConfig,
     *,
-    progress: bool = False,
+    held: LabelledImages | None = None,
     epochs: int | None = None,
+    progress: bool = False,
     on_epoch: Callable[[int, float | None], None] | None = None,
 ) -> FineTuned:
-    """Fine-tune ``dbn`` + ``softmax`` on tiny images ``pixels`` (N, 768, 0..255) with class
-    indices ``labels``, early-stopped on ``held_pixels``/``held_labels`` (never varied).
+    """Fine-tune the DBN and softmax of ``start`` (the frozen-code model) on ``frames``,
+    early-stopped on the ``held`` frames (never varied).
 
     With ``epochs`` given, it trains exactly that many epochs and keeps the last weights:
     the refit on all frames once the held-out frames have chosen the epoch count. With no
@@ -156,81 +169,149 @@ def fine_tune(
     kept. ``progress`` shows a bar (module docstring); ``on_epoch(epoch, value)`` is
     called after each epoch (0-based) with the criterion's value (None when fixed).
     """
-    generator = torch.Generator().manual_seed(config.seed)
-    net = _Network(dbn, softmax)
-    optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
-    x_all = torch.from_numpy(np.ascontiguousarray(pixels, dtype=np.float32))
-    y_all = torch.from_numpy(np.ascontiguousarray(labels, dtype=np.int64))
-    normalize = dbn.normalizer
-    held_raw = torch.from_numpy(np.ascontiguousarray(held_pixels, dtype=np.float32))
-    held_y = torch.from_numpy(np.ascontiguousarray(held_labels, dtype=np.int64))
-    stopped_by: StoppedBy = "fixed" if epochs is not None else "held-out"
-    if stopped_by == "held-out" and held_y.numel() == 0:
-        stopped_by = "training"  # nothing held out: the training frames judge
-        held_raw, held_y = x_all, y_all
-    margin = MIN_IMPROVEMENT if stopped_by == "training" else 0.0
-    if augmentation.enabled and held_y.numel() > 0:
-        # the held-out frames as they are and as another condition might show them: one
-        # varied copy each, drawn once, so every epoch is judged on the same frames
-        varied = augment(held_raw, augmentation, torch.Generator().manual_seed(config.seed + 1))
-        held_raw = torch.cat([held_raw, varied])
-        held_y = torch.cat([held_y, held_y])
-    held_x = torch.from_numpy(normalize(held_raw.numpy()))
-    fixed = stopped_by == "fixed"
-    total = epochs if epochs is not None else config.max_epochs
-    n = x_all.shape[0]
-    classes = int(softmax.n_classes)
-    counts = torch.bincount(y_all, minlength=classes).to(torch.float32)
-    weight = None
-    if config.balanced:
-        weight = torch.where(counts > 0, counts.sum() / (classes * counts.clamp(min=1)), 0.0)
+    training = _Training.of(start, frames, config, augmentation)
+    if epochs is not None:
+        return _fixed(training, epochs, progress, on_epoch)
+    judged = _judged(frames, held, augmentation, config.seed, start.dbn.normalizer)
+    return _early_stopped(training, judged, progress, on_epoch)
 
-    def held_loss() -> float:
-        with torch.no_grad():
-            return float(torch.nn.functional.cross_entropy(net(held_x), held_y))
 
-    # the held-out frames start from the pretrained weights' loss (epoch 0 may be kept);
-    # the training frames from none, so that at least one epoch is trained and kept
-    best = held_loss() if stopped_by == "held-out" else math.inf
-    best_state = _state(net)
-    best_epoch = 0
-    curve: list[float] = []
-    ran = 0
-    bar = tqdm(
-        total=total if fixed else min(total, config.patience),
-        desc="fine-tuning",
-        unit="epoch",
-        disable=not progress,
-        leave=False,
-    )
-    for epoch in range(total):
-        order = torch.randperm(n, generator=generator)
+@dataclass
+class _Training:
+    """The network, its optimizer and the one generator of every draw (shuffle, variation,
+    dropout), with the frames and the class weights of the loss J (module docstring)."""
+
+    dbn: DBN
+    net: _Network
+    optimizer: torch.optim.Optimizer
+    generator: torch.Generator
+    x: Tensor
+    y: Tensor
+    weight: Tensor | None  #: each class's weight in J (balanced), or None
+    config: FineTuneConfig
+    augmentation: AugmentConfig
+
+    @classmethod
+    def of(
+        cls,
+        start: PlaceModel,
+        frames: LabelledImages,
+        config: FineTuneConfig,
+        augmentation: AugmentConfig,
+    ) -> _Training:
+        generator = torch.Generator().manual_seed(config.seed)
+        net = _Network(start.dbn, start.softmax)
+        optimizer = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+        x, y = frames.tensors()
+        classes = int(start.softmax.n_classes)
+        weight = None
+        if config.balanced:
+            counts = torch.bincount(y, minlength=classes).to(torch.float32)
+            weight = torch.where(counts > 0, counts.sum() / (classes * counts.clamp(min=1)), 0.0)
+        return cls(start.dbn, net, optimizer, generator, x, y, weight, config, augmentation)
+
+    def epoch(self) -> None:
+        """One pass over the frames in a fresh order, in Adam steps of a batch each."""
+        config, net = self.config, self.net
+        order = torch.randperm(self.x.shape[0], generator=self.generator)
         net.train()
-        for start in range(0, n, config.batch_size):
+        for start in range(0, self.x.shape[0], config.batch_size):
             rows = order[start : start + config.batch_size]
-            x = x_all[rows]
-            if augmentation.enabled:
-                x = augment(x, augmentation, generator)
-            normalized = torch.from_numpy(normalize(x.numpy()))
-            logits = net(normalized, generator, config.dropout, config.input_dropout)
-            loss = torch.nn.functional.cross_entropy(logits, y_all[rows], weight=weight)
+            x = self.x[rows]
+            if self.augmentation.enabled:
+                x = augment(x, self.augmentation, self.generator)
+            normalized = torch.from_numpy(self.dbn.normalizer(x.numpy()))
+            logits = net(normalized, self.generator, config.dropout, config.input_dropout)
+            loss = torch.nn.functional.cross_entropy(logits, self.y[rows], weight=self.weight)
             loss = loss + 0.5 * config.weight_decay * net.penalty()
-            optimizer.zero_grad()
+            self.optimizer.zero_grad()
             loss.backward()  # type: ignore[no-untyped-call]
-            optimizer.step()
-        ran = epoch + 1
-        if fixed:
-            bar.update(1)
-            if on_epoch is not None:
-                on_epoch(epoch, None)
-            continue
-        value = held_loss()
+            self.optimizer.step()
+
+
+@dataclass(frozen=True, eq=False)
+class _Judged:
+    """The frames whose mean cross-entropy decides when to stop (normalized), and by how
+    much an epoch must lower it to count as better."""
+
+    stopped_by: StoppedBy
+    x: Tensor
+    y: Tensor
+    margin: float
+
+    def loss(self, net: _Network) -> float:
+        with torch.no_grad():
+            return float(torch.nn.functional.cross_entropy(net(self.x), self.y))
+
+
+def _judged(
+    frames: LabelledImages,
+    held: LabelledImages | None,
+    augmentation: AugmentConfig,
+    seed: int,
+    normalize: Normalizer,
+) -> _Judged:
+    """The held-out frames, or the training frames when none are held out, each as it is
+    and, with variation, as another condition might show it: one varied copy each, drawn
+    once, so that every epoch is judged on the same frames."""
+    stopped_by: StoppedBy = "held-out"
+    if held is None or held.labels.size == 0:
+        stopped_by, held = "training", frames  # nothing held out: the training frames judge
+    raw, y = held.tensors()
+    if augmentation.enabled and y.numel() > 0:
+        varied = augment(raw, augmentation, torch.Generator().manual_seed(seed + 1))
+        raw, y = torch.cat([raw, varied]), torch.cat([y, y])
+    margin = MIN_IMPROVEMENT if stopped_by == "training" else 0.0
+    return _Judged(stopped_by, torch.from_numpy(normalize(raw.numpy())), y, margin)
+
+
+def _bar(total: int, progress: bool) -> tqdm[None]:
+    return tqdm(total=total, desc="fine-tuning", unit="epoch", disable=not progress, leave=False)
+
+
+def _fixed(
+    training: _Training,
+    epochs: int,
+    progress: bool,
+    on_epoch: Callable[[int, float | None], None] | None,
+) -> FineTuned:
+    """Exactly ``epochs`` epochs, the last weights kept (the refit)."""
+    bar = _bar(epochs, progress)
+    for epoch in range(epochs):
+        training.epoch()
+        bar.update(1)
+        if on_epoch is not None:
+            on_epoch(epoch, None)
+    bar.close()
+    run = FineTuneRun(epochs_run=epochs, kept=epochs, stopped_by="fixed")
+    return FineTuned(*_unpack(training.dbn, _state(training.net)), epochs=epochs, run=run)
+
+
+def _early_stopped(
+    training: _Training,
+    judged: _Judged,
+    progress: bool,
+    on_epoch: Callable[[int, float | None], None] | None,
+) -> FineTuned:
+    """At most ``max_epochs`` epochs, ended ``patience`` epochs after the best, whose
+    weights are kept. The held-out frames start from the pretrained weights' loss (epoch 0
+    may be kept); the training frames from none, so that at least one epoch is trained
+    and kept."""
+    config, net = training.config, training.net
+    total = config.max_epochs
+    best = judged.loss(net) if judged.stopped_by == "held-out" else math.inf
+    best_state, best_epoch = _state(net), 0
+    curve: list[float] = []
+    bar = _bar(min(total, config.patience), progress)
+    for epoch in range(total):
+        training.epoch()
+        value = judged.loss(net)
         curve.append(value)
-        if value < best - margin:
+        if value < best - judged.margin:
             best, best_state, best_epoch = value, _state(net), epoch + 1
         # the epoch by which patience ends the run unless the criterion improves again
         bar.total = min(total, best_epoch + config.patience)
-        shown = {stopped_by: f"{value:.4g}", "best": best_epoch, "max": str(total)}
+        shown = {judged.stopped_by: f"{value:.4g}", "best": best_epoch, "max": str(total)}
         bar.set_postfix(shown, refresh=False)
         bar.update(1)
         if on_epoch is not None:
@@ -238,14 +319,12 @@ def fine_tune(
         if epoch + 1 - best_epoch >= config.patience:
             break
     bar.close()
-    if fixed:
-        best_state, best_epoch = _state(net), total
-    run = FineTuneRun(epochs_run=ran, kept=best_epoch, stopped_by=stopped_by)
+    run = FineTuneRun(epochs_run=len(curve), kept=best_epoch, stopped_by=judged.stopped_by)
     return FineTuned(
-        *_unpack(dbn, best_state),
+        *_unpack(training.dbn, best_state),
         epochs=best_epoch,
-        held_out_loss=tuple(curve) if stopped_by == "held-out" else (),
-        training_loss=tuple(curve) if stopped_by == "training" else (),
+        held_out_loss=tuple(curve) if judged.stopped_by == "held-out" else (),
+        training_loss=tuple(curve) if judged.stopped_by == "training" else (),
         run=run,
     )
 

@@ -33,9 +33,9 @@ import torch
 from numpy.typing import NDArray
 
 from streamplace.classifier.calibrate import calibrate, held_out, label_indices
-from streamplace.classifier.configs import SoftmaxConfig, TrainConfig
+from streamplace.classifier.configs import FineTuneConfig, SoftmaxConfig, TrainConfig
 from streamplace.classifier.dbn import DBN, as_pixels, train_dbn
-from streamplace.classifier.finetune import FineTuneRun, fine_tune
+from streamplace.classifier.finetune import FineTuned, FineTuneRun, LabelledImages, fine_tune
 from streamplace.classifier.model import PlaceModel, TrainingInfo
 from streamplace.classifier.softmax import fit_softmax
 from streamplace.classifier.trainingset import TrainingSet
@@ -58,96 +58,113 @@ class Fitted:
     fine_tuning: tuple[FineTuneRun, ...] = ()
 
 
+@dataclass(frozen=True, eq=False)
+class RoomFrames:
+    """Tiny images ``pixels`` (N, 768) with the room of each (``rooms``)."""
+
+    pixels: NDArray[np.floating]
+    rooms: Sequence[str]
+
+
 def fit_model(
     pixels: NDArray[np.floating],
     rooms: Sequence[str],
     label_set: tuple[str, ...],
     config: TrainConfig,
-    held_pixels: NDArray[np.floating] | None = None,
-    held_rooms: Sequence[str] = (),
+    held: RoomFrames | None = None,
     *,
     dbn: DBN | None = None,
     refit_of: TrainingInfo | None = None,
     progress: bool = False,
 ) -> Fitted:
     """Steps 2 (or 4, given ``refit_of``, the choices of step 2) of the protocol on tiny
-    images ``pixels`` (N, 768) with ``rooms``, over ``label_set``. A given ``dbn`` (trained
-    without labels elsewhere) is used as it is instead of pretraining one."""
+    images ``pixels`` (N, 768) with ``rooms``, over ``label_set``, choosing on the ``held``
+    frames. A given ``dbn`` (trained without labels elsewhere) is used as it is instead of
+    pretraining one."""
     x = as_pixels(pixels)
-    y = label_indices(tuple(rooms), label_set)
-    if held_pixels is not None and len(held_rooms) and refit_of is None:
-        hx: NDArray[np.float32] | None = as_pixels(held_pixels)
-        hy = label_indices(tuple(held_rooms), label_set)
-    else:
-        hx, hy = None, np.zeros(0, np.int64)
+    frames = LabelledImages(x, label_indices(tuple(rooms), label_set))
+    judged = None
+    if held is not None and len(held.rooms) and refit_of is None:
+        judged = LabelledImages(as_pixels(held.pixels), label_indices(tuple(held.rooms), label_set))
     errors: list[list[float]] = []
     if dbn is None:
         dbn, errors = train_dbn(x, config.dbn, progress=progress)
+    frozen = _frozen_model(dbn, frames, judged, label_set, config, refit_of)
+    if config.fine_tune is None:
+        return Fitted(frozen, errors, frozen)
+    tuned, chosen, runs = _fine_tune_stack(frozen, frames, judged, config, refit_of, progress)
+    assert frozen.training is not None
+    info = replace(frozen.training, fine_tune=chosen)
+    model = PlaceModel(label_set, tuned.dbn, tuned.softmax, frozen.softmax_config, training=info)
+    return Fitted(model, errors, frozen, runs)
+
+
+def _frozen_model(
+    dbn: DBN,
+    frames: LabelledImages,
+    held: LabelledImages | None,
+    label_set: tuple[str, ...],
+    config: TrainConfig,
+    refit_of: TrainingInfo | None,
+) -> PlaceModel:
+    """The thesis's model on the frozen codes of ``dbn`` (§5.4): the softmax (eq. 2.27)
+    with the λ of ``refit_of``, or the one the ``held`` frames choose, or the config's."""
     with torch.no_grad():
-        codes = dbn.code(x)
-        held_codes = dbn.code(hx) if hx is not None else None
+        codes = dbn.code(frames.pixels)
     if refit_of is not None:
         decay = refit_of.softmax_decay
-    elif held_codes is not None:
-        decay = _choose_decay(codes, y, held_codes, hy, len(label_set), config.softmax)
+    elif held is not None:
+        decay = _choose_decay(codes, frames.labels, dbn, held, len(label_set), config.softmax)
     else:
         decay = config.softmax.weight_decay
     softmax_config = replace(config.softmax, weight_decay=decay)
-    softmax = fit_softmax(codes, y, len(label_set), softmax_config)
-    tune = config.fine_tune
+    softmax = fit_softmax(codes, frames.labels, len(label_set), softmax_config)
     info = TrainingInfo(
         fine_tune=None, augment=config.augment, refit=config.refit, softmax_decay=decay
     )
-    frozen = PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
-    runs: list[FineTuneRun] = []
-    if tune is not None:
-        if hx is not None:  # choose λ, and the epochs by early stopping, on held-out frames
-            trials = [
-                fine_tune(
-                    dbn,
-                    softmax,
-                    x,
-                    y,
-                    hx,
-                    hy,
-                    replace(tune, weight_decay=d),
-                    config.augment,
-                    progress=progress,
-                )
-                for d in FINE_TUNE_DECAYS
-            ]
-            runs.extend(t.run for t in trials)
-            scores = [min(t.held_out_loss, default=np.inf) for t in trials]
-            best = int(np.argmin(scores))
-            tuned = trials[best]
-            chosen = replace(
-                tune, weight_decay=FINE_TUNE_DECAYS[best], max_epochs=max(tuned.epochs, 1)
-            )
-        elif refit_of is not None and refit_of.fine_tune is not None:
-            chosen = refit_of.fine_tune  # the refit: the epoch count the held-out frames chose
-            tuned = fine_tune(
-                dbn,
-                softmax,
-                x,
-                y,
-                x[:0],
-                y[:0],
-                chosen,
-                config.augment,
+    return PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
+
+
+def _fine_tune_stack(
+    frozen: PlaceModel,
+    frames: LabelledImages,
+    held: LabelledImages | None,
+    config: TrainConfig,
+    refit_of: TrainingInfo | None,
+    progress: bool,
+) -> tuple[FineTuned, FineTuneConfig, tuple[FineTuneRun, ...]]:
+    """The whole stack of ``frozen`` fine-tuned (§2.4.6), with the config chosen (the λ and
+    the epoch count to refit with) and every run: one per λ of :data:`FINE_TUNE_DECAYS` on
+    the ``held`` frames, the refit's epoch count of ``refit_of``, or (nothing held out)
+    early stopping on the training frames."""
+    tune, variation = config.fine_tune, config.augment
+    assert tune is not None
+    if held is not None:  # choose λ, and the epochs by early stopping, on held-out frames
+        trials = [
+            fine_tune(
+                frozen,
+                frames,
+                replace(tune, weight_decay=d),
+                variation,
+                held=held,
                 progress=progress,
-                epochs=chosen.max_epochs,
             )
-            runs.append(tuned.run)
-        else:  # nothing held out: early stopping on the training frames, max_epochs at most
-            tuned = fine_tune(
-                dbn, softmax, x, y, x[:0], y[:0], tune, config.augment, progress=progress
-            )
-            runs.append(tuned.run)
-            chosen = replace(tune, max_epochs=max(tuned.epochs, 1))
-        dbn, softmax = tuned.dbn, tuned.softmax
-        info = replace(info, fine_tune=chosen)
-    model = PlaceModel(label_set, dbn, softmax, softmax_config, training=info)
-    return Fitted(model, errors, frozen if tune is not None else model, tuple(runs))
+            for d in FINE_TUNE_DECAYS
+        ]
+        best = int(np.argmin([min(t.held_out_loss, default=np.inf) for t in trials]))
+        chosen = replace(
+            tune, weight_decay=FINE_TUNE_DECAYS[best], max_epochs=max(trials[best].epochs, 1)
+        )
+        return trials[best], chosen, tuple(t.run for t in trials)
+    if refit_of is not None and refit_of.fine_tune is not None:
+        chosen = refit_of.fine_tune  # the refit: the epoch count the held-out frames chose
+        tuned = fine_tune(
+            frozen, frames, chosen, variation, epochs=chosen.max_epochs, progress=progress
+        )
+        return tuned, chosen, (tuned.run,)
+    # nothing held out: early stopping on the training frames, max_epochs at most
+    tuned = fine_tune(frozen, frames, tune, variation, progress=progress)
+    return tuned, replace(tune, max_epochs=max(tuned.epochs, 1)), (tuned.run,)
 
 
 def fit_calibrated(
@@ -174,8 +191,7 @@ def fit_calibrated(
         [r for r, h in zip(data.rooms, held, strict=True) if not h],
         label_set,
         config,
-        data.pixels[held],
-        [r for r, h in zip(data.rooms, held, strict=True) if h],
+        RoomFrames(data.pixels[held], [r for r, h in zip(data.rooms, held, strict=True) if h]),
         dbn=dbn,
         progress=progress,
     )
@@ -207,15 +223,17 @@ def fit_calibrated(
 def _choose_decay(
     codes: torch.Tensor,
     y: NDArray[np.int64],
-    held_codes: torch.Tensor,
-    held_y: NDArray[np.int64],
+    dbn: DBN,
+    held: LabelledImages,
     classes: int,
     config: SoftmaxConfig,
 ) -> float:
-    """The λ of :data:`SOFTMAX_DECAYS` whose softmax has the least held-out cross-entropy
-    (the first of equal ones)."""
-    known = held_y >= 0
-    target = torch.from_numpy(held_y[known])
+    """The λ of :data:`SOFTMAX_DECAYS` whose softmax on ``codes`` has the least cross-entropy
+    on the ``held`` frames' codes (the first of equal ones)."""
+    with torch.no_grad():
+        held_codes = dbn.code(held.pixels)
+    known = held.labels >= 0
+    target = torch.from_numpy(held.labels[known])
     losses = []
     for decay in SOFTMAX_DECAYS:
         head = fit_softmax(codes, y, classes, replace(config, weight_decay=decay))

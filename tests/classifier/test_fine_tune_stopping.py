@@ -27,7 +27,7 @@ from click.testing import CliRunner
 from streamplace.classifier.calibrate import MIN_FRAMES, label_indices
 from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, TrainConfig
 from streamplace.classifier.dbn import train_dbn
-from streamplace.classifier.finetune import fine_tune
+from streamplace.classifier.finetune import LabelledImages, fine_tune
 from streamplace.classifier.model import fit_head
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.training import train_model
@@ -141,22 +141,18 @@ def stack(tiny_log: Path):
     data = read_training_set([tiny_log])
     dbn, _ = train_dbn(data.pixels, DBNConfig(layers=(8,), epochs=(1,)))
     labels = tuple(sorted(set(data.rooms)))
-    head = fit_head(dbn, data.pixels, list(data.rooms)).softmax
-    return dbn, head, data.pixels, label_indices(data.rooms, labels)
+    frozen = fit_head(dbn, data.pixels, list(data.rooms))
+    return frozen, LabelledImages(data.pixels, label_indices(data.rooms, labels))
 
 
 def test_with_nothing_held_out_the_training_frames_decide_and_report_each_epoch(stack) -> None:
     from streamplace.classifier.finetune import MIN_IMPROVEMENT
 
-    dbn, head, x, y = stack
+    frozen, frames = stack
     seen: list[tuple[int, float | None]] = []
     tuned = fine_tune(
-        dbn,
-        head,
-        x,
-        y,
-        x[:0],
-        y[:0],
+        frozen,
+        frames,
         FineTuneConfig(max_epochs=MOST, patience=3),
         AugmentConfig(),
         on_epoch=lambda epoch, value: seen.append((epoch, value)),
@@ -177,14 +173,10 @@ def test_with_nothing_held_out_the_training_frames_decide_and_report_each_epoch(
 
 
 def test_control_a_refit_runs_exactly_the_epochs_it_is_given(stack, step_guard) -> None:
-    dbn, head, x, y = stack
+    frozen, frames = stack
     tuned = fine_tune(
-        dbn,
-        head,
-        x,
-        y,
-        x[:0],
-        y[:0],
+        frozen,
+        frames,
         FineTuneConfig(max_epochs=MOST, patience=1),
         AugmentConfig(parts=()),
         epochs=7,

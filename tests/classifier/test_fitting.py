@@ -17,7 +17,7 @@ from test_train import FAST, make_log
 from streamplace.classifier.calibrate import label_indices
 from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, SoftmaxConfig
 from streamplace.classifier.dbn import train_dbn
-from streamplace.classifier.finetune import fine_tune
+from streamplace.classifier.finetune import LabelledImages, fine_tune
 from streamplace.classifier.fitting import FINE_TUNE_DECAYS, SOFTMAX_DECAYS
 from streamplace.classifier.model import fit_head
 from streamplace.classifier.modelfile import (
@@ -165,11 +165,15 @@ def test_fine_tuning_lowers_the_training_loss_and_stops_at_its_best_epoch(log):
     dbn, _ = train_dbn(data.pixels, DBNConfig(layers=(16, 8), epochs=(2, 2)))
     labels = tuple(sorted(set(data.rooms)))
     y = label_indices(data.rooms, labels)
-    head = fit_head(dbn, data.pixels, list(data.rooms)).softmax
+    frozen = fit_head(dbn, data.pixels, list(data.rooms))
     fit, held = np.arange(0, 120, 2), np.arange(1, 120, 2)
     config = FineTuneConfig(max_epochs=15, patience=3)
     tuned = fine_tune(
-        dbn, head, data.pixels[fit], y[fit], data.pixels[held], y[held], config, AugmentConfig()
+        frozen,
+        LabelledImages(data.pixels[fit], y[fit]),
+        config,
+        AugmentConfig(),
+        held=LabelledImages(data.pixels[held], y[held]),
     )
     curve = tuned.held_out_loss
     assert 1 <= len(curve) <= 15
@@ -177,26 +181,16 @@ def test_fine_tuning_lowers_the_training_loss_and_stops_at_its_best_epoch(log):
         assert curve[tuned.epochs - 1] == min(curve)
     # the kept weights give the held-out loss the curve says (clean frames, and one varied
     # copy each: the first half of the held-out set is the frames as they are)
-    model = replace(
-        fit_head(dbn, data.pixels, list(data.rooms)), dbn=tuned.dbn, softmax=tuned.softmax
-    )
+    model = replace(frozen, dbn=tuned.dbn, softmax=tuned.softmax)
     if tuned.epochs:
         p = model.posterior(data.pixels[held])
         clean = -np.log(p[np.arange(len(held)), y[held]]).mean()
         assert clean <= 2 * min(curve) + 1e-6
     fixed = fine_tune(
-        dbn,
-        head,
-        data.pixels,
-        y,
-        data.pixels[:0],
-        y[:0],
-        config,
-        AugmentConfig(parts=()),
-        epochs=10,
+        frozen, LabelledImages(data.pixels, y), config, AugmentConfig(parts=()), epochs=10
     )
     assert fixed.epochs == 10 and fixed.held_out_loss == ()
-    before = fit_head(dbn, data.pixels, list(data.rooms)).posterior(data.pixels)
+    before = frozen.posterior(data.pixels)
     after = replace(model, dbn=fixed.dbn, softmax=fixed.softmax).posterior(data.pixels)
     nll = lambda p: -np.log(p[np.arange(len(y)), y]).mean()  # noqa: E731
     assert nll(after) < nll(before)
