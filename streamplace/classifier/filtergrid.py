@@ -43,7 +43,7 @@ def grid_size(
     padding: int = 1,
     scale: int = 1,
 ) -> tuple[int, int]:
-    """(height, width) in pixels of the PNG that :func:`draw_filter_grid` writes."""
+    """(height, width) in pixels of the grid :func:`filter_grid` lays out."""
     rows, cols = grid_shape(n_filters, columns)
     ph, pw = patch_shape
     return (
@@ -101,33 +101,22 @@ def filter_grid(
     return np.asarray(enlarged, dtype=np.uint8)
 
 
-def draw_filter_grid(
-    weights: NDArray[np.floating],
-    path: Path | str,
-    patch_shape: tuple[int, int],
-    *,
-    columns: int | None = None,
-    padding: int = 1,
-    scale: int = 1,
-    normalize: FilterScaling = "each",
-) -> tuple[int, int]:
-    """Write the filter grid of ``weights`` (V, H) to a PNG at ``path``; returns (height, width).
+def write_filter_grid(grid: NDArray[np.uint8], path: Path | str) -> tuple[int, int]:
+    """Write a filter grid (as :func:`filter_grid` lays it out) to a PNG at ``path``;
+    returns its (height, width).
 
     The PNG appears only when complete (:func:`streamplace.atomic.atomic_file`); a file
     that cannot be written is a one-line :class:`UsageError` or :class:`OutputError`.
     """
-    image = filter_grid(
-        weights, patch_shape, columns=columns, padding=padding, scale=scale, normalize=normalize
-    )
     target = Path(path)
     if target.suffix.lower() != ".png":
         raise UsageError(f"{target}: the filter grid is written as PNG; give a .png path.")
     try:
-        ok, png = cv2.imencode(".png", image)
+        ok, png = cv2.imencode(".png", grid)
     except cv2.error as exc:
         raise UsageError(f"{target}: cannot write the filter grid ({exc}).") from exc
     if not ok:
         raise UsageError(f"{target}: cannot encode the filter grid as PNG.")
     with atomic_file(target) as stream:  # a full disk leaves the target as it was
         stream.write(png.tobytes())
-    return image.shape[0], image.shape[1]
+    return grid.shape[0], grid.shape[1]

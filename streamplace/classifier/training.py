@@ -21,15 +21,15 @@ from pathlib import Path
 import torch
 
 from streamplace.atomic import check_output
-from streamplace.bags.importer import ImportConfig
 from streamplace.classifier.configs import TrainConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
-from streamplace.classifier.filtergrid import draw_filter_grid
+from streamplace.classifier.filtergrid import filter_grid, write_filter_grid
 from streamplace.classifier.finetune import FineTuneRun
 from streamplace.classifier.fitting import fit_calibrated
 from streamplace.classifier.model import Calibration, TrainingInfo
 from streamplace.classifier.modelfile import load_model, save_model
 from streamplace.classifier.trainingset import (
+    ReadOptions,
     TrainingSet,
     expand_logs,
     open_inputs,
@@ -74,19 +74,20 @@ def train_model(
     force: bool = False,
     progress: bool = False,
     on_read: Callable[[TrainingSet, Sequence[Path]], None] | None = None,
-    merge_labs: bool = False,
     frozen_output: Path | None = None,
-    recording: ImportConfig | None = None,
+    reading: ReadOptions | None = None,
 ) -> TrainReport:
     """Train a place model on the labelled frames of ``logs`` (files or folders of them) and
     write it to ``output``. The output is checked before any frame is read; ``on_read`` is
     told what was read before training starts. The protocol (held-out frames, selection,
     calibration, refit) is :func:`~streamplace.classifier.fitting.fit_calibrated`. With
     ``frozen_output``, the thesis's frozen-code model of the same pretraining is written
-    there too (for ``evaluate``'s thesis row). A robot's own recording among ``logs`` is read
-    directly, as ``recording`` says (:func:`~.trainingset.open_inputs`): the model is the one
-    its packed log trains."""
+    there too (for ``evaluate``'s thesis row). The logs are read as ``reading`` says
+    (:class:`~.trainingset.ReadOptions`: whether rooms of several labs merge, and how a
+    robot's own recording among ``logs`` is read directly, :func:`~.trainingset.open_inputs`:
+    the model is the one its packed log trains)."""
     config = config or TrainConfig()
+    reading = reading or ReadOptions()
     out = Path(output)
     paths = expand_logs([Path(p) for p in logs], recordings=True)
     if not paths:
@@ -94,26 +95,9 @@ def train_model(
     check_output(out, force=force, inputs=paths)
     if frozen_output is not None:
         check_output(Path(frozen_output), force=force, inputs=[*paths, out])
-    inputs = open_inputs(paths, recording)
-    data = read_training_set(inputs, progress=progress, merge_labs=merge_labs)
-    where = paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
-    if not data.rooms:
-        raise RecordingError(f"{where}: no labelled frames to train on")
-    label_set = sorted(set(data.rooms))
-    if len(label_set) < 2:
-        raise RecordingError(
-            f"{where}: all labelled frames are in room {label_set[0]}; need at least two rooms"
-        )
-    if data.pixels.shape[0] < 2:
-        raise RecordingError(f"{where}: only one labelled frame; need at least two")
-    for room, log in rare_rooms(data):
-        warnings.warn(
-            StreamplaceWarning(
-                f"{log or where}: room {room} has a single labelled frame; it becomes a "
-                "class all the same, learnt from that one view"
-            ),
-            stacklevel=2,
-        )
+    inputs = open_inputs(paths, reading.recording)
+    data = read_training_set(inputs, progress=progress, merge_labs=reading.merge_labs)
+    _check_trainable(data, paths)
     if on_read is not None:
         on_read(data, paths)
     fitted = fit_calibrated(data, config, progress=progress)
@@ -134,6 +118,30 @@ def train_model(
     )
 
 
+def _check_trainable(data: TrainingSet, paths: Sequence[Path]) -> None:
+    """A :class:`RecordingError` unless ``data`` holds two labelled frames of two rooms at
+    least; a :class:`StreamplaceWarning` (at :func:`train_model`'s caller) for each room of
+    a single frame."""
+    where = paths[0] if len(paths) == 1 else f"{paths[0]} (and {len(paths) - 1} more)"
+    if not data.rooms:
+        raise RecordingError(f"{where}: no labelled frames to train on")
+    label_set = sorted(set(data.rooms))
+    if len(label_set) < 2:
+        raise RecordingError(
+            f"{where}: all labelled frames are in room {label_set[0]}; need at least two rooms"
+        )
+    if data.pixels.shape[0] < 2:
+        raise RecordingError(f"{where}: only one labelled frame; need at least two")
+    for room, log in rare_rooms(data):
+        warnings.warn(
+            StreamplaceWarning(
+                f"{log or where}: room {room} has a single labelled frame; it becomes a "
+                "class all the same, learnt from that one view"
+            ),
+            stacklevel=3,
+        )
+
+
 def draw_filters(
     model_path: Path, output: Path, *, scale: int = 2, force: bool = False
 ) -> FiltersReport:
@@ -144,5 +152,5 @@ def draw_filters(
     check_output(out, force=force, inputs=[model_path])
     model = load_model(model_path)
     weights = model.dbn.rbms[0].weights.detach().to(torch.float32).numpy()
-    draw_filter_grid(weights, out, (TINY_HEIGHT, TINY_WIDTH), scale=scale)
+    write_filter_grid(filter_grid(weights, (TINY_HEIGHT, TINY_WIDTH), scale=scale), out)
     return FiltersReport(out, int(weights.shape[1]))

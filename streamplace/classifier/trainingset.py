@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -41,6 +41,7 @@ from streamplace.classifier.features import TINY_PIXELS, tiny_image
 from streamplace.errors import DatasetError, RecordingError, StreamplaceWarning
 from streamplace.jpeg import check_frame_size
 from streamplace.logs import (
+    LogFrame,
     check_log,
     frames_stated,
     is_results_log,
@@ -70,6 +71,16 @@ class TrainingSet:
     odometry: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     #: the log each row was read from (empty for a set not read from logs)
     logs: tuple[Path, ...] = ()
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """How training reads its inputs: ``merge_labs`` merges rooms of the same name across
+    labs (:func:`read_training_set`); ``recording`` says how a robot's own recording among
+    them is read (:func:`open_inputs`)."""
+
+    merge_labs: bool = False
+    recording: ImportConfig | None = None
 
 
 def expand_logs(paths: Sequence[Path], *, recordings: bool = False) -> list[Path]:
@@ -164,29 +175,9 @@ def read_training_set(
 
 
 def _read(logs: Sequence[Input], progress: bool, merge_labs: bool) -> TrainingSet:
-    rows = _Rows(TINY_PIXELS)
-    rooms: list[str] = []
-    sequences: list[str] = []
-    times: list[int] = []
-    odometry: list[tuple[float, float]] = []
-    sources: list[Path] = []
-    skipped = 0
-    labs: dict[str, Path] = {}  # lab -> the first log holding it
-    read: dict[tuple[str, int], tuple[Path, int]] = {}  # (sequence, time) -> (log, frame)
+    collected = _Collected(merge_labs)
     for given in unique_logs(logs):
-        if isinstance(given, RecordingLog):
-            path, stated = Path(given.name), None
-            frames, total = given.frames(), given.frames_stated
-        else:
-            path = given
-            metadata = read_metadata(path)  # one scan of the file, for frames and count
-            if is_results_log(metadata):
-                raise RecordingError(
-                    f"{path}: a results log (replay -o), not a recording; train reads the "
-                    "logs that pack writes"
-                )
-            stated = label_set_stated(path, metadata)
-            frames, total = iter_frames(path, metadata), frames_stated(metadata)
+        path, stated, frames, total = _opened(given)
         seen: set[str] = set()
         bar = tqdm(
             frames,
@@ -198,57 +189,105 @@ def _read(logs: Sequence[Input], progress: bool, merge_labs: bool) -> TrainingSe
         )
         for frame in bar:
             if frame.label is None:
-                skipped += 1
+                collected.skipped += 1
                 continue
             seen.add(frame.label.text)
-            lab = frame.sequence.split("/", 1)[0]
-            if lab not in labs:
-                labs[lab] = path
-                if len(labs) > 1 and not merge_labs:
-                    first, other = next(iter(labs.items()))
-                    raise RecordingError(
-                        f"{path}: frames of lab {lab!r}, but {other} holds lab {first!r}; "
-                        "rooms of different labs are different classes: train one lab at a "
-                        "time, or pass --merge-labs to merge rooms of the same name"
-                    )
-            key = (frame.sequence, frame.log_time_ns)
-            if key in read:
-                log, index = read[key]
-                raise RecordingError(
-                    f"{path}: frame {frame.index} ({frame.sequence} at {frame.log_time_ns} ns) "
-                    f"was read already, as frame {index} of "
-                    + ("this log" if log == path else f"{log} (is one log a copy of the other?)")
-                    + "; a frame trained on twice weighs double"
-                )
-            read[key] = (path, frame.index)
-            source = f"{path} frame {frame.index}"
-            try:
-                check_frame_size(frame.jpeg, source)
-            except DatasetError as exc:
-                raise RecordingError(str(exc)) from None
-            rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
-            rooms.append(frame.label.room)
-            sequences.append(frame.sequence)
-            sources.append(path)
-            times.append(frame.log_time_ns)
-            odometry.append(
-                (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
-            )
+            collected.add(frame, path)
         unseen = sorted(stated - seen) if stated is not None else []
         if unseen:
             raise RecordingError(
                 f"{path}: the log's label set holds {unseen[0]}, but no frame is labelled "
                 f"{unseen[0]} (labels of its frames: {sorted(seen)})"
             )
-    return TrainingSet(
-        rows.array(),
-        tuple(rooms),
-        tuple(sequences),
-        skipped,
-        np.array(times, dtype=np.int64),
-        np.array(odometry, dtype=np.float64).reshape(-1, 2),
-        tuple(sources),
-    )
+    return collected.training_set()
+
+
+def _opened(given: Input) -> tuple[Path, set[str] | None, Iterator[LogFrame], int | None]:
+    """An input's name, the label set its metadata states (None: none), its frames (lazily)
+    and how many it says it holds (None: it does not say)."""
+    if isinstance(given, RecordingLog):
+        return Path(given.name), None, given.frames(), given.frames_stated
+    metadata = read_metadata(given)  # one scan of the file, for frames and count
+    if is_results_log(metadata):
+        raise RecordingError(
+            f"{given}: a results log (replay -o), not a recording; train reads the "
+            "logs that pack writes"
+        )
+    stated = label_set_stated(given, metadata)
+    return given, stated, iter_frames(given, metadata), frames_stated(metadata)
+
+
+@dataclass
+class _Collected:
+    """The labelled frames read so far, as the rows of a :class:`TrainingSet`, and what
+    each new one is checked against: the labs read (with the first log holding each) and
+    each frame read (its sequence and time, with its log and index there)."""
+
+    merge_labs: bool
+    skipped: int = 0
+    rows: _Rows = field(default_factory=lambda: _Rows(TINY_PIXELS))
+    rooms: list[str] = field(default_factory=list)
+    sequences: list[str] = field(default_factory=list)
+    times: list[int] = field(default_factory=list)
+    odometry: list[tuple[float, float]] = field(default_factory=list)
+    sources: list[Path] = field(default_factory=list)
+    labs: dict[str, Path] = field(default_factory=dict)
+    read: dict[tuple[str, int], tuple[Path, int]] = field(default_factory=dict)
+
+    def add(self, frame: LogFrame, path: Path) -> None:
+        """The labelled ``frame`` of the log at ``path``, checked (module docstring)."""
+        assert frame.label is not None
+        self._check_lab(frame, path)
+        self._check_once(frame, path)
+        source = f"{path} frame {frame.index}"
+        try:
+            check_frame_size(frame.jpeg, source)
+        except DatasetError as exc:
+            raise RecordingError(str(exc)) from None
+        self.rows.append(tiny_image(frame.jpeg, source=source).reshape(TINY_PIXELS))
+        self.rooms.append(frame.label.room)
+        self.sequences.append(frame.sequence)
+        self.sources.append(path)
+        self.times.append(frame.log_time_ns)
+        self.odometry.append(
+            (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
+        )
+
+    def _check_lab(self, frame: LogFrame, path: Path) -> None:
+        lab = frame.sequence.split("/", 1)[0]
+        if lab in self.labs:
+            return
+        self.labs[lab] = path
+        if len(self.labs) > 1 and not self.merge_labs:
+            first, other = next(iter(self.labs.items()))
+            raise RecordingError(
+                f"{path}: frames of lab {lab!r}, but {other} holds lab {first!r}; "
+                "rooms of different labs are different classes: train one lab at a "
+                "time, or pass --merge-labs to merge rooms of the same name"
+            )
+
+    def _check_once(self, frame: LogFrame, path: Path) -> None:
+        key = (frame.sequence, frame.log_time_ns)
+        if key in self.read:
+            log, index = self.read[key]
+            raise RecordingError(
+                f"{path}: frame {frame.index} ({frame.sequence} at {frame.log_time_ns} ns) "
+                f"was read already, as frame {index} of "
+                + ("this log" if log == path else f"{log} (is one log a copy of the other?)")
+                + "; a frame trained on twice weighs double"
+            )
+        self.read[key] = (path, frame.index)
+
+    def training_set(self) -> TrainingSet:
+        return TrainingSet(
+            self.rows.array(),
+            tuple(self.rooms),
+            tuple(self.sequences),
+            self.skipped,
+            np.array(self.times, dtype=np.int64),
+            np.array(self.odometry, dtype=np.float64).reshape(-1, 2),
+            tuple(self.sources),
+        )
 
 
 def rare_rooms(data: TrainingSet) -> list[tuple[str, Path | None]]:

@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from streamplace.classifier.filtergrid import draw_filter_grid, filter_grid, grid_shape, grid_size
+from streamplace.classifier.filtergrid import filter_grid, grid_shape, grid_size, write_filter_grid
 from streamplace.errors import UsageError
 
 
@@ -23,7 +23,7 @@ def test_grid_shape_and_size():
 def test_draw_writes_a_readable_png_of_the_right_size(tmp_path):
     weights = np.random.default_rng(0).normal(size=(16 * 16, 64)).astype(np.float32)
     path = tmp_path / "filters.png"
-    size = draw_filter_grid(weights, path, (16, 16), scale=2)
+    size = write_filter_grid(filter_grid(weights, (16, 16), scale=2), path)
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     assert image is not None
     assert image.dtype == np.uint8
@@ -66,6 +66,6 @@ def test_errors(tmp_path):
     with pytest.raises(UsageError, match=r"\(V, H\)"):
         filter_grid(np.zeros(256), (16, 16))
     with pytest.raises(UsageError, match="give a .png path"):
-        draw_filter_grid(weights, tmp_path / "filters.jpg", (16, 16))
+        write_filter_grid(filter_grid(weights, (16, 16)), tmp_path / "filters.jpg")
     with pytest.raises(UsageError, match="cannot write"):
-        draw_filter_grid(weights, tmp_path / "missing" / "filters.png", (16, 16))
+        write_filter_grid(filter_grid(weights, (16, 16)), tmp_path / "missing" / "filters.png")
