@@ -108,3 +108,20 @@ def test_the_fit_with_the_rule_trusts_frames_more_on_few_noisy_segments():
     assert plain.temperature > 1.0
     assert ruled.temperature < plain.temperature
     assert ruled.nll >= plain.nll  # the rule gives up a little of the objective, never gains
+
+
+def test_what_a_fit_is_given_is_checked_before_it_fits():
+    """The held-out segments and the fit's settings refuse what no fit can use."""
+    post = np.full((4, 2), 0.5)
+    times, novelty = np.arange(4) * 0.2, np.zeros((4, 3))
+    with pytest.raises(UsageError, match="truth and times"):
+        HeldOutSegments(post, np.zeros(3, np.int64), times, novelty, [(0, 4)])
+    with pytest.raises(UsageError, match="no segment"):
+        HeldOutSegments(post, np.zeros(4, np.int64), times, novelty, [(2, 2), (3, 9)])
+    with pytest.raises(UsageError, match="no labelled frame"):
+        HeldOutSegments(post, np.full(4, -1), times, novelty, [(0, 4)])
+    held = HeldOutSegments(post.tolist(), [0, 1, -1, 1], times, novelty, [(0, 2), (1, 9), (2, 4)])
+    assert held.segments == ((0, 2), (2, 4)) and held.labelled == 3
+    assert held.posteriors.dtype == np.float64 and held.truth.dtype == np.int64
+    with pytest.raises(UsageError, match="objective"):
+        FitSettings(objective="loss")  # type: ignore[arg-type]
