@@ -15,12 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from streamplace.classifier.configs import (
-    AugmentConfig,
-    DBNConfig,
-    FineTuneConfig,
-    SoftmaxConfig,
-)
+from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, SoftmaxConfig
 from streamplace.errors import ModelError
 from streamplace.temporal.observation import ObservationModel, model_from_parameters
 
