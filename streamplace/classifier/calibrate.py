@@ -16,20 +16,13 @@ model.Calibration`):
   training logs come to another drive through the same rooms. They are few (a fifth of
   one drive), so the choice follows the one-standard-error rule
   (:func:`~streamplace.temporal.modelfit.one_se_choice`): of the settings within a standard
-  error of the least loss, the lowest T. The least loss alone chose T = 4 for the switching
-  filter on the 89 held-out frames of the twin of COLD Saarbrücken seq3, which then held
-  a wrong room for seconds after a run of wrong frames on the same path's run 2.
+  error of the least loss, the lowest T.
 
   Why both. Tempering flattens the posterior toward uniform; divided by the whole prior
   (``b = 1``, Bayes' rule for a calibrated posterior) a flat posterior is evidence for the
-  rarest rooms, and wherever the fit wants a high T the filter then drifts into them. On the
-  procedural labs twin3, twin5, twin7 and twin11 (trained on seq1_cloudy1, replayed on the
-  cloudy and sunny drives of K=2, ``run_demo(DemoConfig(lab_seed=N))``), the fit with
-  ``b = 1`` chose T = 2 to 4.5 and the filter gained 1.6 points over per-frame accuracy in
-  the mean (lost 8 at worst), the smoother 8.4; fitted jointly it chose T = 7 to 11 with
-  b = 1/8 to 1/2, and the filter gained 10.6 in the mean (lost 1.6 at worst), the smoother
-  18.0, with filtered room changes falling from 4.1 to 2.0 times the truth's. The filter so
-  fitted is slow to follow the classifier: it rides out runs of wrong frames, and trails
+  rarest rooms, and wherever the fit wants a high T the filter then drifts into them
+  (measured: docs/measurements.md, "The prior exponent b"). The filter so fitted is slow
+  to follow the classifier: it rides out runs of wrong frames, and trails
   true room changes. b is now fitted in [0, 1/4] (:data:`HMM_PRIOR_EXPONENTS`): on the
   real-trajectory twins a larger b, chosen on the training drive's easy held-out frames,
   leaned the filter toward the rare rooms of a new drive;
