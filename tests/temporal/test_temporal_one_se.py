@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import statistics
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,7 +16,13 @@ from profiles import examples
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.errors import UsageError
 from streamplace.temporal import Transitions
-from streamplace.temporal.modelfit import MIN_SEGMENTS, fit_observation_model, one_se_choice
+from streamplace.temporal.modelfit import (
+    MIN_SEGMENTS,
+    FitSettings,
+    HeldOutSegments,
+    fit_observation_model,
+    one_se_choice,
+)
 
 
 def by_definition(losses: list[list[float]], temps: list[float], se: float) -> int:
@@ -92,12 +99,29 @@ def test_the_fit_with_the_rule_trusts_frames_more_on_few_noisy_segments():
     trans = Transitions(matrix=np.full((3, 3), 0.02) + 0.94 * np.eye(3), prior=np.ones(3) / 3)
     times = np.arange(n) * 0.4
     novelty = np.column_stack([np.full(n, 0.01), np.full(n, np.nan), np.full(n, np.nan)])
-    grid = {"temperatures": (1.0, 2.0, 4.0, 8.0), "prior_exponents": (0.0,)}
-    args = (post, truth, times, novelty, segments, trans)
-    plain = fit_observation_model("hmm", *args, threshold=REJECT_THRESHOLD, objective="nll", **grid)
+    held = HeldOutSegments(post, truth, times, novelty, segments)
+    grid = FitSettings(temperatures=(1.0, 2.0, 4.0, 8.0), prior_exponents=(0.0,), objective="nll")
+    plain = fit_observation_model("hmm", held, trans, threshold=REJECT_THRESHOLD, settings=grid)
     ruled = fit_observation_model(
-        "hmm", *args, threshold=REJECT_THRESHOLD, objective="nll", se=1.0, **grid
+        "hmm", held, trans, threshold=REJECT_THRESHOLD, settings=replace(grid, se=1.0)
     )
     assert plain.temperature > 1.0
     assert ruled.temperature < plain.temperature
     assert ruled.nll >= plain.nll  # the rule gives up a little of the objective, never gains
+
+
+def test_what_a_fit_is_given_is_checked_before_it_fits():
+    """The held-out segments and the fit's settings refuse what no fit can use."""
+    post = np.full((4, 2), 0.5)
+    times, novelty = np.arange(4) * 0.2, np.zeros((4, 3))
+    with pytest.raises(UsageError, match="truth and times"):
+        HeldOutSegments(post, np.zeros(3, np.int64), times, novelty, [(0, 4)])
+    with pytest.raises(UsageError, match="no segment"):
+        HeldOutSegments(post, np.zeros(4, np.int64), times, novelty, [(2, 2), (3, 9)])
+    with pytest.raises(UsageError, match="no labelled frame"):
+        HeldOutSegments(post, np.full(4, -1), times, novelty, [(0, 4)])
+    held = HeldOutSegments(post.tolist(), [0, 1, -1, 1], times, novelty, [(0, 2), (1, 9), (2, 4)])
+    assert held.segments == ((0, 2), (2, 4)) and held.labelled == 3
+    assert held.posteriors.dtype == np.float64 and held.truth.dtype == np.int64
+    with pytest.raises(UsageError, match="objective"):
+        FitSettings(objective="loss")  # type: ignore[arg-type]
