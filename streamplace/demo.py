@@ -31,9 +31,8 @@ import click
 
 from streamplace import outdir
 from streamplace.atomic import atomic_file, file_sha256
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.configs import DBNConfig, TrainConfig
 from streamplace.classifier.features import Normalization
-from streamplace.classifier.fitting import TrainConfig
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.replay import ReplayConfig, Summary
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult

@@ -11,9 +11,7 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
-from streamplace.classifier.dbn import DBNConfig
-from streamplace.classifier.finetune import FineTuneConfig
-from streamplace.classifier.fitting import TrainConfig
+from streamplace.classifier.configs import DBNConfig, FineTuneConfig, TrainConfig
 from streamplace.classifier.model import fit_place_model
 from streamplace.classifier.modelfile import save_model
 from streamplace.cold import Pose, format_image_name, format_odom_line

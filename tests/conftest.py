@@ -99,7 +99,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     from builders import small_config
     from replaylab import T0, write_log
 
-    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.configs import DBNConfig
     from streamplace.classifier.training import train_model
 
     root = tmp_path_factory.mktemp("replay")

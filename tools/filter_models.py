@@ -55,7 +55,7 @@ from streamplace.cli.options import output_option
 from streamplace.temporal.observation import MODELS as OBSERVATION_MODELS
 
 if TYPE_CHECKING:
-    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.configs import DBNConfig
     from streamplace.replay.classify import Likelihood
     from streamplace.temporal import Transitions
 
@@ -73,7 +73,7 @@ class Posterior(Protocol):
 
 
 def _dbn_config() -> DBNConfig:
-    from streamplace.classifier.dbn import DBNConfig
+    from streamplace.classifier.configs import DBNConfig
     from streamplace.demo import DemoConfig
 
     demo = DemoConfig()
@@ -82,7 +82,7 @@ def _dbn_config() -> DBNConfig:
 
 def default_trainer(train_log: Path, out: Path) -> None:
     """The current model, as ``streamplace demo`` trains it (calibrated)."""
-    from streamplace.classifier.fitting import TrainConfig
+    from streamplace.classifier.configs import TrainConfig
     from streamplace.classifier.training import train_model
 
     train_model([train_log], out, TrainConfig(dbn=_dbn_config()), force=True)
@@ -91,7 +91,8 @@ def default_trainer(train_log: Path, out: Path) -> None:
 def default_fold_trainer(pixels: NDArray[np.float32], rooms: list[str]) -> Posterior:
     """The current classifier (DBN, softmax, fine-tuning with the default settings) fitted
     on some rows of a training drive, without a selection of its own."""
-    from streamplace.classifier.fitting import TrainConfig, fit_model
+    from streamplace.classifier.configs import TrainConfig
+    from streamplace.classifier.fitting import fit_model
 
     config = TrainConfig(dbn=_dbn_config())
     return fit_model(pixels, rooms, tuple(sorted(set(rooms))), config).model
@@ -208,7 +209,7 @@ def run_lab(
     objective: Literal["accuracy", "nll"] = "accuracy",
 ) -> dict[str, Any]:
     from streamplace.classifier.scoring import REJECT_THRESHOLD
-    from streamplace.temporal.modelfit import fit_observation_model
+    from streamplace.temporal.modelfit import FitSettings, HeldOutSegments, fit_observation_model
 
     work = out / name
     work.mkdir(parents=True, exist_ok=True)
@@ -245,16 +246,19 @@ def run_lab(
             results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}
             cached.write_text(json.dumps(results[m], indent=1))
             continue
-        fit = fit_observation_model(
-            m,
+        frames = HeldOutSegments(
             held["posteriors"],
             held["truth"],
             held["times"],
             held["novelty"],
             [tuple(s) for s in held["segments"]],
+        )
+        fit = fit_observation_model(
+            m,
+            frames,
             trans,
             threshold=REJECT_THRESHOLD,
-            objective=objective,
+            settings=FitSettings(objective=objective),
         ).as_dict()
         print(f"[{name}] {m}: {fit}", file=sys.stderr, flush=True)
         results[m] = {"fit": fit, "drives": figures_for(tests, model_path, fit)}

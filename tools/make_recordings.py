@@ -129,8 +129,7 @@ def cut(log: Path, ranges: list[tuple[int, int]], out: Path) -> None:
 
 
 def make_regression(out: Path) -> None:
-    from streamplace.classifier.dbn import DBNConfig
-    from streamplace.classifier.fitting import TrainConfig
+    from streamplace.classifier.configs import DBNConfig, TrainConfig
     from streamplace.classifier.training import train_model
     from streamplace.cli.process import setup_torch
     from streamplace.evaluate.check import write_golden

@@ -12,7 +12,7 @@ read their defaults (``--help`` included) without importing torch:
   (:mod:`.augment`);
 - :class:`TrainConfig`: everything ``streamplace train`` decides (:mod:`.fitting`).
 
-Each is re-exported by the module that uses it, its historical home.
+Import each from here: the modules that use one do not re-export it.
 """
 
 from __future__ import annotations

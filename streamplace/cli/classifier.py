@@ -74,10 +74,9 @@ def run_train(
     Returns the exit code: 0, or the code of the :class:`StreamplaceError` it reports.
     """
     from streamplace.classifier.augment import parse_parts
-    from streamplace.classifier.configs import check_stack
-    from streamplace.classifier.dbn import DBNConfig
-    from streamplace.classifier.fitting import TrainConfig
+    from streamplace.classifier.configs import DBNConfig, TrainConfig, check_stack
     from streamplace.classifier.training import train_model
+    from streamplace.classifier.trainingset import ReadOptions
 
     def body() -> int:
         given = {k: v for k, v in (recording or {}).items() if v is not None}
@@ -131,8 +130,7 @@ def run_train(
             force=force,
             progress=progress,
             on_read=said,
-            merge_labs=merge_labs,
-            recording=read_as,
+            reading=ReadOptions(merge_labs=merge_labs, recording=read_as),
         )
         final = ", ".join(f"layer {i + 1}: {e:.4g}" for i, e in enumerate(report.final_errors))
         click.echo(f"wrote {report.output} (final reconstruction error {final})")

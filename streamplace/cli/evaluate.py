@@ -84,7 +84,8 @@ def run_evaluate(
     units (:mod:`streamplace.cluster`)."""
     from tqdm import tqdm
 
-    from streamplace.classifier.augment import AugmentConfig, parse_parts
+    from streamplace.classifier.augment import parse_parts
+    from streamplace.classifier.configs import AugmentConfig
     from streamplace.evaluate import EvaluateConfig, TrainedModel, evaluate
 
     def body() -> int:

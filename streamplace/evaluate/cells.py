@@ -30,9 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from streamplace.atomic import file_sha256
+from streamplace.classifier.configs import SoftmaxConfig
 from streamplace.classifier.features import Normalization
 from streamplace.classifier.modelfile import load_model
-from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import RecordingError, StreamplaceError
 from streamplace.evaluate.cache import dbn_key, model_key, read_json, record_key, write_json
 from streamplace.evaluate.config import (

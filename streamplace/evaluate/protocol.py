@@ -31,8 +31,8 @@ from tqdm import tqdm
 
 import streamplace.outdir as outdir
 from streamplace.atomic import refuse_inputs
+from streamplace.classifier.configs import SoftmaxConfig
 from streamplace.classifier.modelfile import load_model
-from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import ConfigError, ModelError, UsageError
 from streamplace.evaluate.cache import prepare
 from streamplace.evaluate.cells import (

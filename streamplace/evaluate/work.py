@@ -35,14 +35,18 @@ import numpy as np
 import torch
 
 from streamplace.atomic import atomic_file
-from streamplace.classifier.augment import AugmentConfig
 from streamplace.classifier.baselines import BaselineConfig
-from streamplace.classifier.dbn import DBN, DBNConfig
-from streamplace.classifier.finetune import FineTuneConfig
-from streamplace.classifier.fitting import Fitted, TrainConfig, fit_calibrated
+from streamplace.classifier.configs import (
+    AugmentConfig,
+    DBNConfig,
+    FineTuneConfig,
+    SoftmaxConfig,
+    TrainConfig,
+)
+from streamplace.classifier.dbn import DBN
+from streamplace.classifier.fitting import Fitted, fit_calibrated
 from streamplace.classifier.model import fit_place_model
 from streamplace.classifier.modelfile import load_model, model_bytes
-from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.classifier.training import train_model
 from streamplace.classifier.trainingset import TrainingSet, read_training_set
 from streamplace.errors import RecordingError

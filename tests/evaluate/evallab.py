@@ -9,7 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from streamplace.classifier.finetune import FineTuneConfig
+from streamplace.classifier.configs import FineTuneConfig
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.evaluate import EvaluateConfig
 from streamplace.logs import FrameRecord, SequenceMeta, create_log

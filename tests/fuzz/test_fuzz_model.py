@@ -10,7 +10,7 @@ from fuzzkit import SCRATCH, mutated, outcome, scratch
 from hypothesis import given
 from hypothesis import strategies as st
 
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.configs import DBNConfig
 from streamplace.classifier.model import fit_place_model
 from streamplace.classifier.modelfile import load_model, model_tensors, save_model
 from streamplace.errors import ModelError

@@ -9,7 +9,7 @@ import pytest
 from builders import small_config
 from viewerlab import T0, write_log
 
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.configs import DBNConfig
 from streamplace.classifier.training import train_model
 
 

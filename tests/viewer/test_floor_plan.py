@@ -11,7 +11,7 @@ import pytest
 from builders import small_config
 from rerun.chunk import RrdReader
 
-from streamplace.classifier.dbn import DBNConfig
+from streamplace.classifier.configs import DBNConfig
 from streamplace.classifier.training import train_model
 from streamplace.cold import TWIN_MARKER
 from streamplace.logs import FLOORPLAN_METADATA, read_metadata

@@ -39,8 +39,7 @@ if TYPE_CHECKING:
 def build(workdir: Path, seed: int, long: int) -> tuple[Path, Path, Path, Path, Path]:
     """The packed log, the bag and its ROOMS.csv, the long bag and a model, made once."""
     from streamplace.bags.export import export_sequence
-    from streamplace.classifier.dbn import DBNConfig
-    from streamplace.classifier.fitting import TrainConfig
+    from streamplace.classifier.configs import DBNConfig, TrainConfig
     from streamplace.classifier.training import train_model
     from streamplace.logs.pack import pack
     from streamplace.twin import RenderRequest

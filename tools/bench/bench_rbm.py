@@ -98,7 +98,8 @@ def _gemm_rates(repeats: int) -> dict[str, float]:
 
 
 def _ours(data: torch.Tensor, epochs: int, **overrides: Any) -> list[float]:
-    from streamplace.classifier.rbm import RBMConfig, train_rbm
+    from streamplace.classifier.configs import RBMConfig
+    from streamplace.classifier.rbm import train_rbm
 
     stamps: list[float] = []
     cfg = RBMConfig(epochs=epochs + 1, **overrides)

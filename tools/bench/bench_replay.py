@@ -29,8 +29,7 @@ from peak_rss import peak_rss_line
 
 def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path, Path]:
     """The short log, the long log and a model, made once into ``workdir``."""
-    from streamplace.classifier.dbn import DBNConfig
-    from streamplace.classifier.fitting import TrainConfig
+    from streamplace.classifier.configs import DBNConfig, TrainConfig
     from streamplace.classifier.training import train_model
     from streamplace.logs import FrameRecord, SequenceMeta, create_log, iter_frames
     from streamplace.logs.pack import Clip, pack
