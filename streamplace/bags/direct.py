@@ -26,7 +26,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
-from streamplace.bags.frames import Topics, choose_topics, join_notes
+from streamplace.bags.frames import Topics, join_notes
 from streamplace.bags.importer import ImportConfig, drive_part, read_recording
 from streamplace.bags.rooms import RoomInterval, read_rooms
 from streamplace.bags.source import Source, open_source
@@ -49,14 +49,7 @@ class RecordingLog:
             self.name = source.name  #: how messages name it
             self.kind = source.kind  #: "ros" or "foxglove"
             self.start_ns = source.start_ns  #: its first message's log time
-            self.topics: Topics = choose_topics(
-                source.name,
-                source.topics,
-                image=config.image_topic,
-                pose=config.pose_topic,
-                odom=config.odom_topic,
-                label=config.label_topic,
-            )
+            self.topics: Topics = config.topics_of(source)
             self.part = drive_part(source, self.topics, self._rooms)  #: its labels' COLD part
             self._images = next(
                 (t.messages for t in source.topics if t.name == self.topics.image), None

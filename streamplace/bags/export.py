@@ -163,6 +163,19 @@ class ExportReport:
 # --- writing ---------------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class _Drive:
+    """What a recording of one sequence holds: its frames and odometry, the ``places.lst``
+    the frames came from, its rooms file's text and where it came from
+    (:data:`EXPORT_KEY`'s JSON)."""
+
+    frames: Sequence[ColdFrame]
+    odometry: Sequence[OdomSample]
+    places: Path
+    rooms_text: str
+    source: dict[str, object]
+
+
 def export_sequence(
     seq_dir: Path, out: Path, fmt: ExportFormat, *, force: bool = False
 ) -> ExportReport:
@@ -204,7 +217,7 @@ def export_sequence(
     rooms = rooms_path(out, kind)
     write = _write_rosbag1 if kind == "rosbag1" else _write_rosbag2
     try:
-        write(out, kind, frames, odometry, seq.places_path, rooms_text, source, force)
+        write(out, kind, _Drive(frames, odometry, seq.places_path, rooms_text, source), force)
     except OSError as exc:
         raise write_error(out, exc) from None
     return ExportReport(
@@ -220,16 +233,7 @@ def export_sequence(
     )
 
 
-def _write_rosbag2(
-    out: Path,
-    kind: ExportFormat,
-    frames: Sequence[ColdFrame],
-    odometry: Sequence[OdomSample],
-    places: Path,
-    rooms_text: str,
-    source: dict[str, object],
-    force: bool,
-) -> None:
+def _write_rosbag2(out: Path, kind: ExportFormat, drive: _Drive, force: bool) -> None:
     """The rosbag2 folder, its ``ROOMS.csv`` inside: written as ``<work>/<name>`` (rosbags
     names its storage file after the folder, so the file gets the output's name) in a
     temporary folder beside ``out``, then renamed into place."""
@@ -245,17 +249,17 @@ def _write_rosbag2(
         plugin = StoragePlugin.MCAP if kind == "rosbag2" else StoragePlugin.SQLITE3
         messages = _Messages(ros1=False)
         with Writer(bag, version=9, storage_plugin=plugin) as writer:
-            writer.set_custom_data(EXPORT_KEY, json.dumps(source, sort_keys=True))
+            writer.set_custom_data(EXPORT_KEY, json.dumps(drive.source, sort_keys=True))
             connections = {
                 topic: writer.add_connection(topic, msgtype, typestore=messages.store)
-                for topic, msgtype in _topics(odometry)
+                for topic, msgtype in _topics(drive.odometry)
             }
 
             def write(topic: str, t_ns: int, data: bytes | memoryview) -> None:
                 writer.write(connections[topic], t_ns, data)
 
-            _write_drive(write, messages, frames, odometry, places)
-        _write_text(bag / ROOMS_FILE, rooms_text)
+            _write_drive(write, messages, drive.frames, drive.odometry, drive.places)
+        _write_text(bag / ROOMS_FILE, drive.rooms_text)
         for path in bag.iterdir():
             _fsync(path)
         _place([(bag, out)], force)
@@ -263,16 +267,7 @@ def _write_rosbag2(
         shutil.rmtree(work, ignore_errors=True)
 
 
-def _write_rosbag1(
-    out: Path,
-    kind: ExportFormat,
-    frames: Sequence[ColdFrame],
-    odometry: Sequence[OdomSample],
-    places: Path,
-    rooms_text: str,
-    source: dict[str, object],
-    force: bool,
-) -> None:
+def _write_rosbag1(out: Path, kind: ExportFormat, drive: _Drive, force: bool) -> None:
     """The ``.bag`` and the rooms file beside it, each under a temporary name beside its
     target, then both renamed into place."""
     from rosbags.rosbag1 import Writer
@@ -287,15 +282,15 @@ def _write_rosbag1(
                 topic: writer.add_connection(
                     topic, msgtype, typestore=messages.store, callerid=CALLERID
                 )
-                for topic, msgtype in _topics(odometry)
+                for topic, msgtype in _topics(drive.odometry)
             }
 
             def write(topic: str, t_ns: int, data: bytes | memoryview) -> None:
                 writer.write(connections[topic], t_ns, data)
 
-            _write_drive(write, messages, frames, odometry, places)
+            _write_drive(write, messages, drive.frames, drive.odometry, drive.places)
         _fsync(tmp_bag)
-        _write_text(tmp_rooms, rooms_text)
+        _write_text(tmp_rooms, drive.rooms_text)
         _fsync(tmp_rooms)
         _place([(tmp_bag, out), (tmp_rooms, rooms)], force)
     finally:

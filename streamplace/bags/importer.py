@@ -66,6 +66,18 @@ class ImportConfig:
         out["labels"] = None if self.labels is None else str(self.labels)
         return out
 
+    def topics_of(self, source: Source) -> Topics:
+        """The topics of ``source`` read: those given here, else its only one of each kind
+        (:func:`.frames.choose_topics`)."""
+        return choose_topics(
+            source.name,
+            source.topics,
+            image=self.image_topic,
+            pose=self.pose_topic,
+            odom=self.odom_topic,
+            label=self.label_topic,
+        )
+
     def __post_init__(self) -> None:
         if self.time not in ("log", "header"):
             raise UsageError(f"--time {self.time}: give log or header")
@@ -159,14 +171,7 @@ def read_recording(
     COLD frame; without, neither it nor its size is (the reader does: a replay decodes each
     frame, skips a damaged one with a warning and refuses one under 32x24; training refuses
     either, naming it)."""
-    topics = choose_topics(
-        source.name,
-        source.topics,
-        image=config.image_topic,
-        pose=config.pose_topic,
-        odom=config.odom_topic,
-        label=config.label_topic,
-    )
+    topics = config.topics_of(source)
     _check_start(source, config)
     if rooms is not None and config.labels is not None:
         _check_rooms(config.labels, rooms, source)

@@ -22,6 +22,7 @@ import hashlib
 import json
 import platform
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -115,14 +116,20 @@ def model_key(
     )
 
 
+@dataclass(frozen=True)
+class RunDigest:
+    """A run as a cache key names it: the run and the SHA-256 of the log that holds it."""
+
+    run: str  #: "<lab>/<sequence>"
+    log_sha256: str
+
+
 def record_key(
     *,
     model_sha256: str,
     frozen_sha256: str | None,
-    train_run: str,
-    train_log_sha256: str,
-    test_run: str,
-    test_log_sha256: str,
+    train: RunDigest,
+    test: RunDigest,
     replay: Mapping[str, object],
     baselines: Mapping[str, object],
     block: tuple[str, str, str],
@@ -131,16 +138,16 @@ def record_key(
     training and test runs with their logs' SHA-256, the replay settings
     (:meth:`~streamplace.replay.ReplayConfig.settings`), the baselines
     (:func:`~streamplace.evaluate.work.baseline_settings`) and the cell's block (feature
-    mode, normalization, column)."""
+    mode, normalization, column of thesis Tables 5.1-5.2)."""
     return cache_key(
         {
             "kind": "test",
             "model_sha256": model_sha256,
             "frozen_sha256": frozen_sha256,
-            "train_run": train_run,
-            "train_log_sha256": train_log_sha256,
-            "test_run": test_run,
-            "test_log_sha256": test_log_sha256,
+            "train_run": train.run,
+            "train_log_sha256": train.log_sha256,
+            "test_run": test.run,
+            "test_log_sha256": test.log_sha256,
             "replay": replay,
             "baselines": baselines,
             "block": list(block),

@@ -34,7 +34,14 @@ from streamplace.classifier.features import Normalization
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.softmax import SoftmaxConfig
 from streamplace.errors import RecordingError, StreamplaceError
-from streamplace.evaluate.cache import dbn_key, model_key, read_json, record_key, write_json
+from streamplace.evaluate.cache import (
+    RunDigest,
+    dbn_key,
+    model_key,
+    read_json,
+    record_key,
+    write_json,
+)
 from streamplace.evaluate.config import (
     EvaluateConfig,
     EventKind,
@@ -57,6 +64,7 @@ from streamplace.evaluate.work import (
     train_column_model,
     train_shared_dbn,
 )
+from streamplace.replay import ReplayConfig
 
 #: Tells one event: (kind, source, text, progress steps done).
 Tell = Callable[[EventKind, Source, str, int], None]
@@ -127,37 +135,29 @@ def read_records(cells: Sequence[Cell]) -> list[dict[str, Any]]:
     return records
 
 
+@dataclass(eq=False, kw_only=True)
 class CellWork:
     """Has the units of ``cells`` done (the module's docstring says which and in what
     order), in ``scheduler``, counting them in ``work``."""
 
-    def __init__(
-        self,
-        *,
-        config: EvaluateConfig,
-        runs: Sequence[Run],
-        cells: Sequence[Cell],
-        cache: Path,
-        given: dict[tuple[str, str], TrainedModel],
-        scheduler: Scheduler,
-        work: WorkCounts,
-        tell: Tell,
-        progress: bool,
-    ) -> None:
-        self.config = config
-        self.runs = runs
-        self.cells = cells
-        self.cache = cache
-        self.given = given
-        self.scheduler = scheduler
-        self.work = work
-        self.tell = tell
-        self.progress = progress  #: the units' own progress bars
-        self.softmax_config = SoftmaxConfig()
-        self.replay_config = config.replay_config()
-        self.baselines = baseline_settings(config.baselines, config.baseline_config())
-        self.dbn_paths: dict[tuple[str, str], Path] = {}
-        self._digests: dict[Path, str] = {}
+    config: EvaluateConfig
+    runs: Sequence[Run]
+    cells: Sequence[Cell]
+    cache: Path
+    given: dict[tuple[str, str], TrainedModel]
+    scheduler: Scheduler
+    work: WorkCounts
+    tell: Tell
+    progress: bool  #: the units' own progress bars
+    softmax_config: SoftmaxConfig = field(init=False, default_factory=SoftmaxConfig)
+    replay_config: ReplayConfig = field(init=False)
+    baselines: dict[str, object] = field(init=False)
+    dbn_paths: dict[tuple[str, str], Path] = field(init=False, default_factory=dict)
+    _digests: dict[Path, str] = field(init=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.replay_config = self.config.replay_config()
+        self.baselines = baseline_settings(self.config.baselines, self.config.baseline_config())
 
     def run(self) -> None:
         """Submit the shared DBNs and the inductive models, then run every unit; the rest
@@ -337,10 +337,8 @@ class CellWork:
             key = record_key(
                 model_sha256=cell.model_sha256,
                 frozen_sha256=self._digest(cell.frozen) if cell.frozen else None,
-                train_run=train.key,
-                train_log_sha256=self._digest(train.log),
-                test_run=test.key,
-                test_log_sha256=self._digest(test.log),
+                train=RunDigest(train.key, self._digest(train.log)),
+                test=RunDigest(test.key, self._digest(test.log)),
                 replay=self.replay_config.settings(),
                 baselines=self.baselines,
                 block=(cell.features, cell.normalization, cell.column.label),

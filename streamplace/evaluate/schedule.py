@@ -31,7 +31,6 @@ import itertools
 import platform
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
-from types import TracebackType
 from typing import Any, TypeVar
 
 import streamplace
@@ -114,12 +113,7 @@ class Scheduler:
         cluster = self._workers.cluster if self._workers is not None else None
         return cluster.workers if cluster is not None else None
 
-    def __exit__(
-        self,
-        kind: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, kind: type[BaseException] | None, *exc: object) -> None:
         workers, self._workers, self._pool = self._workers, None, None
         if workers is not None:
             # on the way out by an exception, the running units are ended: they write
