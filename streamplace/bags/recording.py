@@ -9,7 +9,7 @@ latter reads ROS 2 MCAP only), its writers make test recordings without ROS, and
 
 :func:`open_recording` checks the paths and opens them (:class:`Recording`); its ``topics``
 list every topic with its type, count and time span, and :meth:`Recording.messages` yields
-the messages of chosen topics, converted (:mod:`.messages`), in log-time order. ROS 1 types
+the messages of chosen topics, converted (:mod:`.ros_decode`), in log-time order. ROS 1 types
 come back under their ROS 2 names (``sensor_msgs/msg/Image``). Every problem is one
 :class:`~streamplace.errors.RecordingError` line naming the file (and topic and message).
 
@@ -25,24 +25,11 @@ times that run backwards: refused, naming the message.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from streamplace.bags.messages import (
-    IMAGE,
-    ODOM,
-    POSE,
-    TEXT,
-    BagMessage,
-    CompressedPicture,
-    PoseReading,
-    RawPicture,
-    Reading,
-    TextReading,
-    TopicInfo,
-)
+from streamplace.bags.messages import BagMessage, TopicInfo
 
 # re-exported: this module was their home, and callers import them from it
 from streamplace.bags.recording_checks import STORAGE_SUFFIXES as STORAGE_SUFFIXES
@@ -50,17 +37,8 @@ from streamplace.bags.recording_checks import _check_split, _unreadable, _why
 from streamplace.bags.recording_checks import describe_damage as describe_damage
 from streamplace.bags.recording_checks import listed_files as listed_files
 from streamplace.bags.recording_checks import not_a_recording_folder as not_a_recording_folder
+from streamplace.bags.ros_decode import KINDS, convert
 from streamplace.errors import RecordingError
-
-#: The ROS message types streamplace reads, by kind.
-KINDS: dict[str, str] = {
-    "sensor_msgs/msg/CompressedImage": IMAGE,
-    "sensor_msgs/msg/Image": IMAGE,
-    "geometry_msgs/msg/PoseStamped": POSE,
-    "geometry_msgs/msg/PoseWithCovarianceStamped": POSE,
-    "nav_msgs/msg/Odometry": ODOM,
-    "std_msgs/msg/String": TEXT,
-}
 
 
 def is_ros_recording(path: Path) -> bool:
@@ -274,45 +252,3 @@ def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
     if paths[0].is_dir():
         _check_split(paths[0])
     return Recording(paths, name=name)
-
-
-def convert(msg: Any, msgtype: str) -> Reading | None:
-    """A deserialized ROS message as streamplace's type (None: a type it does not read)."""
-    if msgtype == "sensor_msgs/msg/CompressedImage":
-        return CompressedPicture(_stamp(msg), bytes(msg.data), str(msg.format))
-    if msgtype == "sensor_msgs/msg/Image":
-        return RawPicture(
-            _stamp(msg),
-            int(msg.width),
-            int(msg.height),
-            str(msg.encoding),
-            int(msg.step),
-            bool(msg.is_bigendian),
-            bytes(msg.data),
-        )
-    if (
-        msgtype == "nav_msgs/msg/Odometry"
-        or msgtype == "geometry_msgs/msg/PoseWithCovarianceStamped"
-    ):
-        return _pose(msg, msg.pose.pose)
-    if msgtype == "geometry_msgs/msg/PoseStamped":
-        return _pose(msg, msg.pose)
-    if msgtype == "std_msgs/msg/String":
-        return TextReading(None, str(msg.data))
-    return None
-
-
-def _pose(msg: Any, pose: Any) -> PoseReading:
-    p, q = pose.position, pose.orientation
-    x, y, qx, qy, qz, qw = float(p.x), float(p.y), float(q.x), float(q.y), float(q.z), float(q.w)
-    finite = math.isfinite
-    if not (finite(x) and finite(y) and finite(qx) and finite(qy) and finite(qz) and finite(qw)):
-        raise RecordingError("a pose that is not finite")
-    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    return PoseReading(_stamp(msg), x, y, yaw, str(msg.header.frame_id))
-
-
-def _stamp(msg: Any) -> int | None:
-    stamp = msg.header.stamp
-    ns = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-    return ns if ns > 0 else None

@@ -23,7 +23,6 @@ from streamplace.logs.topics import (
     FORMAT_VERSION,
     IMAGE_TOPIC,
     LABEL_SCHEMA,
-    LABEL_SCHEMA_NAME,
     LABEL_TOPIC,
     LOG_METADATA,
     MAP_FRAME,
@@ -57,6 +56,21 @@ class SequenceMeta:
     def key(self) -> str:
         return f"{self.lab}/{self.sequence}"
 
+    def record(self, start_ns: int, end_ns: int, *, frames: int | None = None) -> dict[str, str]:
+        """Its ``streamplace.sequence`` metadata record: these fields, the frames written
+        (a log file's record states them; a log in memory's does not) and the time span."""
+        doc = {
+            "dataset": self.dataset,
+            "lab": self.lab,
+            "sequence": self.sequence,
+            "condition": self.condition,
+            "part": self.part,
+            "source": self.source,
+        }
+        if frames is not None:
+            doc["frames"] = str(frames)
+        return {**doc, "start_ns": str(start_ns), "end_ns": str(end_ns)}
+
 
 _CHUNK_SIZE = 1024 * 1024  # ~20 COLD frames: fine-grained seeking and recovery
 
@@ -83,7 +97,7 @@ class LogWriter:
         self._pose = self._protobuf_channel(POSE_TOPIC, PoseInFrame)
         self._frame_channels = {IMAGE_TOPIC: self._image, POSE_TOPIC: self._pose}
         label_schema = self._writer.register_schema(
-            name=LABEL_SCHEMA_NAME, encoding="jsonschema", data=json.dumps(LABEL_SCHEMA).encode()
+            name=SCHEMAS[LABEL_TOPIC], encoding="jsonschema", data=json.dumps(LABEL_SCHEMA).encode()
         )
         self._label = self._writer.register_channel(LABEL_TOPIC, "json", label_schema)
         self._odom: int | None = None
@@ -209,18 +223,7 @@ class LogWriter:
         )
         for meta, count, start_ns, end_ns in self._sequences:
             self._writer.add_metadata(
-                SEQUENCE_METADATA,
-                {
-                    "dataset": meta.dataset,
-                    "lab": meta.lab,
-                    "sequence": meta.sequence,
-                    "condition": meta.condition,
-                    "part": meta.part,
-                    "source": meta.source,
-                    "frames": str(count),
-                    "start_ns": str(start_ns),
-                    "end_ns": str(end_ns),
-                },
+                SEQUENCE_METADATA, meta.record(start_ns, end_ns, frames=count)
             )
         for sequence, outline in self._floorplans:
             self._writer.add_metadata(FLOORPLAN_METADATA, {"sequence": sequence, "json": outline})
@@ -271,17 +274,7 @@ def stream_metadata(meta: SequenceMeta) -> list[tuple[str, dict[str, str]]]:
     ends (the file's states its first and last frame times, and no frame or odometry
     reading of the stream lies outside them, so either span reads the same frames: an
     unlabelled frame is of the sequence, no reading is of an earlier one)."""
-    doc = {
-        "dataset": meta.dataset,
-        "lab": meta.lab,
-        "sequence": meta.sequence,
-        "condition": meta.condition,
-        "part": meta.part,
-        "source": meta.source,
-        "start_ns": str(-(2**63)),
-        "end_ns": str(2**63 - 1),
-    }
-    return [(SEQUENCE_METADATA, doc)]
+    return [(SEQUENCE_METADATA, meta.record(-(2**63), 2**63 - 1))]
 
 
 def _stream(
