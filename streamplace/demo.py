@@ -26,6 +26,7 @@ import json
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
@@ -38,6 +39,9 @@ from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.replay import ReplayConfig, Summary
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 from streamplace.replay.summary import percent
+
+if TYPE_CHECKING:
+    from streamplace.classifier.training import TrainReport
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,9 @@ MARKER = outdir.marker_path(Path(), OWNER).name  # .streamplace-demo.json
 #: The work folder's sub-folders the demo makes (all below them is the demo's).
 FOLDERS = ("twin", "report")
 
+#: The demo's steps, as it counts them aloud.
+STEPS = 5
+
 _ROWS = (
     ("per_frame", "per frame (no threshold)"),
     ("accepted", f"with {REJECT_THRESHOLD} rejection"),
@@ -91,14 +98,42 @@ def run_demo(
 
 def _run_steps(workdir: Path, config: DemoConfig, show: bool) -> int:
     """The demo's five steps in its claimed work folder."""
-    from streamplace.classifier.training import draw_filters, train_model
+    from streamplace.classifier.training import draw_filters
     from streamplace.twin.plans.procedural import lab_name
 
     lab = lab_name(config.lab_seed)
-    steps = 5
-    click.echo(f"1/{steps} rendering and packing procedural lab {lab} (1 frame in {config.every})")
+    click.echo(f"1/{STEPS} rendering and packing procedural lab {lab} (1 frame in {config.every})")
     logs = {key: _log(workdir, config, key, show) for key in (config.train_run, *config.test_runs)}
     train_log = logs[config.train_run]
+
+    models = _train(workdir, config, train_log, show)
+
+    click.echo(f"3/{STEPS} replaying the test drives: rejection, Bayes filter, lag, smoothing")
+    tests = [logs[k] for k in config.test_runs]
+    results = _replay(workdir, tests, models[0], ReplayConfig(lag=config.lag, smooth=True))
+    click.echo(_table(results))
+    click.echo(f"    wrote {workdir / 'demo.results.mcap'} and {workdir / 'demo.rrd'}")
+
+    click.echo(f"4/{STEPS} the thesis protocol on the demo's logs (streamplace evaluate)")
+    report_dir = _evaluate(workdir, train_log, tests, models, config, show)
+
+    click.echo(f"5/{STEPS} drawing the first layer's filters")
+    draw_filters(models[0], workdir / "filters.png", force=True)
+    _write_report(workdir, config, models[0], results)
+    outdir.record(workdir, OWNER, outputs(workdir, config))
+    click.echo(
+        f"\nOpen the timeline:  rerun {workdir / 'demo.rrd'}\n"
+        f"Read the report:    {report_dir / 'report.md'}"
+    )
+    return 0
+
+
+def _train(workdir: Path, config: DemoConfig, train_log: Path, show: bool) -> tuple[Path, Path]:
+    """Step 2: the place model and its thesis-mode (frozen-code) twin, trained on the
+    training drive (DBN, softmax, fine-tuning, calibration; thesis §5.4), or reused when
+    ``.model.key`` says they were trained on the same log with the same settings."""
+    from streamplace.classifier.training import train_model
+    from streamplace.evaluate.cache import cache_key
 
     dbn_config = DBNConfig(
         epochs=config.epochs, normalization=config.normalization, seed=config.seed
@@ -107,62 +142,62 @@ def _run_steps(workdir: Path, config: DemoConfig, show: bool) -> int:
     frozen_path = workdir / "model.frozen.safetensors"
     stamp = workdir / ".model.key"
     train_config = TrainConfig(dbn=dbn_config)
-    from streamplace.evaluate.cache import cache_key
-
     # the evaluation cache's key: a new streamplace (calibration, model format) trains again
     key = cache_key({"train_log": file_sha256(train_log), "train": asdict(train_config)})
     click.echo(
-        f"2/{steps} training the place model on {train_log.name} "
+        f"2/{STEPS} training the place model on {train_log.name} "
         f"(DBN 768-256-128, {config.epochs[0]}+{config.epochs[1]} epochs, softmax, "
         "fine-tuning, calibration)"
     )
     fresh = model_path.is_file() and frozen_path.is_file() and stamp.is_file()
     if fresh and stamp.read_text() == key:
         click.echo(f"    reusing {model_path} (same training log and settings)")
-    else:
-        report = train_model(
-            [train_log],
-            model_path,
-            train_config,
-            force=True,
-            progress=show,
-            frozen_output=frozen_path,
-        )
-        with atomic_file(stamp) as stream:
-            stream.write(key.encode())
-        assert report.calibration is not None
-        assert report.training is not None
-        tuned = report.training.fine_tune
-        fit = report.calibration.observation
-        if tuned is not None:
-            click.echo(
-                f"    fine-tuned {tuned.max_epochs} epochs (weight decay {tuned.weight_decay:g}, "
-                f"chosen on held-out frames; frames varied by "
-                f"{', '.join(report.training.augment.parts) or 'nothing'})"
-            )
-        if fit is not None:
-            shown = ", ".join(f"{k} {v:.3g}" for k, v in fit.parameters if v is not None)
-            click.echo(
-                f"    observation model {fit.name} ({shown}; temperature {fit.temperature:.3g}, "
-                f"prior exponent {fit.prior_exponent:.3g}), fitted on the held-out frames"
-            )
+        return model_path, frozen_path
+    report = train_model(
+        [train_log],
+        model_path,
+        train_config,
+        force=True,
+        progress=show,
+        frozen_output=frozen_path,
+    )
+    with atomic_file(stamp) as stream:
+        stream.write(key.encode())
+    _say_trained(report, model_path)
+    return model_path, frozen_path
+
+
+def _say_trained(report: TrainReport, model_path: Path) -> None:
+    """What the training did: the fine-tuning (thesis §2.4.6), the observation model and
+    the filter's calibration, fitted on the held-out frames."""
+    assert report.calibration is not None
+    assert report.training is not None
+    tuned = report.training.fine_tune
+    fit = report.calibration.observation
+    if tuned is not None:
         click.echo(
-            f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "
-            f"{report.calibration.temperature:.3g}, prior exponent "
-            f"{report.calibration.prior_exponent:.3g}, from {report.calibration.held_out} "
-            "held-out frames"
+            f"    fine-tuned {tuned.max_epochs} epochs (weight decay {tuned.weight_decay:g}, "
+            f"chosen on held-out frames; frames varied by "
+            f"{', '.join(report.training.augment.parts) or 'nothing'})"
         )
-    click.echo(f"3/{steps} replaying the test drives: rejection, Bayes filter, lag, smoothing")
-    tests = [logs[k] for k in config.test_runs]
-    results = _replay(workdir, tests, model_path, ReplayConfig(lag=config.lag, smooth=True))
-    click.echo(_table(results))
-    click.echo(f"    wrote {workdir / 'demo.results.mcap'} and {workdir / 'demo.rrd'}")
+    if fit is not None:
+        shown = ", ".join(f"{k} {v:.3g}" for k, v in fit.parameters if v is not None)
+        click.echo(
+            f"    observation model {fit.name} ({shown}; temperature {fit.temperature:.3g}, "
+            f"prior exponent {fit.prior_exponent:.3g}), fitted on the held-out frames"
+        )
+    click.echo(
+        f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "
+        f"{report.calibration.temperature:.3g}, prior exponent "
+        f"{report.calibration.prior_exponent:.3g}, from {report.calibration.held_out} "
+        "held-out frames"
+    )
 
-    click.echo(f"4/{steps} the thesis protocol on the demo's logs (streamplace evaluate)")
-    report_dir = _evaluate(workdir, train_log, tests, (model_path, frozen_path), config, show)
 
-    click.echo(f"5/{steps} drawing the first layer's filters")
-    draw_filters(model_path, workdir / "filters.png", force=True)
+def _write_report(
+    workdir: Path, config: DemoConfig, model_path: Path, results: dict[str, dict[str, object]]
+) -> None:
+    """``report.json``: the demo's settings, its model, and each test drive's figures."""
     report_path = workdir / "report.json"
     doc = {
         "config": asdict(config),
@@ -173,12 +208,6 @@ def _run_steps(workdir: Path, config: DemoConfig, show: bool) -> int:
     with atomic_file(report_path) as stream:
         stream.write((json.dumps(doc, indent=2, sort_keys=True) + "\n").encode())
     click.echo(f"wrote {report_path}")
-    outdir.record(workdir, OWNER, outputs(workdir, config))
-    click.echo(
-        f"\nOpen the timeline:  rerun {workdir / 'demo.rrd'}\n"
-        f"Read the report:    {report_dir / 'report.md'}"
-    )
-    return 0
 
 
 def outputs(workdir: Path, config: DemoConfig) -> list[Path]:

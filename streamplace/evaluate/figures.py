@@ -82,18 +82,48 @@ def draw_figures(
     records: Sequence[Mapping[str, Any]],
 ) -> tuple[list[tuple[str, Path]], dict[str, Any]]:
     """Draw the PNGs; returns (caption, path) per figure and the sweep's points."""
+    (report_dir / "figures").mkdir(exist_ok=True)
+    blocks = table.blocks()
+    sweep_figure, sweeps = _draw_sweep(report_dir, config, table, columns, records)
+    figures = [sweep_figure]
+    for features, norm in blocks:
+        for column in columns:
+            mine = [
+                r
+                for r in records
+                if (r["features"], r["normalization"], r["column"])
+                == (features, norm, column.label)
+            ]
+            if mine:
+                figures.append(_draw_confusion(report_dir, features, norm, column, mine))
+    chosen = _timeline_record(records, blocks, config.timeline)
+    if chosen is not None:
+        figures.append(_draw_timeline(report_dir, config, chosen))
+    return figures, sweeps
+
+
+def _sweep_grid(threshold: float) -> list[float]:
+    """The sweep's thresholds: steps of 0.01, then ever closer to 1 (the softmax is
+    confident, and its curve only reaches low acceptance at thresholds like 0.9999), and
+    the evaluation's own."""
+    close = {1.0 - 10.0 ** (-k / 4) for k in range(9, 49)}
+    return sorted({round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | close | {threshold})
+
+
+def _draw_sweep(
+    report_dir: Path,
+    config: EvaluateConfig,
+    table: Table,
+    columns: Sequence[Column],
+    records: Sequence[Mapping[str, Any]],
+) -> tuple[tuple[str, Path], dict[str, Any]]:
+    """The accuracy-against-acceptance figure (thesis §5.5), one panel per block with each
+    classifier's curve and the filtered, lagged and smoothed streams' points; returns its
+    (caption, path) and the curves' points per block."""
     from streamplace.evaluate import plots
 
-    (report_dir / "figures").mkdir(exist_ok=True)
-    figures: list[tuple[str, Path]] = []
-    blocks = table.blocks()
     labels = [c.label for c in columns]
-    # steps of 0.01, then ever closer to 1: the softmax is confident, and its curve only
-    # reaches low acceptance at thresholds like 0.9999
-    close = {1.0 - 10.0 ** (-k / 4) for k in range(9, 49)}
-    grid = sorted(
-        {round(float(x), 2) for x in np.linspace(0.0, 1.0, 101)} | close | {config.threshold}
-    )
+    grid = _sweep_grid(config.threshold)
     names = {
         "softmax": "softmax" if config.fine_tune is None else "fine-tuned softmax",
         "thesis": CLASSIFIER_NAMES["thesis"],
@@ -102,7 +132,7 @@ def draw_figures(
     panels = []
     streams = []
     sweeps: dict[str, Any] = {}
-    for features, norm in blocks:
+    for features, norm in table.blocks():
         mine = [r for r in records if (r["features"], r["normalization"]) == (features, norm)]
         curves = {name: sweep(mine, labels, name, grid) for name in names}
         sweeps[f"{features}/{norm}"] = {k: [list(p) for p in v] for k, v in curves.items()}
@@ -116,43 +146,50 @@ def draw_figures(
         )
     path = sweep_path(report_dir)
     plots.plot_sweep(path, panels, names, config.threshold, streams)
-    figures.append(("Accuracy against acceptance as the threshold sweeps", path))
-    for features, norm in blocks:
-        for column in columns:
-            mine = [
-                r
-                for r in records
-                if (r["features"], r["normalization"], r["column"])
-                == (features, norm, column.label)
-            ]
-            if not mine:
-                continue
-            rooms = mine[0]["rooms"]
-            matrices = [
-                (
-                    title,
-                    np.sum(
-                        [np.array(r["confusion"][stream], dtype=np.int64) for r in mine], axis=0
-                    ),
-                )
-                for title, stream in (("softmax, no thr.", "per_frame"), ("filtered", "filtered"))
-            ]
-            path = confusion_path(report_dir, features, norm, column)
-            title = (
-                f"Trained on {column.train.key} ({short_title(features, norm)}),\n"
-                f"tested on the {len(mine)} other run(s)"
-            )
-            plots.plot_confusion(path, title, rooms, matrices)
-            figures.append((f"Confusion, {column.label}, {block_title(features, norm)}", path))
-    chosen = _timeline_record(records, blocks, config.timeline)
-    if chosen is not None:
-        path = timeline_path(report_dir)
-        title = (
-            f"{chosen['test_run']} ({chosen['test_condition']}), model trained on "
-            f"{chosen['train_run']} ({short_title(chosen['features'], chosen['normalization'])})"
+    return ("Accuracy against acceptance as the threshold sweeps", path), sweeps
+
+
+def _draw_confusion(
+    report_dir: Path,
+    features: str,
+    norm: str,
+    column: Column,
+    records: Sequence[Mapping[str, Any]],
+) -> tuple[str, Path]:
+    """The summed confusion of a column's test ``records`` in one block, per frame and
+    filtered; returns its (caption, path)."""
+    from streamplace.evaluate import plots
+
+    rooms = records[0]["rooms"]
+    matrices = [
+        (
+            title,
+            np.sum([np.array(r["confusion"][stream], dtype=np.int64) for r in records], axis=0),
         )
-        plots.plot_timeline(
-            path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
-        )
-        figures.append((f"Timeline (cf. thesis Fig. 5.8) of {chosen['test_run']}", path))
-    return figures, sweeps
+        for title, stream in (("softmax, no thr.", "per_frame"), ("filtered", "filtered"))
+    ]
+    path = confusion_path(report_dir, features, norm, column)
+    title = (
+        f"Trained on {column.train.key} ({short_title(features, norm)}),\n"
+        f"tested on the {len(records)} other run(s)"
+    )
+    plots.plot_confusion(path, title, rooms, matrices)
+    return f"Confusion, {column.label}, {block_title(features, norm)}", path
+
+
+def _draw_timeline(
+    report_dir: Path, config: EvaluateConfig, chosen: Mapping[str, Any]
+) -> tuple[str, Path]:
+    """The test run ``chosen`` frame by frame (thesis Fig. 5.8); returns its (caption,
+    path)."""
+    from streamplace.evaluate import plots
+
+    path = timeline_path(report_dir)
+    title = (
+        f"{chosen['test_run']} ({chosen['test_condition']}), model trained on "
+        f"{chosen['train_run']} ({short_title(chosen['features'], chosen['normalization'])})"
+    )
+    plots.plot_timeline(
+        path, title, chosen["rooms"], chosen["timeline"], config.threshold, config.lag
+    )
+    return f"Timeline (cf. thesis Fig. 5.8) of {chosen['test_run']}", path

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from streamplace.classifier.baselines import (
     PIXEL_BASELINES,
     BaselineConfig,
+    FittedBaseline,
     fit_baseline,
     unfit_reason,
 )
@@ -187,128 +188,192 @@ def test_column(task: TestTask) -> Done:
     started = time.perf_counter()
     given = [task.model] if task.frozen is None else [task.model, task.frozen]
     with one_thread(), scratch_files(given) as paths:
-        model_path = paths[0]
-        model = load_model(model_path)
-        train = read_run(task.train)
-        rows = fit_rows(train, model, task.model.path)
-        index = {room: i for i, room in enumerate(model.labels)}
-        codes = model.codes(train.pixels[rows])
-        y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
-        unfit = {
-            name: reason
-            for name in task.baselines
-            if (reason := unfit_reason(name, y, model.labels, task.baseline_config)) is not None
-        }
-        said = [f"{name} not fitted on {task.train.key}: {why}" for name, why in unfit.items()]
-        fitted = [
-            fit_baseline(
-                name,
-                train.pixels[rows] if name in PIXEL_BASELINES else codes,
-                y,
-                len(model.labels),
-                task.baseline_config,
-            )
-            for name in task.baselines
-            if name not in unfit
+        scorers = _fit_scorers(task, paths)
+        records = [
+            Entry(out, json_bytes(_test_record(task, scorers, test, test_sha256, out)))
+            for test, test_sha256, out in task.tests
         ]
-        frozen = load_model(paths[1], model.labels) if task.frozen is not None else None
-        records: list[Entry] = []
-        for test, test_sha256, out in task.tests:
-            began = time.perf_counter()
-            sink = RunSink(test.key)
-            report, _ = run_replay([test.log], model_path, task.replay, sinks=[sink])
-            figures = sink.summary.figures()
-            if not figures.get("labelled"):
-                raise RecordingError(f"{test.log}: run {test.key} has no labelled frames")
-            labelled = [i for i, t in enumerate(sink.truth) if t is not None]
-            truth = np.array([sink.truth[i] for i in labelled], dtype=np.int64)
-            ok = np.array([p is not None for p in sink.pixels], dtype=bool)
-            sweep: dict[str, dict[str, list[Any]]] = {}
-            classifiers: dict[str, dict[str, float | None]] = {}
-            soft = np.array(
-                [sink.posteriors[i] or [0.0] * len(model.labels) for i in labelled],
-                dtype=np.float64,
-            )
-            conf, correct = confidence_and_correct(soft, truth)
-            conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
-            correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
-            sweep["softmax"] = {"confidence": conf, "correct": correct}
-            acc = figures["accuracy"]
-            assert isinstance(acc, dict)
-            classifiers["softmax"] = {
-                "accuracy": acc["per_frame"],
-                "accuracy_accepted": acc["accepted"],
-                "accepted": _float(figures.get("acceptance")),
-            }
-            good = np.stack([p for p in sink.pixels if p is not None]) if ok.any() else None
-            others: list[tuple[str, NDArray[np.float64]]] = []
-            if good is not None:
-                if frozen is not None:
-                    others.append(("thesis", frozen.posterior(good)))
-                on_codes = any(b.name not in PIXEL_BASELINES for b in fitted)
-                test_codes = model.codes(good) if on_codes else good
-                for b in fitted:
-                    others.append(
-                        (b.name, b.posterior(good if b.name in PIXEL_BASELINES else test_codes))
-                    )
-            for name, scored in others:
-                post = np.zeros((len(truth), len(model.labels)), dtype=np.float64)
-                post[ok] = scored
-                scores = score_frames(post, truth, task.replay.threshold)
-                conf, correct = confidence_and_correct(post, truth)
-                conf = [c if ok[k] else -1.0 for k, c in enumerate(conf)]
-                correct = [c if ok[k] else 0 for k, c in enumerate(correct)]
-                sweep[name] = {"confidence": conf, "correct": correct}
-                classifiers[name] = {
-                    "accuracy": scores.accuracy,
-                    "accuracy_accepted": _float(scores.accuracy_accepted),
-                    "accepted": scores.accepted,
-                }
-            start_ns = sink.times_ns[0] if sink.times_ns else 0
-            record = {
-                **task.meta,
-                "key": out.stem,
-                "test_run": test.key,
-                "test_condition": test.condition,
-                "test_log": str(test.log),
-                "test_log_sha256": test_sha256,
-                "frames": int(figures["frames"]),  # type: ignore[call-overload]
-                "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
-                "rooms": list(model.labels),
-                "temperature": model.calibration.temperature if model.calibration else None,
-                "prior_exponent": (model.calibration.prior_exponent if model.calibration else None),
-                "streams": acc,
-                "acceptance": figures.get("acceptance"),
-                "classifiers": classifiers,
-                "room_changes_per_100_frames": figures["room_changes_per_100_frames"],
-                "error_runs": figures.get("error_runs", {}),
-                "hindsight": hindsight_hmm(
-                    sink.posteriors,
-                    sink.truth,
-                    model.calibration.prior
-                    if model.calibration is not None
-                    else np.full(len(model.labels), 1.0 / len(model.labels)),
-                ),
-                "confusion": figures["confusion"],
-                "recall": figures["recall"],
-                "baselines_not_fitted": unfit,
-                "warnings": [*report.warnings, *said],
-                "seconds": time.perf_counter() - began,
-                "sweep": sweep,
-                "timeline": {
-                    "t": [(t - start_ns) / 1e9 for t in sink.times_ns],
-                    "truth": [UNKNOWN if t is None else t for t in sink.truth],
-                    "labelled": [int(t is not None) for t in sink.truth],
-                    "posterior": sink.posteriors,
-                    "per_frame": sink.decisions,
-                    "accepted": sink.accepted,
-                    "filtered": sink.filtered,
-                    "lagged": sink.lagged_decisions(),
-                    "smoothed": [sink.smoothed_at.get(i, UNKNOWN) for i in range(len(sink.local))],
-                },
-            }
-            records.append(Entry(out, json_bytes(record)))
     return Done(tuple(records), time.perf_counter() - started)
+
+
+@dataclass(frozen=True)
+class Scorers:
+    """What every test run of a column is scored with: the model (its softmax, and the
+    rejection and Bayes filter of the replay; thesis §5.4-5.5), the thesis's frozen-code
+    model, and the baselines (the review's, Shkurti) fitted on the rows of the training run
+    the softmax was fitted on (:func:`fit_rows`)."""
+
+    model: PlaceModel
+    model_path: Path  #: the model's scratch file, which the replay reads
+    frozen: PlaceModel | None  #: None: no thesis row
+    fitted: tuple[FittedBaseline, ...]
+    unfit: dict[str, str]  #: the baselines not fitted, and why
+
+    @property
+    def rooms(self) -> int:
+        return len(self.model.labels)
+
+
+def _fit_scorers(task: TestTask, paths: Sequence[Path]) -> Scorers:
+    """Load the model (and its frozen twin) from the scratch ``paths`` and fit the
+    baselines on the training run: on the model's codes, or on the tiny images for the
+    pixel baselines."""
+    model = load_model(paths[0])
+    train = read_run(task.train)
+    rows = fit_rows(train, model, task.model.path)
+    index = {room: i for i, room in enumerate(model.labels)}
+    codes = model.codes(train.pixels[rows])
+    y = np.array([index[train.rooms[i]] for i in rows], dtype=np.int64)
+    unfit = {
+        name: reason
+        for name in task.baselines
+        if (reason := unfit_reason(name, y, model.labels, task.baseline_config)) is not None
+    }
+    fitted = tuple(
+        fit_baseline(
+            name,
+            train.pixels[rows] if name in PIXEL_BASELINES else codes,
+            y,
+            len(model.labels),
+            task.baseline_config,
+        )
+        for name in task.baselines
+        if name not in unfit
+    )
+    frozen = load_model(paths[1], model.labels) if task.frozen is not None else None
+    return Scorers(model, paths[0], frozen, fitted, unfit)
+
+
+def _test_record(
+    task: TestTask, scorers: Scorers, test: Run, test_sha256: str, out: Path
+) -> dict[str, Any]:
+    """The test record of one test run (the module's docstring), stored at ``out``."""
+    began = time.perf_counter()
+    sink = RunSink(test.key)
+    report, _ = run_replay([test.log], scorers.model_path, task.replay, sinks=[sink])
+    figures = sink.summary.figures()
+    if not figures.get("labelled"):
+        raise RecordingError(f"{test.log}: run {test.key} has no labelled frames")
+    acc = figures["accuracy"]
+    assert isinstance(acc, dict)
+    sweep, classifiers = _score_classifiers(scorers, sink, task.replay.threshold)
+    classifiers = {
+        "softmax": {
+            "accuracy": acc["per_frame"],
+            "accuracy_accepted": acc["accepted"],
+            "accepted": _float(figures.get("acceptance")),
+        },
+        **classifiers,
+    }
+    model, cal = scorers.model, scorers.model.calibration
+    said = [f"{name} not fitted on {task.train.key}: {why}" for name, why in scorers.unfit.items()]
+    return {
+        **task.meta,
+        "key": out.stem,
+        "test_run": test.key,
+        "test_condition": test.condition,
+        "test_log": str(test.log),
+        "test_log_sha256": test_sha256,
+        "frames": int(figures["frames"]),  # type: ignore[call-overload]
+        "labelled": int(figures["labelled"]),  # type: ignore[call-overload]
+        "rooms": list(model.labels),
+        "temperature": cal.temperature if cal else None,
+        "prior_exponent": cal.prior_exponent if cal else None,
+        "streams": acc,
+        "acceptance": figures.get("acceptance"),
+        "classifiers": classifiers,
+        "room_changes_per_100_frames": figures["room_changes_per_100_frames"],
+        "error_runs": figures.get("error_runs", {}),
+        "hindsight": hindsight_hmm(
+            sink.posteriors,
+            sink.truth,
+            cal.prior if cal is not None else np.full(scorers.rooms, 1.0 / scorers.rooms),
+        ),
+        "confusion": figures["confusion"],
+        "recall": figures["recall"],
+        "baselines_not_fitted": scorers.unfit,
+        "warnings": [*report.warnings, *said],
+        "seconds": time.perf_counter() - began,
+        "sweep": sweep,
+        "timeline": _timeline(sink),
+    }
+
+
+def _score_classifiers(
+    scorers: Scorers, sink: RunSink, threshold: float
+) -> tuple[dict[str, dict[str, list[Any]]], dict[str, dict[str, float | None]]]:
+    """Per classifier, the points of the accuracy-against-acceptance sweep of the run's
+    labelled frames (thesis §5.5: the softmax's from the replay's posteriors, a frame
+    without one at zero); and per classifier but the softmax (whose figures are the
+    replay's), its accuracy, accuracy of the accepted frames and acceptance at
+    ``threshold``. A labelled frame the replay skipped is wrong for every classifier."""
+    labelled = [i for i, t in enumerate(sink.truth) if t is not None]
+    truth = np.array([sink.truth[i] for i in labelled], dtype=np.int64)
+    ok = np.array([p is not None for p in sink.pixels], dtype=bool)
+    soft = np.array(
+        [sink.posteriors[i] or [0.0] * scorers.rooms for i in labelled],
+        dtype=np.float64,
+    )
+    sweep = {"softmax": _sweep_points(soft, truth, ok)}
+    classifiers: dict[str, dict[str, float | None]] = {}
+    for name, scored in _other_posteriors(scorers, sink.pixels, ok):
+        post = np.zeros((len(truth), scorers.rooms), dtype=np.float64)
+        post[ok] = scored
+        scores = score_frames(post, truth, threshold)
+        sweep[name] = _sweep_points(post, truth, ok)
+        classifiers[name] = {
+            "accuracy": scores.accuracy,
+            "accuracy_accepted": _float(scores.accuracy_accepted),
+            "accepted": scores.accepted,
+        }
+    return sweep, classifiers
+
+
+def _other_posteriors(
+    scorers: Scorers, pixels: Sequence[NDArray[np.float32] | None], ok: NDArray[np.bool_]
+) -> list[tuple[str, NDArray[np.float64]]]:
+    """The posteriors of the frozen-code model and of each fitted baseline on the tiny
+    images the replay decoded (``ok``), in that order; none when it decoded none."""
+    if not ok.any():
+        return []
+    good = np.stack([p for p in pixels if p is not None])
+    others: list[tuple[str, NDArray[np.float64]]] = []
+    if scorers.frozen is not None:
+        others.append(("thesis", scorers.frozen.posterior(good)))
+    on_codes = any(b.name not in PIXEL_BASELINES for b in scorers.fitted)
+    test_codes = scorers.model.codes(good) if on_codes else good
+    for b in scorers.fitted:
+        others.append((b.name, b.posterior(good if b.name in PIXEL_BASELINES else test_codes)))
+    return others
+
+
+def _sweep_points(
+    posterior: NDArray[np.float64], truth: NDArray[np.int64], ok: NDArray[np.bool_]
+) -> dict[str, list[Any]]:
+    """:func:`confidence_and_correct` of the labelled frames, a frame not ``ok`` (skipped
+    by the replay) at confidence -1 and wrong."""
+    conf, correct = confidence_and_correct(posterior, truth)
+    return {
+        "confidence": [c if ok[k] else -1.0 for k, c in enumerate(conf)],
+        "correct": [c if ok[k] else 0 for k, c in enumerate(correct)],
+    }
+
+
+def _timeline(sink: RunSink) -> dict[str, list[Any]]:
+    """The run frame by frame, as thesis Fig. 5.8 draws it: seconds from its first frame,
+    the truth (and whether labelled), the posterior and each stream's decision."""
+    start_ns = sink.times_ns[0] if sink.times_ns else 0
+    return {
+        "t": [(t - start_ns) / 1e9 for t in sink.times_ns],
+        "truth": [UNKNOWN if t is None else t for t in sink.truth],
+        "labelled": [int(t is not None) for t in sink.truth],
+        "posterior": sink.posteriors,
+        "per_frame": sink.decisions,
+        "accepted": sink.accepted,
+        "filtered": sink.filtered,
+        "lagged": sink.lagged_decisions(),
+        "smoothed": [sink.smoothed_at.get(i, UNKNOWN) for i in range(len(sink.local))],
+    }
 
 
 def _float(value: object) -> float | None:
