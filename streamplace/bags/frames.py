@@ -198,47 +198,18 @@ def iter_bag_frames(
     (``ROOMS.csv`` counts seconds from it); ``rooms``: the intervals of
     :func:`.rooms.read_rooms`."""
     counts = counts if counts is not None else JoinCounts()
-    tolerance = int(TOLERANCE_S * 1e9)
-    pose: tuple[int, PoseReading] | None = None
-    odom: tuple[int, PoseReading] | None = None
-    text: str | None = None
+    join = _Join(start_ns, rooms, counts)
     index = 0
     last: tuple[int, int] | None = None  # (index, time) of the previous frame
     per_topic: dict[str, int] = {}
     # An image waits until the log time moves on: a pose, odometry reading or label stored
     # after it at the same log time is still "at or before" its time.
     pending: tuple[CompressedPicture | RawPicture, int, int, str] | None = None
-
-    def joined(
-        picture: CompressedPicture | RawPicture, log_ns: int, t_ns: int, where: str
-    ) -> BagFrame:
-        fresh_pose = _fresh(pose, log_ns, tolerance)
-        fresh_odom = _fresh(odom, log_ns, tolerance)
-        if fresh_pose is not None:
-            frame_pose = Pose(fresh_pose.x, fresh_pose.y, fresh_pose.yaw)
-        elif fresh_odom is not None:
-            frame_pose = Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw)
-            counts.pose_from_odometry += 1
-        else:
-            frame_pose = Pose(0.0, 0.0, 0.0)
-            counts.no_pose += 1
-        room = room_at(rooms, (log_ns - start_ns) / 1e9) if rooms is not None else text
-        return BagFrame(
-            index=index,
-            time_ns=t_ns,
-            picture=picture,
-            where=where,
-            pose=frame_pose,
-            odom=None if fresh_odom is None else Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw),
-            odom_time_ns=None if fresh_odom is None or odom is None else odom[0],
-            label=_label(room, counts),
-        )
-
     for msg in chain(messages, [None]):  # None: the end, which lets the last image go
         image = msg is not None and msg.topic == topics.image
         if pending is not None and (msg is None or image or msg.log_time_ns > pending[1]):
             # its time has passed, or another image came (it has all it will get)
-            frame = joined(*pending)
+            frame = join.frame(index, *pending)
             pending = None
             yield frame
             counts.frames += 1
@@ -249,14 +220,7 @@ def iter_bag_frames(
             break
         number = per_topic[msg.topic] = per_topic.get(msg.topic, -1) + 1
         value = msg.value
-        if msg.topic == topics.pose and isinstance(value, PoseReading):
-            pose = (msg.log_time_ns, value)
-            continue
-        if msg.topic == topics.odom and isinstance(value, PoseReading):
-            odom = (msg.log_time_ns, value)
-            continue
-        if msg.topic == topics.label and isinstance(value, TextReading):
-            text = value.text.strip()
+        if join.keep(msg, topics):
             continue
         if msg.topic != topics.image or not isinstance(value, (CompressedPicture, RawPicture)):
             continue
@@ -274,8 +238,70 @@ def iter_bag_frames(
         pending = (value, msg.log_time_ns, t_ns, where)
 
 
-def _fresh(reading: tuple[int, PoseReading] | None, now: int, tolerance: int) -> PoseReading | None:
-    if reading is None or now - reading[0] > tolerance:
+@dataclass
+class _Join:
+    """The latest map pose, odometry reading and label text as a recording's messages are
+    read in log-time order, and the frame an image makes of them (the module docstring)."""
+
+    start_ns: int  #: the recording's first message time (``ROOMS.csv`` counts from it)
+    rooms: Sequence[RoomInterval] | None  #: None: the labels are the label topic's
+    counts: JoinCounts
+    pose: tuple[int, PoseReading] | None = None  #: (log time, reading)
+    odom: tuple[int, PoseReading] | None = None
+    text: str | None = None
+
+    def keep(self, msg: BagMessage, topics: Topics) -> bool:
+        """Keep ``msg`` as the latest of its kind if it is a pose, odometry reading or label
+        of ``topics``; whether it was."""
+        value = msg.value
+        if msg.topic == topics.pose and isinstance(value, PoseReading):
+            self.pose = (msg.log_time_ns, value)
+        elif msg.topic == topics.odom and isinstance(value, PoseReading):
+            self.odom = (msg.log_time_ns, value)
+        elif msg.topic == topics.label and isinstance(value, TextReading):
+            self.text = value.text.strip()
+        else:
+            return False
+        return True
+
+    def frame(
+        self,
+        index: int,
+        picture: CompressedPicture | RawPicture,
+        log_ns: int,
+        t_ns: int,
+        where: str,
+    ) -> BagFrame:
+        """Frame ``index``, the image ``picture`` logged at ``log_ns`` joined with the latest
+        readings (a map pose, else the odometry, else none) and its room label."""
+        counts = self.counts
+        fresh_pose = _fresh(self.pose, log_ns)
+        fresh_odom = _fresh(self.odom, log_ns)
+        if fresh_pose is not None:
+            frame_pose = Pose(fresh_pose.x, fresh_pose.y, fresh_pose.yaw)
+        elif fresh_odom is not None:
+            frame_pose = Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw)
+            counts.pose_from_odometry += 1
+        else:
+            frame_pose = Pose(0.0, 0.0, 0.0)
+            counts.no_pose += 1
+        rooms = self.rooms
+        room = room_at(rooms, (log_ns - self.start_ns) / 1e9) if rooms is not None else self.text
+        return BagFrame(
+            index=index,
+            time_ns=t_ns,
+            picture=picture,
+            where=where,
+            pose=frame_pose,
+            odom=None if fresh_odom is None else Pose(fresh_odom.x, fresh_odom.y, fresh_odom.yaw),
+            odom_time_ns=None if fresh_odom is None or self.odom is None else self.odom[0],
+            label=_label(room, counts),
+        )
+
+
+def _fresh(reading: tuple[int, PoseReading] | None, now: int) -> PoseReading | None:
+    """The reading, unless it is older than :data:`TOLERANCE_S` at ``now``."""
+    if reading is None or now - reading[0] > int(TOLERANCE_S * 1e9):
         return None
     return reading[1]
 
