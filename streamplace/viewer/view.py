@@ -36,9 +36,11 @@ from streamplace.errors import (
 )
 from streamplace.logs import IMAGE_TOPIC, LogFrame
 from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
-from streamplace.replay.source import LogStatus, RecordingInput, open_input
+from streamplace.replay.source import LogStatus, RecordingInput, ReplayInput, open_input
 from streamplace.viewer.outputs import RerunOutputs
 from streamplace.viewer.reading import (
+    Messages,
+    ResultsLog,
     check_answers,
     check_logs_match,
     collect,
@@ -95,6 +97,51 @@ def view(
     say was replayed and the results do not hold, a damaged floor plan); without it, each
     is a :class:`~streamplace.errors.StreamplaceWarning`.
     """
+    warn = _once(on_warning)
+    results_path, given = split_inputs(inputs)
+    results = read_results_info(results_path)
+    logs = _input_logs(results_path, results.info.logs, given)
+    # cheapest first: the outputs, each log's metadata, then the logs' digests, then every
+    # message of the results
+    sink = RerunSink(
+        replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))),
+        logs=[Path(log) for log in logs],  # the floor plans of the logs drawn over
+        on_warning=warn,
+    )
+    sources = _open_inputs(results_path, results.info.settings, logs)
+    check_logs_match(results, logs)
+    messages = collect(results)
+    check_answers(results, messages, warn)
+    per_frame = messages.per_frame
+    times: dict[int, int] = {}
+    drives: dict[int, tuple[int, str]] = {}
+    count = 0
+    with sink:
+        sink.start(results.info)
+        for result, drive in _replayed_frames(results_path, results, messages, logs, sources):
+            times[result.frame] = result.log_time_ns
+            drives[result.frame] = drive
+            sink.frame(result)
+            count += 1
+            if on_frame is not None:
+                on_frame(result)
+        if count != len(per_frame):
+            raise RecordingError(
+                f"{results_path}: {len(per_frame) - count} of its frames are not in the logs "
+                f"{[str(p) for p in logs]}; are these the logs it was replayed from?"
+            )
+        for doc in messages.lagged:
+            i = int(doc["frame"])
+            sink.lagged(LaggedResult(i, times[i], np.array(doc["belief"]), int(doc["decision"])))
+        for smoothed in _smoothed(messages.smoothed, times, drives):
+            sink.smoothed(smoothed)
+        sink.finish(results.summary)
+    return ViewReport(count, tuple(Path(p) for p in logs))
+
+
+def _once(on_warning: Callable[[str], None] | None) -> Callable[[str], None]:
+    """A warning's teller that tells each text once: to ``on_warning``, or as a
+    :class:`~streamplace.errors.StreamplaceWarning`."""
     said: set[str] = set()
 
     def warn(text: str) -> None:
@@ -106,78 +153,68 @@ def view(
         else:
             warnings.warn(StreamplaceWarning(text), stacklevel=3)
 
-    results_path, given = split_inputs(inputs)
-    results = read_results_info(results_path)
-    named = results.info.logs
+    return warn
+
+
+def _input_logs(results: Path, named: Sequence[str], given: list[Path]) -> list[Path]:
+    """The input logs of the replay: those given, one per log the results name, else the
+    named ones where they are (:func:`_find_log`)."""
     if given and len(given) != len(named):
         raise UsageError(
-            f"{results_path}: the replay read {len(named)} logs ({', '.join(named)}); "
-            f"got {len(given)}"
+            f"{results}: the replay read {len(named)} logs ({', '.join(named)}); got {len(given)}"
         )
-    logs = given or [_find_log(results_path, n) for n in named]
-    # cheapest first: the outputs, each log's metadata, then the logs' digests, then every
-    # message of the results
-    sink = RerunSink(
-        replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))),
-        logs=[Path(log) for log in logs],  # the floor plans of the logs drawn over
-        on_warning=warn,
-    )
-    recorded = _recordings(results_path, results.info.settings, len(logs))
-    # a results log, or a newer log format, is refused as it is opened
+    return given or [_find_log(results, n) for n in named]
+
+
+def _open_inputs(
+    results: Path, settings: dict[str, object], logs: Sequence[Path]
+) -> list[ReplayInput]:
+    """Each input log opened as the replay read it (a recording as its settings state);
+    an input of another kind than the one replayed (a log for a recording, or the other
+    way) is refused. A results log, or a newer log format, is refused as it is opened."""
+    recorded = _recordings(results, settings, len(logs))
     sources = [open_input(Path(log), config) for log, config in zip(logs, recorded, strict=True)]
     for log, source, config in zip(logs, sources, recorded, strict=True):
         if isinstance(source, RecordingInput) != (config is not None):
             what = "a recording" if config is not None else "a streamplace log"
-            raise RecordingError(f"{results_path}: {log} is not what was replayed ({what})")
-    check_logs_match(results, logs)
-    messages = collect(results)
-    check_answers(results, messages, warn)
+            raise RecordingError(f"{results}: {log} is not what was replayed ({what})")
+    return sources
+
+
+def _replayed_frames(
+    results_path: Path,
+    results: ResultsLog,
+    messages: Messages,
+    logs: Sequence[Path],
+    sources: Sequence[ReplayInput],
+) -> Iterator[tuple[FrameResult, tuple[int, str]]]:
+    """Each frame the results hold, log by log in the logs' order, as the replay gave it
+    (its input frame joined with its messages), with its drive (log number, sequence); a
+    frame whose truth contradicts the results' rooms is refused."""
     per_frame, wanted = messages.per_frame, messages.wanted
     rooms = results.info.rooms
     image_topic = str(results.info.settings.get("image_topic", IMAGE_TOPIC))
-    times: dict[int, int] = {}
-    drives: dict[int, tuple[int, str]] = {}
-    count = 0
-    with sink:
-        sink.start(results.info)
-        last: dict[tuple[int, str], int] = {}
-        key: tuple[int, str] | None = None
-        for log_number, log in enumerate(logs):
-            status = LogStatus(Path(log))
-            for frame in sources[log_number].frames(image_topic, status):
-                index = wanted.get((log_number, frame.index))
-                if index is None:
-                    continue
-                here = (log_number, frame.sequence)
-                new_drive = here != key
-                key = here
-                gap = 0.0 if new_drive else (frame.log_time_ns - last[here]) / 1e9
-                last[here] = frame.log_time_ns
-                result = _frame_result(index, log_number, frame, per_frame[index], new_drive, gap)
-                problem = truth_problem(rooms, result.truth, result.truth_label)
-                if problem is not None:
-                    raise RecordingError(
-                        f"{results_path}: its rooms {list(rooms)} contradict its messages: "
-                        f"frame {index} ({log} frame {frame.index}) {problem}"
-                    )
-                times[index] = frame.log_time_ns
-                drives[index] = here
-                sink.frame(result)
-                count += 1
-                if on_frame is not None:
-                    on_frame(result)
-        if count != len(per_frame):
-            raise RecordingError(
-                f"{results_path}: {len(per_frame) - count} of its frames are not in the logs "
-                f"{[str(p) for p in logs]}; are these the logs it was replayed from?"
-            )
-        for doc in messages.lagged:
-            i = int(doc["frame"])
-            sink.lagged(LaggedResult(i, times[i], np.array(doc["belief"]), int(doc["decision"])))
-        for drive in _smoothed(messages.smoothed, times, drives):
-            sink.smoothed(drive)
-        sink.finish(results.summary)
-    return ViewReport(count, tuple(Path(p) for p in logs))
+    last: dict[tuple[int, str], int] = {}
+    key: tuple[int, str] | None = None
+    for log_number, log in enumerate(logs):
+        status = LogStatus(Path(log))
+        for frame in sources[log_number].frames(image_topic, status):
+            index = wanted.get((log_number, frame.index))
+            if index is None:
+                continue
+            here = (log_number, frame.sequence)
+            new_drive = here != key
+            key = here
+            gap = 0.0 if new_drive else (frame.log_time_ns - last[here]) / 1e9
+            last[here] = frame.log_time_ns
+            result = _frame_result(index, log_number, frame, per_frame[index], new_drive, gap)
+            problem = truth_problem(rooms, result.truth, result.truth_label)
+            if problem is not None:
+                raise RecordingError(
+                    f"{results_path}: its rooms {list(rooms)} contradict its messages: "
+                    f"frame {index} ({log} frame {frame.index}) {problem}"
+                )
+            yield result, here
 
 
 def _recordings(results: Path, settings: dict[str, object], logs: int) -> list[ImportConfig | None]:
