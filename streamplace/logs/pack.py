@@ -31,8 +31,10 @@ from streamplace.logs import FrameRecord, SequenceMeta, create_log
 
 
 @dataclass(frozen=True)
-class Clip:
-    """Which part of each sequence to pack. Times are seconds from the sequence's first frame."""
+class SequenceClip:
+    """Which part of each sequence to pack, the same for every sequence (unlike a replay's
+    :class:`streamplace.replay.Clip`, whose frame budget is for all its inputs together).
+    Times are seconds from the sequence's first frame."""
 
     start: float | None = None  #: first second to keep (inclusive); None = from the start
     end: float | None = None  #: last second to keep (exclusive); None = to the end
@@ -66,6 +68,11 @@ class Clip:
             yield frame
 
 
+#: The old name of :class:`SequenceClip`, kept until its last callers (``cli/logs.py``,
+#: ``tests/classifier/test_train_input.py``, ``tools/bench/bench_replay.py``) use the new one.
+Clip = SequenceClip
+
+
 @dataclass(frozen=True)
 class PackReport:
     output: Path
@@ -92,7 +99,7 @@ def pack(
     seq_dirs: Sequence[Path],
     output: Path,
     *,
-    clip: Clip = Clip(),  # frozen, so one shared default is safe
+    clip: SequenceClip = SequenceClip(),  # frozen, so one shared default is safe
     skip_missing: bool = False,
     force: bool = False,
     progress: bool | None = None,

@@ -35,7 +35,7 @@ from streamplace.logs import (
     iter_frames,
     read_metadata,
 )
-from streamplace.logs.pack import Clip, pack
+from streamplace.logs.pack import SequenceClip, pack
 
 
 def lines_of(err: str) -> list[str]:
@@ -233,7 +233,7 @@ def test_pack_start_nan_is_an_option_error(small_sequence: Path, tmp_path: Path)
         assert "Invalid value" in result.output and "Traceback" not in result.output
     assert not out.exists()
     with pytest.raises(UsageError, match="not a finite number"):
-        Clip(start=float("nan"))
+        SequenceClip(start=float("nan"))
 
 
 @pytest.mark.parametrize("value", ["nan", "inf", "-inf", "1e999"])

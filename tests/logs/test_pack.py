@@ -18,7 +18,7 @@ from streamplace.logs import (
     iter_frames,
     read_metadata,
 )
-from streamplace.logs.pack import Clip, pack
+from streamplace.logs.pack import SequenceClip, pack
 
 
 def test_round_trip_is_exact(small_sequence: Path, tmp_path: Path) -> None:
@@ -117,16 +117,16 @@ def test_overlapping_sequences_refused(tmp_path: Path) -> None:
 def test_clip_options(small_sequence: Path, tmp_path: Path) -> None:
     log = tmp_path / "clip.mcap"
     # Frames 0..5 are 0.204 s apart, then a 60 s gap.
-    pack([small_sequence], log, clip=Clip(start=0.3, end=61.3), progress=False)
+    pack([small_sequence], log, clip=SequenceClip(start=0.3, end=61.3), progress=False)
     frames = list(iter_frames(log))
     assert [f.image_name for f in frames] == [
         f.image_name for f in list(open_sequence(small_sequence).frames())[2:7]
     ]
     log2 = tmp_path / "max.mcap"
-    pack([small_sequence], log2, clip=Clip(max_frames=3), progress=False)
+    pack([small_sequence], log2, clip=SequenceClip(max_frames=3), progress=False)
     assert len(list(iter_frames(log2))) == 3
     with pytest.raises(UsageError, match="--end 1.0 is not after --start 2.0"):
-        Clip(start=2.0, end=1.0)
+        SequenceClip(start=2.0, end=1.0)
 
 
 def test_skip_missing_counts(small_sequence: Path, tmp_path: Path) -> None:
