@@ -16,7 +16,7 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.cli import main
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import LOG_METADATA, FrameRecord, SequenceMeta, create_log
-from streamplace.logs.pack import Clip, pack
+from streamplace.logs.pack import SequenceClip, pack
 
 T0 = 1_150_000_123_456_789_000
 TINY = ["--layers", "8", "--epochs", "1", "--fine-tune-epochs", "1", "--quiet"]
@@ -178,8 +178,8 @@ def test_a_copy_of_a_log_is_refused(tmp_path: Path) -> None:
 def test_two_clips_of_one_sequence_train_together(tmp_path: Path) -> None:
     seq = write_sequence(tmp_path / "freiburg" / "seq1_cloudy1", synthetic_rows(12))
     first, second = tmp_path / "a.mcap", tmp_path / "b.mcap"
-    pack([seq], first, clip=Clip(end=2.0), progress=False)
-    pack([seq], second, clip=Clip(start=2.0), progress=False)
+    pack([seq], first, clip=SequenceClip(end=2.0), progress=False)
+    pack([seq], second, clip=SequenceClip(start=2.0), progress=False)
     model = tmp_path / "m.safetensors"
     result = CliRunner().invoke(main, ["train", str(first), str(second), "-o", str(model), *TINY])
     assert result.exit_code == 0, result.output

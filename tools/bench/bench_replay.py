@@ -32,7 +32,7 @@ def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path,
     from streamplace.classifier.configs import DBNConfig, TrainConfig
     from streamplace.classifier.training import train_model
     from streamplace.logs import FrameRecord, SequenceMeta, create_log, iter_frames
-    from streamplace.logs.pack import Clip, pack
+    from streamplace.logs.pack import SequenceClip, pack
     from streamplace.twin import RenderRequest
     from streamplace.twin.job import render_sequence
 
@@ -49,7 +49,7 @@ def build(workdir: Path, seed: int, frames: int, long: int) -> tuple[Path, Path,
                     )
                 )
             folders.append(folder)
-        pack(folders, short, clip=Clip(max_frames=frames // 2 + frames % 2), force=True)
+        pack(folders, short, clip=SequenceClip(max_frames=frames // 2 + frames % 2), force=True)
     long_log = workdir / f"twin{seed}-{frames}x{long}.mcap"
     if not long_log.exists():
         span = 0
