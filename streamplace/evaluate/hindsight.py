@@ -27,11 +27,11 @@ from numpy.typing import ArrayLike
 from streamplace.temporal import forward_filter, likelihood, uniform_stay
 
 #: The grid the ceiling is chosen on: temperatures ...
-TEMPERATURES = (1.0, 2.0, 4.0, 8.0, 16.0)
+HINDSIGHT_TEMPERATURES = (1.0, 2.0, 4.0, 8.0, 16.0)
 #: ... prior exponents ...
-PRIOR_EXPONENTS = (0.0, 0.25, 0.5)
+HINDSIGHT_PRIOR_EXPONENTS = (0.0, 0.25, 0.5)
 #: ... and stay probabilities a frame.
-STAYS = (0.6, 0.8, 0.9, 0.95, 0.98)
+HINDSIGHT_STAYS = (0.6, 0.8, 0.9, 0.95, 0.98)
 
 
 def hindsight_hmm(
@@ -55,11 +55,11 @@ def hindsight_hmm(
     )
     target = np.array([-2 if t is None else t for t in truth], dtype=np.int64)[labelled]
     best: dict[str, Any] | None = None
-    for temperature in TEMPERATURES:
-        for exponent in PRIOR_EXPONENTS:
+    for temperature in HINDSIGHT_TEMPERATURES:
+        for exponent in HINDSIGHT_PRIOR_EXPONENTS:
             lik = likelihood(post, pi, temperature, exponent)
             lik[~observed] = 1.0  # no evidence: the belief only predicts
-            for stay in STAYS:
+            for stay in HINDSIGHT_STAYS:
                 trans = uniform_stay(rooms, stay, prior=pi)
                 belief = forward_filter(lik, trans.matrix, pi)
                 decided = belief.argmax(axis=1)[labelled]

@@ -7,7 +7,12 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from streamplace.evaluate.hindsight import PRIOR_EXPONENTS, STAYS, TEMPERATURES, hindsight_hmm
+from streamplace.evaluate.hindsight import (
+    HINDSIGHT_PRIOR_EXPONENTS,
+    HINDSIGHT_STAYS,
+    HINDSIGHT_TEMPERATURES,
+    hindsight_hmm,
+)
 
 
 def posteriors(rooms: list[int], sure: float = 0.7) -> list[list[float] | None]:
@@ -29,7 +34,10 @@ def test_isolated_errors_are_filtered_out_with_a_sticky_stay() -> None:
     # per frame: 36 of 40; filtered, every frame but at most the one the room changes at
     assert best["accuracy"] >= 39 / 40
     assert best["stay"] >= 0.8
-    assert best["temperature"] in TEMPERATURES and best["prior_exponent"] in PRIOR_EXPONENTS
+    assert (
+        best["temperature"] in HINDSIGHT_TEMPERATURES
+        and best["prior_exponent"] in HINDSIGHT_PRIOR_EXPONENTS
+    )
 
 
 def test_a_room_the_model_does_not_know_counts_wrong_and_unlabelled_frames_not_at_all() -> None:
@@ -57,6 +65,6 @@ def test_the_ceiling_is_an_accuracy_of_the_grid(
     best = hindsight_hmm(posteriors(seen[:n], sure), truth[:n], [0.5, 0.3, 0.2])
     assert best is not None
     assert 0.0 <= best["accuracy"] <= 1.0
-    assert best["stay"] in STAYS
+    assert best["stay"] in HINDSIGHT_STAYS
     # a multiple of 1/n: the share of the labelled frames right
     assert np.isclose(best["accuracy"] * n, round(best["accuracy"] * n))
