@@ -1,5 +1,5 @@
 """The filter's table: per frame, filtered, 2 s lag and smoothed accuracy of the default model
-on procedural labs and on the real-trajectory twins, with the summary rows the README gives.
+on procedural labs and on the real-trajectory twins, with the summary rows of docs/measurements.md.
 
 Procedural: each lab's run 1 cloudy (one frame in two) trains the model, run 2 cloudy, night
 and sunny test it. Real trajectories (``--cold-logs``, the logs ``tools/render_eval_set.py
@@ -77,7 +77,7 @@ def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> 
 
 
 def summary(title: str, rows: list[Row]) -> str:
-    """One row of the README's table."""
+    """One row of the table in docs/measurements.md."""
     n = len(rows)
     filt = [r[2] - r[1] for r in rows]
     smooth = [r[4] - r[1] for r in rows]

@@ -8,7 +8,7 @@ files):
 - **render clips** (``CLIPS``), described by ``<clip>.json``: the ``info`` summary and a
   digest of every frame's JPEG bytes (of the committed file: the same bytes again only on
   a machine like this one). ``tests/test_recordings.py`` renders the clip again and
-  compares the summary exactly and the decoded pixels within a tolerance (the README's
+  compares the summary exactly and the decoded pixels within a tolerance (docs/design.md's
   "What 'same bytes' means"), so that a change to the renderer, the packer or the reader
   fails it on any CPU;
 - **regression clips** (``REGRESSION``): short cuts of test drives (doorway crossings in both

@@ -74,7 +74,7 @@ from streamplace.temporal.transitions import Transitions
 #: (:class:`Switching`), which do not count a run of correlated wrong frames as independent
 #: evidence. Fitted on the held-out blocks, it answered true room changes in 1.4 s in the
 #: median over 18 test drives of six procedural labs, the plain HMM in 2.0 s, at the same
-#: mean gain over the per-frame answer (README, "The Bayes filter").
+#: mean gain over the per-frame answer (docs/measurements.md, "Observation models").
 DEFAULT_OBSERVATION = "switching"
 
 
