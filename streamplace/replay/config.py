@@ -2,22 +2,26 @@
 filter's transition model and likelihood settings (:func:`transitions_for`).
 
 Every default is the documented one; an out-of-range setting is a
-:class:`~streamplace.errors.UsageError` naming its option.
+:class:`~streamplace.errors.ConfigError` naming its field (``{threshold} must be in [0, 1]``:
+the command line shows the option that sets it, :func:`streamplace.console.flag`).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.scoring import REJECT_THRESHOLD
-from streamplace.errors import UsageError
+from streamplace.errors import ConfigError, UsageError
 from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC
 from streamplace.replay.classify import Likelihood
 from streamplace.temporal import COLD_STEP_SECONDS, Transitions, uniform_stay
 from streamplace.temporal.observation import HMM, ObservationModel
+
+if TYPE_CHECKING:
+    from streamplace.bags.importer import ImportConfig
 
 TransitionKind = Literal["learned", "stay"]
 
@@ -46,28 +50,43 @@ class ReplayConfig:
     # file (the plain HMM for files before format 4)
     observation: ObservationModel | None = None
 
+    #: how a robot's own recordings among the inputs are read (its camera, pose, odometry
+    #: and label topics, its ROOMS.csv): None, its only image topic and no labels. A log's
+    #: camera is ``image_topic``; each recording's reading is in the results' settings.
+    recording: ImportConfig | None = None
+
     def __post_init__(self) -> None:
         if not 0.0 <= self.threshold <= 1.0:
-            raise UsageError(f"--threshold must be in [0, 1], got {self.threshold}")
+            raise ConfigError(f"{{threshold}} must be in [0, 1], got {self.threshold}", "threshold")
         if not 0.0 < self.stay <= 1.0:
-            raise UsageError(f"--stay must be in (0, 1], got {self.stay}")
+            raise ConfigError(f"{{stay}} must be in (0, 1], got {self.stay}", "stay")
         if self.temperature is not None and not (0.0 < self.temperature < math.inf):
-            raise UsageError(f"--temperature must be positive, got {self.temperature}")
+            raise ConfigError(
+                f"{{temperature}} must be positive, got {self.temperature}", "temperature"
+            )
         if self.prior_exponent is not None and not (0.0 <= self.prior_exponent <= 1.0):
-            raise UsageError(f"--prior-exponent must be in [0, 1], got {self.prior_exponent}")
+            raise ConfigError(
+                f"{{prior_exponent}} must be in [0, 1], got {self.prior_exponent}",
+                "prior_exponent",
+            )
         if not (0.0 < self.relax_seconds < math.inf):
-            raise UsageError(f"relax_seconds must be positive, got {self.relax_seconds}")
+            raise ConfigError(
+                f"{{relax_seconds}} must be positive, got {self.relax_seconds}", "relax_seconds"
+            )
         if not (0.0 <= self.lag < math.inf):
-            raise UsageError(f"--lag must be a finite number of seconds >= 0, got {self.lag}")
+            raise ConfigError(
+                f"{{lag}} must be a finite number of seconds >= 0, got {self.lag}", "lag"
+            )
         if self.batch < 1:
-            raise UsageError(f"--batch must be at least 1, got {self.batch}")
+            raise ConfigError(f"{{batch}} must be at least 1, got {self.batch}", "batch")
         if self.rate is not None and not (0.0 < self.rate < math.inf):
-            raise UsageError(f"--rate must be positive, got {self.rate}")
+            raise ConfigError(f"{{rate}} must be positive, got {self.rate}", "rate")
         other = _FRAME_TOPICS.get(self.image_topic)
         if other is not None:
-            raise UsageError(
-                f"--image-topic {self.image_topic}: that is the log's {other} topic, not a "
-                f"camera's (the camera of a log pack wrote is {IMAGE_TOPIC})"
+            raise ConfigError(
+                f"{{image_topic}} {self.image_topic}: that is the log's {other} topic, not a "
+                f"camera's (the camera of a log pack wrote is {IMAGE_TOPIC})",
+                "image_topic",
             )
 
     def settings(self) -> dict[str, object]:
@@ -76,6 +95,7 @@ class ReplayConfig:
         for key in ("batch", "rate"):  # speed only
             out.pop(key)
         out.pop("observation")
+        out.pop("recording")  # each recording's reading is stated apart (its ImportConfig)
         if self.observation is not None:  # asked for; what was used is in the results too
             out["observation_model"] = self.observation.name
             out["observation_parameters"] = self.observation.parameters()
@@ -95,7 +115,8 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
     if config.transitions == "learned" and cal is None:
         raise UsageError(
             "the model file holds no learned transitions (no calibration: a file of format "
-            "version 1, or a model trained without it); retrain it, or pass --transitions stay"
+            "version 1, or a model trained without it); retrain it, or pass {transitions} stay",
+            "transitions",
         )
     step_metres = cal.step_metres if cal is not None and config.odometry else None
     if config.transitions == "learned":

@@ -12,6 +12,14 @@ results MCAP, the JSON summary, the Rerun timeline):
   forward-backward marginals and the Viterbi room sequence;
 - :meth:`Sink.finish` once, with the summary.
 
+:func:`~streamplace.replay.pipeline.replay` makes every one of these calls (a sink that
+writes a file is opened and closed around them by its caller, or by the replay for the
+outputs it is given, :mod:`.outputs`). :class:`ReplayInfo` carries everything a sink needs
+of the inputs (their names, metadata records, digests and where each drive starts), so that
+no sink reads an input again. A :class:`FrameResult` is made by :func:`frame_result`, from
+the log's frame and what the replay answered for it (:class:`FrameAnswers`): the replay's
+reader and ``view`` (which reads the answers back from a results log) both build it so.
+
 Every time is message time (the log's ``log_time``, ns): a replay never reads the clock.
 Room indices refer to :attr:`ReplayInfo.rooms`; :data:`UNKNOWN` (-1) is a rejected frame's
 decision or a room the model does not know.
@@ -20,7 +28,7 @@ decision or a room the model does not know.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +36,30 @@ from numpy.typing import NDArray
 from streamplace.classifier.scoring import UNKNOWN
 from streamplace.cold import Pose
 
-__all__ = ["UNKNOWN", "FrameResult", "LaggedResult", "ReplayInfo", "Sink", "SmoothedResult"]
+if TYPE_CHECKING:
+    from streamplace.logs import LogFrame
+
+__all__ = [
+    "UNKNOWN",
+    "DriveStart",
+    "FrameAnswers",
+    "FrameResult",
+    "LaggedResult",
+    "ReplayInfo",
+    "Sink",
+    "SmoothedResult",
+    "frame_result",
+]
+
+#: An input's metadata records, (name, fields), as the log holds them.
+Metadata = list[tuple[str, dict[str, str]]]
+
+
+class DriveStart(NamedTuple):
+    """Where an input's drive starts, for the rooms written of it (``--rooms-out``)."""
+
+    start_ns: int | None  #: its recording's first message (None: the drive's first frame)
+    part: str  #: the COLD part of its sequence (``A`` of ``CR-A``), "" when not one
 
 
 @dataclass(frozen=True)
@@ -40,12 +71,15 @@ class ReplayInfo:
     model_sha256: str  #: digest of the model file's bytes
     settings: dict[str, object]  #: the filter settings (JSON values)
     frames: int | None  #: frames the logs hold, when their metadata says so
-    #: digest of each input log's bytes, as a results log states them (empty: unknown; a
-    #: replay leaves it empty, the results writer hashes the logs itself)
+    #: digest of each input's bytes (:func:`~streamplace.atomic.input_sha256`), as a
+    #: results log states them; a replay reads them only for a sink that records them (the
+    #: results log). Empty, or "" for one: unknown
     log_sha256: tuple[str, ...] = ()
     #: each input's metadata records, as the replay read them (a recording's: none), so
     #: that no sink reads an input again (empty: not known, e.g. a view of old results)
-    metadata: tuple[list[tuple[str, dict[str, str]]], ...] = ()
+    metadata: tuple[Metadata, ...] = ()
+    #: where each input's drive starts (empty: not known)
+    starts: tuple[DriveStart, ...] = ()
 
 
 class FrameResult(NamedTuple):
@@ -71,6 +105,40 @@ class FrameResult(NamedTuple):
     truth: int | None  #: index of the true room (UNKNOWN if not a model room), None: no label
     truth_label: str | None  #: the true room's name, None without a label
     skipped: str | None  #: why the frame could not be classified (a corrupt JPEG), or None
+
+
+class FrameAnswers(NamedTuple):
+    """What a replay answered for one frame: a :class:`FrameResult` less what the log's
+    frame holds itself (see there)."""
+
+    new_drive: bool
+    gap_s: float
+    tiny: NDArray[np.float32] | None
+    moved_m: float | None
+    posterior: NDArray[np.float64] | None
+    accepted: bool
+    decision: int
+    accepted_decision: int
+    belief: NDArray[np.float64]
+    filtered: int
+    truth: int | None
+    skipped: str | None
+
+
+def frame_result(frame: LogFrame, index: int, log: int, answers: FrameAnswers) -> FrameResult:
+    """The result of ``frame``, frame ``index`` of the replay and of input ``log``: its
+    place in the log, its time, drive, image, pose and label, with the ``answers``."""
+    return FrameResult(
+        frame=index,
+        log=log,
+        log_index=frame.index,
+        log_time_ns=frame.log_time_ns,
+        sequence=frame.sequence,
+        jpeg=frame.jpeg,
+        pose=frame.pose,
+        truth_label=frame.label.room if frame.label is not None else None,
+        **answers._asdict(),
+    )
 
 
 class LaggedResult(NamedTuple):

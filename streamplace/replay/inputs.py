@@ -48,11 +48,10 @@ from streamplace.logs import (
     iter_raw,
     label_set_stated,
 )
+from streamplace.replay.frames import Metadata
 
 #: A log of which fewer of the frames replayed decode is refused ("almost no frame").
 MIN_DECODED_SHARE = 0.1
-
-Metadata = list[tuple[str, dict[str, str]]]
 
 
 def check_distinct(logs: Sequence[Path]) -> None:

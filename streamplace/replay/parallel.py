@@ -34,7 +34,6 @@ import platform
 from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import TYPE_CHECKING, NamedTuple
 
 from streamplace.atomic import file_sha256
@@ -48,7 +47,7 @@ from streamplace.cluster import (
     unit_result,
 )
 from streamplace.cluster import worker_versions as cluster_versions
-from streamplace.errors import ModelError, RecordingError, StreamplaceError, UsageError
+from streamplace.errors import ConfigError, ModelError, RecordingError, StreamplaceError
 from streamplace.replay.config import ReplayConfig
 from streamplace.replay.reader import Recorded, Recorder, Setup, read_input
 from streamplace.replay.source import Clip, LogInput, LogStatus, RecordingInput, ReplayInput
@@ -73,12 +72,17 @@ class Parallel:
         return self.jobs == 1 and self.scheduler is None
 
     def check(self, config: ReplayConfig) -> None:
-        """Refuse pacing with a parallel replay."""
+        """Refuse pacing with a parallel replay (the one home of that rule)."""
         if not self.serial and config.rate is not None:
-            given = f"--jobs {self.jobs}" if self.scheduler is None else "--scheduler"
-            raise UsageError(
-                f"--rate paces one replay's frames at recorded speed; {given} replays the logs "
-                "at once: give one or the other"
+            if self.scheduler is None:
+                text, name = f"{{jobs}} {self.jobs}", "jobs"
+            else:
+                text, name = "{scheduler}", "scheduler"
+            raise ConfigError(
+                f"{{rate}} paces one replay's frames at recorded speed; {text} replays the logs "
+                "at once: give one or the other",
+                "rate",
+                name,
             )
 
 
@@ -217,14 +221,9 @@ class Workers:
             self._window = self._workers.cluster.workers + 1
         return self
 
-    def __exit__(
-        self,
-        kind: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         workers, self._workers = self._workers, None
-        cancel = kind is not None or any(not f.done() for f in self._every)
+        cancel = exc[0] is not None or any(not f.done() for f in self._every)
         self._futures.clear()
         self._every.clear()
         if workers is not None:

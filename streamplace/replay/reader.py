@@ -36,7 +36,13 @@ from streamplace.logs import IMAGE_TOPIC, POSE_TOPIC, LogFrame
 from streamplace.replay.classify import Likelihood, batches, classify, likelihoods, spread
 from streamplace.replay.config import ReplayConfig, transitions_for
 from streamplace.replay.drive import Drive
-from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
+from streamplace.replay.frames import (
+    FrameAnswers,
+    FrameResult,
+    LaggedResult,
+    SmoothedResult,
+    frame_result,
+)
 from streamplace.replay.inputs import check_decoded
 from streamplace.replay.source import Clip, LogInput, LogStatus, ReplayInput, clipped
 from streamplace.temporal import Transitions
@@ -187,17 +193,11 @@ class _Input:
                 f"{path}: frame {frame.index}: room {label!r} is not among the "
                 f"model's rooms {list(rooms)}; its frames count as wrong"
             )
-        result = FrameResult(
-            frame=index,
-            log=self.number,
-            log_index=frame.index,
-            log_time_ns=frame.log_time_ns,
-            sequence=frame.sequence,
+        truth = None if label is None else (rooms.index(label) if label in rooms else UNKNOWN)
+        answers = FrameAnswers(
             new_drive=new_drive,
             gap_s=gap,
-            jpeg=frame.jpeg,
             tiny=tiny,
-            pose=frame.pose,
             moved_m=moved,
             posterior=posterior,
             accepted=lik is not None,
@@ -205,10 +205,10 @@ class _Input:
             accepted_decision=decision if lik is not None else UNKNOWN,
             belief=belief,
             filtered=int(belief.argmax()),
-            truth=None if label is None else (rooms.index(label) if label in rooms else UNKNOWN),
-            truth_label=label,
+            truth=truth,
             skipped=problem,
         )
+        result = frame_result(frame, index, self.number, answers)
         self.feed.frame(result, lagged)
         status.frames += 1
 

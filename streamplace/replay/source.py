@@ -18,12 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from streamplace.errors import ForeignLogError, RecordingError, TruncatedLogError, UsageError
+from streamplace.errors import ConfigError, ForeignLogError, RecordingError, TruncatedLogError
 from streamplace.logs import (
     IMAGE_TOPIC,
     LABEL_TOPIC,
     ODOM_TOPIC,
     POSE_TOPIC,
+    SEQUENCE_METADATA,
     LogFrame,
     RawMessage,
     Recovery,
@@ -33,7 +34,8 @@ from streamplace.logs import (
     read_metadata,
 )
 from streamplace.logs import frames_stated as stated_frames
-from streamplace.replay.inputs import Metadata, check_format, in_order, label_rooms
+from streamplace.replay.frames import DriveStart, Metadata
+from streamplace.replay.inputs import check_format, in_order, label_rooms
 
 if TYPE_CHECKING:
     from streamplace.bags.direct import RecordingLog
@@ -52,11 +54,17 @@ class Clip:
         for name in ("start", "end"):
             value = getattr(self, name)
             if value is not None and not (value >= 0 and value < float("inf")):
-                raise UsageError(f"--{name} must be a finite number of seconds >= 0, got {value}")
+                raise ConfigError(
+                    f"{{{name}}} must be a finite number of seconds >= 0, got {value}", name
+                )
         if self.start is not None and self.end is not None and self.end <= self.start:
-            raise UsageError(f"--end ({self.end}) must be after --start ({self.start})")
+            raise ConfigError(
+                f"{{end}} ({self.end}) must be after {{start}} ({self.start})", "end", "start"
+            )
         if self.max_frames is not None and self.max_frames < 1:
-            raise UsageError(f"--max-frames must be at least 1, got {self.max_frames}")
+            raise ConfigError(
+                f"{{max_frames}} must be at least 1, got {self.max_frames}", "max_frames"
+            )
 
 
 @dataclass
@@ -164,6 +172,17 @@ class LogInput:
     def label_rooms(self) -> set[str] | None:
         return label_rooms(self.path, self.metadata)
 
+    def drive_start(self) -> DriveStart:
+        """Where its drive starts: the first message of the recording it was packed from
+        (its ``streamplace.import`` record), and its sequence's COLD part."""
+        from streamplace.bags.importer import IMPORT_METADATA
+
+        start = dict(self.metadata).get(IMPORT_METADATA, {}).get("start_ns", "")
+        parts = {doc.get("part", "") for name, doc in self.metadata if name == SEQUENCE_METADATA}
+        return DriveStart(
+            int(start) if start.isdigit() else None, parts.pop() if len(parts) == 1 else ""
+        )
+
     def frames(self, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
         return open_frames(self.path, image_topic, status, self.metadata)
 
@@ -193,6 +212,10 @@ class RecordingInput:
 
     def label_rooms(self) -> set[str] | None:
         return self.recording.label_rooms()
+
+    def drive_start(self) -> DriveStart:
+        """Where its drive starts: its first message, and its labels' COLD part."""
+        return DriveStart(self.recording.start_ns, self.recording.part)
 
     def frames(self, image_topic: str, status: LogStatus) -> Iterator[LogFrame]:
         """Its frames (``status``'s message counts are a log's: its topics were checked as
