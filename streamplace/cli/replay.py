@@ -1,16 +1,26 @@
-"""``streamplace replay``: logs through the classifier and the Bayes filter, frame by frame."""
+"""``streamplace replay``: logs through the classifier and the Bayes filter, frame by frame.
+
+The command's three layers (:mod:`.request`): click parses the options into a
+:class:`ReplayRequest`, whose one rule between options is its own (``--stay`` asks for
+``--transitions stay``); :func:`run_replay_command` builds the library's settings from it
+(:class:`~streamplace.replay.ReplayConfig`, :class:`~streamplace.replay.Clip`, where it
+writes: :class:`~streamplace.replay.ReplayOutputs`, which guards them), calls
+:func:`streamplace.replay.replay` and prints. The rules of the library are the library's:
+a setting out of range (``ReplayConfig``), ``--rate`` with ``--jobs``
+(:class:`~streamplace.replay.Parallel`), ``--rooms-out`` but for one log with ``--smooth``
+and every output guard (:mod:`streamplace.replay.outputs`)."""
 
 from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
+from click.core import ParameterSource
 
-from streamplace.atomic import guard_outputs
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.cli.options import (
     RECORDING_OPTIONS,
@@ -20,6 +30,7 @@ from streamplace.cli.options import (
     recording_options,
 )
 from streamplace.cli.process import setup_torch
+from streamplace.cli.request import invoke
 from streamplace.console import guarded
 from streamplace.errors import UsageError
 from streamplace.logs import IMAGE_TOPIC
@@ -27,12 +38,26 @@ from streamplace.logs import IMAGE_TOPIC
 if TYPE_CHECKING:
     from tqdm import tqdm
 
-    from streamplace.replay import Clip, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+    from streamplace.bags.importer import ImportConfig
+    from streamplace.replay import (
+        Clip,
+        FrameResult,
+        LaggedResult,
+        ReplayConfig,
+        ReplayInfo,
+        ReplayOutputs,
+        SmoothedResult,
+    )
+    from streamplace.replay.config import TransitionKind
 
 
 def _default(field: str) -> FieldDefault:
     """``ReplayConfig``'s default of ``field``."""
     return FieldDefault("streamplace.replay", "ReplayConfig", field)
+
+
+#: The options whose default is ``ReplayConfig``'s: None in the request when not given.
+_LIBRARY_DEFAULTS = ("threshold", "transitions", "stay", "lag", "batch")
 
 
 _STREAMS = (
@@ -71,69 +96,133 @@ def format_figures(figures: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _rooms_out(path: Path, inputs: Sequence[Any], config: Any, force: bool) -> Any:
-    """The ``--rooms-out`` sink (:func:`_check_rooms_out` checked it takes the inputs)."""
-    from streamplace.atomic import check_output
-    from streamplace.bags.importer import IMPORT_METADATA
-    from streamplace.logs import SEQUENCE_METADATA
-    from streamplace.replay import RecordingInput
-    from streamplace.replay.roomsout import RoomsOut
+@dataclass(frozen=True)
+class ReplayRequest:
+    """``streamplace replay``: ``logs`` frame by frame through ``model``. The fields are
+    the command's parameters; None is the library's default (``ReplayConfig``'s)."""
 
-    source = inputs[0]
-    check_output(path, force=force, inputs=[source.path])
-    if isinstance(source, RecordingInput):  # ROOMS.csv counts from its first message
-        first: int | None = source.recording.start_ns
-        part = source.recording.part
-    else:
-        records = source.metadata
-        start = dict(records).get(IMPORT_METADATA, {}).get("start_ns", "")
-        parts = {doc.get("part", "") for name, doc in records if name == SEQUENCE_METADATA}
-        part = parts.pop() if len(parts) == 1 else ""
-        first = int(start) if start.isdigit() else None
-    return RoomsOut(path, force=force, start_ns=first, part=part)
+    logs: tuple[Path, ...]  #: logs pack wrote, or a robot's own recordings
+    model: Path  #: a model file of ``streamplace train``
+    threshold: float | None = None  #: accept a frame whose largest posterior reaches this
+    transitions: TransitionKind | None = None  #: learned by train, or a uniform stay
+    stay: float | None = None  #: per-frame stay probability (given: ``transitions`` "stay")
+    temperature: float | None = None  #: None: the model's calibrated one
+    prior_exponent: float | None = None  #: None: the model's calibrated one
+    observation: str = "model"  #: the one train fitted ("model"), or the plain HMM ("hmm")
+    lag: float | None = None  #: seconds of later frames each fixed-lag answer waits for
+    smooth: bool = False  #: forward-backward and Viterbi at the end of each drive
+    odometry: bool = True  #: a robot that has not moved does not change room
+    rate: float | None = None  #: 1.0: recorded speed; None: as fast as possible
+    start: float | None = None  #: seconds from each log's first frame
+    end: float | None = None  #: seconds from each log's first frame
+    max_frames: int | None = None  #: at most this many frames in all
+    image_topic: str | None = None  #: a log's camera topic, or a recording's image topic
+    labels: Path | None = None  #: a recording's ROOMS.csv
+    pose_topic: str | None = None
+    odom_topic: str | None = None
+    label_topic: str | None = None
+    time: str | None = None  #: a recording's frame time: "log" or "header"
+    lab: str | None = None
+    sequence: str | None = None
+    batch: int | None = None  #: frames per DBN batch
+    out: Path | None = None  #: the results MCAP log
+    rrd: Path | None = None  #: the Rerun recording as a file
+    spawn: bool = False  #: ... streamed to a viewer started here
+    connect: str | None = None  #: ... streamed to a running viewer
+    rooms_out: Path | None = None  #: the drive's Viterbi rooms as ROOMS.csv intervals
+    jobs: int = 1  #: local worker processes
+    scheduler: str | None = None  #: the Dask scheduler whose workers replay the logs
+    as_json: bool = False  #: the summary as JSON
+    force: bool = False  #: replace existing outputs (never an input, a link or a device)
+    progress: bool | None = None  #: a progress bar (None: on a TTY)
+
+    def __post_init__(self) -> None:
+        if self.stay is not None and self.transitions != "stay":
+            raise UsageError(
+                "{stay} has no effect without {transitions} stay", "stay", "transitions"
+            )
+
+    def config(self) -> ReplayConfig:
+        """The library's settings of this replay (it refuses those out of range)."""
+        from streamplace.replay import ReplayConfig
+        from streamplace.temporal.observation import HMM
+
+        given = {
+            name: getattr(self, name)
+            for name in _LIBRARY_DEFAULTS
+            if getattr(self, name) is not None
+        }
+        return ReplayConfig(
+            **given,
+            temperature=self.temperature,
+            prior_exponent=self.prior_exponent,
+            odometry=self.odometry,
+            smooth=self.smooth,
+            rate=self.rate,
+            image_topic=self.image_topic or IMAGE_TOPIC,
+            observation=HMM() if self.observation == "hmm" else None,  # None: the model's
+            recording=self._recording(),
+        )
+
+    def _recording(self) -> ImportConfig:
+        """How the robot's own recordings among the logs are read: the recording options
+        given, refused when no log is a recording (:func:`~.options.recording_config`)."""
+        from streamplace.bags.importer import ImportConfig
+
+        given = {k: getattr(self, k) for k in RECORDING_OPTIONS if getattr(self, k) is not None}
+        read_as = recording_config(self.logs, given, "replay") if given else ImportConfig()
+        return replace(read_as, image_topic=self.image_topic)
+
+    def outputs(self) -> ReplayOutputs:
+        from streamplace.replay import ReplayOutputs
+
+        return ReplayOutputs(
+            out=self.out,
+            rrd=self.rrd,
+            spawn=self.spawn,
+            connect=self.connect,
+            rooms_out=self.rooms_out,
+            force=self.force,
+        )
 
 
-def _check_rooms_out(path: Path, logs: Sequence[Path], config: Any) -> None:
-    """``--rooms-out`` takes one input (one drive), with ``--smooth``."""
-    if len(logs) != 1:
-        raise UsageError(f"--rooms-out {path}: takes one log (one drive), not {len(logs)}")
-    if not config.smooth:
-        raise UsageError(f"--rooms-out {path}: writes the Viterbi rooms: give --smooth too")
+class _Progress:
+    """The progress bar, a sink: shown from the replay's start, its total the frames the
+    logs state unless a time clip makes that unknown (it then counts without one); each
+    warning is said above it."""
 
-
-def _open_inputs(logs: Sequence[Path], image_topic: str | None, given: dict[str, Any]) -> list[Any]:
-    """The replay's inputs, opened (:func:`~streamplace.replay.open_input`): each recording
-    read as ``given`` (the recording options given) and ``image_topic`` say. The recording
-    options are refused when no input is a recording, and ``--labels`` (one drive's rooms)
-    with more than one."""
-    from dataclasses import replace
-
-    from streamplace.replay import check_distinct, open_input
-
-    check_distinct(logs)
-    config = replace(recording_config(logs, given, "replay"), image_topic=image_topic)
-    return [open_input(Path(p), config) for p in logs]
-
-
-class _BarTotal:
-    """A sink that gives the progress bar its total: the frames the logs state, unless a
-    time clip makes that unknown (the bar then counts without one)."""
-
-    def __init__(self, bar: tqdm[Any], clip: Clip) -> None:
-        self.bar = bar
+    def __init__(self, show: bool, clip: Clip) -> None:
+        self.show = show
         self.clip = clip
+        self.bar: tqdm[Any] | None = None
+
+    def __enter__(self) -> _Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def warn(self, text: str) -> None:
+        if self.bar is not None:
+            self.bar.clear()
+        click.echo(f"streamplace: warning: {text}", err=True)
 
     def start(self, info: ReplayInfo) -> None:
-        if info.frames is None or self.clip.start is not None or self.clip.end is not None:
-            return
+        from tqdm import tqdm
+
         total = info.frames
-        if self.clip.max_frames is not None:
+        if self.clip.start is not None or self.clip.end is not None:
+            total = None
+        elif total is not None and self.clip.max_frames is not None:
             total = min(total, self.clip.max_frames)
-        self.bar.total = total
-        self.bar.refresh()
+        self.bar = tqdm(
+            total=total, desc="replay", unit="frame", disable=not self.show, file=sys.stderr
+        )
 
     def frame(self, result: FrameResult) -> None:
-        pass
+        if self.bar is not None:
+            self.bar.update(1)
 
     def lagged(self, result: LaggedResult) -> None:
         pass
@@ -145,103 +234,36 @@ class _BarTotal:
         pass
 
 
-def run_replay_command(
-    logs: Sequence[Path],
-    model: Path,
-    *,
-    out: Path | None = None,
-    as_json: bool = False,
-    force: bool = False,
-    progress: bool | None = None,
-    rrd: Path | None = None,
-    spawn: bool = False,
-    connect: str | None = None,
-    rooms_out: Path | None = None,
-    recording: dict[str, Any] | None = None,
-    jobs: int = 1,
-    scheduler: str | None = None,
-    **settings: Any,
-) -> int:
-    """The ``replay`` command as a function: 0 on success, else the error's exit code.
-
-    ``recording``: the recording options given (:data:`~.options.RECORDING_OPTIONS`), for
-    the inputs that are a robot's own recordings. ``rrd``, ``spawn`` and ``connect`` send
-    the replay to Rerun (a file, a viewer it opens, a running viewer); each is checked
-    before the first frame. ``jobs`` and ``scheduler``: the logs replayed in parallel, by
-    local worker processes or the workers of a Dask cluster (:mod:`streamplace.replay.parallel`);
-    every output is the serial replay's."""
-    from contextlib import nullcontext
-
-    from tqdm import tqdm
-
-    from streamplace.replay import Clip, Parallel, ReplayConfig, Sink, run_replay
+def run_replay_command(request: ReplayRequest) -> int:
+    """The ``replay`` command as a function: replay as ``request`` asks, print the
+    summary (a table, or JSON) and each file written; 0, or the exit code of the error it
+    reports. Every output is checked before the first frame (:mod:`streamplace.replay.outputs`);
+    with ``jobs`` or ``scheduler`` every output is the serial replay's."""
+    from streamplace.replay import Clip, Parallel, ReplayRun, replay
 
     def body() -> int:
-        parallel = Parallel(jobs, scheduler)
-        given = {k: v for k, v in (recording or {}).items() if v is not None}
-        labels = [given["labels"]] if "labels" in given else []
-        outputs = {"-o": out, "--rrd": rrd, "--rooms-out": rooms_out}
-        guard_outputs(outputs, [*logs, model, *labels])
-        image_topic = settings.pop("image_topic", None)
-        clip = Clip(
-            settings.pop("start", None), settings.pop("end", None), settings.pop("max_frames", None)
-        )
-        if settings.get("observation") == "hmm":
-            from streamplace.temporal.observation import HMM
-
-            settings["observation"] = HMM()
-        elif settings.get("observation") in ("model", None):
-            settings["observation"] = None
-        config = ReplayConfig(**settings, image_topic=image_topic or IMAGE_TOPIC)
-        parallel.check(config)
-        if rooms_out is not None:
-            _check_rooms_out(rooms_out, logs, config)
-        inputs = _open_inputs(logs, image_topic, given)
-        show = sys.stderr.isatty() if progress is None else progress
-        bar = tqdm(desc="replay", unit="frame", disable=not show, file=sys.stderr)
-
-        def warn(text: str) -> None:
-            bar.clear()
-            click.echo(f"streamplace: warning: {text}", err=True)
-
-        sinks: list[Sink] = []
-        viewer: Any = nullcontext()
-        rerun = rrd is not None or spawn or connect is not None
-        if rerun:
-            from streamplace.viewer import RerunOutputs, RerunSink
-
-            where = RerunOutputs(
-                rrd=rrd, spawn=spawn, connect=connect, force=force, inputs=(*logs, model, *labels)
+        config = request.config()
+        clip = Clip(request.start, request.end, request.max_frames)
+        show = sys.stderr.isatty() if request.progress is None else request.progress
+        with _Progress(show, clip) as progress:
+            run = ReplayRun(
+                parallel=Parallel(request.jobs, request.scheduler),
+                images=False,  # only Rerun shows the frames' images
+                on_warning=progress.warn,
             )
-            viewer = RerunSink(where, on_warning=warn)
-            sinks.append(viewer)
-        sinks.append(_BarTotal(bar, clip))
-        if rooms_out is not None:
-            sinks.append(_rooms_out(rooms_out, inputs, config, force))
-
-        with viewer, bar:
-            _, figures = run_replay(
-                inputs,
-                model,
-                config,
-                clip,
-                out=out,
-                force=force,
-                sinks=sinks,
-                on_frame=lambda _: bar.update(1),
-                on_warning=warn,
-                parallel=parallel,
-                images=rerun,  # only Rerun shows the frames' images
+            outputs = request.outputs()
+            report = replay(
+                request.logs, request.model, [progress], config, clip, outputs=outputs, run=run
             )
+        figures = report.figures
         click.echo(
-            json.dumps(figures, indent=2, sort_keys=True) if as_json else format_figures(figures)
+            json.dumps(figures, indent=2, sort_keys=True)
+            if request.as_json
+            else format_figures(figures)
         )
-        if out is not None:
-            click.echo(f"wrote {out}", err=True)
-        if rrd is not None:
-            click.echo(f"wrote {rrd}", err=True)
-        if rooms_out is not None:
-            click.echo(f"wrote {rooms_out}", err=True)
+        for written in (request.out, request.rrd, request.rooms_out):
+            if written is not None:
+                click.echo(f"wrote {written}", err=True)
         return 0
 
     return guarded(body)
@@ -363,43 +385,15 @@ def run_replay_command(
     help="Overwrite existing output files (never an input, a link or a device).",
 )
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
-def replay_command(
-    logs: tuple[Path, ...],
-    model: Path,
-    out: Path | None,
-    as_json: bool,
-    force: bool,
-    progress: bool | None,
-    rrd: Path | None,
-    spawn: bool,
-    connect: str | None,
-    rooms_out: Path | None,
-    **settings: Any,
-) -> None:
+def replay_command(**options: Any) -> None:
     """Replay LOGS frame by frame through MODEL, the rejection and the Bayes filter.
 
     Each of LOGS is a log that pack wrote or a robot's own recording, read directly: a
     rosbag2 folder or .mcap/.db3, a ROS 1 .bag, or a Foxglove MCAP (its frames are those
     pack would write from it, labelled by --labels or --label-topic)."""
-    recording = {k: settings.pop(k) for k in RECORDING_OPTIONS}
-    given = click.get_current_context().get_parameter_source("stay")
-    if given is click.core.ParameterSource.COMMANDLINE and settings.get("transitions") != "stay":
-        click.echo("streamplace: --stay has no effect without --transitions stay", err=True)
-        sys.exit(2)
+    ctx = click.get_current_context()
+    for name in _LIBRARY_DEFAULTS:  # not given: the library's default (the help shows it)
+        if ctx.get_parameter_source(name) is not ParameterSource.COMMANDLINE:
+            options[name] = None
     setup_torch()
-    sys.exit(
-        run_replay_command(
-            logs,
-            model,
-            out=out,
-            as_json=as_json,
-            force=force,
-            progress=progress,
-            rrd=rrd,
-            spawn=spawn,
-            connect=connect,
-            rooms_out=rooms_out,
-            recording=recording,
-            **settings,
-        )
-    )
+    invoke(run_replay_command, ReplayRequest, options)

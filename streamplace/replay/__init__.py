@@ -8,19 +8,21 @@ into sinks (:mod:`.frames` holds the contract between them).
   :mod:`.parallel` (``--jobs``, ``--scheduler``);
 - :mod:`.summary`: the figures (accuracy per stream, acceptance, recall, confusion, changes,
   the delay at true room changes);
-- :mod:`.results`: the results MCAP log.
+- :mod:`.outputs`: where a replay writes (:class:`ReplayOutputs`), guarded once: the
+  results MCAP log (:mod:`.results`), the Rerun recording (:mod:`streamplace.viewer`), the
+  drive's rooms (:mod:`.roomsout`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from contextlib import nullcontext
+from collections.abc import Sequence
 from pathlib import Path
 
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
 from streamplace.replay.inputs import check_distinct
+from streamplace.replay.outputs import ReplayOutputs
 from streamplace.replay.parallel import Parallel
-from streamplace.replay.pipeline import ReplayConfig, ReplayReport, replay
+from streamplace.replay.pipeline import ReplayConfig, ReplayReport, ReplayRun, replay
 from streamplace.replay.results import ResultsWriter
 from streamplace.replay.source import (
     Clip,
@@ -42,12 +44,15 @@ __all__ = [
     "ReplayConfig",
     "ReplayInfo",
     "ReplayInput",
+    "ReplayOutputs",
     "ReplayReport",
+    "ReplayRun",
     "ResultsWriter",
     "Sink",
     "SmoothedResult",
     "Summary",
     "check_distinct",
+    "input_path",
     "open_input",
     "replay",
     "run_replay",
@@ -63,29 +68,12 @@ def run_replay(
     out: Path | None = None,
     force: bool = False,
     sinks: Sequence[Sink] = (),
-    on_frame: Callable[[FrameResult], None] | None = None,
-    on_warning: Callable[[str], None] | None = None,
-    parallel: Parallel | None = None,
-    images: bool = True,
+    run: ReplayRun | None = None,
 ) -> tuple[ReplayReport, dict[str, object]]:
     """Replay ``logs`` through ``model`` into a :class:`Summary`, the results log ``out``
-    (if given) and ``sinks``; return the report and the summary's figures. Every output is
-    checked before the first frame is read; ``out`` is never one of the logs or the model.
-    ``parallel`` and ``images``: as :func:`~.pipeline.replay` takes them (every output the
-    same as a serial replay's)."""
-    config = config or ReplayConfig()
-    paths = [input_path(x) for x in logs]
-    writer = ResultsWriter(out, force=force, inputs=[*paths, model]) if out is not None else None
-    with writer if writer is not None else nullcontext():
-        report = replay(  # the results log's summary is written before it closes
-            logs,
-            model,
-            [*sinks, *([writer] if writer is not None else [])],
-            config,
-            clip,
-            on_frame=on_frame,
-            on_warning=on_warning,
-            parallel=parallel,
-            images=images,
-        )
+    (if given) and ``sinks``; return the report and the summary's figures: :func:`replay`
+    with :class:`ReplayOutputs` of a results log only. ``out`` is checked before the first
+    frame is read, and is never one of the logs or the model."""
+    outputs = ReplayOutputs(out=out, force=force)
+    report = replay(logs, model, sinks, config, clip, outputs=outputs, run=run)
     return report, report.figures

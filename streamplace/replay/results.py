@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
@@ -34,7 +34,7 @@ from mcap.writer import CompressionType, Writer
 from numpy.typing import NDArray
 
 from streamplace import __version__
-from streamplace.atomic import atomic_file, check_output, input_sha256
+from streamplace.atomic import atomic_file, check_output
 from streamplace.logs import RESULTS_METADATA as RESULTS_METADATA
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
@@ -173,28 +173,19 @@ def _shown(value: object) -> str:
     return text if len(text) <= 40 else text[:37] + "..."
 
 
-def _log_sha256(path: Path) -> str:
-    """A log's (or a recording's) digest, for view to know it again; "" when it cannot be
-    read (reading its frames says why). Computed only here: a replay without a results log
-    reads each log once."""
-    try:
-        return input_sha256(path)
-    except OSError:
-        return ""
-
-
 def _floats(values: NDArray[np.float64]) -> list[float]:
     return [round(v, 9) for v in values.tolist()]
 
 
 class ResultsWriter:
     """A sink writing the results log. Use as a context manager; the file appears at
-    ``path`` only when the replay finished; it is never one of ``inputs`` (the replay's logs
-    and model)."""
+    ``path`` only when the replay finished. It states the input logs' digests the replay
+    info carries (unknown, "", when it carries none); that no output is an input is the
+    replay's guard (:mod:`.outputs`)."""
 
-    def __init__(self, path: Path, *, force: bool = False, inputs: Iterable[Path] = ()) -> None:
+    def __init__(self, path: Path, *, force: bool = False) -> None:
         self.path = Path(path)
-        check_output(self.path, force=force, inputs=inputs)
+        check_output(self.path, force=force)
         self._stack = ExitStack()
         self._writer: Writer | None = None
         self._channels: dict[str, int] = {}
@@ -232,7 +223,7 @@ class ResultsWriter:
                 "format": "streamplace-results",
                 "format_version": str(RESULTS_VERSION),
                 "logs": json.dumps(list(info.logs)),
-                "log_sha256": json.dumps([_log_sha256(Path(p)) for p in info.logs]),
+                "log_sha256": json.dumps(list(info.log_sha256) or [""] * len(info.logs)),
                 "rooms": json.dumps(list(info.rooms)),
                 "model_sha256": info.model_sha256,
                 "settings": json.dumps(info.settings, sort_keys=True),

@@ -15,26 +15,36 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from streamplace.atomic import check_output
 from streamplace.bags.rooms import RoomInterval, segments, write_rooms
 from streamplace.errors import UsageError
-from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+from streamplace.replay.frames import (
+    DriveStart,
+    FrameResult,
+    LaggedResult,
+    ReplayInfo,
+    SmoothedResult,
+)
 
 
 class RoomsOut:
-    """A sink writing the Viterbi rooms of the one drive replayed to ``path`` at the end."""
+    """A sink writing the Viterbi rooms of the one drive replayed to ``path`` at the end;
+    where the drive starts, and its COLD part, are the replay info's."""
 
-    def __init__(
-        self, path: Path, *, force: bool, start_ns: int | None = None, part: str = ""
-    ) -> None:
+    def __init__(self, path: Path, *, force: bool) -> None:
         self.path = Path(path)
         self.force = force
-        self.start_ns = start_ns  #: the recording's first message (None: the first frame)
-        self.part = part  #: the COLD part of the drive's sequence, added to each room
+        check_output(self.path, force=force)
         self.rooms: tuple[str, ...] = ()
+        #: the recording's first message (None: the first frame), and the COLD part of the
+        #: drive's sequence, added to each room
+        self.origin = DriveStart(None, "")
         self.drives: list[SmoothedResult] = []
 
     def start(self, info: ReplayInfo) -> None:
         self.rooms = info.rooms
+        if info.starts:
+            self.origin = info.starts[0]
 
     def frame(self, result: FrameResult) -> None:
         pass
@@ -46,8 +56,9 @@ class RoomsOut:
         self.drives.append(result)
         if len(self.drives) > 1:
             raise UsageError(
-                f"{self.path}: --rooms-out takes one drive, and the replay holds more "
-                f"({self.drives[0].sequence}, {result.sequence}): replay one at a time"
+                f"{self.path}: {{rooms_out}} takes one drive, and the replay holds more "
+                f"({self.drives[0].sequence}, {result.sequence}): replay one at a time",
+                "rooms_out",
             )
 
     def finish(self, summary: dict[str, object]) -> None:
@@ -60,9 +71,10 @@ class RoomsOut:
                 kept.append((int(t), int(k)))
         times = [t for t, _ in kept]
         # never before the first frame: header stamps may precede the first log time
-        origin = times[0] if self.start_ns is None else min(self.start_ns, times[0])
+        first, part = self.origin
+        origin = times[0] if first is None else min(first, times[0])
         seconds = [(t - origin) / 1e9 for t in times]
-        suffix = f"-{self.part}" if self.part else ""
+        suffix = f"-{part}" if part else ""
         rooms = [self.rooms[k] + suffix for _, k in kept]
         intervals: tuple[RoomInterval, ...] = segments(
             seconds, rooms, end_s=None if len(seconds) > 1 else seconds[0] + 1.0
