@@ -5,12 +5,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
+
+if TYPE_CHECKING:
+    from streamplace.cli.replay import ReplayRequest
 
 ROOMS = ("CR-A", "1PO1-A", "KT-A")
 T0 = 1_150_000_123_456_789_000
@@ -53,3 +57,14 @@ def write_log(path: Path, drives: list[tuple[str, int, int]]) -> Path:
             meta = SequenceMeta("COLD twin", "saarbruecken", name, "cloudy", "A", "test")
             writer.add_sequence(meta, list(drive(seed, start)), odometry(start, len(ROUTE)))
     return path
+
+
+def as_command(request: ReplayRequest) -> int:
+    """``run_replay_command(request)`` as the command line runs it: an error names the
+    options of the fields it is about (``--image-topic``), as a user reads it."""
+    import click
+
+    from streamplace.cli.replay import replay_command, run_replay_command
+
+    with click.Context(replay_command):
+        return run_replay_command(request)

@@ -239,7 +239,8 @@ def run_replay_command(request: ReplayRequest) -> int:
     summary (a table, or JSON) and each file written; 0, or the exit code of the error it
     reports. Every output is checked before the first frame (:mod:`streamplace.replay.outputs`);
     with ``jobs`` or ``scheduler`` every output is the serial replay's."""
-    from streamplace.replay import Clip, Parallel, ReplayRun, replay
+    from streamplace.replay import Clip, Parallel
+    from streamplace.replay.pipeline import ReplayRun, replay
 
     def body() -> int:
         config = request.config()

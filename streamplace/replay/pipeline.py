@@ -45,8 +45,8 @@ with the frame budget the serial replay gives it: every output is the serial rep
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import ExitStack, contextmanager
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -66,7 +66,7 @@ from streamplace.replay.source import (
     RecordingInput,
     ReplayInput,
     input_path,
-    open_input,
+    open_inputs,
 )
 from streamplace.replay.summary import Summary
 
@@ -140,7 +140,7 @@ def replay(
     _check_paths(logs, model_path, config, outputs, run)
     with ExitStack() as stack:
         every = [*sinks, *outputs.open(stack, run.on_warning)]
-        inputs = stack.enter_context(_opened(logs, config))
+        inputs = stack.enter_context(open_inputs(logs, config.recording))
         digests = outputs.out is not None  # the results log states them
         replaying = _Replay.prepare(inputs, model_path, every, config, clip or Clip(), run)
         replaying.start(digests)
@@ -165,22 +165,6 @@ def _check_paths(
     labels = config.recording.labels if config.recording is not None else None
     read = [*paths, model_path, *([labels] if labels is not None else [])]
     outputs.check(len(paths), read, config.smooth)
-
-
-@contextmanager
-def _opened(
-    logs: Sequence[Path | ReplayInput], config: ReplayConfig
-) -> Iterator[list[ReplayInput]]:
-    """The inputs, each opened once (its metadata read, a recording's topics chosen), and
-    closed on the way out (a recording is open until read: one never read is closed)."""
-    inputs: list[ReplayInput] = []
-    try:
-        for x in logs:
-            inputs.append(open_input(x, config.recording))
-        yield inputs
-    finally:
-        for source in inputs:
-            source.close()
 
 
 def _torch_threads() -> int:

@@ -13,7 +13,8 @@ as ``pack --start/--end`` are seconds from the first frame of each sequence.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -249,3 +250,20 @@ def open_input(path: Path | ReplayInput, recording: ImportConfig | None = None) 
     if Path(path).exists() and is_recording(Path(path)):
         return RecordingInput(Path(path), recording)
     return LogInput(Path(path))
+
+
+@contextmanager
+def open_inputs(
+    logs: Sequence[Path | ReplayInput], recording: ImportConfig | None = None
+) -> Iterator[list[ReplayInput]]:
+    """The inputs of a replay, each opened once (:func:`open_input`: its metadata read, a
+    recording's topics chosen), and closed on the way out (a recording is open until read:
+    one never read is closed)."""
+    inputs: list[ReplayInput] = []
+    try:
+        for x in logs:
+            inputs.append(open_input(x, recording))
+        yield inputs
+    finally:
+        for source in inputs:
+            source.close()

@@ -19,7 +19,7 @@ import streamplace.replay as replay_module
 from streamplace.atomic import check_output
 from streamplace.cli import run_check, run_filters, run_pack, run_train
 from streamplace.cli.classifier import FiltersRequest
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.cli.view import run_view
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
@@ -49,7 +49,9 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     out = root / "results.mcap"
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         code = run_replay_command(
-            [log], RECORDINGS / "model.safetensors", out=out, progress=False, max_frames=20
+            ReplayRequest(
+                (log,), RECORDINGS / "model.safetensors", out=out, progress=False, max_frames=20
+            )
         )
     assert code == 0
     return log, out
@@ -85,7 +87,7 @@ def snapshot(folder: Path) -> dict[str, bytes | str]:
 
 
 def replay(lab: dict[str, Path], **kw: object) -> int:
-    return run_replay_command([lab["log"]], lab["model"], progress=False, **kw)  # type: ignore[arg-type]
+    return run_replay_command(ReplayRequest((lab["log"],), lab["model"], progress=False, **kw))  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------ an output that is an input

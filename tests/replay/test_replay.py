@@ -22,16 +22,17 @@ from streamplace.classifier.modelfile import (
     save_model,
     serialize,
 )
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.logs import SequenceMeta, create_log
-from streamplace.replay import Clip, ReplayConfig, Summary, replay, run_replay
+from streamplace.replay import Clip, ReplayConfig, ReplayRun, Summary, replay, run_replay
 from streamplace.replay.pipeline import transitions_for
 from streamplace.temporal import forward_backward, forward_filter, likelihood, predict
 from streamplace.temporal.observation import HMM
 
 
 def figures_of(capsys: pytest.CaptureFixture[str], *args: object, **kw: object) -> dict:
-    code = run_replay_command(*args, as_json=True, progress=False, **kw)  # type: ignore[arg-type]
+    request = ReplayRequest(tuple(args[0]), args[1], as_json=True, progress=False, **kw)  # type: ignore[arg-type]
+    code = run_replay_command(request)
     out = capsys.readouterr()
     assert code == 0, out.err
     return json.loads(out.out)
@@ -162,7 +163,8 @@ def test_rate_paces_by_message_time_without_changing_results(lab) -> None:
 
     summary = Summary()
     config = ReplayConfig(rate=4.0)
-    replay([log], model, [summary], config, Clip(max_frames=12), sleep=sleep, clock=lambda: now[0])
+    paced = ReplayRun(sleep=sleep, clock=lambda: now[0])
+    replay([log], model, [summary], config, Clip(max_frames=12), run=paced)
     # 11 intervals of 0.204 s at 4x: each frame waits 0.051 s of a clock that nothing else moves
     assert waits == pytest.approx([0.204 / 4] * 11)
     fast = Summary()
@@ -220,7 +222,7 @@ def test_log_without_labels_replays_without_scores(tmp_path, lab, capsys) -> Non
 
 
 def run_bad(args: list, capsys, **kw) -> tuple[int, str]:
-    code = run_replay_command(*args, progress=False, **kw)
+    code = run_replay_command(ReplayRequest(tuple(args[0]), args[1], progress=False, **kw))
     return code, capsys.readouterr().err
 
 
@@ -229,7 +231,7 @@ def test_truncated_log_replays_complete_frames_then_says_so(lab, tmp_path, capsy
     cut = tmp_path / "cut.mcap"
     data = log.read_bytes()
     cut.write_bytes(data[: len(data) * 2 // 3])
-    code = run_replay_command([cut], model, as_json=True, progress=False)
+    code = run_replay_command(ReplayRequest((cut,), model, as_json=True, progress=False))
     out = capsys.readouterr()
     assert code == 0
     figures = json.loads(out.out)
@@ -247,7 +249,7 @@ def test_corrupt_jpeg_is_skipped_counted_and_predicted(lab, tmp_path, capsys) ->
     with create_log(log) as writer:
         meta = SequenceMeta("COLD twin", "saarbruecken", "seq2_cloudy1", "cloudy", "A", "t")
         writer.add_sequence(meta, frames, odometry(T0, len(frames)))
-    code = run_replay_command([log], model, as_json=True, progress=False)
+    code = run_replay_command(ReplayRequest((log,), model, as_json=True, progress=False))
     out = capsys.readouterr()
     assert code == 0
     assert json.loads(out.out)["skipped"] == 1
@@ -289,7 +291,7 @@ def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None
     path.write_bytes(serialize(model_tensors(old), {**v1, "format_version": "1"}))
     assert load_model(path).calibration is None
     code, err = run_bad([[log], path], capsys)
-    assert code == 2 and "--transitions stay" in err
+    assert code == 2 and "pass transitions stay" in err
     code, err = run_bad([[log], path], capsys, transitions="stay", max_frames=5)
     assert code == 0, err
 
@@ -297,24 +299,36 @@ def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None
 @pytest.mark.parametrize(
     ("settings", "message"),
     [
-        ({"threshold": 1.5}, "--threshold must be in [0, 1]"),
-        ({"stay": 0.0}, "--stay must be in (0, 1]"),
-        ({"lag": -1.0}, "--lag must be"),
-        ({"rate": 0.0}, "--rate must be positive"),
-        ({"temperature": float("nan")}, "--temperature must be positive"),
-        ({"prior_exponent": 1.5}, "--prior-exponent must be in [0, 1]"),
-        ({"prior_exponent": float("nan")}, "--prior-exponent must be in [0, 1]"),
-        ({"start": float("nan")}, "--start must be a finite number"),
-        ({"start": 5.0, "end": 2.0}, "--end (2.0) must be after --start (5.0)"),
-        ({"max_frames": 0}, "--max-frames must be at least 1"),
-        ({"batch": 0}, "--batch must be at least 1"),
+        ({"threshold": 1.5}, "{threshold} must be in [0, 1]"),
+        ({"transitions": "stay", "stay": 0.0}, "{stay} must be in (0, 1]"),
+        ({"lag": -1.0}, "{lag} must be"),
+        ({"rate": 0.0}, "{rate} must be positive"),
+        ({"temperature": float("nan")}, "{temperature} must be positive"),
+        ({"prior_exponent": 1.5}, "{prior_exponent} must be in [0, 1]"),
+        ({"prior_exponent": float("nan")}, "{prior_exponent} must be in [0, 1]"),
+        ({"start": float("nan")}, "{start} must be a finite number"),
+        ({"start": 5.0, "end": 2.0}, "{end} (2.0) must be after {start} (5.0)"),
+        ({"max_frames": 0}, "{max_frames} must be at least 1"),
+        ({"batch": 0}, "{batch} must be at least 1"),
     ],
 )
 def test_bad_option_values(lab, capsys, settings, message) -> None:
+    """The library's message names the setting's field; the command line's, its option."""
+    from click.testing import CliRunner
+
+    from streamplace.cli.replay import replay_command
+
     log, model = lab
     code, err = run_bad([[log], model], capsys, **settings)
+    named = message.replace("{", "").replace("}", "")
     assert code == 2
-    assert err.count("\n") == 1 and message in err
+    assert err.count("\n") == 1 and named in err
+    flags = [f"--{k.replace('_', '-')}" for k in settings]
+    args = [str(x) for k, v in zip(flags, settings.values(), strict=True) for x in (k, v)]
+    result = CliRunner().invoke(replay_command, [str(log), "--model", str(model), *args])
+    shown = message.replace("{", "--").replace("}", "").replace("_", "-")
+    assert result.exit_code == 2
+    assert result.output.startswith(f"streamplace: {shown}"), result.output
 
 
 def test_missing_log_and_model(lab, tmp_path, capsys) -> None:
@@ -391,13 +405,13 @@ def test_explicit_temperature_and_prior_exponent_override_the_models(lab) -> Non
 
 def test_progress_bar_has_the_position_the_total_and_the_rate(lab, capsys) -> None:
     log, model = lab
-    assert run_replay_command([log], model, progress=True) == 0
+    assert run_replay_command(ReplayRequest((log,), model, progress=True)) == 0
     err = capsys.readouterr().err
     n = 2 * len(ROUTE)
     assert f"{n}/{n}" in err
     assert "frame/s" in err
     # --max-frames caps the total
-    assert run_replay_command([log], model, progress=True, max_frames=7) == 0
+    assert run_replay_command(ReplayRequest((log,), model, progress=True, max_frames=7)) == 0
     assert "7/7" in capsys.readouterr().err
 
 

@@ -19,9 +19,9 @@ from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import register_schema
-from replaylab import ROUTE, T0, drive, odometry
+from replaylab import ROUTE, T0, as_command, drive, odometry
 
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import (
     FORMAT_VERSION,
@@ -118,7 +118,8 @@ def write_log(path: Path, frames: list[FrameRecord]) -> Path:
 
 
 def run(capsys: pytest.CaptureFixture[str], logs: list[Path], model: Path, **kw: object):
-    code = run_replay_command(logs, model, as_json=True, progress=False, **kw)  # type: ignore[arg-type]
+    request = ReplayRequest(tuple(logs), model, as_json=True, progress=False, **kw)  # type: ignore[arg-type]
+    code = as_command(request)
     out = capsys.readouterr()
     return code, out.out, out.err
 
@@ -421,7 +422,7 @@ def test_a_log_without_labels_replays_and_its_table_shows_no_truth(lab, tmp_path
     _, model = lab
     full = write_log(tmp_path / "full.mcap", list(drive(2, T0))[:20])
     log = rewrite_log(full, tmp_path / "unlabelled.mcap", keep=lambda t: t != LABEL_TOPIC)
-    code = run_replay_command([log], model, as_json=False, progress=False)
+    code = as_command(ReplayRequest((log,), model, progress=False))
     out, err = capsys.readouterr()
     assert code == 0 and "Traceback" not in err, err
     assert out.startswith("20 frames, 0 skipped")

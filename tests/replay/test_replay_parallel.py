@@ -19,14 +19,14 @@ from typing import Any
 import pytest
 from localcluster import local_cluster
 from processes import HANG
-from replaylab import ROUTE, T0, drive, odometry, write_log
+from replaylab import ROUTE, T0, as_command, drive, odometry, write_log
 from rrdread import read
 
 from streamplace.cli.process import setup_torch
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest
 from streamplace.errors import RecordingError
 from streamplace.logs import SequenceMeta, create_log
-from streamplace.replay import LogInput, Parallel, ReplayConfig, run_replay
+from streamplace.replay import LogInput, Parallel, ReplayConfig, ReplayRun, run_replay
 
 CORRUPT_JPEG = b"\xff\xd8\xff\xe0garbage\xff\xd9"
 #: Each log's frames: the lab's two drives, one, two.
@@ -61,7 +61,8 @@ def replayed(logs: list[Path], model: Path, **kw: Any) -> tuple[int, str, list[s
     setup_torch()  # as the command runs: subnormals flushed, here as on the workers
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
-        code = run_replay_command(logs, model, progress=False, smooth=True, **kw)
+        request = ReplayRequest(tuple(logs), model, progress=False, smooth=True, **kw)
+        code = as_command(request)
     lines = [x for x in err.getvalue().splitlines() if x.startswith("streamplace:")]
     return code, out.getvalue(), lines
 
@@ -180,7 +181,7 @@ def test_the_cluster_gives_the_serial_outputs(lab, logs, cluster, tmp_path) -> N
     opened = LogInput(path)  # read here; then gone before any worker reads it
     path.unlink()
     with pytest.raises(RecordingError) as caught:
-        run_replay([opened], model, ReplayConfig(), parallel=Parallel(scheduler=cluster))
+        run_replay([opened], model, ReplayConfig(), run=ReplayRun(Parallel(scheduler=cluster)))
     message = str(caught.value)
     assert "\n" not in message
     assert message.startswith(f"{path}: ") and "on worker tcp://127.0.0.1:" in message

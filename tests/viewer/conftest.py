@@ -35,7 +35,7 @@ def replayed(
     vlab: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory
 ) -> tuple[Path, Path, dict[str, object]]:
     """The lab replayed with --smooth into (an .rrd, a results log, the --json figures)."""
-    from streamplace.cli.replay import run_replay_command
+    from streamplace.cli.replay import ReplayRequest, run_replay_command
 
     log, model = vlab
     root = tmp_path_factory.mktemp("viewer-replay")
@@ -46,7 +46,9 @@ def replayed(
     buffer = io.StringIO()
     with contextlib.redirect_stdout(buffer):
         code = run_replay_command(
-            [log], model, out=out, rrd=rrd, as_json=True, progress=False, smooth=True
+            ReplayRequest(
+                (log,), model, out=out, rrd=rrd, as_json=True, progress=False, smooth=True
+            )
         )
     assert code == 0
     figures.write_text(buffer.getvalue())

@@ -20,7 +20,7 @@ from builders import rewrite_log
 from rrdread import read
 from viewerlab import T0, drive
 
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.cli.view import run_view
 from streamplace.logs import FLOORPLAN_METADATA, SequenceMeta, create_log
 from streamplace.viewer import paths as P  # noqa: N812
@@ -86,7 +86,8 @@ def _replay_and_view(
     """(replay's stderr lines, view's, replay's .rrd, view's .rrd)."""
     results, replay_rrd, view_rrd = tmp / "results.mcap", tmp / "replay.rrd", tmp / "view.rrd"
     with contextlib.redirect_stdout(io.StringIO()):
-        code = run_replay_command([log], model, out=results, rrd=replay_rrd, progress=False)
+        request = ReplayRequest((log,), model, out=results, rrd=replay_rrd, progress=False)
+        code = run_replay_command(request)
     assert code == 0
     replay_err = capsys.readouterr().err
     assert run_view([log, results], rrd=view_rrd) == 0
@@ -187,7 +188,8 @@ def test_view_draws_the_floor_plan_of_the_log_it_found_beside_the_results(
     moved.mkdir()
     log = shutil.copy(plan_log, first / "plan.mcap")
     with contextlib.redirect_stdout(io.StringIO()):
-        code = run_replay_command([log], vlab[1], out=first / "results.mcap", progress=False)
+        request = ReplayRequest((log,), vlab[1], out=first / "results.mcap", progress=False)
+        code = run_replay_command(request)
     assert code == 0
     for name in ("plan.mcap", "results.mcap"):
         shutil.move(first / name, moved / name)

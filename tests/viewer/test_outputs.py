@@ -15,7 +15,7 @@ from processes import HANG, alive, rerun_binary, started, wait_for_port
 from rrdread import read, rerun_cli
 
 import streamplace.replay as replay_module
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.cli.view import run_view
 from streamplace.replay import FrameResult, ReplayConfig, run_replay
 from streamplace.viewer import RerunOutputs, RerunSink
@@ -46,11 +46,13 @@ def one_line(capsys: pytest.CaptureFixture[str]) -> str:
 def replay_with(vlab: tuple[Path, Path], tmp_path: Path, **kw: object) -> int:
     log, model = vlab
     return run_replay_command(
-        [log],
-        model,
-        out=tmp_path / "results.mcap",
-        progress=False,
-        **kw,  # type: ignore[arg-type]
+        ReplayRequest(
+            (log,),
+            model,
+            out=tmp_path / "results.mcap",
+            progress=False,
+            **kw,  # type: ignore[arg-type]
+        )
     )
 
 

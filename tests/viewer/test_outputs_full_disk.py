@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from streamplace.cli.replay import run_replay_command
+from streamplace.cli.replay import ReplayRequest, run_replay_command
 
 REPO = Path(__file__).resolve().parents[2]
 LOG = REPO / "recordings" / "twin3-turn-in-place.mcap"
@@ -70,7 +70,8 @@ def results(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The results log of the clip's first frames."""
     out = tmp_path_factory.mktemp("full-disk") / "results.mcap"
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        code = run_replay_command([LOG], MODEL, out=out, progress=False, max_frames=int(FRAMES))
+        request = ReplayRequest((LOG,), MODEL, out=out, progress=False, max_frames=int(FRAMES))
+        code = run_replay_command(request)
     assert code == 0
     return out
 

@@ -175,11 +175,13 @@ def test_view_rebuilds_the_same_recording_from_the_results(
 
 @pytest.mark.slow
 def test_two_replays_give_the_same_recording(rec: Recording, vlab, tmp_path: Path, capsys) -> None:
-    from streamplace.cli.replay import run_replay_command
+    from streamplace.cli.replay import ReplayRequest, run_replay_command
 
     log, model = vlab
     out = tmp_path / "again.rrd"
-    assert run_replay_command([log], model, rrd=out, progress=False, smooth=True) == 0
+    assert (
+        run_replay_command(ReplayRequest((log,), model, rrd=out, progress=False, smooth=True)) == 0
+    )
     capsys.readouterr()
     again = read(out)
     assert again.recording_ids == rec.recording_ids
