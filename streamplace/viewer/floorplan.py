@@ -2,12 +2,13 @@
 
 A log ``pack`` made of a twin sequence holds one ``streamplace.floorplan`` record per
 sequence (:mod:`streamplace.twin.plans.outline`): ``{"walls": [[x0, y0, x1, y1], ...],
-"rooms": [[label, x, y], ...]}`` in metres in the map frame. :func:`read_floor_plans` reads
-them for both ``replay`` to Rerun and ``view`` (the :class:`~.recording.RerunSink` calls
-it); :func:`parse_outline` checks one. A plan that is not that shape, or holds a
-coordinate that is not a finite number of metres a map can hold (NaN, an infinity, beyond
-:data:`MAX_METRES`), is not drawn and said in one warning line naming the log, its
-sequence and the first thing wrong: a map without it, never a map drawn from part of it.
+"rooms": [[label, x, y], ...]}`` in metres in the map frame. A replay hands the
+:class:`~.recording.RerunSink` the metadata it read (:func:`floor_plans_of`); ``view`` has
+them read (:func:`read_floor_plans`); :func:`parse_outline` checks one. A plan that is not
+that shape, or holds a coordinate that is not a finite number of metres a map can hold
+(NaN, an infinity, beyond :data:`MAX_METRES`), is not drawn and said in one warning line
+naming the log, its sequence and the first thing wrong: a map without it, never a map
+drawn from part of it.
 """
 
 from __future__ import annotations
