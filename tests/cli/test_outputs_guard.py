@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from replaylab import as_command
 
 import streamplace.classifier.training as training_module
 import streamplace.replay as replay_module
@@ -87,7 +88,7 @@ def snapshot(folder: Path) -> dict[str, bytes | str]:
 
 
 def replay(lab: dict[str, Path], **kw: object) -> int:
-    return run_replay_command(ReplayRequest((lab["log"],), lab["model"], progress=False, **kw))  # type: ignore[arg-type]
+    return as_command(ReplayRequest((lab["log"],), lab["model"], progress=False, **kw))  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------ an output that is an input
