@@ -155,16 +155,16 @@ def _check_paths(
     outputs: ReplayOutputs,
     run: ReplayRun,
 ) -> None:
-    """Before any work: the settings that go together, each log once, and the outputs'
-    guard (no output is a log, the model or a recording's rooms)."""
+    """Before any work: the settings that go together, the outputs' guard (no output is a
+    log, the model or a recording's rooms), each log once."""
     if not logs:
         raise UsageError("give at least one log to replay")
     run.parallel.check(config)
     paths = [input_path(x) for x in logs]
-    check_distinct(paths)
     labels = config.recording.labels if config.recording is not None else None
     read = [*paths, model_path, *([labels] if labels is not None else [])]
     outputs.check(len(paths), read, config.smooth)
+    check_distinct(paths)
 
 
 def _torch_threads() -> int:
