@@ -14,10 +14,9 @@ import pytest
 from processes import HANG, alive, rerun_binary, started, wait_for_port
 from rrdread import read, rerun_cli
 
-import streamplace.replay as replay_module
 from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.cli.view import run_view
-from streamplace.replay import FrameResult, ReplayConfig, run_replay
+from streamplace.replay import FrameResult, ReplayConfig, pipeline, run_replay
 from streamplace.viewer import RerunOutputs, RerunSink
 
 
@@ -34,7 +33,7 @@ def no_replay(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*args: object, **kw: object) -> None:
         raise AssertionError("the replay started despite a bad output")
 
-    monkeypatch.setattr(replay_module, "run_replay", refuse)
+    monkeypatch.setattr(pipeline._Replay, "prepare", refuse)  # the model loaded, the inputs
 
 
 def one_line(capsys: pytest.CaptureFixture[str]) -> str:
