@@ -35,7 +35,13 @@ from streamplace.errors import (
     UsageError,
 )
 from streamplace.logs import IMAGE_TOPIC, LogFrame
-from streamplace.replay.frames import FrameResult, LaggedResult, SmoothedResult
+from streamplace.replay.frames import (
+    FrameAnswers,
+    FrameResult,
+    LaggedResult,
+    SmoothedResult,
+    frame_result,
+)
 from streamplace.replay.source import LogStatus, RecordingInput, ReplayInput, open_input
 from streamplace.viewer.outputs import RerunOutputs
 from streamplace.viewer.reading import (
@@ -265,17 +271,10 @@ def _frame_result(
         except DatasetError:
             tiny = None
     truth = decision["truth"]
-    return FrameResult(
-        frame=index,
-        log=log_number,
-        log_index=frame.index,
-        log_time_ns=frame.log_time_ns,
-        sequence=frame.sequence,
+    answers = FrameAnswers(
         new_drive=new_drive,
         gap_s=gap,
-        jpeg=frame.jpeg,
         tiny=tiny,
-        pose=frame.pose,
         moved_m=None,
         posterior=posterior,
         accepted=bool(decision["accepted"]),
@@ -284,9 +283,9 @@ def _frame_result(
         belief=np.array(belief["belief"]),
         filtered=int(belief["decision"]),
         truth=None if truth is None else int(truth),
-        truth_label=frame.label.room if frame.label is not None else None,
         skipped=decision["skipped"],
     )
+    return frame_result(frame, index, log_number, answers)
 
 
 def _smoothed(

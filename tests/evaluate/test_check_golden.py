@@ -336,7 +336,7 @@ def test_a_results_log_given_as_the_clip_is_called_a_results_log(
     [
         ("batch", "64", "setting 'batch' is '64', not an integer"),
         ("observation", "hmm", "setting 'observation' is not one a golden stores"),
-        ("stay", 7.0, "its replay settings are out of range (--stay must be in (0, 1], got 7.0)"),
+        ("stay", 7.0, "its replay settings are out of range (stay must be in (0, 1], got 7.0)"),
     ],
 )
 def test_a_hand_added_setting_is_checked_too(
