@@ -37,20 +37,29 @@ class Source(Protocol):
     def messages(self, topics: Sequence[str]) -> Iterator[BagMessage]: ...
 
 
-def is_recording(path: Path) -> bool:
-    """Whether ``path`` is to be read as a recording of another tool (ROS, or a Foxglove
-    MCAP that is not a streamplace log), not as a COLD sequence folder or a streamplace
-    log. A folder that is neither a rosbag2 folder nor shaped as a COLD sequence (see
-    :func:`looks_like_cold`) counts as one too, so that :func:`open_source` refuses it
-    saying what a rosbag2 folder needs (and ``pack``, what each kind of folder needs), not
-    only what COLD's needs."""
+def recording_kind(path: Path) -> str | None:
+    """How ``path`` is read, found once: ``"ros"`` (a ROS recording), ``"foxglove"`` (a
+    Foxglove MCAP that is not a streamplace log), ``"folder"`` (a folder that is neither a
+    rosbag2 folder nor shaped as a COLD sequence, :func:`looks_like_cold`: read as a
+    recording, so that :func:`open_source` refuses it saying what a rosbag2 folder needs,
+    and ``pack`` what each kind of folder needs, not only what COLD's needs), or None (a
+    streamplace log, a COLD sequence folder). Give it to :func:`open_source` as ``kind``."""
     from streamplace.bags.foxglove import is_foxglove_mcap
     from streamplace.bags.recording import is_ros_recording
 
     path = Path(path)
+    if is_ros_recording(path):
+        return "ros"
     if path.is_dir():
-        return is_ros_recording(path) or not looks_like_cold(path)
-    return is_ros_recording(path) or (path.suffix == ".mcap" and is_foxglove_mcap(path))
+        return None if looks_like_cold(path) else "folder"
+    return "foxglove" if path.suffix == ".mcap" and is_foxglove_mcap(path) else None
+
+
+def is_recording(path: Path) -> bool:
+    """Whether ``path`` is to be read as a recording of another tool (ROS, or a Foxglove
+    MCAP that is not a streamplace log), not as a COLD sequence folder or a streamplace
+    log (:func:`recording_kind`)."""
+    return recording_kind(path) is not None
 
 
 def looks_like_cold(folder: Path) -> bool:
@@ -104,10 +113,13 @@ class _Foxglove:
 
 
 @contextmanager
-def open_source(paths: Sequence[Path], *, cold: bool = False) -> Iterator[Source]:
+def open_source(
+    paths: Sequence[Path], *, cold: bool = False, kind: str | None = None
+) -> Iterator[Source]:
     """Open a recording (ROS or Foxglove MCAP) for reading; :class:`RecordingError` for one
     that is neither. ``cold``: the command reads COLD sequence folders too (``pack``), so a
-    folder that is neither says what each kind of folder needs."""
+    folder that is neither says what each kind of folder needs. ``kind``: what
+    :func:`recording_kind` found the one path to be, so it is not found again."""
     from streamplace.bags.foxglove import is_foxglove_mcap
     from streamplace.bags.recording import (
         is_ros_recording,
@@ -116,6 +128,13 @@ def open_source(paths: Sequence[Path], *, cold: bool = False) -> Iterator[Source
     )
 
     paths = [Path(p) for p in paths]
+    if kind is not None and len(paths) == 1:
+        if kind == "foxglove":
+            yield _Foxglove(paths[0])
+        else:  # "ros", or "folder": refused by open_recording, saying what a folder needs
+            with open_recording(paths, cold=cold) as recording:
+                yield recording
+        return
     if len(paths) == 1 and paths[0].suffix == ".mcap" and is_foxglove_mcap(paths[0]):
         yield _Foxglove(paths[0])
         return

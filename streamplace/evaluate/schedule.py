@@ -51,7 +51,7 @@ def on_worker(unit: Callable[[Task], Done], task: Task) -> Done:
         worker = current_worker()
         if worker is None:
             raise
-        raise type(exc)(f"{exc} (on worker {worker})") from None
+        raise type(exc)(f"{exc.message} (on worker {worker})", *exc.fields) from None
 
 
 def worker_versions() -> dict[str, str]:

@@ -111,6 +111,7 @@ class RecordingSpec(NamedTuple):
 
     path: Path
     config: ImportConfig
+    kind: str  #: what :func:`~streamplace.bags.source.recording_kind` found it to be
 
 
 class Task(NamedTuple):
@@ -125,7 +126,7 @@ def portable(source: ReplayInput) -> LogInput | RecordingSpec:
     """``source`` as a unit receives it: a log as it is (its path and metadata), a recording
     as its path and how to read it."""
     if isinstance(source, RecordingInput):
-        return RecordingSpec(source.path, source.recording.config)
+        return RecordingSpec(source.path, source.recording.config, source.recording.kind)
     return source
 
 
@@ -163,7 +164,9 @@ def replay_unit(task: Task) -> Recorded:
         finally:
             source.close()
     except StreamplaceError as exc:
-        error = exc if worker is None else type(exc)(f"{exc} (on worker {worker})")
+        error = (
+            exc if worker is None else type(exc)(f"{exc.message} (on worker {worker})", *exc.fields)
+        )
     except OSError as exc:  # read on a node where it is not what it is here
         where = "" if worker is None else f" on worker {worker}"
         error = RecordingError(f"{path}: cannot be read{where}: {exc.strerror or exc}")
@@ -175,7 +178,7 @@ def replay_unit(task: Task) -> Recorded:
 def _open(source: LogInput | RecordingSpec) -> ReplayInput:
     if isinstance(source, LogInput):
         return source
-    return RecordingInput(source.path, source.config)
+    return RecordingInput(source.path, source.config, source.kind)
 
 
 def _model(plan: Plan) -> PlaceModel:

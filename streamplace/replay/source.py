@@ -199,11 +199,13 @@ class RecordingInput:
     its topics and labels are chosen as ``config`` says (``config.image_topic`` for its
     camera, never the replay's ``image_topic``, which names a log's)."""
 
-    def __init__(self, path: Path, config: ImportConfig | None = None) -> None:
+    def __init__(
+        self, path: Path, config: ImportConfig | None = None, kind: str | None = None
+    ) -> None:
         from streamplace.bags.direct import RecordingLog
 
         self.path = Path(path)
-        self.recording: RecordingLog = RecordingLog([self.path], config)
+        self.recording: RecordingLog = RecordingLog([self.path], config, kind)
         self.name = self.recording.name
         self.metadata: Metadata = []
 
@@ -245,10 +247,11 @@ def open_input(path: Path | ReplayInput, recording: ImportConfig | None = None) 
     image topic, no labels) or else a streamplace log. An input already open is itself."""
     if isinstance(path, (LogInput, RecordingInput)):
         return path
-    from streamplace.bags.source import is_recording
+    from streamplace.bags.source import recording_kind
 
-    if Path(path).exists() and is_recording(Path(path)):
-        return RecordingInput(Path(path), recording)
+    kind = recording_kind(Path(path)) if Path(path).exists() else None
+    if kind is not None:
+        return RecordingInput(Path(path), recording, kind)
     return LogInput(Path(path))
 
 
