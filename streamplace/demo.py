@@ -52,10 +52,10 @@ class DemoConfig:
         (1, "sunny", 2),
     )
     every: int = 2  # render every 2nd frame (~2.5 frames/s) to keep the demo short
-    epochs: tuple[int, int] = (300, 100)  # the thesis protocol for the two RBMs
+    epochs: tuple[int, ...] = DBNConfig.epochs  # the thesis protocol for the two RBMs
     normalization: Normalization = "local"  # local normalization, the thesis's better choice
     seed: int = 0  # seeds the DBN and the softmax
-    lag: float = 1.0  # the fixed-lag smoother's lag, seconds
+    lag: float = ReplayConfig.lag  # the fixed-lag smoother's lag, seconds
 
 
 #: The demo's name as the owner of its work folder (:mod:`streamplace.outdir`).

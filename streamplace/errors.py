@@ -49,10 +49,12 @@ class UsageError(StreamplaceError):
     exit_code = 2
 
 
-class ConfigError(UsageError):
+class ConfigError(UsageError, ValueError):
     """A setting is out of range or inconsistent (an RBM's size, a ZCA epsilon, a filter's
-    stay probability). Library code raises it; a model file holding such a setting is a
-    :class:`ModelError` instead."""
+    stay probability): what a config dataclass's ``__post_init__`` raises, naming the field
+    (``{epochs}``). It is a ValueError too, as a bad argument value is in Python, so a caller
+    that catches ValueError around a config keeps doing so. A model file holding such a
+    setting is a :class:`ModelError` instead."""
 
 
 class DatasetError(StreamplaceError):

@@ -37,6 +37,7 @@ from torch import Tensor
 from streamplace.classifier.configs import PARTS as PARTS
 from streamplace.classifier.configs import AugmentConfig as AugmentConfig
 from streamplace.classifier.features import TINY_HEIGHT, TINY_WIDTH
+from streamplace.errors import ConfigError
 
 
 def parse_parts(text: str) -> tuple[str, ...]:
@@ -50,8 +51,9 @@ def parse_parts(text: str) -> tuple[str, ...]:
     given = [p.strip() for p in word.split(",") if p.strip()]
     unknown = [p for p in given if p not in PARTS]
     if not given or unknown:
-        raise ValueError(
-            f"--augment takes none, all or parts from {', '.join(PARTS)}; got {text!r}"
+        raise ConfigError(
+            f"{{augment}} takes none, all or parts from {', '.join(PARTS)}; got {text!r}",
+            "augment",
         )
     return tuple(p for p in PARTS if p in given)
 

@@ -28,16 +28,37 @@ from streamplace.temporal.observation import DEFAULT_OBSERVATION
 #: The visible layer of the DBN: one tiny image's pixels (§5.2).
 N_PIXELS = TINY_PIXELS
 
+#: The most fine-tuning epochs ``train`` accepts (``--fine-tune-epochs``).
+MAX_FINE_TUNE_EPOCHS = 100_000
+
+#: The most units of one hidden layer the command line takes (``train``'s and
+#: ``evaluate``'s ``--layers``): beyond it a size is a typo. :func:`check_stack` bounds the
+#: whole stack, for every caller.
+MAX_LAYER_UNITS = 16_384
+
 
 def check_stack(layers: tuple[int, ...]) -> None:
-    """A ValueError when a stack of hidden ``layers`` over the tiny image's pixels has more
-    than :data:`~streamplace.classifier.MAX_WEIGHTS` weights."""
+    """A :class:`ConfigError` naming ``layers`` when a stack of hidden ``layers`` over the
+    tiny image's pixels has more than :data:`~streamplace.classifier.MAX_WEIGHTS` weights."""
     weights = sum(a * b for a, b in zip((N_PIXELS, *layers), layers, strict=False))
     if weights > MAX_WEIGHTS:
-        raise ValueError(
-            f"{weights:,} weights, more than the {MAX_WEIGHTS:,} a stack may have (1 GiB of "
-            "float32; training holds several times that); the thesis's 256,128 has 229,376"
+        raise ConfigError(
+            f"{{layers}} {_listed(layers)}: {weights:,} weights, more than the {MAX_WEIGHTS:,} a "
+            "stack may have (1 GiB of float32; training holds several times that); the "
+            "thesis's 256,128 has 229,376",
+            "layers",
         )
+
+
+def _listed(values: tuple[object, ...]) -> str:
+    """Values as the command line writes them: ``(300, 100)`` -> ``300,100``."""
+    return ",".join(map(str, values))
+
+
+def _check_seed(seed: int) -> None:
+    """The range of every training seed (numpy's, 0..MAX_SEED; a bool is no seed)."""
+    if isinstance(seed, bool) or not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"{{seed}} must be an integer in 0..{MAX_SEED}, got {seed}", "seed")
 
 
 VisibleKind = Literal["gaussian", "bernoulli"]
@@ -157,21 +178,35 @@ class DBNConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        """The one home of the stack's rules (``train``, ``evaluate`` and a model file's
+        config all build a DBNConfig): positive sizes, one epoch count per layer, each from
+        1 to :data:`~streamplace.classifier.MAX_EPOCHS`, at most
+        :data:`~streamplace.classifier.MAX_WEIGHTS` weights (:func:`check_stack`)."""
         if not self.layers or any(h < 1 for h in self.layers):
-            raise ValueError(f"layers must be positive sizes, got {self.layers}")
+            raise ConfigError(
+                f"{{layers}} must be positive sizes, got {_listed(self.layers)}", "layers"
+            )
         if len(self.epochs) != len(self.layers):
-            raise ValueError(
-                f"give one epoch count per layer: {len(self.layers)} layers, epochs {self.epochs}"
+            raise ConfigError(
+                f"{{epochs}} gives {len(self.epochs)} count(s) for {len(self.layers)} layer(s); "
+                "give one epoch count per layer",
+                "epochs",
             )
         if any(not 1 <= e <= MAX_EPOCHS for e in self.epochs):
-            raise ValueError(f"epochs must be from 1 to {MAX_EPOCHS}, got {self.epochs}")
+            raise ConfigError(
+                f"{{epochs}}: each count must be from 1 to {MAX_EPOCHS}, got "
+                f"{_listed(self.epochs)}",
+                "epochs",
+            )
         check_stack(self.layers)
         if self.normalization not in NORMALIZATIONS:
-            raise ValueError(f"normalization must be one of {NORMALIZATIONS}")
+            raise ConfigError(
+                f"{{normalization}} must be one of {NORMALIZATIONS}, got {self.normalization!r}",
+                "normalization",
+            )
         if self.zca_epsilon <= 0:
-            raise ValueError(f"zca_epsilon must be > 0, got {self.zca_epsilon}")
-        if isinstance(self.seed, bool) or not 0 <= self.seed <= MAX_SEED:
-            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, got {self.seed}")
+            raise ConfigError(f"{{zca_epsilon}} must be > 0, got {self.zca_epsilon}", "zca_epsilon")
+        _check_seed(self.seed)
 
     def rbm_configs(self) -> list[RBMConfig]:
         """One RBM configuration per layer: Gaussian at the bottom, Bernoulli above."""
@@ -232,9 +267,13 @@ class SoftmaxConfig:
 
     def __post_init__(self) -> None:
         if self.weight_decay < 0:
-            raise ValueError(f"weight_decay must be >= 0, got {self.weight_decay}")
+            raise ConfigError(
+                f"{{weight_decay}} must be >= 0, got {self.weight_decay}", "weight_decay"
+            )
         if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
+            raise ConfigError(
+                f"{{max_iterations}} must be >= 1, got {self.max_iterations}", "max_iterations"
+            )
 
 
 @dataclass(frozen=True)
@@ -265,24 +304,37 @@ class FineTuneConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not 1 <= self.max_epochs <= 100_000:
-            raise ValueError(f"fine-tuning epochs must be 1..100000, got {self.max_epochs}")
+        if not 1 <= self.max_epochs <= MAX_FINE_TUNE_EPOCHS:
+            raise ConfigError(
+                f"fine-tuning epochs ({{max_epochs}}) must be 1..{MAX_FINE_TUNE_EPOCHS}, got "
+                f"{self.max_epochs}",
+                "max_epochs",
+            )
         if not 1 <= self.patience <= 100_000:
-            raise ValueError(f"fine-tuning patience must be 1..100000, got {self.patience}")
+            raise ConfigError(
+                f"fine-tuning {{patience}} must be 1..100000, got {self.patience}", "patience"
+            )
         if not 1 <= self.batch_size <= 1_000_000:
-            raise ValueError(f"fine-tuning batch size must be >= 1, got {self.batch_size}")
+            raise ConfigError(
+                f"fine-tuning {{batch_size}} must be >= 1, got {self.batch_size}", "batch_size"
+            )
         if not 0.0 < self.learning_rate < 10.0:
-            raise ValueError(
-                f"fine-tuning learning rate must be in (0, 10), got {self.learning_rate}"
+            raise ConfigError(
+                f"fine-tuning {{learning_rate}} must be in (0, 10), got {self.learning_rate}",
+                "learning_rate",
             )
         if not 0.0 <= self.weight_decay < 10.0:
-            raise ValueError(
-                f"fine-tuning weight decay must be in [0, 10), got {self.weight_decay}"
+            raise ConfigError(
+                f"fine-tuning {{weight_decay}} must be in [0, 10), got {self.weight_decay}",
+                "weight_decay",
             )
         if not (0.0 <= self.dropout < 1.0 and 0.0 <= self.input_dropout < 1.0):
-            raise ValueError("fine-tuning dropout must be in [0, 1)")
-        if isinstance(self.seed, bool) or not 0 <= self.seed <= MAX_SEED:
-            raise ValueError(f"seed must be an integer in 0..{MAX_SEED}, got {self.seed}")
+            raise ConfigError(
+                "fine-tuning {dropout} and {input_dropout} must be in [0, 1)",
+                "dropout",
+                "input_dropout",
+            )
+        _check_seed(self.seed)
 
 
 #: The parts of :class:`AugmentConfig`, in the order they are applied.
@@ -327,9 +379,11 @@ class AugmentConfig:
     def __post_init__(self) -> None:
         unknown = [p for p in self.parts if p not in PARTS]
         if unknown:
-            raise ValueError(f"unknown augmentation parts {unknown}; choose from {list(PARTS)}")
+            raise ConfigError(
+                f"unknown augmentation {{parts}} {unknown}; choose from {list(PARTS)}", "parts"
+            )
         if len(set(self.parts)) != len(self.parts):
-            raise ValueError(f"augmentation parts repeat: {list(self.parts)}")
+            raise ConfigError(f"augmentation {{parts}} repeat: {list(self.parts)}", "parts")
         sigmas = (
             self.gamma_sigma,
             self.gain_sigma,
@@ -339,11 +393,16 @@ class AugmentConfig:
             self.zoom_sigma,
         )
         if not 0.0 <= self.occlude_fraction <= 1.0:
-            raise ValueError(f"occlude_fraction must be in [0, 1], got {self.occlude_fraction}")
+            raise ConfigError(
+                f"{{occlude_fraction}} must be in [0, 1], got {self.occlude_fraction}",
+                "occlude_fraction",
+            )
         if any(not 0.0 <= s < 1e6 for s in sigmas):
-            raise ValueError("augmentation strengths must be finite and >= 0")
+            raise ConfigError("augmentation strengths must be finite and >= 0")
         if not 0 <= self.shift_pixels <= 8:
-            raise ValueError(f"shift_pixels must be 0..8, got {self.shift_pixels}")
+            raise ConfigError(
+                f"{{shift_pixels}} must be 0..8, got {self.shift_pixels}", "shift_pixels"
+            )
 
     @property
     def enabled(self) -> bool:

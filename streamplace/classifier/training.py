@@ -139,7 +139,7 @@ def draw_filters(
     """Draw the first layer's filters of the model at ``model_path`` into ``output`` (PNG)."""
     out = Path(output)
     if scale < 1:
-        raise ConfigError(f"--scale must be at least 1, got {scale}")
+        raise ConfigError(f"{{scale}} must be at least 1, got {scale}", "scale")
     check_output(out, force=force, inputs=[model_path])
     model = load_model(model_path)
     weights = model.dbn.rbms[0].weights.detach().to(torch.float32).numpy()

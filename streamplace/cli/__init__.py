@@ -1,12 +1,15 @@
 """The ``streamplace`` command: every subcommand, in one place.
 
-Each subcommand is a thin click wrapper around a ``run_*`` function that calls one library
-function (which raises a :class:`~streamplace.errors.StreamplaceError` on bad input and
-returns a report), prints the report, and returns an exit code; the ``run_*`` functions are
-tested directly. :func:`streamplace.console.guarded` is the one place where errors become a
-line on stderr (``streamplace: <file>: <what is wrong>``) and an exit code, never a
-traceback. Process-wide settings (torch's threads and flush-to-zero) are made once, at the
-entry of the commands that use torch (:func:`streamplace.cli.process.setup_torch`).
+Each subcommand is a thin click wrapper: its options make one typed request (a frozen
+dataclass whose fields are the options, ``TrainRequest``...), and a ``run_*(request)``
+function calls one library function (which raises a
+:class:`~streamplace.errors.StreamplaceError` on bad input and returns a report), prints the
+report, and returns an exit code (:mod:`.request` says how the three layers meet); the
+``run_*`` functions are tested directly. :func:`streamplace.console.guarded` is the one
+place where errors become a line on stderr (``streamplace: <file>: <what is wrong>``, each
+field an error names written as its flag) and an exit code, never a traceback.
+Process-wide settings (torch's threads and flush-to-zero) are made once, in the callback of
+the commands that use torch (:func:`streamplace.cli.process.setup_torch`).
 
 One module per stage of the data flow, each with its commands:
 
@@ -18,7 +21,8 @@ One module per stage of the data flow, each with its commands:
 - :mod:`.check`: ``check`` (:func:`run_check`), a results log against its golden;
 - :mod:`.view`: ``view`` (:func:`run_view`), a results log in Rerun;
 - :mod:`.evaluate`: ``evaluate`` (:func:`run_evaluate`), the thesis protocol;
-- :mod:`.demo`: ``demo``, the whole pipeline on the embedded default.
+- :mod:`.demo`: ``demo`` (:func:`run_demo_command`), the whole pipeline on the embedded
+  default.
 
 Beside them, :mod:`.options` (the shared click options) and :mod:`.process` (torch's
 process-wide settings).
@@ -33,18 +37,49 @@ try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no trac
     import click
 
     from streamplace import __version__
-    from streamplace.cli.check import check_command, run_check
-    from streamplace.cli.classifier import filters_command, run_filters, run_train, train_command
-    from streamplace.cli.demo import demo_command
-    from streamplace.cli.evaluate import evaluate_command, run_evaluate
-    from streamplace.cli.logs import info_command, pack_command, run_info, run_pack
+    from streamplace.cli.check import CheckRequest, check_command, run_check
+    from streamplace.cli.classifier import (
+        FiltersRequest,
+        TrainRequest,
+        filters_command,
+        run_filters,
+        run_train,
+        train_command,
+    )
+    from streamplace.cli.demo import DemoRequest, demo_command, run_demo_command
+    from streamplace.cli.evaluate import EvaluateRequest, evaluate_command, run_evaluate
+    from streamplace.cli.logs import (
+        InfoRequest,
+        PackRequest,
+        info_command,
+        pack_command,
+        run_info,
+        run_pack,
+    )
     from streamplace.cli.replay import replay_command, run_replay_command
-    from streamplace.cli.twin import export_command, render_command, run_export, run_render
-    from streamplace.cli.view import run_view, view_command
+    from streamplace.cli.twin import (
+        ExportRequest,
+        export_command,
+        render_command,
+        run_export,
+        run_render,
+    )
+    from streamplace.cli.view import ViewRequest, run_view, view_command
+    from streamplace.twin.request import RenderRequest
 except KeyboardInterrupt:
     sys.exit(130)
 
 __all__ = [
+    "CheckRequest",
+    "DemoRequest",
+    "EvaluateRequest",
+    "ExportRequest",
+    "FiltersRequest",
+    "InfoRequest",
+    "PackRequest",
+    "RenderRequest",
+    "TrainRequest",
+    "ViewRequest",
     "check_command",
     "demo_command",
     "evaluate_command",
@@ -56,6 +91,7 @@ __all__ = [
     "render_command",
     "replay_command",
     "run_check",
+    "run_demo_command",
     "run_evaluate",
     "run_export",
     "run_filters",

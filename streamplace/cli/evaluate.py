@@ -3,36 +3,93 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
 
-from streamplace.classifier import MAX_SEED
-from streamplace.cli.options import FieldDefault, joined, output_option
+from streamplace.classifier import MAX_EPOCHS, MAX_SEED
+from streamplace.classifier.configs import MAX_LAYER_UNITS, AugmentConfig
+from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cli.process import setup_torch
+from streamplace.cli.request import Counts, Names, Parts, invoke
 from streamplace.console import guarded
-from streamplace.errors import UsageError
+from streamplace.errors import ConfigError, UsageError
 
 if TYPE_CHECKING:
-    from streamplace.evaluate import EvaluateReport, Event
+    from collections.abc import Callable
+
+    from streamplace.evaluate import EvaluateConfig, EvaluateReport, Event
+
+#: The request's fields that are :class:`~streamplace.evaluate.EvaluateConfig`'s, by the
+#: same name.
+_SETTINGS = (
+    "epochs",
+    "layers",
+    "normalizations",
+    "features",
+    "baselines",
+    "threshold",
+    "lag",
+    "seed",
+    "jobs",
+    "timeline",
+    "plots",
+    "conditions",
+)
 
 
-def _names(text: str, what: str) -> tuple[str, ...]:
-    names = tuple(part.strip() for part in text.split(",") if part.strip())
-    if not names:
-        raise UsageError(f"--{what}: give at least one, comma-separated")
-    return names
+@dataclass(frozen=True)
+class EvaluateRequest:
+    """``streamplace evaluate``: the thesis protocol (Hasasneh 2012 §5.2) over ``logs``,
+    reported into ``report_dir``. A protocol setting left at None is
+    :class:`~streamplace.evaluate.EvaluateConfig`'s default, its one home (the command line
+    gives each, read from there); the config checks them all."""
 
+    logs: tuple[Path, ...]  #: the logs, COLD runs of one or more labs
+    report_dir: Path  #: the report folder (made if missing; its cache/ makes a rerun resume)
+    epochs: tuple[int, ...] | None = None  #: CD epochs per layer
+    layers: tuple[int, ...] | None = None  #: hidden layer sizes, bottom up
+    normalizations: tuple[str, ...] | None = None  #: ``local``, ``zca``, or both
+    features: tuple[str, ...] | None = None  #: ``train``, ``all``, or both
+    baselines: tuple[str, ...] | None = None  #: the baselines; () for none
+    fine_tune: bool = True  #: fine-tune each model's stack (False: the thesis's frozen codes)
+    augment: tuple[str, ...] | None = None  #: the variation while fine-tuning (None: default)
+    threshold: float | None = None  #: the rejection threshold
+    lag: float | None = None  #: the fixed lag, seconds
+    seed: int | None = None  #: the seed of all training
+    jobs: int | None = None  #: worker processes of this machine
+    scheduler: str | None = None  #: a Dask scheduler's address, whose workers run the units
+    timeline: str | None = None  #: the test run drawn as Fig. 5.8, ``<lab>/<sequence>``
+    plots: bool = True  #: draw the PNG figures (False: tables only)
+    #: (training log, model file) pairs: models of ``streamplace train`` used for the
+    #: column trained on that log
+    models: tuple[tuple[Path, Path], ...] = ()
+    conditions: tuple[str, ...] | None = None  #: only the columns of these conditions
+    progress: bool | None = None  #: a progress bar (None: when stderr is a terminal)
+    force: bool = False  #: write into a folder holding files evaluate did not write
 
-def _sizes(text: str, what: str) -> tuple[int, ...]:
-    from streamplace.classifier.dbn import parse_sizes
+    def __post_init__(self) -> None:
+        if not self.logs:
+            raise UsageError("give at least one log to evaluate")
+        if not self.fine_tune and self.augment is not None:
+            raise ConfigError("{augment} needs fine-tuning (not --no-fine-tune)", "augment")
 
-    try:
-        return parse_sizes(text, what)
-    except ValueError as exc:
-        raise UsageError(f"--{what}: {exc}") from None
+    def config(self) -> EvaluateConfig:
+        """The evaluation's config: the settings given, the others its defaults."""
+        from streamplace.evaluate import EvaluateConfig
+
+        given = {k: v for k in _SETTINGS if (v := getattr(self, k)) is not None}
+        if not self.fine_tune:
+            given["fine_tune"] = None
+        if self.augment is not None:
+            given["augment"] = AugmentConfig(parts=self.augment)
+        return EvaluateConfig(**given)
+
+    @property
+    def shows_progress(self) -> bool:
+        return sys.stderr.isatty() if self.progress is None else self.progress
 
 
 def format_summary(report: EvaluateReport) -> str:
@@ -49,112 +106,31 @@ def format_summary(report: EvaluateReport) -> str:
     return "\n".join(lines)
 
 
-def _default(field: str, shown: Callable[[Any], Any] | None = None) -> FieldDefault:
-    """``EvaluateConfig``'s default of ``field``, as the command line writes it."""
-    return FieldDefault("streamplace.evaluate.config", "EvaluateConfig", field, shown)
-
-
-def run_evaluate(
-    logs: Sequence[Path],
-    report_dir: Path,
-    *,
-    epochs: str | None = None,
-    layers: str | None = None,
-    normalizations: str | None = None,
-    features: str | None = None,
-    baselines: str | None = None,
-    threshold: float | None = None,
-    lag: float | None = None,
-    seed: int | None = None,
-    jobs: int | None = None,
-    timeline: str | None = None,
-    plots: bool = True,
-    models: Sequence[str] = (),
-    conditions: str | None = None,
-    progress: bool | None = None,
-    fine_tune: bool = True,
-    augment: str | None = None,
-    force: bool = False,
-    scheduler: str | None = None,
-) -> int:
-    """The ``evaluate`` command as a function: 0 on success, else the error's exit code.
-    A setting left at None takes :class:`~streamplace.evaluate.EvaluateConfig`'s default.
-    ``force`` writes into a folder that holds files evaluate did not write (never
-    replacing them). ``scheduler``: the address of a Dask scheduler whose workers run the
-    units (:mod:`streamplace.cluster`)."""
-    from tqdm import tqdm
-
-    from streamplace.classifier.augment import AugmentConfig, parse_parts
-    from streamplace.evaluate import EvaluateConfig, TrainedModel, evaluate
+def run_evaluate(request: EvaluateRequest) -> int:
+    """The ``evaluate`` command as a function: 0 on success, else the error's exit code
+    (130 for Ctrl-C, saying what is kept for a rerun to resume)."""
+    from streamplace.evaluate import TrainedModel, evaluate
 
     def body() -> int:
-        if not logs:
-            raise UsageError("give at least one log to evaluate")
-        chosen = None
-        if baselines is not None:
-            none = baselines.strip() in ("", "none")
-            chosen = () if none else _names(baselines, "baselines")
-        given = []
-        for item in models:
-            log, sep, model = item.partition("=")
-            if not sep or not log or not model:
-                raise UsageError(f"--model {item}: give TRAIN_LOG=MODEL_FILE")
-            given.append(TrainedModel(Path(log), Path(model)))
-        if not fine_tune and augment is not None:
-            raise UsageError("--augment needs fine-tuning (not --no-fine-tune)")
-        try:
-            parts = AugmentConfig().parts if augment is None else parse_parts(augment)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-        settings: dict[str, Any] = {
-            "threshold": threshold,
-            "lag": lag,
-            "seed": seed,
-            "jobs": jobs,
-            "timeline": timeline,
-            "conditions": _names(conditions, "conditions") if conditions else None,
-        }
-        if epochs is not None:
-            settings["epochs"] = _sizes(epochs, "epochs")
-        if layers is not None:
-            settings["layers"] = _sizes(layers, "layers")
-        if normalizations is not None:
-            settings["normalizations"] = _names(normalizations, "normalizations")
-        if features is not None:
-            settings["features"] = _names(features, "features")
-        if chosen is not None:
-            settings["baselines"] = chosen
-        config = EvaluateConfig(
-            fine_tune=EvaluateConfig().fine_tune if fine_tune else None,
-            augment=AugmentConfig(parts=parts),
-            plots=plots,
-            **{k: v for k, v in settings.items() if v is not None},
-        )
-        show = sys.stderr.isatty() if progress is None else progress
-
-        def said(event: Event) -> None:
-            line = f"warning: {event.text}" if event.kind == "warning" else event.text
-            if show:
-                tqdm.write(line, file=sys.stderr)
-            else:
-                click.echo(line, err=True)
-
+        config = request.config()
+        show = request.shows_progress
         try:
             report = evaluate(
-                logs,
-                Path(report_dir),
+                request.logs,
+                request.report_dir,
                 config,
-                trained=given,
+                trained=[TrainedModel(log, model) for log, model in request.models],
                 progress=show,
-                on_event=said,
-                force=force,
-                cluster=scheduler,
+                on_event=_said(show),
+                force=request.force,
+                cluster=request.scheduler,
             )
         except KeyboardInterrupt:
-            left = f" (the cluster at {scheduler} keeps running)" if scheduler else ""
+            left = f" (the cluster at {request.scheduler} keeps running)"
             click.echo(
                 f"streamplace: interrupted; what was finished is kept in "
-                f"{Path(report_dir) / 'cache'}: run the same command again to resume{left}",
+                f"{request.report_dir / 'cache'}: run the same command again to resume"
+                f"{left if request.scheduler else ''}",
                 err=True,
             )
             return 130
@@ -162,6 +138,42 @@ def run_evaluate(
         return 0
 
     return guarded(body)
+
+
+def _said(show: bool) -> Callable[[Event], None]:
+    """How an event of the evaluation is said: one line on stderr, above the progress bar
+    when one is ``show``n."""
+    from tqdm import tqdm
+
+    def said(event: Event) -> None:
+        line = f"warning: {event.text}" if event.kind == "warning" else event.text
+        if show:
+            tqdm.write(line, file=sys.stderr)
+        else:
+            click.echo(line, err=True)
+
+    return said
+
+
+class _TrainedModel(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
+    """``TRAIN_LOG=MODEL_FILE``: a training log and the model trained on it."""
+
+    name = "TRAIN_LOG=MODEL"
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[Path, Path]:
+        if isinstance(value, tuple):
+            return value
+        log, sep, model = str(value).partition("=")
+        if not sep or not log or not model:
+            self.fail(f"{value}: give TRAIN_LOG=MODEL_FILE", param, ctx)
+        return Path(log), Path(model)
+
+
+def _default(field: str) -> FieldDefault:
+    """``EvaluateConfig``'s default of ``field``, read when the command is parsed."""
+    return FieldDefault("streamplace.evaluate.config", "EvaluateConfig", field)
 
 
 @click.command("evaluate")
@@ -174,37 +186,37 @@ def run_evaluate(
 )
 @click.option(
     "--epochs",
-    type=str,
-    default=_default("epochs", joined),
+    type=Counts(MAX_EPOCHS),
+    default=_default("epochs"),
     show_default=True,
     help="CD epochs per layer (thesis).",
 )
 @click.option(
     "--layers",
-    type=str,
-    default=_default("layers", joined),
+    type=Counts(MAX_LAYER_UNITS),
+    default=_default("layers"),
     show_default=True,
     help="Hidden layer sizes.",
 )
 @click.option(
     "--normalizations",
-    type=str,
-    default=_default("normalizations", joined),
+    type=Names(),
+    default=_default("normalizations"),
     show_default=True,
     help="local (Table 5.2), zca (Table 5.1), or both.",
 )
 @click.option(
     "--features",
-    type=str,
-    default=_default("features", joined),
+    type=Names(),
+    default=_default("features"),
     show_default=True,
     help="train: DBN features from the training run only; all: from every run of the lab "
     "(transductive); train,all: both, and the report says what it changes.",
 )
 @click.option(
     "--baselines",
-    type=str,
-    default=_default("baselines", joined),
+    type=Names(empty=True),
+    default=_default("baselines"),
     show_default=True,
     help="Baselines on the same codes and on the tiny images (pixels-*), or none.",
 )
@@ -217,11 +229,10 @@ def run_evaluate(
 )
 @click.option(
     "--augment",
-    type=str,
-    default=FieldDefault("streamplace.classifier.configs", "AugmentConfig", "parts", joined),
-    show_default=True,
-    metavar="PARTS",
-    help="Variation of the frames while fine-tuning, as for train",
+    type=Parts(),
+    default=None,
+    help="Variation of the frames while fine-tuning, as for train  "
+    f"[default: {','.join(AugmentConfig.parts)}]",
 )
 @click.option(
     "--threshold",
@@ -254,70 +265,30 @@ def run_evaluate(
     "(tcp://HOST:PORT; needs streamplace[cluster]), instead of --jobs.",
 )
 @click.option("--timeline", help="The test run drawn as Fig. 5.8, e.g. twin3/seq1_night2.")
-@click.option("--no-plots", is_flag=True, help="Tables only, no PNG figures.")
+@click.option(
+    "--no-plots", "plots", flag_value=False, default=True, help="Tables only, no PNG figures."
+)
 @click.option(
     "--model",
     "models",
     multiple=True,
+    type=_TrainedModel(),
     metavar="TRAIN_LOG=MODEL",
     help="Use this model (from `streamplace train`) for the column trained on TRAIN_LOG.",
 )
-@click.option("--conditions", help="Only the columns of these training conditions, e.g. cloudy.")
+@click.option(
+    "--conditions",
+    type=Names(),
+    help="Only the columns of these training conditions, e.g. cloudy.",
+)
 @click.option("--progress/--no-progress", default=None, help="Progress bar (default: on a TTY).")
 @click.option(
     "--force",
     is_flag=True,
     help="Write into a folder that holds files evaluate did not write (never replacing them).",
 )
-@click.pass_context
-def evaluate_command(
-    ctx: click.Context,
-    logs: tuple[Path, ...],
-    report_dir: Path,
-    epochs: str,
-    layers: str,
-    normalizations: str,
-    features: str,
-    baselines: str,
-    threshold: float,
-    lag: float,
-    seed: int,
-    jobs: int,
-    scheduler: str | None,
-    timeline: str | None,
-    no_plots: bool,
-    models: tuple[str, ...],
-    conditions: str | None,
-    progress: bool | None,
-    fine_tune: bool,
-    augment: str,
-    force: bool,
-) -> None:
+def evaluate_command(**options: Any) -> None:
     """Train on the first run of each lab and condition, test on the others (thesis
     §5.2); write report.md, results.csv, results.json and figures into REPORT_DIR."""
     setup_torch()
-    given = ctx.get_parameter_source("augment") is not click.core.ParameterSource.DEFAULT
-    sys.exit(
-        run_evaluate(
-            logs,
-            report_dir,
-            epochs=epochs,
-            layers=layers,
-            normalizations=normalizations,
-            features=features,
-            baselines=baselines,
-            threshold=threshold,
-            lag=lag,
-            seed=seed,
-            jobs=jobs,
-            timeline=timeline,
-            plots=not no_plots,
-            models=models,
-            conditions=conditions,
-            progress=progress,
-            fine_tune=fine_tune,
-            augment=augment if given else None,  # only a given --augment needs fine-tuning
-            force=force,
-            scheduler=scheduler,
-        )
-    )
+    invoke(run_evaluate, EvaluateRequest, options)

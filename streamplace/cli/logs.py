@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import click
 
-from streamplace.cli.options import FilePath, recording_options
+from streamplace.cli.options import FilePath, RecordingFields, fields, recording_options
+from streamplace.cli.request import invoke
 from streamplace.console import guarded
 from streamplace.errors import UsageError
 
@@ -37,40 +38,45 @@ _SECONDS = _Seconds()
 _MAX_COUNT = 2**31 - 1
 
 
-def run_pack(
-    seq_dirs: Sequence[Path],
-    output: Path,
-    *,
-    start: float | None = None,
-    end: float | None = None,
-    max_frames: int | None = None,
-    skip_missing: bool = False,
-    force: bool = False,
-    progress: bool | None = None,
-    recording: dict[str, Any] | None = None,
-) -> int:
-    """``pack``: COLD folders, or a robot's own recording (``recording``: the options of
-    :class:`~streamplace.bags.importer.ImportConfig` given)."""
+@dataclass(frozen=True)
+class PackRequest(RecordingFields):
+    """``streamplace pack``: COLD sequence folders ``seq_dirs`` (COLD's layout, Ullah et al.
+    2007), or a robot's own recording read by the recording fields, into the MCAP log
+    ``output``; the clip is each sequence's (a recording's: from its first message)."""
+
+    seq_dirs: tuple[Path, ...]  #: COLD sequence folders, in order, or a recording
+    output: Path  #: the MCAP log to write
+    start: float | None = None  #: seconds from the first frame to start at (None: there)
+    end: float | None = None  #: seconds from the first frame to stop at (None: the last)
+    max_frames: int | None = None  #: at most this many frames per sequence (None: all)
+    skip_missing: bool = False  #: skip images places.lst lists but std_cam lacks
+    force: bool = False  #: replace an existing ``output`` (never an input, a link or a device)
+    progress: bool | None = None  #: a progress bar (None: when stderr is a terminal)
+
+
+def run_pack(request: PackRequest) -> int:
+    """``pack``: 0, or the exit code of the error it reports."""
 
     def body() -> int:
         from streamplace.bags.source import is_recording
         from streamplace.logs.pack import Clip, pack
 
-        given = {k: v for k, v in (recording or {}).items() if v is not None}
-        if seq_dirs and is_recording(seq_dirs[0]):
-            clip = (start, end, max_frames)
-            return _pack_recording(seq_dirs, output, clip, force, progress, given)
+        given = request.recording()
+        if request.seq_dirs and is_recording(request.seq_dirs[0]):
+            return _pack_recording(request, given)
         if given:
-            flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
-            raise UsageError(f"{seq_dirs[0]}: a COLD folder; {flags} apply to a recording only")
+            raise UsageError(
+                f"{request.seq_dirs[0]}: a COLD folder; {fields(given)} apply to a recording only",
+                *sorted(given),
+            )
 
         report = pack(
-            seq_dirs,
-            output,
-            clip=Clip(start, end, max_frames),
-            skip_missing=skip_missing,
-            force=force,
-            progress=progress,
+            request.seq_dirs,
+            request.output,
+            clip=Clip(request.start, request.end, request.max_frames),
+            skip_missing=request.skip_missing,
+            force=request.force,
+            progress=request.progress,
         )
         click.echo(
             f"packed {report.frames} frames of {report.sequences} sequence(s) into "
@@ -83,21 +89,17 @@ def run_pack(
     return guarded(body)
 
 
-def _pack_recording(
-    paths: Sequence[Path],
-    output: Path,
-    clip: tuple[float | None, float | None, int | None],
-    force: bool,
-    progress: bool | None,
-    given: dict[str, Any],
-) -> int:
+def _pack_recording(request: PackRequest, given: dict[str, Any]) -> int:
     from streamplace.bags.frames import join_notes
     from streamplace.bags.importer import ImportConfig, import_recording
 
-    start, end, max_frames = clip
-    config = ImportConfig(start=start, end=end, max_frames=max_frames, **given)
-    show = sys.stderr.isatty() if progress is None else progress
-    report = import_recording(paths, output, config, force=force, progress=show)
+    config = ImportConfig(
+        start=request.start, end=request.end, max_frames=request.max_frames, **given
+    )
+    show = sys.stderr.isatty() if request.progress is None else request.progress
+    report = import_recording(
+        request.seq_dirs, request.output, config, force=request.force, progress=show
+    )
     t = report.topics
     named = (("images", t.image), ("pose", t.pose), ("odometry", t.odom), ("labels", t.label))
     used = ", ".join(f"{what} {topic}" for what, topic in named if topic is not None)
@@ -137,47 +139,38 @@ def _pack_recording(
 )
 @click.option("--image-topic", help="A recording's camera topic (default: its only image topic).")
 @recording_options
-def pack_command(
-    seq_dirs: tuple[Path, ...],
-    output: Path,
-    start: float | None,
-    end: float | None,
-    max_frames: int | None,
-    skip_missing: bool,
-    force: bool,
-    **recording: Any,
-) -> None:
+def pack_command(**options: Any) -> None:
     """Pack COLD sequence folders SEQ_DIRS (in order) into one MCAP log, or a robot's own
     recording: a rosbag2 folder or .mcap/.db3, ROS 1 .bag files, or a Foxglove MCAP
     (--start/--end then count from its first message)."""
-    sys.exit(
-        run_pack(
-            seq_dirs,
-            output,
-            start=start,
-            end=end,
-            max_frames=max_frames,
-            skip_missing=skip_missing,
-            force=force,
-            recording=recording,
-        )
-    )
+    invoke(run_pack, PackRequest, options)
 
 
-def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
+@dataclass(frozen=True)
+class InfoRequest:
+    """``streamplace info``: the summary of one MCAP log, or of a robot's recording."""
+
+    log: Path  #: a streamplace log, or a robot's recording
+    as_json: bool = False  #: machine-readable JSON instead of text
+    recover: bool = False  #: read what a truncated or damaged log still holds
+
+
+def run_info(request: InfoRequest) -> int:
+    """``info``: the summary printed; 0, or the exit code of the error it reports."""
+
     def body() -> int:
         from streamplace.bags.source import is_recording
         from streamplace.logs.info import format_summary, summarize
 
-        if is_recording(log):
+        if is_recording(request.log):
             from streamplace.bags.inspect import format_recording, inspect_recording
 
-            found = inspect_recording([log])
-            click.echo(found.to_json() if as_json else format_recording(found))
+            found = inspect_recording([request.log])
+            click.echo(found.to_json() if request.as_json else format_recording(found))
             return 0
 
-        summary = summarize(log, recover=recover)
-        click.echo(summary.to_json() if as_json else format_summary(summary))
+        summary = summarize(request.log, recover=request.recover)
+        click.echo(summary.to_json() if request.as_json else format_summary(summary))
         return 0
 
     return guarded(body)
@@ -187,8 +180,8 @@ def run_info(log: Path, *, as_json: bool = False, recover: bool = False) -> int:
 @click.argument("log", type=FilePath())
 @click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON.")
 @click.option("--recover", is_flag=True, help="Read what a truncated or damaged log still holds.")
-def info_command(log: Path, as_json: bool, recover: bool) -> None:
+def info_command(**options: Any) -> None:
     """Summarize an MCAP log: topics, counts, duration, rate, gaps, labels, metadata; or a
     robot's recording: every topic's type, count, rate and time span, and the topics
     streamplace would read."""
-    sys.exit(run_info(log, as_json=as_json, recover=recover))
+    invoke(run_info, InfoRequest, options)

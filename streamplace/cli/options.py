@@ -1,12 +1,15 @@
 """The kinds of click option and argument shared by the commands.
 
 - :class:`OutputOption`: ``-o/--output``, every command's primary output, with the older
-  long spellings still accepted but left out of the help;
-- :class:`FieldDefault`: an option's default read from a config dataclass's field, so the
-  default has one home. The dataclass's module is imported only when the default is needed
-  (parsing the command, or its ``--help``), never when the command line is imported; the
-  config modules keep torch out of their imports (:mod:`streamplace.classifier.configs`),
-  so that ``--help`` does not pay for it;
+  long spellings still accepted, left out of the help, and warned about when used (as
+  rerun-sdk warns of a renamed argument);
+- :class:`FieldDefault`: an option's default read from a config or request dataclass's
+  field, so the default has one home. The dataclass's module is imported only when the
+  default is needed (parsing the command, or its ``--help``), never when the command line is
+  imported; the config modules keep torch out of their imports
+  (:mod:`streamplace.classifier.configs`), so that ``--help`` does not pay for it;
+- :class:`RecordingFields`: the fields of a request that reads a robot's own recordings,
+  one per option of :func:`recording_options`;
 - :class:`FilePath`: a path argument or option that refuses the empty string (which
   :class:`pathlib.Path` would read as ``.``, the current folder).
 """
@@ -15,24 +18,62 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import click
 
+from streamplace.console import say
+
 
 class OutputOption(click.Option):
-    """An option whose ``hidden_aliases`` (old spellings) parse but are not shown."""
+    """An option whose ``hidden_aliases`` (old spellings) parse but are not shown. An old
+    spelling given is one ``streamplace: warning: --out is deprecated; use -o/--output`` line
+    on stderr, once, and works as the new one; both spellings given at once are refused."""
 
     def __init__(
         self, param_decls: Sequence[str], *, hidden_aliases: Sequence[str] = (), **attrs: Any
     ) -> None:
         super().__init__(param_decls, **attrs)
         self.hidden_aliases = tuple(hidden_aliases)
+        if self.hidden_aliases and (self.is_flag or self.multiple):
+            raise TypeError("an option with hidden aliases takes one value")
 
     def _shown(self) -> list[str]:
         return [opt for opt in self.opts if opt not in self.hidden_aliases]
+
+    def _alias_slot(self, alias: str) -> str:
+        """Where the parser puts an old spelling's value: apart from the new spelling's, so
+        that the option knows which was given."""
+        return f"{self.name} {alias}"
+
+    def add_to_parser(self, parser: Any, ctx: click.Context) -> None:
+        opts = self.opts
+        self.opts = self._shown()
+        try:
+            super().add_to_parser(parser, ctx)
+        finally:
+            self.opts = opts
+        for alias in self.hidden_aliases:
+            parser.add_option(
+                obj=self, opts=[alias], dest=self._alias_slot(alias), nargs=self.nargs
+            )
+
+    def handle_parse_result(
+        self, ctx: click.Context, opts: Mapping[str, Any], args: list[str]
+    ) -> tuple[Any, list[str]]:
+        given = [a for a in self.hidden_aliases if self._alias_slot(a) in opts]
+        if given:
+            alias, new = given[0], "/".join(self._shown())
+            if len(given) > 1 or self.name in opts:
+                raise click.BadOptionUsage(
+                    alias, f"{alias} is the old spelling of {new}: give the output once", ctx
+                )
+            say(f"warning: {alias} is deprecated; use {new}")
+            opts = {**opts, str(self.name): opts[self._alias_slot(alias)]}
+        return super().handle_parse_result(ctx, opts, args)
 
     def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
         opts = self.opts
@@ -63,40 +104,38 @@ def output_option(*aliases: str, **attrs: Any) -> Callable[[Any], Any]:
 
 
 class FieldDefault:
-    """The default of field ``field`` of dataclass ``module.cls``, read when first needed,
-    as ``shown`` makes it a command-line value (e.g. ``(300, 100)`` -> ``"300,100"``).
+    """The default of field ``field`` of dataclass ``module.cls``, read when first needed.
 
-    Click calls it for the value and prints ``str()`` of it in the help, so give the option
-    an explicit ``type`` (click would otherwise guess one from this object)."""
+    Click calls it for the value, which its option's type takes as it is (a tuple through
+    :class:`~streamplace.cli.request.Counts` or :class:`~streamplace.cli.request.Names`:
+    no round trip through text), and prints ``str()`` of it in the help, a tuple as the
+    command line writes it (``(300, 100)`` -> ``300,100``). Give the option an explicit
+    ``type`` (click would otherwise guess one from this object)."""
 
-    def __init__(
-        self, module: str, cls: str, field: str, shown: Callable[[Any], Any] | None = None
-    ) -> None:
+    def __init__(self, module: str, cls: str, field: str) -> None:
         self.module = module
         self.cls = cls
         self.field = field
-        self.shown = shown
+
+    @classmethod
+    def of(cls, config: type, field: str) -> FieldDefault:
+        """The default of ``field`` of ``config``, a dataclass already imported."""
+        return cls(config.__module__, config.__qualname__, field)
 
     def __call__(self) -> Any:
         config = getattr(importlib.import_module(self.module), self.cls)
         for f in dataclasses.fields(config):
             if f.name == self.field:
                 if f.default is not dataclasses.MISSING:
-                    value = f.default
-                elif f.default_factory is not dataclasses.MISSING:
-                    value = f.default_factory()
-                else:
-                    raise TypeError(f"{self.cls}.{self.field} has no default")
-                return value if self.shown is None else self.shown(value)
+                    return f.default
+                if f.default_factory is not dataclasses.MISSING:
+                    return f.default_factory()
+                raise TypeError(f"{self.cls}.{self.field} has no default")
         raise AttributeError(f"{self.cls} has no field {self.field}")
 
     def __str__(self) -> str:
-        return str(self())
-
-
-def joined(values: Sequence[object]) -> str:
-    """A tuple default as the command line writes it: ``(300, 100)`` -> ``"300,100"``."""
-    return ",".join(str(v) for v in values)
+        value = self()
+        return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
 
 
 class FilePath(click.Path):
@@ -116,6 +155,26 @@ class FilePath(click.Path):
 #: The options of a robot's own recording (:class:`~streamplace.bags.importer.ImportConfig`)
 #: besides its camera topic, as ``pack``, ``replay`` and ``train`` take them.
 RECORDING_OPTIONS = ("labels", "pose_topic", "odom_topic", "label_topic", "time", "lab", "sequence")
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecordingFields:
+    """How a command reads a robot's own recording, one field per recording option (None:
+    not given, the :class:`~streamplace.bags.importer.ImportConfig` default)."""
+
+    image_topic: str | None = None  #: the camera topic
+    labels: Path | None = None  #: a ROOMS.csv of the drive
+    pose_topic: str | None = None  #: the map-pose topic
+    odom_topic: str | None = None  #: the odometry topic
+    label_topic: str | None = None  #: a std_msgs/String topic of room labels
+    time: str | None = None  #: the frame time: ``log`` or ``header``
+    lab: str | None = None  #: the lab name of the frames
+    sequence: str | None = None  #: the sequence name of the frames, ``seq<N>_<cond><K>``
+
+    def recording(self) -> dict[str, Any]:
+        """The recording options given (those not None), by field name."""
+        names = ("image_topic", *RECORDING_OPTIONS)
+        return {k: v for k in names if (v := getattr(self, k)) is not None}
 
 
 def recording_options(command: Callable[..., Any]) -> Callable[..., Any]:
@@ -162,14 +221,21 @@ def recording_config(logs: Sequence[Path], given: dict[str, Any], verb: str) -> 
 
     recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]
     if given and not recordings:
-        flags = ", ".join("--" + k.replace("_", "-") for k in sorted(given))
         raise UsageError(
-            f"{logs[0]}: a streamplace log; {flags} apply to a robot's own recording only "
-            "(a ROS bag, or an MCAP of another tool)"
+            f"{logs[0]}: a streamplace log; {fields(given)} apply to a robot's own recording "
+            "only (a ROS bag, or an MCAP of another tool)",
+            *sorted(given),
         )
     if "labels" in given and len(recordings) > 1:
         raise UsageError(
-            f"--labels {given['labels']}: one drive's rooms, but {len(recordings)} recordings "
-            f"are given; {verb} them one at a time, or pack each with its labels"
+            f"{{labels}} {given['labels']}: one drive's rooms, but {len(recordings)} "
+            f"recordings are given; {verb} them one at a time, or pack each with its labels",
+            "labels",
         )
     return ImportConfig(**given)
+
+
+def fields(names: Mapping[str, object] | Sequence[str]) -> str:
+    """``{a}, {b}``: the fields ``names`` (sorted) as a message names them (the command line
+    shows each as its flag, :func:`streamplace.console.flag`)."""
+    return ", ".join("{" + name + "}" for name in sorted(names))

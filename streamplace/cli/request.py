@@ -4,14 +4,17 @@ A command is three layers, each with one job:
 
 1. **click** parses the command line into typed values: paths, numbers, and the types
    below for lists (:class:`Counts` ``"300,100"`` -> ``(300, 100)``, :class:`Names`
-   ``"local,zca"`` -> ``("local", "zca")``). Its parameter names are the request's field
-   names, so no layer renames a value.
+   ``"local,zca"`` -> ``("local", "zca")``, :class:`Parts` ``"all"`` -> every variation).
+   Its parameter names are the request's field names, so no layer renames a value; a
+   default is the request's own (:class:`~streamplace.cli.options.FieldDefault`), which
+   takes it from the library config that uses it, so each default has one home.
 2. The **request**, a frozen dataclass (``TrainRequest``, ``ReplayRequest``, ...), holds
    those values. Each rule about them is checked once, where it lives: a rule of the library's
    (an epoch count per layer, a threshold in [0, 1]) in the library config the request
    builds, a rule between options (``--augment`` needs fine-tuning) in the request's
    ``__post_init__``. Either raises the package's error naming *fields*
-   (:class:`~streamplace.errors.StreamplaceError`), never flags.
+   (:class:`~streamplace.errors.StreamplaceError`), never flags. Process set-up (torch's
+   threads) is the callback's, before :func:`invoke`, and is no field.
 3. The **run** function (``run_train(request)``) calls the library with it, prints what it
    returns, and maps an error to one line and an exit code
    (:func:`~streamplace.console.guarded`, which writes each field the error names as the
@@ -29,7 +32,8 @@ from typing import Any, NoReturn, TypeVar
 
 import click
 
-from streamplace.console import guarded
+from streamplace.console import flag, guarded
+from streamplace.errors import ConfigError
 
 R = TypeVar("R")
 
@@ -92,3 +96,23 @@ class Names(click.ParamType):  # type: ignore[type-arg]  # generic only from cli
         if unknown:
             self.fail(f"{', '.join(unknown)}: not one of {', '.join(self.choices)}", param, ctx)
         return names
+
+
+class Parts(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2
+    """The variations of training frames (:data:`~streamplace.classifier.configs.PARTS`):
+    ``none``, ``all``, or some, comma-separated, in any order
+    (:func:`~streamplace.classifier.augment.parse_parts`, their one parser)."""
+
+    name = "PARTS"
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[str, ...]:
+        if isinstance(value, tuple):
+            return value
+        from streamplace.classifier.augment import parse_parts
+
+        try:
+            return parse_parts(str(value))
+        except ConfigError as exc:
+            self.fail(exc.named(flag), param, ctx)

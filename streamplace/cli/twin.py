@@ -10,13 +10,14 @@ real COLD sequence), made in well under a second, so it needs no re-render.
 
 from __future__ import annotations
 
-import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import click
 
 from streamplace.cli.options import FieldDefault, FilePath, output_option
+from streamplace.cli.request import invoke
 from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
 from streamplace.twin.job import RendererFactory, render_sequences, twin_renderer
@@ -138,7 +139,7 @@ def _default(field: str) -> FieldDefault:
 def render_command(**options: Any) -> None:
     """Render COLD twin sequences (from real places.lst files, one building per lab part, or
     a procedural lab) in the COLD layout."""
-    sys.exit(run_render(RenderRequest(**options)))
+    invoke(run_render, RenderRequest, options)
 
 
 #: ``export``'s formats (:data:`streamplace.bags.export.FORMATS`, listed here so that
@@ -146,18 +147,31 @@ def render_command(**options: Any) -> None:
 EXPORT_FORMATS = ("rosbag2", "rosbag2-sqlite3", "rosbag1")
 
 
-def run_export(seq_dir: Path, output: Path, fmt: str = "rosbag2", *, force: bool = False) -> int:
+@dataclass(frozen=True)
+class ExportRequest:
+    """``streamplace export``: the COLD sequence folder ``seq_dir`` written as a robot's
+    recording (:mod:`streamplace.bags.export`) at ``output``."""
+
+    seq_dir: Path  #: a COLD sequence folder: a twin render, or a real sequence
+    output: Path  #: the recording: a rosbag2 folder, or a ROS 1 file ending in .bag
+    fmt: str = EXPORT_FORMATS[0]  #: one of :data:`EXPORT_FORMATS`
+    force: bool = False  #: replace a recording export wrote before (never another file)
+
+
+def run_export(request: ExportRequest) -> int:
     """The ``export`` command as a function: 0 on success, else the error's exit code
     (with ``streamplace: <message>`` on stderr)."""
 
     def body() -> int:
         from streamplace.bags.export import export_sequence
 
-        report = export_sequence(seq_dir, output, cast("ExportFormat", fmt), force=force)
+        fmt = cast("ExportFormat", request.fmt)
+        report = export_sequence(request.seq_dir, request.output, fmt, force=request.force)
         click.echo(
             f"exported {report.frames} frames and {report.odometry} odometry readings of "
-            f"{seq_dir} into {report.output} ({report.format}, {report.bytes / 1e6:.1f} MB); "
-            f"labels: {report.rooms} ({report.intervals} intervals)"
+            f"{request.seq_dir} into {report.output} ({report.format}, "
+            f"{report.bytes / 1e6:.1f} MB); labels: {report.rooms} ({report.intervals} "
+            "intervals)"
         )
         return 0
 
@@ -175,7 +189,7 @@ def run_export(seq_dir: Path, output: Path, fmt: str = "rosbag2", *, force: bool
     "--format",
     "fmt",
     type=click.Choice(EXPORT_FORMATS),
-    default=EXPORT_FORMATS[0],
+    default=FieldDefault.of(ExportRequest, "fmt"),
     show_default=True,
     help="rosbag2: a folder with one .mcap; rosbag2-sqlite3: one .db3; rosbag1: a .bag file.",
 )
@@ -184,9 +198,9 @@ def run_export(seq_dir: Path, output: Path, fmt: str = "rosbag2", *, force: bool
     is_flag=True,
     help="Replace a recording export wrote before (never another file or folder).",
 )
-def export_command(seq_dir: Path, output: Path, fmt: str, force: bool) -> None:
+def export_command(**options: Any) -> None:
     """Write the COLD sequence folder SEQ_DIR (a twin render, or a real sequence) as a robot
     records a drive: camera frames (CompressedImage, the JPEGs unchanged), odometry and map
     poses, and the drive's labels as ROOMS.csv (inside a rosbag2 folder; <name>.rooms.csv
     beside a .bag), for pack --labels."""
-    sys.exit(run_export(seq_dir, output, fmt, force=force))
+    invoke(run_export, ExportRequest, options)

@@ -2,33 +2,43 @@
 
 from __future__ import annotations
 
-import sys
-from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.cli.options import output_option
+from streamplace.cli.request import invoke
 from streamplace.console import guarded, say
 
 
-def run_view(
-    inputs: Sequence[Path],
-    *,
-    rrd: Path | None = None,
-    spawn: bool = False,
-    connect: str | None = None,
-    force: bool = False,
-) -> int:
+@dataclass(frozen=True)
+class ViewRequest:
+    """``streamplace view``: the Rerun timeline of a replay's results log, written to
+    ``rrd``, sent to a spawned viewer, or to a running one at ``connect``."""
+
+    inputs: tuple[Path, ...]  #: the results log, after its input logs if given
+    rrd: Path | None = None  #: the .rrd file to write
+    spawn: bool = False  #: open a Rerun viewer and send the timeline to it
+    connect: str | None = None  #: a running Rerun viewer's address
+    force: bool = False  #: replace an existing ``rrd`` (never an input, a link or a device)
+
+
+def run_view(request: ViewRequest) -> int:
     """The ``view`` command as a function: 0 on success, else the error's exit code."""
     from streamplace.viewer import RerunOutputs, view
 
+    rrd = request.rrd
+
     def body() -> int:
-        guard_outputs({"-o": rrd}, inputs)
+        guard_outputs({"rrd": rrd}, request.inputs)
         report = view(
-            inputs,
-            RerunOutputs(rrd=rrd, spawn=spawn, connect=connect, force=force),
+            request.inputs,
+            RerunOutputs(
+                rrd=rrd, spawn=request.spawn, connect=request.connect, force=request.force
+            ),
             on_warning=lambda text: say(f"warning: {text}"),
         )
         click.echo(f"{report.frames} frames from {', '.join(map(str, report.logs))}", err=True)
@@ -58,10 +68,8 @@ def run_view(
     is_flag=True,
     help="Overwrite an existing .rrd file (never an input, a link or a device).",
 )
-def view_command(
-    inputs: tuple[Path, ...], rrd: Path | None, spawn: bool, connect: str | None, force: bool
-) -> None:
+def view_command(**options: Any) -> None:
     """Build the Rerun timeline of a replay from RESULTS.mcap (replay -o), without
     running the model again. Its input logs are found where the replay read them, or
     beside the results; or give them first: view LOG.mcap... RESULTS.mcap."""
-    sys.exit(run_view(inputs, rrd=rrd, spawn=spawn, connect=connect, force=force))
+    invoke(run_view, ViewRequest, options)

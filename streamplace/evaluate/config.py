@@ -10,11 +10,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from streamplace.classifier import MAX_EPOCHS
 from streamplace.classifier.baselines import BASELINES, PIXEL_BASELINES, BaselineConfig
 from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, TrainConfig
 from streamplace.classifier.features import NORMALIZATIONS, Normalization
 from streamplace.classifier.scoring import REJECT_THRESHOLD
+from streamplace.cluster import check_parallel
 from streamplace.errors import ConfigError
 from streamplace.evaluate.runs import Column, Run
 from streamplace.evaluate.tables import Table
@@ -25,12 +25,14 @@ FEATURES: tuple[Features, ...] = ("train", "all")
 
 @dataclass(frozen=True)
 class EvaluateConfig:
-    """What an evaluation trains and reports; every default is the thesis's protocol."""
+    """What an evaluation trains and reports; every default is the thesis's protocol, taken
+    from the config that uses it (the DBN's, the replay's), and every rule is checked by
+    that config too (:meth:`dbn_config`, :meth:`replay_config`)."""
 
     # CD epochs per RBM layer (thesis §5.2.2: 300 and 100)
-    epochs: tuple[int, ...] = (300, 100)
+    epochs: tuple[int, ...] = DBNConfig.epochs
     # hidden layer sizes, bottom up (thesis §5.2.2: the 768-256-128 DBN)
-    layers: tuple[int, ...] = (256, 128)
+    layers: tuple[int, ...] = DBNConfig.layers
     # local normalization (Table 5.2) and ZCA whitening (Table 5.1); ("local",) for one
     normalizations: tuple[Normalization, ...] = NORMALIZATIONS
     # "train": DBN features from the training run only (what a robot on a new run faces);
@@ -48,9 +50,9 @@ class EvaluateConfig:
     # reject a frame whose largest posterior is below this (thesis §5.5)
     threshold: float = REJECT_THRESHOLD
     # the fixed-lag smoother's lag, seconds (1 s recovers nearly all of full smoothing)
-    lag: float = 1.0
+    lag: float = ReplayConfig.lag
     # seeds the DBN, the softmax and the baselines
-    seed: int = 0
+    seed: int = DBNConfig.seed
     # worker processes for independent trainings and tests; 1 runs everything here
     jobs: int = 1
     # the test run drawn as thesis Fig. 5.8 ("<lab>/<sequence>"); None: the first test run
@@ -65,38 +67,29 @@ class EvaluateConfig:
     def __post_init__(self) -> None:
         if not self.normalizations or any(n not in NORMALIZATIONS for n in self.normalizations):
             raise ConfigError(
-                f"normalizations must be some of {', '.join(NORMALIZATIONS)}, "
-                f"got {', '.join(self.normalizations) or 'none'}"
+                f"{{normalizations}} must be some of {', '.join(NORMALIZATIONS)}, "
+                f"got {', '.join(self.normalizations) or 'none'}",
+                "normalizations",
             )
         if len(set(self.normalizations)) != len(self.normalizations):
-            raise ConfigError(f"normalizations repeat: {', '.join(self.normalizations)}")
+            raise ConfigError(
+                f"{{normalizations}} repeat: {', '.join(self.normalizations)}", "normalizations"
+            )
         if not self.features or any(f not in FEATURES for f in self.features):
-            raise ConfigError(f"features must be train, all or both, got {self.features}")
+            raise ConfigError(
+                f"{{features}} must be train, all or both, got {', '.join(self.features)}",
+                "features",
+            )
         known = (*BASELINES, *PIXEL_BASELINES)
         unknown = [b for b in self.baselines if b not in known]
         if unknown:
             raise ConfigError(
-                f"unknown baselines {', '.join(unknown)}; choose from {', '.join(known)}"
+                f"unknown {{baselines}} {', '.join(unknown)}; choose from {', '.join(known)}",
+                "baselines",
             )
-        if self.jobs < 1:
-            raise ConfigError(f"jobs must be at least 1, got {self.jobs}")
-        if any(not 1 <= e <= MAX_EPOCHS for e in self.epochs):
-            raise ConfigError(
-                f"--epochs: each count must be from 1 to {MAX_EPOCHS}, got "
-                f"{','.join(map(str, self.epochs))}"
-            )
-        if len(self.epochs) != len(self.layers) or any(e < 1 for e in self.epochs):
-            raise ConfigError(
-                f"give one positive epoch count per layer: layers {self.layers}, "
-                f"epochs {self.epochs}"
-            )
-        if any(h < 1 for h in self.layers):
-            raise ConfigError(f"layers must be positive sizes, got {self.layers}")
-        ReplayConfig(threshold=self.threshold, lag=self.lag)  # the same checks as replay
-        try:  # and as train: the seed's range, ...
-            self.dbn_config(self.normalizations[0])
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
+        check_parallel(self.jobs, None)  # the rule of every parallel command
+        self.dbn_config(self.normalizations[0])  # train's rules: one count per layer, ...
+        self.replay_config()  # and replay's: the threshold's range, the lag's
 
     def dbn_config(self, normalization: Normalization) -> DBNConfig:
         return DBNConfig(
