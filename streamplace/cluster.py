@@ -127,7 +127,8 @@ def connect(
         import distributed
     except ImportError:
         raise ClusterError(
-            "--scheduler needs Dask's distributed: pip install 'streamplace[cluster]'"
+            "{scheduler} needs Dask's distributed: pip install 'streamplace[cluster]'",
+            "scheduler",
         ) from None
     loggers = _quiet_loggers()
     try:
@@ -136,7 +137,7 @@ def connect(
     except (OSError, ValueError, TypeError) as exc:  # refused, timed out, not an address
         _restore_loggers(loggers)
         raise ClusterError(
-            f"--scheduler {address}: no Dask scheduler answers there ({exc})"
+            f"{{scheduler}} {address}: no Dask scheduler answers there ({exc})", "scheduler"
         ) from None
     except BaseException:
         _restore_loggers(loggers)
@@ -164,8 +165,9 @@ def check_workers(
         client.wait_for_workers(1, timeout=timeout)
     except TimeoutError:
         raise ClusterError(
-            f"--scheduler {address}: the scheduler has no workers (start some with "
-            f"`dask worker {address}`)"
+            f"{{scheduler}} {address}: the scheduler has no workers (start some with "
+            f"`dask worker {address}`)",
+            "scheduler",
         ) from None
     info: dict[str, Any] = client.scheduler_info().get("workers", {})
     for worker, state in sorted(info.items()):
@@ -178,7 +180,7 @@ def check_workers(
     ours = versions()
     theirs: dict[str, Any] = client.run(versions, on_error="return")
     if not theirs:
-        raise ClusterError(f"--scheduler {address}: the scheduler has no workers")
+        raise ClusterError(f"{{scheduler}} {address}: the scheduler has no workers", "scheduler")
     for worker, got in sorted(theirs.items()):
         if isinstance(got, BaseException) or not isinstance(got, dict):
             raise ClusterError(
@@ -297,10 +299,15 @@ def check_parallel(jobs: int, scheduler: str | None) -> None:
     ``scheduler``, or both a scheduler and ``jobs`` above 1 (the cluster's workers are the
     jobs): the one rule of every command that runs its work in parallel."""
     if jobs < 1:
-        raise UsageError(f"--jobs must be at least 1, got {jobs}")
+        raise UsageError(f"{{jobs}} must be at least 1, got {jobs}", "jobs")
     if scheduler is not None and not scheduler.strip():
-        raise UsageError("--scheduler needs the address of a Dask scheduler (tcp://HOST:PORT)")
+        raise UsageError(
+            "{scheduler} needs the address of a Dask scheduler (tcp://HOST:PORT)", "scheduler"
+        )
     if scheduler is not None and jobs != 1:
         raise UsageError(
-            f"--scheduler runs the work on the cluster's workers: give it without --jobs {jobs}"
+            f"{{scheduler}} runs the work on the cluster's workers: give it without {{jobs}} "
+            f"{jobs}",
+            "scheduler",
+            "jobs",
         )

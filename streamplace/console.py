@@ -71,17 +71,19 @@ def _echo(line: str, stream: TextIO) -> None:
     click.echo(safe, file=stream)
 
 
-def guarded(fn: Callable[[], int]) -> int:
+def guarded(fn: Callable[[], int], command: click.Command | None = None) -> int:
     """Run ``fn``; a StreamplaceError becomes ``streamplace: <message>`` on stderr and its
     exit code, an interrupt or a terminating signal 128 + its number (130 for Ctrl-C).
-    Never a traceback for a user's mistake."""
+    Never a traceback for a user's mistake. The fields an error names are written as the
+    flags of ``command`` (a ``run_*`` function's own command, so that calling it directly
+    says what its command line says), else of the command running."""
     from streamplace import atomic  # ground floor, imported late: atomic imports errors only
 
     try:
         with _signals_raise(), _warnings_said():
             return fn()
     except StreamplaceError as exc:
-        say(exc.named(flag))
+        say(exc.named(lambda field: flag(field, command)))
         return exc.exit_code
     except KeyboardInterrupt:
         say("interrupted; nothing was written at the target")
@@ -103,13 +105,16 @@ def guarded(fn: Callable[[], int]) -> int:
         atomic.release()
 
 
-def flag(field: str) -> str:
-    """How the running command's user names setting ``field``: the option of that name
-    (its long spelling, e.g. ``rooms_out`` -> ``--rooms-out``, ``as_json`` -> ``--json``),
-    or the argument (``LOGS``); outside a command, or for a field no option sets, the
-    field's own name. The one place where the library's field names become flags."""
-    ctx = click.get_current_context(silent=True)
-    for param in ctx.command.params if ctx is not None else ():
+def flag(field: str, command: click.Command | None = None) -> str:
+    """How the user of ``command`` (None: of the command running) names setting ``field``:
+    the option of that name (its long spelling, e.g. ``rooms_out`` -> ``--rooms-out``,
+    ``as_json`` -> ``--json``), or the argument (``LOGS``); outside a command, or for a
+    field no option sets, the field's own name. The one place where the library's field
+    names become flags."""
+    if command is None:
+        ctx = click.get_current_context(silent=True)
+        command = ctx.command if ctx is not None else None
+    for param in command.params if command is not None else ():
         if param.name != field:
             continue
         if isinstance(param, click.Argument):

@@ -95,7 +95,8 @@ def claim_folder(folder: Path, owner: str, *, force: bool = False, what: str = "
             raise UsageError(
                 f"{folder}: holds files {owner} did not write ({_some(others)})"
                 f"{old if _format(marker) == 1 else ''}; give a new or empty folder, or "
-                "--force to write beside them (they are never replaced)"
+                "{force} to write beside them (they are never replaced)",
+                "force",
             )
     except OSError as exc:
         raise UsageError(f"{folder}: cannot write {what}: {exc.strerror or exc}") from None

@@ -31,7 +31,15 @@ from builders import (
 from processes import Gate
 
 from streamplace.atomic import write_error
-from streamplace.cli import run_info, run_pack, run_render, run_train
+from streamplace.cli import (
+    InfoRequest,
+    PackRequest,
+    TrainRequest,
+    run_info,
+    run_pack,
+    run_render,
+    run_train,
+)
 from streamplace.logs.pack import pack
 from streamplace.twin import RenderRequest
 
@@ -218,7 +226,7 @@ def test_two_packs_to_one_output(small_sequence: Path, tmp_path: Path) -> None:
     runs = (Gate(GATED_CLI, 3, "pack", small_sequence, "-o", target) for _ in range(2))
     loser = one_then_the_other(*runs, target)
     assert "appeared while this command ran" in loser and "--force" in loser
-    assert run_info(target) == 0  # the winner's log is whole
+    assert run_info(InfoRequest(target)) == 0  # the winner's log is whole
     assert temporaries(tmp_path) == []
 
 
@@ -239,7 +247,7 @@ def test_output_appearing_during_pack_is_not_replaced(
         real(data, source)
 
     monkeypatch.setattr(pack_module, "check_jpeg", meanwhile)
-    assert run_pack([small_sequence], target, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), target, progress=False)) == 2
     err = capsys.readouterr().err
     assert "appeared while this command ran" in err and "--force" in err
     assert target.read_bytes() == b"the other run's log"
@@ -281,7 +289,7 @@ def test_stale_temporaries_are_removed_with_a_word(
     running.write_bytes(b"\0")
     other = tmp_path / f".other.mcap.{dead_pid()}.00000002.partial"  # another target's
     other.write_bytes(b"\0")
-    assert run_pack([small_sequence], target, progress=False) == 0
+    assert run_pack(PackRequest((small_sequence,), target, progress=False)) == 0
     err = capsys.readouterr().err
     assert "note:" in err and "removed 1 temporary file(s)" in err and stale.name in err
     assert not stale.exists() and running.exists() and other.exists()
@@ -321,7 +329,7 @@ def test_render_folders_have_the_usual_permissions(tmp_path: Path) -> None:
 def test_pack_on_a_full_disk(big_sequence: Path, disk: Path, capsys) -> None:
     """Defect: a full disk in pack gave a traceback."""
     out = disk / "log.mcap"
-    assert run_pack([big_sequence], out, progress=False) == 1
+    assert run_pack(PackRequest((big_sequence,), out, progress=False)) == 1
     one_line(capsys.readouterr().err, str(out), "no space left on the device")
     assert list(disk.iterdir()) == []  # no temporary left, nothing at the target
 
@@ -334,7 +342,7 @@ def test_train_on_a_full_disk_is_refused_before_reading(
     pack([small_sequence], log, progress=False)
     fill(disk)
     out = disk / "m.safetensors"
-    assert run_train([log], out, layers="8", epochs="1", progress=False) == 2
+    assert run_train(TrainRequest((log,), out, layers=(8,), epochs=(1,), progress=False)) == 2
     one_line(capsys.readouterr().err, str(out), "no space left on the device")
     assert sorted(p.name for p in disk.iterdir()) == ["filler"]
 
@@ -368,7 +376,7 @@ def test_render_into_a_read_only_folder(tmp_path: Path, read_only: Path, capsys)
 
 def test_pack_into_a_read_only_folder(small_sequence: Path, read_only: Path, capsys) -> None:
     out = read_only / "log.mcap"
-    assert run_pack([small_sequence], out, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), out, progress=False)) == 2
     one_line(capsys.readouterr().err, str(out), "the file system is read-only")
 
 
@@ -379,7 +387,7 @@ def test_train_into_a_read_only_folder_is_refused_before_reading(
     log = tmp_path / "a.mcap"
     pack([small_sequence], log, progress=False)
     out = read_only / "m.safetensors"
-    assert run_train([log], out, layers="8", epochs="1", progress=False) == 2
+    assert run_train(TrainRequest((log,), out, layers=(8,), epochs=(1,), progress=False)) == 2
     one_line(capsys.readouterr().err, str(out), "read-only")  # and no "read N frames" line
 
 
@@ -397,6 +405,8 @@ def test_each_write_error_has_its_line() -> None:
 
 def test_a_device_is_never_replaced(small_sequence: Path, capsys) -> None:
     """-o /dev/null --force would have replaced the device node with a log (as root)."""
-    assert run_pack([small_sequence], Path("/dev/null"), force=True, progress=False) == 2
+    assert (
+        run_pack(PackRequest((small_sequence,), Path("/dev/null"), force=True, progress=False)) == 2
+    )
     one_line(capsys.readouterr().err, "/dev/null", "not a regular file")
     assert Path("/dev/null").is_char_device()

@@ -18,7 +18,7 @@ from builders import (
 )
 from processes import HANG, child
 
-from streamplace.cli import run_pack, run_render
+from streamplace.cli import PackRequest, run_pack, run_render
 from streamplace.console import guarded, printable
 from streamplace.twin import RenderRequest
 
@@ -44,7 +44,7 @@ def test_pack_with_a_lab_name_that_is_not_utf8(tmp_path: Path, capsys) -> None:
     """Defect: a lab folder name that is not valid UTF-8 gave a traceback in pack."""
     lab = os.fsdecode(b"lab\xe9")
     seq = write_sequence(tmp_path / lab / "seq1_cloudy1", synthetic_rows(4))
-    assert run_pack([seq], tmp_path / "o.mcap", progress=False) == 1
+    assert run_pack(PackRequest((seq,), tmp_path / "o.mcap", progress=False)) == 1
     line = one_line(capsys.readouterr().err, "not valid UTF-8", "lab\\xe9")
     assert "\udce9" not in line
 
@@ -63,7 +63,7 @@ def test_render_with_a_lab_name_that_is_not_utf8(tmp_path: Path, capsys) -> None
 
 def test_paths_not_utf8_are_shown_with_escapes(tmp_path: Path, capsys) -> None:
     missing = Path(os.fsdecode(bytes(tmp_path) + b"/caf\xe9/seq1_cloudy1"))
-    assert run_pack([missing], tmp_path / "o.mcap", progress=False) == 1
+    assert run_pack(PackRequest((missing,), tmp_path / "o.mcap", progress=False)) == 1
     one_line(capsys.readouterr().err, "caf\\xe9", "no such sequence folder")
     assert printable("a\udcffb\nc") == "a\\xffb c"
 

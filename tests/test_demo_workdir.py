@@ -42,7 +42,7 @@ def test_demo_refuses_a_folder_it_did_not_make(tmp_path: Path, capsys, no_render
     before = snapshot(tmp_path)
     code = guarded(lambda: run_demo(tmp_path, progress=False))
     assert code == 2
-    one_line(capsys, str(tmp_path), "holds files demo did not write (notes.txt)", "--force")
+    one_line(capsys, str(tmp_path), "holds files demo did not write (notes.txt)", "force to write")
     assert snapshot(tmp_path) == before and not (tmp_path / MARKER).exists()
 
 

@@ -147,10 +147,10 @@ def test_there_are_regression_clips_within_budget() -> None:
 
 @pytest.mark.parametrize("golden", GOLDENS, ids=lambda p: p.name.removesuffix(".golden.json"))
 def test_regression_clip_replays_as_its_golden(golden: Path, capsys) -> None:
-    from streamplace.cli import run_check
+    from streamplace.cli import CheckRequest, run_check
 
     clip = golden.with_name(golden.name.removesuffix(".golden.json") + ".mcap")
-    code = run_check(clip, RECORDINGS / "model.safetensors", golden)
+    code = run_check(CheckRequest(clip, RECORDINGS / "model.safetensors", golden))
     assert code == 0, capsys.readouterr().err
 
 
@@ -161,10 +161,11 @@ def test_regression_clips_replay_as_their_goldens_with_another_cpus_kernels() ->
     kernels stay within (here forced by OTHER_KERNELS)."""
     env = {**os.environ, **OTHER_KERNELS, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(REPO)}
     code = (
-        "import sys; from pathlib import Path; from streamplace.cli import run_check\n"
+        "import sys; from pathlib import Path\n"
+        "from streamplace.cli import CheckRequest, run_check\n"
         "for g in sys.argv[1:]:\n"
         "    clip = Path(g.removesuffix('.golden.json') + '.mcap')\n"
-        "    code = run_check(clip, Path(g).parent / 'model.safetensors', Path(g))\n"
+        "    code = run_check(CheckRequest(clip, Path(g).parent / 'model.safetensors', Path(g)))\n"
         "    print(code, g)\n"
     )
     done = subprocess.run(
@@ -183,12 +184,14 @@ def test_a_format_3_model_still_replays_as_it_did(capsys) -> None:
     """A model file of format 3 (frozen codes + softmax, before fine-tuning) loads and
     replays a clip exactly as it did when that format was current: the golden pinned then."""
     from streamplace.classifier.modelfile import load_model
-    from streamplace.cli import run_check
+    from streamplace.cli import CheckRequest, run_check
 
     fixtures = REPO / "tests" / "fixtures"
     model = fixtures / "model-format3.safetensors"
     assert load_model(model).head == "frozen"
     code = run_check(
-        RECORDINGS / "twin3-night.mcap", model, fixtures / "twin3-night.format3.golden.json"
+        CheckRequest(
+            RECORDINGS / "twin3-night.mcap", model, fixtures / "twin3-night.format3.golden.json"
+        )
     )
     assert code == 0, capsys.readouterr().err

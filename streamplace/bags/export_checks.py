@@ -51,7 +51,7 @@ def _checked_format(fmt: str) -> ExportFormat:
     for known in FORMATS:
         if fmt == known:
             return known
-    raise UsageError(f"--format {fmt}: give one of {', '.join(FORMATS)}")
+    raise UsageError(f"{{fmt}} {fmt}: give one of {', '.join(FORMATS)}", "fmt")
 
 
 def rooms_path(out: Path, fmt: str) -> Path:

@@ -79,10 +79,10 @@ def choose_topics(
     """The topics to read, given or found (module docstring); :class:`UsageError` naming
     ``name`` (the recording) for a choice that cannot be made."""
     return Topics(
-        image=_choose(name, topics, IMAGE, image, "--image-topic", required=True) or "",
-        pose=_choose(name, topics, POSE, pose, "--pose-topic"),
-        odom=_choose(name, topics, ODOM, odom, "--odom-topic"),
-        label=_choose(name, topics, TEXT, label, "--label-topic", guess=False),
+        image=_choose(name, topics, IMAGE, image, "image_topic", required=True) or "",
+        pose=_choose(name, topics, POSE, pose, "pose_topic"),
+        odom=_choose(name, topics, ODOM, odom, "odom_topic"),
+        label=_choose(name, topics, TEXT, label, "label_topic", guess=False),
     )
 
 
@@ -91,7 +91,7 @@ def _choose(
     topics: Sequence[TopicInfo],
     kind: str,
     given: str | None,
-    flag: str,
+    field: str,
     *,
     required: bool = False,
     guess: bool = True,
@@ -102,13 +102,15 @@ def _choose(
         found = next((t for t in topics if t.name == given), None)
         if found is None:
             raise UsageError(
-                f"{name}: no topic {given} ({flag}); its {what} topics: {_listed(of_kind)}"
+                f"{name}: no topic {given} ({{{field}}}); its {what} topics: {_listed(of_kind)}",
+                field,
             )
         if found.kind != kind:
             raise UsageError(
-                f"{name}: {flag} {given} is a {found.msgtype} topic, not {_ARTICLE[kind]} "
+                f"{name}: {{{field}}} {given} is a {found.msgtype} topic, not {_ARTICLE[kind]} "
                 f"{what} topic; "
-                f"its {what} topics: {_listed(of_kind)}"
+                f"its {what} topics: {_listed(of_kind)}",
+                field,
             )
         return given
     if not guess:
@@ -117,7 +119,8 @@ def _choose(
         return of_kind[0].name
     if len(of_kind) > 1:
         raise UsageError(
-            f"{name}: {len(of_kind)} {what} topics, give one with {flag}: {_listed(of_kind)}"
+            f"{name}: {len(of_kind)} {what} topics, give one with {{{field}}}: {_listed(of_kind)}",
+            field,
         )
     if required:
         others = ", ".join(f"{t.name} ({t.msgtype})" for t in topics) or "none"

@@ -68,16 +68,19 @@ class ImportConfig:
 
     def __post_init__(self) -> None:
         if self.time not in ("log", "header"):
-            raise UsageError(f"--time {self.time}: give log or header")
+            raise UsageError(f"{{time}} {self.time}: give log or header", "time")
         if self.labels is not None and self.label_topic is not None:
-            raise UsageError("give --labels or --label-topic, not both")
+            raise UsageError("give {labels} or {label_topic}, not both", "labels", "label_topic")
         if SEQUENCE_RE.match(self.sequence) is None:
             raise UsageError(
-                f"--sequence {self.sequence}: not COLD's seq<N>_<condition><K> "
-                f"(condition one of {', '.join(CONDITIONS)}), e.g. seq1_cloudy1"
+                f"{{sequence}} {self.sequence}: not COLD's seq<N>_<condition><K> "
+                f"(condition one of {', '.join(CONDITIONS)}), e.g. seq1_cloudy1",
+                "sequence",
             )
         if self.start is not None and self.end is not None and self.end <= self.start:
-            raise UsageError(f"--end {self.end} is not after --start {self.start}")
+            raise UsageError(
+                f"{{end}} {self.end} is not after {{start}} {self.start}", "end", "start"
+            )
 
 
 @dataclass(frozen=True)

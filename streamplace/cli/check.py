@@ -66,7 +66,7 @@ def run_check(request: CheckRequest) -> int:
         _more(len(report.changes))
         return 1
 
-    return guarded(body)
+    return guarded(body, check_command)
 
 
 def _more(count: int) -> None:

@@ -124,7 +124,7 @@ def run_train(request: TrainRequest) -> int:
         _say_trained(report)
         return 0
 
-    return guarded(body)
+    return guarded(body, train_command)
 
 
 def _said_read(data: TrainingSet, paths: Sequence[Path]) -> None:
@@ -206,7 +206,7 @@ def run_filters(request: FiltersRequest) -> int:
         )
         return 0
 
-    return guarded(body)
+    return guarded(body, filters_command)
 
 
 def _default(field: str) -> FieldDefault:

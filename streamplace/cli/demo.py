@@ -31,7 +31,7 @@ def run_demo_command(request: DemoRequest) -> int:
     """The ``demo`` command as a function: 0 on success, else the error's exit code."""
     from streamplace.demo import run_demo
 
-    return guarded(lambda: run_demo(request.workdir, force=request.force))
+    return guarded(lambda: run_demo(request.workdir, force=request.force), demo_command)
 
 
 @click.command("demo")

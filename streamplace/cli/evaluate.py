@@ -15,7 +15,7 @@ from streamplace.cli.options import FieldDefault, output_option
 from streamplace.cli.process import setup_torch
 from streamplace.cli.request import Counts, Names, Parts, invoke
 from streamplace.console import guarded
-from streamplace.errors import ConfigError, UsageError
+from streamplace.errors import ConfigError
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -71,8 +71,6 @@ class EvaluateRequest:
     force: bool = False  #: write into a folder holding files evaluate did not write
 
     def __post_init__(self) -> None:
-        if not self.logs:
-            raise UsageError("give at least one log to evaluate")
         if not self.fine_tune and self.augment is not None:
             raise ConfigError("{augment} needs fine-tuning (not --no-fine-tune)", "augment")
 
@@ -137,7 +135,7 @@ def run_evaluate(request: EvaluateRequest) -> int:
         click.echo(format_summary(report))
         return 0
 
-    return guarded(body)
+    return guarded(body, evaluate_command)
 
 
 def _said(show: bool) -> Callable[[Event], None]:

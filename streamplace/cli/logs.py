@@ -86,7 +86,7 @@ def run_pack(request: PackRequest) -> int:
             click.echo(f"skipped {report.skipped_missing} missing image(s)", err=True)
         return 0
 
-    return guarded(body)
+    return guarded(body, pack_command)
 
 
 def _pack_recording(request: PackRequest, given: dict[str, Any]) -> int:
@@ -173,7 +173,7 @@ def run_info(request: InfoRequest) -> int:
         click.echo(summary.to_json() if request.as_json else format_summary(summary))
         return 0
 
-    return guarded(body)
+    return guarded(body, info_command)
 
 
 @click.command("info")

@@ -40,7 +40,7 @@ def run_render(request: RenderRequest, *, renderer: RendererFactory = twin_rende
             click.echo(f"rendered {count} frames into {folder}")
         return 0
 
-    return guarded(body)
+    return guarded(body, render_command)
 
 
 def _default(field: str) -> FieldDefault:
@@ -175,7 +175,7 @@ def run_export(request: ExportRequest) -> int:
         )
         return 0
 
-    return guarded(body)
+    return guarded(body, export_command)
 
 
 @click.command("export")

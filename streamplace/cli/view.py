@@ -46,7 +46,7 @@ def run_view(request: ViewRequest) -> int:
             click.echo(f"wrote {rrd}", err=True)
         return 0
 
-    return guarded(body)
+    return guarded(body, view_command)
 
 
 @click.command("view")

@@ -162,7 +162,7 @@ def plan_protocol(
                 f"logs (their training conditions: {', '.join(present) or 'none'})"
             )
     if config.timeline is not None and config.timeline not in {r.key for r in runs}:
-        raise UsageError(f"--timeline {config.timeline}: no such run among the logs")
+        raise UsageError(f"{{timeline}} {config.timeline}: no such run among the logs", "timeline")
     return runs, columns, warnings
 
 

@@ -39,15 +39,17 @@ class Clip:
     max_frames: int | None = None  #: at most this many frames per sequence; None = all
 
     def __post_init__(self) -> None:
-        for name, value in (("--start", self.start), ("--end", self.end)):
+        for name, value in (("start", self.start), ("end", self.end)):
             if value is not None and not math.isfinite(value):
-                raise UsageError(f"{name} {value} is not a finite number of seconds")
+                raise UsageError(f"{{{name}}} {value} is not a finite number of seconds", name)
         if self.start is not None and self.start < 0:
-            raise UsageError(f"--start {self.start} is negative")
+            raise UsageError(f"{{start}} {self.start} is negative", "start")
         if self.start is not None and self.end is not None and self.end <= self.start:
-            raise UsageError(f"--end {self.end} is not after --start {self.start}")
+            raise UsageError(
+                f"{{end}} {self.end} is not after {{start}} {self.start}", "end", "start"
+            )
         if self.max_frames is not None and self.max_frames < 1:
-            raise UsageError(f"--max-frames {self.max_frames} must be at least 1")
+            raise UsageError(f"{{max_frames}} {self.max_frames} must be at least 1", "max_frames")
 
     def select(self, frames: Iterator[ColdFrame]) -> Iterator[ColdFrame]:
         first_ns: int | None = None

@@ -122,7 +122,7 @@ def jobs_from_places(
     Label files named one by one must all be of one lab part (:func:`building.build`
     refuses others); a lab folder brings each of its parts as a building of its own."""
     if not places:
-        raise UsageError("--places needs at least one label file or lab folder")
+        raise UsageError("{places} needs at least one label file or lab folder", "places")
     paths: list[Path] = []
     folders = False
     for p in places:
@@ -167,7 +167,7 @@ def job_from_building(
     (:mod:`streamplace.twin.routes.redrive`). The sequence is ``seq<N>_<condition><K>``, K from
     ``run`` or else from the source's name."""
     if run is not None and run < 1:
-        raise UsageError(f"--run must be at least 1, got {run}")
+        raise UsageError(f"{{run}} must be at least 1, got {run}", "run")
     info = label_file.info
     cold_frames = list(label_file.frames)
     k = info.condition_index if run is None else run
@@ -215,11 +215,11 @@ def job_from_procedural(
     drive, so that they differ in appearance only.
     """
     if seed < 0:
-        raise UsageError(f"--procedural seed must be non-negative, got {seed}")
+        raise UsageError(f"{{procedural}} seed must be non-negative, got {seed}", "procedural")
     if number < 1:
-        raise UsageError(f"--sequence must be at least 1, got {number}")
+        raise UsageError(f"{{sequence}} must be at least 1, got {number}", "sequence")
     if run < 1:
-        raise UsageError(f"--run must be at least 1, got {run}")
+        raise UsageError(f"{{run}} must be at least 1, got {run}", "run")
     plan = procedural_plan(seed)
     config = TourConfig()
     start_ns = config.motion.start_ns + (number - 1) * _DAY_NS + (run - 1) * RUN_GAP_NS
@@ -278,7 +278,9 @@ def render_sequence(
     done = render_sequences(request, renderer)
     if len(done) != 1:
         where = ", ".join(str(p) for p in request.places)
-        raise UsageError(f"{where}: holds {len(done)} sequences; render them with --places")
+        raise UsageError(
+            f"{where}: holds {len(done)} sequences; render them with {{places}}", "places"
+        )
     return done[0]
 
 
@@ -294,12 +296,21 @@ def render_sequences(
     places, procedural, condition = request.places, request.procedural, request.condition
     sequence, run, run_seed = request.sequence, request.run, request.run_seed
     if bool(places) == (procedural is not None):
-        raise UsageError("give exactly one of --places PLACES.lst and --procedural SEED")
+        raise UsageError(
+            "give exactly one of {places} PLACES.lst and {procedural} SEED", "places", "procedural"
+        )
     if condition not in CONDITIONS:
-        raise UsageError(f"--condition must be one of {', '.join(CONDITIONS)}, got {condition!r}")
+        raise UsageError(
+            f"{{condition}} must be one of {', '.join(CONDITIONS)}, got {condition!r}", "condition"
+        )
     if places:
         if sequence is not None:
-            raise UsageError("--sequence is for --procedural; --places takes N from the path")
+            raise UsageError(
+                "{sequence} is for {procedural}; {places} takes N from the path",
+                "sequence",
+                "procedural",
+                "places",
+            )
         jobs = jobs_from_places(places, condition, run_seed, run, force_merge=request.force_merge)
     else:
         assert procedural is not None

@@ -156,13 +156,13 @@ def subset(
     """Frames ``start:end:every`` (frame indices from 0, ``end`` excluded), at most
     ``max_frames`` of them: a short clip of a sequence. Indices count from the start only;
     a negative one is refused (a slice would count it from the end)."""
-    for name, value in (("--first-frame", start), ("--stop-frame", end)):
+    for name, value in (("start", start), ("end", end)):
         if value is not None and value < 0:
-            raise UsageError(f"{name} must be a frame index >= 0, got {value}")
+            raise UsageError(f"{{{name}}} must be a frame index >= 0, got {value}", name)
     if every < 1:
-        raise UsageError(f"--every must be at least 1, got {every}")
+        raise UsageError(f"{{every}} must be at least 1, got {every}", "every")
     if max_frames is not None and max_frames < 1:
-        raise UsageError(f"--max-frames must be at least 1, got {max_frames}")
+        raise UsageError(f"{{max_frames}} must be at least 1, got {max_frames}", "max_frames")
     chosen = list(frames[start:end:every])
     if max_frames is not None:
         chosen = chosen[:max_frames]

@@ -453,7 +453,7 @@ def test_a_link_a_missing_folder_and_a_missing_input_are_refused(area: Path, dri
 
 
 def test_an_unknown_format_is_refused_by_the_library(tmp_path: Path, drive: Path) -> None:
-    with pytest.raises(UsageError, match="--format mcap: give one of rosbag2, "):
+    with pytest.raises(UsageError, match="fmt mcap: give one of rosbag2, "):
         export_sequence(drive, tmp_path / "x", "mcap")  # type: ignore[arg-type]
 
 

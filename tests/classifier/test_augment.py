@@ -78,7 +78,7 @@ def test_parse_parts(text, parts):
 
 @pytest.mark.parametrize("text", ["", "blur", "shift,blur", ","])
 def test_parse_parts_refuses_unknown_parts_naming_the_option(text):
-    with pytest.raises(ValueError, match="--augment takes none, all or parts"):
+    with pytest.raises(ValueError, match="augment takes none, all or parts"):
         parse_parts(text)
 
 

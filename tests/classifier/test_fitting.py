@@ -30,7 +30,7 @@ from streamplace.classifier.modelfile import (
 )
 from streamplace.classifier.softmax import SoftmaxConfig, fit_softmax
 from streamplace.classifier.trainingset import read_training_set
-from streamplace.cli import run_train
+from streamplace.cli import TrainRequest, run_train
 from streamplace.cli.classifier import train_command
 from streamplace.errors import ModelError
 
@@ -44,7 +44,7 @@ def log(tmp_path_factory):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, log):
     out = tmp_path_factory.mktemp("model") / "m.safetensors"
-    assert run_train([log], out, progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), out, progress=False, **FAST)) == 0
     return out
 
 
@@ -70,10 +70,10 @@ def test_the_default_model_is_fine_tuned_and_says_what_was_chosen(trained):
 @pytest.mark.slow
 def test_fine_tuning_is_deterministic(tmp_path, log, trained):
     again = tmp_path / "again.safetensors"
-    assert run_train([log], again, progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), again, progress=False, **FAST)) == 0
     assert again.read_bytes() == trained.read_bytes()
     other = tmp_path / "other.safetensors"
-    assert run_train([log], other, seed=1, progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), other, seed=1, progress=False, **FAST)) == 0
     assert other.read_bytes() != trained.read_bytes()
 
 
@@ -81,7 +81,7 @@ def test_fine_tuning_is_deterministic(tmp_path, log, trained):
 def test_frozen_mode_is_the_thesis_protocol(tmp_path, log):
     out = tmp_path / "frozen.safetensors"
     thesis = {k: v for k, v in FAST.items() if k != "fine_tune_epochs"}
-    assert run_train([log], out, fine_tune=False, progress=False, **thesis) == 0
+    assert run_train(TrainRequest((log,), out, fine_tune=False, progress=False, **thesis)) == 0
     model = load_model(out)
     assert model.head == "frozen"
     assert model.training is not None and model.training.fine_tune is None
@@ -92,7 +92,7 @@ def test_frozen_mode_is_the_thesis_protocol(tmp_path, log):
 @pytest.mark.slow
 def test_augment_none_trains_on_the_frames_as_they_are(tmp_path, log, trained):
     out = tmp_path / "plain.safetensors"
-    assert run_train([log], out, augment="none", progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), out, augment=(), progress=False, **FAST)) == 0
     model = load_model(out)
     assert model.training is not None and model.training.augment.parts == ()
     assert out.read_bytes() != trained.read_bytes()
@@ -101,7 +101,7 @@ def test_augment_none_trains_on_the_frames_as_they_are(tmp_path, log, trained):
 @pytest.mark.slow
 def test_no_refit_keeps_the_model_the_held_out_frames_judged(tmp_path, log):
     out = tmp_path / "norefit.safetensors"
-    assert run_train([log], out, refit=False, progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), out, refit=False, progress=False, **FAST)) == 0
     model = load_model(out)
     assert model.training is not None and not model.training.refit
 
@@ -262,7 +262,7 @@ def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observatio
     assert cal.held_out == 20  # blocks 20-29, 70-79 of the 120 frames (one in 5 blocks of 10)
     assert cal.observation is not None and cal.observation.name == DEFAULT_OBSERVATION
     out = tmp_path / "hmm.safetensors"
-    assert run_train([log], out, observation="hmm", progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), out, observation="hmm", progress=False, **FAST)) == 0
     plain = load_model(out).calibration
     assert plain is not None and plain.observation is None
     # the HMM's own T and b are fitted either way, the same

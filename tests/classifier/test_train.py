@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.trainingset import expand_logs, read_training_set
-from streamplace.cli import run_filters, run_train
+from streamplace.cli import TrainRequest, run_filters, run_train
 from streamplace.cli.classifier import FiltersRequest, filters_command, train_command
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import (
@@ -22,7 +22,7 @@ from streamplace.logs import (
 
 ROOMS = ("CR-A", "1PO1-A", "KT-A")
 T0 = 1_150_000_123_456_789_000
-FAST = {"layers": "16,8", "epochs": "2,2", "fine_tune_epochs": 5}
+FAST = {"layers": (16, 8), "epochs": (2, 2), "fine_tune_epochs": 5}
 
 
 def room_jpeg(room: int, i: int, rng: np.random.Generator) -> bytes:
@@ -91,7 +91,7 @@ def test_reads_tiny_images_of_labelled_frames_and_counts_the_rest(log):
 @pytest.mark.slow
 def test_train_writes_a_model_that_loads_and_classifies(tmp_path, log, capsys):
     out = tmp_path / "model.safetensors"
-    assert run_train([log], out, seed=3, progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), out, seed=3, progress=False, **FAST)) == 0
     err = capsys.readouterr().err
     assert "60 labelled frames of 3 rooms" in err and "skipped 3" in err
     model = load_model(out, expected_labels=["1PO1", "CR", "KT"])
@@ -107,8 +107,8 @@ def test_train_writes_a_model_that_loads_and_classifies(tmp_path, log, capsys):
 @pytest.mark.slow
 def test_same_seed_same_model_bytes(tmp_path, log):
     a, b = tmp_path / "a.safetensors", tmp_path / "b.safetensors"
-    assert run_train([log], a, normalization="zca", progress=False, **FAST) == 0
-    assert run_train([log], b, normalization="zca", progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), a, normalization="zca", progress=False, **FAST)) == 0
+    assert run_train(TrainRequest((log,), b, normalization="zca", progress=False, **FAST)) == 0
     assert a.read_bytes() == b.read_bytes()
     assert load_model(a).dbn.config.normalization == "zca"
 
@@ -116,10 +116,10 @@ def test_same_seed_same_model_bytes(tmp_path, log):
 def test_refuses_existing_output_unless_forced(tmp_path, log, capsys):
     out = tmp_path / "model.safetensors"
     out.write_bytes(b"keep me")
-    assert run_train([log], out, progress=False, **FAST) == 2
+    assert run_train(TrainRequest((log,), out, progress=False, **FAST)) == 2
     assert f"streamplace: {out}: output exists" in capsys.readouterr().err
     assert out.read_bytes() == b"keep me"
-    assert run_train([log], out, force=True, progress=False, **FAST) == 0
+    assert run_train(TrainRequest((log,), out, force=True, progress=False, **FAST)) == 0
     load_model(out)
 
 
@@ -190,7 +190,7 @@ def test_single_room_log_is_refused(tmp_path, capsys):
             ),
             [],
         )
-    assert run_train([path], tmp_path / "m", progress=False, **FAST) != 0
+    assert run_train(TrainRequest((path,), tmp_path / "m", progress=False, **FAST)) != 0
     assert "need at least two rooms" in capsys.readouterr().err
 
 

@@ -18,11 +18,11 @@ from click.testing import CliRunner
 
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.trainingset import read_training_set
-from streamplace.cli import main, run_train
+from streamplace.cli import TrainRequest, main, run_train
 from streamplace.errors import RecordingError, StreamplaceWarning
 from streamplace.logs.pack import pack
 
-TINY = {"layers": "8", "epochs": "1", "progress": False}
+TINY = {"layers": (8,), "epochs": (1,), "progress": False}
 
 
 def log_of(tmp_path: Path, lab: str, labels: tuple[str, ...] = ("CR-A", "PA-A")) -> Path:
@@ -52,7 +52,7 @@ def test_rooms_of_different_labs_are_not_merged(tmp_path: Path, capsys) -> None:
     b = log_of(tmp_path, "twin5", ("CR-A", "KT-A"))
     with pytest.raises(RecordingError, match="--merge-labs"):
         read_training_set([a, b])
-    assert run_train([a, b], tmp_path / "m.safetensors", **TINY) == 1
+    assert run_train(TrainRequest((a, b), tmp_path / "m.safetensors", **TINY)) == 1
     one_line(capsys.readouterr().err, "twin5", "twin3", "--merge-labs")
     assert not (tmp_path / "m.safetensors").exists()
     merged = read_training_set([a, b], merge_labs=True)
@@ -86,7 +86,7 @@ def test_the_same_log_twice_is_read_once_with_a_word(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_the_same_log_twice_on_the_command_line(tmp_path: Path, capsys) -> None:
     a = log_of(tmp_path, "twin3")
-    assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
+    assert run_train(TrainRequest((a, a), tmp_path / "m.safetensors", **TINY)) == 0
     err = capsys.readouterr().err
     assert "streamplace: note:" in err and "given twice" in err
     assert "read 12 labelled frames" in err
@@ -104,7 +104,7 @@ def test_unwritable_output_is_found_before_reading(
     monkeypatch.setattr(training, "read_training_set", must_not_read)
     a = tmp_path / "never-read.mcap"
     a.write_bytes(b"")
-    assert run_train([a], Path("/proc/version"), force=True, **TINY) == 2
+    assert run_train(TrainRequest((a,), Path("/proc/version"), force=True, **TINY)) == 2
     one_line(capsys.readouterr().err, "/proc/version", "cannot write here")
 
 
@@ -112,7 +112,7 @@ def test_train_output_that_is_an_input_is_refused(tmp_path: Path, capsys) -> Non
     """Defect: train a.mcap -o a.mcap --force destroyed its input."""
     a = log_of(tmp_path, "twin3")
     before = a.read_bytes()
-    assert run_train([a], a, force=True, **TINY) == 2
+    assert run_train(TrainRequest((a,), a, force=True, **TINY)) == 2
     one_line(capsys.readouterr().err, "the output is also an input")
     assert a.read_bytes() == before
 
@@ -153,7 +153,7 @@ def test_warnings_do_not_leak_out_of_a_command(tmp_path: Path) -> None:
     a = log_of(tmp_path, "twin3")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        assert run_train([a, a], tmp_path / "m.safetensors", **TINY) == 0
+        assert run_train(TrainRequest((a, a), tmp_path / "m.safetensors", **TINY)) == 0
     assert not [w for w in caught if issubclass(w.category, StreamplaceWarning)]
 
 

@@ -13,7 +13,7 @@ from builders import (
 )
 from click.testing import CliRunner
 
-from streamplace.cli import main, run_info, run_pack
+from streamplace.cli import InfoRequest, PackRequest, main, run_info, run_pack
 
 
 def one_line_error(captured: str, *fragments: str) -> None:
@@ -28,12 +28,12 @@ def one_line_error(captured: str, *fragments: str) -> None:
 @pytest.fixture
 def packed(small_sequence: Path, tmp_path: Path) -> Path:
     log = tmp_path / "small.mcap"
-    assert run_pack([small_sequence], log, progress=False) == 0
+    assert run_pack(PackRequest((small_sequence,), log, progress=False)) == 0
     return log
 
 
 def test_pack_then_info(packed: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert run_info(packed) == 0
+    assert run_info(InfoRequest(packed)) == 0
     out = capsys.readouterr().out
     assert "frames:    12" in out
     assert "/camera/image" in out
@@ -42,7 +42,7 @@ def test_pack_then_info(packed: Path, capsys: pytest.CaptureFixture[str]) -> Non
 
 
 def test_info_json(packed: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert run_info(packed, as_json=True) == 0
+    assert run_info(InfoRequest(packed, as_json=True)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["frames"] == 12
     assert doc["labels"] == {"CR-A": 6, "PA-A": 6}
@@ -69,7 +69,7 @@ def test_click_entry_point(small_sequence: Path, tmp_path: Path) -> None:
 
 def test_missing_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     missing = tmp_path / "freiburg" / "seq9_cloudy1"
-    assert run_pack([missing], tmp_path / "o.mcap", progress=False) == 1
+    assert run_pack(PackRequest((missing,), tmp_path / "o.mcap", progress=False)) == 1
     one_line_error(capsys.readouterr().err, str(missing), "no such sequence folder")
 
 
@@ -80,7 +80,7 @@ def test_bad_places_line(
     lines = places.read_text().splitlines()
     lines[6] = lines[6].replace("_y", "_q")
     places.write_text("\n".join(lines) + "\n")
-    assert run_pack([small_sequence], tmp_path / "o.mcap", progress=False) == 1
+    assert run_pack(PackRequest((small_sequence,), tmp_path / "o.mcap", progress=False)) == 1
     one_line_error(capsys.readouterr().err, f"{places}:7:", "not a COLD image name")
     assert not (tmp_path / "o.mcap").exists()
 
@@ -91,9 +91,9 @@ def test_missing_image_and_skip(
     victim = sorted((small_sequence / "std_cam").iterdir())[2]
     victim.unlink()
     out = tmp_path / "o.mcap"
-    assert run_pack([small_sequence], out, progress=False) == 1
+    assert run_pack(PackRequest((small_sequence,), out, progress=False)) == 1
     one_line_error(capsys.readouterr().err, str(victim), "missing")
-    assert run_pack([small_sequence], out, skip_missing=True, progress=False) == 0
+    assert run_pack(PackRequest((small_sequence,), out, skip_missing=True, progress=False)) == 0
     captured = capsys.readouterr()
     assert "packed 11 frames" in captured.out
     assert "skipped 1 missing image(s)" in captured.err
@@ -119,7 +119,7 @@ def test_unreadable_jpeg(
 ) -> None:
     victim = sorted((small_sequence / "std_cam").iterdir())[7]
     victim.write_bytes(damage(victim.read_bytes()))
-    assert run_pack([small_sequence], tmp_path / "o.mcap", progress=False) == 1
+    assert run_pack(PackRequest((small_sequence,), tmp_path / "o.mcap", progress=False)) == 1
     one_line_error(capsys.readouterr().err, str(victim), message)
 
 
@@ -127,10 +127,13 @@ def test_existing_output_refused_unless_force(
     packed: Path, small_sequence: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     before = packed.read_bytes()
-    assert run_pack([small_sequence], packed, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), packed, progress=False)) == 2
     one_line_error(capsys.readouterr().err, str(packed), "output exists; pass --force")
     assert packed.read_bytes() == before
-    assert run_pack([small_sequence], packed, max_frames=2, force=True, progress=False) == 0
+    assert (
+        run_pack(PackRequest((small_sequence,), packed, max_frames=2, force=True, progress=False))
+        == 0
+    )
     assert packed.read_bytes() != before
 
 
@@ -139,7 +142,7 @@ def test_info_on_truncated_log(
 ) -> None:
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(packed.read_bytes()[: packed.stat().st_size * 2 // 3])
-    assert run_info(cut) == 1
+    assert run_info(InfoRequest(cut)) == 1
     one_line_error(capsys.readouterr().err, str(cut), "truncated MCAP log", "--recover")
 
 
@@ -153,12 +156,12 @@ def test_info_recover_reports_complete_chunks(
     for i, (name, _) in enumerate(rows):
         (seq / "std_cam" / name).write_bytes(make_jpeg(i, shape=(240, 320)))
     full = tmp_path / "full.mcap"
-    assert run_pack([seq], full, progress=False) == 0
+    assert run_pack(PackRequest((seq,), full, progress=False)) == 0
     capsys.readouterr()
     cut = tmp_path / "cut.mcap"
     data = full.read_bytes()
     cut.write_bytes(data[: int(len(data) * 0.8)])
-    assert run_info(cut, recover=True, as_json=True) == 0
+    assert run_info(InfoRequest(cut, recover=True, as_json=True)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["complete"] is False
     assert doc["stopped"]
@@ -181,12 +184,12 @@ def test_info_on_garbage(
 ) -> None:
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(content)
-    assert run_info(bad) == 1
+    assert run_info(InfoRequest(bad)) == 1
     one_line_error(capsys.readouterr().err, str(bad), message)
 
 
 def test_info_missing_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert run_info(tmp_path / "none.mcap") == 1
+    assert run_info(InfoRequest(tmp_path / "none.mcap")) == 1
     one_line_error(capsys.readouterr().err, "none.mcap", "no such log file")
 
 
@@ -198,7 +201,7 @@ def test_info_corrupt_chunk(
     data[mid : mid + 64] = b"\x00" * 64  # inside the compressed chunk
     bad = tmp_path / "flipped.mcap"
     bad.write_bytes(bytes(data))
-    assert run_info(bad) == 1
+    assert run_info(InfoRequest(bad)) == 1
     one_line_error(capsys.readouterr().err, str(bad), "corrupt MCAP log")
 
 
@@ -212,9 +215,9 @@ def _corrupt_zstd_frame(log: Path, out: Path) -> Path:
 
 def test_corrupt_compressed_chunk(packed: Path, tmp_path: Path, capsys) -> None:
     bad = _corrupt_zstd_frame(packed, tmp_path / "zstd.mcap")
-    assert run_info(bad) == 1
+    assert run_info(InfoRequest(bad)) == 1
     one_line_error(capsys.readouterr().err, str(bad), "corrupt MCAP log")
-    assert run_info(bad, recover=True, as_json=True) == 0
+    assert run_info(InfoRequest(bad, recover=True, as_json=True)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["frames"] == 0  # the only chunk is lost ...
     assert "ZstdError" in " ".join(doc["skipped"])  # ... and passed over, not the end
@@ -222,7 +225,7 @@ def test_corrupt_compressed_chunk(packed: Path, tmp_path: Path, capsys) -> None:
 
 
 def test_recover_on_a_complete_log_is_a_full_summary(packed: Path, capsys) -> None:
-    assert run_info(packed, recover=True, as_json=True) == 0
+    assert run_info(InfoRequest(packed, recover=True, as_json=True)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["complete"] is True
     assert doc["frames"] == 12
@@ -230,11 +233,11 @@ def test_recover_on_a_complete_log_is_a_full_summary(packed: Path, capsys) -> No
 
 
 def test_recover_refuses_what_is_not_a_log(tmp_path: Path, capsys) -> None:
-    assert run_info(tmp_path, recover=True) == 1
+    assert run_info(InfoRequest(tmp_path, recover=True)) == 1
     one_line_error(capsys.readouterr().err, str(tmp_path), "is a folder")
     junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"not an mcap file at all")
-    assert run_info(junk, recover=True) == 1
+    assert run_info(InfoRequest(junk, recover=True)) == 1
     one_line_error(capsys.readouterr().err, str(junk), "not an MCAP log")
 
 
@@ -243,10 +246,12 @@ def test_unwritable_or_folder_output(small_sequence: Path, tmp_path: Path, capsy
     target.parent.mkdir()
     target.parent.chmod(0o500)
     try:
-        code = run_pack([small_sequence], target, progress=False)
+        code = run_pack(PackRequest((small_sequence,), target, progress=False))
         if code == 0:  # root ignores permission bits; use a path that cannot hold files
             target.unlink()
-            code = run_pack([small_sequence], Path("/proc/streamplace.mcap"), progress=False)
+            code = run_pack(
+                PackRequest((small_sequence,), Path("/proc/streamplace.mcap"), progress=False)
+            )
             one_line_error(capsys.readouterr().err, "/proc/streamplace.mcap", "cannot write")
         else:
             one_line_error(capsys.readouterr().err, str(target), "cannot write")
@@ -255,5 +260,5 @@ def test_unwritable_or_folder_output(small_sequence: Path, tmp_path: Path, capsy
         target.parent.chmod(0o700)
     folder = tmp_path / "adir"
     folder.mkdir()
-    assert run_pack([small_sequence], folder, force=True, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), folder, force=True, progress=False)) == 2
     one_line_error(capsys.readouterr().err, str(folder), "is a folder")

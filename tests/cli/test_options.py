@@ -4,12 +4,26 @@ the config dataclasses' own."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
 
-from streamplace.cli import main
+from streamplace.classifier.configs import DBNConfig, TrainConfig
+from streamplace.cli import (
+    CheckRequest,
+    DemoRequest,
+    EvaluateRequest,
+    ExportRequest,
+    FiltersRequest,
+    InfoRequest,
+    PackRequest,
+    RenderRequest,
+    TrainRequest,
+    ViewRequest,
+    main,
+)
 
 #: command -> (its primary output's parameter, the old spelling kept as an alias)
 OUTPUTS = {
@@ -48,7 +62,7 @@ def test_old_spelling_still_parses(name: str, args: list[str]) -> None:
     assert alias is not None
     command = main.commands[name]
     for spelling in ("-o", "--output", alias):
-        ctx = command.make_context(name, [*args, spelling, "out.x"])
+        ctx = command.make_context(name, [*args, spelling, "out.x"])  # (the alias warns)
         assert ctx.params[param] == Path("out.x")
 
 
@@ -70,12 +84,83 @@ def test_replay_defaults_are_replay_configs() -> None:
 
 
 def test_evaluate_defaults_are_evaluate_configs() -> None:
+    """The defaults reach the request typed, as the config holds them (no text between)."""
     from streamplace.evaluate import EvaluateConfig
 
     ctx = main.commands["evaluate"].make_context("evaluate", ["x.mcap", "-o", "r"])
     config = EvaluateConfig()
     for name in ("epochs", "layers", "normalizations", "features", "baselines"):
-        assert ctx.params[name] == ",".join(map(str, getattr(config, name))), name
-    for name in ("threshold", "lag", "seed", "jobs"):
+        assert ctx.params[name] == getattr(config, name), name
+    for name in ("threshold", "lag", "seed", "jobs", "plots"):
         assert ctx.params[name] == getattr(config, name), name
     assert ctx.params["fine_tune"] == (config.fine_tune is not None)
+    assert EvaluateRequest(**ctx.params).config() == config
+
+
+def test_train_defaults_are_the_library_configs() -> None:
+    ctx = main.commands["train"].make_context("train", ["x.mcap", "-o", "m"])
+    ctx.params.pop("threads")  # process set-up, made by the callback
+    request = TrainRequest(**ctx.params)
+    assert request == TrainRequest((Path("x.mcap"),), Path("m"))
+    assert request.config() == TrainConfig()
+
+
+def test_the_shared_defaults_have_one_home() -> None:
+    """The thesis's epochs and stack, and the smoother's lag, are DBNConfig's and
+    ReplayConfig's; evaluate, the demo and train take them from there."""
+    from streamplace.demo import DemoConfig
+    from streamplace.evaluate import EvaluateConfig
+    from streamplace.replay import ReplayConfig
+
+    assert EvaluateConfig().epochs == DemoConfig().epochs == DBNConfig().epochs == (300, 100)
+    assert EvaluateConfig().layers == DBNConfig().layers
+    assert EvaluateConfig().lag == DemoConfig().lag == ReplayConfig().lag
+
+
+@pytest.mark.parametrize(
+    ("name", "request_type", "set_up"),
+    [
+        ("train", TrainRequest, {"threads"}),
+        ("evaluate", EvaluateRequest, set()),
+        ("pack", PackRequest, set()),
+        ("info", InfoRequest, set()),
+        ("export", ExportRequest, set()),
+        ("check", CheckRequest, set()),
+        ("view", ViewRequest, set()),
+        ("filters", FiltersRequest, set()),
+        ("demo", DemoRequest, set()),
+        ("render", RenderRequest, set()),
+    ],
+)
+def test_a_request_has_a_field_per_option(name: str, request_type: type, set_up: set[str]) -> None:
+    """Each option is the request's field of its name, but process set-up (torch's
+    threads); a request may have more fields, with defaults (pack's progress)."""
+    options = {p.name for p in main.commands[name].params} - {"help"}
+    names = {f.name for f in dataclasses.fields(request_type)}
+    assert options - set_up <= names
+    assert not set_up & names
+
+
+@pytest.mark.parametrize(
+    ("name", "args"),
+    [("render", ["--procedural", "3", "--condition", "cloudy"]), ("view", ["x.mcap"])],
+)
+def test_an_old_spelling_warns_once_naming_the_new(
+    name: str, args: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """As rerun-sdk warns of a renamed argument: the old spelling works, with one line."""
+    param, alias = OUTPUTS[name]
+    command = main.commands[name]
+    ctx = command.make_context(name, [*args, alias, "out.x"])
+    assert ctx.params[param] == Path("out.x")
+    assert capsys.readouterr().err == (
+        f"streamplace: warning: {alias} is deprecated; use -o/--output\n"
+    )
+    command.make_context(name, [*args, "-o", "out.x"])
+    assert capsys.readouterr().err == ""
+
+
+def test_an_old_spelling_beside_the_new_is_refused() -> None:
+    result = CliRunner().invoke(main, ["view", "x.mcap", "-o", "a.rrd", "--rrd", "b.rrd"])
+    assert result.exit_code == 2
+    assert "--rrd is the old spelling of -o/--output: give the output once" in result.output

@@ -17,10 +17,18 @@ import pytest
 import streamplace.classifier.training as training_module
 import streamplace.replay as replay_module
 from streamplace.atomic import check_output
-from streamplace.cli import run_check, run_filters, run_pack, run_train
+from streamplace.cli import (
+    CheckRequest,
+    PackRequest,
+    TrainRequest,
+    run_check,
+    run_filters,
+    run_pack,
+    run_train,
+)
 from streamplace.cli.classifier import FiltersRequest
 from streamplace.cli.replay import run_replay_command
-from streamplace.cli.view import run_view
+from streamplace.cli.view import ViewRequest, run_view
 
 RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 CLIP = "twin3-turn-in-place"
@@ -117,7 +125,7 @@ def test_train_refuses_a_model_path_that_reaches_its_log(
     alias = tmp_path / "new.safetensors"
     alias.symlink_to(lab["log"].name)
     before = snapshot(tmp_path)
-    assert run_train([lab["log"]], alias, force=True, progress=False) == 2
+    assert run_train(TrainRequest((lab["log"],), alias, force=True, progress=False)) == 2
     one_line(capsys, str(alias), "is also an input")
     assert snapshot(tmp_path) == before
 
@@ -137,7 +145,7 @@ def test_check_update_never_rewrites_the_clip_or_the_model(
     lab, tmp_path: Path, capsys, victim: str
 ) -> None:
     before = snapshot(tmp_path)
-    code = run_check(lab["log"], lab["model"], lab[victim], update=True)
+    code = run_check(CheckRequest(lab["log"], lab["model"], lab[victim], update=True))
     assert code == 2
     one_line(capsys, str(lab[victim]), "is also an input")
     assert snapshot(tmp_path) == before
@@ -151,7 +159,7 @@ def test_view_never_draws_over_its_results_or_its_log(
     log, out = results
     target = out if victim == "results" else log
     before = target.read_bytes()
-    code = run_view([out], rrd=target, force=True)
+    code = run_view(ViewRequest((out,), rrd=target, force=True))
     assert code == 2
     one_line(capsys, str(target), "is also an input")
     assert target.read_bytes() == before
@@ -165,7 +173,7 @@ def test_pack_never_replaces_its_label_file(tmp_path: Path, capsys) -> None:
     alias = tmp_path / "log.mcap"
     alias.symlink_to(places)
     before = places.read_bytes()
-    assert run_pack([seq], alias, force=True, progress=False) == 2
+    assert run_pack(PackRequest((seq,), alias, force=True, progress=False)) == 2
     one_line(capsys, str(alias), "is also an input")
     assert places.read_bytes() == before and alias.is_symlink()
 

@@ -11,7 +11,7 @@ import pytest
 from replaylab import T0, drive, odometry
 
 from streamplace.classifier.modelfile import load_model, save_model
-from streamplace.cli import run_check
+from streamplace.cli import CheckRequest, run_check
 from streamplace.logs import SequenceMeta, create_log
 
 pytestmark = pytest.mark.slow  # each test replays the lab and writes its golden
@@ -21,7 +21,7 @@ pytestmark = pytest.mark.slow  # each test replays the lab and writes its golden
 def golden(lab, tmp_path, capsys) -> Path:
     log, model = lab
     path = tmp_path / "clip.json"
-    assert run_check(log, model, path, update=True) == 0
+    assert run_check(CheckRequest(log, model, path, update=True)) == 0
     assert "nothing changed" in capsys.readouterr().out
     return path
 
@@ -38,7 +38,7 @@ def test_golden_pins_decisions_posteriors_and_figures(golden) -> None:
 
 def test_an_unchanged_replay_matches(lab, golden, capsys) -> None:
     log, model = lab
-    assert run_check(log, model, golden) == 0
+    assert run_check(CheckRequest(log, model, golden)) == 0
     assert "matches" in capsys.readouterr().out
 
 
@@ -50,7 +50,7 @@ def test_one_changed_weight_fails(lab, golden, tmp_path, capsys) -> None:
     changed = replace(m, softmax=replace(m.softmax, weights=weights))
     path = tmp_path / "changed.safetensors"
     save_model(changed, path)
-    assert run_check(log, path, golden) == 1
+    assert run_check(CheckRequest(log, path, golden)) == 1
     err = capsys.readouterr().err
     assert "differs from" in err
     assert "model " in err  # the model file changed ...
@@ -59,7 +59,7 @@ def test_one_changed_weight_fails(lab, golden, tmp_path, capsys) -> None:
 
 def test_another_stay_probability_fails(lab, golden, capsys) -> None:
     log, model = lab
-    assert run_check(log, model, golden, overrides={"transitions": "stay", "stay": 0.5}) == 1
+    assert run_check(CheckRequest(log, model, golden, transitions="stay", stay=0.5)) == 1
     err = capsys.readouterr().err
     assert "settings transitions: learned -> stay" in err
     assert ": filtered " in err  # frames whose filtered decision changed are listed
@@ -83,25 +83,25 @@ def test_one_changed_frame_image_fails(lab, golden, tmp_path, capsys) -> None:
                 frames[50] = frames[50]._replace(jpeg=other)
             meta = SequenceMeta("COLD twin", "saarbruecken", name, "cloudy", "A", "test")
             writer.add_sequence(meta, frames, odometry(start, len(ROUTE)))
-    assert run_check(clip, model, golden) == 1
+    assert run_check(CheckRequest(clip, model, golden)) == 1
     err = capsys.readouterr().err
     assert "frame 50 (t=" in err and "posterior moved" in err
 
 
 def test_update_says_what_changed(lab, golden, capsys) -> None:
     log, model = lab
-    assert run_check(log, model, golden, update=True, overrides={"threshold": 0.9}) == 0
+    assert run_check(CheckRequest(log, model, golden, update=True, threshold=0.9)) == 0
     out = capsys.readouterr().out
     assert "change(s)" in out and "threshold" in out
-    assert run_check(log, model, golden) == 0  # the new golden holds the new settings
+    assert run_check(CheckRequest(log, model, golden)) == 0  # the new golden holds the new settings
 
 
 def test_bad_golden_is_one_line(lab, tmp_path, capsys) -> None:
     log, model = lab
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    assert run_check(log, model, bad) == 2
+    assert run_check(CheckRequest(log, model, bad)) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{bad}: not a golden file" in err
-    assert run_check(log, model, tmp_path / "none.json") == 2
+    assert run_check(CheckRequest(log, model, tmp_path / "none.json")) == 2
     assert "no such golden file" in capsys.readouterr().err

@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 from replaylab import ROUTE, T0, drive, odometry
 
-from streamplace.cli import run_check
+from streamplace.cli import CheckRequest, run_check
 from streamplace.cold import PlaceLabel
 from streamplace.logs import SequenceMeta, create_log
 
@@ -52,7 +52,7 @@ def clip(lab, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Pat
     root = tmp_path_factory.mktemp("check-golden")
     log = write_clip(root / "clip.mcap", 2, T0)
     golden = root / "clip.golden.json"
-    assert run_check(log, model, golden, update=True) == 0
+    assert run_check(CheckRequest(log, model, golden, update=True)) == 0
     return log, model, golden
 
 
@@ -115,7 +115,7 @@ def test_a_golden_off_its_schema_is_refused_before_any_replay(
 ) -> None:
     log, model, golden = clip
     bad = edited(golden, tmp_path, change)
-    assert run_check(log, model, bad) == 2
+    assert run_check(CheckRequest(log, model, bad)) == 2
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"streamplace: {bad}: not a valid golden file: {problem}"), line
 
@@ -125,7 +125,7 @@ def test_a_golden_whose_rooms_are_not_the_models_is_refused(clip, tmp_path: Path
     log, model, golden = clip
     rooms = json.loads(golden.read_text())["rooms"]
     bad = edited(golden, tmp_path, set_("rooms", rooms[::-1]))
-    assert run_check(log, model, bad) == 2
+    assert run_check(CheckRequest(log, model, bad)) == 2
     assert one_line(capsys.readouterr().err) == (
         f"streamplace: {bad}: the golden's rooms {rooms[::-1]} are not the model's rooms "
         f"{rooms} (a golden for another model)"
@@ -135,14 +135,14 @@ def test_a_golden_whose_rooms_are_not_the_models_is_refused(clip, tmp_path: Path
 def test_a_golden_for_another_clip_is_said_as_such(clip, tmp_path: Path, capsys) -> None:
     _, model, golden = clip
     other = write_clip(tmp_path / "other.mcap", 3, T0 + 3_600 * 10**9)
-    assert run_check(other, model, golden) == 2
+    assert run_check(CheckRequest(other, model, golden)) == 2
     assert one_line(capsys.readouterr().err) == (
         f"streamplace: {golden}: golden for another clip (clip.mcap), not other.mcap: "
         "its frames are at other times; give the clip's own golden"
     )
     # --update does not replace another clip's golden either
     before = golden.read_bytes()
-    assert run_check(other, model, golden, update=True) == 2
+    assert run_check(CheckRequest(other, model, golden, update=True)) == 2
     assert "golden for another clip" in capsys.readouterr().err
     assert golden.read_bytes() == before
 
@@ -151,7 +151,7 @@ def test_the_same_clip_under_another_name_is_compared(clip, tmp_path: Path, caps
     log, model, golden = clip
     renamed = tmp_path / "renamed.mcap"
     shutil.copy(log, renamed)
-    assert run_check(renamed, model, golden) == 0
+    assert run_check(CheckRequest(renamed, model, golden)) == 0
     assert "matches" in capsys.readouterr().out
 
 
@@ -169,17 +169,17 @@ def test_another_clip_at_the_same_frame_times_is_refused(clip, tmp_path: Path, c
     """The same frames packed from elsewhere, under another name: they replay as the golden
     says, but they are not the clip the golden was made for."""
     log, model, golden = clip
-    assert run_check(log, model, golden) == 0  # the golden's own clip matches
+    assert run_check(CheckRequest(log, model, golden)) == 0  # the golden's own clip matches
     assert "matches" in capsys.readouterr().out
     other = write_clip(tmp_path / "other.mcap", 2, T0, source="elsewhere")
-    assert run_check(other, model, golden) == 2
+    assert run_check(CheckRequest(other, model, golden)) == 2
     assert one_line(capsys.readouterr().err) == (
         f"streamplace: {golden}: golden for another clip (clip.mcap, SHA-256 "
         f"{sha256(log)[:12]}), not other.mcap (SHA-256 {sha256(other)[:12]}): other bytes "
         "at the same frame times; give the clip's own golden"
     )
     before = golden.read_bytes()
-    assert run_check(other, model, golden, update=True) == 2
+    assert run_check(CheckRequest(other, model, golden, update=True)) == 2
     assert "golden for another clip (clip.mcap, SHA-256" in capsys.readouterr().err
     assert golden.read_bytes() == before
 
@@ -192,7 +192,7 @@ def test_the_clip_copied_elsewhere_with_its_golden_renamed_matches(
     copy.parent.mkdir()
     shutil.copy(log, copy)
     renamed = shutil.copy(golden, tmp_path / "renamed.json")
-    assert run_check(copy, model, renamed) == 0
+    assert run_check(CheckRequest(copy, model, renamed)) == 0
     assert "matches" in capsys.readouterr().out
 
 
@@ -200,7 +200,7 @@ def test_the_bytes_decide_over_the_name_the_golden_gives(clip, tmp_path: Path, c
     """A golden's clip name is where its clip was: the clip its digest names is its own."""
     log, model, golden = clip
     moved = edited(golden, tmp_path, set_("clip", "moved.mcap"))
-    assert run_check(log, model, moved) == 0
+    assert run_check(CheckRequest(log, model, moved)) == 0
     assert "matches" in capsys.readouterr().out
 
 
@@ -209,7 +209,7 @@ def test_a_clip_under_the_golden_s_name_at_other_times_is_refused(
 ) -> None:
     log, model, golden = clip
     other = write_clip(tmp_path / "another" / log.name, 3, T0 + 3_600 * 10**9)
-    assert run_check(other, model, golden) == 2
+    assert run_check(CheckRequest(other, model, golden)) == 2
     assert one_line(capsys.readouterr().err) == (
         f"streamplace: {golden}: golden for another clip (clip.mcap), not {other}: "
         "its frames are at other times; give the clip's own golden"
@@ -222,7 +222,7 @@ def test_the_clip_repacked_under_its_name_is_compared(clip, tmp_path: Path, caps
     log, model, golden = clip
     repacked = write_clip(tmp_path / "repacked" / log.name, 2, T0, source="elsewhere")
     assert sha256(repacked) != sha256(log)
-    assert run_check(repacked, model, golden) == 0
+    assert run_check(CheckRequest(repacked, model, golden)) == 0
     assert "matches" in capsys.readouterr().out
 
 
@@ -233,12 +233,12 @@ def test_a_golden_without_the_clip_s_digest_is_checked_by_name_and_times(
     its frame times, is compared; another clip at other times is refused."""
     log, model, golden = clip
     old = edited(golden, tmp_path, drop("clip_sha256"))
-    assert run_check(log, model, old) == 0
+    assert run_check(CheckRequest(log, model, old)) == 0
     renamed = shutil.copy(log, tmp_path / "renamed.mcap")
-    assert run_check(renamed, model, old) == 0
+    assert run_check(CheckRequest(renamed, model, old)) == 0
     assert capsys.readouterr().out.count("matches") == 2
     other = write_clip(tmp_path / "another" / log.name, 3, T0 + 3_600 * 10**9)
-    assert run_check(other, model, old) == 2
+    assert run_check(CheckRequest(other, model, old)) == 2
     assert "its frames are at other times" in one_line(capsys.readouterr().err)
 
 
@@ -246,7 +246,7 @@ def test_a_golden_whose_truth_is_not_the_clip_s_labels_is_refused(
     clip, tmp_path: Path, capsys
 ) -> None:
     log, model, golden = clip
-    assert run_check(log, model, golden) == 0  # its own truth matches
+    assert run_check(CheckRequest(log, model, golden)) == 0  # its own truth matches
     assert "matches" in capsys.readouterr().out
     frames = json.loads(golden.read_text())["frames"]
     assert frames[4]["truth"] == frames[7]["truth"] == "CR"
@@ -256,7 +256,7 @@ def test_a_golden_whose_truth_is_not_the_clip_s_labels_is_refused(
         doc["frames"][7]["truth"] = "KT"
 
     bad = edited(golden, tmp_path, change)
-    assert run_check(log, model, bad) == 2
+    assert run_check(CheckRequest(log, model, bad)) == 2
     assert one_line(capsys.readouterr().err) == (
         f"streamplace: {bad}: the golden's truth is not the labels of clip.mcap: frame 4 "
         f"(t={frames[4]['time_ns']}) is unlabelled in the golden, CR in the clip; 2 of 30 "
@@ -272,14 +272,16 @@ def test_a_relabelled_clip_is_refused_and_its_golden_remade_with_update(
         tmp_path / "relabelled" / log.name, 2, T0, relabel=dict.fromkeys(range(10, 15), "KT-A")
     )
     mine = shutil.copy(golden, tmp_path / "mine.golden.json")
-    assert run_check(relabelled, model, mine) == 2
+    assert run_check(CheckRequest(relabelled, model, mine)) == 2
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"streamplace: {mine}: the golden's truth is not the labels of "), line
     assert "frame 10 (t=" in line and "is CR in the golden, KT in the clip; 5 of 30" in line
-    assert run_check(relabelled, model, mine, update=True) == 0
+    assert run_check(CheckRequest(relabelled, model, mine, update=True)) == 0
     out = capsys.readouterr().out
     assert out.count(": truth CR -> KT") == 5, out
-    assert run_check(relabelled, model, mine) == 0  # the remade golden holds its labels
+    assert (
+        run_check(CheckRequest(relabelled, model, mine)) == 0
+    )  # the remade golden holds its labels
     assert "matches" in capsys.readouterr().out
 
 
@@ -287,13 +289,13 @@ def test_a_relabelled_clip_is_refused_and_its_golden_remade_with_update(
 def test_a_truncated_clip_is_said_as_such(lab, tmp_path: Path, capsys) -> None:
     log, model = lab
     golden = tmp_path / "lab.golden.json"
-    assert run_check(log, model, golden, update=True) == 0
+    assert run_check(CheckRequest(log, model, golden, update=True)) == 0
     capsys.readouterr()
     data = log.read_bytes()
     (tmp_path / "cut").mkdir()
     cut = tmp_path / "cut" / log.name
     cut.write_bytes(data[: len(data) * 2 // 3])
-    assert run_check(cut, model, golden) == 1
+    assert run_check(CheckRequest(cut, model, golden)) == 1
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"streamplace: {cut}: truncated clip ("), line
     assert line.endswith(f"complete frames of the golden's {2 * len(ROUTE)}; not compared"), line
@@ -304,14 +306,14 @@ def test_update_from_a_truncated_clip_never_rewrites_the_golden(
 ) -> None:
     log, model = lab
     golden = tmp_path / "lab.golden.json"
-    assert run_check(log, model, golden, update=True) == 0
+    assert run_check(CheckRequest(log, model, golden, update=True)) == 0
     before = golden.read_bytes()
     capsys.readouterr()
     data = log.read_bytes()
     (tmp_path / "cut").mkdir()
     cut = tmp_path / "cut" / log.name
     cut.write_bytes(data[: len(data) * 2 // 3])
-    assert run_check(cut, model, golden, update=True) == 1
+    assert run_check(CheckRequest(cut, model, golden, update=True)) == 1
     assert one_line(capsys.readouterr().err).startswith(f"streamplace: {cut}: truncated clip (")
     assert golden.read_bytes() == before
 
@@ -324,7 +326,7 @@ def test_a_results_log_given_as_the_clip_is_called_a_results_log(
     log, model, golden = clip
     results = tmp_path / "clip.mcap"  # even under the clip's own name
     run_replay([log], model, out=results)
-    assert run_check(results, model, golden) == 1
+    assert run_check(CheckRequest(results, model, golden)) == 1
     assert one_line(capsys.readouterr().err) == (
         f"streamplace: {results}: a results log (replay -o), not a recording; "
         "replay and check read the logs that pack writes, view reads results logs"
@@ -344,7 +346,7 @@ def test_a_hand_added_setting_is_checked_too(
 ) -> None:
     log, model, golden = clip
     bad = edited(golden, tmp_path, set_(f"settings.{key}", value))
-    assert run_check(log, model, bad) == 2
+    assert run_check(CheckRequest(log, model, bad)) == 2
     line = one_line(capsys.readouterr().err)
     assert line.startswith(f"streamplace: {bad}: not a valid golden file: {problem}"), line
 

@@ -16,7 +16,7 @@ from jsonmutate import mutated
 from profiles import examples
 from replaylab import T0, drive, odometry
 
-from streamplace.cli import run_check
+from streamplace.cli import CheckRequest, run_check
 from streamplace.errors import StreamplaceError
 from streamplace.evaluate.check import check
 from streamplace.logs import SequenceMeta, create_log
@@ -34,7 +34,7 @@ def clip(lab, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dic
         meta = SequenceMeta("COLD twin", "saarbruecken", "seq1_cloudy2", "cloudy", "A", "test")
         writer.add_sequence(meta, list(drive(2, T0))[:12], odometry(T0, 12))
     golden = root / "clip.golden.json"
-    assert run_check(log, model, golden, update=True) == 0
+    assert run_check(CheckRequest(log, model, golden, update=True)) == 0
     return log, model, json.loads(golden.read_text())
 
 

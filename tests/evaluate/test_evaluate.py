@@ -18,7 +18,7 @@ from processes import Gate
 from streamplace.atomic import file_sha256
 from streamplace.classifier.modelfile import model_bytes
 from streamplace.classifier.training import train_model
-from streamplace.cli.evaluate import run_evaluate
+from streamplace.cli.evaluate import EvaluateRequest, run_evaluate
 from streamplace.errors import ConfigError, StreamplaceWarning, UsageError
 from streamplace.evaluate import (
     EvaluateConfig,
@@ -216,12 +216,22 @@ def test_transductive_features_are_labelled_and_compared(lab_logs, tmp_path) -> 
 
 @pytest.mark.slow
 def test_command_prints_the_table_and_what_it_reused(lab_logs, tmp_path, capsys) -> None:
-    args = dict(epochs="3,2", layers="32,16", normalizations="local", baselines="none")
-    assert run_evaluate(lab_logs, tmp_path / "r", plots=False, progress=False, **args) == 0
+    args = dict(epochs=(3, 2), layers=(32, 16), normalizations=("local",), baselines=())
+    assert (
+        run_evaluate(
+            EvaluateRequest(tuple(lab_logs), tmp_path / "r", plots=False, progress=False, **args)
+        )
+        == 0
+    )
     out = capsys.readouterr()
     assert "| softmax, no thr. |" in out.out
     assert "trained 2 model(s)" in out.out
-    assert run_evaluate(lab_logs, tmp_path / "r", plots=False, progress=False, **args) == 0
+    assert (
+        run_evaluate(
+            EvaluateRequest(tuple(lab_logs), tmp_path / "r", plots=False, progress=False, **args)
+        )
+        == 0
+    )
     assert "trained 0 model(s); reused 2 from the cache" in capsys.readouterr().out
 
 
@@ -240,7 +250,7 @@ def test_bad_input_is_one_line_and_a_non_zero_exit(
 ) -> None:
     logs: list[Path] = list(lab_logs)
     report = tmp_path / "report"
-    options: dict[str, str] = {"epochs": "3,2", "layers": "32,16", "baselines": "none"}
+    options: dict[str, object] = {"epochs": (3, 2), "layers": (32, 16), "baselines": ()}
     if case == "no logs":
         logs = []
     elif case == "one run":
@@ -251,8 +261,8 @@ def test_bad_input_is_one_line_and_a_non_zero_exit(
         (tmp_path / "file").write_text("")
         report = tmp_path / "file" / "report"
     else:
-        options["normalizations"] = "local,whitened"
-    code = run_evaluate(logs, report, progress=False, **options)
+        options["normalizations"] = ("local", "whitened")
+    code = run_evaluate(EvaluateRequest(tuple(logs), report, progress=False, **options))
     err = capsys.readouterr().err
     assert code != 0
     assert message in err
@@ -324,10 +334,12 @@ def test_seed_outside_the_range_is_a_config_error() -> None:
 
 def test_epochs_beyond_trains_limit_are_refused_before_any_work(lab_logs, tmp_path) -> None:
     out = tmp_path / "report"
-    code = run_evaluate(lab_logs, out, epochs="99999999999,1", progress=False)
+    code = run_evaluate(
+        EvaluateRequest(tuple(lab_logs), out, epochs=(99999999999, 1), progress=False)
+    )
     assert code == 2
     assert not out.exists()
-    with pytest.raises(ConfigError, match="--epochs: each count must be from 1 to 100000"):
+    with pytest.raises(ConfigError, match="epochs: each count must be from 1 to 100000"):
         EvaluateConfig(epochs=(100_001, 1))
 
 
@@ -379,7 +391,11 @@ def test_every_condition_asked_for_has_a_training_run(
     """A condition with no training run is refused, also beside one that has (it was dropped
     without a word), before any work."""
     out = tmp_path / "r"
-    code = run_evaluate(lab_logs, out, conditions=conditions, progress=False)
+    code = run_evaluate(
+        EvaluateRequest(
+            tuple(lab_logs), out, conditions=tuple(conditions.split(",")), progress=False
+        )
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert err == (

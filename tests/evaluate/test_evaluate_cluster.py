@@ -24,7 +24,7 @@ import streamplace
 import streamplace.evaluate.cells as cells
 import streamplace.evaluate.protocol as protocol
 from streamplace.atomic import file_sha256
-from streamplace.cli.evaluate import run_evaluate
+from streamplace.cli.evaluate import EvaluateRequest, run_evaluate
 from streamplace.errors import ClusterError, StreamplaceError
 from streamplace.evaluate import evaluate
 from streamplace.evaluate.work import Done, TrainTask, train_column_model
@@ -225,7 +225,7 @@ def _closed_port() -> int:
 def test_an_address_nobody_answers_is_one_line(lab_logs, tmp_path, capsys) -> None:
     out = tmp_path / "report"
     address = f"tcp://127.0.0.1:{_closed_port()}"
-    code = run_evaluate(lab_logs, out, scheduler=address, progress=False)
+    code = run_evaluate(EvaluateRequest(tuple(lab_logs), out, scheduler=address, progress=False))
     err = capsys.readouterr().err
     assert code == 1
     assert err.count("\n") == 1 and "Traceback" not in err
@@ -234,7 +234,9 @@ def test_an_address_nobody_answers_is_one_line(lab_logs, tmp_path, capsys) -> No
 
 
 def test_scheduler_and_jobs_together_are_refused(lab_logs, tmp_path, capsys) -> None:
-    code = run_evaluate(lab_logs, tmp_path / "r", scheduler="tcp://127.0.0.1:1", jobs=2)
+    code = run_evaluate(
+        EvaluateRequest(tuple(lab_logs), tmp_path / "r", scheduler="tcp://127.0.0.1:1", jobs=2)
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert err == "streamplace: --scheduler runs the work on the cluster's workers: " + (

@@ -17,7 +17,7 @@ from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 from processes import HANG
 
-from streamplace.cli import main, run_info, run_pack
+from streamplace.cli import InfoRequest, PackRequest, main, run_info, run_pack
 from streamplace.cold import open_sequence, read_odometry
 from streamplace.errors import (
     DatasetError,
@@ -70,7 +70,7 @@ def test_flipped_summary_bit_is_noticed_and_read_around(
     log = tmp_path / "good.mcap"
     pack([small_sequence], log, progress=False)
     bad = flip_in_summary(log, tmp_path / "bad.mcap")
-    assert run_info(bad, as_json=True) == 0
+    assert run_info(InfoRequest(bad, as_json=True)) == 0
     captured = capsys.readouterr()
     doc = json.loads(captured.out)
     assert doc["frames"] == 12
@@ -145,14 +145,14 @@ def test_recover_passes_a_bad_chunk_and_counts_only_whole_frames(
     data[at + 60 : at + 70] = b"\xee" * 10  # inside its compressed records
     bad = tmp_path / "bad.mcap"
     bad.write_bytes(bytes(data))
-    assert run_info(bad, recover=True, as_json=True) == 0
+    assert run_info(InfoRequest(bad, recover=True, as_json=True)) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["frames"] == 11  # frame 5 lost its label: not counted, the rest all read
     assert sum(doc["labels"].values()) == 11
     assert doc["partial_frames"] == 1
     assert len(doc["skipped"]) == 1 and "chunk at byte" in doc["skipped"][0]
     assert doc["stopped"] is None
-    assert run_info(bad, recover=True) == 0
+    assert run_info(InfoRequest(bad, recover=True)) == 0
     out = capsys.readouterr().out
     assert "skipped:   1 damaged part(s)" in out and "partial:   1 frame(s)" in out
     counts = {t["topic"]: t["messages"] for t in doc["topics"]}
@@ -202,7 +202,9 @@ def test_info_on_a_fifo_does_not_hang(tmp_path: Path, capsys: pytest.CaptureFixt
     fifo = tmp_path / "pipe.mcap"
     os.mkfifo(fifo)
     result: list[int] = []
-    worker = threading.Thread(target=lambda: result.append(run_info(fifo)), daemon=True)
+    worker = threading.Thread(
+        target=lambda: result.append(run_info(InfoRequest(fifo))), daemon=True
+    )
     worker.start()
     worker.join(timeout=HANG)  # a hang guard: a correct info returns at once
     if worker.is_alive():  # unblock the reader so the test process can end
@@ -216,7 +218,7 @@ def test_info_on_a_fifo_does_not_hang(tmp_path: Path, capsys: pytest.CaptureFixt
 
 def test_info_on_dev_zero(capsys: pytest.CaptureFixture[str]) -> None:
     """Defect: /dev/zero was called an empty file."""
-    assert run_info(Path("/dev/zero")) == 1
+    assert run_info(InfoRequest(Path("/dev/zero"))) == 1
     line = one_line(capsys.readouterr().err, "/dev/zero", "not a regular file")
     assert "empty" not in line
 
@@ -320,18 +322,18 @@ def test_pack_output_that_is_an_input_is_refused(
     """Defect: pack SEQ -o SEQ/localization/places.lst --force destroyed the input."""
     places = small_sequence / "localization" / "places.lst"
     before = places.read_bytes()
-    assert run_pack([small_sequence], places, force=True, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), places, force=True, progress=False)) == 2
     one_line(capsys.readouterr().err, "the output is also an input")
     assert places.read_bytes() == before
     image = sorted((small_sequence / "std_cam").iterdir())[0]
     image_bytes = image.read_bytes()
-    assert run_pack([small_sequence], image, force=True, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), image, force=True, progress=False)) == 2
     one_line(capsys.readouterr().err, "among the input images")
     assert image.read_bytes() == image_bytes
     # through another name for the same file (a hard link)
     alias = small_sequence.parent / "alias.lst"
     os.link(places, alias)
-    assert run_pack([small_sequence], alias, force=True, progress=False) == 2
+    assert run_pack(PackRequest((small_sequence,), alias, force=True, progress=False)) == 2
     one_line(capsys.readouterr().err, "the output is also an input")
     assert places.read_bytes() == before
 

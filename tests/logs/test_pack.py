@@ -125,7 +125,7 @@ def test_clip_options(small_sequence: Path, tmp_path: Path) -> None:
     log2 = tmp_path / "max.mcap"
     pack([small_sequence], log2, clip=Clip(max_frames=3), progress=False)
     assert len(list(iter_frames(log2))) == 3
-    with pytest.raises(UsageError, match="--end 1.0 is not after --start 2.0"):
+    with pytest.raises(UsageError, match="end 1.0 is not after start 2.0"):
         Clip(start=2.0, end=1.0)
 
 

@@ -11,7 +11,7 @@ from builders import (
     write_sequence,
 )
 
-from streamplace.cli import run_pack
+from streamplace.cli import PackRequest, run_pack
 
 
 def test_pack_refuses_corrupt_entropy_data(
@@ -21,7 +21,7 @@ def test_pack_refuses_corrupt_entropy_data(
     victim = sorted((seq / "std_cam").iterdir())[3]
     victim.write_bytes(corrupt_entropy(victim.read_bytes()))
     out = tmp_path / "o.mcap"
-    assert run_pack([seq], out, progress=False) == 1
+    assert run_pack(PackRequest((seq,), out, progress=False)) == 1
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(lines) == 1
     assert lines[0].startswith(f"streamplace: {victim}: corrupt JPEG")

@@ -219,12 +219,12 @@ def test_click_command(tmp_path: Path) -> None:
 
 
 def test_pack_and_info_read_a_rendered_sequence(cloudy: Path, tmp_path: Path, capsys) -> None:
-    from streamplace.cli import run_info, run_pack
+    from streamplace.cli import InfoRequest, PackRequest, run_info, run_pack
     from streamplace.logs import iter_frames
 
     log = tmp_path / "twin.mcap"
-    assert run_pack([cloudy], log, progress=False) == 0
-    assert run_info(log) == 0
+    assert run_pack(PackRequest((cloudy,), log, progress=False)) == 0
+    assert run_info(InfoRequest(log)) == 0
     out = capsys.readouterr().out
     assert "frames:    3" in out
     back = list(iter_frames(log))

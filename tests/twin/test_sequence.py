@@ -155,15 +155,15 @@ def test_subset_selects_clips(tour_frames) -> None:
     assert subset(tour_frames, start=5, every=3, max_frames=4) == list(tour_frames[5:17:3])
     with pytest.raises(UsageError, match="selects none"):
         subset(tour_frames, start=n)
-    with pytest.raises(UsageError, match="--every"):
+    with pytest.raises(UsageError, match="every must be at least 1"):
         subset(tour_frames, every=0)
-    with pytest.raises(UsageError, match="--max-frames"):
+    with pytest.raises(UsageError, match="max_frames must be at least 1"):
         subset(tour_frames, max_frames=0)
 
 
 def test_a_clip_counts_frames_from_the_start_only(tour_frames) -> None:
     assert subset(tour_frames, start=2, end=5) == list(tour_frames[2:5])
-    with pytest.raises(UsageError, match="--first-frame must be a frame index >= 0"):
+    with pytest.raises(UsageError, match="start must be a frame index >= 0"):
         subset(tour_frames, start=-3)
-    with pytest.raises(UsageError, match="--stop-frame must be a frame index >= 0"):
+    with pytest.raises(UsageError, match="end must be a frame index >= 0"):
         subset(tour_frames, end=-1)

@@ -21,7 +21,7 @@ from rrdread import read
 from viewerlab import T0, drive
 
 from streamplace.cli.replay import run_replay_command
-from streamplace.cli.view import run_view
+from streamplace.cli.view import ViewRequest, run_view
 from streamplace.logs import FLOORPLAN_METADATA, SequenceMeta, create_log
 from streamplace.viewer import paths as P  # noqa: N812
 
@@ -89,7 +89,7 @@ def _replay_and_view(
         code = run_replay_command([log], model, out=results, rrd=replay_rrd, progress=False)
     assert code == 0
     replay_err = capsys.readouterr().err
-    assert run_view([log, results], rrd=view_rrd) == 0
+    assert run_view(ViewRequest((log, results), rrd=view_rrd)) == 0
     view_err = capsys.readouterr().err
     for err in (replay_err, view_err):
         assert "Traceback" not in err
@@ -193,7 +193,7 @@ def test_view_draws_the_floor_plan_of_the_log_it_found_beside_the_results(
         shutil.move(first / name, moved / name)
     capsys.readouterr()
     rrd = tmp_path / "view.rrd"
-    assert run_view([moved / "results.mcap"], rrd=rrd) == 0
+    assert run_view(ViewRequest((moved / "results.mcap",), rrd=rrd)) == 0
     assert _said(capsys.readouterr().err.splitlines()) == []
     rec = read(rrd)
     assert len(rec.static[WALLS]["LineStrips2D:strips"]) == len(PLAN["walls"])

@@ -16,7 +16,7 @@ from rrdread import read, rerun_cli
 
 import streamplace.replay as replay_module
 from streamplace.cli.replay import run_replay_command
-from streamplace.cli.view import run_view
+from streamplace.cli.view import ViewRequest, run_view
 from streamplace.replay import FrameResult, ReplayConfig, run_replay
 from streamplace.viewer import RerunOutputs, RerunSink
 
@@ -126,25 +126,28 @@ def test_view_refuses_bad_outputs_and_inputs(
     replayed, vlab, tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     _, results, _ = replayed
-    assert run_view([results], rrd=tmp_path / "no" / "x.rrd") == 2
+    assert run_view(ViewRequest((results,), rrd=tmp_path / "no" / "x.rrd")) == 2
     assert "output folder" in one_line(capsys)
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert run_view([results], spawn=True) == 2
+    assert run_view(ViewRequest((results,), spawn=True)) == 2
     assert "--spawn needs a display" in one_line(capsys)
-    assert run_view([results]) == 2
+    assert run_view(ViewRequest((results,))) == 2
     assert "give a Rerun output" in one_line(capsys)
-    assert run_view([vlab[0]], rrd=tmp_path / "x.rrd") == 2  # a log, not results
+    assert run_view(ViewRequest((vlab[0],), rrd=tmp_path / "x.rrd")) == 2  # a log, not results
     assert "give one results log" in one_line(capsys)
     moved = tmp_path / "results.mcap"
     shutil.copy(results, moved)  # the results without their log beside them
     os.rename(vlab[0], vlab[0].with_suffix(".moved"))
     try:
-        assert run_view([moved], rrd=tmp_path / "x.rrd") == 2
+        assert run_view(ViewRequest((moved,), rrd=tmp_path / "x.rrd")) == 2
         line = one_line(capsys)
         assert "its input log" in line and "is not found" in line
         # given explicitly, the log is found wherever it is
-        assert run_view([vlab[0].with_suffix(".moved"), moved], rrd=tmp_path / "x.rrd") == 0
+        assert (
+            run_view(ViewRequest((vlab[0].with_suffix(".moved"), moved), rrd=tmp_path / "x.rrd"))
+            == 0
+        )
     finally:
         os.rename(vlab[0].with_suffix(".moved"), vlab[0])
     assert not list(tmp_path.glob(".*partial"))

@@ -14,7 +14,7 @@ import pytest
 from resultslab import rewrite
 from rrdread import read
 
-from streamplace.cli.view import run_view
+from streamplace.cli.view import ViewRequest, run_view
 from streamplace.logs import read_metadata
 from streamplace.viewer import paths as P  # noqa: N812
 
@@ -49,7 +49,7 @@ def test_control_every_answer_there_is_drawn_without_a_word(
     assert _settings(results)["smooth"] is True
     same = rewrite(results, tmp_path / "results.mcap")
     rrd = tmp_path / "x.rrd"
-    assert run_view([_log(results), same], rrd=rrd) == 0
+    assert run_view(ViewRequest((_log(results), same), rrd=rrd)) == 0
     assert _lines(capsys) == []
     rec = read(rrd)
     assert "/" + P.track("lagged") in rec.rows
@@ -61,7 +61,7 @@ def test_every_lagged_answer_removed_is_a_warning(replayed, tmp_path: Path, caps
     lag = _settings(results)["lag"]
     bad = rewrite(results, tmp_path / "results.mcap", _drop("/place/lagged"))
     rrd = tmp_path / "x.rrd"
-    assert run_view([_log(results), bad], rrd=rrd) == 0
+    assert run_view(ViewRequest((_log(results), bad), rrd=rrd)) == 0
     assert _lines(capsys) == [
         f"streamplace: warning: {bad}: its settings say lag {lag:g} s: the fixed-lag smoother "
         "answered every frame, but it holds no /place/lagged; the lagged track is empty"
@@ -74,7 +74,7 @@ def test_every_lagged_answer_removed_is_a_warning(replayed, tmp_path: Path, caps
 def test_every_smoothed_answer_removed_is_a_warning(replayed, tmp_path: Path, capsys) -> None:
     _, results, _ = replayed
     bad = rewrite(results, tmp_path / "results.mcap", _drop("/place/smoothed"))
-    assert run_view([_log(results), bad], rrd=tmp_path / "x.rrd") == 0
+    assert run_view(ViewRequest((_log(results), bad), rrd=tmp_path / "x.rrd")) == 0
     assert _lines(capsys) == [
         f"streamplace: warning: {bad}: its settings say smooth: every drive was smoothed "
         "(forward-backward, Viterbi), but it holds no /place/smoothed; the smoothed and "
@@ -94,7 +94,7 @@ def test_control_no_smoothed_answer_without_smooth_is_no_warning(
         return records
 
     bad = rewrite(results, tmp_path / "results.mcap", _drop("/place/smoothed"), metadata=unsmoothed)
-    assert run_view([_log(results), bad], rrd=tmp_path / "x.rrd") == 0
+    assert run_view(ViewRequest((_log(results), bad), rrd=tmp_path / "x.rrd")) == 0
     assert _lines(capsys) == []
 
 
@@ -112,7 +112,7 @@ def test_some_answers_removed_are_refused_naming_the_first(
     assert _settings(results)["lag"] == 1.0
     bad = rewrite(results, tmp_path / "results.mcap", _drop(topic, range(50, 60)))
     rrd = tmp_path / "x.rrd"
-    assert run_view([_log(results), bad], rrd=rrd) == 1
+    assert run_view(ViewRequest((_log(results), bad), rrd=rrd)) == 1
     assert _lines(capsys) == [
         f"streamplace: {bad}: {topic} frame 50: no answer for the frame (10 of its "
         f"{figures['frames']} frames have none), though its settings say {said}"

@@ -13,7 +13,7 @@ import pytest
 from resultslab import edit_frame, rewrite
 from viewerlab import T0, write_log
 
-from streamplace.cli.view import run_view
+from streamplace.cli.view import ViewRequest, run_view
 
 
 def one_line(capsys: pytest.CaptureFixture[str]) -> str:
@@ -77,7 +77,7 @@ def test_a_malformed_message_is_one_line_naming_log_topic_and_frame(
     _, results, _ = replayed
     bad = rewrite(results, tmp_path / "results.mcap", edit_frame(topic, frame, change))
     log = Path(json.loads(_record(results)["logs"])[0])
-    assert run_view([log, bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((log, bad), rrd=tmp_path / "x.rrd")) == 1
     line = one_line(capsys)
     assert line.startswith(f"streamplace: {bad}: {topic} frame {frame}: {problem}"), line
     assert not (tmp_path / "x.rrd").exists()
@@ -88,7 +88,7 @@ def test_a_frame_without_its_decision_is_refused(replayed, tmp_path: Path, capsy
     drop = edit_frame("/place/decision", 20, lambda doc: None)
     bad = rewrite(results, tmp_path / "results.mcap", drop)
     log = json.loads(_record(results)["logs"])[0]
-    assert run_view([Path(log), bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((Path(log), bad), rrd=tmp_path / "x.rrd")) == 1
     assert one_line(capsys) == (
         f"streamplace: {bad}: /place/decision frame 20: no message for the frame"
     )
@@ -107,7 +107,7 @@ def test_a_lagged_answer_for_a_frame_never_replayed_is_refused(
         tmp_path / "results.mcap",
         lambda t, f, doc: None if (t in gone and f == last) else doc,
     )
-    assert run_view([log, bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((log, bad), rrd=tmp_path / "x.rrd")) == 1
     assert one_line(capsys) == (
         f"streamplace: {bad}: /place/lagged frame {last}: no such frame replayed"
     )
@@ -124,7 +124,7 @@ def test_a_newer_results_format_is_refused_naming_its_version(
         return records
 
     bad = rewrite(results, tmp_path / "results.mcap", metadata=newer)
-    assert run_view([log, bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((log, bad), rrd=tmp_path / "x.rrd")) == 1
     assert one_line(capsys) == (
         f"streamplace: {bad}: results format version 9 is newer than this streamplace reads "
         "(up to 2); upgrade streamplace"
@@ -152,7 +152,7 @@ def test_a_damaged_results_record_is_refused(
         return records
 
     bad = rewrite(results, tmp_path / "results.mcap", metadata=damage)
-    assert run_view([log, bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((log, bad), rrd=tmp_path / "x.rrd")) == 1
     assert one_line(capsys) == (
         f"streamplace: {bad}: damaged streamplace.results metadata ({problem})"
     )
@@ -169,7 +169,7 @@ def test_another_log_of_the_same_shape_is_refused(replayed, vlab, tmp_path: Path
             ("seq1_cloudy3", 8, T0 + 7_200 * 10**9, None, 60),
         ],
     )
-    assert run_view([other, results], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((other, results), rrd=tmp_path / "x.rrd")) == 1
     line = one_line(capsys)
     assert line.startswith(
         f"streamplace: {results}: {other} is not the log it was replayed from ({vlab[0]}): "
@@ -179,7 +179,7 @@ def test_another_log_of_the_same_shape_is_refused(replayed, vlab, tmp_path: Path
     # the same bytes under another name are the same log
     copy = tmp_path / "copy.mcap"
     shutil.copy(vlab[0], copy)
-    assert run_view([copy, results], rrd=tmp_path / "x.rrd") == 0
+    assert run_view(ViewRequest((copy, results), rrd=tmp_path / "x.rrd")) == 0
 
 
 def test_a_bad_output_is_said_before_the_logs_are_read(
@@ -198,7 +198,7 @@ def test_a_bad_output_is_said_before_the_logs_are_read(
     _, results, _ = replayed
     rrd = tmp_path / "x.rrd"
     rrd.write_bytes(b"the user's timeline")
-    assert run_view([vlab[0], results], rrd=rrd) == 2
+    assert run_view(ViewRequest((vlab[0], results), rrd=rrd)) == 2
     assert "output exists" in one_line(capsys)
     assert rrd.read_bytes() == b"the user's timeline"
 
@@ -232,7 +232,7 @@ def test_a_version_1_results_log_without_digests_is_still_drawn(
         return records
 
     old = rewrite(results, tmp_path / "results.mcap", metadata=version_1)
-    assert run_view([log, old], rrd=tmp_path / "x.rrd") == 0
+    assert run_view(ViewRequest((log, old), rrd=tmp_path / "x.rrd")) == 0
     assert (tmp_path / "x.rrd").exists()
 
 
@@ -250,7 +250,7 @@ def test_results_that_name_a_results_log_as_their_input_say_so(
         return records
 
     bad = rewrite(results, tmp_path / "results.mcap", metadata=names_results)
-    assert run_view([bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((bad,), rrd=tmp_path / "x.rrd")) == 1
     assert one_line(capsys) == (
         f"streamplace: {other}: a results log (replay -o), not a recording; "
         "replay and check read the logs that pack writes, view reads results logs"

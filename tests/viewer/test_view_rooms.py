@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from resultslab import rewrite
 
-from streamplace.cli.view import run_view
+from streamplace.cli.view import ViewRequest, run_view
 from streamplace.logs import read_metadata
 
 Records = dict[str, dict[str, str]]
@@ -48,7 +48,7 @@ def _err_lines(capsys: pytest.CaptureFixture[str]) -> list[str]:
 def test_control_the_same_records_rewritten_are_drawn(replayed, tmp_path: Path, capsys) -> None:
     _, results, _ = replayed
     same = rewrite(results, tmp_path / "results.mcap", metadata=_set_rooms(_rooms(results)))
-    assert run_view([_log(results), same], rrd=tmp_path / "x.rrd") == 0
+    assert run_view(ViewRequest((_log(results), same), rrd=tmp_path / "x.rrd")) == 0
     lines = _err_lines(capsys)
     assert not [line for line in lines if "streamplace:" in line], lines
     assert (tmp_path / "x.rrd").exists()
@@ -62,7 +62,7 @@ def test_swapped_room_names_are_refused_naming_the_frame(replayed, tmp_path: Pat
     swapped = [rooms[-1], *rooms[1:-1], rooms[0]]
     bad = rewrite(results, tmp_path / "results.mcap", metadata=_set_rooms(swapped))
     log = _log(results)
-    assert run_view([log, bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((log, bad), rrd=tmp_path / "x.rrd")) == 1
     lines = _err_lines(capsys)
     assert len(lines) == 1, lines
     prefix = f"streamplace: {bad}: its rooms {swapped} contradict its messages: frame "
@@ -88,7 +88,7 @@ def test_a_room_renamed_everywhere_in_the_metadata_is_refused(
     rooms = _rooms(results)
     renamed = [*rooms[:-1], "LAB"]
     bad = rewrite(results, tmp_path / "results.mcap", metadata=_set_rooms(renamed))
-    assert run_view([_log(results), bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((_log(results), bad), rrd=tmp_path / "x.rrd")) == 1
     lines = _err_lines(capsys)
     assert len(lines) == 1, lines
     assert lines[0].startswith(f"streamplace: {bad}: its rooms {renamed} contradict"), lines[0]
@@ -105,7 +105,7 @@ def test_rooms_renamed_in_the_results_record_only_are_refused_before_any_frame(
     rooms = _rooms(results)
     renamed = [*rooms[:-1], "LAB"]
     bad = rewrite(results, tmp_path / "results.mcap", metadata=_set_rooms(renamed, summary=False))
-    assert run_view([_log(results), bad], rrd=tmp_path / "x.rrd") == 1
+    assert run_view(ViewRequest((_log(results), bad), rrd=tmp_path / "x.rrd")) == 1
     assert _err_lines(capsys) == [
         f"streamplace: {bad}: its streamplace.results metadata names the rooms {renamed}, "
         f"its streamplace.summary {json.dumps(rooms)}; the room indices of its messages "

@@ -157,11 +157,11 @@ def test_events_mark_skipped_frames_gaps_and_rejections(
 def test_view_rebuilds_the_same_recording_from_the_results(
     rec: Recording, replayed: tuple[Path, Path, dict[str, object]], tmp_path: Path, capsys
 ) -> None:
-    from streamplace.cli.view import run_view
+    from streamplace.cli.view import ViewRequest, run_view
 
     _, results, _ = replayed
     out = tmp_path / "view.rrd"
-    assert run_view([results], rrd=out) == 0, capsys.readouterr().err
+    assert run_view(ViewRequest((results,), rrd=out)) == 0, capsys.readouterr().err
     assert rerun_cli("rrd", "verify", str(out), cwd=tmp_path).returncode == 0
     again = read(out)
     assert again.recording_ids == rec.recording_ids  # derived from the inputs
