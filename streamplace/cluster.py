@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import streamplace
-from streamplace.errors import ClusterError, UsageError
+from streamplace.errors import ClusterError, ConfigError
 
 _T = TypeVar("_T")
 
@@ -299,13 +299,13 @@ def check_parallel(jobs: int, scheduler: str | None) -> None:
     ``scheduler``, or both a scheduler and ``jobs`` above 1 (the cluster's workers are the
     jobs): the one rule of every command that runs its work in parallel."""
     if jobs < 1:
-        raise UsageError(f"{{jobs}} must be at least 1, got {jobs}", "jobs")
+        raise ConfigError(f"{{jobs}} must be at least 1, got {jobs}", "jobs")
     if scheduler is not None and not scheduler.strip():
-        raise UsageError(
+        raise ConfigError(
             "{scheduler} needs the address of a Dask scheduler (tcp://HOST:PORT)", "scheduler"
         )
     if scheduler is not None and jobs != 1:
-        raise UsageError(
+        raise ConfigError(
             f"{{scheduler}} runs the work on the cluster's workers: give it without {{jobs}} "
             f"{jobs}",
             "scheduler",

@@ -51,7 +51,7 @@ def check_stack(layers: tuple[int, ...]) -> None:
 
 
 def _listed(values: tuple[object, ...]) -> str:
-    """Values as the command line writes them: ``(300, 100)`` -> ``300,100``."""
+    """Values as the command line writes them: ``(3, 2)`` -> ``3,2``."""
     return ",".join(map(str, values))
 
 

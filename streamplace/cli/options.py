@@ -109,7 +109,7 @@ class FieldDefault:
     Click calls it for the value, which its option's type takes as it is (a tuple through
     :class:`~streamplace.cli.request.Counts` or :class:`~streamplace.cli.request.Names`:
     no round trip through text), and prints ``str()`` of it in the help, a tuple as the
-    command line writes it (``(300, 100)`` -> ``300,100``). Give the option an explicit
+    command line writes it (``(3, 2)`` -> ``3,2``). Give the option an explicit
     ``type`` (click would otherwise guess one from this object)."""
 
     def __init__(self, module: str, cls: str, field: str) -> None:

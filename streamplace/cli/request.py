@@ -3,7 +3,7 @@
 A command is three layers, each with one job:
 
 1. **click** parses the command line into typed values: paths, numbers, and the types
-   below for lists (:class:`Counts` ``"300,100"`` -> ``(300, 100)``, :class:`Names`
+   below for lists (:class:`Counts` ``"256,128"`` -> ``(256, 128)``, :class:`Names`
    ``"local,zca"`` -> ``("local", "zca")``, :class:`Parts` ``"all"`` -> every variation).
    Its parameter names are the request's field names, so no layer renames a value; a
    default is the request's own (:class:`~streamplace.cli.options.FieldDefault`), which
@@ -17,11 +17,13 @@ A command is three layers, each with one job:
    threads) is the callback's, before :func:`invoke`, and is no field.
 3. The **run** function (``run_train(request)``) calls the library with it, prints what it
    returns, and maps an error to one line and an exit code
-   (:func:`~streamplace.console.guarded`, which writes each field the error names as the
-   flag that sets it: :func:`~streamplace.console.flag`).
+   (``guarded(body, train_command)``: :func:`~streamplace.console.guarded` writes each
+   field the error names as the flag of that command that sets it,
+   :func:`~streamplace.console.flag`, also when the run function is called directly).
 
 :func:`invoke` joins them in a command's callback; the run functions are the tested
-interface (a test builds a request and calls ``run_*``, or runs the command line).
+interface (a test builds a request and calls ``run_*``, or runs the command line), and say
+what the command line says.
 """
 
 from __future__ import annotations

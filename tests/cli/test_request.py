@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from streamplace.cli.options import FilePath, output_option
-from streamplace.cli.request import Counts, Names, invoke
+from streamplace.cli.request import Counts, Names, Parts, invoke
 from streamplace.console import guarded
 from streamplace.errors import ConfigError, StreamplaceError, UsageError
 
@@ -104,3 +104,73 @@ def test_counts_and_names_parse_lists() -> None:
     assert "each number must be from 1 to 500" in run(command, ["--epochs", "0"]).output
     assert "svm2: not one of svm, knn" in run(command, ["--baselines", "svm2"]).output
     assert run(command, ["--baselines", ","]).exit_code == 2
+
+
+def test_a_config_error_is_a_value_error_too() -> None:
+    """A caller that caught ValueError around a config keeps doing so."""
+    from streamplace.classifier.configs import DBNConfig
+
+    with pytest.raises(ValueError, match="epochs gives 1 count"):
+        DBNConfig(layers=(8, 4), epochs=(1,))
+    assert issubclass(ConfigError, UsageError) and ConfigError("x").exit_code == 2
+
+
+def test_a_run_function_names_its_commands_flags_when_called_directly(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``run_*`` is the tested interface: outside click it says what its command line
+    says (``guarded(body, command)``), not the field names."""
+    command = _command(ConfigError("x"))
+
+    def body() -> int:
+        raise ConfigError("{rooms_out} and {as_json} and {logs}", "rooms_out", "as_json", "logs")
+
+    assert guarded(body, command) == 2
+    assert capsys.readouterr().err == "streamplace: --rooms-out and --json and LOGS\n"
+    assert guarded(body) == 2  # no command: the fields' own names
+    assert capsys.readouterr().err == "streamplace: rooms_out and as_json and logs\n"
+
+
+def test_parts_parse_as_train_takes_them() -> None:
+    @click.command()
+    @click.option("--augment", type=Parts())
+    def command(augment: tuple[str, ...] | None) -> None:
+        click.echo(f"{augment}")
+
+    run = CliRunner().invoke
+    assert run(command, ["--augment", "noise,shift"]).output == "('shift', 'noise')\n"
+    assert run(command, ["--augment", "none"]).output == "()\n"
+    assert run(command, []).output == "None\n"
+    refused = run(command, ["--augment", "blur"])
+    assert refused.exit_code == 2
+    assert "Invalid value for '--augment': --augment takes none, all or parts" in refused.output
+
+
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (
+            ["--epochs", "1", "--layers", "8,4"],
+            "streamplace: --epochs gives 1 count(s) for 2 layer(s); give one epoch count per layer",
+        ),
+        (["--normalizations", "pca"], "streamplace: --normalizations must be some of local, "),
+        (["--baselines", "svm9"], "streamplace: unknown --baselines svm9; choose from "),
+        (["--features", "some"], "streamplace: --features must be train, all or both, got some"),
+        (["--jobs", "0"], "streamplace: --jobs must be at least 1, got 0"),
+        (["--no-fine-tune", "--augment", "all"], "streamplace: --augment needs fine-tuning"),
+    ],
+)
+def test_evaluate_refuses_a_setting_in_one_line_naming_its_flag(
+    tmp_path: Path, args: list[str], line: str
+) -> None:
+    """The rules are the configs' (DBNConfig's for the stack, as train's), checked before
+    any log is read: the log given does not exist."""
+    from streamplace.cli import main
+
+    out = tmp_path / "r"
+    result = CliRunner().invoke(
+        main, ["evaluate", str(tmp_path / "none.mcap"), "-o", str(out), *args]
+    )
+    assert result.exit_code == 2, result.output
+    assert result.stderr.startswith(line) and result.stderr.count("\n") == 1, result.stderr
+    assert not out.exists()
