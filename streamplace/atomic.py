@@ -92,7 +92,7 @@ def check_output(
     refuse_inputs(path, inputs)
     refuse_link(path)
     if path.exists() and not force:
-        raise UsageError(f"{path}: output exists; pass --force to overwrite it")
+        raise UsageError(f"{path}: output exists; pass {{force}} to overwrite it", "force")
     if not path.parent.is_dir():
         raise UsageError(f"{path}: output folder {path.parent} does not exist")
     remove_stale(path)
@@ -341,7 +341,8 @@ def commit(tmp: Path, path: Path, *, force: bool) -> None:
 def _appeared(path: Path) -> UsageError:
     return UsageError(
         f"{path}: the output appeared while this command ran (another run writing it?); "
-        "it was left as it is: pass --force to overwrite it"
+        "it was left as it is: pass {force} to overwrite it",
+        "force",
     )
 
 

@@ -24,6 +24,7 @@ from pathlib import Path
 import click
 
 from streamplace.cli import run_pack
+from streamplace.cli.logs import PackRequest
 from streamplace.cli.options import output_option
 from streamplace.cold import CONDITIONS
 from streamplace.twin import RenderRequest
@@ -88,7 +89,7 @@ def main(
                 )
                 for folder, _ in done:
                     log = logs / f"{folder.parent.name}_{folder.name}.mcap"
-                    if run_pack([folder], log, force=True) != 0:
+                    if run_pack(PackRequest(seq_dirs=(folder,), output=log, force=True)) != 0:
                         sys.exit(1)
         return
     drives = [(int(n), int(k)) for n in sequences.split(",") for k in runs.split(",")]
@@ -106,7 +107,7 @@ def main(
                 )
             )
             log = logs / f"{folder.parent.name}_{folder.name}.mcap"
-            if run_pack([folder], log, force=True) != 0:
+            if run_pack(PackRequest(seq_dirs=(folder,), output=log, force=True)) != 0:
                 sys.exit(1)
 
 

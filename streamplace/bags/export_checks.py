@@ -51,7 +51,7 @@ def _checked_format(fmt: str) -> ExportFormat:
     for known in FORMATS:
         if fmt == known:
             return known
-    raise UsageError(f"--format {fmt}: give one of {', '.join(FORMATS)}")
+    raise UsageError(f"{{fmt}} {fmt}: give one of {', '.join(FORMATS)}", "fmt")
 
 
 def rooms_path(out: Path, fmt: str) -> Path:
@@ -113,7 +113,8 @@ def _check_name(out: Path, kind: ExportFormat) -> None:
     if kind != "rosbag1" and out.suffix in _FILE_SUFFIXES:
         raise UsageError(
             f"{out}: a rosbag2 recording is a folder; give a folder name, not one ending in "
-            f"{out.suffix}" + (" (or --format rosbag1)" if out.suffix == BAG_SUFFIX else "")
+            f"{out.suffix}" + (" (or {fmt} rosbag1)" if out.suffix == BAG_SUFFIX else ""),
+            "fmt",
         )
     if out.name in ("", ".", ".."):
         raise UsageError(f"{out}: give the name of the recording to write")
@@ -137,7 +138,7 @@ def _check_recording(out: Path, kind: ExportFormat, force: bool) -> None:
     if not out.exists():
         return
     if not force:
-        raise UsageError(f"{out}: output exists; pass --force to replace it")
+        raise UsageError(f"{out}: output exists; pass {{force}} to replace it", "force")
     if kind == "rosbag1":
         if is_exported_rosbag1(out):
             return
@@ -147,27 +148,33 @@ def _check_recording(out: Path, kind: ExportFormat, force: bool) -> None:
             return
         what = "a rosbag2 folder streamplace exported"
     raise UsageError(
-        f"{out}: not {what}; --force replaces only such an output, so it is left as it is: "
-        "choose another -o"
+        f"{out}: not {what}; {{force}} replaces only such an output, so it is left as it "
+        "is: choose another {output}",
+        "force",
+        "output",
     )
 
 
 def _check_rooms_file(path: Path, force: bool) -> None:
     refuse_link(path, folder=True)
     if path.is_dir():
-        raise UsageError(f"{path}: is a folder, where the rooms file goes; choose another -o")
+        raise UsageError(
+            f"{path}: is a folder, where the rooms file goes; choose another {{output}}", "output"
+        )
     if not path.exists():
         return
     if not force:
-        raise UsageError(f"{path}: output exists; pass --force to replace it")
+        raise UsageError(f"{path}: output exists; pass {{force}} to replace it", "force")
     if not path.is_file():
         raise UsageError(f"{path}: is not a regular file, where the rooms file goes")
     try:
         read_rooms(path)
     except DatasetError:
         raise UsageError(
-            f"{path}: not a rooms file; --force replaces only a rooms file here, so it is "
-            "left as it is: choose another -o"
+            f"{path}: not a rooms file; {{force}} replaces only a rooms file here, so it is "
+            "left as it is: choose another {output}",
+            "force",
+            "output",
         ) from None
 
 

@@ -263,7 +263,8 @@ class _Collected:
             raise RecordingError(
                 f"{path}: frames of lab {lab!r}, but {other} holds lab {first!r}; "
                 "rooms of different labs are different classes: train one lab at a "
-                "time, or pass --merge-labs to merge rooms of the same name"
+                "time, or pass {merge_labs} to merge rooms of the same name",
+                "merge_labs",
             )
 
     def _check_once(self, frame: LogFrame, path: Path) -> None:

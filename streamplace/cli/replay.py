@@ -267,7 +267,7 @@ def run_replay_command(request: ReplayRequest) -> int:
                 click.echo(f"wrote {written}", err=True)
         return 0
 
-    return guarded(body)
+    return guarded(body, replay_command)
 
 
 @click.command("replay")

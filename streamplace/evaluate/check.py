@@ -178,7 +178,9 @@ def read_golden(path: Path) -> dict[str, Any]:
     try:
         doc = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise UsageError(f"{path}: no such golden file (make it with --update)") from None
+        raise UsageError(
+            f"{path}: no such golden file (make it with {{update}})", "update"
+        ) from None
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise UsageError(f"{path}: not a golden file ({type(exc).__name__}: {exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != GOLDEN_FORMAT:
@@ -288,7 +290,8 @@ def _check_truth(
         f"{golden}: the golden's truth is not the labels of {clip.name}: frame {b['frame']} "
         f"(t={b['time_ns']}) is {_room(a['truth'])} in the golden, {_room(b['truth'])} in "
         f"the clip; {len(differ)} of {len(pairs)} frames differ (a relabelled clip: remake "
-        "its golden with --update)"
+        "its golden with {update})",
+        "update",
     )
 
 

@@ -41,15 +41,17 @@ class SequenceClip:
     max_frames: int | None = None  #: at most this many frames per sequence; None = all
 
     def __post_init__(self) -> None:
-        for name, value in (("--start", self.start), ("--end", self.end)):
+        for name, value in (("start", self.start), ("end", self.end)):
             if value is not None and not math.isfinite(value):
-                raise UsageError(f"{name} {value} is not a finite number of seconds")
+                raise UsageError(f"{{{name}}} {value} is not a finite number of seconds", name)
         if self.start is not None and self.start < 0:
-            raise UsageError(f"--start {self.start} is negative")
+            raise UsageError(f"{{start}} {self.start} is negative", "start")
         if self.start is not None and self.end is not None and self.end <= self.start:
-            raise UsageError(f"--end {self.end} is not after --start {self.start}")
+            raise UsageError(
+                f"{{end}} {self.end} is not after {{start}} {self.start}", "end", "start"
+            )
         if self.max_frames is not None and self.max_frames < 1:
-            raise UsageError(f"--max-frames {self.max_frames} must be at least 1")
+            raise UsageError(f"{{max_frames}} {self.max_frames} must be at least 1", "max_frames")
 
     def select(self, frames: Iterator[ColdFrame]) -> Iterator[ColdFrame]:
         first_ns: int | None = None
@@ -66,11 +68,6 @@ class SequenceClip:
                 return
             kept += 1
             yield frame
-
-
-#: The old name of :class:`SequenceClip`, kept until its last callers (``cli/logs.py``,
-#: ``tests/classifier/test_train_input.py``, ``tools/bench/bench_replay.py``) use the new one.
-Clip = SequenceClip
 
 
 @dataclass(frozen=True)

@@ -248,7 +248,9 @@ class _Replay:
             clip = self.setup.clip
             raise RecordingError(
                 f"{first}: no frames to replay"
-                + (" in the --start/--end window" if clip.start or clip.end else "")
+                + (" in the {start}/{end} window" if clip.start or clip.end else ""),
+                "start",
+                "end",
             )
         rooms = self.setup.model.labels
         if self.seen_labels and not self.seen_labels & set(rooms):

@@ -297,8 +297,10 @@ def _check_log_read(status: LogStatus, image_topic: str) -> None:
     frame is both), damage before its first frame, and a log of whose frames too few decode
     (:func:`~streamplace.replay.inputs.check_decoded`)."""
     if status.messages and not status.images:
-        hint = "" if image_topic != IMAGE_TOPIC else "; give its camera topic with --image-topic"
-        raise RecordingError(f"{status.path}: no messages on the image topic {image_topic}{hint}")
+        hint = "" if image_topic != IMAGE_TOPIC else "; give its camera topic with {image_topic}"
+        raise RecordingError(
+            f"{status.path}: no messages on the image topic {image_topic}{hint}", "image_topic"
+        )
     if status.images and not status.poses:
         raise RecordingError(
             f"{status.path}: no messages on the pose topic {POSE_TOPIC}, so none of its "

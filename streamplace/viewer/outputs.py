@@ -47,11 +47,13 @@ class RerunOutputs:
                 os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
             ):
                 raise UsageError(
-                    "--spawn needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
-                    "write a file with --rrd and open it with `rerun FILE.rrd`"
+                    "{spawn} needs a display (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+                    "write a file with {rrd} and open it with `rerun FILE.rrd`",
+                    "spawn",
+                    "rrd",
                 )
             if viewer_executable() is None:
-                raise UsageError("--spawn needs the rerun viewer; install rerun-sdk")
+                raise UsageError("{spawn} needs the rerun viewer; install rerun-sdk", "spawn")
         if self.connect is not None:
             check_reachable(self.connect)
 
@@ -69,7 +71,9 @@ def check_reachable(url: str) -> None:
     """A one-line :class:`UsageError` unless a server accepts TCP connections at ``url``."""
     parsed = urlparse(url)
     if not parsed.scheme.startswith("rerun") or parsed.hostname is None:
-        raise UsageError(f"--connect {url}: not a Rerun address; give one like {DEFAULT_URL}")
+        raise UsageError(
+            f"{{connect}} {url}: not a Rerun address; give one like {DEFAULT_URL}", "connect"
+        )
     port = parsed.port or DEFAULT_PORT
     try:
         with socket.create_connection((parsed.hostname, port), timeout=_CONNECT_TIMEOUT_S):
@@ -77,6 +81,7 @@ def check_reachable(url: str) -> None:
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
         raise UsageError(
-            f"--connect {url}: no Rerun viewer at {parsed.hostname}:{port} ({reason}); "
-            "start one with `rerun` first"
+            f"{{connect}} {url}: no Rerun viewer at {parsed.hostname}:{port} ({reason}); "
+            "start one with `rerun` first",
+            "connect",
         ) from None

@@ -49,7 +49,12 @@ class RerunStream:
 
     def __init__(self, outputs: RerunOutputs) -> None:
         if not outputs.any:
-            raise UsageError("give a Rerun output: --rrd FILE, --spawn or --connect URL")
+            raise UsageError(
+                "give a Rerun output: {rrd} FILE, {spawn} or {connect} URL",
+                "rrd",
+                "spawn",
+                "connect",
+            )
         outputs.check()
         self.outputs = outputs
         self._stack = ExitStack()
@@ -101,7 +106,9 @@ class RerunStream:
         if self._buffer is None:
             rec.set_sinks(*sinks, default_blueprint=live)
         elif sinks:
-            raise UsageError("--rrd with a viewer needs /proc on this system; use one output")
+            raise UsageError(
+                "{rrd} with a viewer needs /proc on this system; use one output", "rrd"
+            )
         self._rec = rec
         return rec
 

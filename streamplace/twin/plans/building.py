@@ -109,8 +109,9 @@ def read_label_file(places: Path) -> LabelFile:
     """Open a real label file ``<lab>/seq<N>_<cond><K>/localization/places.lst``."""
     if places.name != "places.lst" or places.parent.name != "localization":
         raise UsageError(
-            f"{places}: --places must be <lab>/seq<N>_<cond><K>/localization/places.lst "
-            "or a lab folder"
+            f"{places}: {{places}} must be <lab>/seq<N>_<cond><K>/localization/places.lst "
+            "or a lab folder",
+            "places",
         )
     if not places.is_file():
         raise DatasetError(f"{places}: no such label file")
@@ -225,8 +226,9 @@ def build(
         names = ", ".join(str(f.places) for f in ordered)
         raise UsageError(
             f"label files do not share one pose frame (poses of one room lie {offset:.2f} m "
-            f"apart, more than {MAX_OFFSET} m): {names}; use --force-merge to build one "
-            "building anyway"
+            f"apart, more than {MAX_OFFSET} m): {names}; use {{force_merge}} to build one "
+            "building anyway",
+            "force_merge",
         )
     xy = [np.array([[f.pose.x, f.pose.y] for f in lf.frames], np.float64) for lf in ordered]
     rotation = dominant_orientation(xy)
