@@ -36,10 +36,11 @@ from streamplace.logs import LogFrame, decode_frames, stream_messages, stream_me
 
 class RecordingLog:
     """A robot's own recording (``paths``: one recording) read as a streamplace log;
-    ``kind``: what :func:`~streamplace.bags.source.recording_kind` found it to be."""
+    ``kind``: what :func:`~streamplace.bags.kinds.recording_kind` (or, for paths given as
+    a recording, :func:`~streamplace.bags.source.source_kind`) found it to be."""
 
     def __init__(
-        self, paths: Sequence[Path], config: ImportConfig | None = None, kind: str | None = None
+        self, paths: Sequence[Path], config: ImportConfig | None = None, *, kind: str
     ) -> None:
         self.paths = tuple(Path(p) for p in paths)
         self._kind = kind
@@ -49,7 +50,7 @@ class RecordingLog:
         )
         self._open: ExitStack | None = ExitStack()
         try:
-            source = self._open.enter_context(open_source(self.paths, kind=kind))
+            source = self._open.enter_context(open_source(self.paths, self._kind))
             self.name = source.name  #: how messages name it
             self.kind = source.kind  #: "ros" or "foxglove"
             self.start_ns = source.start_ns  #: its first message's log time
@@ -97,7 +98,7 @@ class RecordingLog:
                 stack.push(self._open.pop_all())
                 self._open = self._source = None
             else:
-                source = stack.enter_context(open_source(self.paths, kind=self._kind))
+                source = stack.enter_context(open_source(self.paths, self._kind))
             read = read_recording(
                 source, self.paths, self.config, self._rooms, checked=False, part=self.part
             )

@@ -115,13 +115,13 @@ def import_recording(
 ) -> ImportReport:
     """Pack the recording ``paths`` into the streamplace log ``output`` (module docstring)."""
     from streamplace.bags.rooms import read_rooms
-    from streamplace.bags.source import open_source
+    from streamplace.bags.source import open_source, source_kind
 
     paths = [Path(p) for p in paths]
     refuse_inputs(Path(output), [*paths, config.labels])
     refuse_link(Path(output))
     rooms = read_rooms(config.labels) if config.labels is not None else None
-    with open_source(paths, cold=True) as source:
+    with open_source(paths, source_kind(paths, cold=True), cold=True) as source:
         read = read_recording(source, paths, config, rooms, checked=True)
         total = next((t.messages for t in source.topics if t.name == read.topics.image), None)
         bar = tqdm(

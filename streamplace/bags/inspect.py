@@ -51,9 +51,9 @@ def rate(topic: TopicInfo) -> float | None:
 
 def inspect_recording(paths: Sequence[Path]) -> RecordingSummary:
     """The summary of the recording ``paths`` (one pass over its messages, none decoded)."""
-    from streamplace.bags.source import open_source
+    from streamplace.bags.source import open_source, source_kind
 
-    with open_source(paths) as source:
+    with open_source(paths, source_kind(paths)) as source:
         topics = source.spans()
         try:
             chosen: Topics | None = choose_topics(source.name, topics)

@@ -1,6 +1,6 @@
-"""What is wrong with a ROS recording that rosbags cannot read (:mod:`.recording`), in
-one line: a damaged or cut-off file, a folder that is not a recording, a split rosbag2
-recording that lacks one of its files.
+"""Opening a ROS recording (:func:`open_recording`, the entry to :mod:`.recording`), and
+what is wrong with one that rosbags cannot read, in one line: a damaged or cut-off file, a
+folder that is not a recording, a split rosbag2 recording that lacks one of its files.
 
 rosbags reads no container past damage: a cut-off ``.mcap`` has no footer (rosbags needs
 it), a cut-off ``.bag`` has no index (it is at the end), a cut-off or corrupt ``.db3`` is
@@ -30,7 +30,9 @@ from itertools import islice
 from pathlib import Path, PurePath
 from typing import Any
 
-from streamplace.errors import RecordingError, StreamplaceWarning
+from streamplace.bags.kinds import ros1_files
+from streamplace.bags.recording import Recording, first_line, recording_name
+from streamplace.errors import RecordingError, StreamplaceError, StreamplaceWarning
 
 #: The suffixes of rosbag2's storage files.
 STORAGE_SUFFIXES = (".mcap", ".db3")
@@ -136,7 +138,7 @@ _DAMAGE: dict[str, tuple[tuple[str, ...], str]] = {
 def describe_damage(path: Path, exc: BaseException) -> str:
     """What rosbags' error ``exc`` on opening the file ``path`` means, in a person's words
     (its own words in brackets)."""
-    why = _why(exc).removesuffix(".")
+    why = first_line(exc).removesuffix(".")
     if why.startswith("Cannot open database ") and ": " in why:  # sqlite3's words follow
         why = why.rsplit(": ", 1)[-1]
     try:
@@ -200,6 +202,47 @@ def not_a_recording_folder(path: Path, *, cold: bool = False) -> str:
     return text
 
 
-def _why(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return text[0] if text else type(exc).__name__
+def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
+    """Open a ROS recording: one rosbag2 folder or bare ``.mcap``/``.db3``, or one or more
+    ROS 1 ``.bag`` files. :class:`RecordingError` for a path that is missing, a folder
+    without ``metadata.yaml`` (``cold``: see :func:`not_a_recording_folder`), a split
+    rosbag2 recording that lacks one of its files, a mix of kinds, or a recording rosbags
+    cannot read."""
+    paths = [Path(p) for p in paths]
+    name = None
+    if len(paths) == 1 and paths[0].is_dir() and ros1_files(paths[0]):
+        name, paths = str(paths[0]), ros1_files(paths[0])  # a drive split into .bag files
+    for path in paths:
+        if not path.exists():
+            raise RecordingError(f"{path}: no such file or folder")
+        if path.is_dir() and not (path / "metadata.yaml").is_file():
+            raise RecordingError(not_a_recording_folder(path, cold=cold))
+    if len(paths) > 1 and not all(p.suffix == ".bag" for p in paths):
+        raise RecordingError(
+            f"{paths[1]}: several recordings are read together only as ROS 1 .bag files; "
+            "give one rosbag2 folder or file at a time"
+        )
+    if paths[0].is_dir():
+        _check_split(paths[0])
+    files = (listed_files(paths[0]) or []) if paths[0].is_dir() else list(paths)
+    try:
+        return Recording(paths, files, name=name)
+    except StreamplaceError:
+        raise
+    except Exception as exc:  # rosbags raises its own errors, and OSError, KeyError...
+        raise RecordingError(_open_problem(name, paths, files, exc)) from None
+
+
+def _open_problem(
+    name: str | None, paths: Sequence[Path], files: Sequence[Path], exc: BaseException
+) -> str:
+    """One line on why rosbags cannot open the recording: naming the file that is
+    damaged, found by opening each on its own when there are several (or a folder)."""
+    shown = recording_name(paths, name)
+    if len(files) > 1 or paths[0].is_dir():
+        found = _unreadable(files)
+        if found is not None:
+            path, cause = found
+            return f"{path}: {describe_damage(path, cause)}"
+        return f"{shown}: not a readable ROS recording ({first_line(exc)})"  # its metadata
+    return f"{shown}: {describe_damage(paths[0], exc)}"

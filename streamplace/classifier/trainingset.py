@@ -89,7 +89,7 @@ def expand_logs(paths: Sequence[Path], *, recordings: bool = False) -> list[Path
     ``recordings`` (the caller reads them, :func:`open_inputs`); else it is refused as
     such (:class:`~streamplace.errors.ForeignLogError`)."""
     out: list[Path] = []
-    from streamplace.bags.recording import ros1_files
+    from streamplace.bags.kinds import ros1_files
 
     for path in paths:
         if path.is_dir() and ((path / "metadata.yaml").is_file() or ros1_files(path)):
@@ -110,9 +110,13 @@ def open_inputs(paths: Sequence[Path], recording: ImportConfig | None = None) ->
     """``paths`` as training inputs: each robot's own recording read directly, as
     ``recording`` says (:class:`~streamplace.bags.direct.RecordingLog`: the frames of the
     log ``pack`` would write from it), each streamplace log as it is."""
-    from streamplace.bags.source import is_recording
+    from streamplace.bags.kinds import recording_kind
 
-    return [RecordingLog([p], recording) if p.exists() and is_recording(p) else p for p in paths]
+    kinds = [recording_kind(p) if p.exists() else None for p in paths]
+    return [
+        p if k is None else RecordingLog([p], recording, kind=k)
+        for p, k in zip(paths, kinds, strict=True)
+    ]
 
 
 class _Rows:

@@ -58,7 +58,7 @@ def run_pack(request: PackRequest) -> int:
     """``pack``: 0, or the exit code of the error it reports."""
 
     def body() -> int:
-        from streamplace.bags.source import is_recording
+        from streamplace.bags.kinds import is_recording
         from streamplace.logs.pack import SequenceClip, pack
 
         given = request.recording()
@@ -159,7 +159,7 @@ def run_info(request: InfoRequest) -> int:
     """``info``: the summary printed; 0, or the exit code of the error it reports."""
 
     def body() -> int:
-        from streamplace.bags.source import is_recording
+        from streamplace.bags.kinds import is_recording
         from streamplace.logs.info import format_summary, summarize
 
         if is_recording(request.log):

@@ -216,7 +216,7 @@ def recording_config(logs: Sequence[Path], given: dict[str, Any], verb: str) -> 
     ``--labels`` (one drive's rooms) with more than one recording (``verb``: what the
     command does to them, for the message)."""
     from streamplace.bags.importer import ImportConfig
-    from streamplace.bags.source import is_recording
+    from streamplace.bags.kinds import is_recording
     from streamplace.errors import UsageError
 
     recordings = [p for p in logs if Path(p).exists() and is_recording(Path(p))]

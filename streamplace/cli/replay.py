@@ -175,6 +175,7 @@ class ReplayRequest:
 
     def outputs(self) -> ReplayOutputs:
         from streamplace.replay import ReplayOutputs
+        from streamplace.viewer import open_rerun
 
         return ReplayOutputs(
             out=self.out,
@@ -183,6 +184,7 @@ class ReplayRequest:
             connect=self.connect,
             rooms_out=self.rooms_out,
             force=self.force,
+            open_rerun=open_rerun,
         )
 
 

@@ -1,5 +1,7 @@
 """Where a replay writes (:class:`ReplayOutputs`): its results log (:mod:`.results`), its
-Rerun recording (:mod:`streamplace.viewer`) and its drive's rooms (:mod:`.roomsout`).
+Rerun recording (:mod:`streamplace.viewer`, which sits above the replay in the flow: the
+caller hands its opener in, :func:`streamplace.viewer.open_rerun`) and its drive's rooms
+(:mod:`.roomsout`).
 
 Contract:
 
@@ -21,15 +23,25 @@ Contract:
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from contextlib import ExitStack
+from contextlib import AbstractContextManager, ExitStack
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 from streamplace.atomic import guard_outputs
 from streamplace.errors import ConfigError
 from streamplace.replay.frames import Sink
 from streamplace.replay.results import ResultsWriter
 from streamplace.replay.roomsout import RoomsOut
+
+
+class RerunOpener(Protocol):
+    """Opens a replay's Rerun recording as a sink (:func:`streamplace.viewer.open_rerun`),
+    hearing what it draws incomplete through ``on_warning``."""
+
+    def __call__(
+        self, outputs: ReplayOutputs, on_warning: Callable[[str], None] | None
+    ) -> AbstractContextManager[Sink]: ...
 
 
 @dataclass(frozen=True)
@@ -42,6 +54,8 @@ class ReplayOutputs:
     connect: str | None = None  #: the Rerun recording streamed to a running viewer's URL
     rooms_out: Path | None = None  #: the drive's Viterbi rooms as ROOMS.csv intervals
     force: bool = False  #: replace existing files (never an input, a link or a device)
+    #: what opens the Rerun recording (needed with ``rrd``, ``spawn`` or ``connect``)
+    open_rerun: RerunOpener | None = None
 
     @property
     def rerun(self) -> bool:
@@ -52,6 +66,14 @@ class ReplayOutputs:
         """The guard (the module's contract): ``logs`` inputs are replayed, ``inputs`` are
         the paths the replay reads, ``smooth``: the drives are smoothed offline."""
         guard_outputs({"out": self.out, "rrd": self.rrd, "rooms_out": self.rooms_out}, inputs)
+        if self.rerun and self.open_rerun is None:
+            raise ConfigError(
+                "a Rerun output ({rrd}, {spawn} or {connect}) needs its opener "
+                "(open_rerun: streamplace.viewer.open_rerun)",
+                "rrd",
+                "spawn",
+                "connect",
+            )
         if self.rooms_out is None:
             return
         if logs != 1:
@@ -70,13 +92,8 @@ class ReplayOutputs:
         """Each output checked and opened as a sink, closed by ``stack`` (``on_warning``
         hears what the Rerun recording draws incomplete: a damaged floor plan)."""
         sinks: list[Sink] = []
-        if self.rerun:
-            from streamplace.viewer import RerunOutputs, RerunSink
-
-            where = RerunOutputs(
-                rrd=self.rrd, spawn=self.spawn, connect=self.connect, force=self.force
-            )
-            sinks.append(stack.enter_context(RerunSink(where, on_warning=on_warning)))
+        if self.rerun and self.open_rerun is not None:
+            sinks.append(stack.enter_context(self.open_rerun(self, on_warning)))
         if self.rooms_out is not None:
             sinks.append(RoomsOut(self.rooms_out, force=self.force))
         if self.out is not None:

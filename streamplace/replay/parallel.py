@@ -178,7 +178,7 @@ def replay_unit(task: Task) -> Recorded:
 def _open(source: LogInput | RecordingSpec) -> ReplayInput:
     if isinstance(source, LogInput):
         return source
-    return RecordingInput(source.path, source.config, source.kind)
+    return RecordingInput(source.path, source.config, kind=source.kind)
 
 
 def _model(plan: Plan) -> PlaceModel:

@@ -199,13 +199,11 @@ class RecordingInput:
     its topics and labels are chosen as ``config`` says (``config.image_topic`` for its
     camera, never the replay's ``image_topic``, which names a log's)."""
 
-    def __init__(
-        self, path: Path, config: ImportConfig | None = None, kind: str | None = None
-    ) -> None:
+    def __init__(self, path: Path, config: ImportConfig | None = None, *, kind: str) -> None:
         from streamplace.bags.direct import RecordingLog
 
         self.path = Path(path)
-        self.recording: RecordingLog = RecordingLog([self.path], config, kind)
+        self.recording: RecordingLog = RecordingLog([self.path], config, kind=kind)
         self.name = self.recording.name
         self.metadata: Metadata = []
 
@@ -247,11 +245,11 @@ def open_input(path: Path | ReplayInput, recording: ImportConfig | None = None) 
     image topic, no labels) or else a streamplace log. An input already open is itself."""
     if isinstance(path, (LogInput, RecordingInput)):
         return path
-    from streamplace.bags.source import recording_kind
+    from streamplace.bags.kinds import recording_kind
 
     kind = recording_kind(Path(path)) if Path(path).exists() else None
     if kind is not None:
-        return RecordingInput(Path(path), recording, kind)
+        return RecordingInput(Path(path), recording, kind=kind)
     return LogInput(Path(path))
 
 

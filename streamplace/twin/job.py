@@ -330,8 +330,7 @@ def render_sequences(
         target = out / job.lab / job.name
         if job.source is not None and target.resolve() == job.source.resolve():
             raise UsageError(
-                f"{target}: would overwrite the source sequence; choose another {{output}}",
-                "output",
+                f"{target}: would overwrite the source sequence; choose another {{out}}", "out"
             )
         if target.exists() and not force:
             raise UsageError(
@@ -340,7 +339,8 @@ def render_sequences(
         if target.is_symlink() or (target.exists() and not (target / TWIN_MARKER).is_file()):
             raise UsageError(  # --force replaces a render, never a user's folder or a link
                 f"{target}: is not a folder render made (no {TWIN_MARKER}); it is left as "
-                "it is: choose another -o"
+                "it is: choose another {out}",
+                "out",
             )
         chosen = subset(job.frames, start=start, end=end, every=every, max_frames=max_frames)
         meta = {**job.meta, "floorplan": outline(job.plan, job.rotation)}

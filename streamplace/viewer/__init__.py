@@ -18,7 +18,15 @@ from __future__ import annotations
 
 from streamplace.viewer.blueprint import blueprint
 from streamplace.viewer.outputs import RerunOutputs
-from streamplace.viewer.recording import RerunSink, recording_id
+from streamplace.viewer.recording import RerunSink, open_rerun, recording_id
 from streamplace.viewer.view import ViewReport, view
 
-__all__ = ["RerunOutputs", "RerunSink", "ViewReport", "blueprint", "recording_id", "view"]
+__all__ = [
+    "RerunOutputs",
+    "RerunSink",
+    "ViewReport",
+    "blueprint",
+    "open_rerun",
+    "recording_id",
+    "view",
+]

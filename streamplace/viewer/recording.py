@@ -26,6 +26,7 @@ from streamplace.classifier.features import local_normalize
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.errors import StreamplaceWarning
 from streamplace.replay.frames import UNKNOWN, FrameResult, LaggedResult, ReplayInfo, SmoothedResult
+from streamplace.replay.outputs import ReplayOutputs
 from streamplace.viewer import paths as P  # noqa: N812
 from streamplace.viewer.blueprint import blueprint, route_bounds
 from streamplace.viewer.colours import NO_LABEL, NOT_A_ROOM, REJECTED, SKIPPED, rgba
@@ -282,3 +283,12 @@ def _entropy(p: NDArray[np.float64]) -> float:
     if len(p) < 2:
         return 0.0
     return float(-(q * np.log(q)).sum() / math.log(len(p)))
+
+
+def open_rerun(outputs: ReplayOutputs, on_warning: Callable[[str], None] | None) -> RerunSink:
+    """A replay's Rerun recording (its ``rrd``, ``spawn`` and ``connect``), as the sink the
+    replay opens (:class:`~streamplace.replay.outputs.ReplayOutputs`'s ``open_rerun``)."""
+    where = RerunOutputs(
+        rrd=outputs.rrd, spawn=outputs.spawn, connect=outputs.connect, force=outputs.force
+    )
+    return RerunSink(where, on_warning=on_warning)

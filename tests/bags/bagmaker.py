@@ -165,7 +165,7 @@ Change = Callable[[str, str, int, bytes, Any], tuple[str, bytes]]
 def rewrite_bag(source: Path, out: Path, change: Change) -> Path:
     """The rosbag2 recording ``source`` written again into the rosbag2 MCAP folder ``out``
     by rosbags' writer, each message through ``change``."""
-    from streamplace.bags.recording import open_recording
+    from streamplace.bags.recording_checks import open_recording
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     with open_recording([source]) as recording:

@@ -25,6 +25,7 @@ from test_foxglove import JPEG_T, MS, POSE_T, T0, write_mcap
 from streamplace.bags.direct import RecordingLog
 from streamplace.bags.export import rooms_path
 from streamplace.bags.importer import ImportConfig, import_recording
+from streamplace.bags.kinds import recording_kind
 from streamplace.bags.messages import CompressedPicture, PoseReading
 from streamplace.cli import main
 from streamplace.cli.twin import run_render
@@ -90,7 +91,7 @@ def test_a_recording_read_directly_gives_the_frames_of_its_packed_log(
     )
     import_recording([bag], tmp_path / "packed.mcap", config)
     packed = list(iter_frames(tmp_path / "packed.mcap"))
-    direct = RecordingLog([bag], config)
+    direct = RecordingLog([bag], config, kind="ros")
     frames = list(direct.frames())
     assert len(frames) == len(packed) == 120
     assert frames == packed  # every field: index, time, JPEG bytes, pose, label, odometry
@@ -112,7 +113,7 @@ def test_a_foxglove_mcap_read_directly_gives_the_frames_of_its_packed_log(tmp_pa
         import_recording([mcap], tmp_path / f"{encoding}.mcap")
         packed = list(iter_frames(tmp_path / f"{encoding}.mcap"))
         assert len(packed) == 10
-        assert list(RecordingLog([mcap]).frames()) == packed
+        assert list(RecordingLog([mcap], kind=recording_kind(mcap) or "").frames()) == packed
 
 
 # ------------------------------------------------- the same drive as a COLD folder and a bag
@@ -425,7 +426,7 @@ def test_a_folder_of_ros1_bags_is_one_drive(tmp_path: Path, cold: tuple[Path, Pa
     import_recording([split], tmp_path / "split.mcap", config)
     expected = list(iter_frames(tmp_path / "whole.mcap"))
     assert list(iter_frames(tmp_path / "split.mcap")) == expected
-    assert list(RecordingLog([split], config).frames()) == expected
+    assert list(RecordingLog([split], config, kind="ros").frames()) == expected
     info = ok(cli("info", split)).stdout
     assert f"{IMAGE}" in info and "120 msgs" in info
     replayed = ok(cli("replay", split, "--label-topic", ROOM, "--model", cold[1], "--json"))

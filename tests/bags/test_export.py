@@ -28,7 +28,7 @@ from streamplace.bags.export import (
     rooms_path,
 )
 from streamplace.bags.messages import CompressedPicture, PoseReading
-from streamplace.bags.recording import open_recording
+from streamplace.bags.recording_checks import open_recording
 from streamplace.bags.rooms import read_rooms, room_at
 from streamplace.cli import main
 from streamplace.cli.twin import EXPORT_FORMATS, run_render

@@ -368,7 +368,7 @@ def test_write_takes_ints_numpy_floats_and_minus_zero_as_plain_floats(tmp_path: 
 
 def test_an_existing_output_is_refused_unless_force(tmp_path: Path) -> None:
     path = rooms_file(tmp_path, "precious\n")
-    with pytest.raises(UsageError, match="output exists; pass --force"):
+    with pytest.raises(UsageError, match="output exists; pass force"):
         write_rooms(path, [RoomInterval(0, 1, "CR")])
     assert path.read_text() == "precious\n"
     write_rooms(path, [RoomInterval(0, 1, "CR")], force=True)

@@ -50,7 +50,7 @@ def test_rooms_of_different_labs_are_not_merged(tmp_path: Path, capsys) -> None:
     """Defect: train merged twin3's CR and twin5's CR into one class."""
     a = log_of(tmp_path, "twin3")
     b = log_of(tmp_path, "twin5", ("CR-A", "KT-A"))
-    with pytest.raises(RecordingError, match="--merge-labs"):
+    with pytest.raises(RecordingError, match="pass merge_labs to"):
         read_training_set([a, b])
     assert run_train(TrainRequest((a, b), tmp_path / "m.safetensors", **TINY)) == 1
     one_line(capsys.readouterr().err, "twin5", "twin3", "--merge-labs")

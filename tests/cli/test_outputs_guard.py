@@ -16,7 +16,7 @@ import pytest
 from replaylab import as_command
 
 import streamplace.classifier.training as training_module
-import streamplace.replay as replay_module
+import streamplace.replay.pipeline as pipeline_module
 from streamplace.atomic import check_output
 from streamplace.cli import (
     CheckRequest,
@@ -73,7 +73,7 @@ def no_work(monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*args: object, **kw: object) -> None:
         raise AssertionError("the command started its work despite a refused output")
 
-    monkeypatch.setattr(replay_module, "run_replay", refuse)
+    monkeypatch.setattr(pipeline_module._Replay, "prepare", refuse)
     monkeypatch.setattr(training_module, "train_model", refuse)
     monkeypatch.setattr(training_module, "draw_filters", refuse)
 
@@ -194,7 +194,7 @@ def test_replay_refuses_two_outputs_on_one_path_before_any_frame(
         rrd.symlink_to(out.name)  # a dangling link to where -o writes
     before = snapshot(tmp_path)
     assert replay(lab, out=out, rrd=rrd) == 2
-    one_line(capsys, str(rrd), "given to both -o and --rrd")
+    one_line(capsys, str(rrd), "given to both --output and --rrd")
     assert snapshot(tmp_path) == before
     assert not out.exists()
 

@@ -144,7 +144,7 @@ def test_skip_missing_counts(small_sequence: Path, tmp_path: Path) -> None:
 def test_existing_output_kept_on_failure(small_sequence: Path, tmp_path: Path) -> None:
     log = tmp_path / "out.mcap"
     log.write_bytes(b"precious")
-    with pytest.raises(UsageError, match="output exists; pass --force"):
+    with pytest.raises(UsageError, match="output exists; pass force"):
         pack([small_sequence], log, progress=False)
     bad = sorted((small_sequence / "std_cam").iterdir())[4]
     bad.write_bytes(bad.read_bytes()[:200])

@@ -291,7 +291,7 @@ def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None
     path.write_bytes(serialize(model_tensors(old), {**v1, "format_version": "1"}))
     assert load_model(path).calibration is None
     code, err = run_bad([[log], path], capsys)
-    assert code == 2 and "pass transitions stay" in err
+    assert code == 2 and "pass --transitions stay" in err
     code, err = run_bad([[log], path], capsys, transitions="stay", max_frames=5)
     assert code == 0, err
 
@@ -313,14 +313,15 @@ def test_version_one_model_needs_stay_transitions(lab, tmp_path, capsys) -> None
     ],
 )
 def test_bad_option_values(lab, capsys, settings, message) -> None:
-    """The library's message names the setting's field; the command line's, its option."""
+    """The message names the setting's option, from the run function as from the command
+    line (the library itself names the field)."""
     from click.testing import CliRunner
 
     from streamplace.cli.replay import replay_command
 
     log, model = lab
     code, err = run_bad([[log], model], capsys, **settings)
-    named = message.replace("{", "").replace("}", "")
+    named = message.replace("{", "--").replace("}", "").replace("_", "-")
     assert code == 2
     assert err.count("\n") == 1 and named in err
     flags = [f"--{k.replace('_', '-')}" for k in settings]

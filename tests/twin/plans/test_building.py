@@ -148,7 +148,7 @@ def test_a_lab_folder_gives_one_building_per_part(cold_samples: Path) -> None:
 
 def test_files_that_disagree_are_refused_with_the_offset(tmp_path: Path) -> None:
     files = synthetic_lab(tmp_path, seq1_cloudy1={}, seq2_cloudy1={"shift": (0.0, 1.0)})
-    with pytest.raises(UsageError, match=r"1\.00 m apart.*--force-merge"):
+    with pytest.raises(UsageError, match=r"1\.00 m apart.*force_merge"):
         jobs_from_places(files, "cloudy", None)
     jobs = jobs_from_places(files, "cloudy", None, force_merge=True)
     assert len(jobs) == 2 and jobs[0].plan is jobs[1].plan
