@@ -24,9 +24,7 @@ column is evaluated, on the local normalization, without baselines::
     report = evaluate(
         logs,
         workdir / "report",
-        EvaluateConfig(
-            epochs=(300, 100), normalizations=("local",), baselines=(), conditions=("cloudy",)
-        ),
+        EvaluateConfig(normalizations=("local",), baselines=(), conditions=("cloudy",)),
         trained=[TrainedModel(train_log, model_path)],
         progress=True,
         on_event=lambda event: print(event.text),
