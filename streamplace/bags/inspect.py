@@ -1,17 +1,23 @@
 """``info`` of a robot's own recording: every topic with its type, count, rate and time
 span, and which topics streamplace would read (:func:`~.frames.choose_topics`, or why it
-cannot choose)."""
+cannot choose).
+
+The summary is library data: where it names a setting (the image topic to give, the label
+options) it names the *field*, as the package's errors do, and its text and JSON take how a
+field is to be written (``name``; by default the field's own name). The command line writes
+each as the flag of the command that reads a recording with it
+(:func:`streamplace.console.flag`)."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from streamplace.bags.frames import Topics, choose_topics
 from streamplace.bags.messages import TopicInfo
-from streamplace.errors import UsageError
+from streamplace.errors import StreamplaceError, UsageError
 
 
 @dataclass(frozen=True)
@@ -22,9 +28,18 @@ class RecordingSummary:
     kind: str  #: "ros" or "foxglove"
     topics: tuple[TopicInfo, ...]
     chosen: Topics | None  #: what streamplace would read (None: it cannot choose)
-    why_not: str | None  #: why it cannot choose
+    cannot: UsageError | None = None  #: why it cannot choose (naming the field to give)
 
-    def to_json(self) -> str:
+    def why_not(self, name: Callable[[str], str] = str) -> str | None:
+        """Why streamplace cannot choose (None: it can), without the recording's name that
+        starts the error; each field it names written as ``name(field)``."""
+        if self.cannot is None:
+            return None
+        why = self.cannot.message.removeprefix(f"{self.name}: ")
+        return _named(why, name, *self.cannot.fields)
+
+    def to_json(self, name: Callable[[str], str] = str) -> str:
+        """The summary as ``info --json`` prints it (``name``: as :meth:`why_not`)."""
         doc = {
             "recording": self.name,
             "kind": self.kind,
@@ -36,7 +51,7 @@ class RecordingSummary:
                 "pose": self.chosen.pose,
                 "odom": self.chosen.odom,
             },
-            "cannot_choose": self.why_not,
+            "cannot_choose": self.why_not(name),
         }
         return json.dumps(doc, indent=2, sort_keys=True)
 
@@ -56,15 +71,26 @@ def inspect_recording(paths: Sequence[Path]) -> RecordingSummary:
     with open_source(paths, source_kind(paths)) as source:
         topics = source.spans()
         try:
-            chosen: Topics | None = choose_topics(source.name, topics)
-            why = None
+            chosen = choose_topics(source.name, topics)
         except UsageError as exc:
-            chosen, why = None, str(exc).split(": ", 1)[-1]
-        return RecordingSummary(source.name, source.kind, topics, chosen, why)
+            return RecordingSummary(source.name, source.kind, topics, None, exc)
+        return RecordingSummary(source.name, source.kind, topics, chosen)
 
 
-def format_recording(s: RecordingSummary) -> str:
-    """The summary as ``info`` prints it."""
+#: How a recording's labels are given, naming the fields of
+#: :class:`~streamplace.bags.importer.ImportConfig` that give them.
+_LABELS_HINT = "labels: give {labels} ROOMS.csv or {label_topic}"
+
+
+def _named(text: str, name: Callable[[str], str], *fields: str) -> str:
+    """``text`` with each ``{field}`` written as ``name(field)``, as an error's message is
+    (:meth:`~streamplace.errors.StreamplaceError.named`, the one renderer)."""
+    return StreamplaceError(text, *fields).named(name)
+
+
+def format_recording(s: RecordingSummary, name: Callable[[str], str] = str) -> str:
+    """The summary as ``info`` prints it (``name``: how a field it names is written, as
+    :meth:`RecordingSummary.why_not`)."""
     width = max((len(t.name) for t in s.topics), default=5)
     types = max((len(t.msgtype) for t in s.topics), default=4)
     lines = [f"recording: {s.name} ({s.kind})", "topics:"]
@@ -85,8 +111,8 @@ def format_recording(s: RecordingSummary) -> str:
         c = s.chosen
         lines.append(
             f"would read: images {c.image}; pose {c.pose or 'none'}; odometry {c.odom or 'none'}; "
-            "labels: give --labels ROOMS.csv or --label-topic"
+            + _named(_LABELS_HINT, name, "labels", "label_topic")
         )
     else:
-        lines.append(f"would read: nothing yet: {s.why_not}")
+        lines.append(f"would read: nothing yet: {s.why_not(name)}")
     return "\n".join(lines)

@@ -12,7 +12,7 @@ import click
 
 from streamplace.cli.options import FilePath, RecordingFields, fields, recording_options
 from streamplace.cli.request import invoke
-from streamplace.console import guarded
+from streamplace.console import flag, guarded
 from streamplace.errors import UsageError
 
 
@@ -165,8 +165,15 @@ def run_info(request: InfoRequest) -> int:
         if is_recording(request.log):
             from streamplace.bags.inspect import format_recording, inspect_recording
 
+            # The fields the summary names (the image topic to give, the label options) are
+            # written as pack's flags: pack is the command that reads a recording with them
+            # (it imports what info says it would read); replay and train share the recording
+            # options, but replay's --image-topic is also a streamplace log's camera topic.
+            def named(field: str) -> str:
+                return flag(field, pack_command)
+
             found = inspect_recording([request.log])
-            click.echo(found.to_json() if request.as_json else format_recording(found))
+            click.echo(found.to_json(named) if request.as_json else format_recording(found, named))
             return 0
 
         summary = summarize(request.log, recover=request.recover)

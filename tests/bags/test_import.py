@@ -124,6 +124,52 @@ def test_several_image_topics_are_listed_and_one_is_chosen_by_name(
     assert json.loads(dict(read_metadata(out))["streamplace.import"]["topics"])["image"] == RAW
 
 
+def test_info_of_several_image_topics_says_the_flag_that_chooses_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from streamplace.bags.inspect import format_recording, inspect_recording
+    from streamplace.cli import InfoRequest, run_info
+
+    bag = recording(tmp_path, "mcap", both=True)
+    listed = (
+        f"{RAW} (sensor_msgs/msg/Image, 120 messages)",
+        f"{IMAGE} (sensor_msgs/msg/CompressedImage, 120 messages)",
+    )
+    result = cli("info", bag)
+    assert result.exit_code == 0, result.stderr
+    last = result.stdout.splitlines()[-1]
+    assert last.startswith("would read: nothing yet: 2 image topics, give one with --image-topic: ")
+    assert all(topic in last for topic in listed)
+    doc = json.loads(cli("info", bag, "--json").stdout)
+    assert doc["would_read"] is None
+    assert doc["cannot_choose"].startswith("2 image topics, give one with --image-topic: ")
+    # run_info called directly says what the command line says
+    assert run_info(InfoRequest(bag)) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == last
+    # the library's summary names the field
+    summary = inspect_recording([bag])
+    assert summary.chosen is None and summary.cannot is not None
+    assert summary.cannot.fields == ("image_topic",)
+    assert summary.why_not() == last.removeprefix("would read: nothing yet: ").replace(
+        "--image-topic", "image_topic"
+    )
+    assert "--" not in format_recording(summary)
+
+
+def test_info_of_a_recording_it_can_read_says_the_label_flags(tmp_path: Path) -> None:
+    from streamplace.bags.inspect import format_recording, inspect_recording
+
+    bag = recording(tmp_path, "mcap")
+    result = cli("info", bag)
+    assert result.exit_code == 0, result.stderr
+    assert result.stdout.splitlines()[-1].endswith(
+        "labels: give --labels ROOMS.csv or --label-topic"
+    )
+    summary = inspect_recording([bag])
+    assert summary.why_not() is None
+    assert format_recording(summary).endswith("labels: give labels ROOMS.csv or label_topic")
+
+
 @pytest.mark.parametrize(
     ("flag", "topic", "expected"),
     [
