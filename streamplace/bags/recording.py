@@ -35,8 +35,20 @@ from streamplace.bags.ros_decode import KINDS, convert
 from streamplace.errors import RecordingError
 
 
+class ReaderOpenError(Exception):
+    """rosbags would not open a recording (``cause``: its own error, as it raised it). Only
+    the opening of the reader is wrapped, never streamplace's code around it, and it never
+    leaves the package: :func:`.recording_checks.open_recording` says what ``cause`` means
+    in a :class:`~streamplace.errors.RecordingError`."""
+
+    def __init__(self, cause: Exception) -> None:
+        super().__init__(cause)
+        self.cause = cause
+
+
 class Recording:
-    """An open ROS recording (a context manager): its topics, and its messages on demand."""
+    """An open ROS recording (a context manager): its topics, and its messages on demand.
+    :class:`ReaderOpenError` when rosbags cannot open it."""
 
     def __init__(
         self, paths: Sequence[Path], files: Sequence[Path], *, name: str | None = None
@@ -59,9 +71,16 @@ class Recording:
             if len(files) > 1 and self.paths[0].is_dir()
             else ""
         )
-        self._reader: Any = AnyReader(list(self.paths))
-        self._reader.open()  # rosbags' own errors: open_recording says what they mean
-        self.topics = self._topics()
+        try:
+            self._reader: Any = AnyReader(list(self.paths))
+            self._reader.open()
+        except Exception as exc:  # rosbags raises its own errors, and OSError, KeyError...
+            raise ReaderOpenError(exc) from exc
+        try:
+            self.topics = self._topics()
+        except BaseException:
+            self._reader.close()
+            raise
 
     def __enter__(self) -> Recording:
         return self

@@ -31,8 +31,8 @@ from pathlib import Path, PurePath
 from typing import Any
 
 from streamplace.bags.kinds import ros1_files
-from streamplace.bags.recording import Recording, first_line, recording_name
-from streamplace.errors import RecordingError, StreamplaceError, StreamplaceWarning
+from streamplace.bags.recording import ReaderOpenError, Recording, first_line, recording_name
+from streamplace.errors import RecordingError, StreamplaceWarning
 
 #: The suffixes of rosbag2's storage files.
 STORAGE_SUFFIXES = (".mcap", ".db3")
@@ -227,10 +227,8 @@ def open_recording(paths: Sequence[Path], *, cold: bool = False) -> Recording:
     files = (listed_files(paths[0]) or []) if paths[0].is_dir() else list(paths)
     try:
         return Recording(paths, files, name=name)
-    except StreamplaceError:
-        raise
-    except Exception as exc:  # rosbags raises its own errors, and OSError, KeyError...
-        raise RecordingError(_open_problem(name, paths, files, exc)) from None
+    except ReaderOpenError as refused:
+        raise RecordingError(_open_problem(name, paths, files, refused.cause)) from None
 
 
 def _open_problem(

@@ -418,6 +418,34 @@ def test_empty_files_are_said_to_be_empty(tmp_path: Path) -> None:
         assert refused(tmp_path, empty) == f"{empty}: an empty file, not a recording"
 
 
+def test_only_rosbags_opening_reads_as_an_unreadable_recording(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A failure of streamplace's own code after rosbags opened the recording is not said
+    to be a damaged recording, and the reader opened is closed."""
+    from rosbags.highlevel import AnyReader
+
+    from streamplace.bags.recording import Recording
+    from streamplace.bags.recording_checks import open_recording
+
+    bag = write_bag(tmp_path / "drive-mcap", "mcap")
+    closed: list[bool] = []
+    close = AnyReader.close
+
+    def counted(self: Any) -> None:
+        closed.append(True)
+        close(self)
+
+    def broken(self: Any) -> None:
+        raise ZeroDivisionError("a bug of ours")
+
+    monkeypatch.setattr(AnyReader, "close", counted)
+    monkeypatch.setattr(Recording, "_topics", broken)
+    with pytest.raises(ZeroDivisionError, match="a bug of ours"):
+        open_recording([bag])
+    assert closed == [True]
+
+
 # --- 4 and 5. images that are not read ----------------------------------------------------
 
 
