@@ -293,9 +293,11 @@ def _check_start(source: Source, config: ImportConfig) -> None:
     any frame is read (with header times a frame's time is not known before it is)."""
     span = (source.end_ns - source.start_ns) / 1e9
     if config.time == "log" and config.start is not None and config.start > span:
+        window, fields = window_text(config)
         raise UsageError(
-            f"{source.name}: the window {window_text(config)} holds no frame: the recording "
-            f"spans {span:.1f} s (seconds from its first message)"
+            f"{source.name}: the window {window} holds no frame: the recording "
+            f"spans {span:.1f} s (seconds from its first message)",
+            *fields,
         )
 
 

@@ -36,14 +36,14 @@ class WindowConfig(Protocol):
     def max_frames(self) -> int | None: ...
 
 
-def window_text(config: WindowConfig) -> str:
-    """``--start``/``--end`` as given, for a message."""
-    given = [
-        f"--{flag} {value:g} s"
-        for flag, value in (("start", config.start), ("end", config.end))
-        if value is not None
-    ]
-    return " to ".join(given) or "(the whole recording)"
+def window_text(config: WindowConfig) -> tuple[str, tuple[str, ...]]:
+    """The window as given, for a message: its text naming the fields ``{start}`` and
+    ``{end}`` that are set (``{start} 2 s to {end} 5 s``; the command line shows their
+    flags), and those fields, to list after the message
+    (:class:`~streamplace.errors.StreamplaceError`)."""
+    given = [(f, v) for f, v in (("start", config.start), ("end", config.end)) if v is not None]
+    text = " to ".join(f"{{{f}}} {v:g} s" for f, v in given) or "(the whole recording)"
+    return text, tuple(f for f, _ in given)
 
 
 @dataclass
@@ -132,7 +132,8 @@ class Window:
         if self.seen == 0:
             return RecordingError(f"{self.name}: no frames on {self.topic} to pack")
         span = (self.end_ns - self.start_ns) / 1e9
-        text = f"{self.name}: the window {window_text(self.config)} holds no frame: "
+        window, fields = window_text(self.config)
+        text = f"{self.name}: the window {window} holds no frame: "
         if self.before_s is not None and self.after_s is not None:
             text += (
                 f"the frames on {self.topic} nearest it are at {self.before_s:.3f} s and "
@@ -146,7 +147,8 @@ class Window:
                 f"{self.last_s:.3f} s"
             )
         return UsageError(
-            f"{text} (seconds from the recording's first message; it spans {span:.1f} s)"
+            f"{text} (seconds from the recording's first message; it spans {span:.1f} s)",
+            *fields,
         )
 
 

@@ -145,8 +145,9 @@ def check_shared(cluster: Cluster, root: Path) -> None:
         if seen is not True:
             raise ClusterError(
                 f"worker {worker} of {cluster.address} does not see the output folder {root}: "
-                "the workers write the sequences, so -o must be shared storage at the same "
-                "path on every node"
+                "the workers write the sequences, so {out} must be shared storage at the same "
+                "path on every node",
+                "out",
             )
 
 

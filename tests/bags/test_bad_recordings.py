@@ -563,6 +563,27 @@ def test_a_window_that_holds_no_frame_says_where_the_frames_are(tmp_path: Path) 
     )
 
 
+def test_a_window_in_the_library_names_its_fields(tmp_path: Path) -> None:
+    """Called as a library, the window's refusal names the fields (``start``, ``end``) the
+    command line shows as flags."""
+    from streamplace.bags.importer import ImportConfig, import_recording
+    from streamplace.errors import UsageError
+
+    bag = write_bag(tmp_path / "drive", "mcap")
+    out = tmp_path / "out.mcap"
+    with pytest.raises(UsageError) as past:
+        import_recording([bag], out, ImportConfig(start=1000))
+    assert past.value.fields == ("start",)
+    assert str(past.value).startswith(f"{bag}: the window start 1000 s holds no frame: ")
+    with pytest.raises(UsageError) as between:
+        import_recording([bag], out, ImportConfig(start=20.05, end=20.1))
+    assert between.value.fields == ("start", "end")
+    assert str(between.value).startswith(
+        f"{bag}: the window start 20.05 s to end 20.1 s holds no frame: "
+    )
+    assert not out.exists()
+
+
 def test_a_window_counts_only_the_frames_it_packs(tmp_path: Path, rooms_csv: Path) -> None:
     bag = write_bag(tmp_path / "drive", "mcap")
     result = packs(tmp_path, bag, "--start", "20", "--end", "20.1", frames=1)
