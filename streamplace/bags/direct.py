@@ -28,7 +28,8 @@ from pathlib import Path
 
 from streamplace.bags.frames import Topics, join_notes
 from streamplace.bags.importer import ImportConfig, drive_part, read_recording
-from streamplace.bags.rooms import RoomInterval, read_rooms
+from streamplace.bags.intervals import RoomInterval
+from streamplace.bags.rooms import read_rooms
 from streamplace.bags.source import Source, open_source
 from streamplace.cold import PlaceLabel
 from streamplace.logs import LogFrame, decode_frames, stream_messages, stream_metadata

@@ -68,8 +68,10 @@ Modules
 This module writes: :func:`export_sequence`, the rosbag2 and ROS 1 writers, and the
 renames into place. The formats, names, marks and the checks of an output are in
 :mod:`.export_checks`; the topics and the messages of a drive in :mod:`.export_messages`.
-The names of both that a caller meets (:data:`FORMATS`, :func:`rooms_path`,
-:func:`check_export`, the topics...) are re-exported here.
+A caller imports each name from its home (:data:`~.export_checks.FORMATS`,
+:func:`~.export_checks.rooms_path`, :func:`~.export_checks.check_export`, the topics of
+:mod:`.export_messages`...); :data:`~.export_checks.ExportFormat` is exported here too, as
+the type of :func:`export_sequence`'s ``fmt``.
 """
 
 from __future__ import annotations
@@ -84,62 +86,21 @@ from pathlib import Path
 
 from streamplace.atomic import commit, temp_name, write_error
 from streamplace.bags.export_checks import (
-    BAG_SUFFIX,
     CALLERID,
     EXPORT_KEY,
-    FORMATS,
-    ROOMS_SUFFIX,
     ExportFormat,
     _cannot_write,
     _checked_format,
     check_export,
-    is_exported_rosbag1,
-    is_exported_rosbag2,
     rooms_path,
 )
-from streamplace.bags.export_messages import (
-    BASE_FRAME,
-    CAMERA_FRAME,
-    IMAGE_TOPIC,
-    IMAGE_TYPE,
-    MAP_FRAME,
-    ODOM_FRAME,
-    ODOM_TOPIC,
-    ODOM_TYPE,
-    POSE_TOPIC,
-    POSE_TYPE,
-    _Messages,
-    _topics,
-    _write_drive,
-)
+from streamplace.bags.export_messages import _Messages, _topics, _write_drive
 from streamplace.bags.rooms import ROOMS_FILE, format_rooms, segments
 from streamplace.cold import TWIN_MARKER, ColdFrame, OdomSample, open_sequence
 from streamplace.errors import DatasetError
 
-__all__ = [
-    "BAG_SUFFIX",
-    "BASE_FRAME",
-    "CALLERID",
-    "CAMERA_FRAME",
-    "EXPORT_KEY",
-    "FORMATS",
-    "IMAGE_TOPIC",
-    "IMAGE_TYPE",
-    "MAP_FRAME",
-    "ODOM_FRAME",
-    "ODOM_TOPIC",
-    "ODOM_TYPE",
-    "POSE_TOPIC",
-    "POSE_TYPE",
-    "ROOMS_SUFFIX",
-    "ExportFormat",
-    "ExportReport",
-    "check_export",
-    "export_sequence",
-    "is_exported_rosbag1",
-    "is_exported_rosbag2",
-    "rooms_path",
-]
+# ExportFormat too: the type of export_sequence's fmt, which its callers name.
+__all__ = ["ExportFormat", "ExportReport", "export_sequence"]
 
 #: The interval of a lone frame's room: COLD's frame spacing, seconds.
 _LONE_FRAME_S = 0.204

@@ -43,11 +43,12 @@ fails its CRC) is read, and a :class:`~streamplace.errors.StreamplaceWarning` th
 where reading stopped. A message that does not decode is an error in either mode.
 
 **Modules.** The schemas and encodings read, and the conversion of one message, are in
-:mod:`.foxglove_decode` (:data:`KINDS`, :data:`ENCODINGS` and the schema names are
-re-exported here); the records below the messages' content (the summary section, message
-index records, the pass over the data section, topics made of spans) in
-:mod:`.foxglove_records`. This module holds the three readers and what they decide: the
-choice of index or scan, the order and damage checks, and the warnings.
+:mod:`.foxglove_decode` (its :data:`~.foxglove_decode.KINDS`,
+:data:`~.foxglove_decode.ENCODINGS` and schema names are imported from there); the records
+below the messages' content (the summary section, message index records, the pass over the
+data section, topics made of spans) in :mod:`.foxglove_records`. This module holds the
+three readers and what they decide: the choice of index or scan, the order and damage
+checks, and the warnings.
 """
 
 from __future__ import annotations
@@ -64,17 +65,7 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Header, Message, Metadata
 from mcap.stream_reader import StreamReader
 
-from streamplace.bags.foxglove_decode import (
-    _DECODE_ERRORS,
-    COMPRESSED_IMAGE,
-    ENCODINGS,
-    KINDS,
-    ODOMETRY,
-    POSE_IN_FRAME,
-    RAW_IMAGE,
-    _converter,
-    _kind,
-)
+from streamplace.bags.foxglove_decode import _DECODE_ERRORS, _converter, _kind
 from streamplace.bags.foxglove_records import (
     _DataSection,
     _extend,
@@ -92,12 +83,6 @@ from streamplace.logs.scanner import CORRUPT, check_log, describe, open_log, sum
 from streamplace.logs.topics import MCAP_MAGIC
 
 __all__ = [
-    "COMPRESSED_IMAGE",
-    "ENCODINGS",
-    "KINDS",
-    "ODOMETRY",
-    "POSE_IN_FRAME",
-    "RAW_IMAGE",
     "foxglove_messages",
     "foxglove_topics",
     "is_foxglove_mcap",
@@ -186,10 +171,11 @@ def _outline(f: IO[bytes]) -> tuple[list[tuple[str, str]], list[str]]:
 
 def foxglove_topics(path: Path, *, recover: bool = False) -> tuple[TopicInfo, ...]:
     """Every topic of a Foxglove MCAP: its schema name (``""`` for a channel without one),
-    kind (:data:`KINDS`, None for a schema or an encoding not read here), message count
-    and first and last log time, sorted by topic. Channels that share a topic and a
-    schema are one topic. Read from the index when it is intact and complete, else by a
-    pass over the data section (module docstring); ``recover``: see the module docstring.
+    kind (:data:`~.foxglove_decode.KINDS`, None for a schema or an encoding not read
+    here), message count and first and last log time, sorted by topic. Channels that share
+    a topic and a schema are one topic. Read from the index when it is intact and complete,
+    else by a pass over the data section (module docstring); ``recover``: see the module
+    docstring.
     """
     path = Path(path)
     truncated = _check(path, recover)

@@ -31,6 +31,7 @@ from functools import cached_property
 from itertools import chain
 
 from streamplace.bags.images import picture_jpeg
+from streamplace.bags.intervals import RoomInterval
 from streamplace.bags.messages import (
     IMAGE,
     ODOM,
@@ -43,7 +44,7 @@ from streamplace.bags.messages import (
     TextReading,
     TopicInfo,
 )
-from streamplace.bags.rooms import RoomInterval, room_at
+from streamplace.bags.rooms import room_at
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.errors import RecordingError, UsageError
 

@@ -29,8 +29,8 @@ from tqdm import tqdm
 
 from streamplace.atomic import refuse_inputs, refuse_link
 from streamplace.bags.frames import BagFrame, JoinCounts, Topics, choose_topics, iter_bag_frames
+from streamplace.bags.intervals import RoomInterval
 from streamplace.bags.messages import BagMessage, PoseReading, TextReading
-from streamplace.bags.rooms import RoomInterval
 from streamplace.bags.source import Source
 from streamplace.bags.window import Window, window_text
 from streamplace.cold import CONDITIONS, PlaceLabel, Pose

@@ -85,13 +85,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from streamplace.atomic import atomic_file, check_output
-
-# re-exported: this module was their home, and callers import them from it
-from streamplace.bags.intervals import HEADER as HEADER
-from streamplace.bags.intervals import HEADER_LINE as HEADER_LINE
-from streamplace.bags.intervals import MAX_SECONDS as MAX_SECONDS
-from streamplace.bags.intervals import RoomInterval as RoomInterval
 from streamplace.bags.intervals import (
+    HEADER,
+    HEADER_LINE,
+    MAX_SECONDS,
+    RoomInterval,
     _check_intervals,
     _fmt,
     _interval_problem,

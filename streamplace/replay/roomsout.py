@@ -16,7 +16,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from streamplace.atomic import check_output
-from streamplace.bags.rooms import RoomInterval, segments, write_rooms
+from streamplace.bags.intervals import RoomInterval
+from streamplace.bags.rooms import segments, write_rooms
 from streamplace.errors import UsageError
 from streamplace.replay.frames import (
     DriveStart,

@@ -23,7 +23,7 @@ from rrdread import read
 from test_foxglove import JPEG_T, MS, POSE_T, T0, write_mcap
 
 from streamplace.bags.direct import RecordingLog
-from streamplace.bags.export import rooms_path
+from streamplace.bags.export_checks import rooms_path
 from streamplace.bags.importer import ImportConfig, import_recording
 from streamplace.bags.kinds import recording_kind
 from streamplace.bags.messages import CompressedPicture, PoseReading

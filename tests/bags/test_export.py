@@ -16,17 +16,15 @@ from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner, Result
 
 import streamplace.bags.export as export_module
-from streamplace.bags.export import (
+from streamplace.bags.export import export_sequence
+from streamplace.bags.export_checks import (
     CALLERID,
     FORMATS,
-    IMAGE_TOPIC,
-    ODOM_TOPIC,
-    POSE_TOPIC,
-    export_sequence,
     is_exported_rosbag1,
     is_exported_rosbag2,
     rooms_path,
 )
+from streamplace.bags.export_messages import IMAGE_TOPIC, ODOM_TOPIC, POSE_TOPIC
 from streamplace.bags.messages import CompressedPicture, PoseReading
 from streamplace.bags.recording_checks import open_recording
 from streamplace.bags.rooms import read_rooms, room_at

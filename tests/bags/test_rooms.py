@@ -21,10 +21,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from streamplace.bags.intervals import HEADER_LINE, MAX_SECONDS, RoomInterval
 from streamplace.bags.rooms import (
-    HEADER_LINE,
-    MAX_SECONDS,
-    RoomInterval,
     Rooms,
     format_rooms,
     read_rooms,
