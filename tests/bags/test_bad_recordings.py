@@ -418,6 +418,34 @@ def test_empty_files_are_said_to_be_empty(tmp_path: Path) -> None:
         assert refused(tmp_path, empty) == f"{empty}: an empty file, not a recording"
 
 
+def test_only_rosbags_opening_reads_as_an_unreadable_recording(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A failure of streamplace's own code after rosbags opened the recording is not said
+    to be a damaged recording, and the reader opened is closed."""
+    from rosbags.highlevel import AnyReader
+
+    from streamplace.bags.recording import Recording
+    from streamplace.bags.recording_checks import open_recording
+
+    bag = write_bag(tmp_path / "drive-mcap", "mcap")
+    closed: list[bool] = []
+    close = AnyReader.close
+
+    def counted(self: Any) -> None:
+        closed.append(True)
+        close(self)
+
+    def broken(self: Any) -> None:
+        raise ZeroDivisionError("a bug of ours")
+
+    monkeypatch.setattr(AnyReader, "close", counted)
+    monkeypatch.setattr(Recording, "_topics", broken)
+    with pytest.raises(ZeroDivisionError, match="a bug of ours"):
+        open_recording([bag])
+    assert closed == [True]
+
+
 # --- 4 and 5. images that are not read ----------------------------------------------------
 
 
@@ -533,6 +561,27 @@ def test_a_window_that_holds_no_frame_says_where_the_frames_are(tmp_path: Path) 
         f"{bag}: the window --start 1000 s holds no frame: its 120 frames on {IMAGE} are at "
         f"0.000 s to 23.800 s {tail}"
     )
+
+
+def test_a_window_in_the_library_names_its_fields(tmp_path: Path) -> None:
+    """Called as a library, the window's refusal names the fields (``start``, ``end``) the
+    command line shows as flags."""
+    from streamplace.bags.importer import ImportConfig, import_recording
+    from streamplace.errors import UsageError
+
+    bag = write_bag(tmp_path / "drive", "mcap")
+    out = tmp_path / "out.mcap"
+    with pytest.raises(UsageError) as past:
+        import_recording([bag], out, ImportConfig(start=1000))
+    assert past.value.fields == ("start",)
+    assert str(past.value).startswith(f"{bag}: the window start 1000 s holds no frame: ")
+    with pytest.raises(UsageError) as between:
+        import_recording([bag], out, ImportConfig(start=20.05, end=20.1))
+    assert between.value.fields == ("start", "end")
+    assert str(between.value).startswith(
+        f"{bag}: the window start 20.05 s to end 20.1 s holds no frame: "
+    )
+    assert not out.exists()
 
 
 def test_a_window_counts_only_the_frames_it_packs(tmp_path: Path, rooms_csv: Path) -> None:
