@@ -44,6 +44,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from streamplace.classifier.configs import MIN_HELD_FRAMES
 from streamplace.classifier.model import Calibration, ObservationFit, PlaceModel
 from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.classifier.trainingset import TrainingSet
@@ -58,13 +59,15 @@ from streamplace.temporal import (
 )
 from streamplace.temporal.modelfit import ONE_SE, fit_observation_model, one_se_choice
 from streamplace.temporal.novelty import novelty_of_rows
+from streamplace.temporal.observation import HMM
 
 #: Frames per held-out block (about 2 s of COLD at 5 fps) ...
 BLOCK_FRAMES = 10
 #: ... and the folds the blocks go to in turn, one of which is held out (20% of the frames).
 FOLDS = 5
-#: Fewer labelled frames than this are all used for training, with T = 1 and b = 1.
-MIN_FRAMES = 100
+#: Fewer labelled frames than this are all used for training, with T = 1 and b = 1 (its
+#: home is the torch-free configs, where ``train --help`` reads it).
+MIN_FRAMES = MIN_HELD_FRAMES
 #: The temperatures tried for the HMM, 0.5 to 32 in steps of 2^(1/6) (T = 1 is the softmax
 #: as it is) ...
 HMM_TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
@@ -132,7 +135,7 @@ def calibrate(
     model: PlaceModel,
     data: TrainingSet,
     held: NDArray[np.bool_],
-    observation: str = "hmm",
+    observation: str = HMM.name,
 ) -> Calibration:
     """The calibration of ``model``, fitted on the rows ``held`` of ``data`` (held out of its
     training) and the label sequences of all of ``data``: the HMM's T and b, and unless
@@ -151,7 +154,7 @@ def calibrate(
         runs = _runs(np.flatnonzero(held), data.sequences)
         blocks = HeldBlocks(model.posterior(data.pixels[held]), y[held], runs)
         temperature, exponent = _fit_hmm(blocks, trans)
-        if observation != "hmm":
+        if observation != HMM.name:
             moving = replace(trans, step_metres=step_metres)
             fit = _fit_blocks(data, held, blocks, moving, observation)
     return Calibration(

@@ -23,13 +23,17 @@ from typing import Literal
 from streamplace.classifier import MAX_EPOCHS, MAX_SEED, MAX_WEIGHTS
 from streamplace.classifier.features import NORMALIZATIONS, TINY_PIXELS, Normalization
 from streamplace.errors import ConfigError
-from streamplace.temporal.observation import DEFAULT_OBSERVATION
+from streamplace.temporal.observation import DEFAULT_OBSERVATION, MODELS
 
 #: The visible layer of the DBN: one tiny image's pixels (§5.2).
 N_PIXELS = TINY_PIXELS
 
 #: The most fine-tuning epochs ``train`` accepts (``--fine-tune-epochs``).
 MAX_FINE_TUNE_EPOCHS = 100_000
+
+#: Fewer labelled frames than this hold none out: all train the classifier, and the filter
+#: keeps T = 1 and b = 1 (:mod:`.calibrate`; ``train --help`` says it).
+MIN_HELD_FRAMES = 100
 
 #: The most units of one hidden layer the command line takes (``train``'s and
 #: ``evaluate``'s ``--layers``): beyond it a size is a typo. :func:`check_stack` bounds the
@@ -428,3 +432,11 @@ class TrainConfig:
     #: the Bayes filter's observation model that ``train`` fits and ``replay`` runs by
     #: default (:mod:`streamplace.temporal.observation`); the HMM is always fitted too.
     observation: str = DEFAULT_OBSERVATION
+
+    def __post_init__(self) -> None:
+        if self.observation not in MODELS:
+            raise ConfigError(
+                f"unknown {{observation}} model {self.observation!r}; choose from "
+                f"{', '.join(MODELS)}",
+                "observation",
+            )

@@ -146,17 +146,6 @@ def _layer_hook(on_epoch: EpochHook | None, layer: int) -> Callable[[int, float]
     return hook
 
 
-def parse_sizes(text: str, what: str) -> tuple[int, ...]:
-    """Parse ``"256,128"`` into ``(256, 128)``; ValueError names ``what`` on bad input."""
-    try:
-        values = tuple(int(part) for part in text.split(","))
-    except ValueError:
-        raise ValueError(f"{what} must be comma-separated integers, got {text!r}") from None
-    if not values or any(v < 1 for v in values):
-        raise ValueError(f"{what} must be positive integers, got {text!r}")
-    return values
-
-
 def as_pixels(images: NDArray[np.floating] | Sequence[NDArray[np.floating]]) -> NDArray[np.float32]:
     """Tiny images as (N, 768) float32 rows, from (N, 24, 32), (24, 32), (N, 768) or (768,)."""
     array = np.asarray(images, dtype=np.float32)

@@ -11,10 +11,11 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from streamplace.atomic import guard_outputs
-from streamplace.classifier import MAX_EPOCHS, MAX_SEED
+from streamplace.classifier import MAX_EPOCHS
 from streamplace.classifier.configs import (
     MAX_FINE_TUNE_EPOCHS,
     MAX_LAYER_UNITS,
+    MIN_HELD_FRAMES,
     PARTS,
     AugmentConfig,
     DBNConfig,
@@ -28,9 +29,10 @@ from streamplace.cli.options import (
     RecordingFields,
     recording_config,
     recording_options,
+    seed_option,
 )
 from streamplace.cli.process import setup_torch
-from streamplace.cli.request import Counts, Parts, invoke
+from streamplace.cli.request import Counts, Parts, invoke, renamed
 from streamplace.console import guarded
 from streamplace.errors import ConfigError
 from streamplace.temporal.observation import MODELS
@@ -39,9 +41,9 @@ if TYPE_CHECKING:
     from streamplace.classifier.training import TrainReport
     from streamplace.classifier.trainingset import TrainingSet
 
-#: Fewer labelled frames than this hold none out (calibrate.MIN_FRAMES, which imports
-#: torch; a test keeps the two equal).
-_MIN_HELD_FRAMES = 100
+#: The fields of the configs :meth:`TrainRequest.config` builds that the request sets
+#: under another name (FineTuneConfig's ``max_epochs``, AugmentConfig's ``parts``).
+_CONFIG_FIELDS = {"max_epochs": "fine_tune_epochs", "parts": "augment"}
 
 
 @dataclass(frozen=True)
@@ -71,18 +73,22 @@ class TrainRequest(RecordingFields):
     progress: bool | None = None  #: progress bars (None: when stderr is a terminal)
 
     def __post_init__(self) -> None:
-        if not self.fine_tune and (self.augment is not None or self.fine_tune_epochs is not None):
-            raise ConfigError(
-                "{augment} and {fine_tune_epochs} need fine-tuning (not --no-fine-tune)",
-                "augment",
-                "fine_tune_epochs",
-            )
+        given = [f for f in ("augment", "fine_tune_epochs") if getattr(self, f) is not None]
+        if not self.fine_tune and given:
+            named = " and ".join("{" + f + "}" for f in given)
+            need = "needs" if len(given) == 1 else "need"
+            raise ConfigError(f"{named} {need} fine-tuning ({{fine_tune}})", *given, "fine_tune")
 
     def config(self) -> TrainConfig:
-        """What the training is asked for; the configs refuse a value out of range."""
-        tune = FineTuneConfig(seed=self.seed)
-        if self.fine_tune_epochs is not None:
-            tune = FineTuneConfig(max_epochs=self.fine_tune_epochs, seed=self.seed)
+        """What the training is asked for; the configs refuse a value out of range, named
+        as this request's field that set it."""
+        try:
+            tune = FineTuneConfig(seed=self.seed)
+            if self.fine_tune_epochs is not None:
+                tune = FineTuneConfig(max_epochs=self.fine_tune_epochs, seed=self.seed)
+            augment = AugmentConfig() if self.augment is None else AugmentConfig(parts=self.augment)
+        except ConfigError as exc:
+            raise renamed(exc, _CONFIG_FIELDS) from exc
         dbn = DBNConfig(
             layers=self.layers,
             epochs=self.epochs,
@@ -92,7 +98,7 @@ class TrainRequest(RecordingFields):
         return TrainConfig(
             dbn=dbn,
             fine_tune=tune if self.fine_tune else None,
-            augment=AugmentConfig() if self.augment is None else AugmentConfig(parts=self.augment),
+            augment=augment,
             refit=self.refit,
             observation=self.observation,
         )
@@ -244,13 +250,7 @@ def _default(field: str) -> FieldDefault:
     show_default=True,
     help="CD epochs per layer (the thesis used 300,100).",
 )
-@click.option(
-    "--seed",
-    type=click.IntRange(0, MAX_SEED),
-    default=_default("seed"),
-    show_default=True,
-    help="Seed of all training.",
-)
+@seed_option(_default("seed"))
 @click.option(
     "--merge-labs",
     is_flag=True,
@@ -277,7 +277,7 @@ def _default(field: str) -> FieldDefault:
     help=f"Fine-tuning epochs at most. Early stopping ends it sooner: after "
     f"{FineTuneConfig.patience} epochs without a lower cross-entropy on the held-out frames "
     f"(on the training frames themselves when the logs are too small to hold any out: fewer "
-    f"than {_MIN_HELD_FRAMES} labelled frames). The progress bar counts to the epoch by which "
+    f"than {MIN_HELD_FRAMES} labelled frames). The progress bar counts to the epoch by which "
     f"it stops unless it improves  [default: {FineTuneConfig.max_epochs}]",
 )
 @click.option(

@@ -9,11 +9,11 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from streamplace.classifier import MAX_EPOCHS, MAX_SEED
+from streamplace.classifier import MAX_EPOCHS
 from streamplace.classifier.configs import MAX_LAYER_UNITS, AugmentConfig
-from streamplace.cli.options import FieldDefault, output_option
+from streamplace.cli.options import FieldDefault, output_option, seed_option
 from streamplace.cli.process import setup_torch
-from streamplace.cli.request import Counts, Names, Parts, invoke
+from streamplace.cli.request import Counts, Names, Parts, invoke, renamed
 from streamplace.console import guarded
 from streamplace.errors import ConfigError
 
@@ -72,7 +72,7 @@ class EvaluateRequest:
 
     def __post_init__(self) -> None:
         if not self.fine_tune and self.augment is not None:
-            raise ConfigError("{augment} needs fine-tuning (not --no-fine-tune)", "augment")
+            raise ConfigError("{augment} needs fine-tuning ({fine_tune})", "augment", "fine_tune")
 
     def config(self) -> EvaluateConfig:
         """The evaluation's config: the settings given, the others its defaults."""
@@ -82,7 +82,10 @@ class EvaluateRequest:
         if not self.fine_tune:
             given["fine_tune"] = None
         if self.augment is not None:
-            given["augment"] = AugmentConfig(parts=self.augment)
+            try:
+                given["augment"] = AugmentConfig(parts=self.augment)
+            except ConfigError as exc:  # AugmentConfig's parts are the request's augment
+                raise renamed(exc, {"parts": "augment"}) from exc
         return EvaluateConfig(**given)
 
     @property
@@ -242,13 +245,7 @@ def _default(field: str) -> FieldDefault:
 @click.option(
     "--lag", type=float, default=_default("lag"), show_default=True, help="Fixed lag, seconds."
 )
-@click.option(
-    "--seed",
-    type=click.IntRange(0, MAX_SEED),
-    default=_default("seed"),
-    show_default=True,
-    help="Seed of all training.",
-)
+@seed_option(_default("seed"))
 @click.option(
     "--jobs",
     type=int,

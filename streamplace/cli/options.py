@@ -25,6 +25,7 @@ from typing import Any
 
 import click
 
+from streamplace.classifier import MAX_SEED
 from streamplace.console import say
 
 
@@ -136,6 +137,18 @@ class FieldDefault:
     def __str__(self) -> str:
         value = self()
         return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+
+
+def seed_option(default: FieldDefault) -> Callable[[Any], Any]:
+    """``--seed``, the seed of all training (0..MAX_SEED), defaulting to ``default``: the
+    field of the config whose seed it is."""
+    return click.option(
+        "--seed",
+        type=click.IntRange(0, MAX_SEED),
+        default=default,
+        show_default=True,
+        help="Seed of all training.",
+    )
 
 
 class FilePath(click.Path):

@@ -35,9 +35,10 @@ from typing import Any, NoReturn, TypeVar
 import click
 
 from streamplace.console import flag, guarded
-from streamplace.errors import ConfigError
+from streamplace.errors import ConfigError, StreamplaceError
 
 R = TypeVar("R")
+E = TypeVar("E", bound=StreamplaceError)
 
 
 def invoke(
@@ -47,6 +48,19 @@ def invoke(
     the options make refused (a rule between options) is one line naming the flags, as an
     error of the run is."""
     sys.exit(guarded(lambda: run(request(**options))))
+
+
+def renamed(error: E, names: Mapping[str, str]) -> E:
+    """``error`` (a library config's) as the request that built the config names its
+    fields: each field ``names`` maps (a config's ``max_epochs``) becomes the request's
+    (``fine_tune_epochs``), in the message and in the fields it lists, so that the command
+    line writes the flag that set it. The same type and message otherwise; raise it
+    ``from`` the original."""
+    message = error.message
+    for old, new in names.items():
+        if old in error.fields:
+            message = message.replace("{" + old + "}", "{" + new + "}")
+    return type(error)(message, *(names.get(f, f) for f in error.fields))
 
 
 class Counts(click.ParamType):  # type: ignore[type-arg]  # generic only from click 8.2

@@ -242,23 +242,23 @@ def mean_dwell_frames(truth: ArrayLike, segments: Sequence[tuple[int, int]]) -> 
 
 def candidates(name: str, mean_dwell: float) -> Sequence[ObservationModel]:
     """The grid of one model kind (HMM-like settings first)."""
-    if name == "hmm":
+    if name == HMM.name:
         return [HMM()]
-    if name == "switching":
+    if name == Switching.name:
         return [Switching(confused_exponent=1.0)] + [
             Switching(sr, sc, g)
             for g in (0.0, 0.25, 0.5)
             for sr in (0.9, 0.95, 0.98, 0.99)
             for sc in (0.8, 0.9, 0.95, 0.98)
         ]
-    if name == "discounted":
+    if name == Discounted.name:
         return [Discounted(Novelty(floor=1.0))] + [
             Discounted(Novelty(image_scale=s, metres_scale=m, floor=f))
             for f in (0.0, 0.05, 0.1, 0.2, 0.4)
             for s in (0.01, 0.02, 0.05, 0.1, 0.2)
             for m in (None, 0.1, 0.3)
         ]
-    if name == "dwell":
+    if name == Dwell.name:
         out: list[ObservationModel] = []
         for d in (0, 2, 4, 6, 8, 12, 16):
             base = 1.0 / max(mean_dwell - d, 1.0)

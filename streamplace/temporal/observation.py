@@ -294,11 +294,9 @@ class Dwell(_Evidence):
         return {"min_dwell": float(self.min_dwell), "hazard": self.hazard}
 
 
+#: The observation models by name, each under its own ``name``.
 MODELS: dict[str, type[HMM] | type[Switching] | type[Discounted] | type[Dwell]] = {
-    "hmm": HMM,
-    "switching": Switching,
-    "discounted": Discounted,
-    "dwell": Dwell,
+    model.name: model for model in (HMM, Switching, Discounted, Dwell)
 }
 
 

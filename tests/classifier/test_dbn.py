@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from streamplace.classifier.configs import DBNConfig
-from streamplace.classifier.dbn import Normalizer, as_pixels, parse_sizes, train_dbn
+from streamplace.classifier.dbn import Normalizer, as_pixels, train_dbn
 from streamplace.classifier.features import ZCA, local_normalize
 from streamplace.classifier.rbm import train_rbm
 
@@ -130,17 +130,12 @@ def test_train_refuses_wrong_width():
         train_dbn(np.zeros((10, 100), dtype=np.float32), SMALL)
 
 
-def test_as_pixels_and_parse_sizes():
+def test_as_pixels():
     assert as_pixels(np.zeros((24, 32))).shape == (1, 768)
     assert as_pixels(np.zeros((5, 24, 32))).shape == (5, 768)
     assert as_pixels(np.zeros((5, 768))).dtype == np.float32
     with pytest.raises(ValueError, match="tiny images"):
         as_pixels(np.zeros((5, 32, 24)))
-    assert parse_sizes("256,128", "layers") == (256, 128)
-    with pytest.raises(ValueError, match="layers"):
-        parse_sizes("256,x", "layers")
-    with pytest.raises(ValueError, match="positive"):
-        parse_sizes("0", "epochs")
 
 
 @pytest.mark.parametrize("seed", [-1, 2**32, True])

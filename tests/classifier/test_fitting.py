@@ -113,8 +113,8 @@ def test_no_refit_keeps_the_model_the_held_out_frames_judged(tmp_path, log):
         (["--augment", ""], "--augment takes none, all or parts"),
         (["--fine-tune-epochs", "0"], "--fine-tune-epochs"),
         (["--fine-tune-epochs", "x"], "--fine-tune-epochs"),
-        (["--no-fine-tune", "--augment", "shift"], "need fine-tuning"),
-        (["--no-fine-tune", "--fine-tune-epochs", "5"], "need fine-tuning"),
+        (["--no-fine-tune", "--augment", "shift"], "fine-tuning (--fine-tune)"),
+        (["--no-fine-tune", "--fine-tune-epochs", "5"], "fine-tuning (--fine-tune)"),
     ],
 )
 def test_bad_fine_tuning_options_get_one_line(tmp_path, log, args, fragment):

@@ -19,6 +19,8 @@ from click.testing import CliRunner
 from streamplace.classifier.modelfile import load_model
 from streamplace.classifier.trainingset import read_training_set
 from streamplace.cli import TrainRequest, main, run_train
+from streamplace.cli.classifier import train_command
+from streamplace.console import guarded
 from streamplace.errors import RecordingError, StreamplaceWarning
 from streamplace.logs.pack import pack
 
@@ -168,3 +170,64 @@ def test_train_help_lists_every_augmentation_part_and_the_default() -> None:
     assert f"none, all, or some of these, comma-separated: {', '.join(PARTS)}" in text
     assert "occlude" in PARTS
     assert f"[default: {','.join(AugmentConfig().parts)}]" in text
+
+
+@pytest.mark.parametrize(
+    ("change", "fragments"),
+    [
+        (
+            {"fine_tune_epochs": 0},
+            ("fine-tuning epochs (--fine-tune-epochs) must be 1..100000, got 0",),
+        ),
+        ({"augment": ("bogus",)}, ("unknown augmentation --augment ['bogus']",)),
+        ({"augment": ("shift", "shift")}, ("augmentation --augment repeat",)),
+        ({"observation": "bogus"}, ("unknown --observation model 'bogus'; choose from ",)),
+        (
+            {"fine_tune": False, "augment": ("shift",)},
+            ("--augment needs fine-tuning (--fine-tune)",),
+        ),
+        (
+            {"fine_tune": False, "fine_tune_epochs": 5},
+            ("streamplace: --fine-tune-epochs needs fine-tuning (--fine-tune)",),
+        ),
+        (
+            {"fine_tune": False, "augment": ("shift",), "fine_tune_epochs": 5},
+            ("--augment and --fine-tune-epochs need fine-tuning (--fine-tune)",),
+        ),
+    ],
+)
+def test_train_refusals_name_the_flags_of_train(
+    tmp_path: Path, capsys, change: dict[str, object], fragments: tuple[str, ...]
+) -> None:
+    """A config's rule (FineTuneConfig's max_epochs, AugmentConfig's parts, TrainConfig's
+    observation) is said with the flag of train that set it, and a rule between options
+    names the options given; nothing is trained."""
+    a = log_of(tmp_path, "twin3")
+    out = tmp_path / "m.safetensors"
+
+    def run() -> int:  # a rule between options refuses the request itself, as invoke says
+        return run_train(TrainRequest((a,), out, **TINY, **change))  # type: ignore[arg-type]
+
+    assert guarded(run, train_command) == 2
+    line = one_line(capsys.readouterr().err, *fragments)
+    assert "max_epochs" not in line and "parts" not in line and "not --no" not in line
+    assert not out.exists()
+
+
+def test_train_config_refuses_an_unknown_observation_model() -> None:
+    """Checked when the config is made, not after the training."""
+    from streamplace.classifier.configs import TrainConfig
+    from streamplace.errors import ConfigError
+    from streamplace.temporal.observation import MODELS
+
+    with pytest.raises(ConfigError, match="unknown observation model 'bogus'") as caught:
+        TrainConfig(observation="bogus")
+    assert caught.value.fields == ("observation",)
+    assert all(TrainConfig(observation=name).observation == name for name in MODELS)
+
+
+def test_the_held_out_floor_has_one_home() -> None:
+    from streamplace.classifier import calibrate
+    from streamplace.classifier.configs import MIN_HELD_FRAMES
+
+    assert calibrate.MIN_FRAMES is MIN_HELD_FRAMES

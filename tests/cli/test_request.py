@@ -174,3 +174,40 @@ def test_evaluate_refuses_a_setting_in_one_line_naming_its_flag(
     assert result.exit_code == 2, result.output
     assert result.stderr.startswith(line) and result.stderr.count("\n") == 1, result.stderr
     assert not out.exists()
+
+
+def test_renamed_writes_the_requests_field_names() -> None:
+    from streamplace.cli.request import renamed
+
+    error = ConfigError("epochs ({max_epochs}) and {patience} bad", "max_epochs", "patience")
+    out = renamed(error, {"max_epochs": "fine_tune_epochs", "parts": "augment"})
+    assert type(out) is ConfigError
+    assert out.fields == ("fine_tune_epochs", "patience")
+    assert str(out) == "epochs (fine_tune_epochs) and patience bad"
+    assert str(renamed(UsageError("plain"), {"parts": "augment"})) == "plain"
+
+
+@pytest.mark.parametrize(
+    ("change", "line"),
+    [
+        ({"augment": ("bogus",)}, "streamplace: unknown augmentation --augment ['bogus']"),
+        (
+            {"fine_tune": False, "augment": ("all",)},
+            "streamplace: --augment needs fine-tuning (--fine-tune)",
+        ),
+    ],
+)
+def test_run_evaluate_names_evaluates_flags(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], change: dict[str, object], line: str
+) -> None:
+    """AugmentConfig's parts are the request's augment: a refusal says --augment; the log
+    given does not exist (refused before any is read)."""
+    from streamplace.cli.evaluate import EvaluateRequest, evaluate_command, run_evaluate
+
+    def run() -> int:  # a rule between options refuses the request itself, as invoke says
+        logs = (tmp_path / "none.mcap",)
+        return run_evaluate(EvaluateRequest(logs, tmp_path / "r", **change))  # type: ignore[arg-type]
+
+    assert guarded(run, evaluate_command) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(line) and err.count("\n") == 1, err

@@ -284,3 +284,10 @@ def test_batch_novelty_equals_the_streaming_features():
         one = novelty_features(tiny[i], None if start else previous, metres, turned)
         np.testing.assert_allclose(batch[i], one, equal_nan=True)
         previous = tiny[i]
+
+
+def test_each_model_is_listed_under_its_own_name() -> None:
+    from streamplace.temporal.observation import MODELS
+
+    assert list(MODELS) == ["hmm", "switching", "discounted", "dwell"]
+    assert all(model.name == name for name, model in MODELS.items())
