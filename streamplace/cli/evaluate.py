@@ -223,7 +223,7 @@ def _default(field: str) -> FieldDefault:
 )
 @click.option(
     "--fine-tune/--no-fine-tune",
-    default=True,
+    default=EvaluateRequest.fine_tune,
     show_default=True,
     help="Fine-tune each model's stack (--no-fine-tune: the thesis's frozen codes + softmax; "
     "its row is reported either way).",
@@ -261,7 +261,11 @@ def _default(field: str) -> FieldDefault:
 )
 @click.option("--timeline", help="The test run drawn as Fig. 5.8, e.g. twin3/seq1_night2.")
 @click.option(
-    "--no-plots", "plots", flag_value=False, default=True, help="Tables only, no PNG figures."
+    "--no-plots",
+    "plots",
+    flag_value=False,
+    default=EvaluateRequest.plots,
+    help="Tables only, no PNG figures.",
 )
 @click.option(
     "--model",

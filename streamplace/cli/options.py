@@ -190,6 +190,28 @@ class RecordingFields:
         return {k: v for k in names if (v := getattr(self, k)) is not None}
 
 
+class ShownDefault(click.Option):
+    """An option whose default is None (not given: the library config decides) that shows
+    that config's default, ``shown``, in its help (``[default: log]``), read when the help
+    is written."""
+
+    def __init__(self, param_decls: Sequence[str], *, shown: FieldDefault, **attrs: Any) -> None:
+        super().__init__(param_decls, **attrs)
+        self.shown = shown
+
+    def get_help_record(self, ctx: click.Context) -> tuple[str, str] | None:
+        record = super().get_help_record(ctx)
+        if record is None:
+            return None
+        name, text = record
+        return name, f"{text}  [default: {self.shown}]"
+
+
+def _import_default(field: str) -> FieldDefault:
+    """:class:`~streamplace.bags.importer.ImportConfig`'s default of ``field``."""
+    return FieldDefault("streamplace.bags.importer", "ImportConfig", field)
+
+
 def recording_options(command: Callable[..., Any]) -> Callable[..., Any]:
     """The :data:`RECORDING_OPTIONS` of a command that reads recordings."""
     options = [
@@ -205,16 +227,20 @@ def recording_options(command: Callable[..., Any]) -> Callable[..., Any]:
         click.option("--label-topic", help="A recording's std_msgs/String topic of room labels."),
         click.option(
             "--time",
+            # ImportConfig's rule (bags.importer has no constant of its times to read)
             type=click.Choice(["log", "header"]),
-            help="A recording's frame time: the log time, or header.stamp  [default: log]",
+            cls=ShownDefault,
+            shown=_import_default("time"),
+            help="A recording's frame time: the log time, or header.stamp",
         ),
         click.option(
             "--lab", help="The lab name of a recording's frames  [default: its file name]"
         ),
         click.option(
             "--sequence",
-            help="The sequence name of a recording's frames, seq<N>_<cond><K>  "
-            "[default: seq1_cloudy1]",
+            cls=ShownDefault,
+            shown=_import_default("sequence"),
+            help="The sequence name of a recording's frames, seq<N>_<cond><K>",
         ),
     ]
     for option in reversed(options):

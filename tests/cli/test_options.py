@@ -164,3 +164,25 @@ def test_an_old_spelling_beside_the_new_is_refused() -> None:
     result = CliRunner().invoke(main, ["view", "x.mcap", "-o", "a.rrd", "--rrd", "b.rrd"])
     assert result.exit_code == 2
     assert "--rrd is the old spelling of -o/--output: give the output once" in result.output
+
+
+def test_evaluate_flags_default_to_the_requests_defaults() -> None:
+    ctx = main.commands["evaluate"].make_context("evaluate", ["x.mcap", "-o", "r"])
+    request = EvaluateRequest((Path("x.mcap"),), Path("r"))
+    assert ctx.params["fine_tune"] is request.fine_tune
+    assert ctx.params["plots"] is request.plots
+
+
+@pytest.mark.parametrize("name", ["pack", "train", "replay"])
+def test_recording_options_show_the_import_configs_defaults(name: str) -> None:
+    """--time and --sequence are None unless given (the config decides), and their help
+    shows ImportConfig's defaults, read from there."""
+    from streamplace.bags.importer import ImportConfig
+
+    result = CliRunner().invoke(main, [name, "--help"], terminal_width=200)
+    assert result.exit_code == 0, result.output
+    lines = {line.split()[0]: line for line in result.output.splitlines() if line.strip()}
+    assert lines["--time"].endswith(f"[default: {ImportConfig().time}]")
+    assert lines["--sequence"].endswith(f"[default: {ImportConfig().sequence}]")
+    ctx = main.commands[name].make_context(name, ["--help"], resilient_parsing=True)
+    assert ctx.params["time"] is None and ctx.params["sequence"] is None
