@@ -30,7 +30,7 @@ from tqdm import tqdm
 from streamplace.atomic import refuse_inputs, refuse_link
 from streamplace.bags.frames import BagFrame, JoinCounts, Topics, choose_topics, iter_bag_frames
 from streamplace.bags.intervals import RoomInterval
-from streamplace.bags.messages import BagMessage, PoseReading, TextReading
+from streamplace.bags.messages import TIMES, BagMessage, PoseReading, TextReading
 from streamplace.bags.source import Source
 from streamplace.bags.window import Window, window_text
 from streamplace.cold import CONDITIONS, PlaceLabel, Pose
@@ -79,7 +79,7 @@ class ImportConfig:
         )
 
     def __post_init__(self) -> None:
-        if self.time not in ("log", "header"):
+        if self.time not in TIMES:
             raise UsageError(f"{{time}} {self.time}: give log or header", "time")
         if self.labels is not None and self.label_topic is not None:
             raise UsageError("give {labels} or {label_topic}, not both", "labels", "label_topic")

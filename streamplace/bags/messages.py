@@ -86,3 +86,7 @@ class BagMessage(NamedTuple):
     topic: str
     log_time_ns: int
     value: Reading
+
+
+#: The times a recording's frames are read by: the log time, or the header stamp.
+TIMES = ("log", "header")

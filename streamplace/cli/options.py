@@ -25,6 +25,7 @@ from typing import Any
 
 import click
 
+from streamplace.bags.messages import TIMES
 from streamplace.classifier import MAX_SEED
 from streamplace.console import say
 
@@ -228,7 +229,7 @@ def recording_options(command: Callable[..., Any]) -> Callable[..., Any]:
         click.option(
             "--time",
             # ImportConfig's rule (bags.importer has no constant of its times to read)
-            type=click.Choice(["log", "header"]),
+            type=click.Choice(TIMES),
             cls=ShownDefault,
             shown=_import_default("time"),
             help="A recording's frame time: the log time, or header.stamp",
