@@ -56,7 +56,7 @@ try:  # Ctrl-C while the imports run (about a second): exit 130 quietly, no trac
         run_info,
         run_pack,
     )
-    from streamplace.cli.replay import replay_command, run_replay_command
+    from streamplace.cli.replay import ReplayRequest, replay_command, run_replay_command
     from streamplace.cli.twin import (
         ExportRequest,
         export_command,
@@ -78,6 +78,7 @@ __all__ = [
     "InfoRequest",
     "PackRequest",
     "RenderRequest",
+    "ReplayRequest",
     "TrainRequest",
     "ViewRequest",
     "check_command",

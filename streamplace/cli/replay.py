@@ -174,18 +174,23 @@ class ReplayRequest:
         return replace(read_as, image_topic=self.image_topic)
 
     def outputs(self) -> ReplayOutputs:
+        """Where this replay writes; the Rerun opener (and so rerun-sdk, slow to import)
+        only when a Rerun output is asked for."""
         from streamplace.replay import ReplayOutputs
-        from streamplace.viewer import open_rerun
 
-        return ReplayOutputs(
+        outputs = ReplayOutputs(
             out=self.out,
             rrd=self.rrd,
             spawn=self.spawn,
             connect=self.connect,
             rooms_out=self.rooms_out,
             force=self.force,
-            open_rerun=open_rerun,
         )
+        if not outputs.rerun:
+            return outputs
+        from streamplace.viewer import open_rerun
+
+        return replace(outputs, open_rerun=open_rerun)
 
 
 class _Progress:

@@ -4,10 +4,13 @@ not), and refuses before any frame is read."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from builders import small_model, synthetic_rows, write_sequence
+from processes import HANG
 
 from streamplace.errors import UsageError
 from streamplace.logs.pack import pack
@@ -23,3 +26,25 @@ def test_the_results_log_is_never_a_log_or_the_model(tmp_path: Path) -> None:
         with pytest.raises(UsageError, match="the output is also an input"):
             run_replay([log], model, out=out, force=True)
     assert {p: p.read_bytes() for p in (log, model)} == before
+
+
+def test_a_replay_without_rerun_outputs_does_not_import_rerun(lab, tmp_path: Path) -> None:
+    """rerun-sdk (slow to import) is loaded only for ``--rrd``, ``--spawn`` or
+    ``--connect``: the command, run in a fresh process with a results log only."""
+    log, model = lab
+    out = tmp_path / "results.mcap"
+    code = (
+        "import sys\n"
+        "from streamplace.cli import main\n"
+        "try:\n"
+        f"    main.main(['replay', {str(log)!r}, '--model', {str(model)!r}, "
+        f"'--out', {str(out)!r}, '--no-progress'])\n"
+        "except SystemExit as done:\n"
+        "    assert done.code == 0, done.code\n"
+        "assert 'rerun' not in sys.modules, 'rerun imported'\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=HANG, check=False
+    )
+    assert done.returncode == 0, done.stderr
+    assert out.exists()
