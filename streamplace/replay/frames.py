@@ -162,7 +162,11 @@ class SmoothedResult(NamedTuple):
 
 
 class Sink(Protocol):
-    """Receives a replay as it happens (see the module docstring for the order)."""
+    """Receives a replay as it happens (see the module docstring for the order).
+
+    A sink that states the inputs' digests (a results log: :class:`~.results.ResultsWriter`)
+    says so with a true ``needs_digests`` attribute (:func:`needs_digests`); the replay
+    reads them only then (:attr:`ReplayInfo.log_sha256`), for every sink."""
 
     def start(self, info: ReplayInfo) -> None: ...
 
@@ -173,3 +177,9 @@ class Sink(Protocol):
     def smoothed(self, result: SmoothedResult) -> None: ...
 
     def finish(self, summary: dict[str, object]) -> None: ...
+
+
+def needs_digests(sink: Sink) -> bool:
+    """Whether ``sink`` states the inputs' digests: its ``needs_digests`` attribute, False
+    when it has none (a sink of the protocol's five methods only)."""
+    return bool(getattr(sink, "needs_digests", False))

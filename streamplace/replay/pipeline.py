@@ -35,7 +35,8 @@ with ``rate`` the wall clock only paces the output.
 
 A replay reads each input once: the inputs are opened (their metadata read) once, in
 the prepare step, and :class:`~.frames.ReplayInfo` hands every sink what it needs of them;
-the digests of the inputs are read only when a results log states them.
+the digests of the inputs are read only when a sink states them (a results log, an
+output or a caller's: :func:`~.frames.needs_digests`).
 
 With ``jobs`` above 1 or a Dask scheduler (:class:`~.parallel.Parallel`), each input is read
 by a worker and its answers are played into the sinks here, in log order, renumbered and
@@ -55,7 +56,14 @@ from streamplace.classifier.modelfile import load_model
 from streamplace.errors import RecordingError, UsageError
 from streamplace.replay.config import ReplayConfig, TransitionKind, transitions_for
 from streamplace.replay.drive import Pacer
-from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
+from streamplace.replay.frames import (
+    FrameResult,
+    LaggedResult,
+    ReplayInfo,
+    Sink,
+    SmoothedResult,
+    needs_digests,
+)
 from streamplace.replay.inputs import check_distinct, check_rooms
 from streamplace.replay.outputs import ReplayOutputs
 from streamplace.replay.parallel import Parallel, Plan, Workers, portable
@@ -141,7 +149,7 @@ def replay(
     with ExitStack() as stack:
         every = [*sinks, *outputs.open(stack, run.on_warning)]
         inputs = stack.enter_context(open_inputs(logs, config.recording))
-        digests = outputs.out is not None  # the results log states them
+        digests = any(needs_digests(sink) for sink in every)  # a results log states them
         replaying = _Replay.prepare(inputs, model_path, every, config, clip or Clip(), run)
         replaying.start(digests)
         replaying.read(images=run.images or outputs.rerun)

@@ -183,6 +183,10 @@ class ResultsWriter:
     info carries (unknown, "", when it carries none); that no output is an input is the
     replay's guard (:mod:`.outputs`)."""
 
+    #: the replay reads the inputs' digests for it (:func:`~.frames.needs_digests`), whether
+    #: it is one of the replay's outputs or a caller's sink
+    needs_digests = True
+
     def __init__(self, path: Path, *, force: bool = False) -> None:
         self.path = Path(path)
         check_output(self.path, force=force)

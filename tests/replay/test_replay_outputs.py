@@ -4,17 +4,20 @@ not), and refuses before any frame is read."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 from builders import small_model, synthetic_rows, write_sequence
+from mcap.reader import make_reader
 from processes import HANG
 
+from streamplace.atomic import input_sha256
 from streamplace.errors import UsageError
 from streamplace.logs.pack import pack
-from streamplace.replay import run_replay
+from streamplace.replay import ResultsWriter, replay, run_replay
 
 
 def test_the_results_log_is_never_a_log_or_the_model(tmp_path: Path) -> None:
@@ -48,3 +51,20 @@ def test_a_replay_without_rerun_outputs_does_not_import_rerun(lab, tmp_path: Pat
     )
     assert done.returncode == 0, done.stderr
     assert out.exists()
+
+
+def test_a_results_writer_given_as_a_sink_states_the_logs_digests(lab, tmp_path: Path) -> None:
+    """A caller's ResultsWriter (among ``sinks``, not ``out``) gets the inputs' digests as
+    the replay's own results log does (``needs_digests``), never ``""``."""
+    log, model = lab
+    mine, theirs = tmp_path / "sink.mcap", tmp_path / "out.mcap"
+    with ResultsWriter(mine) as writer:
+        replay([log], model, [writer])
+    run_replay([log], model, out=theirs)
+
+    def digests(path: Path) -> list[str]:
+        with path.open("rb") as f:
+            meta = {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        return json.loads(meta["streamplace.results"]["log_sha256"])
+
+    assert digests(mine) == digests(theirs) == [input_sha256(log)]
