@@ -264,19 +264,17 @@ def _replay(
 ) -> dict[str, dict[str, object]]:
     """One replay of every test drive into the results log and ``demo.rrd``; the figures of
     each drive (frame indices run on over the drives, and each drive resets the belief)."""
-    from streamplace.replay import run_replay
-    from streamplace.viewer import RerunOutputs, RerunSink
+    from streamplace.replay import ReplayOutputs, replay
+    from streamplace.viewer import open_rerun
 
     per_log = _PerLog(len(tests))
-    with RerunSink(RerunOutputs(rrd=workdir / "demo.rrd", force=True)) as viewer:
-        run_replay(
-            tests,
-            model,
-            config,
-            out=workdir / "demo.results.mcap",
-            force=True,
-            sinks=[per_log, viewer],
-        )
+    outputs = ReplayOutputs(
+        out=workdir / "demo.results.mcap",
+        rrd=workdir / "demo.rrd",
+        force=True,
+        open_rerun=open_rerun,
+    )
+    replay(tests, model, [per_log], config, outputs=outputs)
     out: dict[str, dict[str, object]] = {}
     for log, summary in zip(tests, per_log.summaries, strict=True):
         out[log.name] = summary.figures()
