@@ -32,7 +32,7 @@ from streamplace.viewer.blueprint import blueprint, route_bounds
 from streamplace.viewer.colours import NO_LABEL, NOT_A_ROOM, REJECTED, SKIPPED, rgba
 from streamplace.viewer.columns import COLUMN_FRAMES, Columns, set_time
 from streamplace.viewer.events import Event, EventTracker
-from streamplace.viewer.floorplan import Outline, floor_plans_of, read_floor_plans
+from streamplace.viewer.floorplan import Outline, floor_plans_of
 from streamplace.viewer.outputs import RerunOutputs
 from streamplace.viewer.scene import log_floor_plans, log_scene
 from streamplace.viewer.stream import RerunStream, recording_id
@@ -74,13 +74,11 @@ class RerunSink:
         outputs: RerunOutputs,
         *,
         recording_name: str | None = None,
-        logs: Sequence[Path] | None = None,
         on_warning: Callable[[str], None] | None = None,
     ) -> None:
-        """``logs``: where the input logs are read for their floor plans, for a replay info
-        that does not carry their metadata (``view``'s, from a results log); a replay's
-        carries it, and no log is read again. ``on_warning`` hears each warning once (a
-        damaged floor plan); without it, each is a
+        """The floor plans drawn are those of the replay info's metadata (a replay's, or
+        ``view``'s of the logs it opened): no log is read again. ``on_warning`` hears each
+        warning once (a damaged floor plan); without it, each is a
         :class:`~streamplace.errors.StreamplaceWarning`."""
         self.stream = RerunStream(outputs)
         self.outputs = outputs
@@ -94,7 +92,6 @@ class RerunSink:
         self._info: ReplayInfo | None = None
         self._columns: Columns | None = None
         self._trajectory: Trajectory | None = None
-        self._logs = None if logs is None else tuple(Path(p) for p in logs)
         self._on_warning = on_warning
         self._said: set[str] = set()
 
@@ -136,13 +133,12 @@ class RerunSink:
         log_floor_plans(self.rec, self._floor_plans(info), info.rooms)
 
     def _floor_plans(self, info: ReplayInfo) -> list[Outline]:
-        """The twin's floor plans the inputs hold, each distinct plan once: of their
-        metadata as the replay read them, else (``logs``) read from the logs. A damaged
-        plan is not drawn and is said (:func:`~streamplace.viewer.floorplan.floor_plans_of`)."""
-        if self._logs is None and info.metadata:
-            return floor_plans_of(zip(info.logs, info.metadata, strict=True), self._warn)
-        logs = self._logs if self._logs is not None else tuple(Path(p) for p in info.logs)
-        return read_floor_plans(logs, self._warn)
+        """The twin's floor plans the inputs hold, each distinct plan once, of their
+        metadata as the replay read them (none when the info carries none). A damaged plan
+        is not drawn and is said (:func:`~streamplace.viewer.floorplan.floor_plans_of`)."""
+        if not info.metadata:
+            return []
+        return floor_plans_of(zip(info.logs, info.metadata, strict=True), self._warn)
 
     def _warn(self, text: str) -> None:
         """Say ``text`` once: to ``on_warning``, else as a StreamplaceWarning."""

@@ -111,7 +111,6 @@ def view(
     # message of the results
     sink = RerunSink(
         replace(outputs, inputs=(*outputs.inputs, results_path, *map(Path, logs))),
-        logs=[Path(log) for log in logs],  # the floor plans of the logs drawn over
         on_warning=warn,
     )
     sources = _open_inputs(results_path, results.info.settings, logs)
@@ -123,7 +122,8 @@ def view(
     drives: dict[int, tuple[int, str]] = {}
     count = 0
     with sink:
-        sink.start(results.info)
+        # the logs' metadata as opened here (their floor plans): no log is read again
+        sink.start(replace(results.info, metadata=tuple(s.metadata for s in sources)))
         for result, drive in _replayed_frames(results_path, results, messages, logs, sources):
             times[result.frame] = result.log_time_ns
             drives[result.frame] = drive
