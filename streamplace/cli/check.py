@@ -10,6 +10,7 @@ import click
 
 from streamplace.atomic import guard_outputs
 from streamplace.cli.process import setup_torch
+from streamplace.cli.replay import TransitionChoice
 from streamplace.cli.request import invoke
 from streamplace.console import guarded
 
@@ -82,9 +83,7 @@ def _more(count: int) -> None:
 )
 @click.option("--update", is_flag=True, help="Rewrite the golden and say what changed.")
 @click.option("--stay", type=float, help="Override the golden's stay probability.")
-@click.option(
-    "--transitions", type=click.Choice(["learned", "stay"]), help="Override the transitions."
-)
+@click.option("--transitions", type=TransitionChoice(), help="Override the transitions.")
 @click.option("--threshold", type=float, help="Override the golden's rejection threshold.")
 def check_command(**options: Any) -> None:
     """Replay CLIP through MODEL and compare with its GOLDEN expectations."""

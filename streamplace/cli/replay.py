@@ -57,7 +57,26 @@ def _default(field: str) -> FieldDefault:
 
 
 #: The options whose default is ``ReplayConfig``'s: None in the request when not given.
-_LIBRARY_DEFAULTS = ("threshold", "transitions", "stay", "lag", "batch")
+_LIBRARY_DEFAULTS = ("threshold", "transitions", "stay", "odometry", "lag", "batch")
+
+
+class TransitionChoice(click.Choice):  # type: ignore[type-arg]  # generic only from click 8.2
+    """``--transitions``: one of the kinds a replay takes, read from their one home
+    (:data:`streamplace.replay.config.TRANSITIONS`) when first needed, so that the command
+    line imports no replay to start."""
+
+    def __init__(self) -> None:
+        self.case_sensitive = True
+
+    @property
+    def choices(self) -> tuple[str, ...]:
+        from streamplace.replay.config import TRANSITIONS
+
+        return TRANSITIONS
+
+    @choices.setter
+    def choices(self, value: object) -> None:
+        raise AttributeError("the transition kinds are replay.config.TRANSITIONS")
 
 
 _STREAMS = (
@@ -111,7 +130,7 @@ class ReplayRequest:
     observation: str = "model"  #: the one train fitted ("model"), or the plain HMM ("hmm")
     lag: float | None = None  #: seconds of later frames each fixed-lag answer waits for
     smooth: bool = False  #: forward-backward and Viterbi at the end of each drive
-    odometry: bool = True  #: a robot that has not moved does not change room
+    odometry: bool | None = None  #: a robot that has not moved does not change room
     rate: float | None = None  #: 1.0: recorded speed; None: as fast as possible
     start: float | None = None  #: seconds from each log's first frame
     end: float | None = None  #: seconds from each log's first frame
@@ -130,7 +149,7 @@ class ReplayRequest:
     spawn: bool = False  #: ... streamed to a viewer started here
     connect: str | None = None  #: ... streamed to a running viewer
     rooms_out: Path | None = None  #: the drive's Viterbi rooms as ROOMS.csv intervals
-    jobs: int = 1  #: local worker processes
+    jobs: int | None = None  #: local worker processes (None: ``Parallel``'s, serial)
     scheduler: str | None = None  #: the Dask scheduler whose workers replay the logs
     as_json: bool = False  #: the summary as JSON
     force: bool = False  #: replace existing outputs (never an input, a link or a device)
@@ -156,7 +175,6 @@ class ReplayRequest:
             **given,
             temperature=self.temperature,
             prior_exponent=self.prior_exponent,
-            odometry=self.odometry,
             smooth=self.smooth,
             rate=self.rate,
             image_topic=self.image_topic or IMAGE_TOPIC,
@@ -255,7 +273,9 @@ def run_replay_command(request: ReplayRequest) -> int:
         show = sys.stderr.isatty() if request.progress is None else request.progress
         with _Progress(show, clip) as progress:
             run = ReplayRun(
-                parallel=Parallel(request.jobs, request.scheduler),
+                parallel=Parallel(scheduler=request.scheduler)
+                if request.jobs is None
+                else Parallel(request.jobs, request.scheduler),
                 images=False,  # only Rerun shows the frames' images
                 on_warning=progress.warn,
             )
@@ -289,7 +309,7 @@ def run_replay_command(request: ReplayRequest) -> int:
 )
 @click.option(
     "--transitions",
-    type=click.Choice(["learned", "stay"]),
+    type=TransitionChoice(),
     default=_default("transitions"),
     show_default=True,
     help="Room transitions learned by train, or a uniform stay.",
@@ -317,7 +337,7 @@ def run_replay_command(request: ReplayRequest) -> int:
 @click.option(
     "--observation",
     type=click.Choice(["model", "hmm"]),
-    default="model",
+    default=FieldDefault.of(ReplayRequest, "observation"),
     show_default=True,
     help="The filter's observation model: the one train fitted and stored in the model "
     "file, or the plain HMM (each frame independent evidence), with its own fitted T and b.",
@@ -332,7 +352,7 @@ def run_replay_command(request: ReplayRequest) -> int:
 @click.option("--smooth", is_flag=True, help="Also forward-backward smoothing and Viterbi.")
 @click.option(
     "--odometry/--no-odometry",
-    default=True,
+    default=_default("odometry"),
     show_default=True,
     help="A robot that has not moved (by /robot/odom) does not change room.",
 )
@@ -376,7 +396,7 @@ def run_replay_command(request: ReplayRequest) -> int:
 @click.option(
     "--jobs",
     type=int,
-    default=1,
+    default=FieldDefault("streamplace.replay", "Parallel", "jobs"),
     show_default=True,
     help="Replay the logs in this many worker processes (the outputs are the serial ones).",
 )
@@ -400,7 +420,7 @@ def replay_command(**options: Any) -> None:
     rosbag2 folder or .mcap/.db3, a ROS 1 .bag, or a Foxglove MCAP (its frames are those
     pack would write from it, labelled by --labels or --label-topic)."""
     ctx = click.get_current_context()
-    for name in _LIBRARY_DEFAULTS:  # not given: the library's default (the help shows it)
+    for name in (*_LIBRARY_DEFAULTS, "jobs"):  # not given: the library's (the help shows it)
         if ctx.get_parameter_source(name) is not ParameterSource.COMMANDLINE:
             options[name] = None
     setup_torch()

@@ -16,6 +16,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from streamplace.replay.config import TRANSITIONS
 from streamplace.replay.results import is_number
 from streamplace.replay.summary import STREAMS
 
@@ -26,7 +27,7 @@ _SHA256 = re.compile(r"[0-9a-f]{64}")
 _NUMBER = "number"
 _SETTINGS: dict[str, tuple[str, ...]] = {
     "threshold": (_NUMBER,),
-    "transitions": ("learned", "stay"),
+    "transitions": TRANSITIONS,
     "stay": (_NUMBER,),
     "temperature": (_NUMBER, "null"),
     "prior_exponent": (_NUMBER, "null"),

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Literal, get_args
 
 from streamplace.classifier.model import PlaceModel
 from streamplace.classifier.scoring import REJECT_THRESHOLD
@@ -24,6 +24,9 @@ if TYPE_CHECKING:
     from streamplace.bags.importer import ImportConfig
 
 TransitionKind = Literal["learned", "stay"]
+#: The transition models a replay takes (``transitions``), their one home: learned by
+#: ``train`` and stored in the model file, or a uniform stay probability.
+TRANSITIONS: tuple[TransitionKind, ...] = get_args(TransitionKind)
 
 
 #: The frame topics of a log that are not its camera, by what they hold.
