@@ -18,11 +18,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from streamplace.replay.config import ReplayConfig
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, Sink, SmoothedResult
 from streamplace.replay.inputs import check_distinct
 from streamplace.replay.outputs import ReplayOutputs
 from streamplace.replay.parallel import Parallel
-from streamplace.replay.pipeline import ReplayConfig, ReplayReport, ReplayRun, replay
+from streamplace.replay.pipeline import ReplayReport, ReplayRun, replay
 from streamplace.replay.results import ResultsWriter
 from streamplace.replay.source import (
     Clip,

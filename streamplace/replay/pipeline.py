@@ -54,7 +54,7 @@ from pathlib import Path
 from streamplace.atomic import file_sha256, input_sha256
 from streamplace.classifier.modelfile import load_model
 from streamplace.errors import RecordingError, UsageError
-from streamplace.replay.config import ReplayConfig, TransitionKind, transitions_for
+from streamplace.replay.config import ReplayConfig
 from streamplace.replay.drive import Pacer
 from streamplace.replay.frames import (
     FrameResult,
@@ -74,19 +74,11 @@ from streamplace.replay.source import (
     RecordingInput,
     ReplayInput,
     input_path,
-    open_inputs,
+    opened_inputs,
 )
 from streamplace.replay.summary import Summary
 
-__all__ = [
-    "Parallel",
-    "ReplayConfig",
-    "ReplayReport",
-    "ReplayRun",
-    "TransitionKind",
-    "replay",
-    "transitions_for",
-]
+__all__ = ["ReplayReport", "ReplayRun", "replay"]
 
 
 @dataclass(frozen=True)
@@ -148,7 +140,7 @@ def replay(
     _check_paths(logs, model_path, config, outputs, run)
     with ExitStack() as stack:
         every = [*sinks, *outputs.open(stack, run.on_warning)]
-        inputs = stack.enter_context(open_inputs(logs, config.recording))
+        inputs = stack.enter_context(opened_inputs(logs, config.recording))
         digests = any(needs_digests(sink) for sink in every)  # a results log states them
         replaying = _Replay.prepare(inputs, model_path, every, config, clip or Clip(), run)
         replaying.start(digests)

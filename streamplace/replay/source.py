@@ -254,7 +254,7 @@ def open_input(path: Path | ReplayInput, recording: ImportConfig | None = None) 
 
 
 @contextmanager
-def open_inputs(
+def opened_inputs(
     logs: Sequence[Path | ReplayInput], recording: ImportConfig | None = None
 ) -> Iterator[list[ReplayInput]]:
     """The inputs of a replay, each opened once (:func:`open_input`: its metadata read, a

@@ -25,7 +25,7 @@ from streamplace.classifier.modelfile import (
 from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.logs import SequenceMeta, create_log
 from streamplace.replay import Clip, ReplayConfig, ReplayRun, Summary, replay, run_replay
-from streamplace.replay.pipeline import transitions_for
+from streamplace.replay.config import transitions_for
 from streamplace.temporal import forward_backward, forward_filter, likelihood, predict
 from streamplace.temporal.observation import HMM
 

@@ -10,7 +10,7 @@ from replaylab import ROUTE
 
 from streamplace.classifier.modelfile import load_model
 from streamplace.replay import ReplayConfig, Summary, replay, run_replay
-from streamplace.replay.pipeline import transitions_for
+from streamplace.replay.config import transitions_for
 from streamplace.temporal import likelihood
 from streamplace.temporal.modelfit import (
     Steps,
