@@ -451,3 +451,27 @@ def test_stay_without_stay_transitions_is_refused(lab, tmp_path) -> None:
     result = CliRunner().invoke(replay_command, [*args, "--stay", "0.5", "--transitions", "stay"])
     assert result.exit_code == 0, result.output
     assert out.is_file()
+
+
+def test_the_transition_kinds_and_the_option_defaults_have_one_home() -> None:
+    """--transitions (replay's and check's) offers replay.config.TRANSITIONS; --jobs,
+    --odometry and --observation default to their homes' values (Parallel's,
+    ReplayConfig's, ReplayRequest's)."""
+    from typing import get_args
+
+    import click
+
+    from streamplace.cli.check import check_command
+    from streamplace.cli.replay import replay_command
+    from streamplace.replay import Parallel
+    from streamplace.replay.config import TRANSITIONS, TransitionKind
+
+    assert TRANSITIONS == get_args(TransitionKind) == ("learned", "stay")
+    for command in (replay_command, check_command):
+        option = next(p for p in command.params if p.name == "transitions")
+        assert tuple(option.type.choices) == TRANSITIONS  # type: ignore[attr-defined]
+    ctx = click.Context(replay_command)
+    defaults = {p.name: p.get_default(ctx) for p in replay_command.params}
+    assert defaults["jobs"] == Parallel().jobs
+    assert defaults["odometry"] == ReplayConfig().odometry
+    assert defaults["observation"] == ReplayRequest.__dataclass_fields__["observation"].default
