@@ -70,8 +70,7 @@ renames into place. The formats, names, marks and the checks of an output are in
 :mod:`.export_checks`; the topics and the messages of a drive in :mod:`.export_messages`.
 A caller imports each name from its home (:data:`~.export_checks.FORMATS`,
 :func:`~.export_checks.rooms_path`, :func:`~.export_checks.check_export`, the topics of
-:mod:`.export_messages`...); :data:`~.export_checks.ExportFormat` is exported here too, as
-the type of :func:`export_sequence`'s ``fmt``.
+:mod:`.export_messages`, the type :data:`~.export_checks.ExportFormat`...).
 """
 
 from __future__ import annotations
@@ -99,8 +98,7 @@ from streamplace.bags.rooms import ROOMS_FILE, format_rooms, segments
 from streamplace.cold import TWIN_MARKER, ColdFrame, OdomSample, open_sequence
 from streamplace.errors import DatasetError
 
-# ExportFormat too: the type of export_sequence's fmt, which its callers name.
-__all__ = ["ExportFormat", "ExportReport", "export_sequence"]
+__all__ = ["ExportReport", "export_sequence"]
 
 #: The interval of a lone frame's room: COLD's frame spacing, seconds.
 _LONE_FRAME_S = 0.204

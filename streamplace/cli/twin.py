@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import click
 
+from streamplace.bags.export_checks import FORMATS
 from streamplace.cli.options import FieldDefault, FilePath, output_option
 from streamplace.cli.request import invoke
 from streamplace.cold import CONDITIONS
@@ -24,7 +25,7 @@ from streamplace.twin.job import RendererFactory, render_sequences, twin_rendere
 from streamplace.twin.request import RenderRequest
 
 if TYPE_CHECKING:
-    from streamplace.bags.export import ExportFormat
+    from streamplace.bags.export_checks import ExportFormat
 
 #: Option ranges: seeds in 32 bits, frame indices and counts below 2**31.
 _MAX_SEED = 2**32 - 1
@@ -142,11 +143,6 @@ def render_command(**options: Any) -> None:
     invoke(run_render, RenderRequest, options)
 
 
-#: ``export``'s formats (:data:`streamplace.bags.export.FORMATS`, listed here so that
-#: ``--help`` imports no ROS library).
-EXPORT_FORMATS = ("rosbag2", "rosbag2-sqlite3", "rosbag1")
-
-
 @dataclass(frozen=True)
 class ExportRequest:
     """``streamplace export``: the COLD sequence folder ``seq_dir`` written as a robot's
@@ -154,7 +150,7 @@ class ExportRequest:
 
     seq_dir: Path  #: a COLD sequence folder: a twin render, or a real sequence
     output: Path  #: the recording: a rosbag2 folder, or a ROS 1 file ending in .bag
-    fmt: str = EXPORT_FORMATS[0]  #: one of :data:`EXPORT_FORMATS`
+    fmt: str = FORMATS[0]  #: one of :data:`FORMATS`
     force: bool = False  #: replace a recording export wrote before (never another file)
 
 
@@ -188,7 +184,7 @@ def run_export(request: ExportRequest) -> int:
 @click.option(
     "--format",
     "fmt",
-    type=click.Choice(EXPORT_FORMATS),
+    type=click.Choice(FORMATS),
     default=FieldDefault.of(ExportRequest, "fmt"),
     show_default=True,
     help="rosbag2: a folder with one .mcap; rosbag2-sqlite3: one .db3; rosbag1: a .bag file.",

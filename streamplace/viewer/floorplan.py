@@ -2,9 +2,9 @@
 
 A log ``pack`` made of a twin sequence holds one ``streamplace.floorplan`` record per
 sequence (:mod:`streamplace.twin.plans.outline`): ``{"walls": [[x0, y0, x1, y1], ...],
-"rooms": [[label, x, y], ...]}`` in metres in the map frame. A replay hands the
-:class:`~.recording.RerunSink` the metadata it read (:func:`floor_plans_of`); ``view`` has
-them read (:func:`read_floor_plans`); :func:`parse_outline` checks one. A plan that is not
+"rooms": [[label, x, y], ...]}`` in metres in the map frame. A replay (and
+``view``) hands the :class:`~.recording.RerunSink` the metadata it read
+(:func:`floor_plans_of`); :func:`parse_outline` checks one. A plan that is not
 that shape, or holds a coordinate that is not a finite number of metres a map can hold
 (NaN, an infinity, beyond :data:`MAX_METRES`), is not drawn and said in one warning line
 naming the log, its sequence and the first thing wrong: a map without it, never a map
@@ -20,8 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from streamplace.cold import PlaceLabel
-from streamplace.errors import StreamplaceError
-from streamplace.logs import FLOORPLAN_METADATA, read_metadata
+from streamplace.logs import FLOORPLAN_METADATA
 
 #: The largest coordinate a floor plan may hold, in metres: 10,000 km, far beyond a
 #: building's map frame, and far inside the float32 Rerun stores, so that no value
@@ -105,19 +104,6 @@ def parse_outline(text: str) -> Outline:
             raise OutlineError(f"room {i}: {exc}") from None
         names.append((label, (_coordinate(x, f"room {i}'s x"), -_coordinate(y, f"room {i}'s y"))))
     return Outline(tuple(walls), tuple(names))
-
-
-def read_floor_plans(logs: Sequence[Path], warn: Callable[[str], None]) -> list[Outline]:
-    """The distinct floor plans the logs hold, in order (:func:`floor_plans_of` of each
-    log's metadata, read here); a log whose metadata cannot be read is left to the reading
-    of its frames, which says what is wrong with it."""
-    named = []
-    for log in logs:
-        try:
-            named.append((Path(log), read_metadata(Path(log))))
-        except StreamplaceError:
-            continue
-    return floor_plans_of(named, warn)
 
 
 def floor_plans_of(

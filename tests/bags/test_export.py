@@ -29,7 +29,7 @@ from streamplace.bags.messages import CompressedPicture, PoseReading
 from streamplace.bags.recording_checks import open_recording
 from streamplace.bags.rooms import read_rooms, room_at
 from streamplace.cli import main
-from streamplace.cli.twin import EXPORT_FORMATS, run_render
+from streamplace.cli.twin import run_render
 from streamplace.cold import ColdFrame, Pose, open_sequence
 from streamplace.errors import UsageError
 from streamplace.logs import LogFrame, iter_frames
@@ -98,7 +98,7 @@ def frames(drive: Path) -> list[ColdFrame]:
 
 
 def test_the_command_knows_every_format_and_names_its_output_dash_o() -> None:
-    assert EXPORT_FORMATS == FORMATS == ("rosbag2", "rosbag2-sqlite3", "rosbag1")
+    assert FORMATS == ("rosbag2", "rosbag2-sqlite3", "rosbag1")
     shown = CliRunner().invoke(main, ["export", "--help"], terminal_width=200).output
     assert "-o, --output" in shown and "rosbag2|rosbag2-sqlite3|rosbag1" in shown
 
