@@ -21,7 +21,8 @@ from streamplace.cli.options import FieldDefault, FilePath, output_option
 from streamplace.cli.request import invoke
 from streamplace.cold import CONDITIONS
 from streamplace.console import guarded
-from streamplace.twin.job import RendererFactory, render_sequences, twin_renderer
+from streamplace.twin.job import render_sequences, twin_renderer
+from streamplace.twin.parallel import RendererFactory
 from streamplace.twin.request import RenderRequest
 
 if TYPE_CHECKING:

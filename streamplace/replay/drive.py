@@ -24,14 +24,8 @@ from numpy.typing import NDArray
 from streamplace.logs import LogFrame
 from streamplace.replay.frames import LaggedResult, SmoothedResult
 from streamplace.temporal import FixedLagSmoother, Smoothed, Transitions
-from streamplace.temporal.observation import (
-    HMM,
-    ObservationModel,
-    heading_change,
-    novelty_features,
-    room_marginal,
-    room_path,
-)
+from streamplace.temporal.novelty import heading_change, novelty_features
+from streamplace.temporal.observation import HMM, ObservationModel, room_marginal, room_path
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 
 

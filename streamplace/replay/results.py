@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 
 from streamplace import __version__
 from streamplace.atomic import atomic_file, check_output
-from streamplace.logs import RESULTS_METADATA as RESULTS_METADATA
+from streamplace.logs import RESULTS_METADATA
 from streamplace.replay.frames import FrameResult, LaggedResult, ReplayInfo, SmoothedResult
 
 #: The results' format version: 2 added the input logs' digests (``log_sha256``).

@@ -63,11 +63,7 @@ from numpy.typing import NDArray
 
 from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray, unit_probability
-
-# re-exported: the replay's drive and its tests meet the novelty features here
-from streamplace.temporal.novelty import Novelty as Novelty
-from streamplace.temporal.novelty import heading_change as heading_change
-from streamplace.temporal.novelty import novelty_features as novelty_features
+from streamplace.temporal.novelty import Novelty
 from streamplace.temporal.transitions import Transitions
 
 #: The observation model the filter runs by default: reliable / confused classifier modes

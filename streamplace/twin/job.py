@@ -46,8 +46,8 @@ from tqdm import tqdm
 from streamplace.cluster import check_parallel
 from streamplace.cold import CONDITIONS, TWIN_MARKER, Pose, path_kind, sequence_name
 from streamplace.errors import StreamplaceWarning, UsageError
-from streamplace.twin.parallel import RendererFactory as RendererFactory
 from streamplace.twin.parallel import (
+    RendererFactory,
     SequenceUnit,
     in_plan_frame,
     render_units,

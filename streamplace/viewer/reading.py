@@ -36,11 +36,10 @@ from mcap.reader import make_reader
 
 from streamplace.atomic import input_sha256
 from streamplace.errors import RecordingError
-from streamplace.logs import read_metadata
+from streamplace.logs import RESULTS_METADATA, read_metadata
 from streamplace.replay.frames import UNKNOWN, ReplayInfo
 from streamplace.replay.inputs import check_version
 from streamplace.replay.results import (
-    RESULTS_METADATA,
     RESULTS_VERSION,
     SUMMARY_METADATA,
     TOPICS,

@@ -18,15 +18,8 @@ from streamplace.temporal.modelfit import (
     model_smooth,
     model_viterbi,
 )
-from streamplace.temporal.observation import (
-    HMM,
-    Discounted,
-    Dwell,
-    Novelty,
-    Switching,
-    heading_change,
-    novelty_features,
-)
+from streamplace.temporal.novelty import Novelty, heading_change, novelty_features
+from streamplace.temporal.observation import HMM, Discounted, Dwell, Switching
 
 MODELS = [
     Switching(0.95, 0.9, 0.0),
