@@ -5,7 +5,10 @@ Procedural: each lab's run 1 cloudy (one frame in two) trains the model, run 2 c
 and sunny test it. Real trajectories (``--cold-logs``, the logs ``tools/render_eval_set.py
 --cold ../shared/data/cold-samples --runs 1,2 --every 2`` writes): each sequence's run 1
 cloudy trains, its run 2 tests (same path), and across sequences of one lab part.
-Models and logs are kept in ``--workdir`` and reused.
+Models and logs are kept in ``--workdir`` and reused. Beside each drive, its hindsight
+ceiling (:func:`streamplace.evaluate.hindsight.hindsight_hmm`: the best plain HMM on a grid
+chosen with the drive's own labels, as ``evaluate`` reports it); a drive whose ceiling is
+below its per-frame accuracy is one that no filter of that family lifts.
 
     PYTHONPATH=. python tools/filter_table.py --workdir /tmp/filter-table \\
         --cold-logs /tmp/evalset/logs
@@ -15,8 +18,12 @@ from __future__ import annotations
 
 import statistics
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
+
+if TYPE_CHECKING:
+    from streamplace.replay import FrameResult
 
 #: (training sequence, test sequence) pairs across sequences of one part (COLD's parts:
 #: freiburg seq1, seq2 are A; saarbruecken seq1, seq2 are A, seq3, seq4 B).
@@ -27,7 +34,33 @@ CROSS = (
 )
 TESTS = (("cloudy", 2), ("night", 2), ("sunny", 2))
 
-Row = tuple[str, float, float, float, float, float | None]  # name, pf, filt, lag, smooth, delay
+#: name, per frame, filtered, 2 s lag, smoothed, delay at true changes (s), hindsight ceiling
+Row = tuple[str, float, float, float, float, float | None, float | None]
+
+
+class _Posteriors:
+    """A replay sink keeping each frame's posterior and true room, for the hindsight ceiling."""
+
+    def __init__(self) -> None:
+        self.posteriors: list[list[float] | None] = []
+        self.truth: list[int | None] = []
+
+    def start(self, info: object) -> None:
+        pass
+
+    def frame(self, result: FrameResult) -> None:
+        post = result.posterior
+        self.posteriors.append(None if post is None else [float(v) for v in post])
+        self.truth.append(result.truth)
+
+    def lagged(self, result: object) -> None:
+        pass
+
+    def smoothed(self, result: object) -> None:
+        pass
+
+    def finish(self, summary: object) -> None:
+        pass
 
 
 def procedural_log(workdir: Path, lab: int, condition: str, run: int) -> Path:
@@ -57,20 +90,30 @@ def model_for(workdir: Path, name: str, log: Path) -> Path:
 
 
 def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> Row:
+    from streamplace.classifier.modelfile import load_model
+    from streamplace.evaluate.hindsight import hindsight_hmm
     from streamplace.replay import ReplayConfig, run_replay
     from streamplace.temporal import HMM
 
     config = ReplayConfig(lag=2.0, smooth=True, observation=HMM() if observation == "hmm" else None)
-    _, figures = run_replay([log], model, config)
+    kept = _Posteriors()
+    _, figures = run_replay([log], model, config, sinks=[kept])
+    calibration = load_model(model).calibration
+    best = None
+    if calibration is not None:
+        best = hindsight_hmm(kept.posteriors, kept.truth, calibration.prior)
+    ceiling: float | None = None if best is None else float(best["accuracy"])
     a = figures["accuracy"]
     delays = figures["delay_at_room_changes"]
     assert isinstance(a, dict)  # the log has labelled frames
     assert isinstance(delays, dict)
     delay: float | None = delays["filtered"]["median_s"]
-    row: Row = (name, a["per_frame"], a["filtered"], a["lagged"], a["smoothed"], delay)
+    row: Row = (name, a["per_frame"], a["filtered"], a["lagged"], a["smoothed"], delay, ceiling)
+    shown = "none" if ceiling is None else f"{100 * ceiling:.1f}"
     print(
         f"{name}: per frame {100 * row[1]:.1f}, filtered {100 * row[2]:.1f}, 2 s lag "
-        f"{100 * row[3]:.1f}, smoothed {100 * row[4]:.1f}, delay {delay} s",
+        f"{100 * row[3]:.1f}, smoothed {100 * row[4]:.1f}, delay {delay} s, "
+        f"hindsight HMM {shown}",
         flush=True,
     )
     return row
@@ -83,12 +126,15 @@ def summary(title: str, rows: list[Row]) -> str:
     smooth = [r[4] - r[1] for r in rows]
     share = [(r[3] - r[1]) / (r[4] - r[1]) for r in rows if r[4] > r[1]]
     delays = [r[5] for r in rows if r[5] is not None]
+    ceiling = [r[6] - r[1] for r in rows if r[6] is not None]
     return (
         f"| {title} ({n}) | {sum(g >= 0 for g in filt)}/{n} | "
         f"{100 * statistics.mean(filt):+.1f} | {100 * min(filt):+.1f} | "
         f"{sum(g >= 0 for g in smooth)}/{n} | {100 * statistics.mean(smooth):+.1f} | "
         f"{100 * min(smooth):+.1f} | {statistics.median(share):.2f} | "
-        f"{statistics.median(delays):.1f} s |"
+        f"{statistics.median(delays):.1f} s | "
+        f"{sum(g >= 0 for g in ceiling)}/{len(ceiling)} | "
+        f"{100 * statistics.mean(ceiling) if ceiling else float('nan'):+.1f} |"
     )
 
 
