@@ -65,9 +65,6 @@ from streamplace.temporal.observation import HMM
 BLOCK_FRAMES = 10
 #: ... and the folds the blocks go to in turn, one of which is held out (20% of the frames).
 FOLDS = 5
-#: Fewer labelled frames than this are all used for training, with T = 1 and b = 1 (its
-#: home is the torch-free configs, where ``train --help`` reads it).
-MIN_FRAMES = MIN_HELD_FRAMES
 #: The temperatures tried for the HMM, 0.5 to 32 in steps of 2^(1/6) (T = 1 is the softmax
 #: as it is) ...
 HMM_TEMPERATURES = 2.0 ** (np.arange(-6, 31) / 6)
@@ -106,7 +103,7 @@ def held_out(
     a room would then be missing from the fit (seen only in held-out blocks) or there are
     too few frames."""
     mask = np.zeros(len(data.rooms), dtype=bool)
-    if len(data.rooms) < MIN_FRAMES:
+    if len(data.rooms) < MIN_HELD_FRAMES:  # all used for training, T = b = 1
         return mask
     mask = np.asarray(folds(data, block_frames, n_folds) == n_folds // 2, dtype=bool)
     if len({data.rooms[i] for i in np.flatnonzero(~mask)}) < len(set(data.rooms)):

@@ -302,9 +302,9 @@ def model_from_parameters(name: str, parameters: Mapping[str, float | None]) -> 
     if name not in MODELS:
         raise UsageError(f"unknown observation model {name!r}; one of {sorted(MODELS)}.")
     try:
-        if name == "discounted":
+        if name == Discounted.name:
             return Discounted(Novelty(**parameters))  # type: ignore[arg-type]
-        if name == "dwell":
+        if name == Dwell.name:
             return Dwell(
                 min_dwell=int(parameters["min_dwell"] or 0),
                 hazard=float(parameters["hazard"] or 0.0),

@@ -10,12 +10,12 @@ from streamplace.classifier.calibrate import (
     FOLDS,
     HMM_PRIOR_EXPONENTS,
     HMM_TEMPERATURES,
-    MIN_FRAMES,
     HeldBlocks,
     calibrate,
     filter_nll,
     held_out,
 )
+from streamplace.classifier.configs import MIN_HELD_FRAMES
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.temporal import Transitions, uniform_stay
 
@@ -37,7 +37,7 @@ def test_held_out_blocks_are_counted_within_each_sequence() -> None:
 
 
 def test_too_few_frames_hold_nothing_out() -> None:
-    assert not held_out(data_of([("lab/seq1_cloudy1", MIN_FRAMES - 1)])).any()
+    assert not held_out(data_of([("lab/seq1_cloudy1", MIN_HELD_FRAMES - 1)])).any()
 
 
 def test_filter_nll_trusts_good_evidence_and_doubts_bad() -> None:

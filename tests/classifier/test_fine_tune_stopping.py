@@ -24,8 +24,14 @@ import torch
 from builders import synthetic_rows, write_sequence
 from click.testing import CliRunner
 
-from streamplace.classifier.calibrate import MIN_FRAMES, label_indices
-from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, TrainConfig
+from streamplace.classifier.calibrate import label_indices
+from streamplace.classifier.configs import (
+    MIN_HELD_FRAMES,
+    AugmentConfig,
+    DBNConfig,
+    FineTuneConfig,
+    TrainConfig,
+)
 from streamplace.classifier.dbn import train_dbn
 from streamplace.classifier.finetune import LabelledImages, fine_tune
 from streamplace.classifier.model import fit_head
@@ -80,7 +86,7 @@ def test_the_most_epochs_on_a_tiny_log_end_by_patience_on_the_training_frames(
     tune = FineTuneConfig(max_epochs=MOST)
     config = TrainConfig(dbn=DBNConfig(layers=(8,), epochs=(1,)), fine_tune=tune)
     report = train_model([tiny_log], tmp_path / "m.safetensors", config)
-    assert report.frames == 40 < MIN_FRAMES  # nothing held out
+    assert report.frames == 40 < MIN_HELD_FRAMES  # nothing held out
     assert report.calibration is not None and report.calibration.held_out == 0
     (run,) = report.fine_tuning
     assert run.stopped_by == "training"
@@ -193,6 +199,6 @@ def test_the_help_says_how_fine_tuning_ends() -> None:
     assert (
         f"Early stopping ends it sooner: after {tune.patience} epochs without a lower "
         "cross-entropy on the held-out frames (on the training frames themselves when the logs "
-        f"are too small to hold any out: fewer than {MIN_FRAMES} labelled frames)"
+        f"are too small to hold any out: fewer than {MIN_HELD_FRAMES} labelled frames)"
     ) in text
     assert f"[default: {tune.max_epochs}]" in text
