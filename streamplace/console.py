@@ -80,7 +80,7 @@ def guarded(fn: Callable[[], int], command: click.Command | None = None) -> int:
     from streamplace import atomic  # ground floor, imported late: atomic imports errors only
 
     try:
-        with _signals_raise(), _warnings_said():
+        with _signals_raise(), _warnings_said(command):
             return fn()
     except StreamplaceError as exc:
         say(exc.named(lambda field: flag(field, command)))
@@ -145,8 +145,9 @@ def _signals_raise() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _warnings_said() -> Iterator[None]:
-    """Each distinct StreamplaceWarning is said once, as one line, as it happens."""
+def _warnings_said(command: click.Command | None = None) -> Iterator[None]:
+    """Each distinct StreamplaceWarning is said once, as one line, as it happens, the fields
+    it names written as the flags of ``command`` (as :func:`guarded` writes an error's)."""
     seen: set[str] = set()
     original = warnings.showwarning
 
@@ -154,7 +155,10 @@ def _warnings_said() -> Iterator[None]:
         if not issubclass(category, StreamplaceWarning):
             original(message, category, *args, **kwargs)
             return
-        text = str(message)
+        if isinstance(message, StreamplaceWarning):
+            text = message.named(lambda field: flag(field, command))
+        else:
+            text = str(message)
         if text not in seen:
             seen.add(text)
             say(f"note: {text}")

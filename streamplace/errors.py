@@ -11,21 +11,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 
-class StreamplaceError(Exception):
-    """Root of all errors streamplace raises on purpose.
-
-    A message names the settings it is about by their field names, written ``{field}`` in
-    the message and listed after it::
-
-        ConfigError("{threshold} must be in [0, 1], got 2", "threshold")
-
-    ``str()`` shows the field's name (``threshold must be in [0, 1], got 2``), as a caller of
-    the library wrote it; the command line shows the option that sets the field instead
-    (``--threshold must be ...``: :func:`streamplace.console.guarded` is the one place that
-    maps fields to flags). The fields travel in ``args``, so an error pickled between
-    processes (a Dask worker's) keeps them."""
-
-    exit_code: int = 1
+class _NamesFields(Exception):  # noqa: N818 (the base of warnings too, not an error)
+    """A message that names settings by their fields (``{field}``, listed after it)."""
 
     def __init__(self, message: str = "", *fields: str) -> None:
         super().__init__(message, *fields)
@@ -41,6 +28,23 @@ class StreamplaceError(Exception):
         for field in self.fields:
             text = text.replace("{" + field + "}", name(field))
         return text
+
+
+class StreamplaceError(_NamesFields):
+    """Root of all errors streamplace raises on purpose.
+
+    A message names the settings it is about by their field names, written ``{field}`` in
+    the message and listed after it::
+
+        ConfigError("{threshold} must be in [0, 1], got 2", "threshold")
+
+    ``str()`` shows the field's name (``threshold must be in [0, 1], got 2``), as a caller of
+    the library wrote it; the command line shows the option that sets the field instead
+    (``--threshold must be ...``: :func:`streamplace.console.guarded` is the one place that
+    maps fields to flags). The fields travel in ``args``, so an error pickled between
+    processes (a Dask worker's) keeps them."""
+
+    exit_code: int = 1
 
 
 class UsageError(StreamplaceError):
@@ -74,10 +78,14 @@ def where(path: Path | str, line: int | None = None) -> str:
     return f"{path}:{line}" if line is not None else f"{path}"
 
 
-class StreamplaceWarning(UserWarning):
+class StreamplaceWarning(_NamesFields, UserWarning):
     """Something a user should hear about that does not stop the command (a damaged index
     read around, stale temporary files removed, a log given twice). Library code warns; the
-    CLI (:func:`streamplace.console.guarded`) prints each as one ``streamplace:`` line."""
+    CLI (:func:`streamplace.console.guarded`) prints each as one ``streamplace:`` line.
+
+    A warning names settings as an error does (``{field}`` in the message, the fields
+    after it; :meth:`StreamplaceError.named`): ``str()`` shows the field's name, the
+    command line the option that sets it."""
 
 
 class OutputError(StreamplaceError):

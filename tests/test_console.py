@@ -32,6 +32,31 @@ def one_line(err: str, *fragments: str) -> str:
     return lines[0]
 
 
+def test_a_warning_names_the_flag_of_its_field_once(capsys) -> None:
+    import warnings
+
+    import click
+
+    from streamplace.errors import StreamplaceWarning
+
+    command = click.Command("x", params=[click.Option(["--jobs", "-j"], type=int)])
+
+    def body() -> int:
+        for _ in range(2):  # said once
+            note = StreamplaceWarning("{jobs} 2 has nothing to share out", "jobs")
+            warnings.warn(note, stacklevel=1)
+        return 0
+
+    assert guarded(body, command) == 0
+    assert (
+        one_line(capsys.readouterr().err) == "streamplace: note: --jobs 2 has nothing to share out"
+    )
+    # outside a command line, the field's own name
+    assert str(StreamplaceWarning("{jobs} 2 has nothing to share out", "jobs")) == (
+        "jobs 2 has nothing to share out"
+    )
+
+
 def test_an_os_error_that_escapes_is_one_line(capsys) -> None:
     def body() -> int:
         raise PermissionError(errno.EACCES, "Permission denied", "/some/where")

@@ -353,8 +353,9 @@ def render_sequences(
     if request.jobs > 1:
         warnings.warn(
             StreamplaceWarning(
-                f"one sequence to render: --jobs {request.jobs} has nothing to share out; "
-                "it is rendered in this process"
+                f"one sequence to render: {{jobs}} {request.jobs} has nothing to share out; "
+                "it is rendered in this process",
+                "jobs",
             ),
             stacklevel=2,
         )

@@ -37,7 +37,9 @@ def test_held_out_blocks_are_counted_within_each_sequence() -> None:
 
 
 def test_too_few_frames_hold_nothing_out() -> None:
+    # the floor train --help states (configs' MIN_HELD_FRAMES) is the one held_out applies
     assert not held_out(data_of([("lab/seq1_cloudy1", MIN_HELD_FRAMES - 1)])).any()
+    assert held_out(data_of([("lab/seq1_cloudy1", MIN_HELD_FRAMES)])).any()
 
 
 def test_filter_nll_trusts_good_evidence_and_doubts_bad() -> None:

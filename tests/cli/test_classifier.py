@@ -224,10 +224,3 @@ def test_train_config_refuses_an_unknown_observation_model() -> None:
         TrainConfig(observation="bogus")
     assert caught.value.fields == ("observation",)
     assert all(TrainConfig(observation=name).observation == name for name in MODELS)
-
-
-def test_the_held_out_floor_has_one_home() -> None:
-    from streamplace.classifier import calibrate
-    from streamplace.classifier.configs import MIN_HELD_FRAMES
-
-    assert calibrate.MIN_FRAMES is MIN_HELD_FRAMES
