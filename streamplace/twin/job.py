@@ -43,8 +43,7 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from streamplace.cluster import check_parallel
-from streamplace.cold import CONDITIONS, TWIN_MARKER, Pose, path_kind, sequence_name
+from streamplace.cold import TWIN_MARKER, Pose, path_kind, sequence_name
 from streamplace.errors import StreamplaceWarning, UsageError
 from streamplace.twin.parallel import (
     RendererFactory,
@@ -292,25 +291,9 @@ def render_sequences(
     Returns (folder, frame count) per sequence. Every job and frame range is checked before
     the first frame is rendered. With ``request.jobs`` above 1 or a ``request.scheduler``
     the sequences are rendered in parallel (:mod:`.parallel`), into the same files."""
-    check_parallel(request.jobs, request.scheduler)
     places, procedural, condition = request.places, request.procedural, request.condition
     sequence, run, run_seed = request.sequence, request.run, request.run_seed
-    if bool(places) == (procedural is not None):
-        raise UsageError(
-            "give exactly one of {places} PLACES.lst and {procedural} SEED", "places", "procedural"
-        )
-    if condition not in CONDITIONS:
-        raise UsageError(
-            f"{{condition}} must be one of {', '.join(CONDITIONS)}, got {condition!r}", "condition"
-        )
-    if places:
-        if sequence is not None:
-            raise UsageError(
-                "{sequence} is for {procedural}; {places} takes N from the path",
-                "sequence",
-                "procedural",
-                "places",
-            )
+    if places:  # the request's rules hold (RenderRequest): one source, a known condition
         jobs = jobs_from_places(places, condition, run_seed, run, force_merge=request.force_merge)
     else:
         assert procedural is not None

@@ -2,8 +2,13 @@
 
 One frozen dataclass, passed from the command line (:mod:`streamplace.cli.twin`, whose
 options take their defaults from its fields) through :func:`streamplace.cli.twin.run_render`
-to :func:`streamplace.twin.job.render_sequences`. The checks of its values are the job's
-(one line each, inside the command's error handling), not the dataclass's.
+to :func:`streamplace.twin.job.render_sequences`. The rules between its options (one
+source, ``places`` or ``procedural``; ``sequence`` only with ``procedural``; a known
+``condition``; ``jobs`` and ``scheduler``, :func:`streamplace.cluster.check_parallel`) are
+checked when it is made, each a :class:`~streamplace.errors.UsageError` naming its fields
+(one line on the command line, which makes the request inside its error handling); what
+needs the files (a label file that is missing, a sequence folder that exists, a frame
+range past a drive's end) is the job's, when it reads them.
 """
 
 from __future__ import annotations
@@ -11,6 +16,10 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
+
+from streamplace.cluster import check_parallel
+from streamplace.cold import CONDITIONS
+from streamplace.errors import UsageError
 
 
 @dataclass(frozen=True)
@@ -60,3 +69,22 @@ class RenderRequest:
             object.__setattr__(self, "places", (Path(given),))
         else:
             object.__setattr__(self, "places", tuple(self.places))
+        check_parallel(self.jobs, self.scheduler)
+        if bool(self.places) == (self.procedural is not None):
+            raise UsageError(
+                "give exactly one of {places} PLACES.lst and {procedural} SEED",
+                "places",
+                "procedural",
+            )
+        if self.condition not in CONDITIONS:
+            raise UsageError(
+                f"{{condition}} must be one of {', '.join(CONDITIONS)}, got {self.condition!r}",
+                "condition",
+            )
+        if self.places and self.sequence is not None:
+            raise UsageError(
+                "{sequence} is for {procedural}; {places} takes N from the path",
+                "sequence",
+                "procedural",
+                "places",
+            )

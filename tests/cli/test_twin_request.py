@@ -25,8 +25,9 @@ def test_every_option_is_a_field_and_every_field_an_option() -> None:
 def test_each_default_is_the_fields() -> None:
     """What the command line parses when only the required options are given is the
     request's defaults, field for field."""
-    ctx = render_command.make_context("render", ["--condition", "night", "-o", "out"])
-    assert RenderRequest(**ctx.params) == RenderRequest(Path("out"), "night")
+    given = ["--condition", "night", "-o", "out", "--procedural", "3"]
+    ctx = render_command.make_context("render", given)
+    assert RenderRequest(**ctx.params) == RenderRequest(Path("out"), "night", procedural=3)
     required = {p.name for p in render_command.params if getattr(p, "required", False)}
     assert required == {n for n, f in FIELDS.items() if f.default is dataclasses.MISSING}
 
@@ -37,4 +38,4 @@ def test_a_lone_path_is_one_place_and_a_list_a_tuple(tmp_path: Path) -> None:
     many = [one, tmp_path / "b.lst"]
     assert RenderRequest(tmp_path, "cloudy", places=many).places == tuple(many)  # type: ignore[arg-type]
     with pytest.raises(dataclasses.FrozenInstanceError):
-        RenderRequest(tmp_path, "cloudy").every = 2  # type: ignore[misc]
+        RenderRequest(tmp_path, "cloudy", procedural=1).every = 2  # type: ignore[misc]

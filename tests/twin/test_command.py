@@ -14,6 +14,7 @@ from click.testing import CliRunner
 
 from streamplace.cli.twin import render_command, run_render
 from streamplace.cold import CONDITIONS, Pose, open_sequence
+from streamplace.errors import UsageError
 from streamplace.twin import RenderRequest
 from streamplace.twin.job import job_from_procedural
 
@@ -135,16 +136,52 @@ def test_real_label_file_clip_with_the_renderer(cold_samples: Path, tmp_path: Pa
         assert image.shape == (480, 640, 3)
 
 
-def test_user_errors_are_one_line(tmp_path: Path, capsys) -> None:
-    assert run_render(RenderRequest(tmp_path, condition="cloudy")) == 2
-    one_line_error(capsys.readouterr().err, "exactly one of --places")
-    assert (
-        run_render(
-            RenderRequest(tmp_path, places=tmp_path / "x.lst", procedural=1, condition="cloudy")
-        )
-        == 2
+@pytest.mark.parametrize(
+    ("options", "fields"),
+    [
+        ({}, ("places", "procedural")),  # no source
+        ({"places": Path("x.lst"), "procedural": 1}, ("places", "procedural")),  # two
+        ({"procedural": 1, "condition": "foggy"}, ("condition",)),
+        ({"places": Path("x.lst"), "sequence": 2}, ("sequence", "procedural", "places")),
+        ({"procedural": 1, "jobs": 0}, ("jobs",)),
+        ({"procedural": 1, "jobs": 2, "scheduler": "tcp://127.0.0.1:1"}, ("scheduler", "jobs")),
+    ],
+)
+def test_a_request_against_its_rules_is_refused_when_made(
+    tmp_path: Path, options: dict[str, object], fields: tuple[str, ...]
+) -> None:
+    with pytest.raises(UsageError) as refused:
+        RenderRequest(tmp_path, **{"condition": "cloudy", **options})  # type: ignore[arg-type]
+    assert refused.value.fields == fields
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("args", "said"),
+    [
+        ([], "streamplace: give exactly one of --places PLACES.lst and --procedural SEED"),
+        (
+            ["--procedural", "1", "--places", "x.lst"],
+            "streamplace: give exactly one of --places PLACES.lst and --procedural SEED",
+        ),
+        (
+            ["--places", "x.lst", "--sequence", "2"],
+            "streamplace: --sequence is for --procedural; --places takes N from the path",
+        ),
+    ],
+)
+def test_the_command_line_says_a_broken_rule_in_one_line(
+    tmp_path: Path, args: list[str], said: str
+) -> None:
+    result = CliRunner().invoke(
+        render_command, [*args, "--condition", "cloudy", "-o", str(tmp_path)]
     )
-    one_line_error(capsys.readouterr().err, "exactly one")
+    assert result.exit_code == 2
+    assert result.output.strip() == said
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_user_errors_are_one_line(tmp_path: Path, capsys) -> None:
     missing = tmp_path / "lab" / "seq1_cloudy1" / "localization" / "places.lst"
     assert run_render(RenderRequest(tmp_path, places=missing, condition="cloudy")) == 1
     one_line_error(capsys.readouterr().err, str(missing), "no such label file")
@@ -156,8 +193,6 @@ def test_user_errors_are_one_line(tmp_path: Path, capsys) -> None:
     one_line_error(capsys.readouterr().err, "non-negative")
     assert run_render(RenderRequest(tmp_path, procedural=1, sequence=0, condition="cloudy")) == 2
     one_line_error(capsys.readouterr().err, "--sequence")
-    assert run_render(RenderRequest(tmp_path, procedural=1, condition="foggy")) == 2
-    one_line_error(capsys.readouterr().err, "--condition")
     assert run_render(RenderRequest(tmp_path, procedural=1, condition="cloudy", every=0)) == 2
     one_line_error(capsys.readouterr().err, "--every")
 
@@ -197,12 +232,6 @@ def test_outputs_are_protected(tmp_path: Path, capsys) -> None:
     request = RenderRequest(tmp_path / "out", "cloudy", places=places, force=True, max_frames=5)
     assert run_render(request, renderer=fake_renderer) == 0
     assert len(list(open_sequence(tmp_path / "out" / "lab" / "seq1_cloudy1").frames())) == 5
-    # --sequence does not go with --places (the number comes from the path)
-    assert (
-        run_render(RenderRequest(tmp_path / "x", places=places, sequence=2, condition="cloudy"))
-        == 2
-    )
-    one_line_error(capsys.readouterr().err, "--sequence")
 
 
 def test_click_command(tmp_path: Path) -> None:

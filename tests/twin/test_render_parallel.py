@@ -182,19 +182,24 @@ def test_a_worker_killed_mid_sequence_is_replaced_and_the_bytes_are_serial(
         client.wait_for_workers(2, timeout=60)  # its nanny started it again
 
 
-def test_scheduler_with_jobs_is_refused_in_one_line(tmp_path, capsys) -> None:
-    request = RenderRequest(tmp_path, procedural=3, jobs=2, scheduler="tcp://127.0.0.1:1", **CLIP)  # type: ignore[arg-type]
-    assert run_render(request) == 2
-    assert capsys.readouterr().err == (
+def test_scheduler_with_jobs_is_refused_in_one_line(tmp_path) -> None:
+    from click.testing import CliRunner
+
+    from streamplace.cli.twin import render_command
+
+    args = ["--procedural", "3", "--condition", "cloudy", "-o", str(tmp_path)]
+    result = CliRunner().invoke(
+        render_command, [*args, "--jobs", "2", "--scheduler", "tcp://127.0.0.1:1"]
+    )
+    assert result.exit_code == 2
+    assert result.output == (
         "streamplace: --scheduler runs the work on the cluster's workers: give it "
         "without --jobs 2\n"
     )
     assert list(tmp_path.iterdir()) == []
 
 
-def test_bad_jobs_and_a_scheduler_nobody_answers_are_one_line(tmp_path, capsys) -> None:
-    assert run_render(RenderRequest(tmp_path, procedural=3, jobs=0, **CLIP)) == 2  # type: ignore[arg-type]
-    assert capsys.readouterr().err == "streamplace: --jobs must be at least 1, got 0\n"
+def test_a_scheduler_nobody_answers_is_one_line(tmp_path, capsys) -> None:
     pytest.importorskip("distributed")
     import socket
 
