@@ -27,20 +27,19 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from sklearn.calibration import CalibratedClassifierCV
-from sklearn.ensemble import AdaBoostClassifier, BaggingClassifier
-from sklearn.linear_model import LogisticRegression
-from sklearn.neighbors import KNeighborsClassifier
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import FunctionTransformer
-from sklearn.svm import SVC
-from sklearn.tree import DecisionTreeClassifier
 
 from streamplace.classifier.features import local_normalize
+
+if TYPE_CHECKING:
+    from sklearn.preprocessing import FunctionTransformer
+
+# Each builder imports scikit-learn itself, when a baseline is made: scikit-learn imports
+# scipy.stats (about 0.9 s), which reading the baselines' names (``evaluate --help``,
+# EvaluateConfig's checks) should not wait for.
 
 
 @dataclass(frozen=True)
@@ -83,6 +82,9 @@ SVM_FOLDS = 5
 
 
 def _svm(config: BaselineConfig) -> Classifier:
+    from sklearn.calibration import CalibratedClassifierCV
+    from sklearn.svm import SVC
+
     # Platt scaling (LIBSVM's -b 1) through CalibratedClassifierCV, as scikit-learn 1.9
     # deprecates SVC(probability=True): sigmoid fits on 5 unshuffled stratified folds, then
     # one SVC on all the data (ensemble=False), so the result is deterministic.
@@ -100,6 +102,8 @@ def _svm(config: BaselineConfig) -> Classifier:
 
 
 def _knn(config: BaselineConfig) -> Classifier:
+    from sklearn.neighbors import KNeighborsClassifier
+
     model: Classifier = KNeighborsClassifier(
         n_neighbors=config.knn_neighbors, metric="manhattan", weights="uniform"
     )
@@ -107,6 +111,9 @@ def _knn(config: BaselineConfig) -> Classifier:
 
 
 def _bagging(config: BaselineConfig) -> Classifier:
+    from sklearn.ensemble import BaggingClassifier
+    from sklearn.tree import DecisionTreeClassifier
+
     model: Classifier = BaggingClassifier(
         estimator=DecisionTreeClassifier(random_state=config.seed),
         n_estimators=config.bagging_estimators,
@@ -116,6 +123,9 @@ def _bagging(config: BaselineConfig) -> Classifier:
 
 
 def _adaboost(config: BaselineConfig) -> Classifier:
+    from sklearn.ensemble import AdaBoostClassifier
+    from sklearn.tree import DecisionTreeClassifier
+
     model: Classifier = AdaBoostClassifier(
         estimator=DecisionTreeClassifier(max_depth=config.adaboost_depth, random_state=config.seed),
         n_estimators=config.adaboost_estimators,
@@ -125,6 +135,8 @@ def _adaboost(config: BaselineConfig) -> Classifier:
 
 
 def _normalized() -> FunctionTransformer:
+    from sklearn.preprocessing import FunctionTransformer
+
     return FunctionTransformer(_local)
 
 
@@ -133,6 +145,9 @@ def _local(x: NDArray[np.floating]) -> NDArray[np.float32]:
 
 
 def _pixels_1nn(config: BaselineConfig) -> Classifier:
+    from sklearn.neighbors import KNeighborsClassifier
+    from sklearn.pipeline import make_pipeline
+
     model: Classifier = make_pipeline(
         _normalized(), KNeighborsClassifier(n_neighbors=1, metric="manhattan")
     )
@@ -140,6 +155,9 @@ def _pixels_1nn(config: BaselineConfig) -> Classifier:
 
 
 def _pixels_logreg(config: BaselineConfig) -> Classifier:
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.pipeline import make_pipeline
+
     model: Classifier = make_pipeline(
         _normalized(), LogisticRegression(C=config.logreg_c, max_iter=config.logreg_max_iter)
     )

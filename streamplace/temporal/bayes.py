@@ -19,15 +19,27 @@ whatever ``dt`` says. A rejected frame (likelihood ``None``) is predicted but no
 
 from __future__ import annotations
 
+import functools
 import math
+from types import ModuleType
 
 import numpy as np
-from filterpy import discrete_bayes
 from numpy.typing import ArrayLike
 
 from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray, distribution, float_array
 from streamplace.temporal.transitions import Transitions
+
+
+@functools.cache
+def _discrete_bayes() -> ModuleType:
+    """filterpy's ``discrete_bayes``, imported when a filter first updates: filterpy imports
+    every part of itself, scipy.stats included (about 0.9 s), which a command that never
+    filters (``--help``, ``pack``, ``info``, ``render``) should not wait for."""
+    from filterpy import discrete_bayes
+
+    module: ModuleType = discrete_bayes
+    return module
 
 
 def _predict(belief: FloatArray, matrix: FloatArray) -> FloatArray:
@@ -54,7 +66,7 @@ def _update(prior: FloatArray, likelihood: FloatArray) -> tuple[FloatArray, Floa
     # first (for non-negative inputs, a zero sum is an all-zero product)
     if not float(scaled @ prior) > 0.0:
         return prior.copy(), None
-    posterior = np.asarray(discrete_bayes.update(scaled, prior), dtype=np.float64)
+    posterior = np.asarray(_discrete_bayes().update(scaled, prior), dtype=np.float64)
     if abs(float(posterior.sum()) - 1.0) > 1e-9:  # an underflow no rescaling can save
         return prior.copy(), None
     return posterior, scaled
