@@ -16,6 +16,7 @@ below its per-frame accuracy is one that no filter of that family lifts.
 
 from __future__ import annotations
 
+import functools
 import statistics
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -89,8 +90,16 @@ def model_for(workdir: Path, name: str, log: Path) -> Path:
     return model
 
 
-def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> Row:
+@functools.cache
+def room_prior(model: Path) -> list[float] | None:
+    """The room prior ``model`` stores (None: no calibration), read once per model file."""
     from streamplace.classifier.modelfile import load_model
+
+    calibration = load_model(model).calibration
+    return None if calibration is None else [float(p) for p in calibration.prior]
+
+
+def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> Row:
     from streamplace.evaluate.hindsight import hindsight_hmm
     from streamplace.replay import ReplayConfig, run_replay
     from streamplace.temporal import HMM
@@ -98,10 +107,8 @@ def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> 
     config = ReplayConfig(lag=2.0, smooth=True, observation=HMM() if observation == "hmm" else None)
     kept = _Posteriors()
     _, figures = run_replay([log], model, config, sinks=[kept])
-    calibration = load_model(model).calibration
-    best = None
-    if calibration is not None:
-        best = hindsight_hmm(kept.posteriors, kept.truth, calibration.prior)
+    prior = room_prior(model)
+    best = None if prior is None else hindsight_hmm(kept.posteriors, kept.truth, prior)
     ceiling: float | None = None if best is None else float(best["accuracy"])
     a = figures["accuracy"]
     delays = figures["delay_at_room_changes"]
