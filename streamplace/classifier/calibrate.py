@@ -50,6 +50,7 @@ from streamplace.classifier.scoring import REJECT_THRESHOLD
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.temporal import (
     COLD_STEP_SECONDS,
+    REJECTED_TEMPERATURE_FACTOR,
     FitSettings,
     HeldOutSegments,
     Transitions,
@@ -163,6 +164,7 @@ def calibrate(
         step_metres=step_metres,
         held_out=int(held.sum()),
         observation=fit,
+        rejected_temperature_factor=REJECTED_TEMPERATURE_FACTOR,
     )
 
 

@@ -42,7 +42,7 @@ from streamplace.errors import ConfigError, ModelError
 _T = TypeVar("_T")
 
 #: The calibration settings added after format version 2, with the version that added each.
-_CALIBRATION_SINCE = {"prior_exponent": 3, "observation": 4}
+_CALIBRATION_SINCE = {"prior_exponent": 3, "observation": 4, "rejected_temperature_factor": 5}
 
 
 def json_entry(path: Path, metadata: Mapping[str, str], key: str) -> object:
@@ -89,7 +89,16 @@ def calibration_entry(
         raise ModelError(f"{path}: model calibration is {_kind(doc)}, expected a JSON object")
     exponent = ["prior_exponent"] if version >= 3 else []  # version 2: 1, as calibrated
     observation = ["observation"] if version >= 4 else []  # before 4: the plain HMM
-    names = ["held_out", "step_metres", "step_seconds", "temperature", *exponent, *observation]
+    rejected = ["rejected_temperature_factor"] if version >= 5 else []  # before 5: none
+    names = [
+        "held_out",
+        "step_metres",
+        "step_seconds",
+        "temperature",
+        *exponent,
+        *observation,
+        *rejected,
+    ]
     later = sorted(k for k, since in _CALIBRATION_SINCE.items() if k in doc and since > version)
     if later:  # a later version's setting: the file's own version is the cause
         raise ModelError(
@@ -106,7 +115,12 @@ def calibration_entry(
     values = {k: _as_float(doc[k]) for k in ("temperature", "step_seconds", *exponent)}
     metres = doc["step_metres"]
     held = doc["held_out"]
-    if None in values.values() or (metres is not None and _as_float(metres) is None):
+    factor = doc.get("rejected_temperature_factor")
+    if (
+        None in values.values()
+        or (metres is not None and _as_float(metres) is None)
+        or (factor is not None and _as_float(factor) is None)
+    ):
         raise ModelError(f"{path}: model calibration values must be finite numbers")
     if not isinstance(held, int) or isinstance(held, bool) or held < 0:
         raise ModelError(f"{path}: model calibration held_out must be a count")
@@ -125,6 +139,7 @@ def calibration_entry(
             held_out=held,
             prior_exponent=float(doc["prior_exponent"]) if exponent else 1.0,
             observation=_observation(path, doc.get("observation")),
+            rejected_temperature_factor=None if factor is None else float(factor),
         )
     except (ValueError, ZeroDivisionError, FloatingPointError) as exc:
         raise ModelError(f"{path}: model calibration is invalid ({exc})") from None

@@ -31,7 +31,7 @@ class ObservationFit:
     """The Bayes filter's observation model as ``train`` fitted it on held-out posteriors
     (:mod:`streamplace.temporal.observation`), with the likelihood's T and b fitted with it."""
 
-    name: str  #: "hmm", "switching", "discounted" or "dwell"
+    name: str  #: "hmm", "switching", "discounted", "dwell" or "regimes"
     parameters: tuple[tuple[str, float | None], ...]  #: the model's ``parameters()``, sorted
     temperature: float
     prior_exponent: float
@@ -80,6 +80,10 @@ class Calibration:
     #: format version 4); None: the plain HMM with ``temperature`` and ``prior_exponent``
     #: (which are always the HMM's own fit)
     observation: ObservationFit | None = None
+    #: how many times more a frame the classifier rejects is tempered than an accepted one
+    #: (from format version 5, :data:`~streamplace.temporal.REJECTED_TEMPERATURE_FACTOR`);
+    #: None: a rejected frame is no evidence, as the filter of every earlier file was fitted
+    rejected_temperature_factor: float | None = None
 
     def __post_init__(self) -> None:
         r = self.prior.shape[0]
@@ -101,6 +105,9 @@ class Calibration:
             raise ValueError("calibration prior_exponent must be in [0, 1]")
         if self.step_metres is not None and not (0 < self.step_metres < 1e9):
             raise ValueError("calibration step_metres must be positive")
+        factor = self.rejected_temperature_factor
+        if factor is not None and not (1.0 <= factor < 1e9):
+            raise ValueError("calibration rejected_temperature_factor must be >= 1")
 
 
 @dataclass(frozen=True)

@@ -49,7 +49,7 @@ from streamplace.classifier.model import Calibration, PlaceModel, TrainingInfo
 from streamplace.errors import ConfigError, ModelError
 
 FORMAT_NAME = "streamplace-model"
-FORMAT_VERSION = 4
+FORMAT_VERSION = 5
 #: Version 2 adds the Bayes filter's calibration: tensors ``calibration.prior`` (R,) and
 #: ``calibration.transitions`` (R, R), and a ``calibration`` metadata entry (JSON:
 #: temperature, step_seconds, step_metres, held_out), present when ``train`` calibrated. A
@@ -64,6 +64,10 @@ FORMAT_VERSION = 4
 #: (every earlier version) holds a frozen-code model. Version 4 also adds ``observation`` to
 #: the calibration entry: null (the plain HMM) or the fitted observation model's ``name``,
 #: ``parameters``, ``temperature`` and ``prior_exponent``; earlier files load with the HMM.
+#: Version 5 adds ``rejected_temperature_factor`` to the calibration entry: how many times
+#: more the filter tempers a frame the classifier rejects (its evidence is weak, not none),
+#: or null. Earlier files load with null, the filter they were calibrated for: a rejected
+#: frame is predicted, not updated.
 
 _RBM_SHAPES = {"weights": ("V", "H"), "visible_bias": ("V",), "hidden_bias": ("H",)}
 #: The dtype of every tensor, as the safetensors header spells it.
@@ -143,6 +147,7 @@ def _calibration_metadata(cal: Calibration | None) -> dict[str, str]:
         "step_metres": cal.step_metres,
         "held_out": cal.held_out,
         "prior_exponent": cal.prior_exponent,
+        "rejected_temperature_factor": cal.rejected_temperature_factor,
         "observation": None
         if cal.observation is None
         else {

@@ -1,8 +1,8 @@
 """The classifier's side of a replay, batch by batch: JPEGs to tiny images (a corrupt one is
 *skipped*; one smaller than the tiny image is refused, as ``train`` refuses it), the DBN
 and softmax's posteriors p(r | I_t) (thesis §5.4), and the filter's likelihood
-p_T(r | I_t) / p(r)^b of each frame whose largest posterior reaches the rejection
-threshold (§5.5).
+p_T(r | I_t) / p(r)^b of each frame (one whose largest posterior falls below the rejection
+threshold, §5.5, tempered more: weak evidence, for a model calibrated so; else none).
 
 Every DBN call and every likelihood block has exactly :data:`PADDED_ROWS` rows (padded), so
 that on one machine a frame's numbers are bit for bit the same whatever batch it is
@@ -23,7 +23,7 @@ from streamplace.classifier.model import PlaceModel
 from streamplace.errors import DatasetError
 from streamplace.jpeg import MIN_FRAME_HEIGHT, MIN_FRAME_WIDTH, check_frame_size, jpeg_size
 from streamplace.logs import LogFrame
-from streamplace.temporal import likelihood
+from streamplace.temporal.calibration import likelihood
 from streamplace.temporal.observation import HMM, ObservationModel
 
 _T = TypeVar("_T")
@@ -44,6 +44,8 @@ class Likelihood(NamedTuple):
     prior_exponent: float  #: b
     #: the filter's observation model (:mod:`streamplace.temporal.observation`)
     observation: ObservationModel = HMM()
+    #: a rejected frame's T is this many times T (None: a rejected frame is no evidence)
+    rejected_factor: float | None = None
 
 
 def batches(frames: Iterator[LogFrame], size: int) -> Iterator[list[LogFrame]]:
@@ -101,19 +103,27 @@ def likelihoods(
     settings: Likelihood,
     threshold: float,
 ) -> list[NDArray[np.float64] | None]:
-    """The filter's likelihood of each accepted row of ``posteriors`` (None: rejected),
-    computed in blocks of :data:`PADDED_ROWS` rows (padded), so that every frame gets the same
+    """The filter's likelihood of each row of ``posteriors``: an accepted row's at the
+    temperature T, a rejected one's (below ``threshold``) at ``settings.rejected_factor``
+    times T (weak evidence), or None when that is None (no evidence). Computed in blocks of
+    :data:`PADDED_ROWS` rows of one temperature (padded), so that every frame gets the same
     numbers whatever its batch (numpy's vector loops split arrays by length)."""
     out: list[NDArray[np.float64] | None] = [None] * posteriors.shape[0]
-    kept = np.flatnonzero(posteriors.max(axis=1) >= threshold).tolist()
+    accepted = posteriors.max(axis=1) >= threshold
+    groups = [(np.flatnonzero(accepted), settings.temperature)]
+    if settings.rejected_factor is not None:
+        hot = settings.temperature * settings.rejected_factor
+        groups.append((np.flatnonzero(~accepted), hot))
     block = np.full((PADDED_ROWS, prior.shape[0]), 1.0 / prior.shape[0])
-    for start in range(0, len(kept), PADDED_ROWS):
-        chunk = kept[start : start + PADDED_ROWS]
-        block[: len(chunk)] = posteriors[chunk]
-        block[len(chunk) :] = 1.0 / prior.shape[0]
-        rows = likelihood(block, prior, settings.temperature, settings.prior_exponent)
-        for k, i in enumerate(chunk):
-            out[i] = rows[k]
+    for rows, temperature in groups:
+        kept = rows.tolist()
+        for start in range(0, len(kept), PADDED_ROWS):
+            chunk = kept[start : start + PADDED_ROWS]
+            block[: len(chunk)] = posteriors[chunk]
+            block[len(chunk) :] = 1.0 / prior.shape[0]
+            liks = likelihood(block, prior, temperature, settings.prior_exponent)
+            for k, i in enumerate(chunk):
+                out[i] = liks[k]
     return out
 
 

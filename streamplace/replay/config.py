@@ -151,4 +151,5 @@ def transitions_for(model: PlaceModel, config: ReplayConfig) -> tuple[Transition
         obs, stored_t, stored_b = fit.model(), fit.temperature, fit.prior_exponent
     temperature = stored_t if config.temperature is None else config.temperature
     exponent = stored_b if config.prior_exponent is None else config.prior_exponent
-    return trans, Likelihood(temperature, exponent, obs)
+    rejected = cal.rejected_temperature_factor if cal is not None else None
+    return trans, Likelihood(temperature, exponent, obs, rejected)

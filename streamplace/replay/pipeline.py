@@ -21,9 +21,11 @@ Per frame (thesis §5.4-5.5, and eq. 2.7 for the filter):
 2. the DBN and softmax give the posterior p(r | I_t); the frame is *accepted* when its
    largest posterior reaches the threshold (0.55);
 3. the filter predicts with the transition model for the interval since the previous frame
-   (its time gap and, where the log has odometry, the distance driven) and, for an accepted
-   frame, updates with the likelihood p_T(r | I_t) / p(r)^b: the posterior tempered by the
-   model's calibrated temperature T, divided by the class prior to its calibrated power b;
+   (its time gap and, where the log has odometry, the distance driven) and updates with the
+   likelihood p_T(r | I_t) / p(r)^b: the posterior tempered by the model's calibrated
+   temperature T (a rejected frame's by the model's ``rejected_temperature_factor`` times
+   T: weak evidence; a model calibrated before it: none), divided by the class prior to its
+   calibrated power b;
 4. the fixed-lag smoother answers for the frames ``lag`` seconds back; at the end of each
    drive, with ``smooth``, forward-backward and Viterbi answer for the whole drive.
 
@@ -338,6 +340,7 @@ def _info(
             **setup.config.settings(),
             "temperature_used": lik.temperature,
             "prior_exponent_used": lik.prior_exponent,
+            "rejected_temperature_factor_used": lik.rejected_factor,
             "observation_model_used": obs.name,
             "observation_parameters_used": obs.parameters(),
             **_recording_settings(inputs),

@@ -147,21 +147,23 @@ class _Input:
         posteriors = spread(list(post), good, len(batch), None)
         likes = spread(liks, good, len(batch), None)
         decisions = spread(post.argmax(axis=1).tolist(), good, len(batch), UNKNOWN)
-        for frame, posterior, lik, decision, tiny, problem in zip(
-            batch, posteriors, likes, decisions, tinies, problems, strict=True
+        kept = spread((post.max(axis=1) >= s.config.threshold).tolist(), good, len(batch), False)
+        for frame, posterior, lik, decision, accepted, tiny, problem in zip(
+            batch, posteriors, likes, decisions, kept, tinies, problems, strict=True
         ):
-            self.frame(frame, posterior, lik, decision, tiny, problem)
+            self.frame(frame, posterior, lik, (decision, accepted), tiny, problem)
 
     def frame(
         self,
         frame: LogFrame,
         posterior: NDArray[np.float64] | None,
         lik: NDArray[np.float64] | None,
-        decision: int,
+        answer: tuple[int, bool],
         tiny: NDArray[np.float32] | None,
         problem: str | None,
     ) -> None:
         s, path, status = self.setup, self.path, self.status
+        decision, accepted = answer  # the per-frame answer, and whether it is accepted
         new_drive = self.drive is None or self.drive.key != (self.number, frame.sequence)
         if new_drive:
             self.end_drive()
@@ -200,9 +202,9 @@ class _Input:
             tiny=tiny,
             moved_m=moved,
             posterior=posterior,
-            accepted=lik is not None,
+            accepted=accepted,
             decision=decision,
-            accepted_decision=decision if lik is not None else UNKNOWN,
+            accepted_decision=decision if accepted else UNKNOWN,
             belief=belief,
             filtered=int(belief.argmax()),
             truth=truth,

@@ -5,16 +5,17 @@ Contract, in order of use:
 1. :func:`likelihood` turns each frame's classifier posterior into
    ``p(I_t | r) ∝ temper(p(r | I_t), T)(r) / pi(r)^b``, with the temperature T and prior
    exponent b that ``train`` fits through the filter on held-out frames
-   (:mod:`streamplace.classifier.calibrate`; :func:`fit_temperature` is the per-frame fit).
+   (:mod:`streamplace.classifier.calibrate`; :func:`fit_temperature` is the per-frame fit);
+   a frame the classifier rejects is tempered more (:func:`frame_likelihoods`).
 2. A :class:`Transitions` (:func:`uniform_stay` or :func:`learned_transitions`) gives the
    per-interval matrix ``Transitions.at(dt, moved)`` (motion- and time-aware).
 3. Inference, Hasasneh (2012) eq. 2.7: :class:`BayesFilter` (streaming, causal),
    :class:`FixedLagSmoother` (streaming, a lag in seconds of message time), or in batch
    :func:`forward_filter`, :func:`forward_backward`, :func:`viterbi`.
 4. An observation model (:mod:`streamplace.temporal.observation`: :class:`HMM`,
-   :class:`Switching`, :class:`Discounted`, :class:`Dwell`) says how much evidence a frame
-   carries when errors come in runs; each runs the machinery of 3 on its expanded state
-   (:func:`model_filter`, :func:`model_smooth`, :func:`model_viterbi` in batch), and
+   :class:`Switching`, :class:`Discounted`, :class:`Dwell`, :class:`Regimes`) says how much
+   evidence a frame carries when errors come in runs; each runs the machinery of 3 on its
+   expanded state (:func:`model_filter`, :func:`model_smooth`, :func:`model_viterbi` in batch), and
    :func:`fit_observation_model` fits it with T and b on labelled held-out frames
    (:class:`HeldOutSegments`), as :class:`FitSettings` say.
 
@@ -25,7 +26,13 @@ vouches for).
 """
 
 from streamplace.temporal.bayes import BayesFilter, predict, update
-from streamplace.temporal.calibration import fit_temperature, likelihood, temper
+from streamplace.temporal.calibration import (
+    REJECTED_TEMPERATURE_FACTOR,
+    fit_temperature,
+    frame_likelihoods,
+    likelihood,
+    temper,
+)
 from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
 from streamplace.temporal.modelfit import (
     FitSettings,
@@ -49,6 +56,7 @@ from streamplace.temporal.observation import (
     Discounted,
     Dwell,
     ObservationModel,
+    Regimes,
     Switching,
     model_from_parameters,
 )
@@ -68,6 +76,7 @@ __all__ = [
     "DEFAULT_RELAX_SECONDS",
     "HMM",
     "NOVELTY_FEATURES",
+    "REJECTED_TEMPERATURE_FACTOR",
     "UNKNOWN_LABEL",
     "BayesFilter",
     "Discounted",
@@ -78,6 +87,7 @@ __all__ = [
     "ModelFit",
     "Novelty",
     "ObservationModel",
+    "Regimes",
     "Smoothed",
     "Steps",
     "Switching",
@@ -86,6 +96,7 @@ __all__ = [
     "fit_temperature",
     "forward_backward",
     "forward_filter",
+    "frame_likelihoods",
     "intervals_seconds",
     "learned_transitions",
     "likelihood",

@@ -14,7 +14,8 @@ prediction unchanged. Functions are pure: inputs are never modified, new arrays 
 
 :class:`BayesFilter` streams this over frames. After construction or :meth:`~BayesFilter.reset`
 the first frame is treated as a frame after a long gap: its prediction is the room prior,
-whatever ``dt`` says. A rejected frame (likelihood ``None``) is predicted but not updated.
+whatever ``dt`` says. A frame without a likelihood (``None``: no evidence, as for a frame
+whose JPEG could not be read) is predicted but not updated.
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def forward_step(
 
     ``matrix`` ``None`` starts a sequence (the prediction is ``prior``). The effective
     likelihood is the one applied: ``likelihood`` scaled to max 1, or all ones when it is
-    ``None`` (rejected frame) or its product with the prediction is all zero. Replaying the
+    ``None`` (no evidence) or its product with the prediction is all zero. Replaying the
     effective likelihoods through eq. 2.7 reproduces the filter exactly, which is what the
     smoothers rely on.
     """

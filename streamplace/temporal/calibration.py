@@ -11,6 +11,9 @@ is overconfident. Three pure functions:
   tempered posterior divided by the class prior the classifier was trained under, raised to
   the prior exponent ``b`` (1: Bayes' rule for a calibrated posterior), scaled so each row's
   maximum is 1 (the scale cancels in the filter update, Hasasneh 2012 eq. 2.7).
+* :func:`frame_likelihoods`: the filter's likelihood of each frame, a rejected one's (below
+  the rejection threshold) tempered :data:`REJECTED_TEMPERATURE_FACTOR` times more (or none,
+  as model files before format version 5 were calibrated).
 * :func:`fit_temperature`: ``T* = argmin_T -mean_t log q_T(y_t | I_t)`` on held-out frames,
   a 1-D search in ``log T`` (log grid, then golden-section refinement). The objective is
   convex in ``1/T`` (a log-sum-exp of a linear function of ``1/T`` minus a linear term), so
@@ -22,11 +25,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray, distribution, float_array, positive_number
 
+#: How many times more a frame the classifier rejects (its largest posterior below the
+#: threshold, Hasasneh 2012 sec. 5.5) is tempered than an accepted one, in the filter's
+#: likelihood: weak evidence, not none. The threshold says the frame's own answer is not to be
+#: trusted; its posterior still leans toward the right room more often than the filter's
+#: prediction alone, on the drives measured (docs/measurements.md, "Dynamics regimes").
+REJECTED_TEMPERATURE_FACTOR = 8.0
 #: Number of log-spaced temperatures scanned before the golden-section refinement.
 GRID_POINTS = 49
 #: Golden-section iterations (each shrinks the bracket by 0.618; 60 is far below 1e-9).
@@ -61,6 +70,33 @@ def temper(posterior: ArrayLike, temperature: float) -> FloatArray:
     if p.shape[-1] == 0:
         raise UsageError("posterior has no rooms (last dimension is 0).")
     return _normalize_logs(_log(p) / t)
+
+
+def frame_likelihoods(
+    posteriors: ArrayLike,
+    prior: ArrayLike,
+    temperature: float,
+    prior_exponent: float,
+    threshold: float,
+    rejected_factor: float | None = REJECTED_TEMPERATURE_FACTOR,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The filter's likelihood of each row of ``posteriors`` (N, R), and which rows are
+    evidence: :func:`likelihood` at ``temperature`` for a row whose largest posterior
+    reaches ``threshold``, at ``rejected_factor`` times it for one below; with
+    ``rejected_factor`` None a row below is no evidence (its row of ones, not applied)."""
+    p = float_array(posteriors, "posteriors", 2)
+    t = positive_number(temperature, "temperature")
+    accepted = p.max(axis=1) >= threshold if p.shape[0] else np.zeros(0, dtype=bool)
+    out = np.ones_like(p)
+    if accepted.any():
+        out[accepted] = likelihood(p[accepted], prior, t, prior_exponent)
+    if rejected_factor is None:
+        return out, accepted
+    rejected = ~accepted
+    if rejected.any():
+        hot = t * positive_number(rejected_factor, "rejected_factor")
+        out[rejected] = likelihood(p[rejected], prior, hot, prior_exponent)
+    return out, np.ones(p.shape[0], dtype=bool)
 
 
 def likelihood(

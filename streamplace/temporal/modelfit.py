@@ -5,9 +5,11 @@ the forward filter, forward-backward smoother and Viterbi of
 :mod:`streamplace.temporal.smoothing` on a model's expanded state (Shkurti 2013 sec. 2.1-2.2)
 and returns room beliefs (the marginal over the auxiliary state) or a room path. The
 likelihood of each frame is ``p_T(r | I_t) / pi(r)^b`` (:func:`~streamplace.temporal.
-likelihood`) for a frame whose largest posterior reaches ``threshold`` (the rejection
-threshold of the classifier, Hasasneh 2012 sec. 5.5, passed in) and none otherwise
-(a rejected frame: prediction only), exactly as the replay makes it.
+likelihood`), a frame whose largest posterior falls below ``threshold`` (the rejection
+threshold of the classifier, Hasasneh 2012 sec. 5.5, passed in) tempered
+:data:`~streamplace.temporal.calibration.REJECTED_TEMPERATURE_FACTOR` times more
+(:func:`~streamplace.temporal.calibration.frame_likelihoods`), exactly as the replay makes it
+for a model ``train`` calibrated so.
 
 Fitting (:func:`fit_observation_model`). The objective is the mean negative log-likelihood
 of the true room under the *filtered* room belief, ``-mean_t log b_t(r*_t)``, over the
@@ -41,13 +43,12 @@ from numpy.typing import ArrayLike, NDArray
 from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray
 from streamplace.temporal.bayes import forward_step
-from streamplace.temporal.calibration import likelihood
-from streamplace.temporal.novelty import Novelty
+from streamplace.temporal.calibration import REJECTED_TEMPERATURE_FACTOR, frame_likelihoods
+from streamplace.temporal.grids import candidates, mean_dwell_frames
 from streamplace.temporal.observation import (
     HMM,
-    Discounted,
-    Dwell,
     ObservationModel,
+    Regimes,
     Switching,
     room_marginal,
     room_path,
@@ -97,12 +98,13 @@ def one_se_choice(losses: ArrayLike, temperatures: Sequence[float], se: float = 
 
 @dataclass(frozen=True)
 class Steps:
-    """What a batch run needs per frame: likelihoods (N, R) (rows of rejected frames are
-    ignored), the accepted mask, intervals ``dt`` (N,) in seconds (``dt[0]`` unused),
-    odometry metres (N,) (NaN: unknown) and novelty features (N, 3)."""
+    """What a batch run needs per frame: likelihoods (N, R), the mask of frames whose
+    likelihood is applied (``evidence``; False: prediction only, as for a frame without a
+    posterior), intervals ``dt`` (N,) in seconds (``dt[0]`` unused), odometry metres (N,)
+    (NaN: unknown) and novelty features (N, 3)."""
 
     likelihoods: FloatArray
-    accepted: NDArray[np.bool_]
+    evidence: NDArray[np.bool_]
     dt: FloatArray
     moved: FloatArray
     novelty: FloatArray
@@ -116,8 +118,11 @@ def make_steps(
     temperature: float,
     prior_exponent: float,
     threshold: float,
+    rejected_factor: float | None = REJECTED_TEMPERATURE_FACTOR,
 ) -> Steps:
-    """The :class:`Steps` of one segment (posteriors (N, R), times (N,), novelty (N, 3)).
+    """The :class:`Steps` of one segment (posteriors (N, R), times (N,), novelty (N, 3)):
+    a rejected frame (below ``threshold``) tempered ``rejected_factor`` times more, or no
+    evidence when it is None (:func:`~streamplace.temporal.calibration.frame_likelihoods`).
     Odometry metres are the novelty's second column."""
     post = np.asarray(posteriors, dtype=np.float64)
     times = np.asarray(times_s, dtype=np.float64)
@@ -127,14 +132,13 @@ def make_steps(
         raise UsageError(f"posteriors must be (N, {transitions.n_rooms}), got {post.shape}.")
     if times.shape != (n,) or feats.shape != (n, 3):
         raise UsageError(f"times must be ({n},) and novelty ({n}, 3).")
-    accepted = post.max(axis=1) >= threshold if n else np.zeros(0, dtype=bool)
-    liks = np.ones_like(post)
-    if accepted.any():
-        liks[accepted] = likelihood(post[accepted], transitions.prior, temperature, prior_exponent)
+    liks, evidence = frame_likelihoods(
+        post, transitions.prior, temperature, prior_exponent, threshold, rejected_factor
+    )
     dt = np.zeros(n, dtype=np.float64)
     if n > 1:
         dt[1:] = np.maximum(np.diff(times), 0.0)
-    return Steps(liks, accepted, dt, feats[:, 1].copy(), feats)
+    return Steps(liks, evidence, dt, feats[:, 1].copy(), feats)
 
 
 def _forward(
@@ -155,7 +159,7 @@ def _forward(
             moved = float(steps.moved[t])
             matrix = expanded.at(float(steps.dt[t]), None if math.isnan(moved) else moved)
         lik = None
-        if steps.accepted[t]:
+        if steps.evidence[t]:
             lik = model.expand_likelihood(steps.likelihoods[t], steps.novelty[t], room_prior)
         belief, eff = forward_step(belief, matrix, expanded.prior, lik)
         alphas[t] = belief
@@ -215,57 +219,6 @@ class ModelFit:
             "accuracy": self.accuracy,
             "frames": self.frames,
         }
-
-
-def mean_dwell_frames(truth: ArrayLike, segments: Sequence[tuple[int, int]]) -> float:
-    """Mean length in frames of the runs of one true room within the segments (labelled
-    runs only; a run cut by a segment's end counts as it is)."""
-    y = np.asarray(truth, dtype=np.int64)
-    lengths: list[int] = []
-    for start, end in segments:
-        run = 0
-        for t in range(start, end):
-            if y[t] < 0:
-                if run:
-                    lengths.append(run)
-                run = 0
-            elif t > start and y[t - 1] == y[t] and run:
-                run += 1
-            else:
-                if run:
-                    lengths.append(run)
-                run = 1
-        if run:
-            lengths.append(run)
-    return float(np.mean(lengths)) if lengths else 50.0
-
-
-def candidates(name: str, mean_dwell: float) -> Sequence[ObservationModel]:
-    """The grid of one model kind (HMM-like settings first)."""
-    if name == HMM.name:
-        return [HMM()]
-    if name == Switching.name:
-        return [Switching(confused_exponent=1.0)] + [
-            Switching(sr, sc, g)
-            for g in (0.0, 0.25, 0.5)
-            for sr in (0.9, 0.95, 0.98, 0.99)
-            for sc in (0.8, 0.9, 0.95, 0.98)
-        ]
-    if name == Discounted.name:
-        return [Discounted(Novelty(floor=1.0))] + [
-            Discounted(Novelty(image_scale=s, metres_scale=m, floor=f))
-            for f in (0.0, 0.05, 0.1, 0.2, 0.4)
-            for s in (0.01, 0.02, 0.05, 0.1, 0.2)
-            for m in (None, 0.1, 0.3)
-        ]
-    if name == Dwell.name:
-        out: list[ObservationModel] = []
-        for d in (0, 2, 4, 6, 8, 12, 16):
-            base = 1.0 / max(mean_dwell - d, 1.0)
-            for factor in (0.5, 1.0, 2.0):
-                out.append(Dwell(d, min(1.0, base * factor)))
-        return out
-    raise UsageError(f"unknown observation model {name!r}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -355,12 +308,24 @@ def fit_observation_model(
     threshold: float,
     settings: FitSettings = FitSettings(),
 ) -> ModelFit:
-    """Fit the observation model ``name`` (hmm, switching, discounted, dwell) with the
-    likelihood's T and b, on the labelled frames ``held`` out of the classifier's training,
-    as ``settings`` say; ``transitions`` the room prior and per-step matrix (with its
-    interval model), ``threshold`` the classifier's rejection threshold.
+    """Fit the observation model ``name`` (hmm, switching, discounted, dwell, regimes) with
+    the likelihood's T and b, on the labelled frames ``held`` out of the classifier's
+    training, as ``settings`` say (regimes: the switching model's fit, wrapped);
+    ``transitions`` the room prior and per-step matrix (with its interval model),
+    ``threshold`` the classifier's rejection threshold.
     """
     scorer = _Scorer(held, transitions, threshold, settings)
+    if name == Regimes.name:
+        # the switching model's fit, among the regimes: a regime's share shows only over
+        # far longer drives than the held-out segments (a jump in hundreds of steps)
+        got = fit_observation_model(
+            Switching.name, held, transitions, threshold=threshold, settings=settings
+        )
+        assert isinstance(got.model, Switching)
+        wrapped = Regimes.around(got.model)
+        losses, acc = scorer.score(wrapped, got.temperature, got.prior_exponent)
+        nll = float(losses.sum()) / held.labelled
+        return ModelFit(wrapped, got.temperature, got.prior_exponent, nll, acc, held.labelled)
     models = candidates(name, mean_dwell_frames(held.truth, held.segments))
     if settings.search == "joint":
         options = [(m, t, b) for t, b in settings.grid() for m in models]

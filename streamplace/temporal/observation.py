@@ -46,6 +46,26 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
   (a room never left in training is never left). The start is the dwell chain's stationary
   distribution. ``min_dwell = 0`` is a geometric dwell (an HMM with stay ``1 - h``).
 
+* :class:`Regimes` (``regimes``): which dynamics the drive follows is itself hidden. The
+  switching model above is one regime (its two modes, the learned transitions); plain HMMs
+  with uniform stays :data:`REGIME_STAYS` are the others (one state each, ``(1 - stay) / (R - 1)``
+  off the diagonal). ``k`` is the regime's slot, the regime a
+  slow Markov chain: at each step, with probability ``share``, the regime is drawn again
+  from the regime prior (``switching_weight`` on the switching one, the rest shared evenly);
+  a regime changed to is entered in its stationary mode, an unchanged one keeps its modes'
+  chain. A room moves by the dynamics
+  of the regime it ends in: ``A[(r, a), (r', b)] = S[a, b] D_{z(b)}[r, r']``. This is the
+  interacting-multiple-model form of a jump-Markov system (Blom & Bar-Shalom 1988, "The
+  interacting multiple model algorithm for systems with Markovian switching coefficients",
+  IEEE Trans. Automatic Control 33(8)), here exact on a finite state (Shkurti 2013 sec.
+  2.1), and the state-space form of tracking the best of several predictors with a fixed
+  share (Herbster & Warmuth 1998, "Tracking the best expert", Machine Learning 32): the
+  filter moves its weight to the regime whose predictions explain the frames, so a drive
+  whose classifier rarely errs is followed nearly frame by frame and a confused one
+  filtered hard, without labels. Every slot is observed through the same ``L_t`` (the
+  switching regime's confused mode as in :class:`Switching`), so the regimes' predictive
+  probabilities compare on one scale.
+
 Beside them: :data:`MODELS` and :func:`model_from_parameters` (a model from its stored
 name and parameters), :func:`room_marginal` and :func:`room_path` (expanded state to room).
 Every model is a frozen dataclass; functions are pure and never modify their inputs.
@@ -64,14 +84,19 @@ from numpy.typing import NDArray
 from streamplace.errors import UsageError
 from streamplace.temporal._checks import FloatArray, unit_probability
 from streamplace.temporal.novelty import Novelty
-from streamplace.temporal.transitions import Transitions
+from streamplace.temporal.transitions import Transitions, uniform_stay
 
-#: The observation model the filter runs by default: reliable / confused classifier modes
-#: (:class:`Switching`), which do not count a run of correlated wrong frames as independent
-#: evidence. Fitted on the held-out blocks, it answered true room changes in 1.4 s in the
-#: median over 18 test drives of six procedural labs, the plain HMM in 2.0 s, at the same
-#: mean gain over the per-frame answer (docs/measurements.md, "Observation models").
-DEFAULT_OBSERVATION = "switching"
+#: The observation model the filter runs by default: the fitted switching model (reliable /
+#: confused classifier modes, which do not count a run of correlated wrong frames as
+#: independent evidence) as one regime among looser plain HMMs (:class:`Regimes`). The
+#: switching model alone answered true room changes in 1.4 s in the median over 18 test
+#: drives of six procedural labs, the plain HMM in 2.0 s (docs/measurements.md,
+#: "Observation models"); among the regimes it leaves fewer drives below the per-frame
+#: answer (docs/measurements.md, "Dynamics regimes").
+DEFAULT_OBSERVATION = "regimes"
+#: The uniform stays of the plain-HMM regimes of :class:`Regimes` (per step, the grid of
+#: stays over which ``evaluate``'s hindsight ceiling finds each drive's best filter).
+REGIME_STAYS = (0.6, 0.8, 0.9, 0.95, 0.98)
 
 
 @runtime_checkable
@@ -290,9 +315,83 @@ class Dwell(_Evidence):
         return {"min_dwell": float(self.min_dwell), "hazard": self.hazard}
 
 
+@dataclass(frozen=True)
+class Regimes(_Evidence):
+    """The switching model as one dynamics regime among plain HMMs of the stays
+    :data:`REGIME_STAYS`, the regime hidden and slowly switching (module docstring)."""
+
+    stay_reliable: float = 0.95  #: the switching regime's modes, as in :class:`Switching`
+    stay_confused: float = 0.9
+    confused_exponent: float = 0.0
+    share: float = 0.003  #: per step, the probability of a jump to a regime from the prior
+    switching_weight: float = 0.5  #: the switching regime's share of the regime prior
+
+    name: ClassVar[str] = "regimes"
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, unit_probability(getattr(self, f.name), f.name))
+
+    @classmethod
+    def around(cls, switching: Switching) -> Regimes:
+        """The regimes around a (fitted) switching model, with the default share and prior."""
+        return cls(switching.stay_reliable, switching.stay_confused, switching.confused_exponent)
+
+    def switching(self) -> Switching:
+        """The switching regime's model."""
+        return Switching(self.stay_reliable, self.stay_confused, self.confused_exponent)
+
+    def states_per_room(self) -> int:
+        return 2 + len(REGIME_STAYS)
+
+    def regime_prior(self) -> FloatArray:
+        """(1 + len(REGIME_STAYS),) the regime prior: the switching regime first."""
+        others = len(REGIME_STAYS)
+        rest = (1.0 - self.switching_weight) / others
+        return np.array([self.switching_weight, *([rest] * others)], dtype=np.float64)
+
+    def expand(self, transitions: Transitions) -> Transitions:
+        n_rooms = transitions.n_rooms
+        k = self.states_per_room()
+        switching = self.switching()
+        zr = self.regime_prior()
+        regime = np.array([0, 0, *range(1, k - 1)])  # the regime of each slot
+        entry = np.concatenate([switching.mode_prior(), np.ones(k - 2)])
+        within = np.eye(k)
+        within[:2, :2] = switching.mode_matrix()
+        same = regime[:, None] == regime[None, :]
+        slots = np.where(
+            same,
+            (1.0 - self.share + self.share * zr[regime][:, None]) * within,
+            self.share * (zr[regime] * entry)[None, :],
+        )
+        rooms = [transitions.matrix] + [
+            uniform_stay(n_rooms, stay, prior=transitions.prior).matrix for stay in REGIME_STAYS
+        ]
+        matrix = np.zeros((n_rooms, k, n_rooms, k), dtype=np.float64)
+        for a in range(k):
+            for b in range(k):
+                matrix[:, a, :, b] = slots[a, b] * rooms[regime[b]]
+        prior = np.kron(transitions.prior, zr[regime] * entry)
+        return _expanded(transitions, matrix.reshape(n_rooms * k, n_rooms * k), prior)
+
+    def _expand(
+        self, likelihood: FloatArray, novelty: FloatArray | None, prior: FloatArray
+    ) -> FloatArray:
+        k = self.states_per_room()
+        modes = self.switching()._expand(likelihood, novelty, prior)
+        out = np.repeat(likelihood, k)
+        out[0::k] = modes[0::2]
+        out[1::k] = modes[1::2]
+        return out
+
+    def parameters(self) -> dict[str, float | None]:
+        return _fields(self)
+
+
 #: The observation models by name, each under its own ``name``.
-MODELS: dict[str, type[HMM] | type[Switching] | type[Discounted] | type[Dwell]] = {
-    model.name: model for model in (HMM, Switching, Discounted, Dwell)
+MODELS: dict[str, type[HMM] | type[Switching] | type[Discounted] | type[Dwell] | type[Regimes]] = {
+    model.name: model for model in (HMM, Switching, Discounted, Dwell, Regimes)
 }
 
 

@@ -16,7 +16,7 @@ from streamplace.cli import run_filters
 from streamplace.cli.classifier import FiltersRequest
 from streamplace.errors import ModelError
 
-#: The recordings' model: format version 4, calibrated (with an observation model), trained.
+#: The recordings' model: format version 5, calibrated (with an observation model), trained.
 MODEL = Path(__file__).resolve().parents[2] / "recordings" / "model.safetensors"
 
 
@@ -27,7 +27,7 @@ def rewritten(path: Path, version: str, calibration: dict[str, object] | None = 
         meta = dict(f.metadata())
         tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
     meta["format_version"] = version
-    meta.pop("training")  # version 4's: its own message ("has no training entry") is tested
+    meta.pop("training")  # from version 4: its own message ("has no training entry") is tested
     if calibration is not None:
         meta["calibration"] = json.dumps(calibration, sort_keys=True)
     del meta[DIGEST_KEY]
@@ -56,7 +56,12 @@ def test_the_recordings_model_loads_as_it_is() -> None:
 
 
 @pytest.mark.parametrize(
-    ("version", "later"), [("3", "['observation']"), ("2", "['observation', 'prior_exponent']")]
+    ("version", "later"),
+    [
+        ("4", "['rejected_temperature_factor']"),
+        ("3", "['observation', 'rejected_temperature_factor']"),
+        ("2", "['observation', 'prior_exponent', 'rejected_temperature_factor']"),
+    ],
 )
 def test_a_later_versions_calibration_setting_names_the_files_version(
     tmp_path: Path, version: str, later: str
@@ -78,9 +83,9 @@ def test_a_calibration_in_a_version_1_file_names_version_1(tmp_path: Path) -> No
 def test_a_missing_setting_names_the_version_that_needs_it(tmp_path: Path) -> None:
     doc = stored_calibration()
     del doc["prior_exponent"]
-    message = refusal(rewritten(tmp_path / "v4.safetensors", "4", doc))
+    message = refusal(rewritten(tmp_path / "v5.safetensors", "5", doc))
     assert "missing settings ['prior_exponent']" in message, message
-    assert "format version 4" in message, message
+    assert "format version 5" in message, message
 
 
 def test_the_cli_gives_one_line_with_the_files_version_and_exit_1(
@@ -96,3 +101,27 @@ def test_the_cli_gives_one_line_with_the_files_version_and_exit_1(
     assert "format version 3" in lines[0], lines
     assert "Traceback" not in captured.err + captured.out
     assert not out.exists()
+
+
+def test_a_version_4_file_loads_with_no_weight_for_a_rejected_frame(tmp_path: Path) -> None:
+    """A file from before the rejected frame's weight was stored: its filter was calibrated
+    with a rejected frame as no evidence, and replays so."""
+    from streamplace.replay import ReplayConfig
+    from streamplace.replay.config import transitions_for
+
+    with safe_open(str(MODEL), framework="numpy") as f:
+        meta = dict(f.metadata())
+        tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    doc = json.loads(meta["calibration"])
+    del doc["rejected_temperature_factor"]
+    meta["format_version"] = "4"
+    meta["calibration"] = json.dumps(doc, sort_keys=True)
+    del meta[DIGEST_KEY]
+    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
+    path = tmp_path / "v4.safetensors"
+    path.write_bytes(serialize(tensors, meta))
+    model = load_model(path)
+    assert model.calibration is not None
+    assert model.calibration.rejected_temperature_factor is None
+    assert transitions_for(model, ReplayConfig())[1].rejected_factor is None
+    assert load_model(MODEL).calibration.rejected_temperature_factor == 8.0  # type: ignore[union-attr]

@@ -21,6 +21,7 @@ from streamplace.classifier.finetune import LabelledImages, fine_tune
 from streamplace.classifier.fitting import FINE_TUNE_DECAYS, SOFTMAX_DECAYS
 from streamplace.classifier.model import fit_head
 from streamplace.classifier.modelfile import (
+    FORMAT_VERSION,
     load_model,
     model_bytes,
     model_metadata,
@@ -249,12 +250,14 @@ def test_a_format_3_model_loads_as_the_thesis_head(tmp_path):
 def test_the_filter_is_calibrated_on_held_out_blocks_with_the_default_observation_model(
     tmp_path, log, trained
 ):
+    from streamplace.temporal import REJECTED_TEMPERATURE_FACTOR
     from streamplace.temporal.observation import DEFAULT_OBSERVATION
 
     cal = load_model(trained).calibration
     assert cal is not None
     assert cal.held_out == 20  # blocks 20-29, 70-79 of the 120 frames (one in 5 blocks of 10)
     assert cal.observation is not None and cal.observation.name == DEFAULT_OBSERVATION
+    assert cal.rejected_temperature_factor == REJECTED_TEMPERATURE_FACTOR  # stored with it
     out = tmp_path / "hmm.safetensors"
     assert run_train(TrainRequest((log,), out, observation="hmm", progress=False, **FAST)) == 0
     plain = load_model(out).calibration
@@ -321,6 +324,9 @@ def test_replay_runs_the_fitted_observation_model_unless_asked_for_the_hmm(switc
     assert used["model"]["observation_model_used"] == (fitted.name if fitted else "hmm")
     assert used["hmm"]["observation_model_used"] == "hmm"
     assert used["hmm"]["temperature_used"] == cal.temperature
+    # a rejected frame's weight is the model file's, whichever observation model runs
+    for run in used.values():
+        assert run["rejected_temperature_factor_used"] == cal.rejected_temperature_factor
     if fitted is not None:
         assert used["model"]["temperature_used"] == fitted.temperature
         assert used["model"]["observation_parameters_used"] == dict(fitted.parameters)
@@ -334,5 +340,6 @@ def test_a_model_without_its_digest_loads_only_for_format_1(tmp_path, trained):
     del metadata["digest"]
     bad = tmp_path / "nodigest.safetensors"
     bad.write_bytes(serialize(tensors, metadata))
-    with pytest.raises(ModelError, match=f"^{bad}: model file is damaged .*version 4.*digest"):
+    version = f"version {FORMAT_VERSION}"
+    with pytest.raises(ModelError, match=f"^{bad}: model file is damaged .*{version}.*digest"):
         load_model(bad)

@@ -432,7 +432,7 @@ def test_version_2_file_loads_with_the_whole_prior_divided_out(
     model = calibrated(trained[0], 1.0)
     meta = model_metadata(model)
     doc = json.loads(meta["calibration"])
-    del doc["prior_exponent"], doc["observation"]  # version 4's
+    del doc["prior_exponent"], doc["observation"], doc["rejected_temperature_factor"]  # later
     meta = {**meta, "format_version": "2", "calibration": json.dumps(doc, sort_keys=True)}
     tensors = model_tensors(model)
     meta[DIGEST_KEY] = tensor_digest(tensors, meta)
@@ -448,7 +448,7 @@ def test_version_2_file_with_a_prior_exponent_is_refused(tmp_path: Path, trained
     model = calibrated(trained[0], 0.5)
     meta = {**model_metadata(model), "format_version": "2"}
     doc = json.loads(meta["calibration"])
-    del doc["observation"]  # version 4's: only the prior exponent is too new here
+    del doc["observation"], doc["rejected_temperature_factor"]  # only b is too new here
     meta["calibration"] = json.dumps(doc, sort_keys=True)
     tensors = model_tensors(model)
     meta[DIGEST_KEY] = tensor_digest(tensors, meta)

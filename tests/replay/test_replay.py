@@ -22,11 +22,20 @@ from streamplace.classifier.modelfile import (
     save_model,
     serialize,
 )
+from streamplace.classifier.scoring import UNKNOWN
 from streamplace.cli.replay import ReplayRequest, run_replay_command
 from streamplace.logs import SequenceMeta, create_log
 from streamplace.replay import Clip, ReplayConfig, ReplayRun, Summary, replay, run_replay
 from streamplace.replay.config import transitions_for
-from streamplace.temporal import forward_backward, forward_filter, likelihood, predict
+from streamplace.temporal import (
+    REJECTED_TEMPERATURE_FACTOR,
+    forward_backward,
+    forward_filter,
+    frame_likelihoods,
+    likelihood,
+    predict,
+    update,
+)
 from streamplace.temporal.observation import HMM
 
 
@@ -172,7 +181,7 @@ def test_rate_paces_by_message_time_without_changing_results(lab) -> None:
     assert summary.figures() == fast.figures()
 
 
-def test_rejected_frames_are_predicted_not_updated(lab) -> None:
+def test_rejected_frames_are_weak_evidence(lab) -> None:
     log, model = lab
     results: list = []
 
@@ -180,17 +189,29 @@ def test_rejected_frames_are_predicted_not_updated(lab) -> None:
         def frame(self, result) -> None:  # type: ignore[no-untyped-def]
             results.append(result)
 
-    # a threshold of 1.0 rejects every frame: the belief then only relaxes/predicts
-    replay([log], model, [Keep()], ReplayConfig(threshold=1.0), Clip(max_frames=20))
+    # a threshold of 1.0 rejects every frame: each is still evidence, tempered
+    # REJECTED_TEMPERATURE_FACTOR times more than an accepted one (the plain HMM here, whose
+    # belief is the room state itself)
+    config = ReplayConfig(threshold=1.0, observation=HMM())
+    replay([log], model, [Keep()], config, Clip(max_frames=20))
     assert not any(r.accepted for r in results)
+    assert all(r.accepted_decision == UNKNOWN for r in results)
     beliefs = np.array([r.belief for r in results])
     assert np.allclose(beliefs.sum(axis=1), 1.0)
-    # with no evidence, each belief is the prediction of the one before (thesis eq. 2.7
-    # without its likelihood factor), from the room prior at the drive's start
-    trans, _ = transitions_for(load_model(model), ReplayConfig())
-    assert np.allclose(beliefs[0], trans.prior)
+    trans, lik = transitions_for(load_model(model), config)
+    assert lik.rejected_factor == REJECTED_TEMPERATURE_FACTOR  # as train calibrated it
+    hot = lik.temperature * REJECTED_TEMPERATURE_FACTOR
+
+    def evidence(r):  # type: ignore[no-untyped-def]
+        return likelihood(r.posterior, trans.prior, hot, lik.prior_exponent)
+
+    assert np.allclose(beliefs[0], update(trans.prior, evidence(results[0])))
+    moved = 0
     for before, after, r in zip(beliefs, beliefs[1:], results[1:], strict=False):
-        assert np.allclose(after, predict(before, trans.at(r.gap_s, r.moved_m)))
+        predicted = predict(before, trans.at(r.gap_s, r.moved_m))
+        assert np.allclose(after, update(predicted, evidence(r)))
+        moved += not np.allclose(after, predicted, atol=1e-6)
+    assert moved > 0  # the evidence moved the belief: not a prediction only
 
 
 def test_log_without_labels_replays_without_scores(tmp_path, lab, capsys) -> None:
@@ -374,8 +395,11 @@ def test_filtered_lagged_and_smoothed_answers_follow_the_equations(lab) -> None:
     t, b = settings.temperature, settings.prior_exponent
     for start in (0, len(ROUTE)):
         drive_frames = frames[start : start + len(ROUTE)]
-        lik = np.array([likelihood(r.posterior, trans.prior, t, b) for r in drive_frames])
-        seen = np.array([r.accepted for r in drive_frames])
+        # every frame is evidence, a rejected one tempered more
+        post = np.array([r.posterior for r in drive_frames])
+        lik, seen = frame_likelihoods(
+            post, trans.prior, t, b, config.threshold, settings.rejected_factor
+        )
         mats = np.array([trans.at(r.gap_s, r.moved_m) for r in drive_frames[1:]])
         filtered = forward_filter(lik, mats, trans.prior, seen)
         marginals = forward_backward(lik, mats, trans.prior, seen)
@@ -394,7 +418,8 @@ def test_explicit_temperature_and_prior_exponent_override_the_models(lab) -> Non
     fit = loaded.calibration.observation
     assert fit is not None  # the default: the fitted observation model, its own T and b
     _, default = transitions_for(loaded, ReplayConfig())
-    assert default == (fit.temperature, fit.prior_exponent, fit.model())
+    assert default[:3] == (fit.temperature, fit.prior_exponent, fit.model())
+    assert default.rejected_factor == loaded.calibration.rejected_temperature_factor
     _, given = transitions_for(loaded, ReplayConfig(temperature=3.0, prior_exponent=0.0))
     assert given[:2] == (3.0, 0.0)
     # the override changes the filter's answers, not the classifier's

@@ -11,7 +11,7 @@ from replaylab import ROUTE
 from streamplace.classifier.modelfile import load_model
 from streamplace.replay import ReplayConfig, Summary, replay, run_replay
 from streamplace.replay.config import transitions_for
-from streamplace.temporal import likelihood
+from streamplace.temporal import frame_likelihoods
 from streamplace.temporal.modelfit import (
     Steps,
     model_filter,
@@ -19,12 +19,13 @@ from streamplace.temporal.modelfit import (
     model_viterbi,
 )
 from streamplace.temporal.novelty import Novelty, heading_change, novelty_features
-from streamplace.temporal.observation import HMM, Discounted, Dwell, Switching
+from streamplace.temporal.observation import HMM, Discounted, Dwell, Regimes, Switching
 
 MODELS = [
     Switching(0.95, 0.9, 0.0),
     Discounted(Novelty(image_scale=0.05, metres_scale=0.2, floor=0.1)),
     Dwell(3, 0.05),
+    Regimes(0.95, 0.9, 0.0, share=0.01),
 ]
 
 
@@ -53,14 +54,14 @@ def test_streaming_answers_equal_the_batch_functions(lab, model) -> None:
     trans, settings = transitions_for(load_model(model_path), config)
     for start in (0, len(ROUTE)):
         rows = frames[start : start + len(ROUTE)]
-        n_rooms = trans.n_rooms
-        liks = np.array(
-            [
-                likelihood(r.posterior, trans.prior, settings.temperature, settings.prior_exponent)
-                if r.accepted
-                else np.ones(n_rooms)
-                for r in rows
-            ]
+        # a rejected frame is evidence tempered more, as train calibrated (make_steps')
+        liks, evidence = frame_likelihoods(
+            np.array([r.posterior for r in rows]),
+            trans.prior,
+            settings.temperature,
+            settings.prior_exponent,
+            config.threshold,
+            settings.rejected_factor,
         )
         novelty = []
         previous = None
@@ -70,7 +71,7 @@ def test_streaming_answers_equal_the_batch_functions(lab, model) -> None:
             previous = r.tiny if r.tiny is not None else previous
         dt = np.array([r.gap_s for r in rows])
         moved = np.array([np.nan if r.moved_m is None else r.moved_m for r in rows])
-        steps = Steps(liks, np.array([r.accepted for r in rows]), dt, moved, np.array(novelty))
+        steps = Steps(liks, evidence, dt, moved, np.array(novelty))
         filtered = model_filter(model, trans, steps)
         marginals = model_smooth(model, trans, steps)
         path = model_viterbi(model, trans, steps)

@@ -1,4 +1,4 @@
-"""The observation models (switching, discounted, dwell) against brute-force enumeration of
+"""The observation models (switching, discounted, dwell, regimes) against brute-force enumeration of
 their state sequences, written from each model's definition (not from its expanded matrix)."""
 
 from __future__ import annotations
@@ -26,9 +26,11 @@ from streamplace.temporal.modelfit import (
 from streamplace.temporal.novelty import Novelty
 from streamplace.temporal.observation import (
     HMM,
+    REGIME_STAYS,
     Discounted,
     Dwell,
     ObservationModel,
+    Regimes,
     Switching,
     model_from_parameters,
 )
@@ -201,9 +203,9 @@ def test_a_uniform_likelihood_changes_nothing(case, data):
     uniform = liks.copy()
     uniform[k] = data.draw(positive)  # any constant row
     skipped = _steps(liks, novelty, trans)
-    accepted = skipped.accepted.copy()
-    accepted[k] = False
-    skipped = Steps(liks, accepted, skipped.dt, skipped.moved, novelty)
+    evidence = skipped.evidence.copy()
+    evidence[k] = False
+    skipped = Steps(liks, evidence, skipped.dt, skipped.moved, novelty)
     np.testing.assert_allclose(
         model_filter(model, trans, _steps(uniform, novelty, trans)),
         model_filter(model, trans, skipped),
@@ -289,5 +291,115 @@ def test_batch_novelty_equals_the_streaming_features():
 def test_each_model_is_listed_under_its_own_name() -> None:
     from streamplace.temporal.observation import MODELS
 
-    assert list(MODELS) == ["hmm", "switching", "discounted", "dwell"]
+    assert list(MODELS) == ["hmm", "switching", "discounted", "dwell", "regimes"]
     assert all(model.name == name for name, model in MODELS.items())
+
+
+def _uniform(r: int, stay: float) -> np.ndarray:
+    if r == 1:
+        return np.ones((1, 1))
+    m = np.full((r, r), (1 - stay) / (r - 1))
+    np.fill_diagonal(m, stay)
+    return m
+
+
+def _regime_paths(model: Regimes, trans: Transitions, liks: np.ndarray):
+    """Every (room path, probability) of the regimes model, enumerated over rooms, regimes
+    and the switching regime's modes, from its definition."""
+    n, r = liks.shape
+    t, pi = trans.matrix, trans.prior
+    m = model.switching().mode_matrix()
+    pm = model.switching().mode_prior()
+    # the states of one room: (regime, mode); regime 0 is the switching one
+    states = [(0, 0), (0, 1)] + [(1 + j, 0) for j in range(len(REGIME_STAYS))]
+    zr = model.regime_prior()
+    dynamics = [t] + [_uniform(r, stay) for stay in REGIME_STAYS]
+
+    def entry(z: int, mode: int) -> float:
+        return float(pm[mode]) if z == 0 else 1.0
+
+    def emission(k: int, room: int, state: tuple[int, int]) -> float:
+        z, mode = state
+        e = liks[k, room]
+        if z == 0 and mode == 1:
+            g = model.confused_exponent
+            return float(pi @ liks[k]) ** (1 - g) * e**g
+        return float(e)
+
+    out = []
+    for rooms in itertools.product(range(r), repeat=n):
+        for path in itertools.product(states, repeat=n):
+            z0, m0 = path[0]
+            p = pi[rooms[0]] * zr[z0] * entry(z0, m0) * emission(0, rooms[0], path[0])
+            for k in range(1, n):
+                (za, ma), (zb, mb) = path[k - 1], path[k]
+                if za == zb:  # kept (or drawn again as itself): its own mode chain
+                    keep = 1 - model.share + model.share * zr[za]
+                    p *= keep * (m[ma, mb] if za == 0 else 1.0)
+                else:  # drawn again as another: entered in its stationary mode
+                    p *= model.share * zr[zb] * entry(zb, mb)
+                p *= dynamics[zb][rooms[k - 1], rooms[k]] * emission(k, rooms[k], path[k])
+            out.append((rooms, p))
+    return out
+
+
+@pytest.mark.slow
+@settings(max_examples=examples(60), deadline=None)
+@given(cases(max_rooms=2, max_frames=3), st.data())
+def test_regimes_filter_and_smoother_match_brute_force(case, data):
+    _, trans, liks, novelty = case
+    model = Regimes(
+        data.draw(probability),
+        data.draw(probability),
+        data.draw(st.sampled_from([0, 0.5, 1])),
+        share=data.draw(st.sampled_from([0.0, 0.003, 0.3, 1.0])),
+        switching_weight=data.draw(st.sampled_from([0.0, 0.5, 1.0])),
+    )
+    n, r = liks.shape
+    paths = _regime_paths(model, trans, liks)
+    assume(sum(p for _, p in paths) > 1e-250)
+    steps = _steps(liks, novelty, trans)
+    smoothed = model_smooth(model, trans, steps)
+    filtered = model_filter(model, trans, steps)
+    for k in range(n):
+        np.testing.assert_allclose(
+            smoothed[k], _marginal(paths, n, r, n - 1, k), rtol=1e-7, atol=1e-10
+        )
+        cut = liks.copy()
+        cut[k + 1 :] = 1.0
+        prefix = _regime_paths(model, trans, cut)
+        np.testing.assert_allclose(
+            filtered[k], _marginal(prefix, n, r, k, k), rtol=1e-7, atol=1e-10
+        )
+
+
+def test_regimes_with_all_weight_on_the_switching_regime_are_the_switching_model():
+    rng = np.random.default_rng(0)
+    trans = Transitions(matrix=np.array([[0.9, 0.1], [0.2, 0.8]]), prior=np.array([0.3, 0.7]))
+    liks = rng.uniform(0.05, 1.0, size=(12, 2))
+    steps = _steps(liks, np.zeros((12, 3)), trans)
+    switching = Switching(0.9, 0.8, 0.25)
+    only = Regimes(0.9, 0.8, 0.25, share=0.0, switching_weight=1.0)
+    np.testing.assert_allclose(
+        model_filter(only, trans, steps), model_filter(switching, trans, steps), atol=1e-12
+    )
+    np.testing.assert_allclose(
+        model_smooth(only, trans, steps), model_smooth(switching, trans, steps), atol=1e-12
+    )
+    assert Regimes.around(switching).switching() == switching
+
+
+def test_a_drive_whose_classifier_never_errs_is_followed_at_once_among_the_regimes():
+    """Rooms change every six frames and every frame is read right: the sticky switching
+    model answers each change a frame or two late; the regimes move their weight to a loose
+    regime, which has predicted the frames better, and follow each change at once."""
+    n = 120
+    trans = Transitions(matrix=np.array([[0.98, 0.02], [0.02, 0.98]]), prior=np.array([0.5, 0.5]))
+    truth = (np.arange(n) // 6) % 2
+    liks = np.where(truth[:, None] == np.arange(2)[None, :], 1.0, 0.05)
+    steps = _steps(liks, np.zeros((n, 3)), trans)
+    switching = Switching(0.9, 0.8, 0.0)
+    sticky = model_filter(switching, trans, steps).argmax(axis=1)
+    loose = model_filter(Regimes.around(switching), trans, steps).argmax(axis=1)
+    assert (sticky[6:] != truth[6:]).sum() >= n // 6 - 1  # late at every change
+    assert (loose[12:] == truth[12:]).all()  # once the weight has moved: at once
