@@ -23,7 +23,7 @@ from streamplace.classifier.model import PlaceModel
 from streamplace.errors import DatasetError
 from streamplace.jpeg import MIN_FRAME_HEIGHT, MIN_FRAME_WIDTH, check_frame_size, jpeg_size
 from streamplace.logs import LogFrame
-from streamplace.temporal.calibration import likelihood
+from streamplace.temporal.calibration import frame_temperatures, likelihood
 from streamplace.temporal.observation import HMM, ObservationModel
 
 _T = TypeVar("_T")
@@ -103,27 +103,26 @@ def likelihoods(
     settings: Likelihood,
     threshold: float,
 ) -> list[NDArray[np.float64] | None]:
-    """The filter's likelihood of each row of ``posteriors``: an accepted row's at the
-    temperature T, a rejected one's (below ``threshold``) at ``settings.rejected_factor``
-    times T (weak evidence), or None when that is None (no evidence). Computed in blocks of
-    :data:`PADDED_ROWS` rows of one temperature (padded), so that every frame gets the same
-    numbers whatever its batch (numpy's vector loops split arrays by length)."""
+    """The filter's likelihood of each row of ``posteriors`` at its
+    :func:`~streamplace.temporal.calibration.frame_temperatures` temperature (a rejected
+    row's ``settings.rejected_factor`` times T: weak evidence; None when that is None: no
+    evidence). Computed in blocks of :data:`PADDED_ROWS` rows of one temperature (padded),
+    so that every frame gets the same numbers whatever its batch (numpy's vector loops split
+    arrays by length)."""
     out: list[NDArray[np.float64] | None] = [None] * posteriors.shape[0]
-    accepted = posteriors.max(axis=1) >= threshold
-    groups = [(np.flatnonzero(accepted), settings.temperature)]
-    if settings.rejected_factor is not None:
-        hot = settings.temperature * settings.rejected_factor
-        groups.append((np.flatnonzero(~accepted), hot))
+    temps = frame_temperatures(
+        posteriors, settings.temperature, threshold, settings.rejected_factor
+    )
     block = np.full((PADDED_ROWS, prior.shape[0]), 1.0 / prior.shape[0])
-    for rows, temperature in groups:
-        kept = rows.tolist()
+    for temperature in np.unique(temps[~np.isnan(temps)]):
+        kept = np.flatnonzero(temps == temperature).tolist()
         for start in range(0, len(kept), PADDED_ROWS):
             chunk = kept[start : start + PADDED_ROWS]
             block[: len(chunk)] = posteriors[chunk]
             block[len(chunk) :] = 1.0 / prior.shape[0]
-            liks = likelihood(block, prior, temperature, settings.prior_exponent)
+            rows = likelihood(block, prior, float(temperature), settings.prior_exponent)
             for k, i in enumerate(chunk):
-                out[i] = liks[k]
+                out[i] = rows[k]
     return out
 
 

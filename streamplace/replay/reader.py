@@ -151,19 +151,19 @@ class _Input:
         for frame, posterior, lik, decision, accepted, tiny, problem in zip(
             batch, posteriors, likes, decisions, kept, tinies, problems, strict=True
         ):
-            self.frame(frame, posterior, lik, (decision, accepted), tiny, problem)
+            self.frame(frame, posterior, lik, decision, accepted, tiny, problem)
 
     def frame(
         self,
         frame: LogFrame,
         posterior: NDArray[np.float64] | None,
         lik: NDArray[np.float64] | None,
-        answer: tuple[int, bool],
+        decision: int,
+        accepted: bool,
         tiny: NDArray[np.float32] | None,
         problem: str | None,
     ) -> None:
         s, path, status = self.setup, self.path, self.status
-        decision, accepted = answer  # the per-frame answer, and whether it is accepted
         new_drive = self.drive is None or self.drive.key != (self.number, frame.sequence)
         if new_drive:
             self.end_drive()

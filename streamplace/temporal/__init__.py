@@ -30,6 +30,7 @@ from streamplace.temporal.calibration import (
     REJECTED_TEMPERATURE_FACTOR,
     fit_temperature,
     frame_likelihoods,
+    frame_temperatures,
     likelihood,
     temper,
 )
@@ -97,6 +98,7 @@ __all__ = [
     "forward_backward",
     "forward_filter",
     "frame_likelihoods",
+    "frame_temperatures",
     "intervals_seconds",
     "learned_transitions",
     "likelihood",

@@ -11,9 +11,10 @@ is overconfident. Three pure functions:
   tempered posterior divided by the class prior the classifier was trained under, raised to
   the prior exponent ``b`` (1: Bayes' rule for a calibrated posterior), scaled so each row's
   maximum is 1 (the scale cancels in the filter update, Hasasneh 2012 eq. 2.7).
-* :func:`frame_likelihoods`: the filter's likelihood of each frame, a rejected one's (below
-  the rejection threshold) tempered :data:`REJECTED_TEMPERATURE_FACTOR` times more (or none,
-  as model files before format version 5 were calibrated).
+* :func:`frame_temperatures`, :func:`frame_likelihoods`: the filter's temperature and
+  likelihood of each frame, a rejected one's (below the rejection threshold) tempered
+  :data:`REJECTED_TEMPERATURE_FACTOR` times more (or none, as model files before format
+  version 5 were calibrated).
 * :func:`fit_temperature`: ``T* = argmin_T -mean_t log q_T(y_t | I_t)`` on held-out frames,
   a 1-D search in ``log T`` (log grid, then golden-section refinement). The objective is
   convex in ``1/T`` (a log-sum-exp of a linear function of ``1/T`` minus a linear term), so
@@ -72,6 +73,24 @@ def temper(posterior: ArrayLike, temperature: float) -> FloatArray:
     return _normalize_logs(_log(p) / t)
 
 
+def frame_temperatures(
+    posteriors: ArrayLike,
+    temperature: float,
+    threshold: float,
+    rejected_factor: float | None = REJECTED_TEMPERATURE_FACTOR,
+) -> FloatArray:
+    """(N,) the temperature of each row of ``posteriors`` (N, R) in the filter's likelihood:
+    ``temperature`` for a row whose largest posterior reaches ``threshold``,
+    ``rejected_factor`` times it for one below, NaN (no evidence) for one below when
+    ``rejected_factor`` is None."""
+    p = float_array(posteriors, "posteriors", 2)
+    t = positive_number(temperature, "temperature")
+    hot = math.nan if rejected_factor is None else t * positive_number(rejected_factor, "factor")
+    accepted = p.max(axis=1) >= threshold if p.shape[0] else np.zeros(0, dtype=bool)
+    out: FloatArray = np.where(accepted, t, hot)
+    return out
+
+
 def frame_likelihoods(
     posteriors: ArrayLike,
     prior: ArrayLike,
@@ -80,23 +99,16 @@ def frame_likelihoods(
     threshold: float,
     rejected_factor: float | None = REJECTED_TEMPERATURE_FACTOR,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """The filter's likelihood of each row of ``posteriors`` (N, R), and which rows are
-    evidence: :func:`likelihood` at ``temperature`` for a row whose largest posterior
-    reaches ``threshold``, at ``rejected_factor`` times it for one below; with
-    ``rejected_factor`` None a row below is no evidence (its row of ones, not applied)."""
+    """The filter's likelihood of each row of ``posteriors`` (N, R), :func:`likelihood` at
+    its :func:`frame_temperatures` temperature, and which rows are evidence (a row of no
+    evidence keeps its row of ones, not applied)."""
     p = float_array(posteriors, "posteriors", 2)
-    t = positive_number(temperature, "temperature")
-    accepted = p.max(axis=1) >= threshold if p.shape[0] else np.zeros(0, dtype=bool)
+    temps = frame_temperatures(p, temperature, threshold, rejected_factor)
     out = np.ones_like(p)
-    if accepted.any():
-        out[accepted] = likelihood(p[accepted], prior, t, prior_exponent)
-    if rejected_factor is None:
-        return out, accepted
-    rejected = ~accepted
-    if rejected.any():
-        hot = t * positive_number(rejected_factor, "rejected_factor")
-        out[rejected] = likelihood(p[rejected], prior, hot, prior_exponent)
-    return out, np.ones(p.shape[0], dtype=bool)
+    for t in np.unique(temps[~np.isnan(temps)]):
+        rows = temps == t
+        out[rows] = likelihood(p[rows], prior, float(t), prior_exponent)
+    return out, ~np.isnan(temps)
 
 
 def likelihood(
