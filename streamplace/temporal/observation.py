@@ -331,6 +331,9 @@ class Regimes(_Evidence):
     def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, unit_probability(getattr(self, f.name), f.name))
+        # made once: every accepted frame's emission asks for it
+        modes = Switching(self.stay_reliable, self.stay_confused, self.confused_exponent)
+        object.__setattr__(self, "_switching", modes)
 
     @classmethod
     def around(cls, switching: Switching) -> Regimes:
@@ -339,7 +342,8 @@ class Regimes(_Evidence):
 
     def switching(self) -> Switching:
         """The switching regime's model."""
-        return Switching(self.stay_reliable, self.stay_confused, self.confused_exponent)
+        modes: Switching = self.__dict__["_switching"]
+        return modes
 
     def states_per_room(self) -> int:
         return 2 + len(REGIME_STAYS)
