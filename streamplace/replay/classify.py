@@ -47,6 +47,16 @@ class Likelihood(NamedTuple):
     #: a rejected frame's T is this many times T (None: a rejected frame is no evidence)
     rejected_factor: float | None = None
 
+    def as_dict(self) -> dict[str, object]:
+        """JSON values: the filter a replay ran (its ``--json`` ``filter``)."""
+        return {
+            "observation_model": self.observation.name,
+            "parameters": self.observation.parameters(),
+            "temperature": self.temperature,
+            "prior_exponent": self.prior_exponent,
+            "rejected_temperature_factor": self.rejected_factor,
+        }
+
 
 def batches(frames: Iterator[LogFrame], size: int) -> Iterator[list[LogFrame]]:
     """``frames`` in lists of ``size`` (the last one shorter)."""

@@ -262,6 +262,7 @@ class _Replay:
             )
         figures = self.summary.figures()
         figures["truncated"] = [str(s.path) for s in self.statuses if s.truncated is not None]
+        figures["filter"] = self.setup.likelihood.as_dict()
         for sink in self.sinks[1:]:
             sink.finish(figures)
         skipped = sum(s.skipped for s in self.statuses)

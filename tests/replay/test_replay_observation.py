@@ -100,6 +100,16 @@ def test_settings_name_the_model_and_the_hmm_changes_nothing(lab) -> None:
     assert hmm["accuracy"]["per_frame"] == default["accuracy"]["per_frame"]
     cal = load_model(model_path).calibration
     assert cal is not None and cal.observation is not None
+    # --json names the filter that ran: the fitted model by default, the HMM when asked
+    assert default["filter"] == {
+        "observation_model": cal.observation.name,
+        "parameters": dict(cal.observation.parameters),
+        "temperature": cal.observation.temperature,
+        "prior_exponent": cal.observation.prior_exponent,
+        "rejected_temperature_factor": cal.rejected_temperature_factor,
+    }
+    assert hmm["filter"]["observation_model"] == "hmm"
+    assert hmm["filter"]["parameters"] == {}
     # the HMM asked for by name runs with its own fitted T and b
     _, used = transitions_for(load_model(model_path), ReplayConfig(observation=HMM()))
     assert (used.temperature, used.prior_exponent) == (cal.temperature, cal.prior_exponent)
