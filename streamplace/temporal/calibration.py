@@ -85,7 +85,9 @@ def frame_temperatures(
     ``rejected_factor`` is None."""
     p = float_array(posteriors, "posteriors", 2)
     t = positive_number(temperature, "temperature")
-    hot = math.nan if rejected_factor is None else t * positive_number(rejected_factor, "factor")
+    hot = math.nan
+    if rejected_factor is not None:
+        hot = t * positive_number(rejected_factor, "rejected_factor")
     accepted = p.max(axis=1) >= threshold if p.shape[0] else np.zeros(0, dtype=bool)
     out: FloatArray = np.where(accepted, t, hot)
     return out

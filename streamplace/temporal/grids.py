@@ -17,7 +17,6 @@ from streamplace.temporal.observation import (
     Discounted,
     Dwell,
     ObservationModel,
-    Regimes,
     Switching,
 )
 
@@ -46,15 +45,11 @@ def mean_dwell_frames(truth: ArrayLike, segments: Sequence[tuple[int, int]]) -> 
 
 
 def candidates(name: str, mean_dwell: float) -> Sequence[ObservationModel]:
-    """The grid of one model kind (HMM-like settings first)."""
+    """The grid of one model kind (HMM-like settings first). The regimes have none of their
+    own: :func:`~streamplace.temporal.modelfit.fit_observation_model` fits the switching
+    model and wraps it."""
     if name == HMM.name:
         return [HMM()]
-    if name == Regimes.name:
-        return [
-            Regimes.around(m)
-            for m in candidates(Switching.name, mean_dwell)
-            if isinstance(m, Switching)
-        ]
     if name == Switching.name:
         return [Switching(confused_exponent=1.0)] + [
             Switching(sr, sc, g)

@@ -48,23 +48,23 @@ applies to the expanded matrix as a whole: a robot that has not moved keeps its 
 
 * :class:`Regimes` (``regimes``): which dynamics the drive follows is itself hidden. The
   switching model above is one regime (its two modes, the learned transitions); plain HMMs
-  with uniform stays :data:`REGIME_STAYS` are the others (one state each, ``(1 - stay) / (R - 1)``
-  off the diagonal). ``k`` is the regime's slot, the regime a
-  slow Markov chain: at each step, with probability ``share``, the regime is drawn again
-  from the regime prior (``switching_weight`` on the switching one, the rest shared evenly);
-  a regime changed to is entered in its stationary mode, an unchanged one keeps its modes'
-  chain. A room moves by the dynamics
-  of the regime it ends in: ``A[(r, a), (r', b)] = S[a, b] D_{z(b)}[r, r']``. This is the
-  interacting-multiple-model form of a jump-Markov system (Blom & Bar-Shalom 1988, "The
-  interacting multiple model algorithm for systems with Markovian switching coefficients",
-  IEEE Trans. Automatic Control 33(8)), here exact on a finite state (Shkurti 2013 sec.
-  2.1), and the state-space form of tracking the best of several predictors with a fixed
-  share (Herbster & Warmuth 1998, "Tracking the best expert", Machine Learning 32): the
-  filter moves its weight to the regime whose predictions explain the frames, so a drive
-  whose classifier rarely errs is followed nearly frame by frame and a confused one
-  filtered hard, without labels. Every slot is observed through the same ``L_t`` (the
-  switching regime's confused mode as in :class:`Switching`), so the regimes' predictive
-  probabilities compare on one scale.
+  with uniform stays :data:`REGIME_STAYS` are the others (one state each,
+  ``(1 - stay) / (R - 1)`` off the diagonal). ``k`` is the regime's slot, the regime a slow
+  Markov chain: at each step, with probability ``share``, the regime is drawn again from
+  the regime prior (``switching_weight`` on the switching one, the rest shared evenly); a
+  regime changed to is entered in its stationary mode, an unchanged one keeps its modes'
+  chain. A room moves by the dynamics of the regime it ends in:
+  ``A[(r, a), (r', b)] = S[a, b] D_{z(b)}[r, r']``. This is the interacting-multiple-model
+  form of a jump-Markov system (Blom & Bar-Shalom 1988, "The interacting multiple model
+  algorithm for systems with Markovian switching coefficients", IEEE Trans. Automatic
+  Control 33(8)), here exact on a finite state (Shkurti 2013 sec. 2.1), and the
+  state-space form of tracking the best of several predictors with a fixed share (Herbster
+  & Warmuth 1998, "Tracking the best expert", Machine Learning 32): the filter moves its
+  weight to the regime whose predictions explain the frames, so a drive whose classifier
+  rarely errs is followed nearly frame by frame and a confused one filtered hard, without
+  labels. Every slot is observed through the same ``L_t`` (the switching regime's confused
+  mode as in :class:`Switching`), so the regimes' predictive probabilities compare on one
+  scale.
 
 Beside them: :data:`MODELS` and :func:`model_from_parameters` (a model from its stored
 name and parameters), :func:`room_marginal` and :func:`room_path` (expanded state to room).

@@ -480,6 +480,32 @@ def test_bad_prior_exponent_is_refused(
     assert str(path) in str(info.value)
 
 
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (0.5, "rejected_temperature_factor must be >= 1"),
+        ("8", "values must be finite numbers"),
+        (float("inf"), "values must be finite numbers"),
+    ],
+)
+def test_a_bad_rejected_frame_factor_is_refused(
+    tmp_path: Path, trained: Trained, value: object, message: str
+) -> None:
+    model = calibrated(trained[0], 1.0)
+    meta = model_metadata(model)
+    doc = json.loads(meta["calibration"])
+    doc["rejected_temperature_factor"] = value
+    meta = {**meta, "calibration": json.dumps(doc, sort_keys=True)}
+    tensors = model_tensors(model)
+    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
+    path = tmp_path / "bad.safetensors"
+    path.write_bytes(serialize(tensors, meta))
+    with pytest.raises(ModelError, match=re.escape(message)) as info:
+        load_model(path)
+    assert str(info.value).startswith(f"{path}: ")
+    assert "\n" not in str(info.value)
+
+
 @pytest.mark.parametrize("zeroed", ["calibration.prior", "calibration.transitions"])
 def test_all_zero_calibration_tensors_are_refused_without_warnings(
     tmp_path: Path, trained: Trained, zeroed: str
