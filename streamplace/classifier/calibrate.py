@@ -11,7 +11,9 @@ model.Calibration`):
   2017, applied to the posterior: p^(1/T), renormalized; then divided by the class prior to
   the power ``b``) is fitted on the held-out blocks: T on a log grid and b in [0, 1], jointly,
   so as to minimize the negative log-likelihood of the true room under the *filtered* belief,
-  each held-out block filtered as a short drive of its own (:func:`filter_nll`). Held-out
+  each held-out block filtered as a short drive of its own (:func:`filter_nll`), a frame
+  below the rejection threshold weighed as the replay weighs it (tempered
+  :data:`~streamplace.temporal.REJECTED_TEMPERATURE_FACTOR` times more). Held-out
   blocks are runs of frames the model has not seen, between frames it has: as close as the
   training logs come to another drive through the same rooms. They are few (a fifth of
   one drive), so the choice follows the one-standard-error rule
@@ -55,8 +57,8 @@ from streamplace.temporal import (
     HeldOutSegments,
     Transitions,
     forward_filter,
+    frame_likelihoods,
     learned_transitions,
-    likelihood,
 )
 from streamplace.temporal.modelfit import ONE_SE, fit_observation_model, one_se_choice
 from streamplace.temporal.novelty import novelty_of_rows
@@ -229,12 +231,15 @@ def filter_nll(
     transitions: Transitions,
     temperature: float,
     prior_exponent: float = 1.0,
+    rejected_factor: float | None = REJECTED_TEMPERATURE_FACTOR,
 ) -> float:
     """Mean negative log-likelihood of the true rooms under the filtered belief, each run of
     rows filtered from the room prior on its own (thesis eq. 2.7 with the likelihood
-    p_T(r | I) / p(r)^b)."""
+    p_T(r | I) / p(r)^b). A row the replay rejects (below :data:`REJECT_THRESHOLD`) is
+    weighed as the replay weighs it: tempered ``rejected_factor`` times more, or no evidence
+    when it is None (:func:`~streamplace.temporal.calibration.frame_likelihoods`)."""
     count = sum(int((blocks.truth[run] >= 0).sum()) for run in blocks.runs)
-    losses = run_losses(blocks, transitions, temperature, prior_exponent)
+    losses = run_losses(blocks, transitions, temperature, prior_exponent, rejected_factor)
     return float(losses.sum()) / max(count, 1)
 
 
@@ -243,12 +248,20 @@ def run_losses(
     transitions: Transitions,
     temperature: float,
     prior_exponent: float = 1.0,
+    rejected_factor: float | None = REJECTED_TEMPERATURE_FACTOR,
 ) -> NDArray[np.float64]:
     """(runs,) the summed negative log-likelihood of the true rooms (``truth`` >= 0) of each
     run under :func:`filter_nll`'s filtered belief."""
     out = np.zeros(len(blocks.runs), dtype=np.float64)
     for k, run in enumerate(blocks.runs):
-        lik = likelihood(blocks.posterior[run], transitions.prior, temperature, prior_exponent)
+        lik, _ = frame_likelihoods(
+            blocks.posterior[run],
+            transitions.prior,
+            temperature,
+            prior_exponent,
+            REJECT_THRESHOLD,
+            rejected_factor,
+        )
         belief = forward_filter(lik, transitions.matrix, transitions.prior)
         truth = blocks.truth[run]
         known = truth >= 0

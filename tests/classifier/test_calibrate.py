@@ -17,7 +17,7 @@ from streamplace.classifier.calibrate import (
 )
 from streamplace.classifier.configs import MIN_HELD_FRAMES
 from streamplace.classifier.trainingset import TrainingSet
-from streamplace.temporal import Transitions, uniform_stay
+from streamplace.temporal import REJECTED_TEMPERATURE_FACTOR, Transitions, uniform_stay
 
 
 def data_of(sequences: list[tuple[str, int]]) -> TrainingSet:
@@ -60,6 +60,20 @@ def test_filter_nll_trusts_good_evidence_and_doubts_bad() -> None:
     bad /= bad.sum(axis=1, keepdims=True)
     often_wrong = HeldBlocks(bad, truth, runs)
     assert filter_nll(often_wrong, trans, 8.0) < filter_nll(often_wrong, trans, 0.5)
+
+
+def test_filter_nll_weighs_a_rejected_frame_as_the_replay_does() -> None:
+    # sure frames are right; unsure ones (below the rejection threshold) lean to the wrong
+    # room. Tempered more, as the replay tempers them, they cost less than at T
+    trans = uniform_stay(2, 0.9)
+    truth = np.zeros(20, dtype=np.int64)
+    post = np.tile([0.9, 0.1], (20, 1))
+    post[1::2] = [0.45, 0.55 - 1e-3]
+    blocks = HeldBlocks(post, truth, [slice(0, 20)])
+    weak = filter_nll(blocks, trans, 1.0)
+    assert weak == filter_nll(blocks, trans, 1.0, rejected_factor=REJECTED_TEMPERATURE_FACTOR)
+    assert weak < filter_nll(blocks, trans, 1.0, rejected_factor=1.0)
+    assert filter_nll(blocks, trans, 1.0, rejected_factor=None) < weak  # no evidence at all
 
 
 def test_unknown_rooms_are_not_scored() -> None:
