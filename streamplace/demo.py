@@ -186,8 +186,8 @@ def _say_trained(report: TrainReport, model_path: Path) -> None:
             f"prior exponent {fit.prior_exponent:.3g}), fitted on the held-out frames"
         )
     click.echo(
-        f"    wrote {model_path}; rooms {', '.join(report.rooms)}; filter temperature "
-        f"{report.calibration.temperature:.3g}, prior exponent "
+        f"    wrote {model_path}; rooms {', '.join(report.rooms)}; the plain HMM's "
+        f"temperature {report.calibration.temperature:.3g}, prior exponent "
         f"{report.calibration.prior_exponent:.3g}, from {report.calibration.held_out} "
         "held-out frames"
     )

@@ -161,9 +161,9 @@ def _say_trained(report: TrainReport) -> None:
     if report.calibration is not None:
         cal = report.calibration
         click.echo(
-            f"calibrated the filter on {cal.held_out} held-out frames: temperature "
-            f"{cal.temperature:.3g}, prior exponent {cal.prior_exponent:.3g}, "
-            f"frame interval {cal.step_seconds:.3g} s"
+            f"calibrated the filter on {cal.held_out} held-out frames: the plain HMM's "
+            f"(replay --observation hmm) temperature {cal.temperature:.3g}, prior exponent "
+            f"{cal.prior_exponent:.3g}; frame interval {cal.step_seconds:.3g} s"
         )
         if cal.observation is not None:
             fit = cal.observation
