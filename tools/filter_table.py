@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import functools
 import statistics
+from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import click
 
@@ -99,6 +100,43 @@ def room_prior(model: Path) -> list[float] | None:
     return None if calibration is None else [float(p) for p in calibration.prior]
 
 
+#: the kinds of drive, each with its title in the summary rows
+KINDS = {
+    "procedural": "procedural",
+    "same": "real paths, same path",
+    "cross": "real paths, across sequences",
+}
+
+
+class Drive(NamedTuple):
+    """One test drive of the table: its name, kind (a key of KINDS), log and model."""
+
+    name: str
+    kind: str
+    log: Path
+    model: Path
+
+
+def drives(workdir: Path, labs: str, cold_logs: Path | None) -> Iterator[Drive]:
+    """The table's drives, in its order, rendering logs and training models on first use."""
+    for lab in (int(x) for x in labs.split(",")):
+        train_log = procedural_log(workdir, lab, "cloudy", 1)
+        model = model_for(workdir, f"twin{lab}", train_log)
+        for condition, run in TESTS:
+            log = procedural_log(workdir, lab, condition, run)
+            yield Drive(f"twin{lab} {condition}{run}", "procedural", log, model)
+    if cold_logs is None:
+        return
+    sequences = sorted(p.name[: -len("_cloudy1.mcap")] for p in cold_logs.glob("*_cloudy1.mcap"))
+    pairs = [(s, s) for s in sequences] + [p for p in CROSS if p[0] in sequences]
+    for train, test in pairs:
+        model = model_for(workdir, train, cold_logs / f"{train}_cloudy1.mcap")
+        for condition, run in TESTS:
+            log = cold_logs / f"{test}_{condition}{run}.mcap"
+            kind = "same" if train == test else "cross"
+            yield Drive(f"{train} -> {test} {condition}{run}", kind, log, model)
+
+
 def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> Row:
     from streamplace.evaluate.hindsight import hindsight_hmm
     from streamplace.replay import ReplayConfig, run_replay
@@ -173,34 +211,13 @@ def main(workdir: Path, labs: str, cold_logs: Path | None, observation: str) -> 
 
     setup_torch(1)
 
-    procedural: list[Row] = []
-    for lab in (int(x) for x in labs.split(",")):
-        train_log = procedural_log(workdir, lab, "cloudy", 1)
-        model = model_for(workdir, f"twin{lab}", train_log)
-        for condition, run in TESTS:
-            log = procedural_log(workdir, lab, condition, run)
-            procedural.append(replayed(f"twin{lab} {condition}{run}", log, model, observation))
-    same: list[Row] = []
-    cross: list[Row] = []
-    if cold_logs is not None:
-        sequences = sorted(
-            p.name[: -len("_cloudy1.mcap")] for p in cold_logs.glob("*_cloudy1.mcap")
-        )
-        pairs = [(s, s) for s in sequences] + [p for p in CROSS if p[0] in sequences]
-        for train, test in pairs:
-            model = model_for(workdir, train, cold_logs / f"{train}_cloudy1.mcap")
-            for condition, run in TESTS:
-                log = cold_logs / f"{test}_{condition}{run}.mcap"
-                row = replayed(f"{train} -> {test} {condition}{run}", log, model, observation)
-                (same if train == test else cross).append(row)
+    rows: dict[str, list[Row]] = {kind: [] for kind in KINDS}
+    for drive in drives(workdir, labs, cold_logs):
+        rows[drive.kind].append(replayed(drive.name, drive.log, drive.model, observation))
     print()
-    for title, rows in (
-        ("procedural", procedural),
-        ("real paths, same path", same),
-        ("real paths, across sequences", cross),
-    ):
-        if rows:
-            print(summary(title, rows))
+    for kind, title in KINDS.items():
+        if rows[kind]:
+            print(summary(title, rows[kind]))
 
 
 if __name__ == "__main__":
