@@ -168,7 +168,7 @@ class BoxPainter:
 
     def row_spans(self, layers: Layers) -> tuple[I32, I32]:
         """First and last image row of each layer's box per column (clipped to -1..H; a
-        filler entry starts below the image)."""
+        filler entry starts below the image and ends above it)."""
         cfg = self.config
         hc = cfg.camera_height
         z0, z1 = self.boxes.z0[layers.box], self.boxes.z1[layers.box]
@@ -178,8 +178,10 @@ class BoxPainter:
             rr_bot = np.where(z0 < hc, (hc - z0) / lt_in, (hc - z0) / lt_out)
         r_top = np.ceil(self.cy + self.fy * rr_top)
         r_bot = np.floor(self.cy + self.fy * rr_bot)
+        # a filler entry (not ok) spans no row: it starts below the image and ends above it
+        # (its rows may be NaN: a ray that misses the box has no entry or exit)
         r_top = np.where(layers.ok, r_top, cfg.height).clip(-1, cfg.height).astype(np.int32)
-        r_bot = r_bot.clip(-1, cfg.height).astype(np.int32)
+        r_bot = np.where(layers.ok, r_bot, -1).clip(-1, cfg.height).astype(np.int32)
         return r_top, r_bot
 
     def layer_map(self, layers: Layers) -> npt.NDArray[np.int8]:

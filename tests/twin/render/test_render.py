@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import cv2
 import numpy as np
@@ -164,6 +165,21 @@ def test_furniture_occludes_the_wall_at_its_distance() -> None:
     assert geo.surface[int((front_top + far_top) / 2), CX] == FURNITURE  # the desk top
     assert geo.depth[int((front_top + far_top) / 2), CX] == pytest.approx(2.5, abs=1e-3)
     assert geo.surface[int(far_top) - 3, CX] in (WALL, WINDOW)
+
+
+def test_a_box_behind_the_camera_at_its_height_is_not_drawn_and_warns_nothing() -> None:
+    """A wall cabinet whose underside is at the camera's height and whose back face passes
+    through the camera: every ray leaves it at distance 0 (0 / 0 rows), and it is behind."""
+    plan = plan_from_rects("geo", 0.1, [("CR-A", 0, 0, 10, 4)], [])
+    scene = build_scene(plan, keep_free=plan.free())
+    pose = Pose(5.0, 2.0, 0.0)
+    cabinet = Box(3.0, 1.0, 5.0, 3.0, CFG.camera_height, 2.0, 0, 0, "cabinet", False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        geo = Renderer(Scene(**{**scene.__dict__, "boxes": (cabinet,)}), "cloudy", 0).geometry(pose)
+    bare = Renderer(scene, "cloudy", 0).geometry(pose)
+    assert (geo.surface == bare.surface).all()
+    assert (geo.depth == bare.depth).all()
 
 
 def test_view_through_a_doorway_shows_the_next_room(scene: Scene, cloudy: Renderer) -> None:
