@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from filter_table import KINDS, drives
+from filter_table import KINDS, drive_options, drives
 
 if TYPE_CHECKING:
     from streamplace.replay import FrameResult
@@ -142,19 +142,7 @@ def score(frames: _Frames, model: Path) -> list[Scored]:
 @click.command(
     context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
 )
-@click.option(
-    "--workdir",
-    type=click.Path(path_type=Path, file_okay=False),
-    default=Path("/tmp/filter-table"),
-    show_default=True,
-    help="filter_table.py's workdir: renders, logs and models made once and reused.",
-)
-@click.option("--labs", default="3,5,7,11,13", show_default=True, help="Procedural lab seeds.")
-@click.option(
-    "--cold-logs",
-    type=click.Path(path_type=Path, file_okay=False),
-    help="Logs of the real-trajectory twins (render_eval_set.py --cold writes them).",
-)
+@drive_options
 def main(workdir: Path, labs: str, cold_logs: Path | None) -> None:
     from streamplace.cli.process import setup_torch
     from streamplace.replay import ReplayConfig, run_replay

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import functools
 import statistics
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -183,22 +183,36 @@ def summary(title: str, rows: list[Row]) -> str:
     )
 
 
+#: The options that say which drives: ``--workdir``, ``--labs``, ``--cold-logs`` (the
+#: arguments of :func:`drives`), shared by the tools that walk the table's drives.
+DRIVE_OPTIONS = (
+    click.option(
+        "--workdir",
+        type=click.Path(path_type=Path, file_okay=False),
+        default=Path("/tmp/filter-table"),
+        show_default=True,
+        help="Where the procedural renders, logs and models are made once and reused.",
+    ),
+    click.option("--labs", default="3,5,7,11,13", show_default=True, help="Procedural lab seeds."),
+    click.option(
+        "--cold-logs",
+        type=click.Path(path_type=Path, file_okay=False),
+        help="Logs of the real-trajectory twins (render_eval_set.py --cold writes them).",
+    ),
+)
+
+
+def drive_options(command: Callable[..., None]) -> Callable[..., None]:
+    """``command`` with :data:`DRIVE_OPTIONS`, in that order in its help."""
+    for option in reversed(DRIVE_OPTIONS):
+        command = option(command)
+    return command
+
+
 @click.command(
     context_settings={"help_option_names": ["-h", "--help"]}, help=(__doc__ or "").split("\n\n")[0]
 )
-@click.option(
-    "--workdir",
-    type=click.Path(path_type=Path, file_okay=False),
-    default=Path("/tmp/filter-table"),
-    show_default=True,
-    help="Where the procedural renders, logs and models are made once and reused.",
-)
-@click.option("--labs", default="3,5,7,11,13", show_default=True, help="Procedural lab seeds.")
-@click.option(
-    "--cold-logs",
-    type=click.Path(path_type=Path, file_okay=False),
-    help="Logs of the real-trajectory twins (render_eval_set.py --cold writes them).",
-)
+@drive_options
 @click.option(
     "--observation",
     type=click.Choice(["fitted", "hmm"]),
