@@ -7,7 +7,7 @@ import json
 import os
 import re
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -425,19 +425,41 @@ def test_calibration_round_trips_with_its_prior_exponent(tmp_path: Path, trained
     assert (cal.temperature, cal.prior_exponent, cal.held_out) == (4.0, 0.375, 30)
 
 
+def with_calibration(
+    model: PlaceModel, path: Path, edit: Callable[[dict[str, Any]], object], **meta: str
+) -> Path:
+    """``model`` written to ``path`` with its calibration document changed by ``edit`` (and
+    ``meta`` over its metadata), its digest made again: only the change is wrong."""
+    metadata = {**model_metadata(model), **meta}
+    doc = json.loads(metadata["calibration"])
+    edit(doc)
+    metadata["calibration"] = json.dumps(doc, sort_keys=True)
+    tensors = model_tensors(model)
+    metadata[DIGEST_KEY] = tensor_digest(tensors, metadata)
+    path.write_bytes(serialize(tensors, metadata))
+    return path
+
+
+def drop(*keys: str) -> Callable[[dict[str, Any]], object]:
+    """An edit for :func:`with_calibration` that removes ``keys``."""
+    return lambda doc: [doc.pop(key) for key in keys]
+
+
+def put(**values: object) -> Callable[[dict[str, Any]], object]:
+    """An edit for :func:`with_calibration` that sets ``values``."""
+    return lambda doc: doc.update(values)
+
+
 def test_version_2_file_loads_with_the_whole_prior_divided_out(
     tmp_path: Path, trained: Trained
 ) -> None:
     # a version-2 file's calibration has no prior exponent: it was fitted for b = 1
-    model = calibrated(trained[0], 1.0)
-    meta = model_metadata(model)
-    doc = json.loads(meta["calibration"])
-    del doc["prior_exponent"], doc["observation"], doc["rejected_temperature_factor"]  # later
-    meta = {**meta, "format_version": "2", "calibration": json.dumps(doc, sort_keys=True)}
-    tensors = model_tensors(model)
-    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
-    path = tmp_path / "v2.safetensors"
-    path.write_bytes(serialize(tensors, meta))
+    path = with_calibration(
+        calibrated(trained[0], 1.0),
+        tmp_path / "v2.safetensors",
+        drop("prior_exponent", "observation", "rejected_temperature_factor"),  # all later
+        format_version="2",
+    )
     cal = load_model(path).calibration
     assert cal is not None
     assert cal.prior_exponent == 1.0
@@ -445,15 +467,12 @@ def test_version_2_file_loads_with_the_whole_prior_divided_out(
 
 
 def test_version_2_file_with_a_prior_exponent_is_refused(tmp_path: Path, trained: Trained) -> None:
-    model = calibrated(trained[0], 0.5)
-    meta = {**model_metadata(model), "format_version": "2"}
-    doc = json.loads(meta["calibration"])
-    del doc["observation"], doc["rejected_temperature_factor"]  # only b is too new here
-    meta["calibration"] = json.dumps(doc, sort_keys=True)
-    tensors = model_tensors(model)
-    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
-    path = tmp_path / "v2b.safetensors"
-    path.write_bytes(serialize(tensors, meta))
+    path = with_calibration(
+        calibrated(trained[0], 0.5),
+        tmp_path / "v2b.safetensors",
+        drop("observation", "rejected_temperature_factor"),  # only b is too new here
+        format_version="2",
+    )
     with pytest.raises(ModelError, match=re.escape("unknown settings ['prior_exponent']")):
         load_model(path)
 
@@ -462,19 +481,11 @@ def test_version_2_file_with_a_prior_exponent_is_refused(tmp_path: Path, trained
 def test_bad_prior_exponent_is_refused(
     tmp_path: Path, trained: Trained, value: float | None, message: str
 ) -> None:
-    model = calibrated(trained[0], 1.0)
-    meta = model_metadata(model)
-    doc = json.loads(meta["calibration"])
+    edit = put(prior_exponent=value)
     if value is None:
-        del doc["prior_exponent"]  # a version-3 file must have it
+        edit = drop("prior_exponent")  # a version-3 file must have it
         message = "missing settings ['prior_exponent']"
-    else:
-        doc["prior_exponent"] = value
-    meta = {**meta, "calibration": json.dumps(doc, sort_keys=True)}
-    tensors = model_tensors(model)
-    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
-    path = tmp_path / "bad.safetensors"
-    path.write_bytes(serialize(tensors, meta))
+    path = with_calibration(calibrated(trained[0], 1.0), tmp_path / "bad.safetensors", edit)
     with pytest.raises(ModelError, match=re.escape(message)) as info:
         load_model(path)
     assert str(path) in str(info.value)
@@ -491,15 +502,11 @@ def test_bad_prior_exponent_is_refused(
 def test_a_bad_rejected_frame_factor_is_refused(
     tmp_path: Path, trained: Trained, value: object, message: str
 ) -> None:
-    model = calibrated(trained[0], 1.0)
-    meta = model_metadata(model)
-    doc = json.loads(meta["calibration"])
-    doc["rejected_temperature_factor"] = value
-    meta = {**meta, "calibration": json.dumps(doc, sort_keys=True)}
-    tensors = model_tensors(model)
-    meta[DIGEST_KEY] = tensor_digest(tensors, meta)
-    path = tmp_path / "bad.safetensors"
-    path.write_bytes(serialize(tensors, meta))
+    path = with_calibration(
+        calibrated(trained[0], 1.0),
+        tmp_path / "bad.safetensors",
+        put(rejected_temperature_factor=value),
+    )
     with pytest.raises(ModelError, match=re.escape(message)) as info:
         load_model(path)
     assert str(info.value).startswith(f"{path}: ")
