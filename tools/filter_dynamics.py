@@ -32,10 +32,9 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from filter_table import KINDS, drive_options, drives
+from filter_table import KINDS, Frames, drive_options, drives
 
 if TYPE_CHECKING:
-    from streamplace.replay import FrameResult
     from streamplace.temporal import Steps, Transitions
 
 
@@ -45,36 +44,6 @@ class Scored(NamedTuple):
     name: str  #: "learned" or the uniform stay
     accuracy: float  #: filtered, over the labelled frames
     log_evidence: float  #: sum over frames of log p(y_t | y_<t) / p(y_t)
-
-
-class _Frames:
-    """A replay sink keeping what the batch filter needs of each frame."""
-
-    def __init__(self) -> None:
-        self.posteriors: list[NDArray[np.float64] | None] = []
-        self.gap_s: list[float] = []
-        self.moved_m: list[float] = []
-        self.new_drive: list[bool] = []
-        self.truth: list[int | None] = []
-
-    def start(self, info: object) -> None:
-        pass
-
-    def frame(self, result: FrameResult) -> None:
-        self.posteriors.append(result.posterior)
-        self.gap_s.append(result.gap_s)
-        self.moved_m.append(math.nan if result.moved_m is None else result.moved_m)
-        self.new_drive.append(result.new_drive)
-        self.truth.append(result.truth)
-
-    def lagged(self, result: object) -> None:
-        pass
-
-    def smoothed(self, result: object) -> None:
-        pass
-
-    def finish(self, summary: object) -> None:
-        pass
 
 
 def log_evidence(beliefs: NDArray[np.float64], steps: Steps, trans: Transitions) -> float:
@@ -95,7 +64,7 @@ def log_evidence(beliefs: NDArray[np.float64], steps: Steps, trans: Transitions)
     return total
 
 
-def score(frames: _Frames, model: Path) -> list[Scored]:
+def score(frames: Frames, model: Path) -> list[Scored]:
     """Each dynamics' :class:`Scored` on one replayed drive."""
     from streamplace.classifier.modelfile import load_model
     from streamplace.classifier.scoring import REJECT_THRESHOLD
@@ -150,7 +119,7 @@ def main(workdir: Path, labs: str, cold_logs: Path | None) -> None:
     setup_torch(1)
     gains: dict[str, list[tuple[float, float, float, bool]]] = {kind: [] for kind in KINDS}
     for drive in drives(workdir, labs, cold_logs):
-        frames = _Frames()
+        frames = Frames()
         _, figures = run_replay([drive.log], drive.model, ReplayConfig(), sinks=[frames])
         scored = score(frames, drive.model)
         accuracy = figures["accuracy"]

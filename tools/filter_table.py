@@ -17,12 +17,15 @@ below its per-frame accuracy is one that no filter of that family lifts.
 from __future__ import annotations
 
 import functools
+import math
 import statistics
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
 
 import click
+import numpy as np
+from numpy.typing import NDArray
 
 if TYPE_CHECKING:
     from streamplace.replay import FrameResult
@@ -40,19 +43,26 @@ TESTS = (("cloudy", 2), ("night", 2), ("sunny", 2))
 Row = tuple[str, float, float, float, float, float | None, float | None]
 
 
-class _Posteriors:
-    """A replay sink keeping each frame's posterior and true room, for the hindsight ceiling."""
+class Frames:
+    """A replay sink keeping what the tools need of each frame: its posterior (None:
+    skipped), the interval and odometry distance since the drive's previous frame (NaN:
+    unknown), whether it starts a drive, and its true room."""
 
     def __init__(self) -> None:
-        self.posteriors: list[list[float] | None] = []
+        self.posteriors: list[NDArray[np.float64] | None] = []
+        self.gap_s: list[float] = []
+        self.moved_m: list[float] = []
+        self.new_drive: list[bool] = []
         self.truth: list[int | None] = []
 
     def start(self, info: object) -> None:
         pass
 
     def frame(self, result: FrameResult) -> None:
-        post = result.posterior
-        self.posteriors.append(None if post is None else [float(v) for v in post])
+        self.posteriors.append(result.posterior)
+        self.gap_s.append(result.gap_s)
+        self.moved_m.append(math.nan if result.moved_m is None else result.moved_m)
+        self.new_drive.append(result.new_drive)
         self.truth.append(result.truth)
 
     def lagged(self, result: object) -> None:
@@ -143,10 +153,11 @@ def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> 
     from streamplace.temporal import HMM
 
     config = ReplayConfig(lag=2.0, smooth=True, observation=HMM() if observation == "hmm" else None)
-    kept = _Posteriors()
+    kept = Frames()
     _, figures = run_replay([log], model, config, sinks=[kept])
     prior = room_prior(model)
-    best = None if prior is None else hindsight_hmm(kept.posteriors, kept.truth, prior)
+    posteriors = [None if p is None else p.tolist() for p in kept.posteriors]
+    best = None if prior is None else hindsight_hmm(posteriors, kept.truth, prior)
     ceiling: float | None = None if best is None else float(best["accuracy"])
     a = figures["accuracy"]
     delays = figures["delay_at_room_changes"]
