@@ -39,6 +39,7 @@ from streamplace.classifier.finetune import FineTuned, FineTuneRun, LabelledImag
 from streamplace.classifier.model import PlaceModel, TrainingInfo
 from streamplace.classifier.softmax import fit_softmax
 from streamplace.classifier.trainingset import TrainingSet
+from streamplace.temporal.localization import PlaceMap, place_maps
 
 #: The softmax's λ (eq. 2.27) is chosen from these by the held-out cross-entropy.
 SOFTMAX_DECAYS: tuple[float, ...] = (1e-5, 1e-4, 1e-3, 1e-2)
@@ -174,7 +175,39 @@ def fit_calibrated(
     dbn: DBN | None = None,
     progress: bool = False,
 ) -> Fitted:
-    """The whole protocol (module docstring) on a training set of at least two rooms."""
+    """The whole protocol (module docstring) on a training set of at least two rooms, with
+    the place maps of its labelled map poses (:func:`maps_of`)."""
+    fitted = _fit_calibrated(data, config, dbn=dbn, progress=progress)
+    maps = maps_of(data, fitted.model.labels)
+    model = replace(fitted.model, place_maps=maps)
+    frozen = model if fitted.frozen is fitted.model else replace(fitted.frozen, place_maps=maps)
+    return replace(fitted, model=model, frozen=frozen)
+
+
+def maps_of(data: TrainingSet, labels: Sequence[str]) -> tuple[PlaceMap, ...]:
+    """One :class:`~streamplace.temporal.localization.PlaceMap` per lab of ``data``, of its
+    rows with a map pose of their own (none for a set without poses)."""
+    if data.poses.shape[0] != len(data.rooms):
+        return ()
+    own = np.isfinite(data.poses).all(axis=1)
+    if not own.any():
+        return ()
+    index = {room: i for i, room in enumerate(labels)}
+    rows = np.flatnonzero(own)
+    return place_maps(
+        [data.sequences[i].split("/", 1)[0] for i in rows],
+        data.poses[rows],
+        np.array([index[data.rooms[i]] for i in rows], dtype=np.int64),
+    )
+
+
+def _fit_calibrated(
+    data: TrainingSet,
+    config: TrainConfig,
+    *,
+    dbn: DBN | None = None,
+    progress: bool = False,
+) -> Fitted:
     label_set = tuple(sorted(set(data.rooms)))
     held = held_out(data) if config.calibrated else np.zeros(len(data.rooms), dtype=bool)
     if not held.any():

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from streamplace.classifier.configs import AugmentConfig, DBNConfig, FineTuneConfig, SoftmaxConfig
 from streamplace.errors import ModelError
+from streamplace.temporal.localization import PlaceMap
 from streamplace.temporal.observation import ObservationModel, model_from_parameters
 
 if TYPE_CHECKING:  # torch is imported where a model computes, not to read a file's header
@@ -140,8 +141,16 @@ class PlaceModel:
     calibration: Calibration | None = None  #: None for a model without it (version 1)
     #: how it was trained (from format version 4); None: a frozen-code model of before
     training: TrainingInfo | None = None
+    #: the training drives' labelled map poses, one map per lab (from format version 6),
+    #: which the replay localizes on (:mod:`streamplace.temporal.localization`)
+    place_maps: tuple[PlaceMap, ...] = ()
 
     def __post_init__(self) -> None:
+        for place_map in self.place_maps:
+            if int(place_map.rooms.max()) >= len(self.labels):
+                raise ValueError(f"the place map of {place_map.lab} has a room beyond the labels")
+        if len({m.lab for m in self.place_maps}) != len(self.place_maps):
+            raise ValueError("two place maps of one lab")
         if self.calibration is not None and self.calibration.prior.shape != (len(self.labels),):
             raise ValueError(f"calibration is for {self.calibration.prior.shape[0]} rooms")
         if len(set(self.labels)) != len(self.labels):
@@ -154,6 +163,10 @@ class PlaceModel:
             raise ValueError(
                 f"softmax takes {self.softmax.n_inputs} inputs, DBN codes have {self.dbn.code_size}"
             )
+
+    def place_map(self, lab: str) -> PlaceMap | None:
+        """The map of ``lab``, if the training logs had one."""
+        return next((m for m in self.place_maps if m.lab == lab), None)
 
     @property
     def head(self) -> str:

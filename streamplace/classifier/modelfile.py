@@ -28,7 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import struct
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -47,9 +47,10 @@ from streamplace.classifier.entries import (
 from streamplace.classifier.features import ZCA
 from streamplace.classifier.model import Calibration, PlaceModel, TrainingInfo
 from streamplace.errors import ConfigError, ModelError
+from streamplace.temporal.localization import PlaceMap
 
 FORMAT_NAME = "streamplace-model"
-FORMAT_VERSION = 5
+FORMAT_VERSION = 6
 #: Version 2 adds the Bayes filter's calibration: tensors ``calibration.prior`` (R,) and
 #: ``calibration.transitions`` (R, R), and a ``calibration`` metadata entry (JSON:
 #: temperature, step_seconds, step_metres, held_out), present when ``train`` calibrated. A
@@ -68,6 +69,11 @@ FORMAT_VERSION = 5
 #: more the filter tempers a frame the classifier rejects (its evidence is weak, not none),
 #: or null. Earlier files load with null, the filter they were calibrated for: a rejected
 #: frame is predicted, not updated.
+#: Version 6 adds the place maps (:mod:`streamplace.temporal.localization`): a
+#: ``place_maps`` metadata entry (JSON list of lab names) and tensors ``place_map.poses``
+#: (M, 3: x, y, yaw in the map frame), ``place_map.rooms`` (M,, indices into the labels) and
+#: ``place_map.labs`` (M,, indices into the list), present when the training logs had map
+#: poses. Earlier files load without maps: the replay filters over rooms alone.
 
 _RBM_SHAPES = {"weights": ("V", "H"), "visible_bias": ("V",), "hidden_bias": ("H",)}
 #: The dtype of every tensor, as the safetensors header spells it.
@@ -94,6 +100,13 @@ def model_tensors(model: PlaceModel) -> dict[str, NDArray[np.float32]]:
     if model.calibration is not None:
         out["calibration.prior"] = model.calibration.prior.astype(np.float32)
         out["calibration.transitions"] = model.calibration.transitions.astype(np.float32)
+    if model.place_maps:
+        maps = model.place_maps
+        out["place_map.poses"] = np.concatenate([m.poses for m in maps]).astype(np.float32)
+        out["place_map.rooms"] = np.concatenate([m.rooms for m in maps]).astype(np.float32)
+        out["place_map.labs"] = np.concatenate(
+            [np.full(m.rooms.shape[0], i) for i, m in enumerate(maps)]
+        ).astype(np.float32)
     return out
 
 
@@ -111,6 +124,8 @@ def model_metadata(
         **_calibration_metadata(model.calibration),
         **_training_metadata(model.training),
     }
+    if model.place_maps:
+        metadata["place_maps"] = json.dumps([m.lab for m in model.place_maps])
     metadata[DIGEST_KEY] = tensor_digest(
         model_tensors(model) if tensors is None else tensors, metadata
     )
@@ -372,12 +387,54 @@ def _build(
         known |= {"calibration.prior", "calibration.transitions"}
     if zca is not None:
         known |= {"normalization.mean", "normalization.matrix"}
+    maps: tuple[PlaceMap, ...] = ()
+    if "place_maps" in metadata and version >= 6:
+        maps = _place_maps(path, metadata, tensors, take, len(labels))
+        known |= {"place_map.poses", "place_map.rooms", "place_map.labs"}
     extra = sorted(set(tensors) - known)
     if extra:
         raise ModelError(f"{path}: model file has unexpected tensors {extra}")
     training = training_entry(path, metadata, version) if "training" in metadata else None
     dbn = DBN(dbn_config, Normalizer(dbn_config.normalization, zca), tuple(rbms))
     try:
-        return PlaceModel(tuple(labels), dbn, softmax, softmax_config, calibration, training)
+        return PlaceModel(tuple(labels), dbn, softmax, softmax_config, calibration, training, maps)
     except ValueError as exc:
         raise ModelError(f"{path}: model file is inconsistent ({exc})") from None
+
+
+def _place_maps(
+    path: Path,
+    metadata: Mapping[str, str],
+    tensors: Mapping[str, NDArray[np.float32]],
+    take: Callable[[str, tuple[int, ...]], NDArray[np.float32]],
+    n_rooms: int,
+) -> tuple[PlaceMap, ...]:
+    labs = json_entry(path, metadata, "place_maps")
+    if (
+        not isinstance(labs, list)
+        or not labs
+        or not all(isinstance(x, str) and x for x in labs)
+        or len(set(labs)) != len(labs)
+    ):
+        raise ModelError(f"{path}: place_maps is not a list of distinct lab names")
+    poses = tensors.get("place_map.poses")
+    if poses is None or poses.ndim != 2 or poses.shape[0] == 0:
+        raise ModelError(f"{path}: model file lacks tensor 'place_map.poses' (M, 3)")
+    m = poses.shape[0]
+    poses = take("place_map.poses", (m, 3))
+    rooms = take("place_map.rooms", (m,))
+    lab_index = take("place_map.labs", (m,))
+    for name, values, limit in (("rooms", rooms, n_rooms), ("labs", lab_index, len(labs))):
+        whole = np.array_equal(values, np.round(values))
+        if not whole or values.min() < 0 or values.max() >= limit:
+            raise ModelError(
+                f"{path}: tensor 'place_map.{name}' holds a value that is not an index "
+                f"below {limit}"
+            )
+    out = []
+    for i, lab in enumerate(labs):
+        mask = lab_index == i
+        if not mask.any():
+            raise ModelError(f"{path}: the place map of {lab!r} has no pose")
+        out.append(PlaceMap(lab, poses[mask].astype(np.float64), rooms[mask].astype(np.int64)))
+    return tuple(out)

@@ -71,6 +71,9 @@ class TrainingSet:
     odometry: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     #: the log each row was read from (empty for a set not read from logs)
     logs: tuple[Path, ...] = ()
+    #: the map pose (x, y, yaw) of each row, NaN where the frame has none of its own: a
+    #: recording's frame whose pose is its odometry, or (0, 0, 0) (streamplace.bags.frames)
+    poses: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
 
 
 @dataclass(frozen=True)
@@ -234,6 +237,7 @@ class _Collected:
     sequences: list[str] = field(default_factory=list)
     times: list[int] = field(default_factory=list)
     odometry: list[tuple[float, float]] = field(default_factory=list)
+    poses: list[tuple[float, float, float]] = field(default_factory=list)
     sources: list[Path] = field(default_factory=list)
     labs: dict[str, Path] = field(default_factory=dict)
     read: dict[tuple[str, int], tuple[Path, int]] = field(default_factory=dict)
@@ -256,6 +260,9 @@ class _Collected:
         self.odometry.append(
             (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
         )
+        pose = (frame.pose.x, frame.pose.y, frame.pose.yaw)
+        own = pose != (0.0, 0.0, 0.0) and (frame.odom is None or tuple(frame.odom) != pose)
+        self.poses.append(pose if own else (math.nan, math.nan, math.nan))
 
     def _check_lab(self, frame: LogFrame, path: Path) -> None:
         lab = frame.sequence.split("/", 1)[0]
@@ -292,6 +299,7 @@ class _Collected:
             np.array(self.times, dtype=np.int64),
             np.array(self.odometry, dtype=np.float64).reshape(-1, 2),
             tuple(self.sources),
+            np.array(self.poses, dtype=np.float64).reshape(-1, 3),
         )
 
 

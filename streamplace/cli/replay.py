@@ -131,6 +131,9 @@ class ReplayRequest:
     lag: float | None = None  #: seconds of later frames each fixed-lag answer waits for
     smooth: bool = False  #: forward-backward and Viterbi at the end of each drive
     odometry: bool | None = None  #: a robot that has not moved does not change room
+    #: localize on the model's map of the drive's lab (where it has one, and the log odometry)
+    localize: bool = True
+    particles: int | None = None  #: the localization's particles (None: its default)
     rate: float | None = None  #: 1.0: recorded speed; None: as fast as possible
     start: float | None = None  #: seconds from each log's first frame
     end: float | None = None  #: seconds from each log's first frame
@@ -160,10 +163,13 @@ class ReplayRequest:
             raise UsageError(
                 "{stay} has no effect without {transitions} stay", "stay", "transitions"
             )
+        if self.particles is not None and not self.localize:
+            raise UsageError("{particles} has no effect with --no-localize", "particles")
 
     def config(self) -> ReplayConfig:
         """The library's settings of this replay (it refuses those out of range)."""
         from streamplace.replay import ReplayConfig
+        from streamplace.temporal.localization import LocalizationConfig
         from streamplace.temporal.observation import HMM
 
         given = {
@@ -179,6 +185,11 @@ class ReplayRequest:
             rate=self.rate,
             image_topic=self.image_topic or IMAGE_TOPIC,
             observation=HMM() if self.observation == "hmm" else None,  # None: the model's
+            localization=None
+            if not self.localize
+            else LocalizationConfig()
+            if self.particles is None
+            else LocalizationConfig(particles=self.particles),
             recording=self._recording(),
         )
 
@@ -350,6 +361,20 @@ def run_replay_command(request: ReplayRequest) -> int:
     help="Fixed-lag smoother: seconds of later frames each decision waits for.",
 )
 @click.option("--smooth", is_flag=True, help="Also forward-backward smoothing and Viterbi.")
+@click.option(
+    "--localize/--no-localize",
+    default=True,
+    show_default=True,
+    help="Where the model holds a map of the drive's lab (the training logs' map poses) and "
+    "the log has wheel odometry, read the room off the map where Monte Carlo localization "
+    "puts the robot; else, or with --no-localize, filter over rooms alone.",
+)
+@click.option(
+    "--particles",
+    type=int,
+    default=None,
+    help="The localization's particles (default: 3000).",
+)
 @click.option(
     "--odometry/--no-odometry",
     default=_default("odometry"),

@@ -86,6 +86,7 @@ def run_rows(data: TrainingSet, key: str) -> TrainingSet:
         odometry=(
             data.odometry[rows] if data.odometry.shape[0] == len(data.rooms) else data.odometry
         ),
+        poses=data.poses[rows] if data.poses.shape[0] == len(data.rooms) else data.poses,
     )
 
 

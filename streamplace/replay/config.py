@@ -9,7 +9,7 @@ the command line shows the option that sets it, :func:`streamplace.console.flag`
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Literal, get_args
 
 from streamplace.classifier.model import PlaceModel
@@ -18,6 +18,7 @@ from streamplace.errors import ConfigError, UsageError
 from streamplace.logs import IMAGE_TOPIC, LABEL_TOPIC, ODOM_TOPIC, POSE_TOPIC
 from streamplace.replay.classify import Likelihood
 from streamplace.temporal import COLD_STEP_SECONDS, Transitions, uniform_stay
+from streamplace.temporal.localization import LocalizationConfig
 from streamplace.temporal.observation import HMM, ObservationModel
 
 if TYPE_CHECKING:
@@ -52,6 +53,10 @@ class ReplayConfig:
     # the filter's observation model; None: the one ``train`` fitted and stored in the model
     # file (the plain HMM for files before format 4)
     observation: ObservationModel | None = None
+    # where the model holds a map of the drive's lab and the log has wheel odometry, the
+    # room is read off the map where Monte Carlo localization puts the robot (None: filter
+    # over rooms alone, as for a drive without either)
+    localization: LocalizationConfig | None = field(default_factory=LocalizationConfig)
 
     #: how a robot's own recordings among the inputs are read (its camera, pose, odometry
     #: and label topics, its ROOMS.csv): None, its only image topic and no labels. A log's

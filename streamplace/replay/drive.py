@@ -24,6 +24,13 @@ from numpy.typing import NDArray
 from streamplace.logs import LogFrame
 from streamplace.replay.frames import LaggedResult, SmoothedResult
 from streamplace.temporal import FixedLagSmoother, Smoothed, Transitions
+from streamplace.temporal.localization import (
+    LocalizationConfig,
+    Localizer,
+    OdometryPose,
+    PlaceMap,
+    drive_seed,
+)
 from streamplace.temporal.novelty import heading_change, novelty_features
 from streamplace.temporal.observation import HMM, ObservationModel, room_marginal, room_path
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
@@ -155,6 +162,104 @@ class Drive:
         index, time_ns = self.waiting.popleft()
         belief = done.belief if self.model is None else room_marginal(done.belief, self.states)
         return LaggedResult(index, time_ns, belief, int(belief.argmax()))
+
+
+class PlaceDrive:
+    """The filter state of one drive localized on its lab's map
+    (:mod:`streamplace.temporal.localization`): the answers of :class:`Drive`, from the
+    particles. The lag follows :class:`~streamplace.temporal.FixedLagSmoother`'s contract
+    in message time: a frame is answered from the particles of the last frame at most
+    ``lag`` seconds after it."""
+
+    def __init__(
+        self,
+        key: tuple[int, str],
+        place_map: PlaceMap,
+        prior: NDArray[np.float64],
+        lag: float,
+        keep: bool,
+        config: LocalizationConfig,
+    ) -> None:
+        self.key = key
+        self.lag = lag
+        self.keep = keep
+        rng = drive_seed(config.seed, f"{key[1]}")
+        self.localizer = Localizer(place_map, prior.shape[0], prior, config, rng, keep)
+        #: (replay index, log time, step, clock seconds) of the frames still to be answered
+        self.waiting: deque[tuple[int, int, int, float]] = deque()
+        self.frames: list[tuple[int, int]] = []
+        self.last_ns: int | None = None
+        self.last_odom: tuple[float, float] | None = None
+        self.first_ns: int | None = None
+        self.clock_ns = 0
+
+    def gap(self, frame: LogFrame) -> float:
+        """Seconds since the drive's previous frame (0 for its first)."""
+        return 0.0 if self.last_ns is None else (frame.log_time_ns - self.last_ns) / 1e9
+
+    def moved(self, frame: LogFrame) -> float | None:
+        """Odometry distance since the drive's previous frame (None without odometry)."""
+        if frame.odom is None or self.last_odom is None:
+            return None
+        return math.hypot(frame.odom.x - self.last_odom[0], frame.odom.y - self.last_odom[1])
+
+    def step(
+        self,
+        index: int,
+        frame: LogFrame,
+        likelihood: NDArray[np.float64] | None,
+        moved: float | None,
+        tiny: NDArray[np.float32] | None = None,
+    ) -> tuple[NDArray[np.float64], list[LaggedResult]]:
+        """Localize on one frame: its room belief, and the lagged answers that became due."""
+        del moved, tiny  # the particles move by the odometry pose itself
+        if self.first_ns is None:
+            self.first_ns = self.clock_ns = frame.log_time_ns
+        else:
+            self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
+        now = (self.clock_ns - self.first_ns) / 1e9
+        loc = self.localizer
+        due = self._due(lambda t: t + self.lag < now, loc.steps - 1)  # closed before it
+        odom = None if frame.odom is None else OdometryPose(*frame.odom)
+        belief, _ = loc.step(odom, likelihood)
+        self.waiting.append((index, frame.log_time_ns, loc.steps - 1, now))
+        if self.keep:
+            self.frames.append((index, frame.log_time_ns))
+        due += self._due(lambda t: t + self.lag <= now, loc.steps - 1)
+        loc.forget(self.waiting[0][2] if self.waiting else loc.steps)
+        self.last_ns = frame.log_time_ns
+        if frame.odom is not None:
+            self.last_odom = (frame.odom.x, frame.odom.y)
+        return belief, due
+
+    def _due(self, closed: Callable[[float], bool], last: int) -> list[LaggedResult]:
+        out: list[LaggedResult] = []
+        if last < 0 or not self.waiting or not closed(self.waiting[0][3]):
+            return out
+        oldest = self.waiting[0][2]
+        beliefs = self.localizer.trace(last, self.localizer.last_weights, oldest)
+        while self.waiting and closed(self.waiting[0][3]):
+            index, time_ns, step, _ = self.waiting.popleft()
+            belief = beliefs[step - oldest]
+            out.append(LaggedResult(index, time_ns, belief, int(belief.argmax())))
+        return out
+
+    def finish(self) -> tuple[list[LaggedResult], SmoothedResult | None]:
+        """The drive's last lagged answers and, if kept, its path-space smoothing."""
+        loc = self.localizer
+        lagged = self._due(lambda t: True, loc.steps - 1)
+        if not self.keep or not self.frames:
+            return lagged, None
+        marginals, path = loc.smoothed(loc.last_weights)
+        smoothed = SmoothedResult(
+            sequence=self.key[1],
+            indices=np.array([i for i, _ in self.frames], dtype=np.int64),
+            log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
+            beliefs=marginals,
+            decisions=marginals.argmax(axis=1).astype(np.int64),
+            viterbi=path,
+        )
+        return lagged, smoothed
 
 
 class Pacer:

@@ -263,6 +263,12 @@ class _Replay:
         figures = self.summary.figures()
         figures["truncated"] = [str(s.path) for s in self.statuses if s.truncated is not None]
         figures["filter"] = self.setup.likelihood.as_dict()
+        loc = self.setup.config.localization
+        figures["localization"] = {
+            "settings": None if loc is None else loc.as_dict(),
+            "maps": [m.lab for m in self.setup.model.place_maps],
+            "drives": [d for s in self.statuses for d in s.localized],
+        }
         for sink in self.sinks[1:]:
             sink.finish(figures)
         skipped = sum(s.skipped for s in self.statuses)

@@ -35,7 +35,7 @@ from streamplace.errors import RecordingError, StreamplaceError
 from streamplace.logs import IMAGE_TOPIC, POSE_TOPIC, LogFrame
 from streamplace.replay.classify import Likelihood, batches, classify, likelihoods, spread
 from streamplace.replay.config import ReplayConfig, transitions_for
-from streamplace.replay.drive import Drive
+from streamplace.replay.drive import Drive, PlaceDrive
 from streamplace.replay.frames import (
     FrameAnswers,
     FrameResult,
@@ -136,7 +136,7 @@ class _Input:
         self.feed = feed
         self.first = first
         self.unknown = unknown
-        self.drive: Drive | None = None
+        self.drive: Drive | PlaceDrive | None = None
 
     def batch(self, batch: list[LogFrame]) -> None:
         """One DBN batch of frames through the classifier, then frame by frame through the
@@ -168,14 +168,22 @@ class _Input:
         if new_drive:
             self.end_drive()
             c = s.config
-            self.drive = Drive(
-                (self.number, frame.sequence),
-                s.transitions,
-                c.lag,
-                c.smooth,
-                s.likelihood.observation,
-                s.expanded,
-            )
+            key = (self.number, frame.sequence)
+            place_map = s.model.place_map(frame.sequence.split("/", 1)[0])
+            if c.localization is not None and place_map is not None and frame.odom is not None:
+                self.drive = PlaceDrive(
+                    key, place_map, s.transitions.prior, c.lag, c.smooth, c.localization
+                )
+                status.localized.append(frame.sequence)
+            else:
+                self.drive = Drive(
+                    key,
+                    s.transitions,
+                    c.lag,
+                    c.smooth,
+                    s.likelihood.observation,
+                    s.expanded,
+                )
         drive = self.drive
         assert drive is not None
         if problem is not None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -80,6 +80,8 @@ class LogStatus:
     poses: int = 0  #: of which on the pose topic
     skipped: int = 0  #: frames replayed whose JPEG does not decode
     first_skipped: str | None = None  #: the first of them and why
+    #: the drives ("<lab>/<sequence>") localized on the model's map of their lab
+    localized: list[str] = field(default_factory=list)
 
 
 def log_metadata(path: Path) -> list[tuple[str, dict[str, str]]]:

@@ -1,0 +1,347 @@
+"""Which room, from where the robot is: Monte Carlo localization on the training drive's map.
+
+A COLD test drive re-drives the paths of the training drive, and the classifier's errors
+recur at the same places: a filter over rooms alone cannot tell a run of wrong frames from a
+room change. Where the training logs hold map poses (``/robot/pose``, COLD's localization)
+and the test log wheel odometry (``/robot/odom``), the robot's *position* can be tracked
+instead, and the room read off the map: appearance-based Monte Carlo localization (review,
+Shkurti 2013 sec. 2; Dellaert, Fox, Burgard & Thrun 1999, "Monte Carlo localization for
+mobile robots", ICRA; Thrun, Burgard & Fox 2005, "Probabilistic Robotics", ch. 8), with the
+classifier as its measurement model and the training drive's labelled poses as its map. No
+map pose of the test drive is read.
+
+Contract.
+
+- **Map** (:class:`PlaceMap`): per lab, the training frames' map poses (M, 3): x, y in
+  metres, heading in radians; and their rooms (M,), indices into the model's label set. A
+  position's room is the room of its nearest map pose.
+- **State**: K particles, poses ``(x, y, yaw)`` in the map frame, with weights. The first
+  frame of a drive draws them around map poses (``start_spread``; half along the map
+  pose's heading, half at any heading): the start is unknown.
+- **Motion** (between frames): the odometry increment in the robot's frame of the previous
+  frame, applied to each particle with noise (Thrun et al. 2005 sec. 5.4, the odometry
+  motion model): heading by the turn plus ``turn_noise`` (rad) and ``turn_noise_share`` of
+  the turn; position by the increment scaled by ``1 + N(0, scale_noise)`` plus
+  ``position_noise`` (m) and ``position_noise_share`` of the distance. A frame without an
+  odometry increment moves nothing.
+- **Measurement**: weight ``w_i *= m_i (a_i L(r_i) / c + 1 - a_i)``, ``r_i`` the room of the
+  particle's nearest map pose at distance ``d_i``, ``L`` the frame's likelihood (the replay's,
+  tempered; None: no evidence), ``c = pi . L`` (scale-free: a frame that says nothing
+  leaves the weights), ``a_i = evidence_weight exp(-d_i^2 / 2 evidence_radius^2)``: a particle
+  off the map hears less of the classifier, and even on it the classifier is trusted at
+  ``evidence_weight`` only, so a run of confident wrong frames moves the particles less
+  than the odometry holds them (the robust mixture of Thrun et al. 2005 sec. 6.3).
+  ``m_i = exp(-f d_i^2 / 2 map_sigma^2)`` keeps the particles near the paths driven, ``f``
+  the share of ``full_step`` metres driven since the previous frame (1 on a drive's first
+  frame): a robot standing still is not pulled again.
+- **Recovery**: each frame, ``inject`` of the particles are drawn again as at the start
+  (augmented MCL, Thrun et al. 2005 sec. 8.3.5), so a lost track is found again.
+- **Resampling**: systematic, when the effective sample size falls below half.
+- **Answer**: the room belief is the weight of the particles per room (filtered:
+  ``p(r_t | y_0..y_t, u_1..u_t)``). The lagged and smoothed beliefs are path-space
+  estimates (Kitagawa 1996; Doucet & Johansen 2009, "A tutorial on particle filtering and
+  smoothing", sec. 5): the rooms the present particles' ancestors had at the earlier
+  frame, weighed by the present weights (an injected particle keeps the history of the
+  slot it replaced). The room path is the ancestry of the heaviest last particle: a sample
+  of the joint path, not the most probable one (a particle Viterbi would cost K^2 a frame).
+
+Randomness: one ``numpy.random.Generator`` per drive, seeded by ``seed`` and the drive's
+name (:func:`drive_seed`), so a drive gives the same answer alone, among others and on a
+worker of a parallel replay. numpy's float functions (exp, sin, cos) may round differently
+on CPUs with other vector units, and a resampling step may then pick another particle: the
+answers are reproducible on one machine, not byte for byte across machines.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from streamplace.errors import ConfigError, UsageError
+from streamplace.temporal._checks import FloatArray
+
+
+@dataclass(frozen=True)
+class LocalizationConfig:
+    """The particle filter's settings (module docstring). Chosen on one drive (twin23
+    night2, a lab held out of every other choice) and measured on 54
+    (docs/measurements.md, "Localization on the training map")."""
+
+    particles: int = 3000  #: K
+    seed: int = 0  #: with the drive's name, seeds the drive's generator
+    start_spread: float = 0.5  #: m, the start's spread around a map pose
+    start_heading_spread: float = 0.3  #: rad, around the map pose's heading
+    map_sigma: float = 0.5  #: m, how far from the paths driven a robot is likely to be
+    full_step: float = 0.1  #: m driven for the map's full pull (less: a share of it)
+    evidence_radius: float = 0.7  #: m, the distance from the map over which evidence fades
+    evidence_weight: float = 0.5  #: the classifier's share in a particle's weight
+    turn_noise: float = 0.005  #: rad a frame, heading noise of the motion
+    turn_noise_share: float = 0.1  #: of the turn, heading noise of the motion
+    scale_noise: float = 0.02  #: relative, the odometry's scale error per frame
+    position_noise: float = 0.02  #: m a frame, position noise of the motion
+    position_noise_share: float = 0.05  #: of the distance driven, position noise
+    inject: float = 0.002  #: share of the particles drawn again each frame
+
+    def __post_init__(self) -> None:
+        if isinstance(self.particles, bool) or not isinstance(self.particles, int):
+            raise ConfigError("localization: {particles} must be an integer", "particles")
+        if self.particles < 2:
+            raise ConfigError("localization: {particles} must be at least 2", "particles")
+        for name in (
+            "start_spread",
+            "start_heading_spread",
+            "map_sigma",
+            "full_step",
+            "evidence_radius",
+            "turn_noise",
+            "turn_noise_share",
+            "scale_noise",
+            "position_noise",
+            "position_noise_share",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ConfigError(f"localization: {{{name}}} must be a finite number >= 0", name)
+        for name in ("map_sigma", "full_step", "evidence_radius"):
+            if getattr(self, name) <= 0:
+                raise ConfigError(f"localization: {{{name}}} must be above 0", name)
+        for name in ("evidence_weight", "inject"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0 <= value <= 1):
+                raise ConfigError(f"localization: {{{name}}} must be in [0, 1]", name)
+
+    def as_dict(self) -> dict[str, float | int]:
+        """JSON values: what ``replay --json`` and the results metadata state."""
+        return {f: getattr(self, f) for f in self.__dataclass_fields__}
+
+
+@dataclass(frozen=True, eq=False)
+class PlaceMap:
+    """One lab's map: the training frames' map poses and their rooms."""
+
+    lab: str  #: the lab, as a log's sequence names it ("<lab>/<sequence>")
+    poses: FloatArray  #: (M, 3): x, y (metres), yaw (radians), map frame
+    rooms: NDArray[np.int64]  #: (M,) indices into the model's label set
+    _tree: object = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        poses = np.asarray(self.poses, dtype=np.float64)
+        rooms = np.asarray(self.rooms)
+        if not self.lab:
+            raise UsageError("place map: its lab has no name")
+        if poses.ndim != 2 or poses.shape[1] != 3 or poses.shape[0] == 0:
+            raise UsageError(
+                f"place map of {self.lab}: poses must be (M, 3) with M > 0, not {list(poses.shape)}"
+            )
+        if not np.isfinite(poses).all():
+            raise UsageError(f"place map of {self.lab}: a pose is NaN or infinite")
+        if rooms.shape != (poses.shape[0],):
+            raise UsageError(
+                f"place map of {self.lab}: {rooms.shape[0] if rooms.ndim else 0} rooms for "
+                f"{poses.shape[0]} poses"
+            )
+        if not np.array_equal(rooms, np.round(rooms)) or (rooms < 0).any():
+            raise UsageError(f"place map of {self.lab}: a room is not an index")
+        from scipy.spatial import cKDTree  # here: a replay without a map needs no scipy
+
+        object.__setattr__(self, "poses", poses)
+        object.__setattr__(self, "rooms", rooms.astype(np.int64))
+        object.__setattr__(self, "_tree", cKDTree(poses[:, :2]))
+
+    def nearest(self, points: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
+        """(distance to, room of) each point's nearest map pose."""
+        distance, index = self._tree.query(points)  # type: ignore[attr-defined]
+        return np.asarray(distance, dtype=np.float64), self.rooms[np.asarray(index)]
+
+
+def place_maps(
+    labs: Sequence[str], poses: FloatArray, rooms: NDArray[np.int64]
+) -> tuple[PlaceMap, ...]:
+    """One :class:`PlaceMap` per lab from per-frame labs, poses (N, 3) and rooms (labs
+    sorted, each lab's poses in the given order)."""
+    labs_array = np.asarray(labs)
+    out = []
+    for lab in sorted(set(labs)):
+        mask = labs_array == lab
+        out.append(PlaceMap(lab, np.asarray(poses)[mask], np.asarray(rooms)[mask]))
+    return tuple(out)
+
+
+def drive_seed(seed: int, drive: str) -> np.random.Generator:
+    """The generator of one drive: ``seed`` and the CRC-32 of its name."""
+    return np.random.default_rng([seed, zlib.crc32(drive.encode())])
+
+
+class OdometryPose(NamedTuple):
+    """A wheel-odometry pose (odom frame)."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+def wrap(angle: float) -> float:
+    """``angle`` in [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class Localizer:
+    """The particle filter of one drive (module docstring): :meth:`step` per frame,
+    :meth:`lagged` and :meth:`smoothed` from the particles' ancestry."""
+
+    def __init__(
+        self,
+        place_map: PlaceMap,
+        n_rooms: int,
+        prior: FloatArray,
+        config: LocalizationConfig,
+        rng: np.random.Generator,
+        keep: bool,
+    ) -> None:
+        """``keep``: keep every frame's ancestry, for :meth:`smoothed` (else only what
+        :meth:`lagged` is still to be asked for, :meth:`forget`)."""
+        if int(place_map.rooms.max()) >= n_rooms:
+            raise UsageError(
+                f"place map of {place_map.lab}: a room index beyond the model's {n_rooms} rooms"
+            )
+        self.map = place_map
+        self.n_rooms = n_rooms
+        self.prior = np.asarray(prior, dtype=np.float64)
+        self.config = config
+        self.rng = rng
+        self.keep = keep
+        k = config.particles
+        self.xy, self.yaw = self._draw(k)
+        self.weights = np.full(k, 1.0 / k)
+        self.last_weights = self.weights
+        self.last: OdometryPose | None = None
+        self.steps = 0  #: frames seen
+        self.first = 0  #: the step of ``rooms[0]`` (older ones forgotten)
+        self.rooms: list[NDArray[np.int16]] = []  #: per step, each particle's room
+        self.parents: list[NDArray[np.int32]] = []  #: per step, the resampling's ancestors
+
+    def _draw(self, k: int) -> tuple[FloatArray, FloatArray]:
+        c = self.config
+        poses = self.map.poses
+        i = self.rng.integers(0, poses.shape[0], k)
+        xy = poses[i, :2] + self.rng.normal(0.0, c.start_spread, (k, 2))
+        along = self.rng.random(k) < 0.5
+        headings = poses[i, 2] + self.rng.normal(0.0, c.start_heading_spread, k)
+        yaw = np.where(along, headings, self.rng.uniform(-math.pi, math.pi, k))
+        return xy, yaw
+
+    def step(
+        self, odom: OdometryPose | None, likelihood: FloatArray | None
+    ) -> tuple[FloatArray, float]:
+        """One frame: the room belief, and the frame's predictive ``p(y_t | y_<t) / p(y_t)``
+        under the moved particles (1 without evidence)."""
+        c = self.config
+        k = c.particles
+        pull = 1.0
+        if self.steps > 0:
+            pull = 0.0
+            if odom is not None and self.last is not None:
+                pull = self._move(odom)
+        if odom is not None:
+            self.last = odom
+        fresh = self.rng.random(k) < c.inject
+        if fresh.any():
+            self.xy[fresh], self.yaw[fresh] = self._draw(int(fresh.sum()))
+        distance, rooms = self.map.nearest(self.xy)
+        weights = self.weights * np.exp(-0.5 * pull * (distance / c.map_sigma) ** 2)
+        weights = _normalized(weights)
+        predictive = 1.0
+        if likelihood is not None:
+            ratio = np.asarray(likelihood, dtype=np.float64)
+            ratio = ratio / float(self.prior @ ratio)
+            predictive = float(weights @ ratio[rooms])
+            share = c.evidence_weight * np.exp(-0.5 * (distance / c.evidence_radius) ** 2)
+            weights = _normalized(weights * (share * ratio[rooms] + 1.0 - share))
+        self.weights = weights
+        self.last_weights = weights  #: this step's, before resampling (the lag's and smoother's)
+        self.rooms.append(rooms.astype(np.int16))
+        belief = np.bincount(rooms, weights=weights, minlength=self.n_rooms)
+        self.steps += 1
+        self._resample()
+        return belief / belief.sum(), predictive
+
+    def _move(self, odom: OdometryPose) -> float:
+        c = self.config
+        k = c.particles
+        last = self.last
+        assert last is not None
+        dx, dy = odom.x - last.x, odom.y - last.y
+        cos, sin = math.cos(last.yaw), math.sin(last.yaw)
+        forward, left = cos * dx + sin * dy, -sin * dx + cos * dy
+        turn = wrap(odom.yaw - last.yaw)
+        distance = math.hypot(forward, left)
+        noise = c.turn_noise + c.turn_noise_share * abs(turn)
+        self.yaw = self.yaw + turn + self.rng.normal(0.0, noise, k)
+        scale = 1.0 + self.rng.normal(0.0, c.scale_noise, k)
+        pc, ps = np.cos(self.yaw), np.sin(self.yaw)
+        step = np.stack([pc * forward - ps * left, ps * forward + pc * left], axis=1)
+        spread = c.position_noise + c.position_noise_share * distance
+        self.xy = self.xy + step * scale[:, None] + self.rng.normal(0.0, spread, (k, 2))
+        return min(1.0, distance / c.full_step)
+
+    def _resample(self) -> None:
+        k = self.config.particles
+        if 1.0 / float(self.weights @ self.weights) >= k / 2:
+            self.parents.append(np.arange(k, dtype=np.int32))
+            return
+        positions = (self.rng.random() + np.arange(k)) / k
+        index = np.minimum(np.searchsorted(np.cumsum(self.weights), positions), k - 1)
+        self.parents.append(index.astype(np.int32))
+        self.xy, self.yaw = self.xy[index], self.yaw[index]
+        self.weights = np.full(k, 1.0 / k)
+
+    def trace(self, last: int, weights: FloatArray, down_to: int | None = None) -> FloatArray:
+        """(last - down_to + 1, R) beliefs of the steps ``down_to`` (default: the oldest
+        kept) to ``last`` from the ancestry of ``last``'s particles, weighed by ``weights``
+        (its weights before resampling)."""
+        first = self.first if down_to is None else max(down_to, self.first)
+        k = self.config.particles
+        index: NDArray[np.intp] = np.arange(k)
+        out = np.empty((last - first + 1, self.n_rooms))
+        for s in range(last, first - 1, -1):
+            if s < last:
+                index = self.parents[s - self.first][index].astype(np.intp)
+            rooms = self.rooms[s - self.first][index]
+            out[s - first] = np.bincount(rooms, weights=weights, minlength=self.n_rooms)
+        normalized: FloatArray = out / out.sum(axis=1, keepdims=True)
+        return normalized
+
+    def forget(self, before: int) -> None:
+        """Drop the ancestry of the steps before ``before`` (not when keeping every step)."""
+        if self.keep or before <= self.first:
+            return
+        drop = min(before, self.steps) - self.first
+        del self.rooms[:drop]
+        del self.parents[:drop]
+        self.first += drop
+
+    def smoothed(self, weights: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
+        """(N, R) path-space marginals of every step and the room path of the heaviest
+        last particle, from the last step's weights before resampling."""
+        last = self.steps - 1
+        marginals = self.trace(last, weights)
+        index = int(np.argmax(weights))
+        path = np.empty(last - self.first + 1, dtype=np.int64)
+        for s in range(last, self.first - 1, -1):
+            if s < last:
+                index = int(self.parents[s - self.first][index])
+            path[s - self.first] = int(self.rooms[s - self.first][index])
+        return marginals, path
+
+
+def _normalized(weights: FloatArray) -> FloatArray:
+    total = float(weights.sum())
+    if not total > 0 or not math.isfinite(total):  # every particle impossible: start over flat
+        return np.full(weights.shape[0], 1.0 / weights.shape[0])
+    return weights / total

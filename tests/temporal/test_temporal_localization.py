@@ -1,0 +1,164 @@
+"""Monte Carlo localization on a training map (streamplace.temporal.localization): it holds
+the room through a run of wrong frames (as sure as the right ones) where odometry says the
+robot has not left, which a filter over rooms alone follows,
+its lagged and smoothed answers are path-space ones, it is reproducible from its seed, keeps
+only the ancestry it is still asked for, and refuses bad settings and maps by name."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from streamplace.errors import ConfigError, UsageError
+from streamplace.temporal import uniform_stay
+from streamplace.temporal.bayes import forward_step
+from streamplace.temporal.localization import (
+    LocalizationConfig,
+    Localizer,
+    OdometryPose,
+    PlaceMap,
+    drive_seed,
+    place_maps,
+)
+
+#: A corridor 30 m long along x: rooms 0, 1 and 2, 10 m each; a map pose every 0.1 m.
+XS = np.arange(0.0, 30.0, 0.1)
+ROOM_OF = (XS // 10).astype(np.int64)
+MAP = PlaceMap("corridor", np.c_[XS, np.zeros_like(XS), np.zeros_like(XS)], ROOM_OF)
+PRIOR = np.full(3, 1 / 3)
+#: The frames where the classifier says room 2 at 10:1 although the robot is in room 1.
+WRONG = range(140, 160)
+WRONG_RATIO = 2.0
+
+
+def drive_frames(n: int = 280) -> tuple[list[OdometryPose], list[np.ndarray], np.ndarray]:
+    """A drive down the corridor at 0.1 m a frame, its odometry in a frame rotated by 1 rad
+    and shifted (the odometry's own origin), with a likelihood right at 3:1 but for
+    :data:`WRONG`."""
+    angle, origin = 1.0, (5.0, -2.0)
+    odom, liks, truth = [], [], []
+    for t in range(n):
+        x = 0.1 * t
+        odom.append(
+            OdometryPose(origin[0] + math.cos(angle) * x, origin[1] + math.sin(angle) * x, angle)
+        )
+        room = int(x // 10)
+        lik = np.ones(3)
+        lik[2 if t in WRONG else room] = WRONG_RATIO if t in WRONG else 2.0
+        liks.append(lik)
+        truth.append(room)
+    return odom, liks, np.array(truth)
+
+
+def run(name: str = "corridor/seq1"):  # type: ignore[no-untyped-def]
+    config = LocalizationConfig()
+    odom, liks, truth = drive_frames()
+    loc = Localizer(MAP, 3, PRIOR, config, drive_seed(config.seed, name), True)
+    beliefs = np.array([loc.step(o, lik)[0] for o, lik in zip(odom, liks, strict=True)])
+    return loc, beliefs, truth
+
+
+def test_odometry_holds_the_room_through_a_run_of_confident_wrong_frames() -> None:
+    _, beliefs, truth = run()
+    decided = beliefs.argmax(axis=1)
+    run_of_errors = list(WRONG)
+    # the classifier is wrong on every frame of the run; the particles were placed in room 1
+    # by then, and the odometry says the robot is still there
+    assert (decided[run_of_errors] == 1).mean() >= 0.9
+    assert (decided[100:] == truth[100:]).mean() >= 0.95
+    np.testing.assert_allclose(beliefs.sum(axis=1), 1.0)
+
+
+def test_a_filter_over_rooms_alone_follows_the_same_run_of_wrong_frames() -> None:
+    # the same likelihoods through the plain HMM (stay 0.95): the run is a room change there
+    _, liks, _ = drive_frames()
+    trans = uniform_stay(3, 0.95, step_seconds=1.0)
+    belief = trans.prior
+    decided = []
+    for t, lik in enumerate(liks):
+        belief, _ = forward_step(belief, None if t == 0 else trans.at(1.0), trans.prior, lik)
+        decided.append(int(belief.argmax()))
+    assert sum(decided[t] == 2 for t in WRONG) > len(WRONG) / 2
+
+
+def test_the_same_seed_and_drive_give_the_same_answers_and_another_drive_other_draws() -> None:
+    _, a, _ = run()
+    _, b, _ = run()
+    np.testing.assert_array_equal(a, b)
+    _, c, _ = run(name="corridor/seq2")
+    assert not np.array_equal(a, c)
+
+
+def test_the_smoothed_beliefs_of_the_last_frame_are_its_filtered_ones() -> None:
+    loc, beliefs, _ = run()
+    marginals, path = loc.smoothed(loc.last_weights)
+    assert marginals.shape == beliefs.shape and path.shape == (beliefs.shape[0],)
+    np.testing.assert_allclose(marginals[-1], beliefs[-1])
+    np.testing.assert_allclose(marginals.sum(axis=1), 1.0)
+    # the path is one particle's ancestry: every room on it is a room its marginal holds
+    assert all(marginals[t, r] > 0 for t, r in enumerate(path))
+
+
+def test_a_localizer_that_does_not_keep_forgets_what_it_is_not_asked_for() -> None:
+    odom, liks, _ = drive_frames()
+    loc = Localizer(MAP, 3, PRIOR, LocalizationConfig(), drive_seed(0, "d"), False)
+    for t, (o, lik) in enumerate(zip(odom, liks, strict=True)):
+        loc.step(o, lik)
+        loc.forget(max(0, t - 4))
+        assert len(loc.rooms) == len(loc.parents) <= 5
+    window = loc.trace(loc.steps - 1, loc.last_weights)
+    assert window.shape == (5, 3)
+
+
+@pytest.mark.parametrize(
+    ("changes", "field"),
+    [
+        ({"particles": 1}, "particles"),
+        ({"particles": 2.5}, "particles"),
+        ({"particles": True}, "particles"),
+        ({"evidence_weight": 1.5}, "evidence_weight"),
+        ({"inject": -0.1}, "inject"),
+        ({"map_sigma": 0.0}, "map_sigma"),
+        ({"turn_noise": math.nan}, "turn_noise"),
+        ({"position_noise": -1.0}, "position_noise"),
+    ],
+)
+def test_a_bad_setting_is_refused_naming_it(changes, field) -> None:
+    with pytest.raises(ConfigError) as err:
+        LocalizationConfig(**changes)
+    assert err.value.fields == (field,)
+
+
+@pytest.mark.parametrize(
+    ("poses", "rooms", "says"),
+    [
+        (np.zeros((3, 2)), np.zeros(3), "poses must be (M, 3)"),
+        (np.zeros((0, 3)), np.zeros(0), "poses must be (M, 3)"),
+        (np.array([[0.0, math.nan, 0.0]]), np.zeros(1), "NaN"),
+        (np.zeros((3, 3)), np.zeros(2), "2 rooms for 3 poses"),
+        (np.zeros((2, 3)), np.array([0.5, 1.0]), "not an index"),
+        (np.zeros((2, 3)), np.array([-1, 1]), "not an index"),
+    ],
+)
+def test_a_bad_map_is_refused(poses, rooms, says) -> None:
+    with pytest.raises(UsageError, match="place map of lab") as err:
+        PlaceMap("lab", poses, rooms)
+    assert says in str(err.value)
+
+
+def test_a_map_room_beyond_the_model_s_rooms_is_refused() -> None:
+    with pytest.raises(UsageError, match="beyond the model's 2 rooms"):
+        Localizer(MAP, 2, np.full(2, 0.5), LocalizationConfig(), drive_seed(0, "d"), False)
+
+
+def test_place_maps_split_rows_by_lab_in_order() -> None:
+    poses = np.arange(12.0).reshape(4, 3)
+    maps = place_maps(["b", "a", "b", "a"], poses, np.array([0, 1, 2, 3]))
+    assert [m.lab for m in maps] == ["a", "b"]
+    np.testing.assert_array_equal(maps[0].poses, poses[[1, 3]])
+    np.testing.assert_array_equal(maps[1].rooms, [0, 2])
+    distance, rooms = maps[1].nearest(np.array([[6.0, 7.0], [0.0, 1.2]]))
+    np.testing.assert_allclose(distance, [0.0, 0.2])
+    np.testing.assert_array_equal(rooms, [2, 0])
