@@ -147,12 +147,19 @@ def drives(workdir: Path, labs: str, cold_logs: Path | None) -> Iterator[Drive]:
             yield Drive(f"{train} -> {test} {condition}{run}", kind, log, model)
 
 
-def replayed(name: str, log: Path, model: Path, observation: str = "fitted") -> Row:
+def replayed(
+    name: str, log: Path, model: Path, observation: str = "fitted", localize: bool = True
+) -> Row:
     from streamplace.evaluate.hindsight import hindsight_hmm
     from streamplace.replay import ReplayConfig, run_replay
-    from streamplace.temporal import HMM
+    from streamplace.temporal import HMM, LocalizationConfig
 
-    config = ReplayConfig(lag=2.0, smooth=True, observation=HMM() if observation == "hmm" else None)
+    config = ReplayConfig(
+        lag=2.0,
+        smooth=True,
+        observation=HMM() if observation == "hmm" else None,
+        localization=LocalizationConfig() if localize else None,
+    )
     kept = Frames()
     _, figures = run_replay([log], model, config, sinks=[kept])
     prior = room_prior(model)
@@ -231,14 +238,23 @@ def drive_options(command: Callable[..., None]) -> Callable[..., None]:
     show_default=True,
     help="The observation model train fitted (the default filter), or the plain HMM.",
 )
-def main(workdir: Path, labs: str, cold_logs: Path | None, observation: str) -> None:
+@click.option(
+    "--localize/--no-localize",
+    default=True,
+    show_default=True,
+    help="Localize on the model's map where a drive has odometry (as replay does), or "
+    "filter over rooms alone.",
+)
+def main(
+    workdir: Path, labs: str, cold_logs: Path | None, observation: str, localize: bool
+) -> None:
     from streamplace.cli.process import setup_torch
 
     setup_torch(1)
 
     rows: dict[str, list[Row]] = {kind: [] for kind in KINDS}
     for drive in drives(workdir, labs, cold_logs):
-        rows[drive.kind].append(replayed(drive.name, drive.log, drive.model, observation))
+        rows[drive.kind].append(replayed(drive.name, drive.log, drive.model, observation, localize))
     print()
     for kind, title in KINDS.items():
         if rows[kind]:

@@ -44,6 +44,7 @@ from streamplace.evaluate.golden import PINNED, golden_problem
 from streamplace.replay import Clip, ReplayConfig, Summary, replay
 from streamplace.replay.frames import FrameResult, ReplayInfo
 from streamplace.replay.summary import STREAMS
+from streamplace.temporal.localization import LocalizationConfig
 
 GOLDEN_FORMAT = "streamplace-golden"
 GOLDEN_VERSION = 1
@@ -171,6 +172,8 @@ def config_from(golden: dict[str, Any], overrides: dict[str, object]) -> ReplayC
     unknown = sorted(set(overrides) - known)
     if unknown:
         raise UsageError(f"unknown replay settings {unknown}")
+    if isinstance(stored.get("localization"), dict):  # stored as its fields (JSON)
+        stored["localization"] = LocalizationConfig(**stored["localization"])
     return ReplayConfig(**{**stored, **overrides, "smooth": True})
 
 

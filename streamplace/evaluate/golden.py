@@ -14,11 +14,13 @@ name and frame times) and holds its labels and this model's rooms is checked by
 from __future__ import annotations
 
 import re
+from dataclasses import fields
 from typing import Any
 
 from streamplace.replay.config import TRANSITIONS
 from streamplace.replay.results import is_number
 from streamplace.replay.summary import STREAMS
+from streamplace.temporal.localization import LocalizationConfig
 
 #: The decision streams a golden pins (viterbi is not: it may tie).
 PINNED = ("per_frame", "accepted", "filtered", "lagged", "smoothed")
@@ -97,6 +99,17 @@ def _settings_problem(settings: object) -> str | None:
         return "'settings' is missing or not an object"
     if "observation" in settings:  # a model object, stored by name (observation_model)
         return "setting 'observation' is not one a golden stores (observation_model is)"
+    localization = settings.get("localization")
+    if localization is not None:
+        known = {f.name for f in fields(LocalizationConfig)}
+        if not isinstance(localization, dict):
+            return f"setting 'localization' is {localization!r}, not null or an object"
+        extra = sorted(set(localization) - known)
+        if extra:
+            return f"setting 'localization' has unknown fields {extra}"
+        for key, value in localization.items():
+            if not is_number(value):
+                return f"setting 'localization' field {key!r} is {value!r}, not a number"
     for key, kinds in _SETTINGS.items():
         if key in settings and not _kind_ok(settings[key], kinds):
             wanted = " or ".join(_WORDS.get(kind, repr(kind)) for kind in kinds)

@@ -18,9 +18,15 @@ Contract, in order of use:
    expanded state (:func:`model_filter`, :func:`model_smooth`, :func:`model_viterbi` in batch), and
    :func:`fit_observation_model` fits it with T and b on labelled held-out frames
    (:class:`HeldOutSegments`), as :class:`FitSettings` say.
+5. Where the training drives' map poses and the test drive's odometry are known,
+   :mod:`streamplace.temporal.localization` tracks the robot's position instead
+   (:class:`Localizer`, Monte Carlo localization on a :class:`PlaceMap`, as
+   :class:`LocalizationConfig` says; seeded per drive, :func:`drive_seed`) and reads the
+   room off the map.
 
-Beliefs are always finite (R,) distributions. Everything is pure numpy, deterministic, and
-never reads the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`
+Beliefs are always finite (R,) distributions. Everything is numpy (the localization's map
+search scipy's k-d tree), deterministic (the localization from its seed), and never reads
+the wall clock. Bad parameters raise :class:`streamplace.errors.UsageError`
 (except the likelihood given to ``FixedLagSmoother.push_unchecked``, which its caller
 vouches for).
 """
@@ -35,6 +41,12 @@ from streamplace.temporal.calibration import (
     temper,
 )
 from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
+from streamplace.temporal.localization import (
+    LocalizationConfig,
+    Localizer,
+    PlaceMap,
+    drive_seed,
+)
 from streamplace.temporal.modelfit import (
     FitSettings,
     HeldOutSegments,
@@ -85,14 +97,18 @@ __all__ = [
     "FitSettings",
     "FixedLagSmoother",
     "HeldOutSegments",
+    "LocalizationConfig",
+    "Localizer",
     "ModelFit",
     "Novelty",
     "ObservationModel",
+    "PlaceMap",
     "Regimes",
     "Smoothed",
     "Steps",
     "Switching",
     "Transitions",
+    "drive_seed",
     "fit_observation_model",
     "fit_temperature",
     "forward_backward",

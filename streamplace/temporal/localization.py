@@ -80,19 +80,26 @@ class LocalizationConfig:
     map_sigma: float = 0.5  #: m, how far from the paths driven a robot is likely to be
     full_step: float = 0.1  #: m driven for the map's full pull (less: a share of it)
     evidence_radius: float = 0.7  #: m, the distance from the map over which evidence fades
-    evidence_weight: float = 0.5  #: the classifier's share in a particle's weight
+    evidence_weight: float = 0.3  #: the classifier's share in a particle's weight
     turn_noise: float = 0.005  #: rad a frame, heading noise of the motion
     turn_noise_share: float = 0.1  #: of the turn, heading noise of the motion
     scale_noise: float = 0.02  #: relative, the odometry's scale error per frame
     position_noise: float = 0.02  #: m a frame, position noise of the motion
     position_noise_share: float = 0.05  #: of the distance driven, position noise
     inject: float = 0.002  #: share of the particles drawn again each frame
+    backward_paths: int = 100  #: trajectories the smoother draws backward (``smooth``)
 
     def __post_init__(self) -> None:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int):
             raise ConfigError("localization: {particles} must be an integer", "particles")
         if self.particles < 2:
             raise ConfigError("localization: {particles} must be at least 2", "particles")
+        paths = self.backward_paths
+        if isinstance(paths, bool) or not isinstance(paths, int) or paths < 1:
+            raise ConfigError(
+                "localization: {backward_paths} must be an integer of at least 1",
+                "backward_paths",
+            )
         for name in (
             "start_spread",
             "start_heading_spread",
@@ -224,6 +231,16 @@ class Localizer:
         self.steps = 0  #: frames seen
         self.first = 0  #: the step of ``rooms[0]`` (older ones forgotten)
         self.rooms: list[NDArray[np.int16]] = []  #: per step, each particle's room
+        #: per step, when keeping: the particles (xy, yaw) and weights before resampling, and
+        #: the odometry increment into the step (None: none)
+        self.states: list[
+            tuple[
+                NDArray[np.float32],
+                NDArray[np.float32],
+                FloatArray,
+                tuple[float, float, float] | None,
+            ]
+        ] = []
         self.parents: list[NDArray[np.int32]] = []  #: per step, the resampling's ancestors
 
     def _draw(self, k: int) -> tuple[FloatArray, FloatArray]:
@@ -244,10 +261,12 @@ class Localizer:
         c = self.config
         k = c.particles
         pull = 1.0
+        motion: tuple[float, float, float] | None = None  # forward, left, turn
         if self.steps > 0:
             pull = 0.0
             if odom is not None and self.last is not None:
-                pull = self._move(odom)
+                motion = self._increment(odom)
+                pull = self._move(*motion)
         if odom is not None:
             self.last = odom
         fresh = self.rng.random(k) < c.inject
@@ -266,20 +285,27 @@ class Localizer:
         self.weights = weights
         self.last_weights = weights  #: this step's, before resampling (the lag's and smoother's)
         self.rooms.append(rooms.astype(np.int16))
+        if self.keep:  # what backward simulation reads (:meth:`smoothed`)
+            self.states.append(
+                (self.xy.astype(np.float32), self.yaw.astype(np.float32), weights, motion)
+            )
         belief = np.bincount(rooms, weights=weights, minlength=self.n_rooms)
         self.steps += 1
         self._resample()
         return belief / belief.sum(), predictive
 
-    def _move(self, odom: OdometryPose) -> float:
-        c = self.config
-        k = c.particles
+    def _increment(self, odom: OdometryPose) -> tuple[float, float, float]:
+        """The odometry's increment since the last pose, in the robot's frame there:
+        forward, left (m) and turn (rad)."""
         last = self.last
         assert last is not None
         dx, dy = odom.x - last.x, odom.y - last.y
         cos, sin = math.cos(last.yaw), math.sin(last.yaw)
-        forward, left = cos * dx + sin * dy, -sin * dx + cos * dy
-        turn = wrap(odom.yaw - last.yaw)
+        return cos * dx + sin * dy, -sin * dx + cos * dy, wrap(odom.yaw - last.yaw)
+
+    def _move(self, forward: float, left: float, turn: float) -> float:
+        c = self.config
+        k = c.particles
         distance = math.hypot(forward, left)
         noise = c.turn_noise + c.turn_noise_share * abs(turn)
         self.yaw = self.yaw + turn + self.rng.normal(0.0, noise, k)
@@ -327,17 +353,83 @@ class Localizer:
         self.first += drop
 
     def smoothed(self, weights: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
-        """(N, R) path-space marginals of every step and the room path of the heaviest
-        last particle, from the last step's weights before resampling."""
-        last = self.steps - 1
-        marginals = self.trace(last, weights)
+        """(N, R) smoothed room marginals of every step, by backward simulation (Godsill,
+        Doucet & West 2004, "Monte Carlo smoothing for nonlinear time series", JASA 99:
+        ``backward_paths`` trajectories, each step's particle drawn with probability
+        proportional to its filtered weight times the motion model's density of the
+        particle drawn after it), and the room path of the heaviest last particle's
+        ancestry. Needs ``keep``; ``weights``: the last step's before resampling."""
+        if not self.keep:
+            raise UsageError("localization: smoothing needs every step kept")
+        c = self.config
+        n = self.steps
+        paths = c.backward_paths
+        marginals = np.zeros((n, self.n_rooms))
+        xy, yaw, _, _ = self.states[-1]
+        chosen = self.rng.choice(c.particles, size=paths, p=weights)
+        marginals[n - 1] = np.bincount(self.rooms[n - 1][chosen], minlength=self.n_rooms)
+        for t in range(n - 2, -1, -1):
+            after_xy, after_yaw = xy[chosen].astype(np.float64), yaw[chosen].astype(np.float64)
+            motion = self.states[t + 1][3]
+            xy, yaw, w, _ = self.states[t]
+            log_density = self._log_motion_density(
+                xy.astype(np.float64), yaw.astype(np.float64), after_xy, after_yaw, motion
+            )  # (paths, K)
+            log_density += np.log(np.maximum(w, 1e-300))[None, :]
+            log_density -= log_density.max(axis=1, keepdims=True)
+            p = np.exp(log_density)
+            cumulative = np.cumsum(p, axis=1)
+            u = self.rng.random(paths) * cumulative[:, -1]
+            chosen = np.minimum((cumulative < u[:, None]).sum(axis=1), c.particles - 1)
+            marginals[t] = np.bincount(self.rooms[t][chosen], minlength=self.n_rooms)
+        marginals /= marginals.sum(axis=1, keepdims=True)
         index = int(np.argmax(weights))
-        path = np.empty(last - self.first + 1, dtype=np.int64)
-        for s in range(last, self.first - 1, -1):
-            if s < last:
-                index = int(self.parents[s - self.first][index])
-            path[s - self.first] = int(self.rooms[s - self.first][index])
+        path = np.empty(n, dtype=np.int64)
+        for s in range(n - 1, -1, -1):
+            if s < n - 1:
+                index = int(self.parents[s][index])
+            path[s] = int(self.rooms[s][index])
         return marginals, path
+
+    def _log_motion_density(
+        self,
+        xy: FloatArray,
+        yaw: FloatArray,
+        after_xy: FloatArray,
+        after_yaw: FloatArray,
+        motion: tuple[float, float, float] | None,
+    ) -> FloatArray:
+        """(P, K) log density of each of P later particles given each of K earlier ones
+        under :meth:`_move` (its scale noise taken as isotropic), mixed with the density of
+        a particle drawn again (:attr:`LocalizationConfig.inject`, taken as uniform over the
+        map's bounding box, 1 m around it, and over heading): a particle the motion cannot
+        reach takes the earlier ones by weight alone."""
+        c = self.config
+        forward, left, turn = motion if motion is not None else (0.0, 0.0, 0.0)
+        distance = math.hypot(forward, left)
+        if motion is None:  # nothing moved the particles
+            turn_sd, spread = 1e-3, 1e-3
+        else:
+            turn_sd = c.turn_noise + c.turn_noise_share * abs(turn)
+            spread = math.hypot(
+                c.position_noise + c.position_noise_share * distance, c.scale_noise * distance
+            )
+        turn_sd, spread = max(turn_sd, 1e-6), max(spread, 1e-6)
+        dyaw = np.angle(np.exp(1j * (after_yaw[:, None] - yaw[None, :] - turn)))
+        pc, ps = np.cos(after_yaw), np.sin(after_yaw)
+        step = np.stack([pc * forward - ps * left, ps * forward + pc * left], axis=1)
+        residual = after_xy[:, None, :] - step[:, None, :] - xy[None, :, :]
+        log_motion = (
+            -0.5 * (dyaw / turn_sd) ** 2
+            - 0.5 * (residual**2).sum(axis=2) / spread**2
+            - math.log(2.0 * math.pi * spread**2)
+            - math.log(math.sqrt(2.0 * math.pi) * turn_sd)
+        )
+        low, high = self.map.poses[:, :2].min(axis=0), self.map.poses[:, :2].max(axis=0)
+        area = float(np.prod(high - low + 2.0))
+        log_drawn = math.log(c.inject + 1e-300) - math.log(area * 2.0 * math.pi)
+        mixed: FloatArray = np.logaddexp(math.log1p(-c.inject) + log_motion, log_drawn)
+        return mixed
 
 
 def _normalized(weights: FloatArray) -> FloatArray:

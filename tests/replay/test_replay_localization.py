@@ -102,25 +102,42 @@ def test_a_drive_with_a_map_and_odometry_is_localized_and_named(mapped) -> None:
     assert figures["localization"]["settings"]["particles"] == 3000
 
 
-def test_lag_zero_answers_each_frame_with_its_filtered_belief_and_the_smoother_ends_on_it(
-    mapped,
-) -> None:
+def test_lag_zero_answers_each_frame_with_its_filtered_belief(mapped) -> None:
     log, model, _ = mapped
     keep = Keep()
     replay([log], model, [keep], ReplayConfig(lag=0.0, smooth=True))
     assert keep.lagged_.keys() == keep.filtered.keys() == keep.smoothed_.keys()
     for i, belief in keep.filtered.items():
         np.testing.assert_allclose(keep.lagged_[i], belief)
-    for last in (len(ROUTE) - 1, 2 * len(ROUTE) - 1):  # each drive's last frame
-        np.testing.assert_allclose(keep.smoothed_[last], keep.filtered[last])
+    # the smoothed beliefs are the rooms of 100 trajectories drawn backward
+    for belief in keep.smoothed_.values():
+        np.testing.assert_allclose(belief * 100, np.round(belief * 100), atol=1e-9)
+        np.testing.assert_allclose(belief.sum(), 1.0)
 
 
-def test_a_lag_longer_than_the_drive_answers_with_the_smoothed_beliefs(mapped) -> None:
+def test_a_lag_longer_than_the_drive_answers_from_its_last_particles(mapped) -> None:
     log, model, _ = mapped
-    keep = Keep()
-    replay([log], model, [keep], ReplayConfig(lag=1e6, smooth=True))
-    for i, belief in keep.smoothed_.items():
-        np.testing.assert_allclose(keep.lagged_[i], belief)
+    order: list[int] = []
+
+    class Order(Keep):
+        def frame(self, result) -> None:  # type: ignore[no-untyped-def]
+            super().frame(result)
+            order.append(-1)
+
+        def lagged(self, result) -> None:  # type: ignore[no-untyped-def]
+            super().lagged(result)
+            order.append(result.frame)
+
+    keep = Order()
+    replay([log], model, [keep], ReplayConfig(lag=1e6))
+    # every answer of a drive comes after its last frame, the last one its filtered belief
+    first_drive = order[: order.index(0) + len(ROUTE)]
+    assert first_drive[: len(ROUTE)] == [-1] * len(ROUTE)
+    last = len(ROUTE) - 1
+    np.testing.assert_allclose(keep.lagged_[last], keep.filtered[last])
+    assert any(
+        not np.allclose(keep.lagged_[i], keep.filtered[i]) for i in range(last)
+    )  # the earlier ones from the ancestry, which knows the later frames
 
 
 def test_the_same_replay_gives_the_same_answers(mapped) -> None:
@@ -148,3 +165,21 @@ def test_without_localization_or_without_a_map_the_replay_filters_over_rooms(map
     localized = Keep()
     replay([log], model, [localized], ReplayConfig(lag=1.0))
     assert any(not np.array_equal(localized.filtered[i], off.filtered[i]) for i in off.filtered)
+
+
+def test_two_workers_give_the_serial_answers(mapped, tmp_path: Path) -> None:
+    # each drive's generator is seeded by its name, not by the process that replays it
+    from streamplace.replay import Parallel, ReplayRun
+
+    log, model, _ = mapped
+    second = tmp_path / "second.mcap"
+    second.write_bytes(log.read_bytes())
+    serial, parallel = Keep(), Keep()
+    config = ReplayConfig(lag=2.0, smooth=True)
+    replay([log, second], model, [serial], config)
+    replay([log, second], model, [parallel], config, run=ReplayRun(Parallel(jobs=2)))
+    assert serial.filtered.keys() == parallel.filtered.keys()
+    for i in serial.filtered:
+        np.testing.assert_array_equal(serial.filtered[i], parallel.filtered[i])
+        np.testing.assert_array_equal(serial.lagged_[i], parallel.lagged_[i])
+        np.testing.assert_array_equal(serial.smoothed_[i], parallel.smoothed_[i])

@@ -1,8 +1,8 @@
 """Monte Carlo localization on a training map (streamplace.temporal.localization): it holds
 the room through a run of wrong frames (as sure as the right ones) where odometry says the
-robot has not left, which a filter over rooms alone follows,
-its lagged and smoothed answers are path-space ones, it is reproducible from its seed, keeps
-only the ancestry it is still asked for, and refuses bad settings and maps by name."""
+robot has not left, which a filter over rooms alone follows; its smoother, trajectories
+drawn backward, knows where the drive began; it is reproducible from its seed, keeps only
+the ancestry it is still asked for, and refuses bad settings and maps by name."""
 
 from __future__ import annotations
 
@@ -91,14 +91,19 @@ def test_the_same_seed_and_drive_give_the_same_answers_and_another_drive_other_d
     assert not np.array_equal(a, c)
 
 
-def test_the_smoothed_beliefs_of_the_last_frame_are_its_filtered_ones() -> None:
-    loc, beliefs, _ = run()
+def test_the_smoother_knows_where_the_drive_began_which_the_filter_did_not() -> None:
+    loc, beliefs, truth = run()
     marginals, path = loc.smoothed(loc.last_weights)
     assert marginals.shape == beliefs.shape and path.shape == (beliefs.shape[0],)
-    np.testing.assert_allclose(marginals[-1], beliefs[-1])
+    # the rooms of 100 trajectories drawn backward through the particles
+    np.testing.assert_allclose(marginals * 100, np.round(marginals * 100), atol=1e-9)
     np.testing.assert_allclose(marginals.sum(axis=1), 1.0)
-    # the path is one particle's ancestry: every room on it is a room its marginal holds
-    assert all(marginals[t, r] > 0 for t, r in enumerate(path))
+    # at the start the particles are anywhere on the map; the later frames place them
+    assert beliefs[0].max() < 0.6
+    assert (marginals[:20].argmax(axis=1) == truth[:20]).all()
+    assert marginals[:20, 0].min() >= 0.9
+    # the path is one particle's ancestry: a room its step's particles held
+    assert all(beliefs[t, r] > 0 for t, r in enumerate(path))
 
 
 def test_a_localizer_that_does_not_keep_forgets_what_it_is_not_asked_for() -> None:
