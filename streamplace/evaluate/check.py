@@ -3,7 +3,8 @@
 A golden file (JSON) pins what the robot believed on a short logged clip:
 
 - ``model_sha256`` and ``settings``: the model file and filter settings it was made with
-  (the settings are replayed as stored, unless the caller overrides some);
+  (the settings are replayed as stored, unless the caller overrides some; a golden whose
+  settings lack ``localization``, pinned before the replay localized, replays without it);
 - ``frames``: per frame, its time, the true room, the posterior (6 decimals) and the
   per-frame, accepted, filtered, lagged and smoothed decisions (room names, "" for none);
 - ``figures``: the replay's accuracy figures and acceptance.
@@ -174,6 +175,8 @@ def config_from(golden: dict[str, Any], overrides: dict[str, object]) -> ReplayC
         raise UsageError(f"unknown replay settings {unknown}")
     if isinstance(stored.get("localization"), dict):  # stored as its fields (JSON)
         stored["localization"] = LocalizationConfig(**stored["localization"])
+    elif "localization" not in stored:  # pinned before the replay localized: it did not
+        stored["localization"] = None
     return ReplayConfig(**{**stored, **overrides, "smooth": True})
 
 

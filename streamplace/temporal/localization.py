@@ -38,12 +38,15 @@ Contract.
   (augmented MCL, Thrun et al. 2005 sec. 8.3.5), so a lost track is found again.
 - **Resampling**: systematic, when the effective sample size falls below half.
 - **Answer**: the room belief is the weight of the particles per room (filtered:
-  ``p(r_t | y_0..y_t, u_1..u_t)``). The lagged and smoothed beliefs are path-space
-  estimates (Kitagawa 1996; Doucet & Johansen 2009, "A tutorial on particle filtering and
+  ``p(r_t | y_0..y_t, u_1..u_t)``). The lagged belief is a path-space estimate
+  (Kitagawa 1996; Doucet & Johansen 2009, "A tutorial on particle filtering and
   smoothing", sec. 5): the rooms the present particles' ancestors had at the earlier
   frame, weighed by the present weights (an injected particle keeps the history of the
-  slot it replaced). The room path is the ancestry of the heaviest last particle: a sample
-  of the joint path, not the most probable one (a particle Viterbi would cost K^2 a frame).
+  slot it replaced). The smoothed beliefs are those of ``backward_paths`` trajectories
+  drawn backward through the kept particles (backward simulation, Godsill, Doucet & West
+  2004): over a whole drive the ancestry collapses to a few paths, the backward draws do
+  not. The room path is the drawn trajectory most typical of those marginals: a joint
+  path, not the most probable one (a particle Viterbi would cost K^2 a frame).
 
 Randomness: one ``numpy.random.Generator`` per drive, seeded by ``seed`` and the drive's
 name (:func:`drive_seed`), so a drive gives the same answer alone, among others and on a
@@ -357,17 +360,18 @@ class Localizer:
         Doucet & West 2004, "Monte Carlo smoothing for nonlinear time series", JASA 99:
         ``backward_paths`` trajectories, each step's particle drawn with probability
         proportional to its filtered weight times the motion model's density of the
-        particle drawn after it), and the room path of the heaviest last particle's
-        ancestry. Needs ``keep``; ``weights``: the last step's before resampling."""
+        particle drawn after it), and the room path: the drawn trajectory whose rooms have
+        the largest sum of log marginals (a typical joint path, not the most probable
+        one). Needs ``keep``; ``weights``: the last step's before resampling."""
         if not self.keep:
             raise UsageError("localization: smoothing needs every step kept")
         c = self.config
         n = self.steps
         paths = c.backward_paths
-        marginals = np.zeros((n, self.n_rooms))
+        rooms = np.zeros((n, paths), dtype=np.int64)  # each trajectory's room per step
         xy, yaw, _, _ = self.states[-1]
         chosen = self.rng.choice(c.particles, size=paths, p=weights)
-        marginals[n - 1] = np.bincount(self.rooms[n - 1][chosen], minlength=self.n_rooms)
+        rooms[n - 1] = self.rooms[n - 1][chosen]
         for t in range(n - 2, -1, -1):
             after_xy, after_yaw = xy[chosen].astype(np.float64), yaw[chosen].astype(np.float64)
             motion = self.states[t + 1][3]
@@ -377,18 +381,16 @@ class Localizer:
             )  # (paths, K)
             log_density += np.log(np.maximum(w, 1e-300))[None, :]
             log_density -= log_density.max(axis=1, keepdims=True)
-            p = np.exp(log_density)
-            cumulative = np.cumsum(p, axis=1)
+            cumulative = np.cumsum(np.exp(log_density), axis=1)
             u = self.rng.random(paths) * cumulative[:, -1]
             chosen = np.minimum((cumulative < u[:, None]).sum(axis=1), c.particles - 1)
-            marginals[t] = np.bincount(self.rooms[t][chosen], minlength=self.n_rooms)
-        marginals /= marginals.sum(axis=1, keepdims=True)
-        index = int(np.argmax(weights))
-        path = np.empty(n, dtype=np.int64)
-        for s in range(n - 1, -1, -1):
-            if s < n - 1:
-                index = int(self.parents[s][index])
-            path[s] = int(self.rooms[s][index])
+            rooms[t] = self.rooms[t][chosen]
+        counts = np.stack([np.bincount(r, minlength=self.n_rooms) for r in rooms])
+        marginals = counts / float(paths)
+        # the room path: the drawn trajectory most typical of the marginals (the largest
+        # sum of log marginals of its rooms)
+        score = np.log(marginals[np.arange(n)[:, None], rooms]).sum(axis=0)
+        path = rooms[:, int(np.argmax(score))]
         return marginals, path
 
     def _log_motion_density(
