@@ -4,7 +4,8 @@
    COLD layout, under cloudy, night and sunny light, and pack each into an MCAP log;
 2. train the place model (tiny images, DBN 768-256-128, softmax; thesis §5.4) on the
    training drive, calibrating the Bayes filter on frames held out of it;
-3. replay the test drives frame by frame: rejection (§5.5), the Bayes filter (eq. 2.7), a
+3. replay the test drives frame by frame: rejection (§5.5), localization on the training
+   drive's map (or, without one, the Bayes filter, eq. 2.7), a
    1 s fixed lag and offline smoothing, into a results log and the Rerun timeline
    ``demo.rrd`` (the default blueprint of :mod:`streamplace.viewer`), and print the table of
    per-frame, rejection, filtered, lagged and smoothed accuracy per drive;
@@ -107,7 +108,10 @@ def _run_steps(workdir: Path, config: DemoConfig, show: bool) -> int:
 
     models = _train(workdir, config, train_log, show)
 
-    click.echo(f"3/{STEPS} replaying the test drives: rejection, Bayes filter, lag, smoothing")
+    click.echo(
+        f"3/{STEPS} replaying the test drives: rejection, localization on the training map "
+        "(or the Bayes filter), lag, smoothing"
+    )
     tests = [logs[k] for k in config.test_runs]
     results = _replay(workdir, tests, models[0], ReplayConfig(lag=config.lag, smooth=True))
     click.echo(_table(results))
@@ -191,6 +195,7 @@ def _say_trained(report: TrainReport, model_path: Path) -> None:
         f"{report.calibration.prior_exponent:.3g}, from {report.calibration.held_out} "
         "held-out frames"
     )
+    click.echo(f"    {report.maps_line()}")
 
 
 def _write_report(

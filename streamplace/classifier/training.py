@@ -53,6 +53,16 @@ class TrainReport:
     training: TrainingInfo | None  #: the head, and what the held-out frames chose
     #: every fine-tuning run (one per weight decay tried, then the refit), none if frozen
     fine_tuning: tuple[FineTuneRun, ...] = ()
+    #: (lab, labelled map poses) of each place map the replay localizes on
+    place_maps: tuple[tuple[str, int], ...] = ()
+
+    def maps_line(self) -> str:
+        """What the place maps are, in one line: the labs and their labelled poses, or that
+        the training logs had no map poses of their own."""
+        if not self.place_maps:
+            return "no place map (no map poses of their own): the replay filters over rooms"
+        shown = ", ".join(f"{lab} ({n} poses)" for lab, n in self.place_maps)
+        return f"place map of {shown}: the replay localizes on it where a log has odometry"
 
     @property
     def fine_tune_epochs_run(self) -> int:
@@ -115,6 +125,7 @@ def train_model(
         calibration=model.calibration,
         training=model.training,
         fine_tuning=fitted.fine_tuning,
+        place_maps=tuple((m.lab, int(m.rooms.shape[0])) for m in model.place_maps),
     )
 
 

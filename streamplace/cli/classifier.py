@@ -172,6 +172,7 @@ def _say_trained(report: TrainReport) -> None:
                 f"observation model {fit.name}: {shown or 'no parameters'}; temperature "
                 f"{fit.temperature:.3g}, prior exponent {fit.prior_exponent:.3g}"
             )
+    click.echo(report.maps_line())
 
 
 def _stopping(report: TrainReport) -> str:

@@ -102,6 +102,22 @@ def drop(name: str) -> Callable[[dict[str, Any]], None]:
         (drop("frames"), "'frames' is missing or not a list"),
         (drop("rooms"), "'rooms' is missing or not a list"),
         (set_("settings.threshold", "0.5"), "setting 'threshold' is '0.5', not a number"),
+        (
+            set_("settings.localization", "on"),
+            "setting 'localization' is 'on', not null or an object",
+        ),
+        (
+            set_("settings.localization", {"particles": 3000, "walls": 2}),
+            "setting 'localization' has unknown fields ['walls']",
+        ),
+        (
+            set_("settings.localization", {"particles": "many"}),
+            "setting 'localization' field 'particles' is 'many', not a number",
+        ),
+        (
+            set_("settings.localization", {"particles": 1}),
+            "its replay settings are out of range (localization: particles must be at least 2)",
+        ),
         (set_("frames.3.time_ns", "soon"), "frame 3: 'time_ns' is 'soon', not an integer"),
         (set_("frames.5.frame", 9), "frame 5 is numbered 9"),
         (
