@@ -36,8 +36,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("streamplace.logs",),
     # a robot's own recordings, read into frames and packed as logs
     ("streamplace.bags",),
-    # temporal is numpy only and needs nothing of the classifier, whose training fits the
-    # filter's temperature and transitions (streamplace.classifier.calibrate)
+    # temporal is numpy (and scipy's k-d tree) only and needs nothing of the classifier,
+    # whose training fits the filter's temperature and transitions
+    # (streamplace.classifier.calibrate)
     ("streamplace.temporal",),
     ("streamplace.classifier",),
     ("streamplace.replay",),

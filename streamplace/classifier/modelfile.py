@@ -387,10 +387,8 @@ def _build(
         known |= {"calibration.prior", "calibration.transitions"}
     if zca is not None:
         known |= {"normalization.mean", "normalization.matrix"}
-    maps: tuple[PlaceMap, ...] = ()
-    if "place_maps" in metadata and version >= 6:
-        maps = _place_maps(path, metadata, tensors, take, len(labels))
-        known |= {"place_map.poses", "place_map.rooms", "place_map.labs"}
+    maps = _place_maps(path, metadata, tensors, take, len(labels)) if version >= 6 else ()
+    known |= {"place_map.poses", "place_map.rooms", "place_map.labs"} if maps else set()
     extra = sorted(set(tensors) - known)
     if extra:
         raise ModelError(f"{path}: model file has unexpected tensors {extra}")
@@ -409,6 +407,8 @@ def _place_maps(
     take: Callable[[str, tuple[int, ...]], NDArray[np.float32]],
     n_rooms: int,
 ) -> tuple[PlaceMap, ...]:
+    if "place_maps" not in metadata:
+        return ()
     labs = json_entry(path, metadata, "place_maps")
     if (
         not isinstance(labs, list)

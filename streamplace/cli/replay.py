@@ -369,12 +369,7 @@ def run_replay_command(request: ReplayRequest) -> int:
     "the log has wheel odometry, read the room off the map where Monte Carlo localization "
     "puts the robot; else, or with --no-localize, filter over rooms alone.",
 )
-@click.option(
-    "--particles",
-    type=int,
-    default=None,
-    help="The localization's particles (default: 3000).",
-)
+@click.option("--particles", type=int, help="The localization's particles (default: 3000).")
 @click.option(
     "--odometry/--no-odometry",
     default=_default("odometry"),

@@ -28,12 +28,20 @@ def rewritten(path: Path, version: str, calibration: dict[str, object] | None = 
         tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
     meta["format_version"] = version
     meta.pop("training")  # from version 4: its own message ("has no training entry") is tested
+    drop_place_maps(meta, tensors)  # from version 6
     if calibration is not None:
         meta["calibration"] = json.dumps(calibration, sort_keys=True)
     del meta[DIGEST_KEY]
     meta[DIGEST_KEY] = tensor_digest(tensors, meta)
     path.write_bytes(serialize(tensors, meta))
     return path
+
+
+def drop_place_maps(meta: dict[str, str], tensors: dict[str, object]) -> None:
+    """Take the place maps (format version 6 on) out of a model file's entries."""
+    meta.pop("place_maps", None)
+    for name in [k for k in tensors if k.startswith("place_map.")]:
+        del tensors[name]
 
 
 def stored_calibration() -> dict[str, object]:
@@ -114,6 +122,7 @@ def test_a_version_4_file_loads_with_no_weight_for_a_rejected_frame(tmp_path: Pa
         tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
     doc = json.loads(meta["calibration"])
     del doc["rejected_temperature_factor"]
+    drop_place_maps(meta, tensors)  # from version 6
     meta["format_version"] = "4"
     meta["calibration"] = json.dumps(doc, sort_keys=True)
     del meta[DIGEST_KEY]
