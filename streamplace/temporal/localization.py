@@ -376,12 +376,10 @@ class Localizer:
             after_xy, after_yaw = xy[chosen].astype(np.float64), yaw[chosen].astype(np.float64)
             motion = self.states[t + 1][3]
             xy, yaw, w, _ = self.states[t]
-            log_density = self._log_motion_density(
+            density = self._motion_density(
                 xy.astype(np.float64), yaw.astype(np.float64), after_xy, after_yaw, motion
             )  # (paths, K)
-            log_density += np.log(np.maximum(w, 1e-300))[None, :]
-            log_density -= log_density.max(axis=1, keepdims=True)
-            cumulative = np.cumsum(np.exp(log_density), axis=1)
+            cumulative = np.cumsum(density * w[None, :], axis=1)
             u = self.rng.random(paths) * cumulative[:, -1]
             chosen = np.minimum((cumulative < u[:, None]).sum(axis=1), c.particles - 1)
             rooms[t] = self.rooms[t][chosen]
@@ -393,7 +391,7 @@ class Localizer:
         path = rooms[:, int(np.argmax(score))]
         return marginals, path
 
-    def _log_motion_density(
+    def _motion_density(
         self,
         xy: FloatArray,
         yaw: FloatArray,
@@ -401,7 +399,7 @@ class Localizer:
         after_yaw: FloatArray,
         motion: tuple[float, float, float] | None,
     ) -> FloatArray:
-        """(P, K) log density of each of P later particles given each of K earlier ones
+        """(P, K) density of each of P later particles given each of K earlier ones
         under :meth:`_move` (its scale noise taken as isotropic), mixed with the density of
         a particle drawn again (:attr:`LocalizationConfig.inject`, taken as uniform over the
         map's bounding box, 1 m around it, and over heading): a particle the motion cannot
@@ -417,20 +415,23 @@ class Localizer:
                 c.position_noise + c.position_noise_share * distance, c.scale_noise * distance
             )
         turn_sd, spread = max(turn_sd, 1e-6), max(spread, 1e-6)
-        dyaw = np.angle(np.exp(1j * (after_yaw[:, None] - yaw[None, :] - turn)))
+        dyaw = np.remainder(after_yaw[:, None] - yaw[None, :] - turn + math.pi, 2.0 * math.pi)
+        dyaw -= math.pi
         pc, ps = np.cos(after_yaw), np.sin(after_yaw)
-        step = np.stack([pc * forward - ps * left, ps * forward + pc * left], axis=1)
-        residual = after_xy[:, None, :] - step[:, None, :] - xy[None, :, :]
+        # the earlier position each later particle implies, against each earlier particle's
+        x0 = after_xy[:, 0] - (pc * forward - ps * left)
+        y0 = after_xy[:, 1] - (ps * forward + pc * left)
+        squared = (x0[:, None] - xy[None, :, 0]) ** 2 + (y0[:, None] - xy[None, :, 1]) ** 2
         log_motion = (
             -0.5 * (dyaw / turn_sd) ** 2
-            - 0.5 * (residual**2).sum(axis=2) / spread**2
+            - 0.5 * squared / spread**2
             - math.log(2.0 * math.pi * spread**2)
             - math.log(math.sqrt(2.0 * math.pi) * turn_sd)
         )
         low, high = self.map.poses[:, :2].min(axis=0), self.map.poses[:, :2].max(axis=0)
         area = float(np.prod(high - low + 2.0))
-        log_drawn = math.log(c.inject + 1e-300) - math.log(area * 2.0 * math.pi)
-        mixed: FloatArray = np.logaddexp(math.log1p(-c.inject) + log_motion, log_drawn)
+        drawn = c.inject / (area * 2.0 * math.pi)
+        mixed: FloatArray = (1.0 - c.inject) * np.exp(log_motion) + drawn
         return mixed
 
 
