@@ -175,8 +175,8 @@ def config_from(golden: dict[str, Any], overrides: dict[str, object]) -> ReplayC
         raise UsageError(f"unknown replay settings {unknown}")
     if isinstance(stored.get("localization"), dict):  # stored as its fields (JSON)
         stored["localization"] = LocalizationConfig(**stored["localization"])
-    elif "localization" not in stored:  # pinned before the replay localized: it did not
-        stored["localization"] = None
+    elif "settings" in golden and "localization" not in stored:  # pinned before the
+        stored["localization"] = None  # replay localized: it did not (a new golden does)
     return ReplayConfig(**{**stored, **overrides, "smooth": True})
 
 

@@ -84,7 +84,7 @@ class LocalizationConfig:
     full_step: float = 0.1  #: m driven for the map's full pull (less: a share of it)
     evidence_radius: float = 0.7  #: m, the distance from the map over which evidence fades
     evidence_weight: float = 0.3  #: the classifier's share in a particle's weight
-    turn_noise: float = 0.005  #: rad a frame, heading noise of the motion
+    turn_noise: float = 0.02  #: rad a frame, heading noise of the motion (real odometry drifts)
     turn_noise_share: float = 0.1  #: of the turn, heading noise of the motion
     scale_noise: float = 0.02  #: relative, the odometry's scale error per frame
     position_noise: float = 0.02  #: m a frame, position noise of the motion

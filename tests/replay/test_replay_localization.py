@@ -183,3 +183,20 @@ def test_two_workers_give_the_serial_answers(mapped, tmp_path: Path) -> None:
         np.testing.assert_array_equal(serial.filtered[i], parallel.filtered[i])
         np.testing.assert_array_equal(serial.lagged_[i], parallel.lagged_[i])
         np.testing.assert_array_equal(serial.smoothed_[i], parallel.smoothed_[i])
+
+
+def test_a_new_golden_pins_the_localization_and_an_old_one_replays_without_it(
+    tmp_path: Path,
+) -> None:
+    import json
+
+    from streamplace.evaluate.check import config_from, write_golden
+
+    recordings = Path(__file__).resolve().parents[2] / "recordings"
+    golden = tmp_path / "gap.golden.json"
+    write_golden(recordings / "twin3-gap.mcap", recordings / "model.safetensors", golden)
+    doc = json.loads(golden.read_text())
+    assert doc["settings"]["localization"]["particles"] == 3000
+    assert config_from(doc, {}).localization is not None
+    del doc["settings"]["localization"]  # as goldens were pinned before the localization
+    assert config_from(doc, {}).localization is None
