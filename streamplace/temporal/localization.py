@@ -72,9 +72,9 @@ from streamplace.temporal._checks import FloatArray
 
 @dataclass(frozen=True)
 class LocalizationConfig:
-    """The particle filter's settings (module docstring). Chosen on one drive (twin23
-    night2, a lab held out of every other choice) and measured on 54
-    (docs/measurements.md, "Localization on the training map")."""
+    """The particle filter's settings (module docstring). Set by hand on one drive (twin23
+    night2); the classifier's share and the heading noise chosen on 13 drives, and all
+    measured on 54 (docs/measurements.md, "Localization on the training map")."""
 
     particles: int = 3000  #: K
     seed: int = 0  #: with the drive's name, seeds the drive's generator
