@@ -1,5 +1,9 @@
 """The filter state of one drive, and the pacing of a replay at recorded speed.
 
+:class:`Drive` filters over rooms; :class:`PlaceDrive` localizes on the model's map of the
+drive's lab (:mod:`streamplace.temporal.localization`), with the same answers; both keep
+their clock and the previous frame's time and odometry in :class:`DriveClock`.
+
 A drive is one sequence of one log: the belief resets at its start (thesis eq. 2.7 starts
 from the room prior). Its forward pass is the fixed-lag smoother's; with offline smoothing
 the drive keeps its steps for the backward pass and Viterbi at its end.
@@ -36,7 +40,45 @@ from streamplace.temporal.observation import HMM, ObservationModel, room_margina
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 
 
-class Drive:
+class DriveClock:
+    """What both drives keep of the frames they have seen: the previous frame's time and
+    odometry (:meth:`gap`, :meth:`moved`), and the smoother's clock: message time from the
+    drive's first frame, made strictly increasing (COLD does not promise unique times: a
+    repeated one moves on by 1 ns; seconds from the first frame keep that nanosecond, as
+    seconds since 1970 as floats do not)."""
+
+    def __init__(self) -> None:
+        self.last_ns: int | None = None
+        self.first_ns: int | None = None
+        self.clock_ns = 0
+        self.last_odom: tuple[float, float] | None = None
+
+    def gap(self, frame: LogFrame) -> float:
+        """Seconds since the drive's previous frame (0 for its first)."""
+        return 0.0 if self.last_ns is None else (frame.log_time_ns - self.last_ns) / 1e9
+
+    def moved(self, frame: LogFrame) -> float | None:
+        """Odometry distance since the drive's previous frame (None without odometry)."""
+        if frame.odom is None or self.last_odom is None:
+            return None
+        return math.hypot(frame.odom.x - self.last_odom[0], frame.odom.y - self.last_odom[1])
+
+    def tick(self, frame: LogFrame) -> float:
+        """The smoother's clock at ``frame``: seconds from the drive's first frame."""
+        if self.first_ns is None:
+            self.first_ns = self.clock_ns = frame.log_time_ns
+        else:
+            self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
+        return (self.clock_ns - self.first_ns) / 1e9
+
+    def seen(self, frame: LogFrame) -> None:
+        """``frame`` is the drive's previous one now."""
+        self.last_ns = frame.log_time_ns
+        if frame.odom is not None:
+            self.last_odom = (frame.odom.x, frame.odom.y)
+
+
+class Drive(DriveClock):
     """The filter state of one drive (one sequence of one log): the lag smoother, whose
     forward pass is the Bayes filter, and, for offline smoothing, the drive's steps."""
 
@@ -51,6 +93,7 @@ class Drive:
     ) -> None:
         """``model`` (None: the HMM) and ``expanded``, its ``model.expand(trans)`` (made
         once per replay by the caller; made here when None)."""
+        super().__init__()
         self.key = key
         self.model = None if model is None or isinstance(model, HMM) else model
         if self.model is not None and expanded is None:
@@ -66,22 +109,8 @@ class Drive:
         self.likelihoods: list[NDArray[np.float64]] = []  #: effective, as the filter applied
         self.alphas: list[NDArray[np.float64]] = []  #: the filtered beliefs
         self.matrices: list[NDArray[np.float64]] = []
-        self.last_ns: int | None = None
-        self.first_ns: int | None = None
-        self.clock_ns = 0  #: the smoother's clock: message time, made strictly increasing
-        self.last_odom: tuple[float, float] | None = None
         self.last_yaw: float | None = None
         self.last_tiny: NDArray[np.float32] | None = None
-
-    def gap(self, frame: LogFrame) -> float:
-        """Seconds since the drive's previous frame (0 for its first)."""
-        return 0.0 if self.last_ns is None else (frame.log_time_ns - self.last_ns) / 1e9
-
-    def moved(self, frame: LogFrame) -> float | None:
-        """Odometry distance since the drive's previous frame (None without odometry)."""
-        if frame.odom is None or self.last_odom is None:
-            return None
-        return math.hypot(frame.odom.x - self.last_odom[0], frame.odom.y - self.last_odom[1])
 
     def step(
         self,
@@ -111,14 +140,7 @@ class Drive:
         self.waiting.append((index, frame.log_time_ns))
         if self.keep:
             self.frames.append((index, frame.log_time_ns))
-        # the smoother's times must increase strictly, and COLD does not promise unique
-        # ones: a repeated time moves on by 1 ns. Seconds from the drive's first frame keep
-        # that nanosecond (seconds since 1970 as floats do not).
-        if self.first_ns is None:
-            self.first_ns = self.clock_ns = frame.log_time_ns
-        else:
-            self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
-        done = self.lagger.push_unchecked((self.clock_ns - self.first_ns) / 1e9, likelihood, moved)
+        done = self.lagger.push_unchecked(self.tick(frame), likelihood, moved)
         state = self.lagger.filtered  # the lag smoother's forward pass: eq. 2.7
         belief = state if self.model is None else room_marginal(state, self.states)
         if self.keep:
@@ -127,9 +149,7 @@ class Drive:
             self.alphas.append(state)
             if matrix is not None:
                 self.matrices.append(matrix)
-        self.last_ns = frame.log_time_ns
-        if frame.odom is not None:
-            self.last_odom = (frame.odom.x, frame.odom.y)
+        self.seen(frame)
         return belief, [self._lagged(d) for d in done]
 
     def finish(self) -> tuple[list[LaggedResult], SmoothedResult | None]:
@@ -164,7 +184,7 @@ class Drive:
         return LaggedResult(index, time_ns, belief, int(belief.argmax()))
 
 
-class PlaceDrive:
+class PlaceDrive(DriveClock):
     """The filter state of one drive localized on its lab's map
     (:mod:`streamplace.temporal.localization`): the answers of :class:`Drive`, from the
     particles. The lag follows :class:`~streamplace.temporal.FixedLagSmoother`'s contract
@@ -180,6 +200,7 @@ class PlaceDrive:
         keep: bool,
         config: LocalizationConfig,
     ) -> None:
+        super().__init__()
         self.key = key
         self.lag = lag
         self.keep = keep
@@ -188,20 +209,6 @@ class PlaceDrive:
         #: (replay index, log time, step, clock seconds) of the frames still to be answered
         self.waiting: deque[tuple[int, int, int, float]] = deque()
         self.frames: list[tuple[int, int]] = []
-        self.last_ns: int | None = None
-        self.last_odom: tuple[float, float] | None = None
-        self.first_ns: int | None = None
-        self.clock_ns = 0
-
-    def gap(self, frame: LogFrame) -> float:
-        """Seconds since the drive's previous frame (0 for its first)."""
-        return 0.0 if self.last_ns is None else (frame.log_time_ns - self.last_ns) / 1e9
-
-    def moved(self, frame: LogFrame) -> float | None:
-        """Odometry distance since the drive's previous frame (None without odometry)."""
-        if frame.odom is None or self.last_odom is None:
-            return None
-        return math.hypot(frame.odom.x - self.last_odom[0], frame.odom.y - self.last_odom[1])
 
     def step(
         self,
@@ -213,11 +220,7 @@ class PlaceDrive:
     ) -> tuple[NDArray[np.float64], list[LaggedResult]]:
         """Localize on one frame: its room belief, and the lagged answers that became due."""
         del moved, tiny  # the particles move by the odometry pose itself
-        if self.first_ns is None:
-            self.first_ns = self.clock_ns = frame.log_time_ns
-        else:
-            self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
-        now = (self.clock_ns - self.first_ns) / 1e9
+        now = self.tick(frame)
         loc = self.localizer
         due = self._due(lambda t: t + self.lag < now, loc.steps - 1)  # closed before it
         odom = None if frame.odom is None else OdometryPose(*frame.odom)
@@ -227,9 +230,7 @@ class PlaceDrive:
             self.frames.append((index, frame.log_time_ns))
         due += self._due(lambda t: t + self.lag <= now, loc.steps - 1)
         loc.forget(self.waiting[0][2] if self.waiting else loc.steps)
-        self.last_ns = frame.log_time_ns
-        if frame.odom is not None:
-            self.last_odom = (frame.odom.x, frame.odom.y)
+        self.seen(frame)
         return belief, due
 
     def _due(self, closed: Callable[[float], bool], last: int) -> list[LaggedResult]:
