@@ -2,7 +2,8 @@
 
 :class:`Drive` filters over rooms; :class:`PlaceDrive` localizes on the model's map of the
 drive's lab (:mod:`streamplace.temporal.localization`), with the same answers; both keep
-their clock and the previous frame's time and odometry in :class:`DriveClock`.
+their key, kept frames, clock and the previous frame's time and odometry in
+:class:`DriveFrames`.
 
 A drive is one sequence of one log: the belief resets at its start (thesis eq. 2.7 starts
 from the room prior). Its forward pass is the fixed-lag smoother's; with offline smoothing
@@ -40,14 +41,18 @@ from streamplace.temporal.observation import HMM, ObservationModel, room_margina
 from streamplace.temporal.smoothing import smooth_window, viterbi_path
 
 
-class DriveClock:
-    """What both drives keep of the frames they have seen: the previous frame's time and
-    odometry (:meth:`gap`, :meth:`moved`), and the smoother's clock: message time from the
+class DriveFrames:
+    """What both drives keep of the frames they have seen: the drive's key, the (replay
+    index, log time) of every frame kept to smooth (:meth:`smoothed_result`), the previous
+    frame's time and odometry (:meth:`gap`, :meth:`moved`), and the smoother's clock
+    (:meth:`tick`): message time from the
     drive's first frame, made strictly increasing (COLD does not promise unique times: a
     repeated one moves on by 1 ns; seconds from the first frame keep that nanosecond, as
     seconds since 1970 as floats do not)."""
 
-    def __init__(self) -> None:
+    def __init__(self, key: tuple[int, str]) -> None:
+        self.key = key
+        self.frames: list[tuple[int, int]] = []  #: (replay index, log time), kept to smooth
         self.last_ns: int | None = None
         self.first_ns: int | None = None
         self.clock_ns = 0
@@ -71,6 +76,20 @@ class DriveClock:
             self.clock_ns = max(frame.log_time_ns, self.clock_ns + 1)
         return (self.clock_ns - self.first_ns) / 1e9
 
+    def smoothed_result(
+        self, marginals: NDArray[np.float64], path: NDArray[np.int64]
+    ) -> SmoothedResult:
+        """The drive's smoothed answers: its kept frames' (``frames``) marginals and room
+        path."""
+        return SmoothedResult(
+            sequence=self.key[1],
+            indices=np.array([i for i, _ in self.frames], dtype=np.int64),
+            log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
+            beliefs=marginals,
+            decisions=marginals.argmax(axis=1).astype(np.int64),
+            viterbi=path,
+        )
+
     def seen(self, frame: LogFrame) -> None:
         """``frame`` is the drive's previous one now."""
         self.last_ns = frame.log_time_ns
@@ -78,7 +97,7 @@ class DriveClock:
             self.last_odom = (frame.odom.x, frame.odom.y)
 
 
-class Drive(DriveClock):
+class Drive(DriveFrames):
     """The filter state of one drive (one sequence of one log): the lag smoother, whose
     forward pass is the Bayes filter, and, for offline smoothing, the drive's steps."""
 
@@ -93,8 +112,7 @@ class Drive(DriveClock):
     ) -> None:
         """``model`` (None: the HMM) and ``expanded``, its ``model.expand(trans)`` (made
         once per replay by the caller; made here when None)."""
-        super().__init__()
-        self.key = key
+        super().__init__(key)
         self.model = None if model is None or isinstance(model, HMM) else model
         if self.model is not None and expanded is None:
             expanded = self.model.expand(trans)
@@ -105,7 +123,6 @@ class Drive(DriveClock):
         self.keep = keep
         #: (replay index, log time) of the frames whose lagged answer is still to come
         self.waiting: deque[tuple[int, int]] = deque()
-        self.frames: list[tuple[int, int]] = []  #: the same of every frame, kept to smooth
         self.likelihoods: list[NDArray[np.float64]] = []  #: effective, as the filter applied
         self.alphas: list[NDArray[np.float64]] = []  #: the filtered beliefs
         self.matrices: list[NDArray[np.float64]] = []
@@ -167,15 +184,7 @@ class Drive(DriveClock):
         if self.model is not None:
             marginals = room_marginal(marginals, self.states)
             path = room_path(path, self.states)
-        smoothed = SmoothedResult(
-            sequence=self.key[1],
-            indices=np.array([i for i, _ in self.frames], dtype=np.int64),
-            log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
-            beliefs=marginals,
-            decisions=marginals.argmax(axis=1).astype(np.int64),
-            viterbi=path,
-        )
-        return lagged, smoothed
+        return lagged, self.smoothed_result(marginals, path)
 
     def _lagged(self, done: Smoothed) -> LaggedResult:
         # the smoother answers every frame once, oldest first
@@ -184,7 +193,7 @@ class Drive(DriveClock):
         return LaggedResult(index, time_ns, belief, int(belief.argmax()))
 
 
-class PlaceDrive(DriveClock):
+class PlaceDrive(DriveFrames):
     """The filter state of one drive localized on its lab's map
     (:mod:`streamplace.temporal.localization`): the answers of :class:`Drive`, from the
     particles. The lag follows :class:`~streamplace.temporal.FixedLagSmoother`'s contract
@@ -200,15 +209,13 @@ class PlaceDrive(DriveClock):
         keep: bool,
         config: LocalizationConfig,
     ) -> None:
-        super().__init__()
-        self.key = key
+        super().__init__(key)
         self.lag = lag
         self.keep = keep
         rng = drive_seed(config.seed, f"{key[1]}")
         self.localizer = Localizer(place_map, prior.shape[0], prior, config, rng, keep)
         #: (replay index, log time, step, clock seconds) of the frames still to be answered
         self.waiting: deque[tuple[int, int, int, float]] = deque()
-        self.frames: list[tuple[int, int]] = []
 
     def step(
         self,
@@ -224,7 +231,7 @@ class PlaceDrive(DriveClock):
         loc = self.localizer
         due = self._due(lambda t: t + self.lag < now, loc.steps - 1)  # closed before it
         odom = None if frame.odom is None else OdometryPose(*frame.odom)
-        belief, _ = loc.step(odom, likelihood)
+        belief = loc.step(odom, likelihood)
         self.waiting.append((index, frame.log_time_ns, loc.steps - 1, now))
         if self.keep:
             self.frames.append((index, frame.log_time_ns))
@@ -246,21 +253,13 @@ class PlaceDrive(DriveClock):
         return out
 
     def finish(self) -> tuple[list[LaggedResult], SmoothedResult | None]:
-        """The drive's last lagged answers and, if kept, its path-space smoothing."""
+        """The drive's last lagged answers and, if kept, its backward-simulated smoothing."""
         loc = self.localizer
         lagged = self._due(lambda t: True, loc.steps - 1)
         if not self.keep or not self.frames:
             return lagged, None
         marginals, path = loc.smoothed(loc.last_weights)
-        smoothed = SmoothedResult(
-            sequence=self.key[1],
-            indices=np.array([i for i, _ in self.frames], dtype=np.int64),
-            log_times_ns=np.array([t for _, t in self.frames], dtype=np.int64),
-            beliefs=marginals,
-            decisions=marginals.argmax(axis=1).astype(np.int64),
-            viterbi=path,
-        )
-        return lagged, smoothed
+        return lagged, self.smoothed_result(marginals, path)
 
 
 class Pacer:

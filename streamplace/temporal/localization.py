@@ -68,6 +68,7 @@ from numpy.typing import NDArray
 
 from streamplace.errors import ConfigError, UsageError
 from streamplace.temporal._checks import FloatArray
+from streamplace.temporal.novelty import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -196,14 +197,10 @@ class OdometryPose(NamedTuple):
     yaw: float
 
 
-def wrap(angle: float) -> float:
-    """``angle`` in [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
 class Localizer:
-    """The particle filter of one drive (module docstring): :meth:`step` per frame,
-    :meth:`lagged` and :meth:`smoothed` from the particles' ancestry."""
+    """The particle filter of one drive (module docstring): :meth:`step` per frame; the
+    lagged beliefs by :meth:`trace` (the particles' ancestry) and the smoothed ones by
+    :meth:`smoothed` (backward simulation)."""
 
     def __init__(
         self,
@@ -214,8 +211,8 @@ class Localizer:
         rng: np.random.Generator,
         keep: bool,
     ) -> None:
-        """``keep``: keep every frame's ancestry, for :meth:`smoothed` (else only what
-        :meth:`lagged` is still to be asked for, :meth:`forget`)."""
+        """``keep``: keep every frame's particles, for :meth:`smoothed` (else only the
+        ancestry :meth:`trace` is still to be asked for, :meth:`forget`)."""
         if int(place_map.rooms.max()) >= n_rooms:
             raise UsageError(
                 f"place map of {place_map.lab}: a room index beyond the model's {n_rooms} rooms"
@@ -256,11 +253,8 @@ class Localizer:
         yaw = np.where(along, headings, self.rng.uniform(-math.pi, math.pi, k))
         return xy, yaw
 
-    def step(
-        self, odom: OdometryPose | None, likelihood: FloatArray | None
-    ) -> tuple[FloatArray, float]:
-        """One frame: the room belief, and the frame's predictive ``p(y_t | y_<t) / p(y_t)``
-        under the moved particles (1 without evidence)."""
+    def step(self, odom: OdometryPose | None, likelihood: FloatArray | None) -> FloatArray:
+        """One frame (its odometry pose, its likelihood; None: unknown): the room belief."""
         c = self.config
         k = c.particles
         pull = 1.0
@@ -278,11 +272,9 @@ class Localizer:
         distance, rooms = self.map.nearest(self.xy)
         weights = self.weights * np.exp(-0.5 * pull * (distance / c.map_sigma) ** 2)
         weights = _normalized(weights)
-        predictive = 1.0
         if likelihood is not None:
             ratio = np.asarray(likelihood, dtype=np.float64)
             ratio = ratio / float(self.prior @ ratio)
-            predictive = float(weights @ ratio[rooms])
             share = c.evidence_weight * np.exp(-0.5 * (distance / c.evidence_radius) ** 2)
             weights = _normalized(weights * (share * ratio[rooms] + 1.0 - share))
         self.weights = weights
@@ -295,7 +287,8 @@ class Localizer:
         belief = np.bincount(rooms, weights=weights, minlength=self.n_rooms)
         self.steps += 1
         self._resample()
-        return belief / belief.sum(), predictive
+        normalized: FloatArray = belief / belief.sum()
+        return normalized
 
     def _increment(self, odom: OdometryPose) -> tuple[float, float, float]:
         """The odometry's increment since the last pose, in the robot's frame there:
@@ -304,7 +297,7 @@ class Localizer:
         assert last is not None
         dx, dy = odom.x - last.x, odom.y - last.y
         cos, sin = math.cos(last.yaw), math.sin(last.yaw)
-        return cos * dx + sin * dy, -sin * dx + cos * dy, wrap(odom.yaw - last.yaw)
+        return cos * dx + sin * dy, -sin * dx + cos * dy, wrap_angle(odom.yaw - last.yaw)
 
     def _move(self, forward: float, left: float, turn: float) -> float:
         c = self.config

@@ -128,7 +128,11 @@ def novelty_of_rows(
     return out
 
 
+def wrap_angle(angle: float) -> float:
+    """``angle`` wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
 def heading_change(yaw: float, previous_yaw: float) -> float:
     """``|yaw - previous_yaw|`` wrapped to [0, pi]."""
-    delta = (yaw - previous_yaw + math.pi) % (2.0 * math.pi) - math.pi
-    return abs(delta)
+    return abs(wrap_angle(yaw - previous_yaw))

@@ -56,7 +56,7 @@ def run(name: str = "corridor/seq1"):  # type: ignore[no-untyped-def]
     config = LocalizationConfig()
     odom, liks, truth = drive_frames()
     loc = Localizer(MAP, 3, PRIOR, config, drive_seed(config.seed, name), True)
-    beliefs = np.array([loc.step(o, lik)[0] for o, lik in zip(odom, liks, strict=True)])
+    beliefs = np.array([loc.step(o, lik) for o, lik in zip(odom, liks, strict=True)])
     return loc, beliefs, truth
 
 
