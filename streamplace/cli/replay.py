@@ -134,6 +134,7 @@ class ReplayRequest:
     #: localize on the model's map of the drive's lab (where it has one, and the log odometry)
     localize: bool = True
     particles: int | None = None  #: the localization's particles (None: its default)
+    islands: int | None = None  #: the localization's independent filters (None: its default)
     rate: float | None = None  #: 1.0: recorded speed; None: as fast as possible
     start: float | None = None  #: seconds from each log's first frame
     end: float | None = None  #: seconds from each log's first frame
@@ -163,8 +164,9 @@ class ReplayRequest:
             raise UsageError(
                 "{stay} has no effect without {transitions} stay", "stay", "transitions"
             )
-        if self.particles is not None and not self.localize:
-            raise UsageError("{particles} has no effect with --no-localize", "particles")
+        for name in ("particles", "islands"):
+            if getattr(self, name) is not None and not self.localize:
+                raise UsageError(f"{{{name}}} has no effect with --no-localize", name)
 
     def config(self) -> ReplayConfig:
         """The library's settings of this replay (it refuses those out of range)."""
@@ -185,13 +187,13 @@ class ReplayRequest:
             rate=self.rate,
             image_topic=self.image_topic or IMAGE_TOPIC,
             observation=HMM() if self.observation == "hmm" else None,  # None: the model's
-            localization=None
-            if not self.localize
-            else LocalizationConfig()
-            if self.particles is None
-            else LocalizationConfig(particles=self.particles),
+            localization=LocalizationConfig(**self._localization()) if self.localize else None,
             recording=self._recording(),
         )
+
+    def _localization(self) -> dict[str, int]:
+        given = {"particles": self.particles, "islands": self.islands}
+        return {name: value for name, value in given.items() if value is not None}
 
     def _recording(self) -> ImportConfig:
         """How the robot's own recordings among the logs are read: the recording options
@@ -369,7 +371,8 @@ def run_replay_command(request: ReplayRequest) -> int:
     "the log has wheel odometry, read the room off the map where Monte Carlo localization "
     "puts the robot; else, or with --no-localize, filter over rooms alone.",
 )
-@click.option("--particles", type=int, help="The localization's particles (default: 3000).")
+@click.option("--particles", type=int, help="Particles per island (default: 3000).")
+@click.option("--islands", type=int, help="The localization's independent filters (default: 3).")
 @click.option(
     "--odometry/--no-odometry",
     default=_default("odometry"),

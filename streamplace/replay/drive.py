@@ -29,12 +29,11 @@ from numpy.typing import NDArray
 from streamplace.logs import LogFrame
 from streamplace.replay.frames import LaggedResult, SmoothedResult
 from streamplace.temporal import FixedLagSmoother, Smoothed, Transitions
+from streamplace.temporal.islands import Islands
 from streamplace.temporal.localization import (
     LocalizationConfig,
-    Localizer,
     OdometryPose,
     PlaceMap,
-    drive_seed,
 )
 from streamplace.temporal.novelty import heading_change, novelty_features
 from streamplace.temporal.observation import HMM, ObservationModel, room_marginal, room_path
@@ -212,8 +211,7 @@ class PlaceDrive(DriveFrames):
         super().__init__(key)
         self.lag = lag
         self.keep = keep
-        rng = drive_seed(config.seed, f"{key[1]}")
-        self.localizer = Localizer(place_map, prior.shape[0], prior, config, rng, keep)
+        self.localizer = Islands(place_map, prior.shape[0], prior, config, f"{key[1]}", keep)
         #: (replay index, log time, step, clock seconds) of the frames still to be answered
         self.waiting: deque[tuple[int, int, int, float]] = deque()
 
@@ -245,7 +243,7 @@ class PlaceDrive(DriveFrames):
         if last < 0 or not self.waiting or not closed(self.waiting[0][3]):
             return out
         oldest = self.waiting[0][2]
-        beliefs = self.localizer.trace(last, self.localizer.last_weights, oldest)
+        beliefs = self.localizer.trace(last, oldest)
         while self.waiting and closed(self.waiting[0][3]):
             index, time_ns, step, _ = self.waiting.popleft()
             belief = beliefs[step - oldest]
@@ -258,7 +256,7 @@ class PlaceDrive(DriveFrames):
         lagged = self._due(lambda t: True, loc.steps - 1)
         if not self.keep or not self.frames:
             return lagged, None
-        marginals, path = loc.smoothed(loc.last_weights)
+        marginals, path = loc.smoothed()
         return lagged, self.smoothed_result(marginals, path)
 
 

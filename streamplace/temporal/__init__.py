@@ -21,8 +21,8 @@ Contract, in order of use:
 5. Where the training drives' map poses and the test drive's odometry are known,
    :mod:`streamplace.temporal.localization` tracks the robot's position instead
    (:class:`Localizer`, Monte Carlo localization on a :class:`PlaceMap`, as
-   :class:`LocalizationConfig` says; seeded per drive, :func:`drive_seed`) and reads the
-   room off the map.
+   :class:`LocalizationConfig` says; :class:`Islands` of them averaged; seeded per drive,
+   :func:`drive_seed`) and reads the room off the map.
 
 Beliefs are always finite (R,) distributions. Everything is numpy (the localization's map
 search scipy's k-d tree), deterministic (the localization from its seed), and never reads
@@ -41,6 +41,7 @@ from streamplace.temporal.calibration import (
     temper,
 )
 from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
+from streamplace.temporal.islands import Islands
 from streamplace.temporal.localization import (
     LocalizationConfig,
     Localizer,
@@ -97,6 +98,7 @@ __all__ = [
     "FitSettings",
     "FixedLagSmoother",
     "HeldOutSegments",
+    "Islands",
     "LocalizationConfig",
     "Localizer",
     "ModelFit",

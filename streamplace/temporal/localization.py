@@ -35,7 +35,10 @@ Contract.
   the share of ``full_step`` metres driven since the previous frame (1 on a drive's first
   frame): a robot standing still is not pulled again.
 - **Recovery**: each frame, ``inject`` of the particles are drawn again as at the start
-  (augmented MCL, Thrun et al. 2005 sec. 8.3.5), so a lost track is found again.
+  (random particles, Thrun et al. 2005 sec. 8.3.5), so a lost track is found again. The
+  rate is fixed: augmented MCL's rate, raised while the measurements' mean weight falls,
+  lost 0.8 to 4.4 points of the procedural drives' gain here, the more the higher
+  its cap (docs/measurements.md, "Islands").
 - **Resampling**: systematic, when the effective sample size falls below half.
 - **Answer**: the room belief is the weight of the particles per room (filtered:
   ``p(r_t | y_0..y_t, u_1..u_t)``). The lagged belief is a path-space estimate
@@ -47,12 +50,18 @@ Contract.
   2004): over a whole drive the ancestry collapses to a few paths, the backward draws do
   not. The room path is the drawn trajectory most typical of those marginals: a joint
   path, not the most probable one (a particle Viterbi would cost K^2 a frame).
+- **Islands** (:class:`~streamplace.temporal.islands.Islands`): ``islands`` such filters
+  run side by side on the same frames, independently, and every answer above is their
+  mean (the smoother's trajectories are drawn from all of them). One filter resamples its
+  way into one explanation of a run of wrong frames; independent ones hedge, where a
+  single filter of as many particles does not (docs/measurements.md, "Islands").
 
-Randomness: one ``numpy.random.Generator`` per drive, seeded by ``seed`` and the drive's
-name (:func:`drive_seed`), so a drive gives the same answer alone, among others and on a
-worker of a parallel replay. numpy's float functions (exp, sin, cos) may round differently
-on CPUs with other vector units, and a resampling step may then pick another particle: the
-answers are reproducible on one machine, not byte for byte across machines.
+Randomness: one ``numpy.random.Generator`` per island of a drive, seeded by ``seed``, the
+drive's name and the island (:func:`drive_seed`), so a drive gives the same answer alone,
+among others and on a worker of a parallel replay. numpy's float functions (exp, sin, cos)
+may round differently on CPUs with other vector units, and a resampling step may then pick
+another particle: the answers are reproducible on one machine, not byte for byte across
+machines.
 """
 
 from __future__ import annotations
@@ -77,7 +86,7 @@ class LocalizationConfig:
     night2); the classifier's share and the heading noise chosen on 13 drives, and all
     measured on 54 (docs/measurements.md, "Localization on the training map")."""
 
-    particles: int = 3000  #: K
+    particles: int = 3000  #: K, per island
     seed: int = 0  #: with the drive's name, seeds the drive's generator
     start_spread: float = 0.5  #: m, the start's spread around a map pose
     start_heading_spread: float = 0.3  #: rad, around the map pose's heading
@@ -91,19 +100,20 @@ class LocalizationConfig:
     position_noise: float = 0.02  #: m a frame, position noise of the motion
     position_noise_share: float = 0.05  #: of the distance driven, position noise
     inject: float = 0.002  #: share of the particles drawn again each frame
-    backward_paths: int = 100  #: trajectories the smoother draws backward (``smooth``)
+    backward_paths: int = 100  #: trajectories the smoother draws backward, in all (``smooth``)
+    islands: int = 3  #: independent particle filters averaged (:class:`Islands`)
 
     def __post_init__(self) -> None:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int):
             raise ConfigError("localization: {particles} must be an integer", "particles")
         if self.particles < 2:
             raise ConfigError("localization: {particles} must be at least 2", "particles")
-        paths = self.backward_paths
-        if isinstance(paths, bool) or not isinstance(paths, int) or paths < 1:
-            raise ConfigError(
-                "localization: {backward_paths} must be an integer of at least 1",
-                "backward_paths",
-            )
+        for name in ("backward_paths", "islands"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(
+                    f"localization: {{{name}}} must be an integer of at least 1", name
+                )
         for name in (
             "start_spread",
             "start_heading_spread",
@@ -184,9 +194,12 @@ def place_maps(
     return tuple(out)
 
 
-def drive_seed(seed: int, drive: str) -> np.random.Generator:
-    """The generator of one drive: ``seed`` and the CRC-32 of its name."""
-    return np.random.default_rng([seed, zlib.crc32(drive.encode())])
+def drive_seed(seed: int, drive: str, island: int = 0) -> np.random.Generator:
+    """The generator of one drive's island: ``seed``, the CRC-32 of the drive's name and,
+    after the first island, the island's number (so a single island draws as before
+    islands were)."""
+    words = [seed, zlib.crc32(drive.encode())] + ([island] if island else [])
+    return np.random.default_rng(words)
 
 
 class OdometryPose(NamedTuple):
@@ -200,7 +213,7 @@ class OdometryPose(NamedTuple):
 class Localizer:
     """The particle filter of one drive (module docstring): :meth:`step` per frame; the
     lagged beliefs by :meth:`trace` (the particles' ancestry) and the smoothed ones by
-    :meth:`smoothed` (backward simulation)."""
+    :meth:`backward` (backward simulation)."""
 
     def __init__(
         self,
@@ -211,7 +224,7 @@ class Localizer:
         rng: np.random.Generator,
         keep: bool,
     ) -> None:
-        """``keep``: keep every frame's particles, for :meth:`smoothed` (else only the
+        """``keep``: keep every frame's particles, for :meth:`backward` (else only the
         ancestry :meth:`trace` is still to be asked for, :meth:`forget`)."""
         if int(place_map.rooms.max()) >= n_rooms:
             raise UsageError(
@@ -280,7 +293,7 @@ class Localizer:
         self.weights = weights
         self.last_weights = weights  #: this step's, before resampling (the lag's and smoother's)
         self.rooms.append(rooms.astype(np.int16))
-        if self.keep:  # what backward simulation reads (:meth:`smoothed`)
+        if self.keep:  # what backward simulation reads (:meth:`backward`)
             self.states.append(
                 (self.xy.astype(np.float32), self.yaw.astype(np.float32), weights, motion)
             )
@@ -348,19 +361,17 @@ class Localizer:
         del self.parents[:drop]
         self.first += drop
 
-    def smoothed(self, weights: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
-        """(N, R) smoothed room marginals of every step, by backward simulation (Godsill,
-        Doucet & West 2004, "Monte Carlo smoothing for nonlinear time series", JASA 99:
-        ``backward_paths`` trajectories, each step's particle drawn with probability
+    def backward(self, weights: FloatArray, paths: int) -> NDArray[np.int64]:
+        """(N, paths) rooms of ``paths`` trajectories drawn backward through the kept
+        particles (backward simulation, Godsill, Doucet & West 2004, "Monte Carlo smoothing
+        for nonlinear time series", JASA 99: each step's particle drawn with probability
         proportional to its filtered weight times the motion model's density of the
-        particle drawn after it), and the room path: the drawn trajectory whose rooms have
-        the largest sum of log marginals (a typical joint path, not the most probable
-        one). Needs ``keep``; ``weights``: the last step's before resampling."""
+        particle drawn after it). Needs ``keep``; ``weights``: the last step's before
+        resampling."""
         if not self.keep:
             raise UsageError("localization: smoothing needs every step kept")
         c = self.config
         n = self.steps
-        paths = c.backward_paths
         rooms = np.zeros((n, paths), dtype=np.int64)  # each trajectory's room per step
         xy, yaw, _, _ = self.states[-1]
         chosen = self.rng.choice(c.particles, size=paths, p=weights)
@@ -376,13 +387,7 @@ class Localizer:
             u = self.rng.random(paths) * cumulative[:, -1]
             chosen = np.minimum((cumulative < u[:, None]).sum(axis=1), c.particles - 1)
             rooms[t] = self.rooms[t][chosen]
-        counts = np.stack([np.bincount(r, minlength=self.n_rooms) for r in rooms])
-        marginals = counts / float(paths)
-        # the room path: the drawn trajectory most typical of the marginals (the largest
-        # sum of log marginals of its rooms)
-        score = np.log(marginals[np.arange(n)[:, None], rooms]).sum(axis=0)
-        path = rooms[:, int(np.argmax(score))]
-        return marginals, path
+        return rooms
 
     def _motion_density(
         self,

@@ -19,6 +19,7 @@ from streamplace.classifier.training import train_model
 from streamplace.cold import PlaceLabel, Pose
 from streamplace.logs import FrameRecord, SequenceMeta, create_log
 from streamplace.replay import ReplayConfig, Summary, replay, run_replay
+from streamplace.temporal.localization import LocalizationConfig
 
 
 def write_mapped_log(path: Path, drives: list[tuple[str, int, int]]) -> Path:
@@ -185,7 +186,7 @@ def test_two_workers_give_the_serial_answers(mapped, tmp_path: Path) -> None:
         np.testing.assert_array_equal(serial.smoothed_[i], parallel.smoothed_[i])
 
 
-def test_a_new_golden_pins_the_localization_and_an_old_one_replays_without_it(
+def test_a_new_golden_pins_the_localization_and_older_ones_replay_as_pinned(
     tmp_path: Path,
 ) -> None:
     import json
@@ -197,6 +198,26 @@ def test_a_new_golden_pins_the_localization_and_an_old_one_replays_without_it(
     write_golden(recordings / "twin3-gap.mcap", recordings / "model.safetensors", golden)
     doc = json.loads(golden.read_text())
     assert doc["settings"]["localization"]["particles"] == 3000
-    assert config_from(doc, {}).localization is not None
+    pinned = config_from(doc, {}).localization
+    assert pinned is not None and pinned.islands == LocalizationConfig().islands == 3
+    del doc["settings"]["localization"]["islands"]  # as pinned before islands: one
+    pinned = config_from(doc, {}).localization
+    assert pinned is not None and pinned.islands == 1
     del doc["settings"]["localization"]  # as goldens were pinned before the localization
     assert config_from(doc, {}).localization is None
+
+
+def test_the_replay_command_sets_particles_and_islands_and_refuses_them_unlocalized() -> None:
+    from streamplace.cli.replay import ReplayRequest
+    from streamplace.errors import ConfigError, UsageError
+
+    log, model = Path("drive.mcap"), Path("model.safetensors")
+    given = ReplayRequest((log,), model, particles=500, islands=2).config().localization
+    assert given == LocalizationConfig(particles=500, islands=2)
+    assert ReplayRequest((log,), model).config().localization == LocalizationConfig()
+    for name in ("particles", "islands"):
+        with pytest.raises(UsageError, match="no effect with --no-localize") as err:
+            ReplayRequest((log,), model, localize=False, **{name: 2})  # type: ignore[arg-type]
+        assert err.value.fields == (name,)
+    with pytest.raises(ConfigError, match="islands must be an integer of at least 1"):
+        ReplayRequest((log,), model, islands=0).config()

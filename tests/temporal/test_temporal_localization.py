@@ -14,6 +14,7 @@ import pytest
 from streamplace.errors import ConfigError, UsageError
 from streamplace.temporal import uniform_stay
 from streamplace.temporal.bayes import forward_step
+from streamplace.temporal.islands import Islands, typical_path
 from streamplace.temporal.localization import (
     LocalizationConfig,
     Localizer,
@@ -93,7 +94,7 @@ def test_the_same_seed_and_drive_give_the_same_answers_and_another_drive_other_d
 
 def test_the_smoother_knows_where_the_drive_began_which_the_filter_did_not() -> None:
     loc, beliefs, truth = run()
-    marginals, path = loc.smoothed(loc.last_weights)
+    marginals, path = typical_path(loc.backward(loc.last_weights, 100), 3)
     assert marginals.shape == beliefs.shape and path.shape == (beliefs.shape[0],)
     # the rooms of 100 trajectories drawn backward through the particles
     np.testing.assert_allclose(marginals * 100, np.round(marginals * 100), atol=1e-9)
@@ -102,8 +103,9 @@ def test_the_smoother_knows_where_the_drive_began_which_the_filter_did_not() -> 
     assert beliefs[0].max() < 0.6
     assert (marginals[:20].argmax(axis=1) == truth[:20]).all()
     assert marginals[:20, 0].min() >= 0.9
-    # the path is one particle's ancestry: a room its step's particles held
+    # the path is one drawn trajectory: a room its step's particles held
     assert all(beliefs[t, r] > 0 for t, r in enumerate(path))
+    assert all(marginals[t, r] > 0 for t, r in enumerate(path))
 
 
 def test_a_localizer_that_does_not_keep_forgets_what_it_is_not_asked_for() -> None:
@@ -117,9 +119,66 @@ def test_a_localizer_that_does_not_keep_forgets_what_it_is_not_asked_for() -> No
     assert window.shape == (5, 3)
 
 
+def islands_run(config: LocalizationConfig, name: str = "corridor/seq1") -> Islands:
+    odom, liks, _ = drive_frames()
+    islands = Islands(MAP, 3, PRIOR, config, name, True)
+    for o, lik in zip(odom, liks, strict=True):
+        islands.step(o, lik)
+    return islands
+
+
+def test_one_island_is_the_single_filter_draw_for_draw() -> None:
+    # a golden pinned before islands stored no count: it replays as one island
+    loc, beliefs, _ = run()
+    odom, liks, _ = drive_frames()
+    island = Islands(MAP, 3, PRIOR, LocalizationConfig(islands=1), "corridor/seq1", True)
+    alone = np.array([island.step(o, lik) for o, lik in zip(odom, liks, strict=True)])
+    np.testing.assert_array_equal(alone, beliefs)
+    last = loc.steps - 1
+    np.testing.assert_array_equal(island.trace(last), loc.trace(last, loc.last_weights))
+    marginals, path = island.smoothed()
+    expected, expected_path = typical_path(loc.backward(loc.last_weights, 100), 3)
+    np.testing.assert_array_equal(marginals, expected)
+    np.testing.assert_array_equal(path, expected_path)
+
+
+def test_islands_are_independent_filters_and_answer_their_mean() -> None:
+    config = LocalizationConfig(islands=3)
+    odom, liks, _ = drive_frames()
+    islands = Islands(MAP, 3, PRIOR, config, "corridor/seq1", False)
+    alone = [
+        Localizer(MAP, 3, PRIOR, config, drive_seed(config.seed, "corridor/seq1", i), False)
+        for i in range(3)
+    ]
+    for t, (o, lik) in enumerate(zip(odom, liks, strict=True)):
+        mean = islands.step(o, lik)
+        each = [a.step(o, lik) for a in alone]
+        np.testing.assert_allclose(mean, np.mean(each, axis=0), rtol=0, atol=1e-15)
+        if t == 0:  # each island drew its own start
+            assert not np.array_equal(each[0], each[1])
+            assert not np.array_equal(each[1], each[2])
+    window = islands.trace(islands.steps - 1, islands.steps - 3)
+    expected = np.mean([a.trace(a.steps - 1, a.last_weights, a.steps - 3) for a in alone], axis=0)
+    np.testing.assert_allclose(window, expected, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize(("paths", "drawn"), [(100, 100), (2, 3), (7, 7)])
+def test_the_islands_smoother_shares_its_trajectories_out(paths: int, drawn: int) -> None:
+    config = LocalizationConfig(islands=3, backward_paths=paths, particles=300)
+    marginals, path = islands_run(config).smoothed()
+    # counts of ``drawn`` trajectories: each island draws its share, and at least one
+    np.testing.assert_allclose(marginals * drawn, np.round(marginals * drawn), atol=1e-9)
+    np.testing.assert_allclose(marginals.sum(axis=1), 1.0)
+    assert all(marginals[t, r] > 0 for t, r in enumerate(path))
+
+
 @pytest.mark.parametrize(
     ("changes", "field"),
     [
+        ({"islands": 0}, "islands"),
+        ({"islands": 1.5}, "islands"),
+        ({"islands": True}, "islands"),
+        ({"backward_paths": 0}, "backward_paths"),
         ({"particles": 1}, "particles"),
         ({"particles": 2.5}, "particles"),
         ({"particles": True}, "particles"),
