@@ -163,7 +163,11 @@ def test_the_drive_as_a_bag_trains_the_model_and_replays_the_figures_of_the_cold
     args = ("--json", "--smooth", "--lag", "2")
     replayed = ok(cli("replay", bag, "--labels", rooms, *AS_COLD, "--model", model, *args))
     assert json.loads(replayed.stdout) == json.loads(cold_json)
-    assert json.loads(replayed.stdout)["accuracy"]["per_frame"] > 0.3  # the model learnt
+    doc = json.loads(replayed.stdout)
+    assert doc["accuracy"]["per_frame"] > 0.3  # the model learnt
+    # the recording's map poses made the model's map; its odometry localized the replay
+    assert doc["localization"]["maps"] == ["twin3"]
+    assert doc["localization"]["drives"] == ["twin3/seq1_cloudy1"]
 
 
 def _bgr8_bag(jpeg_bag: Path, out: Path) -> Path:
