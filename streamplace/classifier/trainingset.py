@@ -260,9 +260,8 @@ class _Collected:
         self.odometry.append(
             (frame.odom.x, frame.odom.y) if frame.odom is not None else (math.nan, math.nan)
         )
-        pose = (frame.pose.x, frame.pose.y, frame.pose.yaw)
-        own = pose != (0.0, 0.0, 0.0) and (frame.odom is None or tuple(frame.odom) != pose)
-        self.poses.append(pose if own else (math.nan, math.nan, math.nan))
+        own = frame.map_pose
+        self.poses.append((math.nan,) * 3 if own is None else (own.x, own.y, own.yaw))
 
     def _check_lab(self, frame: LogFrame, path: Path) -> None:
         lab = frame.sequence.split("/", 1)[0]

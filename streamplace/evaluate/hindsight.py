@@ -14,17 +14,28 @@ frame without one (its JPEG did not decode) only predicts; frames are taken one 
 (time gaps and odometry are not used). Accuracy is counted as the replay counts it
 (:mod:`streamplace.replay.summary`): over the labelled frames, a room the model does not
 know counting as wrong.
+
+Where the replay localizes on the training map, the filter is not of that family and can
+pass the hindsight HMM. Its own ceiling is the map's (:func:`map_ceiling`): the room of the
+training map's nearest pose at the test drive's *own* map pose, read for this figure only
+(the replay never reads a test drive's map poses): what reading the room off the map gives
+where the robot's position is known exactly. Below 100% the map lacks the places the test
+drive went (a drive across sequences), or its rooms' borders lie elsewhere.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from streamplace.temporal import forward_filter, likelihood, uniform_stay
+
+if TYPE_CHECKING:
+    from streamplace.classifier.model import PlaceModel
+    from streamplace.logs import LogFrame
 
 #: The grid the ceiling is chosen on: temperatures ...
 HINDSIGHT_TEMPERATURES = (1.0, 2.0, 4.0, 8.0, 16.0)
@@ -72,3 +83,29 @@ def hindsight_hmm(
                         "stay": stay,
                     }
     return best
+
+
+def map_ceiling(frames: Iterable[LogFrame], model: PlaceModel) -> dict[str, Any] | None:
+    """The map's ceiling on a drive (module docstring): ``{"accuracy", "frames", "maps"}``
+    over ``frames``' labelled ones with a map pose (:attr:`LogFrame.map_pose`) in a lab the
+    model has a map of; None when there is none. A room the model does not know counts as
+    wrong."""
+    by_lab: dict[str, tuple[list[tuple[float, float]], list[str]]] = {}
+    for frame in frames:
+        pose = frame.map_pose
+        lab = frame.sequence.split("/", 1)[0]
+        if frame.label is None or pose is None or model.place_map(lab) is None:
+            continue
+        points, rooms = by_lab.setdefault(lab, ([], []))
+        points.append((pose.x, pose.y))
+        rooms.append(frame.label.room)
+    if not by_lab:
+        return None
+    right = total = 0
+    for lab, (points, truth) in sorted(by_lab.items()):
+        place_map = model.place_map(lab)
+        assert place_map is not None
+        _, nearest = place_map.nearest(np.array(points, dtype=np.float64))
+        right += sum(model.labels[r] == t for r, t in zip(nearest, truth, strict=True))
+        total += len(truth)
+    return {"accuracy": right / total, "frames": total, "maps": sorted(by_lab)}

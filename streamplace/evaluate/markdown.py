@@ -331,8 +331,8 @@ def _per_test_run(found: Findings) -> list[str]:
 
 
 def _ceiling(found: Findings) -> list[str]:
-    """How far the causal filter is from its best, per test run: per frame, the filter,
-    and the hindsight HMM (:mod:`.hindsight`)."""
+    """How far the causal filter is from its best, per test run: per frame, the filter
+    (localized or over rooms), the hindsight HMM and the map's ceiling (:mod:`.hindsight`)."""
     rows = [r for r in found.records if r.get("hindsight")]
     if not rows:
         return []
@@ -340,18 +340,20 @@ def _ceiling(found: Findings) -> list[str]:
         "",
         "### How far the filter is from its best",
         "",
-        "| features | norm. | column | test run | per frame | filtered | hindsight HMM | "
-        "its T, b, stay |",
-        "|---|---|---|---|---:|---:|---:|---|",
+        "| features | norm. | column | test run | per frame | filtered | filter | hindsight HMM | "
+        "its T, b, stay | map ceiling |",
+        "|---|---|---|---|---:|---:|---|---:|---|---:|",
     ]
     for r in rows:
         best = r["hindsight"]
         mode = "transductive" if r["features"] == "all" else "train"
+        ceiling = r.get("map_ceiling")  # None: no map; absent: recorded before maps
         lines.append(
             f"| {mode} | {r['normalization']} | {r['column']} | {r['test_run']} | "
             f"{pct(r['streams'].get('per_frame'))} | {pct(r['streams'].get('filtered'))} | "
+            f"{'localized' if r.get('localized') else 'rooms'} | "
             f"{pct(best['accuracy'])} | {best['temperature']:g}, {best['prior_exponent']:g}, "
-            f"{best['stay']:g} |"
+            f"{best['stay']:g} | {'—' if not ceiling else pct(ceiling['accuracy'])} |"
         )
     lines += [
         "",
@@ -359,7 +361,11 @@ def _ceiling(found: Findings) -> list[str]:
         "T, b and stay probability are chosen on a grid with the test run's own labels "
         "(`streamplace/evaluate/hindsight.py`): the ceiling of that plain family on the run, "
         "not a method. The default filter, with learned transitions and its observation model, "
-        "can pass it.",
+        "can pass it; a *localized* one (Monte Carlo localization on the training map) is not "
+        "of that family. *Map ceiling*: the room of the training map's nearest pose at the "
+        "test run's own map poses (read for this column only): what reading the room off the "
+        "map gives where the position is known exactly, the localized filter's ceiling; below "
+        "100% the map lacks places the run went.",
     ]
     return lines
 

@@ -44,9 +44,10 @@ from streamplace.classifier.scoring import UNKNOWN, score_frames
 from streamplace.classifier.trainingset import TrainingSet
 from streamplace.errors import ModelError, RecordingError
 from streamplace.evaluate.cache import json_bytes
-from streamplace.evaluate.hindsight import hindsight_hmm
+from streamplace.evaluate.hindsight import hindsight_hmm, map_ceiling
 from streamplace.evaluate.runs import Run
 from streamplace.evaluate.work import Done, Entry, one_thread, read_run, scratch_files
+from streamplace.logs import iter_frames
 from streamplace.replay import (
     FrameResult,
     LaggedResult,
@@ -250,7 +251,7 @@ def _test_record(
     """The test record of one test run (the module's docstring), stored at ``out``."""
     began = time.perf_counter()
     sink = RunSink(test.key)
-    report, _ = run_replay([test.log], scorers.model_path, task.replay, sinks=[sink])
+    report, replayed = run_replay([test.log], scorers.model_path, task.replay, sinks=[sink])
     figures = sink.summary.figures()
     if not figures.get("labelled"):
         raise RecordingError(f"{test.log}: run {test.key} has no labelled frames")
@@ -288,6 +289,10 @@ def _test_record(
             sink.posteriors,
             sink.truth,
             cal.prior if cal is not None else np.full(scorers.rooms, 1.0 / scorers.rooms),
+        ),
+        "localized": test.key in replayed["localization"]["drives"],  # type: ignore[index]
+        "map_ceiling": map_ceiling(
+            (f for f in iter_frames(test.log) if f.sequence == test.key), scorers.model
         ),
         "confusion": figures["confusion"],
         "recall": figures["recall"],

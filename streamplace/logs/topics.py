@@ -103,6 +103,15 @@ class LogFrame:
     odom: Pose | None  #: latest wheel odometry of this sequence at or before this frame
     odom_time_ns: int | None  #: when that odometry reading was taken
 
+    @property
+    def map_pose(self) -> Pose | None:
+        """The frame's own map pose: None where its pose is its odometry or (0, 0, 0), as a
+        recording without map poses gives its frames (:mod:`streamplace.bags.frames`)."""
+        pose = self.pose
+        if tuple(pose) == (0.0, 0.0, 0.0) or (self.odom is not None and self.odom == pose):
+            return None
+        return pose
+
 
 class RawMessage(NamedTuple):
     """A message as stored: topic, schema name, times and the undecoded payload."""

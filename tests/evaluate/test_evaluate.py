@@ -105,6 +105,14 @@ def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
     _, figures = run_replay([Path(record["test_log"])], model, FAST.replay_config())
     assert record["streams"] == figures["accuracy"]
     assert record["acceptance"] == figures["acceptance"]
+    # the lab's poses are its odometry (no map poses): no map, no localization, and no map
+    # ceiling, which the report says
+    for r in doc["records"]:
+        assert r["localized"] is False and r["map_ceiling"] is None
+    block = text.split("### How far the filter is from its best", 1)[1].split("\n\n*")[0]
+    best = [line.strip("|").split("|") for line in block.splitlines() if line.startswith("| train")]
+    assert len(best) == len(doc["records"])
+    assert all(c[6].strip() == "rooms" and c[-1].strip() == "—" for c in best)
     assert report.table.rows[0].cells[0] == pytest.approx(
         sum(
             r["classifiers"]["softmax"]["accuracy"]

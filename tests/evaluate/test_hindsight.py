@@ -1,18 +1,28 @@
-"""The hindsight ceiling (streamplace.evaluate.hindsight): the best plain HMM on a drive,
-chosen with its own labels."""
+"""The hindsight ceilings (streamplace.evaluate.hindsight): the best plain HMM on a drive,
+chosen with its own labels; and the map's, the room of the training map at the drive's own
+map poses."""
 
 from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from streamplace.classifier.modelfile import load_model
+from streamplace.cold import PlaceLabel, Pose
 from streamplace.evaluate.hindsight import (
     HINDSIGHT_PRIOR_EXPONENTS,
     HINDSIGHT_STAYS,
     HINDSIGHT_TEMPERATURES,
     hindsight_hmm,
+    map_ceiling,
 )
+from streamplace.logs import iter_frames
+
+RECORDINGS = Path(__file__).resolve().parents[2] / "recordings"
 
 
 def posteriors(rooms: list[int], sure: float = 0.7) -> list[list[float] | None]:
@@ -68,3 +78,33 @@ def test_the_ceiling_is_an_accuracy_of_the_grid(
     assert best["stay"] in HINDSIGHT_STAYS
     # a multiple of 1/n: the share of the labelled frames right
     assert np.isclose(best["accuracy"] * n, round(best["accuracy"] * n))
+
+
+def test_the_map_ceiling_reads_the_room_at_the_drive_s_own_map_poses() -> None:
+    model = load_model(RECORDINGS / "model.safetensors")
+    frames = list(iter_frames(RECORDINGS / "twin3-gap.mcap"))  # a drive of the map's lab
+    ceiling = map_ceiling(frames, model)
+    assert ceiling is not None
+    assert ceiling["frames"] == sum(f.label is not None for f in frames) == len(frames)
+    assert ceiling["maps"] == ["twin3"] and ceiling["accuracy"] == 1.0
+    # a room the model does not know counts wrong; an unlabelled frame not at all
+    first = frames[0]
+    assert first.label is not None
+    unknown = dataclasses.replace(first, label=PlaceLabel.parse("KT-A"))
+    unlabelled = dataclasses.replace(frames[1], label=None)
+    mixed = map_ceiling([unknown, unlabelled, *frames[2:]], model)
+    assert mixed is not None and mixed["frames"] == len(frames) - 1
+    assert mixed["accuracy"] == (len(frames) - 2) / (len(frames) - 1)
+
+
+def test_no_map_pose_or_no_map_of_the_lab_is_no_map_ceiling() -> None:
+    model = load_model(RECORDINGS / "model.safetensors")
+    frames = list(iter_frames(RECORDINGS / "twin3-gap.mcap"))[:5]
+    # a recording without map poses: the pose is the odometry's, or (0, 0, 0)
+    as_odometry = [
+        dataclasses.replace(f, pose=Pose(1.0, 2.0, 0.5), odom=Pose(1.0, 2.0, 0.5)) for f in frames
+    ]
+    at_origin = [dataclasses.replace(f, pose=Pose(0.0, 0.0, 0.0)) for f in frames]
+    elsewhere = [dataclasses.replace(f, sequence="otherlab/seq1_cloudy2") for f in frames]
+    for drive in (as_odometry, at_origin, elsewhere):
+        assert map_ceiling(drive, model) is None
