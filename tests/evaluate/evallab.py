@@ -40,15 +40,22 @@ def room_jpeg(room: int, i: int, rng: np.random.Generator, gain: float) -> bytes
     return buf.tobytes()
 
 
+#: The map frame of a mapped lab: 1 m along and 0.5 m beside the odometry's.
+MAP_OFFSET = (1.0, 0.5)
+
+
 def drive(
-    seed: int, start_ns: int, gain: float, route: Sequence[int] = ROUTE
+    seed: int, start_ns: int, gain: float, route: Sequence[int] = ROUTE, mapped: bool = False
 ) -> Iterator[FrameRecord]:
+    """The frames of one run; their poses are the odometry's (no map poses) unless
+    ``mapped``, then map poses :data:`MAP_OFFSET` off it."""
     rng = np.random.default_rng(seed)
+    dx, dy = MAP_OFFSET if mapped else (0.0, 0.0)
     for i, room in enumerate(route):
         yield FrameRecord(
             start_ns + i * STEP_NS,
             room_jpeg(room, i, rng, gain),
-            Pose(0.1 * i, 0.0, 0.0),
+            Pose(0.1 * i + dx, dy, 0.0),
             PlaceLabel.parse(ROOMS[room]),
             f"t{i}.jpeg",
         )
@@ -67,20 +74,24 @@ def write_log(
     runs: Sequence[tuple[str, int, float]],
     lab: str = "evallab",
     route: Sequence[int] = ROUTE,
+    mapped: bool = False,
 ) -> Path:
     """One log holding ``runs`` (sequence name, seed, gain), an hour apart, each along
-    ``route`` (the room of each frame)."""
+    ``route`` (the room of each frame), with map poses if ``mapped`` (:func:`drive`)."""
     with create_log(path) as writer:
         for k, (name, seed, gain) in enumerate(runs):
             start = T0 + (seed + k) * 3_600 * 10**9
             condition = name.split("_")[1].rstrip("0123456789")
             meta = SequenceMeta("COLD twin", lab, name, condition, "A", "test")
-            frames = list(drive(seed, start, gain, route))
+            frames = list(drive(seed, start, gain, route, mapped))
             writer.add_sequence(meta, frames, odometry(start, len(route)))
     return path
 
 
-def write_lab(folder: Path) -> list[Path]:
-    """One log per run of :data:`RUNS`."""
+def write_lab(folder: Path, mapped: bool = False) -> list[Path]:
+    """One log per run of :data:`RUNS` (with map poses if ``mapped``)."""
     folder.mkdir(parents=True, exist_ok=True)
-    return [write_log(folder / f"{name}.mcap", [(name, seed, gain)]) for name, seed, gain in RUNS]
+    return [
+        write_log(folder / f"{name}.mcap", [(name, seed, gain)], mapped=mapped)
+        for name, seed, gain in RUNS
+    ]

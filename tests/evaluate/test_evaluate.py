@@ -12,7 +12,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from evallab import FAST, RUNS, write_log
+from evallab import FAST, RUNS, write_lab, write_log
 from processes import Gate
 
 from streamplace.atomic import file_sha256
@@ -121,6 +121,23 @@ def test_report_files_exist_and_agree(lab_logs, tmp_path) -> None:
         )
         / 2
     )
+
+
+@pytest.mark.slow
+def test_a_lab_with_map_poses_is_localized_and_reports_its_map_ceiling(tmp_path) -> None:
+    logs = write_lab(tmp_path / "mapped", mapped=True)
+    out = tmp_path / "report"
+    report = evaluate(logs, out, FAST)
+    # every run drives the same route: the training map has every test frame's place
+    assert report.records
+    for r in report.records:
+        assert r["localized"] is True
+        assert r["map_ceiling"] == {"accuracy": 1.0, "frames": r["labelled"], "maps": ["evallab"]}
+    text = (out / "report.md").read_text()
+    block = text.split("### How far the filter is from its best", 1)[1].split("\n\n*")[0]
+    best = [line.strip("|").split("|") for line in block.splitlines() if line.startswith("| train")]
+    assert len(best) == len(report.records)
+    assert all(c[6].strip() == "localized" and c[-1].strip() == "100.0%" for c in best)
 
 
 @pytest.mark.slow
