@@ -87,7 +87,7 @@ class LocalizationConfig:
     measured on 54 (docs/measurements.md, "Localization on the training map")."""
 
     particles: int = 3000  #: K, per island
-    seed: int = 0  #: with the drive's name, seeds the drive's generator
+    seed: int = 0  #: with the drive's name and the island, seeds each island's generator
     start_spread: float = 0.5  #: m, the start's spread around a map pose
     start_heading_spread: float = 0.3  #: rad, around the map pose's heading
     map_sigma: float = 0.5  #: m, how far from the paths driven a robot is likely to be
@@ -255,6 +255,11 @@ class Localizer:
             ]
         ] = []
         self.parents: list[NDArray[np.int32]] = []  #: per step, the resampling's ancestors
+        #: the density of a particle drawn again (:meth:`_motion_density`): uniform over the
+        #: map's bounding box, 1 m around it, and over heading, times ``inject``
+        corner = place_map.poses[:, :2]
+        area = float(np.prod(corner.max(axis=0) - corner.min(axis=0) + 2.0))
+        self._drawn_density = config.inject / (area * 2.0 * math.pi)
 
     def _draw(self, k: int) -> tuple[FloatArray, FloatArray]:
         c = self.config
@@ -426,10 +431,7 @@ class Localizer:
             - math.log(2.0 * math.pi * spread**2)
             - math.log(math.sqrt(2.0 * math.pi) * turn_sd)
         )
-        low, high = self.map.poses[:, :2].min(axis=0), self.map.poses[:, :2].max(axis=0)
-        area = float(np.prod(high - low + 2.0))
-        drawn = c.inject / (area * 2.0 * math.pi)
-        mixed: FloatArray = (1.0 - c.inject) * np.exp(log_motion) + drawn
+        mixed: FloatArray = (1.0 - c.inject) * np.exp(log_motion) + self._drawn_density
         return mixed
 
 
