@@ -5,7 +5,9 @@ A golden file (JSON) pins what the robot believed on a short logged clip:
 - ``model_sha256`` and ``settings``: the model file and filter settings it was made with
   (the settings are replayed as stored, unless the caller overrides some; a golden whose
   settings lack ``localization``, pinned before the replay localized, replays without it;
-  one whose localization lacks ``islands``, pinned before islands, replays one);
+  one whose localization lacks ``islands``, pinned before islands, replays one; one that
+  lacks ``relocation``, pinned before it, replays with drawn particles weighed as moved
+  ones: ``relocation = inject``);
 - ``frames``: per frame, its time, the true room, the posterior (6 decimals) and the
   per-frame, accepted, filtered, lagged and smoothed decisions (room names, "" for none);
 - ``figures``: the replay's accuracy figures and acceptance.
@@ -175,7 +177,9 @@ def config_from(golden: dict[str, Any], overrides: dict[str, object]) -> ReplayC
     if unknown:
         raise UsageError(f"unknown replay settings {unknown}")
     if isinstance(stored.get("localization"), dict):  # stored as its fields (JSON)
-        stored["localization"] = LocalizationConfig(**{"islands": 1, **stored["localization"]})
+        pinned = stored["localization"]
+        before = {"islands": 1, "relocation": pinned.get("inject", LocalizationConfig.inject)}
+        stored["localization"] = LocalizationConfig(**{**before, **pinned})
     elif "settings" in golden and "localization" not in stored:  # pinned before the
         stored["localization"] = None  # replay localized: it did not (a new golden does)
     return ReplayConfig(**{**stored, **overrides, "smooth": True})

@@ -41,12 +41,11 @@ from streamplace.temporal.calibration import (
     temper,
 )
 from streamplace.temporal.fixedlag import FixedLagSmoother, Smoothed
-from streamplace.temporal.islands import Islands
+from streamplace.temporal.islands import Islands, drive_seed
 from streamplace.temporal.localization import (
     LocalizationConfig,
     Localizer,
     PlaceMap,
-    drive_seed,
 )
 from streamplace.temporal.modelfit import (
     FitSettings,

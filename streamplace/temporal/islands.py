@@ -12,6 +12,8 @@ filter, draw for draw.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -21,8 +23,15 @@ from streamplace.temporal.localization import (
     Localizer,
     OdometryPose,
     PlaceMap,
-    drive_seed,
 )
+
+
+def drive_seed(seed: int, drive: str, island: int = 0) -> np.random.Generator:
+    """The generator of one drive's island: ``seed``, the CRC-32 of the drive's name and,
+    after the first island, the island's number (so a single island draws as before
+    islands were)."""
+    words = [seed, zlib.crc32(drive.encode())] + ([island] if island else [])
+    return np.random.default_rng(words)
 
 
 def typical_path(rooms: NDArray[np.int64], n_rooms: int) -> tuple[FloatArray, NDArray[np.int64]]:

@@ -35,10 +35,13 @@ Contract.
   the share of ``full_step`` metres driven since the previous frame (1 on a drive's first
   frame): a robot standing still is not pulled again.
 - **Recovery**: each frame, ``inject`` of the particles are drawn again as at the start
-  (random particles, Thrun et al. 2005 sec. 8.3.5), so a lost track is found again. The
-  rate is fixed: augmented MCL's rate, raised while the measurements' mean weight falls,
-  lost 0.8 to 4.4 points of the procedural drives' gain here, the more the higher
-  its cap (docs/measurements.md, "Islands").
+  (random particles, Thrun et al. 2005 sec. 8.3.5), so a lost track is found again. They
+  are proposals: the motion model puts the robot anywhere on the map with probability
+  ``relocation`` a frame, so a drawn particle is weighed by ``relocation / inject`` and a
+  moved one by ``(1 - relocation) / (1 - inject)`` (importance weights, Doucet & Johansen
+  2009 sec. 3): the particles drawn where a run of confident wrong frames points weigh
+  what a relocation is worth, not what a tracked particle does. Both rates are fixed
+  (augmented MCL's adaptive rate lost gain; docs/measurements.md, "Islands", "Relocation").
 - **Resampling**: systematic, when the effective sample size falls below half.
 - **Answer**: the room belief is the weight of the particles per room (filtered:
   ``p(r_t | y_0..y_t, u_1..u_t)``). The lagged belief is a path-space estimate
@@ -57,17 +60,16 @@ Contract.
   single filter of as many particles does not (docs/measurements.md, "Islands").
 
 Randomness: one ``numpy.random.Generator`` per island of a drive, seeded by ``seed``, the
-drive's name and the island (:func:`drive_seed`), so a drive gives the same answer alone,
-among others and on a worker of a parallel replay. numpy's float functions (exp, sin, cos)
-may round differently on CPUs with other vector units, and a resampling step may then pick
-another particle: the answers are reproducible on one machine, not byte for byte across
-machines.
+drive's name and the island (:func:`~streamplace.temporal.islands.drive_seed`), so a drive
+gives the same answer alone, among others and on a worker of a parallel replay. numpy's
+float functions (exp, sin, cos) may round differently on CPUs with other vector units, and
+a resampling step may then pick another particle: the answers are reproducible on one
+machine, not byte for byte across machines.
 """
 
 from __future__ import annotations
 
 import math
-import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -99,7 +101,8 @@ class LocalizationConfig:
     scale_noise: float = 0.02  #: relative, the odometry's scale error per frame
     position_noise: float = 0.02  #: m a frame, position noise of the motion
     position_noise_share: float = 0.05  #: of the distance driven, position noise
-    inject: float = 0.002  #: share of the particles drawn again each frame
+    inject: float = 0.002  #: share of the particles drawn again each frame (proposals)
+    relocation: float = 0.0005  #: a frame's chance the robot is anywhere on the map (motion)
     backward_paths: int = 100  #: trajectories the smoother draws backward, in all (``smooth``)
     islands: int = 3  #: independent particle filters averaged (:class:`Islands`)
 
@@ -132,7 +135,7 @@ class LocalizationConfig:
         for name in ("map_sigma", "full_step", "evidence_radius"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"localization: {{{name}}} must be above 0", name)
-        for name in ("evidence_weight", "inject"):
+        for name in ("evidence_weight", "inject", "relocation"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 <= value <= 1):
                 raise ConfigError(f"localization: {{{name}}} must be in [0, 1]", name)
@@ -194,14 +197,6 @@ def place_maps(
     return tuple(out)
 
 
-def drive_seed(seed: int, drive: str, island: int = 0) -> np.random.Generator:
-    """The generator of one drive's island: ``seed``, the CRC-32 of the drive's name and,
-    after the first island, the island's number (so a single island draws as before
-    islands were)."""
-    words = [seed, zlib.crc32(drive.encode())] + ([island] if island else [])
-    return np.random.default_rng(words)
-
-
 class OdometryPose(NamedTuple):
     """A wheel-odometry pose (odom frame)."""
 
@@ -255,11 +250,16 @@ class Localizer:
             ]
         ] = []
         self.parents: list[NDArray[np.int32]] = []  #: per step, the resampling's ancestors
-        #: the density of a particle drawn again (:meth:`_motion_density`): uniform over the
-        #: map's bounding box, 1 m around it, and over heading, times ``inject``
+        #: the density of a relocated robot (:meth:`_motion_density`): uniform over the
+        #: map's bounding box, 1 m around it, and over heading, times ``relocation``
         corner = place_map.poses[:, :2]
         area = float(np.prod(corner.max(axis=0) - corner.min(axis=0) + 2.0))
-        self._drawn_density = config.inject / (area * 2.0 * math.pi)
+        self._drawn_density = config.relocation / (area * 2.0 * math.pi)
+        #: the importance weights of a drawn and a moved particle (module docstring)
+        self._drawn_factor = config.relocation / config.inject if config.inject > 0 else 1.0
+        self._moved_factor = (
+            (1.0 - config.relocation) / (1.0 - config.inject) if config.inject < 1 else 1.0
+        )
 
     def _draw(self, k: int) -> tuple[FloatArray, FloatArray]:
         c = self.config
@@ -285,10 +285,13 @@ class Localizer:
         if odom is not None:
             self.last = odom
         fresh = self.rng.random(k) < c.inject
+        weights = self.weights
         if fresh.any():
             self.xy[fresh], self.yaw[fresh] = self._draw(int(fresh.sum()))
+            if self.steps > 0 and c.relocation != c.inject:  # proposals, weighed (docstring)
+                weights = weights * np.where(fresh, self._drawn_factor, self._moved_factor)
         distance, rooms = self.map.nearest(self.xy)
-        weights = self.weights * np.exp(-0.5 * pull * (distance / c.map_sigma) ** 2)
+        weights = weights * np.exp(-0.5 * pull * (distance / c.map_sigma) ** 2)
         weights = _normalized(weights)
         if likelihood is not None:
             ratio = np.asarray(likelihood, dtype=np.float64)
@@ -404,9 +407,9 @@ class Localizer:
     ) -> FloatArray:
         """(P, K) density of each of P later particles given each of K earlier ones
         under :meth:`_move` (its scale noise taken as isotropic), mixed with the density of
-        a particle drawn again (:attr:`LocalizationConfig.inject`, taken as uniform over the
-        map's bounding box, 1 m around it, and over heading): a particle the motion cannot
-        reach takes the earlier ones by weight alone."""
+        a relocated robot (:attr:`LocalizationConfig.relocation`, uniform over the map's
+        bounding box, 1 m around it, and over heading): a particle the motion cannot reach
+        takes the earlier ones by weight alone."""
         c = self.config
         forward, left, turn = motion if motion is not None else (0.0, 0.0, 0.0)
         distance = math.hypot(forward, left)
@@ -431,7 +434,7 @@ class Localizer:
             - math.log(2.0 * math.pi * spread**2)
             - math.log(math.sqrt(2.0 * math.pi) * turn_sd)
         )
-        mixed: FloatArray = (1.0 - c.inject) * np.exp(log_motion) + self._drawn_density
+        mixed: FloatArray = (1.0 - c.relocation) * np.exp(log_motion) + self._drawn_density
         return mixed
 
 

@@ -200,6 +200,10 @@ def test_a_new_golden_pins_the_localization_and_older_ones_replay_as_pinned(
     assert doc["settings"]["localization"]["particles"] == 3000
     pinned = config_from(doc, {}).localization
     assert pinned is not None and pinned.islands == LocalizationConfig().islands == 3
+    assert pinned.relocation == LocalizationConfig().relocation < pinned.inject
+    del doc["settings"]["localization"]["relocation"]  # pinned before it: drawn as moved
+    pinned = config_from(doc, {}).localization
+    assert pinned is not None and pinned.relocation == pinned.inject and pinned.islands == 3
     del doc["settings"]["localization"]["islands"]  # as pinned before islands: one
     pinned = config_from(doc, {}).localization
     assert pinned is not None and pinned.islands == 1

@@ -14,13 +14,12 @@ import pytest
 from streamplace.errors import ConfigError, UsageError
 from streamplace.temporal import uniform_stay
 from streamplace.temporal.bayes import forward_step
-from streamplace.temporal.islands import Islands, typical_path
+from streamplace.temporal.islands import Islands, drive_seed, typical_path
 from streamplace.temporal.localization import (
     LocalizationConfig,
     Localizer,
     OdometryPose,
     PlaceMap,
-    drive_seed,
     place_maps,
 )
 
@@ -127,6 +126,67 @@ def islands_run(config: LocalizationConfig, name: str = "corridor/seq1") -> Isla
     return islands
 
 
+def test_drawn_particles_are_proposals_weighed_by_the_relocation_s_chance() -> None:
+    # the same draws with relocation = inject (drawn particles weigh what moved ones do) and
+    # with the default: only the weights differ, by the importance weights' ratio
+    odom, _, _ = drive_frames(2)
+    kept = []
+    for relocation in (LocalizationConfig.inject, LocalizationConfig.relocation):
+        loc = Localizer(
+            MAP, 3, PRIOR, LocalizationConfig(relocation=relocation), drive_seed(0, "d"), True
+        )
+        for o in odom:
+            loc.step(o, None)
+        kept.append(loc.states[-1])
+    (xy, yaw, even, _), (xy2, yaw2, weighed, _) = kept
+    np.testing.assert_array_equal(xy, xy2)
+    np.testing.assert_array_equal(yaw, yaw2)
+    factor = weighed / even  # each particle's importance weight, up to their sum
+    drawn = factor < factor.max() * 0.5
+    c = LocalizationConfig()
+    assert 0 < drawn.sum() < 0.01 * drawn.size  # about inject of them
+    ratio = (c.relocation / c.inject) / ((1 - c.relocation) / (1 - c.inject))
+    np.testing.assert_allclose(factor[drawn] / factor[~drawn][0], ratio)
+    np.testing.assert_allclose(factor[~drawn], factor[~drawn][0])
+
+
+@pytest.mark.parametrize("inject", [0.0, 1.0])
+def test_drawing_none_or_all_of_the_particles_still_answers(inject: float) -> None:
+    # no proposals (a relocation the filter cannot follow), or every particle a proposal
+    odom, liks, _ = drive_frames(20)
+    loc = Localizer(MAP, 3, PRIOR, LocalizationConfig(inject=inject), drive_seed(0, "d"), True)
+    beliefs = np.array([loc.step(o, lik) for o, lik in zip(odom, liks, strict=True)])
+    assert np.isfinite(beliefs).all()
+    np.testing.assert_allclose(beliefs.sum(axis=1), 1.0)
+    marginals, _ = typical_path(loc.backward(loc.last_weights, 10), 3)
+    np.testing.assert_allclose(marginals.sum(axis=1), 1.0)
+
+
+def standing_before_a_wrong_view(relocation: float, seed: int, ratio: float) -> int:
+    """The frames a robot standing in room 1, after driving there, takes to be believed in
+    room 2 by frames that say room 2 at ``ratio``:1."""
+    odom, liks, _ = drive_frames(140)
+    still = 60
+    loc = Localizer(
+        MAP, 3, PRIOR, LocalizationConfig(relocation=relocation), drive_seed(seed, "d"), False
+    )
+    frames = [*zip(odom, liks, strict=True)] + [(odom[-1], np.array([1.0, 1.0, ratio]))] * still
+    decided = np.array([loc.step(o, lik).argmax() for o, lik in frames])[140:]
+    assert (decided == 2).any(), "the frames never moved the belief"
+    return int(np.flatnonzero(decided == 2)[0])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_rarer_relocation_holds_the_room_longer_and_still_gives_way(seed: int) -> None:
+    # a run of confident frames pointing elsewhere: the particles drawn there weigh what
+    # the robot's being moved there is worth, so the track holds longer, and yields at last
+    inject = LocalizationConfig.inject
+    for ratio in (10.0, 3.0):
+        as_drawn = standing_before_a_wrong_view(inject, seed, ratio)
+        rare = standing_before_a_wrong_view(LocalizationConfig.relocation, seed, ratio)
+        assert as_drawn < rare < 40
+
+
 def test_one_island_is_the_single_filter_draw_for_draw() -> None:
     # a golden pinned before islands stored no count: it replays as one island
     loc, beliefs, _ = run()
@@ -184,6 +244,8 @@ def test_the_islands_smoother_shares_its_trajectories_out(paths: int, drawn: int
         ({"particles": True}, "particles"),
         ({"evidence_weight": 1.5}, "evidence_weight"),
         ({"inject": -0.1}, "inject"),
+        ({"relocation": 1.5}, "relocation"),
+        ({"relocation": math.nan}, "relocation"),
         ({"map_sigma": 0.0}, "map_sigma"),
         ({"turn_noise": math.nan}, "turn_noise"),
         ({"position_noise": -1.0}, "position_noise"),
