@@ -85,8 +85,9 @@ from streamplace.temporal.novelty import wrap_angle
 @dataclass(frozen=True)
 class LocalizationConfig:
     """The particle filter's settings (module docstring). Set by hand on one drive (twin23
-    night2); the classifier's share and the heading noise chosen on 13 drives, and all
-    measured on 54 (docs/measurements.md, "Localization on the training map")."""
+    night2); the classifier's share and the heading noise chosen on 13 drives, the islands
+    and the relocation on all 54, where all are measured (docs/measurements.md,
+    "Localization on the training map")."""
 
     particles: int = 3000  #: K, per island
     seed: int = 0  #: with the drive's name and the island, seeds each island's generator
