@@ -7,7 +7,8 @@ A golden file (JSON) pins what the robot believed on a short logged clip:
   settings lack ``localization``, pinned before the replay localized, replays without it;
   one whose localization lacks ``islands``, pinned before islands, replays one; one that
   lacks ``relocation``, pinned before it, replays with drawn particles weighed as moved
-  ones: ``relocation = inject``);
+  ones: ``relocation = inject``; the settings are compared as replayed, these implied
+  values filled in);
 - ``frames``: per frame, its time, the true room, the posterior (6 decimals) and the
   per-frame, accepted, filtered, lagged and smoothed decisions (room names, "" for none);
 - ``figures``: the replay's accuracy figures and acceptance.
@@ -177,12 +178,26 @@ def config_from(golden: dict[str, Any], overrides: dict[str, object]) -> ReplayC
     if unknown:
         raise UsageError(f"unknown replay settings {unknown}")
     if isinstance(stored.get("localization"), dict):  # stored as its fields (JSON)
-        pinned = stored["localization"]
-        before = {"islands": 1, "relocation": pinned.get("inject", LocalizationConfig.inject)}
-        stored["localization"] = LocalizationConfig(**{**before, **pinned})
+        stored["localization"] = _pinned_localization(stored["localization"])
     elif "settings" in golden and "localization" not in stored:  # pinned before the
         stored["localization"] = None  # replay localized: it did not (a new golden does)
     return ReplayConfig(**{**stored, **overrides, "smooth": True})
+
+
+def _pinned_localization(pinned: dict[str, Any]) -> LocalizationConfig:
+    """A golden's localization fields, with what a golden pinned before a field implies
+    (module docstring)."""
+    before = {"islands": 1, "relocation": pinned.get("inject", LocalizationConfig.inject)}
+    return LocalizationConfig(**{**before, **pinned})
+
+
+def _replayed_settings(golden: dict[str, Any]) -> dict[str, Any]:
+    """The settings a golden states, its localization as it replays (the implied fields
+    filled in): what a replay under them states again."""
+    settings = dict(golden.get("settings", {}))
+    if isinstance(settings.get("localization"), dict):
+        settings["localization"] = _pinned_localization(settings["localization"]).as_dict()
+    return settings
 
 
 def read_golden(path: Path) -> dict[str, Any]:
@@ -315,9 +330,10 @@ def compare(old: dict[str, Any], new: dict[str, Any]) -> list[Change]:
     changes: list[Change] = []
     if old.get("model_sha256") != new["model_sha256"]:
         changes.append(Change("model", old=old.get("model_sha256"), new=new["model_sha256"]))
-    if old.get("settings") != new["settings"]:
-        for key in sorted(set(old.get("settings", {})) | set(new["settings"])):
-            a, b = old.get("settings", {}).get(key), new["settings"].get(key)
+    pinned = _replayed_settings(old)
+    if pinned != new["settings"]:
+        for key in sorted(set(pinned) | set(new["settings"])):
+            a, b = pinned.get(key), new["settings"].get(key)
             if a != b:
                 changes.append(Change("settings", stream=key, old=a, new=b))
     before, after = old.get("frames", []), new["frames"]

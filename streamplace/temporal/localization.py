@@ -86,8 +86,8 @@ from streamplace.temporal.novelty import wrap_angle
 class LocalizationConfig:
     """The particle filter's settings (module docstring). Set by hand on one drive (twin23
     night2); the classifier's share and the heading noise chosen on 13 drives, the islands
-    and the relocation on all 54, where all are measured (docs/measurements.md,
-    "Localization on the training map")."""
+    and the relocation on all 54, where all are measured: no drive is held out of the
+    choice (docs/measurements.md, "Localization on the training map")."""
 
     particles: int = 3000  #: K, per island
     seed: int = 0  #: with the drive's name and the island, seeds each island's generator
@@ -140,6 +140,10 @@ class LocalizationConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and 0 <= value <= 1):
                 raise ConfigError(f"localization: {{{name}}} must be in [0, 1]", name)
+        if (self.relocation == 0) != (self.inject == 0):  # drawn for nothing, or never drawn
+            raise ConfigError(
+                "localization: {relocation} is 0 if and only if inject is", "relocation"
+            )
 
     def as_dict(self) -> dict[str, float | int]:
         """JSON values: what ``replay --json`` and the results metadata state."""

@@ -211,6 +211,25 @@ def test_a_new_golden_pins_the_localization_and_older_ones_replay_as_pinned(
     assert config_from(doc, {}).localization is None
 
 
+def test_a_golden_pinned_before_the_relocation_checks_clean(tmp_path: Path) -> None:
+    # pinned when drawn particles weighed as moved ones (relocation = inject), and stating
+    # no relocation: it replays as pinned, and its settings compare as replayed
+    import json
+
+    from streamplace.evaluate.check import check, write_golden
+
+    recordings = Path(__file__).resolve().parents[2] / "recordings"
+    clip, model = recordings / "twin3-doorway-in.mcap", recordings / "model.safetensors"
+    golden = tmp_path / "doorway.golden.json"
+    as_drawn = LocalizationConfig(relocation=LocalizationConfig.inject)
+    write_golden(clip, model, golden, {"localization": as_drawn})
+    doc = json.loads(golden.read_text())
+    assert doc["settings"]["localization"]["relocation"] == LocalizationConfig.inject
+    del doc["settings"]["localization"]["relocation"]
+    golden.write_text(json.dumps(doc))
+    assert check(clip, model, golden).changes == ()
+
+
 def test_the_replay_command_sets_particles_and_islands_and_refuses_them_unlocalized() -> None:
     from streamplace.cli.replay import ReplayRequest
     from streamplace.errors import ConfigError, UsageError

@@ -150,11 +150,14 @@ def test_drawn_particles_are_proposals_weighed_by_the_relocation_s_chance() -> N
     np.testing.assert_allclose(factor[~drawn], factor[~drawn][0])
 
 
-@pytest.mark.parametrize("inject", [0.0, 1.0])
-def test_drawing_none_or_all_of_the_particles_still_answers(inject: float) -> None:
-    # no proposals (a relocation the filter cannot follow), or every particle a proposal
+@pytest.mark.parametrize(("inject", "relocation"), [(0.0, 0.0), (1.0, 0.0005)])
+def test_drawing_none_or_all_of_the_particles_still_answers(
+    inject: float, relocation: float
+) -> None:
+    # no relocation and no proposals, or every particle a proposal each frame
     odom, liks, _ = drive_frames(20)
-    loc = Localizer(MAP, 3, PRIOR, LocalizationConfig(inject=inject), drive_seed(0, "d"), True)
+    config = LocalizationConfig(inject=inject, relocation=relocation)
+    loc = Localizer(MAP, 3, PRIOR, config, drive_seed(0, "d"), True)
     beliefs = np.array([loc.step(o, lik) for o, lik in zip(odom, liks, strict=True)])
     assert np.isfinite(beliefs).all()
     np.testing.assert_allclose(beliefs.sum(axis=1), 1.0)
@@ -246,6 +249,8 @@ def test_the_islands_smoother_shares_its_trajectories_out(paths: int, drawn: int
         ({"inject": -0.1}, "inject"),
         ({"relocation": 1.5}, "relocation"),
         ({"relocation": math.nan}, "relocation"),
+        ({"relocation": 0.0}, "relocation"),  # particles drawn that nothing weighs
+        ({"inject": 0.0}, "relocation"),  # a relocation the filter never proposes
         ({"map_sigma": 0.0}, "map_sigma"),
         ({"turn_noise": math.nan}, "turn_noise"),
         ({"position_noise": -1.0}, "position_noise"),
