@@ -148,7 +148,12 @@ def drives(workdir: Path, labs: str, cold_logs: Path | None) -> Iterator[Drive]:
 
 
 def replayed(
-    name: str, log: Path, model: Path, observation: str = "fitted", localize: bool = True
+    name: str,
+    log: Path,
+    model: Path,
+    observation: str = "fitted",
+    localize: bool = True,
+    seed: int = 0,
 ) -> Row:
     from streamplace.evaluate.hindsight import hindsight_hmm
     from streamplace.replay import ReplayConfig, run_replay
@@ -158,7 +163,7 @@ def replayed(
         lag=2.0,
         smooth=True,
         observation=HMM() if observation == "hmm" else None,
-        localization=LocalizationConfig() if localize else None,
+        localization=LocalizationConfig(seed=seed) if localize else None,
     )
     kept = Frames()
     _, figures = run_replay([log], model, config, sinks=[kept])
@@ -245,8 +250,15 @@ def drive_options(command: Callable[..., None]) -> Callable[..., None]:
     help="Localize on the model's map where a drive has odometry (as replay does), or "
     "filter over rooms alone.",
 )
+@click.option(
+    "--seed",
+    type=int,
+    default=0,
+    show_default=True,
+    help="The localization's seed (its particles' draws; the replay's default is 0).",
+)
 def main(
-    workdir: Path, labs: str, cold_logs: Path | None, observation: str, localize: bool
+    workdir: Path, labs: str, cold_logs: Path | None, observation: str, localize: bool, seed: int
 ) -> None:
     from streamplace.cli.process import setup_torch
 
@@ -254,7 +266,9 @@ def main(
 
     rows: dict[str, list[Row]] = {kind: [] for kind in KINDS}
     for drive in drives(workdir, labs, cold_logs):
-        rows[drive.kind].append(replayed(drive.name, drive.log, drive.model, observation, localize))
+        rows[drive.kind].append(
+            replayed(drive.name, drive.log, drive.model, observation, localize, seed)
+        )
     print()
     for kind, title in KINDS.items():
         if rows[kind]:
