@@ -293,7 +293,7 @@ class Localizer:
         weights = self.weights
         if fresh.any():
             self.xy[fresh], self.yaw[fresh] = self._draw(int(fresh.sum()))
-            if self.steps > 0 and c.relocation != c.inject:  # proposals, weighed (docstring)
+            if self.steps > 0 and c.relocation != c.inject:  # proposals (equal: factors 1)
                 weights = weights * np.where(fresh, self._drawn_factor, self._moved_factor)
         distance, rooms = self.map.nearest(self.xy)
         weights = weights * np.exp(-0.5 * pull * (distance / c.map_sigma) ** 2)
